@@ -1,0 +1,5 @@
+"""One module per CLI subcommand; each defines ``register(subparsers)``.
+
+``register`` adds its parser and sets ``func`` (called with the parsed namespace, returns the
+exit code). Heavy imports (pydrake, matplotlib) happen inside ``func`` so ``--help`` stays fast.
+"""
