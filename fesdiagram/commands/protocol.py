@@ -1,0 +1,48 @@
+"""``fesdiagram protocol``: participants x the 18 protocol recordings, in parallel, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "protocol",
+        help="simulate the whole protocol (participants x 18 recordings) in parallel",
+        description=(
+            "Run every scenario of scenarios/protocol/ for each participant into "
+            "<out>/<participant>/<scenario>.npz. Runs whose log is complete are skipped, so an "
+            "interrupted protocol resumes where it stopped; failed runs are listed at the end "
+            "(exit code 1)."
+        ),
+    )
+    parser.add_argument("--participants", nargs="+", metavar="NAME",
+                        help="participants (default: every file in scenarios/participants/)")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="parallel processes (default: all cores)")
+    parser.add_argument("--duration-scale", type=float, default=1.0,
+                        help="multiply every run's duration (e.g. 0.05 for a quick look)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fesdiagram.protocol import run_protocol
+
+    result = run_protocol(
+        args.out,
+        args.participants,
+        jobs=args.jobs,
+        duration_scale=args.duration_scale,
+        progress=not args.quiet,
+    )
+    print(
+        f"protocol: {result.count('done')} run, {result.count('skipped')} skipped (complete), "
+        f"{result.count('failed')} failed, in {result.wall_s:.1f} s; logs in {args.out}"
+    )
+    for outcome in result.failed:
+        print(f"FAILED {outcome.spec.label}: {outcome.error}", file=sys.stderr)
+    return 1 if result.failed else 0

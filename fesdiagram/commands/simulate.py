@@ -1,0 +1,54 @@
+"""``fesdiagram simulate [SCENARIO.yaml] [--out DIR]``: one run, one log, one plot."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DEFAULT_OUT = Path("fesdiagram-out")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "simulate",
+        help="simulate one scenario and write its log and plot",
+        description=(
+            "Simulate one scenario (default: the built-in scenarios/default.yaml: FES OL left + "
+            "CL right, level, 1.2 m/s, 60 s) and write <out>/<name>.npz and <out>/<name>.png."
+        ),
+    )
+    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: built-in)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: ./{DEFAULT_OUT}/)")
+    parser.add_argument("--participant", help="participant name or YAML file (replaces the "
+                        "scenario's participant)")
+    parser.add_argument("--duration-scale", type=float, default=1.0,
+                        help="multiply the scenario's duration (quick looks)")
+    parser.add_argument("--no-plot", action="store_true", help="do not draw the PNG")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fesdiagram.scenario import load_scenario
+    from fesdiagram.simulate import run_simulation
+
+    scenario = load_scenario(
+        args.scenario, participant=args.participant, duration_scale=args.duration_scale
+    )
+    name = scenario.name
+    if args.participant:
+        name = f"{Path(args.participant).stem}_{name}"
+    log_path = Path(args.out) / f"{name}.npz"
+    result = run_simulation(scenario, log_path, progress=not args.quiet)
+    print(f"log:  {result.log_path}")
+    if not args.no_plot:
+        from fesdiagram.plot import plot_log
+
+        png = plot_log(result.log_path, log_path.with_suffix(".png"))
+        print(f"plot: {png}")
+    print(
+        f"simulated {result.simulated_s:g} s in {result.wall_s:.2f} s "
+        f"({result.realtime_factor:.0f}x real time)"
+    )
+    return 0

@@ -1,0 +1,378 @@
+"""Controller builders: one per condition, each a Drake Diagram that knows nothing of the station.
+
+Per leg: ``clearance_<leg>`` (ClearanceEstimator) and ``gait_phase_<leg>`` (GaitPhaseEstimator)
+read the station's markers; ``ta_<leg>`` and ``gs_<leg>`` are the channel controllers the
+scenario names (TrapezoidGenerator, AssistAsNeededController, or nothing); ``gate_<leg>``
+(StimulationGate, 2 channels: the leg's TA and GS share one draw per cycle, as the paper
+stimulates "the targeted muscles" of a cycle with probability 0.25). Then, in C++ primitives:
+``stimulation_mux`` (Multiplexer) gathers both gates' pulse widths and the constant currents
+(``currents``, ConstantVectorSource), ``stimulation_order`` (MatrixGain, a permutation) puts them
+in the ``stimulation`` layout of ``systems/channels.py``, and ``supervisor`` (SafetySupervisor)
+limits or zeroes them before the exported ``stimulation`` output.
+
+Exported ports (the controller's contract with the top builder, ``fesdiagram/diagram.py``):
+
+==========================  ====  =====  ====================================================
+port                        dir   size   unit / meaning
+==========================  ====  =====  ====================================================
+``markers``                 in    30     m, the layout of ``systems/markers.py``
+``marker_age``              in    1      s
+``device_fault``            in    1      ``DeviceStatus`` of the stimulator
+``stimulation``             out   8      us then mA, after gate and supervisor
+``fault``                   out   1      ``Fault`` flags (latched)
+``<leg>.clearance``         out   1      m, estimated (NaN invalid)
+``<leg>.clearance_valid``   out   1      0/1
+``<leg>.phase``             out   1      ``Phase`` code
+``<leg>.cycle_index``       out   1      heel strikes counted
+``<leg>.toe_off``           out   1      0/1 one-step flag
+``<leg>.heel_strike``       out   1      0/1 one-step flag
+``<leg>.mid_stance``        out   1      0/1 one-step flag
+``<leg>.stimulated_cycle``  out   1      0/1, the gate's draw for this cycle
+==========================  ====  =====  ====================================================
+
+Parameters come from the scenario (``fesdiagram/scenario.py``) and the participant's calibration
+(``u_thr_us``, ``u_max_us`` per muscle); :func:`block_params` turns them into the blocks'
+parameter dataclasses, and :func:`check_block_params` builds them once at load time so that a
+combination a block rejects is reported before anything runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from fesdiagram.scenario import Scenario, condition_controllers, resolved_participant
+from systems.assist_as_needed import AssistAsNeededParams
+from systems.channels import CHANNELS, NUM_CHANNELS, STIMULATION_PORT_SIZE, channel_name
+from systems.markers import LEGS
+from systems.stimulation_gate import StimulationGateParams
+from systems.trapezoid import TrapezoidParams
+
+LEG_SIGNALS: tuple[str, ...] = (
+    "clearance",
+    "clearance_valid",
+    "phase",
+    "cycle_index",
+    "toe_off",
+    "heel_strike",
+    "mid_stance",
+    "stimulated_cycle",
+)
+"""Per-leg scalar outputs the controller exports as ``<leg>.<signal>``."""
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """What drives one channel: the controller kind and its block parameters (None for none)."""
+
+    channel: str
+    kind: str
+    params: TrapezoidParams | AssistAsNeededParams | None
+    current_ma: float
+
+
+@dataclass(frozen=True)
+class ControllerPlan:
+    """Everything the controller diagram is built from (pure data, built before any system)."""
+
+    channels: dict[str, ChannelPlan]
+    gates: dict[str, StimulationGateParams]
+    supervisor: Any
+
+
+def _muscle(participant: Any, channel: str) -> tuple[float, float]:
+    m = participant.muscle(channel)
+    return float(m.u_thr_us), float(m.u_max_us)
+
+
+def block_params(scenario: Scenario) -> ControllerPlan:
+    """The blocks' parameter dataclasses for a loaded scenario (raises ``ValueError`` naming the
+    scenario field when a block rejects a value)."""
+    participant = resolved_participant(scenario)
+    kinds = condition_controllers(scenario)
+    trap = scenario.trapezoid
+    aan = scenario.assist_as_needed
+    channels: dict[str, ChannelPlan] = {}
+    for leg in LEGS:
+        for muscle in ("ta", "gs"):
+            ch = channel_name(muscle, leg)
+            kind = kinds[leg][muscle]
+            params: TrapezoidParams | AssistAsNeededParams | None = None
+            u_thr, u_max = _muscle(participant, ch)
+            where = f"controllers.{leg}.{muscle} ({kind}, participant {scenario.participant} {ch})"
+            try:
+                if kind == "trapezoid":
+                    if muscle == "ta":
+                        window, peak = "swing", trap.ta_peak_us
+                    else:
+                        window = "late_stance_and_swing"
+                        peak = min(u_thr + trap.gs_peak_above_thr_us, u_max)
+                    params = TrapezoidParams(
+                        u_thr_us=u_thr,
+                        u_max_us=u_max,
+                        window=window,
+                        peak_us=peak,
+                        ramp_up_s=trap.ramp_up_s,
+                        ramp_down_s=trap.ramp_down_s,
+                        slew_us_per_step=trap.slew_us_per_step,
+                        min_window_s=trap.min_window_s,
+                        max_window_s=trap.max_window_s,
+                    )
+                elif kind == "assist_as_needed":
+                    params = AssistAsNeededParams(
+                        u_thr_us=u_thr,
+                        u_max_us=u_max,
+                        c_min_mm=aan.c_min_mm,
+                        c_thr_mm=aan.c_thr_mm,
+                        kp_us_per_mm=aan.kp_us_per_mm,
+                        kd_us_s_per_mm=aan.kd_us_s_per_mm,
+                        ki_us_per_mm_s=aan.ki_us_per_mm_s,
+                        slew_us_per_step=aan.slew_us_per_step,
+                        integral_reset=aan.integral_reset,
+                        derivative_tau_s=aan.derivative_tau_s,
+                        invalid_clearance=aan.invalid_clearance,
+                    )
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
+            current = scenario.stimulation.current_ma if kind != "none" else 0.0
+            channels[ch] = ChannelPlan(ch, kind, params, current)
+    gates = {
+        leg: StimulationGateParams(
+            probability=scenario.delivery_probability,
+            seed=int(getattr(scenario.seeds, f"gate_{leg}")),
+            num_channels=2,
+        )
+        for leg in LEGS
+    }
+    return ControllerPlan(channels, gates, supervisor_params(scenario))
+
+
+def supervisor_params(scenario: Scenario) -> Any:
+    """SafetySupervisorParams from the scenario's limits and each muscle's u_max."""
+    from systems.safety_supervisor import SafetySupervisorParams
+
+    participant = resolved_participant(scenario)
+    limits = scenario.supervisor
+    if limits.max_pulse_width_us is not None:
+        max_pw: tuple[float, ...] | float = float(limits.max_pulse_width_us)
+    else:
+        max_pw = tuple(
+            _muscle(participant, ch)[1] + limits.pulse_width_margin_us for ch in CHANNELS
+        )
+    try:
+        return SafetySupervisorParams(
+            max_pulse_width_us=max_pw,
+            max_current_ma=limits.max_current_ma,
+            max_charge_per_pulse_uc=limits.max_charge_per_pulse_uc,
+            max_total_charge_mc=limits.max_total_charge_mc,
+            frequency_hz=scenario.stimulation.frequency_hz,
+            stale_time_s=limits.stale_time_s,
+            latch_limits=limits.latch_limits,
+            latch_stale_markers=limits.latch_stale_markers,
+            latch_invalid_clearance=limits.latch_invalid_clearance,
+            latch_stimulator=limits.latch_stimulator,
+        )
+    except ValueError as exc:
+        raise ValueError(f"supervisor: {exc}") from None
+
+
+def check_block_params(scenario: Scenario) -> None:
+    """Build every block's parameters once (``ValueError`` naming the field on a bad value)."""
+    block_params(scenario)
+
+
+# --------------------------------------------------------------------------------------------
+# Builders
+# --------------------------------------------------------------------------------------------
+
+
+def _add_leg(builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str) -> dict[str, Any]:
+    """Add one leg's estimator, phase, channel controllers and gate; return its output ports."""
+    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+    from systems.assist_as_needed import AssistAsNeededController
+    from systems.clearance_estimator import ClearanceEstimator
+    from systems.gait_phase import GaitPhaseEstimator
+    from systems.ground_plane import GroundPlane
+    from systems.shoe import ShoeModel
+    from systems.stimulation_gate import StimulationGate
+    from systems.trapezoid import TrapezoidGenerator
+
+    shoe = ShoeModel.default(leg)
+    ground = GroundPlane.from_slope(scenario.slope_deg)
+    clearance = builder.AddNamedSystem(
+        f"clearance_{leg}", ClearanceEstimator(shoe, ground, leg, name=f"clearance_{leg}")
+    )
+    phase = builder.AddNamedSystem(
+        f"gait_phase_{leg}", GaitPhaseEstimator(leg, name=f"gait_phase_{leg}")
+    )
+    out: dict[str, Any] = {
+        "clearance": clearance.GetOutputPort("clearance"),
+        "clearance_valid": clearance.GetOutputPort("clearance_valid"),
+        "phase": phase.GetOutputPort("phase"),
+        "cycle_index": phase.GetOutputPort("cycle_index"),
+        "toe_off": phase.GetOutputPort("toe_off"),
+        "heel_strike": phase.GetOutputPort("heel_strike"),
+        "mid_stance": phase.GetOutputPort("mid_stance"),
+        "_clearance_system": clearance,
+        "_phase_system": phase,
+    }
+
+    pulse_ports = []
+    for muscle in ("ta", "gs"):
+        ch = plan.channels[channel_name(muscle, leg)]
+        name = f"{muscle}_{leg}"
+        if ch.kind == "trapezoid":
+            system = builder.AddNamedSystem(name, TrapezoidGenerator(ch.params, name=name))
+            builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
+            pulse_ports.append(system.GetOutputPort("pulse_width_us"))
+        elif ch.kind == "assist_as_needed":
+            system = builder.AddNamedSystem(name, AssistAsNeededController(ch.params, name=name))
+            builder.Connect(clearance.GetOutputPort("clearance"), system.GetInputPort("clearance"))
+            builder.Connect(
+                clearance.GetOutputPort("clearance_valid"), system.GetInputPort("clearance_valid")
+            )
+            builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
+            pulse_ports.append(system.GetOutputPort("pulse_width_us"))
+        else:
+            pulse_ports.append(None)
+
+    if all(p is None for p in pulse_ports):
+        # Nothing to stimulate on this leg: no gate; both pulse widths are 0 and no cycle is
+        # drawn (stimulated_cycle = 0), so the log does not claim stimulation that never was.
+        zeros = builder.AddNamedSystem(f"no_stimulation_{leg}", ConstantVectorSource(np.zeros(2)))
+        never = builder.AddNamedSystem(f"not_stimulated_{leg}", ConstantVectorSource([0.0]))
+        out["pulse_width_us"] = zeros.get_output_port()
+        out["stimulated_cycle"] = never.get_output_port()
+        return out
+
+    mux = builder.AddNamedSystem(f"pulse_mux_{leg}", Multiplexer([1, 1]))
+    for i, port in enumerate(pulse_ports):
+        if port is None:
+            muscle = ("ta", "gs")[i]
+            zero = builder.AddNamedSystem(f"{muscle}_{leg}_off", ConstantVectorSource([0.0]))
+            port = zero.get_output_port()
+        builder.Connect(port, mux.get_input_port(i))
+    gate_name = f"gate_{leg}"
+    gate = builder.AddNamedSystem(gate_name, StimulationGate(plan.gates[leg], name=gate_name))
+    builder.Connect(phase.GetOutputPort("heel_strike"), gate.GetInputPort("heel_strike"))
+    builder.Connect(mux.get_output_port(0), gate.GetInputPort("pulse_width_us"))
+    out["pulse_width_us"] = gate.GetOutputPort("pulse_width_us")
+    out["stimulated_cycle"] = gate.GetOutputPort("stimulated_cycle")
+    return out
+
+
+def _order_matrix() -> np.ndarray:
+    """Permutation from ``[ta_l, gs_l, ta_r, gs_r, currents...]`` to the stimulation layout."""
+    gathered = ["ta_left", "gs_left", "ta_right", "gs_right"]
+    p = np.zeros((STIMULATION_PORT_SIZE, STIMULATION_PORT_SIZE))
+    for row, ch in enumerate(CHANNELS):
+        p[row, gathered.index(ch)] = 1.0
+    for k in range(NUM_CHANNELS):
+        p[NUM_CHANNELS + k, NUM_CHANNELS + k] = 1.0
+    return p
+
+
+def build_controller(
+    scenario: Scenario, *, name: str = "controller", plan: ControllerPlan | None = None
+) -> Any:
+    """The controller Diagram for any per-channel combination (the per-condition builders call
+    this with the condition's defaults already folded into ``scenario.controllers``)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import (
+        ConstantVectorSource,
+        MatrixGain,
+        Multiplexer,
+    )
+
+    from systems.safety_supervisor import SafetySupervisor
+
+    plan = plan if plan is not None else block_params(scenario)
+    builder = DiagramBuilder()
+
+    legs = {leg: _add_leg(builder, scenario, plan, leg) for leg in LEGS}
+    # One exported ``markers`` input fans out to both legs' estimators and phase detectors.
+    builder.ExportInput(legs["left"]["_clearance_system"].GetInputPort("markers"), "markers")
+    for leg in LEGS:
+        for key in ("_clearance_system", "_phase_system"):
+            port = legs[leg][key].GetInputPort("markers")
+            if leg == "left" and key == "_clearance_system":
+                continue
+            builder.ConnectInput("markers", port)
+
+    currents = builder.AddNamedSystem(
+        "currents", ConstantVectorSource([plan.channels[ch].current_ma for ch in CHANNELS])
+    )
+    gather = builder.AddNamedSystem("stimulation_mux", Multiplexer([2, 2, NUM_CHANNELS]))
+    builder.Connect(legs["left"]["pulse_width_us"], gather.get_input_port(0))
+    builder.Connect(legs["right"]["pulse_width_us"], gather.get_input_port(1))
+    builder.Connect(currents.get_output_port(), gather.get_input_port(2))
+    order = builder.AddNamedSystem("stimulation_order", MatrixGain(_order_matrix()))
+    builder.Connect(gather.get_output_port(0), order.get_input_port())
+
+    supervisor = builder.AddNamedSystem(
+        "supervisor", SafetySupervisor(plan.supervisor, name="supervisor")
+    )
+    builder.Connect(order.get_output_port(), supervisor.GetInputPort("stimulation"))
+    builder.ExportInput(supervisor.GetInputPort("marker_age"), "marker_age")
+    builder.ExportInput(supervisor.GetInputPort("device_fault"), "device_fault")
+    for leg in LEGS:
+        builder.Connect(
+            legs[leg]["clearance_valid"], supervisor.GetInputPort(f"clearance_valid_{leg}")
+        )
+    reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
+    builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
+    builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")
+    builder.ExportOutput(supervisor.GetOutputPort("fault"), "fault")
+
+    for leg in LEGS:
+        for signal in LEG_SIGNALS:
+            builder.ExportOutput(legs[leg][signal], f"{leg}.{signal}")
+
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+def build_off_controller(scenario: Scenario, *, name: str = "controller") -> Any:
+    """FES OFF: estimators and phase only; every channel ``none`` unless the file says otherwise."""
+    _expect(scenario, "off")
+    return build_controller(scenario, name=name)
+
+
+def build_fd_controller(scenario: Scenario, *, name: str = "controller") -> Any:
+    """FES FD: GS of both legs by a trapezoid from mid-stance to heel strike, peak
+    ``u_thr + trapezoid.gs_peak_above_thr_us``, gated per leg with ``delivery_probability``."""
+    _expect(scenario, "fd")
+    return build_controller(scenario, name=name)
+
+
+def build_ol_cl_controller(scenario: Scenario, *, name: str = "controller") -> Any:
+    """FES FD + OL + CL: the fd GS trapezoids, plus left TA by a swing trapezoid (peak
+    ``u_thr + (u_max - u_thr)/2``) and right TA by the assist-as-needed controller; each leg's
+    TA shares its GS gate (one draw per leg and cycle)."""
+    _expect(scenario, "ol_cl")
+    return build_controller(scenario, name=name)
+
+
+def _expect(scenario: Scenario, condition: str) -> None:
+    if scenario.condition != condition:
+        raise ValueError(
+            f"condition: got {scenario.condition!r}, this builder builds {condition!r}"
+        )
+
+
+CONTROLLER_BUILDERS: dict[str, Callable[..., Any]] = {
+    "off": build_off_controller,
+    "fd": build_fd_controller,
+    "ol_cl": build_ol_cl_controller,
+}
+"""The controller builder of each condition."""
+
+
+def make_controller(scenario: Scenario, *, name: str = "controller") -> Any:
+    """The controller Diagram of the scenario's condition."""
+    return CONTROLLER_BUILDERS[scenario.condition](scenario, name=name)

@@ -1,0 +1,175 @@
+"""The whole protocol: participants x the 18 protocol scenarios, in parallel processes.
+
+Each run is one scenario file of ``scenarios/protocol/`` with ``--participant`` applied and
+``duration_s`` scaled; it writes ``<out>/<participant>/<scenario>.npz``. Runs go to a process
+pool (``forkserver`` context where available, else ``spawn``; each worker builds its own diagram,
+nothing Drake crosses a process boundary). Resumable: a run whose log
+:func:`fesdiagram.logs.is_complete` is skipped. One failed run does not stop the others: its
+error is collected and reported at the end.
+
+Every scenario is loaded and validated in the parent first, so a bad file stops the protocol
+before anything runs (exit code 2), not half-way through.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario import PROTOCOL_DIR, load_scenario, participant_names
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One recording of the protocol."""
+
+    participant: str
+    scenario_path: Path
+    out_path: Path
+    duration_scale: float
+
+    @property
+    def label(self) -> str:
+        return f"{self.participant}/{self.scenario_path.stem}"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What happened to one run: ``status`` is ``done``, ``skipped`` or ``failed``."""
+
+    spec: RunSpec
+    status: str
+    wall_s: float = 0.0
+    simulated_s: float = 0.0
+    error: str = ""
+
+
+@dataclass(frozen=True)
+class ProtocolResult:
+    """All outcomes, in protocol order."""
+
+    outcomes: list[RunOutcome]
+    wall_s: float
+
+    @property
+    def failed(self) -> list[RunOutcome]:
+        return [o for o in self.outcomes if o.status == "failed"]
+
+    def count(self, status: str) -> int:
+        return sum(o.status == status for o in self.outcomes)
+
+
+def protocol_files(folder: Path = PROTOCOL_DIR) -> list[Path]:
+    """The protocol's scenario files, sorted (18 in ``scenarios/protocol/``)."""
+    files = sorted(folder.glob("*.yaml"))
+    if not files:
+        raise UserInputError(f"{folder}: no protocol scenario files (*.yaml)")
+    return files
+
+
+def plan_runs(
+    out: Path,
+    participants: Sequence[str] | None = None,
+    *,
+    duration_scale: float = 1.0,
+    scenarios: Sequence[Path] | None = None,
+) -> list[RunSpec]:
+    """Every run of the protocol; validates each scenario for each participant (raises
+    :class:`UserInputError` before anything runs)."""
+    people = list(participants) if participants else participant_names()
+    if not people:
+        raise UserInputError("--participants: no participants given and none installed")
+    files = list(scenarios) if scenarios is not None else protocol_files()
+    specs: list[RunSpec] = []
+    for person in people:
+        for file in files:
+            load_scenario(file, participant=person, duration_scale=duration_scale)
+            name = Path(file).stem
+            specs.append(RunSpec(person, Path(file), out / person / f"{name}.npz", duration_scale))
+    return specs
+
+
+def run_one(spec: RunSpec) -> RunOutcome:
+    """Run one recording (in a worker process); never raises."""
+    start = time.perf_counter()
+    try:
+        from fesdiagram.simulate import run_simulation
+
+        scenario = load_scenario(
+            spec.scenario_path, participant=spec.participant, duration_scale=spec.duration_scale
+        )
+        spec.out_path.parent.mkdir(parents=True, exist_ok=True)
+        result = run_simulation(scenario, spec.out_path, progress=False)
+        return RunOutcome(spec, "done", time.perf_counter() - start, result.simulated_s)
+    except BaseException as exc:  # noqa: BLE001 (report every failure, keep the others going)
+        detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        if not isinstance(exc, UserInputError):
+            detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
+        return RunOutcome(spec, "failed", time.perf_counter() - start, error=detail)
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def run_protocol(
+    out: str | Path,
+    participants: Sequence[str] | None = None,
+    *,
+    jobs: int | None = None,
+    duration_scale: float = 1.0,
+    scenarios: Sequence[Path] | None = None,
+    progress: bool = True,
+) -> ProtocolResult:
+    """Run the protocol into ``out``; skip complete logs; collect failures."""
+    from fesdiagram.logs import is_complete
+
+    out_dir = Path(out)
+    start = time.perf_counter()
+    specs = plan_runs(out_dir, participants, duration_scale=duration_scale, scenarios=scenarios)
+    workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise UserInputError(f"--jobs: got {workers}, must be >= 1")
+    outcomes: dict[RunSpec, RunOutcome] = {}
+    todo: list[RunSpec] = []
+    for spec in specs:
+        if is_complete(spec.out_path):
+            outcomes[spec] = RunOutcome(spec, "skipped")
+        else:
+            todo.append(spec)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
+                   unit="run", file=sys.stderr)
+    try:
+        if todo:
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
+                                     mp_context=_context()) as pool:
+                futures = {pool.submit(run_one, spec): spec for spec in todo}
+                for future in as_completed(futures):
+                    spec = futures[future]
+                    try:
+                        outcome = future.result()
+                    except BaseException as exc:  # noqa: BLE001 (a worker died)
+                        outcome = RunOutcome(spec, "failed", error=f"worker died: {exc!r}")
+                    outcomes[spec] = outcome
+                    if bar is not None:
+                        bar.set_postfix_str(f"{outcome.spec.label} {outcome.status}")
+                        bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    ordered = [outcomes[spec] for spec in specs]
+    return ProtocolResult(ordered, time.perf_counter() - start)

@@ -1,0 +1,13 @@
+# Protocol recording 6 of 18: FES OFF: no stimulation;
+# 1.2 m/s, slope +5 deg, 1 min. Run it for any participant with
+#   fesdiagram simulate scenarios/protocol/off_1.2ms_incline5.yaml --participant P02
+name: off_1.2ms_incline5
+participant: P01
+condition: off
+speed_m_s: 1.2
+slope_deg: 5.0
+duration_s: 60.0
+delivery_probability: 0.25
+seed: 6
+station: !SimulatedWalker {}
+runner: simulate

@@ -1,0 +1,13 @@
+# Protocol recording 5 of 18: FES OFF: no stimulation;
+# 1.2 m/s, slope +0 deg, 1 min. Run it for any participant with
+#   fesdiagram simulate scenarios/protocol/off_1.2ms_level.yaml --participant P02
+name: off_1.2ms_level
+participant: P01
+condition: off
+speed_m_s: 1.2
+slope_deg: 0.0
+duration_s: 60.0
+delivery_probability: 0.25
+seed: 5
+station: !SimulatedWalker {}
+runner: simulate

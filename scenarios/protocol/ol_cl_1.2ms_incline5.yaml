@@ -1,0 +1,13 @@
+# Protocol recording 18 of 18: FES FD + FES OL (left TA, trapezoid) + FES CL (right TA, assist as needed);
+# 1.2 m/s, slope +5 deg, 3 min. Run it for any participant with
+#   fesdiagram simulate scenarios/protocol/ol_cl_1.2ms_incline5.yaml --participant P02
+name: ol_cl_1.2ms_incline5
+participant: P01
+condition: ol_cl
+speed_m_s: 1.2
+slope_deg: 5.0
+duration_s: 180.0
+delivery_probability: 0.25
+seed: 18
+station: !SimulatedWalker {}
+runner: simulate

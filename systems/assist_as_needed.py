@@ -1,0 +1,248 @@
+"""The paper's closed-loop (assist-as-needed) tibialis anterior controller, as a Drake LeafSystem.
+
+The law is written once, in :meth:`AssistAsNeededController._law`; parameters the paper leaves
+open (integral reset, derivative filter, invalid clearance, boundary cases) are named fields of
+:class:`AssistAsNeededParams`. User documentation: ``docs/blocks/assist_as_needed.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+
+from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
+from systems.gait_codes import Phase
+from systems.slew import check_slew_step, slew_limit
+
+INTEGRAL_RESETS: tuple[str, ...] = ("toe_off", "leave_c_min", "never")
+INVALID_CLEARANCE_POLICIES: tuple[str, ...] = ("hold", "zero")
+
+_SWING = float(Phase.SWING)
+_MAX_CLEARANCE_M = 10.0
+
+MEMORY_FIELDS: tuple[str, ...] = (
+    "output_us",
+    "target_us",
+    "integral_mm_s",
+    "prev_clearance_mm",
+    "derivative_mm_per_s",
+    "prev_valid",
+    "prev_swing",
+)
+"""Layout of the controller's memory (discrete state group 1), in order."""
+_MEMORY_SIZE = len(MEMORY_FIELDS)
+
+
+def _check_finite(name: str, value: float) -> None:
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: got {value!r}, must be a finite number")
+
+
+def _check_non_negative(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name}: got {value!r}, must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class AssistAsNeededParams:
+    """Parameters of :class:`AssistAsNeededController` (paper's values as defaults).
+
+    u_thr_us, u_max_us: the participant's motor threshold and maximum tolerated pulse width of
+        this TA [us] (calibration, ``paper-method.md``); required, ``0 <= u_thr_us < u_max_us``.
+    c_min_mm, c_thr_mm: clearance below which the full PID acts, and above which no assistance
+        is asked [mm] (paper: 10 and 25); ``c_thr_mm > c_min_mm``.
+    kp_us_per_mm, kd_us_s_per_mm, ki_us_per_mm_s: gains (paper: 25 us/mm, 0.7 s*us/mm,
+        1 us/(mm*s)); each >= 0.
+    slew_us_per_step: largest change of the output per control step [us] (paper: 50 per 10 ms).
+    period_s: control period [s] (paper: 10 ms).
+    integral_reset: when the integral of ``e_min`` returns to 0 (the paper leaves it open):
+        ``"toe_off"`` (default: each swing starts from 0, so one swing's trouble does not carry
+        into the next), ``"leave_c_min"`` (whenever the clearance is valid and >= c_min, a plain
+        per-dip integral) or ``"never"`` (carried from swing to swing; it only accumulates in
+        swing, and the output is clipped to u_max whatever it holds).
+    derivative_tau_s: time constant of an optional first-order low-pass filter on the
+        backward-difference derivative [s]; 0 (default) = raw backward difference, as the paper
+        implies. The filter is ``d <- d + a*(d_raw - d)`` with ``a = period/(tau + period)``.
+    invalid_clearance: what to do while the clearance is invalid (occluded markers, NaN):
+        ``"hold"`` (default) keeps the last command (during swing, clipped to [u_thr, u_max]),
+        still slew-limited; ``"zero"`` ramps to 0 through the slew limit. Either way the
+        integral, derivative and previous clearance are frozen, so no NaN enters the state.
+    """
+
+    u_thr_us: float
+    u_max_us: float
+    c_min_mm: float = 10.0
+    c_thr_mm: float = 25.0
+    kp_us_per_mm: float = 25.0
+    kd_us_s_per_mm: float = 0.7
+    ki_us_per_mm_s: float = 1.0
+    slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
+    period_s: float = CONTROL_PERIOD_S
+    integral_reset: str = "toe_off"
+    derivative_tau_s: float = 0.0
+    invalid_clearance: str = "hold"
+
+    def __post_init__(self) -> None:
+        _check_non_negative("u_thr_us", self.u_thr_us)
+        if not (math.isfinite(self.u_max_us) and self.u_max_us > self.u_thr_us):
+            raise ValueError(
+                f"u_max_us: got {self.u_max_us!r}, must be > u_thr_us ({self.u_thr_us!r})"
+            )
+        _check_finite("c_min_mm", self.c_min_mm)
+        if not (math.isfinite(self.c_thr_mm) and self.c_thr_mm > self.c_min_mm):
+            raise ValueError(
+                f"c_thr_mm: got {self.c_thr_mm!r}, must be > c_min_mm ({self.c_min_mm!r})"
+            )
+        for name in ("kp_us_per_mm", "kd_us_s_per_mm", "ki_us_per_mm_s", "derivative_tau_s"):
+            _check_non_negative(name, getattr(self, name))
+        check_slew_step("slew_us_per_step", self.slew_us_per_step)
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise ValueError(f"period_s: got {self.period_s!r}, must be a finite number > 0")
+        if self.integral_reset not in INTEGRAL_RESETS:
+            raise ValueError(
+                f"integral_reset: got {self.integral_reset!r}, allowed values are "
+                f"{INTEGRAL_RESETS}"
+            )
+        if self.invalid_clearance not in INVALID_CLEARANCE_POLICIES:
+            raise ValueError(
+                f"invalid_clearance: got {self.invalid_clearance!r}, allowed values are "
+                f"{INVALID_CLEARANCE_POLICIES}"
+            )
+
+
+class AssistAsNeededController(LeafSystem):
+    """Closed-loop TA pulse width from toe clearance (``paper-method.md``, "Controllers").
+
+    The law, with ``c`` the toe clearance [mm], ``e_min = c_min - c`` and ``e_thr = c_thr - c``
+    [mm], gains kp [us/mm], kd [us*s/mm], ki [us/(mm*s)], ``u`` in us::
+
+        u = kp*e_min + kd*de_min/dt + ki*integral(e_min dt)   if c < c_min
+        u = kd*max(0, de_thr/dt)                              if c_min <= c <= c_thr
+        u = 0                                                 if c > c_thr
+
+    then, during swing, ``u_TA = clip(u, u_thr, u_max)`` (a command below threshold is raised to
+    u_thr), 0 outside swing, then the slew limit (50 us per 10 ms step).
+
+    Choices where the paper is silent:
+
+    * Boundaries: ``c == c_min`` and ``c == c_thr`` belong to the derivative-only branch. At
+      c_min the proportional term is 0 anyway; at c_thr the derivative still assists a foot
+      that is falling towards the ground.
+    * Derivative: backward difference ``(e_k - e_{k-1})/period``, the same for e_min and e_thr
+      (they differ by a constant), optionally low-pass filtered (``derivative_tau_s``). After
+      an invalid sample the derivative restarts at 0 rather than differencing across the gap.
+    * Integral: forward Euler, ``I_k = I_{k-1} + e_min_k*period`` [mm*s], taken at each step
+      while ``c < c_min`` *during swing only* (in stance the foot is on the ground, c < c_min
+      always, and integrating there would wind up); ``u_k`` uses ``I_k``. Reset: see
+      ``integral_reset`` (default at each toe-off, detected from the phase input entering
+      SWING).
+    * Invalid clearance (``clearance_valid`` < 0.5, or a clearance that is NaN or beyond
+      +/-10 m): see
+      ``invalid_clearance`` (default: hold the last command, slew-limited).
+    * Swing onset: the clip to [u_thr, u_max] acts on the command *before* the slew limit, as
+      the paper orders them, so on entering swing the output ramps from 0 to u_thr in steps of
+      ``slew_us_per_step`` (e.g. 150 us takes 3 steps) rather than jumping. Likewise at the end
+      of swing it ramps down to 0. So the output invariants are: never above u_max, never below
+      0, never changes by more than ``slew_us_per_step`` per step, and it is either 0, or in
+      [u_thr, u_max], or on a slew ramp between 0 and u_thr (moving by exactly one slew step
+      per control step since the previous output).
+
+    Ports: in ``clearance`` (1, m; NaN when invalid), ``clearance_valid`` (1, 0/1), ``phase``
+    (1, :class:`systems.gait_codes.Phase` code); out ``pulse_width_us`` (1, us), read from state
+    only (no direct feedthrough). One periodic discrete update at ``period_s``. State: group 0
+    is the output [us] (for the port); group 1 is the memory ``[output_us, target_us,
+    integral_mm_s, prev_clearance_mm, derivative_mm_per_s, prev_valid, prev_swing]`` (flags
+    0/1; the output is repeated there so one state read per step suffices).
+    """
+
+    def __init__(
+        self, params: AssistAsNeededParams, *, name: str = "assist_as_needed"
+    ) -> None:
+        super().__init__()
+        self.set_name(name)
+        self._params = params
+        p = params
+        self._c_min = p.c_min_mm
+        self._c_thr = p.c_thr_mm
+        self._kp = p.kp_us_per_mm
+        self._kd = p.kd_us_s_per_mm
+        self._ki = p.ki_us_per_mm_s
+        self._dt = p.period_s
+        self._alpha = p.period_s / (p.derivative_tau_s + p.period_s)
+        self._u_thr = p.u_thr_us
+        self._u_max = p.u_max_us
+        self._slew = p.slew_us_per_step
+        self._reset_at_toe_off = p.integral_reset == "toe_off"
+        self._reset_outside_c_min = p.integral_reset == "leave_c_min"
+        self._hold_when_invalid = p.invalid_clearance == "hold"
+
+        self._clearance = self.DeclareVectorInputPort("clearance", 1)
+        self._valid = self.DeclareVectorInputPort("clearance_valid", 1)
+        self._phase = self.DeclareVectorInputPort("phase", 1)
+        self._out_group = self.DeclareDiscreteState(1)
+        # All zero: not in swing before the first step, so a first swing sample is a toe-off.
+        self._mem_group = self.DeclareDiscreteState(_MEMORY_SIZE)
+        self.DeclareStateOutputPort("pulse_width_us", self._out_group)
+        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
+
+    @property
+    def params(self) -> AssistAsNeededParams:
+        """The parameters this controller was built with."""
+        return self._params
+
+    def _law(self, c_mm: float, derivative: float, integral: float) -> float:
+        """The paper's piecewise law [us] (see the class docstring); ``derivative`` = de/dt."""
+        if c_mm < self._c_min:
+            return (
+                self._kp * (self._c_min - c_mm)
+                + self._kd * derivative
+                + self._ki * integral
+            )
+        if c_mm <= self._c_thr:
+            return self._kd * derivative if derivative > 0.0 else 0.0
+        return 0.0
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        c_m = self._clearance.Eval(context)[0]
+        valid_in = self._valid.Eval(context)[0]
+        phase = self._phase.Eval(context)[0]
+        previous, target, integral, prev_c, deriv, prev_valid, prev_swing = (
+            context.get_discrete_state(self._mem_group).value().tolist()
+        )
+
+        swing = phase == _SWING  # NaN phase -> not swing
+        if swing and prev_swing < 0.5 and self._reset_at_toe_off:
+            integral = 0.0
+        # NaN fails the comparison; |c| >= 10 m is no toe clearance (and would overflow in mm).
+        valid = valid_in > 0.5 and -_MAX_CLEARANCE_M < c_m < _MAX_CLEARANCE_M
+        if valid:
+            c_mm = 1000.0 * c_m
+            if prev_valid > 0.5:
+                # de/dt = -(dc/dt): backward difference, optionally low-pass filtered.
+                deriv += self._alpha * ((prev_c - c_mm) / self._dt - deriv)
+            else:
+                deriv = 0.0
+            if c_mm < self._c_min:
+                if swing:
+                    integral += (self._c_min - c_mm) * self._dt
+            elif self._reset_outside_c_min:
+                integral = 0.0
+            if swing:
+                u = self._law(c_mm, deriv, integral)
+                target = self._u_thr if u < self._u_thr else min(u, self._u_max)
+            else:
+                target = 0.0
+            prev_c = c_mm
+        elif swing and self._hold_when_invalid:
+            target = min(max(target, self._u_thr), self._u_max)
+        else:
+            target = 0.0
+
+        output = slew_limit(previous, target, self._slew)
+        # In-place writes into the update's buffers (cheaper than SetFromVector).
+        discrete_state.get_mutable_value(self._out_group)[0] = output
+        discrete_state.get_mutable_value(self._mem_group)[:] = (
+            output, target, integral, prev_c, deriv, 1.0 if valid else 0.0, 1.0 if swing else 0.0
+        )

@@ -1,0 +1,245 @@
+"""Gait phase of one leg from its PP2 (toe) marker and the two ASIS markers.
+
+Swing vs stance comes from the anterior-posterior velocity of PP2 *relative to the pelvis*
+(the ASIS midpoint), by backward difference over the capture period, with hysteresis,
+a confirmation count and minimum phase durations. Mid-stance onset is when PP2 passes the ASIS
+midpoint going backwards during early stance (``paper-method.md``, "Gait phase").
+
+Why pelvis-relative velocity: on a treadmill the pelvis stays in place, the stance foot moves
+backwards at belt speed (``v_rel ~ -v``) and the swing foot forwards; overground the whole body
+progresses, the stance foot is still on the floor (lab velocity ~ 0) but relative to the pelvis
+it again moves backwards at walking speed (``v_rel ~ -v``), and the swing foot overtakes the
+pelvis (``v_rel > 0``). So the same thresholds work in both worlds. ``velocity_reference="lab"``
+uses PP2 alone (treadmill only; it keeps working when the ASIS markers are occluded).
+
+Before the first detected heel strike the phase is unknown: the block reports EARLY_STANCE and
+emits no toe-off or mid-stance event, so no stimulation window (toe-off -> heel strike for the TA,
+mid-stance -> heel strike for the GS) can open on a guess. The first heel strike synchronises it
+(``cycle_index`` becomes 1). At most one partial gait cycle at the start is lost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from systems.channels import CONTROL_PERIOD_S
+from systems.gait_codes import Phase
+from systems.markers import check_leg, marker_index
+
+_VELOCITY_REFERENCES = ("pelvis", "lab")
+
+# Discrete state layout (one group).
+_PHASE = 0  # output phase (EARLY_STANCE until synchronised)
+_CYCLE = 1  # heel strikes counted
+_TOE_OFF = 2
+_HEEL_STRIKE = 3
+_MID_STANCE = 4
+_INTERNAL = 5  # internal phase code (tracked before synchronisation too)
+_FRAMES_IN_PHASE = 6  # control steps since the last swing/stance transition
+_PREV_POS = 7  # last valid walking-direction coordinate [m]
+_GAP = 8  # steps since that valid coordinate (1 = the previous step)
+_VEL = 9  # filtered velocity [m/s]; NaN until two valid frames
+_CONFIRM = 10  # consecutive velocity samples beyond the transition threshold
+_SYNCED = 11  # 1 after the first heel strike
+_STATE_SIZE = 12
+
+
+@dataclass(frozen=True)
+class GaitPhaseParams:
+    """Parameters of :class:`GaitPhaseEstimator` (the paper leaves all of them open).
+
+    period_s: capture and update period [s] (the paper: 100 Hz Vicon).
+    axis: lab axis of the walking direction (0 = X, the lab frame's anterior axis).
+    sign: +1 if walking towards +axis, -1 towards -axis.
+    velocity_reference: ``"pelvis"`` (PP2 relative to the ASIS midpoint: treadmill and
+        overground) or ``"lab"`` (PP2 alone: treadmill only).
+    swing_enter_m_s: stance -> swing (toe-off) when the velocity rises above this [m/s].
+        Default 0.15: the stance foot moves at about -v (-0.7 to -1.2 m/s in the paper), the swing
+        foot at up to +2-3 v; 0.15 m/s sits ~10 noise SDs above stance at 0.5 mm marker noise.
+    stance_enter_m_s: swing -> stance (heel strike) when the velocity falls below this [m/s].
+        Default -0.10 (< swing_enter_m_s: the hysteresis band is 0.25 m/s). Negative so the foot
+        must already move backwards relative to the pelvis, as it does once on the belt/floor.
+    confirm_frames: a threshold crossing counts after this many consecutive samples beyond the
+        threshold (default 2: one noisy frame cannot flip the phase; costs one frame of lag).
+    min_stance_s: shortest stance [s] (default 0.2; stance lasts >= 0.45 s at 1.2 m/s).
+    min_swing_s: shortest swing [s] (default 0.15; swing lasts 0.35-0.5 s in adults).
+    smoothing_tau_s: time constant of the first-order low-pass on the velocity [s]
+        (``v_f += a (v - v_f)``, ``a = period / (tau + period)``); default 0 = no smoothing, as the
+        thresholds sit far from the noise and smoothing adds about ``tau`` of lag.
+    max_gap_s: longest marker gap [s] bridged by the backward difference (the difference is
+        taken over the gap); after a longer gap the velocity restarts from the next two frames.
+    """
+
+    period_s: float = CONTROL_PERIOD_S
+    axis: int = 0
+    sign: int = 1
+    velocity_reference: str = "pelvis"
+    swing_enter_m_s: float = 0.15
+    stance_enter_m_s: float = -0.10
+    confirm_frames: int = 2
+    min_stance_s: float = 0.2
+    min_swing_s: float = 0.15
+    smoothing_tau_s: float = 0.0
+    max_gap_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
+            raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
+        if self.axis not in (0, 1, 2):
+            raise ValueError(f"axis: got {self.axis}, must be one of 0, 1, 2 (lab X, Y, Z)")
+        if self.sign not in (1, -1):
+            raise ValueError(f"sign: got {self.sign}, must be +1 or -1")
+        if self.velocity_reference not in _VELOCITY_REFERENCES:
+            raise ValueError(
+                f"velocity_reference: got {self.velocity_reference!r}, "
+                f"must be one of {_VELOCITY_REFERENCES}"
+            )
+        if not (math.isfinite(self.swing_enter_m_s) and -5.0 < self.swing_enter_m_s < 5.0):
+            raise ValueError(f"swing_enter_m_s: got {self.swing_enter_m_s}, must be in (-5, 5) m/s")
+        if not (
+            math.isfinite(self.stance_enter_m_s) and self.stance_enter_m_s < self.swing_enter_m_s
+        ):
+            raise ValueError(
+                f"stance_enter_m_s: got {self.stance_enter_m_s}, must be finite and "
+                f"< swing_enter_m_s ({self.swing_enter_m_s})"
+            )
+        if not (isinstance(self.confirm_frames, int) and 1 <= self.confirm_frames <= 10):
+            raise ValueError(
+                f"confirm_frames: got {self.confirm_frames}, must be an int in [1, 10]"
+            )
+        for name in ("min_stance_s", "min_swing_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0.0 <= value <= 2.0):
+                raise ValueError(f"{name}: got {value}, must be in [0, 2] s")
+        if not (math.isfinite(self.smoothing_tau_s) and 0.0 <= self.smoothing_tau_s <= 1.0):
+            raise ValueError(f"smoothing_tau_s: got {self.smoothing_tau_s}, must be in [0, 1] s")
+        if not (math.isfinite(self.max_gap_s) and self.period_s <= self.max_gap_s <= 1.0):
+            raise ValueError(
+                f"max_gap_s: got {self.max_gap_s}, must be in [period_s ({self.period_s}), 1] s"
+            )
+
+    def frames(self, seconds: float) -> int:
+        """Number of whole periods in ``seconds`` (rounded, so 0.15 s at 10 ms is 15)."""
+        return int(round(seconds / self.period_s))
+
+
+class GaitPhaseEstimator(LeafSystem):
+    """Gait phase, cycle count and one-step gait events of one leg.
+
+    Input ``markers`` (30, m; NaN = occluded). Outputs, all state-backed (discrete, updated
+    every ``params.period_s``), each of size 1:
+
+    - ``phase``: :class:`systems.gait_codes.Phase` code (0 EARLY_STANCE heel strike ->
+      mid-stance onset, 1 LATE_STANCE mid-stance -> toe-off, 2 SWING toe-off -> heel strike);
+    - ``cycle_index``: heel strikes detected so far (0 before the first one);
+    - ``toe_off``, ``heel_strike``, ``mid_stance``: 1 for exactly one step at the detected event.
+
+    A frame where a needed marker is NaN holds the state (no transition, no event); the next
+    valid frame differences over the gap. Detection is velocity based, so events come some frames
+    after the kinematic event (see ``docs/blocks/gait_phase.md`` for the measured lag).
+    """
+
+    def __init__(
+        self, leg: str, params: GaitPhaseParams = GaitPhaseParams(), *, name: str = ""
+    ) -> None:
+        super().__init__()
+        self.leg = check_leg(leg)
+        self.params = params
+        self.set_name(name or f"gait_phase_{leg}")
+        prefix = "L" if leg == "left" else "R"
+        a = params.axis
+        self._i_pp2 = 3 * marker_index(prefix + "PP2") + a
+        self._i_lasi = 3 * marker_index("LASI") + a
+        self._i_rasi = 3 * marker_index("RASI") + a
+        self._sign = float(params.sign)
+        self._use_pelvis = params.velocity_reference == "pelvis"
+        self._alpha = params.period_s / (params.smoothing_tau_s + params.period_s)
+        self._min_frames = {
+            int(Phase.EARLY_STANCE): params.frames(params.min_stance_s),
+            int(Phase.LATE_STANCE): params.frames(params.min_stance_s),
+            int(Phase.SWING): params.frames(params.min_swing_s),
+        }
+        self._max_gap = params.frames(params.max_gap_s)
+
+        self._markers = self.DeclareVectorInputPort("markers", 30)
+        x0 = np.zeros(_STATE_SIZE)
+        x0[_PHASE] = x0[_INTERNAL] = float(Phase.EARLY_STANCE)
+        x0[_FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
+        x0[_PREV_POS] = math.nan
+        x0[_VEL] = math.nan
+        self._xd = self.DeclareDiscreteState(x0)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        for port_name, index in (
+            ("phase", _PHASE),
+            ("cycle_index", _CYCLE),
+            ("toe_off", _TOE_OFF),
+            ("heel_strike", _HEEL_STRIKE),
+            ("mid_stance", _MID_STANCE),
+        ):
+            self.DeclareVectorOutputPort(
+                port_name, 1, self._make_calc(index), prerequisites_of_calc={self.xd_ticket()}
+            )
+
+    def _make_calc(self, index: int):
+        def calc(context: Context, output: BasicVector) -> None:
+            output.SetAtIndex(0, context.get_discrete_state(self._xd).GetAtIndex(index))
+
+        return calc
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        x = context.get_discrete_state(self._xd).value().tolist()
+        m = self._markers.Eval(context)
+        x[_TOE_OFF] = x[_HEEL_STRIKE] = x[_MID_STANCE] = 0.0
+        x[_FRAMES_IN_PHASE] += 1.0
+        self._step(x, float(m[self._i_pp2]), float(m[self._i_lasi]), float(m[self._i_rasi]))
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+
+    def _step(self, x: list[float], pp2: float, lasi: float, rasi: float) -> None:
+        """One capture period of the estimator, in place on the state list ``x``."""
+        pelvis = 0.5 * (lasi + rasi)  # NaN if either ASIS is occluded
+        rel = self._sign * (pp2 - pelvis)  # PP2 ahead of the pelvis > 0
+        pos = rel if self._use_pelvis else self._sign * pp2
+        if math.isnan(pos):
+            x[_GAP] += 1.0  # hold: no velocity, no transition, no event
+            return
+        gap = x[_GAP] + 1.0
+        prev = x[_PREV_POS]
+        x[_PREV_POS] = pos
+        x[_GAP] = 0.0
+        if math.isnan(prev) or gap > self._max_gap:
+            x[_VEL] = math.nan  # restart the difference after a long gap
+            return
+        v = (pos - prev) / (gap * self.params.period_s)
+        vf = x[_VEL]
+        vf = v if math.isnan(vf) else vf + self._alpha * (v - vf)
+        x[_VEL] = vf
+
+        p = self.params
+        internal = int(x[_INTERNAL])
+        synced = x[_SYNCED] > 0.5
+        in_swing = internal == Phase.SWING
+        beyond = vf < p.stance_enter_m_s if in_swing else vf > p.swing_enter_m_s
+        x[_CONFIRM] = x[_CONFIRM] + 1.0 if beyond else 0.0
+        if x[_CONFIRM] >= p.confirm_frames and x[_FRAMES_IN_PHASE] >= self._min_frames[internal]:
+            x[_CONFIRM] = 0.0
+            x[_FRAMES_IN_PHASE] = 0.0
+            if in_swing:  # heel strike
+                x[_INTERNAL] = float(Phase.EARLY_STANCE)
+                x[_SYNCED] = 1.0
+                x[_CYCLE] += 1.0
+                x[_HEEL_STRIKE] = 1.0
+            else:  # toe-off (from late stance, or from early stance if mid-stance was missed)
+                x[_INTERNAL] = float(Phase.SWING)
+                if synced:
+                    x[_TOE_OFF] = 1.0
+        elif (
+            internal == Phase.EARLY_STANCE and rel <= 0.0 and vf < p.stance_enter_m_s
+        ):  # mid-stance onset: PP2 passes the pelvis going backwards (NaN rel never passes)
+            x[_INTERNAL] = float(Phase.LATE_STANCE)
+            if synced:
+                x[_MID_STANCE] = 1.0
+        x[_PHASE] = x[_INTERNAL] if x[_SYNCED] > 0.5 else float(Phase.EARLY_STANCE)

@@ -1,0 +1,289 @@
+"""A virtual participant: body size, shoe, per-muscle FES response, ankle control, gait variability.
+
+Loaded from ``scenarios/participants/<name>.yaml`` with pydrake's ``yaml_load_typed`` (see
+:func:`load_participant`). The dataclasses are *not* frozen because ``yaml_load_typed`` fills a
+default instance field by field; treat them as read-only and call :meth:`Participant.validated`
+(``load_participant`` and ``make_simulated_walker`` do) to run every range check.
+
+Where each default comes from is in ``docs/plant.md`` (parameter table); the short version is in
+each field's comment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from systems.channels import CHANNELS
+
+PARTICIPANTS_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "participants"
+"""Where the default participant files live."""
+
+IDENTIFICATION_STEP_US: float = 50.0
+"""Pulse-width step of the paper's muscle identification [us] (paper-method.md, calibration)."""
+
+
+def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:
+    ok = (value > low if low_open else value >= low) and value <= high and math.isfinite(value)
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name}: got {value!r}, must be in {bracket}{low}, {high}]")
+
+
+@dataclass
+class MuscleParams:
+    """FES response of one stimulated muscle (one channel) at the calibration current/frequency.
+
+    Recruitment (fraction of the muscle's evoked torque) against pulse width ``pw`` [us]:
+    ``r = min(1, (1 - exp(-(pw - pw0)/tau)) / (1 - exp(-(u_max - pw0)/tau)))`` for ``pw > pw0``,
+    else 0: Ding et al. 2007's exponential pulse-width scaling (shape constant ``tau`` = pdt,
+    194 us in Ding 2007), normalised to saturate at ``u_max_us``. ``pw0`` (the model threshold)
+    sits just below ``u_thr_us`` so that the torque at ``u_thr_us`` is ``threshold_torque_nm``:
+    ``u_thr_us`` is what a 50-us-step identification finds, the first step with torque.
+    """
+
+    u_thr_us: float = 150.0
+    """Identified threshold [us]: first 50-us step with measurable torque (25 Hz, 25 mA)."""
+    u_max_us: float = 400.0
+    """Identified maximum [us]: the step where the evoked torque saturates."""
+    max_torque_nm: float = 15.0
+    """Evoked ankle torque at saturation, fresh muscle [N*m] (issue: TA 10-25, GS 10-40)."""
+    threshold_torque_nm: float = 1.0
+    """Evoked torque at ``u_thr_us`` [N*m] (GS: 10-15 N at the forefoot, paper calibration)."""
+    recruitment_tau_us: float = 194.1
+    """Shape constant of the exponential recruitment [us] (Ding 2007 pdt = 194.1 us)."""
+    delay_s: float = 0.020
+    """Electromechanical delay [s] (evoked EMD 17.2 ms, Zhou et al. 1995 via S13; issue 15-25)."""
+    activation_time_constant_s: float = 0.060
+    """Time constant of each pole of the critically damped activation lag [s] (issue 40-80 ms;
+    Ding 2003 tau1 51 ms, tau2 60 ms)."""
+    fatigue_min: float = 0.1
+    """Riener fitness floor mu_min (0..1): chosen with T_fat/T_rec so that a sustained 20 %
+    isometric contraction fails in about 3 min (TA endurance under FES, S12)."""
+    fatigue_time_s: float = 25.0
+    """Riener fatigue time constant T_fat [s] (cocofest default 30 s, S7; tuned to S12)."""
+    recovery_time_s: float = 120.0
+    """Riener recovery time constant T_rec [s] (design range 30-300 s; tuned to S12)."""
+    calibration_current_ma: float = 25.0
+    """Current at which u_thr/u_max were identified [mA] (paper: 25 mA)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        """Raise ``ValueError`` naming the first out-of-range parameter."""
+        p = prefix
+        _check(p + "u_thr_us", self.u_thr_us, 0.0, 1000.0, low_open=True)
+        if not self.u_max_us > self.u_thr_us:
+            raise ValueError(
+                f"{p}u_max_us: got {self.u_max_us!r}, must be > u_thr_us ({self.u_thr_us!r})"
+            )
+        _check(p + "u_max_us", self.u_max_us, 0.0, 1000.0)
+        _check(p + "max_torque_nm", self.max_torque_nm, 0.0, 100.0, low_open=True)
+        _check(
+            p + "threshold_torque_nm",
+            self.threshold_torque_nm,
+            0.0,
+            0.5 * self.max_torque_nm,
+            low_open=True,
+        )
+        _check(p + "recruitment_tau_us", self.recruitment_tau_us, 10.0, 2000.0)
+        _check(p + "delay_s", self.delay_s, 0.0, 0.1)
+        _check(p + "activation_time_constant_s", self.activation_time_constant_s, 0.005, 0.5)
+        _check(p + "fatigue_min", self.fatigue_min, 0.0, 1.0)
+        _check(p + "fatigue_time_s", self.fatigue_time_s, 0.0, 1e5, low_open=True)
+        _check(p + "recovery_time_s", self.recovery_time_s, 0.0, 1e5, low_open=True)
+        _check(p + "calibration_current_ma", self.calibration_current_ma, 0.0, 200.0, low_open=True)
+        offset = self.threshold_offset_us
+        if offset >= IDENTIFICATION_STEP_US:
+            raise ValueError(
+                f"{p}threshold_torque_nm: got {self.threshold_torque_nm!r}, the model threshold "
+                f"would sit {offset:.1f} us below u_thr_us, must be < {IDENTIFICATION_STEP_US} "
+                "(else the step below u_thr_us would already show torque)"
+            )
+
+    @property
+    def threshold_offset_us(self) -> float:
+        """``u_thr_us - pw0``: how far below the identified threshold recruitment starts [us]."""
+        # r(u_thr) = f: (1 - e^{-d/tau}) = f (1 - e^{-(d + span)/tau}), solved by bisection.
+        f = self.threshold_torque_nm / self.max_torque_nm
+        tau, span = self.recruitment_tau_us, self.u_max_us - self.u_thr_us
+        lo, hi = 0.0, 1000.0
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            r = (1.0 - math.exp(-mid / tau)) / (1.0 - math.exp(-(mid + span) / tau))
+            lo, hi = (mid, hi) if r < f else (lo, mid)
+        return 0.5 * (lo + hi)
+
+    @property
+    def model_threshold_us(self) -> float:
+        """``pw0``: pulse width below which nothing is recruited [us] at the calibration current."""
+        return self.u_thr_us - self.threshold_offset_us
+
+
+@dataclass
+class AnkleControlParams:
+    """Passive ankle and the participant's voluntary tracking of the reference ankle angle.
+
+    Voluntary torque ``tau_v = tau_ff + kp (theta_ref - theta) + kd (dtheta_ref - dtheta)``,
+    clipped to ``[-max_plantarflexion, dorsiflexor_strength * max_dorsiflexion]``; ``tau_ff`` is the
+    torque that makes the modelled foot follow the reference exactly (an ideal internal model).
+    """
+
+    passive_stiffness_nm_per_rad: float = 10.0
+    """Linear passive stiffness about neutral [N*m/rad] (design 5-15, fes-models §6, S23/S24)."""
+    passive_damping_nms_per_rad: float = 0.8
+    """Passive damping [N*m*s/rad] (0.8 in the FootDropModel, S36; range 0.3-1.5)."""
+    voluntary_stiffness_nm_per_rad: float = 25.0
+    """Feedback stiffness of the voluntary controller [N*m/rad] (design; sets how much of a GS
+    disturbance a healthy participant rejects within one swing)."""
+    voluntary_damping_nms_per_rad: float = 0.6
+    """Feedback damping of the voluntary controller [N*m*s/rad] (design; about 0.7 of critical
+    with the foot inertia)."""
+    max_dorsiflexion_torque_nm: float = 35.0
+    """Healthy maximal voluntary dorsiflexion torque [N*m] (adult MVC order, S20a-c)."""
+    max_plantarflexion_torque_nm: float = 100.0
+    """Maximal voluntary plantarflexion torque [N*m] (adult MVC order, S20a-c)."""
+    dorsiflexor_strength: float = 1.0
+    """Fraction of ``max_dorsiflexion_torque_nm`` available: 1 healthy (induced foot drop is a
+    healthy participant), < 1 for pathological foot drop."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        p = prefix
+        _check(p + "passive_stiffness_nm_per_rad", self.passive_stiffness_nm_per_rad, 0.0, 500.0)
+        _check(p + "passive_damping_nms_per_rad", self.passive_damping_nms_per_rad, 0.0, 20.0)
+        _check(
+            p + "voluntary_stiffness_nm_per_rad", self.voluntary_stiffness_nm_per_rad, 0.0, 1000.0
+        )
+        _check(p + "voluntary_damping_nms_per_rad", self.voluntary_damping_nms_per_rad, 0.0, 50.0)
+        _check(p + "max_dorsiflexion_torque_nm", self.max_dorsiflexion_torque_nm, 0.0, 200.0)
+        _check(p + "max_plantarflexion_torque_nm", self.max_plantarflexion_torque_nm, 0.0, 500.0)
+        _check(p + "dorsiflexor_strength", self.dorsiflexor_strength, 0.0, 1.0)
+        if self.passive_stiffness_nm_per_rad + self.voluntary_stiffness_nm_per_rad <= 0.0:
+            raise ValueError(
+                "passive_stiffness_nm_per_rad + voluntary_stiffness_nm_per_rad: got "
+                "0, must be > 0 (the swing ankle needs a restoring torque)"
+            )
+        if self.passive_damping_nms_per_rad + self.voluntary_damping_nms_per_rad <= 0.0:
+            raise ValueError(
+                "passive_damping_nms_per_rad + voluntary_damping_nms_per_rad: got 0, must be > 0"
+            )
+
+
+@dataclass
+class GaitVariabilityParams:
+    """Stride-to-stride variability, drawn per stride from the participant's seed."""
+
+    stride_time_cv: float = 0.02
+    """Coefficient of variation of stride time (healthy adults 1-3 %, Hausdorff 2005; fes-models
+    §6 suggests 2.5 %)."""
+    hip_sd_deg: float = 1.2
+    """SD of the per-stride hip-angle perturbation [deg] (tuned so MTC SD is about 4 mm, S27)."""
+    knee_sd_deg: float = 1.5
+    """SD of the per-stride knee-angle perturbation [deg]."""
+    ankle_sd_deg: float = 0.8
+    """SD of the per-stride reference ankle-angle perturbation [deg]."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        _check(prefix + "stride_time_cv", self.stride_time_cv, 0.0, 0.2)
+        _check(prefix + "hip_sd_deg", self.hip_sd_deg, 0.0, 10.0)
+        _check(prefix + "knee_sd_deg", self.knee_sd_deg, 0.0, 10.0)
+        _check(prefix + "ankle_sd_deg", self.ankle_sd_deg, 0.0, 10.0)
+
+
+@dataclass
+class Participant:
+    """One virtual participant of the simulated protocol."""
+
+    name: str = "P00"
+    sex: str = "male"
+    """``"male"`` or ``"female"``."""
+    age_years: float = 29.0
+    height_m: float = 1.78
+    mass_kg: float = 75.0
+    shoe_mesh: str = ""
+    """Shoe scan (mesh file) for ``ShoeModel.load``; empty = the packaged default shoe."""
+    shoe_markers: str = ""
+    """Marker sidecar YAML for ``ShoeModel.load``; empty = the packaged default shoe."""
+    shoe_mass_kg: float = 0.35
+    """Mass of one shoe [kg] (typical trainer 0.3-0.5 kg, fes-models §1.6; not sourced)."""
+    ta_left: MuscleParams = field(default_factory=MuscleParams)
+    ta_right: MuscleParams = field(default_factory=MuscleParams)
+    gs_left: MuscleParams = field(default_factory=MuscleParams)
+    gs_right: MuscleParams = field(default_factory=MuscleParams)
+    ankle: AnkleControlParams = field(default_factory=AnkleControlParams)
+    variability: GaitVariabilityParams = field(default_factory=GaitVariabilityParams)
+    seed: int = 0
+    """Seed of this participant's stride-to-stride variability (combined with the run's seed)."""
+
+    def muscle(self, channel: str) -> MuscleParams:
+        """The :class:`MuscleParams` of a channel (``"ta_left"``, ``"gs_right"``, ...)."""
+        if channel not in CHANNELS:
+            raise ValueError(f"channel: got {channel!r}, allowed channels are {CHANNELS}")
+        return getattr(self, channel)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first out-of-range parameter (with its path)."""
+        if self.sex not in ("male", "female"):
+            raise ValueError(f"sex: got {self.sex!r}, allowed values are ('male', 'female')")
+        _check("age_years", self.age_years, 0.0, 120.0)
+        _check("height_m", self.height_m, 1.2, 2.2)
+        _check("mass_kg", self.mass_kg, 30.0, 200.0)
+        _check("shoe_mass_kg", self.shoe_mass_kg, 0.0, 2.0)
+        if bool(self.shoe_mesh) != bool(self.shoe_markers):
+            raise ValueError(
+                f"shoe_mesh/shoe_markers: got {self.shoe_mesh!r}/{self.shoe_markers!r}, give both "
+                "or neither"
+            )
+        for channel in CHANNELS:
+            self.muscle(channel).validate(prefix=f"{channel}.")
+        self.ankle.validate(prefix="ankle.")
+        self.variability.validate(prefix="variability.")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed: got {self.seed!r}, must be in [0, 2**63)")
+
+    def validated(self) -> Participant:
+        """``self`` after :meth:`validate` (convenient in expressions)."""
+        self.validate()
+        return self
+
+    def replace(self, **changes: object) -> Participant:
+        """A validated copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes).validated()
+
+
+def participant_path(name_or_file: str | Path) -> Path:
+    """Resolve ``"P01"`` to ``scenarios/participants/P01.yaml``; a path is returned as is."""
+    path = Path(name_or_file)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path
+    return PARTICIPANTS_DIR / f"{name_or_file}.yaml"
+
+
+def load_participant(name_or_file: str | Path) -> Participant:
+    """Load and validate a participant file (``yaml_load_typed(schema=Participant, ...)``).
+
+    Raises ``FileNotFoundError`` naming the path when it does not exist and ``ValueError`` for an
+    out-of-range value.
+    """
+    from pydrake.common.yaml import yaml_load_typed
+
+    path = participant_path(name_or_file)
+    if not path.is_file():
+        available = sorted(p.stem for p in PARTICIPANTS_DIR.glob("*.yaml"))
+        raise FileNotFoundError(f"participant file {str(path)!r} not found; defaults: {available}")
+    participant = yaml_load_typed(schema=Participant, filename=str(path))
+    return participant.validated()
+
+
+def default_participant_names() -> list[str]:
+    """Names of the participant files in ``scenarios/participants/``."""
+    return sorted(p.stem for p in PARTICIPANTS_DIR.glob("*.yaml"))

@@ -1,0 +1,303 @@
+"""The last block before the stimulator: hard limits, marker watchdog, device-fault stop.
+
+Every command to the stimulator passes through here, in simulation, replay and on hardware.
+Per channel it enforces a maximum pulse width, current, charge per pulse and total charge per
+run; per leg it zeroes the TA and GS when that leg's data are stale or invalid for longer than
+``stale_time_s``; it zeroes everything on a stimulator fault. Each intervention sets a
+:class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as ``supervisor/fault``).
+Latching faults (all kinds by default except a brief clearance dropout) hold every channel at
+zero until the operator's ``reset`` has a rising edge; nothing is clipped: an over-limit command
+is refused (zeroed), never shortened, because a command over a hard limit means something upstream
+is wrong.
+
+Both outputs are direct feedthrough (computed from this step's inputs and the latched state), so
+a new fault zeroes stimulation in the step it appears. The periodic update latches faults and
+integrates the charge it let through.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from systems.channels import (
+    CHANNELS,
+    CONTROL_PERIOD_S,
+    DEFAULT_FREQUENCY_HZ,
+    NUM_CHANNELS,
+    STIMULATION_PORT_SIZE,
+    channel_index,
+    leg_channels,
+)
+from systems.gait_codes import Fault
+
+# Device ceilings (RehaMove3, ScienceMode: 0-130 mA; point duration up to 4095 us), used as the
+# allowed range of the limits themselves.
+_DEVICE_MAX_CURRENT_MA = 130.0
+_DEVICE_MAX_PULSE_WIDTH_US = 4095.0
+
+# Plain ints on the hot path (IntFlag arithmetic is ~10x slower).
+_PW = int(Fault.PULSE_WIDTH_LIMIT)
+_MA = int(Fault.CURRENT_LIMIT)
+_Q = int(Fault.CHARGE_PER_PULSE_LIMIT)
+_TOTAL = int(Fault.TOTAL_CHARGE_LIMIT)
+_STIMULATOR = int(Fault.STIMULATOR)
+_LIMIT_FAULTS = _PW | _MA | _Q | _TOTAL
+
+# Discrete state layout (one group).
+_LATCHED = 0  # latched Fault flags
+_PREV_RESET = 1  # reset input at the previous update (for the rising edge)
+_INVALID_STEPS = 2  # 2, 3: consecutive steps with clearance_valid == 0, left and right
+_CHARGE = 4  # 4..7: charge let through so far per channel [mC]
+_STATE_SIZE = _CHARGE + NUM_CHANNELS
+
+
+def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
+    if isinstance(value, int | float):
+        return (float(value),) * NUM_CHANNELS
+    values = tuple(float(v) for v in value)
+    if len(values) != NUM_CHANNELS:
+        raise ValueError(
+            f"{name}: got {len(values)} values, must be one per channel {CHANNELS} or one number"
+        )
+    return values
+
+
+@dataclass(frozen=True)
+class SafetySupervisorParams:
+    """Hard limits and watchdog settings (per-channel values in :data:`CHANNELS` order; a single
+    number applies to all four channels).
+
+    max_pulse_width_us: default 500 us: the RehaMove3's channel-list-mode maximum and above any
+        u_max the paper's calibration (50 us steps until discomfort) is likely to reach.
+    max_current_ma: default 40 mA: the paper stimulates at 25 mA; 40 mA leaves room for an
+        operator who raises the current for a participant with high thresholds, while stopping a
+        unit error (A for mA, a scaled value) long before the device's 130 mA.
+    max_charge_per_pulse_uc: default 25 uC (pulse width x current, one phase). At the defaults
+        above the product is at most 20 uC, so this binds only if a current or pulse-width limit
+        is raised (e.g. 60 mA x 500 us = 30 uC).
+    max_total_charge_mc: default 30 mC per channel per run: the paper's protocol (25 mA, ~300 us,
+        25 Hz, swing only, 1 cycle in 4, 3 min) uses about 3-4 mC; 30 mC also allows a
+        3 min run stimulated every cycle. The check uses the supervisor's own integral of what it
+        let through, which never decreases (a reset does not give charge back).
+    frequency_hz: pulse frequency used to integrate charge [Hz] (the paper: 25 Hz).
+    stale_time_s: data older or invalid for longer than this stops stimulation (default 0.05 s,
+        5 capture frames at 100 Hz).
+    period_s: control period [s].
+    latch_limits: a limit violation latches (default True; False zeroes the offending channel for
+        that step only).
+    latch_stale_markers: ``marker_age > stale_time_s`` (the capture stream stopped or lags)
+        latches both legs (default True: the controllers would act on old data).
+    latch_invalid_clearance: a leg's ``clearance_valid == 0`` for longer than ``stale_time_s``
+        latches (default False: brief occlusions are normal in motion capture, e.g. a foot hidden
+        by the other leg in stance when its TA is not stimulated anyway; the leg's channels are
+        held at 0 while it lasts and the MARKERS_STALE bit is set, then stimulation resumes).
+    latch_stimulator: a non-OK ``device_fault`` latches (default True).
+    """
+
+    max_pulse_width_us: tuple[float, ...] | float = 500.0
+    max_current_ma: tuple[float, ...] | float = 40.0
+    max_charge_per_pulse_uc: tuple[float, ...] | float = 25.0
+    max_total_charge_mc: tuple[float, ...] | float = 30.0
+    frequency_hz: float = DEFAULT_FREQUENCY_HZ
+    stale_time_s: float = 0.05
+    period_s: float = CONTROL_PERIOD_S
+    latch_limits: bool = True
+    latch_stale_markers: bool = True
+    latch_invalid_clearance: bool = False
+    latch_stimulator: bool = True
+
+    def __post_init__(self) -> None:
+        ranges = {
+            "max_pulse_width_us": (_DEVICE_MAX_PULSE_WIDTH_US, "us"),
+            "max_current_ma": (_DEVICE_MAX_CURRENT_MA, "mA"),
+            "max_charge_per_pulse_uc": (
+                _DEVICE_MAX_PULSE_WIDTH_US * _DEVICE_MAX_CURRENT_MA / 1000.0,
+                "uC",
+            ),
+            "max_total_charge_mc": (1000.0, "mC"),
+        }
+        for name, (upper, unit) in ranges.items():
+            values = _per_channel(name, getattr(self, name))
+            for channel, v in zip(CHANNELS, values, strict=True):
+                if not (math.isfinite(v) and 0.0 < v <= upper):
+                    raise ValueError(
+                        f"{name}: got {v} for {channel}, must be in (0, {upper:g}] {unit}"
+                    )
+            object.__setattr__(self, name, values)
+        if not (math.isfinite(self.frequency_hz) and 0.0 < self.frequency_hz <= 100.0):
+            raise ValueError(f"frequency_hz: got {self.frequency_hz}, must be in (0, 100] Hz")
+        if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
+            raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
+        if not (math.isfinite(self.stale_time_s) and 0.0 <= self.stale_time_s <= 0.5):
+            raise ValueError(f"stale_time_s: got {self.stale_time_s}, must be in [0, 0.5] s")
+
+    def stale_steps(self) -> int:
+        """Invalid for n consecutive steps lasts n periods: "longer than stale_time_s" is
+        n > stale_steps() (5 at the defaults, so the 6th invalid step is zeroed)."""
+        return int(math.floor(self.stale_time_s / self.period_s + 1e-9))
+
+    def latch_mask(self) -> int:
+        """Fault bits that latch whatever their cause (stale-marker bits are decided per cause)."""
+        mask = 0
+        if self.latch_limits:
+            mask |= _LIMIT_FAULTS
+        if self.latch_stimulator:
+            mask |= _STIMULATOR
+        return mask
+
+
+class SafetySupervisor(LeafSystem):
+    """Limits, watchdog and fault latch on the 8-vector ``stimulation``.
+
+    Inputs: ``stimulation`` (8: pulse width us, then current mA, in :data:`CHANNELS` order),
+    ``marker_age`` (1, s), ``clearance_valid_left`` (1, 0/1), ``clearance_valid_right`` (1, 0/1),
+    ``device_fault`` (1, DeviceStatus, 0 = OK), ``reset`` (1; a rising edge through 0.5 clears the
+    latch; connect a ConstantVectorSource(0) when there is no operator).
+    Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, limited or
+    zeroed) and ``fault`` (1, Fault flags: latched ones plus those acting this step).
+    """
+
+    def __init__(
+        self, params: SafetySupervisorParams = SafetySupervisorParams(), *, name: str = "supervisor"
+    ) -> None:
+        super().__init__()
+        self.params = params
+        self.set_name(name)
+        p = params
+        self._max_pw = p.max_pulse_width_us
+        self._max_ma = p.max_current_ma
+        self._max_q_uc = p.max_charge_per_pulse_uc
+        self._max_total_mc = p.max_total_charge_mc
+        # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
+        self._mc_per_us_ma = 1e-6 * p.frequency_hz * p.period_s
+        self._latch_mask = p.latch_mask()
+        self._stale_steps = p.stale_steps()
+        self._legs = (
+            (
+                0,
+                tuple(channel_index(c) for c in leg_channels("left")),
+                int(Fault.MARKERS_STALE_LEFT),
+            ),
+            (
+                1,
+                tuple(channel_index(c) for c in leg_channels("right")),
+                int(Fault.MARKERS_STALE_RIGHT),
+            ),
+        )
+        self._stale_both = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+
+        self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
+        self._age = self.DeclareVectorInputPort("marker_age", 1)
+        self._valid_left = self.DeclareVectorInputPort("clearance_valid_left", 1)
+        self._valid_right = self.DeclareVectorInputPort("clearance_valid_right", 1)
+        self._device = self.DeclareVectorInputPort("device_fault", 1)
+        self._reset = self.DeclareVectorInputPort("reset", 1)
+        self._xd = self.DeclareDiscreteState(np.zeros(_STATE_SIZE))
+        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
+        prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
+        self.DeclareVectorOutputPort(
+            "stimulation",
+            STIMULATION_PORT_SIZE,
+            self._calc_stimulation,
+            prerequisites_of_calc=prereqs,
+        )
+        self.DeclareVectorOutputPort("fault", 1, self._calc_fault, prerequisites_of_calc=prereqs)
+
+    # -- the one place the rules live ---------------------------------------------------------
+
+    def _evaluate(self, context: Context) -> tuple[list[float], int, int, list[float], float]:
+        """Apply the rules to this step's inputs.
+
+        Returns (stimulation to send, fault flags acting now, latched flags after this step,
+        state after this step, reset input). Shared by both outputs and the update so that what
+        is sent, what is flagged and what is integrated can never disagree.
+        """
+        x = context.get_discrete_state(self._xd).value().tolist()
+        stim = self._stim.Eval(context).tolist()
+        age = self._age.Eval(context)[0]
+        valid = (self._valid_left.Eval(context)[0], self._valid_right.Eval(context)[0])
+        device = self._device.Eval(context)[0]
+        reset = self._reset.Eval(context)[0]
+
+        latched = 0 if (reset > 0.5 and not x[_PREV_RESET] > 0.5) else int(x[_LATCHED])
+        faults = 0
+        latching = 0
+        n = NUM_CHANNELS
+        out = stim
+        # per-channel hard limits (NaN and negative values fail the range tests)
+        for c in range(n):
+            pw, ma = out[c], out[n + c]
+            if not (0.0 <= pw <= self._max_pw[c]):
+                faults |= _PW
+            elif not (0.0 <= ma <= self._max_ma[c]):
+                faults |= _MA
+            elif pw * ma * 1e-3 > self._max_q_uc[c]:
+                faults |= _Q
+            elif x[_CHARGE + c] + pw * ma * self._mc_per_us_ma > self._max_total_mc[c]:
+                faults |= _TOTAL
+            else:
+                continue
+            out[c] = out[n + c] = 0.0
+        latching |= faults & self._latch_mask
+        # stimulator health (NaN counts as a fault)
+        if not device == 0.0:
+            faults |= _STIMULATOR
+            latching |= self._latch_mask & _STIMULATOR
+        # marker watchdog: stream age (both legs) and per-leg clearance validity duration
+        if not age <= self.params.stale_time_s:
+            faults |= self._stale_both
+            if self.params.latch_stale_markers:
+                latching |= self._stale_both
+        for leg, channels, bit in self._legs:
+            steps = 0.0 if valid[leg] > 0.5 else x[_INVALID_STEPS + leg] + 1.0
+            x[_INVALID_STEPS + leg] = steps
+            if steps > self._stale_steps:
+                faults |= bit
+                if self.params.latch_invalid_clearance:
+                    latching |= bit
+            if faults & bit:
+                for c in channels:
+                    out[c] = out[n + c] = 0.0
+        latched |= latching
+        if latched:
+            out = [0.0] * (2 * n)  # nothing is sent while a fault is latched
+        for c in range(n):
+            x[_CHARGE + c] += out[c] * out[n + c] * self._mc_per_us_ma
+        x[_LATCHED] = float(latched)
+        x[_PREV_RESET] = reset
+        return out, int(faults | latched), latched, x, reset
+
+    # -- ports and events ----------------------------------------------------------------------
+
+    def _calc_stimulation(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self._evaluate(context)[0])
+
+    def _calc_fault(self, context: Context, output: BasicVector) -> None:
+        output.SetAtIndex(0, float(self._evaluate(context)[1]))
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(self._evaluate(context)[3])
+
+    # -- queries for the runner ----------------------------------------------------------------
+
+    def latched_faults(self, context: Context) -> Fault:
+        """Fault flags latched in ``context`` (the supervisor's own context), Fault.NONE if none.
+
+        Reflects the state after the last update; a fault that appears at a step shows in the
+        ``fault`` output at once and here after that step's update.
+        """
+        return Fault(int(context.get_discrete_state(self._xd).GetAtIndex(_LATCHED)))
+
+    def is_latched(self, context: Context) -> bool:
+        """True while any fault is latched (stimulation is held at zero until reset)."""
+        return self.latched_faults(context) != Fault.NONE
+
+    def delivered_charge_mc(self, context: Context) -> np.ndarray:
+        """Charge let through so far per channel [mC], :data:`CHANNELS` order."""
+        value = context.get_discrete_state(self._xd).value()
+        return np.array(value[_CHARGE : _CHARGE + NUM_CHANNELS])

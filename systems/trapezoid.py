@@ -1,0 +1,209 @@
+"""Open-loop trapezoid stimulation profile over a gait-phase window, as a Drake LeafSystem.
+
+Used twice in the paper's protocol (``paper-method.md``, "Controllers"): foot-drop induction on
+GS (window mid-stance onset -> heel strike, peak just above GS u_thr) and open-loop correction
+on the left TA (window toe-off -> heel strike, peak ``u_thr + (u_max - u_thr)/2``). User
+documentation: ``docs/blocks/trapezoid.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+
+from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
+from systems.gait_codes import Phase
+from systems.slew import check_slew_step, slew_limit
+
+WINDOWS: tuple[str, ...] = ("swing", "late_stance_and_swing")
+
+DEFAULT_WINDOW_S: dict[str, float] = {"swing": 0.40, "late_stance_and_swing": 0.80}
+"""Window duration assumed before the first complete window has been seen [s]: swing lasts
+about 0.37-0.45 s at 0.7-1.2 m/s; mid-stance onset -> heel strike about 0.8 s (about 70 % of a
+1.1-1.2 s cycle)."""
+
+_LATE_STANCE = float(Phase.LATE_STANCE)
+_SWING = float(Phase.SWING)
+
+MEMORY_FIELDS: tuple[str, ...] = ("output_us", "ticks_in_window", "predicted_window_s", "in_window")
+"""Layout of the generator's memory (discrete state group 1), in order."""
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name}: got {value!r}, must be a finite number > 0")
+
+
+def paper_peak_us(u_thr_us: float, u_max_us: float) -> float:
+    """The paper's open-loop TA peak ``u_thr + (u_max - u_thr)/2`` [us]."""
+    return u_thr_us + 0.5 * (u_max_us - u_thr_us)
+
+
+@dataclass(frozen=True)
+class TrapezoidParams:
+    """Parameters of :class:`TrapezoidGenerator`.
+
+    u_thr_us, u_max_us: the muscle's motor threshold and maximum pulse width [us]; required,
+        ``0 <= u_thr_us < u_max_us``.
+    window: ``"swing"`` (TA: toe-off -> heel strike) or ``"late_stance_and_swing"`` (GS:
+        mid-stance onset -> heel strike).
+    peak_us: plateau pulse width [us], in [u_thr_us, u_max_us]; None (default) = the paper's
+        rule ``u_thr + (u_max - u_thr)/2``. For GS induction the paper uses "just above u_thr".
+    ramp_up_s, ramp_down_s: linear ramp durations [s] (default 0.1 s each). Commercial
+        drop-foot stimulators ramp rise and fall, adjustable, "to prevent a sudden contraction
+        that might induce a stretch reflex of the calf" (ODFS); 0.1 s is 10 control steps, short
+        against a 0.4 s swing and, for typical plateaus (< 500 us), gentler than the slew limit.
+    slew_us_per_step: largest change per control step [us] (paper: 50 per 10 ms).
+    period_s: control period [s].
+    initial_window_s: predicted window duration before any window was observed [s]; None =
+        :data:`DEFAULT_WINDOW_S` for the window.
+    min_window_s, max_window_s: an observed window outside this range (a missed or spurious
+        event) does not update the prediction [s].
+    """
+
+    u_thr_us: float
+    u_max_us: float
+    window: str = "swing"
+    peak_us: float | None = None
+    ramp_up_s: float = 0.1
+    ramp_down_s: float = 0.1
+    slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
+    period_s: float = CONTROL_PERIOD_S
+    initial_window_s: float | None = None
+    min_window_s: float = 0.15
+    max_window_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.u_thr_us) and self.u_thr_us >= 0.0):
+            raise ValueError(f"u_thr_us: got {self.u_thr_us!r}, must be a finite number >= 0")
+        if not (math.isfinite(self.u_max_us) and self.u_max_us > self.u_thr_us):
+            raise ValueError(
+                f"u_max_us: got {self.u_max_us!r}, must be > u_thr_us ({self.u_thr_us!r})"
+            )
+        if self.window not in WINDOWS:
+            raise ValueError(f"window: got {self.window!r}, allowed values are {WINDOWS}")
+        if self.peak_us is not None and not (
+            math.isfinite(self.peak_us) and self.u_thr_us <= self.peak_us <= self.u_max_us
+        ):
+            raise ValueError(
+                f"peak_us: got {self.peak_us!r}, must be in [u_thr_us, u_max_us] = "
+                f"[{self.u_thr_us!r}, {self.u_max_us!r}] (or None for the paper's rule)"
+            )
+        _check_positive("ramp_up_s", self.ramp_up_s)
+        _check_positive("ramp_down_s", self.ramp_down_s)
+        check_slew_step("slew_us_per_step", self.slew_us_per_step)
+        _check_positive("period_s", self.period_s)
+        _check_positive("min_window_s", self.min_window_s)
+        if not (math.isfinite(self.max_window_s) and self.max_window_s > self.min_window_s):
+            raise ValueError(
+                f"max_window_s: got {self.max_window_s!r}, must be > min_window_s "
+                f"({self.min_window_s!r})"
+            )
+        if self.initial_window_s is not None and not (
+            math.isfinite(self.initial_window_s)
+            and self.min_window_s <= self.initial_window_s <= self.max_window_s
+        ):
+            raise ValueError(
+                f"initial_window_s: got {self.initial_window_s!r}, must be in "
+                f"[min_window_s, max_window_s] = [{self.min_window_s!r}, {self.max_window_s!r}]"
+            )
+
+    @property
+    def effective_peak_us(self) -> float:
+        """The plateau [us]: ``peak_us``, or the paper's rule when it is None."""
+        return paper_peak_us(self.u_thr_us, self.u_max_us) if self.peak_us is None else (
+            self.peak_us
+        )
+
+    @property
+    def effective_initial_window_s(self) -> float:
+        """The window duration predicted before the first window is complete [s]."""
+        if self.initial_window_s is not None:
+            return self.initial_window_s
+        return DEFAULT_WINDOW_S[self.window]
+
+
+class TrapezoidGenerator(LeafSystem):
+    """Ramp up, plateau, ramp down over a gait-phase window, then the slew limit.
+
+    With ``tau = k*period`` the time since the window opened (k = 1 on the first control step
+    inside the window), ``D`` the predicted window duration and ``P`` the peak [us], the target
+    is::
+
+        target = P * clip(min(tau/ramp_up, (D - tau)/ramp_down), 0, 1)   inside the window
+        target = 0                                                        outside it
+
+    so the ramp down ends at the predicted heel strike (a triangle when ramps are longer than
+    the window). The heel strike that closes the window is not known in advance, so ``D`` is
+    the duration of the previous complete window (within [min_window_s, max_window_s]; before
+    the first one, ``initial_window_s``). If the window ends early, the output goes to 0
+    through the slew limit; if it outlasts the prediction, the output stays 0 until it ends (no
+    stimulation past the predicted heel strike). The output is always in [0, P] (P <= u_max)
+    and changes by at most ``slew_us_per_step`` per step.
+
+    Window (from the ``phase`` input, :class:`systems.gait_codes.Phase`): ``"swing"`` = phase
+    SWING; ``"late_stance_and_swing"`` = LATE_STANCE or SWING. A NaN phase is outside.
+
+    Ports: in ``phase`` (1); out ``pulse_width_us`` (1, us) read from state only. One periodic
+    discrete update at ``period_s``. State: group 0 the output [us] (for the port); group 1
+    ``[output_us, ticks_in_window, predicted_window_s, in_window]``.
+    """
+
+    def __init__(self, params: TrapezoidParams, *, name: str = "trapezoid") -> None:
+        super().__init__()
+        self.set_name(name)
+        self._params = params
+        self._peak = params.effective_peak_us
+        self._dt = params.period_s
+        self._ramp_up = params.ramp_up_s
+        self._ramp_down = params.ramp_down_s
+        self._slew = params.slew_us_per_step
+        self._min_window = params.min_window_s
+        self._max_window = params.max_window_s
+        self._from_late_stance = params.window == "late_stance_and_swing"
+
+        self._phase = self.DeclareVectorInputPort("phase", 1)
+        self._out_group = self.DeclareDiscreteState(1)
+        self._mem_group = self.DeclareDiscreteState(
+            [0.0, 0.0, params.effective_initial_window_s, 0.0]
+        )
+        self.DeclareStateOutputPort("pulse_width_us", self._out_group)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+
+    @property
+    def params(self) -> TrapezoidParams:
+        """The parameters this generator was built with."""
+        return self._params
+
+    def _profile(self, tau: float, duration: float) -> float:
+        """The trapezoid's target [us] at ``tau`` s into a window predicted to last ``duration``."""
+        fraction = min(tau / self._ramp_up, (duration - tau) / self._ramp_down, 1.0)
+        return self._peak * fraction if fraction > 0.0 else 0.0
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        phase = self._phase.Eval(context)[0]
+        previous, ticks, predicted, was_in = (
+            context.get_discrete_state(self._mem_group).value().tolist()
+        )
+
+        inside = phase == _SWING or (self._from_late_stance and phase == _LATE_STANCE)
+        if inside:
+            if was_in < 0.5:
+                ticks = 0.0
+            ticks += 1.0
+            target = self._profile(ticks * self._dt, predicted)
+        else:
+            if was_in > 0.5:
+                observed = ticks * self._dt
+                if self._min_window <= observed <= self._max_window:
+                    predicted = observed
+            ticks = 0.0
+            target = 0.0
+
+        output = slew_limit(previous, target, self._slew)
+        discrete_state.get_mutable_value(self._out_group)[0] = output
+        discrete_state.get_mutable_value(self._mem_group)[:] = (
+            output, ticks, predicted, 1.0 if inside else 0.0
+        )

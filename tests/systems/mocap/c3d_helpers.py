@@ -1,0 +1,39 @@
+"""Helpers for the mocap tests: write small C3D files derived from the shared recordings."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import ezc3d
+import numpy as np
+
+
+def raw_points(path: Path) -> tuple[list[str], np.ndarray, float]:
+    """(labels, points (3, P, N) as stored, rate) of a C3D file, read with ezc3d directly."""
+    c = ezc3d.c3d(str(path))
+    labels = [s.strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    return labels, np.asarray(c["data"]["points"][:3], dtype=float), float(
+        c["parameters"]["POINT"]["RATE"]["value"][0]
+    )
+
+
+def write_c3d(
+    path: Path,
+    labels: list[str],
+    points: np.ndarray,
+    rate: float,
+    units: str = "mm",
+    events: list[tuple[float, str, str]] = (),
+) -> Path:
+    """Write ``points`` (3, P, N) with ``labels`` at ``rate``; events ``(time s, context, label)``."""
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [rate]
+    c["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
+    data = np.ones((4,) + points.shape[1:])
+    data[:3] = points
+    c["data"]["points"] = data
+    c.add_parameter("POINT", "UNITS", [units])
+    for time, context, label in events:
+        c.add_event(time=[0, time], context=context, label=label)
+    c.write(str(path))
+    return path

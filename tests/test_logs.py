@@ -1,0 +1,309 @@
+"""Tests of fesdiagram.logs: atomic save, chunked writer, recovery, completeness, typed load."""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fesdiagram
+from fesdiagram import logs
+from fesdiagram.errors import UserInputError
+
+SCENARIO = "condition: ol_cl\nspeed_m_s: 1.2\nslope_deg: 0.0\nparticipant: p01\n"
+PARTICIPANT = "name: p01\nseed: 3\n"
+
+
+def full_arrays(n: int = 50, seed: int = 0) -> dict[str, np.ndarray]:
+    """Every documented key of docs/logs.md with n samples of recognisable values."""
+    rng = np.random.default_rng(seed)
+    a: dict[str, np.ndarray] = {
+        "t": np.arange(n) * 0.01,
+        "marker_labels": np.array(["LMTP1", "LMTP5", "LPP2", "LHEEL", "RMTP1"]),
+        "markers": rng.normal(size=(n, 15)),
+        "marker_age_s": np.zeros(n),
+        "supervisor/fault": np.zeros(n, dtype=np.int32),
+    }
+    for k, leg in enumerate(logs.LEGS):
+        a[f"{leg}/clearance_m"] = rng.normal(0.02, 0.01, n)
+        a[f"{leg}/clearance_true_m"] = a[f"{leg}/clearance_m"] + 0.001
+        a[f"{leg}/clearance_valid"] = np.ones(n, dtype=np.int8)
+        a[f"{leg}/phase"] = (np.arange(n) // 10 % 3).astype(np.int8)
+        a[f"{leg}/cycle_index"] = (np.arange(n) // 30 + k).astype(np.int32)
+        for ev in ("toe_off", "heel_strike", "mid_stance", "stimulated_cycle"):
+            a[f"{leg}/{ev}"] = np.zeros(n, dtype=np.int8)
+        for j in ("hip_deg", "knee_deg", "ankle_deg"):
+            a[f"{leg}/{j}"] = rng.normal(size=n)
+    for c in logs.CHANNELS:
+        a[f"{c}/pulse_width_us"] = np.full(n, 200.0)
+        a[f"{c}/current_ma"] = np.full(n, 25.0)
+        a[f"{c}/charge_mc"] = np.cumsum(np.full(n, 0.0005))
+    return a
+
+
+def test_save_round_trip_with_numpy_alone(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    path = logs.save(
+        tmp_path / "run", arrays, scenario_yaml=SCENARIO, participant_yaml=PARTICIPANT
+    )
+    # ".npz" is appended to a bare name, and no temporary file is left behind.
+    assert path == tmp_path / "run.npz"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.npz"]
+    with np.load(path, allow_pickle=False) as f:  # numpy alone, no pickle
+        # Every array comes back bit for bit.
+        for key, value in arrays.items():
+            np.testing.assert_array_equal(f[key], value)
+        # save adds the documented scalar metadata.
+        assert str(f["scenario_yaml"]) == SCENARIO
+        assert str(f["participant_yaml"]) == PARTICIPANT
+        assert str(f["fesdiagram_version"]) == fesdiagram.__version__
+        assert bool(f["complete"]) is True
+
+
+def test_save_rejects_values_that_need_pickle(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    arrays["left/notes"] = np.array([{"a": 1}] * 50, dtype=object)
+    # An object array could only be stored with pickle; the message names the key.
+    with pytest.raises(ValueError, match="left/notes"):
+        logs.save(tmp_path / "x.npz", arrays, scenario_yaml="", participant_yaml="")
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_save_rejects_a_time_series_of_the_wrong_length(tmp_path: Path) -> None:
+    arrays = full_arrays(n=50)
+    arrays["right/clearance_m"] = np.zeros(49)
+    # All series share the time axis (docs/logs.md); 49 != 50 names the key and both lengths.
+    with pytest.raises(ValueError, match=r"right/clearance_m.*49.*50"):
+        logs.save(tmp_path / "x.npz", arrays, scenario_yaml="", participant_yaml="")
+
+
+def test_save_rejects_reserved_keys(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    arrays["complete"] = np.asarray(True)
+    # `complete` is written by save itself, so a caller cannot fake a finished run.
+    with pytest.raises(ValueError, match="complete"):
+        logs.save(tmp_path / "x.npz", arrays, scenario_yaml="", participant_yaml="")
+
+
+def test_a_crash_during_save_leaves_no_file_and_keeps_the_old_one(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = logs.save(tmp_path / "run.npz", full_arrays(seed=1), scenario_yaml="old",
+                     participant_yaml="")
+    before = path.read_bytes()
+
+    def dying_savez(fh, **arrays):  # writes half a file, then the process "dies"
+        fh.write(b"PK\x03\x04 half a zip")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez", dying_savez)
+    with pytest.raises(KeyboardInterrupt):
+        logs.save(path, full_arrays(seed=2), scenario_yaml="new", participant_yaml="")
+    # The earlier complete log is untouched and the temporary file was removed.
+    assert path.read_bytes() == before
+    assert not path.with_name("run.npz.tmp").exists()
+    assert logs.is_complete(path)
+
+
+def test_extra_keys_are_stored(tmp_path: Path) -> None:
+    path = logs.save(
+        tmp_path / "r.npz",
+        full_arrays(),
+        scenario_yaml="",
+        participant_yaml="",
+        extra={"recording/label_map": "LTOE: LPP2\n"},
+    )
+    # extra is merged in as-is (a 0-d string here).
+    assert str(logs.load(path)["recording/label_map"]) == "LTOE: LPP2\n"
+
+
+def _stream(writer: logs.LogWriter, arrays: dict[str, np.ndarray], start: int, stop: int) -> None:
+    """Feed samples start..stop-1 one at a time, as a 100 Hz control loop does."""
+    for i in range(start, stop):
+        writer.append(arrays["t"][i], {k: v[i] for k, v in arrays.items() if k in SERIES})
+
+
+SERIES = ("left/clearance_m", "markers", "ta_right/pulse_width_us", "supervisor/fault")
+
+
+def test_log_writer_writes_a_chunk_every_second_and_merges_on_close(tmp_path: Path) -> None:
+    arrays = full_arrays(n=350)
+    path = tmp_path / "hw.npz"
+    writer = logs.LogWriter(
+        path,
+        scenario_yaml=SCENARIO,
+        participant_yaml=PARTICIPANT,
+        chunk_s=1.0,
+        static={"marker_labels": arrays["marker_labels"]},
+    )
+    _stream(writer, arrays, 0, 350)
+    # 3.5 s at 10 ms: a chunk as soon as the buffer spans 1 s (101 samples), so 3 chunks so far.
+    assert writer.num_chunks == 3
+    assert len(list(logs.partial_dir_for(path).glob("chunk_*.npz"))) == 3
+    assert not path.exists()  # nothing that looks like a finished log yet
+    out = writer.close(complete=True)
+    assert out == path
+    # The chunk folder is gone and the merged log holds every sample in order.
+    assert not logs.partial_dir_for(path).exists()
+    log = logs.load(path)
+    np.testing.assert_array_equal(log.t, arrays["t"])
+    for key in SERIES:
+        np.testing.assert_array_equal(log[key], arrays[key])
+    assert log.marker_labels == tuple(arrays["marker_labels"])
+    assert log.complete and logs.is_complete(path)
+    assert log.scenario_yaml == SCENARIO
+
+
+def test_log_writer_flushes_on_wall_clock_time(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clock = [100.0]
+    monkeypatch.setattr(logs.time, "monotonic", lambda: clock[0])
+    writer = logs.LogWriter(tmp_path / "w.npz", scenario_yaml="", participant_yaml="")
+    writer.append(0.0, {"x": 1.0})
+    assert writer.num_chunks == 0  # 0 s of run time and 0 s of wall time
+    clock[0] += 1.2
+    writer.append(0.01, {"x": 2.0})
+    # Only 10 ms of run time but 1.2 s of wall time (a paced run that stalls): chunk written.
+    assert writer.num_chunks == 1
+    writer.close()
+
+
+def test_crash_loses_at_most_the_last_second_and_recover_marks_it_incomplete(
+    tmp_path: Path,
+) -> None:
+    arrays = full_arrays(n=350)
+    path = tmp_path / "hw.npz"
+    writer = logs.LogWriter(path, scenario_yaml=SCENARIO, participant_yaml=PARTICIPANT)
+    _stream(writer, arrays, 0, 350)
+    del writer  # the process dies: no close()
+    assert not logs.is_complete(path)
+    out = logs.recover(logs.partial_dir_for(path))
+    assert out == path
+    log = logs.load(out)
+    # Recovered, but flagged as an unfinished run.
+    assert log.complete is False and not logs.is_complete(out)
+    # At most the last second (100 samples) is lost, and what is kept is a prefix of the run.
+    assert 350 - log.num_samples <= 100
+    np.testing.assert_array_equal(log.t, arrays["t"][: log.num_samples])
+    np.testing.assert_array_equal(log["markers"], arrays["markers"][: log.num_samples])
+    assert log.scenario_yaml == SCENARIO
+
+
+def test_recover_skips_a_corrupt_chunk(tmp_path: Path) -> None:
+    arrays = full_arrays(n=250)
+    path = tmp_path / "hw.npz"
+    writer = logs.LogWriter(path, scenario_yaml="", participant_yaml="")
+    _stream(writer, arrays, 0, 250)
+    folder = logs.partial_dir_for(path)
+    (folder / logs.CHUNK_PATTERN.format(99)).write_bytes(b"PK\x03\x04 truncated")
+    with pytest.warns(UserWarning, match="unreadable chunk"):
+        log = logs.load(logs.recover(folder))
+    # The two good chunks (2 x 101 samples) survive; the corrupt one is dropped.
+    assert log.num_samples == 202
+
+
+def test_writer_context_manager_marks_an_exception_incomplete(tmp_path: Path) -> None:
+    path = tmp_path / "cm.npz"
+    with pytest.raises(RuntimeError):
+        with logs.LogWriter(path, scenario_yaml="", participant_yaml="") as writer:
+            writer.append(np.arange(3) * 0.01, {"x": np.arange(3.0)})
+            raise RuntimeError("stimulator disconnected")
+    # The data are merged, but the run is not complete.
+    log = logs.load(path)
+    np.testing.assert_array_equal(log["x"], [0.0, 1.0, 2.0])
+    assert log.complete is False
+
+
+def test_writer_refuses_changing_keys_and_leftover_chunks(tmp_path: Path) -> None:
+    path = tmp_path / "k.npz"
+    writer = logs.LogWriter(path, scenario_yaml="", participant_yaml="")
+    writer.append(0.0, {"x": 1.0})
+    with pytest.raises(ValueError, match=r"missing \['x'\]"):
+        writer.append(0.01, {"y": 1.0})
+    # A second writer on the same name must not mix its chunks with the first run's.
+    with pytest.raises(UserInputError, match="recover"):
+        logs.LogWriter(path, scenario_yaml="", participant_yaml="")
+
+
+def test_is_complete_false_for_missing_tmp_truncated_and_incomplete(tmp_path: Path) -> None:
+    good = logs.save(tmp_path / "good.npz", full_arrays(), scenario_yaml="", participant_yaml="")
+    assert logs.is_complete(good)
+    assert not logs.is_complete(tmp_path / "missing.npz")
+    tmp = tmp_path / "good.npz.tmp"
+    tmp.write_bytes(good.read_bytes())
+    assert not logs.is_complete(tmp)  # a .tmp is never a finished log, even if readable
+    truncated = tmp_path / "trunc.npz"
+    truncated.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    assert not logs.is_complete(truncated)
+    corrupt = tmp_path / "corrupt.npz"
+    data = bytearray(good.read_bytes())
+    data[200] ^= 0xFF  # flip bits inside the first member's data: CRC mismatch
+    corrupt.write_bytes(bytes(data))
+    assert not logs.is_complete(corrupt)
+    unfinished = logs.save(
+        tmp_path / "unfinished.npz", full_arrays(), scenario_yaml="", participant_yaml="",
+        complete=False,
+    )
+    assert not logs.is_complete(unfinished)
+
+
+def test_load_typed_view(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    arrays["true/right/heel_strike"] = np.zeros(50, dtype=np.int8)
+    path = logs.save(tmp_path / "r.npz", arrays, scenario_yaml=SCENARIO,
+                     participant_yaml=PARTICIPANT)
+    log = logs.load(path)
+    right = log.leg("right")
+    np.testing.assert_array_equal(right.clearance_m, arrays["right/clearance_m"])
+    np.testing.assert_array_equal(right.clearance_true_m, arrays["right/clearance_true_m"])
+    np.testing.assert_array_equal(right.cycle_index, arrays["right/cycle_index"])
+    assert right.true_heel_strike is not None and log.leg("left").true_heel_strike is None
+    ch = log.channel("ta_right")
+    np.testing.assert_array_equal(ch.charge_mc, arrays["ta_right/charge_mc"])
+    assert ch.activation is None  # no plant/ta_right/activation in this log
+    np.testing.assert_array_equal(log.fault, arrays["supervisor/fault"])
+    assert log.version == fesdiagram.__version__ and log.complete
+    assert "left/phase" in log.keys() and log.get("nope", 7) == 7
+
+
+def test_load_fills_simulation_only_series_with_nan(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    del arrays["left/clearance_true_m"], arrays["left/hip_deg"]
+    log = logs.load(logs.save(tmp_path / "r.npz", arrays, scenario_yaml="", participant_yaml=""))
+    # A hardware log has no truth: NaN, the same as docs/logs.md says a stored NaN means.
+    assert np.isnan(log.leg("left").clearance_true_m).all()
+    assert np.isnan(log.leg("left").hip_deg).all()
+
+
+def test_load_errors_name_the_file_and_the_key(tmp_path: Path) -> None:
+    arrays = full_arrays()
+    del arrays["right/heel_strike"]
+    path = logs.save(tmp_path / "bad.npz", arrays, scenario_yaml="", participant_yaml="")
+    log = logs.load(path)
+    with pytest.raises(UserInputError, match=r"bad\.npz.*'right/heel_strike'"):
+        log.leg("right")
+    with pytest.raises(UserInputError, match=r"bad\.npz.*'gs_left/current_ma'"):
+        del_arrays = full_arrays()
+        del del_arrays["gs_left/current_ma"]
+        logs.load(
+            logs.save(tmp_path / "bad.npz", del_arrays, scenario_yaml="", participant_yaml="")
+        ).channel("gs_left")
+    # A file without the required metadata is rejected at load.
+    np.savez(tmp_path / "raw.npz", t=np.zeros(3))
+    with pytest.raises(UserInputError, match=r"raw\.npz.*'scenario_yaml'"):
+        logs.load(tmp_path / "raw.npz")
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(UserInputError, match=r"text\.npz"):
+        logs.load(tmp_path / "text.npz")
+    with pytest.raises(UserInputError, match="no such log"):
+        logs.load(tmp_path / "absent.npz")
+
+
+def test_saved_file_is_a_plain_zip_of_npy(tmp_path: Path) -> None:
+    path = logs.save(tmp_path / "z.npz", full_arrays(), scenario_yaml="", participant_yaml="")
+    with zipfile.ZipFile(path) as zf:
+        # Member names are the keys plus .npy, so any npy reader (MATLAB, Julia) finds them.
+        assert "left/clearance_m.npy" in zf.namelist()
