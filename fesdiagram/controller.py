@@ -102,7 +102,11 @@ def block_params(scenario: Scenario) -> ControllerPlan:
             kind = kinds[leg][muscle]
             params: TrapezoidParams | AssistAsNeededParams | None = None
             u_thr, u_max = _muscle(participant, ch)
-            where = f"controllers.{leg}.{muscle} ({kind}, participant {scenario.participant} {ch})"
+            section = {"trapezoid": "trapezoid", "assist_as_needed": "assist_as_needed"}.get(kind)
+            where = (
+                f"{ch} ({kind}; section '{section}' with participant {scenario.participant}'s "
+                f"u_thr_us {u_thr:g}, u_max_us {u_max:g})"
+            )
             try:
                 if kind == "trapezoid":
                     if muscle == "ta":
@@ -197,11 +201,10 @@ def _add_leg(builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str) -
     from systems.clearance_estimator import ClearanceEstimator
     from systems.gait_phase import GaitPhaseEstimator
     from systems.ground_plane import GroundPlane
-    from systems.shoe import ShoeModel
     from systems.stimulation_gate import StimulationGate
     from systems.trapezoid import TrapezoidGenerator
 
-    shoe = ShoeModel.default(leg)
+    shoe = _shoe(resolved_participant(scenario), leg)
     ground = GroundPlane.from_slope(scenario.slope_deg)
     clearance = builder.AddNamedSystem(
         f"clearance_{leg}", ClearanceEstimator(shoe, ground, leg, name=f"clearance_{leg}")
@@ -263,6 +266,17 @@ def _add_leg(builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str) -
     out["pulse_width_us"] = gate.GetOutputPort("pulse_width_us")
     out["stimulated_cycle"] = gate.GetOutputPort("stimulated_cycle")
     return out
+
+
+def _shoe(participant: Any, leg: str) -> Any:
+    """The participant's shoe scan for ``leg`` (the packaged default shoe when none is given);
+    the left shoe is the mirror image of the scanned right one, as in the simulated walker."""
+    from systems.shoe import ShoeModel
+
+    if participant.shoe_mesh:
+        right = ShoeModel.load(participant.shoe_mesh, participant.shoe_markers)
+        return right if leg == "right" else right.mirrored()
+    return ShoeModel.default(leg)
 
 
 def _order_matrix() -> np.ndarray:

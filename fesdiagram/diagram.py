@@ -172,7 +172,8 @@ def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict
             true_clearance[:, k].copy() if true_clearance is not None else nan.copy()
         )
         for j, joint in enumerate(JOINTS):
-            out[f"{leg}/{joint}"] = angles[:, 3 * k + j].copy() if angles is not None else nan.copy()
+            column = angles[:, 3 * k + j] if angles is not None else nan
+            out[f"{leg}/{joint}"] = column.copy()
     events = raw.get("true_events")
     if events is not None:
         for k, leg in enumerate(LEGS):

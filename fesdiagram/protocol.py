@@ -109,7 +109,7 @@ def run_one(spec: RunSpec) -> RunOutcome:
         spec.out_path.parent.mkdir(parents=True, exist_ok=True)
         result = run_simulation(scenario, spec.out_path, progress=False)
         return RunOutcome(spec, "done", time.perf_counter() - start, result.simulated_s)
-    except BaseException as exc:  # noqa: BLE001 (report every failure, keep the others going)
+    except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
         detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
         if not isinstance(exc, UserInputError):
             detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
@@ -155,19 +155,25 @@ def run_protocol(
                    unit="run", file=sys.stderr)
     try:
         if todo:
-            with ProcessPoolExecutor(max_workers=min(workers, len(todo)),
-                                     mp_context=_context()) as pool:
+            pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=_context())
+            try:
                 futures = {pool.submit(run_one, spec): spec for spec in todo}
                 for future in as_completed(futures):
                     spec = futures[future]
                     try:
                         outcome = future.result()
-                    except BaseException as exc:  # noqa: BLE001 (a worker died)
+                    except Exception as exc:  # noqa: BLE001 (a worker died)
                         outcome = RunOutcome(spec, "failed", error=f"worker died: {exc!r}")
                     outcomes[spec] = outcome
                     if bar is not None:
                         bar.set_postfix_str(f"{outcome.spec.label} {outcome.status}")
                         bar.update(1)
+            except BaseException:
+                # Ctrl-C: drop the queued runs; finished logs are complete, running ones never
+                # leave a file that looks complete (atomic save), so a rerun resumes.
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
     finally:
         if bar is not None:
             bar.close()

@@ -28,6 +28,8 @@ what makes a log's ``scenario_yaml`` re-runnable (issue 4, item 9).
 
 import dataclasses
 import math
+import re
+import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +39,25 @@ import yaml
 
 from fesdiagram.errors import UserInputError
 from systems.plant.participant import Participant
+
+
+def _resolve_field_types(schema: type, seen: set[type] | None = None) -> None:
+    """Replace string annotations (``from __future__ import annotations``) of a dataclass and
+    its nested dataclasses by the types they name, which is what ``yaml_load_typed`` and
+    ``yaml_dump_typed`` need. Idempotent; changes nothing for classes without string types."""
+    seen = set() if seen is None else seen
+    if schema in seen or not dataclasses.is_dataclass(schema):
+        return
+    seen.add(schema)
+    hints = typing.get_type_hints(schema)
+    for f in dataclasses.fields(schema):
+        f.type = hints[f.name]
+        for arg in (f.type, *typing.get_args(f.type)):
+            if isinstance(arg, type) and dataclasses.is_dataclass(arg):
+                _resolve_field_types(arg, seen)
+
+
+_resolve_field_types(Participant)
 
 SCENARIOS_DIR: Path = Path(__file__).resolve().parents[1] / "scenarios"
 """The packaged scenario folder (``scenarios/``: default, protocol/, participants/)."""
@@ -157,7 +178,7 @@ class SimulatedWalker:
 
     marker_noise_m: float = 0.0005
     occlusion_rate_hz: float = 0.0
-    occlusion_burst_s: float = 0.03
+    occlusion_burst_s: float = 0.05
 
 
 @dataclass
@@ -331,7 +352,7 @@ _STATION_RANGES: dict[type, dict[str, Range]] = {
     SimulatedWalker: {
         "marker_noise_m": Range(0.0, 0.01),
         "occlusion_rate_hz": Range(0.0, 10.0),
-        "occlusion_burst_s": Range(0.0, 1.0),
+        "occlusion_burst_s": Range(0.0, 2.0),
     },
 }
 
@@ -363,7 +384,8 @@ def condition_controllers(scenario: Scenario) -> dict[str, dict[str, str]]:
     ol_cl: fd plus TA left by a trapezoid (open loop) and TA right by the assist-as-needed
     controller (closed loop).
     """
-    result = {leg: dict(muscles) for leg, muscles in _CONDITION_DEFAULTS[scenario.condition].items()}
+    defaults = _CONDITION_DEFAULTS[scenario.condition]
+    result = {leg: dict(muscles) for leg, muscles in defaults.items()}
     for leg in ("left", "right"):
         explicit: LegControllers = getattr(scenario.controllers, leg)
         for muscle in ("ta", "gs"):
@@ -442,7 +464,7 @@ def _type_name(tp: Any) -> str:
 def _check_raw(value: Any, tp: Any, path: str, errors: list[str]) -> None:
     """Append a message to ``errors`` for each place where ``value`` does not fit ``tp``."""
     origin = typing.get_origin(tp)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         nullable = len(args) < len(typing.get_args(tp))
         if nullable and (value is None or (isinstance(value, str) and value in _NULLS)):
@@ -580,9 +602,65 @@ def _validate_participant(person: Participant, source: str) -> None:
         raise UserInputError(f"{source}: participant field {exc}") from None
 
 
+def _normalize(value: Any, tp: Any) -> Any:
+    """The raw (all-strings) YAML tree converted to the schema's scalar types, tags kept.
+
+    Dumped again, text fields that YAML 1.1 would read as booleans or null (``condition: off``)
+    come out quoted, so Drake's loader sees the string the person wrote.
+    """
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(args) < len(typing.get_args(tp)) and (
+            value is None or (isinstance(value, str) and value in _NULLS)
+        ):
+            return None
+        if isinstance(value, _Tagged):
+            match = [a for a in args if getattr(a, "__name__", None) == value.tag]
+            return _Tagged(value.tag, _normalize(value.value, match[0] if match else Any))
+        return _normalize(value, args[0]) if args else value
+    if isinstance(value, _Tagged):
+        return _Tagged(value.tag, _normalize(value.value, tp))
+    if dataclasses.is_dataclass(tp) and isinstance(value, dict):
+        hints = typing.get_type_hints(tp)
+        return {k: _normalize(v, hints.get(k, Any)) for k, v in value.items()}
+    if isinstance(value, str):
+        if tp is float:
+            return float(value)
+        if tp is int:
+            return int(value)
+        if tp is bool:
+            return value in ("true", "True", "TRUE", "yes", "on")
+        return value
+    if isinstance(value, list):
+        args = typing.get_args(tp)
+        return [_normalize(v, args[0] if args else Any) for v in value]
+    if isinstance(value, dict):
+        args = typing.get_args(tp)
+        return {k: _normalize(v, args[1] if len(args) == 2 else Any) for k, v in value.items()}
+    return value
+
+
+class _TaggedDumper(yaml.SafeDumper):
+    """Writes :class:`_Tagged` back as ``!Tag {...}``."""
+
+
+def _represent_tagged(dumper: yaml.SafeDumper, data: _Tagged) -> yaml.Node:
+    tag = f"!{data.tag}"
+    if isinstance(data.value, dict):
+        return dumper.represent_mapping(tag, data.value)
+    if isinstance(data.value, list):
+        return dumper.represent_sequence(tag, data.value)
+    return dumper.represent_scalar(tag, "" if data.value is None else str(data.value))
+
+
+_TaggedDumper.add_representer(_Tagged, _represent_tagged)
+
+
 def _typed_load(schema: type, text: str, source: str, defaults: Any = None) -> Any:
     from pydrake.common.yaml import yaml_load_typed
 
+    text = yaml.dump(_normalize(read_raw(text, source), schema), Dumper=_TaggedDumper)
     try:
         if defaults is None:
             return yaml_load_typed(schema=schema, data=text)
@@ -662,8 +740,11 @@ def load_scenario(
 
     if scenario.participant_overrides is not None:
         _validate_participant(scenario.participant_overrides, f"{source}: participant_overrides")
-    validate(scenario, source, validate_blocks=validate_blocks)
-    return _resolve(scenario)
+    validate(scenario, source, validate_blocks=False)
+    _resolve(scenario)
+    if validate_blocks:
+        _validate_blocks(scenario, source)
+    return scenario
 
 
 def load_scenario_text(text: str, *, source: str = "<scenario_yaml>") -> Scenario:
@@ -689,13 +770,18 @@ def resolved_participant(scenario: Scenario) -> Participant:
     return scenario.participant_overrides
 
 
+_NAME = re.compile(r"[A-Za-z0-9_.\-]+")
+
+
 def _get(obj: Any, dotted: str) -> Any:
     for part in dotted.split("."):
         obj = getattr(obj, part)
     return obj
 
 
-def validate(scenario: Scenario, source: str = "<scenario>", *, validate_blocks: bool = True) -> None:
+def validate(
+    scenario: Scenario, source: str = "<scenario>", *, validate_blocks: bool = True
+) -> None:
     """Check every field against :data:`RANGES` and the cross-field rules; raise all at once."""
     errors: list[str] = []
     for dotted, allowed in RANGES.items():
@@ -716,6 +802,13 @@ def validate(scenario: Scenario, source: str = "<scenario>", *, validate_blocks:
             f"field 'assist_as_needed.c_thr_mm': got {aan.c_thr_mm!r}, must be > "
             f"assist_as_needed.c_min_mm ({aan.c_min_mm!r})"
         )
+    if not _NAME.fullmatch(scenario.name or "x"):
+        errors.append(
+            f"field 'name': got {scenario.name!r}, allowed letters, digits and . _ - "
+            "(it names the log file)"
+        )
+    if isinstance(scenario.station, C3dReplay) and not scenario.station.path:
+        errors.append("field 'station.path': missing, !C3dReplay needs the C3D file to replay")
     if scenario.stimulation.current_ma > scenario.supervisor.max_current_ma:
         errors.append(
             f"field 'stimulation.current_ma': got {scenario.stimulation.current_ma!r}, must be "
@@ -729,14 +822,20 @@ def validate(scenario: Scenario, source: str = "<scenario>", *, validate_blocks:
             f"'{scenario.runner}' needs a !{want.__name__} station"
         )
     _raise_all(source, errors)
-
     if validate_blocks:
-        from fesdiagram.controller import check_block_params
+        _validate_blocks(scenario, source)
 
-        try:
-            check_block_params(scenario)
-        except ValueError as exc:
-            raise UserInputError(f"{source}: {exc}") from None
+
+def _validate_blocks(scenario: Scenario, source: str) -> None:
+    """Build every block's parameters once so a value a block rejects is reported now."""
+    from fesdiagram.controller import check_block_params
+
+    if any(getattr(scenario.seeds, stream) is None for stream in _SEED_STREAMS):
+        _resolve(scenario)
+    try:
+        check_block_params(scenario)
+    except ValueError as exc:
+        raise UserInputError(f"{source}: {exc}") from None
 
 
 # --------------------------------------------------------------------------------------------

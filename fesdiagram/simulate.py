@@ -96,7 +96,7 @@ def _progress_bar(total: float, desc: str, *, enabled: bool) -> Any:
         desc=desc,
         unit="s sim",
         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated "
-        "[{elapsed}<{remaining}, {postfix}]",
+        "[{elapsed}<{remaining}{postfix}]",
         file=sys.stderr,
         leave=True,
     )

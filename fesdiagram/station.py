@@ -31,7 +31,7 @@ STATION_OUTPUTS: tuple[str, ...] = (
 _VARIANTS: dict[type, tuple[str, str, str]] = {
     SimulatedWalker: ("fesdiagram.stations.simulated", "make_simulated_station", "simulation"),
     C3dReplay: ("fesdiagram.stations.replay", "make_replay_station", "C3D replay"),
-    LiveMarkers: ("fesdiagram.stations.hardware", "make_hardware_station", "hardware (live markers)"),
+    LiveMarkers: ("fesdiagram.stations.hardware", "make_hardware_station", "hardware"),
 }
 
 

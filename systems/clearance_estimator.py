@@ -137,9 +137,13 @@ class ClearanceEstimator(LeafSystem):
     def estimate(self, markers: np.ndarray) -> tuple[float, float]:
         """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,): the per-frame math.
 
-        Kabsch fit with the 3x3 cross-covariance built in plain Python (4 points at most) and
-        one numpy SVD; the RMS residual from ``|A|^2 + |B|^2 - 2 tr(R H)`` (no per-point
-        loop); then one matrix-vector product over the hull points of the anterior sole.
+        Plain Python floats throughout (at most 4 markers), one numpy product for the sole.
+        The rigid fit is the quaternion form of the least-squares problem (Horn 1987; QCP,
+        Theobald 2005): with ``S = sum a_i b_i^T`` of the centred model (a) and measured (b)
+        markers, the best rotation is the unit quaternion q of the largest eigenvalue
+        ``lambda`` of the 4x4 key matrix K(S), found by Newton's method on its characteristic
+        polynomial, q from the adjugate of ``K - lambda I``; the summed squared residual is
+        ``|a|^2 + |b|^2 - 2 lambda``. Equal to the SVD (Kabsch) fit, without numpy calls.
         """
         v = markers.tolist() if isinstance(markers, np.ndarray) else list(markers)
         pm: list[tuple[float, float, float]] = []
@@ -152,56 +156,15 @@ class ClearanceEstimator(LeafSystem):
         k = len(pm)
         if k < self._min:
             return self._nan, 0.0
-        inv = 1.0 / k
-        mx = sum(p[0] for p in pm) * inv
-        my = sum(p[1] for p in pm) * inv
-        mz = sum(p[2] for p in pm) * inv
-        yx = sum(p[0] for p in py) * inv
-        yy = sum(p[1] for p in py) * inv
-        yz = sum(p[2] for p in py) * inv
-        h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
-        g = 0.0
-        for (ax, ay, az), (bx, by, bz) in zip(pm, py, strict=True):
-            ax -= mx
-            ay -= my
-            az -= mz
-            bx -= yx
-            by -= yy
-            bz -= yz
-            h00 += ax * bx
-            h01 += ax * by
-            h02 += ax * bz
-            h10 += ay * bx
-            h11 += ay * by
-            h12 += ay * bz
-            h20 += az * bx
-            h21 += az * by
-            h22 += az * bz
-            g += ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz
-        u, _, vt = np.linalg.svd(np.array(((h00, h01, h02), (h10, h11, h12), (h20, h21, h22))))
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (vt.T @ u.T).tolist()
-        det = (
-            r00 * (r11 * r22 - r12 * r21)
-            - r01 * (r10 * r22 - r12 * r20)
-            + r02 * (r10 * r21 - r11 * r20)
-        )
-        if det < 0.0:  # reflection: flip the axis of the smallest singular value
-            vt[2] = -vt[2]
-            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (vt.T @ u.T).tolist()
-        # sum |R a_i - b_i|^2 = sum |a|^2 + |b|^2 - 2 tr(R H)
-        tr = (
-            r00 * h00 + r01 * h10 + r02 * h20
-            + r10 * h01 + r11 * h11 + r12 * h21
-            + r20 * h02 + r21 * h12 + r22 * h22
-        )
-        rms = math.sqrt(max(g - 2.0 * tr, 0.0) * inv)
+        pose = _fit_pose(pm, py)
+        if pose is None:  # degenerate geometry (e.g. every marker at one point)
+            return self._nan, 0.0
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (tx, ty, tz), sum_sq = pose
+        rms = math.sqrt(max(sum_sq, 0.0) / k)
         if not rms <= self._threshold:
             return self._nan, 0.0
-        tx = yx - (r00 * mx + r01 * my + r02 * mz)
-        ty = yy - (r10 * mx + r11 * my + r12 * mz)
-        tz = yz - (r20 * mx + r21 * my + r22 * mz)
         nx, ny, nz = self._nxyz
-        # direction of the plane normal in the shoe frame: R^T n
+        # the plane normal in the shoe frame: R^T n
         dx = r00 * nx + r10 * ny + r20 * nz
         dy = r01 * nx + r11 * ny + r21 * nz
         dz = r02 * nx + r12 * ny + r22 * nz
@@ -220,3 +183,136 @@ class ClearanceEstimator(LeafSystem):
         output.SetAtIndex(0, self._cache.Eval(context).GetAtIndex(1))
 
 
+_Vec3 = tuple[float, float, float]
+_Row4 = tuple[float, float, float, float]
+
+
+def _cofactors(r1: _Row4, r2: _Row4, r3: _Row4) -> _Row4:
+    """Signed 3x3 minors of the 3x4 matrix [r1; r2; r3] (a column of an adjugate, up to sign)."""
+    m01 = r2[0] * r3[1] - r2[1] * r3[0]
+    m02 = r2[0] * r3[2] - r2[2] * r3[0]
+    m03 = r2[0] * r3[3] - r2[3] * r3[0]
+    m12 = r2[1] * r3[2] - r2[2] * r3[1]
+    m13 = r2[1] * r3[3] - r2[3] * r3[1]
+    m23 = r2[2] * r3[3] - r2[3] * r3[2]
+    return (
+        r1[1] * m23 - r1[2] * m13 + r1[3] * m12,
+        -(r1[0] * m23 - r1[2] * m03 + r1[3] * m02),
+        r1[0] * m13 - r1[1] * m03 + r1[3] * m01,
+        -(r1[0] * m12 - r1[1] * m02 + r1[2] * m01),
+    )
+
+
+def _fit_pose(
+    pm: list[_Vec3], py: list[_Vec3]
+) -> tuple[tuple[float, ...], _Vec3, float] | None:
+    """Least-squares rigid pose taking model points ``pm`` onto measured ``py`` (k >= 3).
+
+    Returns (R row-major 9-tuple, t, summed squared residual), or None when the best rotation
+    is not unique (degenerate point sets). ``p_measured ~ R p_model + t``.
+    """
+    inv = 1.0 / len(pm)
+    mx = sum(p[0] for p in pm) * inv
+    my = sum(p[1] for p in pm) * inv
+    mz = sum(p[2] for p in pm) * inv
+    yx = sum(p[0] for p in py) * inv
+    yy = sum(p[1] for p in py) * inv
+    yz = sum(p[2] for p in py) * inv
+    sxx = sxy = sxz = syx = syy = syz = szx = szy = szz = g = 0.0
+    for (ax, ay, az), (bx, by, bz) in zip(pm, py, strict=True):
+        ax -= mx
+        ay -= my
+        az -= mz
+        bx -= yx
+        by -= yy
+        bz -= yz
+        sxx += ax * bx
+        sxy += ax * by
+        sxz += ax * bz
+        syx += ay * bx
+        syy += ay * by
+        syz += ay * bz
+        szx += az * bx
+        szy += az * by
+        szz += az * bz
+        g += ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz
+    # key matrix K (symmetric 4x4), Horn's quaternion form of max sum b_i . R a_i
+    k00, k01, k02, k03 = sxx + syy + szz, syz - szy, szx - sxz, sxy - syx
+    k11, k12, k13 = sxx - syy - szz, sxy + syx, szx + sxz
+    k22, k23 = -sxx + syy - szz, syz + szy
+    k33 = -sxx - syy + szz
+    # characteristic polynomial l^4 + c2 l^2 + c1 l + c0
+    c2 = -2.0 * (
+        sxx * sxx + sxy * sxy + sxz * sxz + syx * syx + syy * syy + syz * syz
+        + szx * szx + szy * szy + szz * szz
+    )
+    c1 = -8.0 * (
+        sxx * (syy * szz - syz * szy) - sxy * (syx * szz - syz * szx)
+        + sxz * (syx * szy - syy * szx)
+    )
+    a0 = k00 * k11 - k01 * k01
+    a1 = k00 * k12 - k02 * k01
+    a2 = k00 * k13 - k03 * k01
+    a3 = k01 * k12 - k02 * k11
+    a4 = k01 * k13 - k03 * k11
+    a5 = k02 * k13 - k03 * k12
+    b0 = k02 * k13 - k12 * k03
+    b1 = k02 * k23 - k22 * k03
+    b2 = k02 * k33 - k23 * k03
+    b3 = k12 * k23 - k22 * k13
+    b4 = k12 * k33 - k23 * k13
+    b5 = k22 * k33 - k23 * k23
+    c0 = a0 * b5 - a1 * b4 + a2 * b3 + a3 * b2 - a4 * b1 + a5 * b0
+    # Newton from the upper bound (|a|^2 + |b|^2) / 2 converges down to the largest root
+    lam = 0.5 * g
+    for _ in range(50):
+        l2 = lam * lam
+        dp = 4.0 * l2 * lam + 2.0 * c2 * lam + c1
+        if dp == 0.0:
+            break
+        step = (l2 * l2 + c2 * l2 + c1 * lam + c0) / dp
+        lam -= step
+        if abs(step) <= 1e-14 * abs(lam):
+            break
+    rows = (
+        (k00 - lam, k01, k02, k03),
+        (k01, k11 - lam, k12, k13),
+        (k02, k12, k22 - lam, k23),
+        (k03, k13, k23, k33 - lam),
+    )
+    # adj(K - lam I) = c q q^T: column i is c q_i q; take the longest of the four columns
+    # (|q_i| >= 1/2 for the largest component, so it is never a roundoff-level column)
+    r0, r1, r2, r3 = rows
+    q = (0.0, 0.0, 0.0, 0.0)
+    qq = 0.0
+    for cand in (
+        _cofactors(r1, r2, r3),
+        _cofactors(r0, r2, r3),
+        _cofactors(r0, r1, r3),
+        _cofactors(r0, r1, r2),
+    ):
+        cc = cand[0] * cand[0] + cand[1] * cand[1] + cand[2] * cand[2] + cand[3] * cand[3]
+        if cc > qq:
+            q, qq = cand, cc
+    scale = lam * lam * lam
+    if not (qq > 1e-20 * scale * scale) or not math.isfinite(qq):
+        return None
+    s = 1.0 / math.sqrt(qq)
+    q0, q1, q2, q3 = q[0] * s, q[1] * s, q[2] * s, q[3] * s
+    r = (
+        q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3,
+        2.0 * (q1 * q2 - q0 * q3),
+        2.0 * (q1 * q3 + q0 * q2),
+        2.0 * (q1 * q2 + q0 * q3),
+        q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
+        2.0 * (q2 * q3 - q0 * q1),
+        2.0 * (q1 * q3 - q0 * q2),
+        2.0 * (q2 * q3 + q0 * q1),
+        q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+    )
+    t = (
+        yx - (r[0] * mx + r[1] * my + r[2] * mz),
+        yy - (r[3] * mx + r[4] * my + r[5] * mz),
+        yz - (r[6] * mx + r[7] * my + r[8] * mz),
+    )
+    return r, t, g - 2.0 * lam

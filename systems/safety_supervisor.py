@@ -22,7 +22,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiscreteValues,
+    LeafSystem,
+    ValueProducer,
+)
 
 from systems.channels import (
     CHANNELS,
@@ -200,6 +207,13 @@ class SafetySupervisor(LeafSystem):
         self._xd = self.DeclareDiscreteState(np.zeros(_STATE_SIZE))
         self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
         prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
+        # The rules run once per step: both outputs and the update read this cache entry.
+        self._result = self.DeclareCacheEntry(
+            "supervisor result",
+            ValueProducer(allocate=lambda: AbstractValue.Make([None]), calc=self._calc_result),
+            prerequisites_of_calc=prereqs,
+        )
+        prereqs = {self._result.ticket()}
         self.DeclareVectorOutputPort(
             "stimulation",
             STIMULATION_PORT_SIZE,
@@ -274,14 +288,17 @@ class SafetySupervisor(LeafSystem):
 
     # -- ports and events ----------------------------------------------------------------------
 
+    def _calc_result(self, context: Context, value: AbstractValue) -> None:
+        value.get_mutable_value()[0] = self._evaluate(context)  # in place: no deep copy
+
     def _calc_stimulation(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._evaluate(context)[0])
+        output.SetFromVector(self._result.Eval(context)[0][0])
 
     def _calc_fault(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, float(self._evaluate(context)[1]))
+        output.SetAtIndex(0, float(self._result.Eval(context)[0][1]))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(self._evaluate(context)[3])
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(self._result.Eval(context)[0][3])
 
     # -- queries for the runner ----------------------------------------------------------------
 

@@ -25,9 +25,10 @@ z = 0 and the toe spring lifts the toe tip above it.
 
 Labels are the :data:`systems.markers.FOOT_MARKERS` names or the layout's aliases (``HEE``,
 ``FM1``, ``TOE``, with or without a side prefix). With ``frame: scan`` the shoe frame is found
-from the scan: z is the outward normal of the plane the shoe stands on (the lowest large face of
-the mesh's convex hull, on the side away from the markers), x is the HEEL -> PP2 direction
-projected on that plane, and the origin is the heel end of the mesh on the line through HEEL.
+from the scan: z is the inward normal of the plane the shoe stands on (the largest face of the
+mesh's convex hull facing away from the markers, with the faces coplanar with it), x is the
+HEEL -> PP2 direction projected on that plane, and the origin is the heel end of the mesh on
+the line through HEEL.
 """
 
 from __future__ import annotations
@@ -157,6 +158,17 @@ def _xyz(value: Any, what: str, sidecar: str) -> np.ndarray:
     return a
 
 
+def _check_spread(markers: np.ndarray, where: str) -> None:
+    """Raise unless the present markers span a plane (a rigid fit needs 3 off one line)."""
+    pts = markers[~np.isnan(markers).any(axis=1)]
+    spread = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    if spread[1] < 0.01:
+        raise ValueError(
+            f"{where}: the markers are (nearly) collinear (second singular value "
+            f"{spread[1]:.4f} m, must be >= 0.01 m); a rigid fit needs three markers off one line"
+        )
+
+
 def _read_sidecar(path: Path) -> dict[str, Any]:
     """Parse and validate the YAML sidecar; coordinates returned in metres (scan frame)."""
     name = str(path)
@@ -205,6 +217,7 @@ def _read_sidecar(path: Path) -> dict[str, Any]:
             f"{name}: markers: got {count} shoe markers, need >= 3 of {FOOT_MARKERS} "
             "(a rigid registration needs three non-collinear points)"
         )
+    _check_spread(markers, f"{name}: markers")
     ankle = doc.get("ankle")
     ankle_m = None if ankle is None else _xyz(ankle, "ankle", name) * scale
     unknown = set(doc) - {"units", "mesh_units", "frame", "side", "markers", "ankle"}
@@ -237,7 +250,8 @@ def _stance_frame(
     up_hint = np.nanmean(markers, axis=0) - centre
     normals = hull.face_normals
     areas = hull.area_faces
-    down = normals @ up_hint < 0.0
+    # faces looking away from the markers (within 60 deg of straight down from them)
+    down = normals @ (up_hint / np.linalg.norm(up_hint)) < -0.5
     if not np.any(down):
         raise ValueError(f"{sidecar}: cannot find the sole: every hull face faces the markers")
     k = np.flatnonzero(down)[np.argmax(areas[down])]
@@ -328,6 +342,7 @@ class ShoeModel:
                 f"{name}: marker_positions: got {int(present.sum())} markers, need >= 3 of "
                 f"{FOOT_MARKERS}"
             )
+        _check_spread(self.marker_positions, f"{name}: marker_positions")
         self.ankle_position = (
             np.full(3, np.nan) if ankle_position is None else np.array(ankle_position, float)
         )

@@ -289,7 +289,9 @@ def _events(log: logs.RunLog, leg: str, source: str) -> tuple[np.ndarray, np.nda
     return np.flatnonzero(np.asarray(hs) > 0.5), np.asarray(to) > 0.5
 
 
-def charge_per_sample_mc(pw_us: np.ndarray, ma: np.ndarray, freq_hz: float, dt: float) -> np.ndarray:
+def charge_per_sample_mc(
+    pw_us: np.ndarray, ma: np.ndarray, freq_hz: float, dt: float
+) -> np.ndarray:
     """Charge [mC] per control sample: pulse width [µs] x current [mA] x pulses in the sample.
 
     One pulse carries ``pw_us * ma`` nC = ``pw_us * ma * 1e-6`` mC; a sample of ``dt`` seconds

@@ -8,11 +8,13 @@ scenario_yaml
     (case-insensitive; ``FES OFF``, ``FES FD``, ``FES OL+CL``, ``ol+cl``, ``olcl`` accepted)
   - speed [m/s]: ``speed_m_s``, else ``treadmill.speed_m_s``, else ``station.treadmill.speed_m_s``
   - slope [deg]: ``slope_deg``, else ``treadmill.slope_deg``, else ``station.treadmill.slope_deg``
-  - participant: ``participant`` (a name, or an inline mapping with ``name``)
+  - participant: ``participant`` (a name, or an inline mapping with ``name``); a resolved
+    scenario's ``participant_overrides`` mapping is the fallback for the participant fields below
   - stimulation frequency [Hz]: ``stimulation.frequency_hz``, else ``frequency_hz``,
     else ``sink.frequency_hz`` (default 25 Hz, the paper's)
 
-participant_yaml (falling back to the inline participant mapping of the scenario)
+participant_yaml (falling back to the scenario's inline ``participant`` mapping, then to its
+``participant_overrides``)
   - name: ``name``
   - u_max [µs] of a channel such as ``ta_right``: ``muscles.<channel>.u_max_us``, else
     ``<channel>.u_max_us``, else ``channels.<channel>.u_max_us``, else an entry of a
@@ -94,7 +96,12 @@ def _first(tree: Any, *paths: tuple[str, ...]) -> Any:
 
 
 def normalise_condition(value: Any, *, source: str = "scenario") -> str:
-    """``off`` | ``fd`` | ``ol_cl`` from the many ways a person may write it."""
+    """``off`` | ``fd`` | ``ol_cl`` from the many ways a person may write it.
+
+    YAML 1.1 (PyYAML) reads an unquoted ``off`` as the boolean False; that is taken as ``off``.
+    """
+    if value is False:
+        return "off"
     key = str(value).strip().lower().replace(" ", "_").replace("-", "_")
     if key in _CONDITION_ALIASES:
         return _CONDITION_ALIASES[key]
@@ -154,7 +161,9 @@ class RunMetadata:
         return self.u_max_us.get(channel, math.nan)
 
 
-def extract_metadata(scenario_yaml: str, participant_yaml: str, *, source: str = "log") -> RunMetadata:
+def extract_metadata(
+    scenario_yaml: str, participant_yaml: str, *, source: str = "log"
+) -> RunMetadata:
     """Read condition, speed, slope, participant and u_max from a log's two YAML texts.
 
     ``source`` (usually the log's path) is named in error messages.
@@ -166,7 +175,13 @@ def extract_metadata(scenario_yaml: str, participant_yaml: str, *, source: str =
     if not isinstance(participant, dict):
         participant = {}
     inline = scenario.get("participant")
-    inline_tree = inline if isinstance(inline, dict) else {}
+    overrides = scenario.get("participant_overrides")
+    if isinstance(inline, dict):
+        inline_tree = inline
+    elif isinstance(overrides, dict):
+        inline_tree = overrides
+    else:
+        inline_tree = {}
 
     condition_value = _first(scenario, ("condition", "name"), ("condition",))
     if condition_value is None:

@@ -147,10 +147,8 @@ def cycle_metrics(cycles: CycleSet, options: MetricOptions = MetricOptions()) ->
     mtc, mtc_pct = minimum_toe_clearance(est, cycles.toe_off_pct, options.mtc_window)
     mtc_t, mtc_t_pct = minimum_toe_clearance(true, cycles.toe_off_pct, options.mtc_window)
     ta = cycles.curves["ta_norm"]
-    with np.errstate(invalid="ignore"):
-        peak = np.nanmax(ta, axis=1) if ta.shape[0] and np.isfinite(ta).any() else np.full(
-            ta.shape[0], np.nan
-        )
+    peak = np.where(np.isfinite(ta), ta, -np.inf).max(axis=1, initial=-np.inf)
+    peak = np.where(np.isfinite(peak), peak, np.nan)
     return CycleMetrics(
         mtc_m=mtc,
         mtc_pct=mtc_pct,
@@ -449,3 +447,38 @@ def charge_reductions(records: Sequence[ChargeRecord]) -> list[ChargeReduction]:
             )
         )
     return rows
+
+
+@dataclass(frozen=True)
+class MtcDistribution:
+    """MTC values [mm] of one group in one scenario, and how many cycles had none."""
+
+    values_mm: np.ndarray
+    n_cycles: int
+    n_no_mtc: int
+
+
+def mtc_by_condition(
+    cycles: CycleSet,
+    metrics: CycleMetrics,
+    *,
+    groups: Sequence[str] = CONDITIONS,
+    true_clearance: bool = False,
+) -> dict[tuple[float, float], dict[str, MtcDistribution]]:
+    """MTC distributions per scenario ``(speed, slope)`` and group (for the MTC figure)."""
+    mtc = metrics.mtc_true_m if true_clearance else metrics.mtc_m
+    out: dict[tuple[float, float], dict[str, MtcDistribution]] = {}
+    for speed, slope in cycles.scenarios():
+        per: dict[str, MtcDistribution] = {}
+        for group in groups:
+            m = cycles.mask(group=group, speed_m_s=speed, slope_deg=slope)
+            if not m.any():
+                continue
+            v = mtc[m]
+            per[group] = MtcDistribution(
+                values_mm=v[np.isfinite(v)] * 1e3,
+                n_cycles=int(m.sum()),
+                n_no_mtc=int((~np.isfinite(v)).sum()),
+            )
+        out[(speed, slope)] = per
+    return out

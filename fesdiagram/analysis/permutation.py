@@ -125,11 +125,25 @@ def _check_options(statistic: str, n_permutations: int, alpha: float) -> None:
         raise ValueError(f"alpha: got {alpha}, must be in (0, 1)")
 
 
-def _safe_ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-    """num / den with 0/0 -> 0 (no difference where nothing varies) and x/0 -> +-inf."""
+_ZERO_SPREAD = 1e-9
+"""A spread (or difference) below this fraction of a point's data range counts as zero: curves
+that are identical up to rounding (e.g. a pulse width that is 0 in every stance) must give a
+statistic of 0, not the ratio of two rounding errors."""
+
+
+def _snap_zero(diff: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Differences within rounding of zero (relative to ``scale``) set to exactly 0."""
+    return np.where(np.abs(diff) <= _ZERO_SPREAD * scale, 0.0, diff)
+
+
+def _safe_ratio(num: np.ndarray, den: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """num / den, with den ~ 0 (relative to ``scale``): 0 if num ~ 0 too, else +-inf."""
+    tiny = _ZERO_SPREAD * scale
+    zero_den = den <= tiny
     with np.errstate(divide="ignore", invalid="ignore"):
-        out = num / den
-    out[np.isnan(out)] = 0.0
+        out = num / np.where(zero_den, 1.0, den)
+    inf = np.where(num > 0, np.inf, -np.inf)
+    out = np.where(zero_den, np.where(np.abs(num) <= tiny, 0.0, inf), out)
     return out
 
 
@@ -138,9 +152,12 @@ class _Tally:
 
     def __init__(self, observed: np.ndarray) -> None:
         self.observed = observed
-        self.gamma = np.abs(np.finfo(float).eps * _EPS_FACTOR * observed)
+        eps = np.finfo(float).eps * _EPS_FACTOR
+        finite = np.isfinite(observed)
+        # tolerance for ties; 0 where the statistic is +-inf (no spread, a difference)
+        self.gamma = np.where(finite, np.abs(eps * np.where(finite, observed, 0.0)), 0.0)
         self.abs_obs = np.abs(observed)
-        self.gamma_abs = np.abs(np.finfo(float).eps * _EPS_FACTOR * self.abs_obs)
+        self.gamma_abs = self.gamma
         self.less = np.zeros(observed.shape, dtype=np.int64)
         self.greater = np.zeros(observed.shape, dtype=np.int64)
         self.max_null: list[np.ndarray] = []
@@ -209,6 +226,7 @@ def permutation_test_unpaired(
     if n1 < 2 or n2 < 2:
         raise ValueError(f"unpaired test: got {n1} and {n2} cycles, each group needs >= 2")
     x = np.concatenate([a, b], axis=0)
+    scale = np.abs(x).max(axis=0)  # magnitude of the data at each point
     x = x - x.mean(axis=0)  # shift-invariant statistics; centring avoids cancellation
     t_points = x.shape[1]
     welch = statistic == "welch_t"
@@ -225,11 +243,11 @@ def permutation_test_unpaired(
         ma = sa / n1
         mb = (total_sum - sa) / n2
         if not welch:
-            return ma - mb
+            return _snap_zero(ma - mb, scale)
         qa = sums[:, t_points:]
         va = np.maximum(qa - n1 * ma * ma, 0.0) / (n1 - 1)
         vb = np.maximum(total_sq - qa - n2 * mb * mb, 0.0) / (n2 - 1)
-        return _safe_ratio(ma - mb, np.sqrt(va / n1 + vb / n2))
+        return _safe_ratio(ma - mb, np.sqrt(va / n1 + vb / n2), scale)
 
     observed_labels = np.zeros((1, n))
     observed_labels[0, :n1] = 1.0
@@ -302,6 +320,7 @@ def permutation_test_paired(
         raise ValueError("paired test: needs at least one participant")
     d = a - b
     sum_sq = (d * d).sum(axis=0)
+    scale = np.maximum(np.abs(a).max(axis=0), np.abs(b).max(axis=0))
     use_t = statistic == "welch_t"
     if use_t and n < 2:
         raise ValueError("paired t: needs at least 2 participants (use statistic='mean_diff')")
@@ -309,9 +328,9 @@ def permutation_test_paired(
     def stat(signs: np.ndarray) -> np.ndarray:
         m = (signs @ d) / n
         if not use_t:
-            return m
+            return _snap_zero(m, scale)
         var = np.maximum(sum_sq - n * m * m, 0.0) / (n - 1)
-        return _safe_ratio(m, np.sqrt(var / n))
+        return _safe_ratio(m, np.sqrt(var / n), scale)
 
     observed = stat(np.ones((1, n)))[0]
     tally = _Tally(observed)

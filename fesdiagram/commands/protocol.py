@@ -32,13 +32,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.protocol import run_protocol
 
-    result = run_protocol(
-        args.out,
-        args.participants,
-        jobs=args.jobs,
-        duration_scale=args.duration_scale,
-        progress=not args.quiet,
-    )
+    try:
+        result = run_protocol(
+            args.out,
+            args.participants,
+            jobs=args.jobs,
+            duration_scale=args.duration_scale,
+            progress=not args.quiet,
+        )
+    except KeyboardInterrupt:
+        print(f"protocol: interrupted; complete logs in {args.out} are kept, run the same "
+              "command again to resume", file=sys.stderr)
+        return 130
     print(
         f"protocol: {result.count('done')} run, {result.count('skipped')} skipped (complete), "
         f"{result.count('failed')} failed, in {result.wall_s:.1f} s; logs in {args.out}"

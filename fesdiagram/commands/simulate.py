@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 DEFAULT_OUT = Path("fesdiagram-out")
@@ -40,7 +41,11 @@ def run(args: argparse.Namespace) -> int:
     if args.participant:
         name = f"{Path(args.participant).stem}_{name}"
     log_path = Path(args.out) / f"{name}.npz"
-    result = run_simulation(scenario, log_path, progress=not args.quiet)
+    try:
+        result = run_simulation(scenario, log_path, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print("simulate: interrupted; no log written", file=sys.stderr)
+        return 130
     print(f"log:  {result.log_path}")
     if not args.no_plot:
         from fesdiagram.plot import plot_log

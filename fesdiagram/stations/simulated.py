@@ -43,6 +43,7 @@ def make_simulated_station(scenario: Scenario, *, name: str = "station") -> Any:
         marker_noise_m=config.marker_noise_m,
         occlusion_rate_hz=config.occlusion_rate_hz,
         occlusion_burst_s=config.occlusion_burst_s,
+        stimulation_frequency_hz=scenario.stimulation.frequency_hz,
     )
     treadmill = Treadmill(speed_m_s=scenario.speed_m_s, slope_deg=scenario.slope_deg)
 

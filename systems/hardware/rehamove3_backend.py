@@ -171,8 +171,8 @@ class RehaMove3Backend:
         stand-in. clock: monotonic seconds (default ``time.monotonic``).
 
     Attributes for the runner and the log: ``status`` (DeviceStatus, latched), ``last_error``
-    (why), ``stop_acknowledged`` (did the device confirm the last Ml_stop), ``sent`` (counts of
-    commands written by kind).
+    (why), ``fault_at_s`` (clock time the fault latched), ``stop_acknowledged`` (did the device
+    confirm the last Ml_stop), ``sent`` (counts of commands written by kind).
     """
 
     def __init__(
@@ -197,6 +197,7 @@ class RehaMove3Backend:
         self.status: int = int(DeviceStatus.NOT_OPEN)
         self.last_error: str = "not open"
         self.stop_acknowledged: bool | None = None
+        self.fault_at_s: float | None = None
 
     def _reset_link_state(self) -> None:
         self._numbers = PacketNumbers()
@@ -228,6 +229,7 @@ class RehaMove3Backend:
                 self.close()
             self._reset_link_state()
             self.stop_acknowledged = None
+            self.fault_at_s = None
             try:
                 self._ser = self._serial_factory(
                     self.port,
@@ -473,6 +475,7 @@ class RehaMove3Backend:
         """Latch the first fault, then stop the device (best effort, no waiting)."""
         if self.status == DeviceStatus.OK:
             self.status, self.last_error = int(status), reason
+            self.fault_at_s = self._clock()
         self._write_stop()
 
     def _write_stop(self) -> None:

@@ -39,6 +39,13 @@ from systems.markers import (
     map_labels,
     marker_index,
 )
+from systems.mocap.label_map import (
+    MIN_CLEARANCE_MARKERS,
+    clearance_markers,
+    derived_pp2_entry,
+    label_map_from,
+    legs_needing_pp2,
+)
 from systems.mocap.progression import (
     DIRECTIONS,
     Progression,
@@ -50,8 +57,6 @@ from systems.mocap.stand_ins import default_shoe_markers, pp2_from_shoe
 
 UNIT_SCALES: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 PP2_STAND_INS: tuple[str, ...] = ("shoe_geometry", "none")
-MIN_CLEARANCE_MARKERS: int = 3
-"""Shoe markers the clearance estimator needs for a rigid registration (of the 4)."""
 
 _QUALISYS_EVENTS = {"HS": "heel_strike", "FS": "heel_strike", "TO": "toe_off", "FO": "toe_off"}
 _VICON_EVENTS = {
@@ -110,8 +115,8 @@ class MarkerRecording:
     """A marker recording in the layout (lab frame: X walking, Y left, Z up; metres).
 
     t: (N,) sample times [s] from the first frame. markers: (N, 30) marker-major xyz, NaN gaps.
-    rate_hz: sample rate of ``t``. label_map: layout label -> ``{"raw": recorded label or "",
-    "note": substitution note or ""}`` for all 10 layout markers. events: ``{"left": LegEvents,
+    rate_hz: sample rate of ``t``. label_map: layout label -> ``{"raw", "kind", "note"}`` for
+    all 10 layout markers (see :mod:`systems.mocap.label_map`). events: ``{"left": LegEvents,
     "right": LegEvents}``. source: the file read. progression: the lab walking direction and
     how it was found. start_time_s: capture-clock time of the first frame (C3D first_frame /
     rate). notes: general remarks for the log (units, stand-ins, clearance validity).
@@ -147,11 +152,7 @@ class MarkerRecording:
 
     def clearance_markers(self, leg: str) -> tuple[str, ...]:
         """Layout shoe markers of ``leg`` that come from recorded markers (not derived)."""
-        return tuple(
-            label
-            for label in foot_marker_labels(leg)
-            if self.label_map[label]["raw"] and not self.label_map[label]["raw"].startswith("(")
-        )
+        return clearance_markers(self.label_map, leg)
 
     def clearance_possible(self, leg: str) -> bool:
         """True if ``leg`` has >= 3 recorded shoe markers (needed for a valid clearance)."""
@@ -307,41 +308,23 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
     if not mapping:
         raise ValueError(f"{path.name}: no POINT label maps onto the marker layout")
     raw = np.full((n, NUM_MARKERS, 3), np.nan)
-    label_map: dict[str, dict[str, str]] = {
-        label: {"raw": "", "note": "no counterpart in the recording: NaN"}
-        for label in MARKER_LABELS
-    }
+    label_map = label_map_from(mapping, "recording")
     for canonical, m in mapping.items():
         i = labels.index(m.raw)
         raw[:, marker_index(canonical)] = points[:, i, :].T * scale
-        label_map[canonical] = {"raw": m.raw, "note": m.substitute}
     raw = mark_gaps(raw)
-    notes = [f"units {units_str or 'mm (POINT:UNITS missing, assumed)'} -> m"]
-    if units_str is None:
-        notes[0] = "POINT:UNITS missing: assumed mm"
+    notes = [f"POINT:UNITS {units_str} -> m" if units_str else "POINT:UNITS missing: assumed mm"]
 
-    options_stand_in = options.pp2_stand_in
-    for leg in LEGS:
-        p = leg_prefix(leg)
-        have = {name: bool(label_map[p + name]["raw"]) for name in ("MTP1", "MTP5", "PP2", "HEEL")}
-        if (
-            options_stand_in == "shoe_geometry"
-            and not have["PP2"]
-            and all(have[k] for k in ("MTP1", "MTP5", "HEEL"))
-        ):
-            shoe = default_shoe_markers(leg)
+    if options.pp2_stand_in == "shoe_geometry":
+        for leg in legs_needing_pp2(label_map):
+            p = leg_prefix(leg)
             raw[:, marker_index(p + "PP2")] = pp2_from_shoe(
                 raw[:, marker_index(p + "MTP1")],
                 raw[:, marker_index(p + "MTP5")],
                 raw[:, marker_index(p + "HEEL")],
-                shoe,
+                default_shoe_markers(leg),
             )
-            label_map[p + "PP2"] = {
-                "raw": f"(from {label_map[p + 'MTP1']['raw']}, {label_map[p + 'MTP5']['raw']}, "
-                f"{label_map[p + 'HEEL']['raw']})",
-                "note": "no PP2 marker: placed from MTP1, MTP5 and HEEL by a rigid fit of the "
-                "default shoe's marker geometry (gait phase uses it)",
-            }
+            label_map[p + "PP2"] = derived_pp2_entry(label_map, leg)
 
     vertical_gap = _pelvis_above_feet(raw)
     if vertical_gap is not None and vertical_gap < 0.3:

@@ -10,7 +10,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, map_labels, marker_index
+from systems.markers import (
+    MARKER_LABELS,
+    MARKER_PORT_SIZE,
+    NUM_MARKERS,
+    leg_prefix,
+    map_labels,
+    marker_index,
+)
+from systems.mocap.label_map import derived_pp2_entry, label_map_from, legs_needing_pp2
 from systems.mocap.progression import rotation_for
 from systems.mocap.stand_ins import default_shoe_markers, pp2_from_shoe
 
@@ -51,26 +59,14 @@ class FrameMapper:
         self._src = np.array([self.raw_names.index(m.raw) for m in mapping.values()], dtype=int)
         self._dst = np.array([marker_index(c) for c in mapping], dtype=int)
         self._rotation = rotation_for(progression) * scale
-        self.label_map = {
-            label: (
-                {"raw": mapping[label].raw, "note": mapping[label].substitute}
-                if label in mapping
-                else {"raw": "", "note": "no counterpart in the stream: NaN"}
-            )
-            for label in MARKER_LABELS
-        }
+        self.label_map = label_map_from(mapping, "stream")
         self._pp2: list[tuple[int, int, int, int, np.ndarray]] = []
         if pp2_stand_in == "shoe_geometry":
-            for leg, p in (("left", "L"), ("right", "R")):
-                names = [p + n for n in ("MTP1", "MTP5", "HEEL")]
-                if p + "PP2" not in mapping and all(n in mapping for n in names):
-                    idx = [marker_index(n) for n in names]
-                    self._pp2.append((*idx, marker_index(p + "PP2"), default_shoe_markers(leg)))
-                    self.label_map[p + "PP2"] = {
-                        "raw": "(from " + ", ".join(mapping[n].raw for n in names) + ")",
-                        "note": "no PP2 marker: placed from MTP1, MTP5 and HEEL by the default "
-                        "shoe's marker geometry",
-                    }
+            for leg in legs_needing_pp2(self.label_map):
+                p = leg_prefix(leg)
+                idx = [marker_index(p + n) for n in ("MTP1", "MTP5", "HEEL", "PP2")]
+                self._pp2.append((*idx, default_shoe_markers(leg)))
+                self.label_map[p + "PP2"] = derived_pp2_entry(self.label_map, leg)
 
     def to_layout(self, raw_xyz: np.ndarray) -> np.ndarray:
         """(30,) layout vector [m] from a (K, 3) frame in stream units and lab axes."""

@@ -86,7 +86,7 @@ class LiveMarkerSource(LeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         newest = self._client.latest()
-        now = self._clock()
+        now = self._clock()  # read after latest(): now >= arrival, the age is never negative
         arrival = context.get_discrete_state(self._arrival_index).GetAtIndex(0)
         if newest is not None and newest[1] != arrival:
             frame, arrival = newest

@@ -96,8 +96,8 @@ class LslMarkerClient(BackgroundMarkerClient):
     """Newest marker frame of the LSL stream named ``stream_name``.
 
     channel_labels: overrides the stream's own labels (one per channel). units_m: metres per
-    stream unit when the stream does not say (default 1.0: LSL mocap streams use metres; Vicon
-    and Qualisys apps set ``<unit>``). progression: lab walking direction (+X, -X, +Y, -Y).
+    stream unit (None = the channels' ``<unit>``, or metres when they give none, as the LSL
+    MoCap convention and the Qualisys app use). progression: lab walking direction (+X, -X, +Y, -Y).
     resolve_timeout_s: how long ``start()`` looks for the stream before raising
     ``TimeoutError``. poll_timeout_s: longest wait of one ``pull_chunk`` in the thread.
     """

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from systems.markers import MARKER_PORT_SIZE
+from systems.markers import MARKER_PORT_SIZE, marker_index
 
 
 class BackgroundMarkerClient:
@@ -75,6 +75,31 @@ class BackgroundMarkerClient:
     def wait_for_frame(self, timeout_s: float) -> bool:
         """Block until the first frame arrived (True) or ``timeout_s`` passed (False)."""
         return self._have_frame.wait(timeout_s)
+
+    def verify_sides(self, timeout_s: float = 2.0) -> float:
+        """Check, before walking starts, that LASI is to the left (+Y) of RASI in the layout.
+
+        Waits up to ``timeout_s`` for a frame with both ASIS visible and returns LASI-minus-RASI
+        Y [m]. Raises ``ValueError`` when it is <= 0 (swapped L/R labels, a mirrored lab or a
+        wrong ``progression``: the wrong leg would be stimulated) and ``TimeoutError`` when no
+        such frame arrives. Call it with the participant standing facing the walking direction
+        (not while turning around overground).
+        """
+        ly, ry = 3 * marker_index("LASI") + 1, 3 * marker_index("RASI") + 1
+        end = time.monotonic() + timeout_s
+        while True:
+            newest = self.latest()
+            if newest is not None and np.isfinite(newest[0][[ly, ry]]).all():
+                dy = float(newest[0][ly] - newest[0][ry])
+                if dy <= 0.0:
+                    raise ValueError(
+                        f"LASI is {-dy:.3f} m to the RIGHT of RASI: swapped L/R labels, a "
+                        "mirrored lab frame or a wrong progression option"
+                    )
+                return dy
+            if time.monotonic() >= end:
+                raise TimeoutError(f"no frame with both ASIS markers within {timeout_s} s")
+            self._stop.wait(0.005)
 
     # -- for subclasses ------------------------------------------------------------------
     def _publish(self, frame: np.ndarray, arrival: float | None = None) -> None:

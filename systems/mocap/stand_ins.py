@@ -12,6 +12,7 @@ A frame missing any of the three gives NaN.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,13 @@ def default_shoe_markers(leg: str) -> np.ndarray:
 
     Uses ``ShoeModel.default(leg).marker_positions`` when ``systems.shoe`` is available, else
     reads ``systems/data/default_shoe.yaml`` (a right shoe; the left is its mirror in y).
+    Loaded once per leg; a fresh copy is returned.
     """
+    return _default_shoe_markers(leg).copy()
+
+
+@lru_cache(maxsize=2)
+def _default_shoe_markers(leg: str) -> np.ndarray:
     try:
         from systems.shoe import ShoeModel  # optional; heavy (trimesh)
 

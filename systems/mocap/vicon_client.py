@@ -130,7 +130,7 @@ class ViconMarkerClient(BackgroundMarkerClient):
             if _ok(c.get_frame()):
                 number = c.get_frame_number() if hasattr(c, "get_frame_number") else None
                 if number is None or number != self.last_frame_number:
-                    self.last_frame_number = number
                     self._publish(mapper.to_layout(self.read_frame()))
+                    self.last_frame_number = number  # after publishing: readers wait on it
                     continue
             stop_event.wait(self._poll)

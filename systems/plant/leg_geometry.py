@@ -126,7 +126,7 @@ class ShoePoints:
     markers_y: np.ndarray
     """(4,) lateral coordinate of the markers relative to the ankle [m]."""
     sole_hull_xz: np.ndarray
-    """(k, 2) hull of the whole mesh: its lowest point is the contact point in stance."""
+    """(k, 2) hull of the mesh behind the MTP line: its lowest point is the stance contact."""
     anterior_hull_xz: np.ndarray
     """(j, 2) hull of the anterior sole points: its lowest point gives toe clearance."""
 
@@ -137,10 +137,16 @@ def shoe_points(shoe: ShoeLike) -> ShoePoints:
     markers = np.asarray(shoe.marker_positions, dtype=float)
     verts = np.asarray(shoe.vertices, dtype=float)
     anterior = np.asarray(shoe.anterior_sole_points, dtype=float)
+    # In push-off the toes bend at the metatarsophalangeal joints and the foot rolls over the
+    # ball; a rigid scan cannot bend, so stance contact uses the part behind the MTP line (the
+    # mean x of the MTP1 and MTP5 markers). The toe region may then read a slightly negative
+    # clearance in pre-swing, as the paper notes for its flexible outsoles.
+    x_mtp = float(np.mean(markers[:2, 0]))
+    behind = verts[verts[:, 0] <= x_mtp]
     return ShoePoints(
         markers_xz=markers[:, [0, 2]] - ankle[[0, 2]],
         markers_y=markers[:, 1] - ankle[1],
-        sole_hull_xz=lower_hull_2d(verts[:, [0, 2]] - ankle[[0, 2]]),
+        sole_hull_xz=lower_hull_2d(behind[:, [0, 2]] - ankle[[0, 2]]),
         anterior_hull_xz=lower_hull_2d(anterior[:, [0, 2]] - ankle[[0, 2]]),
     )
 

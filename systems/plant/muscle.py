@@ -61,9 +61,30 @@ def exact_step(a: np.ndarray, b: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     return e[:n, :n], e[:n, n]
 
 
+def piecewise_response(
+    a: np.ndarray, b: np.ndarray, delta: float, h: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact ``x(h) = Phi x0 + g_old u_old + g_new u_new`` for ``x' = a x + b u`` when ``u`` is
+    ``u_old`` on ``[0, delta)`` and ``u_new`` on ``[delta, h)`` (a delayed zero-order hold)."""
+    p_d, g_d = exact_step(a, b, delta)
+    p_r, g_r = exact_step(a, b, h - delta)
+    return p_r @ p_d, p_r @ g_d, g_r
+
+
+def activation_system(tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` of the critically damped lag ``tau^2 a'' + 2 tau a' + a = r``, state (a, a')."""
+    return _lag_matrices(tau)
+
+
 @dataclass(frozen=True)
 class MuscleBank:
-    """Precomputed per-channel constants and exact update matrices for one tick of ``h`` s."""
+    """Precomputed per-channel constants and exact one-tick update matrices.
+
+    Per channel ``c`` the tick input is ``s_c = [a, a', r_old, r_new]`` (activation state at the
+    tick start and the two delayed recruitment values active during the tick, see the module
+    docstring); ``[a, a']_end = transition[c] @ s_c`` and the tick-mean activation is
+    ``mean[c] @ s_c``.
+    """
 
     pw0_us: np.ndarray
     tau_us: np.ndarray
@@ -71,22 +92,17 @@ class MuscleBank:
     cal_ma: np.ndarray
     max_torque_nm: np.ndarray
     delay_ticks: np.ndarray
-    """(4,) int: history index ``m`` of the input active at the end of a tick."""
-    phi: np.ndarray
-    """(4, 2, 2) activation state transition over one tick."""
-    g_old: np.ndarray
-    """(4, 2) response to the input ``m + 1`` ticks old (active for the first ``delta`` s)."""
-    g_new: np.ndarray
-    """(4, 2) response to the input ``m`` ticks old (active for the rest of the tick)."""
-    sub_c: np.ndarray
-    """(4, N, 2) activation at the N sub-step midpoints from the tick-start state."""
-    sub_old: np.ndarray
-    """(4, N) activation at the sub-step midpoints per unit of the older input."""
-    sub_new: np.ndarray
-    """(4, N) same for the newer input."""
+    """(4,) int: ``m = floor(delay / h)``; ``r_new`` is the input ``m`` ticks old."""
+    delay_fraction_s: np.ndarray
+    """(4,) ``delay - m h``: when inside the tick the delayed input switches."""
+    transition: np.ndarray
+    """(4, 2, 4)."""
+    mean: np.ndarray
+    """(4, 4)."""
     fatigue_min: np.ndarray
     fatigue_time_s: np.ndarray
     recovery_time_s: np.ndarray
+    activation_tau_s: np.ndarray
 
     def recruit(self, pw_us: np.ndarray, current_ma: np.ndarray) -> np.ndarray:
         """Vectorised :func:`recruitment` over the 4 channels."""
@@ -95,42 +111,33 @@ class MuscleBank:
         return np.minimum(1.0, -np.expm1(-x) * self.norm)
 
 
-def make_muscle_bank(participant: Participant, period_s: float, num_substeps: int) -> MuscleBank:
+def make_muscle_bank(participant: Participant, period_s: float) -> MuscleBank:
     """Constants of the four channels of ``participant`` for ticks of ``period_s``."""
     muscles = [participant.muscle(c) for c in CHANNELS]
     h = period_s
     n = len(muscles)
-    phi = np.zeros((n, 2, 2))
-    g_old = np.zeros((n, 2))
-    g_new = np.zeros((n, 2))
-    sub_c = np.zeros((n, num_substeps, 2))
-    sub_old = np.zeros((n, num_substeps))
-    sub_new = np.zeros((n, num_substeps))
+    transition = np.zeros((n, 2, 4))
+    mean = np.zeros((n, 4))
     delay_ticks = np.zeros(n, dtype=int)
+    delay_fraction = np.zeros(n)
     for i, m in enumerate(muscles):
-        a, b = _lag_matrices(m.activation_time_constant_s)
         mt = int(math.floor(m.delay_s / h + 1e-12))
         if mt + 1 >= MAX_DELAY_TICKS:
             raise ValueError(
                 f"{CHANNELS[i]}.delay_s: got {m.delay_s!r}, must be < {(MAX_DELAY_TICKS - 1) * h}"
             )
         delta = m.delay_s - mt * h
-        delay_ticks[i] = mt
-        p_d, g_d = exact_step(a, b, delta)
-        p_rest, g_rest = exact_step(a, b, h - delta)
-        phi[i] = p_rest @ p_d
-        g_old[i] = p_rest @ g_d
-        g_new[i] = g_rest
-        for j in range(num_substeps):
-            tj = (j + 0.5) * h / num_substeps
-            p_j, _ = exact_step(a, b, tj)
-            sub_c[i, j] = p_j[0]
-            if tj <= delta:
-                sub_old[i, j] = exact_step(a, b, tj)[1][0]
-            else:
-                p_after, g_after = exact_step(a, b, tj - delta)
-                sub_old[i, j] = (p_after @ g_d)[0]
-                sub_new[i, j] = g_after[0]
+        delay_ticks[i], delay_fraction[i] = mt, delta
+        a, b = _lag_matrices(m.activation_time_constant_s)
+        phi, g_old, g_new = piecewise_response(a, b, delta, h)
+        transition[i] = np.column_stack([phi, g_old, g_new])
+        # Integral of a over the tick: augment with q' = a.
+        a3 = np.zeros((3, 3))
+        a3[:2, :2] = a
+        a3[2, 0] = 1.0
+        b3 = np.array([b[0], b[1], 0.0])
+        phi3, g3_old, g3_new = piecewise_response(a3, b3, delta, h)
+        mean[i] = np.array([phi3[2, 0], phi3[2, 1], g3_old[2], g3_new[2]]) / h
     pw0 = np.array([m.model_threshold_us for m in muscles])
     tau = np.array([m.recruitment_tau_us for m in muscles])
     umax = np.array([m.u_max_us for m in muscles])
@@ -141,21 +148,17 @@ def make_muscle_bank(participant: Participant, period_s: float, num_substeps: in
         cal_ma=np.array([m.calibration_current_ma for m in muscles]),
         max_torque_nm=np.array([m.max_torque_nm for m in muscles]),
         delay_ticks=delay_ticks,
-        phi=phi,
-        g_old=g_old,
-        g_new=g_new,
-        sub_c=sub_c,
-        sub_old=sub_old,
-        sub_new=sub_new,
+        delay_fraction_s=delay_fraction,
+        transition=transition,
+        mean=mean,
         fatigue_min=np.array([m.fatigue_min for m in muscles]),
         fatigue_time_s=np.array([m.fatigue_time_s for m in muscles]),
         recovery_time_s=np.array([m.recovery_time_s for m in muscles]),
+        activation_tau_s=np.array([m.activation_time_constant_s for m in muscles]),
     )
 
 
-def fatigue_step(
-    mu: np.ndarray, a_mean: np.ndarray, bank: MuscleBank, dt: float
-) -> np.ndarray:
+def fatigue_step(mu: np.ndarray, a_mean: np.ndarray, bank: MuscleBank, dt: float) -> np.ndarray:
     """Exact Riener fitness update over ``dt`` with activation held at ``a_mean`` (module doc)."""
     a = np.clip(a_mean, 0.0, 1.0)
     rate = a / bank.fatigue_time_s + (1.0 - a) / bank.recovery_time_s

@@ -9,7 +9,7 @@ Where each default comes from is in ``docs/plant.md`` (parameter table); the sho
 each field's comment.
 """
 
-from __future__ import annotations
+
 
 import dataclasses
 import math
@@ -213,6 +213,11 @@ class Participant:
     """Shoe scan (mesh file) for ``ShoeModel.load``; empty = the packaged default shoe."""
     shoe_markers: str = ""
     """Marker sidecar YAML for ``ShoeModel.load``; empty = the packaged default shoe."""
+    target_mtc_m: float = 0.013
+    """Minimum toe clearance the participant's swing produces with FES off on level ground [m]
+    (young adults 12.9 mm, Winter 1992; 11.1 +- 5.7 mm, Schulz 2011; fes-models §4): healthy
+    swing regulates clearance tightly (MTC SD ~4 mm), so the walker calibrates its swing
+    reference to it."""
     shoe_mass_kg: float = 0.35
     """Mass of one shoe [kg] (typical trainer 0.3-0.5 kg, fes-models §1.6; not sourced)."""
     ta_left: MuscleParams = field(default_factory=MuscleParams)
@@ -238,6 +243,7 @@ class Participant:
         _check("height_m", self.height_m, 1.2, 2.2)
         _check("mass_kg", self.mass_kg, 30.0, 200.0)
         _check("shoe_mass_kg", self.shoe_mass_kg, 0.0, 2.0)
+        _check("target_mtc_m", self.target_mtc_m, 0.0, 0.06)
         if bool(self.shoe_mesh) != bool(self.shoe_markers):
             raise ValueError(
                 f"shoe_mesh/shoe_markers: got {self.shoe_mesh!r}/{self.shoe_markers!r}, give both "
@@ -250,12 +256,12 @@ class Participant:
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed: got {self.seed!r}, must be in [0, 2**63)")
 
-    def validated(self) -> Participant:
+    def validated(self) -> "Participant":
         """``self`` after :meth:`validate` (convenient in expressions)."""
         self.validate()
         return self
 
-    def replace(self, **changes: object) -> Participant:
+    def replace(self, **changes: object) -> "Participant":
         """A validated copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes).validated()
 

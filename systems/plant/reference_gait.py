@@ -156,6 +156,8 @@ class ReferenceGait:
     vstar: float
     stride_time_s: float
     foot_off: float
+    swing_offset: float
+    """Swing calibration in Schwartz SDs (see :func:`make_reference_gait`)."""
     coeffs: np.ndarray
     """(4, 2K+1) Fourier coefficients [rad] of thigh, knee, ankle, pelvis tilt."""
 
@@ -176,8 +178,27 @@ class ReferenceGait:
         }
 
 
-def make_reference_gait(speed_m_s: float, slope_deg: float, leg_length_m: float) -> ReferenceGait:
-    """Reference kinematics at a belt speed [m/s] and slope [deg] for a leg length [m]."""
+def swing_window(foot_off: float) -> np.ndarray:
+    """(51,) ``sin^2`` window over swing (0 in stance, 1 in mid-swing, smooth at both ends)."""
+    pct = np.linspace(0.0, 1.0, 51)
+    x = np.clip((pct - foot_off) / (1.0 - foot_off), 0.0, 1.0)
+    return np.sin(math.pi * x) ** 2
+
+
+def make_reference_gait(
+    speed_m_s: float,
+    slope_deg: float,
+    leg_length_m: float,
+    swing_offset: float = 0.0,
+) -> ReferenceGait:
+    """Reference kinematics at a belt speed [m/s] and slope [deg] for a leg length [m].
+
+    ``swing_offset`` (in units of the Schwartz SD at this speed) raises hip flexion, knee flexion
+    and ankle dorsiflexion over swing (:func:`swing_window`), the three joints that lift the toe:
+    the clearance calibration of ``walker_core.calibrate_swing_offset``
+    (the data's bodies did not wear this shoe; the walker sets the offset so that the nominal
+    FES-OFF minimum toe clearance equals the participant's ``target_mtc_m``).
+    """
     vstar = dimensionless_speed(speed_m_s, leg_length_m)
     vfree = SPEED_CLASS_VSTAR["Free"]
 
@@ -190,6 +211,10 @@ def make_reference_gait(speed_m_s: float, slope_deg: float, leg_length_m: float)
     ankle = np.asarray(rd.ADULT_ANKLE_DORSIFLEXION_DEG) + delta("ankle_dorsiflexion")
     tilt = schwartz_curve("pelvis_tilt", vstar)
     foot_off = foot_off_fraction(vstar)
+    window = swing_offset * swing_window(foot_off)
+    thigh = thigh + window * schwartz_curve("hip_flexion", vstar, "sd")
+    knee = knee + window * schwartz_curve("knee_flexion", vstar, "sd")
+    ankle = ankle + window * schwartz_curve("ankle_dorsiflexion", vstar, "sd")
     curves = np.stack([thigh, knee, ankle, tilt]) + _slope_offsets(slope_deg)
     coeffs = np.radians(np.stack([fourier_fit(c) for c in curves]))
     return ReferenceGait(
@@ -198,6 +223,7 @@ def make_reference_gait(speed_m_s: float, slope_deg: float, leg_length_m: float)
         vstar=vstar,
         stride_time_s=stride_time_s(speed_m_s, leg_length_m),
         foot_off=foot_off,
+        swing_offset=swing_offset,
         coeffs=coeffs,
     )
 

@@ -149,6 +149,10 @@ def test_one_dropped_frame_changes_nothing_by_more_than_one_frame(clean_rows: np
         frames = list(CLEAN)
         frames[k] = np.full(30, np.nan)
         rows = run(frames)
+        # the NaN frame holds the phase, and the phase differs from the undropped run on at
+        # most one step (the one event the drop delays)
+        assert rows[k, 0] == rows[k - 1, 0], k
+        assert np.count_nonzero(rows[:, 0] != clean_rows[:, 0]) <= 1, k
         for c in (2, 3, 4):
             got = event_times(rows, c)
             # same number of events, each at most one frame later (held during the NaN frame)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -199,6 +200,7 @@ def test_load_with_three_markers_keeps_a_nan_row(shoe: ShoeModel, tmp_path: Path
         ({"MTP1": [0, 0, 0], "PP2": [0, 1, 0]}, "got 2 shoe markers, need >= 3"),
         ({"MTP1": [0, 0, 0], "MTP5": [1, 0], "PP2": [0, 1, 0]}, "markers: MTP5: got"),
         ({"MTP1": [0, 0, 0], "FM1": [1, 0, 0], "PP2": [0, 1, 0]}, "second entry for MTP1"),
+        ({"MTP1": [0, 0, 0], "MTP5": [100, 0, 0], "PP2": [200, 0, 0.1]}, r"nearly\) collinear"),
     ],
 )
 def test_bad_sidecar_markers_raise(
@@ -261,3 +263,19 @@ def test_scan_frame_needs_heel_and_pp2(shoe: ShoeModel, tmp_path: Path) -> None:
 def test_bad_shoe_params_raise(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         ShoeParams(**kwargs)
+
+
+def test_shipped_default_shoe_is_what_the_generator_makes(shoe: ShoeModel) -> None:
+    # the packaged files must come from tools/make_default_shoe.py, not be hand-edited
+    path = Path(__file__).resolve().parents[2] / "tools" / "make_default_shoe.py"
+    spec = importlib.util.spec_from_file_location("make_default_shoe", path)
+    assert spec is not None and spec.loader is not None
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    mesh = gen.build_mesh()
+    assert len(mesh.vertices) == len(shoe.vertices)
+    np.testing.assert_allclose(np.sort(mesh.vertices, axis=0), np.sort(shoe.vertices, axis=0),
+                               atol=1e-6)  # OBJ written with 6 decimals [m]
+    markers = gen.marker_centres(mesh)
+    for i, label in enumerate(FOOT_MARKERS):
+        np.testing.assert_allclose(markers[label], shoe.marker_positions[i], atol=1e-6)

@@ -7,13 +7,32 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 
+from systems.mocap.c3d_recording import LegEvents, MarkerRecording
+from systems.mocap.progression import Progression
+
+
+def synthetic_recording(n: int = 5, rate: float = 100.0) -> MarkerRecording:
+    """``n`` frames at ``rate``; every value distinct (frame k, value j: (30 k + j) / 100 m)."""
+    markers = np.arange(n * 30, dtype=float).reshape(n, 30) / 100.0
+    return MarkerRecording(
+        t=np.arange(n) / rate,
+        markers=markers,
+        rate_hz=rate,
+        label_map={},
+        events={"left": LegEvents(), "right": LegEvents()},
+        source="synthetic",
+        progression=Progression("+X", "given"),
+    )
+
 
 def raw_points(path: Path) -> tuple[list[str], np.ndarray, float]:
     """(labels, points (3, P, N) as stored, rate) of a C3D file, read with ezc3d directly."""
     c = ezc3d.c3d(str(path))
     labels = [s.strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
-    return labels, np.asarray(c["data"]["points"][:3], dtype=float), float(
-        c["parameters"]["POINT"]["RATE"]["value"][0]
+    return (
+        labels,
+        np.asarray(c["data"]["points"][:3], dtype=float),
+        float(c["parameters"]["POINT"]["RATE"]["value"][0]),
     )
 
 
@@ -25,7 +44,7 @@ def write_c3d(
     units: str = "mm",
     events: list[tuple[float, str, str]] = (),
 ) -> Path:
-    """Write ``points`` (3, P, N) with ``labels`` at ``rate``; events ``(time s, context, label)``."""
+    """Write ``points`` (3, P, N) with ``labels`` at ``rate``; events (time s, context, label)."""
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [rate]
     c["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)

@@ -98,7 +98,7 @@ def test_rate_frames_labels_and_clearance(recordings, name: str) -> None:
     assert rec.num_frames == exp["frames"]
     assert rec.start_time_s == pytest.approx(exp["t0"])  # header first_frame / rate
     assert rec.t[1] - rec.t[0] == pytest.approx(1.0 / exp["rate"])
-    got = {k: ("*" if v["raw"].startswith("(") else v["raw"]) for k, v in rec.label_map.items()}
+    got = {k: ("*" if v["kind"] == "derived" else v["raw"]) for k, v in rec.label_map.items()}
     expected = {label: exp["raw"].get(label, "") for label in MARKER_LABELS}
     assert got == expected
     # a layout marker with no counterpart is NaN in every frame
@@ -214,7 +214,10 @@ def test_label_map_yaml_for_the_log(recordings) -> None:
     doc = yaml.safe_load(rec.label_map_yaml())
     assert doc["markers"]["LPP2"]["raw"] == "LMT2"
     assert "2nd metatarsal head" in doc["markers"]["LPP2"]["note"]  # substitution recorded
+    assert doc["markers"]["LPP2"]["kind"] == "substitute"
+    assert doc["markers"]["LASI"]["kind"] == "recorded"
     assert doc["markers"]["LMTP5"]["raw"] == ""  # no counterpart, NaN
+    assert doc["markers"]["LMTP5"]["kind"] == "missing"
     assert doc["progression"] == "+X"
     assert doc["clearance_possible"] == {"left": True, "right": True}
 
@@ -270,9 +273,7 @@ def test_treadmill_falls_back_to_foot_swing(tmp_path, qualisys_raw) -> None:
 
 def test_swapped_side_labels_are_refused(tmp_path, qualisys_raw) -> None:
     labels, pts, rate = qualisys_raw
-    swapped = [
-        {"L_IAS": "R_IAS", "R_IAS": "L_IAS"}.get(label, label) for label in labels
-    ]
+    swapped = [{"L_IAS": "R_IAS", "R_IAS": "L_IAS"}.get(label, label) for label in labels]
     path = write_c3d(tmp_path / "swapped.c3d", swapped, pts, rate)
     with pytest.raises(ValueError, match="swapped L/R labels"):
         read_c3d(path)

@@ -1,0 +1,124 @@
+"""Speed of the bilateral OL + CL diagram, and of one participant's protocol.
+
+Prints:
+
+1. the real-time factor of the default scenario's diagram (FES OL left + CL right, level,
+   1.2 m/s) on one core: build time, then ``AdvanceTo`` of ``--seconds`` simulated seconds
+   (logger included), as simulated seconds per wall second and microseconds per 10 ms tick;
+2. with ``--profile``: where the time goes, from cProfile, grouped by file (block) and by
+   function (top 25 by exclusive time);
+3. unless ``--no-protocol``: the wall time of one participant's 18 recordings (full durations:
+   6 x 60 s + 12 x 180 s = 2520 s simulated) with ``--jobs`` processes (default 2), into a
+   temporary folder.
+
+Usage: ``python benchmarks/diagram.py [--seconds 60] [--profile] [--jobs 2] [--no-protocol]``.
+The target (issue 4) is at least 50x real time for the diagram.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+
+def realtime_factor(seconds: float, participant: str | None) -> tuple[float, float, float]:
+    """(build s, wall s, real-time factor) of the default scenario's diagram."""
+    from pydrake.systems.analysis import Simulator
+
+    from fesdiagram.diagram import make_diagram
+    from fesdiagram.scenario import load_scenario
+
+    scenario = load_scenario(None, participant=participant)
+    scenario.duration_s = seconds
+    start = time.perf_counter()
+    built = make_diagram(scenario)
+    simulator = Simulator(built.diagram)
+    simulator.Initialize()
+    build = time.perf_counter() - start
+    start = time.perf_counter()
+    simulator.AdvanceTo(seconds)
+    wall = time.perf_counter() - start
+    return build, wall, seconds / wall
+
+
+def profile(seconds: float, participant: str | None) -> None:
+    """cProfile of one run, exclusive time grouped by source file and by function."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    realtime_factor(seconds, participant)
+    profiler.disable()
+    stats = pstats.Stats(profiler)
+    by_file: dict[str, float] = defaultdict(float)
+    total = 0.0
+    for (filename, _line, func), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
+        total += tottime
+        if "/systems/" in filename:
+            key = "systems/" + filename.split("/systems/")[-1]
+        elif "/fesdiagram/" in filename:
+            key = "fesdiagram/" + filename.split("/fesdiagram/")[-1]
+        elif filename == "~":
+            key = f"(built-in) {func}"
+        else:
+            key = "(other Python)"
+        by_file[key] += tottime
+    print(f"\nprofile of {seconds:g} s simulated ({total:.2f} s under cProfile), exclusive time:")
+    for key, value in sorted(by_file.items(), key=lambda kv: -kv[1])[:20]:
+        print(f"  {100 * value / total:5.1f} %  {value:7.3f} s  {key}")
+    out = io.StringIO()
+    pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(25)
+    print(out.getvalue())
+
+
+def protocol_wall(jobs: int, participant: str | None) -> tuple[float, int]:
+    """Wall time of one participant's 18 recordings with ``jobs`` processes."""
+    from fesdiagram.protocol import run_protocol
+    from fesdiagram.scenario import participant_names
+
+    person = participant or participant_names()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run_protocol(Path(tmp), [person], jobs=jobs, progress=True)
+    for outcome in result.failed:
+        print(f"FAILED {outcome.spec.label}: {outcome.error}")
+    return result.wall_s, result.count("done")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds")
+    parser.add_argument("--participant", default=None, help="participant (default: P01)")
+    parser.add_argument("--profile", action="store_true", help="print where the time goes")
+    parser.add_argument("--jobs", type=int, default=2, help="processes for the protocol run")
+    parser.add_argument("--no-protocol", action="store_true", help="skip the protocol timing")
+    args = parser.parse_args()
+
+    import os
+
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core for the RTF
+    build, wall, rtf = realtime_factor(args.seconds, args.participant)
+    ticks = args.seconds / 0.01
+    print(
+        f"bilateral OL + CL diagram: build {build:.2f} s; {args.seconds:g} s simulated in "
+        f"{wall:.2f} s = {rtf:.1f}x real time ({1e6 * wall / ticks:.0f} us per 10 ms tick), "
+        "one core"
+    )
+    if args.profile:
+        profile(min(args.seconds, 20.0), args.participant)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))  # the protocol uses --jobs cores
+    if not args.no_protocol:
+        wall_p, done = protocol_wall(args.jobs, args.participant)
+        print(
+            f"one participant's protocol: {done} recordings (2520 s simulated) in {wall_p:.1f} s "
+            f"wall with --jobs {args.jobs}"
+        )
+
+
+if __name__ == "__main__":
+    main()

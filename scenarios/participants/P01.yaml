@@ -1,0 +1,36 @@
+# Virtual participant P01 of the simulated cohort (4 male, 2 female, age 29 +- 6 y,
+# mass 75 +- 10 kg, like the paper's). u_thr/u_max are what the paper's 50-us-step
+# identification finds (`fesdiagram identify P01` re-runs it on the plant);
+# torques and every other default are explained in docs/plant.md.
+name: P01
+sex: male
+age_years: 27.0
+height_m: 1.8
+mass_kg: 82.0
+ta_left:
+  u_thr_us: 150.0
+  u_max_us: 400.0
+  max_torque_nm: 18.0
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 190.0
+ta_right:
+  u_thr_us: 150.0
+  u_max_us: 350.0
+  max_torque_nm: 17.0
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 200.0
+gs_left:
+  u_thr_us: 150.0
+  u_max_us: 400.0
+  max_torque_nm: 28.0
+  threshold_torque_nm: 1.8
+  recruitment_tau_us: 190.0
+gs_right:
+  u_thr_us: 150.0
+  u_max_us: 450.0
+  max_torque_nm: 30.0
+  threshold_torque_nm: 1.7
+  recruitment_tau_us: 200.0
+ankle:
+  dorsiflexor_strength: 1.0
+seed: 101

@@ -1,0 +1,36 @@
+# Virtual participant P04 of the simulated cohort (4 male, 2 female, age 29 +- 6 y,
+# mass 75 +- 10 kg, like the paper's). u_thr/u_max are what the paper's 50-us-step
+# identification finds (`fesdiagram identify P04` re-runs it on the plant);
+# torques and every other default are explained in docs/plant.md.
+name: P04
+sex: male
+age_years: 31.0
+height_m: 1.85
+mass_kg: 88.0
+ta_left:
+  u_thr_us: 200.0
+  u_max_us: 450.0
+  max_torque_nm: 22.0
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 210.0
+ta_right:
+  u_thr_us: 200.0
+  u_max_us: 450.0
+  max_torque_nm: 21.0
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 220.0
+gs_left:
+  u_thr_us: 200.0
+  u_max_us: 500.0
+  max_torque_nm: 34.0
+  threshold_torque_nm: 2.0
+  recruitment_tau_us: 220.0
+gs_right:
+  u_thr_us: 200.0
+  u_max_us: 450.0
+  max_torque_nm: 32.0
+  threshold_torque_nm: 2.1
+  recruitment_tau_us: 210.0
+ankle:
+  dorsiflexor_strength: 1.0
+seed: 104

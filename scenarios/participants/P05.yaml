@@ -1,0 +1,36 @@
+# Virtual participant P05 of the simulated cohort (4 male, 2 female, age 29 +- 6 y,
+# mass 75 +- 10 kg, like the paper's). u_thr/u_max are what the paper's 50-us-step
+# identification finds (`fesdiagram identify P05` re-runs it on the plant);
+# torques and every other default are explained in docs/plant.md.
+name: P05
+sex: female
+age_years: 38.0
+height_m: 1.68
+mass_kg: 66.0
+ta_left:
+  u_thr_us: 150.0
+  u_max_us: 400.0
+  max_torque_nm: 13.0
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 185.0
+ta_right:
+  u_thr_us: 150.0
+  u_max_us: 350.0
+  max_torque_nm: 12.5
+  threshold_torque_nm: 1.0
+  recruitment_tau_us: 175.0
+gs_left:
+  u_thr_us: 100.0
+  u_max_us: 350.0
+  max_torque_nm: 18.0
+  threshold_torque_nm: 1.4
+  recruitment_tau_us: 170.0
+gs_right:
+  u_thr_us: 150.0
+  u_max_us: 400.0
+  max_torque_nm: 19.0
+  threshold_torque_nm: 1.5
+  recruitment_tau_us: 185.0
+ankle:
+  dorsiflexor_strength: 1.0
+seed: 105

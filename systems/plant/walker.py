@@ -1,0 +1,183 @@
+"""The simulated walker: a Drake Diagram standing in for a participant on the treadmill.
+
+``make_simulated_walker(participant, treadmill, seed=...)`` returns a Diagram named ``"walker"``
+with the ports of ``docs/ports.md``:
+
+* input ``stimulation`` (8): pulse width [us] of ``ta_left ta_right gs_left gs_right``, then the
+  currents [mA] of the same channels; read at each 10 ms update.
+* outputs (all discrete state, updated every ``options.period_s``):
+  ``markers`` (30, m, lab frame, NaN when occluded), ``true_clearance_m`` (2: left, right),
+  ``joint_angles_deg`` (6: hip, knee, ankle of left then right; hip and knee flexion and ankle
+  dorsiflexion positive; hip is relative to the pelvis as in Plug-in Gait),
+  ``true_events`` (6: heel_strike, toe_off, swing of left then right; the first two are 1 for
+  the one sample after the event), ``muscle_activation`` (4, 0..1 per channel) and ``fatigue``
+  (4, Riener fitness per channel, 1 = fresh).
+
+Everything a controller may not read (clearance, angles, events, activation, fatigue) is ground
+truth for analysis only. See ``docs/plant.md`` for the model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
+
+from systems.channels import CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, STIMULATION_PORT_SIZE
+from systems.plant.leg_geometry import ShoeLike
+from systems.plant.participant import Participant
+from systems.plant.walker_core import OUTPUT_LAYOUT, OUTPUT_SIZE, STATE_SIZE, WalkerCore
+
+
+@dataclass(frozen=True)
+class Treadmill:
+    """Belt speed [m/s] (0.4-1.6) and slope [deg] (-10..+10, > 0 = walking uphill)."""
+
+    speed_m_s: float = 1.2
+    slope_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (0.4 <= self.speed_m_s <= 1.6) or not math.isfinite(self.speed_m_s):
+            raise ValueError(f"speed_m_s: got {self.speed_m_s!r}, must be in [0.4, 1.6] m/s")
+        if not (-10.0 <= self.slope_deg <= 10.0) or not math.isfinite(self.slope_deg):
+            raise ValueError(f"slope_deg: got {self.slope_deg!r}, must be in [-10, 10] deg")
+
+
+@dataclass(frozen=True)
+class WalkerOptions:
+    """Measurement model and numerics of the simulated walker."""
+
+    marker_noise_m: float = 0.0005
+    """SD of the Gaussian noise on each marker coordinate [m] (Vicon-class systems: ~0.5 mm)."""
+    occlusion_rate_hz: float = 0.0
+    """Occlusion bursts per marker per second (0 = no occlusions)."""
+    occlusion_burst_s: float = 0.05
+    """Mean occlusion burst length [s] (geometric distribution)."""
+    period_s: float = CONTROL_PERIOD_S
+    """Capture and update period [s] (100 Hz, the paper's Vicon rate)."""
+    stimulation_frequency_hz: float = DEFAULT_FREQUENCY_HZ
+    """Pulse frequency; the muscle model is calibrated at 25 Hz only (see docs/plant.md)."""
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("marker_noise_m", self.marker_noise_m, 0.0, 0.05),
+            ("occlusion_rate_hz", self.occlusion_rate_hz, 0.0, 100.0),
+            ("occlusion_burst_s", self.occlusion_burst_s, 0.0, 60.0),
+            ("period_s", self.period_s, 1e-4, 0.1),
+        )
+        for name, value, low, high in checks:
+            if not (low <= value <= high) or not math.isfinite(value):
+                raise ValueError(f"{name}: got {value!r}, must be in [{low}, {high}]")
+        if self.occlusion_rate_hz > 0.0 and self.occlusion_burst_s <= 0.0:
+            raise ValueError(
+                f"occlusion_burst_s: got {self.occlusion_burst_s!r}, must be > 0 when "
+                "occlusion_rate_hz > 0"
+            )
+        if self.stimulation_frequency_hz != DEFAULT_FREQUENCY_HZ:
+            raise ValueError(
+                f"stimulation_frequency_hz: got {self.stimulation_frequency_hz!r}, the muscle "
+                f"model is calibrated at {DEFAULT_FREQUENCY_HZ} Hz only"
+            )
+
+
+OUTPUT_SIZES = OUTPUT_LAYOUT
+"""(port name, size) of the walker's outputs, in order."""
+
+
+class WalkerPlant(LeafSystem):
+    """The walker's one LeafSystem: all memory in one discrete-state vector, one periodic update.
+
+    The state vector (layout in ``walker_core.py``) starts with the outputs in ``OUTPUT_SIZES``
+    order, followed by the internal state (gait clock, stride counters, ankle deviations,
+    activation, recruitment history). Output port ``state`` is that vector; the walker Diagram
+    splits it with a C++ ``Demultiplexer`` so no Python runs when outputs are read.
+    """
+
+    def __init__(self, core: WalkerCore, *, name: str = "walker_plant") -> None:
+        super().__init__()
+        self.set_name(name)
+        self._core = core
+        self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
+        self._state = self.DeclareDiscreteState(core.initial_state())
+        self.DeclareStateOutputPort("state", self._state)
+        self.DeclarePeriodicDiscreteUpdateEvent(core.h, 0.0, self._update)
+
+    @property
+    def core(self) -> WalkerCore:
+        return self._core
+
+    def _update(self, context, discrete_state) -> None:  # noqa: ANN001 (pydrake types)
+        # The DiscreteValues passed in holds the current state: step it in place.
+        x = discrete_state.get_mutable_vector(self._state).get_mutable_value()
+        self._core.step(x, self._stim.Eval(context))
+
+
+def default_shoes(participant: Participant) -> tuple[ShoeLike, ShoeLike]:
+    """The participant's shoes (left, right): their scan if given, else the packaged shoe."""
+    from systems.shoe import ShoeModel
+
+    if participant.shoe_mesh:
+        right = ShoeModel.load(participant.shoe_mesh, participant.shoe_markers)
+        return right.mirrored(), right
+    return ShoeModel.default("left"), ShoeModel.default("right")
+
+
+def make_walker_core(
+    participant: Participant,
+    treadmill: Treadmill,
+    *,
+    seed: int,
+    options: WalkerOptions = WalkerOptions(),  # noqa: B008 (frozen dataclass)
+    shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | None = None,
+) -> WalkerCore:
+    """The numpy core of a walker (what :func:`make_simulated_walker` wraps)."""
+    participant.validate()
+    if shoe is None:
+        shoes = default_shoes(participant)
+    elif isinstance(shoe, tuple):
+        shoes = shoe
+    else:
+        mirrored = getattr(shoe, "mirrored", None)
+        if mirrored is None:
+            raise ValueError("shoe: a single shoe must have .mirrored(); or pass (left, right)")
+        shoes = (mirrored(), shoe)
+    return WalkerCore(
+        participant,
+        treadmill.speed_m_s,
+        treadmill.slope_deg,
+        shoes,
+        seed=seed,
+        period_s=options.period_s,
+        marker_noise_m=options.marker_noise_m,
+        occlusion_rate_hz=options.occlusion_rate_hz,
+        occlusion_burst_s=options.occlusion_burst_s,
+    )
+
+
+def make_simulated_walker(
+    participant: Participant,
+    treadmill: Treadmill,
+    *,
+    seed: int,
+    options: WalkerOptions = WalkerOptions(),  # noqa: B008 (frozen dataclass)
+    shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | None = None,
+) -> Diagram:
+    """The walker Diagram (named ``"walker"``); ports in the module docstring.
+
+    ``shoe``: ``None`` = the participant's shoes (``default_shoes``); one ``ShoeModel`` (the
+    right shoe; the left is its mirror image); or a ``(left, right)`` pair.
+    """
+    core = make_walker_core(participant, treadmill, seed=seed, options=options, shoe=shoe)
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("walker_plant", WalkerPlant(core))
+    sizes = [n for _, n in OUTPUT_SIZES] + [STATE_SIZE - OUTPUT_SIZE]
+    demux = builder.AddNamedSystem("walker_outputs", Demultiplexer(sizes))
+    builder.Connect(plant.GetOutputPort("state"), demux.get_input_port(0))
+    builder.ExportInput(plant.get_input_port(0), "stimulation")
+    for i, (port, _) in enumerate(OUTPUT_SIZES):
+        builder.ExportOutput(demux.get_output_port(i), port)
+    diagram = builder.Build()
+    diagram.set_name("walker")
+    return diagram

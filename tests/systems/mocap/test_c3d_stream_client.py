@@ -1,0 +1,70 @@
+"""C3dStreamClient: a recording played from a background thread through ``latest()``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from systems.mocap.c3d_stream_client import C3dStreamClient
+from tests.systems.mocap.c3d_helpers import synthetic_recording as _recording
+
+
+def test_plays_every_frame_and_ends_on_the_last() -> None:
+    rec = _recording(30)
+    client = C3dStreamClient(rec, speed=30.0)  # 0.3 s recording in about 10 ms
+    assert client.latest() is None  # nothing before start
+    with client:
+        assert client.wait_until_finished(5.0)
+        frame, arrival = client.latest()
+    assert client.frames_received == 30
+    assert np.array_equal(frame, rec.markers[-1])
+    assert arrival > 0.0
+    assert not client.running  # the context manager joined the thread
+
+
+def test_latest_returns_a_copy_the_caller_cannot_corrupt() -> None:
+    rec = _recording(3)
+    with C3dStreamClient(rec, speed=100.0) as client:
+        client.wait_until_finished(5.0)
+        frame, _ = client.latest()
+    frame[:] = -1.0
+    assert np.array_equal(rec.markers[-1], _recording(3).markers[-1])
+
+
+def test_loop_runs_until_stopped(shared_data) -> None:
+    client = C3dStreamClient(
+        shared_data / "c3d-qualisys-fm1fm5/Qualisys.c3d", rate_hz=100.0, speed=50.0, loop=True
+    )
+    assert client.recording.rate_hz == 100.0  # resampled from 200 Hz
+    client.start()
+    assert client.wait_for_frame(5.0)
+    client.stop()
+    assert not client.running
+    assert not client.finished  # a loop never finishes by itself
+    assert client.error is None
+
+
+def test_bad_arguments_raise() -> None:
+    with pytest.raises(ValueError, match="speed"):
+        C3dStreamClient(_recording(), speed=0.0)
+    with pytest.raises(ValueError, match="rate_hz"):
+        C3dStreamClient(_recording(), rate_hz=0.1)
+
+
+def test_client_specs(shared_data) -> None:
+    from systems.mocap.client_spec import open_marker_client
+    from systems.mocap.lsl_client import LslMarkerClient
+    from systems.mocap.vicon_client import ViconMarkerClient
+
+    path = shared_data / "c3d-ktk-cgm21-walk/walk.c3d"
+    client = open_marker_client(f"c3d:{path}")
+    assert isinstance(client, C3dStreamClient)
+    assert client.recording.progression.direction == "+Y"  # detected from the file
+    assert isinstance(open_marker_client("lsl:Qualisys"), LslMarkerClient)
+    vicon = open_marker_client("vicon:10.0.0.2:801/P01")
+    assert isinstance(vicon, ViconMarkerClient)
+    assert (vicon.host, vicon.subject) == ("10.0.0.2:801", "P01")
+    with pytest.raises(ValueError, match="allowed forms"):
+        open_marker_client("qtm:host")
+    with pytest.raises(ValueError, match="allowed forms"):
+        open_marker_client("walk.c3d")

@@ -1,0 +1,47 @@
+"""Running a log's scenario_yaml again gives an identical log (issue 4, item 9)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fesdiagram.logs import load
+from fesdiagram.scenario import load_scenario, load_scenario_text
+from fesdiagram.simulate import run_simulation
+
+
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def test_rerunning_scenario_yaml_gives_an_identical_log(tmp_path: Path) -> None:
+    source = tmp_path / "run.yaml"
+    # Occlusions on, so every random stream (noise, dropouts, gates, gait variability) is used.
+    source.write_text(
+        "participant: P05\ncondition: ol_cl\nduration_s: 6\nseed: 11\n"
+        "station: !SimulatedWalker {occlusion_rate_hz: 0.5}\n"
+    )
+    first = run_simulation(load_scenario(source), tmp_path / "first.npz").log_path
+    again = load_scenario_text(load(first).scenario_yaml)
+    second = run_simulation(again, tmp_path / "second.npz").log_path
+    a, b = _arrays(first), _arrays(second)
+    assert set(a) == set(b)
+    for key in a:
+        # Bit for bit, NaNs in the same places (equal_nan) and the same scenario text.
+        assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key
+    # The run is not trivially constant: the markers moved and some marker was occluded.
+    assert np.nanstd(a["markers"][:, 0]) > 0.01
+    assert np.isnan(a["markers"]).any()
+
+
+def test_another_seed_gives_another_walk(tmp_path: Path) -> None:
+    logs = []
+    for seed in (1, 2):
+        path = tmp_path / f"s{seed}.yaml"
+        path.write_text(f"condition: fd\nduration_s: 3\nseed: {seed}\n")
+        result = run_simulation(load_scenario(path), tmp_path / f"s{seed}.npz")
+        logs.append(_arrays(result.log_path))
+    # Different seeds: different marker noise, so the runs differ.
+    assert not np.array_equal(logs[0]["markers"], logs[1]["markers"], equal_nan=True)
