@@ -75,6 +75,81 @@ def profile(seconds: float, participant: str | None) -> None:
     print(out.getvalue())
 
 
+class _BlockTimer:
+    """Exclusive wall time per Python LeafSystem class: every method defined in a block's class
+    is wrapped; time spent in a nested block (a port Eval that runs an upstream block) is
+    charged to that block, not to the caller."""
+
+    def __init__(self) -> None:
+        self.exclusive: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+        self._stack: list[list[float]] = []  # [start, child time]
+        self._patched: list[tuple[type, str, object]] = []
+
+    def _wrap(self, owner: str, func):  # type: ignore[no-untyped-def]
+        timer = self
+
+        def wrapped(*args, **kwargs):  # type: ignore[no-untyped-def]
+            frame = [time.perf_counter(), 0.0]
+            timer._stack.append(frame)
+            try:
+                return func(*args, **kwargs)
+            finally:
+                timer._stack.pop()
+                elapsed = time.perf_counter() - frame[0]
+                timer.exclusive[owner] += elapsed - frame[1]
+                timer.calls[owner] += 1
+                if timer._stack:
+                    timer._stack[-1][1] += elapsed
+
+        return wrapped
+
+    def install(self) -> None:
+        import importlib
+
+        from pydrake.systems.framework import LeafSystem
+
+        for module in ("systems.clearance_estimator", "systems.gait_phase", "systems.trapezoid",
+                       "systems.assist_as_needed", "systems.stimulation_gate",
+                       "systems.safety_supervisor", "systems.stimulator_sink", "systems.plant"):
+            importlib.import_module(module)
+        todo = list(LeafSystem.__subclasses__())
+        while todo:
+            cls = todo.pop()
+            todo.extend(cls.__subclasses__())
+            if not cls.__module__.startswith("systems"):
+                continue
+            for name, value in list(vars(cls).items()):
+                if callable(value) and not name.startswith("__") and not isinstance(value, type):
+                    self._patched.append((cls, name, value))
+                    setattr(cls, name, self._wrap(cls.__name__, value))
+
+    def uninstall(self) -> None:
+        for cls, name, value in reversed(self._patched):
+            setattr(cls, name, value)
+        self._patched.clear()
+
+
+def block_times(seconds: float, participant: str | None) -> None:
+    """Per-block exclusive wall time per tick, and what is left for Drake's C++ framework."""
+    timer = _BlockTimer()
+    timer.install()
+    try:
+        _build, wall, _rtf = realtime_factor(seconds, participant)
+    finally:
+        timer.uninstall()
+    ticks = seconds / 0.01
+    blocks = sum(timer.exclusive.values())
+    print(f"\nper block, exclusive wall time ({seconds:g} s simulated, {1e6 * wall / ticks:.0f} us "
+          "per tick with the timing wrappers on):")
+    for name, value in sorted(timer.exclusive.items(), key=lambda kv: -kv[1]):
+        print(f"  {1e6 * value / ticks:7.1f} us per tick  {100 * value / wall:5.1f} %  "
+              f"{name} ({timer.calls[name] / ticks:.1f} calls per tick)")
+    rest = wall - blocks
+    print(f"  {1e6 * rest / ticks:7.1f} us per tick  {100 * rest / wall:5.1f} %  Drake framework, "
+          "C++ primitives (multiplexers, logger) and callback dispatch")
+
+
 def protocol_wall(jobs: int, participant: str | None) -> tuple[float, int]:
     """Wall time of one participant's 18 recordings with ``jobs`` processes."""
     from fesdiagram.protocol import run_protocol
@@ -109,6 +184,7 @@ def main() -> None:
         "one core"
     )
     if args.profile:
+        block_times(min(args.seconds, 20.0), args.participant)
         profile(min(args.seconds, 20.0), args.participant)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))  # the protocol uses --jobs cores

@@ -193,8 +193,13 @@ def check_block_params(scenario: Scenario) -> None:
 # --------------------------------------------------------------------------------------------
 
 
-def _add_leg(builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str) -> dict[str, Any]:
-    """Add one leg's estimator, phase, channel controllers and gate; return its output ports."""
+def _add_leg(
+    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, geometry: Any = None
+) -> dict[str, Any]:
+    """Add one leg's estimator, phase, channel controllers and gate; return its output ports.
+
+    ``geometry``: ``{leg: (ShoeModel, GroundPlane)}`` replacing the participant's shoe and the
+    scenario's slope plane (a replay's session calibration); None = those."""
     from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
     from systems.assist_as_needed import AssistAsNeededController
@@ -204,8 +209,11 @@ def _add_leg(builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str) -
     from systems.stimulation_gate import StimulationGate
     from systems.trapezoid import TrapezoidGenerator
 
-    shoe = _shoe(resolved_participant(scenario), leg)
-    ground = GroundPlane.from_slope(scenario.slope_deg)
+    if geometry is not None:  # hook for replay: the recording's session shoe and floor
+        shoe, ground = geometry[leg]
+    else:
+        shoe = _shoe(resolved_participant(scenario), leg)
+        ground = GroundPlane.from_slope(scenario.slope_deg)
     clearance = builder.AddNamedSystem(
         f"clearance_{leg}", ClearanceEstimator(shoe, ground, leg, name=f"clearance_{leg}")
     )
@@ -291,7 +299,11 @@ def _order_matrix() -> np.ndarray:
 
 
 def build_controller(
-    scenario: Scenario, *, name: str = "controller", plan: ControllerPlan | None = None
+    scenario: Scenario,
+    *,
+    name: str = "controller",
+    plan: ControllerPlan | None = None,
+    geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)}, see _add_leg
 ) -> Any:
     """The controller Diagram for any per-channel combination (the per-condition builders call
     this with the condition's defaults already folded into ``scenario.controllers``)."""
@@ -307,7 +319,7 @@ def build_controller(
     plan = plan if plan is not None else block_params(scenario)
     builder = DiagramBuilder()
 
-    legs = {leg: _add_leg(builder, scenario, plan, leg) for leg in LEGS}
+    legs = {leg: _add_leg(builder, scenario, plan, leg, geometry) for leg in LEGS}
     # One exported ``markers`` input fans out to both legs' estimators and phase detectors.
     builder.ExportInput(legs["left"]["_clearance_system"].GetInputPort("markers"), "markers")
     for leg in LEGS:
@@ -387,6 +399,8 @@ CONTROLLER_BUILDERS: dict[str, Callable[..., Any]] = {
 """The controller builder of each condition."""
 
 
-def make_controller(scenario: Scenario, *, name: str = "controller") -> Any:
-    """The controller Diagram of the scenario's condition."""
+def make_controller(scenario: Scenario, *, name: str = "controller", geometry: Any = None) -> Any:
+    """The controller Diagram of the scenario's condition (``geometry``: see ``_add_leg``)."""
+    if geometry is not None:  # hook for replay: same wiring, the session shoes and floor
+        return build_controller(scenario, name=name, geometry=geometry)
     return CONTROLLER_BUILDERS[scenario.condition](scenario, name=name)

@@ -71,14 +71,21 @@ class BuiltDiagram:
         return self.diagram.GetSubsystemByName("controller")
 
 
-def make_diagram(scenario: Scenario, *, name: str = "fesdiagram") -> BuiltDiagram:
+def make_diagram(
+    scenario: Scenario,
+    *,
+    name: str = "fesdiagram",
+    geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)} for the controller
+) -> BuiltDiagram:
     """Station, controller and logger for a loaded scenario (``load_scenario``)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
     builder = DiagramBuilder()
     station = builder.AddSystem(make_station(scenario, name="station"))
-    controller = builder.AddSystem(make_controller(scenario, name="controller"))
+    controller = builder.AddSystem(
+        make_controller(scenario, name="controller", geometry=geometry)  # hook for replay
+    )
 
     builder.Connect(station.GetOutputPort("markers"), controller.GetInputPort("markers"))
     builder.Connect(station.GetOutputPort("marker_age"), controller.GetInputPort("marker_age"))

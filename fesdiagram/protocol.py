@@ -93,7 +93,8 @@ def plan_runs(
         for file in files:
             load_scenario(file, participant=person, duration_scale=duration_scale)
             name = Path(file).stem
-            specs.append(RunSpec(person, Path(file), out / person / f"{name}.npz", duration_scale))
+            folder = out / Path(person).stem  # a participant given as a file: its file name
+            specs.append(RunSpec(person, Path(file), folder / f"{name}.npz", duration_scale))
     return specs
 
 

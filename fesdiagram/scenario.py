@@ -40,25 +40,6 @@ import yaml
 from fesdiagram.errors import UserInputError
 from systems.plant.participant import Participant
 
-
-def _resolve_field_types(schema: type, seen: set[type] | None = None) -> None:
-    """Replace string annotations (``from __future__ import annotations``) of a dataclass and
-    its nested dataclasses by the types they name, which is what ``yaml_load_typed`` and
-    ``yaml_dump_typed`` need. Idempotent; changes nothing for classes without string types."""
-    seen = set() if seen is None else seen
-    if schema in seen or not dataclasses.is_dataclass(schema):
-        return
-    seen.add(schema)
-    hints = typing.get_type_hints(schema)
-    for f in dataclasses.fields(schema):
-        f.type = hints[f.name]
-        for arg in (f.type, *typing.get_args(f.type)):
-            if isinstance(arg, type) and dataclasses.is_dataclass(arg):
-                _resolve_field_types(arg, seen)
-
-
-_resolve_field_types(Participant)
-
 SCENARIOS_DIR: Path = Path(__file__).resolve().parents[1] / "scenarios"
 """The packaged scenario folder (``scenarios/``: default, protocol/, participants/)."""
 PARTICIPANTS_DIR: Path = SCENARIOS_DIR / "participants"

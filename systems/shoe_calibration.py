@@ -31,16 +31,18 @@ Definitions (lab frame: X walking, Y left, Z up; metres):
   ``flat_vertical_speed_m_s``. On the floor or a belt the stance foot translates without
   rotating, so its markers sit at their lowest and do not move up or down; heel strike (toe
   up), heel rise and swing fail one of the two tests.
-- **floor**: normal = lab Z (``fit_tilt=False``, the default: overground labs are level and the
-  reader checks Z is up) or the least-squares plane through the foot-flat marker positions
-  (one offset per marker, tilt along X only; ``fit_tilt=True``, e.g. an inclined treadmill). The
-  floor lies ``marker_height_m`` below the median height of the lowest recorded marker in
-  foot-flat frames: the marker centre sits that far above the sole (marker radius plus base
-  plus the skin or sole under it). ``marker_height_m`` (default 20 mm) matters little: the floor
-  and the session sole move together with it (the sole is put where the floor is in
-  foot-flat), so only the lever-arm effect of the foot's rotation in swing remains (measured
-  on Qualisys.c3d: the minimum swing clearance rises about 1.2 mm per 10 mm of
-  ``marker_height_m``; the foot-flat clearance does not change).
+- **floor**: level, normal = lab Z (overground labs are level, and the reader has checked that
+  Z is up). The tilt of the least-squares fit through the foot-flat marker heights (one offset
+  per marker, slope along X) is reported as a check, not used: a recording on an inclined
+  treadmill or a ramp is not supported (its stance markers do not sit at one height, so the
+  foot-flat test above fails too). The floor lies ``marker_height_m`` below the median
+  height of the lowest recorded marker in foot-flat frames: the marker centre sits that far
+  above the sole (marker radius plus base plus the skin or sole under it).
+  ``marker_height_m`` (default 20 mm) matters little: the floor and the session sole move
+  together with it (the sole is put where the floor is in foot-flat), so only the lever-arm
+  effect of the foot's rotation in swing remains (measured on Qualisys.c3d: the minimum swing
+  clearance rises about 1.2 mm per 10 mm of ``marker_height_m``; the foot-flat clearance does
+  not change).
 - **session template** of a leg: generalised Procrustes over every frame in which all used
   markers are visible: align each frame rigidly (Kabsch) to the current template, take the
   per-coordinate median, repeat ``iterations`` times. All frames, stance and swing: a foot is
@@ -104,7 +106,6 @@ class SessionCalibrationParams:
             the shoe's sole orientation). Default 5. Range [1, 1000].
         min_template_frames: fewest frames with every used marker visible. Default 10.
         iterations: Procrustes iterations (the template settles in 2-3). Range [1, 50].
-        fit_tilt: fit the floor's tilt instead of assuming it level (treadmill inclines).
         scale_length: stretch the default mesh to the session's HEEL -> MTP distance.
         max_length_change: largest accepted ``|s - 1|`` for the length scale. Range (0, 1).
     """
@@ -116,7 +117,6 @@ class SessionCalibrationParams:
     min_flat_frames: int = 5
     min_template_frames: int = 10
     iterations: int = 5
-    fit_tilt: bool = False
     scale_length: bool = True
     max_length_change: float = 0.25
 
@@ -155,8 +155,8 @@ class FloorEstimate:
         lowest_marker_height_m: median height of the lowest recorded shoe marker above the
             floor in foot-flat frames [m] (= ``marker_height_m`` by construction).
         fitted_tilt_deg: tilt along X of the least-squares fit through the foot-flat markers
-            [deg] (> 0 rises along +X; a diagnostic when ``fit_tilt`` is off; NaN if not
-            fittable).
+            [deg] (> 0 rises along +X; a check only, the floor is taken level; NaN when the
+            foot-flat frames span less than 0.2 m along X).
         notes: what was done, for the log.
     """
 
@@ -315,15 +315,11 @@ def estimate_floor(
         plane = GroundPlane(np.zeros(3), np.array([0.0, 0.0, 1.0]))
         return FloorEstimate(plane, flat, float("nan"), tilt, tuple(notes))
 
-    if params.fit_tilt and math.isfinite(tilt):
-        normal = GroundPlane.from_slope(tilt).normal
-        how = f"fitted tilt {tilt:.2f} deg along X (> 0 rises along +X)"
-    else:
-        normal = np.array([0.0, 0.0, 1.0])
-        how = (
-            "level (normal = lab Z); the least-squares fit through the foot-flat markers "
-            f"rises {tilt:.2f} deg along X"
-        )
+    normal = np.array([0.0, 0.0, 1.0])
+    how = (
+        "level (normal = lab Z); the least-squares fit through the foot-flat markers "
+        f"rises {tilt:.2f} deg along X"
+    )
     heights = []
     for leg in LEGS:
         rec = _recorded(recording, leg)
@@ -336,7 +332,7 @@ def estimate_floor(
     notes.append(
         f"floor from {num_flat} foot-flat frames: {how}; {params.marker_height_m * 1e3:.0f} mm "
         f"below the lowest shoe marker (median {lowest * 1e3:.1f} mm), i.e. at "
-        f"z = {offset / normal[2] * 1e3:+.1f} mm in the lab frame at the origin"
+        f"z = {offset * 1e3:+.1f} mm in the lab frame"
     )
     return FloorEstimate(plane, flat, params.marker_height_m, tilt, tuple(notes))
 
@@ -389,7 +385,7 @@ def calibrate_shoe(
     used = _used(recording, leg)
     p = leg_prefix(leg)
     names = tuple(p + n for n, u in zip(FOOT_MARKERS, used, strict=True) if u)
-    if int(used.sum()) < MIN_CLEARANCE_MARKERS or int(_recorded(recording, leg).sum()) < 2:
+    if int(_recorded(recording, leg).sum()) < MIN_CLEARANCE_MARKERS:
         raise ValueError(
             f"{leg} shoe: the recording has {int(_recorded(recording, leg).sum())} recorded shoe "
             f"marker(s) ({', '.join(names) or 'none'}); a rigid shoe model needs "

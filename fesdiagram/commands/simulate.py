@@ -37,6 +37,14 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(
         args.scenario, participant=args.participant, duration_scale=args.duration_scale
     )
+    if scenario.runner != "simulate":
+        from fesdiagram.errors import UserInputError
+
+        other = {"replay": "fesdiagram replay", "hardware": "fesdiagram run"}[scenario.runner]
+        raise UserInputError(
+            f"{args.scenario}: field 'runner': got {scenario.runner!r}, this command runs "
+            f"'simulate' scenarios; use {other}"
+        )
     name = scenario.name
     if args.participant:
         name = f"{Path(args.participant).stem}_{name}"

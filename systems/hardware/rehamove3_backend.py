@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import atexit
 import math
+import os
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -98,8 +99,9 @@ class RehaMove3Params:
         device's 2 s watchdog).
     max_write_gap_s: a gap between writes this long while stimulating means the device may
         have paused on its watchdog -> WATCHDOG_EXPIRED (never resume silently).
-    write_timeout_s: longest a write may wait for the link (RTS/CTS) before it counts as
-        DISCONNECTED [s]; bounds how long ``apply`` can block.
+    write_timeout_s: for ports without a POSIX file descriptor (Windows, URL handlers): longest
+        a write may wait for the link (RTS/CTS) before it counts as DISCONNECTED [s]. POSIX ports
+        are written with one non-blocking write; a packet that does not fit is a stalled link.
     """
 
     channel_map: tuple[tuple[str, int], ...] = DEFAULT_CHANNEL_MAP
@@ -192,6 +194,7 @@ class RehaMove3Backend:
         self._clock = clock
         self._lock = threading.RLock()
         self._ser: Any = None
+        self._fd: int | None = None
         self._atexit_registered = False
         self._reset_link_state()
         self.status: int = int(DeviceStatus.NOT_OPEN)
@@ -245,6 +248,9 @@ class RehaMove3Backend:
                 self._ser = None
                 self.status, self.last_error = int(DeviceStatus.NOT_OPEN), f"open failed: {exc}"
                 raise RehaMove3Error(f"cannot open stimulator port {self.port!r}: {exc}") from exc
+            fd = getattr(self._ser, "fd", None)
+            posix = isinstance(self._ser, serial.Serial) and isinstance(fd, int)
+            self._fd = fd if posix else None  # pyserial's POSIX ports are opened O_NONBLOCK
             if not self._atexit_registered:
                 atexit.register(self.close)
                 self._atexit_registered = True
@@ -295,7 +301,7 @@ class RehaMove3Backend:
                 self._ser.close()
             except (serial.SerialException, OSError):
                 pass
-            self._ser = None
+            self._ser, self._fd = None, None
             if self.status == DeviceStatus.OK:
                 self.status = int(DeviceStatus.NOT_OPEN)
 
@@ -404,7 +410,15 @@ class RehaMove3Backend:
         """Write one message (raises serial errors to the caller); returns its packet number."""
         pn = self._numbers.next()
         data = encode(message, pn)
-        n = self._ser.write(data)
+        if self._fd is not None:
+            # one non-blocking write(2): pyserial's write would select() for writability after
+            # writing, which on a loaded machine can stall a pty for milliseconds
+            try:
+                n = os.write(self._fd, data)
+            except BlockingIOError:
+                n = 0
+        else:
+            n = self._ser.write(data)
         now = self._clock()
         if n is not None and n != len(data):
             raise serial.SerialTimeoutException(f"wrote {n} of {len(data)} bytes (link stalled)")

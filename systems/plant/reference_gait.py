@@ -15,8 +15,8 @@ Built once per walker (never on the hot path) from :mod:`systems.plant.reference
   Lay et al. 2006 J Biomech 39:1621, both *recalled*: hip flexion rises by about 1 deg per deg
   of incline through the cycle, knee flexion in stance by about 0.8 deg per deg uphill, and
   early-stance knee flexion rises when walking downhill): thigh ``+1.0 s``, stance knee
-  ``+0.8 s`` uphill / ``+0.6 |s|`` early stance downhill, ankle ``+1.0 s`` (geometric: keeps the
-  stance foot parallel to the belt).
+  ``+0.8 s`` uphill / ``+0.6 |s|`` early stance downhill, and the ankle by geometric closure
+  ``s - d(thigh) + d(knee)`` so the foot keeps its level-walking pitch relative to the belt.
 * **Cadence**: step length ``s_l = 1.04 L_leg (v*)^0.42`` (power law of Grieve 1968 / Kuo 2001,
   exponent 0.42, *recalled*; the factor puts 115 steps/min at 1.3 m/s for a 0.93 m leg, the
   adult natural cadence of Winter 1991, fes-models-and-devices.md §4), stride time
@@ -25,8 +25,8 @@ Built once per walker (never on the hot path) from :mod:`systems.plant.reference
   interpolated in ``v*`` like the angles.
 
 Curves are stored as truncated Fourier series in the cycle phase (0 = heel strike), so angles,
-velocities and accelerations are analytic; :data:`NUM_HARMONICS` harmonics reproduce the
-51-point tables within a few hundredths of a degree.
+velocities and accelerations are analytic; :data:`NUM_HARMONICS` (20) harmonics reproduce the
+51-point tables within 0.1 deg.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import numpy as np
 from systems.plant import reference_data as rd
 from systems.plant.leg_geometry import G
 
-NUM_HARMONICS = 12
+NUM_HARMONICS = 20
 JOINTS: tuple[str, ...] = ("thigh", "knee", "ankle", "pelvis_tilt")
 THIGH, KNEE, ANKLE, TILT = range(4)
 
@@ -58,7 +58,6 @@ STEP_LENGTH_EXPONENT = 0.42
 SLOPE_THIGH_DEG_PER_DEG = 1.0
 SLOPE_KNEE_UPHILL_DEG_PER_DEG = 0.8
 SLOPE_KNEE_DOWNHILL_DEG_PER_DEG = 0.6
-SLOPE_ANKLE_DEG_PER_DEG = 1.0
 
 
 def dimensionless_speed(speed_m_s: float, leg_length_m: float) -> float:
@@ -143,7 +142,9 @@ def _slope_offsets(slope_deg: float) -> np.ndarray:
         off[KNEE] = SLOPE_KNEE_UPHILL_DEG_PER_DEG * slope_deg * stance
     else:
         off[KNEE] = SLOPE_KNEE_DOWNHILL_DEG_PER_DEG * (-slope_deg) * early
-    off[ANKLE] = SLOPE_ANKLE_DEG_PER_DEG * slope_deg
+    # Geometric closure: the foot keeps its level-walking pitch relative to the belt,
+    # pitch = thigh - knee + ankle, so d(ankle) = slope - d(thigh) + d(knee).
+    off[ANKLE] = slope_deg - off[THIGH] + off[KNEE]
     return off
 
 

@@ -75,8 +75,9 @@ OUTPUT_LAYOUT: tuple[tuple[str, int], ...] = (
     ("fatigue", 4),
 )
 OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
-O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = np.cumsum([0] + [n for _, n in
-                                                                     OUTPUT_LAYOUT])[:-1]
+O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = np.cumsum(
+    [0] + [n for _, n in OUTPUT_LAYOUT]
+)[:-1]
 
 NUM_STRIDES_TABLE = 2048
 """Per-stride variability table length; the pattern repeats after this many strides."""
@@ -146,10 +147,12 @@ class WalkerCore:
             shoe_points(shoes[RIGHT]),
         )
         self.foot: tuple[FootInertia, FootInertia] = (
-            foot_inertia(participant.height_m, participant.mass_kg, shoes[LEFT],
-                         participant.shoe_mass_kg),
-            foot_inertia(participant.height_m, participant.mass_kg, shoes[RIGHT],
-                         participant.shoe_mass_kg),
+            foot_inertia(
+                participant.height_m, participant.mass_kg, shoes[LEFT], participant.shoe_mass_kg
+            ),
+            foot_inertia(
+                participant.height_m, participant.mass_kg, shoes[RIGHT], participant.shoe_mass_kg
+            ),
         )
         self.swing_offset = self.calibrate_swing_offset(speed_m_s, participant.target_mtc_m)
         self.ref: ReferenceGait = make_reference_gait(
@@ -320,9 +323,16 @@ class WalkerCore:
         return out[0], out[1]
 
     def nominal_clearance(
-        self, ref: ReferenceGait, normal: np.ndarray, num: int = 400
+        self,
+        ref: ReferenceGait,
+        normal: np.ndarray,
+        num: int = 400,
+        right_ankle_offset_rad: float = 0.0,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Right-leg toe clearance over the cycle of the unperturbed reference (phases, m)."""
+        """Right-leg toe clearance over the cycle of the unperturbed reference (phases, m).
+
+        ``right_ankle_offset_rad`` turns the right foot only (not the stance contact), to
+        measure the clearance's sensitivity to the swing ankle."""
         phi = np.arange(num) / num
         vals = self._chain(ref, phi)
         out = np.zeros(num)
@@ -332,6 +342,7 @@ class WalkerCore:
             w = self.stance_weights(np.array([(phi[i] + 0.5) % 1.0, phi[i]]), ref.foot_off)
             hz = float(w @ req)
             th, al, pitch = vals[RIGHT][:, i]
+            pitch += right_ankle_offset_rad
             ax, az = self.ankle_xz(th, al)
             c, s = math.cos(pitch), math.sin(pitch)
             d = normal[0] * (ax + c * ant[:, 0] - s * ant[:, 1]) + normal[1] * (
@@ -340,10 +351,12 @@ class WalkerCore:
             out[i] = d.min()
         return phi, out
 
-    def nominal_mtc(self, ref: ReferenceGait, normal: np.ndarray) -> float:
+    def nominal_mtc(
+        self, ref: ReferenceGait, normal: np.ndarray, right_ankle_offset_rad: float = 0.0
+    ) -> float:
         """Minimum toe clearance of the reference: the lowest clearance in the middle half of
         swing (:data:`MTC_WINDOW`) [m]."""
-        phi, c = self.nominal_clearance(ref, normal)
+        phi, c = self.nominal_clearance(ref, normal, right_ankle_offset_rad=right_ankle_offset_rad)
         f = (phi - ref.foot_off) / (1.0 - ref.foot_off)
         return float(c[(f >= MTC_WINDOW[0]) & (f <= MTC_WINDOW[1])].min())
 
@@ -424,8 +437,9 @@ class WalkerCore:
                 gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
                 # Height of vertex p along the belt normal in the shoe frame rotated by gamma:
                 # -sin(gamma) p_x + cos(gamma) p_z.
-                heights = -np.sin(gam)[:, None] * hull[None, :, 0] + np.cos(gam)[:, None] * (
-                    hull[None, :, 1]
+                heights = (
+                    -np.sin(gam)[:, None] * hull[None, :, 0]
+                    + np.cos(gam)[:, None] * (hull[None, :, 1])
                 )
                 idx = heights.argmin(axis=1)
                 n = len(hull)

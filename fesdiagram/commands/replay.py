@@ -1,0 +1,163 @@
+"""``fesdiagram replay C3D [SCENARIO] [--out DIR]``: a recorded walk through a controller."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+DEFAULT_OUT = Path("fesdiagram-out")
+
+_FAULT_TEXT = {
+    "MARKERS_STALE_LEFT": "left TA/GS zeroed: markers stale or clearance invalid",
+    "MARKERS_STALE_RIGHT": "right TA/GS zeroed: markers stale or clearance invalid",
+}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "replay",
+        help="run a C3D recording through a controller and write its log",
+        description=(
+            "Replay a C3D walking recording through the scenario's controllers as fast as "
+            "possible (default scenario: the built-in scenarios/default.yaml, FES OL left + CL "
+            "right) and write <out>/<scenario>_<c3d>.npz: the log of a simulation with the "
+            "truths NaN and the recording's own events and label map beside the detected ones. "
+            "Clearance uses a session calibration made from the recording's markers (an "
+            "approximation: public recordings have no shoe scan); legs with fewer than 3 shoe "
+            "markers have no valid clearance and get no stimulation."
+        ),
+    )
+    parser.add_argument("c3d", help="the C3D recording")
+    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: built-in)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: ./{DEFAULT_OUT}/)")
+    parser.add_argument("--participant", help="participant name or YAML file (replaces the "
+                        "scenario's participant: its u_thr/u_max set the stimulation range)")
+    parser.add_argument("--shoe", choices=("session", "participant"), default="session",
+                        help="clearance geometry: 'session' (default) calibrates the shoe and "
+                        "floor from the recording; 'participant' uses the participant's shoe "
+                        "scan and the scenario's slope plane")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from fesdiagram.replay import replay_scenario, run_replay
+
+    scenario = replay_scenario(args.c3d, args.scenario, participant=args.participant)
+    log_path = Path(args.out) / f"{scenario.name}.npz"
+    result = run_replay(scenario, log_path, shoe=args.shoe)
+    for line in report_lines(result):
+        print(line)
+    return 0
+
+
+def _ms(x: float) -> str:
+    return f"{x * 1e3:+.0f}"
+
+
+def report_lines(result: Any) -> list[str]:
+    """The human-readable summary the command prints (also used by tests)."""
+    from systems.gait_codes import Fault
+    from systems.markers import MARKER_LABELS
+
+    rec = result.recording
+    lines = [f"log:  {result.log_path}"]
+    lines.append(
+        f"recording: {Path(rec.source).name}, {rec.rate_hz:g} Hz, {rec.duration_s:.2f} s, "
+        f"walking {rec.progression.direction} ({rec.progression.method})"
+    )
+    lines.append("label map (layout <- recorded):")
+    for label in MARKER_LABELS:
+        entry = rec.label_map[label]
+        raw = entry["raw"] or "-"
+        note = f"  [{entry['kind']}] {entry['note']}" if entry["kind"] != "recorded" else ""
+        lines.append(f"  {label:<6} <- {raw}{note}")
+
+    calibration = result.calibration
+    if calibration is not None:
+        lines.append(
+            "clearance geometry: session calibration from the recording (APPROXIMATION: the "
+            "default shoe mesh under the session's own markers, no shoe scan; see docs/markers.md)"
+        )
+        for note in calibration.floor.notes:
+            lines.append(f"  {note}")
+    else:
+        lines.append("clearance geometry: the participant's shoe and the scenario's slope plane")
+    lines.append("clearance per leg:")
+    for leg, report in result.legs.items():
+        lines.append(f"  {leg}: {_clearance_text(leg, report, calibration)}")
+
+    lines.append("gait events, detected vs recorded (error: + = detected late):")
+    for leg, report in result.legs.items():
+        for kind, match in (("heel strike", report.heel_strike), ("toe-off", report.toe_off)):
+            if match.recorded == 0:
+                lines.append(
+                    f"  {leg} {kind}: none recorded; {match.detected} detected"
+                )
+                continue
+            errors = ", ".join(f"{_ms(e)} ms" for e in match.errors_s) or "-"
+            missed = (
+                f"; not detected: {', '.join(f'{u:.2f} s' for u in match.unmatched_s)}"
+                if match.unmatched_s else ""
+            )
+            mean = (
+                f", mean |error| {match.mean_abs_error_s * 1e3:.0f} ms"
+                if match.errors_s else ""
+            )
+            lines.append(
+                f"  {leg} {kind}: {match.recorded} recorded, {match.detected} detected{mean} "
+                f"({errors}){missed}"
+            )
+    lines.append(
+        "  (the phase estimator starts at its first detected heel strike: a short recording "
+        "loses up to one gait cycle before it)"
+    )
+    pulses = ", ".join(
+        f"{ch} {pw:.0f}" for report in result.legs.values()
+        for ch, pw in report.max_pulse_width_us.items()
+    )
+    lines.append(f"max pulse width sent [us]: {pulses}")
+    if result.fault_flags:
+        names = [f for f in Fault if f and result.fault_flags & f]
+        text = " | ".join(f"{f.name} ({_FAULT_TEXT.get(f.name or '', 'see Fault')})" for f in names)
+        lines.append(f"supervisor interventions: {text}")
+    else:
+        lines.append("supervisor interventions: none")
+    lines.append(
+        f"replayed {result.simulated_s:g} s in {result.wall_s:.2f} s "
+        f"({result.realtime_factor:.0f}x real time)"
+    )
+    return lines
+
+
+def _clearance_text(leg: str, report: Any, calibration: Any) -> str:
+    channels = " and ".join(report.max_pulse_width_us)
+    if report.valid_fraction == 0.0:
+        why = report.reason or "the shoe model does not fit the markers"
+        return (
+            f"INVALID throughout ({why}); the safety supervisor keeps {channels} at zero; "
+            "the gait phase is still estimated"
+        )
+    parts = [f"valid in {report.valid_fraction:.0%} of samples"]
+    if calibration is not None and calibration.shoes[leg] is not None:
+        cal = calibration.shoes[leg]
+        parts.append(
+            f"session shoe from {', '.join(cal.markers_used)} (fit residual median "
+            f"{float(_nanmedian(cal.residual_m)) * 1e3:.1f} mm)"
+        )
+    if report.minimum_swing_clearance_mm:
+        mtc = ", ".join(f"{m:.1f}" for m in report.minimum_swing_clearance_mm)
+        parts.append(f"minimum swing clearance {mtc} mm")
+    if not math.isnan(report.foot_flat_clearance_mm):
+        parts.append(f"foot-flat stance {report.foot_flat_clearance_mm:.1f} mm")
+    return "; ".join(parts)
+
+
+def _nanmedian(values: Any) -> float:
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else math.nan

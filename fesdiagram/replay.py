@@ -1,0 +1,365 @@
+"""The replay runner: a recorded walk through any controller, as fast as possible, one log.
+
+``fesdiagram replay WALK.c3d [SCENARIO]`` answers "what would the closed loop have commanded on
+this walk?". The markers come from the recording (``fesdiagram/stations/replay.py``), the
+controller is the scenario's (default: the built-in ``scenarios/default.yaml``, OL left + CL
+right), and the log has the keys of ``docs/logs.md`` with the simulation-only truths NaN, plus
+the recording's own events beside the detected ones:
+
+- ``recording/<leg>/heel_strike``, ``recording/<leg>/toe_off``: the C3D's events as one-sample
+  flags on ``t`` (:meth:`MarkerRecording.event_flags`);
+- ``recording/label_map``: YAML of recorded label -> layout label, substitutions and notes;
+- ``recording/calibration``: YAML of the session calibration (floor, per-leg shoe, residuals).
+
+The recording cannot respond to stimulation: the replay shows the commands, not their effect.
+
+**Geometry.** With ``shoe="session"`` (default) the clearance estimator uses the recording's
+session calibration (``systems/shoe_calibration.py``: the session's own marker template over
+the default shoe's mesh, and the floor from foot-flat stance), because public recordings have no
+shoe scan and the default shoe does not fit their markers (residual 8-29 mm vs the 5 mm limit).
+It is an approximation: see ``docs/markers.md``, "Replaying recordings". A leg with fewer than
+three shoe markers (Plug-in Gait TOE + HEE) cannot be calibrated: its clearance stays invalid,
+the safety supervisor keeps that leg's TA and GS at zero, and the phase is still estimated.
+``shoe="participant"`` uses the participant's scanned shoe and the scenario's slope plane, as a
+simulation does (for recordings made with that shoe).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario import (
+    C3dReplay,
+    Scenario,
+    dump_participant,
+    dump_scenario,
+    load_scenario,
+    resolved_participant,
+    validate,
+)
+from systems.channels import CHANNELS, CONTROL_PERIOD_S
+from systems.markers import LEGS
+
+SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
+EVENT_MATCH_S: float = 0.15
+"""A detected event within this of a recorded one [s] counts as its match."""
+
+
+@dataclass(frozen=True)
+class EventMatch:
+    """Recorded events of one kind and leg, matched to the nearest detected one.
+
+    ``errors_s``: detected minus recorded time [s] of each matched recorded event (positive =
+    detected late); ``unmatched_s``: recorded times with no detection within EVENT_MATCH_S
+    (e.g. before the phase estimator's first heel strike).
+    """
+
+    recorded: int
+    detected: int
+    errors_s: tuple[float, ...]
+    unmatched_s: tuple[float, ...]
+
+    @property
+    def mean_abs_error_s(self) -> float:
+        return float(np.mean(np.abs(self.errors_s))) if self.errors_s else math.nan
+
+
+@dataclass(frozen=True)
+class LegReport:
+    """What a replay found for one leg."""
+
+    leg: str
+    clearance_possible: bool
+    calibrated: bool
+    reason: str
+    valid_fraction: float
+    minimum_swing_clearance_mm: tuple[float, ...]
+    foot_flat_clearance_mm: float
+    heel_strike: EventMatch
+    toe_off: EventMatch
+    max_pulse_width_us: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """What one replay produced."""
+
+    log_path: Path
+    simulated_s: float
+    wall_s: float
+    recording: Any
+    calibration: Any
+    legs: dict[str, LegReport]
+    fault_flags: int
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
+
+
+# ------------------------------------------------------------------------------ scenario
+
+
+def replay_scenario(
+    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None
+) -> Scenario:
+    """The scenario of a replay: ``scenario_path`` (default: the built-in default scenario) with
+    its station replaced by ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other
+    fields kept), ``runner: replay``, duration = the recording's length at the control period
+    and name ``<scenario name>_<c3d stem>``."""
+    from fesdiagram.stations.replay import load_recording
+
+    path = Path(c3d).expanduser()
+    if not path.is_file():
+        raise UserInputError(f"{c3d}: no such C3D file")
+    recording = load_recording(path)
+    scenario = load_scenario(scenario_path, participant=participant)
+    station = scenario.station
+    if isinstance(station, C3dReplay):
+        station.path = str(path.resolve())
+    else:
+        scenario.station = C3dReplay(path=str(path.resolve()))
+    scenario.runner = "replay"
+    steps = math.floor(recording.duration_s / CONTROL_PERIOD_S + 1e-9)
+    if steps < 1:
+        raise UserInputError(
+            f"{c3d}: the recording lasts {recording.duration_s:.3f} s, shorter than one control "
+            f"period ({CONTROL_PERIOD_S} s)"
+        )
+    scenario.duration_s = steps * CONTROL_PERIOD_S
+    scenario.name = f"{scenario.name}_{path.stem}"
+    validate(scenario, str(scenario_path or "default scenario"))
+    return scenario
+
+
+# ------------------------------------------------------------------------------ running
+
+
+def session_geometry(
+    recording: Any, params: Any = None
+) -> tuple[dict[str, tuple[Any, Any]], Any]:
+    """``({leg: (ShoeModel, GroundPlane)}, SessionCalibration)`` of a resampled recording.
+
+    A leg without a session shoe gets the default shoe over the estimated floor; with fewer than
+    three shoe markers its clearance is invalid whatever the shoe.
+    """
+    from systems.shoe import ShoeModel
+    from systems.shoe_calibration import SessionCalibrationParams, calibrate_session
+
+    calibration = calibrate_session(recording, params or SessionCalibrationParams())
+    plane = calibration.floor.plane
+    geometry = {
+        leg: (calibration.shoe(leg) or ShoeModel.default(leg), plane) for leg in LEGS
+    }
+    return geometry, calibration
+
+
+def run_replay(
+    scenario: Scenario,
+    out: str | Path,
+    *,
+    shoe: str = "session",
+    calibration_params: Any = None,
+) -> ReplayResult:
+    """Replay ``scenario`` (station ``!C3dReplay``) and write its log to ``out`` (``.npz``).
+
+    ``shoe``: ``"session"`` (calibrate from the recording) or ``"participant"`` (the
+    participant's shoe and the scenario's slope plane). ``calibration_params``: a
+    :class:`systems.shoe_calibration.SessionCalibrationParams` (default values when None).
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from fesdiagram import logs
+    from fesdiagram.diagram import log_arrays, make_diagram
+    from fesdiagram.stations.replay import load_recording, recording_path
+
+    if shoe not in SHOE_CHOICES:
+        raise UserInputError(f"--shoe: got {shoe!r}, allowed values are {SHOE_CHOICES}")
+    recording = load_recording(recording_path(scenario))
+    resampled = recording.resampled(CONTROL_PERIOD_S)
+    if shoe == "session":
+        geometry, calibration = session_geometry(resampled, calibration_params)
+    else:
+        geometry, calibration = None, None
+
+    built = make_diagram(scenario, geometry=geometry)
+    simulator = Simulator(built.diagram)
+    config = scenario.station
+    if isinstance(config, C3dReplay) and config.realtime:
+        simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    start = time.perf_counter()
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(float(scenario.duration_s))
+    finally:
+        wall = time.perf_counter() - start
+        _stop_stimulator(built.diagram)
+    log = built.logger.FindLog(context)
+    arrays = log_arrays(built, log.sample_times().copy(), log.data().copy())
+    t = arrays["t"]
+    extra: dict[str, Any] = {
+        f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
+    }
+    extra["recording/label_map"] = recording.label_map_yaml()
+    extra["recording/calibration"] = calibration_yaml(calibration, shoe)
+    path = logs.save(
+        out,
+        arrays,
+        scenario_yaml=dump_scenario(scenario),
+        participant_yaml=dump_participant(resolved_participant(scenario)),
+        extra=extra,
+    )
+    legs = {
+        leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
+    }
+    faults = int(np.bitwise_or.reduce(arrays["supervisor/fault"].astype(np.int64)))
+    return ReplayResult(
+        path, float(scenario.duration_s), wall, recording, calibration, legs, faults
+    )
+
+
+def _stop_stimulator(diagram: Any) -> None:
+    """Switch the station's (recording) stimulator off at the end of the run."""
+    try:
+        sink = diagram.GetSubsystemByName("station").GetSubsystemByName("stimulator_sink")
+    except Exception:  # a station without a sink of that name
+        return
+    stop = getattr(sink, "stop", None)
+    if callable(stop):
+        stop()
+
+
+def calibration_yaml(calibration: Any, shoe: str) -> str:
+    """The session calibration as YAML for the log's ``recording/calibration``."""
+    if calibration is None:
+        return yaml.safe_dump(
+            {"shoe": shoe, "note": "participant's shoe and the scenario's slope plane"},
+            sort_keys=False,
+        )
+    floor = calibration.floor
+    doc: dict[str, Any] = {
+        "shoe": shoe,
+        "approximation": "session calibration from the recording's own markers; default shoe "
+        "mesh under them; no shoe scan (see docs/markers.md, Replaying recordings)",
+        "floor": {
+            "point_m": [float(x) for x in floor.plane.point],
+            "normal": [float(x) for x in floor.plane.normal],
+            "notes": list(floor.notes),
+        },
+        "legs": {},
+    }
+    for leg in LEGS:
+        cal = calibration.shoes[leg]
+        if cal is None:
+            doc["legs"][leg] = {"calibrated": False, "reason": calibration.reasons[leg]}
+            continue
+        doc["legs"][leg] = {
+            "calibrated": True,
+            "markers": list(cal.markers_used),
+            "marker_positions_m": {
+                name: [float(x) for x in row]
+                for name, row in zip(("MTP1", "MTP5", "PP2", "HEEL"), cal.template_m, strict=True)
+                if np.isfinite(row).all()
+            },
+            "length_scale": float(cal.length_scale),
+            "residual_median_m": float(np.nanmedian(cal.residual_m)),
+            "fraction_within_5mm": cal.fraction_within(0.005),
+            "notes": list(cal.notes),
+        }
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+# ------------------------------------------------------------------------------ report
+
+
+def match_events(detected: np.ndarray, recorded: np.ndarray, t: np.ndarray) -> EventMatch:
+    """Match each recorded flag (0/1 on ``t``) to the nearest detected flag within
+    :data:`EVENT_MATCH_S`."""
+    det_t = t[np.asarray(detected) > 0]
+    rec_t = t[np.asarray(recorded) > 0]
+    errors, unmatched = [], []
+    for r in rec_t:
+        if len(det_t):
+            k = int(np.argmin(np.abs(det_t - r)))
+            if abs(det_t[k] - r) <= EVENT_MATCH_S + 1e-9:
+                errors.append(float(det_t[k] - r))
+                continue
+        unmatched.append(float(r))
+    return EventMatch(len(rec_t), len(det_t), tuple(errors), tuple(unmatched))
+
+
+def minimum_swing_clearance(
+    clearance: np.ndarray, toe_off: np.ndarray, heel_strike: np.ndarray
+) -> tuple[float, ...]:
+    """Minimum toe clearance [m] of each complete swing between a toe-off flag and the next
+    heel-strike flag: the lowest value after the early-swing peak (toe lift), i.e. the mid-swing
+    minimum (MTC), skipping swings with no valid clearance."""
+    out = []
+    tos = np.flatnonzero(np.asarray(toe_off) > 0)
+    hss = np.flatnonzero(np.asarray(heel_strike) > 0)
+    for i in tos:
+        later = hss[hss > i]
+        if not len(later):
+            continue
+        c = np.asarray(clearance[i : later[0] + 1], dtype=float)
+        half = c[: max(1, len(c) // 2)]
+        if not np.isfinite(half).any() or not np.isfinite(c).any():
+            continue
+        k = int(np.nanargmax(half))
+        out.append(float(np.nanmin(c[k:])))
+    return tuple(out)
+
+
+def _leg_report(
+    leg: str,
+    arrays: dict[str, np.ndarray],
+    extra: dict[str, Any],
+    recording: Any,
+    calibration: Any,
+    shoe: str,
+) -> LegReport:
+    t = arrays["t"]
+    valid = arrays[f"{leg}/clearance_valid"] > 0
+    clearance = np.where(valid, arrays[f"{leg}/clearance_m"], np.nan)
+    rec_hs = extra[f"recording/{leg}/heel_strike"]
+    rec_to = extra[f"recording/{leg}/toe_off"]
+    mtc = minimum_swing_clearance(clearance, rec_to, rec_hs)
+    calibrated = calibration is not None and calibration.shoes[leg] is not None
+    if calibration is None:
+        reason = "participant's shoe"
+    elif calibrated:
+        reason = ""
+    else:
+        reason = calibration.reasons[leg]
+    if calibration is not None:
+        flat = calibration.floor.flat_frames[leg]
+        n = min(len(flat), len(clearance))
+        with np.errstate(all="ignore"):
+            values = clearance[:n][flat[:n]]
+        flat_mm = float(np.nanmedian(values) * 1e3) if np.isfinite(values).any() else math.nan
+    else:
+        flat_mm = math.nan
+    channels = [ch for ch in CHANNELS if ch.endswith(leg)]
+    return LegReport(
+        leg=leg,
+        clearance_possible=recording.clearance_possible(leg),
+        calibrated=calibrated,
+        reason=reason,
+        valid_fraction=float(np.mean(valid)) if len(valid) else 0.0,
+        minimum_swing_clearance_mm=tuple(m * 1e3 for m in mtc),
+        foot_flat_clearance_mm=flat_mm,
+        heel_strike=match_events(arrays[f"{leg}/heel_strike"], rec_hs, t),
+        toe_off=match_events(arrays[f"{leg}/toe_off"], rec_to, t),
+        max_pulse_width_us={
+            ch: float(np.max(arrays[f"{ch}/pulse_width_us"], initial=0.0)) for ch in channels
+        },
+    )
