@@ -19,9 +19,7 @@ from systems.plant import Treadmill, load_participant, make_simulated_walker
 
 def measure(stimulation: np.ndarray, seconds: float, speed: float, participant: str) -> float:
     """Wall time per simulated second of the walker with a fixed ``stimulation`` input."""
-    diagram = make_simulated_walker(
-        load_participant(participant), Treadmill(speed, 0.0), seed=1
-    )
+    diagram = make_simulated_walker(load_participant(participant), Treadmill(speed, 0.0), seed=1)
     context = diagram.CreateDefaultContext()
     diagram.GetInputPort("stimulation").FixValue(context, stimulation)
     simulator = Simulator(diagram, context)
@@ -45,16 +43,29 @@ def main() -> None:
             [0, 0, p.gs_left.u_thr_us + 25, p.gs_right.u_thr_us + 25, 25, 25, 25, 25], float
         ),
         "all four channels at u_max": np.array(
-            [p.ta_left.u_max_us, p.ta_right.u_max_us, p.gs_left.u_max_us, p.gs_right.u_max_us,
-             25, 25, 25, 25], dtype=float,
+            [
+                p.ta_left.u_max_us,
+                p.ta_right.u_max_us,
+                p.gs_left.u_max_us,
+                p.gs_right.u_max_us,
+                25,
+                25,
+                25,
+                25,
+            ],
+            dtype=float,
         ),
     }
-    print(f"walker alone, participant {args.participant}, {args.speed} m/s level, "
-          f"{args.seconds:g} s simulated per case, 10 ms ticks")
+    print(
+        f"walker alone, participant {args.participant}, {args.speed} m/s level, "
+        f"{args.seconds:g} s simulated per case, 10 ms ticks"
+    )
     for name, stim in cases.items():
         wall = measure(stim, args.seconds, args.speed, args.participant)
-        print(f"  {name:<32} real-time factor {1.0 / wall:7.1f}x   "
-              f"{wall * 0.01 * 1e6:6.1f} us per tick")
+        print(
+            f"  {name:<32} real-time factor {1.0 / wall:7.1f}x   "
+            f"{wall * 0.01 * 1e6:6.1f} us per tick"
+        )
 
 
 if __name__ == "__main__":

@@ -101,17 +101,33 @@ class ClearanceEstimator(LeafSystem):
         self._sole = np.ascontiguousarray(pts)
         self._model = shoe.marker_positions.copy()
         self._model_ok = ~np.isnan(self._model).any(axis=1)
-        self._idx = np.array(foot_marker_indices(leg))
-        self._pairs = tuple(
-            (3 * i, tuple(self._model[j].tolist()))
-            for j, i in enumerate(self._idx.tolist())
-            if self._model_ok[j]
+        idx = foot_marker_indices(leg)
+        # (bit, first coordinate in the 30-vector) of each shoe marker whose model is known
+        self._bases = tuple(
+            (1 << j, 3 * int(i)) for j, i in enumerate(idx) if self._model_ok[j]
         )
+        # Per set of visible markers (a bit mask), precomputed once: the model points centred on
+        # their centroid, the centroid, and the sum of their squared norms. Masks with fewer
+        # than ``min_markers`` markers are absent (invalid).
+        self._fits: dict[int, _ModelSet] = {}
+        for mask in range(16):
+            rows = [j for j in range(4) if mask >> j & 1]
+            if len(rows) < params.min_markers or not all(self._model_ok[rows]):
+                continue
+            pts = self._model[rows]
+            centroid = pts.mean(axis=0)
+            centred = pts - centroid
+            self._fits[mask] = (
+                tuple(tuple(p) for p in centred.tolist()),
+                tuple(centroid.tolist()),
+                float(np.sum(centred * centred)),
+            )
         self._nxyz = tuple(ground.normal.tolist())
         self._d = ground.offset_m
         self._threshold = params.residual_threshold_m
-        self._min = params.min_markers
         self._nan = float("nan")
+        self._direction = np.zeros(3)  # R^T n, reused every frame (no per-frame allocation)
+        self._dots = np.zeros(len(self._sole))
 
         self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
         self._cache = self.DeclareCacheEntry(
@@ -138,38 +154,48 @@ class ClearanceEstimator(LeafSystem):
         """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,): the per-frame math.
 
         Plain Python floats throughout (at most 4 markers), one numpy product for the sole.
-        The rigid fit is the quaternion form of the least-squares problem (Horn 1987; QCP,
-        Theobald 2005): with ``S = sum a_i b_i^T`` of the centred model (a) and measured (b)
-        markers, the best rotation is the unit quaternion q of the largest eigenvalue
-        ``lambda`` of the 4x4 key matrix K(S), found by Newton's method on its characteristic
-        polynomial, q from the adjugate of ``K - lambda I``; the summed squared residual is
-        ``|a|^2 + |b|^2 - 2 lambda``. Equal to the SVD (Kabsch) fit, without numpy calls.
+        The rigid fit is :func:`_horn_fit` on the visible markers (the model side is
+        precomputed per set of visible markers). Only the plane normal in the shoe frame,
+        ``m = R^T n``, is needed, and ``n . t = n . b_mean - m . a_mean`` (``t = b_mean - R
+        a_mean``), so neither R nor t is formed.
         """
         v = markers.tolist() if isinstance(markers, np.ndarray) else list(markers)
-        pm: list[tuple[float, float, float]] = []
-        py: list[tuple[float, float, float]] = []
-        for base, model in self._pairs:
+        mask = 0
+        meas: list[_Vec3] = []
+        for bit, base in self._bases:
             x, y, z = v[base], v[base + 1], v[base + 2]
             if x == x and y == y and z == z:  # not NaN
-                pm.append(model)
-                py.append((x, y, z))
-        k = len(pm)
-        if k < self._min:
+                mask |= bit
+                meas.append((x, y, z))
+        model = self._fits.get(mask)
+        if model is None:  # fewer than min_markers visible
             return self._nan, 0.0
-        pose = _fit_pose(pm, py)
-        if pose is None:  # degenerate geometry (e.g. every marker at one point)
+        centred, (ax, ay, az), a_sq = model
+        fit = _horn_fit(centred, a_sq, meas)
+        if fit is None:  # degenerate geometry (e.g. every marker at one point)
             return self._nan, 0.0
-        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (tx, ty, tz), sum_sq = pose
-        rms = math.sqrt(max(sum_sq, 0.0) / k)
+        q0, q1, q2, q3, qq, sum_sq, (bx, by, bz) = fit
+        rms = math.sqrt(max(sum_sq, 0.0) / len(meas))
         if not rms <= self._threshold:
             return self._nan, 0.0
         nx, ny, nz = self._nxyz
-        # the plane normal in the shoe frame: R^T n
-        dx = r00 * nx + r10 * ny + r20 * nz
-        dy = r01 * nx + r11 * ny + r21 * nz
-        dz = r02 * nx + r12 * ny + r22 * nz
-        low = float(np.dot(self._sole, (dx, dy, dz)).min())
-        return low + nx * tx + ny * ty + nz * tz - self._d, 1.0
+        # m = R^T n with R the rotation of the unnormalised quaternion q (|q|^2 = qq): the
+        # columns of qq * R dotted with n
+        w = 1.0 / qq
+        q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+        q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+        q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+        d = self._direction
+        dx = ((q00 + q11 - q22 - q33) * nx + 2.0 * ((q12 + q03) * ny + (q13 - q02) * nz)) * w
+        dy = ((q00 - q11 + q22 - q33) * ny + 2.0 * ((q12 - q03) * nx + (q23 + q01) * nz)) * w
+        dz = ((q00 - q11 - q22 + q33) * nz + 2.0 * ((q13 + q02) * nx + (q23 - q01) * ny)) * w
+        d[0] = dx
+        d[1] = dy
+        d[2] = dz
+        low = np.dot(self._sole, d, out=self._dots).min()
+        # n . t - d with t = b_mean - R a_mean, and n . R a_mean = m . a_mean
+        offset = nx * bx + ny * by + nz * bz - (dx * ax + dy * ay + dz * az) - self._d
+        return float(low) + offset, 1.0
 
     def _calc_cache(self, context: Context, value: AbstractValue) -> None:
         c, ok = self.estimate(self._markers.Eval(context))

@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S
 from systems.gait_codes import Phase
@@ -32,7 +32,7 @@ from systems.markers import check_leg, marker_index
 
 _VELOCITY_REFERENCES = ("pelvis", "lab")
 
-# Discrete state layout (one group).
+# Discrete state layout of group 0 (groups 1..5 hold one output each, see _OUTPUTS).
 _PHASE = 0  # output phase (EARLY_STANCE until synchronised)
 _CYCLE = 1  # heel strikes counted
 _TOE_OFF = 2
@@ -46,6 +46,21 @@ _VEL = 9  # filtered velocity [m/s]; NaN until two valid frames
 _CONFIRM = 10  # consecutive velocity samples beyond the transition threshold
 _SYNCED = 11  # 1 after the first heel strike
 _STATE_SIZE = 12
+
+_OUTPUTS: tuple[tuple[str, int], ...] = (
+    ("phase", _PHASE),
+    ("cycle_index", _CYCLE),
+    ("toe_off", _TOE_OFF),
+    ("heel_strike", _HEEL_STRIKE),
+    ("mid_stance", _MID_STANCE),
+)
+"""Output ports and the state entry each mirrors (entries 0..4, in order)."""
+_NUM_OUTPUTS = len(_OUTPUTS)
+_EARLY = int(Phase.EARLY_STANCE)  # plain ints on the hot path (IntEnum compares are slower)
+_SWING_CODE = int(Phase.SWING)
+_EARLY_F = float(Phase.EARLY_STANCE)
+_LATE_F = float(Phase.LATE_STANCE)
+_SWING_F = float(Phase.SWING)
 
 
 @dataclass(frozen=True)
@@ -131,7 +146,8 @@ class GaitPhaseEstimator(LeafSystem):
     """Gait phase, cycle count and one-step gait events of one leg.
 
     Input ``markers`` (30, m; NaN = occluded). Outputs, all state-backed (discrete, updated
-    every ``params.period_s``), each of size 1:
+    every ``params.period_s``; each output is its own discrete-state group served by
+    ``DeclareStateOutputPort``, so reading one runs no Python), each of size 1:
 
     - ``phase``: :class:`systems.gait_codes.Phase` code (0 EARLY_STANCE heel strike ->
       mid-stance onset, 1 LATE_STANCE mid-stance -> toe-off, 2 SWING toe-off -> heel strike);
@@ -164,39 +180,41 @@ class GaitPhaseEstimator(LeafSystem):
             int(Phase.SWING): params.frames(params.min_swing_s),
         }
         self._max_gap = params.frames(params.max_gap_s)
+        self._period = params.period_s
+        self._swing_enter = params.swing_enter_m_s
+        self._stance_enter = params.stance_enter_m_s
+        self._confirm_frames = params.confirm_frames
 
         self._markers = self.DeclareVectorInputPort("markers", 30)
-        x0 = np.zeros(_STATE_SIZE)
+        x0 = [0.0] * _STATE_SIZE
         x0[_PHASE] = x0[_INTERNAL] = float(Phase.EARLY_STANCE)
         x0[_FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
         x0[_PREV_POS] = math.nan
         x0[_VEL] = math.nan
-        self._xd = self.DeclareDiscreteState(x0)
+        # Group 0: the whole estimator state (one read and one write per step). Groups 1-5:
+        # one per output, mirroring entries _PHASE.._MID_STANCE of group 0, so Drake serves the
+        # outputs in C++ (DeclareStateOutputPort, no Python callback); they are written only on
+        # the steps where they change.
+        self._xd = self.DeclareDiscreteState(np.array(x0))
+        self._outputs: list[tuple[int, int]] = []
+        for port_name, index in _OUTPUTS:
+            group = self.DeclareDiscreteState(np.array([x0[index]]))
+            self.DeclareStateOutputPort(port_name, group)
+            self._outputs.append((index, int(group)))
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
-        for port_name, index in (
-            ("phase", _PHASE),
-            ("cycle_index", _CYCLE),
-            ("toe_off", _TOE_OFF),
-            ("heel_strike", _HEEL_STRIKE),
-            ("mid_stance", _MID_STANCE),
-        ):
-            self.DeclareVectorOutputPort(
-                port_name, 1, self._make_calc(index), prerequisites_of_calc={self.xd_ticket()}
-            )
-
-    def _make_calc(self, index: int):
-        def calc(context: Context, output: BasicVector) -> None:
-            output.SetAtIndex(0, context.get_discrete_state(self._xd).GetAtIndex(index))
-
-        return calc
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        # ``discrete_state`` starts as a copy of the current state: only changes are written.
         x = context.get_discrete_state(self._xd).value().tolist()
+        old = x[:_NUM_OUTPUTS]
         m = self._markers.Eval(context)
         x[_TOE_OFF] = x[_HEEL_STRIKE] = x[_MID_STANCE] = 0.0
         x[_FRAMES_IN_PHASE] += 1.0
         self._step(x, float(m[self._i_pp2]), float(m[self._i_lasi]), float(m[self._i_rasi]))
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+        discrete_state.get_mutable_value(self._xd)[:] = x
+        for index, group in self._outputs:
+            if x[index] != old[index]:
+                discrete_state.get_mutable_value(group)[0] = x[index]
 
     def _step(self, x: list[float], pp2: float, lasi: float, rasi: float) -> None:
         """One capture period of the estimator, in place on the state list ``x``."""
@@ -213,33 +231,34 @@ class GaitPhaseEstimator(LeafSystem):
         if math.isnan(prev) or gap > self._max_gap:
             x[_VEL] = math.nan  # restart the difference after a long gap
             return
-        v = (pos - prev) / (gap * self.params.period_s)
+        v = (pos - prev) / (gap * self._period)
         vf = x[_VEL]
         vf = v if math.isnan(vf) else vf + self._alpha * (v - vf)
         x[_VEL] = vf
 
-        p = self.params
+        stance_enter = self._stance_enter
         internal = int(x[_INTERNAL])
         synced = x[_SYNCED] > 0.5
-        in_swing = internal == Phase.SWING
-        beyond = vf < p.stance_enter_m_s if in_swing else vf > p.swing_enter_m_s
+        in_swing = internal == _SWING_CODE
+        beyond = vf < stance_enter if in_swing else vf > self._swing_enter
         x[_CONFIRM] = x[_CONFIRM] + 1.0 if beyond else 0.0
-        if x[_CONFIRM] >= p.confirm_frames and x[_FRAMES_IN_PHASE] >= self._min_frames[internal]:
+        locked = x[_FRAMES_IN_PHASE] < self._min_frames[internal]
+        if x[_CONFIRM] >= self._confirm_frames and not locked:
             x[_CONFIRM] = 0.0
             x[_FRAMES_IN_PHASE] = 0.0
             if in_swing:  # heel strike
-                x[_INTERNAL] = float(Phase.EARLY_STANCE)
+                x[_INTERNAL] = _EARLY_F
                 x[_SYNCED] = 1.0
                 x[_CYCLE] += 1.0
                 x[_HEEL_STRIKE] = 1.0
             else:  # toe-off (from late stance, or from early stance if mid-stance was missed)
-                x[_INTERNAL] = float(Phase.SWING)
+                x[_INTERNAL] = _SWING_F
                 if synced:
                     x[_TOE_OFF] = 1.0
         elif (
-            internal == Phase.EARLY_STANCE and rel <= 0.0 and vf < p.stance_enter_m_s
+            internal == _EARLY and rel <= 0.0 and vf < stance_enter
         ):  # mid-stance onset: PP2 passes the pelvis going backwards (NaN rel never passes)
-            x[_INTERNAL] = float(Phase.LATE_STANCE)
+            x[_INTERNAL] = _LATE_F
             if synced:
                 x[_MID_STANCE] = 1.0
-        x[_PHASE] = x[_INTERNAL] if x[_SYNCED] > 0.5 else float(Phase.EARLY_STANCE)
+        x[_PHASE] = x[_INTERNAL] if x[_SYNCED] > 0.5 else _EARLY_F

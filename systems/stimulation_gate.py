@@ -74,10 +74,6 @@ class StimulationGateParams:
             raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
 
 
-_COUNT = 0  # heel strikes seen (the draw counter)
-_STIMULATED = 1  # 1 if the current cycle is stimulated
-
-
 class StimulationGate(LeafSystem):
     """Passes or zeroes ``num_channels`` pulse widths for a whole gait cycle.
 
@@ -98,36 +94,42 @@ class StimulationGate(LeafSystem):
         n = params.num_channels
         self._heel_strike = self.DeclareVectorInputPort("heel_strike", 1)
         self._pw = self.DeclareVectorInputPort("pulse_width_us", n)
-        x0 = np.array([0.0, float(is_stimulated(params.seed, 0, params.probability))])
-        self._xd = self.DeclareDiscreteState(x0)
+        # Group 0: the draw counter (heel strikes seen); group 1: 1 if the current cycle is
+        # stimulated, served by Drake in C++ as ``stimulated_cycle`` (no Python callback).
+        self._count = self.DeclareDiscreteState(1)
+        self._stimulated = self.DeclareDiscreteState(
+            np.array([float(is_stimulated(params.seed, 0, params.probability))])
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
         self._zeros = np.zeros(n)
         self.DeclareVectorOutputPort(
             "pulse_width_us",
             n,
             self._calc_pw,
-            prerequisites_of_calc={self.input_port_ticket(self._pw.get_index()), self.xd_ticket()},
+            prerequisites_of_calc={
+                self.input_port_ticket(self._pw.get_index()),
+                self.discrete_state_ticket(self._stimulated),
+            },
         )
-        self.DeclareVectorOutputPort(
-            "stimulated_cycle", 1, self._calc_stimulated, prerequisites_of_calc={self.xd_ticket()}
-        )
+        self.DeclareStateOutputPort("stimulated_cycle", self._stimulated)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        # ``discrete_state`` starts as a copy of the current state: nothing to write between
+        # heel strikes.
         if self._heel_strike.Eval(context)[0] > 0.5:
-            count = int(context.get_discrete_state(self._xd).GetAtIndex(_COUNT)) + 1
+            count = int(context.get_discrete_state(self._count).GetAtIndex(0)) + 1
             p = self.params
-            stimulated = float(is_stimulated(p.seed, count, p.probability))
-            discrete_state.get_mutable_vector(self._xd).SetFromVector([float(count), stimulated])
+            discrete_state.get_mutable_value(self._count)[0] = float(count)
+            discrete_state.get_mutable_value(self._stimulated)[0] = float(
+                is_stimulated(p.seed, count, p.probability)
+            )
 
     def _calc_pw(self, context: Context, output: BasicVector) -> None:
-        if context.get_discrete_state(self._xd).GetAtIndex(_STIMULATED) > 0.5:
+        if context.get_discrete_state(self._stimulated).GetAtIndex(0) > 0.5:
             output.SetFromVector(self._pw.Eval(context))
         else:
             output.SetFromVector(self._zeros)
 
-    def _calc_stimulated(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, context.get_discrete_state(self._xd).GetAtIndex(_STIMULATED))
-
     def cycle_count(self, context: Context) -> int:
         """Heel strikes the gate has seen (its draw counter)."""
-        return int(context.get_discrete_state(self._xd).GetAtIndex(_COUNT))
+        return int(context.get_discrete_state(self._count).GetAtIndex(0))

@@ -600,9 +600,9 @@ class FakeRehaMove3:
     def _serve_port(self) -> None:
         core = self.core
         port = self._port
+        port.timeout = 0.005  # read granularity: answers and the watchdog run to within ~5 ms
         while not self._stop.is_set():
             if core.disconnected_at_s is None:
-                port.timeout = max(0.001, min(core.next_due_s() - time.monotonic(), 0.02))
                 data = port.read(4096)
                 now = time.monotonic()
                 out = core.receive(data, now) if data else b""

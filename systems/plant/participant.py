@@ -7,9 +7,10 @@ default instance field by field; treat them as read-only and call :meth:`Partici
 
 Where each default comes from is in ``docs/plant.md`` (parameter table); the short version is in
 each field's comment.
+
+(No ``from __future__ import annotations`` here: ``yaml_load_typed`` reads the field types at
+run time and needs them as real types, not strings.)
 """
-
-
 
 import dataclasses
 import math

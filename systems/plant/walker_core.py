@@ -111,6 +111,23 @@ STATE_SIZE = I_KIN + 30
 _ZERO5 = [0.0, 0.0, 0.0, 0.0, 0.0]
 
 
+MTC_CHANGE_PER_DEG_UPHILL = -0.25 / 3.0
+"""Relative change of median MTC per degree of uphill slope: -25 % at +3 deg in young adults
+(Khandoker et al. 2010, JNER 7:18, treadmill; fes-models-and-devices.md §4)."""
+MTC_CHANGE_PER_DEG_DOWNHILL = 0.33 / 3.0
+"""Relative change of median MTC per degree of downhill slope: +33 % at -3 deg (same source)."""
+MTC_SLOPE_LIMIT_DEG = 5.0
+"""The trend is measured at +-3 deg; it is extrapolated to +-5 deg (the paper's slopes) and
+held constant beyond (no data)."""
+
+
+def slope_mtc_factor(slope_deg: float) -> float:
+    """Factor on the level-ground target MTC for a belt slope [deg] (Khandoker et al. 2010)."""
+    s = max(-MTC_SLOPE_LIMIT_DEG, min(MTC_SLOPE_LIMIT_DEG, slope_deg))
+    per_deg = MTC_CHANGE_PER_DEG_UPHILL if s >= 0.0 else -MTC_CHANGE_PER_DEG_DOWNHILL
+    return 1.0 + per_deg * s
+
+
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
@@ -154,7 +171,10 @@ class WalkerCore:
                 participant.height_m, participant.mass_kg, shoes[RIGHT], participant.shoe_mass_kg
             ),
         )
-        self.swing_offset = self.calibrate_swing_offset(speed_m_s, participant.target_mtc_m)
+        self.target_mtc_m = participant.target_mtc_m * slope_mtc_factor(slope_deg)
+        self.swing_offset = self.calibrate_swing_offset(
+            speed_m_s, self.target_mtc_m, slope_deg=slope_deg
+        )
         self.ref: ReferenceGait = make_reference_gait(
             speed_m_s, slope_deg, self.body.leg_length_m, self.swing_offset
         )
@@ -360,14 +380,18 @@ class WalkerCore:
         f = (phi - ref.foot_off) / (1.0 - ref.foot_off)
         return float(c[(f >= MTC_WINDOW[0]) & (f <= MTC_WINDOW[1])].min())
 
-    def calibrate_swing_offset(self, speed_m_s: float, target_m: float) -> float:
-        """Swing offset [reference SDs] (``make_reference_gait``) at which the level reference's
-        MTC equals ``target_m`` (secant iterations on a nearly linear map)."""
-        level = np.array([0.0, 1.0])
+    def calibrate_swing_offset(
+        self, speed_m_s: float, target_m: float, *, slope_deg: float = 0.0
+    ) -> float:
+        """Swing offset [reference SDs] (``make_reference_gait``) at which the reference's MTC
+        on a belt of ``slope_deg`` equals ``target_m`` (secant iterations, nearly linear map)."""
+        sl = math.radians(slope_deg)
+        normal = np.array([-math.sin(sl), math.cos(sl)])
         leg_len = self.body.leg_length_m
 
         def mtc(offset: float) -> float:
-            return self.nominal_mtc(make_reference_gait(speed_m_s, 0.0, leg_len, offset), level)
+            ref = make_reference_gait(speed_m_s, slope_deg, leg_len, offset)
+            return self.nominal_mtc(ref, normal)
 
         x0, x1 = 0.0, 0.5
         f0, f1 = mtc(x0) - target_m, mtc(x1) - target_m

@@ -63,7 +63,7 @@ def run(frames: list[np.ndarray], params: GaitPhaseParams | None = None) -> np.n
     for k, m in enumerate(frames):
         ctx.SetTime(k * DT)
         port.FixValue(ctx, m)
-        ctx.SetDiscreteState(est.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value())
+        ctx.get_mutable_discrete_state().SetFrom(est.EvalUniquePeriodicDiscreteUpdate(ctx))
         rows.append([o.Eval(ctx)[0] for o in outs])
     return np.array(rows)
 
@@ -224,7 +224,10 @@ def test_outputs_are_state_backed() -> None:
     for k in range(est.num_output_ports()):
         assert not est.HasDirectFeedthrough(0, k)
     assert est.get_name() == "gait_phase_left"
-    assert est.IsDifferenceEquationSystem()[1] == pytest.approx(0.01)
+    # a pure 100 Hz difference equation: one periodic update, no continuous state (the state is
+    # split into groups, one per output, so IsDifferenceEquationSystem no longer applies)
+    assert est.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == pytest.approx(0.01)
+    assert est.num_continuous_states() == 0 and est.num_abstract_states() == 0
 
 
 @pytest.mark.parametrize(

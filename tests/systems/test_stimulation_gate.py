@@ -17,7 +17,7 @@ from systems.stimulation_gate import (
 
 def step(gate: StimulationGate, ctx: Context, heel_strike: float) -> None:
     gate.GetInputPort("heel_strike").FixValue(ctx, [heel_strike])
-    ctx.SetDiscreteState(gate.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value())
+    ctx.get_mutable_discrete_state().SetFrom(gate.EvalUniquePeriodicDiscreteUpdate(ctx))
 
 
 def drawn_cycles(seed: int, probability: float, cycles: int) -> list[int]:

@@ -36,10 +36,12 @@ OFF = [0.0, 0.0, 0.0, 0.0]
 MA = [25.0, 25.0, 25.0, 25.0]
 
 
-def make(params: RehaMove3Params = RehaMove3Params(), fake: FakeRehaMove3Params | None = None):
+def make(params: RehaMove3Params | None = None, fake: FakeRehaMove3Params | None = None):
     clock = ManualClock()
     port = CoreSerial(clock, fake)
-    backend = RehaMove3Backend("fake://", params, serial_factory=port.factory, clock=clock)
+    backend = RehaMove3Backend(
+        "fake://", params or RehaMove3Params(), serial_factory=port.factory, clock=clock
+    )
     return backend, port, clock
 
 
@@ -126,7 +128,7 @@ def test_update_only_on_change_and_keep_alive_when_idle() -> None:
 def test_stimulation_never_lapses_while_healthy() -> None:
     backend, port, clock = make()
     backend.open()
-    for k in range(1000):  # 10 s of steady stimulation
+    for _ in range(1000):  # 10 s of steady stimulation
         backend.apply(clock(), [300.0, 0.0, 0.0, 0.0], MA)
         clock.advance(0.01)
     # keep-alives kept the device's 2 s watchdog from ever pausing stimulation
@@ -327,9 +329,7 @@ def test_device_always_executes_exactly_the_commanded_channels(steps) -> None:
     for dt, pw, ma in steps:
         clock.advance(dt)
         assert backend.apply(clock(), pw, ma).status == DeviceStatus.OK  # healthy link
-        on = tuple(
-            ch for ch in range(4) if round(pw[ch]) > 0 and round(2 * ma[ch]) > 0
-        )
+        on = tuple(ch for ch in range(4) if round(pw[ch]) > 0 and round(2 * ma[ch]) > 0)
         executed = port.core.stimulation[-1]
         # the device runs exactly the channels with non-zero pulse width and current ...
         assert executed.state == "running"

@@ -127,3 +127,47 @@ def test_no_threads_are_left_running() -> None:
     # the fake's thread was joined on exit and the backend starts none
     assert {t.ident for t in threading.enumerate()} == before
     assert fake.error is None  # the device thread ended cleanly
+
+
+def test_fake_on_a_given_pyserial_port() -> None:
+    """The fake can serve on a pyserial port (e.g. a null-modem cable): here two ptys bridged."""
+    import os
+    import pty
+    import select
+    import tty
+
+    import serial
+
+    pairs = [pty.openpty() for _ in range(2)]
+    for master, slave in pairs:
+        tty.setraw(master)
+        tty.setraw(slave)
+    (m1, s1), (m2, s2) = pairs
+    stop = threading.Event()
+
+    def bridge() -> None:  # a null-modem cable: bytes from one pty master to the other
+        while not stop.is_set():
+            readable, _, _ = select.select([m1, m2], [], [], 0.02)
+            for src, dst in ((m1, m2), (m2, m1)):
+                if src in readable:
+                    os.write(dst, os.read(src, 4096))
+
+    thread = threading.Thread(target=bridge, daemon=True)
+    thread.start()
+    port = serial.Serial(os.ttyname(s1), timeout=0.01)
+    try:
+        with FakeRehaMove3(fake_params(), port=port) as fake:
+            with RehaMove3Backend(os.ttyname(s2), FAST) as backend:
+                statuses = run_until_fault(backend, max_steps=20)
+            time.sleep(0.05)
+            commands = [c.command for c in fake.commands]
+    finally:
+        stop.set()
+        thread.join()
+        port.close()
+        for fd in (m1, s1, m2, s2):
+            os.close(fd)
+    # a healthy session through the given port: init, updates, stop, all answered
+    assert statuses == [DeviceStatus.OK] * 20
+    assert commands[0] == Command.ML_INIT and commands[-1] == Command.ML_STOP
+    assert backend.stop_acknowledged is True

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from systems.plant import MuscleParams, load_participant
-from systems.plant.muscle import make_muscle_bank, recruitment
+from systems.plant import MuscleParams, Participant, load_participant
+from systems.plant.muscle import fatigue_step, make_muscle_bank, recruitment
 
 
 @pytest.fixture(scope="module")
@@ -71,14 +71,13 @@ def test_bank_matches_scalar_recruitment():
 def _sustained_contraction_endurance(m: MuscleParams, level: float) -> float:
     """Time [s] an ideal feedback controller can hold ``level`` of the fresh maximal evoked
     torque isometrically (activation = level / fitness until that exceeds 1)."""
-    mu, t, dt = 1.0, 0.0, 0.01
+    bank = make_muscle_bank(Participant(ta_left=m), 0.01)
+    mu, t, dt = np.ones(4), 0.0, 0.01
     while t < 3600.0:
         a = level / mu
-        if a > 1.0:
+        if a[0] > 1.0:
             return t
-        rate = a / m.fatigue_time_s + (1 - a) / m.recovery_time_s
-        target = (m.fatigue_min * a / m.fatigue_time_s + (1 - a) / m.recovery_time_s) / rate
-        mu = target + (mu - target) * math.exp(-rate * dt)
+        mu = fatigue_step(mu, a, bank, dt)
         t += dt
     return math.inf
 

@@ -137,3 +137,13 @@ def test_toe_clearance_per_degree_of_ankle(off_walks):
     down = core.nominal_mtc(core.ref, level, right_ankle_offset_rad=math.radians(-1.0))
     per_deg_mm = (up - down) / 2.0 * 1000.0
     assert 2.0 <= per_deg_mm <= 4.0, per_deg_mm
+
+
+def test_slope_changes_mtc_as_published(p01, off_walks):
+    level = mtc_both(off_walks[1.2]).mean()
+    up = mtc_both(walk(p01, 1.2, 20.0, slope=3.0)).mean()
+    down = mtc_both(walk(p01, 1.2, 20.0, slope=-3.0)).mean()
+    # Khandoker et al. 2010 (treadmill, +-3 deg, young adults): median MTC -25 % uphill and
+    # +33 % downhill relative to level walking. Direction and rough size (10-50 %).
+    assert 0.5 * level < up < 0.9 * level, (level, up)
+    assert 1.1 * level < down < 1.6 * level, (level, down)
