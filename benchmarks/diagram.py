@@ -11,7 +11,8 @@ Prints:
    6 x 60 s + 12 x 180 s = 2520 s simulated) with ``--jobs`` processes (default 2), into a
    temporary folder.
 
-Usage: ``python benchmarks/diagram.py [--seconds 60] [--profile] [--jobs 2] [--no-protocol]``.
+Usage: ``python benchmarks/diagram.py [--seconds 60] [--repeat 3] [--profile] [--jobs 2]
+[--no-protocol]`` (``--repeat``: the real-time factor is the median of that many runs).
 The target (issue 4) is at least 50x real time for the diagram.
 """
 
@@ -170,19 +171,29 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="print where the time goes")
     parser.add_argument("--jobs", type=int, default=2, help="processes for the protocol run")
     parser.add_argument("--no-protocol", action="store_true", help="skip the protocol timing")
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="real-time-factor runs; the median is reported (the machine is shared: default 3)",
+    )
     args = parser.parse_args()
 
     import os
 
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core for the RTF
-    build, wall, rtf = realtime_factor(args.seconds, args.participant)
+    runs = [realtime_factor(args.seconds, args.participant) for _ in range(max(1, args.repeat))]
+    build, wall, rtf = sorted(runs, key=lambda r: r[1])[len(runs) // 2]  # the median run
     ticks = args.seconds / 0.01
     print(
         f"bilateral OL + CL diagram: build {build:.2f} s; {args.seconds:g} s simulated in "
         f"{wall:.2f} s = {rtf:.1f}x real time ({1e6 * wall / ticks:.0f} us per 10 ms tick), "
         "one core"
     )
+    if len(runs) > 1:
+        each = ", ".join(f"{1e6 * w / ticks:.0f}" for _, w, _ in runs)
+        print(f"  median of {len(runs)} runs; us per tick of each run: {each}")
     if args.profile:
         block_times(min(args.seconds, 20.0), args.participant)
         profile(min(args.seconds, 20.0), args.participant)

@@ -1,14 +1,18 @@
 """Controller builders: one per condition, each a Drake Diagram that knows nothing of the station.
 
-Per leg: ``clearance_<leg>`` (ClearanceEstimator) and ``gait_phase_<leg>`` (GaitPhaseEstimator)
-read the station's markers; ``ta_<leg>`` and ``gs_<leg>`` are the channel controllers the
-scenario names (TrapezoidGenerator, AssistAsNeededController, or nothing); ``gate_<leg>``
-(StimulationGate, 2 channels: the leg's TA and GS share one draw per cycle, as the paper
-stimulates "the targeted muscles" of a cycle with probability 0.25). Then, in C++ primitives:
+Per leg: ``clearance_<leg>`` (ClearanceEstimator, its ``estimate`` port split into clearance
+and validity by the C++ Demultiplexer ``clearance_split_<leg>``) and ``gait_phase_<leg>``
+(GaitPhaseEstimator) read the station's markers; ``ta_<leg>`` and ``gs_<leg>`` are the channel
+controllers the scenario names (TrapezoidGenerator, AssistAsNeededController, or nothing);
+``gate_<leg>`` (StimulationGate, 2 channels: the leg's TA and GS share one draw per cycle, as the
+paper stimulates "the targeted muscles" of a cycle with probability 0.25). Then, in C++
+primitives:
 ``stimulation_mux`` (Multiplexer) gathers both gates' pulse widths and the constant currents
 (``currents``, ConstantVectorSource), ``stimulation_order`` (MatrixGain, a permutation) puts them
-in the ``stimulation`` layout of ``systems/channels.py``, and ``supervisor`` (SafetySupervisor)
-limits or zeroes them before the exported ``stimulation`` output.
+in the ``stimulation`` layout of ``systems/channels.py``, ``supervisor_health`` (Multiplexer)
+gathers marker age, both legs' clearance validity and the device status into the supervisor's
+``health`` input, and ``supervisor`` (SafetySupervisor) limits or zeroes them before the exported
+``stimulation`` output.
 
 Exported ports (the controller's contract with the top builder, ``fesdiagram/diagram.py``):
 
@@ -200,7 +204,7 @@ def _add_leg(
 
     ``geometry``: ``{leg: (ShoeModel, GroundPlane)}`` replacing the participant's shoe and the
     scenario's slope plane (a replay's session calibration); None = those."""
-    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+    from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
     from systems.assist_as_needed import AssistAsNeededController
     from systems.clearance_estimator import ClearanceEstimator
@@ -217,12 +221,15 @@ def _add_leg(
     clearance = builder.AddNamedSystem(
         f"clearance_{leg}", ClearanceEstimator(shoe, ground, leg, name=f"clearance_{leg}")
     )
+    # The estimator's one ``estimate`` port [clearance, clearance_valid], split in C++.
+    split = builder.AddNamedSystem(f"clearance_split_{leg}", Demultiplexer([1, 1]))
+    builder.Connect(clearance.GetOutputPort("estimate"), split.get_input_port(0))
     phase = builder.AddNamedSystem(
         f"gait_phase_{leg}", GaitPhaseEstimator(leg, name=f"gait_phase_{leg}")
     )
     out: dict[str, Any] = {
-        "clearance": clearance.GetOutputPort("clearance"),
-        "clearance_valid": clearance.GetOutputPort("clearance_valid"),
+        "clearance": split.get_output_port(0),
+        "clearance_valid": split.get_output_port(1),
         "phase": phase.GetOutputPort("phase"),
         "cycle_index": phase.GetOutputPort("cycle_index"),
         "toe_off": phase.GetOutputPort("toe_off"),
@@ -242,10 +249,8 @@ def _add_leg(
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
         elif ch.kind == "assist_as_needed":
             system = builder.AddNamedSystem(name, AssistAsNeededController(ch.params, name=name))
-            builder.Connect(clearance.GetOutputPort("clearance"), system.GetInputPort("clearance"))
-            builder.Connect(
-                clearance.GetOutputPort("clearance_valid"), system.GetInputPort("clearance_valid")
-            )
+            builder.Connect(out["clearance"], system.GetInputPort("clearance"))
+            builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
         else:
@@ -314,7 +319,7 @@ def build_controller(
         Multiplexer,
     )
 
-    from systems.safety_supervisor import SafetySupervisor
+    from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
 
     plan = plan if plan is not None else block_params(scenario)
     builder = DiagramBuilder()
@@ -343,12 +348,18 @@ def build_controller(
         "supervisor", SafetySupervisor(plan.supervisor, name="supervisor")
     )
     builder.Connect(order.get_output_port(), supervisor.GetInputPort("stimulation"))
-    builder.ExportInput(supervisor.GetInputPort("marker_age"), "marker_age")
-    builder.ExportInput(supervisor.GetInputPort("device_fault"), "device_fault")
+    # The supervisor's ``health`` input (HEALTH_FIELDS), gathered in C++.
+    health = builder.AddNamedSystem("supervisor_health", Multiplexer([1] * len(HEALTH_FIELDS)))
+    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("marker_age_s")), "marker_age")
+    builder.ExportInput(
+        health.get_input_port(HEALTH_FIELDS.index("device_fault")), "device_fault"
+    )
     for leg in LEGS:
         builder.Connect(
-            legs[leg]["clearance_valid"], supervisor.GetInputPort(f"clearance_valid_{leg}")
+            legs[leg]["clearance_valid"],
+            health.get_input_port(HEALTH_FIELDS.index(f"clearance_valid_{leg}")),
         )
+    builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
     reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
     builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
     builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")

@@ -185,6 +185,8 @@ class AssistAsNeededController(LeafSystem):
         # All zero: not in swing before the first step, so a first swing sample is a toe-off.
         self._mem_group = self.DeclareDiscreteState(_MEMORY_SIZE)
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
+        self._out = int(self._out_group)  # plain ints index faster on the hot path
+        self._mem = int(self._mem_group)
         self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
 
     @property
@@ -208,9 +210,9 @@ class AssistAsNeededController(LeafSystem):
         c_m = self._clearance.Eval(context)[0]
         valid_in = self._valid.Eval(context)[0]
         phase = self._phase.Eval(context)[0]
-        previous, target, integral, prev_c, deriv, prev_valid, prev_swing = (
-            context.get_discrete_state(self._mem_group).value().tolist()
-        )
+        # ``discrete_state`` starts as a copy of the current state: read it there, write in place.
+        memory = discrete_state.get_mutable_value(self._mem)
+        previous, target, integral, prev_c, deriv, prev_valid, prev_swing = memory.tolist()
 
         swing = phase == _SWING  # NaN phase -> not swing
         if swing and prev_swing < 0.5 and self._reset_at_toe_off:
@@ -242,7 +244,8 @@ class AssistAsNeededController(LeafSystem):
 
         output = slew_limit(previous, target, self._slew)
         # In-place writes into the update's buffers (cheaper than SetFromVector).
-        discrete_state.get_mutable_value(self._out_group)[0] = output
-        discrete_state.get_mutable_value(self._mem_group)[:] = (
+        if output != previous:
+            discrete_state.get_mutable_value(self._out)[0] = output
+        memory[:] = (
             output, target, integral, prev_c, deriv, 1.0 if valid else 0.0, 1.0 if swing else 0.0
         )

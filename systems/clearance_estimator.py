@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from systems.ground_plane import GroundPlane
 from systems.markers import MARKER_PORT_SIZE, check_leg, foot_marker_indices
@@ -58,13 +57,16 @@ class ClearanceEstimator(LeafSystem):
 
     Ports:
         in ``markers`` (30, m): the marker layout of :mod:`systems.markers`, NaN = occluded.
-        out ``clearance`` (1, m): shortest signed distance of the registered anterior sole
-            points to the plane; NaN when invalid.
-        out ``clearance_valid`` (1, 0/1): 1 when at least ``min_markers`` shoe markers are
-            visible and the rigid-fit RMS residual is at most ``residual_threshold_m``.
+        out ``estimate`` (2): ``[clearance, clearance_valid]``:
 
-    Both outputs are direct feedthrough from ``markers`` (no state); they share one cached
-    computation per input value.
+        - ``[0]`` clearance (m): shortest signed distance of the registered anterior sole
+          points to the plane; NaN when invalid;
+        - ``[1]`` clearance_valid (0/1): 1 when at least ``min_markers`` shoe markers are
+          visible and the rigid-fit RMS residual is at most ``residual_threshold_m``.
+
+    The output is direct feedthrough from ``markers`` (no state). One port rather than two so
+    that a frame costs one Python callback: the controller splits it into its ``clearance``
+    and ``clearance_valid`` signals with a C++ ``Demultiplexer``.
     """
 
     def __init__(
@@ -126,24 +128,18 @@ class ClearanceEstimator(LeafSystem):
         self._d = ground.offset_m
         self._threshold = params.residual_threshold_m
         self._nan = float("nan")
-        self._direction = np.zeros(3)  # R^T n, reused every frame (no per-frame allocation)
+        # Scratch buffers for the one numpy product per frame (no per-frame allocation). They
+        # are fully overwritten before each use and carry nothing from one frame to the next:
+        # the output depends on the input only (this block has no memory).
+        self._direction = np.zeros(3)  # R^T n
         self._dots = np.zeros(len(self._sole))
 
         self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
-        self._cache = self.DeclareCacheEntry(
-            "clearance and validity",
-            ValueProducer(
-                allocate=AbstractValue.Make(BasicVector(2)).Clone,
-                calc=self._calc_cache,
-            ),
-            {self._markers.ticket()},
-        )
-        ticket = {self._cache.ticket()}
         self.DeclareVectorOutputPort(
-            "clearance", 1, self._calc_clearance, prerequisites_of_calc=ticket
-        )
-        self.DeclareVectorOutputPort(
-            "clearance_valid", 1, self._calc_valid, prerequisites_of_calc=ticket
+            "estimate",
+            2,
+            self._calc_estimate,
+            prerequisites_of_calc={self._markers.ticket()},
         )
 
     def num_sole_points(self) -> int:
@@ -197,58 +193,49 @@ class ClearanceEstimator(LeafSystem):
         offset = nx * bx + ny * by + nz * bz - (dx * ax + dy * ay + dz * az) - self._d
         return float(low) + offset, 1.0
 
-    def _calc_cache(self, context: Context, value: AbstractValue) -> None:
+    def _calc_estimate(self, context: Context, output: BasicVector) -> None:
         c, ok = self.estimate(self._markers.Eval(context))
-        value.get_mutable_value().SetAtIndex(0, c)
-        value.get_mutable_value().SetAtIndex(1, ok)
-
-    def _calc_clearance(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, self._cache.Eval(context).GetAtIndex(0))
-
-    def _calc_valid(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, self._cache.Eval(context).GetAtIndex(1))
+        output.SetAtIndex(0, c)
+        output.SetAtIndex(1, ok)
 
 
 _Vec3 = tuple[float, float, float]
-_Row4 = tuple[float, float, float, float]
+_ModelSet = tuple[tuple[_Vec3, ...], _Vec3, float]
+"""(model points centred on their centroid, that centroid, sum of their squared norms)."""
 
 
-def _cofactors(r1: _Row4, r2: _Row4, r3: _Row4) -> _Row4:
-    """Signed 3x3 minors of the 3x4 matrix [r1; r2; r3] (a column of an adjugate, up to sign)."""
-    m01 = r2[0] * r3[1] - r2[1] * r3[0]
-    m02 = r2[0] * r3[2] - r2[2] * r3[0]
-    m03 = r2[0] * r3[3] - r2[3] * r3[0]
-    m12 = r2[1] * r3[2] - r2[2] * r3[1]
-    m13 = r2[1] * r3[3] - r2[3] * r3[1]
-    m23 = r2[2] * r3[3] - r2[3] * r3[2]
-    return (
-        r1[1] * m23 - r1[2] * m13 + r1[3] * m12,
-        -(r1[0] * m23 - r1[2] * m03 + r1[3] * m02),
-        r1[0] * m13 - r1[1] * m03 + r1[3] * m01,
-        -(r1[0] * m12 - r1[1] * m02 + r1[2] * m01),
-    )
+def _horn_fit(
+    centred: tuple[_Vec3, ...] | list[_Vec3], a_sq: float, meas: list[_Vec3]
+) -> tuple[float, float, float, float, float, float, _Vec3] | None:
+    """Least-squares rotation taking centred model points onto the measured points (k >= 3).
 
+    ``centred``: the model points minus their centroid; ``a_sq``: the sum of their squared
+    norms; ``meas``: the measured points, same order. Returns ``(q0, q1, q2, q3, qq, sum_sq,
+    b_mean)``: an unnormalised unit-quaternion direction q (``qq = |q|^2``, scalar first), the
+    summed squared residual of the best rigid fit and the measured centroid; None when the best
+    rotation is not unique (degenerate point sets). ``p_measured ~ R(q) (p_model - a_mean) +
+    b_mean``.
 
-def _fit_pose(
-    pm: list[_Vec3], py: list[_Vec3]
-) -> tuple[tuple[float, ...], _Vec3, float] | None:
-    """Least-squares rigid pose taking model points ``pm`` onto measured ``py`` (k >= 3).
-
-    Returns (R row-major 9-tuple, t, summed squared residual), or None when the best rotation
-    is not unique (degenerate point sets). ``p_measured ~ R p_model + t``.
+    The quaternion form of the problem (Horn 1987; QCP, Theobald 2005): with ``S = sum a_i
+    b_i^T`` (a centred, so b need not be), the best rotation is the unit quaternion of the
+    largest eigenvalue ``lambda`` of the symmetric 4x4 key matrix K(S), found by Newton's
+    method on its characteristic polynomial from the upper bound ``(|a|^2 + |b|^2) / 2``; q is
+    a column of the adjugate of ``K - lambda I`` (``= c q q^T``), the one with the largest
+    diagonal entry (its ``|q_i| >= 1/2``, so it is never a roundoff-level column); the summed
+    squared residual is ``|a|^2 + |b|^2 - 2 lambda``. Equal to the SVD (Kabsch) fit, with plain
+    floats only.
     """
-    inv = 1.0 / len(pm)
-    mx = sum(p[0] for p in pm) * inv
-    my = sum(p[1] for p in pm) * inv
-    mz = sum(p[2] for p in pm) * inv
-    yx = sum(p[0] for p in py) * inv
-    yy = sum(p[1] for p in py) * inv
-    yz = sum(p[2] for p in py) * inv
-    sxx = sxy = sxz = syx = syy = syz = szx = szy = szz = g = 0.0
-    for (ax, ay, az), (bx, by, bz) in zip(pm, py, strict=True):
-        ax -= mx
-        ay -= my
-        az -= mz
+    inv = 1.0 / len(meas)
+    yx = yy = yz = 0.0
+    for bx, by, bz in meas:
+        yx += bx
+        yy += by
+        yz += bz
+    yx *= inv
+    yy *= inv
+    yz *= inv
+    sxx = sxy = sxz = syx = syy = syz = szx = szy = szz = b_sq = 0.0
+    for (ax, ay, az), (bx, by, bz) in zip(centred, meas, strict=True):
         bx -= yx
         by -= yy
         bz -= yz
@@ -261,7 +248,8 @@ def _fit_pose(
         szx += az * bx
         szy += az * by
         szz += az * bz
-        g += ax * ax + ay * ay + az * az + bx * bx + by * by + bz * bz
+        b_sq += bx * bx + by * by + bz * bz
+    g = a_sq + b_sq
     # key matrix K (symmetric 4x4), Horn's quaternion form of max sum b_i . R a_i
     k00, k01, k02, k03 = sxx + syy + szz, syz - szy, szx - sxz, sxy - syx
     k11, k12, k13 = sxx - syy - szz, sxy + syx, szx + sxz
@@ -300,31 +288,79 @@ def _fit_pose(
         lam -= step
         if abs(step) <= 1e-14 * abs(lam):
             break
-    rows = (
-        (k00 - lam, k01, k02, k03),
-        (k01, k11 - lam, k12, k13),
-        (k02, k12, k22 - lam, k23),
-        (k03, k13, k23, k33 - lam),
+    # M = K - lam I; adj(M) = c q q^T. Its diagonal entries (the principal 3x3 minors of M)
+    # are c q_i^2: the largest picks the column to compute.
+    m00, m11, m22, m33 = k00 - lam, k11 - lam, k22 - lam, k33 - lam
+    # 2x2 minors of rows/columns (2, 3) and (1, 3), shared by the principal minors
+    p23 = m22 * m33 - k23 * k23
+    p13 = k12 * m33 - k23 * k13
+    p12 = k12 * k23 - m22 * k13
+    d0 = m11 * p23 - k12 * p13 + k13 * p12
+    d1 = m00 * p23 - k02 * (k02 * m33 - k23 * k03) + k03 * (k02 * k23 - m22 * k03)
+    d2 = m00 * (m11 * m33 - k13 * k13) - k01 * (k01 * m33 - k13 * k03) + k03 * (
+        k01 * k13 - m11 * k03
     )
-    # adj(K - lam I) = c q q^T: column i is c q_i q; take the longest of the four columns
-    # (|q_i| >= 1/2 for the largest component, so it is never a roundoff-level column)
-    r0, r1, r2, r3 = rows
-    q = (0.0, 0.0, 0.0, 0.0)
-    qq = 0.0
-    for cand in (
-        _cofactors(r1, r2, r3),
-        _cofactors(r0, r2, r3),
-        _cofactors(r0, r1, r3),
-        _cofactors(r0, r1, r2),
-    ):
-        cc = cand[0] * cand[0] + cand[1] * cand[1] + cand[2] * cand[2] + cand[3] * cand[3]
-        if cc > qq:
-            q, qq = cand, cc
+    d3 = m00 * (m11 * m22 - k12 * k12) - k01 * (k01 * m22 - k12 * k02) + k02 * (
+        k01 * k12 - m11 * k02
+    )
+    e0, e1, e2, e3 = abs(d0), abs(d1), abs(d2), abs(d3)
+    if e0 >= e1 and e0 >= e2 and e0 >= e3:
+        q = _cofactors((k01, m11, k12, k13), (k02, k12, m22, k23), (k03, k13, k23, m33))
+    elif e1 >= e2 and e1 >= e3:
+        q = _cofactors((m00, k01, k02, k03), (k02, k12, m22, k23), (k03, k13, k23, m33))
+    elif e2 >= e3:
+        q = _cofactors((m00, k01, k02, k03), (k01, m11, k12, k13), (k03, k13, k23, m33))
+    else:
+        q = _cofactors((m00, k01, k02, k03), (k01, m11, k12, k13), (k02, k12, m22, k23))
+    q0, q1, q2, q3 = q
+    qq = q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3
     scale = lam * lam * lam
     if not (qq > 1e-20 * scale * scale) or not math.isfinite(qq):
         return None
+    return q0, q1, q2, q3, qq, g - 2.0 * lam, (yx, yy, yz)
+
+
+_Row4 = tuple[float, float, float, float]
+
+
+def _cofactors(r1: _Row4, r2: _Row4, r3: _Row4) -> _Row4:
+    """Signed 3x3 minors of the 3x4 matrix [r1; r2; r3] (a column of an adjugate, up to sign)."""
+    m01 = r2[0] * r3[1] - r2[1] * r3[0]
+    m02 = r2[0] * r3[2] - r2[2] * r3[0]
+    m03 = r2[0] * r3[3] - r2[3] * r3[0]
+    m12 = r2[1] * r3[2] - r2[2] * r3[1]
+    m13 = r2[1] * r3[3] - r2[3] * r3[1]
+    m23 = r2[2] * r3[3] - r2[3] * r3[2]
+    return (
+        r1[1] * m23 - r1[2] * m13 + r1[3] * m12,
+        -(r1[0] * m23 - r1[2] * m03 + r1[3] * m02),
+        r1[0] * m13 - r1[1] * m03 + r1[3] * m01,
+        -(r1[0] * m12 - r1[1] * m02 + r1[2] * m01),
+    )
+
+
+def _fit_pose(
+    pm: list[_Vec3], py: list[_Vec3]
+) -> tuple[tuple[float, ...], _Vec3, float] | None:
+    """Least-squares rigid pose taking model points ``pm`` onto measured ``py`` (k >= 3).
+
+    Returns (R row-major 9-tuple, t, summed squared residual), or None when the best rotation
+    is not unique (degenerate point sets). ``p_measured ~ R p_model + t``. The same fit as the
+    estimator's hot path (:func:`_horn_fit`), with R and t formed (for tests and callers that
+    need the pose).
+    """
+    inv = 1.0 / len(pm)
+    mx = sum(p[0] for p in pm) * inv
+    my = sum(p[1] for p in pm) * inv
+    mz = sum(p[2] for p in pm) * inv
+    centred = [(p[0] - mx, p[1] - my, p[2] - mz) for p in pm]
+    a_sq = sum(x * x + y * y + z * z for x, y, z in centred)
+    fit = _horn_fit(centred, a_sq, list(py))
+    if fit is None:
+        return None
+    q0, q1, q2, q3, qq, sum_sq, (yx, yy, yz) = fit
     s = 1.0 / math.sqrt(qq)
-    q0, q1, q2, q3 = q[0] * s, q[1] * s, q[2] * s, q[3] * s
+    q0, q1, q2, q3 = q0 * s, q1 * s, q2 * s, q3 * s
     r = (
         q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3,
         2.0 * (q1 * q2 - q0 * q3),
@@ -341,4 +377,4 @@ def _fit_pose(
         yy - (r[3] * mx + r[4] * my + r[5] * mz),
         yz - (r[6] * mx + r[7] * my + r[8] * mz),
     )
-    return r, t, g - 2.0 * lam
+    return r, t, sum_sq

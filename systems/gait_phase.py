@@ -195,7 +195,7 @@ class GaitPhaseEstimator(LeafSystem):
         # one per output, mirroring entries _PHASE.._MID_STANCE of group 0, so Drake serves the
         # outputs in C++ (DeclareStateOutputPort, no Python callback); they are written only on
         # the steps where they change.
-        self._xd = self.DeclareDiscreteState(np.array(x0))
+        self._xd = int(self.DeclareDiscreteState(np.array(x0)))  # int: faster lookups
         self._outputs: list[tuple[int, int]] = []
         for port_name, index in _OUTPUTS:
             group = self.DeclareDiscreteState(np.array([x0[index]]))
@@ -205,13 +205,14 @@ class GaitPhaseEstimator(LeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # ``discrete_state`` starts as a copy of the current state: only changes are written.
-        x = context.get_discrete_state(self._xd).value().tolist()
+        state = discrete_state.get_mutable_value(self._xd)
+        x = state.tolist()
         old = x[:_NUM_OUTPUTS]
         m = self._markers.Eval(context)
         x[_TOE_OFF] = x[_HEEL_STRIKE] = x[_MID_STANCE] = 0.0
         x[_FRAMES_IN_PHASE] += 1.0
         self._step(x, float(m[self._i_pp2]), float(m[self._i_lasi]), float(m[self._i_rasi]))
-        discrete_state.get_mutable_value(self._xd)[:] = x
+        state[:] = x
         for index, group in self._outputs:
             if x[index] != old[index]:
                 discrete_state.get_mutable_value(group)[0] = x[index]

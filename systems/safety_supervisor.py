@@ -55,6 +55,16 @@ _TOTAL = int(Fault.TOTAL_CHARGE_LIMIT)
 _STIMULATOR = int(Fault.STIMULATOR)
 _LIMIT_FAULTS = _PW | _MA | _Q | _TOTAL
 
+HEALTH_FIELDS: tuple[str, ...] = (
+    "marker_age_s",
+    "clearance_valid_left",
+    "clearance_valid_right",
+    "device_fault",
+)
+"""Layout of the ``health`` input: marker age [s], each leg's clearance validity (0/1) and the
+stimulator's DeviceStatus code (0 = OK)."""
+HEALTH_PORT_SIZE = len(HEALTH_FIELDS)
+
 # Discrete state layout (one group).
 _LATCHED = 0  # latched Fault flags
 _PREV_RESET = 1  # reset input at the previous update (for the rising edge)
@@ -162,9 +172,10 @@ class SafetySupervisor(LeafSystem):
     """Limits, watchdog and fault latch on the 8-vector ``stimulation``.
 
     Inputs: ``stimulation`` (8: pulse width us, then current mA, in :data:`CHANNELS` order),
-    ``marker_age`` (1, s), ``clearance_valid_left`` (1, 0/1), ``clearance_valid_right`` (1, 0/1),
-    ``device_fault`` (1, DeviceStatus, 0 = OK), ``reset`` (1; a rising edge through 0.5 clears the
-    latch; connect a ConstantVectorSource(0) when there is no operator).
+    ``health`` (4, :data:`HEALTH_FIELDS`: marker age [s], clearance validity left and right
+    (0/1), stimulator DeviceStatus (0 = OK); gathered into one port so a step costs one Eval),
+    ``reset`` (1; a rising edge through 0.5 clears the latch; connect a ConstantVectorSource(0)
+    when there is no operator).
     Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, limited or
     zeroed) and ``fault`` (1, Fault flags: latched ones plus those acting this step).
     """
@@ -198,13 +209,16 @@ class SafetySupervisor(LeafSystem):
         )
         self._stale_both = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
 
+        self._stale_time = p.stale_time_s
+        self._latch_stale_markers = p.latch_stale_markers
+        self._latch_invalid_clearance = p.latch_invalid_clearance
+
         self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
-        self._age = self.DeclareVectorInputPort("marker_age", 1)
-        self._valid_left = self.DeclareVectorInputPort("clearance_valid_left", 1)
-        self._valid_right = self.DeclareVectorInputPort("clearance_valid_right", 1)
-        self._device = self.DeclareVectorInputPort("device_fault", 1)
+        # The four scalar health signals in one port (one Eval per step instead of four);
+        # the builder gathers them with a C++ Multiplexer. Layout: HEALTH_FIELDS.
+        self._health = self.DeclareVectorInputPort("health", HEALTH_PORT_SIZE)
         self._reset = self.DeclareVectorInputPort("reset", 1)
-        self._xd = self.DeclareDiscreteState(np.zeros(_STATE_SIZE))
+        self._xd = int(self.DeclareDiscreteState(np.zeros(_STATE_SIZE)))  # int: faster lookups
         self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
         prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
         # The rules run once per step: both outputs and the update read this cache entry.
@@ -233,9 +247,8 @@ class SafetySupervisor(LeafSystem):
         """
         x = context.get_discrete_state(self._xd).value().tolist()
         stim = self._stim.Eval(context).tolist()
-        age = self._age.Eval(context)[0]
-        valid = (self._valid_left.Eval(context)[0], self._valid_right.Eval(context)[0])
-        device = self._device.Eval(context)[0]
+        age, valid_left, valid_right, device = self._health.Eval(context).tolist()
+        valid = (valid_left, valid_right)
         reset = self._reset.Eval(context)[0]
 
         latched = 0 if (reset > 0.5 and not x[_PREV_RESET] > 0.5) else int(x[_LATCHED])
@@ -263,16 +276,16 @@ class SafetySupervisor(LeafSystem):
             faults |= _STIMULATOR
             latching |= self._latch_mask & _STIMULATOR
         # marker watchdog: stream age (both legs) and per-leg clearance validity duration
-        if not age <= self.params.stale_time_s:
+        if not age <= self._stale_time:
             faults |= self._stale_both
-            if self.params.latch_stale_markers:
+            if self._latch_stale_markers:
                 latching |= self._stale_both
         for leg, channels, bit in self._legs:
             steps = 0.0 if valid[leg] > 0.5 else x[_INVALID_STEPS + leg] + 1.0
             x[_INVALID_STEPS + leg] = steps
             if steps > self._stale_steps:
                 faults |= bit
-                if self.params.latch_invalid_clearance:
+                if self._latch_invalid_clearance:
                     latching |= bit
             if faults & bit:
                 for c in channels:
@@ -292,13 +305,13 @@ class SafetySupervisor(LeafSystem):
         value.get_mutable_value()[0] = self._evaluate(context)  # in place: no deep copy
 
     def _calc_stimulation(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self._result.Eval(context)[0][0])
+        output.get_mutable_value()[:] = self._result.Eval(context)[0][0]
 
     def _calc_fault(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, float(self._result.Eval(context)[0][1]))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(self._result.Eval(context)[0][3])
+        discrete_state.get_mutable_value(self._xd)[:] = self._result.Eval(context)[0][3]
 
     # -- queries for the runner ----------------------------------------------------------------
 

@@ -112,20 +112,22 @@ class StimulationGate(LeafSystem):
             },
         )
         self.DeclareStateOutputPort("stimulated_cycle", self._stimulated)
+        self._count_i = int(self._count)  # plain ints index faster on the hot path
+        self._stimulated_i = int(self._stimulated)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # ``discrete_state`` starts as a copy of the current state: nothing to write between
         # heel strikes.
         if self._heel_strike.Eval(context)[0] > 0.5:
-            count = int(context.get_discrete_state(self._count).GetAtIndex(0)) + 1
+            count = int(context.get_discrete_state(self._count_i).GetAtIndex(0)) + 1
             p = self.params
-            discrete_state.get_mutable_value(self._count)[0] = float(count)
-            discrete_state.get_mutable_value(self._stimulated)[0] = float(
+            discrete_state.get_mutable_value(self._count_i)[0] = float(count)
+            discrete_state.get_mutable_value(self._stimulated_i)[0] = float(
                 is_stimulated(p.seed, count, p.probability)
             )
 
     def _calc_pw(self, context: Context, output: BasicVector) -> None:
-        if context.get_discrete_state(self._stimulated).GetAtIndex(0) > 0.5:
+        if context.get_discrete_state(self._stimulated_i).GetAtIndex(0) > 0.5:
             output.SetFromVector(self._pw.Eval(context))
         else:
             output.SetFromVector(self._zeros)

@@ -105,6 +105,8 @@ class StimulatorSink(LeafSystem):
         self._status_group = self.DeclareDiscreteState(1)
         self.DeclareStateOutputPort("charge_mc", self._charge_group)
         self.DeclareStateOutputPort("device_fault", self._status_group)
+        self._charge = int(self._charge_group)  # plain ints index faster on the hot path
+        self._status = int(self._status_group)
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
 
     @property
@@ -122,12 +124,13 @@ class StimulatorSink(LeafSystem):
         self._backend.stop()
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        # ``discrete_state`` starts as a copy of the current state: only changes are written.
         n = self._n
         values = self._stimulation.Eval(context).tolist()
         pw = values[:n]
         ma = values[n:]
-        charge = context.get_discrete_state(self._charge_group).value().tolist()
         scale = self._scale
+        added: list[float] | None = None
         for i in range(n):
             w = pw[i]
             a = ma[i]
@@ -135,12 +138,18 @@ class StimulatorSink(LeafSystem):
                 pw[i] = w = 0.0
             if not a > 0.0 or a == math.inf:
                 ma[i] = a = 0.0
-            charge[i] += a * w * scale
+            q = a * w
+            if q > 0.0:
+                if added is None:
+                    added = [0.0] * n
+                added[i] = q * scale
         # The protocol says apply never raises; if a backend does, the exception propagates so
         # the runner's cleanup stops the device and the error is seen.
-        status = self._backend.apply(context.get_time(), pw, ma).status
-        discrete_state.get_mutable_value(self._charge_group)[:] = charge
-        discrete_state.get_mutable_value(self._status_group)[0] = float(status)
+        status = float(self._backend.apply(context.get_time(), pw, ma).status)
+        if added is not None:  # no charge this step (the usual case): nothing to add
+            charge = discrete_state.get_mutable_value(self._charge)
+            charge[:] = [c + dq for c, dq in zip(charge.tolist(), added, strict=True)]
+        discrete_state.get_mutable_value(self._status)[0] = status
 
 
 class RecordingBackend:
@@ -171,11 +180,7 @@ class RecordingBackend:
         """Record one step's command; always healthy."""
         if self._count == self._rows.shape[0]:
             self._rows = np.concatenate([self._rows, np.zeros_like(self._rows)])
-        row = self._rows[self._count]
-        n = self._n
-        row[0] = t
-        row[1 : 1 + n] = pulse_width_us
-        row[1 + n :] = current_ma
+        self._rows[self._count] = (t, *pulse_width_us, *current_ma)  # one numpy assignment
         self._count += 1
         return _OK
 

@@ -170,6 +170,8 @@ class TrapezoidGenerator(LeafSystem):
             [0.0, 0.0, params.effective_initial_window_s, 0.0]
         )
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
+        self._out = int(self._out_group)  # plain ints index faster on the hot path
+        self._mem = int(self._mem_group)
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
 
     @property
@@ -183,10 +185,10 @@ class TrapezoidGenerator(LeafSystem):
         return self._peak * fraction if fraction > 0.0 else 0.0
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        # ``discrete_state`` starts as a copy of the current state: only changes are written.
         phase = self._phase.Eval(context)[0]
-        previous, ticks, predicted, was_in = (
-            context.get_discrete_state(self._mem_group).value().tolist()
-        )
+        memory = discrete_state.get_mutable_value(self._mem)
+        previous, ticks, predicted, was_in = memory.tolist()
 
         inside = phase == _SWING or (self._from_late_stance and phase == _LATE_STANCE)
         if inside:
@@ -203,7 +205,8 @@ class TrapezoidGenerator(LeafSystem):
             target = 0.0
 
         output = slew_limit(previous, target, self._slew)
-        discrete_state.get_mutable_value(self._out_group)[0] = output
-        discrete_state.get_mutable_value(self._mem_group)[:] = (
-            output, ticks, predicted, 1.0 if inside else 0.0
-        )
+        if not inside and was_in < 0.5 and output == previous:
+            return  # nothing changed (outside the window at rest): the state is already current
+        if output != previous:
+            discrete_state.get_mutable_value(self._out)[0] = output
+        memory[:] = (output, ticks, predicted, 1.0 if inside else 0.0)

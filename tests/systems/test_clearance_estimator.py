@@ -57,9 +57,8 @@ def _true_clearance(shoe: ShoeModel, ground: GroundPlane, rot: np.ndarray, t: np
 def _eval(est: ClearanceEstimator, markers: np.ndarray) -> tuple[float, float]:
     ctx = est.CreateDefaultContext()
     est.get_input_port(0).FixValue(ctx, markers)
-    c = est.GetOutputPort("clearance").Eval(ctx)[0]
-    ok = est.GetOutputPort("clearance_valid").Eval(ctx)[0]
-    return c, ok
+    c, ok = est.GetOutputPort("estimate").Eval(ctx)
+    return float(c), float(ok)
 
 
 @pytest.mark.parametrize("lift_m", [0.0, 0.012, 0.05, -0.003])
@@ -234,19 +233,19 @@ def test_drake_diagram_and_feedthrough(shoe: ShoeModel, ground: GroundPlane) -> 
     source = builder.AddSystem(ConstantVectorSource(_markers(shoe, rot, t)))
     est = builder.AddSystem(ClearanceEstimator(shoe, ground, "right", name="clearance_r"))
     builder.Connect(source.get_output_port(), est.GetInputPort("markers"))
-    builder.ExportOutput(est.GetOutputPort("clearance"), "clearance")
-    builder.ExportOutput(est.GetOutputPort("clearance_valid"), "clearance_valid")
+    builder.ExportOutput(est.GetOutputPort("estimate"), "estimate")
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
-    c = diagram.GetOutputPort("clearance").Eval(ctx)[0]
+    c, ok = diagram.GetOutputPort("estimate").Eval(ctx)
     assert c == pytest.approx(_true_clearance(shoe, ground, rot, t), abs=1e-4)
-    assert diagram.GetOutputPort("clearance_valid").Eval(ctx)[0] == 1.0
-    # the contract: both outputs are direct feedthrough from markers, no state
-    assert est.HasDirectFeedthrough(0, 0) and est.HasDirectFeedthrough(0, 1)
+    assert ok == 1.0
+    # the contract: [clearance, clearance_valid] is direct feedthrough from markers, no state
+    assert est.num_output_ports() == 1 and est.HasDirectFeedthrough(0, 0)
     assert est.num_discrete_state_groups() == 0 and est.num_continuous_states() == 0
+    assert est.num_abstract_states() == 0
     assert est.get_name() == "clearance_r"
     assert est.GetInputPort("markers").size() == 30
-    assert est.GetOutputPort("clearance").size() == 1
+    assert est.GetOutputPort("estimate").size() == 2
 
 
 def test_bad_construction_raises(shoe: ShoeModel, ground: GroundPlane) -> None:

@@ -18,6 +18,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     ConstantVectorSource,
+    Demultiplexer,
     LogVectorOutput,
     Multiplexer,
     TrajectorySource,
@@ -89,10 +90,11 @@ def run() -> dict:
     for port in ("markers",):
         builder.Connect(markers.get_output_port(), clearance.GetInputPort(port))
         builder.Connect(markers.get_output_port(), phase.GetInputPort(port))
-    builder.Connect(clearance.GetOutputPort("clearance"), controller.GetInputPort("clearance"))
-    builder.Connect(
-        clearance.GetOutputPort("clearance_valid"), controller.GetInputPort("clearance_valid")
-    )
+    # the estimator's one output [clearance, clearance_valid], split as the controller does
+    split = builder.AddSystem(Demultiplexer([1, 1]))
+    builder.Connect(clearance.GetOutputPort("estimate"), split.get_input_port(0))
+    builder.Connect(split.get_output_port(0), controller.GetInputPort("clearance"))
+    builder.Connect(split.get_output_port(1), controller.GetInputPort("clearance_valid"))
     builder.Connect(phase.GetOutputPort("phase"), controller.GetInputPort("phase"))
     # stimulation = [ta_left, ta_right, gs_left, gs_right pulse widths, then 4 currents].
     assert CHANNELS[:2] == ("ta_left", "ta_right")
@@ -110,8 +112,8 @@ def run() -> dict:
     loggers = {
         "pw": LogVectorOutput(controller.get_output_port(), builder, PERIOD_S),
         "phase": LogVectorOutput(phase.GetOutputPort("phase"), builder, PERIOD_S),
-        "c": LogVectorOutput(clearance.GetOutputPort("clearance"), builder, PERIOD_S),
-        "valid": LogVectorOutput(clearance.GetOutputPort("clearance_valid"), builder, PERIOD_S),
+        "c": LogVectorOutput(split.get_output_port(0), builder, PERIOD_S),
+        "valid": LogVectorOutput(split.get_output_port(1), builder, PERIOD_S),
         "charge": LogVectorOutput(sink.GetOutputPort("charge_mc"), builder, PERIOD_S),
         "fault": LogVectorOutput(sink.GetOutputPort("device_fault"), builder, PERIOD_S),
     }

@@ -15,11 +15,11 @@ from pydrake.systems.framework import (
     DiscreteValues,
     LeafSystem,
 )
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer
 
 from systems.channels import CHANNELS, channel_index
 from systems.gait_codes import DeviceStatus, Fault
-from systems.safety_supervisor import SafetySupervisor, SafetySupervisorParams
+from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor, SafetySupervisorParams
 
 TA_L, TA_R, GS_L, GS_R = (channel_index(c) for c in CHANNELS)
 OK_CMD = [300.0, 250.0, 200.0, 150.0, 25.0, 25.0, 25.0, 25.0]  # within every default limit
@@ -31,23 +31,25 @@ class Bench:
     def __init__(self, params: SafetySupervisorParams | None = None) -> None:
         self.sup = SafetySupervisor(params or SafetySupervisorParams())
         self.ctx = self.sup.CreateDefaultContext()
+        self.health = [0.0, 1.0, 1.0, 0.0]  # HEALTH_FIELDS: age, valid left/right, device
         self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
 
     def set(self, **inputs: object) -> None:
-        names = {
-            "stim": "stimulation",
-            "age": "marker_age",
-            "device": "device_fault",
-            "reset": "reset",
-        }
         for key, value in inputs.items():
             if key == "valid":
                 left, right = value  # type: ignore[misc]
-                self.sup.GetInputPort("clearance_valid_left").FixValue(self.ctx, [left])
-                self.sup.GetInputPort("clearance_valid_right").FixValue(self.ctx, [right])
+                self.health[HEALTH_FIELDS.index("clearance_valid_left")] = left
+                self.health[HEALTH_FIELDS.index("clearance_valid_right")] = right
+            elif key == "age":
+                self.health[HEALTH_FIELDS.index("marker_age_s")] = value  # type: ignore[assignment]
+            elif key == "device":
+                self.health[HEALTH_FIELDS.index("device_fault")] = value  # type: ignore[assignment]
             else:
                 v = value if isinstance(value, list) else [value]
-                self.sup.GetInputPort(names[key]).FixValue(self.ctx, v)
+                self.sup.GetInputPort({"stim": "stimulation", "reset": "reset"}[key]).FixValue(
+                    self.ctx, v
+                )
+        self.sup.GetInputPort("health").FixValue(self.ctx, self.health)
 
     def out(self) -> list[float]:
         return list(self.sup.GetOutputPort("stimulation").Eval(self.ctx))
@@ -257,17 +259,24 @@ def test_in_a_closed_loop_diagram_a_device_fault_stops_stimulation_next_step() -
         builder.AddSystem(ConstantVectorSource(OK_CMD)).get_output_port(),
         sup.GetInputPort("stimulation"),
     )
+    # the health port gathered as the controller does: age 0, both legs valid, the device
+    health = builder.AddSystem(Multiplexer([1] * len(HEALTH_FIELDS)))
+    builder.Connect(health.get_output_port(0), sup.GetInputPort("health"))
     for name, value in (
-        ("marker_age", 0.0),
+        ("marker_age_s", 0.0),
         ("clearance_valid_left", 1.0),
         ("clearance_valid_right", 1.0),
-        ("reset", 0.0),
     ):
         src = builder.AddSystem(ConstantVectorSource([value]))
-        builder.Connect(src.get_output_port(), sup.GetInputPort(name))
+        builder.Connect(src.get_output_port(), health.get_input_port(HEALTH_FIELDS.index(name)))
+    reset = builder.AddSystem(ConstantVectorSource([0.0]))
+    builder.Connect(reset.get_output_port(), sup.GetInputPort("reset"))
     # the loop supervisor -> device -> supervisor builds because device_fault is state-backed
     builder.Connect(sup.GetOutputPort("stimulation"), dev.get_input_port(0))
-    builder.Connect(dev.GetOutputPort("device_fault"), sup.GetInputPort("device_fault"))
+    builder.Connect(
+        dev.GetOutputPort("device_fault"),
+        health.get_input_port(HEALTH_FIELDS.index("device_fault")),
+    )
     stim_log = LogVectorOutput(sup.GetOutputPort("stimulation"), builder, 0.01)
     fault_log = LogVectorOutput(sup.GetOutputPort("fault"), builder, 0.01)
     diagram = builder.Build()

@@ -68,16 +68,18 @@ def test_fault_stops_the_device(fault: FakeFault, status: DeviceStatus) -> None:
         backend = RehaMove3Backend(fake.device_path, FAST)
         backend.open()
         statuses = run_until_fault(backend)
-        fault_at = backend.fault_at_s
+        writes = 1 + sum(backend.sent.values())  # Ml_init + updates, keep-alives, stop pair
         backend.close()
         time.sleep(0.05)  # let the fake process the last bytes before it is stopped
     # the backend reports the fault's own non-zero status ...
     assert statuses[-1] == status and backend.status == status
     commands = fake.commands
-    after = [c for c in commands if c.t_s >= fault_at]
-    # ... the device was told to stop, and nothing but the all-off update and Ml_stop followed
+    # ... the device was told to stop: the backend's last two packets were the all-off update
+    # and Ml_stop, and it wrote nothing after them (not even when closing)
+    after = commands[-2:]
     assert [c.command for c in after] == [Command.ML_UPDATE, Command.ML_STOP]
     assert after[0].message.channels == ()  # the all-off update enables no channel
+    assert len(commands) == writes and backend.sent["stop"] == 2
     # the device stimulated before the fault and not after the Ml_stop arrived
     assert any(s.stimulating for s in fake.stimulation)
     assert not fake.stimulating_after(after[-1].t_s)

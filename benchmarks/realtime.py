@@ -1,0 +1,108 @@
+"""Benchmark: real-time replay against the fake RehaMove3 over a pty; latency and deadlines.
+
+Prints numbers, asserts nothing. Run:
+``.venv/bin/python benchmarks/realtime.py [--minutes 10] [--c3d FILE]``.
+
+The fake device runs as ``fesdiagram fake-stimulator`` in a separate process (so its thread does
+not compete for this process's GIL) on a pseudo-terminal; the markers are a real C3D recording
+played in real time, looped (``C3dStreamClient``); the diagram is the default scenario
+(FES OL left + CL right) with every cycle stimulated (delivery probability 1). Reported, per
+``docs/hardware.md`` "Latency and deadlines":
+
+- step-to-bytes: from the start of a control step to its stimulator bytes written (steps that
+  wrote: command changes and keep-alives);
+- frame-to-bytes: from the arrival of the marker frame the written command was computed from to
+  the bytes written (includes the frame's wait for the next step and the diagram's one-step
+  sample-and-hold between the live source and the sink);
+- step lateness: how late a step started against the real-time schedule;
+- missed deadlines: steps whose command was not done within 10 ms of their scheduled start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+DEFAULT_C3D = REPO.parent / "shared" / "data" / "c3d-opensim-walking" / "walking2.c3d"
+
+
+def _ms(values: np.ndarray) -> str:
+    v = values[np.isfinite(values)]
+    if not len(v):
+        return "no samples"
+    p50, p99, p999 = np.percentile(v, [50, 99, 99.9]) * 1e3
+    return (
+        f"p50 {p50:6.3f} ms  p99 {p99:6.3f} ms  p99.9 {p999:6.3f} ms  max {v.max() * 1e3:6.3f} ms"
+        f"  (n = {len(v)})"
+    )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--minutes", type=float, default=10.0, help="run length (default 10)")
+    parser.add_argument("--c3d", type=Path, default=DEFAULT_C3D, help="recording to play")
+    args = parser.parse_args()
+
+    from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
+    from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+
+    fake = subprocess.Popen(
+        [sys.executable, "-m", "fesdiagram.cli", "fake-stimulator", "--record", os.devnull],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert fake.stdout is not None
+        port = fake.stdout.readline().strip()
+        scenario = hardware_scenario(None, port=port, markers=f"c3d:{args.c3d}")
+        scenario.delivery_probability = 1.0
+        client = make_marker_client(marker_spec(scenario), loop=True)
+        geometry, static = c3d_session(client)
+        duration = 60.0 * args.minutes
+        with tempfile.TemporaryDirectory() as tmp:
+            result = run_realtime(
+                scenario,
+                Path(tmp) / "realtime.npz",
+                client=client,
+                backend=make_backend(scenario),
+                geometry=geometry,
+                duration_s=duration,
+                static=static,
+                status=None,
+            )
+        timing = result.timing
+        met = timing["timing/deadline_met"]
+        steps = int(np.sum(met >= 0))
+        writes = int(np.sum(np.isfinite(timing["timing/step_to_write_s"])))
+        print(f"real-time replay of {args.c3d.name} (looped) against the fake RehaMove3 on {port}")
+        print(
+            f"  {result.simulated_s:.1f} s simulated in {result.wall_s:.1f} s wall; end: "
+            f"{result.end_reason}; {steps} control steps, {writes} wrote bytes"
+        )
+        print(f"  step-to-bytes   {_ms(timing['timing/step_to_write_s'])}")
+        print(f"  frame-to-bytes  {_ms(timing['timing/frame_to_write_s'])}")
+        print(f"  step lateness   {_ms(timing['timing/step_lateness_s'])}")
+        print(f"  missed 10 ms deadlines: {int(np.sum(met == 0))} of {steps}")
+    finally:
+        fake.send_signal(signal.SIGINT)
+        try:
+            fake.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            fake.kill()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,107 @@
+"""``fesdiagram run SCENARIO --hardware --port DEV [--markers SPEC] [--out DIR]``: a live session.
+
+Refuses to start without ``--hardware`` (exit 2): a real stimulator must never start by
+accident. Prints a banner with the port, the marker stream, every channel's controller and
+limits, and asks for confirmation (``--yes`` skips it, for scripts and tests).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from fesdiagram.errors import UserInputError
+
+DEFAULT_OUT = Path("fesdiagram-out")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "run",
+        help="run a scenario in real time with live markers and a stimulator (hardware)",
+        description=(
+            "Run the scenario's condition diagram paced at real time: markers from a live "
+            "stream (--markers lsl:NAME | vicon:HOST[/SUBJECT] | c3d:FILE played in real time), "
+            "stimulation to a RehaMove3 on --port. Shows a live status line, writes the log "
+            "incrementally (a chunk each second) to <out>/<scenario>_<date-time>.npz, and on "
+            "the end, a latched fault, Ctrl-C or SIGTERM switches every channel off and stops "
+            "the device. See docs/hardware.md, 'Running a session'."
+        ),
+    )
+    parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: built-in)")
+    parser.add_argument("--hardware", action="store_true",
+                        help="required: confirms that a real stimulator is meant")
+    parser.add_argument("--port", help="the stimulator's serial port, e.g. /dev/ttyUSB0 "
+                        "(or the path printed by 'fesdiagram fake-stimulator')")
+    parser.add_argument("--markers", help="marker stream: lsl:NAME, vicon:HOST[/SUBJECT] or "
+                        "c3d:FILE (default: the scenario's !LiveMarkers host)")
+    parser.add_argument("--c3d-loop", action="store_true",
+                        help="with --markers c3d:FILE, start the recording again at its end")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: ./{DEFAULT_OUT}/)")
+    parser.add_argument("--participant", help="participant name or YAML file")
+    parser.add_argument("--duration-s", type=float, default=None,
+                        help="run length [s] (default: the scenario's duration_s)")
+    parser.add_argument("--on-fault", choices=("stop", "continue"), default="stop",
+                        help="at a latched supervisor fault: 'stop' the run (default) or "
+                        "'continue' logging at zero stimulation until Ctrl-C")
+    parser.add_argument("--yes", action="store_true",
+                        help="start without asking for confirmation")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.hardware:
+        raise UserInputError(
+            "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
+            "--port DEV to confirm (use 'fesdiagram simulate' or 'fesdiagram replay' otherwise)"
+        )
+    if not args.port:
+        raise UserInputError("--port: missing; name the stimulator's serial port")
+    from fesdiagram.realtime import banner, c3d_session, hardware_scenario, run_realtime
+    from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+
+    scenario = hardware_scenario(
+        args.scenario, port=args.port, markers=args.markers, participant=args.participant
+    )
+    duration = float(args.duration_s if args.duration_s is not None else scenario.duration_s)
+    spec = marker_spec(scenario)
+    client = make_marker_client(spec, loop=args.c3d_loop)
+    geometry, static = (None, {})
+    if spec.lower().startswith("c3d:"):
+        geometry, static = c3d_session(client)
+    print(banner(scenario, duration_s=duration, on_fault=args.on_fault), file=sys.stderr)
+    if not args.yes:
+        try:
+            answer = input("Type 'start' to begin (anything else aborts): ")
+        except EOFError:
+            answer = ""
+        if answer.strip().lower() != "start":
+            raise UserInputError("not started (no confirmation; --yes skips the question)")
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out) / f"{scenario.name}_{stamp}.npz"
+    result = run_realtime(
+        scenario,
+        out,
+        client=client,
+        backend=make_backend(scenario),
+        geometry=geometry,
+        on_fault=args.on_fault,
+        duration_s=duration,
+        static=static,
+    )
+    print(f"log:  {result.log_path}")
+    print(f"end:  {result.end_reason}; device {result.device_status} {result.device_error}")
+    timing = result.timing
+    import numpy as np
+
+    lat = timing["timing/step_to_write_s"]
+    lat = lat[np.isfinite(lat)]
+    if len(lat):
+        p50, p99 = np.percentile(lat, [50, 99]) * 1e3
+        print(f"step-to-bytes latency p50 {p50:.2f} ms, p99 {p99:.2f} ms; "
+              f"missed 10 ms deadlines: {result.missed_deadlines}")
+    return 0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") \
+        else 1

@@ -1,0 +1,239 @@
+"""The hardware station: live motion capture in, a real (or fake) stimulator out.
+
+Inside: ``live_marker_source`` (:class:`systems.mocap.LiveMarkerSource`: the newest frame of a
+live client each 10 ms step, its age and arrival time) and ``stimulator_sink``
+(:class:`systems.stimulator_sink.StimulatorSink` whose backend is a :class:`RehaMove3Backend`,
+or a :class:`RecordingBackend` for ``stimulator: !RecordingStimulator`` dry runs). Both
+devices are wrapped by :class:`TimedMarkerClient` / :class:`TimedBackend`, which stamp every
+call with ``time.monotonic()`` so the real-time runner (``fesdiagram/realtime.py``) can log the
+frame-to-bytes latency and the deadline of each control step without any extra port.
+
+Exported ports (``docs/ports.md``, "Station"): in ``stimulation`` (8, us then mA); out
+``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1,
+DeviceStatus), plus ``frame_arrival_s`` (1, s, monotonic arrival time of the frame in use).
+
+The scenario's station is ``!LiveMarkers {host: SPEC, stimulator: !RehaMove3 {port: DEV}}``.
+``host`` is a marker spec (``c3d:FILE``, ``lsl:NAME``, ``vicon:HOST[/SUBJECT]``); a bare host
+name (the default ``localhost:801``) means ``vicon:HOST``.
+
+Who owns the devices: the runner. It makes the client and the backend
+(:func:`make_marker_client`, :func:`make_backend`), wraps them, and builds the diagram inside
+``with hardware_devices(client, backend):`` so that :func:`make_hardware_station` (called by
+``fesdiagram.station.make_station`` with the fixed signature ``(scenario, name=...)``) uses
+those objects; it then opens, stops and closes them itself. Built outside that block, the
+station makes its own devices from the scenario (unstarted, unopened).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario import LiveMarkers, RecordingStimulator, RehaMove3, Scenario
+
+__all__ = [
+    "MARKER_KINDS",
+    "TimedBackend",
+    "TimedMarkerClient",
+    "hardware_devices",
+    "make_backend",
+    "make_hardware_station",
+    "make_marker_client",
+    "marker_spec",
+]
+
+MARKER_KINDS: tuple[str, ...] = ("c3d", "lsl", "vicon")
+"""Prefixes of a marker spec (``c3d:FILE``, ``lsl:NAME``, ``vicon:HOST[/SUBJECT]``)."""
+
+_NAN = math.nan
+
+
+class _Rows:
+    """A preallocated float table that doubles when full (a row costs ~1 us to store)."""
+
+    def __init__(self, width: int, capacity: int = 4096) -> None:
+        self.data = np.full((capacity, width), np.nan)
+        self.count = 0
+
+    def add(self, row: tuple[float, ...]) -> None:
+        if self.count == self.data.shape[0]:
+            self.data = np.concatenate([self.data, np.full_like(self.data, np.nan)])
+        self.data[self.count] = row
+        self.count += 1
+
+    def view(self) -> np.ndarray:
+        return self.data[: self.count]
+
+
+class TimedBackend:
+    """Wraps a StimulatorBackend; records every ``apply`` call (for latency and deadlines).
+
+    Row per call, in call order (one call per control step): simulation time ``t`` [s],
+    ``entry_s`` and ``exit_s`` (``time.monotonic()`` when ``apply`` was entered and returned),
+    ``wrote_at_s`` (the backend's write time, NaN when nothing was written) and ``status``.
+    """
+
+    COLUMNS: tuple[str, ...] = ("t", "entry_s", "exit_s", "wrote_at_s", "status")
+
+    def __init__(self, backend: Any) -> None:
+        self.inner = backend
+        self.channels: tuple[str, ...] = tuple(backend.channels)
+        self.records = _Rows(len(self.COLUMNS))
+        self._clock = time.monotonic
+
+    def open(self) -> None:
+        self.inner.open()
+
+    def apply(self, t: float, pulse_width_us: Sequence[float], current_ma: Sequence[float]) -> Any:
+        entry = self._clock()
+        result = self.inner.apply(t, pulse_width_us, current_ma)
+        self.records.add((t, entry, self._clock(), result.wrote_at_s, float(result.status)))
+        return result
+
+    def stop(self) -> None:
+        self.inner.stop()
+
+    def close(self) -> None:
+        self.inner.close()
+
+    @property
+    def status(self) -> int:
+        return int(getattr(self.inner, "status", 0))
+
+    @property
+    def last_error(self) -> str:
+        return str(getattr(self.inner, "last_error", ""))
+
+
+class TimedMarkerClient:
+    """Wraps a marker client; records every ``latest()`` call: (call time, arrival returned).
+
+    The live source calls ``latest()`` once per control step (and the runner once more, before
+    the first step, to prime it), so call ``k`` is the frame the command of step ``k`` was
+    computed from (see ``docs/hardware.md``, "Latency and deadlines").
+    """
+
+    COLUMNS: tuple[str, ...] = ("called_s", "arrival_s")
+
+    def __init__(self, client: Any) -> None:
+        self.inner = client
+        self.records = _Rows(len(self.COLUMNS))
+        self._clock = time.monotonic
+
+    def latest(self) -> tuple[np.ndarray, float] | None:
+        newest = self.inner.latest()
+        self.records.add((self._clock(), _NAN if newest is None else newest[1]))
+        return newest
+
+    def __getattr__(self, name: str) -> Any:  # start, stop, wait_for_frame, recording, ...
+        return getattr(self.inner, name)
+
+
+_DEVICES: list[tuple[Any, Any]] = []
+
+
+@contextlib.contextmanager
+def hardware_devices(client: Any, backend: Any) -> Iterator[None]:
+    """Within this block :func:`make_hardware_station` uses ``client`` and ``backend``."""
+    _DEVICES.append((client, backend))
+    try:
+        yield
+    finally:
+        _DEVICES.pop()
+
+
+def _station(scenario: Scenario) -> LiveMarkers:
+    config = scenario.station
+    if not isinstance(config, LiveMarkers):
+        raise UserInputError(
+            f"field 'station': got !{type(config).__name__}, the hardware station needs "
+            "!LiveMarkers (fesdiagram run --hardware sets it)"
+        )
+    return config
+
+
+def marker_spec(scenario: Scenario) -> str:
+    """The marker spec of a ``!LiveMarkers`` station (``host``; a bare host = ``vicon:HOST``)."""
+    host = _station(scenario).host.strip()
+    kind, sep, _ = host.partition(":")
+    if sep and kind.lower() in MARKER_KINDS:
+        return host
+    return f"vicon:{host}"
+
+
+def make_marker_client(spec: str, *, loop: bool = False) -> Any:
+    """An unstarted client for ``spec``; ``loop`` replays a ``c3d:`` file again at its end."""
+    from systems.mocap import C3dStreamClient, open_marker_client
+
+    kind, _, arg = spec.partition(":")
+    try:
+        if kind.strip().lower() == "c3d" and arg:
+            path = Path(arg).expanduser()
+            if not path.is_file():
+                raise UserInputError(f"--markers: got {spec!r}, no such C3D file")
+            return C3dStreamClient(path, loop=loop)
+        return open_marker_client(spec)
+    except ValueError as exc:
+        raise UserInputError(str(exc)) from None
+
+
+def make_backend(scenario: Scenario) -> Any:
+    """The station's stimulator backend, unopened (RehaMove3Backend or RecordingBackend)."""
+    stimulator = _station(scenario).stimulator
+    if isinstance(stimulator, RecordingStimulator):
+        from systems.stimulator_sink import RecordingBackend
+
+        return RecordingBackend()
+    assert isinstance(stimulator, RehaMove3)
+    from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Params
+
+    period_ms = 1000.0 / scenario.stimulation.frequency_hz
+    try:
+        params = RehaMove3Params(period_ms=round(2.0 * period_ms) / 2.0)
+    except ValueError as exc:
+        raise UserInputError(f"field 'stimulation.frequency_hz': {exc}") from None
+    return RehaMove3Backend(stimulator.port, params)
+
+
+def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
+    """The station Diagram of a scenario whose ``station`` is ``!LiveMarkers``."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from systems.mocap import LiveMarkerSource
+    from systems.stimulator_sink import StimulatorSink, StimulatorSinkParams
+
+    _station(scenario)
+    if _DEVICES:
+        client, backend = _DEVICES[-1]
+    else:
+        client = TimedMarkerClient(make_marker_client(marker_spec(scenario)))
+        backend = TimedBackend(make_backend(scenario))
+
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem(
+        "live_marker_source", LiveMarkerSource(client, name="live_marker_source")
+    )
+    sink = builder.AddNamedSystem(
+        "stimulator_sink",
+        StimulatorSink(
+            backend,
+            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
+            name="stimulator_sink",
+        ),
+    )
+    builder.ExportInput(sink.GetInputPort("stimulation"), "stimulation")
+    builder.ExportOutput(source.GetOutputPort("markers"), "markers")
+    builder.ExportOutput(source.GetOutputPort("marker_age"), "marker_age")
+    builder.ExportOutput(source.GetOutputPort("frame_arrival_s"), "frame_arrival_s")
+    builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
+    builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram

@@ -1,0 +1,388 @@
+"""The real-time hardware runner end to end: a real C3D recording played in real time through the
+OL + CL diagram into the fake RehaMove3 over a pty, healthy and with each fault injected.
+
+Every fault run must end with the device told to stop (where the link allows), every channel at
+0 within one control step of the fault, the fault in the log, and the log readable. Timing is
+only used to bound runs and place faults, never asserted (benchmarks/realtime.py measures it).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from fesdiagram.cli import main
+from fesdiagram.logs import is_complete, load
+from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
+from fesdiagram.scenario import LiveMarkers, RehaMove3, load_scenario_text
+from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+from systems.channels import CHANNELS
+from systems.gait_codes import DeviceStatus, Fault
+from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
+from systems.hardware.sciencemode_codec import Command
+
+REPO = Path(__file__).resolve().parents[1]
+RECORDING = ("c3d-opensim-walking", "walking2.c3d")  # 250 Hz, both legs' shoes calibratable
+FAULT_AT_S = 4.0  # device-side fault time after the fake starts (the run starts ~1 s later)
+
+
+@pytest.fixture(scope="module")
+def c3d(shared_data: Path) -> Path:
+    return shared_data.joinpath(*RECORDING)
+
+
+def _scenario(port: str, c3d: Path) -> Any:
+    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}")
+    scenario.delivery_probability = 1.0  # every cycle stimulated: the commands are exercised
+    return scenario
+
+
+def _run(
+    fake: FakeRehaMove3,
+    c3d: Path,
+    out: Path,
+    duration_s: float,
+    wrap: Any = None,
+    on_fault: str = "stop",
+) -> tuple[Any, Any, Any]:
+    scenario = _scenario(fake.device_path, c3d)
+    client = make_marker_client(marker_spec(scenario), loop=True)
+    geometry, static = c3d_session(client)
+    backend = make_backend(scenario)
+    result = run_realtime(
+        scenario,
+        out,
+        client=wrap(client) if wrap else client,
+        backend=backend,
+        geometry=geometry,
+        duration_s=duration_s,
+        static=static,
+        status=None,
+        on_fault=on_fault,
+    )
+    return result, backend, load(result.log_path)
+
+
+def _pulse_widths(log: Any) -> np.ndarray:
+    return np.stack([log[f"{ch}/pulse_width_us"] for ch in CHANNELS], axis=1)
+
+
+def _stopped(fake: FakeRehaMove3, after_s: float) -> bool:
+    return any(c.command == Command.ML_STOP and c.t_s >= after_s for c in fake.commands)
+
+
+# ------------------------------------------------------------------------------ healthy 20 s run
+
+
+@pytest.fixture(scope="module")
+def healthy(c3d: Path, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("hw_healthy") / "healthy.npz"
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        result, backend, log = _run(fake, c3d, out, duration_s=20.0)
+        return result, log, fake.commands, fake.stimulation, backend
+
+
+def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> None:
+    result, log, commands, stimulation, _ = healthy
+    # ran to the end, finalised: one sample per 10 ms step from 0 to 20 s inclusive
+    assert result.end_reason == "completed"
+    assert is_complete(result.log_path)
+    assert log.num_samples == 2001
+    np.testing.assert_allclose(np.diff(log.t), 0.01, atol=1e-9)
+    assert str(log["run/end_reason"]) == "completed"
+    # the live stream kept up: no frame older than the supervisor's 50 ms stale time
+    assert np.nanmax(log.marker_age_s) < 0.05
+    # the device stayed healthy while the run went on (the last sample has no step: -1)
+    assert (log["device/status"][:-1] == DeviceStatus.OK).all()
+    assert (log["timing/deadline_met"][:-1] >= 0).all()
+    assert log["timing/deadline_met"][-1] == -1
+    # no latched fault: nothing but the per-leg clearance dropouts (which do not latch)
+    transient = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+    assert (log.fault & ~transient == 0).all()
+    # the scenario in the log is the hardware one and loads back
+    scenario = load_scenario_text(log.scenario_yaml)
+    assert isinstance(scenario.station, LiveMarkers)
+    assert isinstance(scenario.station.stimulator, RehaMove3)
+
+
+def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> None:
+    result, log, commands, stimulation, backend = healthy
+    pw = _pulse_widths(log)
+    scenario = load_scenario_text(log.scenario_yaml)
+    from fesdiagram.controller import supervisor_params
+
+    limits = np.array(supervisor_params(scenario).max_pulse_width_us)
+    # the OL + CL diagram stimulated (all cycles drawn) and never above a channel's limit
+    assert pw.max() > 0.0
+    assert (pw <= limits).all()
+    # the device executed exactly the commands written: every executed phase is a logged pulse
+    # width (quantised to 1 us), never above the limits
+    executed = {
+        abs(p.duration_us) for s in stimulation for c in s.channels for p in c.points
+    }
+    assert executed, "the fake executed no pulses"
+    assert max(executed) <= limits.max()
+    assert executed <= {round(x) for x in np.unique(pw) if x > 0}
+    # the end: all off, Ml_stop acknowledged, the device idle
+    assert stimulation[-1].state == "idle"
+    assert commands[-1].command == Command.ML_STOP
+    assert backend.stop_acknowledged is True
+    # frame-to-bytes latency is logged on every step that wrote, and only there
+    written = np.isfinite(log["timing/step_to_write_s"])
+    assert written.sum() > 0
+    assert (np.isfinite(log["timing/frame_to_write_s"]) == written).all()
+
+
+# ------------------------------------------------------------------------------ injected faults
+
+
+class PausingClient:
+    """A marker client that stops delivering new frames for ``pause_s`` after ``after_s``."""
+
+    def __init__(self, inner: Any, after_s: float, pause_s: float) -> None:
+        self.inner = inner
+        self.after_s, self.pause_s = after_s, pause_s
+        self.t0: float | None = None
+        self.paused_at: float | None = None
+        self._last: Any = None
+
+    def latest(self) -> Any:
+        now = time.monotonic()
+        if self.t0 is None:
+            self.t0 = now
+        if self.t0 + self.after_s <= now < self.t0 + self.after_s + self.pause_s:
+            if self.paused_at is None:
+                self.paused_at = now
+            return self._last
+        self._last = self.inner.latest()
+        return self._last
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+class FailingClient(PausingClient):
+    """A marker client whose ``latest()`` raises after ``after_s`` (an exception mid-run)."""
+
+    def latest(self) -> Any:
+        now = time.monotonic()
+        if self.t0 is None:
+            self.t0 = now
+        if now >= self.t0 + self.after_s:
+            self.paused_at = now
+            raise RuntimeError("marker client blew up")
+        return self.inner.latest()
+
+
+DEVICE_FAULTS = [
+    ("no_ack", DeviceStatus.NO_ACK),
+    ("error_ack", DeviceStatus.ERROR_ACK),
+    ("corrupt", DeviceStatus.CORRUPT_REPLY),
+    ("disconnect", DeviceStatus.DISCONNECTED),
+]
+
+
+@pytest.mark.parametrize(("kind", "status"), DEVICE_FAULTS)
+def test_device_fault_stops_everything_within_one_step(
+    kind: str, status: DeviceStatus, c3d: Path, tmp_path: Path
+) -> None:
+    with FakeRehaMove3(FakeRehaMove3Params(faults=(FakeFault(kind, at_s=FAULT_AT_S),))) as fake:
+        result, backend, log = _run(fake, c3d, tmp_path / "run.npz", duration_s=8.0)
+        # the run ended on the latched fault, long before its 8 s
+        assert result.end_reason == "fault: STIMULATOR"
+        assert result.simulated_s < 7.0
+        assert backend.status == status
+        # the fault is in the log: the step's device status, then the supervisor's latch
+        dev = log["device/status"]
+        first = int(np.argmax(dev != 0))
+        assert dev[first] == status
+        assert log.fault[first + 1] & Fault.STIMULATOR
+        assert str(log["device/last_error"]) == backend.last_error != ""
+        # it had been stimulating, so the zeroing below is a real change
+        assert _pulse_widths(log)[:first].max() > 0.0
+        # all channels at 0 from the step after the fault on (the faulting step sent nothing)
+        assert (_pulse_widths(log)[first + 1 :] == 0.0).all()
+        assert backend.fault_at_s is not None
+        if kind == "disconnect":
+            # the link is gone: nothing can be sent; the device's own watchdog ends the pulses
+            assert fake.core.disconnected_at_s is not None
+        else:
+            # told to stop (enable-mask-0 update + Ml_stop) and nothing delivered afterwards
+            assert _stopped(fake, backend.fault_at_s)
+            assert not fake.stimulating_after(backend.fault_at_s + 0.005)
+        # the log is complete and readable (the run ended under control)
+        assert is_complete(result.log_path)
+
+
+def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
+    c3d: Path, tmp_path: Path
+) -> None:
+    wrapped: list[PausingClient] = []
+
+    def wrap(client: Any) -> PausingClient:
+        wrapped.append(PausingClient(client, after_s=3.0, pause_s=0.1))
+        return wrapped[0]
+
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        result, backend, log = _run(fake, c3d, tmp_path / "run.npz", 6.0, wrap=wrap)
+        paused_at = wrapped[0].paused_at
+        assert paused_at is not None
+        stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+        # the supervisor's 50 ms rule latched both legs and the run stopped on it
+        assert result.end_reason == "fault: MARKERS_STALE_LEFT|MARKERS_STALE_RIGHT"
+        first = int(np.argmax(log.marker_age_s > 0.05))
+        assert first > 0
+        assert log.fault[first] & stale == stale
+        assert _pulse_widths(log)[:first].max() > 0.0  # it had been stimulating
+        # zero in the very step that saw the stale age, and ever after
+        assert (_pulse_widths(log)[first:] == 0.0).all()
+        # the device: nothing delivered from one step after the stale limit, then Ml_stop
+        assert not fake.stimulating_after(paused_at + 0.05 + 0.03)
+        assert _stopped(fake, paused_at)
+        assert is_complete(result.log_path)
+
+
+def test_on_fault_continue_keeps_running_at_zero_stimulation(c3d: Path, tmp_path: Path) -> None:
+    def wrap(client: Any) -> PausingClient:
+        return PausingClient(client, after_s=3.0, pause_s=0.1)
+
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        result, backend, log = _run(
+            fake, c3d, tmp_path / "run.npz", 5.0, wrap=wrap, on_fault="continue"
+        )
+    # the run went on to its end after the latch, logging every step
+    assert result.end_reason == "completed"
+    assert log.num_samples == 501
+    first = int(np.argmax(log.marker_age_s > 0.05))
+    assert first > 0
+    pw = _pulse_widths(log)
+    assert pw[:first].max() > 0.0  # it had been stimulating
+    # latched from the stale step to the end: both stale bits on every later sample, and zero
+    # stimulation although the markers came back 100 ms later
+    stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+    assert (log.fault[first:] & stale == stale).all()
+    assert (pw[first:] == 0.0).all()
+    assert np.nanmax(log.marker_age_s[first + 20 :]) < 0.05
+
+
+def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(
+    c3d: Path, tmp_path: Path
+) -> None:
+    wrapped: list[FailingClient] = []
+
+    def wrap(client: Any) -> FailingClient:
+        wrapped.append(FailingClient(client, after_s=2.0, pause_s=0.0))
+        return wrapped[0]
+
+    out = tmp_path / "run.npz"
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        with pytest.raises(RuntimeError, match="blew up"):
+            _run(fake, c3d, out, 6.0, wrap=wrap)
+        failed_at = wrapped[0].paused_at
+        assert failed_at is not None
+        # told to stop at once and nothing delivered afterwards
+        assert _stopped(fake, failed_at)
+        assert not fake.stimulating_after(failed_at + 0.01)
+    # the log was merged, flagged incomplete (the run did not finish), and is readable
+    assert out.is_file() and not is_complete(out)
+    log = load(out)
+    assert log.num_samples > 100  # about 2 s of samples survived
+    assert str(log["run/end_reason"]).startswith("error: RuntimeError")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_process_interrupt_stops_the_device_and_finalises_the_log(
+    sig: signal.Signals, c3d: Path, tmp_path: Path
+) -> None:
+    out = tmp_path / "out"
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        cmd = [
+            sys.executable, "-m", "fesdiagram.cli", "run", "--hardware", "--port",
+            fake.device_path, "--markers", f"c3d:{c3d}", "--c3d-loop", "--yes",
+            "--duration-s", "60", "--out", str(out),
+        ]  # fmt: skip
+        proc = subprocess.Popen(
+            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )  # fmt: skip
+        try:
+            deadline = time.monotonic() + 40.0
+            # wait until the run has written two chunks (about 2 s of real-time run)
+            while time.monotonic() < deadline and proc.poll() is None:
+                chunks = list(out.glob("*.partial/chunk_*.npz"))
+                if len(chunks) >= 2:
+                    break
+                time.sleep(0.1)
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            sent_at = time.monotonic()
+            proc.send_signal(sig)
+            stdout, stderr = proc.communicate(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, stderr
+        # told to stop after the signal, nothing delivered after the stop
+        assert _stopped(fake, sent_at)
+        stop_t = max(c.t_s for c in fake.commands if c.command == Command.ML_STOP)
+        assert not fake.stimulating_after(stop_t)
+    logs = list(out.glob("*.npz"))
+    assert len(logs) == 1 and not list(out.glob("*.partial"))
+    assert is_complete(logs[0])
+    log = load(logs[0])
+    assert str(log["run/end_reason"]) == f"stopped by {sig.name}"
+    assert log.num_samples > 150
+    assert f"log:  {logs[0]}" in stdout
+
+
+# ------------------------------------------------------------------------------ command line
+
+
+def test_run_without_hardware_flag_refuses_with_exit_2(capsys: pytest.CaptureFixture) -> None:
+    code = main(["run", "--port", "/dev/null", "--markers", "c3d:x.c3d"])
+    # a real stimulator never starts by accident: exit 2 and a message naming --hardware
+    assert code == 2
+    assert "--hardware" in capsys.readouterr().err
+
+
+def test_run_without_markers_names_the_option(capsys: pytest.CaptureFixture) -> None:
+    code = main(["run", "--hardware", "--port", "/dev/null", "--yes"])
+    # the default scenario's station is simulated, so the stream must be named
+    assert code == 2
+    assert "--markers" in capsys.readouterr().err
+
+
+def test_marker_spec_of_a_bare_host_is_vicon() -> None:
+    scenario = hardware_scenario(None, port="/dev/null", markers="lsl:Mocap")
+    assert marker_spec(scenario) == "lsl:Mocap"
+    scenario.station.host = "localhost:801"  # the LiveMarkers default
+    # a host without a known prefix is a Vicon DataStream server
+    assert marker_spec(scenario) == "vicon:localhost:801"
+
+
+def test_station_built_outside_the_runner_has_the_station_ports(c3d: Path) -> None:
+    from fesdiagram.scenario import RecordingStimulator
+    from fesdiagram.station import STATION_OUTPUTS, make_station
+    from fesdiagram.stations.hardware import TimedBackend, TimedMarkerClient
+
+    scenario = hardware_scenario(None, port="/dev/null", markers=f"c3d:{c3d}")
+    scenario.station.stimulator = RecordingStimulator()  # a dry run: nothing is opened
+    station = make_station(scenario)
+    # the ports of docs/ports.md ("Station") plus the frame arrival time for the latency log
+    for port in (*STATION_OUTPUTS, "frame_arrival_s"):
+        assert station.HasOutputPort(port), port
+    assert station.get_input_port(0).get_name() == "stimulation"
+    # devices made from the scenario, wrapped for timing, neither started nor opened
+    sink = station.GetSubsystemByName("stimulator_sink")
+    source = station.GetSubsystemByName("live_marker_source")
+    assert isinstance(sink.backend, TimedBackend)
+    assert sink.backend.inner.is_open is False
+    assert isinstance(source.client, TimedMarkerClient)
+    assert source.client.inner.running is False
