@@ -62,9 +62,10 @@ def simulate_arrays(
             simulator.AdvanceTo(t)
             if bar is not None:
                 wall = time.perf_counter() - start
-                bar.n = round(t, 2)
-                bar.set_postfix_str(f"{t / wall if wall > 0 else 0.0:.0f}x real time")
-                bar.refresh()
+                bar.set_postfix_str(
+                    f"{t / wall if wall > 0 else 0.0:.0f}x real time", refresh=False
+                )
+                bar.update(round(t - bar.n, 6))  # redraws at most every mininterval
     finally:
         wall = time.perf_counter() - start
         if bar is not None:
@@ -99,6 +100,7 @@ def _progress_bar(total: float, desc: str, *, enabled: bool) -> Any:
         "[{elapsed}<{remaining}{postfix}]",
         file=sys.stderr,
         leave=True,
+        mininterval=0.2,
     )
 
 

@@ -31,7 +31,7 @@ from systems.hardware.sciencemode_codec import Command
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDING = ("c3d-opensim-walking", "walking2.c3d")  # 250 Hz, both legs' shoes calibratable
-FAULT_AT_S = 4.0  # device-side fault time after the fake starts (the run starts ~1 s later)
+FAULT_AT_S = 4.5  # device-side fault time after the fake starts (the run starts ~1 s later)
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +73,11 @@ def _run(
 
 def _pulse_widths(log: Any) -> np.ndarray:
     return np.stack([log[f"{ch}/pulse_width_us"] for ch in CHANNELS], axis=1)
+
+
+def _chunk_samples(path: Path) -> int:
+    with np.load(path) as chunk:
+        return len(chunk["t"])
 
 
 def _stopped(fake: FakeRehaMove3, after_s: float) -> bool:
@@ -322,6 +327,7 @@ def test_process_interrupt_stops_the_device_and_finalises_the_log(
                     break
                 time.sleep(0.1)
             assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            seen = sum(_chunk_samples(c) for c in chunks)  # samples on disk already
             sent_at = time.monotonic()
             proc.send_signal(sig)
             stdout, stderr = proc.communicate(timeout=20)
@@ -338,7 +344,9 @@ def test_process_interrupt_stops_the_device_and_finalises_the_log(
     assert is_complete(logs[0])
     log = load(logs[0])
     assert str(log["run/end_reason"]) == f"stopped by {sig.name}"
-    assert log.num_samples > 150
+    # nothing on disk before the signal was lost, and the steps after it were added
+    assert seen > 0
+    assert log.num_samples > seen
     assert f"log:  {logs[0]}" in stdout
 
 

@@ -163,23 +163,10 @@ def test_tagged_stations_parse(tmp_path: Path) -> None:
     assert live.station.stimulator.port == "/dev/ttyS9"
 
 
-@pytest.mark.parametrize(
-    ("station", "runner", "capability"),
-    [
-        ("!C3dReplay {path: a.c3d}", "replay", "C3D replay"),
-        ("!LiveMarkers {}", "hardware", "hardware"),
-    ],
-)
-def test_unavailable_station_names_the_missing_capability(
-    tmp_path: Path, station: str, runner: str, capability: str
-) -> None:
-    s = load_scenario(_write(tmp_path, f"runner: {runner}\nstation: {station}\n"))
-    import importlib.util
-
-    module = "replay" if runner == "replay" else "hardware"
-    if importlib.util.find_spec(f"fesdiagram.stations.{module}") is not None:
-        pytest.skip(f"fesdiagram.stations.{module} is installed now")
-    with pytest.raises(UserInputError, match=capability):
+def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
+    # The !C3dReplay tag dispatches to the replay station, which checks its file before building.
+    s = load_scenario(_write(tmp_path, "runner: replay\nstation: !C3dReplay {path: nowhere.c3d}\n"))
+    with pytest.raises(UserInputError, match="nowhere.c3d"):
         make_station(s)
 
 
