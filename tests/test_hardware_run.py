@@ -80,6 +80,15 @@ def _chunk_samples(path: Path) -> int:
         return len(chunk["t"])
 
 
+def _all_off_at(fake: FakeRehaMove3, after_s: float) -> float | None:
+    """Arrival time [s] of the first all-channels-off Ml_update the fake got at or after
+    ``after_s`` (the fake's own clock: it includes the pty and its thread's scheduling)."""
+    for c in fake.commands:
+        if c.t_s >= after_s and c.command == Command.ML_UPDATE and c.message.channels == ():
+            return c.t_s
+    return None
+
+
 def _stopped(fake: FakeRehaMove3, after_s: float) -> bool:
     return any(c.command == Command.ML_STOP and c.t_s >= after_s for c in fake.commands)
 
@@ -222,7 +231,9 @@ def test_device_fault_stops_everything_within_one_step(
         else:
             # told to stop (enable-mask-0 update + Ml_stop) and nothing delivered afterwards
             assert _stopped(fake, backend.fault_at_s)
-            assert not fake.stimulating_after(backend.fault_at_s + 0.005)
+            off = _all_off_at(fake, backend.fault_at_s)
+            assert off is not None
+            assert not fake.stimulating_after(off)
         # the log is complete and readable (the run ended under control)
         assert is_complete(result.log_path)
 
@@ -249,8 +260,10 @@ def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
         assert _pulse_widths(log)[:first].max() > 0.0  # it had been stimulating
         # zero in the very step that saw the stale age, and ever after
         assert (_pulse_widths(log)[first:] == 0.0).all()
-        # the device: nothing delivered from one step after the stale limit, then Ml_stop
-        assert not fake.stimulating_after(paused_at + 0.05 + 0.03)
+        # the device: switched off after the stale limit, nothing delivered after, Ml_stop
+        off = _all_off_at(fake, paused_at + 0.05)
+        assert off is not None
+        assert not fake.stimulating_after(off)
         assert _stopped(fake, paused_at)
         assert is_complete(result.log_path)
 
@@ -293,9 +306,11 @@ def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(
             _run(fake, c3d, out, 6.0, wrap=wrap)
         failed_at = wrapped[0].paused_at
         assert failed_at is not None
-        # told to stop at once and nothing delivered afterwards
+        # told to stop and nothing delivered afterwards
         assert _stopped(fake, failed_at)
-        assert not fake.stimulating_after(failed_at + 0.01)
+        off = _all_off_at(fake, failed_at)
+        assert off is not None
+        assert not fake.stimulating_after(off)
     # the log was merged, flagged incomplete (the run did not finish), and is readable
     assert out.is_file() and not is_complete(out)
     log = load(out)

@@ -40,6 +40,9 @@ FOOT_COM_FRACTION = 0.4415
 FOOT_GYRATION_FRACTION = 0.257
 IAD_FRACTION = 0.14
 BELL_POSTERIOR, BELL_INFERIOR, BELL_MEDIAL = 0.19, 0.30, 0.14
+MTP_SLICE_M = 0.005
+"""Half-width [m] of the slice of mesh vertices about the MTP line whose lowest point is the
+toe hinge (the outsole bends about its underside)."""
 
 
 class ShoeLike(Protocol):
@@ -128,7 +131,15 @@ class ShoePoints:
     sole_hull_xz: np.ndarray
     """(k, 2) hull of the mesh behind the MTP line: its lowest point is the stance contact."""
     anterior_hull_xz: np.ndarray
-    """(j, 2) hull of the anterior sole points: its lowest point gives toe clearance."""
+    """(j, 2) hull of the anterior sole points: its lowest point gives toe clearance (rigid
+    shoe, toe hinge at 0: swing)."""
+    mtp_xz: np.ndarray
+    """(2,) the toe hinge: the sole's lowest point on the MTP line (see :func:`shoe_points`)."""
+    anterior_rear_hull_xz: np.ndarray
+    """(i, 2) hull of the anterior sole points behind the MTP line (rigid with the foot)."""
+    toe_hull_xz: np.ndarray
+    """(t, 2) hull of the anterior sole points in front of the MTP line and the hinge point,
+    relative to the hinge ``mtp_xz`` (they turn with the toe hinge in stance)."""
 
 
 def shoe_points(shoe: ShoeLike) -> ShoePoints:
@@ -138,16 +149,29 @@ def shoe_points(shoe: ShoeLike) -> ShoePoints:
     verts = np.asarray(shoe.vertices, dtype=float)
     anterior = np.asarray(shoe.anterior_sole_points, dtype=float)
     # In push-off the toes bend at the metatarsophalangeal joints and the foot rolls over the
-    # ball; a rigid scan cannot bend, so stance contact uses the part behind the MTP line (the
-    # mean x of the MTP1 and MTP5 markers). The toe region may then read a slightly negative
-    # clearance in pre-swing, as the paper notes for its flexible outsoles.
+    # ball. The shoe is a rigid rear part plus a toe part hinged at the MTP line (the mean x of
+    # the MTP1 and MTP5 markers): stance contact uses the rear part, and the walker bends the
+    # toe part up about the hinge (the sole's lowest point on that line) just enough to keep it
+    # on the belt (``docs/plant.md``, "Toe hinge").
     x_mtp = float(np.mean(markers[:2, 0]))
     behind = verts[verts[:, 0] <= x_mtp]
+    near = verts[np.abs(verts[:, 0] - x_mtp) <= MTP_SLICE_M]
+    if len(near) == 0:
+        near = behind[np.argsort(np.abs(behind[:, 0] - x_mtp))[:1]]
+    hinge = np.array([x_mtp, float(near[:, 2].min())])
+    # The hinge is a point of the sole (between mesh vertices): part of the rear contact.
+    behind = np.vstack([behind, [[hinge[0], 0.0, hinge[1]]]])
+    ant_xz = anterior[:, [0, 2]]
+    rear = np.vstack([ant_xz[ant_xz[:, 0] <= x_mtp], hinge[None, :]])
+    toe = np.vstack([ant_xz[ant_xz[:, 0] > x_mtp], hinge[None, :]])
     return ShoePoints(
         markers_xz=markers[:, [0, 2]] - ankle[[0, 2]],
         markers_y=markers[:, 1] - ankle[1],
         sole_hull_xz=lower_hull_2d(behind[:, [0, 2]] - ankle[[0, 2]]),
-        anterior_hull_xz=lower_hull_2d(anterior[:, [0, 2]] - ankle[[0, 2]]),
+        anterior_hull_xz=lower_hull_2d(ant_xz - ankle[[0, 2]]),
+        mtp_xz=hinge - ankle[[0, 2]],
+        anterior_rear_hull_xz=lower_hull_2d(rear - ankle[[0, 2]]),
+        toe_hull_xz=lower_hull_2d(toe - hinge),
     )
 
 

@@ -13,8 +13,10 @@ Model (``docs/plant.md`` gives the equations with sources):
 * Gait clock: the right leg's cycle phase advances by ``h / T_n`` per tick; stride ``n`` has its
   own duration ``T_n`` and joint perturbations (seeded table); the left leg runs half a cycle
   out of phase.
-* Hip and knee (and the stance ankle) follow the reference; the pelvis height puts the stance
-  shoe's lowest point on the (sloped) belt.
+* Hip and knee (and the stance ankle) follow the reference; the pelvis height puts the lowest
+  rear-sole point of the stance foot that needs the highest hip on the (sloped) belt, so no
+  stance foot passes through it. In stance the toe part of the shoe turns up about the MTP line
+  by the smallest angle that keeps it on or above the belt (toe hinge); in swing it is rigid.
 * Swing ankle deviation ``e = theta - theta_ref``:
   ``I e'' = -(k + kp) e - (b + kd) e' + tau_fes + [tau_gi(theta_ref + e) - tau_gi(theta_ref)]``
   (the voluntary feed-forward cancels the known dynamics; ``tau_gi`` = gravity plus the inertial
@@ -93,6 +95,8 @@ TABLE_SIZE = 4096
 """Phase samples of the reference tables (linear interpolation; error < 1e-3 deg)."""
 SUPPORT_STEPS = 2048
 """Direction samples of the hull support-vertex tables (see ``_build_fast_tables``)."""
+TOE_HINGE_STEP_M = 0.00025
+"""Hinge-height cell [m] of the toe hinge's binding-point table (see ``_stance_clearance``)."""
 MTC_WINDOW = (0.25, 0.75)
 """Fractions of swing between which the minimum toe clearance is sought (MTC occurs at about
 51 % of swing, Moosabhoy & Gard 2006, S30)."""
@@ -126,11 +130,6 @@ def slope_mtc_factor(slope_deg: float) -> float:
     s = max(-MTC_SLOPE_LIMIT_DEG, min(MTC_SLOPE_LIMIT_DEG, slope_deg))
     per_deg = MTC_CHANGE_PER_DEG_UPHILL if s >= 0.0 else -MTC_CHANGE_PER_DEG_DOWNHILL
     return 1.0 + per_deg * s
-
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
 
 
 def _smooth(x: float) -> float:
@@ -301,7 +300,7 @@ class WalkerCore:
         z = np.zeros(num)
         for i in range(num):
             req = [self._required_height(leg, *vals[leg][:, i]) for leg in (LEFT, RIGHT)]
-            z[i] = self.stance_weights(np.array([(phi[i] + 0.5) % 1.0, phi[i]])) @ req
+            z[i] = self.contact_height(req, ((phi[i] + 0.5) % 1.0, phi[i]))
         coeffs, *_ = np.linalg.lstsq(fourier_basis(phi)[0], z, rcond=None)
         return coeffs
 
@@ -359,8 +358,7 @@ class WalkerCore:
         ant = self.shoe_pts[RIGHT].anterior_hull_xz
         for i in range(num):
             req = [self._required_height(leg, *vals[leg][:, i], normal=normal) for leg in (0, 1)]
-            w = self.stance_weights(np.array([(phi[i] + 0.5) % 1.0, phi[i]]), ref.foot_off)
-            hz = float(w @ req)
+            hz = self.contact_height(req, ((phi[i] + 0.5) % 1.0, phi[i]), ref.foot_off)
             th, al, pitch = vals[RIGHT][:, i]
             pitch += right_ankle_offset_rad
             ax, az = self.ankle_xz(th, al)
@@ -432,15 +430,14 @@ class WalkerCore:
         pz = az + s * hull[:, 0] + c * hull[:, 1]
         return float(-(nx * px + nz * pz).min() / nz)
 
-    def stance_weights(self, phases: np.ndarray, foot_off: float | None = None) -> np.ndarray:
-        """How much each leg's contact sets the pelvis height: 1 in single stance, 0 in swing,
-        a smooth hand-over through double support (the two legs' weights sum to 1)."""
+    def contact_height(
+        self, required: list[float], phases: tuple[float, float], foot_off: float | None = None
+    ) -> float:
+        """Hip height [m] from the legs' required contact heights (``_required_height``): the
+        highest requirement among the legs in stance, so that no stance foot passes through
+        the belt; in double support the other stance foot is on or just above it."""
         fo = self.ref.foot_off if foot_off is None else foot_off
-        ds = fo - 0.5
-        p = np.asarray(phases)
-        w = np.where(p < ds, _smoothstep(p / ds), 1.0)
-        w = np.where(p > 0.5, _smoothstep((fo - p) / ds), w)
-        return np.where(p >= fo, 0.0, w)
+        return max(r for r, p in zip(required, phases, strict=True) if p < fo)
 
     # ----------------------------------------------------------------------------- hot-path data
     def _build_fast_tables(self) -> None:
@@ -457,7 +454,13 @@ class WalkerCore:
         self.support = []
         for leg in (LEFT, RIGHT):
             per_leg = []
-            for hull in (self.shoe_pts[leg].sole_hull_xz, self.shoe_pts[leg].anterior_hull_xz):
+            sp = self.shoe_pts[leg]
+            for hull in (
+                sp.sole_hull_xz,
+                sp.anterior_hull_xz,
+                sp.anterior_rear_hull_xz,
+                sp.toe_hull_xz,
+            ):
                 gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
                 # Height of vertex p along the belt normal in the shoe frame rotated by gamma:
                 # -sin(gamma) p_x + cos(gamma) p_z.
@@ -473,6 +476,30 @@ class WalkerCore:
                 ]
                 per_leg.append(cand)
             self.support.append(per_leg)
+        # Toe hinge: the hinge point relative to the ankle and the toe hull vertices in polar
+        # form about the hinge, (r, angle) with q = r (cos a, sin a) (see _toe_hinge).
+        self.mtp_l = [self.shoe_pts[leg].mtp_xz.tolist() for leg in (LEFT, RIGHT)]
+        # The binding point depends on the hinge height only: per cell of TOE_HINGE_STEP_M the
+        # points that bind at the cell's two ends (checked against all points in the tests).
+        self.toe_polar = []
+        self.toe_cells = []
+        for leg in (LEFT, RIGHT):
+            q = self.shoe_pts[leg].toe_hull_xz
+            r = np.hypot(q[:, 0], q[:, 1])
+            keep = r > 1e-6
+            r, ang = r[keep], np.arctan2(q[keep, 1], q[keep, 0])
+            self.toe_polar.append(list(zip(r.tolist(), ang.tolist(), strict=True)))
+            hh = np.arange(int(r.max() / TOE_HINGE_STEP_M) + 2) * TOE_HINGE_STEP_M
+            with np.errstate(invalid="ignore"):
+                val = -ang[None, :] - np.arcsin(hh[:, None] / r[None, :])
+            val = np.where(hh[:, None] < r[None, :], val, -np.inf)
+            best = val.argmax(axis=1)
+            self.toe_cells.append(
+                [
+                    [(float(r[j]), float(ang[j])) for j in sorted({best[c], best[c + 1]})]
+                    for c in range(len(hh) - 1)
+                ]
+            )
         b = self.body
         self.geom = (b.thigh_m, b.shank_m)
         self.asis_xz = b.asis_from_hip_xz_m
@@ -755,7 +782,8 @@ class WalkerCore:
         nx, nz = self.nx, self.nz
         deg = 180.0 / math.pi
         low = [0.0, 0.0]
-        ant = [0.0, 0.0]
+        frames = [(0, 0.0, 0.0, 0.0, 0.0), (0, 0.0, 0.0, 0.0, 0.0)]
+        steps = SUPPORT_STEPS / (2.0 * math.pi)
         m = self.template_l[:]
         for leg in (LEFT, RIGHT):
             pos = kin[leg][0]
@@ -765,11 +793,14 @@ class WalkerCore:
             pitch = al_s + ankle
             axp = lt * math.sin(th_t) + ls * math.sin(al_s)
             azp = -lt * math.cos(th_t) - ls * math.cos(al_s)
-            # Height of the ankle along the belt normal, then of the hulls' lowest points.
+            # Height of the ankle along the belt normal, then of the rear sole's lowest point.
             base = nx * axp + nz * azp
             gamma = self.slope - pitch
-            low[leg] = -self._lowest(leg, 0, gamma, base, 0.0)
-            ant[leg] = self._lowest(leg, 1, gamma, base, 0.0)
+            k = int((gamma + math.pi) * steps) % SUPPORT_STEPS
+            cg, sg = math.cos(gamma), math.sin(gamma)
+            frames[leg] = (k, cg, sg, gamma, base)
+            (q0x, q0z), (q1x, q1z), (q2x, q2z) = self.support[leg][0][k]
+            low[leg] = -base - min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
             c, s = math.cos(pitch), math.sin(pitch)
             j = 12 * leg
             for qx, qz in self.marker_xz_l[leg]:
@@ -780,21 +811,23 @@ class WalkerCore:
             xs[io] = (th_t + pos[3]) * deg
             xs[io + 1] = th_k * deg
             xs[io + 2] = ankle * deg
-        ds = fo - 0.5
-        w = [0.0, 0.0]
+        # Pelvis height: the stance foot that needs the highest hip touches the belt; any other
+        # stance foot is on or above it (docs/plant.md, "Pelvis and stance contact").
+        st_l, st_r = phases[LEFT] < fo, phases[RIGHT] < fo
+        if st_l and st_r:
+            hn = low[0] if low[0] > low[1] else low[1]
+        else:
+            hn = low[0] if st_l else low[1]
+        hz = hn / nz
         for leg in (LEFT, RIGHT):
-            p = phases[leg]
-            if p >= fo:
-                w[leg] = 0.0
-            elif p < ds:
-                w[leg] = _smooth(p / ds)
-            elif p > 0.5:
-                w[leg] = _smooth((fo - p) / ds)
-            else:
-                w[leg] = 1.0
-        hz = (w[0] * low[0] + w[1] * low[1]) / nz
-        xs[O_CLEAR] = ant[0] + nz * hz
-        xs[O_CLEAR + 1] = ant[1] + nz * hz
+            k, cg, sg, gamma, base = frames[leg]
+            # The rigid anterior sole (toe hinge at 0): the clearance in swing, and in stance
+            # while it is not below the belt (then the hinge stays at 0).
+            (q0x, q0z), (q1x, q1z), (q2x, q2z) = self.support[leg][1][k]
+            c_rigid = base + hn + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
+            if c_rigid < 0.0 and phases[leg] < fo:
+                c_rigid = self._stance_clearance(leg, k, cg, sg, gamma, base + hn)
+            xs[O_CLEAR + leg] = c_rigid
         for j in range(2, 24, 3):
             m[j] += hz
         tilt = kin[RIGHT][0][3]
@@ -804,6 +837,41 @@ class WalkerCore:
         m[24] = m[27] = ct * fx + st * fz
         m[26] = m[29] = hz - st * fx + ct * fz
         xs[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE] = m
+
+    def _stance_clearance(
+        self, leg: int, k: int, cg: float, sg: float, gamma: float, ankle_h: float
+    ) -> float:
+        """Anterior-sole clearance [m] of a stance foot with the toe hinge (docs/plant.md).
+
+        ``gamma`` = belt slope - foot pitch [rad] (``k`` its support-table index, ``cg, sg`` its
+        cosine and sine); ``ankle_h`` = the ankle's height above the
+        belt along its normal [m]. The toe part turns up about the hinge by the smallest angle
+        ``beta >= 0`` that keeps every toe point ``q = r (cos a, sin a)`` (about the hinge) on
+        or above the belt: ``h_H + r sin(psi + beta + a) >= 0`` with ``psi = -gamma``, i.e.
+        ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)``."""
+        sup = self.support[leg]
+        (q0x, q0z), (q1x, q1z), (q2x, q2z) = sup[2][k]
+        rear = ankle_h + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
+        hx, hzz = self.mtp_l[leg]
+        h_hinge = ankle_h + cg * hzz - sg * hx
+        (q0x, q0z), (q1x, q1z), (q2x, q2z) = sup[3][k]
+        toe = h_hinge + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
+        if toe < 0.0:
+            hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
+            i = int(hh * (1.0 / TOE_HINGE_STEP_M))
+            cells = self.toe_cells[leg]
+            need = -math.pi
+            if i < len(cells):
+                for r, a in cells[i]:
+                    v = hh / r
+                    if v < 1.0:  # else the point cannot reach the belt
+                        v = -a - math.asin(v)
+                        if v > need:
+                            need = v
+            beta = need + gamma
+            if beta > 0.0:
+                toe = self._lowest(leg, 3, gamma - beta, h_hinge, 0.0)
+        return rear if rear < toe else toe
 
     def _finish_markers(self, x: np.ndarray) -> None:
         """Add the seeded measurement noise and occlusions of this tick to the markers."""
