@@ -83,7 +83,10 @@ class TrapezoidConfig:
     The TA window is swing (toe-off -> heel strike); the GS window is mid-stance -> heel strike.
     ``ta_peak_us``: the TA plateau [us]; null = the paper's open-loop rule
     ``u_thr + (u_max - u_thr)/2``. ``gs_peak_above_thr_us``: the foot-drop GS plateau is
-    ``u_thr + this`` [us] ("just above u_thr", clipped to u_max). Ramps [s], slew limit
+    ``u_thr + this`` [us] ("just above u_thr", clipped to u_max). The default 10 us follows the
+    paper's calibration, "about 10-15 N of plantarflexion force" at the forefoot: the simulated
+    participants give 10-15 N at u_thr itself and about 2.5 times that at u_thr + 25 us, because
+    recruitment is steep just above threshold (``docs/plant.md``). Ramps [s], slew limit
     [us per 10 ms step], plausible window durations [s] (a window outside is not used to predict
     the next one).
     """
@@ -94,7 +97,7 @@ class TrapezoidConfig:
     min_window_s: float = 0.15
     max_window_s: float = 2.0
     ta_peak_us: float | None = None
-    gs_peak_above_thr_us: float = 25.0
+    gs_peak_above_thr_us: float = 10.0
 
 
 @dataclass

@@ -139,9 +139,9 @@ def test_fd_stimulates_gs_only_in_late_stance_and_swing(runs: dict) -> None:
         settled = early & np.all([np.roll(early, k) for k in range(6)], axis=0)
         assert settled.sum() > 100  # the test is not vacuous: there is early stance to check
         assert np.all(gs[settled] == 0.0)
-        # Peak just above GS u_thr: u_thr + trapezoid.gs_peak_above_thr_us (25 us by default).
+        # Peak just above GS u_thr: u_thr + trapezoid.gs_peak_above_thr_us (10 us by default).
         u_thr = load_participant("P01").muscle(f"gs_{leg}").u_thr_us
-        assert gs.max() == pytest.approx(u_thr + 25.0)
+        assert gs.max() == pytest.approx(u_thr + 10.0)
 
 
 def test_ol_cl_channels_follow_their_windows(runs: dict) -> None:
