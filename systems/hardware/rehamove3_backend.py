@@ -265,8 +265,11 @@ class RehaMove3Backend:
                 self.status, self.last_error = int(DeviceStatus.OK), ""
                 pn = self._send(MlInit(), "init")
                 deadline = self._clock() + self.params.init_timeout_s
+                # Bounded by wall time too: an injected clock that does not advance must never
+                # make open() hang.
+                wall_deadline = time.monotonic() + self.params.init_timeout_s
                 while pn in self._pending and self.status == DeviceStatus.OK:
-                    if self._clock() > deadline:
+                    if self._clock() > deadline or time.monotonic() > wall_deadline:
                         self._fault(DeviceStatus.NO_ACK, "no Ml_init ack")
                         break
                     self._read_input(check_deadlines=False)
@@ -291,7 +294,14 @@ class RehaMove3Backend:
             self.stop()
             if self._stop_pn is not None and self._stop_pn >= 0:
                 deadline = self._clock() + self.params.stop_timeout_s
-                while self.stop_acknowledged is None and self._clock() < deadline:
+                # Bounded by wall time too: close() runs from atexit and must never hang, even
+                # with an injected clock that does not advance.
+                wall_deadline = time.monotonic() + self.params.stop_timeout_s
+                while (
+                    self.stop_acknowledged is None
+                    and self._clock() < deadline
+                    and time.monotonic() < wall_deadline
+                ):
                     try:
                         self._read_input(check_deadlines=False)
                     except (serial.SerialException, OSError):
