@@ -8,7 +8,10 @@ run; per leg it zeroes the TA and GS when that leg's data are stale or invalid f
 Latching faults (all kinds by default except a brief clearance dropout) hold every channel at
 zero until the operator's ``reset`` has a rising edge; nothing is clipped: an over-limit command
 is refused (zeroed), never shortened, because a command over a hard limit means something upstream
-is wrong.
+is wrong. On every channel the pulse width sent may rise by at most ``max_rise_us_per_step``
+above the previous step's output (the paper's slew limit, 50 us per 10 ms step): a faster rise
+(e.g. a leg's channels released after an invalid-clearance hold, or a reset) is ramped up at that
+rate. Decreases are never limited: a safety stop jumps to 0 at once, by design.
 
 Both outputs are direct feedthrough (computed from this step's inputs and the latched state), so
 a new fault zeroes stimulation in the step it appears. The periodic update latches faults and
@@ -70,7 +73,8 @@ _LATCHED = 0  # latched Fault flags
 _PREV_RESET = 1  # reset input at the previous update (for the rising edge)
 _INVALID_STEPS = 2  # 2, 3: consecutive steps with clearance_valid == 0, left and right
 _CHARGE = 4  # 4..7: charge let through so far per channel [mC]
-_STATE_SIZE = _CHARGE + NUM_CHANNELS
+_PREV_PW = _CHARGE + NUM_CHANNELS  # 8..11: pulse width sent at the previous step per channel [us]
+_STATE_SIZE = _PREV_PW + NUM_CHANNELS
 
 
 def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
@@ -101,6 +105,13 @@ class SafetySupervisorParams:
         25 Hz, swing only, 1 cycle in 4, 3 min) uses about 3-4 mC; 30 mC also allows a
         3 min run stimulated every cycle. The check uses the supervisor's own integral of what it
         let through, which never decreases (a reset does not give charge back).
+    max_rise_us_per_step: the pulse width sent on a channel may rise by at most this much above
+        the previous step's output [us per step]; a faster rise is ramped up at this rate (a
+        rate limit, not a refusal: the command itself is in range, only its onset is too
+        abrupt). Default 50 us: the paper's slew limit ("50 us per time step (10 ms)"); the
+        controllers already respect it, so this binds only where the gate or the supervisor
+        itself would release a channel straight to a high command (after an invalid-clearance
+        hold or a reset). Decreases are not limited: stopping is always allowed at once.
     frequency_hz: pulse frequency used to integrate charge [Hz] (the paper: 25 Hz).
     stale_time_s: data older or invalid for longer than this stops stimulation (default 0.05 s,
         5 capture frames at 100 Hz).
@@ -120,6 +131,7 @@ class SafetySupervisorParams:
     max_current_ma: tuple[float, ...] | float = 40.0
     max_charge_per_pulse_uc: tuple[float, ...] | float = 25.0
     max_total_charge_mc: tuple[float, ...] | float = 30.0
+    max_rise_us_per_step: float = 50.0
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
     stale_time_s: float = 0.05
     period_s: float = CONTROL_PERIOD_S
@@ -146,6 +158,15 @@ class SafetySupervisorParams:
                         f"{name}: got {v} for {channel}, must be in (0, {upper:g}] {unit}"
                     )
             object.__setattr__(self, name, values)
+        if not (
+            isinstance(self.max_rise_us_per_step, int | float)
+            and math.isfinite(self.max_rise_us_per_step)
+            and 0.0 < self.max_rise_us_per_step <= _DEVICE_MAX_PULSE_WIDTH_US
+        ):
+            raise ValueError(
+                f"max_rise_us_per_step: got {self.max_rise_us_per_step}, must be in "
+                f"(0, {_DEVICE_MAX_PULSE_WIDTH_US:g}] us"
+            )
         if not (math.isfinite(self.frequency_hz) and 0.0 < self.frequency_hz <= 100.0):
             raise ValueError(f"frequency_hz: got {self.frequency_hz}, must be in (0, 100] Hz")
         if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
@@ -176,8 +197,9 @@ class SafetySupervisor(LeafSystem):
     (0/1), stimulator DeviceStatus (0 = OK); gathered into one port so a step costs one Eval),
     ``reset`` (1; a rising edge through 0.5 clears the latch; connect a ConstantVectorSource(0)
     when there is no operator).
-    Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, limited or
-    zeroed) and ``fault`` (1, Fault flags: latched ones plus those acting this step).
+    Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, zeroed on a
+    fault, pulse widths rising by at most ``max_rise_us_per_step`` per step) and ``fault`` (1,
+    Fault flags: latched ones plus those acting this step).
     """
 
     def __init__(
@@ -193,6 +215,7 @@ class SafetySupervisor(LeafSystem):
         self._max_total_mc = p.max_total_charge_mc
         # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
         self._mc_per_us_ma = 1e-6 * p.frequency_hz * p.period_s
+        self._max_rise = float(p.max_rise_us_per_step)
         self._latch_mask = p.latch_mask()
         self._stale_steps = p.stale_steps()
         self._legs = (
@@ -293,8 +316,16 @@ class SafetySupervisor(LeafSystem):
         latched |= latching
         if latched:
             out = [0.0] * (2 * n)  # nothing is sent while a fault is latched
+        rise = self._max_rise
         for c in range(n):
-            x[_CHARGE + c] += out[c] * out[n + c] * self._mc_per_us_ma
+            # rise limit on what was actually sent last step (after the hard limits, so an
+            # over-limit command is still refused, not ramped; decreases, e.g. a stop, are free)
+            pw = out[c]
+            top = x[_PREV_PW + c] + rise
+            if pw > top:
+                out[c] = pw = top
+            x[_PREV_PW + c] = pw  # exactly what this step sends
+            x[_CHARGE + c] += pw * out[n + c] * self._mc_per_us_ma
         x[_LATCHED] = float(latched)
         x[_PREV_RESET] = reset
         return out, int(faults | latched), latched, x, reset

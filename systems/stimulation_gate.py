@@ -5,10 +5,16 @@ with probability 0.25, so participants cannot anticipate it (``paper-method.md``
 The gate draws once at start and once at every detected heel strike, and for the whole cycle
 passes its channels unchanged (stimulated cycle) or outputs 0 us.
 
+A decision drawn at a heel strike is *pending* until every input channel is 0: stimulation
+windows end at heel strike and the controllers then ramp down through their slew limit, so the
+previous cycle's stimulation finishes its ramp before the new decision applies. Applying it at
+once would cut a channel still ramping down straight to 0, or open the gate mid-ramp so the
+command jumps up, both faster than the paper's slew limit of 50 us per step.
+
 The draw is counter-based and pure: ``u = splitmix64(key(seed), cycle_count) / 2**64`` and the cycle
-is stimulated when ``u < probability``. Only the cycle count lives in the context, so a cloned
-context draws the same future, and a run is reproducible from its seed alone. The builder gives
-each leg its own seed.
+is stimulated when ``u < probability``. Only the cycle count and the pending and applied
+decisions live in the context, so a cloned context draws the same future, and a run is
+reproducible from its seed alone. The builder gives each leg its own seed.
 """
 
 from __future__ import annotations
@@ -80,9 +86,12 @@ class StimulationGate(LeafSystem):
     Inputs: ``heel_strike`` (1, 0/1 one-step flag from the GaitPhaseEstimator),
     ``pulse_width_us`` (num_channels, us). Outputs: ``pulse_width_us`` (num_channels, us; the
     input in a stimulated cycle, 0 otherwise: feedthrough from the input, gated by state) and
-    ``stimulated_cycle`` (1, 0/1; state-backed). The update seeing ``heel_strike = 1`` at ``t``
-    draws the new cycle, which takes effect at ``t + period``: stimulation windows open at
-    mid-stance or toe-off, >= 0.2 s after heel strike, so this step of latency never matters.
+    ``stimulated_cycle`` (1, 0/1; state-backed: the *applied* decision). The update seeing
+    ``heel_strike = 1`` at ``t`` draws the new cycle's decision, which becomes pending; the first
+    update (that one or a later one) seeing every ``pulse_width_us`` input at 0 applies it, from
+    the next step on. Stimulation windows open at mid-stance or toe-off, >= 0.2 s after heel
+    strike, and the previous cycle's ramp-down lasts a few steps, so the delay never matters.
+    A heel strike arriving while a decision is still pending replaces it with the new draw.
     """
 
     def __init__(
@@ -94,12 +103,12 @@ class StimulationGate(LeafSystem):
         n = params.num_channels
         self._heel_strike = self.DeclareVectorInputPort("heel_strike", 1)
         self._pw = self.DeclareVectorInputPort("pulse_width_us", n)
-        # Group 0: the draw counter (heel strikes seen); group 1: 1 if the current cycle is
-        # stimulated, served by Drake in C++ as ``stimulated_cycle`` (no Python callback).
-        self._count = self.DeclareDiscreteState(1)
-        self._stimulated = self.DeclareDiscreteState(
-            np.array([float(is_stimulated(params.seed, 0, params.probability))])
-        )
+        # Group 0: [draw counter (heel strikes seen), pending decision 0/1]; group 1: the
+        # applied decision (1 if the current cycle is stimulated), served by Drake in C++ as
+        # ``stimulated_cycle`` (no Python callback). Cycle 0's draw is applied from the start.
+        first = float(is_stimulated(params.seed, 0, params.probability))
+        self._count = self.DeclareDiscreteState(np.array([0.0, first]))
+        self._stimulated = self.DeclareDiscreteState(np.array([first]))
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
         self._zeros = np.zeros(n)
         self.DeclareVectorOutputPort(
@@ -116,15 +125,23 @@ class StimulationGate(LeafSystem):
         self._stimulated_i = int(self._stimulated)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        # ``discrete_state`` starts as a copy of the current state: nothing to write between
-        # heel strikes.
+        # ``discrete_state`` starts as a copy of the current state: between heel strikes, with
+        # no decision pending, nothing is written and ``pulse_width_us`` is not even evaluated.
+        draw = context.get_discrete_state(self._count_i)
         if self._heel_strike.Eval(context)[0] > 0.5:
-            count = int(context.get_discrete_state(self._count_i).GetAtIndex(0)) + 1
+            count = int(draw.GetAtIndex(0)) + 1
             p = self.params
-            discrete_state.get_mutable_value(self._count_i)[0] = float(count)
-            discrete_state.get_mutable_value(self._stimulated_i)[0] = float(
-                is_stimulated(p.seed, count, p.probability)
-            )
+            pending = float(is_stimulated(p.seed, count, p.probability))
+            counter = discrete_state.get_mutable_value(self._count_i)
+            counter[0] = float(count)
+            counter[1] = pending
+        else:
+            pending = draw.GetAtIndex(1)
+        if pending != context.get_discrete_state(self._stimulated_i).GetAtIndex(0):
+            # apply only once the previous cycle's stimulation has ramped down to 0 on every
+            # channel (NaN or negative inputs count as not 0: keep waiting)
+            if not self._pw.Eval(context).any():
+                discrete_state.get_mutable_value(self._stimulated_i)[0] = pending
 
     def _calc_pw(self, context: Context, output: BasicVector) -> None:
         if context.get_discrete_state(self._stimulated_i).GetAtIndex(0) > 0.5:
@@ -135,3 +152,7 @@ class StimulationGate(LeafSystem):
     def cycle_count(self, context: Context) -> int:
         """Heel strikes the gate has seen (its draw counter)."""
         return int(context.get_discrete_state(self._count).GetAtIndex(0))
+
+    def pending_decision(self, context: Context) -> bool:
+        """The latest draw (applied, or waiting for every input to reach 0)."""
+        return context.get_discrete_state(self._count).GetAtIndex(1) > 0.5

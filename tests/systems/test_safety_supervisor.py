@@ -23,13 +23,21 @@ from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor, SafetySup
 
 TA_L, TA_R, GS_L, GS_R = (channel_index(c) for c in CHANNELS)
 OK_CMD = [300.0, 250.0, 200.0, 150.0, 25.0, 25.0, 25.0, 25.0]  # within every default limit
+# The device's pulse-width ceiling as the rise limit: it never binds, so the tests of the other
+# rules see commands pass (or resume) in one step; the rise limit has its own tests below.
+NO_RISE_LIMIT = 4095.0
+
+
+def no_rise_params(**kwargs: object) -> SafetySupervisorParams:
+    """SafetySupervisorParams with the rise limit out of the way (unless given)."""
+    return SafetySupervisorParams(**{"max_rise_us_per_step": NO_RISE_LIMIT, **kwargs})
 
 
 class Bench:
     """One supervisor with every input fixed; ``step`` runs one periodic update."""
 
     def __init__(self, params: SafetySupervisorParams | None = None) -> None:
-        self.sup = SafetySupervisor(params or SafetySupervisorParams())
+        self.sup = SafetySupervisor(params or no_rise_params())
         self.ctx = self.sup.CreateDefaultContext()
         self.health = [0.0, 1.0, 1.0, 0.0]  # HEALTH_FIELDS: age, valid left/right, device
         self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
@@ -97,7 +105,7 @@ def test_commands_within_limits_pass_unchanged() -> None:
 def test_limit_violation_zeroes_all_in_the_same_step_and_latches(
     pw: float, ma: float, params: dict, bit: Fault
 ) -> None:
-    b = Bench(SafetySupervisorParams(**params))
+    b = Bench(no_rise_params(**params))
     b.set(stim=with_channel(OK_CMD, TA_R, pw, ma))
     out, fault = b.step()
     assert out == [0.0] * 8  # refused, not clipped, and latched at once: everything off
@@ -133,7 +141,7 @@ def test_reset_does_not_clear_a_fault_that_persists() -> None:
 
 
 def test_unlatched_limits_zero_only_the_offending_channel() -> None:
-    b = Bench(SafetySupervisorParams(latch_limits=False))
+    b = Bench(no_rise_params(latch_limits=False))
     b.set(stim=with_channel(OK_CMD, TA_R, 700.0, 25.0))
     out, fault = b.step()
     assert out == with_channel(OK_CMD, TA_R, 0.0, 0.0)  # others unaffected
@@ -145,7 +153,7 @@ def test_unlatched_limits_zero_only_the_offending_channel() -> None:
 def test_total_charge_is_never_exceeded() -> None:
     # per step: 300 us x 25 mA x 25 Hz x 0.01 s = 1.875e-3 mC; 0.01 mC allows 5 steps
     limit = 0.01
-    b = Bench(SafetySupervisorParams(max_total_charge_mc=limit))
+    b = Bench(no_rise_params(max_total_charge_mc=limit))
     b.set(stim=OK_CMD)
     for _ in range(5):
         assert b.step() == (OK_CMD, 0)
@@ -184,8 +192,64 @@ def test_invalid_clearance_zeroes_that_leg_after_stale_time_without_latching() -
     assert b.step() == (OK_CMD, 0)  # resumes as soon as the clearance is valid
 
 
+def test_first_command_ramps_up_at_the_rise_limit() -> None:
+    b = Bench(SafetySupervisorParams())  # default rise limit: 50 us per step (the paper's slew)
+    b.set(stim=OK_CMD)
+    # from 0 us: 50, 100, ... up to each channel's command (300, 250, 200, 150 us); currents are
+    # not rate limited (the pulse width carries the ramp)
+    for k in range(1, 8):
+        want = [min(50.0 * k, OK_CMD[c]) for c in range(4)] + OK_CMD[4:]
+        assert b.step() == (want, 0)
+    assert b.step() == (OK_CMD, 0)  # reached: transparent again
+    # the rise limit integrates what was actually sent: 50 us x 25 mA x 0.25 pulses per step...
+    sent_ta_left = sum(min(50.0 * k, 300.0) for k in range(1, 9))
+    assert b.sup.delivered_charge_mc(b.ctx)[TA_L] == pytest.approx(
+        sent_ta_left * 25 * 1e-6 * 0.25
+    )
+
+
+def test_decreases_are_not_rate_limited_and_a_stop_is_immediate() -> None:
+    b = Bench(SafetySupervisorParams())
+    b.set(stim=OK_CMD)
+    for _ in range(7):
+        b.step()
+    assert b.step()[0] == OK_CMD
+    b.set(stim=with_channel(OK_CMD, TA_L, 20.0, 25.0))
+    assert b.step()[0] == with_channel(OK_CMD, TA_L, 20.0, 25.0)  # 300 -> 20 us in one step
+    b.set(device=float(DeviceStatus.NO_ACK))
+    assert b.step() == ([0.0] * 8, int(Fault.STIMULATOR))  # a safety stop jumps to 0 by design
+
+
+def test_clearance_release_ramps_back_up_instead_of_jumping() -> None:
+    b = Bench(SafetySupervisorParams())
+    b.set(stim=OK_CMD)
+    for _ in range(8):
+        b.step()
+    b.set(valid=(0.0, 1.0))
+    for _ in range(6):  # the 6th invalid step holds the left leg at 0
+        out, _ = b.step()
+    assert out == with_channel(with_channel(OK_CMD, TA_L, 0.0, 0.0), GS_L, 0.0, 0.0)
+    b.set(valid=(1.0, 1.0))
+    # released: the left TA (300 us) and GS (200 us) come back at 50 us per step, not at once
+    for k in range(1, 7):
+        out, fault = b.step()
+        assert (out[TA_L], out[GS_L]) == (min(50.0 * k, 300.0), min(50.0 * k, 200.0))
+        assert (out[TA_R], out[GS_R]) == (OK_CMD[TA_R], OK_CMD[GS_R])  # right leg unaffected
+        assert fault == 0  # a rate limit, not a fault
+    assert b.step()[0] == OK_CMD
+
+
+def test_reset_ramps_up_from_zero() -> None:
+    b = Bench(SafetySupervisorParams())
+    b.set(stim=with_channel(OK_CMD, GS_L, 600.0, 25.0))
+    assert b.step()[0] == [0.0] * 8  # latched
+    b.set(stim=OK_CMD, reset=1.0)
+    # cleared in the same step, but the output restarts from the 0 us it sent last step
+    assert b.step() == ([50.0] * 4 + OK_CMD[4:], 0)
+
+
 def test_invalid_clearance_latches_when_asked() -> None:
-    b = Bench(SafetySupervisorParams(latch_invalid_clearance=True))
+    b = Bench(no_rise_params(latch_invalid_clearance=True))
     b.set(stim=OK_CMD, valid=(1.0, 0.0))
     for _ in range(5):
         b.step()
@@ -222,6 +286,8 @@ def test_both_outputs_are_feedthrough_from_every_input() -> None:
         ({"stale_time_s": 2.0}, ["stale_time_s", "2.0", "[0, 0.5]"]),
         ({"max_total_charge_mc": math.inf}, ["max_total_charge_mc", "inf", "(0, 1000]"]),
         ({"frequency_hz": -25.0}, ["frequency_hz", "-25.0", "(0, 100]"]),
+        ({"max_rise_us_per_step": 0.0}, ["max_rise_us_per_step", "0.0", "(0, 4095]"]),
+        ({"max_rise_us_per_step": math.nan}, ["max_rise_us_per_step", "nan", "(0, 4095]"]),
     ],
 )
 def test_bad_params(kwargs: dict, words: list[str]) -> None:
@@ -253,7 +319,7 @@ class FakeDevice(LeafSystem):
 
 def test_in_a_closed_loop_diagram_a_device_fault_stops_stimulation_next_step() -> None:
     builder = DiagramBuilder()
-    sup = builder.AddSystem(SafetySupervisor())
+    sup = builder.AddSystem(SafetySupervisor(no_rise_params()))
     dev = builder.AddSystem(FakeDevice(fail_at=0.5))
     builder.Connect(
         builder.AddSystem(ConstantVectorSource(OK_CMD)).get_output_port(),
@@ -325,18 +391,21 @@ _PROP_PARAMS = SafetySupervisorParams(max_total_charge_mc=0.01, max_current_ma=6
     steps=st.lists(_step, min_size=1, max_size=40),
     latch_limits=st.booleans(),
     latch_invalid=st.booleans(),
+    max_rise=st.sampled_from([50.0, 50.0, 10.0, 200.0]),
 )
 def test_property_limits_hold_and_nothing_is_sent_while_latched(
-    steps: list[dict], latch_limits: bool, latch_invalid: bool
+    steps: list[dict], latch_limits: bool, latch_invalid: bool, max_rise: float
 ) -> None:
     p = SafetySupervisorParams(
         max_total_charge_mc=_PROP_PARAMS.max_total_charge_mc,
         max_current_ma=_PROP_PARAMS.max_current_ma,
+        max_rise_us_per_step=max_rise,
         latch_limits=latch_limits,
         latch_invalid_clearance=latch_invalid,
     )
     b = Bench(p)
     prev_reset = 0.0
+    prev_pw = [0.0] * 4  # the supervisor starts from 0 us on every channel
     for s in steps:
         latched_before = b.sup.is_latched(b.ctx)
         b.set(stim=s["pw"] + s["ma"], age=s["age"], valid=s["valid"], device=s["device"])
@@ -350,6 +419,9 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
             assert 0.0 <= pw <= p.max_pulse_width_us[c]
             assert 0.0 <= ma <= p.max_current_ma[c]
             assert pw * ma * 1e-3 <= p.max_charge_per_pulse_uc[c] + 1e-9
+            # no channel ever rises by more than the limit in one step (decreases are free)
+            assert pw - prev_pw[c] <= p.max_rise_us_per_step + 1e-9
+        prev_pw = out[:4]
         # the run's charge never exceeds its limit
         assert np.all(b.sup.delivered_charge_mc(b.ctx) <= np.array(p.max_total_charge_mc) + 1e-12)
         # nothing is sent while a fault is latched (before this step, or latched by it)
