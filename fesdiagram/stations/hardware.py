@@ -37,6 +37,7 @@ import numpy as np
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario import LiveMarkers, RecordingStimulator, RehaMove3, Scenario
+from fesdiagram.stations.marker_station import build_marker_station
 
 __all__ = [
     "MARKER_KINDS",
@@ -204,10 +205,7 @@ def make_backend(scenario: Scenario) -> Any:
 
 def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
     """The station Diagram of a scenario whose ``station`` is ``!LiveMarkers``."""
-    from pydrake.systems.framework import DiagramBuilder
-
     from systems.mocap import LiveMarkerSource
-    from systems.stimulator_sink import StimulatorSink, StimulatorSinkParams
 
     _station(scenario)
     if _DEVICES:
@@ -216,24 +214,10 @@ def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
         client = TimedMarkerClient(make_marker_client(marker_spec(scenario)))
         backend = TimedBackend(make_backend(scenario))
 
-    builder = DiagramBuilder()
-    source = builder.AddNamedSystem(
-        "live_marker_source", LiveMarkerSource(client, name="live_marker_source")
+    return build_marker_station(
+        scenario,
+        LiveMarkerSource(client, name="live_marker_source"),
+        backend,
+        name=name,
+        extra_source_outputs=("frame_arrival_s",),
     )
-    sink = builder.AddNamedSystem(
-        "stimulator_sink",
-        StimulatorSink(
-            backend,
-            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
-            name="stimulator_sink",
-        ),
-    )
-    builder.ExportInput(sink.GetInputPort("stimulation"), "stimulation")
-    builder.ExportOutput(source.GetOutputPort("markers"), "markers")
-    builder.ExportOutput(source.GetOutputPort("marker_age"), "marker_age")
-    builder.ExportOutput(source.GetOutputPort("frame_arrival_s"), "frame_arrival_s")
-    builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
-    builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
-    diagram = builder.Build()
-    diagram.set_name(name)
-    return diagram

@@ -24,6 +24,7 @@ from typing import Any
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario import C3dReplay, RecordingStimulator, Scenario
+from fesdiagram.stations.marker_station import build_marker_station
 
 __all__ = ["load_recording", "make_replay_station", "recording_path"]
 
@@ -73,10 +74,8 @@ def _load(path: str, size: int, mtime_ns: int) -> Any:
 
 def make_replay_station(scenario: Scenario, *, name: str = "station") -> Any:
     """The station Diagram of a scenario whose ``station`` is ``!C3dReplay``."""
-    from pydrake.systems.framework import DiagramBuilder
-
     from systems.mocap import RecordingMarkerSource
-    from systems.stimulator_sink import RecordingBackend, StimulatorSink, StimulatorSinkParams
+    from systems.stimulator_sink import RecordingBackend
 
     path = recording_path(scenario)
     config = scenario.station
@@ -89,23 +88,9 @@ def make_replay_station(scenario: Scenario, *, name: str = "station") -> Any:
         )
     recording = load_recording(path)
 
-    builder = DiagramBuilder()
-    source = builder.AddNamedSystem(
-        "marker_source", RecordingMarkerSource(recording, name="marker_source")
+    return build_marker_station(
+        scenario,
+        RecordingMarkerSource(recording, name="marker_source"),
+        RecordingBackend(),
+        name=name,
     )
-    sink = builder.AddNamedSystem(
-        "stimulator_sink",
-        StimulatorSink(
-            RecordingBackend(),
-            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
-            name="stimulator_sink",
-        ),
-    )
-    builder.ExportInput(sink.GetInputPort("stimulation"), "stimulation")
-    builder.ExportOutput(source.GetOutputPort("markers"), "markers")
-    builder.ExportOutput(source.GetOutputPort("marker_age"), "marker_age")
-    builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
-    builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
-    diagram = builder.Build()
-    diagram.set_name(name)
-    return diagram
