@@ -42,6 +42,7 @@ combination a block rejects is reported before anything runs.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -130,18 +131,9 @@ def block_params(scenario: Scenario) -> ControllerPlan:
                         max_window_s=trap.max_window_s,
                     )
                 elif kind == "assist_as_needed":
+                    # The scenario section mirrors the block's parameters field for field.
                     params = AssistAsNeededParams(
-                        u_thr_us=u_thr,
-                        u_max_us=u_max,
-                        c_min_mm=aan.c_min_mm,
-                        c_thr_mm=aan.c_thr_mm,
-                        kp_us_per_mm=aan.kp_us_per_mm,
-                        kd_us_s_per_mm=aan.kd_us_s_per_mm,
-                        ki_us_per_mm_s=aan.ki_us_per_mm_s,
-                        slew_us_per_step=aan.slew_us_per_step,
-                        integral_reset=aan.integral_reset,
-                        derivative_tau_s=aan.derivative_tau_s,
-                        invalid_clearance=aan.invalid_clearance,
+                        u_thr_us=u_thr, u_max_us=u_max, **dataclasses.asdict(aan)
                     )
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
@@ -163,26 +155,17 @@ def supervisor_params(scenario: Scenario) -> Any:
     from systems.safety_supervisor import SafetySupervisorParams
 
     participant = resolved_participant(scenario)
-    limits = scenario.supervisor
-    if limits.max_pulse_width_us is not None:
-        max_pw: tuple[float, ...] | float = float(limits.max_pulse_width_us)
+    # The scenario section mirrors the block's parameters, except for the u_max margin.
+    fields = dataclasses.asdict(scenario.supervisor)
+    margin = fields.pop("pulse_width_margin_us")
+    if fields["max_pulse_width_us"] is not None:
+        fields["max_pulse_width_us"] = float(fields["max_pulse_width_us"])
     else:
-        max_pw = tuple(
-            _muscle(participant, ch)[1] + limits.pulse_width_margin_us for ch in CHANNELS
+        fields["max_pulse_width_us"] = tuple(
+            _muscle(participant, ch)[1] + margin for ch in CHANNELS
         )
     try:
-        return SafetySupervisorParams(
-            max_pulse_width_us=max_pw,
-            max_current_ma=limits.max_current_ma,
-            max_charge_per_pulse_uc=limits.max_charge_per_pulse_uc,
-            max_total_charge_mc=limits.max_total_charge_mc,
-            frequency_hz=scenario.stimulation.frequency_hz,
-            stale_time_s=limits.stale_time_s,
-            latch_limits=limits.latch_limits,
-            latch_stale_markers=limits.latch_stale_markers,
-            latch_invalid_clearance=limits.latch_invalid_clearance,
-            latch_stimulator=limits.latch_stimulator,
-        )
+        return SafetySupervisorParams(frequency_hz=scenario.stimulation.frequency_hz, **fields)
     except ValueError as exc:
         raise ValueError(f"supervisor: {exc}") from None
 
