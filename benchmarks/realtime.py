@@ -9,13 +9,14 @@ played in real time, looped (``C3dStreamClient``); the diagram is the default sc
 (FES OL left + CL right) with every cycle stimulated (delivery probability 1). Reported, per
 ``docs/hardware.md`` "Latency and deadlines":
 
-- step-to-bytes: from the start of a control step to its stimulator bytes written (steps that
-  wrote: command changes and keep-alives);
-- frame-to-bytes: from the arrival of the marker frame the written command was computed from to
-  the bytes written (includes the frame's wait for the next step and the diagram's one-step
-  sample-and-hold between the live source and the sink);
-- step lateness: how late a step started against the real-time schedule;
-- missed deadlines: steps whose command was not done within 10 ms of their scheduled start.
+- frame-to-bytes: from the arrival of the marker frame the written command was computed from
+  (the frame the step latched; the diagram is staged, so every output of the step comes from
+  it) to the stimulator bytes written (steps that wrote: command changes and keep-alives);
+- trigger-to-bytes: from what triggered the step (frame pacing: that frame's arrival, or the
+  end of the step's window when no frame came; wall pacing: its scheduled time) to the bytes;
+- step-to-bytes: from the start of the step (the live source's latch) to the bytes;
+- step lateness: from the trigger to the start of the step;
+- missed deadlines: steps whose command was not done within 10 ms of their trigger.
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="run length (default 10)")
     parser.add_argument("--c3d", type=Path, default=DEFAULT_C3D, help="recording to play")
+    parser.add_argument(
+        "--pacing", choices=("frames", "wall"), default="frames", help="step pacing (run --pacing)"
+    )
     args = parser.parse_args()
 
     from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
@@ -81,20 +85,30 @@ def main() -> int:
                 duration_s=duration,
                 static=static,
                 status=None,
+                pacing=args.pacing,
             )
         timing = result.timing
         met = timing["timing/deadline_met"]
         steps = int(np.sum(met >= 0))
         writes = int(np.sum(np.isfinite(timing["timing/step_to_write_s"])))
-        print(f"real-time replay of {args.c3d.name} (looped) against the fake RehaMove3 on {port}")
+        print(
+            f"real-time replay of {args.c3d.name} ({client.recording.rate_hz:g} Hz, looped) "
+            f"against the fake RehaMove3 on {port}; pacing: {args.pacing}"
+        )
         print(
             f"  {result.simulated_s:.1f} s simulated in {result.wall_s:.1f} s wall; end: "
             f"{result.end_reason}; {steps} control steps, {writes} wrote bytes"
         )
-        print(f"  step-to-bytes   {_ms(timing['timing/step_to_write_s'])}")
-        print(f"  frame-to-bytes  {_ms(timing['timing/frame_to_write_s'])}")
-        print(f"  step lateness   {_ms(timing['timing/step_lateness_s'])}")
-        print(f"  missed 10 ms deadlines: {int(np.sum(met == 0))} of {steps}")
+        print(f"  frame-to-bytes    {_ms(timing['timing/frame_to_write_s'])}")
+        print(f"  trigger-to-bytes  {_ms(timing['timing/trigger_to_write_s'])}")
+        print(f"  step-to-bytes     {_ms(timing['timing/step_to_write_s'])}")
+        print(f"  step lateness     {_ms(timing['timing/step_lateness_s'])}")
+        missed = np.flatnonzero(met == 0)
+        where = ", ".join(f"{k * 0.01:.2f}" for k in missed[:10])
+        print(
+            f"  missed 10 ms deadlines: {len(missed)} of {steps}"
+            + (f" (steps at t = {where} s)" if len(missed) else "")
+        )
     finally:
         fake.send_signal(signal.SIGINT)
         try:

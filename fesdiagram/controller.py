@@ -52,6 +52,7 @@ import numpy as np
 from fesdiagram.scenario import Scenario, condition_controllers, resolved_participant
 from systems.assist_as_needed import AssistAsNeededParams
 from systems.channels import CHANNELS, NUM_CHANNELS, STIMULATION_PORT_SIZE, channel_name
+from systems.control_stages import ControlStages
 from systems.markers import LEGS
 from systems.stimulation_gate import StimulationGateParams
 from systems.trapezoid import TrapezoidParams
@@ -86,6 +87,7 @@ class ControllerPlan:
     channels: dict[str, ChannelPlan]
     gates: dict[str, StimulationGateParams]
     supervisor: Any
+    stages: ControlStages = ControlStages()
 
 
 def _muscle(participant: Any, channel: str) -> tuple[float, float]:
@@ -98,6 +100,8 @@ def block_params(scenario: Scenario) -> ControllerPlan:
     scenario field when a block rejects a value)."""
     participant = resolved_participant(scenario)
     kinds = condition_controllers(scenario)
+    stages = control_stages(scenario)
+    control_offset = stages.offset_s("control")
     trap = scenario.trapezoid
     aan = scenario.assist_as_needed
     channels: dict[str, ChannelPlan] = {}
@@ -129,11 +133,15 @@ def block_params(scenario: Scenario) -> ControllerPlan:
                         slew_us_per_step=trap.slew_us_per_step,
                         min_window_s=trap.min_window_s,
                         max_window_s=trap.max_window_s,
+                        offset_s=control_offset,
                     )
                 elif kind == "assist_as_needed":
                     # The scenario section mirrors the block's parameters field for field.
                     params = AssistAsNeededParams(
-                        u_thr_us=u_thr, u_max_us=u_max, **dataclasses.asdict(aan)
+                        u_thr_us=u_thr,
+                        u_max_us=u_max,
+                        offset_s=control_offset,
+                        **dataclasses.asdict(aan),
                     )
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
@@ -144,10 +152,23 @@ def block_params(scenario: Scenario) -> ControllerPlan:
             probability=scenario.delivery_probability,
             seed=int(getattr(scenario.seeds, f"gate_{leg}")),
             num_channels=2,
+            offset_s=stages.offset_s("delivery"),
         )
         for leg in LEGS
     }
-    return ControllerPlan(channels, gates, supervisor_params(scenario))
+    supervisor = dataclasses.replace(
+        supervisor_params(scenario), offset_s=stages.offset_s("delivery")
+    )
+    return ControllerPlan(channels, gates, supervisor, stages)
+
+
+def control_stages(scenario: Scenario) -> ControlStages:
+    """The stage timing of the scenario's diagram (``stage_spacing_s``; the hardware runner
+    sets a spacing > 0, ``fesdiagram/realtime.py``)."""
+    try:
+        return ControlStages(spacing_s=float(scenario.stage_spacing_s))
+    except ValueError as exc:
+        raise ValueError(f"stage_spacing_s: {exc}") from None
 
 
 def supervisor_params(scenario: Scenario) -> Any:
@@ -191,7 +212,7 @@ def _add_leg(
 
     from systems.assist_as_needed import AssistAsNeededController
     from systems.clearance_estimator import ClearanceEstimator
-    from systems.gait_phase import GaitPhaseEstimator
+    from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
     from systems.ground_plane import GroundPlane
     from systems.stimulation_gate import StimulationGate
     from systems.trapezoid import TrapezoidGenerator
@@ -208,7 +229,12 @@ def _add_leg(
     split = builder.AddNamedSystem(f"clearance_split_{leg}", Demultiplexer([1, 1]))
     builder.Connect(clearance.GetOutputPort("estimate"), split.get_input_port(0))
     phase = builder.AddNamedSystem(
-        f"gait_phase_{leg}", GaitPhaseEstimator(leg, name=f"gait_phase_{leg}")
+        f"gait_phase_{leg}",
+        GaitPhaseEstimator(
+            leg,
+            GaitPhaseParams(offset_s=plan.stages.offset_s("phase")),
+            name=f"gait_phase_{leg}",
+        ),
     )
     out: dict[str, Any] = {
         "clearance": split.get_output_port(0),
@@ -334,9 +360,7 @@ def build_controller(
     # The supervisor's ``health`` input (HEALTH_FIELDS), gathered in C++.
     health = builder.AddNamedSystem("supervisor_health", Multiplexer([1] * len(HEALTH_FIELDS)))
     builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("marker_age_s")), "marker_age")
-    builder.ExportInput(
-        health.get_input_port(HEALTH_FIELDS.index("device_fault")), "device_fault"
-    )
+    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("device_fault")), "device_fault")
     for leg in LEGS:
         builder.Connect(
             legs[leg]["clearance_valid"],

@@ -2,10 +2,24 @@
 
 ``run_realtime(scenario, out, client=..., backend=...)`` builds the same diagram as a simulation
 (``fesdiagram/diagram.py``) with the hardware station (``fesdiagram/stations/hardware.py``),
-paces it with ``Simulator.set_target_realtime_rate(1.0)`` and writes the log of
-``docs/logs.md`` incrementally (a chunk each second, so a crash loses at most the last second),
-adding per step ``timing/*`` and ``device/status``. User documentation: ``docs/hardware.md``,
-"Running a session" and "Latency and deadlines".
+always with staged control steps (``systems/control_stages.py``: frame latch, phase, channel
+controllers, then gate + supervisor + stimulator, so a frame reaches the device in the step
+that latched it), and writes the log of ``docs/logs.md`` incrementally (a chunk each second, so
+a crash loses at most the last second), adding per step ``timing/*`` and ``device/status``.
+User documentation: ``docs/hardware.md``, "Running a session" and "Latency and deadlines".
+
+Pacing (``pacing``):
+
+- ``"frames"`` (default): each control step is triggered by the arrival of a marker frame.
+  Step k owns the wall-clock window ``[nominal_k - period/2, nominal_k + period/2)`` with
+  ``nominal_k = anchor + k * period`` (anchored on the first frame after start, so the
+  simulated clock keeps the wall clock's pace whatever the stream's rate); it runs as soon as
+  a frame arrives in its window (``AdvanceTo`` through the step's four stages at once), or at
+  the window's end with the previous frame when none arrives, so the marker age grows and the
+  supervisor stops stimulation after ``stale_time_s``. Frame-to-bytes is then the step's own
+  computation, for any stream at or above the control rate.
+- ``"wall"``: Drake's ``Simulator.set_target_realtime_rate(1.0)`` on its own: steps at fixed
+  wall-clock times, each frame waiting up to one period for the next step.
 
 Order: the marker client is started and must deliver a first frame; the backend is opened
 (Ml_init); the live source is primed with the newest frame (so step 0 does not see an infinite
@@ -40,6 +54,7 @@ from fesdiagram.scenario import Scenario, dump_participant, dump_scenario, resol
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 
 ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
+PACING_CHOICES: tuple[str, ...] = ("frames", "wall")
 SLICE_S: float = 0.25
 """Simulated seconds per AdvanceTo call: the log is handed over and the status line redrawn."""
 CHUNK_S: float = 0.75
@@ -50,6 +65,7 @@ FIRST_FRAME_TIMEOUT_S: float = 5.0
 """How long the runner waits for the first marker frame before refusing to start [s]."""
 
 TIMING_KEYS: tuple[str, ...] = (
+    "timing/trigger_to_write_s",
     "timing/frame_to_write_s",
     "timing/step_to_write_s",
     "timing/step_lateness_s",
@@ -89,6 +105,54 @@ class _Stop:
         self.reason: str | None = None
 
 
+class _Triggers:
+    """Per control step k, the monotonic time that triggered it (NaN: none recorded)."""
+
+    def __init__(self) -> None:
+        self._values = np.full(4096, np.nan)
+
+    def add(self, k: int, trigger_s: float) -> None:
+        if k >= len(self._values):
+            grown = np.full(max(2 * len(self._values), k + 1), np.nan)
+            grown[: len(self._values)] = self._values
+            self._values = grown
+        self._values[k] = trigger_s
+
+    def view(self) -> np.ndarray:
+        return self._values
+
+
+class _FramePacer:
+    """When each step of a frame-paced run starts (see the module docstring, "Pacing").
+
+    ``wait(k)`` blocks until a frame arrives in step k's window ``[nominal_k - period/2,
+    nominal_k + period/2)`` and returns its arrival, or returns the window's end when none
+    arrives. The first call anchors ``nominal`` on the first frame arriving from then on, so a
+    stream at the control rate triggers each step in the middle of its window.
+    """
+
+    def __init__(self, client: Any, period_s: float) -> None:
+        self._client = client
+        self._period = period_s
+        self._anchor: float | None = None
+        self._last_arrival = -math.inf
+
+    def wait(self, k: int) -> float:
+        """Block until step k may start; return the time that triggered it (monotonic s)."""
+        half = 0.5 * self._period
+        if self._anchor is None:
+            now = time.monotonic()
+            first = _wait_for_arrival(self._client, now, now + FIRST_FRAME_TIMEOUT_S)
+            self._anchor = (now if first is None else first) - k * self._period
+        nominal = self._anchor + k * self._period
+        after = max(nominal - half, math.nextafter(self._last_arrival, math.inf))
+        arrival = _wait_for_arrival(self._client, after, nominal + half)
+        if arrival is None:
+            return nominal + half
+        self._last_arrival = arrival
+        return arrival
+
+
 class _LogThread:
     """Hands log blocks to a LogWriter in a background thread so that a chunk's write and fsync
     never delay a control step."""
@@ -120,35 +184,78 @@ class _LogThread:
 
 
 def _timing_for_steps(
-    backend_rows: np.ndarray, client_rows: np.ndarray, steps: np.ndarray, ref: list[float]
+    backend_rows: np.ndarray,
+    client_rows: np.ndarray,
+    triggers: np.ndarray,
+    steps: np.ndarray,
+    ref: list[float],
+    latch_lead_s: float,
 ) -> dict[str, np.ndarray]:
     """The ``timing/*`` and ``device/status`` values of control steps ``steps`` (indices k).
 
     backend_rows: TimedBackend records (t, entry, exit, wrote_at, status), one per step, in
-    order; client_rows: TimedMarkerClient records (called, arrival); row 0 is the runner's
-    priming call and row k + 1 the live source's call at step k, so row k holds the frame the
-    command of step k was computed from. ``ref`` ([min over steps of start - t]) is updated.
+    order (the delivery at ``t = k * period``); client_rows: TimedMarkerClient records (called,
+    arrival): row 0 is the runner's priming call and row k (k >= 1) the live source's latch of
+    step k, ``latch_lead_s`` of simulated time before its delivery (the staged step), so row k
+    holds the frame every output of step k was computed from. triggers: per step, the
+    monotonic time that triggered it (frame-paced: the frame's arrival or the window's end;
+    NaN: wall-paced, the step's scheduled time ``latch time + ref`` is used, ``ref`` = [min
+    over steps of start - latch time], updated here).
     """
     n = len(steps)
     out = {key: np.full(n, np.nan) for key in TIMING_KEYS}
     out["timing/deadline_met"] = np.full(n, -1, dtype=np.int8)  # -1: no step ran (run ended)
     out["device/status"] = np.zeros(n, dtype=np.int8)
-    have = (steps >= 0) & (steps < len(backend_rows)) & (steps + 1 < len(client_rows))
+    have = (steps >= 0) & (steps < len(backend_rows)) & (steps < len(client_rows))
     k = steps[have]
     if not len(k):
         return out
     b = backend_rows[k]
     t, entry, exit_, wrote, status = b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4]
-    start = np.minimum(entry, client_rows[k + 1, 0])
+    latched = k >= 1  # step 0 is the delivery at t = 0, before any latch
+    start = np.where(latched, client_rows[k, 0], entry)
     arrival = client_rows[k, 1]
-    ref[0] = min(ref[0], float(np.min(start - t)))
+    latch_t = np.where(latched, t - latch_lead_s, t)
+    ref[0] = min(ref[0], float(np.min(start - latch_t)))
+    trigger = np.full(len(k), np.nan)
+    in_range = k < len(triggers)
+    trigger[in_range] = triggers[k[in_range]]
+    trigger = np.where(np.isnan(trigger), latch_t + ref[0], trigger)
     done = np.where(np.isnan(wrote), exit_, wrote)
+    out["timing/trigger_to_write_s"][have] = wrote - trigger
     out["timing/frame_to_write_s"][have] = wrote - arrival
     out["timing/step_to_write_s"][have] = wrote - start
-    out["timing/step_lateness_s"][have] = start - t - ref[0]
-    out["timing/deadline_met"][have] = (done - (t + ref[0]) <= DEADLINE_S).astype(np.int8)
+    out["timing/step_lateness_s"][have] = start - trigger
+    out["timing/deadline_met"][have] = (done - trigger <= DEADLINE_S).astype(np.int8)
     out["device/status"][have] = status.astype(np.int8)
     return out
+
+
+def staged_for_hardware(scenario: Scenario) -> Scenario:
+    """``scenario`` with staged control steps (``stage_spacing_s`` > 0): unchanged when it
+    already sets a spacing, else a copy with :data:`systems.control_stages.HARDWARE_SPACING_S`.
+    A real-time run always stages its steps, so a frame reaches the device in one step."""
+    from fesdiagram.scenario import with_changes
+    from systems.control_stages import HARDWARE_SPACING_S
+
+    if scenario.stage_spacing_s > 0.0:
+        return scenario
+    return with_changes(scenario, stage_spacing_s=HARDWARE_SPACING_S)
+
+
+def _wait_for_arrival(client: Any, after_s: float, until_s: float) -> float | None:
+    """``client.wait_for_arrival`` (the clients of ``systems/mocap``), or a 0.2 ms poll of
+    ``client.latest()`` for a client without it."""
+    wait = getattr(client, "wait_for_arrival", None)
+    if wait is not None:
+        return wait(after_s, until_s)
+    while True:
+        newest = client.latest()
+        if newest is not None and newest[1] >= after_s:
+            return float(newest[1])
+        if time.monotonic() >= until_s:
+            return None
+        time.sleep(0.0002)
 
 
 def _set_static(partial_dir: Path, values: dict[str, str]) -> None:
@@ -213,6 +320,7 @@ def run_realtime(
     static: dict[str, str] | None = None,
     handle_signals: bool = True,
     verify_sides: bool = True,
+    pacing: str = "frames",
 ) -> RealtimeResult:
     """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
 
@@ -229,6 +337,8 @@ def run_realtime(
     possible in the main thread; a second SIGINT raises KeyboardInterrupt at once).
     verify_sides: before starting, check that LASI is to the left of RASI in the stream
     (``client.verify_sides``): swapped labels would stimulate the wrong leg.
+    pacing: ``"frames"`` (default: each step triggered by a frame's arrival) or ``"wall"``
+    (Drake's real-time rate 1.0); see the module docstring.
     """
     from pydrake.systems.analysis import Simulator, SimulatorStatus
     from pydrake.systems.framework import EventStatus
@@ -240,6 +350,13 @@ def run_realtime(
 
     if on_fault not in ON_FAULT_CHOICES:
         raise UserInputError(f"--on-fault: got {on_fault!r}, allowed {ON_FAULT_CHOICES}")
+    if pacing not in PACING_CHOICES:
+        raise UserInputError(f"--pacing: got {pacing!r}, allowed {PACING_CHOICES}")
+    from fesdiagram.controller import control_stages
+
+    scenario = staged_for_hardware(scenario)
+    stages = control_stages(scenario)
+    latch_lead_s = -stages.offset_s("markers") % CONTROL_PERIOD_S
     duration = float(scenario.duration_s if duration_s is None else duration_s)
     if not (math.isfinite(duration) and duration > 0):
         raise UserInputError(f"--duration-s: got {duration!r}, must be > 0")
@@ -267,6 +384,7 @@ def run_realtime(
     complete = True
     fault_flags = 0
     ref = [math.inf]
+    triggers = _Triggers()
     pending_t: list[np.ndarray] = []
     pending_a: list[dict[str, np.ndarray]] = []
     status_arrays: dict[str, np.ndarray] = {}
@@ -322,7 +440,12 @@ def run_realtime(
             arrays = {k: v[:cut] for k, v in arrays.items()}
         arrays.update(
             _timing_for_steps(
-                timed_backend.records.view(), timed_client.records.view(), steps, ref
+                timed_backend.records.view(),
+                timed_client.records.view(),
+                triggers.view(),
+                steps,
+                ref,
+                latch_lead_s,
             )
         )
         status_arrays.clear()
@@ -356,7 +479,8 @@ def run_realtime(
         # instead of the initial infinity (which the supervisor would latch as stale markers).
         src_ctx = source.GetMyMutableContextFromRoot(root)
         src_ctx.SetDiscreteState(source.EvalUniquePeriodicDiscreteUpdate(src_ctx))
-        simulator.set_target_realtime_rate(1.0)
+        if pacing == "wall":
+            simulator.set_target_realtime_rate(1.0)
         simulator.set_monitor(monitor)
         simulator.Initialize()
         wall_start = time.perf_counter()
@@ -364,9 +488,25 @@ def run_realtime(
         if stop.reason is not None:  # a signal during the set-up: never start stimulating
             end_reason = stop.reason
             t_now = duration
+        pacer = _FramePacer(timed_client.inner, CONTROL_PERIOD_S) if pacing == "frames" else None
+        steps_per_slice = max(1, round(SLICE_S / CONTROL_PERIOD_S))
+        terminated = SimulatorStatus.ReturnReason.kReachedTerminationCondition
+        next_step = 0  # frame pacing: the next step to run (its delivery at k * period)
+        last_step = int(math.floor(duration / CONTROL_PERIOD_S + 1e-9))
         while t_now < duration - 1e-9:
-            result = simulator.AdvanceTo(min(duration, t_now + SLICE_S))
-            t_now = root.get_time()
+            if pacer is None:
+                result = simulator.AdvanceTo(min(duration, t_now + SLICE_S))
+            else:
+                # Step by step, each as soon as its frame arrives; hand over every slice.
+                # Step 0 is the delivery at t = 0 (before any latch): it runs at once.
+                for _ in range(steps_per_slice):
+                    k = next_step
+                    triggers.add(k, time.monotonic() if k == 0 else pacer.wait(k))
+                    result = simulator.AdvanceTo(k * CONTROL_PERIOD_S + stages.step_end_s)
+                    next_step = k + 1
+                    if result.reason() == terminated or k == last_step:
+                        break
+            t_now = duration if next_step > last_step else root.get_time()
             simulated = t_now
             hand_over(final=False)
             fault_flags |= int(supervisor.latched_faults(sup_ctx))
@@ -431,7 +571,9 @@ def run_realtime(
             path = logs.recover(writer.partial_dir)
     rows_b = timed_backend.records.view()
     steps = np.arange(len(rows_b))
-    timing = _timing_for_steps(rows_b, timed_client.records.view(), steps, [math.inf])
+    timing = _timing_for_steps(
+        rows_b, timed_client.records.view(), triggers.view(), steps, [math.inf], latch_lead_s
+    )
     return RealtimeResult(
         log_path=path,
         simulated_s=simulated,
@@ -456,8 +598,8 @@ def hardware_scenario(
 ) -> Scenario:
     """The scenario of a hardware run: the file's (default: built-in) with its station replaced
     by ``!LiveMarkers {host: MARKERS, stimulator: !RehaMove3 {port: PORT}}`` and
-    ``runner: hardware``. ``markers`` None = the file's own ``!LiveMarkers`` host, else an error
-    naming ``--markers``."""
+    ``runner: hardware``, staged (:func:`staged_for_hardware`). ``markers`` None = the file's
+    own ``!LiveMarkers`` host, else an error naming ``--markers``."""
     from fesdiagram.scenario import LiveMarkers, RehaMove3, load_scenario, validate
     from fesdiagram.stations.hardware import MARKER_KINDS
 
@@ -480,6 +622,7 @@ def hardware_scenario(
         raise UserInputError("--port: missing; name the stimulator's serial port")
     scenario.station = LiveMarkers(host=markers, stimulator=RehaMove3(port=port))
     scenario.runner = "hardware"
+    scenario = staged_for_hardware(scenario)
     validate(scenario, str(scenario_path or "default scenario"))
     return scenario
 

@@ -237,6 +237,7 @@ class Scenario:
     station: Station = field(default_factory=SimulatedWalker)
     log: LogOptions = field(default_factory=LogOptions)
     runner: str = "simulate"
+    stage_spacing_s: float = 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -329,6 +330,7 @@ RANGES: dict[str, Range | Choice] = {
     "stimulation.current_ma": Range(0.0, 130.0),
     "stimulation.frequency_hz": Range(1.0, 100.0),
     "runner": Choice(RUNNERS),
+    "stage_spacing_s": Range(0.0, 0.001),
 }
 """Allowed value of every checked field, by dotted path (``docs/scenarios.md`` lists them)."""
 
@@ -851,4 +853,3 @@ def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
             raise AttributeError(key)
         setattr(result, key, value)
     return result
-

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
+from systems.control_stages import check_offset
 from systems.gait_codes import Phase
 from systems.slew import check_slew_step, slew_limit
 
@@ -57,6 +58,8 @@ class AssistAsNeededParams:
         1 us/(mm*s)); each >= 0.
     slew_us_per_step: largest change of the output per control step [us] (paper: 50 per 10 ms).
     period_s: control period [s] (paper: 10 ms).
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     integral_reset: when the integral of ``e_min`` returns to 0 (the paper leaves it open):
         ``"toe_off"`` (default: each swing starts from 0, so one swing's trouble does not carry
         into the next), ``"leave_c_min"`` (whenever the clearance is valid and >= c_min, a plain
@@ -80,6 +83,7 @@ class AssistAsNeededParams:
     ki_us_per_mm_s: float = 1.0
     slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
     integral_reset: str = "toe_off"
     derivative_tau_s: float = 0.0
     invalid_clearance: str = "hold"
@@ -102,14 +106,14 @@ class AssistAsNeededParams:
             raise ValueError(f"period_s: got {self.period_s!r}, must be a finite number > 0")
         if self.integral_reset not in INTEGRAL_RESETS:
             raise ValueError(
-                f"integral_reset: got {self.integral_reset!r}, allowed values are "
-                f"{INTEGRAL_RESETS}"
+                f"integral_reset: got {self.integral_reset!r}, allowed values are {INTEGRAL_RESETS}"
             )
         if self.invalid_clearance not in INVALID_CLEARANCE_POLICIES:
             raise ValueError(
                 f"invalid_clearance: got {self.invalid_clearance!r}, allowed values are "
                 f"{INVALID_CLEARANCE_POLICIES}"
             )
+        check_offset("offset_s", self.offset_s, self.period_s)
 
 
 class AssistAsNeededController(LeafSystem):
@@ -157,9 +161,7 @@ class AssistAsNeededController(LeafSystem):
     0/1; the output is repeated there so one state read per step suffices).
     """
 
-    def __init__(
-        self, params: AssistAsNeededParams, *, name: str = "assist_as_needed"
-    ) -> None:
+    def __init__(self, params: AssistAsNeededParams, *, name: str = "assist_as_needed") -> None:
         super().__init__()
         self.set_name(name)
         self._params = params
@@ -187,7 +189,7 @@ class AssistAsNeededController(LeafSystem):
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
         self._out = int(self._out_group)  # plain ints index faster on the hot path
         self._mem = int(self._mem_group)
-        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, p.offset_s, self._update)
 
     @property
     def params(self) -> AssistAsNeededParams:
@@ -197,11 +199,7 @@ class AssistAsNeededController(LeafSystem):
     def _law(self, c_mm: float, derivative: float, integral: float) -> float:
         """The paper's piecewise law [us] (see the class docstring); ``derivative`` = de/dt."""
         if c_mm < self._c_min:
-            return (
-                self._kp * (self._c_min - c_mm)
-                + self._kd * derivative
-                + self._ki * integral
-            )
+            return self._kp * (self._c_min - c_mm) + self._kd * derivative + self._ki * integral
         if c_mm <= self._c_thr:
             return self._kd * derivative if derivative > 0.0 else 0.0
         return 0.0
@@ -247,5 +245,11 @@ class AssistAsNeededController(LeafSystem):
         if output != previous:
             discrete_state.get_mutable_value(self._out)[0] = output
         memory[:] = (
-            output, target, integral, prev_c, deriv, 1.0 if valid else 0.0, 1.0 if swing else 0.0
+            output,
+            target,
+            integral,
+            prev_c,
+            deriv,
+            1.0 if valid else 0.0,
+            1.0 if swing else 0.0,
         )

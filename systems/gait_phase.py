@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S
+from systems.control_stages import check_offset
 from systems.gait_codes import Phase
 from systems.markers import check_leg, marker_index
 
@@ -68,6 +69,8 @@ class GaitPhaseParams:
     """Parameters of :class:`GaitPhaseEstimator` (the paper leaves all of them open).
 
     period_s: capture and update period [s] (the paper: 100 Hz Vicon).
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     axis: lab axis of the walking direction (0 = X, the lab frame's anterior axis).
     sign: +1 if walking towards +axis, -1 towards -axis.
     velocity_reference: ``"pelvis"`` (PP2 relative to the ASIS midpoint: treadmill and
@@ -90,6 +93,7 @@ class GaitPhaseParams:
     """
 
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
     axis: int = 0
     sign: int = 1
     velocity_reference: str = "pelvis"
@@ -136,6 +140,7 @@ class GaitPhaseParams:
             raise ValueError(
                 f"max_gap_s: got {self.max_gap_s}, must be in [period_s ({self.period_s}), 1] s"
             )
+        check_offset("offset_s", self.offset_s, self.period_s)
 
     def frames(self, seconds: float) -> int:
         """Number of whole periods in ``seconds`` (rounded, so 0.15 s at 10 ms is 15)."""
@@ -201,7 +206,7 @@ class GaitPhaseEstimator(LeafSystem):
             group = self.DeclareDiscreteState(np.array([x0[index]]))
             self.DeclareStateOutputPort(port_name, group)
             self._outputs.append((index, int(group)))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # ``discrete_state`` starts as a copy of the current state: only changes are written.

@@ -43,6 +43,7 @@ from systems.channels import (
     channel_index,
     leg_channels,
 )
+from systems.control_stages import check_offset
 from systems.gait_codes import Fault
 
 # Device ceilings (RehaMove3, ScienceMode: 0-130 mA; point duration up to 4095 us), used as the
@@ -116,6 +117,8 @@ class SafetySupervisorParams:
     stale_time_s: data older or invalid for longer than this stops stimulation (default 0.05 s,
         5 capture frames at 100 Hz).
     period_s: control period [s].
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     latch_limits: a limit violation latches (default True; False zeroes the offending channel for
         that step only).
     latch_stale_markers: ``marker_age > stale_time_s`` (the capture stream stopped or lags)
@@ -135,6 +138,7 @@ class SafetySupervisorParams:
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
     stale_time_s: float = 0.05
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
     latch_limits: bool = True
     latch_stale_markers: bool = True
     latch_invalid_clearance: bool = False
@@ -173,6 +177,7 @@ class SafetySupervisorParams:
             raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
         if not (math.isfinite(self.stale_time_s) and 0.0 <= self.stale_time_s <= 0.5):
             raise ValueError(f"stale_time_s: got {self.stale_time_s}, must be in [0, 0.5] s")
+        check_offset("offset_s", self.offset_s, self.period_s)
 
     def stale_steps(self) -> int:
         """Invalid for n consecutive steps lasts n periods: "longer than stale_time_s" is
@@ -242,7 +247,7 @@ class SafetySupervisor(LeafSystem):
         self._health = self.DeclareVectorInputPort("health", HEALTH_PORT_SIZE)
         self._reset = self.DeclareVectorInputPort("reset", 1)
         self._xd = int(self.DeclareDiscreteState(np.zeros(_STATE_SIZE)))  # int: faster lookups
-        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, p.offset_s, self._update)
         prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
         # The rules run once per step: both outputs and the update read this cache entry.
         self._result = self.DeclareCacheEntry(
@@ -258,6 +263,18 @@ class SafetySupervisor(LeafSystem):
             prerequisites_of_calc=prereqs,
         )
         self.DeclareVectorOutputPort("fault", 1, self._calc_fault, prerequisites_of_calc=prereqs)
+        # Per channel (index, max pulse width, max current, max charge per pulse, max total
+        # charge): the limits as one tuple per channel for the per-step checks.
+        self._limits = tuple(
+            zip(
+                range(NUM_CHANNELS),
+                self._max_pw,
+                self._max_ma,
+                self._max_q_uc,
+                self._max_total_mc,
+                strict=True,
+            )
+        )
 
     # -- the one place the rules live ---------------------------------------------------------
 
@@ -279,16 +296,17 @@ class SafetySupervisor(LeafSystem):
         latching = 0
         n = NUM_CHANNELS
         out = stim
+        mc_per_us_ma = self._mc_per_us_ma
         # per-channel hard limits (NaN and negative values fail the range tests)
-        for c in range(n):
+        for c, max_pw, max_ma, max_q_uc, max_total_mc in self._limits:
             pw, ma = out[c], out[n + c]
-            if not (0.0 <= pw <= self._max_pw[c]):
+            if not (0.0 <= pw <= max_pw):
                 faults |= _PW
-            elif not (0.0 <= ma <= self._max_ma[c]):
+            elif not (0.0 <= ma <= max_ma):
                 faults |= _MA
-            elif pw * ma * 1e-3 > self._max_q_uc[c]:
+            elif pw * ma * 1e-3 > max_q_uc:
                 faults |= _Q
-            elif x[_CHARGE + c] + pw * ma * self._mc_per_us_ma > self._max_total_mc[c]:
+            elif x[_CHARGE + c] + pw * ma * mc_per_us_ma > max_total_mc:
                 faults |= _TOTAL
             else:
                 continue
@@ -325,7 +343,7 @@ class SafetySupervisor(LeafSystem):
             if pw > top:
                 out[c] = pw = top
             x[_PREV_PW + c] = pw  # exactly what this step sends
-            x[_CHARGE + c] += pw * out[n + c] * self._mc_per_us_ma
+            x[_CHARGE + c] += pw * out[n + c] * mc_per_us_ma
         x[_LATCHED] = float(latched)
         x[_PREV_RESET] = reset
         return out, int(faults | latched), latched, x, reset

@@ -26,6 +26,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S
+from systems.control_stages import check_offset
 
 _MASK64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
@@ -62,12 +63,15 @@ class StimulationGateParams:
     seed: integer in [0, 2**64); give each leg its own.
     num_channels: width of the ``pulse_width_us`` ports (2: the leg's TA and GS).
     period_s: update period [s].
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     """
 
     probability: float = 0.25
     seed: int = 0
     num_channels: int = 2
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.probability, int | float) and 0.0 <= self.probability <= 1.0):
@@ -78,6 +82,7 @@ class StimulationGateParams:
             raise ValueError(f"num_channels: got {self.num_channels}, must be an int in [1, 8]")
         if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
             raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
+        check_offset("offset_s", self.offset_s, self.period_s)
 
 
 class StimulationGate(LeafSystem):
@@ -109,7 +114,7 @@ class StimulationGate(LeafSystem):
         first = float(is_stimulated(params.seed, 0, params.probability))
         self._count = self.DeclareDiscreteState(np.array([0.0, first]))
         self._stimulated = self.DeclareDiscreteState(np.array([first]))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
         self._zeros = np.zeros(n)
         self.DeclareVectorOutputPort(
             "pulse_width_us",

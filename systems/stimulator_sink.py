@@ -16,6 +16,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, channel_index
+from systems.control_stages import check_offset
 from systems.gait_codes import DeviceStatus
 from systems.stimulator_backend import ApplyResult, StimulatorBackend
 
@@ -33,11 +34,14 @@ class StimulatorSinkParams:
         :data:`systems.channels.CHANNELS`); must equal the backend's ``channels``.
     frequency_hz: pulse frequency [Hz] (paper: 25 Hz), used for the charge count.
     period_s: control period [s]: one backend command and one charge step per period.
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     """
 
     channels: tuple[str, ...] = CHANNELS
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
 
     def __post_init__(self) -> None:
         if len(self.channels) == 0:
@@ -50,6 +54,7 @@ class StimulatorSinkParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name}: got {value!r}, must be a finite number > 0")
+        check_offset("offset_s", self.offset_s, self.period_s)
 
 
 class StimulatorSink(LeafSystem):
@@ -107,7 +112,7 @@ class StimulatorSink(LeafSystem):
         self.DeclareStateOutputPort("device_fault", self._status_group)
         self._charge = int(self._charge_group)  # plain ints index faster on the hot path
         self._status = int(self._status_group)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
 
     @property
     def backend(self) -> StimulatorBackend:

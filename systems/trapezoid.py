@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
+from systems.control_stages import check_offset
 from systems.gait_codes import Phase
 from systems.slew import check_slew_step, slew_limit
 
@@ -57,6 +58,8 @@ class TrapezoidParams:
         against a 0.4 s swing and, for typical plateaus (< 500 us), gentler than the slew limit.
     slew_us_per_step: largest change per control step [us] (paper: 50 per 10 ms).
     period_s: control period [s].
+    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
+        ``systems/control_stages.py``; default 0, the period's start).
     initial_window_s: predicted window duration before any window was observed [s]; None =
         :data:`DEFAULT_WINDOW_S` for the window.
     min_window_s, max_window_s: an observed window outside this range (a missed or spurious
@@ -71,6 +74,7 @@ class TrapezoidParams:
     ramp_down_s: float = 0.1
     slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
     initial_window_s: float | None = None
     min_window_s: float = 0.15
     max_window_s: float = 2.0
@@ -109,12 +113,13 @@ class TrapezoidParams:
                 f"initial_window_s: got {self.initial_window_s!r}, must be in "
                 f"[min_window_s, max_window_s] = [{self.min_window_s!r}, {self.max_window_s!r}]"
             )
+        check_offset("offset_s", self.offset_s, self.period_s)
 
     @property
     def effective_peak_us(self) -> float:
         """The plateau [us]: ``peak_us``, or the paper's rule when it is None."""
-        return paper_peak_us(self.u_thr_us, self.u_max_us) if self.peak_us is None else (
-            self.peak_us
+        return (
+            paper_peak_us(self.u_thr_us, self.u_max_us) if self.peak_us is None else (self.peak_us)
         )
 
     @property
@@ -172,7 +177,7 @@ class TrapezoidGenerator(LeafSystem):
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
         self._out = int(self._out_group)  # plain ints index faster on the hot path
         self._mem = int(self._mem_group)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
 
     @property
     def params(self) -> TrapezoidParams:

@@ -114,10 +114,10 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
     assert str(log["run/end_reason"]) == "completed"
     # the live stream kept up: no frame older than the supervisor's 50 ms stale time
     assert np.nanmax(log.marker_age_s) < 0.05
-    # the device stayed healthy while the run went on (the last sample has no step: -1)
-    assert (log["device/status"][:-1] == DeviceStatus.OK).all()
-    assert (log["timing/deadline_met"][:-1] >= 0).all()
-    assert log["timing/deadline_met"][-1] == -1
+    # the device stayed healthy while the run went on; every sample's step ran, the last
+    # included (frame pacing advances through each step's delivery)
+    assert (log["device/status"] == DeviceStatus.OK).all()
+    assert (log["timing/deadline_met"] >= 0).all()
     # no latched fault: nothing but the per-leg clearance dropouts (which do not latch)
     transient = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
     assert (log.fault & ~transient == 0).all()
@@ -125,6 +125,49 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
     scenario = load_scenario_text(log.scenario_yaml)
     assert isinstance(scenario.station, LiveMarkers)
     assert isinstance(scenario.station.stimulator, RehaMove3)
+
+
+def test_frame_paced_steps_use_the_frame_that_triggered_them(healthy) -> None:
+    result, log, *_ = healthy
+    # from step 1: step 0 is the delivery at t = 0, before the first latch (the primed frame)
+    wrote = np.isfinite(log["timing/frame_to_write_s"])
+    wrote[0] = False
+    frame = log["timing/frame_to_write_s"][wrote]
+    trigger = log["timing/trigger_to_write_s"][wrote]
+    assert wrote.sum() > 100  # keep-alives and command changes over 20 s
+    # the frame a step latched arrived no earlier than what triggered the step (the trigger
+    # frame itself, or a newer one): the step never computes from a frame older than its
+    # trigger. A 250 Hz stream opens every window, and a newer frame arriving within the
+    # microseconds between trigger and latch is rare, so nearly every step runs on its trigger.
+    assert (frame <= trigger + 1e-9).all()
+    assert np.mean(frame == trigger) > 0.9
+    # the diagram is staged: the scenario in the log says so
+    assert load_scenario_text(log.scenario_yaml).stage_spacing_s > 0.0
+
+
+def test_wall_paced_run_completes_with_the_same_log(c3d: Path, tmp_path: Path) -> None:
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        scenario = _scenario(fake.device_path, c3d)
+        client = make_marker_client(marker_spec(scenario), loop=True)
+        geometry, static = c3d_session(client)
+        result = run_realtime(
+            scenario,
+            tmp_path / "wall.npz",
+            client=client,
+            backend=make_backend(scenario),
+            geometry=geometry,
+            duration_s=3.0,
+            static=static,
+            status=None,
+            pacing="wall",
+        )
+    log = load(result.log_path)
+    assert result.end_reason == "completed"
+    assert log.num_samples == 301  # 0 to 3 s at 10 ms
+    # Drake's real-time pacing: the steps ran at their scheduled times, each within 10 ms
+    met = log["timing/deadline_met"]
+    assert (met[met >= 0] == 1).mean() > 0.95
+    assert np.isfinite(log["timing/step_to_write_s"]).any()
 
 
 def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> None:
@@ -139,9 +182,7 @@ def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> N
     assert (pw <= limits).all()
     # the device executed exactly the commands written: every executed phase is a logged pulse
     # width (quantised to 1 us), never above the limits
-    executed = {
-        abs(p.duration_us) for s in stimulation for c in s.channels for p in c.points
-    }
+    executed = {abs(p.duration_us) for s in stimulation for c in s.channels for p in c.points}
     assert executed, "the fake executed no pulses"
     assert max(executed) <= limits.max()
     assert executed <= {round(x) for x in np.unique(pw) if x > 0}
@@ -166,6 +207,7 @@ class PausingClient:
         self.after_s, self.pause_s = after_s, pause_s
         self.t0: float | None = None
         self.paused_at: float | None = None
+        self.held_arrival: float | None = None  # arrival of the frame held during the pause
         self._last: Any = None
 
     def latest(self) -> Any:
@@ -175,6 +217,7 @@ class PausingClient:
         if self.t0 + self.after_s <= now < self.t0 + self.after_s + self.pause_s:
             if self.paused_at is None:
                 self.paused_at = now
+                self.held_arrival = None if self._last is None else float(self._last[1])
             return self._last
         self._last = self.inner.latest()
         return self._last
@@ -260,8 +303,11 @@ def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
         assert _pulse_widths(log)[:first].max() > 0.0  # it had been stimulating
         # zero in the very step that saw the stale age, and ever after
         assert (_pulse_widths(log)[first:] == 0.0).all()
-        # the device: switched off after the stale limit, nothing delivered after, Ml_stop
-        off = _all_off_at(fake, paused_at + 0.05)
+        # the device: switched off once the held frame is 50 ms old (not before: the age is
+        # counted from that frame's arrival), nothing delivered after, Ml_stop
+        held = wrapped[0].held_arrival
+        assert held is not None
+        off = _all_off_at(fake, held + 0.05)
         assert off is not None
         assert not fake.stimulating_after(off)
         assert _stopped(fake, paused_at)
@@ -291,9 +337,7 @@ def test_on_fault_continue_keeps_running_at_zero_stimulation(c3d: Path, tmp_path
     assert np.nanmax(log.marker_age_s[first + 20 :]) < 0.05
 
 
-def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(
-    c3d: Path, tmp_path: Path
-) -> None:
+def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(c3d: Path, tmp_path: Path) -> None:
     wrapped: list[FailingClient] = []
 
     def wrap(client: Any) -> FailingClient:

@@ -31,24 +31,50 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: built-in)")
-    parser.add_argument("--hardware", action="store_true",
-                        help="required: confirms that a real stimulator is meant")
-    parser.add_argument("--port", help="the stimulator's serial port, e.g. /dev/ttyUSB0 "
-                        "(or the path printed by 'fesdiagram fake-stimulator')")
-    parser.add_argument("--markers", help="marker stream: lsl:NAME, vicon:HOST[/SUBJECT] or "
-                        "c3d:FILE (default: the scenario's !LiveMarkers host)")
-    parser.add_argument("--c3d-loop", action="store_true",
-                        help="with --markers c3d:FILE, start the recording again at its end")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"output folder (default: ./{DEFAULT_OUT}/)")
+    parser.add_argument(
+        "--hardware", action="store_true", help="required: confirms that a real stimulator is meant"
+    )
+    parser.add_argument(
+        "--port",
+        help="the stimulator's serial port, e.g. /dev/ttyUSB0 "
+        "(or the path printed by 'fesdiagram fake-stimulator')",
+    )
+    parser.add_argument(
+        "--markers",
+        help="marker stream: lsl:NAME, vicon:HOST[/SUBJECT] or "
+        "c3d:FILE (default: the scenario's !LiveMarkers host)",
+    )
+    parser.add_argument(
+        "--c3d-loop",
+        action="store_true",
+        help="with --markers c3d:FILE, start the recording again at its end",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output folder (default: ./{DEFAULT_OUT}/)"
+    )
     parser.add_argument("--participant", help="participant name or YAML file")
-    parser.add_argument("--duration-s", type=float, default=None,
-                        help="run length [s] (default: the scenario's duration_s)")
-    parser.add_argument("--on-fault", choices=("stop", "continue"), default="stop",
-                        help="at a latched supervisor fault: 'stop' the run (default) or "
-                        "'continue' logging at zero stimulation until Ctrl-C")
-    parser.add_argument("--yes", action="store_true",
-                        help="start without asking for confirmation")
+    parser.add_argument(
+        "--duration-s",
+        type=float,
+        default=None,
+        help="run length [s] (default: the scenario's duration_s)",
+    )
+    parser.add_argument(
+        "--on-fault",
+        choices=("stop", "continue"),
+        default="stop",
+        help="at a latched supervisor fault: 'stop' the run (default) or "
+        "'continue' logging at zero stimulation until Ctrl-C",
+    )
+    parser.add_argument(
+        "--pacing",
+        choices=("frames", "wall"),
+        default="frames",
+        help="'frames' (default): each control step starts when a marker frame arrives, so a "
+        "frame reaches the stimulator within about a millisecond; 'wall': steps at fixed "
+        "wall-clock times (Drake's real-time rate 1.0), a frame waits up to one period",
+    )
+    parser.add_argument("--yes", action="store_true", help="start without asking for confirmation")
     parser.set_defaults(func=run)
 
 
@@ -91,17 +117,23 @@ def run(args: argparse.Namespace) -> int:
         on_fault=args.on_fault,
         duration_s=duration,
         static=static,
+        pacing=args.pacing,
     )
     print(f"log:  {result.log_path}")
     print(f"end:  {result.end_reason}; device {result.device_status} {result.device_error}")
     timing = result.timing
     import numpy as np
 
-    lat = timing["timing/step_to_write_s"]
-    lat = lat[np.isfinite(lat)]
-    if len(lat):
-        p50, p99 = np.percentile(lat, [50, 99]) * 1e3
-        print(f"step-to-bytes latency p50 {p50:.2f} ms, p99 {p99:.2f} ms; "
-              f"missed 10 ms deadlines: {result.missed_deadlines}")
-    return 0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") \
-        else 1
+    for key, what in (
+        ("timing/frame_to_write_s", "frame-to-bytes"),
+        ("timing/step_to_write_s", "step-to-bytes"),
+    ):
+        lat = timing[key]
+        lat = lat[np.isfinite(lat)]
+        if len(lat):
+            p50, p99 = np.percentile(lat, [50, 99]) * 1e3
+            print(f"{what} latency p50 {p50:.2f} ms, p99 {p99:.2f} ms")
+    print(f"missed 10 ms deadlines: {result.missed_deadlines}")
+    return (
+        0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") else 1
+    )

@@ -116,9 +116,10 @@ class TimedBackend:
 class TimedMarkerClient:
     """Wraps a marker client; records every ``latest()`` call: (call time, arrival returned).
 
-    The live source calls ``latest()`` once per control step (and the runner once more, before
-    the first step, to prime it), so call ``k`` is the frame the command of step ``k`` was
-    computed from (see ``docs/hardware.md``, "Latency and deadlines").
+    The live source calls ``latest()`` once per control step, at the step's first stage (and
+    the runner once before the first step, to prime it: call 0). The hardware diagram is
+    staged (``systems/control_stages.py``), so call ``k`` is the frame every output of step
+    ``k`` was computed from (see ``docs/hardware.md``, "Latency and deadlines").
     """
 
     COLUMNS: tuple[str, ...] = ("called_s", "arrival_s")
@@ -205,7 +206,9 @@ def make_backend(scenario: Scenario) -> Any:
 
 def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
     """The station Diagram of a scenario whose ``station`` is ``!LiveMarkers``."""
+    from fesdiagram.controller import control_stages
     from systems.mocap import LiveMarkerSource
+    from systems.mocap.live_marker_source import LiveMarkerSourceParams
 
     _station(scenario)
     if _DEVICES:
@@ -216,7 +219,11 @@ def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
 
     return build_marker_station(
         scenario,
-        LiveMarkerSource(client, name="live_marker_source"),
+        LiveMarkerSource(
+            client,
+            LiveMarkerSourceParams(offset_s=control_stages(scenario).offset_s("markers")),
+            name="live_marker_source",
+        ),
         backend,
         name=name,
         extra_source_outputs=("frame_arrival_s",),

@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S
+from systems.control_stages import check_offset
 from systems.markers import MARKER_PORT_SIZE
 
 
@@ -41,13 +42,16 @@ class MarkerClient(Protocol):
 
 @dataclass(frozen=True)
 class LiveMarkerSourceParams:
-    """period_s: update period [s] (control period, 10 ms)."""
+    """period_s: update period [s] (control period, 10 ms). offset_s: when in each period the
+    frame is latched [s] (the ``markers`` stage of ``systems/control_stages.py``; default 0)."""
 
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
             raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
+        check_offset("offset_s", self.offset_s, self.period_s)
 
 
 class LiveMarkerSource(LeafSystem):
@@ -75,7 +79,7 @@ class LiveMarkerSource(LeafSystem):
         self._markers_index = self.DeclareDiscreteState(np.full(MARKER_PORT_SIZE, np.nan))
         self._age_index = self.DeclareDiscreteState(np.array([math.inf]))
         self._arrival_index = self.DeclareDiscreteState(np.array([math.nan]))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
         self.DeclareStateOutputPort("markers", self._markers_index)
         self.DeclareStateOutputPort("marker_age", self._age_index)
         self.DeclareStateOutputPort("frame_arrival_s", self._arrival_index)

@@ -25,6 +25,7 @@ class BackgroundMarkerClient:
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)  # notified on every new frame
         self._newest: tuple[np.ndarray, float] | None = None
         self._frames = 0
         self._stop = threading.Event()
@@ -76,6 +77,21 @@ class BackgroundMarkerClient:
         """Block until the first frame arrived (True) or ``timeout_s`` passed (False)."""
         return self._have_frame.wait(timeout_s)
 
+    def wait_for_arrival(self, after_s: float, until_s: float) -> float | None:
+        """Block until a frame that arrived at or after ``after_s`` is the newest, or until
+        ``until_s`` (both ``time.monotonic()`` seconds); return that frame's arrival time, or
+        None at ``until_s``. Woken by each new frame, so the frame-paced runner starts a
+        control step within microseconds of the frame's arrival."""
+        with self._arrived:
+            while True:
+                newest = self._newest
+                if newest is not None and newest[1] >= after_s:
+                    return newest[1]
+                remaining = until_s - time.monotonic()
+                if remaining <= 0.0:
+                    return None
+                self._arrived.wait(remaining)
+
     def verify_sides(self, timeout_s: float = 2.0) -> float:
         """Check, before walking starts, that LASI is to the left (+Y) of RASI in the layout.
 
@@ -106,9 +122,10 @@ class BackgroundMarkerClient:
         """Store ``frame`` (30,) as the newest, stamped with ``arrival`` (default: now)."""
         stamp = time.monotonic() if arrival is None else arrival
         frame = np.array(frame, dtype=float, copy=True).reshape(MARKER_PORT_SIZE)
-        with self._lock:
+        with self._arrived:
             self._newest = (frame, stamp)
             self._frames += 1
+            self._arrived.notify_all()
         self._have_frame.set()
 
     def _main(self) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.channels import CONTROL_PERIOD_S
+from systems.control_stages import check_offset
 from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.c3d_recording import MarkerRecording
 
@@ -26,10 +27,13 @@ from systems.mocap.c3d_recording import MarkerRecording
 @dataclass(frozen=True)
 class RecordingMarkerSourceParams:
     """period_s: update and output period [s] (control period, 10 ms).
+    offset_s: when in each period the frame is latched [s] (the ``markers`` stage of
+    ``systems/control_stages.py``; default 0; frame k is still the recording at k * period_s).
     max_gap_fill_frames: gaps of at most this many recorded frames are bridged linearly when
     resampling (default 1; 0 = never bridge)."""
 
     period_s: float = CONTROL_PERIOD_S
+    offset_s: float = 0.0
     max_gap_fill_frames: int = 1
 
     def __post_init__(self) -> None:
@@ -39,6 +43,7 @@ class RecordingMarkerSourceParams:
             raise ValueError(
                 f"max_gap_fill_frames: got {self.max_gap_fill_frames}, must be an int in [0, 5]"
             )
+        check_offset("offset_s", self.offset_s, self.period_s)
 
 
 class RecordingMarkerSource(LeafSystem):
@@ -75,7 +80,7 @@ class RecordingMarkerSource(LeafSystem):
         self._markers_index = self.DeclareDiscreteState(data[0].copy())
         self._age_index = self.DeclareDiscreteState(np.zeros(1))
         self._step_index = self.DeclareDiscreteState(np.ones(1))  # next sample to load
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
         self.DeclareStateOutputPort("markers", self._markers_index)
         self.DeclareStateOutputPort("marker_age", self._age_index)
 

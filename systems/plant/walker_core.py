@@ -30,6 +30,7 @@ Model (``docs/plant.md`` gives the equations with sources):
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -77,9 +78,9 @@ OUTPUT_LAYOUT: tuple[tuple[str, int], ...] = (
     ("fatigue", 4),
 )
 OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
-O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = np.cumsum(
-    [0] + [n for _, n in OUTPUT_LAYOUT]
-)[:-1]
+O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = (
+    int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
+)  # plain ints: they index Python lists on the hot path
 
 NUM_STRIDES_TABLE = 2048
 """Per-stride variability table length; the pattern repeats after this many strides."""
@@ -518,6 +519,43 @@ class WalkerCore:
             (1.0 / bank.fatigue_time_s).tolist(),
             (1.0 / bank.recovery_time_s).tolist(),
         )
+        # Per channel, everything the muscle update reads, flattened into one tuple (state
+        # indices, then the constants of ``muscle_l`` and ``rest_decay``), so the tick unpacks
+        # one tuple per channel instead of indexing a dozen lists.
+        (pw0, inv_tau, norm, inv_cal, tmax, delay, trans, mean, mu_min, inv_tf, inv_tr) = (
+            self.muscle_l
+        )
+        self.channel_l = tuple(
+            (
+                c,
+                I_HIST + c * MAX_DELAY_TICKS,
+                I_ACT + 2 * c,
+                pw0[c],
+                inv_tau[c],
+                norm[c],
+                inv_cal[c],
+                tmax[c],
+                int(delay[c]),
+                *trans[c][0],
+                *trans[c][1],
+                *mean[c],
+                mu_min[c],
+                inv_tf[c],
+                inv_tr[c],
+                self.rest_decay[c],
+            )
+            for c in range(4)
+        )
+        # Marker noise rows as lists (added in plain Python on the tick, same sums as numpy's).
+        self.noise_a_l = self.noise_a.tolist() if self.noise_on else []
+        self.noise_b_l = self.noise_b.tolist() if self.noise_on else []
+        self.pack_state = struct.Struct(f"={STATE_SIZE}d").pack_into
+        # Per leg (m * rho, CoM angle, inertia about the ankle) of the foot: the same floats
+        # _swing_inputs would otherwise derive from ``self.foot`` (properties) on every call.
+        self.foot_l = [
+            (f.mass_kg * f.com_radius_m, f.com_angle_rad, f.inertia_about_ankle_kgm2)
+            for f in self.foot
+        ]
 
     # ----------------------------------------------------------------------------- state
     def initial_state(self) -> np.ndarray:
@@ -551,24 +589,25 @@ class WalkerCore:
         f = phase * TABLE_SIZE
         i = int(f)
         fr = f - i
-        z = self.stride_z_l[leg][stride % NUM_STRIDES_TABLE]  # (shape, joint) flattened
+        # (shape, joint) flattened
+        z0, z1, z2, z3, z4, z5 = self.stride_z_l[leg][stride % NUM_STRIDES_TABLE]
         inv = 1.0 / t_stride
         out = []
         scale = 1.0
+        tables = self.table_l[leg]
         for d in range(3 if full else 1):
-            tab = self.table_l[leg][d]
+            tab = tables[d]
             a0, a1, a2, a3, a4, a5, a6 = tab[i]
             b0, b1, b2, b3, b4, b5, b6 = tab[i + 1]
-            r0, r1, r2 = a0 + (b0 - a0) * fr, a1 + (b1 - a1) * fr, a2 + (b2 - a2) * fr
-            r3, r4 = a3 + (b3 - a3) * fr, a4 + (b4 - a4) * fr
-            w1, w2 = a5 + (b5 - a5) * fr, a6 + (b6 - a6) * fr
+            w1 = a5 + (b5 - a5) * fr
+            w2 = a6 + (b6 - a6) * fr
             out.append(
                 [
-                    (r0 + w1 * z[0] + w2 * z[3]) * scale,
-                    (r1 + w1 * z[1] + w2 * z[4]) * scale,
-                    (r2 + w1 * z[2] + w2 * z[5]) * scale,
-                    r3 * scale,
-                    r4 * scale,
+                    (a0 + (b0 - a0) * fr + w1 * z0 + w2 * z3) * scale,
+                    (a1 + (b1 - a1) * fr + w1 * z1 + w2 * z4) * scale,
+                    (a2 + (b2 - a2) * fr + w1 * z2 + w2 * z5) * scale,
+                    (a3 + (b3 - a3) * fr) * scale,
+                    (a4 + (b4 - a4) * fr) * scale,
                 ]
             )
             scale *= inv
@@ -584,53 +623,73 @@ class WalkerCore:
         st = stim.tolist()
         h = self.h
         fo = self.ref.foot_off
-        (pw0, inv_tau, norm, inv_cal, tmax, delay, trans, mean, mu_min, inv_tf, inv_tr) = (
-            self.muscle_l
-        )
+        exp = math.exp
         tick = int(xs[I_TICK])
         slot = tick % MAX_DELAY_TICKS
         # --- muscles: recruitment (ring buffer), exact activation, fatigue.
         s_l = []
         torque_scale = [0.0] * 4
         torque_end = [0.0] * 4
-        for c in range(4):
-            base = I_HIST + c * MAX_DELAY_TICKS
+        for (
+            c,
+            base,
+            ia,
+            pw0,
+            inv_tau,
+            norm,
+            inv_cal,
+            tmax,
+            m,
+            t00,
+            t01,
+            t02,
+            t03,
+            t10,
+            t11,
+            t12,
+            t13,
+            m0,
+            m1,
+            m2,
+            m3,
+            mu_min,
+            inv_tf,
+            inv_tr,
+            rest_decay,
+        ) in self.channel_l:
             cur = st[4 + c]
-            pw_eff = st[c] * cur * inv_cal[c] if cur > 0.0 else 0.0
-            if pw_eff > pw0[c]:
-                r = (1.0 - math.exp(-(pw_eff - pw0[c]) * inv_tau[c])) * norm[c]
+            pw_eff = st[c] * cur * inv_cal if cur > 0.0 else 0.0
+            if pw_eff > pw0:
+                r = (1.0 - exp(-(pw_eff - pw0) * inv_tau)) * norm
                 r = 1.0 if r > 1.0 else r
             else:
                 r = 0.0
             xs[base + slot] = r
-            m = delay[c]
             r_new = xs[base + (tick - m) % MAX_DELAY_TICKS]
             r_old = xs[base + (tick - m - 1) % MAX_DELAY_TICKS]
-            a0, ad0 = xs[I_ACT + 2 * c], xs[I_ACT + 2 * c + 1]
-            sc = (a0, ad0, r_old, r_new)
-            s_l.append(sc)
+            a0 = xs[ia]
+            ad0 = xs[ia + 1]
+            s_l.append((a0, ad0, r_old, r_new))
             mu0 = xs[O_FAT + c]
+            torque_scale[c] = tmax * mu0
             if a0 == 0.0 and ad0 == 0.0 and r_old == 0.0 and r_new == 0.0:
                 # Resting muscle: activation stays 0, fitness recovers (exact, a = 0).
-                xs[O_FAT + c] = 1.0 - (1.0 - mu0) * self.rest_decay[c]
+                xs[O_FAT + c] = 1.0 - (1.0 - mu0) * rest_decay
                 xs[O_ACT + c] = 0.0
-                torque_scale[c] = tmax[c] * mu0
                 continue
-            t0r, t1r = trans[c]
-            a1 = t0r[0] * a0 + t0r[1] * ad0 + t0r[2] * r_old + t0r[3] * r_new
-            ad1 = t1r[0] * a0 + t1r[1] * ad0 + t1r[2] * r_old + t1r[3] * r_new
-            mc = mean[c]
-            am = mc[0] * a0 + mc[1] * ad0 + mc[2] * r_old + mc[3] * r_new
+            a1 = t00 * a0 + t01 * ad0 + t02 * r_old + t03 * r_new
+            ad1 = t10 * a0 + t11 * ad0 + t12 * r_old + t13 * r_new
+            am = m0 * a0 + m1 * ad0 + m2 * r_old + m3 * r_new
             am = 0.0 if am < 0.0 else (1.0 if am > 1.0 else am)
-            rate = am * inv_tf[c] + (1.0 - am) * inv_tr[c]
-            target = (mu_min[c] * am * inv_tf[c] + (1.0 - am) * inv_tr[c]) / rate
-            mu1 = target + (mu0 - target) * math.exp(-rate * h)
-            xs[I_ACT + 2 * c], xs[I_ACT + 2 * c + 1] = a1, ad1
+            rate = am * inv_tf + (1.0 - am) * inv_tr
+            target = (mu_min * am * inv_tf + (1.0 - am) * inv_tr) / rate
+            mu1 = target + (mu0 - target) * exp(-rate * h)
+            xs[ia] = a1
+            xs[ia + 1] = ad1
             xs[O_FAT + c] = mu1
             a1c = 0.0 if a1 < 0.0 else a1
             xs[O_ACT + c] = 1.0 if a1c > 1.0 else a1c
-            torque_scale[c] = tmax[c] * mu0
-            torque_end[c] = tmax[c] * mu1 * a1c
+            torque_end[c] = tmax * mu1 * a1c
 
         # --- gait clock.
         phi_r = xs[I_PHI]
@@ -700,8 +759,21 @@ class WalkerCore:
         xs[ev + 4] = 1.0 if p0[1] < fo <= p1[1] else 0.0
         xs[ev + 5] = 1.0 if p1[1] >= fo else 0.0
         self._write_outputs(xs, kin1, p1, e_new)
-        x[:] = xs
-        self._finish_markers(x)
+        if self.noise_on:
+            # The seeded noise of the new tick, added as ``_finish_markers`` does ((m + a) + b,
+            # element by element), on the list before the one write into ``x``.
+            t = tick + 1
+            na = self.noise_a_l[t % NOISE_PERIODS[0]]
+            nb = self.noise_b_l[t % NOISE_PERIODS[1]]
+            for j in range(MARKER_PORT_SIZE):
+                xs[O_MARKERS + j] = xs[O_MARKERS + j] + na[j] + nb[j]
+        if x.dtype == np.float64 and x.flags.c_contiguous and x.size == STATE_SIZE:
+            self.pack_state(x, 0, *xs)  # one C-level copy (a slice assignment is ~2x slower)
+        else:
+            x[:] = xs
+        if self.occ_on:
+            hidden = self.occ_mask[(tick + 1) % OCCLUSION_PERIOD]
+            x[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE][hidden] = np.nan
 
     def _swing_update(
         self,
@@ -749,20 +821,15 @@ class WalkerCore:
         w_t, w_s = vel[0], vel[0] - vel[1]
         dw_t, dw_s = acc[0], acc[0] - acc[1]
         lt, ls = self.geom
-        ct, stt, cs, ss = math.cos(th_t), math.sin(th_t), math.cos(al_s), math.sin(al_s)
+        cos, sin = math.cos, math.sin
+        ct, stt, cs, ss = cos(th_t), sin(th_t), cos(al_s), sin(al_s)
         ax = lt * (dw_t * ct - w_t * w_t * stt) + ls * (dw_s * cs - w_s * w_s * ss)
         az = acc[4] + lt * (dw_t * stt + w_t * w_t * ct) + ls * (dw_s * ss + w_s * w_s * cs) + G
-        foot = self.foot[leg]
-        m_rho = foot.mass_kg * foot.com_radius_m
-        ang = al_s + th_a + foot.com_angle_rad
-        tau_ref = -m_rho * (math.cos(ang) * az - math.sin(ang) * ax)
-        tau_act = -m_rho * (math.cos(ang + e0) * az - math.sin(ang + e0) * ax)
-        tff = (
-            foot.inertia_about_ankle_kgm2 * (acc[2] + dw_s)
-            + self.k_p * th_a
-            + self.b_p * vel[2]
-            - tau_ref
-        )
+        m_rho, com_angle, inertia = self.foot_l[leg]
+        ang = al_s + th_a + com_angle
+        tau_ref = -m_rho * (cos(ang) * az - sin(ang) * ax)
+        tau_act = -m_rho * (cos(ang + e0) * az - sin(ang + e0) * ax)
+        tff = inertia * (acc[2] + dw_s) + self.k_p * th_a + self.b_p * vel[2] - tau_ref
         return tau_act - tau_ref, tff
 
     # ----------------------------------------------------------------------------- outputs
@@ -780,10 +847,14 @@ class WalkerCore:
         lt, ls = self.geom
         fo = self.ref.foot_off
         nx, nz = self.nx, self.nz
+        sin, cos = math.sin, math.cos
         deg = 180.0 / math.pi
         low = [0.0, 0.0]
         frames = [(0, 0.0, 0.0, 0.0, 0.0), (0, 0.0, 0.0, 0.0, 0.0)]
+        poses = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
         steps = SUPPORT_STEPS / (2.0 * math.pi)
+        slope = self.slope
+        support = self.support
         m = self.template_l[:]
         for leg in (LEFT, RIGHT):
             pos = kin[leg][0]
@@ -791,22 +862,25 @@ class WalkerCore:
             ankle = pos[2] + e[leg]
             al_s = th_t - th_k
             pitch = al_s + ankle
-            axp = lt * math.sin(th_t) + ls * math.sin(al_s)
-            azp = -lt * math.cos(th_t) - ls * math.cos(al_s)
+            axp = lt * sin(th_t) + ls * sin(al_s)
+            azp = -lt * cos(th_t) - ls * cos(al_s)
             # Height of the ankle along the belt normal, then of the rear sole's lowest point.
             base = nx * axp + nz * azp
-            gamma = self.slope - pitch
+            gamma = slope - pitch
             k = int((gamma + math.pi) * steps) % SUPPORT_STEPS
-            cg, sg = math.cos(gamma), math.sin(gamma)
+            cg, sg = cos(gamma), sin(gamma)
             frames[leg] = (k, cg, sg, gamma, base)
-            (q0x, q0z), (q1x, q1z), (q2x, q2z) = self.support[leg][0][k]
+            (q0x, q0z), (q1x, q1z), (q2x, q2z) = support[leg][0][k]
             low[leg] = -base - min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-            c, s = math.cos(pitch), math.sin(pitch)
+            c, s = cos(pitch), sin(pitch)
+            # Shoe marker x now; z once the pelvis height is known (below).
+            poses[leg] = (azp, c, s)
+            (q0x, q0z), (q1x, q1z), (q2x, q2z), (q3x, q3z) = self.marker_xz_l[leg]
             j = 12 * leg
-            for qx, qz in self.marker_xz_l[leg]:
-                m[j] = axp + c * qx - s * qz
-                m[j + 2] = azp + s * qx + c * qz
-                j += 3
+            m[j] = axp + c * q0x - s * q0z
+            m[j + 3] = axp + c * q1x - s * q1z
+            m[j + 6] = axp + c * q2x - s * q2z
+            m[j + 9] = axp + c * q3x - s * q3z
             io = O_ANGLES + 3 * leg
             xs[io] = (th_t + pos[3]) * deg
             xs[io + 1] = th_k * deg
@@ -823,13 +897,19 @@ class WalkerCore:
             k, cg, sg, gamma, base = frames[leg]
             # The rigid anterior sole (toe hinge at 0): the clearance in swing, and in stance
             # while it is not below the belt (then the hinge stays at 0).
-            (q0x, q0z), (q1x, q1z), (q2x, q2z) = self.support[leg][1][k]
+            (q0x, q0z), (q1x, q1z), (q2x, q2z) = support[leg][1][k]
             c_rigid = base + hn + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
             if c_rigid < 0.0 and phases[leg] < fo:
                 c_rigid = self._stance_clearance(leg, k, cg, sg, gamma, base + hn)
             xs[O_CLEAR + leg] = c_rigid
-        for j in range(2, 24, 3):
-            m[j] += hz
+            # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
+            azp, c, s = poses[leg]
+            (q0x, q0z), (q1x, q1z), (q2x, q2z), (q3x, q3z) = self.marker_xz_l[leg]
+            j = 12 * leg + 2
+            m[j] = azp + s * q0x + c * q0z + hz
+            m[j + 3] = azp + s * q1x + c * q1z + hz
+            m[j + 6] = azp + s * q2x + c * q2z + hz
+            m[j + 9] = azp + s * q3x + c * q3z + hz
         tilt = kin[RIGHT][0][3]
         ct, st = math.cos(tilt), math.sin(tilt)
         fx, fz = self.asis_xz
