@@ -103,6 +103,16 @@ def main() -> int:
         print(f"  trigger-to-bytes  {_ms(timing['timing/trigger_to_write_s'])}")
         print(f"  step-to-bytes     {_ms(timing['timing/step_to_write_s'])}")
         print(f"  step lateness     {_ms(timing['timing/step_lateness_s'])}")
+        # per minute, to see drift over a long run (growing logs or records would show here)
+        f2b = timing["timing/frame_to_write_s"]
+        per_minute = []
+        for start in range(0, len(f2b), 6000):
+            v = f2b[start : start + 6000]
+            v = v[np.isfinite(v)]
+            if len(v):
+                p50, p99 = np.percentile(v, [50, 99]) * 1e3
+                per_minute.append(f"{p50:.2f}/{p99:.2f}")
+        print(f"  frame-to-bytes p50/p99 per minute [ms]: {' '.join(per_minute)}")
         missed = np.flatnonzero(met == 0)
         where = ", ".join(f"{k * 0.01:.2f}" for k in missed[:10])
         print(

@@ -14,7 +14,7 @@ Pacing (``pacing``):
   Step k owns the wall-clock window ``[nominal_k - period/2, nominal_k + period/2)`` with
   ``nominal_k = anchor + k * period`` (anchored on the first frame after start, so the
   simulated clock keeps the wall clock's pace whatever the stream's rate); it runs as soon as
-  a frame arrives in its window (``AdvanceTo`` through the step's four stages at once), or at
+  a frame arrives in its window (``AdvanceTo`` through all the step's stages at once), or at
   the window's end with the previous frame when none arrives, so the marker age grows and the
   supervisor stops stimulation after ``stale_time_s``. Frame-to-bytes is then the step's own
   computation, for any stream at or above the control rate.
@@ -62,6 +62,10 @@ CHUNK_S: float = 0.75
 DEADLINE_S: float = CONTROL_PERIOD_S
 """A step meets its deadline when its stimulator command is done within this of its start."""
 FIRST_FRAME_TIMEOUT_S: float = 5.0
+GIL_SWITCH_INTERVAL_S: float = 0.0005
+"""Python's thread switch interval during a run [s] (default 5 ms): when the log writer or a
+marker client thread holds the interpreter as a frame arrives, the control step waits for it at
+most this long instead of up to 5 ms."""
 """How long the runner waits for the first marker frame before refusing to start [s]."""
 
 TIMING_KEYS: tuple[str, ...] = (
@@ -391,6 +395,7 @@ def run_realtime(
     wall_start = time.perf_counter()
     simulated = 0.0
     previous_handlers: dict[int, Any] = {}
+    previous_switch_interval = sys.getswitchinterval()
     interactive = status is not None and getattr(status, "isatty", lambda: False)()
     last_plain_status = -math.inf
 
@@ -456,6 +461,7 @@ def run_realtime(
         if handle_signals and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous_handlers[sig] = signal.signal(sig, on_signal)
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         try:
             timed_client.start()
         except (OSError, RuntimeError, ValueError) as exc:
@@ -477,8 +483,7 @@ def run_realtime(
             raise UserInputError(f"stimulator: {exc}") from None
         # Prime the live source with the newest frame: step 0 then sees a fresh marker age
         # instead of the initial infinity (which the supervisor would latch as stale markers).
-        src_ctx = source.GetMyMutableContextFromRoot(root)
-        src_ctx.SetDiscreteState(source.EvalUniquePeriodicDiscreteUpdate(src_ctx))
+        source.ExecuteForcedEvents(source.GetMyMutableContextFromRoot(root), publish=False)
         if pacing == "wall":
             simulator.set_target_realtime_rate(1.0)
         simulator.set_monitor(monitor)
@@ -550,6 +555,7 @@ def run_realtime(
             print(f"marker client cleanup: {exc!r}", file=sys.stderr)
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
+        sys.setswitchinterval(previous_switch_interval)
         wall = time.perf_counter() - wall_start
         if interactive and status is not None:
             status.write("\n")

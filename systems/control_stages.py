@@ -7,18 +7,25 @@ would be computed from the frame of step k - 2 or k - 3. Staggering the blocks' 
 inside the period (Drake's ``offset_sec`` of a periodic event) makes each stage see the
 previous stage's result of the same step, so one frame reaches the stimulator in one step.
 
-The four stages, in order (``spacing_s`` apart, the last at the period's start so that the
-command of step k is written at ``t = k * period`` and the logger, which samples at ``k *
-period`` before that instant's updates, records exactly the command written then):
+The stages, in order (the last at the period's start so that the command of step k is written
+at ``t = k * period`` and the logger, which samples at ``k * period`` before that instant's
+updates, records exactly the command written then):
 
 =========  ===========================  =========================================================
 stage      offset in the period         blocks
 =========  ===========================  =========================================================
-markers    ``period - 3 * spacing_s``   LiveMarkerSource, RecordingMarkerSource (the frame latch)
+markers    ``period - 2 * spacing_s``   LiveMarkerSource's latch: an unrestricted update, which
+                                        Drake applies before the discrete updates of the same
+                                        instant, so it shares its time with the phase stage
 phase      ``period - 2 * spacing_s``   GaitPhaseEstimator (the estimator is feedthrough)
 control    ``period - spacing_s``       TrapezoidGenerator, AssistAsNeededController
-delivery   ``0``                        StimulationGate, SafetySupervisor, StimulatorSink, plant
+delivery   ``0``                        StimulationGate, SafetySupervisor, StimulatorSink, the
+                                        walker plant, RecordingMarkerSource (which preloads the
+                                        next step's sample, so it needs no stage of its own)
 =========  ===========================  =========================================================
+
+A staged step is therefore three simulator steps (a real-time step: latch + phase, control,
+delivery).
 
 ``spacing_s = 0`` puts every block at the period's start (the pipelined step: cheapest to
 simulate, 2-3 periods from frame to command); ``spacing_s > 0`` is the staged step (one
@@ -38,11 +45,11 @@ STAGES: tuple[str, ...] = ("markers", "phase", "control", "delivery")
 """The stages of one control step, in the order they run."""
 
 MAX_SPACING_S: float = 0.001
-"""Largest allowed spacing [s]: the four stages then span 3 ms of a 10 ms period."""
+"""Largest allowed spacing [s]: the stages then span 2 ms of a 10 ms period."""
 
 HARDWARE_SPACING_S: float = 0.00025
 """Spacing the hardware runner uses when the scenario leaves ``stage_spacing_s`` at 0 [s]:
-short against the 10 ms deadline; the whole step (latch to bytes) spans 0.75 ms of simulated
+short against the 10 ms deadline; the whole step (latch to bytes) spans 0.5 ms of simulated
 time, and frame-paced runs execute the stages back to back anyway."""
 
 
@@ -82,7 +89,8 @@ class ControlStages:
         """The periodic-event offset [s] of ``stage`` (one of :data:`STAGES`)."""
         if stage not in STAGES:
             raise ValueError(f"stage: got {stage!r}, allowed {STAGES}")
-        before_delivery = len(STAGES) - 1 - STAGES.index(stage)
+        # markers and phase share an instant (unrestricted latch, then discrete phase update)
+        before_delivery = {"markers": 2, "phase": 2, "control": 1, "delivery": 0}[stage]
         if before_delivery == 0 or self.spacing_s == 0.0:
             return 0.0
         return self.period_s - before_delivery * self.spacing_s

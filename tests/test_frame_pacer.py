@@ -57,7 +57,7 @@ def test_timing_uses_the_frame_latched_by_the_same_step() -> None:
     backend = np.array([[0.0, 0.990, 0.9902, 0.9901, 0.0], [0.01, 1.0005, 1.0008, 1.0007, 0.0]])
     client = np.array([[0.9899, 0.9895], [1.0000, 0.9998]])
     triggers = np.array([0.9899, 0.9998])
-    out = _timing_for_steps(backend, client, triggers, np.arange(2), [np.inf], 0.00075)
+    out = _timing_for_steps(backend, client, triggers, np.arange(2), [np.inf], 0.0005)
     # step 1: bytes at 1.0007 from the frame that arrived at 0.9998 (the one it latched)
     np.testing.assert_allclose(out["timing/frame_to_write_s"][1], 0.0009, atol=1e-12)
     np.testing.assert_allclose(out["timing/trigger_to_write_s"][1], 0.0009, atol=1e-12)
@@ -67,5 +67,5 @@ def test_timing_uses_the_frame_latched_by_the_same_step() -> None:
     # a step whose trigger was 12 ms before its bytes misses the 10 ms deadline
     late = backend.copy()
     late[1, 3] = late[1, 2] = 0.9998 + 0.012
-    out = _timing_for_steps(late, client, triggers, np.arange(2), [np.inf], 0.00075)
+    out = _timing_for_steps(late, client, triggers, np.arange(2), [np.inf], 0.0005)
     assert out["timing/deadline_met"].tolist() == [1, 0]

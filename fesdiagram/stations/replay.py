@@ -74,9 +74,7 @@ def _load(path: str, size: int, mtime_ns: int) -> Any:
 
 def make_replay_station(scenario: Scenario, *, name: str = "station") -> Any:
     """The station Diagram of a scenario whose ``station`` is ``!C3dReplay``."""
-    from fesdiagram.controller import control_stages
     from systems.mocap import RecordingMarkerSource
-    from systems.mocap.recording_marker_source import RecordingMarkerSourceParams
     from systems.stimulator_sink import RecordingBackend
 
     path = recording_path(scenario)
@@ -92,11 +90,9 @@ def make_replay_station(scenario: Scenario, *, name: str = "station") -> Any:
 
     return build_marker_station(
         scenario,
-        RecordingMarkerSource(
-            recording,
-            RecordingMarkerSourceParams(offset_s=control_stages(scenario).offset_s("markers")),
-            name="marker_source",
-        ),
+        # At offset 0 (the delivery instant) in every stage timing: it preloads the next
+        # step's sample, so each step's phase stage sees that step's sample.
+        RecordingMarkerSource(recording, name="marker_source"),
         RecordingBackend(),
         name=name,
     )

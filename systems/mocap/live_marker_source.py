@@ -1,9 +1,16 @@
 """LiveMarkerSource: the newest frame of a live motion-capture client, sampled each period.
 
 A client (LSL, Vicon DataStream, or C3D played in real time) receives frames in its own
-background thread and keeps only the newest, behind a lock. This block's periodic update asks
+background thread and keeps only the newest, behind a lock. This block's periodic latch asks
 it for that frame without blocking (``client.latest()``), stores the frame and its arrival time
 in discrete state, and computes the frame's age from the wall clock.
+
+The latch is an *unrestricted* update event (as Drake's own message receivers, e.g.
+``LcmSubscriberSystem``, store what arrived): at one instant Drake applies unrestricted updates
+before discrete ones, so blocks whose discrete update shares the latch's time (the gait phase,
+in a staged step: ``systems/control_stages.py``) already see the new frame. The same latch is
+declared as a forced event, so a runner can prime the block before the first step
+(``ExecuteForcedEvents``).
 
 This block reads wall time (``time.monotonic()``) in its update, on purpose: the age of a
 frame is a real-time quantity. It is meant for real-time runs only (hardware and paced demos);
@@ -22,7 +29,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem, State
 
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
@@ -79,7 +86,8 @@ class LiveMarkerSource(LeafSystem):
         self._markers_index = self.DeclareDiscreteState(np.full(MARKER_PORT_SIZE, np.nan))
         self._age_index = self.DeclareDiscreteState(np.array([math.inf]))
         self._arrival_index = self.DeclareDiscreteState(np.array([math.nan]))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(params.period_s, params.offset_s, self._latch)
+        self.DeclareForcedUnrestrictedUpdateEvent(self._latch)
         self.DeclareStateOutputPort("markers", self._markers_index)
         self.DeclareStateOutputPort("marker_age", self._age_index)
         self.DeclareStateOutputPort("frame_arrival_s", self._arrival_index)
@@ -88,9 +96,10 @@ class LiveMarkerSource(LeafSystem):
     def client(self) -> MarkerClient:
         return self._client
 
-    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+    def _latch(self, context: Context, state: State) -> None:
         newest = self._client.latest()
         now = self._clock()  # read after latest(): now >= arrival, the age is never negative
+        discrete_state = state.get_mutable_discrete_state()
         arrival = context.get_discrete_state(self._arrival_index).GetAtIndex(0)
         if newest is not None and newest[1] != arrival:
             frame, arrival = newest

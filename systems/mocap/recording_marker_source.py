@@ -27,8 +27,9 @@ from systems.mocap.c3d_recording import MarkerRecording
 @dataclass(frozen=True)
 class RecordingMarkerSourceParams:
     """period_s: update and output period [s] (control period, 10 ms).
-    offset_s: when in each period the frame is latched [s] (the ``markers`` stage of
-    ``systems/control_stages.py``; default 0; frame k is still the recording at k * period_s).
+    offset_s: when in each period the next sample is loaded [s] (default 0, the delivery
+    instant: the block preloads sample k + 1 there, so every stage of step k + 1, staged or not
+    (``systems/control_stages.py``), sees the sample of its own time).
     max_gap_fill_frames: gaps of at most this many recorded frames are bridged linearly when
     resampling (default 1; 0 = never bridge)."""
 

@@ -16,8 +16,9 @@ from systems.trapezoid import TrapezoidParams
 
 def test_staged_offsets_end_with_the_delivery_at_the_period_start() -> None:
     stages = ControlStages(spacing_s=0.00025)
-    # 10 ms period: latch 0.75 ms before the delivery, then phase and control 0.25 ms apart
-    assert stages.offset_s("markers") == pytest.approx(0.00925)
+    # 10 ms period: latch and phase 0.5 ms before the delivery (the unrestricted latch runs
+    # first at that instant), then control 0.25 ms later
+    assert stages.offset_s("markers") == pytest.approx(0.0095)
     assert stages.offset_s("phase") == pytest.approx(0.0095)
     assert stages.offset_s("control") == pytest.approx(0.00975)
     assert stages.offset_s("delivery") == 0.0
@@ -48,8 +49,8 @@ def test_unknown_stage_is_rejected() -> None:
 
 def test_the_hardware_spacing_is_valid_and_short_against_the_deadline() -> None:
     stages = ControlStages(spacing_s=HARDWARE_SPACING_S)
-    # the whole step (latch to delivery) spans 3 spacings: under a tenth of the period
-    assert 3 * stages.spacing_s < 0.1 * stages.period_s
+    # the whole step (latch to delivery) spans 2 spacings: under a tenth of the period
+    assert stages.period_s - stages.offset_s("markers") < 0.1 * stages.period_s
 
 
 @pytest.mark.parametrize(

@@ -31,7 +31,8 @@ class FakeClock:
 
 
 def _step(src, ctx) -> None:
-    ctx.SetDiscreteState(src.EvalUniquePeriodicDiscreteUpdate(ctx))
+    # the latch is an unrestricted update, also declared as a forced event for this use
+    src.ExecuteForcedEvents(ctx, publish=False)
 
 
 def _out(src, ctx, name: str) -> np.ndarray:
