@@ -58,7 +58,7 @@ from systems.hardware.sciencemode_codec import (
     Result,
     StreamDecoder,
     decode_message,
-    encode,
+    encode_packet,
 )
 from systems.stimulator_backend import ApplyResult
 
@@ -76,6 +76,12 @@ DEFAULT_CHANNEL_MAP: tuple[tuple[str, int], ...] = (
 )
 """Channel name -> device channel (0 red, 1 blue, 2 black, 3 white)."""
 
+
+_READ_CHUNK = 4096
+_PAYLOAD_CACHE_SIZE = 4096
+"""Ml_update payloads kept (a key is the per-channel pulse width and current; cleared when
+full)."""
+"""Bytes read per call: acks are 13 bytes, so one read takes a whole step's answers."""
 
 class RehaMove3Error(RuntimeError):
     """The device could not be opened or initialised (raised by :meth:`RehaMove3Backend.open`)."""
@@ -195,6 +201,7 @@ class RehaMove3Backend:
         self._lock = threading.RLock()
         self._ser: Any = None
         self._fd: int | None = None
+        self._payload_cache: dict[_Key, bytes] = {}
         self._atexit_registered = False
         self._reset_link_state()
         self.status: int = int(DeviceStatus.NOT_OPEN)
@@ -350,7 +357,7 @@ class RehaMove3Backend:
                     return ApplyResult(self.status)
                 if key != self._last_key:
                     self._expect_running = bool(key)
-                    self._send(self._update_for(key), "update")
+                    self._send_payload(Command.ML_UPDATE, self._update_payload(key), "update")
                     self._last_key = key
                 elif now - self._last_write_s >= self.params.keep_alive_s:
                     self._send(MlGetCurrentData(), "keep_alive")
@@ -416,10 +423,24 @@ class RehaMove3Backend:
         return MlUpdate(tuple(configs))
 
     # -- I/O --------------------------------------------------------------------------------
+    def _update_payload(self, key: _Key) -> bytes:
+        """The Ml_update payload of ``key``, from a bounded cache: the same command recurs
+        every gait cycle (ramps, plateaus), and building it costs more than writing it."""
+        payload = self._payload_cache.get(key)
+        if payload is None:
+            if len(self._payload_cache) >= _PAYLOAD_CACHE_SIZE:
+                self._payload_cache.clear()
+            payload = self._payload_cache[key] = self._update_for(key).payload()
+        return payload
+
     def _send(self, message: Any, kind: str) -> int:
         """Write one message (raises serial errors to the caller); returns its packet number."""
+        return self._send_payload(int(message.COMMAND), message.payload(), kind)
+
+    def _send_payload(self, command: int, payload: bytes, kind: str) -> int:
+        """Write one packet (raises serial errors to the caller); returns its packet number."""
         pn = self._numbers.next()
-        data = encode(message, pn)
+        data = encode_packet(int(command), pn, payload)
         if self._fd is not None:
             # one non-blocking write(2): pyserial's write would select() for writability after
             # writing, which on a loaded machine can stall a pty for milliseconds
@@ -432,17 +453,33 @@ class RehaMove3Backend:
         now = self._clock()
         if n is not None and n != len(data):
             raise serial.SerialTimeoutException(f"wrote {n} of {len(data)} bytes (link stalled)")
-        self._pending[pn] = (int(message.COMMAND), now, self._expect_running)
+        self._pending[pn] = (int(command), now, self._expect_running)
         self._last_write_s = now
         if kind in self.sent:
             self.sent[kind] += 1
         return pn
 
-    def _read_input(self, *, check_deadlines: bool) -> None:
+    def _read_available(self) -> bytes:
+        """The bytes the device has sent so far, without waiting (raises serial errors).
+
+        On a POSIX port one non-blocking ``read(2)`` (pyserial's ``in_waiting`` + ``read``
+        cost an ioctl and a ``select`` on top, on the control step's path before its write).
+        The port is in raw mode with VMIN = VTIME = 0, so an empty read means no data; a
+        vanished device fails the read or the next write with EIO (``OSError``: DISCONNECTED),
+        and a silent one trips the ack timeout (NO_ACK)."""
+        if self._fd is not None:
+            try:
+                return os.read(self._fd, _READ_CHUNK)
+            except BlockingIOError:
+                return b""
         waiting = self._ser.in_waiting
-        if waiting:
+        return self._ser.read(waiting) if waiting else b""
+
+    def _read_input(self, *, check_deadlines: bool) -> None:
+        data = self._read_available()
+        if data:
             errors = self._decoder.errors
-            for packet in self._decoder.feed(self._ser.read(waiting)):
+            for packet in self._decoder.feed(data):
                 self._handle(packet)
             if self._decoder.errors != errors and self.status == DeviceStatus.OK:
                 self._fault(DeviceStatus.CORRUPT_REPLY, "corrupt bytes from the device")

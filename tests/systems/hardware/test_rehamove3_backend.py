@@ -340,3 +340,20 @@ def test_device_always_executes_exactly_the_commanded_channels(steps) -> None:
     # and an update went out only when the command changed
     updates = [m for m in port.sent_messages() if isinstance(m, MlUpdate)]
     assert all(a != b for a, b in zip(updates, updates[1:], strict=False))
+
+
+def test_update_payload_cache_is_bounded_and_exact(monkeypatch: pytest.MonkeyPatch) -> None:
+    import systems.hardware.rehamove3_backend as module
+
+    monkeypatch.setattr(module, "_PAYLOAD_CACHE_SIZE", 2)
+    backend, port, clock = make()
+    backend.open()
+    commands = [[100.0, 0, 0, 0], [120.0, 0, 0, 0], [140.0, 0, 0, 0], [100.0, 0, 0, 0]]
+    for pw in commands:
+        clock.advance(0.01)
+        assert backend.apply(clock(), pw, MA).status == DeviceStatus.OK
+        # the device runs what was commanded, whether the payload was built or cached
+        executed = port.core.stimulation[-1]
+        assert [c.points[0].duration_us for c in executed.channels] == [round(pw[0])]
+        # never more entries than the bound (the third command cleared the full cache)
+        assert len(backend._payload_cache) <= 2
