@@ -227,7 +227,8 @@ def _timing_for_steps(
     trigger = np.where(np.isnan(trigger), latch_t + ref[0], trigger)
     done = np.where(np.isnan(wrote), exit_, wrote)
     out["timing/trigger_to_write_s"][have] = wrote - trigger
-    out["timing/frame_to_write_s"][have] = wrote - arrival
+    # step 0 latched no frame (its command is the initial zeros): no frame-to-bytes
+    out["timing/frame_to_write_s"][have] = np.where(latched, wrote - arrival, np.nan)
     out["timing/step_to_write_s"][have] = wrote - start
     out["timing/step_lateness_s"][have] = start - trigger
     out["timing/deadline_met"][have] = (done - trigger <= DEADLINE_S).astype(np.int8)

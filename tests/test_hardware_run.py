@@ -129,9 +129,9 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
 
 def test_frame_paced_steps_use_the_frame_that_triggered_them(healthy) -> None:
     result, log, *_ = healthy
-    # from step 1: step 0 is the delivery at t = 0, before the first latch (the primed frame)
+    # step 0 is the delivery at t = 0, before the first latch: it has no frame-to-bytes
+    assert np.isnan(log["timing/frame_to_write_s"][0])
     wrote = np.isfinite(log["timing/frame_to_write_s"])
-    wrote[0] = False
     frame = log["timing/frame_to_write_s"][wrote]
     trigger = log["timing/trigger_to_write_s"][wrote]
     assert wrote.sum() > 100  # keep-alives and command changes over 20 s
