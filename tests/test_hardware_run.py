@@ -190,10 +190,12 @@ def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> N
     assert stimulation[-1].state == "idle"
     assert commands[-1].command == Command.ML_STOP
     assert backend.stop_acknowledged is True
-    # frame-to-bytes latency is logged on every step that wrote, and only there
+    # the latencies are logged on every step that wrote, and only there (frame-to-bytes from
+    # step 1: step 0 latched no frame)
     written = np.isfinite(log["timing/step_to_write_s"])
     assert written.sum() > 0
-    assert (np.isfinite(log["timing/frame_to_write_s"]) == written).all()
+    assert (np.isfinite(log["timing/trigger_to_write_s"]) == written).all()
+    assert (np.isfinite(log["timing/frame_to_write_s"][1:]) == written[1:]).all()
 
 
 # ------------------------------------------------------------------------------ injected faults
