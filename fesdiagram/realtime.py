@@ -109,23 +109,6 @@ class _Stop:
         self.reason: str | None = None
 
 
-class _Triggers:
-    """Per control step k, the monotonic time that triggered it (NaN: none recorded)."""
-
-    def __init__(self) -> None:
-        self._values = np.full(4096, np.nan)
-
-    def add(self, k: int, trigger_s: float) -> None:
-        if k >= len(self._values):
-            grown = np.full(max(2 * len(self._values), k + 1), np.nan)
-            grown[: len(self._values)] = self._values
-            self._values = grown
-        self._values[k] = trigger_s
-
-    def view(self) -> np.ndarray:
-        return self._values
-
-
 class _FramePacer:
     """When each step of a frame-paced run starts (see the module docstring, "Pacing").
 
@@ -146,11 +129,11 @@ class _FramePacer:
         half = 0.5 * self._period
         if self._anchor is None:
             now = time.monotonic()
-            first = _wait_for_arrival(self._client, now, now + FIRST_FRAME_TIMEOUT_S)
+            first = self._client.wait_for_arrival(now, now + FIRST_FRAME_TIMEOUT_S)
             self._anchor = (now if first is None else first) - k * self._period
         nominal = self._anchor + k * self._period
         after = max(nominal - half, math.nextafter(self._last_arrival, math.inf))
-        arrival = _wait_for_arrival(self._client, after, nominal + half)
+        arrival = self._client.wait_for_arrival(after, nominal + half)
         if arrival is None:
             return nominal + half
         self._last_arrival = arrival
@@ -248,21 +231,6 @@ def staged_for_hardware(scenario: Scenario) -> Scenario:
     return with_changes(scenario, stage_spacing_s=HARDWARE_SPACING_S)
 
 
-def _wait_for_arrival(client: Any, after_s: float, until_s: float) -> float | None:
-    """``client.wait_for_arrival`` (the clients of ``systems/mocap``), or a 0.2 ms poll of
-    ``client.latest()`` for a client without it."""
-    wait = getattr(client, "wait_for_arrival", None)
-    if wait is not None:
-        return wait(after_s, until_s)
-    while True:
-        newest = client.latest()
-        if newest is not None and newest[1] >= after_s:
-            return float(newest[1])
-        if time.monotonic() >= until_s:
-            return None
-        time.sleep(0.0002)
-
-
 def _set_static(partial_dir: Path, values: dict[str, str]) -> None:
     """Add static keys to the chunk folder's ``meta.npz`` (atomic rewrite; docs/logs.md layout)."""
     import os
@@ -329,7 +297,9 @@ def run_realtime(
 ) -> RealtimeResult:
     """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
 
-    client: an unstarted marker client (``fesdiagram.stations.hardware.make_marker_client``).
+    client: an unstarted marker client (``fesdiagram.stations.hardware.make_marker_client``;
+    any :class:`systems.mocap.marker_client.BackgroundMarkerClient`: frame pacing waits on
+    its ``wait_for_arrival``).
     backend: an unopened stimulator backend (``make_backend``); both are wrapped for timing.
     geometry: ``{leg: (ShoeModel, GroundPlane)}`` for the clearance estimators (a C3D session
     calibration); None = the participant's shoe and the scenario's slope plane.
@@ -350,7 +320,12 @@ def run_realtime(
 
     from fesdiagram import logs
     from fesdiagram.diagram import log_arrays, make_diagram
-    from fesdiagram.stations.hardware import TimedBackend, TimedMarkerClient, hardware_devices
+    from fesdiagram.stations.hardware import (
+        Rows,
+        TimedBackend,
+        TimedMarkerClient,
+        hardware_devices,
+    )
     from systems.gait_codes import DeviceStatus, Fault
 
     if on_fault not in ON_FAULT_CHOICES:
@@ -389,7 +364,7 @@ def run_realtime(
     complete = True
     fault_flags = 0
     ref = [math.inf]
-    triggers = _Triggers()
+    triggers = Rows(1)  # per step k, in order: the monotonic time that triggered it
     pending_t: list[np.ndarray] = []
     pending_a: list[dict[str, np.ndarray]] = []
     status_arrays: dict[str, np.ndarray] = {}
@@ -448,7 +423,7 @@ def run_realtime(
             _timing_for_steps(
                 timed_backend.records.view(),
                 timed_client.records.view(),
-                triggers.view(),
+                triggers.view()[:, 0],
                 steps,
                 ref,
                 latch_lead_s,
@@ -507,7 +482,7 @@ def run_realtime(
                 # Step 0 is the delivery at t = 0 (before any latch): it runs at once.
                 for _ in range(steps_per_slice):
                     k = next_step
-                    triggers.add(k, time.monotonic() if k == 0 else pacer.wait(k))
+                    triggers.add((time.monotonic() if k == 0 else pacer.wait(k),))
                     result = simulator.AdvanceTo(k * CONTROL_PERIOD_S + stages.step_end_s)
                     next_step = k + 1
                     if result.reason() == terminated or k == last_step:
@@ -579,7 +554,7 @@ def run_realtime(
     rows_b = timed_backend.records.view()
     steps = np.arange(len(rows_b))
     timing = _timing_for_steps(
-        rows_b, timed_client.records.view(), triggers.view(), steps, [math.inf], latch_lead_s
+        rows_b, timed_client.records.view(), triggers.view()[:, 0], steps, [math.inf], latch_lead_s
     )
     return RealtimeResult(
         log_path=path,

@@ -105,7 +105,9 @@ class ClearanceEstimator(LeafSystem):
         self._model_ok = ~np.isnan(self._model).any(axis=1)
         idx = foot_marker_indices(leg)
         # (bit, first coordinate in the 30-vector) of each shoe marker whose model is known
-        self._bases = tuple((1 << j, 3 * int(i)) for j, i in enumerate(idx) if self._model_ok[j])
+        self._bases = tuple(
+            (1 << j, 3 * int(i)) for j, i in enumerate(idx) if self._model_ok[j]
+        )
         # Per set of visible markers (a bit mask), precomputed once: the model points centred on
         # their centroid, the centroid, and the sum of their squared norms. Masks with fewer
         # than ``min_markers`` markers are absent (invalid).
@@ -225,72 +227,31 @@ def _horn_fit(
     diagonal entry (its ``|q_i| >= 1/2``, so it is never a roundoff-level column); the summed
     squared residual is ``|a|^2 + |b|^2 - 2 lambda``. Equal to the SVD (Kabsch) fit, with plain
     floats only.
-
-    The usual case, all 4 shoe markers seen, is unrolled (no loops or tuple unpacking in
-    loops: about 3 us less per call); it performs the same floating-point operations in the
-    same order as the general loop, so both return the same bits.
     """
-    k = len(meas)
-    if k == 4 and len(centred) == 4:
-        (a0x, a0y, a0z), (a1x, a1y, a1z), (a2x, a2y, a2z), (a3x, a3y, a3z) = centred
-        (b0x, b0y, b0z), (b1x, b1y, b1z), (b2x, b2y, b2z), (b3x, b3y, b3z) = meas
-        inv = 1.0 / k
-        yx = (0.0 + b0x + b1x + b2x + b3x) * inv
-        yy = (0.0 + b0y + b1y + b2y + b3y) * inv
-        yz = (0.0 + b0z + b1z + b2z + b3z) * inv
-        b0x -= yx
-        b0y -= yy
-        b0z -= yz
-        b1x -= yx
-        b1y -= yy
-        b1z -= yz
-        b2x -= yx
-        b2y -= yy
-        b2z -= yz
-        b3x -= yx
-        b3y -= yy
-        b3z -= yz
-        sxx = 0.0 + a0x * b0x + a1x * b1x + a2x * b2x + a3x * b3x
-        sxy = 0.0 + a0x * b0y + a1x * b1y + a2x * b2y + a3x * b3y
-        sxz = 0.0 + a0x * b0z + a1x * b1z + a2x * b2z + a3x * b3z
-        syx = 0.0 + a0y * b0x + a1y * b1x + a2y * b2x + a3y * b3x
-        syy = 0.0 + a0y * b0y + a1y * b1y + a2y * b2y + a3y * b3y
-        syz = 0.0 + a0y * b0z + a1y * b1z + a2y * b2z + a3y * b3z
-        szx = 0.0 + a0z * b0x + a1z * b1x + a2z * b2x + a3z * b3x
-        szy = 0.0 + a0z * b0y + a1z * b1y + a2z * b2y + a3z * b3y
-        szz = 0.0 + a0z * b0z + a1z * b1z + a2z * b2z + a3z * b3z
-        b_sq = (
-            0.0
-            + (b0x * b0x + b0y * b0y + b0z * b0z)
-            + (b1x * b1x + b1y * b1y + b1z * b1z)
-            + (b2x * b2x + b2y * b2y + b2z * b2z)
-            + (b3x * b3x + b3y * b3y + b3z * b3z)
-        )
-    else:
-        inv = 1.0 / k
-        yx = yy = yz = 0.0
-        for bx, by, bz in meas:
-            yx += bx
-            yy += by
-            yz += bz
-        yx *= inv
-        yy *= inv
-        yz *= inv
-        sxx = sxy = sxz = syx = syy = syz = szx = szy = szz = b_sq = 0.0
-        for (ax, ay, az), (bx, by, bz) in zip(centred, meas, strict=True):
-            bx -= yx
-            by -= yy
-            bz -= yz
-            sxx += ax * bx
-            sxy += ax * by
-            sxz += ax * bz
-            syx += ay * bx
-            syy += ay * by
-            syz += ay * bz
-            szx += az * bx
-            szy += az * by
-            szz += az * bz
-            b_sq += bx * bx + by * by + bz * bz
+    inv = 1.0 / len(meas)
+    yx = yy = yz = 0.0
+    for bx, by, bz in meas:
+        yx += bx
+        yy += by
+        yz += bz
+    yx *= inv
+    yy *= inv
+    yz *= inv
+    sxx = sxy = sxz = syx = syy = syz = szx = szy = szz = b_sq = 0.0
+    for (ax, ay, az), (bx, by, bz) in zip(centred, meas, strict=True):
+        bx -= yx
+        by -= yy
+        bz -= yz
+        sxx += ax * bx
+        sxy += ax * by
+        sxz += ax * bz
+        syx += ay * bx
+        syy += ay * by
+        syz += ay * bz
+        szx += az * bx
+        szy += az * by
+        szz += az * bz
+        b_sq += bx * bx + by * by + bz * bz
     g = a_sq + b_sq
     # key matrix K (symmetric 4x4), Horn's quaternion form of max sum b_i . R a_i
     k00, k01, k02, k03 = sxx + syy + szz, syz - szy, szx - sxz, sxy - syx
@@ -299,19 +260,11 @@ def _horn_fit(
     k33 = -sxx - syy + szz
     # characteristic polynomial l^4 + c2 l^2 + c1 l + c0
     c2 = -2.0 * (
-        sxx * sxx
-        + sxy * sxy
-        + sxz * sxz
-        + syx * syx
-        + syy * syy
-        + syz * syz
-        + szx * szx
-        + szy * szy
-        + szz * szz
+        sxx * sxx + sxy * sxy + sxz * sxz + syx * syx + syy * syy + syz * syz
+        + szx * szx + szy * szy + szz * szz
     )
     c1 = -8.0 * (
-        sxx * (syy * szz - syz * szy)
-        - sxy * (syx * szz - syz * szx)
+        sxx * (syy * szz - syz * szy) - sxy * (syx * szz - syz * szx)
         + sxz * (syx * szy - syy * szx)
     )
     a0 = k00 * k11 - k01 * k01
@@ -347,15 +300,11 @@ def _horn_fit(
     p12 = k12 * k23 - m22 * k13
     d0 = m11 * p23 - k12 * p13 + k13 * p12
     d1 = m00 * p23 - k02 * (k02 * m33 - k23 * k03) + k03 * (k02 * k23 - m22 * k03)
-    d2 = (
-        m00 * (m11 * m33 - k13 * k13)
-        - k01 * (k01 * m33 - k13 * k03)
-        + k03 * (k01 * k13 - m11 * k03)
+    d2 = m00 * (m11 * m33 - k13 * k13) - k01 * (k01 * m33 - k13 * k03) + k03 * (
+        k01 * k13 - m11 * k03
     )
-    d3 = (
-        m00 * (m11 * m22 - k12 * k12)
-        - k01 * (k01 * m22 - k12 * k02)
-        + k02 * (k01 * k12 - m11 * k02)
+    d3 = m00 * (m11 * m22 - k12 * k12) - k01 * (k01 * m22 - k12 * k02) + k02 * (
+        k01 * k12 - m11 * k02
     )
     e0, e1, e2, e3 = abs(d0), abs(d1), abs(d2), abs(d3)
     if e0 >= e1 and e0 >= e2 and e0 >= e3:
@@ -393,7 +342,9 @@ def _cofactors(r1: _Row4, r2: _Row4, r3: _Row4) -> _Row4:
     )
 
 
-def _fit_pose(pm: list[_Vec3], py: list[_Vec3]) -> tuple[tuple[float, ...], _Vec3, float] | None:
+def _fit_pose(
+    pm: list[_Vec3], py: list[_Vec3]
+) -> tuple[tuple[float, ...], _Vec3, float] | None:
     """Least-squares rigid pose taking model points ``pm`` onto measured ``py`` (k >= 3).
 
     Returns (R row-major 9-tuple, t, summed squared residual), or None when the best rotation

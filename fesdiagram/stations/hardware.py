@@ -56,7 +56,7 @@ MARKER_KINDS: tuple[str, ...] = ("c3d", "lsl", "vicon")
 _NAN = math.nan
 
 
-class _Rows:
+class Rows:
     """A preallocated float table that doubles when full (a row costs ~1 us to store)."""
 
     def __init__(self, width: int, capacity: int = 4096) -> None:
@@ -86,7 +86,7 @@ class TimedBackend:
     def __init__(self, backend: Any) -> None:
         self.inner = backend
         self.channels: tuple[str, ...] = tuple(backend.channels)
-        self.records = _Rows(len(self.COLUMNS))
+        self.records = Rows(len(self.COLUMNS))
         self._clock = time.monotonic
 
     def open(self) -> None:
@@ -126,7 +126,7 @@ class TimedMarkerClient:
 
     def __init__(self, client: Any) -> None:
         self.inner = client
-        self.records = _Rows(len(self.COLUMNS))
+        self.records = Rows(len(self.COLUMNS))
         self._clock = time.monotonic
 
     def latest(self) -> tuple[np.ndarray, float] | None:
