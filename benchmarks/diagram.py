@@ -5,14 +5,18 @@ Prints:
 1. the real-time factor of the default scenario's diagram (FES OL left + CL right, level,
    1.2 m/s) on one core: build time, then ``AdvanceTo`` of ``--seconds`` simulated seconds
    (logger included), as simulated seconds per wall second and microseconds per 10 ms tick;
-2. with ``--profile``: where the time goes, from cProfile, grouped by file (block) and by
+2. with ``--reference``: the same measurement in a subprocess with ``NUMBA_DISABLE_JIT=1``
+   (the compiled per-step kernels run as plain Python, same numbers), and the ratio of the two
+   real-time factors, measured in this one run;
+3. with ``--profile``: where the time goes, from cProfile, grouped by file (block) and by
    function (top 25 by exclusive time);
-3. unless ``--no-protocol``: the wall time of one participant's 18 recordings (full durations:
+4. unless ``--no-protocol``: the wall time of one participant's 18 recordings (full durations:
    6 x 60 s + 12 x 180 s = 2520 s simulated) with ``--jobs`` processes (default 2), into a
    temporary folder.
 
 Usage: ``python benchmarks/diagram.py [--seconds 60] [--repeat 3] [--profile] [--jobs 2]
-[--no-protocol]`` (``--repeat``: the real-time factor is the median of that many runs).
+[--no-protocol] [--reference]`` (``--repeat``: the real-time factor is the median of that
+many runs).
 The target (issue 4) is at least 50x real time for the diagram.
 """
 
@@ -164,6 +168,22 @@ def protocol_wall(jobs: int, participant: str | None) -> tuple[float, int]:
     return result.wall_s, result.count("done")
 
 
+def _interpreted_rtf(args: argparse.Namespace) -> float:
+    """Median real-time factor of this benchmark rerun with NUMBA_DISABLE_JIT=1."""
+    import os
+    import subprocess
+    import sys
+
+    command = [sys.executable, __file__, "--no-protocol", "--quiet", "--seconds",
+               str(args.seconds), "--repeat", str(args.repeat)]
+    if args.participant:
+        command += ["--participant", args.participant]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    done = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    line = next(x for x in done.stdout.splitlines() if x.startswith("RTF "))
+    return float(line.split()[1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds")
@@ -171,6 +191,12 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="print where the time goes")
     parser.add_argument("--jobs", type=int, default=2, help="processes for the protocol run")
     parser.add_argument("--no-protocol", action="store_true", help="skip the protocol timing")
+    parser.add_argument(
+        "--reference",
+        action="store_true",
+        help="also measure with NUMBA_DISABLE_JIT=1 (kernels interpreted) and print the ratio",
+    )
+    parser.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument(
         "--repeat",
         type=int,
@@ -194,6 +220,16 @@ def main() -> None:
     if len(runs) > 1:
         each = ", ".join(f"{1e6 * w / ticks:.0f}" for _, w, _ in runs)
         print(f"  median of {len(runs)} runs; us per tick of each run: {each}")
+    if args.quiet:
+        print(f"RTF {rtf!r}")
+        return
+    if args.reference:
+        rtf_ref = _interpreted_rtf(args)
+        print(
+            f"same diagram, kernels interpreted (NUMBA_DISABLE_JIT=1): {rtf_ref:.1f}x real time "
+            f"({1e6 * args.seconds / rtf_ref / ticks:.0f} us per tick); compiled / interpreted "
+            f"= {rtf / rtf_ref:.2f}"
+        )
     if args.profile:
         block_times(min(args.seconds, 20.0), args.participant)
         profile(min(args.seconds, 20.0), args.participant)

@@ -45,19 +45,19 @@ from systems.channels import (
 )
 from systems.control_stages import check_offset
 from systems.gait_codes import Fault
+from systems.safety_rules import (
+    CHARGE,
+    LATCHED,
+    LIMIT_FAULTS,
+    STATE_SIZE,
+    STIMULATOR_FAULT,
+    apply_rules,
+)
 
 # Device ceilings (RehaMove3, ScienceMode: 0-130 mA; point duration up to 4095 us), used as the
 # allowed range of the limits themselves.
 _DEVICE_MAX_CURRENT_MA = 130.0
 _DEVICE_MAX_PULSE_WIDTH_US = 4095.0
-
-# Plain ints on the hot path (IntFlag arithmetic is ~10x slower).
-_PW = int(Fault.PULSE_WIDTH_LIMIT)
-_MA = int(Fault.CURRENT_LIMIT)
-_Q = int(Fault.CHARGE_PER_PULSE_LIMIT)
-_TOTAL = int(Fault.TOTAL_CHARGE_LIMIT)
-_STIMULATOR = int(Fault.STIMULATOR)
-_LIMIT_FAULTS = _PW | _MA | _Q | _TOTAL
 
 HEALTH_FIELDS: tuple[str, ...] = (
     "marker_age_s",
@@ -69,13 +69,10 @@ HEALTH_FIELDS: tuple[str, ...] = (
 stimulator's DeviceStatus code (0 = OK)."""
 HEALTH_PORT_SIZE = len(HEALTH_FIELDS)
 
-# Discrete state layout (one group).
-_LATCHED = 0  # latched Fault flags
-_PREV_RESET = 1  # reset input at the previous update (for the rising edge)
-_INVALID_STEPS = 2  # 2, 3: consecutive steps with clearance_valid == 0, left and right
-_CHARGE = 4  # 4..7: charge let through so far per channel [mC]
-_PREV_PW = _CHARGE + NUM_CHANNELS  # 8..11: pulse width sent at the previous step per channel [us]
-_STATE_SIZE = _PREV_PW + NUM_CHANNELS
+# Discrete state layout (one group): systems.safety_rules.
+_LATCHED = LATCHED
+_CHARGE = CHARGE
+_STATE_SIZE = STATE_SIZE
 
 
 def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
@@ -188,9 +185,9 @@ class SafetySupervisorParams:
         """Fault bits that latch whatever their cause (stale-marker bits are decided per cause)."""
         mask = 0
         if self.latch_limits:
-            mask |= _LIMIT_FAULTS
+            mask |= LIMIT_FAULTS
         if self.latch_stimulator:
-            mask |= _STIMULATOR
+            mask |= STIMULATOR_FAULT
         return mask
 
 
@@ -214,32 +211,33 @@ class SafetySupervisor(LeafSystem):
         self.params = params
         self.set_name(name)
         p = params
-        self._max_pw = p.max_pulse_width_us
-        self._max_ma = p.max_current_ma
-        self._max_q_uc = p.max_charge_per_pulse_uc
-        self._max_total_mc = p.max_total_charge_mc
+        # The rules' constants as the arrays of systems.safety_rules (fixed for the run).
+        self._limits = np.array(
+            [p.max_pulse_width_us, p.max_current_ma, p.max_charge_per_pulse_uc,
+             p.max_total_charge_mc]
+        ).T.copy()
         # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
-        self._mc_per_us_ma = 1e-6 * p.frequency_hz * p.period_s
-        self._max_rise = float(p.max_rise_us_per_step)
-        self._latch_mask = p.latch_mask()
-        self._stale_steps = p.stale_steps()
-        self._legs = (
-            (
-                0,
-                tuple(channel_index(c) for c in leg_channels("left")),
-                int(Fault.MARKERS_STALE_LEFT),
-            ),
-            (
-                1,
-                tuple(channel_index(c) for c in leg_channels("right")),
-                int(Fault.MARKERS_STALE_RIGHT),
-            ),
+        self._config = np.array(
+            [
+                1e-6 * p.frequency_hz * p.period_s,
+                float(p.max_rise_us_per_step),
+                p.stale_time_s,
+                float(p.stale_steps()),
+                float(p.latch_mask()),
+                float(p.latch_stale_markers),
+                float(p.latch_invalid_clearance),
+            ]
         )
-        self._stale_both = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
-
-        self._stale_time = p.stale_time_s
-        self._latch_stale_markers = p.latch_stale_markers
-        self._latch_invalid_clearance = p.latch_invalid_clearance
+        self._legs = np.array(
+            [
+                [*(channel_index(c) for c in leg_channels(leg)), int(bit)]
+                for leg, bit in (
+                    ("left", Fault.MARKERS_STALE_LEFT),
+                    ("right", Fault.MARKERS_STALE_RIGHT),
+                )
+            ],
+            dtype=np.int64,
+        )
 
         self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
         # The four scalar health signals in one port (one Eval per step instead of four);
@@ -263,90 +261,24 @@ class SafetySupervisor(LeafSystem):
             prerequisites_of_calc=prereqs,
         )
         self.DeclareVectorOutputPort("fault", 1, self._calc_fault, prerequisites_of_calc=prereqs)
-        # Per channel (index, max pulse width, max current, max charge per pulse, max total
-        # charge): the limits as one tuple per channel for the per-step checks.
-        self._limits = tuple(
-            zip(
-                range(NUM_CHANNELS),
-                self._max_pw,
-                self._max_ma,
-                self._max_q_uc,
-                self._max_total_mc,
-                strict=True,
-            )
-        )
 
-    # -- the one place the rules live ---------------------------------------------------------
+    # -- the rules (systems.safety_rules) on this step's inputs --------------------------------
 
-    def _evaluate(self, context: Context) -> tuple[list[float], int, int, list[float], float]:
+    def _evaluate(self, context: Context) -> tuple[np.ndarray, int, int, np.ndarray, float]:
         """Apply the rules to this step's inputs.
 
         Returns (stimulation to send, fault flags acting now, latched flags after this step,
         state after this step, reset input). Shared by both outputs and the update so that what
         is sent, what is flagged and what is integrated can never disagree.
         """
-        x = context.get_discrete_state(self._xd).value().tolist()
-        stim = self._stim.Eval(context).tolist()
-        age, valid_left, valid_right, device = self._health.Eval(context).tolist()
-        valid = (valid_left, valid_right)
+        x = np.array(context.get_discrete_state(self._xd).value())  # a copy: the next state
         reset = self._reset.Eval(context)[0]
-
-        latched = 0 if (reset > 0.5 and not x[_PREV_RESET] > 0.5) else int(x[_LATCHED])
-        faults = 0
-        latching = 0
-        n = NUM_CHANNELS
-        out = stim
-        mc_per_us_ma = self._mc_per_us_ma
-        # per-channel hard limits (NaN and negative values fail the range tests)
-        for c, max_pw, max_ma, max_q_uc, max_total_mc in self._limits:
-            pw, ma = out[c], out[n + c]
-            if not (0.0 <= pw <= max_pw):
-                faults |= _PW
-            elif not (0.0 <= ma <= max_ma):
-                faults |= _MA
-            elif pw * ma * 1e-3 > max_q_uc:
-                faults |= _Q
-            elif x[_CHARGE + c] + pw * ma * mc_per_us_ma > max_total_mc:
-                faults |= _TOTAL
-            else:
-                continue
-            out[c] = out[n + c] = 0.0
-        latching |= faults & self._latch_mask
-        # stimulator health (NaN counts as a fault)
-        if not device == 0.0:
-            faults |= _STIMULATOR
-            latching |= self._latch_mask & _STIMULATOR
-        # marker watchdog: stream age (both legs) and per-leg clearance validity duration
-        if not age <= self._stale_time:
-            faults |= self._stale_both
-            if self._latch_stale_markers:
-                latching |= self._stale_both
-        for leg, channels, bit in self._legs:
-            steps = 0.0 if valid[leg] > 0.5 else x[_INVALID_STEPS + leg] + 1.0
-            x[_INVALID_STEPS + leg] = steps
-            if steps > self._stale_steps:
-                faults |= bit
-                if self._latch_invalid_clearance:
-                    latching |= bit
-            if faults & bit:
-                for c in channels:
-                    out[c] = out[n + c] = 0.0
-        latched |= latching
-        if latched:
-            out = [0.0] * (2 * n)  # nothing is sent while a fault is latched
-        rise = self._max_rise
-        for c in range(n):
-            # rise limit on what was actually sent last step (after the hard limits, so an
-            # over-limit command is still refused, not ramped; decreases, e.g. a stop, are free)
-            pw = out[c]
-            top = x[_PREV_PW + c] + rise
-            if pw > top:
-                out[c] = pw = top
-            x[_PREV_PW + c] = pw  # exactly what this step sends
-            x[_CHARGE + c] += pw * out[n + c] * mc_per_us_ma
-        x[_LATCHED] = float(latched)
-        x[_PREV_RESET] = reset
-        return out, int(faults | latched), latched, x, reset
+        out = np.empty(STIMULATION_PORT_SIZE)
+        faults, latched = apply_rules(
+            x, self._stim.Eval(context), self._health.Eval(context), reset, self._limits,
+            self._config, self._legs, out,
+        )
+        return out, faults, latched, x, reset
 
     # -- ports and events ----------------------------------------------------------------------
 

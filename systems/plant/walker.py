@@ -26,6 +26,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, STIMULATION_PORT_SIZE
+from systems.plant import walker_kernel
 from systems.plant.leg_geometry import ShoeLike
 from systems.plant.participant import Participant
 from systems.plant.walker_core import OUTPUT_LAYOUT, OUTPUT_SIZE, STATE_SIZE, WalkerCore
@@ -89,10 +90,11 @@ OUTPUT_SIZES = OUTPUT_LAYOUT
 class WalkerPlant(LeafSystem):
     """The walker's one LeafSystem: all memory in one discrete-state vector, one periodic update.
 
-    The state vector (layout in ``walker_core.py``) starts with the outputs in ``OUTPUT_SIZES``
-    order, followed by the internal state (gait clock, stride counters, ankle deviations,
-    activation, recruitment history). Output port ``state`` is that vector; the walker Diagram
-    splits it with a C++ ``Demultiplexer`` so no Python runs when outputs are read.
+    The state vector (layout in ``walker_kernel.py``) starts with the outputs in
+    ``OUTPUT_SIZES`` order, followed by the internal state (gait clock, stride counters, ankle
+    deviations, activation, recruitment history). Output port ``state`` is that vector; the
+    walker Diagram splits it with a C++ ``Demultiplexer`` so no Python runs when outputs are
+    read. The periodic update calls the compiled tick ``walker_kernel.step`` once.
     """
 
     def __init__(self, core: WalkerCore, *, name: str = "walker_plant") -> None:
@@ -103,15 +105,20 @@ class WalkerPlant(LeafSystem):
         self._state = self.DeclareDiscreteState(core.initial_state())
         self.DeclareStateOutputPort("state", self._state)
         self.DeclarePeriodicDiscreteUpdateEvent(core.h, 0.0, self._update)
+        # The update's whole Python work: the compiled tick and its constant arguments.
+        self._kernel_step = walker_kernel.step
+        self._kernel_args = core.kernel_args
 
     @property
     def core(self) -> WalkerCore:
         return self._core
 
     def _update(self, context, discrete_state) -> None:  # noqa: ANN001 (pydrake types)
-        # The DiscreteValues passed in holds the current state: step it in place.
+        # The DiscreteValues passed in holds the current state: step it in place with the
+        # compiled tick (pydrake gives a writeable contiguous float64 view of the state and a
+        # float64 array for the input, the types the kernel is compiled for).
         x = discrete_state.get_mutable_vector(self._state).get_mutable_value()
-        self._core.step(x, self._stim.Eval(context))
+        self._kernel_step(x, self._stim.Eval(context), *self._kernel_args)
 
 
 def default_shoes(participant: Participant) -> tuple[ShoeLike, ShoeLike]:

@@ -1,12 +1,14 @@
 """The simulated walker's arithmetic: one capture tick of both legs, on one flat state vector.
 
 :class:`WalkerCore` holds what is constant for a walk (geometry, reference gait tables, exact
-update matrices, the seeded variability/noise tables: all built once from the seeds) and
-:meth:`WalkerCore.step`, which advances a state vector in place by one tick given the
-stimulation. The state vector holds the outputs (first :data:`OUTPUT_SIZE` entries, in
-``OUTPUT_LAYOUT`` order) and the internal state after them, so the Drake system keeps it as one
-discrete-state group. Nothing in the core changes after construction: a cloned context replays
-bit for bit.
+update matrices, the seeded variability/noise tables: all built once from the seeds), packed
+into the few arrays of :attr:`WalkerCore.kernel_args`, and :meth:`WalkerCore.step`, which
+advances a state vector in place by one tick given the stimulation. The tick itself is the
+numba-compiled :func:`systems.plant.walker_kernel.step` (the one copy of its equations; see
+``walker_kernel.py`` and ``docs/plant.md``, "The compiled tick"). The state vector holds the
+outputs (first :data:`OUTPUT_SIZE` entries, in ``OUTPUT_LAYOUT`` order) and the internal state
+after them, so the Drake system keeps it as one discrete-state group. Nothing in the core
+changes after construction: a cloned context replays bit for bit.
 
 Model (``docs/plant.md`` gives the equations with sources):
 
@@ -30,12 +32,11 @@ Model (``docs/plant.md`` gives the equations with sources):
 from __future__ import annotations
 
 import math
-import struct
 
 import numpy as np
 
-from systems.channels import CHANNELS
 from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS
+from systems.plant import walker_kernel as kernel
 from systems.plant.leg_geometry import (
     BodyGeometry,
     FootInertia,
@@ -47,7 +48,6 @@ from systems.plant.leg_geometry import (
     shoe_points,
 )
 from systems.plant.muscle import (
-    MAX_DELAY_TICKS,
     MuscleBank,
     activation_system,
     exact_step,
@@ -65,55 +65,88 @@ from systems.plant.reference_gait import (
     make_reference_gait,
 )
 
-LEFT, RIGHT = 0, 1
-TA_L, TA_R, GS_L, GS_R = (CHANNELS.index(c) for c in ("ta_left", "ta_right", "gs_left", "gs_right"))
-LEG_CHANNELS = ((TA_L, GS_L), (TA_R, GS_R))
-
-OUTPUT_LAYOUT: tuple[tuple[str, int], ...] = (
-    ("markers", MARKER_PORT_SIZE),
-    ("true_clearance_m", 2),
-    ("joint_angles_deg", 6),
-    ("true_events", 6),
-    ("muscle_activation", 4),
-    ("fatigue", 4),
+# The state layout and table sizes live with the compiled tick (``walker_kernel.py``) and are
+# re-exported here (``__all__``), where the rest of the code imports them from.
+from systems.plant.walker_kernel import (
+    GS_L,
+    GS_R,
+    I_ACT,
+    I_E,
+    I_HIST,
+    I_KIN,
+    I_LAND,
+    I_PHI,
+    I_STRIDE_L,
+    I_STRIDE_R,
+    I_T,
+    I_TICK,
+    LEFT,
+    LEG_CHANNELS,
+    NOISE_PERIODS,
+    NUM_STRIDES_TABLE,
+    O_ACT,
+    O_ANGLES,
+    O_CLEAR,
+    O_EVENTS,
+    O_FAT,
+    O_MARKERS,
+    OCCLUSION_PERIOD,
+    OUTPUT_LAYOUT,
+    OUTPUT_SIZE,
+    RIGHT,
+    STATE_SIZE,
+    SUPPORT_STEPS,
+    TA_L,
+    TA_R,
+    TABLE_SIZE,
+    TOE_HINGE_STEP_M,
 )
-OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
-O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = (
-    int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
-)  # plain ints: they index Python lists on the hot path
 
-NUM_STRIDES_TABLE = 2048
-"""Per-stride variability table length; the pattern repeats after this many strides."""
-NOISE_PERIODS = (4093, 4099)
-"""Marker noise = sum of two Gaussian tables of these prime lengths indexed by the tick: a
-Gaussian of the requested SD whose pattern repeats after 4093 * 4099 ticks (46 h at 100 Hz)."""
-OCCLUSION_PERIOD = 30011
-"""Occlusion pattern length [ticks] (5 min at 100 Hz), per marker."""
+__all__ = [
+    "GS_L",
+    "GS_R",
+    "I_ACT",
+    "I_E",
+    "I_HIST",
+    "I_KIN",
+    "I_LAND",
+    "I_PHI",
+    "I_STRIDE_L",
+    "I_STRIDE_R",
+    "I_T",
+    "I_TICK",
+    "LANDING_TIME_CONSTANT_S",
+    "LEFT",
+    "LEG_CHANNELS",
+    "MTC_WINDOW",
+    "NOISE_PERIODS",
+    "NUM_STRIDES_TABLE",
+    "OCCLUSION_PERIOD",
+    "OUTPUT_LAYOUT",
+    "OUTPUT_SIZE",
+    "O_ACT",
+    "O_ANGLES",
+    "O_CLEAR",
+    "O_EVENTS",
+    "O_FAT",
+    "O_MARKERS",
+    "RIGHT",
+    "STATE_SIZE",
+    "SUPPORT_STEPS",
+    "TABLE_SIZE",
+    "TA_L",
+    "TA_R",
+    "TOE_HINGE_STEP_M",
+    "WalkerCore",
+    "slope_mtc_factor",
+]
+
 LANDING_TIME_CONSTANT_S = 0.03
 """Time constant with which the ground brings a foot that lands off its reference angle back
 onto it (foot slap; design value)."""
-TABLE_SIZE = 4096
-"""Phase samples of the reference tables (linear interpolation; error < 1e-3 deg)."""
-SUPPORT_STEPS = 2048
-"""Direction samples of the hull support-vertex tables (see ``_build_fast_tables``)."""
-TOE_HINGE_STEP_M = 0.00025
-"""Hinge-height cell [m] of the toe hinge's binding-point table (see ``_stance_clearance``)."""
 MTC_WINDOW = (0.25, 0.75)
 """Fractions of swing between which the minimum toe clearance is sought (MTC occurs at about
 51 % of swing, Moosabhoy & Gard 2006, S30)."""
-
-# Internal state, after the outputs.
-_I = OUTPUT_SIZE
-I_TICK, I_PHI, I_STRIDE_R, I_STRIDE_L, I_T = _I, _I + 1, _I + 2, _I + 3, _I + 4
-I_E = _I + 5  # e_L, edot_L, e_R, edot_R
-I_LAND = _I + 9  # landing deviation L, R
-I_ACT = _I + 11  # 4 x (a, adot)
-I_HIST = _I + 19  # 4 x MAX_DELAY_TICKS recruitment ring buffer (slot = tick mod length)
-I_KIN = I_HIST + 4 * MAX_DELAY_TICKS  # 2 legs x 15: last tick-end reference kinematics
-STATE_SIZE = I_KIN + 30
-
-
-_ZERO5 = [0.0, 0.0, 0.0, 0.0, 0.0]
 
 
 MTC_CHANGE_PER_DEG_UPHILL = -0.25 / 3.0
@@ -131,11 +164,6 @@ def slope_mtc_factor(slope_deg: float) -> float:
     s = max(-MTC_SLOPE_LIMIT_DEG, min(MTC_SLOPE_LIMIT_DEG, slope_deg))
     per_deg = MTC_CHANGE_PER_DEG_UPHILL if s >= 0.0 else -MTC_CHANGE_PER_DEG_DOWNHILL
     return 1.0 + per_deg * s
-
-
-def _smooth(x: float) -> float:
-    x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
-    return x * x * (3.0 - 2.0 * x)
 
 
 class WalkerCore:
@@ -184,8 +212,9 @@ class WalkerCore:
         self._build_points()
         self.nx, self.nz = float(self.normal[0]), float(self.normal[1])
         self.landing_decay = math.exp(-self.h / LANDING_TIME_CONSTANT_S)
-        self.rest_decay = np.exp(-self.h / self.bank.recovery_time_s).tolist()
+        self.rest_decay = np.exp(-self.h / self.bank.recovery_time_s)
         self._build_fast_tables()
+        kernel.check_compiled_layout()
 
     # ----------------------------------------------------------------------------- construction
     def _build_ankle_matrices(self) -> None:
@@ -231,10 +260,6 @@ class WalkerCore:
                     self.ankle_h[leg, mode, c] = np.column_stack(
                         [phi[:2, 2], phi[:2, 3], g_old[:2], g_new[:2]]
                     )
-        self.ankle_phi_l = self.ankle_phi.tolist()
-        self.ankle_g0_l = self.ankle_g0.tolist()
-        self.ankle_g1_l = self.ankle_g1.tolist()
-        self.ankle_h_l = self.ankle_h.tolist()
 
     def _build_tables(self, seed: int, noise_m: float, occ_rate: float, occ_burst: float) -> None:
         rng = np.random.default_rng([int(seed), int(self.participant.seed), 0x57A1C])
@@ -242,7 +267,6 @@ class WalkerCore:
         t0 = self.ref.stride_time_s
         st = t0 * (1.0 + var.stride_time_cv * rng.standard_normal(NUM_STRIDES_TABLE))
         self.stride_times = np.maximum(st, 0.5 * t0)
-        self.stride_times_l = self.stride_times.tolist()
         # Per-stride perturbation amplitudes (leg, stride, shape, joint) [rad] of thigh, knee,
         # ankle with the shapes w1 = (1 - cos 2 pi phi)/2, w2 = (sin 2 pi phi - sin 4 pi phi/2)/1.3,
         # both zero with zero slope at heel strike, so strides join smoothly.
@@ -272,8 +296,11 @@ class WalkerCore:
         self.pelvis_coeffs = pelvis
         # Marker noise tables.
         scale = noise_m / math.sqrt(2.0)
-        self.noise_a = rng.standard_normal((NOISE_PERIODS[0], MARKER_PORT_SIZE)) * scale
-        self.noise_b = rng.standard_normal((NOISE_PERIODS[1], MARKER_PORT_SIZE)) * scale
+        noise_a = rng.standard_normal((NOISE_PERIODS[0], MARKER_PORT_SIZE)) * scale
+        noise_b = rng.standard_normal((NOISE_PERIODS[1], MARKER_PORT_SIZE)) * scale
+        self.noise = np.ascontiguousarray(np.vstack([noise_a, noise_b]))  # the kernel's table
+        self.noise_a = self.noise[: NOISE_PERIODS[0]]
+        self.noise_b = self.noise[NOISE_PERIODS[0] :]
         self.noise_on = noise_m > 0.0
         # Occlusions: per marker a two-state Markov chain; a burst starts with probability
         # rate * h per tick and ends with probability h / burst (mean length = burst).
@@ -442,27 +469,19 @@ class WalkerCore:
 
     # ----------------------------------------------------------------------------- hot-path data
     def _build_fast_tables(self) -> None:
-        """Plain-Python copies of everything the tick reads (lists index faster than arrays)."""
-        self.table_l = [
-            [self.table[leg, :, d, :].tolist() for d in range(3)] for leg in (LEFT, RIGHT)
-        ]
-        self.stride_z_l = self.stride_z.reshape(2, NUM_STRIDES_TABLE, 6).tolist()
-        self.marker_xz_l = [self.shoe_pts[leg].markers_xz.tolist() for leg in (LEFT, RIGHT)]
+        """Pack everything the compiled tick reads into the few contiguous arrays of
+        :attr:`kernel_args` (layout in ``walker_kernel.py``): every array argument of a numba
+        call costs dispatch time, so scalars and small matrices share one float vector."""
         # Support-vertex tables: for a direction angle gamma the hull vertex lowest along the
         # belt normal; the tick checks that vertex and its two neighbours (exact for a convex
         # polygon as long as the table step is finer than the hull's smallest exterior angle
         # difference, which holds with 2048 steps for these hulls).
-        self.support = []
+        support = np.zeros((2, 4, SUPPORT_STEPS, 3, 2))
+        gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
         for leg in (LEFT, RIGHT):
-            per_leg = []
             sp = self.shoe_pts[leg]
-            for hull in (
-                sp.sole_hull_xz,
-                sp.anterior_hull_xz,
-                sp.anterior_rear_hull_xz,
-                sp.toe_hull_xz,
-            ):
-                gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
+            hulls = (sp.sole_hull_xz, sp.anterior_hull_xz, sp.anterior_rear_hull_xz, sp.toe_hull_xz)
+            for which, hull in enumerate(hulls):
                 # Height of vertex p along the belt normal in the shoe frame rotated by gamma:
                 # -sin(gamma) p_x + cos(gamma) p_z.
                 heights = (
@@ -471,19 +490,15 @@ class WalkerCore:
                 )
                 idx = heights.argmin(axis=1)
                 n = len(hull)
-                cand = [
-                    [hull[(i - 1) % n].tolist(), hull[i].tolist(), hull[(i + 1) % n].tolist()]
-                    for i in idx
-                ]
-                per_leg.append(cand)
-            self.support.append(per_leg)
-        # Toe hinge: the hinge point relative to the ankle and the toe hull vertices in polar
-        # form about the hinge, (r, angle) with q = r (cos a, sin a) (see _toe_hinge).
-        self.mtp_l = [self.shoe_pts[leg].mtp_xz.tolist() for leg in (LEFT, RIGHT)]
-        # The binding point depends on the hinge height only: per cell of TOE_HINGE_STEP_M the
-        # points that bind at the cell's two ends (checked against all points in the tests).
+                for d, off in enumerate((-1, 0, 1)):
+                    support[leg, which, :, d] = hull[(idx + off) % n]
+        self.support = support
+        # Toe hinge: the toe hull vertices in polar form about the hinge, (r, angle) with
+        # q = r (cos a, sin a). The binding point depends on the hinge height only: per cell
+        # of TOE_HINGE_STEP_M the points that bind at the cell's two ends (checked against all
+        # points in the tests); a cell with one such point repeats it.
         self.toe_polar = []
-        self.toe_cells = []
+        cells = []
         for leg in (LEFT, RIGHT):
             q = self.shoe_pts[leg].toe_hull_xz
             r = np.hypot(q[:, 0], q[:, 1])
@@ -495,81 +510,110 @@ class WalkerCore:
                 val = -ang[None, :] - np.arcsin(hh[:, None] / r[None, :])
             val = np.where(hh[:, None] < r[None, :], val, -np.inf)
             best = val.argmax(axis=1)
-            self.toe_cells.append(
-                [
-                    [(float(r[j]), float(ang[j])) for j in sorted({best[c], best[c + 1]})]
-                    for c in range(len(hh) - 1)
-                ]
-            )
+            leg_cells = np.zeros((len(hh) - 1, 2, 2))
+            for c in range(len(hh) - 1):
+                pts = sorted({best[c], best[c + 1]})
+                for j in range(2):
+                    leg_cells[c, j] = r[pts[min(j, len(pts) - 1)]], ang[pts[min(j, len(pts) - 1)]]
+            cells.append(leg_cells)
+        toe = np.zeros((2, max(len(c) for c in cells), 2, 2))
+        for leg in (LEFT, RIGHT):
+            toe[leg, : len(cells[leg])] = cells[leg]
+        self.toe_cells = toe
         b = self.body
-        self.geom = (b.thigh_m, b.shank_m)
-        self.asis_xz = b.asis_from_hip_xz_m
-        self.template_l = self.marker_template.ravel().tolist()
+        template = self.marker_template.ravel()
         bank = self.bank
-        self.muscle_l = (
-            bank.pw0_us.tolist(),
-            (1.0 / bank.tau_us).tolist(),
-            bank.norm.tolist(),
-            (1.0 / bank.cal_ma).tolist(),
-            bank.max_torque_nm.tolist(),
-            bank.delay_ticks.tolist(),
-            bank.transition.tolist(),
-            bank.mean.tolist(),
-            bank.fatigue_min.tolist(),
-            (1.0 / bank.fatigue_time_s).tolist(),
-            (1.0 / bank.recovery_time_s).tolist(),
+        chan = np.column_stack(
+            [
+                bank.pw0_us,
+                1.0 / bank.tau_us,
+                bank.norm,
+                1.0 / bank.cal_ma,
+                bank.max_torque_nm,
+                bank.transition.reshape(4, 8),
+                bank.mean,
+                bank.fatigue_min,
+                1.0 / bank.fatigue_time_s,
+                1.0 / bank.recovery_time_s,
+                self.rest_decay,
+            ]
         )
-        # Per channel, everything the muscle update reads, flattened into one tuple (state
-        # indices, then the constants of ``muscle_l`` and ``rest_decay``), so the tick unpacks
-        # one tuple per channel instead of indexing a dozen lists.
-        (pw0, inv_tau, norm, inv_cal, tmax, delay, trans, mean, mu_min, inv_tf, inv_tr) = (
-            self.muscle_l
-        )
-        self.channel_l = tuple(
-            (
-                c,
-                I_HIST + c * MAX_DELAY_TICKS,
-                I_ACT + 2 * c,
-                pw0[c],
-                inv_tau[c],
-                norm[c],
-                inv_cal[c],
-                tmax[c],
-                int(delay[c]),
-                *trans[c][0],
-                *trans[c][1],
-                *mean[c],
-                mu_min[c],
-                inv_tf[c],
-                inv_tr[c],
-                self.rest_decay[c],
-            )
-            for c in range(4)
-        )
-        # Marker noise rows as lists (added in plain Python on the tick, same sums as numpy's).
-        self.noise_a_l = self.noise_a.tolist() if self.noise_on else []
-        self.noise_b_l = self.noise_b.tolist() if self.noise_on else []
-        self.pack_state = struct.Struct(f"={STATE_SIZE}d").pack_into
-        # Per leg (m * rho, CoM angle, inertia about the ankle) of the foot: the same floats
-        # _swing_inputs would otherwise derive from ``self.foot`` (properties) on every call.
-        self.foot_l = [
+        assert chan.shape == (4, kernel.CHAN_SIZE)
+        scalars = [0.0] * kernel.F_FOOT
+        for index, value in (
+            (kernel.F_H, self.h),
+            (kernel.F_FO, self.ref.foot_off),
+            (kernel.F_KV, self.k_v),
+            (kernel.F_BV, self.b_v),
+            (kernel.F_KP, self.k_p),
+            (kernel.F_BP, self.b_p),
+            (kernel.F_TAU_LO, self.tau_lo),
+            (kernel.F_TAU_HI, self.tau_hi),
+            (kernel.F_KPUSH, self.k_push),
+            (kernel.F_LAND_DECAY, self.landing_decay),
+            (kernel.F_NX, self.nx),
+            (kernel.F_NZ, self.nz),
+            (kernel.F_SLOPE, self.slope),
+            (kernel.F_LT, b.thigh_m),
+            (kernel.F_LS, b.shank_m),
+            (kernel.F_ASIS_X, b.asis_from_hip_xz_m[0]),
+            (kernel.F_ASIS_Z, b.asis_from_hip_xz_m[1]),
+            (kernel.F_G, G),
+        ):
+            scalars[index] = float(value)
+        foot = [
             (f.mass_kg * f.com_radius_m, f.com_angle_rad, f.inertia_about_ankle_kgm2)
             for f in self.foot
         ]
+        parts = [
+            np.array(scalars),
+            np.array(foot, dtype=float).ravel(),
+            np.concatenate([self.shoe_pts[leg].markers_xz.ravel() for leg in (LEFT, RIGHT)]),
+            np.concatenate([np.ravel(self.shoe_pts[leg].mtp_xz) for leg in (LEFT, RIGHT)]),
+            template,
+            chan.ravel(),
+            self.ankle_phi.ravel(),
+            self.ankle_g0.ravel(),
+            self.ankle_g1.ravel(),
+            self.ankle_h.ravel(),
+        ]
+        offsets = np.cumsum([0] + [len(p) for p in parts])
+        expected = [0, kernel.F_FOOT, kernel.F_MARKER, kernel.F_MTP, kernel.F_TEMPLATE]
+        expected += [kernel.F_CHAN, kernel.F_PHI, kernel.F_G0, kernel.F_G1, kernel.F_HM]
+        assert offsets.tolist() == [*expected, kernel.F_SIZE], offsets
+        self.fparams = np.ascontiguousarray(np.concatenate(parts), dtype=np.float64)
+        ip = np.zeros(kernel.P_SIZE, dtype=np.int64)
+        ip[kernel.P_NOISE_ON] = int(self.noise_on)
+        ip[kernel.P_OCC_ON] = int(self.occ_on)
+        ip[kernel.P_TOE_CELLS : kernel.P_TOE_CELLS + 2] = [len(c) for c in cells]
+        ip[kernel.P_DELAY : kernel.P_DELAY + 4] = np.asarray(bank.delay_ticks, dtype=np.int64)
+        self.iparams = ip
+        strides = np.zeros((NUM_STRIDES_TABLE, 13))
+        strides[:, 0] = self.stride_times
+        strides[:, 1:7] = self.stride_z[LEFT].reshape(NUM_STRIDES_TABLE, 6)
+        strides[:, 7:13] = self.stride_z[RIGHT].reshape(NUM_STRIDES_TABLE, 6)
+        self.strides = strides
+        self.kernel_args: tuple[np.ndarray, ...] = tuple(
+            np.ascontiguousarray(a)
+            for a in (
+                self.fparams,
+                self.iparams,
+                self.table,
+                self.strides,
+                self.support,
+                self.toe_cells,
+                self.noise,
+                self.occ_mask,
+            )
+        )
+        """``fp, ip, table, strides, support, toe, noise, occ``: the arguments after
+        ``(x, stim)`` of :func:`walker_kernel.step` (and of the other kernels)."""
 
     # ----------------------------------------------------------------------------- state
     def initial_state(self) -> np.ndarray:
         """State at t = 0: right heel strike, reference pose, fresh muscles, no stimulation."""
-        xs = [0.0] * STATE_SIZE
-        xs[I_T] = float(self.stride_times[0])
-        for c in range(4):
-            xs[O_FAT + c] = 1.0
-        k = [self._lookup(LEFT, 0.5, 0, xs[I_T]), self._lookup(RIGHT, 0.0, 0, xs[I_T])]
-        for leg in (LEFT, RIGHT):
-            xs[I_KIN + 15 * leg : I_KIN + 15 * leg + 15] = k[leg][0] + k[leg][1] + k[leg][2]
-        self._write_outputs(xs, k, (0.5, 0.0), (0.0, 0.0))
-        x = np.array(xs)
-        self._finish_markers(x)
+        x = np.zeros(STATE_SIZE)
+        kernel.initial_state(x, *self.kernel_args)
         return x
 
     def outputs(self, x: np.ndarray) -> dict[str, np.ndarray]:
@@ -580,387 +624,66 @@ class WalkerCore:
             i += n
         return out
 
+    # ----------------------------------------------------------------------------- tick
+    def step(self, x: np.ndarray, stim: np.ndarray) -> None:
+        """Advance the state vector ``x`` in place by one tick with stimulation ``stim`` (8).
+
+        The tick is :func:`walker_kernel.step` (compiled); ``WalkerPlant`` calls it directly.
+        Any float array works here (copied when not a contiguous float64 vector)."""
+        s = np.ascontiguousarray(stim, dtype=np.float64)
+        if x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+            kernel.step(x, s, *self.kernel_args)
+        else:
+            y = np.array(x, dtype=np.float64)
+            kernel.step(y, s, *self.kernel_args)
+            x[:] = y
+
+    # ------------------------------------------------------------ the kernels, one call at a time
+    # Python entry points into single kernel functions, used by tests and references.
     def _lookup(
         self, leg: int, phase: float, stride: int, t_stride: float, full: bool = True
     ) -> list[list[float]]:
         """Reference (thigh, knee, ankle, tilt, pelvis z) of one leg at ``phase`` with its
         stride's perturbation: ``[deriv][row]`` (time derivatives 0-2, rows 0-4), floats.
         With ``full=False`` only the positions are computed (derivatives left at 0)."""
-        f = phase * TABLE_SIZE
-        i = int(f)
-        fr = f - i
-        # (shape, joint) flattened
-        z0, z1, z2, z3, z4, z5 = self.stride_z_l[leg][stride % NUM_STRIDES_TABLE]
-        inv = 1.0 / t_stride
-        out = []
-        scale = 1.0
-        tables = self.table_l[leg]
-        for d in range(3 if full else 1):
-            tab = tables[d]
-            a0, a1, a2, a3, a4, a5, a6 = tab[i]
-            b0, b1, b2, b3, b4, b5, b6 = tab[i + 1]
-            w1 = a5 + (b5 - a5) * fr
-            w2 = a6 + (b6 - a6) * fr
-            out.append(
-                [
-                    (a0 + (b0 - a0) * fr + w1 * z0 + w2 * z3) * scale,
-                    (a1 + (b1 - a1) * fr + w1 * z1 + w2 * z4) * scale,
-                    (a2 + (b2 - a2) * fr + w1 * z2 + w2 * z5) * scale,
-                    (a3 + (b3 - a3) * fr) * scale,
-                    (a4 + (b4 - a4) * fr) * scale,
-                ]
-            )
-            scale *= inv
-        if not full:
-            out += [_ZERO5, _ZERO5]
-        return out
-
-    # ----------------------------------------------------------------------------- tick
-    def step(self, x: np.ndarray, stim: np.ndarray) -> None:
-        """Advance the state vector ``x`` in place by one tick with stimulation ``stim`` (8,)."""
-        xs = x.tolist()
-        x_kin = (xs[I_KIN : I_KIN + 15], xs[I_KIN + 15 : I_KIN + 30])
-        st = stim.tolist()
-        h = self.h
-        fo = self.ref.foot_off
-        exp = math.exp
-        tick = int(xs[I_TICK])
-        slot = tick % MAX_DELAY_TICKS
-        # --- muscles: recruitment (ring buffer), exact activation, fatigue.
-        s_l = []
-        torque_scale = [0.0] * 4
-        torque_end = [0.0] * 4
-        for (
-            c,
-            base,
-            ia,
-            pw0,
-            inv_tau,
-            norm,
-            inv_cal,
-            tmax,
-            m,
-            t00,
-            t01,
-            t02,
-            t03,
-            t10,
-            t11,
-            t12,
-            t13,
-            m0,
-            m1,
-            m2,
-            m3,
-            mu_min,
-            inv_tf,
-            inv_tr,
-            rest_decay,
-        ) in self.channel_l:
-            cur = st[4 + c]
-            pw_eff = st[c] * cur * inv_cal if cur > 0.0 else 0.0
-            if pw_eff > pw0:
-                r = (1.0 - exp(-(pw_eff - pw0) * inv_tau)) * norm
-                r = 1.0 if r > 1.0 else r
-            else:
-                r = 0.0
-            xs[base + slot] = r
-            r_new = xs[base + (tick - m) % MAX_DELAY_TICKS]
-            r_old = xs[base + (tick - m - 1) % MAX_DELAY_TICKS]
-            a0 = xs[ia]
-            ad0 = xs[ia + 1]
-            s_l.append((a0, ad0, r_old, r_new))
-            mu0 = xs[O_FAT + c]
-            torque_scale[c] = tmax * mu0
-            if a0 == 0.0 and ad0 == 0.0 and r_old == 0.0 and r_new == 0.0:
-                # Resting muscle: activation stays 0, fitness recovers (exact, a = 0).
-                xs[O_FAT + c] = 1.0 - (1.0 - mu0) * rest_decay
-                xs[O_ACT + c] = 0.0
-                continue
-            a1 = t00 * a0 + t01 * ad0 + t02 * r_old + t03 * r_new
-            ad1 = t10 * a0 + t11 * ad0 + t12 * r_old + t13 * r_new
-            am = m0 * a0 + m1 * ad0 + m2 * r_old + m3 * r_new
-            am = 0.0 if am < 0.0 else (1.0 if am > 1.0 else am)
-            rate = am * inv_tf + (1.0 - am) * inv_tr
-            target = (mu_min * am * inv_tf + (1.0 - am) * inv_tr) / rate
-            mu1 = target + (mu0 - target) * exp(-rate * h)
-            xs[ia] = a1
-            xs[ia + 1] = ad1
-            xs[O_FAT + c] = mu1
-            a1c = 0.0 if a1 < 0.0 else a1
-            xs[O_ACT + c] = 1.0 if a1c > 1.0 else a1c
-            torque_end[c] = tmax * mu1 * a1c
-
-        # --- gait clock.
-        phi_r = xs[I_PHI]
-        t0 = xs[I_T]
-        stride_r0, stride_l0 = int(xs[I_STRIDE_R]), int(xs[I_STRIDE_L])
-        phi_new = phi_r + h / t0
-        t1 = t0
-        stride_r1, stride_l1 = stride_r0, stride_l0
-        hs_l = hs_r = False
-        if phi_new >= 1.0:
-            stride_r1 += 1
-            t1 = self.stride_times_l[stride_r1 % NUM_STRIDES_TABLE]
-            phi_new = (phi_new - 1.0) * t0 / t1
-            hs_r = True
-        elif phi_r < 0.5 <= phi_new:
-            stride_l1 += 1
-            hs_l = True
-        p0 = ((phi_r + 0.5) % 1.0, phi_r)
-        p1 = ((phi_new + 0.5) % 1.0, phi_new)
-        strides1 = (stride_l1, stride_r1)
-        # Derivatives are needed only where the next tick may integrate a swing ankle.
-        reach = p1[0] + 1.5 * h / t1 >= fo, p1[1] + 1.5 * h / t1 >= fo
-        kin1 = [self._lookup(leg, p1[leg], strides1[leg], t1, reach[leg]) for leg in (0, 1)]
-        for leg in (LEFT, RIGHT):
-            k = kin1[leg]
-            xs[I_KIN + 15 * leg : I_KIN + 15 * leg + 15] = k[0] + k[1] + k[2]
-        xs[I_PHI] = phi_new
-        xs[I_T] = t1
-        xs[I_STRIDE_R] = float(stride_r1)
-        xs[I_STRIDE_L] = float(stride_l1)
-        xs[I_TICK] = tick + 1.0
-
-        # --- ankles.
-        hs = (hs_l, hs_r)
-        decay = self.landing_decay
-        e_new = [0.0, 0.0]
-        for leg in (LEFT, RIGHT):
-            ie = I_E + 2 * leg
-            e0, ed0 = xs[ie], xs[ie + 1]
-            if p0[leg] >= fo:
-                # The tick start's kinematics are the last tick end's (same phase, stride, T).
-                kk = x_kin[leg]
-                k0 = (kk[0:5], kk[5:10], kk[10:15])
-                e1, ed1 = self._swing_update(leg, e0, ed0, k0, kin1[leg], s_l, torque_scale)
-            else:
-                e1, ed1 = e0, ed0
-            land = xs[I_LAND + leg]
-            if hs[leg]:
-                land = e1
-            if p1[leg] < fo:  # stance at the tick end: landing transient + push-off
-                if not hs[leg]:
-                    land *= decay
-                ta, gs = LEG_CHANNELS[leg]
-                q = p1[leg]
-                w_push = _smooth((q - 0.5) / (fo - 0.5)) if q > 0.5 else 0.0
-                e_st = land + w_push * (torque_end[ta] - torque_end[gs]) / self.k_push
-                ed1 = (e_st - e0) / h
-                e1 = e_st
-            xs[I_LAND + leg] = land
-            xs[ie], xs[ie + 1] = e1, ed1
-            e_new[leg] = e1
-        ev = O_EVENTS
-        xs[ev] = 1.0 if hs_l else 0.0
-        xs[ev + 1] = 1.0 if p0[0] < fo <= p1[0] else 0.0
-        xs[ev + 2] = 1.0 if p1[0] >= fo else 0.0
-        xs[ev + 3] = 1.0 if hs_r else 0.0
-        xs[ev + 4] = 1.0 if p0[1] < fo <= p1[1] else 0.0
-        xs[ev + 5] = 1.0 if p1[1] >= fo else 0.0
-        self._write_outputs(xs, kin1, p1, e_new)
-        if self.noise_on:
-            # The seeded noise of the new tick, added as ``_finish_markers`` does ((m + a) + b,
-            # element by element), on the list before the one write into ``x``.
-            t = tick + 1
-            na = self.noise_a_l[t % NOISE_PERIODS[0]]
-            nb = self.noise_b_l[t % NOISE_PERIODS[1]]
-            for j in range(MARKER_PORT_SIZE):
-                xs[O_MARKERS + j] = xs[O_MARKERS + j] + na[j] + nb[j]
-        if x.dtype == np.float64 and x.flags.c_contiguous and x.size == STATE_SIZE:
-            self.pack_state(x, 0, *xs)  # one C-level copy (a slice assignment is ~2x slower)
-        else:
-            x[:] = xs
-        if self.occ_on:
-            hidden = self.occ_mask[(tick + 1) % OCCLUSION_PERIOD]
-            x[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE][hidden] = np.nan
-
-    def _swing_update(
-        self,
-        leg: int,
-        e0: float,
-        ed0: float,
-        k0: list,
-        k1: list,
-        s_l: list,
-        torque_scale: list,
-    ) -> tuple[float, float]:
-        """Exact one-tick update of a swing ankle's deviation (module docstring)."""
-        u0, tff0 = self._swing_inputs(leg, e0, k0)
-        u1, tff1 = self._swing_inputs(leg, e0, k1)
-        tau_v0 = tff0 - self.k_v * e0 - self.b_v * ed0
-        if self.tau_lo <= tau_v0 <= self.tau_hi:
-            mode = 0
-        else:
-            mode = 1
-            tau_sat = self.tau_hi if tau_v0 > self.tau_hi else self.tau_lo
-            u0 += tau_sat - tff0
-            u1 += tau_sat - tff1
-        phi = self.ankle_phi_l[leg][mode]
-        g0 = self.ankle_g0_l[leg][mode]
-        g1 = self.ankle_g1_l[leg][mode]
-        e1 = phi[0][0] * e0 + phi[0][1] * ed0 + g0[0] * u0 + g1[0] * u1
-        ed1 = phi[1][0] * e0 + phi[1][1] * ed0 + g0[1] * u0 + g1[1] * u1
-        hm = self.ankle_h_l[leg][mode]
-        for c, sign in zip(LEG_CHANNELS[leg], (1.0, -1.0), strict=True):
-            scale = sign * torque_scale[c]
-            sc = s_l[c]
-            if scale == 0.0 or (sc[0] == 0.0 and sc[1] == 0.0 and sc[2] == 0.0 and sc[3] == 0.0):
-                continue
-            h0, h1 = hm[c]
-            e1 += scale * (h0[0] * sc[0] + h0[1] * sc[1] + h0[2] * sc[2] + h0[3] * sc[3])
-            ed1 += scale * (h1[0] * sc[0] + h1[1] * sc[1] + h1[2] * sc[2] + h1[3] * sc[3])
-        return e1, ed1
+        out = np.zeros(15)
+        kernel.lookup(
+            out, 0, self.table, self.strides, leg, float(phase), int(stride), float(t_stride), full
+        )
+        return out.reshape(3, 5).tolist()
 
     def _swing_inputs(self, leg: int, e0: float, k: list) -> tuple[float, float]:
         """Gravity/inertia difference torque at deviation ``e0`` and the voluntary feed-forward
-        torque, from one time point's reference kinematics ``k[deriv][row]``."""
-        pos, vel, acc = k
-        th_t, th_k, th_a = pos[0], pos[1], pos[2]
-        al_s = th_t - th_k
-        w_t, w_s = vel[0], vel[0] - vel[1]
-        dw_t, dw_s = acc[0], acc[0] - acc[1]
-        lt, ls = self.geom
-        cos, sin = math.cos, math.sin
-        ct, stt, cs, ss = cos(th_t), sin(th_t), cos(al_s), sin(al_s)
-        ax = lt * (dw_t * ct - w_t * w_t * stt) + ls * (dw_s * cs - w_s * w_s * ss)
-        az = acc[4] + lt * (dw_t * stt + w_t * w_t * ct) + ls * (dw_s * ss + w_s * w_s * cs) + G
-        m_rho, com_angle, inertia = self.foot_l[leg]
-        ang = al_s + th_a + com_angle
-        tau_ref = -m_rho * (cos(ang) * az - sin(ang) * ax)
-        tau_act = -m_rho * (cos(ang + e0) * az - sin(ang + e0) * ax)
-        tff = inertia * (acc[2] + dw_s) + self.k_p * th_a + self.b_p * vel[2] - tau_ref
-        return tau_act - tau_ref, tff
+        torque [N m], from one time point's reference kinematics ``k[deriv][row]``."""
+        kin = np.ascontiguousarray(k, dtype=np.float64).ravel()
+        return kernel.swing_inputs(kin, 0, float(e0), self.fparams, leg)
 
-    # ----------------------------------------------------------------------------- outputs
     def _lowest(self, leg: int, which: int, gamma: float, px: float, pz: float) -> float:
-        """Lowest height along the belt normal of a shoe hull (0 sole, 1 anterior sole)."""
-        k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
-        cg, sg = math.cos(gamma), math.sin(gamma)
-        (q0x, q0z), (q1x, q1z), (q2x, q2z) = self.support[leg][which][k]
-        return px + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-
-    def _write_outputs(
-        self, xs: list[float], kin: list, phases: tuple[float, float], e: list | tuple
-    ) -> None:
-        """Markers (noise-free), clearance and joint angles at the tick end, into ``xs``."""
-        lt, ls = self.geom
-        fo = self.ref.foot_off
-        nx, nz = self.nx, self.nz
-        sin, cos = math.sin, math.cos
-        deg = 180.0 / math.pi
-        low = [0.0, 0.0]
-        frames = [(0, 0.0, 0.0, 0.0, 0.0), (0, 0.0, 0.0, 0.0, 0.0)]
-        poses = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)]
-        steps = SUPPORT_STEPS / (2.0 * math.pi)
-        slope = self.slope
-        support = self.support
-        m = self.template_l[:]
-        for leg in (LEFT, RIGHT):
-            pos = kin[leg][0]
-            th_t, th_k = pos[0], pos[1]
-            ankle = pos[2] + e[leg]
-            al_s = th_t - th_k
-            pitch = al_s + ankle
-            axp = lt * sin(th_t) + ls * sin(al_s)
-            azp = -lt * cos(th_t) - ls * cos(al_s)
-            # Height of the ankle along the belt normal, then of the rear sole's lowest point.
-            base = nx * axp + nz * azp
-            gamma = slope - pitch
-            k = int((gamma + math.pi) * steps) % SUPPORT_STEPS
-            cg, sg = cos(gamma), sin(gamma)
-            frames[leg] = (k, cg, sg, gamma, base)
-            (q0x, q0z), (q1x, q1z), (q2x, q2z) = support[leg][0][k]
-            low[leg] = -base - min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-            c, s = cos(pitch), sin(pitch)
-            # Shoe marker x now; z once the pelvis height is known (below).
-            poses[leg] = (azp, c, s)
-            (q0x, q0z), (q1x, q1z), (q2x, q2z), (q3x, q3z) = self.marker_xz_l[leg]
-            j = 12 * leg
-            m[j] = axp + c * q0x - s * q0z
-            m[j + 3] = axp + c * q1x - s * q1z
-            m[j + 6] = axp + c * q2x - s * q2z
-            m[j + 9] = axp + c * q3x - s * q3z
-            io = O_ANGLES + 3 * leg
-            xs[io] = (th_t + pos[3]) * deg
-            xs[io + 1] = th_k * deg
-            xs[io + 2] = ankle * deg
-        # Pelvis height: the stance foot that needs the highest hip touches the belt; any other
-        # stance foot is on or above it (docs/plant.md, "Pelvis and stance contact").
-        st_l, st_r = phases[LEFT] < fo, phases[RIGHT] < fo
-        if st_l and st_r:
-            hn = low[0] if low[0] > low[1] else low[1]
-        else:
-            hn = low[0] if st_l else low[1]
-        hz = hn / nz
-        for leg in (LEFT, RIGHT):
-            k, cg, sg, gamma, base = frames[leg]
-            # The rigid anterior sole (toe hinge at 0): the clearance in swing, and in stance
-            # while it is not below the belt (then the hinge stays at 0).
-            (q0x, q0z), (q1x, q1z), (q2x, q2z) = support[leg][1][k]
-            c_rigid = base + hn + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-            if c_rigid < 0.0 and phases[leg] < fo:
-                c_rigid = self._stance_clearance(leg, k, cg, sg, gamma, base + hn)
-            xs[O_CLEAR + leg] = c_rigid
-            # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
-            azp, c, s = poses[leg]
-            (q0x, q0z), (q1x, q1z), (q2x, q2z), (q3x, q3z) = self.marker_xz_l[leg]
-            j = 12 * leg + 2
-            m[j] = azp + s * q0x + c * q0z + hz
-            m[j + 3] = azp + s * q1x + c * q1z + hz
-            m[j + 6] = azp + s * q2x + c * q2z + hz
-            m[j + 9] = azp + s * q3x + c * q3z + hz
-        tilt = kin[RIGHT][0][3]
-        ct, st = math.cos(tilt), math.sin(tilt)
-        fx, fz = self.asis_xz
-        # Anterior tilt turns the pelvis forward-down (clockwise seen from the left).
-        m[24] = m[27] = ct * fx + st * fz
-        m[26] = m[29] = hz - st * fx + ct * fz
-        xs[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE] = m
+        """``px`` + the lowest height along the belt normal of a shoe hull (0 sole, 1 anterior
+        sole, 2 its rear part, 3 its toe part) at ``gamma`` = slope - pitch [rad] (``pz`` is
+        unused)."""
+        return kernel.lowest(self.support, leg, which, float(gamma), float(px))
 
     def _stance_clearance(
         self, leg: int, k: int, cg: float, sg: float, gamma: float, ankle_h: float
     ) -> float:
-        """Anterior-sole clearance [m] of a stance foot with the toe hinge (docs/plant.md).
+        """Anterior-sole clearance [m] of a stance foot with the toe hinge
+        (:func:`walker_kernel.stance_clearance`)."""
+        fp, ip = self.fparams, self.iparams
+        args = (int(k), float(cg), float(sg), float(gamma), float(ankle_h))
+        return kernel.stance_clearance(fp, ip, self.support, self.toe_cells, leg, *args)
 
-        ``gamma`` = belt slope - foot pitch [rad] (``k`` its support-table index, ``cg, sg`` its
-        cosine and sine); ``ankle_h`` = the ankle's height above the
-        belt along its normal [m]. The toe part turns up about the hinge by the smallest angle
-        ``beta >= 0`` that keeps every toe point ``q = r (cos a, sin a)`` (about the hinge) on
-        or above the belt: ``h_H + r sin(psi + beta + a) >= 0`` with ``psi = -gamma``, i.e.
-        ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)``."""
-        sup = self.support[leg]
-        (q0x, q0z), (q1x, q1z), (q2x, q2z) = sup[2][k]
-        rear = ankle_h + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-        hx, hzz = self.mtp_l[leg]
-        h_hinge = ankle_h + cg * hzz - sg * hx
-        (q0x, q0z), (q1x, q1z), (q2x, q2z) = sup[3][k]
-        toe = h_hinge + min(cg * q0z - sg * q0x, cg * q1z - sg * q1x, cg * q2z - sg * q2x)
-        if toe < 0.0:
-            hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
-            i = int(hh * (1.0 / TOE_HINGE_STEP_M))
-            cells = self.toe_cells[leg]
-            need = -math.pi
-            if i < len(cells):
-                for r, a in cells[i]:
-                    v = hh / r
-                    if v < 1.0:  # else the point cannot reach the belt
-                        v = -a - math.asin(v)
-                        if v > need:
-                            need = v
-            beta = need + gamma
-            if beta > 0.0:
-                toe = self._lowest(leg, 3, gamma - beta, h_hinge, 0.0)
-        return rear if rear < toe else toe
-
-    def _finish_markers(self, x: np.ndarray) -> None:
-        """Add the seeded measurement noise and occlusions of this tick to the markers."""
-        if not (self.noise_on or self.occ_on):
-            return
-        tick = int(x[I_TICK])
-        mv = x[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE]
-        if self.noise_on:
-            mv += self.noise_a[tick % NOISE_PERIODS[0]]
-            mv += self.noise_b[tick % NOISE_PERIODS[1]]
-        if self.occ_on:
-            mv[self.occ_mask[tick % OCCLUSION_PERIOD]] = np.nan
+    def _write_outputs(
+        self, xs: list[float], kin: list, phases: tuple[float, float], e: list | tuple
+    ) -> None:
+        """Markers (noise-free), clearance and joint angles at the tick end, into the list
+        ``xs`` (a state vector), from the reference kinematics ``kin[leg][deriv][row]``, leg
+        phases and ankle deviations ``e`` [rad] (:func:`walker_kernel.write_outputs`)."""
+        x = np.array(xs, dtype=np.float64)
+        for leg in (LEFT, RIGHT):
+            x[I_KIN + 15 * leg : I_KIN + 15 * leg + 15] = np.ravel(kin[leg])
+            x[I_E + 2 * leg] = e[leg]
+        kernel.write_outputs(
+            x, self.fparams, self.iparams, self.support, self.toe_cells, *map(float, phases)
+        )
+        xs[:OUTPUT_SIZE] = x[:OUTPUT_SIZE].tolist()

@@ -1,0 +1,688 @@
+"""The simulated walker's per-tick arithmetic, compiled with numba: the state layout and one tick.
+
+:class:`~systems.plant.walker_core.WalkerCore` builds the constants of a walk (reference
+tables, exact update matrices, seeded tables) and packs them once into a few contiguous numpy
+arrays (:meth:`~systems.plant.walker_core.WalkerCore.kernel_args`). :func:`step` advances the
+state vector in place by one 10 ms tick from those arrays. It is the only copy of the tick's
+equations (``docs/plant.md``; the model is summarised in ``walker_core.py``'s docstring).
+
+Why compiled: the tick is a few hundred scalar operations. As plain Python it cost about
+70 us per tick, the largest single cost of the whole diagram; compiled it costs a few
+microseconds, most of it the call's dispatch (about 0.1 us per array argument, hence few
+arguments). ``@njit(cache=True)`` keeps the machine code in ``__pycache__`` so compilation
+(seconds) happens once per machine. ``NUMBA_DISABLE_JIT=1`` runs this same source as plain
+Python (slow, for debugging); every function's ``.py_func`` is that plain-Python version, and
+the tests check that the two agree bit for bit.
+
+Arguments of the kernels (built by ``WalkerCore._build_fast_tables``):
+
+* ``fp`` (float64, :data:`F_SIZE`): scalars and small matrices, offsets ``F_*`` below.
+* ``ip`` (int64, :data:`P_SIZE`): flags, counts and delays, offsets ``P_*`` below.
+* ``table`` (2 legs, ``TABLE_SIZE + 1`` phases, 3 time derivatives, 7 columns): reference
+  thigh, knee, ankle, pelvis tilt, nominal pelvis height, perturbation shapes w1, w2.
+* ``strides`` (``NUM_STRIDES_TABLE``, 13): stride duration [s], then per leg (left, right) the
+  perturbation amplitudes (shape w1: thigh, knee, ankle; shape w2: the same) [rad].
+* ``support`` (2 legs, 4 hulls, ``SUPPORT_STEPS``, 3 vertices, (x, z)) [m]: per direction the
+  hull vertex lowest along the belt normal and its two neighbours. Hulls: 0 sole, 1 anterior
+  sole, 2 rear part of the anterior sole, 3 toe part.
+* ``toe`` (2 legs, cells, 2 points, (r [m], angle [rad])): per hinge-height cell of
+  ``TOE_HINGE_STEP_M`` the toe points (polar about the MTP hinge) that can bind; cells with one
+  point repeat it (a repeated point changes no maximum).
+* ``noise`` (``NOISE_PERIODS[0] + NOISE_PERIODS[1]``, 30) [m]: the two marker noise tables.
+* ``occ`` (bool, rows, 30): occlusion pattern per marker coordinate (one row when off).
+
+Compiled-in constants: numba freezes module globals at compile time, and its cache is keyed on
+this file only. The layout constants taken from other modules (``MARKER_PORT_SIZE``,
+``MAX_DELAY_TICKS``) are checked against the cached code by :func:`check_compiled_layout`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from systems.channels import CHANNELS
+from systems.markers import MARKER_PORT_SIZE
+from systems.plant.muscle import MAX_DELAY_TICKS
+
+LEFT, RIGHT = 0, 1
+TA_L, TA_R, GS_L, GS_R = (CHANNELS.index(c) for c in ("ta_left", "ta_right", "gs_left", "gs_right"))
+LEG_CHANNELS = ((TA_L, GS_L), (TA_R, GS_R))
+assert LEG_CHANNELS == ((0, 2), (1, 3)), "step() passes the channels of each leg by position"
+
+OUTPUT_LAYOUT: tuple[tuple[str, int], ...] = (
+    ("markers", MARKER_PORT_SIZE),
+    ("true_clearance_m", 2),
+    ("joint_angles_deg", 6),
+    ("true_events", 6),
+    ("muscle_activation", 4),
+    ("fatigue", 4),
+)
+OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
+O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = (
+    int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
+)  # plain ints: numba compiles them in as constants
+
+NUM_STRIDES_TABLE = 2048
+"""Per-stride variability table length; the pattern repeats after this many strides."""
+NOISE_PERIODS = (4093, 4099)
+"""Marker noise = sum of two Gaussian tables of these prime lengths indexed by the tick: a
+Gaussian of the requested SD whose pattern repeats after 4093 * 4099 ticks (46 h at 100 Hz)."""
+OCCLUSION_PERIOD = 30011
+"""Occlusion pattern length [ticks] (5 min at 100 Hz), per marker."""
+TABLE_SIZE = 4096
+"""Phase samples of the reference tables (linear interpolation; error < 1e-3 deg)."""
+SUPPORT_STEPS = 2048
+"""Direction samples of the hull support-vertex tables (see ``WalkerCore._build_fast_tables``)."""
+TOE_HINGE_STEP_M = 0.00025
+"""Hinge-height cell [m] of the toe hinge's binding-point table (see :func:`stance_clearance`)."""
+
+# Internal state, after the outputs.
+_I = OUTPUT_SIZE
+I_TICK, I_PHI, I_STRIDE_R, I_STRIDE_L, I_T = _I, _I + 1, _I + 2, _I + 3, _I + 4
+I_E = _I + 5  # e_L, edot_L, e_R, edot_R
+I_LAND = _I + 9  # landing deviation L, R
+I_ACT = _I + 11  # 4 x (a, adot)
+I_HIST = _I + 19  # 4 x MAX_DELAY_TICKS recruitment ring buffer (slot = tick mod length)
+I_KIN = I_HIST + 4 * MAX_DELAY_TICKS  # 2 legs x 15: last tick-end reference kinematics
+STATE_SIZE = I_KIN + 30
+"""Kinematics block per leg: [deriv][row] flattened, deriv 0-2 (position, velocity,
+acceleration), rows thigh, knee, ankle, pelvis tilt, pelvis height [rad, m and per s, s^2]."""
+
+# Float parameter vector ``fp``: scalars.
+(
+    F_H,  # tick [s]
+    F_FO,  # foot-off phase of the reference
+    F_KV,  # voluntary ankle stiffness [N m/rad]
+    F_BV,  # voluntary ankle damping [N m s/rad]
+    F_KP,  # passive ankle stiffness [N m/rad]
+    F_BP,  # passive ankle damping [N m s/rad]
+    F_TAU_LO,  # voluntary ankle torque limits [N m]
+    F_TAU_HI,
+    F_KPUSH,  # stance push-off stiffness k_p + k_v [N m/rad]
+    F_LAND_DECAY,  # per-tick decay of the landing deviation
+    F_NX,  # belt normal (x, z)
+    F_NZ,
+    F_SLOPE,  # belt slope [rad]
+    F_LT,  # thigh and shank length [m]
+    F_LS,
+    F_ASIS_X,  # ASIS relative to the hip joint centre at tilt 0 (x, z) [m]
+    F_ASIS_Z,
+    F_G,  # gravity [m/s^2]
+) = range(18)
+F_FOOT = 18
+"""Per leg (m * rho [kg m], CoM angle [rad], inertia about the ankle [kg m^2]) of the foot."""
+F_MARKER = F_FOOT + 6
+"""Per leg the 4 shoe markers (x, z) relative to the ankle in the foot frame [m]."""
+F_MTP = F_MARKER + 16
+"""Per leg the toe hinge (MTP line) point (x, z) relative to the ankle [m]."""
+F_TEMPLATE = F_MTP + 4
+"""Marker port template (30): the constant lateral (y) coordinates; x and z are 0."""
+F_CHAN = F_TEMPLATE + MARKER_PORT_SIZE
+"""Per channel ``CHAN_SIZE`` muscle constants, offsets ``C_*``."""
+(
+    C_PW0,  # recruitment threshold [us]
+    C_INV_TAU,  # 1 / recruitment pulse-width scale [1/us]
+    C_NORM,  # recruitment normalisation
+    C_INV_CAL,  # 1 / calibration current [1/mA]
+    C_TMAX,  # maximum torque [N m]
+) = range(5)
+C_TRANS = 5
+"""Activation transition (2 x 4: [a, a'] from [a, a', r_old, r_new])."""
+C_MEAN = 13
+"""Tick-mean activation (4) from [a, a', r_old, r_new]."""
+C_MU_MIN, C_INV_TF, C_INV_TR, C_REST = 17, 18, 19, 20  # fatigue: min, 1/T_fat, 1/T_rec, decay
+CHAN_SIZE = 21
+F_PHI = F_CHAN + 4 * CHAN_SIZE
+"""Ankle deviation transition Phi per (leg, mode): 2 x 2, row-major."""
+F_G0 = F_PHI + 16
+"""First-order-hold input gains per (leg, mode): G0 (2) on u at the tick start."""
+F_G1 = F_G0 + 8
+"""... and G1 (2) on u at the tick end."""
+F_HM = F_G1 + 8
+"""Exact response per (leg, mode, channel) of [e, e'] (2 rows) to [a, a', r_old, r_new] (4)
+per unit torque."""
+F_SIZE = F_HM + 2 * 2 * 4 * 8
+
+# Int parameter vector ``ip``.
+P_NOISE_ON, P_OCC_ON = 0, 1  # 0/1
+P_TOE_CELLS = 2
+"""Per leg the number of toe-hinge cells in ``toe``."""
+P_DELAY = 4
+"""Per channel the electromechanical delay [whole ticks]."""
+P_SIZE = 8
+
+
+@njit(cache=True)
+def compiled_layout() -> tuple[int, int, int]:
+    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS) as compiled into the cached code."""
+    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS
+
+
+def check_compiled_layout() -> None:
+    """Raise if the cached machine code was compiled with another state layout (a constant of
+    another module changed since: numba's cache only watches this file)."""
+    got = compiled_layout()
+    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS)
+    if tuple(got) != want:
+        raise RuntimeError(
+            f"walker_kernel: the numba cache was compiled for layout {tuple(got)}, the code "
+            f"now has {want}; delete systems/plant/__pycache__/walker_kernel.*.nb[ic]"
+        )
+
+
+@njit(cache=True)
+def _min3(a: float, b: float, c: float) -> float:
+    """``min(a, b, c)`` with Python's tie rule (the first of equal values)."""
+    m = a
+    if b < m:
+        m = b
+    if c < m:
+        m = c
+    return m
+
+
+@njit(cache=True)
+def _smooth(x: float) -> float:
+    """Smoothstep on [0, 1] (clamped)."""
+    x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True)
+def lookup(
+    out: np.ndarray,
+    ko: int,
+    table: np.ndarray,
+    strides: np.ndarray,
+    leg: int,
+    phase: float,
+    stride: int,
+    t_stride: float,
+    full: bool,
+) -> None:
+    """Reference (thigh, knee, ankle, tilt, pelvis z) of one leg at ``phase`` with its stride's
+    perturbation, into ``out[ko : ko + 15]`` as ``[deriv][row]`` (time derivatives 0-2 in
+    rad, m and per s, s^2). With ``full=False`` only the positions (derivatives set to 0)."""
+    f = phase * TABLE_SIZE
+    i = int(f)
+    fr = f - i
+    s = stride % NUM_STRIDES_TABLE
+    zb = 1 + 6 * leg
+    z0 = strides[s, zb]
+    z1 = strides[s, zb + 1]
+    z2 = strides[s, zb + 2]
+    z3 = strides[s, zb + 3]
+    z4 = strides[s, zb + 4]
+    z5 = strides[s, zb + 5]
+    inv = 1.0 / t_stride
+    scale = 1.0
+    nd = 3 if full else 1
+    for d in range(nd):
+        a0, b0 = table[leg, i, d, 0], table[leg, i + 1, d, 0]
+        a1, b1 = table[leg, i, d, 1], table[leg, i + 1, d, 1]
+        a2, b2 = table[leg, i, d, 2], table[leg, i + 1, d, 2]
+        a3, b3 = table[leg, i, d, 3], table[leg, i + 1, d, 3]
+        a4, b4 = table[leg, i, d, 4], table[leg, i + 1, d, 4]
+        a5, b5 = table[leg, i, d, 5], table[leg, i + 1, d, 5]
+        a6, b6 = table[leg, i, d, 6], table[leg, i + 1, d, 6]
+        w1 = a5 + (b5 - a5) * fr
+        w2 = a6 + (b6 - a6) * fr
+        o = ko + 5 * d
+        out[o] = (a0 + (b0 - a0) * fr + w1 * z0 + w2 * z3) * scale
+        out[o + 1] = (a1 + (b1 - a1) * fr + w1 * z1 + w2 * z4) * scale
+        out[o + 2] = (a2 + (b2 - a2) * fr + w1 * z2 + w2 * z5) * scale
+        out[o + 3] = (a3 + (b3 - a3) * fr) * scale
+        out[o + 4] = (a4 + (b4 - a4) * fr) * scale
+        scale *= inv
+    for j in range(5 * nd, 15):
+        out[ko + j] = 0.0
+
+
+@njit(cache=True)
+def swing_inputs(k: np.ndarray, ko: int, e0: float, fp: np.ndarray, leg: int) -> tuple:
+    """Gravity/inertia difference torque [N m] at deviation ``e0`` [rad] and the voluntary
+    feed-forward torque [N m], from one time point's reference kinematics ``k[ko : ko + 15]``
+    (layout of :func:`lookup`)."""
+    th_t, th_k, th_a = k[ko], k[ko + 1], k[ko + 2]
+    al_s = th_t - th_k
+    w_t, w_s = k[ko + 5], k[ko + 5] - k[ko + 6]
+    dw_t, dw_s = k[ko + 10], k[ko + 10] - k[ko + 11]
+    lt, ls = fp[F_LT], fp[F_LS]
+    ct, stt, cs, ss = math.cos(th_t), math.sin(th_t), math.cos(al_s), math.sin(al_s)
+    ax = lt * (dw_t * ct - w_t * w_t * stt) + ls * (dw_s * cs - w_s * w_s * ss)
+    az = (
+        k[ko + 14]
+        + lt * (dw_t * stt + w_t * w_t * ct)
+        + ls * (dw_s * ss + w_s * w_s * cs)
+        + fp[F_G]
+    )
+    fo = F_FOOT + 3 * leg
+    m_rho, com_angle, inertia = fp[fo], fp[fo + 1], fp[fo + 2]
+    ang = al_s + th_a + com_angle
+    tau_ref = -m_rho * (math.cos(ang) * az - math.sin(ang) * ax)
+    tau_act = -m_rho * (math.cos(ang + e0) * az - math.sin(ang + e0) * ax)
+    tff = inertia * (k[ko + 12] + dw_s) + fp[F_KP] * th_a + fp[F_BP] * k[ko + 7] - tau_ref
+    return tau_act - tau_ref, tff
+
+
+@njit(cache=True)
+def _channel(x: np.ndarray, stim: np.ndarray, fp: np.ndarray, ip: np.ndarray, c: int) -> tuple:
+    """One muscle channel's tick: recruitment into the ring buffer, exact activation, exact
+    fatigue. Returns the activation inputs ``(a0, a'0, r_old, r_new)`` of the tick, the torque
+    scale ``max torque * fitness`` at its start and the torque at its end [N m]."""
+    tick = int(x[I_TICK])
+    base = I_HIST + c * MAX_DELAY_TICKS
+    ia = I_ACT + 2 * c
+    p = F_CHAN + c * CHAN_SIZE
+    m = ip[P_DELAY + c]
+    cur = stim[4 + c]
+    pw_eff = stim[c] * cur * fp[p + C_INV_CAL] if cur > 0.0 else 0.0
+    pw0 = fp[p + C_PW0]
+    if pw_eff > pw0:
+        r = (1.0 - math.exp(-(pw_eff - pw0) * fp[p + C_INV_TAU])) * fp[p + C_NORM]
+        r = 1.0 if r > 1.0 else r
+    else:
+        r = 0.0
+    x[base + tick % MAX_DELAY_TICKS] = r
+    r_new = x[base + (tick - m) % MAX_DELAY_TICKS]
+    r_old = x[base + (tick - m - 1) % MAX_DELAY_TICKS]
+    a0 = x[ia]
+    ad0 = x[ia + 1]
+    mu0 = x[O_FAT + c]
+    tmax = fp[p + C_TMAX]
+    scale = tmax * mu0
+    if a0 == 0.0 and ad0 == 0.0 and r_old == 0.0 and r_new == 0.0:
+        # Resting muscle: activation stays 0, fitness recovers (exact, a = 0).
+        x[O_FAT + c] = 1.0 - (1.0 - mu0) * fp[p + C_REST]
+        x[O_ACT + c] = 0.0
+        return a0, ad0, r_old, r_new, scale, 0.0
+    t = p + C_TRANS
+    a1 = fp[t] * a0 + fp[t + 1] * ad0 + fp[t + 2] * r_old + fp[t + 3] * r_new
+    ad1 = fp[t + 4] * a0 + fp[t + 5] * ad0 + fp[t + 6] * r_old + fp[t + 7] * r_new
+    t = p + C_MEAN
+    am = fp[t] * a0 + fp[t + 1] * ad0 + fp[t + 2] * r_old + fp[t + 3] * r_new
+    am = 0.0 if am < 0.0 else (1.0 if am > 1.0 else am)
+    inv_tf, inv_tr = fp[p + C_INV_TF], fp[p + C_INV_TR]
+    rate = am * inv_tf + (1.0 - am) * inv_tr
+    target = (fp[p + C_MU_MIN] * am * inv_tf + (1.0 - am) * inv_tr) / rate
+    mu1 = target + (mu0 - target) * math.exp(-rate * fp[F_H])
+    x[ia] = a1
+    x[ia + 1] = ad1
+    x[O_FAT + c] = mu1
+    a1c = 0.0 if a1 < 0.0 else a1
+    x[O_ACT + c] = 1.0 if a1c > 1.0 else a1c
+    return a0, ad0, r_old, r_new, scale, tmax * mu1 * a1c
+
+
+@njit(cache=True)
+def _add_fes(e1: float, ed1: float, fp: np.ndarray, hb: int, ch: tuple, scale: float) -> tuple:
+    """Add one channel's exact FES response (``F_HM`` block at ``hb``) to ``(e1, e'1)``."""
+    if scale == 0.0 or (ch[0] == 0.0 and ch[1] == 0.0 and ch[2] == 0.0 and ch[3] == 0.0):
+        return e1, ed1
+    e1 += scale * (fp[hb] * ch[0] + fp[hb + 1] * ch[1] + fp[hb + 2] * ch[2] + fp[hb + 3] * ch[3])
+    ed1 += scale * (
+        fp[hb + 4] * ch[0] + fp[hb + 5] * ch[1] + fp[hb + 6] * ch[2] + fp[hb + 7] * ch[3]
+    )
+    return e1, ed1
+
+
+@njit(cache=True)
+def _swing_update(
+    x: np.ndarray,
+    fp: np.ndarray,
+    leg: int,
+    e0: float,
+    ed0: float,
+    u0: float,
+    tff0: float,
+    ta: tuple,
+    gs: tuple,
+) -> tuple:
+    """Exact one-tick update of a swing ankle's deviation ``(e, e')`` [rad, rad/s] (module
+    docstring of ``walker_core``); ``u0, tff0`` = :func:`swing_inputs` at the tick start, the
+    tick end's kinematics are in ``x``; ``ta, gs`` = the leg's channels (:func:`_channel`)."""
+    u1, tff1 = swing_inputs(x, I_KIN + 15 * leg, e0, fp, leg)
+    tau_v0 = tff0 - fp[F_KV] * e0 - fp[F_BV] * ed0
+    tau_lo, tau_hi = fp[F_TAU_LO], fp[F_TAU_HI]
+    if tau_lo <= tau_v0 <= tau_hi:
+        mode = 0
+    else:
+        mode = 1
+        tau_sat = tau_hi if tau_v0 > tau_hi else tau_lo
+        u0 += tau_sat - tff0
+        u1 += tau_sat - tff1
+    lm = 2 * leg + mode
+    ph = F_PHI + 4 * lm
+    g0 = F_G0 + 2 * lm
+    g1 = F_G1 + 2 * lm
+    e1 = fp[ph] * e0 + fp[ph + 1] * ed0 + fp[g0] * u0 + fp[g1] * u1
+    ed1 = fp[ph + 2] * e0 + fp[ph + 3] * ed0 + fp[g0 + 1] * u0 + fp[g1 + 1] * u1
+    hm = F_HM + 32 * lm
+    c_ta, c_gs = (TA_L, GS_L) if leg == LEFT else (TA_R, GS_R)
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_ta, ta, ta[4])
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_gs, gs, -gs[4])
+    return e1, ed1
+
+
+@njit(cache=True)
+def _ankle(
+    x: np.ndarray,
+    fp: np.ndarray,
+    leg: int,
+    swing0: bool,
+    u0: float,
+    tff0: float,
+    heel_strike: bool,
+    p1: float,
+    ta: tuple,
+    gs: tuple,
+) -> None:
+    """One leg's ankle deviation over the tick: exact swing update if the leg swung at the
+    tick start, then at the tick end in stance the landing transient and push-off."""
+    ie = I_E + 2 * leg
+    e0, ed0 = x[ie], x[ie + 1]
+    if swing0:
+        e1, ed1 = _swing_update(x, fp, leg, e0, ed0, u0, tff0, ta, gs)
+    else:
+        e1, ed1 = e0, ed0
+    fo = fp[F_FO]
+    land = x[I_LAND + leg]
+    if heel_strike:
+        land = e1
+    if p1 < fo:  # stance at the tick end: landing transient + push-off
+        if not heel_strike:
+            land *= fp[F_LAND_DECAY]
+        w_push = _smooth((p1 - 0.5) / (fo - 0.5)) if p1 > 0.5 else 0.0
+        e_st = land + w_push * (ta[5] - gs[5]) / fp[F_KPUSH]
+        ed1 = (e_st - e0) / fp[F_H]
+        e1 = e_st
+    x[I_LAND + leg] = land
+    x[ie] = e1
+    x[ie + 1] = ed1
+
+
+@njit(cache=True)
+def lowest(support: np.ndarray, leg: int, which: int, gamma: float, px: float) -> float:
+    """``px`` + the lowest height along the belt normal [m] of a shoe hull (``support``
+    index ``which``) turned by ``gamma`` = belt slope - foot pitch [rad]."""
+    k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    q = support[leg, which, k]
+    return px + _min3(
+        cg * q[0, 1] - sg * q[0, 0], cg * q[1, 1] - sg * q[1, 0], cg * q[2, 1] - sg * q[2, 0]
+    )
+
+
+@njit(cache=True)
+def _hull_min(support: np.ndarray, leg: int, which: int, k: int, cg: float, sg: float) -> float:
+    """Lowest height along the belt normal of hull ``which`` in direction cell ``k``."""
+    q = support[leg, which, k]
+    return _min3(
+        cg * q[0, 1] - sg * q[0, 0], cg * q[1, 1] - sg * q[1, 0], cg * q[2, 1] - sg * q[2, 0]
+    )
+
+
+@njit(cache=True)
+def stance_clearance(
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    leg: int,
+    k: int,
+    cg: float,
+    sg: float,
+    gamma: float,
+    ankle_h: float,
+) -> float:
+    """Anterior-sole clearance [m] of a stance foot with the toe hinge (docs/plant.md).
+
+    ``gamma`` = belt slope - foot pitch [rad] (``k`` its support-table index, ``cg, sg`` its
+    cosine and sine); ``ankle_h`` = the ankle's height above the belt along its normal [m].
+    The toe part turns up about the hinge by the smallest angle ``beta >= 0`` that keeps every
+    toe point ``q = r (cos a, sin a)`` (about the hinge) on or above the belt:
+    ``h_H + r sin(psi + beta + a) >= 0`` with ``psi = -gamma``, i.e.
+    ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)``."""
+    rear = ankle_h + _hull_min(support, leg, 2, k, cg, sg)
+    hx, hzz = fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1]
+    h_hinge = ankle_h + cg * hzz - sg * hx
+    toe_h = h_hinge + _hull_min(support, leg, 3, k, cg, sg)
+    if toe_h < 0.0:
+        hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
+        i = int(hh * (1.0 / TOE_HINGE_STEP_M))
+        need = -math.pi
+        if i < ip[P_TOE_CELLS + leg]:
+            for j in range(2):
+                r, a = toe[leg, i, j, 0], toe[leg, i, j, 1]
+                v = hh / r
+                if v < 1.0:  # else the point cannot reach the belt
+                    v = -a - math.asin(v)
+                    if v > need:
+                        need = v
+        beta = need + gamma
+        if beta > 0.0:
+            toe_h = lowest(support, leg, 3, gamma - beta, h_hinge)
+    return rear if rear < toe_h else toe_h
+
+
+@njit(cache=True)
+def _leg_pose(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int) -> tuple:
+    """First pass of :func:`write_outputs` for one leg: its joint angles [deg] and shoe marker
+    x [m] into ``x``. Returns (support cell, cos, sin of gamma = belt slope - foot pitch,
+    gamma, ankle height along the belt normal, ankle z, cos and sin of the pitch, the hip
+    height above the belt its rear sole needs) for the second pass."""
+    lt, ls = fp[F_LT], fp[F_LS]
+    ko = I_KIN + 15 * leg
+    th_t, th_k = x[ko], x[ko + 1]
+    ankle = x[ko + 2] + x[I_E + 2 * leg]
+    al_s = th_t - th_k
+    pitch = al_s + ankle
+    axp = lt * math.sin(th_t) + ls * math.sin(al_s)
+    azp = -lt * math.cos(th_t) - ls * math.cos(al_s)
+    # Height of the ankle along the belt normal, then of the rear sole's lowest point.
+    base = fp[F_NX] * axp + fp[F_NZ] * azp
+    gamma = fp[F_SLOPE] - pitch
+    k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    low = -base - _hull_min(support, leg, 0, k, cg, sg)
+    c, s = math.cos(pitch), math.sin(pitch)
+    # Shoe marker x now; z once the pelvis height is known (second pass).
+    mo = F_MARKER + 8 * leg
+    j = O_MARKERS + 12 * leg
+    x[j] = axp + c * fp[mo] - s * fp[mo + 1]
+    x[j + 3] = axp + c * fp[mo + 2] - s * fp[mo + 3]
+    x[j + 6] = axp + c * fp[mo + 4] - s * fp[mo + 5]
+    x[j + 9] = axp + c * fp[mo + 6] - s * fp[mo + 7]
+    deg = 180.0 / math.pi
+    io = O_ANGLES + 3 * leg
+    x[io] = (th_t + x[ko + 3]) * deg
+    x[io + 1] = th_k * deg
+    x[io + 2] = ankle * deg
+    return k, cg, sg, gamma, base, azp, c, s, low
+
+
+@njit(cache=True)
+def _leg_finish(
+    x: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    leg: int,
+    pose: tuple,
+    phase: float,
+    hn: float,
+) -> None:
+    """Second pass of :func:`write_outputs` for one leg: clearance [m] and shoe marker z [m]
+    with the hip at height ``hn`` above the belt along its normal [m]."""
+    k, cg, sg, gamma, base, azp, c, s, _ = pose
+    # The rigid anterior sole (toe hinge at 0): the clearance in swing, and in stance while
+    # it is not below the belt (then the hinge stays at 0).
+    c_rigid = base + hn + _hull_min(support, leg, 1, k, cg, sg)
+    if c_rigid < 0.0 and phase < fp[F_FO]:
+        c_rigid = stance_clearance(fp, ip, support, toe, leg, k, cg, sg, gamma, base + hn)
+    x[O_CLEAR + leg] = c_rigid
+    # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
+    hz = hn / fp[F_NZ]
+    mo = F_MARKER + 8 * leg
+    j = O_MARKERS + 12 * leg + 2
+    x[j] = azp + s * fp[mo] + c * fp[mo + 1] + hz
+    x[j + 3] = azp + s * fp[mo + 2] + c * fp[mo + 3] + hz
+    x[j + 6] = azp + s * fp[mo + 4] + c * fp[mo + 5] + hz
+    x[j + 9] = azp + s * fp[mo + 6] + c * fp[mo + 7] + hz
+
+
+@njit(cache=True)
+def write_outputs(
+    x: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    phase_l: float,
+    phase_r: float,
+) -> None:
+    """Markers (noise-free), clearance and joint angles [m, m, deg] of the pose in ``x``: the
+    leg phases given, the reference kinematics at ``I_KIN`` and the ankle deviations at
+    ``I_E``."""
+    for j in range(MARKER_PORT_SIZE):
+        x[O_MARKERS + j] = fp[F_TEMPLATE + j]
+    pose_l = _leg_pose(x, fp, support, LEFT)
+    pose_r = _leg_pose(x, fp, support, RIGHT)
+    # Pelvis height: the stance foot that needs the highest hip touches the belt; any other
+    # stance foot is on or above it (docs/plant.md, "Pelvis and stance contact").
+    low_l, low_r = pose_l[8], pose_r[8]
+    fo = fp[F_FO]
+    st_l, st_r = phase_l < fo, phase_r < fo
+    if st_l and st_r:
+        hn = low_l if low_l > low_r else low_r
+    else:
+        hn = low_l if st_l else low_r
+    _leg_finish(x, fp, ip, support, toe, LEFT, pose_l, phase_l, hn)
+    _leg_finish(x, fp, ip, support, toe, RIGHT, pose_r, phase_r, hn)
+    hz = hn / fp[F_NZ]
+    tilt = x[I_KIN + 15 * RIGHT + 3]
+    ct, st = math.cos(tilt), math.sin(tilt)
+    fx, fz = fp[F_ASIS_X], fp[F_ASIS_Z]
+    # Anterior tilt turns the pelvis forward-down (clockwise seen from the left).
+    ax = ct * fx + st * fz
+    az = hz - st * fx + ct * fz
+    x[O_MARKERS + 24] = ax
+    x[O_MARKERS + 27] = ax
+    x[O_MARKERS + 26] = az
+    x[O_MARKERS + 29] = az
+
+
+@njit(cache=True)
+def measure_markers(x: np.ndarray, ip: np.ndarray, noise: np.ndarray, occ: np.ndarray) -> None:
+    """Add the seeded measurement noise of tick ``x[I_TICK]`` to the markers (``(m + a) + b``
+    per coordinate) and set its occluded coordinates to NaN."""
+    t = int(x[I_TICK])
+    if ip[P_NOISE_ON]:
+        ra = t % NOISE_PERIODS[0]
+        rb = NOISE_PERIODS[0] + t % NOISE_PERIODS[1]
+        for j in range(MARKER_PORT_SIZE):
+            x[O_MARKERS + j] = x[O_MARKERS + j] + noise[ra, j] + noise[rb, j]
+    if ip[P_OCC_ON]:
+        row = t % OCCLUSION_PERIOD
+        for j in range(MARKER_PORT_SIZE):
+            if occ[row, j]:
+                x[O_MARKERS + j] = np.nan
+
+
+@njit(cache=True)
+def initial_state(
+    x: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    table: np.ndarray,
+    strides: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    noise: np.ndarray,
+    occ: np.ndarray,
+) -> None:
+    """Fill ``x`` (zeros, ``STATE_SIZE``) with the state at t = 0: right heel strike,
+    reference pose, fresh muscles, no stimulation, the measured markers of tick 0."""
+    x[I_T] = strides[0, 0]
+    for c in range(4):
+        x[O_FAT + c] = 1.0
+    lookup(x, I_KIN, table, strides, LEFT, 0.5, 0, x[I_T], True)
+    lookup(x, I_KIN + 15, table, strides, RIGHT, 0.0, 0, x[I_T], True)
+    write_outputs(x, fp, ip, support, toe, 0.5, 0.0)
+    measure_markers(x, ip, noise, occ)
+
+
+@njit(cache=True)
+def step(
+    x: np.ndarray,
+    stim: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    table: np.ndarray,
+    strides: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    noise: np.ndarray,
+    occ: np.ndarray,
+) -> None:
+    """Advance the state vector ``x`` (``STATE_SIZE``) in place by one tick with stimulation
+    ``stim`` (8: pulse widths [us], then currents [mA], ``CHANNELS`` order)."""
+    h = fp[F_H]
+    fo = fp[F_FO]
+    tick = int(x[I_TICK])
+    # --- muscles: recruitment (ring buffer), exact activation, fatigue.
+    ch0 = _channel(x, stim, fp, ip, 0)
+    ch1 = _channel(x, stim, fp, ip, 1)
+    ch2 = _channel(x, stim, fp, ip, 2)
+    ch3 = _channel(x, stim, fp, ip, 3)
+
+    # --- gait clock.
+    phi_r = x[I_PHI]
+    t0 = x[I_T]
+    stride_r1, stride_l1 = int(x[I_STRIDE_R]), int(x[I_STRIDE_L])
+    phi_new = phi_r + h / t0
+    t1 = t0
+    hs_l = hs_r = False
+    if phi_new >= 1.0:
+        stride_r1 += 1
+        t1 = strides[stride_r1 % NUM_STRIDES_TABLE, 0]
+        phi_new = (phi_new - 1.0) * t0 / t1
+        hs_r = True
+    elif phi_r < 0.5 <= phi_new:
+        stride_l1 += 1
+        hs_l = True
+    p0_l, p0_r = (phi_r + 0.5) % 1.0, phi_r
+    p1_l, p1_r = (phi_new + 0.5) % 1.0, phi_new
+    # Swing inputs at the tick start, from the kinematics the last tick stored (same phase,
+    # stride and T), before the tick end's overwrite them.
+    sw_l, sw_r = p0_l >= fo, p0_r >= fo
+    u0_l = tff0_l = u0_r = tff0_r = 0.0
+    if sw_l:
+        u0_l, tff0_l = swing_inputs(x, I_KIN, x[I_E], fp, LEFT)
+    if sw_r:
+        u0_r, tff0_r = swing_inputs(x, I_KIN + 15, x[I_E + 2], fp, RIGHT)
+    # Derivatives are needed only where the next tick may integrate a swing ankle.
+    lookup(x, I_KIN, table, strides, LEFT, p1_l, stride_l1, t1, p1_l + 1.5 * h / t1 >= fo)
+    lookup(x, I_KIN + 15, table, strides, RIGHT, p1_r, stride_r1, t1, p1_r + 1.5 * h / t1 >= fo)
+    x[I_PHI] = phi_new
+    x[I_T] = t1
+    x[I_STRIDE_R] = float(stride_r1)
+    x[I_STRIDE_L] = float(stride_l1)
+    x[I_TICK] = tick + 1.0
+
+    # --- ankles.
+    _ankle(x, fp, LEFT, sw_l, u0_l, tff0_l, hs_l, p1_l, ch0, ch2)
+    _ankle(x, fp, RIGHT, sw_r, u0_r, tff0_r, hs_r, p1_r, ch1, ch3)
+    ev = O_EVENTS
+    x[ev] = 1.0 if hs_l else 0.0
+    x[ev + 1] = 1.0 if p0_l < fo <= p1_l else 0.0
+    x[ev + 2] = 1.0 if p1_l >= fo else 0.0
+    x[ev + 3] = 1.0 if hs_r else 0.0
+    x[ev + 4] = 1.0 if p0_r < fo <= p1_r else 0.0
+    x[ev + 5] = 1.0 if p1_r >= fo else 0.0
+    write_outputs(x, fp, ip, support, toe, p1_l, p1_r)
+    measure_markers(x, ip, noise, occ)
