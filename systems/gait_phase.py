@@ -16,6 +16,10 @@ Before the first detected heel strike the phase is unknown: the block reports EA
 emits no toe-off or mid-stance event, so no stimulation window (toe-off -> heel strike for the TA,
 mid-stance -> heel strike for the GS) can open on a guess. The first heel strike synchronises it
 (``cycle_index`` becomes 1). At most one partial gait cycle at the start is lost.
+
+The per-step logic is the compiled kernel :func:`systems.gait_phase_step.gait_step` (numba;
+``NUMBA_DISABLE_JIT=1`` runs the same source as plain Python); this module holds the parameters
+and the Drake block.
 """
 
 from __future__ import annotations
@@ -29,39 +33,35 @@ from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
+from systems.gait_phase_step import (
+    CYCLE,
+    FRAMES_IN_PHASE,
+    HEEL_STRIKE,
+    INTERNAL,
+    MID_STANCE,
+    PHASE,
+    PREV_POS,
+    STATE_SIZE,
+    TOE_OFF,
+    VEL,
+    gait_step,
+    pack_config,
+)
 from systems.markers import check_leg, marker_index
 
 _VELOCITY_REFERENCES = ("pelvis", "lab")
 
-# Discrete state layout of group 0 (groups 1..5 hold one output each, see _OUTPUTS).
-_PHASE = 0  # output phase (EARLY_STANCE until synchronised)
-_CYCLE = 1  # heel strikes counted
-_TOE_OFF = 2
-_HEEL_STRIKE = 3
-_MID_STANCE = 4
-_INTERNAL = 5  # internal phase code (tracked before synchronisation too)
-_FRAMES_IN_PHASE = 6  # control steps since the last swing/stance transition
-_PREV_POS = 7  # last valid walking-direction coordinate [m]
-_GAP = 8  # steps since that valid coordinate (1 = the previous step)
-_VEL = 9  # filtered velocity [m/s]; NaN until two valid frames
-_CONFIRM = 10  # consecutive velocity samples beyond the transition threshold
-_SYNCED = 11  # 1 after the first heel strike
-_STATE_SIZE = 12
-
+# Discrete state layout of group 0 (groups 1..5 hold one output each, see _OUTPUTS): the
+# module docstring of systems.gait_phase_step, where the per-step logic lives (compiled).
 _OUTPUTS: tuple[tuple[str, int], ...] = (
-    ("phase", _PHASE),
-    ("cycle_index", _CYCLE),
-    ("toe_off", _TOE_OFF),
-    ("heel_strike", _HEEL_STRIKE),
-    ("mid_stance", _MID_STANCE),
+    ("phase", PHASE),
+    ("cycle_index", CYCLE),
+    ("toe_off", TOE_OFF),
+    ("heel_strike", HEEL_STRIKE),
+    ("mid_stance", MID_STANCE),
 )
-"""Output ports and the state entry each mirrors (entries 0..4, in order)."""
-_NUM_OUTPUTS = len(_OUTPUTS)
-_EARLY = int(Phase.EARLY_STANCE)  # plain ints on the hot path (IntEnum compares are slower)
-_SWING_CODE = int(Phase.SWING)
-_EARLY_F = float(Phase.EARLY_STANCE)
-_LATE_F = float(Phase.LATE_STANCE)
-_SWING_F = float(Phase.SWING)
+"""Output ports and the state entry each mirrors (entries 0..4, in order: bit ``i`` of
+:func:`~systems.gait_phase_step.gait_step`'s change mask is entry ``i``)."""
 
 
 @dataclass(frozen=True)
@@ -173,31 +173,32 @@ class GaitPhaseEstimator(LeafSystem):
         self.set_name(name or f"gait_phase_{leg}")
         prefix = "L" if leg == "left" else "R"
         a = params.axis
-        self._i_pp2 = 3 * marker_index(prefix + "PP2") + a
-        self._i_lasi = 3 * marker_index("LASI") + a
-        self._i_rasi = 3 * marker_index("RASI") + a
-        self._sign = float(params.sign)
-        self._use_pelvis = params.velocity_reference == "pelvis"
-        self._alpha = params.period_s / (params.smoothing_tau_s + params.period_s)
-        self._min_frames = {
-            int(Phase.EARLY_STANCE): params.frames(params.min_stance_s),
-            int(Phase.LATE_STANCE): params.frames(params.min_stance_s),
-            int(Phase.SWING): params.frames(params.min_swing_s),
-        }
-        self._max_gap = params.frames(params.max_gap_s)
-        self._period = params.period_s
-        self._swing_enter = params.swing_enter_m_s
-        self._stance_enter = params.stance_enter_m_s
-        self._confirm_frames = params.confirm_frames
+        # The step's constants as the arrays of systems.gait_phase_step (fixed for the run).
+        self._config, self._layout = pack_config(
+            sign=float(params.sign),
+            alpha=params.period_s / (params.smoothing_tau_s + params.period_s),
+            max_gap=params.frames(params.max_gap_s),
+            period=params.period_s,
+            swing_enter=params.swing_enter_m_s,
+            stance_enter=params.stance_enter_m_s,
+            confirm_frames=params.confirm_frames,
+            min_stance=params.frames(params.min_stance_s),
+            min_swing=params.frames(params.min_swing_s),
+            i_pp2=3 * marker_index(prefix + "PP2") + a,
+            i_lasi=3 * marker_index("LASI") + a,
+            i_rasi=3 * marker_index("RASI") + a,
+            use_pelvis=params.velocity_reference == "pelvis",
+        )
+        self._gait_step = gait_step
 
         self._markers = self.DeclareVectorInputPort("markers", 30)
-        x0 = [0.0] * _STATE_SIZE
-        x0[_PHASE] = x0[_INTERNAL] = float(Phase.EARLY_STANCE)
-        x0[_FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
-        x0[_PREV_POS] = math.nan
-        x0[_VEL] = math.nan
-        # Group 0: the whole estimator state (one read and one write per step). Groups 1-5:
-        # one per output, mirroring entries _PHASE.._MID_STANCE of group 0, so Drake serves the
+        x0 = [0.0] * STATE_SIZE
+        x0[PHASE] = x0[INTERNAL] = float(Phase.EARLY_STANCE)
+        x0[FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
+        x0[PREV_POS] = math.nan
+        x0[VEL] = math.nan
+        # Group 0: the whole estimator state, stepped in place by the compiled kernel. Groups
+        # 1-5: one per output, mirroring entries PHASE..MID_STANCE of group 0, so Drake serves the
         # outputs in C++ (DeclareStateOutputPort, no Python callback); they are written only on
         # the steps where they change.
         self._xd = int(self.DeclareDiscreteState(np.array(x0)))  # int: faster lookups
@@ -209,62 +210,12 @@ class GaitPhaseEstimator(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        # ``discrete_state`` starts as a copy of the current state: only changes are written.
+        # ``discrete_state`` starts as a copy of the current state: step group 0 in place with
+        # the compiled kernel (pydrake gives a writeable contiguous float64 view of it and a
+        # float64 array for the input), then write only the output groups that changed.
         state = discrete_state.get_mutable_value(self._xd)
-        x = state.tolist()
-        old = x[:_NUM_OUTPUTS]
-        m = self._markers.Eval(context)
-        x[_TOE_OFF] = x[_HEEL_STRIKE] = x[_MID_STANCE] = 0.0
-        x[_FRAMES_IN_PHASE] += 1.0
-        self._step(x, float(m[self._i_pp2]), float(m[self._i_lasi]), float(m[self._i_rasi]))
-        state[:] = x
-        for index, group in self._outputs:
-            if x[index] != old[index]:
-                discrete_state.get_mutable_value(group)[0] = x[index]
-
-    def _step(self, x: list[float], pp2: float, lasi: float, rasi: float) -> None:
-        """One capture period of the estimator, in place on the state list ``x``."""
-        pelvis = 0.5 * (lasi + rasi)  # NaN if either ASIS is occluded
-        rel = self._sign * (pp2 - pelvis)  # PP2 ahead of the pelvis > 0
-        pos = rel if self._use_pelvis else self._sign * pp2
-        if math.isnan(pos):
-            x[_GAP] += 1.0  # hold: no velocity, no transition, no event
-            return
-        gap = x[_GAP] + 1.0
-        prev = x[_PREV_POS]
-        x[_PREV_POS] = pos
-        x[_GAP] = 0.0
-        if math.isnan(prev) or gap > self._max_gap:
-            x[_VEL] = math.nan  # restart the difference after a long gap
-            return
-        v = (pos - prev) / (gap * self._period)
-        vf = x[_VEL]
-        vf = v if math.isnan(vf) else vf + self._alpha * (v - vf)
-        x[_VEL] = vf
-
-        stance_enter = self._stance_enter
-        internal = int(x[_INTERNAL])
-        synced = x[_SYNCED] > 0.5
-        in_swing = internal == _SWING_CODE
-        beyond = vf < stance_enter if in_swing else vf > self._swing_enter
-        x[_CONFIRM] = x[_CONFIRM] + 1.0 if beyond else 0.0
-        locked = x[_FRAMES_IN_PHASE] < self._min_frames[internal]
-        if x[_CONFIRM] >= self._confirm_frames and not locked:
-            x[_CONFIRM] = 0.0
-            x[_FRAMES_IN_PHASE] = 0.0
-            if in_swing:  # heel strike
-                x[_INTERNAL] = _EARLY_F
-                x[_SYNCED] = 1.0
-                x[_CYCLE] += 1.0
-                x[_HEEL_STRIKE] = 1.0
-            else:  # toe-off (from late stance, or from early stance if mid-stance was missed)
-                x[_INTERNAL] = _SWING_F
-                if synced:
-                    x[_TOE_OFF] = 1.0
-        elif (
-            internal == _EARLY and rel <= 0.0 and vf < stance_enter
-        ):  # mid-stance onset: PP2 passes the pelvis going backwards (NaN rel never passes)
-            x[_INTERNAL] = _LATE_F
-            if synced:
-                x[_MID_STANCE] = 1.0
-        x[_PHASE] = x[_INTERNAL] if x[_SYNCED] > 0.5 else _EARLY_F
+        changed = self._gait_step(state, self._markers.Eval(context), self._config, self._layout)
+        if changed:
+            for bit, (index, group) in enumerate(self._outputs):
+                if changed >> bit & 1:
+                    discrete_state.get_mutable_value(group)[0] = state[index]

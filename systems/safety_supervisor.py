@@ -271,7 +271,7 @@ class SafetySupervisor(LeafSystem):
         state after this step, reset input). Shared by both outputs and the update so that what
         is sent, what is flagged and what is integrated can never disagree.
         """
-        x = np.array(context.get_discrete_state(self._xd).value())  # a copy: the next state
+        x = context.get_discrete_state(self._xd).CopyToVector()  # a copy: the next state
         reset = self._reset.Eval(context)[0]
         out = np.empty(STIMULATION_PORT_SIZE)
         faults, latched = apply_rules(

@@ -130,23 +130,24 @@ class StimulationGate(LeafSystem):
         self._stimulated_i = int(self._stimulated)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        # ``discrete_state`` starts as a copy of the current state: between heel strikes, with
-        # no decision pending, nothing is written and ``pulse_width_us`` is not even evaluated.
-        draw = context.get_discrete_state(self._count_i)
+        # ``discrete_state`` starts as a copy of the current state (read there: cheaper than the
+        # context): between heel strikes, with no decision pending, nothing is written and
+        # ``pulse_width_us`` is not even evaluated.
+        counter = discrete_state.get_mutable_value(self._count_i)
         if self._heel_strike.Eval(context)[0] > 0.5:
-            count = int(draw.GetAtIndex(0)) + 1
+            count = int(counter[0]) + 1
             p = self.params
             pending = float(is_stimulated(p.seed, count, p.probability))
-            counter = discrete_state.get_mutable_value(self._count_i)
             counter[0] = float(count)
             counter[1] = pending
         else:
-            pending = draw.GetAtIndex(1)
-        if pending != context.get_discrete_state(self._stimulated_i).GetAtIndex(0):
+            pending = counter[1]
+        stimulated = discrete_state.get_mutable_value(self._stimulated_i)
+        if pending != stimulated[0]:
             # apply only once the previous cycle's stimulation has ramped down to 0 on every
             # channel (NaN or negative inputs count as not 0: keep waiting)
             if not self._pw.Eval(context).any():
-                discrete_state.get_mutable_value(self._stimulated_i)[0] = pending
+                stimulated[0] = pending
 
     def _calc_pw(self, context: Context, output: BasicVector) -> None:
         if context.get_discrete_state(self._stimulated_i).GetAtIndex(0) > 0.5:

@@ -64,4 +64,9 @@ def run(args: argparse.Namespace) -> int:
         f"simulated {result.simulated_s:g} s in {result.wall_s:.2f} s "
         f"({result.realtime_factor:.0f}x real time)"
     )
+    if result.compile_s >= 0.5:
+        print(
+            f"  compiling the per-step code took {result.compile_s:.1f} s (first run on this "
+            "machine only: it is cached for later runs)"
+        )
     return 0

@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from systems.gait_codes import Phase
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
+from systems.gait_phase_step import GAP, NUM_OUTPUTS, STATE_SIZE, VEL, gait_step
 from systems.markers import marker_slice
+
+ROOT = Path(__file__).resolve().parents[2]
 
 DT = 0.01
 BELT = 1.0  # m/s
@@ -252,3 +260,94 @@ def test_bad_params_name_parameter_value_and_range(kwargs: dict, words: list[str
 def test_bad_leg() -> None:
     with pytest.raises(ValueError, match="leg: got 'middle'"):
         GaitPhaseEstimator("middle")
+
+
+# -- the compiled step equals its source run as plain Python ------------------------------------
+
+KERNEL_PARAMS = (
+    GaitPhaseParams(),
+    GaitPhaseParams(velocity_reference="lab"),
+    GaitPhaseParams(smoothing_tau_s=0.02, confirm_frames=1, min_swing_s=0.0, max_gap_s=0.05),
+)
+KERNEL_STEPS = 3000
+
+# Rebuilds the same frames from the same seeds, runs the kernel interpreted, saves the results.
+_INTERPRETED = textwrap.dedent(
+    """
+    import sys
+    import numba
+    import numpy as np
+    assert numba.config.DISABLE_JIT
+    from tests.systems.test_gait_phase import kernel_results
+    np.savez(sys.argv[1], **kernel_results())
+    """
+)
+
+
+def kernel_frames(seed: int, count: int) -> np.ndarray:
+    """Noisy marker frames of the synthetic walk, treadmill then overground, with dropped
+    frames, ASIS-only occlusions, PP2 gaps longer than ``max_gap_s``, marker jumps and a
+    belt-speed change (the trajectory's time runs slower for a while)."""
+    rng = np.random.default_rng(seed)
+    frames = np.empty((count, 30))
+    tau = 0.0
+    for k in range(count):
+        tau += DT * (0.7 if count // 3 <= k < count // 2 else 1.0)
+        pelvis = BELT * DT * max(0, k - count // 2)  # overground in the second half
+        frames[k] = frame(tau, pelvis_x=pelvis, noise=rng.normal(0, 0.0005, 30))
+    pp2 = marker_slice("RPP2")
+    frames[rng.random(count) < 0.03] = np.nan  # dropped frames
+    frames[rng.random(count) < 0.02, marker_slice("LASI")] = np.nan  # one ASIS occluded
+    jumps = np.flatnonzero(rng.random(count) < 0.01)
+    frames[jumps, pp2.start] += 0.05  # marker swap for one frame
+    for start in rng.integers(0, count - 30, 12):  # gaps of 2-25 frames
+        frames[start : start + rng.integers(2, 26), pp2] = np.nan
+    return frames
+
+
+def kernel_results() -> dict[str, np.ndarray]:
+    """State after every step and the change masks, per parameter set, of the kernel stepping
+    the estimator's initial state over :func:`kernel_frames`."""
+    results = {}
+    for j, params in enumerate(KERNEL_PARAMS):
+        est = GaitPhaseEstimator("right", params)
+        x = np.array(est.CreateDefaultContext().get_discrete_state(0).value())
+        states = np.empty((KERNEL_STEPS, STATE_SIZE))
+        masks = np.empty(KERNEL_STEPS, dtype=np.int64)
+        for k, m in enumerate(kernel_frames(20 + j, KERNEL_STEPS)):
+            masks[k] = gait_step(x, m, est._config, est._layout)
+            states[k] = x
+        results[f"states{j}"] = states
+        results[f"masks{j}"] = masks
+    return results
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The float64 bit patterns (sign of zero included), with every NaN as one pattern."""
+    return np.where(np.isnan(a), np.nan, a).view(np.uint64)
+
+
+def test_compiled_step_equals_interpreted(tmp_path: Path) -> None:
+    out = tmp_path / "interpreted.npz"
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
+    subprocess.run(
+        [sys.executable, "-c", _INTERPRETED, str(out)], check=True, cwd=ROOT, env=env,
+        timeout=300,
+    )
+    interpreted = np.load(out)
+    compiled = kernel_results()
+    assert gait_step.signatures  # this process ran the compiled kernel
+    for j in range(len(KERNEL_PARAMS)):
+        states, masks = compiled[f"states{j}"], compiled[f"masks{j}"]
+        # every output changed at some step, and most steps changed none
+        for bit in range(NUM_OUTPUTS):
+            assert np.count_nonzero(masks >> bit & 1) > 10, (j, bit)
+        assert np.count_nonzero(masks == 0) > KERNEL_STEPS // 2, j
+        # the change mask is exactly the outputs that changed
+        before = np.vstack([states[:1, :NUM_OUTPUTS] * np.nan, states[:-1, :NUM_OUTPUTS]])
+        changed = (states[:, :NUM_OUTPUTS] != before).astype(np.int64) @ (1 << np.arange(5))
+        np.testing.assert_array_equal(masks[1:], changed[1:])
+        # gaps were held, and long ones restarted the velocity
+        assert states[:, GAP].max() > 20 and np.isnan(states[KERNEL_STEPS // 10 :, VEL]).any()
+        np.testing.assert_array_equal(_bits(states), _bits(interpreted[f"states{j}"]), str(j))
+        np.testing.assert_array_equal(masks, interpreted[f"masks{j}"], str(j))
