@@ -61,76 +61,27 @@ def pack_model(
 
 
 @njit(cache=True)
-def clearance_from_markers(
-    markers: np.ndarray,
-    bases: np.ndarray,
-    model: np.ndarray,
-    plane: np.ndarray,
-    sole: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """Write ``[clearance (m) or NaN, valid (0/1)]`` of one frame into ``out`` (2,).
-
-    ``markers`` (30,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
-    b_mean``, the clearance is ``min_i p_i . m + n . b_mean - m . a_mean - d`` with
-    ``m = R^T n`` (the estimator's equation, :mod:`systems.clearance_estimator`). Invalid
-    (NaN, 0) when fewer than ``min_markers`` markers are visible, the geometry is degenerate
-    or the RMS residual exceeds the threshold.
-    """
-    meas = np.empty((NUM_SHOE_MARKERS, 3))
-    mask = 0
-    k = 0
-    for j in range(NUM_SHOE_MARKERS):
-        base = bases[j]
-        if base < 0:
-            continue
-        x, y, z = markers[base], markers[base + 1], markers[base + 2]
-        if x == x and y == y and z == z:  # not NaN
-            mask |= 1 << j
-            meas[k, 0] = x
-            meas[k, 1] = y
-            meas[k, 2] = z
-            k += 1
-    block = model[mask]
-    if block[5, 0] == 0.0:  # fewer than min_markers visible
-        out[0] = np.nan
-        out[1] = 0.0
-        return
-    ok, q0, q1, q2, q3, qq, sum_sq, bx, by, bz = horn_fit(block, block[5, 1], k, meas)
-    if not ok:  # degenerate geometry (e.g. every marker at one point)
-        out[0] = np.nan
-        out[1] = 0.0
-        return
-    rms = math.sqrt(max(sum_sq, 0.0) / k)
-    if not rms <= plane[4]:
-        out[0] = np.nan
-        out[1] = 0.0
-        return
-    nx, ny, nz = plane[0], plane[1], plane[2]
-    # m = R^T n with R the rotation of the unnormalised quaternion q (|q|^2 = qq): the
-    # columns of qq * R dotted with n
-    w = 1.0 / qq
-    q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
-    q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
-    q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
-    dx = ((q00 + q11 - q22 - q33) * nx + 2.0 * ((q12 + q03) * ny + (q13 - q02) * nz)) * w
-    dy = ((q00 - q11 + q22 - q33) * ny + 2.0 * ((q12 - q03) * nx + (q23 + q01) * nz)) * w
-    dz = ((q00 - q11 - q22 + q33) * nz + 2.0 * ((q13 + q02) * nx + (q23 - q01) * ny)) * w
-    low = np.inf
-    for i in range(sole.shape[0]):
-        v = sole[i, 0] * dx + sole[i, 1] * dy + sole[i, 2] * dz
-        if v < low:
-            low = v
-    # n . t - d with t = b_mean - R a_mean, and n . R a_mean = m . a_mean
-    offset = (
-        nx * bx + ny * by + nz * bz - (dx * block[4, 0] + dy * block[4, 1] + dz * block[4, 2])
-        - plane[3]
+def _cofactors(
+    a0: float, a1: float, a2: float, a3: float,
+    b0: float, b1: float, b2: float, b3: float,
+    c0: float, c1: float, c2: float, c3: float,
+) -> tuple[float, float, float, float]:
+    """Signed 3x3 minors of the 3x4 matrix [a; b; c] (a column of an adjugate, up to sign)."""
+    m01 = b0 * c1 - b1 * c0
+    m02 = b0 * c2 - b2 * c0
+    m03 = b0 * c3 - b3 * c0
+    m12 = b1 * c2 - b2 * c1
+    m13 = b1 * c3 - b3 * c1
+    m23 = b2 * c3 - b3 * c2
+    return (
+        a1 * m23 - a2 * m13 + a3 * m12,
+        -(a0 * m23 - a2 * m03 + a3 * m02),
+        a0 * m13 - a1 * m03 + a3 * m01,
+        -(a0 * m12 - a1 * m02 + a2 * m01),
     )
-    out[0] = low + offset
-    out[1] = 1.0
 
 
-@njit(cache=True)
+@njit("(float64[:, ::1], float64, int64, float64[:, ::1])", cache=True)
 def horn_fit(
     centred: np.ndarray, a_sq: float, k: int, meas: np.ndarray
 ) -> tuple[bool, float, float, float, float, float, float, float, float, float]:
@@ -253,22 +204,75 @@ def horn_fit(
     return ok, q0, q1, q2, q3, qq, g - 2.0 * lam, yx, yy, yz
 
 
-@njit(cache=True)
-def _cofactors(
-    a0: float, a1: float, a2: float, a3: float,
-    b0: float, b1: float, b2: float, b3: float,
-    c0: float, c1: float, c2: float, c3: float,
-) -> tuple[float, float, float, float]:
-    """Signed 3x3 minors of the 3x4 matrix [a; b; c] (a column of an adjugate, up to sign)."""
-    m01 = b0 * c1 - b1 * c0
-    m02 = b0 * c2 - b2 * c0
-    m03 = b0 * c3 - b3 * c0
-    m12 = b1 * c2 - b2 * c1
-    m13 = b1 * c3 - b3 * c1
-    m23 = b2 * c3 - b3 * c2
-    return (
-        a1 * m23 - a2 * m13 + a3 * m12,
-        -(a0 * m23 - a2 * m03 + a3 * m02),
-        a0 * m13 - a1 * m03 + a3 * m01,
-        -(a0 * m12 - a1 * m02 + a2 * m01),
+@njit(
+    "void(float64[::1], int64[::1], float64[:, :, ::1], float64[::1], float64[:, ::1], "
+    "float64[::1])",
+    cache=True,
+)
+def clearance_from_markers(
+    markers: np.ndarray,
+    bases: np.ndarray,
+    model: np.ndarray,
+    plane: np.ndarray,
+    sole: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write ``[clearance (m) or NaN, valid (0/1)]`` of one frame into ``out`` (2,).
+
+    ``markers`` (30,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
+    b_mean``, the clearance is ``min_i p_i . m + n . b_mean - m . a_mean - d`` with
+    ``m = R^T n`` (the estimator's equation, :mod:`systems.clearance_estimator`). Invalid
+    (NaN, 0) when fewer than ``min_markers`` markers are visible, the geometry is degenerate
+    or the RMS residual exceeds the threshold.
+    """
+    meas = np.empty((NUM_SHOE_MARKERS, 3))
+    mask = 0
+    k = 0
+    for j in range(NUM_SHOE_MARKERS):
+        base = bases[j]
+        if base < 0:
+            continue
+        x, y, z = markers[base], markers[base + 1], markers[base + 2]
+        if x == x and y == y and z == z:  # not NaN
+            mask |= 1 << j
+            meas[k, 0] = x
+            meas[k, 1] = y
+            meas[k, 2] = z
+            k += 1
+    block = model[mask]
+    if block[5, 0] == 0.0:  # fewer than min_markers visible
+        out[0] = np.nan
+        out[1] = 0.0
+        return
+    ok, q0, q1, q2, q3, qq, sum_sq, bx, by, bz = horn_fit(block, block[5, 1], k, meas)
+    if not ok:  # degenerate geometry (e.g. every marker at one point)
+        out[0] = np.nan
+        out[1] = 0.0
+        return
+    rms = math.sqrt(max(sum_sq, 0.0) / k)
+    if not rms <= plane[4]:
+        out[0] = np.nan
+        out[1] = 0.0
+        return
+    nx, ny, nz = plane[0], plane[1], plane[2]
+    # m = R^T n with R the rotation of the unnormalised quaternion q (|q|^2 = qq): the
+    # columns of qq * R dotted with n
+    w = 1.0 / qq
+    q00, q11, q22, q33 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
+    q01, q02, q03 = q0 * q1, q0 * q2, q0 * q3
+    q12, q13, q23 = q1 * q2, q1 * q3, q2 * q3
+    dx = ((q00 + q11 - q22 - q33) * nx + 2.0 * ((q12 + q03) * ny + (q13 - q02) * nz)) * w
+    dy = ((q00 - q11 + q22 - q33) * ny + 2.0 * ((q12 - q03) * nx + (q23 + q01) * nz)) * w
+    dz = ((q00 - q11 - q22 + q33) * nz + 2.0 * ((q13 + q02) * nx + (q23 - q01) * ny)) * w
+    low = np.inf
+    for i in range(sole.shape[0]):
+        v = sole[i, 0] * dx + sole[i, 1] * dy + sole[i, 2] * dz
+        if v < low:
+            low = v
+    # n . t - d with t = b_mean - R a_mean, and n . R a_mean = m . a_mean
+    offset = (
+        nx * bx + ny * by + nz * bz - (dx * block[4, 0] + dy * block[4, 1] + dz * block[4, 2])
+        - plane[3]
     )
+    out[0] = low + offset
+    out[1] = 1.0

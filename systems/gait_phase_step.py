@@ -117,35 +117,6 @@ def pack_config(
 
 
 @njit(cache=True)
-def gait_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray) -> int:
-    """Advance the estimator state ``x`` by one capture period, in place, from ``markers``;
-    return the bit mask of the outputs (``x[0..4]``) that changed.
-
-    A frame where a needed marker is NaN holds the state (no velocity, no transition, no event;
-    the gap grows); the events of the previous step are cleared either way.
-    """
-    old0, old1, old2, old3, old4 = x[PHASE], x[CYCLE], x[TOE_OFF], x[HEEL_STRIKE], x[MID_STANCE]
-    x[TOE_OFF] = 0.0
-    x[HEEL_STRIKE] = 0.0
-    x[MID_STANCE] = 0.0
-    x[FRAMES_IN_PHASE] += 1.0
-    _advance(x, markers[layout[L_PP2]], markers[layout[L_LASI]], markers[layout[L_RASI]],
-             config, layout[L_USE_PELVIS] != 0)
-    mask = 0
-    if x[PHASE] != old0:
-        mask |= 1
-    if x[CYCLE] != old1:
-        mask |= 2
-    if x[TOE_OFF] != old2:
-        mask |= 4
-    if x[HEEL_STRIKE] != old3:
-        mask |= 8
-    if x[MID_STANCE] != old4:
-        mask |= 16
-    return mask
-
-
-@njit(cache=True)
 def _advance(
     x: np.ndarray, pp2: float, lasi: float, rasi: float, config: np.ndarray, use_pelvis: bool
 ) -> None:
@@ -195,3 +166,32 @@ def _advance(
         if synced:
             x[MID_STANCE] = 1.0
     x[PHASE] = x[INTERNAL] if x[SYNCED] > 0.5 else _EARLY_F
+
+
+@njit("int64(float64[::1], float64[::1], float64[::1], int64[::1])", cache=True)
+def gait_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray) -> int:
+    """Advance the estimator state ``x`` by one capture period, in place, from ``markers``;
+    return the bit mask of the outputs (``x[0..4]``) that changed.
+
+    A frame where a needed marker is NaN holds the state (no velocity, no transition, no event;
+    the gap grows); the events of the previous step are cleared either way.
+    """
+    old0, old1, old2, old3, old4 = x[PHASE], x[CYCLE], x[TOE_OFF], x[HEEL_STRIKE], x[MID_STANCE]
+    x[TOE_OFF] = 0.0
+    x[HEEL_STRIKE] = 0.0
+    x[MID_STANCE] = 0.0
+    x[FRAMES_IN_PHASE] += 1.0
+    _advance(x, markers[layout[L_PP2]], markers[layout[L_LASI]], markers[layout[L_RASI]],
+             config, layout[L_USE_PELVIS] != 0)
+    mask = 0
+    if x[PHASE] != old0:
+        mask |= 1
+    if x[CYCLE] != old1:
+        mask |= 2
+    if x[TOE_OFF] != old2:
+        mask |= 4
+    if x[HEEL_STRIKE] != old3:
+        mask |= 8
+    if x[MID_STANCE] != old4:
+        mask |= 16
+    return mask

@@ -47,7 +47,11 @@ STATE_SIZE = PREV_PW + NUM_CHANNELS
 _N = NUM_CHANNELS
 
 
-@njit(cache=True)
+@njit(
+    "UniTuple(int64, 2)(float64[::1], float64[::1], float64[::1], float64, float64[:, ::1], "
+    "float64[::1], int64[:, ::1], float64[::1])",
+    cache=True,
+)
 def apply_rules(
     state: np.ndarray,
     stim: np.ndarray,
