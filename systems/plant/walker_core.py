@@ -293,7 +293,6 @@ class WalkerCore:
         tab[:, :, 1, 6] = (w * c1 - w * c2) / 1.3
         tab[:, :, 2, 6] = (-w * w * s1 + 2.0 * w * w * s2) / 1.3
         self.table = tab
-        self.pelvis_coeffs = pelvis
         # Marker noise tables.
         scale = noise_m / math.sqrt(2.0)
         noise_a = rng.standard_normal((NOISE_PERIODS[0], MARKER_PORT_SIZE)) * scale
@@ -347,8 +346,6 @@ class WalkerCore:
         self.points = np.stack(
             [np.vstack([m, pad(s, n_sole), pad(a, n_ant)]).T for m, s, a in pts]
         )  # (2 legs, 2 (x,z), P)
-        self.sl_sole = slice(4, 4 + n_sole)
-        self.sl_ant = slice(4 + n_sole, 4 + n_sole + n_ant)
         b = self.body
         hw = b.hip_half_width_m
         template = np.zeros((NUM_MARKERS, 3))
@@ -357,7 +354,6 @@ class WalkerCore:
         lat = hw + b.asis_lateral_from_hip_m
         template[8, 1], template[9, 1] = lat, -lat
         self.marker_template = template
-        self.normal_row = self.normal.reshape(1, 1, 2)
 
     # ----------------------------------------------------------------------------- calibration
     def _chain(self, ref: ReferenceGait, phi_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -497,14 +493,12 @@ class WalkerCore:
         # q = r (cos a, sin a). The binding point depends on the hinge height only: per cell
         # of TOE_HINGE_STEP_M the points that bind at the cell's two ends (checked against all
         # points in the tests); a cell with one such point repeats it.
-        self.toe_polar = []
         cells = []
         for leg in (LEFT, RIGHT):
             q = self.shoe_pts[leg].toe_hull_xz
             r = np.hypot(q[:, 0], q[:, 1])
             keep = r > 1e-6
             r, ang = r[keep], np.arctan2(q[keep, 1], q[keep, 0])
-            self.toe_polar.append(list(zip(r.tolist(), ang.tolist(), strict=True)))
             hh = np.arange(int(r.max() / TOE_HINGE_STEP_M) + 2) * TOE_HINGE_STEP_M
             with np.errstate(invalid="ignore"):
                 val = -ang[None, :] - np.arcsin(hh[:, None] / r[None, :])
