@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,35 +33,11 @@ class RunResult:
     log_path: Path
     simulated_s: float
     wall_s: float
-    compile_s: float = 0.0
-    """Part of the build and run spent compiling the per-step kernels (numba; 0 once cached)."""
 
     @property
     def realtime_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
-
-
-@contextmanager
-def compile_timer() -> Iterator[list[float]]:
-    """Seconds spent compiling numba kernels inside the ``with`` block, in a one-item list
-    filled on exit: the first run on a machine compiles the per-step code (``docs/blocks.md``,
-    "Compiled per-step math"), later runs load it from the cache (no compile events)."""
-    from numba.core import event
-
-    total = [0.0]
-    with event.install_recorder("numba:compile") as recorder:
-        yield total
-    depth, start = 0, 0.0
-    for stamp, ev in recorder.buffer:  # nested compiles (callees) count once
-        if ev.is_start:
-            depth += 1
-            if depth == 1:
-                start = stamp
-        elif ev.is_end and depth > 0:
-            depth -= 1
-            if depth == 0:
-                total[0] += stamp - start
 
 
 def simulate_arrays(
@@ -136,12 +110,11 @@ def run_simulation(
     """Simulate ``scenario`` and write its log to ``out`` (a ``.npz`` path); return the result."""
     from fesdiagram import logs
 
-    with compile_timer() as compiled:
-        arrays, wall = simulate_arrays(scenario, progress=progress, desc=desc)
+    arrays, wall = simulate_arrays(scenario, progress=progress, desc=desc)
     path = logs.save(
         out,
         arrays,
         scenario_yaml=dump_scenario(scenario),
         participant_yaml=dump_participant(resolved_participant(scenario)),
     )
-    return RunResult(path, float(scenario.duration_s), wall, compiled[0])
+    return RunResult(path, float(scenario.duration_s), wall)

@@ -23,7 +23,9 @@ Array layouts (built once per estimator by :func:`pack_config`):
   low-pass coefficient ``a``, longest bridged gap [steps], period [s], swing-enter and
   stance-enter thresholds [m/s], confirmation count [samples], then the minimum duration
   [steps] of each internal phase, indexed by its ``Phase`` code (early stance, late stance,
-  swing);
+  swing), then those three ``Phase`` codes themselves (passed in, not compiled in: numba's
+  on-disk cache is keyed on this file only, so a code taken from :mod:`systems.gait_codes`
+  would survive a change there in stale machine code);
 * ``layout`` (:data:`LAYOUT_SIZE`,) int64: index in the 30-vector of the walking-direction
   coordinate of the leg's PP2, of LASI and of RASI, and 1 for the pelvis velocity reference
   (0 for the lab reference).
@@ -66,7 +68,10 @@ C_SWING_ENTER = 4
 C_STANCE_ENTER = 5
 C_CONFIRM = 6
 C_MIN_FRAMES = 7  # 7..9: minimum steps in each internal phase, indexed by Phase code
-CONFIG_SIZE = C_MIN_FRAMES + 3
+C_EARLY = 10  # 10..12: the Phase codes of early stance, late stance and swing
+C_LATE = 11
+C_SWING = 12
+CONFIG_SIZE = 13
 
 # Layout (int64).
 L_PP2 = 0
@@ -75,12 +80,9 @@ L_RASI = 2
 L_USE_PELVIS = 3
 LAYOUT_SIZE = 4
 
-# Plain floats/ints (numba compile-time constants; IntEnum compares are slower in Python).
 _EARLY = int(Phase.EARLY_STANCE)
+_LATE = int(Phase.LATE_STANCE)
 _SWING = int(Phase.SWING)
-_EARLY_F = float(Phase.EARLY_STANCE)
-_LATE_F = float(Phase.LATE_STANCE)
-_SWING_F = float(Phase.SWING)
 
 
 def pack_config(
@@ -104,12 +106,13 @@ def pack_config(
     comparing with the ints."""
     min_frames = [0.0] * 3
     min_frames[_EARLY] = float(min_stance)
-    min_frames[int(Phase.LATE_STANCE)] = float(min_stance)
+    min_frames[_LATE] = float(min_stance)
     min_frames[_SWING] = float(min_swing)
     config = np.array(
         [
             float(sign), float(alpha), float(max_gap), float(period), float(swing_enter),
             float(stance_enter), float(confirm_frames), *min_frames,
+            float(_EARLY), float(_LATE), float(_SWING),
         ]
     )
     layout = np.array([i_pp2, i_lasi, i_rasi, 1 if use_pelvis else 0], dtype=np.int64)
@@ -140,10 +143,11 @@ def _advance(
     vf = v if math.isnan(vf) else vf + config[C_ALPHA] * (v - vf)
     x[VEL] = vf
 
+    early_f, late_f, swing_f = config[C_EARLY], config[C_LATE], config[C_SWING]
     stance_enter = config[C_STANCE_ENTER]
     internal = int(x[INTERNAL])
     synced = x[SYNCED] > 0.5
-    in_swing = internal == _SWING
+    in_swing = internal == int(swing_f)
     beyond = vf < stance_enter if in_swing else vf > config[C_SWING_ENTER]
     x[CONFIRM] = x[CONFIRM] + 1.0 if beyond else 0.0
     locked = x[FRAMES_IN_PHASE] < config[C_MIN_FRAMES + internal]
@@ -151,21 +155,21 @@ def _advance(
         x[CONFIRM] = 0.0
         x[FRAMES_IN_PHASE] = 0.0
         if in_swing:  # heel strike
-            x[INTERNAL] = _EARLY_F
+            x[INTERNAL] = early_f
             x[SYNCED] = 1.0
             x[CYCLE] += 1.0
             x[HEEL_STRIKE] = 1.0
         else:  # toe-off (from late stance, or from early stance if mid-stance was missed)
-            x[INTERNAL] = _SWING_F
+            x[INTERNAL] = swing_f
             if synced:
                 x[TOE_OFF] = 1.0
     elif (
-        internal == _EARLY and rel <= 0.0 and vf < stance_enter
+        internal == int(early_f) and rel <= 0.0 and vf < stance_enter
     ):  # mid-stance onset: PP2 passes the pelvis going backwards (NaN rel never passes)
-        x[INTERNAL] = _LATE_F
+        x[INTERNAL] = late_f
         if synced:
             x[MID_STANCE] = 1.0
-    x[PHASE] = x[INTERNAL] if x[SYNCED] > 0.5 else _EARLY_F
+    x[PHASE] = x[INTERNAL] if x[SYNCED] > 0.5 else early_f
 
 
 @njit("int64(float64[::1], float64[::1], float64[::1], int64[::1])", cache=True)

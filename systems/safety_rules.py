@@ -16,7 +16,12 @@ Array layouts (built once per supervisor from its parameters):
   stale steps, latch mask (Fault bits), latch stale markers (0/1), latch invalid clearance
   (0/1);
 * ``legs`` (2, 3) int64: per leg (left, right) its TA and GS channel indices and its
-  ``MARKERS_STALE_*`` Fault bit.
+  ``MARKERS_STALE_*`` Fault bit;
+* ``fault_bits`` (5,) int64: :data:`FAULT_BITS`, the Fault bits of the pulse-width, current,
+  charge-per-pulse, total-charge and stimulator faults.
+
+The channel count is that of ``limits`` (4). Nothing from another module is compiled in, so
+the cached machine code cannot go stale when another module changes.
 """
 
 from __future__ import annotations
@@ -27,14 +32,27 @@ from numba import njit
 from systems.channels import NUM_CHANNELS
 from systems.gait_codes import Fault
 
-# Plain ints (numba compile-time constants; IntFlag arithmetic is ~10x slower in Python).
-PW_FAULT = int(Fault.PULSE_WIDTH_LIMIT)
-MA_FAULT = int(Fault.CURRENT_LIMIT)
-Q_FAULT = int(Fault.CHARGE_PER_PULSE_LIMIT)
-TOTAL_FAULT = int(Fault.TOTAL_CHARGE_LIMIT)
+LIMIT_FAULTS = int(
+    Fault.PULSE_WIDTH_LIMIT
+    | Fault.CURRENT_LIMIT
+    | Fault.CHARGE_PER_PULSE_LIMIT
+    | Fault.TOTAL_CHARGE_LIMIT
+)
 STIMULATOR_FAULT = int(Fault.STIMULATOR)
-LIMIT_FAULTS = PW_FAULT | MA_FAULT | Q_FAULT | TOTAL_FAULT
-STALE_BOTH = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+FAULT_BITS = np.array(
+    [
+        int(Fault.PULSE_WIDTH_LIMIT),
+        int(Fault.CURRENT_LIMIT),
+        int(Fault.CHARGE_PER_PULSE_LIMIT),
+        int(Fault.TOTAL_CHARGE_LIMIT),
+        int(Fault.STIMULATOR),
+    ],
+    dtype=np.int64,
+)
+"""The ``fault_bits`` argument of :func:`apply_rules`. The Fault codes are passed in, not
+compiled in: numba's on-disk cache is keyed on this file only, so a constant taken from
+:mod:`systems.gait_codes` would survive a change there in stale machine code."""
+_B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR = range(5)
 
 # State layout (one discrete group).
 LATCHED = 0  # latched Fault flags
@@ -44,12 +62,10 @@ CHARGE = 4  # 4..7: charge let through so far per channel [mC]
 PREV_PW = CHARGE + NUM_CHANNELS  # 8..11: pulse width sent at the previous step [us]
 STATE_SIZE = PREV_PW + NUM_CHANNELS
 
-_N = NUM_CHANNELS
-
 
 @njit(
     "UniTuple(int64, 2)(float64[::1], float64[::1], float64[::1], float64, float64[:, ::1], "
-    "float64[::1], int64[:, ::1], float64[::1])",
+    "float64[::1], int64[:, ::1], int64[::1], float64[::1])",
     cache=True,
 )
 def apply_rules(
@@ -60,6 +76,7 @@ def apply_rules(
     limits: np.ndarray,
     config: np.ndarray,
     legs: np.ndarray,
+    fault_bits: np.ndarray,
     out: np.ndarray,
 ) -> tuple[int, int]:
     """One step of the rules: write what to send into ``out`` (8: pulse widths [us], then
@@ -70,6 +87,12 @@ def apply_rules(
     right (0/1), stimulator DeviceStatus (0 = OK); ``reset``: the operator input (a rising
     edge through 0.5 clears the latch). NaN anywhere fails its test (a fault, never a pass).
     """
+    n = limits.shape[0]
+    pw_fault, ma_fault = fault_bits[_B_PW], fault_bits[_B_MA]
+    q_fault, total_fault = fault_bits[_B_Q], fault_bits[_B_TOTAL]
+    stimulator_fault = fault_bits[_B_STIMULATOR]
+    stale_both = legs[0, 2] | legs[1, 2]
+    prev_pw = CHARGE + n  # PREV_PW, from the channel count of the arguments
     mc_per_us_ma = config[0]
     rise = config[1]
     stale_time = config[2]
@@ -80,33 +103,33 @@ def apply_rules(
     latched = 0 if (reset > 0.5 and not state[PREV_RESET] > 0.5) else int(state[LATCHED])
     faults = 0
     latching = 0
-    for i in range(2 * _N):
+    for i in range(2 * n):
         out[i] = stim[i]
     # per-channel hard limits (NaN and negative values fail the range tests): refused, not cut
-    for c in range(_N):
-        pw, ma = out[c], out[_N + c]
+    for c in range(n):
+        pw, ma = out[c], out[n + c]
         if not (0.0 <= pw <= limits[c, 0]):
-            faults |= PW_FAULT
+            faults |= pw_fault
         elif not (0.0 <= ma <= limits[c, 1]):
-            faults |= MA_FAULT
+            faults |= ma_fault
         elif pw * ma * 1e-3 > limits[c, 2]:
-            faults |= Q_FAULT
+            faults |= q_fault
         elif state[CHARGE + c] + pw * ma * mc_per_us_ma > limits[c, 3]:
-            faults |= TOTAL_FAULT
+            faults |= total_fault
         else:
             continue
         out[c] = 0.0
-        out[_N + c] = 0.0
+        out[n + c] = 0.0
     latching |= faults & latch_mask
     # stimulator health (NaN counts as a fault)
     if not device == 0.0:
-        faults |= STIMULATOR_FAULT
-        latching |= latch_mask & STIMULATOR_FAULT
+        faults |= stimulator_fault
+        latching |= latch_mask & stimulator_fault
     # marker watchdog: stream age (both legs) and per-leg clearance validity duration
     if not age <= stale_time:
-        faults |= STALE_BOTH
+        faults |= stale_both
         if config[5] != 0.0:
-            latching |= STALE_BOTH
+            latching |= stale_both
     for leg in range(2):
         steps = 0.0 if health[1 + leg] > 0.5 else state[INVALID_STEPS + leg] + 1.0
         state[INVALID_STEPS + leg] = steps
@@ -119,21 +142,21 @@ def apply_rules(
             for j in range(2):
                 c = legs[leg, j]
                 out[c] = 0.0
-                out[_N + c] = 0.0
+                out[n + c] = 0.0
     latched |= latching
     if latched:
-        for i in range(2 * _N):
+        for i in range(2 * n):
             out[i] = 0.0  # nothing is sent while a fault is latched
-    for c in range(_N):
+    for c in range(n):
         # rise limit on what was actually sent last step (after the hard limits, so an
         # over-limit command is still refused, not ramped; decreases, e.g. a stop, are free)
         pw = out[c]
-        top = state[PREV_PW + c] + rise
+        top = state[prev_pw + c] + rise
         if pw > top:
             pw = top
             out[c] = top
-        state[PREV_PW + c] = pw  # exactly what this step sends
-        state[CHARGE + c] += pw * out[_N + c] * mc_per_us_ma
+        state[prev_pw + c] = pw  # exactly what this step sends
+        state[CHARGE + c] += pw * out[n + c] * mc_per_us_ma
     state[LATCHED] = float(latched)
     state[PREV_RESET] = reset
     return faults | latched, latched

@@ -47,6 +47,7 @@ from systems.control_stages import check_offset
 from systems.gait_codes import Fault
 from systems.safety_rules import (
     CHARGE,
+    FAULT_BITS,
     LATCHED,
     LIMIT_FAULTS,
     STATE_SIZE,
@@ -276,7 +277,7 @@ class SafetySupervisor(LeafSystem):
         out = np.empty(STIMULATION_PORT_SIZE)
         faults, latched = apply_rules(
             x, self._stim.Eval(context), self._health.Eval(context), reset, self._limits,
-            self._config, self._legs, out,
+            self._config, self._legs, FAULT_BITS, out,
         )
         return out, faults, latched, x, reset
 

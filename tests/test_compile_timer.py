@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from fesdiagram.simulate import compile_timer
+from fesdiagram.compile_report import compile_note, compile_timer
 
 
 def test_counts_compilation_and_not_calls_of_compiled_code() -> None:
@@ -19,3 +19,9 @@ def test_counts_compilation_and_not_calls_of_compiled_code() -> None:
     # compiling even a one-line function takes milliseconds; calling it takes microseconds
     assert first[0] > 1e-3
     assert again[0] == 0.0
+
+
+def test_note_only_when_something_compiled() -> None:
+    assert compile_note(0.0) is None  # everything came from the cache
+    note = compile_note(12.34)
+    assert note is not None and "12.3 s" in note and "cached" in note

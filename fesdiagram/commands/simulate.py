@@ -31,6 +31,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fesdiagram.compile_report import compile_note, compile_timer
+
+    # Timed from before the blocks are imported: the control kernels compile at import.
+    with compile_timer() as compiled:
+        code = _run(args)
+    note = compile_note(compiled[0])
+    if note and code == 0:
+        print(note)
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     from fesdiagram.scenario import load_scenario
     from fesdiagram.simulate import run_simulation
 
@@ -64,9 +76,4 @@ def run(args: argparse.Namespace) -> int:
         f"simulated {result.simulated_s:g} s in {result.wall_s:.2f} s "
         f"({result.realtime_factor:.0f}x real time)"
     )
-    if result.compile_s >= 0.5:
-        print(
-            f"  compiling the per-step code took {result.compile_s:.1f} s (first run on this "
-            "machine only: it is cached for later runs)"
-        )
     return 0
