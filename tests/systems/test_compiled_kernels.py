@@ -6,10 +6,6 @@ bit-identical. A compiler that reordered or fused the floating-point operations 
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -20,18 +16,7 @@ from systems.ground_plane import GroundPlane
 from systems.markers import NUM_MARKERS, foot_marker_indices
 from systems.safety_supervisor import SafetySupervisor, SafetySupervisorParams
 from systems.shoe import ShoeModel
-
-ROOT = Path(__file__).resolve().parents[2]
-
-# Rebuilds the same objects from the same seeds, runs the kernels interpreted, saves results.
-_INTERPRETED = textwrap.dedent(
-    """
-    import sys
-    import numpy as np
-    from tests.systems.test_compiled_kernels import clearance_results, supervisor_results
-    np.savez(sys.argv[1], clearance=clearance_results(), **supervisor_results())
-    """
-)
+from tests.interpreted import interpreted_results
 
 
 def _frames(seed: int, count: int) -> np.ndarray:
@@ -86,14 +71,13 @@ def supervisor_results() -> dict[str, np.ndarray]:
     return {"outputs": np.array(outs), "states": np.array(states), "flags": np.array(flags)}
 
 
+def all_results() -> dict[str, np.ndarray]:
+    """Everything this test compares: clearance frames and supervisor steps."""
+    return {"clearance": clearance_results(), **supervisor_results()}
+
+
 def test_compiled_equals_interpreted(tmp_path: Path) -> None:
-    out = tmp_path / "interpreted.npz"
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
-    subprocess.run(
-        [sys.executable, "-c", _INTERPRETED, str(out)], check=True, cwd=ROOT, env=env,
-        timeout=300,
-    )
-    interpreted = np.load(out)
+    interpreted = interpreted_results(f"{__name__}:all_results", tmp_path)
     clearance = clearance_results()
     # both valid and invalid frames occur, so every branch of the kernel ran
     assert 50 < np.count_nonzero(clearance[:, 1]) < 390

@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +12,7 @@ from systems.gait_codes import Phase
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
 from systems.gait_phase_step import GAP, NUM_OUTPUTS, STATE_SIZE, VEL, gait_step
 from systems.markers import marker_slice
-
-ROOT = Path(__file__).resolve().parents[2]
+from tests.interpreted import interpreted_results
 
 DT = 0.01
 BELT = 1.0  # m/s
@@ -272,17 +267,6 @@ KERNEL_PARAMS = (
 KERNEL_STEPS = 3000
 
 # Rebuilds the same frames from the same seeds, runs the kernel interpreted, saves the results.
-_INTERPRETED = textwrap.dedent(
-    """
-    import sys
-    import numba
-    import numpy as np
-    assert numba.config.DISABLE_JIT
-    from tests.systems.test_gait_phase import kernel_results
-    np.savez(sys.argv[1], **kernel_results())
-    """
-)
-
 
 def kernel_frames(seed: int, count: int) -> np.ndarray:
     """Noisy marker frames of the synthetic walk, treadmill then overground, with dropped
@@ -328,13 +312,7 @@ def _bits(a: np.ndarray) -> np.ndarray:
 
 
 def test_compiled_step_equals_interpreted(tmp_path: Path) -> None:
-    out = tmp_path / "interpreted.npz"
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
-    subprocess.run(
-        [sys.executable, "-c", _INTERPRETED, str(out)], check=True, cwd=ROOT, env=env,
-        timeout=300,
-    )
-    interpreted = np.load(out)
+    interpreted = interpreted_results(f"{__name__}:kernel_results", tmp_path)
     compiled = kernel_results()
     assert gait_step.signatures  # this process ran the compiled kernel
     for j in range(len(KERNEL_PARAMS)):
