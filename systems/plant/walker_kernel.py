@@ -593,7 +593,16 @@ def measure_markers(x: np.ndarray, ip: np.ndarray, noise: np.ndarray, occ: np.nd
                 x[O_MARKERS + j] = np.nan
 
 
-@njit(cache=True)
+# The argument types of the two entry points after ``x`` (and ``stim``): declared, so they are
+# compiled (or loaded from the cache) when this module is imported, before any simulation
+# starts: a run's progress bar never stalls on the first tick's compilation.
+_TABLE_TYPES = (
+    "float64[::1], int64[::1], float64[:, :, :, ::1], float64[:, ::1], "
+    "float64[:, :, :, :, ::1], float64[:, :, :, ::1], float64[:, ::1], boolean[:, ::1]"
+)
+
+
+@njit("void(float64[::1], " + _TABLE_TYPES + ")", cache=True)
 def initial_state(
     x: np.ndarray,
     fp: np.ndarray,
@@ -616,7 +625,7 @@ def initial_state(
     measure_markers(x, ip, noise, occ)
 
 
-@njit(cache=True)
+@njit("void(float64[::1], float64[::1], " + _TABLE_TYPES + ")", cache=True)
 def step(
     x: np.ndarray,
     stim: np.ndarray,
