@@ -103,7 +103,6 @@ class ClearanceEstimator(LeafSystem):
                 pts = shoe.anterior_sole_points
         self._sole = np.ascontiguousarray(pts)
         self._model = shoe.marker_positions.copy()
-        self._model_ok = ~np.isnan(self._model).any(axis=1)
         # The per-frame math is the compiled kernel of systems.clearance_fit; its constant
         # arrays (which markers, the model side of every visible-marker set, the plane) are
         # built once here and never change during a simulation (no memory: the output depends

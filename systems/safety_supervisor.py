@@ -70,12 +70,6 @@ HEALTH_FIELDS: tuple[str, ...] = (
 stimulator's DeviceStatus code (0 = OK)."""
 HEALTH_PORT_SIZE = len(HEALTH_FIELDS)
 
-# Discrete state layout (one group): systems.safety_rules.
-_LATCHED = LATCHED
-_CHARGE = CHARGE
-_STATE_SIZE = STATE_SIZE
-
-
 def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
     if isinstance(value, int | float):
         return (float(value),) * NUM_CHANNELS
@@ -245,7 +239,7 @@ class SafetySupervisor(LeafSystem):
         # the builder gathers them with a C++ Multiplexer. Layout: HEALTH_FIELDS.
         self._health = self.DeclareVectorInputPort("health", HEALTH_PORT_SIZE)
         self._reset = self.DeclareVectorInputPort("reset", 1)
-        self._xd = int(self.DeclareDiscreteState(np.zeros(_STATE_SIZE)))  # int: faster lookups
+        self._xd = int(self.DeclareDiscreteState(np.zeros(STATE_SIZE)))  # int: faster lookups
         self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, p.offset_s, self._update)
         prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
         # The rules run once per step: both outputs and the update read this cache entry.
@@ -303,7 +297,7 @@ class SafetySupervisor(LeafSystem):
         Reflects the state after the last update; a fault that appears at a step shows in the
         ``fault`` output at once and here after that step's update.
         """
-        return Fault(int(context.get_discrete_state(self._xd).GetAtIndex(_LATCHED)))
+        return Fault(int(context.get_discrete_state(self._xd).GetAtIndex(LATCHED)))
 
     def is_latched(self, context: Context) -> bool:
         """True while any fault is latched (stimulation is held at zero until reset)."""
@@ -312,4 +306,4 @@ class SafetySupervisor(LeafSystem):
     def delivered_charge_mc(self, context: Context) -> np.ndarray:
         """Charge let through so far per channel [mC], :data:`CHANNELS` order."""
         value = context.get_discrete_state(self._xd).value()
-        return np.array(value[_CHARGE : _CHARGE + NUM_CHANNELS])
+        return np.array(value[CHARGE : CHARGE + NUM_CHANNELS])
