@@ -4,8 +4,8 @@ quaternion method) and the lowest registered sole point over the ground plane.
 One frame is one call of :func:`clearance_from_markers` (numba ``njit``, cached on disk after
 the first compilation), so the :class:`~systems.clearance_estimator.ClearanceEstimator` costs
 one Drake port read, one compiled call and one output write per frame. ``NUMBA_DISABLE_JIT=1``
-runs the very same source as plain Python (``clearance_from_markers.py_func`` does so too; the
-tests compare the two).
+runs the very same source as plain Python; the tests compare the two bit for bit
+(``tests/interpreted.py``).
 
 Array layouts (built once per estimator by :func:`pack_model`):
 

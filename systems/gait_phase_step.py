@@ -7,7 +7,7 @@ minimum phase durations, mid-stance onset, synchronisation at the first heel str
 one-step events. It is a numba ``njit`` kernel, cached on disk after the first compilation, so
 the estimator's update costs one port read, one compiled call and, on the few steps where an
 output changes, the writes of those output groups. ``NUMBA_DISABLE_JIT=1`` runs the very same
-source as plain Python (``gait_step.py_func`` does so too; the tests compare the two).
+source as plain Python; the tests compare the two bit for bit (``tests/interpreted.py``).
 
 Array layouts (built once per estimator by :func:`pack_config`):
 

@@ -32,13 +32,6 @@ from numba import njit
 from systems.channels import NUM_CHANNELS
 from systems.gait_codes import Fault
 
-LIMIT_FAULTS = int(
-    Fault.PULSE_WIDTH_LIMIT
-    | Fault.CURRENT_LIMIT
-    | Fault.CHARGE_PER_PULSE_LIMIT
-    | Fault.TOTAL_CHARGE_LIMIT
-)
-STIMULATOR_FAULT = int(Fault.STIMULATOR)
 FAULT_BITS = np.array(
     [
         int(Fault.PULSE_WIDTH_LIMIT),
@@ -53,6 +46,9 @@ FAULT_BITS = np.array(
 compiled in: numba's on-disk cache is keyed on this file only, so a constant taken from
 :mod:`systems.gait_codes` would survive a change there in stale machine code."""
 _B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR = range(5)
+LIMIT_FAULTS = int(np.bitwise_or.reduce(FAULT_BITS[:_B_STIMULATOR]))
+"""The four hard-limit Fault bits (pulse width, current, charge per pulse, total charge)."""
+STIMULATOR_FAULT = int(FAULT_BITS[_B_STIMULATOR])
 
 # State layout (one discrete group).
 LATCHED = 0  # latched Fault flags

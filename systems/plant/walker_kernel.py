@@ -11,8 +11,8 @@ Why compiled: the tick is a few hundred scalar operations. As plain Python it co
 microseconds, most of it the call's dispatch (about 0.1 us per array argument, hence few
 arguments). ``@njit(cache=True)`` keeps the machine code in ``__pycache__`` so compilation
 (seconds) happens once per machine. ``NUMBA_DISABLE_JIT=1`` runs this same source as plain
-Python (slow, for debugging); every function's ``.py_func`` is that plain-Python version, and
-the tests check that the two agree bit for bit.
+Python (slow, for debugging); the tests check that the two agree bit for bit
+(``tests/interpreted.py``).
 
 Arguments of the kernels (built by ``WalkerCore._build_fast_tables``):
 

@@ -1,45 +1,29 @@
 """The compiled tick (``walker_kernel``) against its own source run as plain Python.
 
-``@njit`` functions keep their Python source as ``.py_func``. With every kernel function of the
-module swapped for its ``.py_func`` the tick runs as ordinary Python (numpy scalars, CPython's
-``math``), which is what ``NUMBA_DISABLE_JIT=1`` runs. The compiled code must give the same
-state vectors bit for bit: numba compiles without fast-math (no reassociation, no fused
+The same walks run compiled (this process) and with ``NUMBA_DISABLE_JIT=1`` (a subprocess,
+:mod:`tests.interpreted`, as for the other kernels). The compiled code must give the same state
+vectors bit for bit: numba compiles without fast-math (no reassociation, no fused
 multiply-add), and both call the same C library for ``exp``, ``sin``, ``cos`` and ``asin``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
-from contextlib import contextmanager
+from pathlib import Path
 
 import numba
 import numpy as np
 import pytest
-from numba.core.registry import CPUDispatcher
 from pydrake.systems.analysis import Simulator
 
 from systems.plant import Treadmill, WalkerOptions, load_participant, make_simulated_walker
 from systems.plant import walker_kernel as kernel
 from systems.plant.walker import WalkerPlant, make_walker_core
 from systems.plant.walker_core import I_PHI, O_EVENTS, O_MARKERS, STATE_SIZE, WalkerCore
+from tests.interpreted import interpreted_results
 
 OFF = np.array([0, 0, 0, 0, 25, 25, 25, 25], dtype=float)
-
-
-@contextmanager
-def plain_python() -> Iterator[None]:
-    """Within the block, every compiled function of ``walker_kernel`` is its ``.py_func``, so
-    the kernels call each other as plain Python too (module globals are looked up per call)."""
-    saved = {n: f for n, f in vars(kernel).items() if isinstance(f, CPUDispatcher)}
-    assert {"step", "lookup", "write_outputs", "stance_clearance"} <= saved.keys()
-    try:
-        for name, f in saved.items():
-            setattr(kernel, name, f.py_func)
-        yield
-    finally:
-        for name, f in saved.items():
-            setattr(kernel, name, f)
+TICKS = 300
 
 
 def _core(name: str, speed: float, slope: float, seed: int, strength: float = 1.0) -> WalkerCore:
@@ -69,7 +53,7 @@ def _stimulation(core: WalkerCore, x: np.ndarray, k: int, rng: np.random.Generat
 
 def _run(core: WalkerCore, ticks: int, seed: int) -> np.ndarray:
     """State vectors of ``ticks`` ticks from the initial state (row 0), through
-    ``walker_kernel`` as it is bound now (compiled, or plain Python in ``plain_python``)."""
+    ``walker_kernel`` (compiled, or plain Python under ``NUMBA_DISABLE_JIT=1``)."""
     rng = np.random.default_rng(seed)
     x = np.zeros(STATE_SIZE)
     kernel.initial_state(x, *core.kernel_args)
@@ -89,16 +73,23 @@ CASES = [
 ]
 
 
+def case_results() -> dict[str, np.ndarray]:
+    """The state vectors of every case's walk (one key per case)."""
+    return {f"case{i}": _run(_core(*case), TICKS, case[3]) for i, case in enumerate(CASES)}
+
+
+@pytest.fixture(scope="module")
+def interpreted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, np.ndarray]:
+    """Every case run with the JIT off (one subprocess for all of them)."""
+    return interpreted_results(f"{__name__}:case_results", Path(tmp_path_factory.mktemp("jit")))
+
+
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="NUMBA_DISABLE_JIT: nothing is compiled")
-@pytest.mark.parametrize(("name", "speed", "slope", "seed", "strength"), CASES)
-def test_compiled_tick_equals_its_python_source(name, speed, slope, seed, strength):
-    core = _core(name, speed, slope, seed, strength)
-    ticks = 300
-    compiled = _run(core, ticks, seed)
-    with plain_python():
-        assert not isinstance(kernel.step, CPUDispatcher)
-        python = _run(core, ticks, seed)
-    assert isinstance(kernel.step, CPUDispatcher)
+@pytest.mark.parametrize("index", range(len(CASES)))
+def test_compiled_tick_equals_its_python_source(index, interpreted):
+    name, speed, slope, seed, strength = CASES[index]
+    compiled = _run(_core(name, speed, slope, seed, strength), TICKS, seed)
+    assert kernel.step.signatures  # this process ran the compiled tick
     # The run covers what the tick can do: both legs swing, heel strikes, noise, occlusions.
     events = compiled[1:, O_EVENTS : O_EVENTS + 6]
     assert events[:, 2].any() and events[:, 5].any()
@@ -106,6 +97,7 @@ def test_compiled_tick_equals_its_python_source(name, speed, slope, seed, streng
     markers = compiled[:, O_MARKERS : O_MARKERS + 30]
     assert np.isnan(markers).any() and not np.isnan(markers).all()
     # Bit for bit, NaNs in the same places (compare the bit patterns).
+    python = interpreted[f"case{index}"]
     assert np.array_equal(compiled.view(np.int64), python.view(np.int64))
 
 
