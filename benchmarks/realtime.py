@@ -34,7 +34,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-DEFAULT_C3D = REPO.parent / "shared" / "data" / "c3d-opensim-walking" / "walking2.c3d"
+DEFAULT_C3D = REPO / "tests" / "data" / "c3d-opensim-walking" / "walking2.c3d"
 
 
 def _ms(values: np.ndarray) -> str:

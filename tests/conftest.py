@@ -1,4 +1,4 @@
-"""Test-wide settings: headless matplotlib, a CI hypothesis profile, the shared data folder."""
+"""Test-wide settings: headless matplotlib, a CI hypothesis profile, the real-data folder."""
 
 from __future__ import annotations
 
@@ -21,15 +21,15 @@ settings.load_profile("ci" if os.environ.get("CI") else "default")
 REPO = Path(__file__).resolve().parents[1]
 
 
-def shared_data_dir() -> Path:
-    """``../shared/data`` beside the clone (CI lays a copy there), or $FESDIAGRAM_SHARED_DATA."""
-    env = os.environ.get("FESDIAGRAM_SHARED_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
+DATA = REPO / "tests" / "data"
 
 
 @pytest.fixture(scope="session")
-def shared_data() -> Path:
-    """The shared real-data folder; tests that need it fail loudly if it is missing."""
-    path = shared_data_dir()
-    assert path.is_dir(), f"shared data folder not found at {path} (set FESDIAGRAM_SHARED_DATA)"
-    return path
+def real_data() -> Path:
+    """The real recordings and normative tables the tests read, shipped in ``tests/data``.
+
+    Each folder keeps its PROVENANCE.md (source, licence); ``tests/data/README.md`` indexes them.
+    Nothing in the suite reads ``../shared``: a fresh clone carries what its tests need.
+    """
+    assert DATA.is_dir(), f"test data folder not found at {DATA}"
+    return DATA

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -107,15 +108,39 @@ def test_plot_and_export(default_run: Path, tmp_path: Path) -> None:
     assert set(c3d["parameters"]["EVENT"]["LABELS"]["value"]) == {"Foot Strike", "Foot Off"}
 
 
-def test_diagram_svg_and_dot(tmp_path: Path) -> None:
+def test_diagram_svg_and_dot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     svg = tmp_path / "d.svg"
     assert main(["diagram", "--out", str(svg)]) == 0
-    text = svg.read_text()
-    # Rendered by Graphviz; names of the blocks appear in it.
-    assert "<svg" in text and "supervisor" in text and "gate_left" in text
+    err = capsys.readouterr().err
+    if shutil.which("dot") is not None:
+        # Rendered by Graphviz; names of the blocks appear in it.
+        text = svg.read_text()
+        assert "<svg" in text and "supervisor" in text and "gate_left" in text
+    else:
+        # Without Graphviz the command still succeeds: it writes the .dot beside the asked
+        # .svg and says how to render it (a missing system package is not a failure).
+        fallback = svg.with_suffix(".dot")
+        assert not svg.exists()
+        assert fallback.read_text().startswith("digraph")
+        assert "supervisor" in fallback.read_text()
+        assert f"dot -Tsvg {fallback} -o {svg}" in err and "apt-get install graphviz" in err
     dot = tmp_path / "d.dot"
     assert main(["diagram", str(PROTOCOL_DIR / "off_0.7ms_level.yaml"), "--out", str(dot)]) == 0
     assert dot.read_text().startswith("digraph")
+
+
+def test_diagram_without_graphviz_writes_dot_and_hint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The fallback path runs on every machine, Graphviz or not: hide 'dot' from the command.
+    import fesdiagram.commands.diagram as diagram_command
+
+    monkeypatch.setattr(diagram_command.shutil, "which", lambda _name: None)
+    svg = tmp_path / "d.svg"
+    assert main(["diagram", "--out", str(svg)]) == 0
+    fallback = svg.with_suffix(".dot")
+    assert not svg.exists() and fallback.read_text().startswith("digraph")
+    assert "apt-get install graphviz" in capsys.readouterr().err
 
 
 def test_bad_scenario_exit_code_2_without_traceback(tmp_path: Path) -> None:

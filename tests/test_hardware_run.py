@@ -35,8 +35,8 @@ FAULT_AT_S = 4.5  # device-side fault time after the fake starts (the run starts
 
 
 @pytest.fixture(scope="module")
-def c3d(shared_data: Path) -> Path:
-    return shared_data.joinpath(*RECORDING)
+def c3d(real_data: Path) -> Path:
+    return real_data.joinpath(*RECORDING)
 
 
 def _scenario(port: str, c3d: Path) -> Any:

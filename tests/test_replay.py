@@ -1,4 +1,4 @@
-"""`fesdiagram replay` end to end on shared recordings, and the runner's pieces."""
+"""`fesdiagram replay` end to end on real recordings (tests/data), and the runner's pieces."""
 
 from __future__ import annotations
 
@@ -55,16 +55,16 @@ def _replay(folder: Path, c3d: Path) -> tuple[int, str]:
 
 
 @pytest.fixture(scope="module")
-def qualisys_run(shared_data: Path, tmp_path_factory: pytest.TempPathFactory):
+def qualisys_run(real_data: Path, tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("replay_qualisys")
-    code, out = _replay(folder, shared_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
+    code, out = _replay(folder, real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
     return code, out, folder / "fesdiagram-out" / "default_Qualisys.npz"
 
 
 @pytest.fixture(scope="module")
-def pig_run(shared_data: Path, tmp_path_factory: pytest.TempPathFactory):
+def pig_run(real_data: Path, tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("replay_pig")
-    code, out = _replay(folder, shared_data / "c3d-gaitalytics-pig" / "test_small.c3d")
+    code, out = _replay(folder, real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
     return code, out, folder / "fesdiagram-out" / "default_test_small.npz"
 
 
@@ -128,10 +128,10 @@ def test_detected_heel_strikes_are_near_the_recorded_ones(run: str, request) -> 
     assert "heel strike" in out and "mean |error|" in out
 
 
-def test_qualisys_clearance_is_valid_and_plausible(qualisys_run, shared_data: Path) -> None:
+def test_qualisys_clearance_is_valid_and_plausible(qualisys_run, real_data: Path) -> None:
     _, out, path = qualisys_run
     log = load(path)
-    recording = read_c3d(shared_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d").resampled()
+    recording = read_c3d(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d").resampled()
     for leg in ("left", "right"):
         series = log.leg(leg)
         valid = series.clearance_valid > 0
@@ -182,8 +182,8 @@ def test_missing_c3d_is_a_user_error(tmp_path: Path, capsys) -> None:
     assert "nope.c3d" in capsys.readouterr().err
 
 
-def test_replay_scenario_replaces_the_station(shared_data: Path) -> None:
-    c3d = shared_data / "c3d-gaitalytics-pig" / "test_small.c3d"
+def test_replay_scenario_replaces_the_station(real_data: Path) -> None:
+    c3d = real_data / "c3d-gaitalytics-pig" / "test_small.c3d"
     scenario = replay_scenario(c3d)
     # the default scenario's condition, with the recording as its station
     assert scenario.condition == "ol_cl"
@@ -231,8 +231,8 @@ def test_minimum_swing_clearance_skips_toe_off_dip() -> None:
     assert minimum_swing_clearance(c, toe_off, heel_strike) == pytest.approx((0.008,))
 
 
-def test_replay_refuses_a_real_stimulator(shared_data: Path, tmp_path: Path, capsys) -> None:
-    c3d = shared_data / "c3d-gaitalytics-pig" / "test_small.c3d"
+def test_replay_refuses_a_real_stimulator(real_data: Path, tmp_path: Path, capsys) -> None:
+    c3d = real_data / "c3d-gaitalytics-pig" / "test_small.c3d"
     scenario = tmp_path / "hw.yaml"
     scenario.write_text(
         f"runner: replay\nstation: !C3dReplay {{path: {c3d}, stimulator: !RehaMove3 {{}}}}\n"
@@ -244,11 +244,11 @@ def test_replay_refuses_a_real_stimulator(shared_data: Path, tmp_path: Path, cap
 
 
 def test_participant_shoe_does_not_fit_the_qualisys_markers(
-    shared_data: Path, tmp_path: Path
+    real_data: Path, tmp_path: Path
 ) -> None:
     from fesdiagram.replay import run_replay
 
-    scenario = replay_scenario(shared_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
+    scenario = replay_scenario(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
     result = run_replay(scenario, tmp_path / "participant", shoe="participant")
     for leg in ("left", "right"):
         # the packaged default shoe leaves ~15 mm residual on these barefoot markers (limit 5 mm):
@@ -257,10 +257,10 @@ def test_participant_shoe_does_not_fit_the_qualisys_markers(
     assert result.calibration is None
 
 
-def test_replay_station_exports_the_station_ports(shared_data: Path) -> None:
+def test_replay_station_exports_the_station_ports(real_data: Path) -> None:
     from fesdiagram.station import STATION_OUTPUTS, make_station
 
-    scenario = replay_scenario(shared_data / "c3d-gaitalytics-pig" / "test_small.c3d")
+    scenario = replay_scenario(real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
     station = make_station(scenario)
     # the ports every station has (docs/ports.md), and no simulation-only truth ports
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}

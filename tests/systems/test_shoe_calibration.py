@@ -1,5 +1,5 @@
 """Session calibration (systems/shoe_calibration.py): synthetic walks of a known shoe, and the
-shared Qualisys recording."""
+Qualisys recording in tests/data."""
 
 from __future__ import annotations
 
@@ -231,10 +231,10 @@ def test_bad_parameters_are_refused(field: str, value: float) -> None:
 
 
 @pytest.fixture(scope="module")
-def qualisys(shared_data):
+def qualisys(real_data):
     from systems.mocap import read_c3d
 
-    return read_c3d(shared_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d").resampled()
+    return read_c3d(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d").resampled()
 
 
 def _default_residuals(recording: MarkerRecording, leg: str) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Helpers for the mocap tests: write small C3D files derived from the shared recordings."""
+"""Helpers for the mocap tests: write small C3D files derived from the tests/data recordings."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reading every shared C3D recording into the marker layout (labels, units, gaps, axes, events)."""
+"""Reading every real C3D recording (tests/data) into the marker layout, gaps and events."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from systems.markers import MARKER_LABELS, marker_slice
 from systems.mocap.c3d_recording import C3dReadOptions, read_c3d, unit_scale
 from tests.systems.mocap.c3d_helpers import raw_points, write_c3d
 
-# Per shared recording: rate, frames, t0 (first_frame / rate), lab walking direction, the raw
+# Per real recording: rate, frames, t0 (first_frame / rate), lab walking direction, the raw
 # label read for each mapped layout marker ("*" = PP2 placed from MTP1/MTP5/HEEL), whether each
 # leg can give a valid clearance (>= 3 recorded shoe markers), and the events listed in the
 # folder's PROVENANCE.md (absolute s, leg, kind).
@@ -81,13 +81,13 @@ EXPECTED = {
 
 
 @pytest.fixture(scope="module")
-def recordings(shared_data):
-    return {name: read_c3d(shared_data / name) for name in EXPECTED}
+def recordings(real_data):
+    return {name: read_c3d(real_data / name) for name in EXPECTED}
 
 
-def test_every_shared_recording_is_described(shared_data) -> None:
-    # A new recording in shared/data must get an expectation here (so it is checked too).
-    found = {str(p.relative_to(shared_data)) for p in shared_data.glob("c3d-*/*.c3d")}
+def test_every_real_recording_is_described(real_data) -> None:
+    # A new recording in tests/data must get an expectation here (so it is checked too).
+    found = {str(p.relative_to(real_data)) for p in real_data.glob("c3d-*/*.c3d")}
     assert found == set(EXPECTED)
 
 
@@ -112,7 +112,7 @@ def test_rate_frames_labels_and_clearance(recordings, name: str) -> None:
 def test_units_axes_and_sides(recordings, name: str) -> None:
     rec, exp = recordings[name], EXPECTED[name]
     assert rec.progression.direction == exp["direction"]
-    assert rec.progression.method == "pelvis"  # all shared files are overground
+    assert rec.progression.method == "pelvis"  # all shipped files are overground
     m = rec.markers
     pelvis = 0.5 * (m[:, marker_slice("LASI")] + m[:, marker_slice("RASI")])
     ok = np.flatnonzero(np.isfinite(pelvis).all(axis=1))
@@ -141,8 +141,8 @@ def test_events_match_provenance(recordings, name: str) -> None:
     assert sum(e.count for e in rec.events.values()) == len(exp["events"])
 
 
-def test_walk_c3d_progresses_along_lab_y_and_is_rotated(shared_data, recordings) -> None:
-    labels, pts, _ = raw_points(shared_data / "c3d-ktk-cgm21-walk/walk.c3d")
+def test_walk_c3d_progresses_along_lab_y_and_is_rotated(real_data, recordings) -> None:
+    labels, pts, _ = raw_points(real_data / "c3d-ktk-cgm21-walk/walk.c3d")
     lasi = pts[:, labels.index("LASI"), :].T / 1000.0
     rec = recordings["c3d-ktk-cgm21-walk/walk.c3d"]
     got = rec.markers[:, marker_slice("LASI")]
@@ -152,16 +152,16 @@ def test_walk_c3d_progresses_along_lab_y_and_is_rotated(shared_data, recordings)
     assert np.allclose(got[:, 2], lasi[:, 2])
 
 
-def test_walking5_walks_towards_minus_x(shared_data, recordings) -> None:
-    labels, pts, _ = raw_points(shared_data / "c3d-opensim-walking/walking5.c3d")
+def test_walking5_walks_towards_minus_x(real_data, recordings) -> None:
+    labels, pts, _ = raw_points(real_data / "c3d-opensim-walking/walking5.c3d")
     rasi = pts[:, labels.index("RASI"), :].T / 1000.0
     got = recordings["c3d-opensim-walking/walking5.c3d"].markers[:, marker_slice("RASI")]
     # -X -> +X is a half turn about Z: x and y change sign
     assert np.allclose(got, rasi * [-1.0, -1.0, 1.0], equal_nan=True)
 
 
-def test_zero_samples_are_gaps(shared_data, recordings) -> None:
-    labels, pts, _ = raw_points(shared_data / "c3d-c3dorg-gait/Walking_Hybrid_1_1.c3d")
+def test_zero_samples_are_gaps(real_data, recordings) -> None:
+    labels, pts, _ = raw_points(real_data / "c3d-c3dorg-gait/Walking_Hybrid_1_1.c3d")
     rec = recordings["c3d-c3dorg-gait/Walking_Hybrid_1_1.c3d"]
     for raw_label, label in (("R_ASIS", "RASI"), ("L_MT_1", "LMTP1"), ("R_MT_5", "RMTP5")):
         zero = (pts[:, labels.index(raw_label), :] == 0.0).all(axis=0)
@@ -189,9 +189,9 @@ def test_nan_gaps_stay_nan_and_resampling_never_bridges_them(recordings) -> None
         assert np.array_equal(got, expected), label
 
 
-def test_pp2_stand_in_can_be_switched_off(shared_data) -> None:
+def test_pp2_stand_in_can_be_switched_off(real_data) -> None:
     rec = read_c3d(
-        shared_data / "c3d-qualisys-fm1fm5/Qualisys.c3d", C3dReadOptions(pp2_stand_in="none")
+        real_data / "c3d-qualisys-fm1fm5/Qualisys.c3d", C3dReadOptions(pp2_stand_in="none")
     )
     assert np.isnan(rec.markers[:, marker_slice("RPP2")]).all()
     assert rec.label_map["RPP2"]["raw"] == ""
@@ -232,12 +232,12 @@ def test_event_flags_on_the_control_grid(recordings) -> None:
     assert flags["right/toe_off"][2] == 1
 
 
-# -- synthetic files derived from a shared recording ------------------------------------------
+# -- synthetic files derived from a real recording ------------------------------------------
 
 
 @pytest.fixture(scope="module")
-def qualisys_raw(shared_data):
-    return raw_points(shared_data / "c3d-qualisys-fm1fm5/Qualisys.c3d")
+def qualisys_raw(real_data):
+    return raw_points(real_data / "c3d-qualisys-fm1fm5/Qualisys.c3d")
 
 
 def test_units_in_metres_and_minus_y_progression(tmp_path, qualisys_raw, recordings) -> None:

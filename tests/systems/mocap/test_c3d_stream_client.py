@@ -31,9 +31,9 @@ def test_latest_returns_a_copy_the_caller_cannot_corrupt() -> None:
     assert np.array_equal(rec.markers[-1], _recording(3).markers[-1])
 
 
-def test_loop_runs_until_stopped(shared_data) -> None:
+def test_loop_runs_until_stopped(real_data) -> None:
     client = C3dStreamClient(
-        shared_data / "c3d-qualisys-fm1fm5/Qualisys.c3d", rate_hz=100.0, speed=50.0, loop=True
+        real_data / "c3d-qualisys-fm1fm5/Qualisys.c3d", rate_hz=100.0, speed=50.0, loop=True
     )
     assert client.recording.rate_hz == 100.0  # resampled from 200 Hz
     client.start()
@@ -51,12 +51,12 @@ def test_bad_arguments_raise() -> None:
         C3dStreamClient(_recording(), rate_hz=0.1)
 
 
-def test_client_specs(shared_data) -> None:
+def test_client_specs(real_data) -> None:
     from systems.mocap.client_spec import open_marker_client
     from systems.mocap.lsl_client import LslMarkerClient
     from systems.mocap.vicon_client import ViconMarkerClient
 
-    path = shared_data / "c3d-ktk-cgm21-walk/walk.c3d"
+    path = real_data / "c3d-ktk-cgm21-walk/walk.c3d"
     client = open_marker_client(f"c3d:{path}")
     assert isinstance(client, C3dStreamClient)
     assert client.recording.progression.direction == "+Y"  # detected from the file

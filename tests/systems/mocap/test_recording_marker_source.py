@@ -65,8 +65,8 @@ def test_state_counter_makes_a_cloned_context_replay_the_same() -> None:
     assert np.array_equal(src.GetOutputPort("markers").Eval(sim2.get_context()), a)
 
 
-def test_recording_is_resampled_to_the_period(shared_data) -> None:
-    rec = read_c3d(shared_data / "c3d-qualisys-fm1fm5/Qualisys.c3d")  # 200 Hz, 340 frames
+def test_recording_is_resampled_to_the_period(real_data) -> None:
+    rec = read_c3d(real_data / "c3d-qualisys-fm1fm5/Qualisys.c3d")  # 200 Hz, 340 frames
     src = RecordingMarkerSource(rec)
     assert src.recording.rate_hz == 100.0
     assert src.recording.num_frames == 170  # 1.695 s at 10 ms -> samples 0 ... 1.69 s

@@ -1,4 +1,4 @@
-"""The reference tables in the package equal the shared real data they were copied from."""
+"""The reference tables in the package equal the real data they were copied from (tests/data)."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ def _mot(path):
     return {h: data[:, i] for i, h in enumerate(header)}
 
 
-def test_adult_curves_equal_opensim_normal_gait(shared_data):
-    mot = _mot(shared_data / "normative-kinematics-opensim" / "normal.mot")
+def test_adult_curves_equal_opensim_normal_gait(real_data):
+    mot = _mot(real_data / "normative-kinematics-opensim" / "normal.mot")
     np.testing.assert_allclose(rd.ADULT_HIP_FLEXION_DEG, mot["hip_flexion_r"], atol=1e-9)
     np.testing.assert_allclose(rd.ADULT_PELVIS_TILT_DEG, mot["pelvis_tilt"], atol=1e-9)
     # Stored with flexion positive (OpenSim's knee angle is negative in flexion).
@@ -31,8 +31,8 @@ def test_adult_curves_equal_opensim_normal_gait(shared_data):
     np.testing.assert_allclose(rd.ADULT_ANKLE_DORSIFLEXION_DEG, mot["ankle_angle_r"], atol=1e-9)
 
 
-def test_schwartz_tables_equal_shared_csv(shared_data):
-    path = shared_data / "normative-kinematics" / "schwartz2008_sagittal_angles_by_speed.csv"
+def test_schwartz_tables_equal_source_csv(real_data):
+    path = real_data / "normative-kinematics" / "schwartz2008_sagittal_angles_by_speed.csv"
     n = 0
     for row in csv.DictReader(path.open()):
         if row["angle"] not in rd.SCHWARTZ_ANGLES:
