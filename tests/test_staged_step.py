@@ -75,5 +75,10 @@ def test_staged_detects_toe_off_one_step_earlier(pipelined, staged) -> None:
         b = np.flatnonzero(pipelined[f"{leg}/toe_off"] > 0)
         n = min(len(a), len(b))
         # the same walker, the same seeds: the frame reaches the phase estimator one period
-        # sooner, so each event is logged one row earlier
-        np.testing.assert_array_equal(a[:n] + 1, b[:n])
+        # sooner, so each event is logged one row earlier. Staged, the TA also starts one row
+        # earlier, which moves the swing foot (and PP2) by a fraction of a millimetre, enough
+        # to shift a threshold crossing by one more sample now and then.
+        shift = b[:n] - a[:n]
+        assert n >= 5
+        assert np.median(shift) == 1
+        assert set(shift.tolist()) <= {0, 1, 2}

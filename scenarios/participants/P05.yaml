@@ -33,4 +33,12 @@ gs_right:
   recruitment_tau_us: 185.0
 ankle:
   dorsiflexor_strength: 1.0
+# Healthy swing (FES off, level; docs/plant.md "Swing"): MTC and MX1 within the healthy
+# spread (Winter 1992, Schulz 2011), and the voluntary clearance strategy's amounts.
+target_mtc_m: 0.015
+swing:
+  target_mx1_m: 0.036
+  reflex_gain_deg_per_deg: 0.8
+  knee_per_hip: 1.4
+  adaptation_rate: 0.45
 seed: 105

@@ -201,6 +201,79 @@ class GaitVariabilityParams:
 
 
 @dataclass
+class SwingParams:
+    """The participant's swing: the toe path of their healthy swing and their voluntary
+    clearance strategy (``docs/plant.md``, "Swing" and "Clearance strategy").
+
+    The strategy adds one *flexion command* ``u`` [deg] to the swing hip (``u``) and knee
+    (``knee_per_hip * u``), made of a stride-to-stride feed-forward part and a reflex-like part
+    within the swing, capped at ``max_flexion_deg``. Every amount 0 switches its part off; all
+    zero is a walker that never adapts (an ablation).
+    """
+
+    target_mx1_m: float = 0.030
+    """Early-swing maximum toe clearance (MX1) of the healthy swing on level ground [m]
+    (20-45 mm at 10-35 % of swing; issue 11's band from Winter 1992 / Schulz 2011)."""
+    max_mx2_m: float = 0.062
+    """Ceiling of the late-swing maximum toe clearance (MX2) of the fitted swing [m] (MX2
+    33-68 mm, issue 11's band; the data's own late swing sets it below the ceiling)."""
+    slope_adaptation: float = 1.0
+    """Fraction of the swing change a belt slope calls for that the participant makes:
+    1 = the swing is re-fitted on the slope to the slope's target MTC (Khandoker et al. 2010:
+    MTC relative to the belt -25 % at +3 deg, +33 % at -3 deg), 0 = the level-ground swing is
+    replayed on the slope (geometry alone changes the clearance)."""
+    knee_per_hip: float = 1.5
+    """Knee flexion added per degree of hip flexion by the strategy [deg/deg] (people with a
+    plantarflexed swing ankle raise both; knee more than hip in steppage gait, Perry 1992,
+    recalled)."""
+    reflex_gain_deg_per_deg: float = 0.6
+    """Hip flexion command per degree of swing ankle plantarflexion away from the participant's
+    own reference [deg/deg] (design: with ``knee_per_hip`` 1.5 it recovers about 40 % of the
+    MTC lost, by the sensitivities of Moosabhoy & Gard 2006: ankle 3.0, hip 1.7, knee 0.44
+    mm/deg)."""
+    reflex_latency_s: float = 0.12
+    """Delay from the ankle deviation to the flexion response [s] (100-150 ms: long-latency
+    responses to swing perturbations, e.g. stumble reactions 60-140 ms, Eng et al. 1994,
+    recalled)."""
+    reflex_time_constant_s: float = 0.05
+    """First-order lag of the flexion response after its latency [s] (design)."""
+    scuff_flexion_deg: float = 4.0
+    """Extra hip flexion command after a toe contact in swing [deg] (an elevating response,
+    design size of a few degrees)."""
+    adaptation_rate: float = 0.35
+    """Fraction of the last swing's MTC shortfall (below ``target - adaptation_deadband_m``)
+    made up by the next swing's feed-forward flexion (time constant about 3 strides; design,
+    'a few strides' in split-belt and perturbation adaptation)."""
+    adaptation_decay: float = 0.15
+    """Fraction of the feed-forward flexion given up per stride when clearance is back (design:
+    de-adaptation over about 7 strides)."""
+    adaptation_deadband_m: float = 0.004
+    """Shortfall below the target MTC that is not corrected [m] (about one stride-to-stride SD
+    of MTC, Winter 1992: normal variability is not 'corrected')."""
+    max_flexion_deg: float = 8.0
+    """Largest hip flexion command of the strategy [deg] (typical compensations are a few
+    degrees)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        p = prefix
+        _check(p + "target_mx1_m", self.target_mx1_m, 0.015, 0.05)
+        _check(p + "max_mx2_m", self.max_mx2_m, 0.03, 0.1)
+        _check(p + "slope_adaptation", self.slope_adaptation, 0.0, 1.5)
+        _check(p + "knee_per_hip", self.knee_per_hip, 0.0, 5.0)
+        _check(p + "reflex_gain_deg_per_deg", self.reflex_gain_deg_per_deg, 0.0, 5.0)
+        _check(p + "reflex_latency_s", self.reflex_latency_s, 0.0, 0.2)
+        _check(p + "reflex_time_constant_s", self.reflex_time_constant_s, 0.01, 0.5)
+        _check(p + "scuff_flexion_deg", self.scuff_flexion_deg, 0.0, 20.0)
+        _check(p + "adaptation_rate", self.adaptation_rate, 0.0, 1.0)
+        _check(p + "adaptation_decay", self.adaptation_decay, 0.0, 1.0)
+        _check(p + "adaptation_deadband_m", self.adaptation_deadband_m, 0.0, 0.02)
+        _check(p + "max_flexion_deg", self.max_flexion_deg, 0.0, 20.0)
+
+
+@dataclass
 class Participant:
     """One virtual participant of the simulated protocol."""
 
@@ -217,8 +290,8 @@ class Participant:
     target_mtc_m: float = 0.013
     """Minimum toe clearance the participant's swing produces with FES off on level ground [m]
     (young adults 12.9 mm, Winter 1992; 11.1 +- 5.7 mm, Schulz 2011; fes-models §4): healthy
-    swing regulates clearance tightly (MTC SD ~4 mm), so the walker calibrates its swing
-    reference to it."""
+    swing regulates clearance tightly (MTC SD ~4 mm), so the walker fits its swing to it
+    (``systems/plant/swing_calibration.py``); allowed 0.005-0.03 m."""
     shoe_mass_kg: float = 0.35
     """Mass of one shoe [kg] (typical trainer 0.3-0.5 kg, fes-models §1.6; not sourced)."""
     ta_left: MuscleParams = field(default_factory=MuscleParams)
@@ -227,6 +300,7 @@ class Participant:
     gs_right: MuscleParams = field(default_factory=MuscleParams)
     ankle: AnkleControlParams = field(default_factory=AnkleControlParams)
     variability: GaitVariabilityParams = field(default_factory=GaitVariabilityParams)
+    swing: SwingParams = field(default_factory=SwingParams)
     seed: int = 0
     """Seed of this participant's stride-to-stride variability (combined with the run's seed)."""
 
@@ -244,7 +318,7 @@ class Participant:
         _check("height_m", self.height_m, 1.2, 2.2)
         _check("mass_kg", self.mass_kg, 30.0, 200.0)
         _check("shoe_mass_kg", self.shoe_mass_kg, 0.0, 2.0)
-        _check("target_mtc_m", self.target_mtc_m, 0.0, 0.06)
+        _check("target_mtc_m", self.target_mtc_m, 0.005, 0.03)
         if bool(self.shoe_mesh) != bool(self.shoe_markers):
             raise ValueError(
                 f"shoe_mesh/shoe_markers: got {self.shoe_mesh!r}/{self.shoe_markers!r}, give both "
@@ -254,6 +328,12 @@ class Participant:
             self.muscle(channel).validate(prefix=f"{channel}.")
         self.ankle.validate(prefix="ankle.")
         self.variability.validate(prefix="variability.")
+        self.swing.validate(prefix="swing.")
+        if not self.swing.target_mx1_m >= self.target_mtc_m + 0.005:
+            raise ValueError(
+                f"swing.target_mx1_m: got {self.swing.target_mx1_m!r}, must be at least "
+                f"target_mtc_m + 0.005 = {self.target_mtc_m + 0.005!r} m (MX1 lies above MTC)"
+            )
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed: got {self.seed!r}, must be in [0, 2**63)")
 

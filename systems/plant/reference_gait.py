@@ -157,8 +157,8 @@ class ReferenceGait:
     vstar: float
     stride_time_s: float
     foot_off: float
-    swing_offset: float
-    """Swing calibration in Schwartz SDs (see :func:`make_reference_gait`)."""
+    swing_adjust: np.ndarray
+    """(3, K) swing adjustment of hip, knee, ankle in Schwartz SDs (:func:`make_reference_gait`)."""
     coeffs: np.ndarray
     """(4, 2K+1) Fourier coefficients [rad] of thigh, knee, ankle, pelvis tilt."""
 
@@ -179,26 +179,51 @@ class ReferenceGait:
         }
 
 
-def swing_window(foot_off: float) -> np.ndarray:
-    """(51,) ``sin^2`` window over swing (0 in stance, 1 in mid-swing, smooth at both ends)."""
-    pct = np.linspace(0.0, 1.0, 51)
-    x = np.clip((pct - foot_off) / (1.0 - foot_off), 0.0, 1.0)
-    return np.sin(math.pi * x) ** 2
+SWING_BUMP_CENTRES: tuple[float, ...] = (0.0, 0.22, 0.5, 0.78)
+"""Centres of the swing adjustment bumps, in fractions of swing (0 = foot off, 1 = heel
+strike): at toe-off (lift-off of the toe), early swing (MX1), mid-swing (MTC), late swing."""
+SWING_BUMP_HALF_WIDTHS: tuple[float, ...] = (0.25, 0.25, 0.3, 0.22)
+"""Half-widths of the bumps [fractions of swing]. The first reaches back into pre-swing (the
+trailing foot's heel rise), the last ends at heel strike: stance from loading response to
+mid-stance is never changed."""
+ADJUSTED_JOINTS: tuple[tuple[int, str], ...] = (
+    (THIGH, "hip_flexion"),
+    (KNEE, "knee_flexion"),
+    (ANKLE, "ankle_dorsiflexion"),
+)
+"""The joints the swing adjustment moves, with the Schwartz 2008 angle whose SD scales it."""
+
+
+def swing_bumps(foot_off: float, pct: np.ndarray | None = None) -> np.ndarray:
+    """(K, n) raised-cosine bumps ``cos^2(pi/2 (s - c)/w)`` over the swing fraction
+    ``s = (pct - foot_off)/(1 - foot_off)`` at cycle fractions ``pct`` (default 0, 2, .., 100 %).
+    """
+    pct = np.linspace(0.0, 1.0, 51) if pct is None else np.asarray(pct, dtype=float)
+    s = (pct - foot_off) / (1.0 - foot_off)
+    out = np.zeros((len(SWING_BUMP_CENTRES), len(pct)))
+    for i, (c, w) in enumerate(zip(SWING_BUMP_CENTRES, SWING_BUMP_HALF_WIDTHS, strict=True)):
+        x = (s - c) / w
+        out[i] = np.where(np.abs(x) < 1.0, np.cos(0.5 * math.pi * x) ** 2, 0.0)
+    return out
+
+
+NO_SWING_ADJUSTMENT = np.zeros((len(ADJUSTED_JOINTS), len(SWING_BUMP_CENTRES)))
+"""The unadjusted reference (the data's own swing)."""
 
 
 def make_reference_gait(
     speed_m_s: float,
     slope_deg: float,
     leg_length_m: float,
-    swing_offset: float = 0.0,
+    swing_adjust: np.ndarray = NO_SWING_ADJUSTMENT,
 ) -> ReferenceGait:
     """Reference kinematics at a belt speed [m/s] and slope [deg] for a leg length [m].
 
-    ``swing_offset`` (in units of the Schwartz SD at this speed) raises hip flexion, knee flexion
-    and ankle dorsiflexion over swing (:func:`swing_window`), the three joints that lift the toe:
-    the clearance calibration of ``walker_core.calibrate_swing_offset``
-    (the data's bodies did not wear this shoe; the walker sets the offset so that the nominal
-    FES-OFF minimum toe clearance equals the participant's ``target_mtc_m``).
+    ``swing_adjust`` (3 joints x :data:`SWING_BUMP_CENTRES`, in units of the Schwartz SD of that
+    joint at this speed) adds ``sum_k adjust[j, k] * bump_k(s) * SD_j`` to hip (thigh) flexion,
+    knee flexion and ankle dorsiflexion from pre-swing to heel strike: the participant's own
+    swing, fitted by :mod:`systems.plant.swing_calibration` so that the toe-clearance profile
+    of this shoe and body has the participant's shape (the data's bodies did not wear this shoe).
     """
     vstar = dimensionless_speed(speed_m_s, leg_length_m)
     vfree = SPEED_CLASS_VSTAR["Free"]
@@ -212,11 +237,18 @@ def make_reference_gait(
     ankle = np.asarray(rd.ADULT_ANKLE_DORSIFLEXION_DEG) + delta("ankle_dorsiflexion")
     tilt = schwartz_curve("pelvis_tilt", vstar)
     foot_off = foot_off_fraction(vstar)
-    window = swing_offset * swing_window(foot_off)
-    thigh = thigh + window * schwartz_curve("hip_flexion", vstar, "sd")
-    knee = knee + window * schwartz_curve("knee_flexion", vstar, "sd")
-    ankle = ankle + window * schwartz_curve("ankle_dorsiflexion", vstar, "sd")
     curves = np.stack([thigh, knee, ankle, tilt]) + _slope_offsets(slope_deg)
+    adjust = np.asarray(swing_adjust, dtype=float)
+    if adjust.shape != NO_SWING_ADJUSTMENT.shape:
+        raise ValueError(
+            f"swing_adjust: got shape {adjust.shape}, must be {NO_SWING_ADJUSTMENT.shape}"
+        )
+    if adjust.any():
+        bumps = swing_bumps(foot_off)
+        for row, (joint, name) in enumerate(ADJUSTED_JOINTS):
+            curves[joint] = curves[joint] + (adjust[row] @ bumps) * schwartz_curve(
+                name, vstar, "sd"
+            )
     coeffs = np.radians(np.stack([fourier_fit(c) for c in curves]))
     return ReferenceGait(
         speed_m_s=speed_m_s,
@@ -224,7 +256,7 @@ def make_reference_gait(
         vstar=vstar,
         stride_time_s=stride_time_s(speed_m_s, leg_length_m),
         foot_off=foot_off,
-        swing_offset=swing_offset,
+        swing_adjust=adjust.copy(),
         coeffs=coeffs,
     )
 

@@ -64,6 +64,13 @@ from systems.plant.reference_gait import (
     fourier_basis,
     make_reference_gait,
 )
+from systems.plant.swing_calibration import (
+    SwingFit,
+    SwingTargets,
+    check_fit,
+    fit_swing,
+    nominal_profile,
+)
 
 # The state layout and table sizes live with the compiled tick (``walker_kernel.py``) and are
 # re-exported here (``__all__``), where the rest of the code imports them from.
@@ -72,10 +79,13 @@ from systems.plant.walker_kernel import (
     GS_R,
     I_ACT,
     I_E,
+    I_FF,
     I_HIST,
     I_KIN,
     I_LAND,
+    I_LIFT,
     I_PHI,
+    I_RFX,
     I_STRIDE_L,
     I_STRIDE_R,
     I_T,
@@ -87,6 +97,7 @@ from systems.plant.walker_kernel import (
     O_ACT,
     O_ANGLES,
     O_CLEAR,
+    O_CONTACT,
     O_EVENTS,
     O_FAT,
     O_MARKERS,
@@ -107,10 +118,13 @@ __all__ = [
     "GS_R",
     "I_ACT",
     "I_E",
+    "I_FF",
     "I_HIST",
     "I_KIN",
     "I_LAND",
+    "I_LIFT",
     "I_PHI",
+    "I_RFX",
     "I_STRIDE_L",
     "I_STRIDE_R",
     "I_T",
@@ -127,6 +141,7 @@ __all__ = [
     "O_ACT",
     "O_ANGLES",
     "O_CLEAR",
+    "O_CONTACT",
     "O_EVENTS",
     "O_FAT",
     "O_MARKERS",
@@ -200,12 +215,11 @@ class WalkerCore:
             ),
         )
         self.target_mtc_m = participant.target_mtc_m * slope_mtc_factor(slope_deg)
-        self.swing_offset = self.calibrate_swing_offset(
-            speed_m_s, self.target_mtc_m, slope_deg=slope_deg
-        )
+        self.swing: SwingFit = self.fit_swing(speed_m_s, slope_deg)
         self.ref: ReferenceGait = make_reference_gait(
-            speed_m_s, slope_deg, self.body.leg_length_m, self.swing_offset
+            speed_m_s, slope_deg, self.body.leg_length_m, self.swing.adjust
         )
+        self.strategy_mtc_per_rad = self.strategy_sensitivity()
         self.bank: MuscleBank = make_muscle_bank(participant, period_s)
         self._build_ankle_matrices()
         self._build_tables(seed, marker_noise_m, occlusion_rate_hz, occlusion_burst_s)
@@ -371,63 +385,79 @@ class WalkerCore:
         normal: np.ndarray,
         num: int = 400,
         right_ankle_offset_rad: float = 0.0,
+        right_flexion_rad: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Right-leg toe clearance over the cycle of the unperturbed reference (phases, m).
-
-        ``right_ankle_offset_rad`` turns the right foot only (not the stance contact), to
-        measure the clearance's sensitivity to the swing ankle."""
-        phi = np.arange(num) / num
-        vals = self._chain(ref, phi)
-        out = np.zeros(num)
-        ant = self.shoe_pts[RIGHT].anterior_hull_xz
-        for i in range(num):
-            req = [self._required_height(leg, *vals[leg][:, i], normal=normal) for leg in (0, 1)]
-            hz = self.contact_height(req, ((phi[i] + 0.5) % 1.0, phi[i]), ref.foot_off)
-            th, al, pitch = vals[RIGHT][:, i]
-            pitch += right_ankle_offset_rad
-            ax, az = self.ankle_xz(th, al)
-            c, s = math.cos(pitch), math.sin(pitch)
-            d = normal[0] * (ax + c * ant[:, 0] - s * ant[:, 1]) + normal[1] * (
-                az + s * ant[:, 0] + c * ant[:, 1] + hz
-            )
-            out[i] = d.min()
-        return phi, out
+        """Right-leg rigid toe clearance over the cycle of the unperturbed reference (phases,
+        m): :func:`swing_calibration.nominal_profile` on this body and these shoes."""
+        return nominal_profile(
+            self.body,
+            self.shoe_pts,
+            ref,
+            normal,
+            num=num,
+            right_ankle_offset_rad=right_ankle_offset_rad,
+            right_flexion_rad=right_flexion_rad,
+        )
 
     def nominal_mtc(
-        self, ref: ReferenceGait, normal: np.ndarray, right_ankle_offset_rad: float = 0.0
+        self,
+        ref: ReferenceGait,
+        normal: np.ndarray,
+        right_ankle_offset_rad: float = 0.0,
+        right_flexion_rad: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> float:
         """Minimum toe clearance of the reference: the lowest clearance in the middle half of
         swing (:data:`MTC_WINDOW`) [m]."""
-        phi, c = self.nominal_clearance(ref, normal, right_ankle_offset_rad=right_ankle_offset_rad)
+        phi, c = self.nominal_clearance(
+            ref,
+            normal,
+            right_ankle_offset_rad=right_ankle_offset_rad,
+            right_flexion_rad=right_flexion_rad,
+        )
         f = (phi - ref.foot_off) / (1.0 - ref.foot_off)
         return float(c[(f >= MTC_WINDOW[0]) & (f <= MTC_WINDOW[1])].min())
 
-    def calibrate_swing_offset(
-        self, speed_m_s: float, target_m: float, *, slope_deg: float = 0.0
-    ) -> float:
-        """Swing offset [reference SDs] (``make_reference_gait``) at which the reference's MTC
-        on a belt of ``slope_deg`` equals ``target_m`` (secant iterations, nearly linear map)."""
-        sl = math.radians(slope_deg)
-        normal = np.array([-math.sin(sl), math.cos(sl)])
-        leg_len = self.body.leg_length_m
+    def fit_swing(self, speed_m_s: float, slope_deg: float) -> SwingFit:
+        """The participant's swing at this speed and slope (``swing_calibration``): fitted on
+        the slope to the slope's targets, blended with the level-ground swing by
+        ``swing.slope_adaptation``; refused (``ValueError`` naming the field) when the targets
+        cannot be met with this body and shoe."""
+        person = self.participant
+        level = SwingTargets(
+            mtc_m=person.target_mtc_m,
+            mx1_m=person.swing.target_mx1_m,
+            max_mx2_m=person.swing.max_mx2_m,
+        )
+        factor = slope_mtc_factor(slope_deg)
+        here = SwingTargets(level.mtc_m * factor, level.mx1_m, level.max_mx2_m)
+        where = f"{person.name} at {speed_m_s:g} m/s, {slope_deg:g} deg"
+        flat = fit_swing(self.body, self.shoe_pts, speed_m_s, 0.0, level)
+        check_fit(flat, level, f"{person.name} at {speed_m_s:g} m/s, level")
+        if slope_deg == 0.0:
+            return flat
+        sloped = fit_swing(self.body, self.shoe_pts, speed_m_s, slope_deg, here)
+        check_fit(sloped, here, where)
+        alpha = person.swing.slope_adaptation
+        adjust = flat.adjust + alpha * (sloped.adjust - flat.adjust)
+        return SwingFit(adjust, *[float("nan")] * 7)
 
-        def mtc(offset: float) -> float:
-            ref = make_reference_gait(speed_m_s, slope_deg, leg_len, offset)
-            return self.nominal_mtc(ref, normal)
-
-        x0, x1 = 0.0, 0.5
-        f0, f1 = mtc(x0) - target_m, mtc(x1) - target_m
-        for _ in range(8):
-            if abs(f1) < 1e-5 or f1 == f0:
-                break
-            x0, x1, f0 = x1, x1 - f1 * (x1 - x0) / (f1 - f0), f1
-            f1 = mtc(x1) - target_m
-        if not -2.0 <= x1 <= 2.0:
-            raise ValueError(
-                f"target_mtc_m: got {target_m!r}, reaching it needs a swing offset of {x1:.2f} "
-                "SD of the reference data (allowed +-2) with this shoe and body"
-            )
-        return float(x1)
+    def strategy_sensitivity(self) -> float:
+        """Nominal MTC change per radian of the strategy's hip flexion command at full
+        feed-forward shape (hip ``u``, knee ``knee_per_hip u``, ``sin^2(pi s)`` over swing) [m/rad]
+        (central difference of :meth:`nominal_mtc`); the stride-to-stride adaptation divides a
+        clearance shortfall by it."""
+        phi = np.arange(400) / 400
+        sw = np.clip((phi - self.ref.foot_off) / (1.0 - self.ref.foot_off), 0.0, 1.0)
+        shape = np.sin(math.pi * sw) ** 2
+        kr = self.participant.swing.knee_per_hip
+        du = math.radians(1.0)
+        up = self.nominal_mtc(
+            self.ref, self.normal, right_flexion_rad=(du * shape, kr * du * shape)
+        )
+        down = self.nominal_mtc(
+            self.ref, self.normal, right_flexion_rad=(-du * shape, -kr * du * shape)
+        )
+        return (up - down) / (2.0 * du)
 
     # ----------------------------------------------------------------------------- geometry
     def ankle_xz(self, alpha_t: np.ndarray, alpha_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -533,6 +563,7 @@ class WalkerCore:
             ]
         )
         assert chan.shape == (4, kernel.CHAN_SIZE)
+        strategy = self.participant.swing
         scalars = [0.0] * kernel.F_FOOT
         for index, value in (
             (kernel.F_H, self.h),
@@ -553,6 +584,16 @@ class WalkerCore:
             (kernel.F_ASIS_X, b.asis_from_hip_xz_m[0]),
             (kernel.F_ASIS_Z, b.asis_from_hip_xz_m[1]),
             (kernel.F_G, G),
+            (kernel.F_KNEE_PER_HIP, strategy.knee_per_hip),
+            (kernel.F_RFX_GAIN, strategy.reflex_gain_deg_per_deg),
+            (kernel.F_RFX_DECAY, math.exp(-self.h / strategy.reflex_time_constant_s)),
+            (kernel.F_RFX_INV_TAU, 1.0 / strategy.reflex_time_constant_s),
+            (kernel.F_SCUFF, math.radians(strategy.scuff_flexion_deg)),
+            (kernel.F_ADAPT_RATE, strategy.adaptation_rate),
+            (kernel.F_ADAPT_DECAY, strategy.adaptation_decay),
+            (kernel.F_ADAPT_TARGET, self.target_mtc_m - strategy.adaptation_deadband_m),
+            (kernel.F_ADAPT_INV_SENS, 1.0 / max(self.strategy_mtc_per_rad, 1e-3)),
+            (kernel.F_MAX_FLEX, math.radians(strategy.max_flexion_deg)),
         ):
             scalars[index] = float(value)
         foot = [
@@ -581,6 +622,8 @@ class WalkerCore:
         ip[kernel.P_OCC_ON] = int(self.occ_on)
         ip[kernel.P_TOE_CELLS : kernel.P_TOE_CELLS + 2] = [len(c) for c in cells]
         ip[kernel.P_DELAY : kernel.P_DELAY + 4] = np.asarray(bank.delay_ticks, dtype=np.int64)
+        delay = round(strategy.reflex_latency_s / self.h)
+        ip[kernel.P_REFLEX_DELAY] = min(max(delay, 1), kernel.MAX_REFLEX_TICKS - 1)
         self.iparams = ip
         strides = np.zeros((NUM_STRIDES_TABLE, 13))
         strides[:, 0] = self.stride_times

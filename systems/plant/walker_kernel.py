@@ -57,11 +57,12 @@ OUTPUT_LAYOUT: tuple[tuple[str, int], ...] = (
     ("true_clearance_m", 2),
     ("joint_angles_deg", 6),
     ("true_events", 6),
+    ("toe_contact", 2),
     ("muscle_activation", 4),
     ("fatigue", 4),
 )
 OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
-O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_ACT, O_FAT = (
+O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_CONTACT, O_ACT, O_FAT = (
     int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
 )  # plain ints: numba compiles them in as constants
 
@@ -87,9 +88,25 @@ I_LAND = _I + 9  # landing deviation L, R
 I_ACT = _I + 11  # 4 x (a, adot)
 I_HIST = _I + 19  # 4 x MAX_DELAY_TICKS recruitment ring buffer (slot = tick mod length)
 I_KIN = I_HIST + 4 * MAX_DELAY_TICKS  # 2 legs x 15: last tick-end reference kinematics
-STATE_SIZE = I_KIN + 30
 """Kinematics block per leg: [deriv][row] flattened, deriv 0-2 (position, velocity,
-acceleration), rows thigh, knee, ankle, pelvis tilt, pelvis height [rad, m and per s, s^2]."""
+acceleration), rows thigh, knee, ankle, pelvis tilt, pelvis height [rad, m and per s, s^2].
+In swing the thigh and knee rows include the clearance strategy's flexion."""
+I_LIFT = I_KIN + 30
+"""Per leg 1 once the toe has left the belt in the current swing (0 in stance and while the
+toe is still on the belt after foot off)."""
+I_FF = I_LIFT + 2
+"""Per leg the feed-forward flexion command of the next swings [rad] (stride-to-stride)."""
+I_MTC_RUN = I_FF + 2
+"""Per leg the lowest clearance so far in the MTC window of the current swing [m] (1 = none)."""
+I_RFX = I_MTC_RUN + 2
+"""Per leg the reflex flexion command [rad]."""
+MAX_REFLEX_TICKS = 24
+"""Length of the reflex drive ring buffers [ticks] (latency up to 0.2 s at 100 Hz)."""
+I_DRIVE = I_RFX + 2
+"""Per leg a ring buffer of ``MAX_REFLEX_TICKS`` reflex drives [rad] (slot = tick mod length)."""
+STATE_SIZE = I_DRIVE + 2 * MAX_REFLEX_TICKS
+MTC_SEARCH = (0.2, 0.8)
+"""Fractions of swing in which the strategy looks for the swing's MTC (as ``analyze``)."""
 
 # Float parameter vector ``fp``: scalars.
 (
@@ -111,8 +128,18 @@ acceleration), rows thigh, knee, ankle, pelvis tilt, pelvis height [rad, m and p
     F_ASIS_X,  # ASIS relative to the hip joint centre at tilt 0 (x, z) [m]
     F_ASIS_Z,
     F_G,  # gravity [m/s^2]
-) = range(18)
-F_FOOT = 18
+    F_KNEE_PER_HIP,  # strategy: knee flexion per hip flexion [rad/rad]
+    F_RFX_GAIN,  # reflex drive per rad of swing ankle plantarflexion deviation [rad/rad]
+    F_RFX_DECAY,  # per-tick decay of the reflex lag, exp(-h / tau)
+    F_RFX_INV_TAU,  # 1 / tau [1/s]
+    F_SCUFF,  # reflex drive of a toe contact [rad]
+    F_ADAPT_RATE,  # fraction of the MTC shortfall corrected per stride
+    F_ADAPT_DECAY,  # fraction of the feed-forward given up per stride
+    F_ADAPT_TARGET,  # MTC below which the shortfall counts: target - deadband [m]
+    F_ADAPT_INV_SENS,  # flexion command per metre of MTC [rad/m]
+    F_MAX_FLEX,  # cap of the flexion command [rad]
+) = range(28)
+F_FOOT = 28
 """Per leg (m * rho [kg m], CoM angle [rad], inertia about the ankle [kg m^2]) of the foot."""
 F_MARKER = F_FOOT + 6
 """Per leg the 4 shoe markers (x, z) relative to the ankle in the foot frame [m]."""
@@ -152,20 +179,23 @@ P_TOE_CELLS = 2
 """Per leg the number of toe-hinge cells in ``toe``."""
 P_DELAY = 4
 """Per channel the electromechanical delay [whole ticks]."""
-P_SIZE = 8
+P_REFLEX_DELAY = 8
+"""Reflex latency [whole ticks, 1 .. MAX_REFLEX_TICKS - 1]."""
+P_SIZE = 9
 
 
 @njit(cache=True)
-def compiled_layout() -> tuple[int, int, int]:
-    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS) as compiled into the cached code."""
-    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS
+def compiled_layout() -> tuple[int, int, int, int]:
+    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE) as compiled into the cached
+    code."""
+    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE
 
 
 def check_compiled_layout() -> None:
     """Raise if the cached machine code was compiled with another state layout (a constant of
     another module changed since: numba's cache only watches this file)."""
     got = compiled_layout()
-    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS)
+    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE)
     if tuple(got) != want:
         raise RuntimeError(
             f"walker_kernel: the numba cache was compiled for layout {tuple(got)}, the code "
@@ -513,18 +543,21 @@ def _leg_finish(
     toe: np.ndarray,
     leg: int,
     pose: tuple,
-    phase: float,
+    hinge: bool,
     hn: float,
-) -> None:
+) -> float:
     """Second pass of :func:`write_outputs` for one leg: clearance [m] and shoe marker z [m]
-    with the hip at height ``hn`` above the belt along its normal [m]."""
+    with the hip at height ``hn`` above the belt along its normal [m]. ``hinge``: the toe is
+    on the belt (stance, or after foot off until it lifts), so the toe part may bend. Returns
+    the rigid shoe's anterior-sole clearance [m] (toe hinge at 0)."""
     k, cg, sg, gamma, base, azp, c, s, _ = pose
-    # The rigid anterior sole (toe hinge at 0): the clearance in swing, and in stance while
-    # it is not below the belt (then the hinge stays at 0).
+    # The rigid anterior sole (toe hinge at 0): the clearance in swing, and with the toe on
+    # the belt while it is not below it (then the hinge stays at 0).
     c_rigid = base + hn + _hull_min(support, leg, 1, k, cg, sg)
-    if c_rigid < 0.0 and phase < fp[F_FO]:
-        c_rigid = stance_clearance(fp, ip, support, toe, leg, k, cg, sg, gamma, base + hn)
-    x[O_CLEAR + leg] = c_rigid
+    clear = c_rigid
+    if c_rigid < 0.0 and hinge:
+        clear = stance_clearance(fp, ip, support, toe, leg, k, cg, sg, gamma, base + hn)
+    x[O_CLEAR + leg] = clear
     # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
     hz = hn / fp[F_NZ]
     mo = F_MARKER + 8 * leg
@@ -533,6 +566,7 @@ def _leg_finish(
     x[j + 3] = azp + s * fp[mo + 2] + c * fp[mo + 3] + hz
     x[j + 6] = azp + s * fp[mo + 4] + c * fp[mo + 5] + hz
     x[j + 9] = azp + s * fp[mo + 6] + c * fp[mo + 7] + hz
+    return c_rigid
 
 
 @njit(cache=True)
@@ -544,10 +578,12 @@ def write_outputs(
     toe: np.ndarray,
     phase_l: float,
     phase_r: float,
-) -> None:
+) -> tuple:
     """Markers (noise-free), clearance and joint angles [m, m, deg] of the pose in ``x``: the
-    leg phases given, the reference kinematics at ``I_KIN`` and the ankle deviations at
-    ``I_E``."""
+    leg phases given, the reference kinematics at ``I_KIN``, the ankle deviations at ``I_E``
+    and the lift-off flags at ``I_LIFT`` (a toe not yet lifted may bend). Returns the hip
+    height above the belt along its normal [m] and each leg's rigid anterior-sole clearance
+    [m] (left, right)."""
     for j in range(MARKER_PORT_SIZE):
         x[O_MARKERS + j] = fp[F_TEMPLATE + j]
     pose_l = _leg_pose(x, fp, support, LEFT)
@@ -561,8 +597,10 @@ def write_outputs(
         hn = low_l if low_l > low_r else low_r
     else:
         hn = low_l if st_l else low_r
-    _leg_finish(x, fp, ip, support, toe, LEFT, pose_l, phase_l, hn)
-    _leg_finish(x, fp, ip, support, toe, RIGHT, pose_r, phase_r, hn)
+    hinge_l = st_l or x[I_LIFT + LEFT] == 0.0
+    hinge_r = st_r or x[I_LIFT + RIGHT] == 0.0
+    cr_l = _leg_finish(x, fp, ip, support, toe, LEFT, pose_l, hinge_l, hn)
+    cr_r = _leg_finish(x, fp, ip, support, toe, RIGHT, pose_r, hinge_r, hn)
     hz = hn / fp[F_NZ]
     tilt = x[I_KIN + 15 * RIGHT + 3]
     ct, st = math.cos(tilt), math.sin(tilt)
@@ -574,6 +612,166 @@ def write_outputs(
     x[O_MARKERS + 27] = ax
     x[O_MARKERS + 26] = az
     x[O_MARKERS + 29] = az
+    return hn, cr_l, cr_r
+
+
+@njit(cache=True)
+def _strategy_shapes(sw: float) -> tuple:
+    """Shapes of the clearance strategy over the swing fraction ``sw`` and their first two
+    derivatives in ``sw``: the feed-forward bump ``sin^2(pi sw)`` (largest at mid-swing, where
+    MTC falls) and the reflex envelope (rises over the first 15 % of swing, 1 to 70 %, falls
+    to 0 at heel strike, so the foot lands on its own reference)."""
+    w = math.pi
+    ff = math.sin(w * sw) ** 2
+    ff1 = w * math.sin(2.0 * w * sw)
+    ff2 = 2.0 * w * w * math.cos(2.0 * w * sw)
+    if sw < 0.15:
+        a = 0.5 * math.pi / 0.15
+        env = math.sin(a * sw) ** 2
+        env1 = a * math.sin(2.0 * a * sw)
+        env2 = 2.0 * a * a * math.cos(2.0 * a * sw)
+    elif sw <= 0.7:
+        env, env1, env2 = 1.0, 0.0, 0.0
+    else:
+        b = 0.5 * math.pi / 0.3
+        d = sw - 0.7
+        env = math.cos(b * d) ** 2
+        env1 = -b * math.sin(2.0 * b * d)
+        env2 = -2.0 * b * b * math.cos(2.0 * b * d)
+    return ff, ff1, ff2, env, env1, env2
+
+
+@njit(cache=True)
+def _strategy(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, leg: int, phase: float, t1: float,
+              tick: int) -> None:
+    """The voluntary clearance strategy of one leg over the tick (``docs/plant.md``): advance
+    the reflex command (first-order lag on the drive of ``P_REFLEX_DELAY`` ticks ago), then in
+    swing add the flexion command ``u = A ff(s) + r env(s)`` (capped) to the hip (thigh row)
+    and ``knee_per_hip * u`` to the knee of the tick end's kinematics, with its derivatives."""
+    slot = (tick - ip[P_REFLEX_DELAY]) % MAX_REFLEX_TICKS
+    target = x[I_DRIVE + MAX_REFLEX_TICKS * leg + slot]
+    r0 = x[I_RFX + leg]
+    r1 = target + (r0 - target) * fp[F_RFX_DECAY]
+    rd = (target - r1) * fp[F_RFX_INV_TAU]
+    x[I_RFX + leg] = r1
+    fo = fp[F_FO]
+    if phase < fo:
+        return
+    amp = x[I_FF + leg]
+    if amp == 0.0 and r1 == 0.0 and rd == 0.0:
+        return
+    sw = (phase - fo) / (1.0 - fo)
+    sd = 1.0 / ((1.0 - fo) * t1)  # d sw / dt
+    ff, ff1, ff2, env, env1, env2 = _strategy_shapes(sw)
+    u = amp * ff + r1 * env
+    du = (amp * ff1 + r1 * env1) * sd + rd * env
+    ddu = (amp * ff2 + r1 * env2) * sd * sd + 2.0 * rd * env1 * sd
+    if u > fp[F_MAX_FLEX]:
+        u, du, ddu = fp[F_MAX_FLEX], 0.0, 0.0
+    kr = fp[F_KNEE_PER_HIP]
+    ko = I_KIN + 15 * leg
+    x[ko] += u
+    x[ko + 5] += du
+    x[ko + 10] += ddu
+    x[ko + 1] += kr * u
+    x[ko + 6] += kr * du
+    x[ko + 11] += kr * ddu
+
+
+@njit(cache=True)
+def _adapt(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
+    """Stride-to-stride feed-forward at heel strike: ``A <- (1 - decay) A + rate *
+    max(0, target - MTC) / sensitivity``, clipped to ``[0, max_flexion]``."""
+    mtc = x[I_MTC_RUN + leg]
+    if mtc < 1.0:
+        short = fp[F_ADAPT_TARGET] - mtc
+        short = short if short > 0.0 else 0.0
+        amp = (1.0 - fp[F_ADAPT_DECAY]) * x[I_FF + leg]
+        amp += fp[F_ADAPT_RATE] * short * fp[F_ADAPT_INV_SENS]
+        amp = 0.0 if amp < 0.0 else amp
+        x[I_FF + leg] = fp[F_MAX_FLEX] if amp > fp[F_MAX_FLEX] else amp
+    x[I_MTC_RUN + leg] = 1.0
+
+
+@njit(cache=True)
+def _dorsiflex_to_belt(support: np.ndarray, leg: int, gamma: float, ankle_h: float) -> float:
+    """Smallest dorsiflexion ``d >= 0`` [rad] that lifts the rigid anterior sole onto the belt:
+    ``ankle_h + lowest(gamma - d) >= 0`` (bisection; turning the foot up raises every
+    anterior-sole point, which all lie ahead of the ankle)."""
+    if ankle_h + lowest(support, leg, 1, gamma, 0.0) >= 0.0:
+        return 0.0
+    lo, hi = 0.0, 0.05
+    while ankle_h + lowest(support, leg, 1, gamma - hi, 0.0) < 0.0 and hi < 1.5:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if ankle_h + lowest(support, leg, 1, gamma - mid, 0.0) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+@njit(cache=True)
+def _contact(
+    x: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    leg: int,
+    phase: float,
+    c_rigid: float,
+    hn: float,
+) -> bool:
+    """Foot and belt after foot off, at the tick end. Until the rigid toe clears the belt the
+    toe stays on it (bent about the hinge, the leg still in stance): the first tick it clears
+    is the toe-off. After lift-off a rigid toe that would pass through the belt touches it
+    instead (a scuff): the belt turns the foot up about the ankle just enough (the ankle's
+    deviation and its plantarflexing velocity change), and the tick is a toe contact. Returns
+    whether the toe lifted off in this tick."""
+    if phase < fp[F_FO]:
+        return False
+    lifted = x[I_LIFT + leg] != 0.0
+    lift_now = False
+    if not lifted:
+        if c_rigid >= 0.0:
+            x[I_LIFT + leg] = 1.0
+            lift_now = True
+        elif x[O_CLEAR + leg] >= 0.0:
+            return False  # the toe part, bent, is still on the belt
+    elif c_rigid >= 0.0:
+        return False
+    # A rigid part of the shoe is below the belt: the belt turns the foot up.
+    ie = I_E + 2 * leg
+    pose = _leg_pose(x, fp, support, leg)
+    turn = _dorsiflex_to_belt(support, leg, pose[3], pose[4] + hn)
+    x[ie] += turn
+    if x[ie + 1] < 0.0:
+        x[ie + 1] = 0.0
+    pose = _leg_pose(x, fp, support, leg)
+    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted, hn)
+    if lifted:
+        x[O_CONTACT + leg] = 1.0
+    return lift_now
+
+
+@njit(cache=True)
+def _after_tick(x: np.ndarray, fp: np.ndarray, leg: int, phase: float, tick: int) -> None:
+    """The reflex drive of this tick into the ring buffer (swing ankle plantarflexion below its
+    reference, and toe contacts) and the MTC search of the current swing."""
+    drive = 0.0
+    if x[I_LIFT + leg] != 0.0:
+        e = x[I_E + 2 * leg]
+        if e < 0.0:
+            drive = -e * fp[F_RFX_GAIN]
+        if x[O_CONTACT + leg] != 0.0:
+            drive += fp[F_SCUFF]
+        sw = (phase - fp[F_FO]) / (1.0 - fp[F_FO])
+        c = x[O_CLEAR + leg]
+        if MTC_SEARCH[0] <= sw <= MTC_SEARCH[1] and c < x[I_MTC_RUN + leg]:
+            x[I_MTC_RUN + leg] = c
+    x[I_DRIVE + MAX_REFLEX_TICKS * leg + tick % MAX_REFLEX_TICKS] = drive
 
 
 @njit(cache=True)
@@ -619,6 +817,8 @@ def initial_state(
     x[I_T] = strides[0, 0]
     for c in range(4):
         x[O_FAT + c] = 1.0
+    x[I_MTC_RUN] = 1.0
+    x[I_MTC_RUN + 1] = 1.0
     lookup(x, I_KIN, table, strides, LEFT, 0.5, 0, x[I_T], True)
     lookup(x, I_KIN + 15, table, strides, RIGHT, 0.0, 0, x[I_T], True)
     write_outputs(x, fp, ip, support, toe, 0.5, 0.0)
@@ -677,6 +877,15 @@ def step(
     # Derivatives are needed only where the next tick may integrate a swing ankle.
     lookup(x, I_KIN, table, strides, LEFT, p1_l, stride_l1, t1, p1_l + 1.5 * h / t1 >= fo)
     lookup(x, I_KIN + 15, table, strides, RIGHT, p1_r, stride_r1, t1, p1_r + 1.5 * h / t1 >= fo)
+    # --- clearance strategy: feed-forward update at heel strike, then the flexion command.
+    if hs_l:
+        _adapt(x, fp, LEFT)
+        x[I_LIFT + LEFT] = 0.0
+    if hs_r:
+        _adapt(x, fp, RIGHT)
+        x[I_LIFT + RIGHT] = 0.0
+    _strategy(x, fp, ip, LEFT, p1_l, t1, tick)
+    _strategy(x, fp, ip, RIGHT, p1_r, t1, tick)
     x[I_PHI] = phi_new
     x[I_T] = t1
     x[I_STRIDE_R] = float(stride_r1)
@@ -686,12 +895,18 @@ def step(
     # --- ankles.
     _ankle(x, fp, LEFT, sw_l, u0_l, tff0_l, hs_l, p1_l, ch0, ch2)
     _ankle(x, fp, RIGHT, sw_r, u0_r, tff0_r, hs_r, p1_r, ch1, ch3)
+    hn, cr_l, cr_r = write_outputs(x, fp, ip, support, toe, p1_l, p1_r)
+    x[O_CONTACT] = 0.0
+    x[O_CONTACT + 1] = 0.0
+    lift_l = _contact(x, fp, ip, support, toe, LEFT, p1_l, cr_l, hn)
+    lift_r = _contact(x, fp, ip, support, toe, RIGHT, p1_r, cr_r, hn)
     ev = O_EVENTS
     x[ev] = 1.0 if hs_l else 0.0
-    x[ev + 1] = 1.0 if p0_l < fo <= p1_l else 0.0
-    x[ev + 2] = 1.0 if p1_l >= fo else 0.0
+    x[ev + 1] = 1.0 if lift_l else 0.0
+    x[ev + 2] = x[I_LIFT + LEFT]
     x[ev + 3] = 1.0 if hs_r else 0.0
-    x[ev + 4] = 1.0 if p0_r < fo <= p1_r else 0.0
-    x[ev + 5] = 1.0 if p1_r >= fo else 0.0
-    write_outputs(x, fp, ip, support, toe, p1_l, p1_r)
+    x[ev + 4] = 1.0 if lift_r else 0.0
+    x[ev + 5] = x[I_LIFT + RIGHT]
+    _after_tick(x, fp, LEFT, p1_l, tick)
+    _after_tick(x, fp, RIGHT, p1_r, tick)
     measure_markers(x, ip, noise, occ)

@@ -10,7 +10,24 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from systems.plant import Treadmill, load_participant, make_walker_core
-from systems.plant.walker_core import GS_R, I_E, I_PHI, I_STRIDE_R, I_T, O_ACT, O_FAT, RIGHT, TA_R
+from systems.plant.participant import SwingParams
+from systems.plant.walker_core import (
+    GS_R,
+    I_E,
+    I_PHI,
+    I_STRIDE_R,
+    I_T,
+    O_ACT,
+    O_CONTACT,
+    O_FAT,
+    RIGHT,
+    TA_R,
+)
+
+# The reference below integrates the ankle alone: no clearance strategy moving hip and knee,
+# and no belt. So the walker's strategy is off here, and each comparison ends at the first
+# toe contact (after it the belt, which the reference lacks, turns the foot).
+NO_STRATEGY = SwingParams(reflex_gain_deg_per_deg=0.0, scuff_flexion_deg=0.0, adaptation_rate=0.0)
 
 TIGHT = {"method": "DOP853", "rtol": 1e-10, "atol": 1e-12}
 
@@ -77,7 +94,9 @@ def _swing_start(core, stim_off: np.ndarray) -> np.ndarray:
 )
 def test_swing_ankle_matches_solve_ivp(ta_us, gs_us, strength):
     base = load_participant("P01")
-    p = base.replace(ankle=dataclasses.replace(base.ankle, dorsiflexor_strength=strength))
+    p = base.replace(
+        ankle=dataclasses.replace(base.ankle, dorsiflexor_strength=strength), swing=NO_STRATEGY
+    )
     core = make_walker_core(p, Treadmill(1.2, 0.0), seed=4)
     off = np.array([0, 0, 0, 0, 25, 25, 25, 25.0])
     x = _swing_start(core, off)
@@ -93,7 +112,11 @@ def test_swing_ankle_matches_solve_ivp(ta_us, gs_us, strength):
     e_plant = []
     for _ in range(n):
         core.step(x, stim)
+        if x[O_CONTACT + RIGHT]:
+            break
         e_plant.append(x[I_E + 2])
+    n = len(e_plant)
+    assert n >= 10  # at least 100 ms of free swing to compare
     # Continuous reference: same reference kinematics, activation with its delay, fatigue
     # state, full nonlinear gravity/inertia torque with e not frozen.
     bank = core.bank

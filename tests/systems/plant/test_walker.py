@@ -22,6 +22,7 @@ PORTS = {
     "true_clearance_m": 2,
     "joint_angles_deg": 6,
     "true_events": 6,
+    "toe_contact": 2,
     "muscle_activation": 4,
     "fatigue": 4,
 }
@@ -60,7 +61,7 @@ def record_markers(diagram, seconds: float, context=None) -> np.ndarray:
 def test_ports_names_and_sizes(p01):
     d = make_simulated_walker(p01, Treadmill(1.2, 0.0), seed=1)
     # Contract (block-contracts.md, docs/ports.md): a Diagram named "walker", input
-    # "stimulation" (8), the six outputs with their sizes.
+    # "stimulation" (8), the seven outputs with their sizes.
     assert d.get_name() == "walker"
     assert d.num_input_ports() == 1
     assert d.get_input_port(0).get_name() == "stimulation"

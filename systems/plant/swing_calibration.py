@@ -1,0 +1,269 @@
+"""The participant's own swing: fit the reference kinematics so the toe clears the belt like a
+person's, on this body, this shoe and this belt slope.
+
+The reference angles come from other bodies that did not wear this shoe (``reference_gait``).
+Replayed unchanged on the walker's shoe they put the rigid toe 20-50 mm *through* the belt at
+foot off and give a clearance that rises almost monotonically through swing. Healthy swing
+regulates the toe's path tightly (MTC SD about 4 mm at 13 mm mean, Winter 1992), so each
+participant's swing is fitted, once per speed and slope, to a toe-clearance profile of the
+shape people show over swing (fraction ``s`` of swing, 0 = foot off, 1 = heel strike):
+
+* ``c(0) = 0``: the toe leaves the belt at foot off (no toe through the belt, no snapping
+  hinge; the stance-to-swing transition is continuous);
+* an early-swing maximum MX1 of ``target_mx1_m`` at ``s`` = :data:`MX1_AT` (MX1 at 10-35 % of
+  swing, 20-45 mm: the bands of issue 11 from Winter 1992, Moosabhoy & Gard 2006, Schulz 2011);
+* the minimum toe clearance MTC of ``target_mtc_m`` at ``s`` = :data:`MTC_AT` (MTC at about
+  51 % of swing, Moosabhoy & Gard 2006; 12.9 mm, Winter 1992);
+* rising after it to a late-swing maximum MX2 that the data's own kinematics set, held below
+  ``max_mx2_m`` (MX2 33-68 mm, issue 11's band) by a one-sided penalty.
+
+The fit moves hip, knee and ankle by smooth bumps over pre-swing and swing
+(``reference_gait.swing_bumps``), in units of the Schwartz 2008 SD of each joint at this speed,
+bounded to :data:`MAX_ADJUST_SD` and penalised (:data:`ADJUST_COST_MM_PER_SD`), so the joints
+stay close to the normative mean. It is a bounded nonlinear least-squares problem
+(``scipy.optimize.least_squares``) on the walker's own closed-form geometry; the result is
+cached per (body, shoe, speed, slope, targets), so a protocol fits each condition once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+from scipy.optimize import least_squares
+
+from systems.clearance_profile import swing_profile_features
+from systems.plant.leg_geometry import BodyGeometry, ShoePoints
+from systems.plant.reference_gait import (
+    ANKLE,
+    KNEE,
+    NO_SWING_ADJUSTMENT,
+    THIGH,
+    ReferenceGait,
+    make_reference_gait,
+)
+
+MX1_AT = 0.22
+"""Where the template puts MX1 [fraction of swing]: the middle of the 10-35 % band (issue 11;
+MX1 at about 20-25 % of swing in Winter 1992's toe trajectories)."""
+MTC_AT = 0.5
+"""Where the template puts MTC [fraction of swing] (51 %, Moosabhoy & Gard 2006)."""
+TEMPLATE_END = 0.62
+"""The template is fitted from foot off to this fraction of swing; later swing (MX2, heel
+strike) is the data's own."""
+MAX_ADJUST_SD = 2.0
+"""Largest adjustment of a joint [Schwartz SDs]: the fitted swing stays within the normative
++-2 SD band."""
+ADJUST_COST_MM_PER_SD = 3.0
+"""Penalty of one SD of adjustment, in mm of profile error (a design choice: a 1 SD joint
+change is worth ~3 mm of shape error; smaller adjustments are preferred)."""
+LIFT_WEIGHT = 5.0
+"""Weight of ``c(0) = 0`` relative to one template point (the toe must leave cleanly)."""
+FIT_POINTS = 40
+"""Template points between foot off and :data:`TEMPLATE_END`."""
+PROFILE_POINTS = 400
+"""Phase samples per cycle of the nominal profile."""
+
+TOLERANCE_LIFT_M = 0.002
+"""A fit is refused if the rigid toe at foot off is more than this below the belt [m]."""
+TOLERANCE_MTC_M = 0.002
+"""... or its MTC misses the target by more than this [m] ..."""
+TOLERANCE_MX1_M = 0.006
+"""... or its MX1 misses the target by more than this [m]."""
+
+
+@dataclass(frozen=True)
+class SwingTargets:
+    """The toe-clearance profile a participant's swing produces [m] (FES off)."""
+
+    mtc_m: float
+    mx1_m: float
+    max_mx2_m: float
+
+
+@dataclass(frozen=True)
+class SwingFit:
+    """A fitted swing and the nominal (unperturbed) toe-clearance features it gives."""
+
+    adjust: np.ndarray
+    """(3, K) adjustment of hip, knee, ankle [Schwartz SDs] (``make_reference_gait``)."""
+    lift_m: float
+    """Rigid toe clearance at foot off [m] (0 = the toe leaves the belt there)."""
+    mx1_m: float
+    mx1_at: float
+    mtc_m: float
+    mtc_at: float
+    mx2_m: float
+    mx2_at: float
+
+
+def nominal_profile(
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    ref: ReferenceGait,
+    normal: np.ndarray,
+    *,
+    num: int = PROFILE_POINTS,
+    right_ankle_offset_rad: float = 0.0,
+    right_flexion_rad: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Right-leg rigid anterior-sole clearance over the cycle of the unperturbed reference.
+
+    Returns right-leg phases (num,) and clearance [m]: the pelvis puts the stance foot that
+    needs the highest hip on the belt (``walker_kernel.write_outputs``). The rigid toe is used
+    throughout (in stance the walker bends it about the MTP hinge instead).
+
+    ``right_ankle_offset_rad`` turns the right foot; ``right_flexion_rad`` adds (thigh, knee)
+    angles (num,) to the right leg: both measure the clearance's sensitivities.
+    """
+    phi = np.arange(num) / num
+    req = []
+    chains = []
+    for leg, phases in enumerate(((phi + 0.5) % 1.0, phi)):
+        v = ref.evaluate(phases)[0]
+        th, kn, an = v[THIGH], v[KNEE], v[ANKLE]
+        if leg == 1:
+            an = an + right_ankle_offset_rad
+            if right_flexion_rad is not None:
+                th = th + right_flexion_rad[0]
+                kn = kn + right_flexion_rad[1]
+        al = th - kn
+        pitch = al + an
+        ax = body.thigh_m * np.sin(th) + body.shank_m * np.sin(al)
+        az = -body.thigh_m * np.cos(th) - body.shank_m * np.cos(al)
+        chains.append((ax, az, pitch))
+        hull = shoes[leg].sole_hull_xz
+        req.append(-_lowest_along(normal, ax, az, pitch, hull) / normal[1])
+    fo = ref.foot_off
+    st_l = ((phi + 0.5) % 1.0) < fo
+    st_r = phi < fo
+    hz = np.where(st_l & st_r, np.maximum(req[0], req[1]), np.where(st_l, req[0], req[1]))
+    ax, az, pitch = chains[1]
+    c = _lowest_along(normal, ax, az + hz, pitch, shoes[1].anterior_hull_xz)
+    return phi, c
+
+
+def _lowest_along(
+    normal: np.ndarray, ax: np.ndarray, az: np.ndarray, pitch: np.ndarray, hull: np.ndarray
+) -> np.ndarray:
+    """Lowest height along the belt normal [m] of shoe points ``hull`` (k, 2) for ankle
+    positions (n,) and foot pitches (n,)."""
+    c, s = np.cos(pitch)[:, None], np.sin(pitch)[:, None]
+    px = ax[:, None] + c * hull[None, :, 0] - s * hull[None, :, 1]
+    pz = az[:, None] + s * hull[None, :, 0] + c * hull[None, :, 1]
+    return (normal[0] * px + normal[1] * pz).min(axis=1)
+
+
+def swing_fraction(phi: np.ndarray, foot_off: float) -> np.ndarray:
+    """Fraction of swing of cycle phases (negative in stance)."""
+    return (np.asarray(phi) - foot_off) / (1.0 - foot_off)
+
+
+def profile_features(phi: np.ndarray, c: np.ndarray, foot_off: float) -> SwingFit:
+    """MX1, MTC and MX2 of a nominal swing profile over the cycle phases ``phi`` (``adjust``
+    left at zero): :func:`systems.clearance_profile.swing_profile_features` over swing, NaN
+    where absent, and the rigid toe's clearance at foot off."""
+    s = swing_fraction(phi, foot_off)
+    m = s >= 0.0
+    lift = float(np.interp(0.0, s[m], c[m]))
+    f = swing_profile_features(s[m], c[m])
+    return SwingFit(
+        NO_SWING_ADJUSTMENT, lift, f.mx1_m, f.mx1_at, f.mtc_m, f.mtc_at, f.mx2_m, f.mx2_at
+    )
+
+
+_CACHE: dict[tuple, SwingFit] = {}
+
+
+def fit_swing(
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    speed_m_s: float,
+    slope_deg: float,
+    targets: SwingTargets,
+) -> SwingFit:
+    """The swing adjustment whose nominal toe clearance follows the template (module
+    docstring) on a belt of ``slope_deg``; cached (deterministic: same inputs, same fit)."""
+    key = (
+        body.thigh_m,
+        body.shank_m,
+        body.leg_length_m,
+        shoes[0].sole_hull_xz.tobytes(),
+        shoes[1].sole_hull_xz.tobytes(),
+        shoes[1].anterior_hull_xz.tobytes(),
+        float(speed_m_s),
+        float(slope_deg),
+        targets,
+    )
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    sl = math.radians(slope_deg)
+    normal = np.array([-math.sin(sl), math.cos(sl)])
+    leg = body.leg_length_m
+    template = PchipInterpolator(
+        [0.0, MX1_AT, MTC_AT, TEMPLATE_END],
+        [0.0, targets.mx1_m, targets.mtc_m, targets.mtc_m + 0.25 * (targets.mx1_m - targets.mtc_m)],
+    )
+    points = np.linspace(0.0, TEMPLATE_END, FIT_POINTS)
+    late = np.linspace(0.7, 1.0, 16)
+    want = template(points)
+    weight = np.ones(FIT_POINTS)
+    weight[0] = LIFT_WEIGHT
+    shape = NO_SWING_ADJUSTMENT.shape
+    scale_m = 0.002  # residuals in units of 2 mm
+
+    def residuals(p: np.ndarray) -> np.ndarray:
+        ref = make_reference_gait(speed_m_s, slope_deg, leg, p.reshape(shape))
+        phi, c = nominal_profile(body, shoes, ref, normal)
+        s = swing_fraction(phi, ref.foot_off)
+        m = s >= -0.05
+        got = np.interp(points, s[m], c[m])
+        over = np.maximum(np.interp(late, s[m], c[m]) - targets.max_mx2_m, 0.0)
+        reg = p * (ADJUST_COST_MM_PER_SD * 0.001 / scale_m)
+        return np.concatenate([weight * (got - want) / scale_m, 0.5 * over / scale_m, reg])
+
+    sol = least_squares(
+        residuals,
+        np.zeros(NO_SWING_ADJUSTMENT.size),
+        bounds=(-MAX_ADJUST_SD, MAX_ADJUST_SD),
+        x_scale=0.5,
+        diff_step=1e-3,
+    )
+    adjust = sol.x.reshape(shape)
+    ref = make_reference_gait(speed_m_s, slope_deg, leg, adjust)
+    phi, c = nominal_profile(body, shoes, ref, normal)
+    f = profile_features(phi, c, ref.foot_off)
+    fit = SwingFit(adjust, f.lift_m, f.mx1_m, f.mx1_at, f.mtc_m, f.mtc_at, f.mx2_m, f.mx2_at)
+    _CACHE[key] = fit
+    return fit
+
+
+def check_fit(fit: SwingFit, targets: SwingTargets, where: str) -> None:
+    """Raise ``ValueError`` when a fitted swing misses its targets (the participant's targets
+    cannot be met with this body and shoe): names the field, value and allowed deviation."""
+    if not fit.lift_m >= -TOLERANCE_LIFT_M:
+        raise ValueError(
+            f"target_mtc_m/swing: {where}: the fitted swing leaves the rigid toe "
+            f"{-1000 * fit.lift_m:.1f} mm below the belt at foot off (allowed "
+            f"{1000 * TOLERANCE_LIFT_M:.0f} mm) within +-{MAX_ADJUST_SD:g} SD of the reference"
+        )
+    if not abs(fit.mtc_m - targets.mtc_m) <= TOLERANCE_MTC_M:
+        raise ValueError(
+            f"target_mtc_m: got {targets.mtc_m!r} ({where}), the swing reaches "
+            f"{fit.mtc_m!r} m at best within +-{MAX_ADJUST_SD:g} SD of the reference; "
+            f"allowed: within {1000 * TOLERANCE_MTC_M:.0f} mm of what this body and shoe can do"
+        )
+    if not abs(fit.mx1_m - targets.mx1_m) <= TOLERANCE_MX1_M:
+        raise ValueError(
+            f"swing.target_mx1_m: got {targets.mx1_m!r} ({where}), the swing reaches "
+            f"{fit.mx1_m!r} m at best within +-{MAX_ADJUST_SD:g} SD of the reference; "
+            f"allowed: within {1000 * TOLERANCE_MX1_M:.0f} mm of what this body and shoe can do"
+        )
+    if not fit.mx2_m > fit.mtc_m + 0.003:  # NaN (no distinct MTC) fails too
+        raise ValueError(
+            f"target_mtc_m: got {targets.mtc_m!r} ({where}): the fitted swing has no distinct "
+            "minimum toe clearance (late swing does not rise above it)"
+        )
