@@ -114,12 +114,13 @@ def make_diagram(
             "true_clearance_m",
             "joint_angles_deg",
             "true_events",
+            "toe_contact",
             "muscle_activation",
             "fatigue",
         )
         if station.HasOutputPort(port)
         and (
-            port in ("true_clearance_m", "joint_angles_deg")
+            port in ("true_clearance_m", "joint_angles_deg", "toe_contact")
             or (port == "true_events" and scenario.log.true_events)
             or (port in ("muscle_activation", "fatigue") and scenario.log.plant)
         )
@@ -181,6 +182,10 @@ def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict
         for j, joint in enumerate(JOINTS):
             column = angles[:, 3 * k + j] if angles is not None else nan
             out[f"{leg}/{joint}"] = column.copy()
+    contact = raw.get("toe_contact")
+    if contact is not None:
+        for k, leg in enumerate(LEGS):
+            out[f"{leg}/toe_contact"] = (contact[:, k] > 0.5).astype(np.int8)
     events = raw.get("true_events")
     if events is not None:
         for k, leg in enumerate(LEGS):

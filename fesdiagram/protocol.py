@@ -156,7 +156,14 @@ def run_protocol(
                    unit="run", file=sys.stderr)
     try:
         if todo:
-            pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=_context())
+            from systems.plant.swing_calibration import fit_cache, seed_fit_cache
+
+            # The parent fitted every participant's swing while validating (plan_runs): the
+            # workers start with those fits instead of fitting each again.
+            pool = ProcessPoolExecutor(
+                max_workers=min(workers, len(todo)), mp_context=_context(),
+                initializer=seed_fit_cache, initargs=(fit_cache(),),
+            )
             try:
                 futures = {pool.submit(run_one, spec): spec for spec in todo}
                 for future in as_completed(futures):

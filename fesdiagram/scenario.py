@@ -730,7 +730,23 @@ def load_scenario(
     _resolve(scenario)
     if validate_blocks:
         _validate_blocks(scenario, source)
+        _validate_walker(scenario, participant_path(participant_name, relative_to=base_dir))
     return scenario
+
+
+def _validate_walker(scenario: Scenario, participant_file: Path) -> None:
+    """A simulated participant whose swing targets cannot be met at the scenario's speed and
+    slope is refused now, naming the participant file and field, not mid-run."""
+    if not isinstance(scenario.station, SimulatedWalker):
+        return
+    from systems.plant import check_swing_targets
+
+    try:
+        check_swing_targets(
+            resolved_participant(scenario), scenario.speed_m_s, scenario.slope_deg
+        )
+    except ValueError as exc:
+        raise UserInputError(f"{participant_file}: participant field {exc}") from None
 
 
 def load_scenario_text(text: str, *, source: str = "<scenario_yaml>") -> Scenario:

@@ -203,6 +203,9 @@ class CycleSet:
     pulses)."""
     gs_charge_mc: np.ndarray
     """Same for the leg's GS channel [mC]."""
+    toe_contact: np.ndarray
+    """The toe touched the belt in the cycle's swing (``<leg>/toe_contact``, simulation; False
+    where the log has no such key): a scuff, the first thing clinicians ask about."""
     dropped: dict[tuple[str, str], dict[str, int]] = field(default_factory=dict)
     """Per (log path, leg): number of dropped cycles by reason."""
 
@@ -318,7 +321,7 @@ def segment_run(
         for k in (
             "run_index", "path", "participant", "run_condition", "group", "leg", "speed_m_s",
             "slope_deg", "stimulated", "start_s", "duration_s", "toe_off_pct", "ta_charge_mc",
-            "gs_charge_mc",
+            "gs_charge_mc", "toe_contact",
         )
     }
     dropped: dict[tuple[str, str], dict[str, int]] = {}
@@ -415,6 +418,9 @@ def segment_run(
         cols["toe_off_pct"] += toe_pct[keep].tolist()
         cols["ta_charge_mc"] += (q_ta[s1] - q_ta[s0]).tolist()
         cols["gs_charge_mc"] += (q_gs[s1] - q_gs[s0]).tolist()
+        contact = np.asarray(log.get(f"{leg}/toe_contact", np.zeros(n_samples))) > 0
+        contact_cum = np.concatenate(([0], np.cumsum(contact)))
+        cols["toe_contact"] += (contact_cum[s1] - contact_cum[s0] > 0).tolist()
     curves = {
         k: (np.concatenate(v, axis=0) if v else np.zeros((0, options.num_points)))
         for k, v in curves_out.items()
@@ -437,6 +443,7 @@ _DTYPES = {
     "toe_off_pct": float,
     "ta_charge_mc": float,
     "gs_charge_mc": float,
+    "toe_contact": bool,
 }
 
 

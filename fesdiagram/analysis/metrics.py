@@ -198,6 +198,8 @@ class ConditionSummary:
     """Mean over cycles of the peak TA pulse width / u_max (0..1)."""
     ta_charge_per_cycle_mc: float
     """Mean TA charge per cycle [mC] (pulse width × current × pulses)."""
+    n_toe_contact: int = 0
+    """Cycles whose swing had a toe contact (a scuff; simulation only)."""
 
     @property
     def pct_no_mtc(self) -> float:
@@ -258,6 +260,7 @@ def summarize_conditions(
                     var_true_cycle_sd_mm=vct_sd,
                     ta_peak_mean=_mean_sd(metrics.ta_norm_peak[m])[0],
                     ta_charge_per_cycle_mc=_mean_sd(cycles.ta_charge_mc[m])[0],
+                    n_toe_contact=int(cycles.toe_contact[m].sum()),
                 )
             )
     return rows

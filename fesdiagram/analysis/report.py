@@ -187,13 +187,14 @@ def _cycles_csv(result: AnalysisResult, path: Path) -> Path:
     c, m = result.cycles, result.cycle_metrics
     header = ["log", "participant", "run_condition", "group", "leg", "speed_m_s", "slope_deg",
               "stimulated", "start_s", "duration_s", "toe_off_pct", "mtc_mm", "mtc_pct",
-              "mtc_true_mm", "swing_sd_mm", "ta_peak_of_u_max", "ta_charge_mc", "gs_charge_mc"]
+              "mtc_true_mm", "swing_sd_mm", "ta_peak_of_u_max", "ta_charge_mc", "gs_charge_mc",
+              "toe_contact"]
     rows = [
         [Path(c.path[i]).name, c.participant[i], c.run_condition[i], c.group[i], c.leg[i],
          c.speed_m_s[i], c.slope_deg[i], int(c.stimulated[i]), round(float(c.start_s[i]), 3),
          round(float(c.duration_s[i]), 3), round(float(c.toe_off_pct[i]), 2),
          m.mtc_m[i] * 1e3, m.mtc_pct[i], m.mtc_true_m[i] * 1e3, m.swing_sd_m[i] * 1e3,
-         m.ta_norm_peak[i], c.ta_charge_mc[i], c.gs_charge_mc[i]]
+         m.ta_norm_peak[i], c.ta_charge_mc[i], c.gs_charge_mc[i], int(c.toe_contact[i])]
         for i in range(c.num_cycles)
     ]
     return write_csv(path, header, rows)
@@ -389,6 +390,21 @@ def build_summary(result: AnalysisResult) -> _Doc:
         rows.append(row)
     doc.table(["speed [m/s]", "slope [°]", *CONDITIONS], rows)
     if result.has_true_clearance:
+        doc.h(2, "Toe contacts in swing (trip risk)")
+        doc.p("Cycles whose swing touched the belt with the toe (a scuff: the walker's foot "
+              "meets the belt instead of passing through it), of the cycles kept (simulation).")
+        rows = []
+        for speed, slope in c.scenarios():
+            row = [f"{speed:.1f}", f"{slope:+.0f}"]
+            for g in CONDITIONS:
+                s = next(
+                    (x for x in result.conditions
+                     if x.group == g and x.speed_m_s == speed and x.slope_deg == slope),
+                    None,
+                )
+                row.append("–" if s is None else f"{s.n_toe_contact} of {s.n_cycles}")
+            rows.append(row)
+        doc.table(["speed [m/s]", "slope [°]", *CONDITIONS], rows)
         rows = []
         for g in CONDITIONS:
             sel = [x for x in result.conditions if x.group == g]

@@ -37,7 +37,7 @@ ankle:
 # spread (Winter 1992, Schulz 2011), and the voluntary clearance strategy's amounts.
 target_mtc_m: 0.011
 swing:
-  target_mx1_m: 0.031
+  target_mx1_m: 0.033
   reflex_gain_deg_per_deg: 0.5
   knee_per_hip: 1.6
   adaptation_rate: 0.3

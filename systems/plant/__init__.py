@@ -22,6 +22,7 @@ from systems.plant.walker import (
     Treadmill,
     WalkerOptions,
     WalkerPlant,
+    check_swing_targets,
     make_simulated_walker,
     make_walker_core,
 )
@@ -35,6 +36,7 @@ __all__ = [
     "Treadmill",
     "WalkerOptions",
     "WalkerPlant",
+    "check_swing_targets",
     "default_participant_names",
     "load_participant",
     "make_simulated_walker",

@@ -36,6 +36,7 @@ from scipy.optimize import least_squares
 
 from systems.clearance_profile import swing_profile_features
 from systems.plant.leg_geometry import BodyGeometry, ShoePoints
+from systems.plant.participant import Participant
 from systems.plant.reference_gait import (
     ANKLE,
     KNEE,
@@ -72,6 +73,23 @@ TOLERANCE_MTC_M = 0.002
 """... or its MTC misses the target by more than this [m] ..."""
 TOLERANCE_MX1_M = 0.006
 """... or its MX1 misses the target by more than this [m]."""
+
+
+MTC_CHANGE_PER_DEG_UPHILL = -0.25 / 3.0
+"""Relative change of median MTC per degree of uphill slope: -25 % at +3 deg in young adults
+(Khandoker et al. 2010, JNER 7:18, treadmill; fes-models-and-devices.md §4)."""
+MTC_CHANGE_PER_DEG_DOWNHILL = 0.33 / 3.0
+"""Relative change of median MTC per degree of downhill slope: +33 % at -3 deg (same source)."""
+MTC_SLOPE_LIMIT_DEG = 5.0
+"""The trend is measured at +-3 deg; it is extrapolated to +-5 deg (the paper's slopes) and
+held constant beyond (no data)."""
+
+
+def slope_mtc_factor(slope_deg: float) -> float:
+    """Factor on the level-ground target MTC for a belt slope [deg] (Khandoker et al. 2010)."""
+    s = max(-MTC_SLOPE_LIMIT_DEG, min(MTC_SLOPE_LIMIT_DEG, slope_deg))
+    per_deg = MTC_CHANGE_PER_DEG_UPHILL if s >= 0.0 else -MTC_CHANGE_PER_DEG_DOWNHILL
+    return 1.0 + per_deg * s
 
 
 @dataclass(frozen=True)
@@ -177,6 +195,17 @@ def profile_features(phi: np.ndarray, c: np.ndarray, foot_off: float) -> SwingFi
 _CACHE: dict[tuple, SwingFit] = {}
 
 
+def fit_cache() -> dict[tuple, SwingFit]:
+    """The fits made in this process (to hand to worker processes, :func:`seed_fit_cache`)."""
+    return dict(_CACHE)
+
+
+def seed_fit_cache(entries: dict[tuple, SwingFit]) -> None:
+    """Add fits made elsewhere (a process pool's initializer): the same inputs give the same
+    fit, so a worker need not fit again what its parent fitted while validating."""
+    _CACHE.update(entries)
+
+
 def fit_swing(
     body: BodyGeometry,
     shoes: tuple[ShoePoints, ShoePoints],
@@ -241,29 +270,65 @@ def fit_swing(
     return fit
 
 
-def check_fit(fit: SwingFit, targets: SwingTargets, where: str) -> None:
+def check_fit(fit: SwingFit, targets: SwingTargets, where: str, factor: float = 1.0) -> None:
     """Raise ``ValueError`` when a fitted swing misses its targets (the participant's targets
-    cannot be met with this body and shoe): names the field, value and allowed deviation."""
+    cannot be met with this body and shoe): names the field, its value, what the swing reaches
+    and the allowed deviation. ``factor``: the slope's factor on the level-ground MTC target."""
+    bound = f"within +-{MAX_ADJUST_SD:g} SD of the normative joint angles"
+    mtc_text = f"{targets.mtc_m / factor!r} m"
+    if factor != 1.0:
+        mtc_text += f" (x {factor:.2f} on this slope: {1000 * targets.mtc_m:.1f} mm)"
     if not fit.lift_m >= -TOLERANCE_LIFT_M:
         raise ValueError(
-            f"target_mtc_m/swing: {where}: the fitted swing leaves the rigid toe "
-            f"{-1000 * fit.lift_m:.1f} mm below the belt at foot off (allowed "
-            f"{1000 * TOLERANCE_LIFT_M:.0f} mm) within +-{MAX_ADJUST_SD:g} SD of the reference"
+            f"target_mtc_m: got {mtc_text} ({where}): the fitted swing leaves the toe "
+            f"{-1000 * fit.lift_m:.1f} mm below the belt at foot off ({bound}); allowed: at "
+            f"most {1000 * TOLERANCE_LIFT_M:.0f} mm (this body and shoe cannot lift the toe)"
         )
     if not abs(fit.mtc_m - targets.mtc_m) <= TOLERANCE_MTC_M:
         raise ValueError(
-            f"target_mtc_m: got {targets.mtc_m!r} ({where}), the swing reaches "
-            f"{fit.mtc_m!r} m at best within +-{MAX_ADJUST_SD:g} SD of the reference; "
-            f"allowed: within {1000 * TOLERANCE_MTC_M:.0f} mm of what this body and shoe can do"
+            f"target_mtc_m: got {mtc_text} ({where}); the swing reaches "
+            f"{1000 * fit.mtc_m:.1f} mm at best {bound}; allowed: a target within "
+            f"{1000 * TOLERANCE_MTC_M:.0f} mm of what this body and shoe can reach"
         )
     if not abs(fit.mx1_m - targets.mx1_m) <= TOLERANCE_MX1_M:
         raise ValueError(
-            f"swing.target_mx1_m: got {targets.mx1_m!r} ({where}), the swing reaches "
-            f"{fit.mx1_m!r} m at best within +-{MAX_ADJUST_SD:g} SD of the reference; "
-            f"allowed: within {1000 * TOLERANCE_MX1_M:.0f} mm of what this body and shoe can do"
+            f"swing.target_mx1_m: got {targets.mx1_m!r} m ({where}); the swing reaches "
+            f"{1000 * fit.mx1_m:.1f} mm at best {bound}; allowed: a target within "
+            f"{1000 * TOLERANCE_MX1_M:.0f} mm of what this body and shoe can reach"
         )
     if not fit.mx2_m > fit.mtc_m + 0.003:  # NaN (no distinct MTC) fails too
         raise ValueError(
-            f"target_mtc_m: got {targets.mtc_m!r} ({where}): the fitted swing has no distinct "
-            "minimum toe clearance (late swing does not rise above it)"
+            f"target_mtc_m: got {mtc_text} ({where}): the fitted swing has no distinct minimum "
+            "toe clearance (late swing does not rise 3 mm above it); allowed: a target below "
+            "the late-swing clearance of this body and shoe"
         )
+
+
+def participant_swing(
+    person: Participant,
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    speed_m_s: float,
+    slope_deg: float,
+) -> SwingFit:
+    """The participant's swing at this speed and slope: fitted on the slope to the slope's
+    target MTC (:func:`slope_mtc_factor`), blended with the level-ground swing by
+    ``swing.slope_adaptation``. Raises ``ValueError`` naming the field when the targets cannot
+    be met with this body and shoe (:func:`check_fit`)."""
+    level = SwingTargets(
+        mtc_m=person.target_mtc_m,
+        mx1_m=person.swing.target_mx1_m,
+        max_mx2_m=person.swing.max_mx2_m,
+    )
+    flat = fit_swing(body, shoes, speed_m_s, 0.0, level)
+    check_fit(flat, level, f"{person.name} at {speed_m_s:g} m/s, level")
+    if slope_deg == 0.0:
+        return flat
+    factor = slope_mtc_factor(slope_deg)
+    here = SwingTargets(level.mtc_m * factor, level.mx1_m, level.max_mx2_m)
+    sloped = fit_swing(body, shoes, speed_m_s, slope_deg, here)
+    check_fit(sloped, here, f"{person.name} at {speed_m_s:g} m/s, {slope_deg:+g} deg", factor)
+    alpha = person.swing.slope_adaptation
+    adjust = flat.adjust + alpha * (sloped.adjust - flat.adjust)
+    nan = float("nan")
+    return SwingFit(adjust, nan, nan, nan, nan, nan, nan, nan)

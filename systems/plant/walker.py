@@ -131,6 +131,39 @@ def default_shoes(participant: Participant) -> tuple[ShoeLike, ShoeLike]:
     return ShoeModel.default("left"), ShoeModel.default("right")
 
 
+def check_swing_targets(
+    participant: Participant,
+    speed_m_s: float,
+    slope_deg: float,
+    shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | None = None,
+) -> None:
+    """Raise ``ValueError`` (field, value, allowed) when the participant's swing targets cannot
+    be met at this speed and slope with their body and shoes: the check a loader runs before
+    anything is simulated (the fit is cached, so the walker does not fit again)."""
+    from systems.plant.leg_geometry import body_geometry, shoe_points
+    from systems.plant.swing_calibration import participant_swing
+
+    participant.validate()
+    shoes = _shoes(participant, shoe)
+    body = body_geometry(participant.height_m, shoes[1])
+    points = (shoe_points(shoes[0]), shoe_points(shoes[1]))
+    participant_swing(participant, body, points, speed_m_s, slope_deg)
+
+
+def _shoes(
+    participant: Participant, shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | None
+) -> tuple[ShoeLike, ShoeLike]:
+    """(left, right) shoes from ``shoe`` (``make_simulated_walker``'s argument)."""
+    if shoe is None:
+        return default_shoes(participant)
+    if isinstance(shoe, tuple):
+        return shoe
+    mirrored = getattr(shoe, "mirrored", None)
+    if mirrored is None:
+        raise ValueError("shoe: a single shoe must have .mirrored(); or pass (left, right)")
+    return mirrored(), shoe
+
+
 def make_walker_core(
     participant: Participant,
     treadmill: Treadmill,
@@ -141,15 +174,7 @@ def make_walker_core(
 ) -> WalkerCore:
     """The numpy core of a walker (what :func:`make_simulated_walker` wraps)."""
     participant.validate()
-    if shoe is None:
-        shoes = default_shoes(participant)
-    elif isinstance(shoe, tuple):
-        shoes = shoe
-    else:
-        mirrored = getattr(shoe, "mirrored", None)
-        if mirrored is None:
-            raise ValueError("shoe: a single shoe must have .mirrored(); or pass (left, right)")
-        shoes = (mirrored(), shoe)
+    shoes = _shoes(participant, shoe)
     return WalkerCore(
         participant,
         treadmill.speed_m_s,

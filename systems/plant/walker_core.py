@@ -66,10 +66,9 @@ from systems.plant.reference_gait import (
 )
 from systems.plant.swing_calibration import (
     SwingFit,
-    SwingTargets,
-    check_fit,
-    fit_swing,
     nominal_profile,
+    participant_swing,
+    slope_mtc_factor,
 )
 
 # The state layout and table sizes live with the compiled tick (``walker_kernel.py``) and are
@@ -164,23 +163,6 @@ MTC_WINDOW = (0.25, 0.75)
 51 % of swing, Moosabhoy & Gard 2006, S30)."""
 
 
-MTC_CHANGE_PER_DEG_UPHILL = -0.25 / 3.0
-"""Relative change of median MTC per degree of uphill slope: -25 % at +3 deg in young adults
-(Khandoker et al. 2010, JNER 7:18, treadmill; fes-models-and-devices.md §4)."""
-MTC_CHANGE_PER_DEG_DOWNHILL = 0.33 / 3.0
-"""Relative change of median MTC per degree of downhill slope: +33 % at -3 deg (same source)."""
-MTC_SLOPE_LIMIT_DEG = 5.0
-"""The trend is measured at +-3 deg; it is extrapolated to +-5 deg (the paper's slopes) and
-held constant beyond (no data)."""
-
-
-def slope_mtc_factor(slope_deg: float) -> float:
-    """Factor on the level-ground target MTC for a belt slope [deg] (Khandoker et al. 2010)."""
-    s = max(-MTC_SLOPE_LIMIT_DEG, min(MTC_SLOPE_LIMIT_DEG, slope_deg))
-    per_deg = MTC_CHANGE_PER_DEG_UPHILL if s >= 0.0 else -MTC_CHANGE_PER_DEG_DOWNHILL
-    return 1.0 + per_deg * s
-
-
 class WalkerCore:
     """Constants and the tick function of one simulated walker (see module docstring)."""
 
@@ -215,7 +197,9 @@ class WalkerCore:
             ),
         )
         self.target_mtc_m = participant.target_mtc_m * slope_mtc_factor(slope_deg)
-        self.swing: SwingFit = self.fit_swing(speed_m_s, slope_deg)
+        self.swing: SwingFit = participant_swing(
+            participant, self.body, self.shoe_pts, speed_m_s, slope_deg
+        )
         self.ref: ReferenceGait = make_reference_gait(
             speed_m_s, slope_deg, self.body.leg_length_m, self.swing.adjust
         )
@@ -279,7 +263,12 @@ class WalkerCore:
         rng = np.random.default_rng([int(seed), int(self.participant.seed), 0x57A1C])
         var = self.participant.variability
         t0 = self.ref.stride_time_s
-        st = t0 * (1.0 + var.stride_time_cv * rng.standard_normal(NUM_STRIDES_TABLE))
+        # Each step (half cycle: right heel strike to left, left to right) has its own
+        # duration, so the strides of *both* legs vary by stride_time_cv (a stride is two
+        # steps: the step CV is sqrt(2) times the stride CV). Column 0: the step from right
+        # heel strike, column 1: the step from left heel strike [s per cycle at that rate].
+        cv_step = math.sqrt(2.0) * var.stride_time_cv
+        st = t0 * (1.0 + cv_step * rng.standard_normal((NUM_STRIDES_TABLE, 2)))
         self.stride_times = np.maximum(st, 0.5 * t0)
         # Per-stride perturbation amplitudes (leg, stride, shape, joint) [rad] of thigh, knee,
         # ankle with the shapes w1 = (1 - cos 2 pi phi)/2, w2 = (sin 2 pi phi - sin 4 pi phi/2)/1.3,
@@ -416,30 +405,6 @@ class WalkerCore:
         )
         f = (phi - ref.foot_off) / (1.0 - ref.foot_off)
         return float(c[(f >= MTC_WINDOW[0]) & (f <= MTC_WINDOW[1])].min())
-
-    def fit_swing(self, speed_m_s: float, slope_deg: float) -> SwingFit:
-        """The participant's swing at this speed and slope (``swing_calibration``): fitted on
-        the slope to the slope's targets, blended with the level-ground swing by
-        ``swing.slope_adaptation``; refused (``ValueError`` naming the field) when the targets
-        cannot be met with this body and shoe."""
-        person = self.participant
-        level = SwingTargets(
-            mtc_m=person.target_mtc_m,
-            mx1_m=person.swing.target_mx1_m,
-            max_mx2_m=person.swing.max_mx2_m,
-        )
-        factor = slope_mtc_factor(slope_deg)
-        here = SwingTargets(level.mtc_m * factor, level.mx1_m, level.max_mx2_m)
-        where = f"{person.name} at {speed_m_s:g} m/s, {slope_deg:g} deg"
-        flat = fit_swing(self.body, self.shoe_pts, speed_m_s, 0.0, level)
-        check_fit(flat, level, f"{person.name} at {speed_m_s:g} m/s, level")
-        if slope_deg == 0.0:
-            return flat
-        sloped = fit_swing(self.body, self.shoe_pts, speed_m_s, slope_deg, here)
-        check_fit(sloped, here, where)
-        alpha = person.swing.slope_adaptation
-        adjust = flat.adjust + alpha * (sloped.adjust - flat.adjust)
-        return SwingFit(adjust, *[float("nan")] * 7)
 
     def strategy_sensitivity(self) -> float:
         """Nominal MTC change per radian of the strategy's hip flexion command at full
@@ -625,8 +590,9 @@ class WalkerCore:
         delay = round(strategy.reflex_latency_s / self.h)
         ip[kernel.P_REFLEX_DELAY] = min(max(delay, 1), kernel.MAX_REFLEX_TICKS - 1)
         self.iparams = ip
-        strides = np.zeros((NUM_STRIDES_TABLE, 13))
-        strides[:, 0] = self.stride_times
+        strides = np.zeros((NUM_STRIDES_TABLE, 14))
+        strides[:, 0] = self.stride_times[:, 0]
+        strides[:, 13] = self.stride_times[:, 1]
         strides[:, 1:7] = self.stride_z[LEFT].reshape(NUM_STRIDES_TABLE, 6)
         strides[:, 7:13] = self.stride_z[RIGHT].reshape(NUM_STRIDES_TABLE, 6)
         self.strides = strides

@@ -20,8 +20,10 @@ Arguments of the kernels (built by ``WalkerCore._build_fast_tables``):
 * ``ip`` (int64, :data:`P_SIZE`): flags, counts and delays, offsets ``P_*`` below.
 * ``table`` (2 legs, ``TABLE_SIZE + 1`` phases, 3 time derivatives, 7 columns): reference
   thigh, knee, ankle, pelvis tilt, nominal pelvis height, perturbation shapes w1, w2.
-* ``strides`` (``NUM_STRIDES_TABLE``, 13): stride duration [s], then per leg (left, right) the
-  perturbation amplitudes (shape w1: thigh, knee, ankle; shape w2: the same) [rad].
+* ``strides`` (``NUM_STRIDES_TABLE``, 14): the cycle duration at which the step from right heel
+  strike runs [s], then per leg (left, right) the perturbation amplitudes (shape w1: thigh,
+  knee, ankle; shape w2: the same) [rad], then the cycle duration of the step from left heel
+  strike [s] (each step has its own duration, so both legs' strides vary alike).
 * ``support`` (2 legs, 4 hulls, ``SUPPORT_STEPS``, 3 vertices, (x, z)) [m]: per direction the
   hull vertex lowest along the belt normal and its two neighbours. Hulls: 0 sole, 1 anterior
   sole, 2 rear part of the anterior sole, 3 toe part.
@@ -863,6 +865,8 @@ def step(
         hs_r = True
     elif phi_r < 0.5 <= phi_new:
         stride_l1 += 1
+        t1 = strides[stride_r1 % NUM_STRIDES_TABLE, 13]
+        phi_new = 0.5 + (phi_new - 0.5) * t0 / t1
         hs_l = True
     p0_l, p0_r = (phi_r + 0.5) % 1.0, phi_r
     p1_l, p1_r = (phi_new + 0.5) % 1.0, phi_new

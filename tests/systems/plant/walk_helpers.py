@@ -18,6 +18,7 @@ from systems.plant.walker_core import (
     O_ACT,
     O_ANGLES,
     O_CLEAR,
+    O_CONTACT,
     O_EVENTS,
     O_FAT,
     O_MARKERS,
@@ -37,6 +38,28 @@ class Walk:
     fatigue: np.ndarray  # (n, 4)
     markers: np.ndarray  # (n, 30)
     stimulation: np.ndarray  # (n, 8)
+    contact: np.ndarray  # (n, 2) toe contact flags
+
+    def log_arrays(self) -> dict[str, np.ndarray]:
+        """The walk as the log keys ``fesdiagram.analysis.walk_fidelity`` reads (the truth
+        stands in for the estimate: the core has no estimator); every cycle counts as
+        stimulated."""
+        n = len(self.clearance)
+        out: dict[str, np.ndarray] = {
+            "t": np.arange(1, n + 1) * self.core.h,
+            "markers": self.markers,
+        }
+        for k, leg in enumerate(("left", "right")):
+            out[f"{leg}/clearance_true_m"] = self.clearance[:, k]
+            out[f"{leg}/clearance_m"] = self.clearance[:, k]
+            out[f"{leg}/clearance_valid"] = np.ones(n)
+            out[f"{leg}/toe_contact"] = self.contact[:, k]
+            out[f"{leg}/stimulated_cycle"] = np.ones(n)
+            out[f"true/{leg}/heel_strike"] = self.events[:, 3 * k]
+            out[f"true/{leg}/toe_off"] = self.events[:, 3 * k + 1]
+            for j, joint in enumerate(("hip", "knee", "ankle")):
+                out[f"{leg}/{joint}_deg"] = self.angles[:, 3 * k + j]
+        return out
 
 
 def walk(
@@ -69,6 +92,7 @@ def walk(
             "fatigue",
             "markers",
             "stimulation",
+            "contact",
         )
     }
     for k in range(n):
@@ -89,6 +113,7 @@ def walk(
         out["fatigue"].append(x[O_FAT : O_FAT + 4].copy())
         out["markers"].append(x[O_MARKERS : O_MARKERS + 30].copy())
         out["stimulation"].append(stim)
+        out["contact"].append(x[O_CONTACT : O_CONTACT + 2].copy())
     return Walk(core, **{k: np.array(v) for k, v in out.items()})
 
 
