@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems import gait_events_step
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
@@ -50,6 +51,11 @@ from systems.gait_phase_step import (
 from systems.markers import check_leg, marker_index
 
 _VELOCITY_REFERENCES = ("pelvis", "lab")
+METHODS: tuple[str, ...] = ("adaptive_velocity", "pp2_velocity")
+"""Event detection methods: ``"adaptive_velocity"`` (default: heel and toe velocity relative to
+the pelvis against thresholds scaled to the learnt walking speed, ``systems/gait_events_step.py``)
+and ``"pp2_velocity"`` (the paper's: PP2's rate of change against fixed thresholds,
+``systems/gait_phase_step.py``)."""
 
 # Discrete state layout of group 0 (groups 1..5 hold one output each, see _OUTPUTS): the
 # module docstring of systems.gait_phase_step, where the per-step logic lives (compiled).
@@ -68,30 +74,58 @@ _OUTPUTS: tuple[tuple[str, int], ...] = (
 class GaitPhaseParams:
     """Parameters of :class:`GaitPhaseEstimator` (the paper leaves all of them open).
 
+    method: event detection method, one of :data:`METHODS`. Default ``"adaptive_velocity"``
+        (measured best on the recordings of tests/data, docs/blocks/gait_phase.md);
+        ``"pp2_velocity"`` is the paper's method. The parameters below marked (pp2_velocity) or
+        (adaptive) apply to that method only; the others to both.
     period_s: capture and update period [s] (the paper: 100 Hz Vicon).
     offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
         ``systems/control_stages.py``; default 0, the period's start).
     axis: lab axis of the walking direction (0 = X, the lab frame's anterior axis).
     sign: +1 if walking towards +axis, -1 towards -axis.
     velocity_reference: ``"pelvis"`` (PP2 relative to the ASIS midpoint: treadmill and
-        overground) or ``"lab"`` (PP2 alone: treadmill only).
-    swing_enter_m_s: stance -> swing (toe-off) when the velocity rises above this [m/s].
+        overground) or ``"lab"`` (PP2 alone: treadmill only; pp2_velocity only).
+    swing_enter_m_s: (pp2_velocity) stance -> swing (toe-off) when the velocity rises above
+        this [m/s].
         Default 0.15: the stance foot moves at about -v (-0.7 to -1.2 m/s in the paper), the swing
         foot at up to +2-3 v; 0.15 m/s sits ~10 noise SDs above stance at 0.5 mm marker noise.
-    stance_enter_m_s: swing -> stance (heel strike) when the velocity falls below this [m/s].
+    stance_enter_m_s: (pp2_velocity) swing -> stance (heel strike) when the velocity falls
+        below this [m/s].
         Default -0.10 (< swing_enter_m_s: the hysteresis band is 0.25 m/s). Negative so the foot
         must already move backwards relative to the pelvis, as it does once on the belt/floor.
     confirm_frames: a threshold crossing counts after this many consecutive samples beyond the
         threshold (default 2: one noisy frame cannot flip the phase; costs one frame of lag).
     min_stance_s: shortest stance [s] (default 0.2; stance lasts >= 0.45 s at 1.2 m/s).
     min_swing_s: shortest swing [s] (default 0.15; swing lasts 0.35-0.5 s in adults).
-    smoothing_tau_s: time constant of the first-order low-pass on the velocity [s]
+    smoothing_tau_s: (pp2_velocity) time constant of the first-order low-pass on the velocity [s]
         (``v_f += a (v - v_f)``, ``a = period / (tau + period)``); default 0 = no smoothing, as the
         thresholds sit far from the noise and smoothing adds about ``tau`` of lag.
     max_gap_s: longest marker gap [s] bridged by the backward difference (the difference is
         taken over the gap); after a longer gap the velocity restarts from the next two frames.
+    heel_strike_fraction: (adaptive) heel strike when the heel's velocity relative to the pelvis
+        falls below this fraction of the learnt walking speed (negative: already moving back).
+        Default -0.2: measured on tests/data (recorded foot strikes: heel velocity at the
+        recorded strike -0.2 to -0.9 of walking speed; -0.2 with 2 confirmation frames puts the
+        event on the port within 20 ms of it on every recording, docs/blocks/gait_phase.md).
+    toe_off_fraction: (adaptive) toe-off when PP2's velocity relative to the pelvis rises above
+        this fraction of the learnt walking speed. Default -0.45: the recorded foot-offs sit at
+        the toe's pelvis-relative velocity zero crossing (Zeni 2008: toe most posterior) give or
+        take 30 ms; the toe crosses -0.45 v about 20 ms before it, which pays for the two
+        confirmation frames and the one step until the port shows it (measured, tests/data).
+    toe_off_lead_s: (adaptive) declare swing this long before the predicted toe-off [s]: when
+        the stance has lasted the last strides' stance duration minus the lead, PP2 is behind the
+        pelvis and the heel has risen. Default 0 (the paper's behaviour: swing at the detected
+        toe-off). The kinematic toe-off is still detected (and learnt from), with no second event.
+    min_walking_speed_m_s: (adaptive) floor of the walking speed the thresholds scale with
+        [m/s] (default 0.1: below it the thresholds would sit inside the marker noise).
+    stride_weight: (adaptive) weight of the newest stance in the learnt walking speed and
+        stance duration (exponential average over strides; default 0.5: the last 2-3 strides).
+    bootstrap_tau_s: (adaptive) time constant of the low-pass on the toe's backward speed whose
+        peak stands in for the walking speed until the first stance is complete [s] (default
+        0.03: three frames, enough to keep a marker jump from inflating it).
     """
 
+    method: str = "adaptive_velocity"
     period_s: float = CONTROL_PERIOD_S
     offset_s: float = 0.0
     axis: int = 0
@@ -104,8 +138,37 @@ class GaitPhaseParams:
     min_swing_s: float = 0.15
     smoothing_tau_s: float = 0.0
     max_gap_s: float = 0.1
+    heel_strike_fraction: float = -0.2
+    toe_off_fraction: float = -0.45
+    toe_off_lead_s: float = 0.0
+    min_walking_speed_m_s: float = 0.1
+    stride_weight: float = 0.5
+    bootstrap_tau_s: float = 0.03
 
     def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method: got {self.method!r}, must be one of {METHODS}")
+        if self.method != "pp2_velocity" and self.velocity_reference == "lab":
+            raise ValueError(
+                f"velocity_reference: got {self.velocity_reference!r} with method "
+                f"{self.method!r}; 'lab' needs method 'pp2_velocity'"
+            )
+        for name in ("heel_strike_fraction", "toe_off_fraction"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and -1.0 < value < 1.0):
+                raise ValueError(f"{name}: got {value}, must be in (-1, 1) (of walking speed)")
+        if not (math.isfinite(self.toe_off_lead_s) and 0.0 <= self.toe_off_lead_s <= 0.3):
+            raise ValueError(f"toe_off_lead_s: got {self.toe_off_lead_s}, must be in [0, 0.3] s")
+        if not (
+            math.isfinite(self.min_walking_speed_m_s) and 0.0 < self.min_walking_speed_m_s <= 1.0
+        ):
+            raise ValueError(
+                f"min_walking_speed_m_s: got {self.min_walking_speed_m_s}, must be in (0, 1] m/s"
+            )
+        if not (math.isfinite(self.stride_weight) and 0.0 < self.stride_weight <= 1.0):
+            raise ValueError(f"stride_weight: got {self.stride_weight}, must be in (0, 1]")
+        if not (math.isfinite(self.bootstrap_tau_s) and 0.0 <= self.bootstrap_tau_s <= 1.0):
+            raise ValueError(f"bootstrap_tau_s: got {self.bootstrap_tau_s}, must be in [0, 1] s")
         if not (math.isfinite(self.period_s) and 0.0 < self.period_s <= 0.1):
             raise ValueError(f"period_s: got {self.period_s}, must be in (0, 0.1] s")
         if self.axis not in (0, 1, 2):
@@ -173,6 +236,50 @@ class GaitPhaseEstimator(LeafSystem):
         self.set_name(name or f"gait_phase_{leg}")
         prefix = "L" if leg == "left" else "R"
         a = params.axis
+        self._markers = self.DeclareVectorInputPort("markers", 30)
+        if params.method == "pp2_velocity":
+            x0 = self._pp2_velocity(prefix, a)
+        else:
+            x0 = self._adaptive(prefix, a)
+        # Group 0: the whole estimator state, stepped in place by the compiled kernel. Groups
+        # 1-5: one per output, mirroring entries PHASE..MID_STANCE of group 0 (the same in both
+        # kernels), so Drake serves the outputs in C++ (DeclareStateOutputPort, no Python
+        # callback); they are written only on the steps where they change.
+        self._xd = int(self.DeclareDiscreteState(np.array(x0)))  # int: faster lookups
+        self._outputs: list[tuple[int, int]] = []
+        for port_name, index in _OUTPUTS:
+            group = self.DeclareDiscreteState(np.array([x0[index]]))
+            self.DeclareStateOutputPort(port_name, group)
+            self._outputs.append((index, int(group)))
+        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+
+    def _adaptive(self, prefix: str, a: int) -> list[float]:
+        """Config of the adaptive kernel (systems.gait_events_step); its initial state."""
+        params = self.params
+        self._config, self._layout = gait_events_step.pack_events_config(
+            sign=float(params.sign),
+            period=params.period_s,
+            max_gap=params.frames(params.max_gap_s),
+            hs_fraction=params.heel_strike_fraction,
+            to_fraction=params.toe_off_fraction,
+            confirm_frames=params.confirm_frames,
+            min_stance=params.frames(params.min_stance_s),
+            min_swing=params.frames(params.min_swing_s),
+            lead=params.frames(params.toe_off_lead_s),
+            v_min=params.min_walking_speed_m_s,
+            stride_weight=params.stride_weight,
+            boot_alpha=params.period_s / (params.bootstrap_tau_s + params.period_s),
+            i_pp2=3 * marker_index(prefix + "PP2") + a,
+            i_heel=3 * marker_index(prefix + "HEEL") + a,
+            i_lasi=3 * marker_index("LASI") + a,
+            i_rasi=3 * marker_index("RASI") + a,
+        )
+        self._gait_step = gait_events_step.events_step
+        return gait_events_step.initial_state()
+
+    def _pp2_velocity(self, prefix: str, a: int) -> list[float]:
+        """Config of the paper's kernel (systems.gait_phase_step); its initial state."""
+        params = self.params
         # The step's constants as the arrays of systems.gait_phase_step (fixed for the run).
         self._config, self._layout = pack_config(
             sign=float(params.sign),
@@ -190,24 +297,12 @@ class GaitPhaseEstimator(LeafSystem):
             use_pelvis=params.velocity_reference == "pelvis",
         )
         self._gait_step = gait_step
-
-        self._markers = self.DeclareVectorInputPort("markers", 30)
         x0 = [0.0] * STATE_SIZE
         x0[PHASE] = x0[INTERNAL] = float(Phase.EARLY_STANCE)
         x0[FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
         x0[PREV_POS] = math.nan
         x0[VEL] = math.nan
-        # Group 0: the whole estimator state, stepped in place by the compiled kernel. Groups
-        # 1-5: one per output, mirroring entries PHASE..MID_STANCE of group 0, so Drake serves the
-        # outputs in C++ (DeclareStateOutputPort, no Python callback); they are written only on
-        # the steps where they change.
-        self._xd = int(self.DeclareDiscreteState(np.array(x0)))  # int: faster lookups
-        self._outputs: list[tuple[int, int]] = []
-        for port_name, index in _OUTPUTS:
-            group = self.DeclareDiscreteState(np.array([x0[index]]))
-            self.DeclareStateOutputPort(port_name, group)
-            self._outputs.append((index, int(group)))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+        return x0
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # ``discrete_state`` starts as a copy of the current state: step group 0 in place with
@@ -219,3 +314,19 @@ class GaitPhaseEstimator(LeafSystem):
             for bit, (index, group) in enumerate(self._outputs):
                 if changed >> bit & 1:
                     discrete_state.get_mutable_value(group)[0] = state[index]
+
+    def detect(self, frames: np.ndarray) -> np.ndarray:
+        """Step a fresh copy of this estimator's initial state over ``frames`` ((N, 30) marker
+        frames, one per ``period_s``, NaN = occluded) with the same compiled kernel as the block;
+        row ``k`` of the result (N, 5) holds the outputs ``phase, cycle_index, toe_off,
+        heel_strike, mid_stance`` as the ports show them from ``t_k + period_s``.
+
+        For offline evaluation (benchmarks, tests, event reports): the same numbers as stepping
+        the block in a diagram, without one."""
+        x = np.array(self.CreateDefaultContext().get_discrete_state(self._xd).value())
+        frames = np.ascontiguousarray(frames, dtype=np.float64)
+        rows = np.empty((len(frames), len(_OUTPUTS)))
+        for k in range(len(frames)):
+            self._gait_step(x, frames[k], self._config, self._layout)
+            rows[k] = x[: len(_OUTPUTS)]
+        return rows

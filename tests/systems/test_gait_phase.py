@@ -1,4 +1,6 @@
-"""GaitPhaseEstimator on a synthetic treadmill PP2 trajectory: events, dropped frames, noise."""
+"""GaitPhaseEstimator's paper method (``method="pp2_velocity"``) on a synthetic treadmill PP2
+trajectory: events, dropped frames, noise. The adaptive default is tested in
+``test_gait_events.py`` (real recordings, the walker, gaps, causality)."""
 
 from __future__ import annotations
 
@@ -55,9 +57,12 @@ def frame(t: float, *, pelvis_x: float = 0.0, noise: np.ndarray | None = None) -
     return m
 
 
+PP2 = GaitPhaseParams(method="pp2_velocity")
+
+
 def run(frames: list[np.ndarray], params: GaitPhaseParams | None = None) -> np.ndarray:
     """Step the block over ``frames``; row k = outputs visible at t = (k+1) DT."""
-    est = GaitPhaseEstimator("right", params or GaitPhaseParams())
+    est = GaitPhaseEstimator("right", params or PP2)
     ctx = est.CreateDefaultContext()
     port = est.GetInputPort("markers")
     names = ("phase", "cycle_index", "toe_off", "heel_strike", "mid_stance")
@@ -100,7 +105,7 @@ def expected_window(t_cross: float, p: GaitPhaseParams) -> tuple[float, float]:
 
 
 def test_events_within_one_frame_of_threshold_crossings(clean_rows: np.ndarray) -> None:
-    p = GaitPhaseParams()
+    p = PP2
     hs_true = [c * CYCLE - OFFSET for c in range(1, 6) if c * CYCLE - OFFSET < N * DT]
     to_true = [c * CYCLE + STANCE - OFFSET for c in range(0, 6)]
     to_true = [t for t in to_true if hs_true[0] < t < N * DT - 0.1]
@@ -196,7 +201,7 @@ def test_overground_equals_treadmill_with_pelvis_reference(clean_rows: np.ndarra
         assert len(got) == len(want) and np.max(np.abs(got - want)) <= DT + 1e-9, c
     # the lab-frame reference fails overground: the stance foot stands still (v = 0 > -0.10),
     # so no heel strike is ever confirmed after the first swing
-    lab = run(frames, GaitPhaseParams(velocity_reference="lab"))
+    lab = run(frames, GaitPhaseParams(method="pp2_velocity", velocity_reference="lab"))
     assert len(event_times(lab, 3)) < len(event_times(clean_rows, 3))
 
 
@@ -217,7 +222,7 @@ def test_walking_direction_sign_and_axis() -> None:
         out[:, [0, 1]] = np.stack([out[:, 1], -out[:, 0]], axis=1)
         return out.reshape(30)
 
-    rows = run([swap(m) for m in CLEAN], GaitPhaseParams(axis=1, sign=-1))
+    rows = run([swap(m) for m in CLEAN], GaitPhaseParams(method="pp2_velocity", axis=1, sign=-1))
     assert np.array_equal(rows, run(CLEAN))
 
 
@@ -260,9 +265,12 @@ def test_bad_leg() -> None:
 # -- the compiled step equals its source run as plain Python ------------------------------------
 
 KERNEL_PARAMS = (
-    GaitPhaseParams(),
-    GaitPhaseParams(velocity_reference="lab"),
-    GaitPhaseParams(smoothing_tau_s=0.02, confirm_frames=1, min_swing_s=0.0, max_gap_s=0.05),
+    PP2,
+    GaitPhaseParams(method="pp2_velocity", velocity_reference="lab"),
+    GaitPhaseParams(
+        method="pp2_velocity", smoothing_tau_s=0.02, confirm_frames=1, min_swing_s=0.0,
+        max_gap_s=0.05,
+    ),
 )
 KERNEL_STEPS = 3000
 

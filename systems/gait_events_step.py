@@ -1,0 +1,326 @@
+"""The adaptive gait-event detector's per-step logic, compiled: one capture period of one leg.
+
+:func:`events_step` is the default method (``"adaptive_velocity"``) of
+:class:`systems.gait_phase.GaitPhaseEstimator`; ``docs/blocks/gait_phase.md`` states its rules
+and why. In short, per leg, from the walking-direction coordinates of PP2 (toe), HEEL and the
+ASIS midpoint (pelvis), all relative to the pelvis:
+
+* **heel strike** when the heel's pelvis-relative velocity (PP2's where the heel marker is
+  missing) falls below ``hs_fraction * v_walk`` while the heel is ahead of the pelvis, on
+  ``confirm`` consecutive samples;
+* **toe-off** when PP2's pelvis-relative velocity rises above ``to_fraction * v_walk`` while PP2
+  is behind the pelvis, on ``confirm`` consecutive samples (or, with a toe-off lead, when the
+  stance has lasted the predicted stance duration minus the lead and the heel has risen);
+* **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
+* ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
+  to the pelvis over each stance's plateau, averaged over the last strides (before the first
+  complete stance: a peak-hold of the low-passed backward toe speed). Thresholds are fractions
+  of it (Bruening & Ridge 2014: thresholds scaled to walking speed).
+
+No look-ahead: the step at ``t`` reads the markers at ``t`` only. A frame where PP2 or the
+pelvis is NaN holds everything (no velocity, no transition, no event); a missing heel falls back
+to PP2 for that frame.
+
+Array layouts (built once per estimator by :func:`pack_events_config`):
+
+* ``x`` (:data:`STATE_SIZE`,) float64, advanced in place. Entries 0..4 are the five outputs
+  (phase code, heel strikes counted, toe-off / heel-strike / mid-stance flags), the same as the
+  ``pp2_velocity`` kernel's (:mod:`systems.gait_phase_step`); then: internal phase code, steps
+  since the last kinematic swing/stance transition, synchronised (0/1), last valid pelvis-
+  relative PP2 coordinate [m] (NaN until the first) and steps since it, PP2 velocity [m/s]
+  (NaN until two valid frames), the same three for the heel, consecutive samples beyond the
+  transition threshold, walking speed [m/s] (NaN until learnt), low-passed backward toe speed
+  [m/s], sum and count of the current stance's plateau speeds, completed stances, predicted
+  stance duration [steps] (NaN until one stance), toe-off declared early in this stance (0/1);
+* ``markers`` (30,) float64 [m], NaN = occluded;
+* ``config`` (:data:`CONFIG_SIZE`,) float64: walking-direction sign, period [s], longest bridged
+  gap [steps], heel-strike and toe-off fractions of the walking speed, confirmation count,
+  minimum steps in each internal phase (indexed by ``Phase`` code), those three ``Phase`` codes
+  (passed in so numba's on-disk cache cannot hold stale codes), toe-off lead [steps], lowest
+  walking speed used for the thresholds [m/s], weight of a new stride in the learnt speed and
+  stance duration, low-pass coefficient of the bootstrap toe speed;
+* ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the 30-vector of the walking-direction
+  coordinate of the leg's PP2, HEEL, LASI and RASI.
+
+The return value is the bit mask of the outputs that changed (bit ``i``: ``x[i]``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from systems.gait_codes import Phase
+
+# State layout; entries 0..4 as in systems.gait_phase_step (the block's outputs).
+PHASE = 0
+CYCLE = 1
+TOE_OFF = 2
+HEEL_STRIKE = 3
+MID_STANCE = 4
+INTERNAL = 5  # kinematic phase code (tracked before synchronisation too)
+FRAMES_IN_PHASE = 6  # steps since the last kinematic swing/stance transition
+SYNCED = 7  # 1 after the first heel strike
+TOE_PREV = 8  # last valid pelvis-relative PP2 coordinate [m]
+TOE_GAP = 9  # steps since it
+TOE_VEL = 10  # PP2 velocity relative to the pelvis [m/s]; NaN until two valid frames
+HEEL_PREV = 11
+HEEL_GAP = 12
+HEEL_VEL = 13
+CONFIRM = 14  # consecutive samples beyond the transition threshold
+V_WALK = 15  # learnt walking speed [m/s]; NaN until known
+V_BOOT = 16  # low-passed backward toe speed [m/s] (bootstrap of V_WALK)
+STANCE_SUM = 17  # sum of this stance's plateau speeds [m/s]
+STANCE_COUNT = 18  # their number
+STANCES = 19  # completed stances that taught V_WALK
+STANCE_PRED = 20  # predicted stance duration [steps]; NaN until one stance
+DECLARED = 21  # 1 when this stance's toe-off was declared early (toe-off lead)
+STATE_SIZE = 22
+NUM_OUTPUTS = 5
+
+# Config layout (float64).
+C_SIGN = 0
+C_PERIOD = 1
+C_MAX_GAP = 2
+C_HS_FRACTION = 3
+C_TO_FRACTION = 4
+C_CONFIRM = 5
+C_MIN_FRAMES = 6  # 6..8: minimum steps in each internal phase, indexed by Phase code
+C_EARLY = 9
+C_LATE = 10
+C_SWING = 11
+C_LEAD = 12  # toe-off lead [steps]; 0 = off
+C_V_MIN = 13  # lowest walking speed used for the thresholds [m/s]
+C_STRIDE_WEIGHT = 14  # weight of the newest stride in the learnt speed and stance duration
+C_BOOT_ALPHA = 15  # low-pass coefficient of the bootstrap toe speed
+CONFIG_SIZE = 16
+
+# Layout (int64).
+L_PP2 = 0
+L_HEEL = 1
+L_LASI = 2
+L_RASI = 3
+LAYOUT_SIZE = 4
+
+PLATEAU_FRACTION = 0.5
+"""A stance sample counts towards the learnt walking speed when the toe moves backwards at more
+than this fraction of the current estimate (the stance plateau, not the loading or push-off)."""
+
+START_FRAMES = 1e6
+"""Steps-in-phase value of the initial state: no transition seen yet (no minimum-duration lockout,
+and the toe-off rule's position gate is off so a start in swing locks on)."""
+
+_EARLY = int(Phase.EARLY_STANCE)
+_LATE = int(Phase.LATE_STANCE)
+_SWING = int(Phase.SWING)
+
+
+def pack_events_config(
+    *,
+    sign: float,
+    period: float,
+    max_gap: int,
+    hs_fraction: float,
+    to_fraction: float,
+    confirm_frames: int,
+    min_stance: int,
+    min_swing: int,
+    lead: int,
+    v_min: float,
+    stride_weight: float,
+    boot_alpha: float,
+    i_pp2: int,
+    i_heel: int,
+    i_lasi: int,
+    i_rasi: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(config, layout)`` arrays of the module docstring (step counts are whole numbers)."""
+    min_frames = [0.0] * 3
+    min_frames[_EARLY] = float(min_stance)
+    min_frames[_LATE] = float(min_stance)
+    min_frames[_SWING] = float(min_swing)
+    config = np.array(
+        [
+            float(sign), float(period), float(max_gap), float(hs_fraction), float(to_fraction),
+            float(confirm_frames), *min_frames, float(_EARLY), float(_LATE), float(_SWING),
+            float(lead), float(v_min), float(stride_weight), float(boot_alpha),
+        ]
+    )
+    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi], dtype=np.int64)
+    return config, layout
+
+
+def initial_state() -> list[float]:
+    """The detector's state before the first frame (unknown phase, nothing learnt)."""
+    x = [0.0] * STATE_SIZE
+    x[PHASE] = x[INTERNAL] = float(_EARLY)
+    x[FRAMES_IN_PHASE] = START_FRAMES  # no transition yet
+    for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED):
+        x[i] = math.nan
+    return x
+
+
+@njit(cache=True)
+def _velocity(x: np.ndarray, pos: float, i_prev: int, i_gap: int, i_vel: int,
+              max_gap: float, period: float) -> None:
+    """Backward difference of ``pos`` over the gap since the last valid sample, into
+    ``x[i_vel]`` (NaN for a NaN sample or after a gap longer than ``max_gap`` steps)."""
+    if math.isnan(pos):
+        x[i_gap] += 1.0
+        x[i_vel] = math.nan
+        return
+    gap = x[i_gap] + 1.0
+    prev = x[i_prev]
+    x[i_prev] = pos
+    x[i_gap] = 0.0
+    if math.isnan(prev) or gap > max_gap:
+        x[i_vel] = math.nan
+    else:
+        x[i_vel] = (pos - prev) / (gap * period)
+
+
+@njit(cache=True)
+def _learn_stance(x: np.ndarray, config: np.ndarray) -> None:
+    """At a kinematic toe-off: fold this stance's plateau speed and duration into the learnt
+    walking speed and stance duration, and reset the stance's sums."""
+    w = config[C_STRIDE_WEIGHT]
+    if x[STANCE_COUNT] >= 5.0:
+        mean = x[STANCE_SUM] / x[STANCE_COUNT]
+        if x[STANCES] < 0.5 or math.isnan(x[V_WALK]):
+            x[V_WALK] = mean
+        else:
+            x[V_WALK] += w * (mean - x[V_WALK])
+        x[STANCES] += 1.0
+    if x[SYNCED] > 0.5:  # a stance that began at a detected heel strike: its duration is known
+        d = x[FRAMES_IN_PHASE]
+        x[STANCE_PRED] = d if math.isnan(x[STANCE_PRED]) else x[STANCE_PRED] + w * (
+            d - x[STANCE_PRED]
+        )
+    x[STANCE_SUM] = 0.0
+    x[STANCE_COUNT] = 0.0
+
+
+@njit(cache=True)
+def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
+             config: np.ndarray) -> None:
+    """The step after the events were cleared and the phase counter advanced."""
+    sign = config[C_SIGN]
+    period = config[C_PERIOD]
+    max_gap = config[C_MAX_GAP]
+    pelvis = 0.5 * (lasi + rasi)  # NaN if either ASIS is occluded
+    toe_rel = sign * (toe - pelvis)  # PP2 ahead of the pelvis > 0
+    heel_rel = sign * (heel - pelvis)
+    if math.isnan(toe_rel):  # hold: no velocity, no transition, no event
+        x[TOE_GAP] += 1.0
+        x[HEEL_GAP] += 1.0
+        return
+    _velocity(x, toe_rel, TOE_PREV, TOE_GAP, TOE_VEL, max_gap, period)
+    _velocity(x, heel_rel, HEEL_PREV, HEEL_GAP, HEEL_VEL, max_gap, period)
+    v_toe = x[TOE_VEL]
+    if math.isnan(v_toe):
+        return  # first frame after a long gap: hold until the velocity restarts
+
+    # Walking speed: bootstrap peak-hold until a stance has taught it, plateau sums meanwhile.
+    back = -v_toe
+    boot = x[V_BOOT]
+    boot = back if math.isnan(boot) else boot + config[C_BOOT_ALPHA] * (back - boot)
+    x[V_BOOT] = boot
+    if x[STANCES] < 0.5 and boot > 0.0 and (math.isnan(x[V_WALK]) or boot > x[V_WALK]):
+        x[V_WALK] = boot
+    v_walk = x[V_WALK]
+    internal = int(x[INTERNAL])
+    swing_f = config[C_SWING]
+    in_swing = internal == int(swing_f)
+    if not in_swing and not math.isnan(v_walk) and back > PLATEAU_FRACTION * v_walk:
+        x[STANCE_SUM] += back
+        x[STANCE_COUNT] += 1.0
+    # until a walking speed is known (a start in swing) the thresholds scale with the floor
+    scale = config[C_V_MIN] if math.isnan(v_walk) else max(v_walk, config[C_V_MIN])
+
+    early_f, late_f = config[C_EARLY], config[C_LATE]
+    synced = x[SYNCED] > 0.5
+    if in_swing:
+        # heel strike: the heel (PP2 without a heel marker) decelerates to the floor's speed
+        # relative to the pelvis, ahead of the pelvis
+        v_hs, rel_hs = x[HEEL_VEL], heel_rel
+        if math.isnan(v_hs):
+            v_hs, rel_hs = v_toe, toe_rel
+        beyond = v_hs < config[C_HS_FRACTION] * scale and rel_hs > 0.0
+    else:
+        # toe-off: the toe leaves the floor's speed, behind the pelvis (before the first
+        # transition the start may be mid-swing, toe ahead: the velocity alone decides)
+        beyond = v_toe > config[C_TO_FRACTION] * scale and (
+            toe_rel < 0.0 or x[FRAMES_IN_PHASE] >= START_FRAMES
+        )
+    x[CONFIRM] = x[CONFIRM] + 1.0 if beyond else 0.0
+    locked = x[FRAMES_IN_PHASE] < config[C_MIN_FRAMES + internal]
+    if x[CONFIRM] >= config[C_CONFIRM] and not locked:
+        x[CONFIRM] = 0.0
+        if in_swing:  # heel strike
+            x[FRAMES_IN_PHASE] = 0.0
+            x[INTERNAL] = early_f
+            x[SYNCED] = 1.0
+            x[CYCLE] += 1.0
+            x[HEEL_STRIKE] = 1.0
+            x[DECLARED] = 0.0
+            x[STANCE_SUM] = 0.0
+            x[STANCE_COUNT] = 0.0
+        else:  # toe-off (from late stance, or early stance if mid-stance was missed)
+            _learn_stance(x, config)
+            x[FRAMES_IN_PHASE] = 0.0
+            x[INTERNAL] = swing_f
+            if synced and x[DECLARED] < 0.5:
+                x[TOE_OFF] = 1.0
+            x[DECLARED] = 0.0
+    elif not in_swing:
+        if internal == int(early_f) and toe_rel <= 0.0 and v_toe < 0.0:
+            # mid-stance onset: PP2 passes the pelvis going backwards
+            x[INTERNAL] = late_f
+            if synced and x[DECLARED] < 0.5:
+                x[MID_STANCE] = 1.0
+        lead = config[C_LEAD]
+        pred = x[STANCE_PRED]
+        if (
+            lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
+            and x[FRAMES_IN_PHASE] >= pred - lead and toe_rel < 0.0
+            and not (x[HEEL_VEL] <= 0.0)  # the heel has risen (or there is no heel marker)
+        ):
+            x[DECLARED] = 1.0  # toe-off anticipated: swing declared before the foot leaves
+            x[TOE_OFF] = 1.0
+    if x[SYNCED] > 0.5:
+        x[PHASE] = swing_f if x[DECLARED] > 0.5 else x[INTERNAL]
+    else:
+        x[PHASE] = early_f
+
+
+@njit("int64(float64[::1], float64[::1], float64[::1], int64[::1])", cache=True)
+def events_step(
+    x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray
+) -> int:
+    """Advance the detector state ``x`` by one capture period, in place, from ``markers``;
+    return the bit mask of the outputs (``x[0..4]``) that changed.
+
+    A frame where PP2 or either ASIS is NaN holds the state (no transition, no event); the
+    events of the previous step are cleared either way.
+    """
+    old0, old1, old2, old3, old4 = x[PHASE], x[CYCLE], x[TOE_OFF], x[HEEL_STRIKE], x[MID_STANCE]
+    x[TOE_OFF] = 0.0
+    x[HEEL_STRIKE] = 0.0
+    x[MID_STANCE] = 0.0
+    x[FRAMES_IN_PHASE] += 1.0
+    _advance(x, markers[layout[L_PP2]], markers[layout[L_HEEL]], markers[layout[L_LASI]],
+             markers[layout[L_RASI]], config)
+    mask = 0
+    if x[PHASE] != old0:
+        mask |= 1
+    if x[CYCLE] != old1:
+        mask |= 2
+    if x[TOE_OFF] != old2:
+        mask |= 4
+    if x[HEEL_STRIKE] != old3:
+        mask |= 8
+    if x[MID_STANCE] != old4:
+        mask |= 16
+    return mask
