@@ -28,13 +28,22 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMatch: re-exported)
+    EVENT_MATCH_S,
+    EventMatch,
+    LegReport,
+    event_log_arrays,
+    match_events,
+    minimum_swing_clearance,
+    write_events_csv,
+)
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario import (
     C3dReplay,
@@ -49,45 +58,6 @@ from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
-EVENT_MATCH_S: float = 0.15
-"""A detected event within this of a recorded one [s] counts as its match."""
-
-
-@dataclass(frozen=True)
-class EventMatch:
-    """Recorded events of one kind and leg, matched to the nearest detected one.
-
-    ``errors_s``: detected minus recorded time [s] of each matched recorded event (positive =
-    detected late); ``unmatched_s``: recorded times with no detection within EVENT_MATCH_S
-    (e.g. before the phase estimator's first heel strike).
-    """
-
-    recorded: int
-    detected: int
-    errors_s: tuple[float, ...]
-    unmatched_s: tuple[float, ...]
-
-    @property
-    def mean_abs_error_s(self) -> float:
-        return float(np.mean(np.abs(self.errors_s))) if self.errors_s else math.nan
-
-
-@dataclass(frozen=True)
-class LegReport:
-    """What a replay found for one leg."""
-
-    leg: str
-    clearance_possible: bool
-    calibrated: bool
-    reason: str
-    valid_fraction: float
-    minimum_swing_clearance_mm: tuple[float, ...]
-    foot_flat_clearance_mm: float
-    heel_strike: EventMatch
-    toe_off: EventMatch
-    max_pulse_width_us: dict[str, float] = field(default_factory=dict)
-
-
 @dataclass(frozen=True)
 class ReplayResult:
     """What one replay produced."""
@@ -168,12 +138,16 @@ def run_replay(
     *,
     shoe: str = "session",
     calibration_params: Any = None,
+    events_csv: str | Path | None = None,
 ) -> ReplayResult:
     """Replay ``scenario`` (station ``!C3dReplay``) and write its log to ``out`` (``.npz``).
 
     ``shoe``: ``"session"`` (calibrate from the recording) or ``"participant"`` (the
     participant's shoe and the scenario's slope plane). ``calibration_params``: a
     :class:`systems.shoe_calibration.SessionCalibrationParams` (default values when None).
+    ``events_csv``: also write the detected-vs-recorded event table there (one row per event,
+    :func:`fesdiagram.analysis.events.write_events_csv`). The log gets the per-event errors
+    as ``events/<leg>/<kind>/...`` keys either way (docs/logs.md).
     """
     from pydrake.systems.analysis import Simulator
 
@@ -211,6 +185,14 @@ def run_replay(
     }
     extra["recording/label_map"] = recording.label_map_yaml()
     extra["recording/calibration"] = calibration_yaml(calibration, shoe)
+    matches = {
+        f"{leg}/{kind}": match_events(arrays[f"{leg}/{kind}"], extra[f"recording/{leg}/{kind}"], t)
+        for leg in LEGS
+        for kind in ("heel_strike", "toe_off")
+    }
+    extra.update(event_log_arrays(t, matches))
+    if events_csv is not None:
+        write_events_csv(events_csv, matches)
     path = logs.save(
         out,
         arrays,
@@ -279,44 +261,6 @@ def calibration_yaml(calibration: Any, shoe: str) -> str:
 
 
 # ------------------------------------------------------------------------------ report
-
-
-def match_events(detected: np.ndarray, recorded: np.ndarray, t: np.ndarray) -> EventMatch:
-    """Match each recorded flag (0/1 on ``t``) to the nearest detected flag within
-    :data:`EVENT_MATCH_S`."""
-    det_t = t[np.asarray(detected) > 0]
-    rec_t = t[np.asarray(recorded) > 0]
-    errors, unmatched = [], []
-    for r in rec_t:
-        if len(det_t):
-            k = int(np.argmin(np.abs(det_t - r)))
-            if abs(det_t[k] - r) <= EVENT_MATCH_S + 1e-9:
-                errors.append(float(det_t[k] - r))
-                continue
-        unmatched.append(float(r))
-    return EventMatch(len(rec_t), len(det_t), tuple(errors), tuple(unmatched))
-
-
-def minimum_swing_clearance(
-    clearance: np.ndarray, toe_off: np.ndarray, heel_strike: np.ndarray
-) -> tuple[float, ...]:
-    """Minimum toe clearance [m] of each complete swing between a toe-off flag and the next
-    heel-strike flag: the lowest value after the early-swing peak (toe lift), i.e. the mid-swing
-    minimum (MTC), skipping swings with no valid clearance."""
-    out = []
-    tos = np.flatnonzero(np.asarray(toe_off) > 0)
-    hss = np.flatnonzero(np.asarray(heel_strike) > 0)
-    for i in tos:
-        later = hss[hss > i]
-        if not len(later):
-            continue
-        c = np.asarray(clearance[i : later[0] + 1], dtype=float)
-        half = c[: max(1, len(c) // 2)]
-        if not np.isfinite(half).any() or not np.isfinite(c).any():
-            continue
-        k = int(np.nanargmax(half))
-        out.append(float(np.nanmin(c[k:])))
-    return tuple(out)
 
 
 def _leg_report(

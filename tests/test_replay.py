@@ -10,15 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fesdiagram.analysis.events import EVENT_MATCH_S, match_events, minimum_swing_clearance
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.replay import (
-    EVENT_MATCH_S,
-    match_events,
-    minimum_swing_clearance,
-    replay_scenario,
-)
+from fesdiagram.replay import replay_scenario
 from fesdiagram.scenario import C3dReplay, load_scenario_text
 from systems.channels import CONTROL_PERIOD_S
 from systems.mocap import read_c3d

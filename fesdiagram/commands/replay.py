@@ -39,6 +39,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="clearance geometry: 'session' (default) calibrates the shoe and "
                         "floor from the recording; 'participant' uses the participant's shoe "
                         "scan and the scenario's slope plane")
+    parser.add_argument("--events-csv", type=Path, metavar="FILE",
+                        help="also write the detected vs recorded gait events, one row per "
+                        "event (leg, event, recorded_s, detected_s, error_ms, status)")
     parser.set_defaults(func=run)
 
 
@@ -47,9 +50,11 @@ def run(args: argparse.Namespace) -> int:
 
     scenario = replay_scenario(args.c3d, args.scenario, participant=args.participant)
     log_path = Path(args.out) / f"{scenario.name}.npz"
-    result = run_replay(scenario, log_path, shoe=args.shoe)
+    result = run_replay(scenario, log_path, shoe=args.shoe, events_csv=args.events_csv)
     for line in report_lines(result):
         print(line)
+    if args.events_csv is not None:
+        print(f"events: {args.events_csv}")
     return 0
 
 
@@ -106,6 +111,8 @@ def report_lines(result: Any) -> list[str]:
                 f", mean |error| {match.mean_abs_error_s * 1e3:.0f} ms"
                 if match.errors_s else ""
             )
+            if match.extra_s:
+                missed += f"; extra: {', '.join(f'{d:.2f} s' for d in match.extra_s)}"
             lines.append(
                 f"  {leg} {kind}: {match.recorded} recorded, {match.detected} detected{mean} "
                 f"({errors}){missed}"
