@@ -10,7 +10,8 @@ ASIS midpoint (pelvis), all relative to the pelvis:
   ``confirm`` consecutive samples;
 * **toe-off** when PP2's pelvis-relative velocity rises above ``to_fraction * v_walk`` while PP2
   is behind the pelvis, on ``confirm`` consecutive samples (or, with a toe-off lead, when the
-  stance has lasted the predicted stance duration minus the lead and the heel has risen);
+  stance has lasted the predicted stance duration minus the lead and the heel has left the
+  floor: its pelvis-relative velocity is above -PLATEAU_FRACTION of the walking speed);
 * **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
 * ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
   to the pelvis over each stance's plateau, averaged over the last strides (before the first
@@ -285,7 +286,8 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
         if (
             lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
             and x[FRAMES_IN_PHASE] >= pred - lead and toe_rel < 0.0
-            and not (x[HEEL_VEL] <= 0.0)  # the heel has risen (or there is no heel marker)
+            # the heel has left the floor (no longer moving back with it), or has no marker
+            and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
         ):
             x[DECLARED] = 1.0  # toe-off anticipated: swing declared before the foot leaves
             x[TOE_OFF] = 1.0

@@ -114,8 +114,9 @@ class GaitPhaseParams:
         confirmation frames and the one step until the port shows it (measured, tests/data).
     toe_off_lead_s: (adaptive) declare swing this long before the predicted toe-off [s]: when
         the stance has lasted the last strides' stance duration minus the lead, PP2 is behind the
-        pelvis and the heel has risen. Default 0 (the paper's behaviour: swing at the detected
-        toe-off). The kinematic toe-off is still detected (and learnt from), with no second event.
+        pelvis and the heel has left the floor (so the lead is capped by heel-off). Default 0 (the
+        paper's behaviour: swing at the detected toe-off). The kinematic toe-off is still detected
+        (and learnt from), with no second event.
     min_walking_speed_m_s: (adaptive) floor of the walking speed the thresholds scale with
         [m/s] (default 0.1: below it the thresholds would sit inside the marker noise).
     stride_weight: (adaptive) weight of the newest stance in the learnt walking speed and

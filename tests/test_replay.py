@@ -272,3 +272,51 @@ def test_replay_station_with_a_missing_file_names_the_field() -> None:
     # the scenario loads (files are checked when the station is built), then names the field
     with pytest.raises(UserInputError, match="station.path"):
         make_station(scenario)
+
+
+def test_replay_logs_per_event_errors_and_writes_the_events_csv(
+    real_data: Path, tmp_path: Path
+) -> None:
+    import csv
+
+    c3d = real_data / "c3d-gaitalytics-pig" / "test_small.c3d"
+    csv_path = tmp_path / "events.csv"
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        code = main(["replay", str(c3d), "--out", str(tmp_path), "--events-csv", str(csv_path)])
+    assert code == 0 and f"events: {csv_path}" in buffer.getvalue()
+    log = load(tmp_path / "default_test_small.npz")
+    rows = list(csv.DictReader(csv_path.open()))
+    for leg in ("left", "right"):
+        for kind in ("heel_strike", "toe_off"):
+            error = log[f"events/{leg}/{kind}/error_s"]
+            recorded = log[f"recording/{leg}/{kind}"] > 0
+            # an error at each matched recorded event's sample, NaN elsewhere; each recorded
+            # event is matched or missed (the right toe-off 20 ms into the file: before lock-on)
+            assert np.isnan(error[~recorded]).all()
+            missed = log[f"events/{leg}/{kind}/missed"] > 0
+            assert np.array_equal(np.isfinite(error) | missed, recorded), (leg, kind)
+            # the CSV has one row per recorded event (+ extra detections), same errors in ms
+            mine = [r for r in rows if r["leg"] == leg and r["event"] == kind]
+            matched = [float(r["error_ms"]) for r in mine if r["status"] == "matched"]
+            np.testing.assert_allclose(matched, error[np.isfinite(error)] * 1e3, atol=0.051)
+            assert sum(r["status"] != "extra" for r in mine) == recorded.sum()
+    # measured: every error within 20 ms (the adaptive detector; docs/blocks/gait_phase.md)
+    errors = np.concatenate([log[f"events/{leg}/{k}/error_s"] for leg in ("left", "right")
+                             for k in ("heel_strike", "toe_off")])
+    assert np.nanmax(np.abs(errors)) <= 0.020 + 1e-6
+
+
+def test_replay_detections_are_the_estimators_offline_detections(pig_run, real_data) -> None:
+    from systems.gait_phase import GaitPhaseEstimator
+
+    _, _, path = pig_run
+    log = load(path)
+    markers = read_c3d(real_data / "c3d-gaitalytics-pig" / "test_small.c3d").resampled().markers
+    for leg in ("left", "right"):
+        rows = GaitPhaseEstimator(leg).detect(markers)
+        # the diagram's estimator shows row k of the offline run at sample k + 1 (benchmarks
+        # and tests/systems/test_gait_events.py evaluate the replayed detector this way)
+        n = min(len(log.t), len(rows)) - 1
+        for col, kind in ((2, "toe_off"), (3, "heel_strike"), (0, "phase")):
+            np.testing.assert_array_equal(log[f"{leg}/{kind}"][1 : n + 1], rows[:n, col], kind)

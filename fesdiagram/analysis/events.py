@@ -115,7 +115,7 @@ def accuracy(matches: Iterable[EventMatch], tolerance_s: float | None = None) ->
     if tolerance_s is not None:
         windows[SHARE_WINDOWS_S.index(0.020)] = tolerance_s
     within = tuple(
-        float(np.mean(np.abs(errors) <= w + 1e-9)) if len(errors) else math.nan for w in windows
+        float(np.mean(np.abs(errors) <= w + 1e-6)) if len(errors) else math.nan for w in windows
     )
     return Accuracy(
         count=len(errors),
@@ -127,18 +127,36 @@ def accuracy(matches: Iterable[EventMatch], tolerance_s: float | None = None) ->
     )
 
 
-def after(match: EventMatch, t0_s: float) -> EventMatch:
-    """``match`` restricted to recorded events at or after ``t0_s`` (and detections after
-    ``t0_s - EVENT_MATCH_S``): the events after a detector's lock-on."""
-    keep = [i for i, r in enumerate(match.matched_s) if r >= t0_s - 1e-9]
-    unmatched = tuple(u for u in match.unmatched_s if u >= t0_s - 1e-9)
-    extra = tuple(d for d in match.extra_s if d >= t0_s - EVENT_MATCH_S)
+def evaluated(
+    match: EventMatch, *, lock_on_s: float = 0.0, excluded_s: Iterable[float] = ()
+) -> EventMatch:
+    """``match`` restricted to what an accuracy figure may count:
+
+    - recorded events before ``lock_on_s`` (the detector's lock-on) are dropped, matched or not;
+    - recorded events at ``excluded_s`` (within 1 ms; e.g. inside a marker gap, or an annotation
+      shown wrong) are dropped;
+    - an extra detection counts only inside the span of the remaining recorded events
+      (+- :data:`EVENT_MATCH_S`): recordings annotate part of the walk only.
+    """
+    excluded = np.asarray(list(excluded_s), dtype=float)
+
+    def keep(r: float) -> bool:
+        return r >= lock_on_s - 1e-9 and not (len(excluded) and np.min(np.abs(excluded - r)) < 1e-3)
+
+    idx = [i for i, r in enumerate(match.matched_s) if keep(r)]
+    unmatched = tuple(u for u in match.unmatched_s if keep(u))
+    recorded = [match.matched_s[i] for i in idx] + list(unmatched)
+    if recorded:
+        lo, hi = min(recorded) - EVENT_MATCH_S, max(recorded) + EVENT_MATCH_S
+        extra = tuple(d for d in match.extra_s if lo <= d <= hi)
+    else:
+        extra = ()
     return EventMatch(
-        recorded=len(keep) + len(unmatched),
-        detected=len(keep) + len(extra),
-        errors_s=tuple(match.errors_s[i] for i in keep),
+        recorded=len(recorded),
+        detected=len(idx) + len(extra),
+        errors_s=tuple(match.errors_s[i] for i in idx),
         unmatched_s=unmatched,
-        matched_s=tuple(match.matched_s[i] for i in keep),
+        matched_s=tuple(match.matched_s[i] for i in idx),
         extra_s=extra,
     )
 

@@ -1,0 +1,210 @@
+"""Gait-event accuracy of the phase estimator: real recordings and the simulated walker.
+
+Run: ``.venv/bin/python benchmarks/events.py [--seconds 12]``. Prints, per recording in
+tests/data that carries annotated events and per walker condition (0.7 and 1.2 m/s, slopes
+-5, 0, +5 deg, against the walker's ``true_events``), for each method (``pp2_velocity``, the
+paper's, the "before" column; ``adaptive_velocity``, the default, "after"): the share of heel
+strikes and toe-offs within 10 / 20 / 30 ms (20 ms replaced by 1.5 source frames below 75 Hz),
+bias (mean error, + = detected late), worst error, missed and extra events; then the detector's
+cost per step (one compiled kernel call, the block's update minus its Drake overhead).
+
+Detected time = the sample at which the port shows the event (one period after the frame that
+decided it), the convention of ``fesdiagram replay``'s event table. Recorded events in the first
+:data:`LOCK_ON_S` of a recording are left out (lock-on, reported as such); see
+docs/blocks/gait_phase.md for the exclusions and their evidence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fesdiagram.analysis.events import (  # noqa: E402
+    EVENT_MATCH_S,
+    Accuracy,
+    EventMatch,
+    accuracy,
+    evaluated,
+    match_times,
+)
+from systems.channels import CONTROL_PERIOD_S  # noqa: E402
+from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams  # noqa: E402
+from systems.markers import LEGS  # noqa: E402
+
+DATA = ROOT / "tests" / "data"
+RECORDINGS: tuple[str, ...] = (
+    "c3d-qualisys-fm1fm5/Qualisys.c3d",
+    "c3d-gaitalytics-pig/test_small.c3d",
+    "c3d-ktk-cgm21-walk/walk.c3d",
+    "c3d-c3dorg-gait/PlugInC3D.c3d",
+    "c3d-c3dorg-gait/gait-pig.c3d",
+)
+LOCK_ON_S = 0.3
+"""Recorded events before this time [s] from the first frame, or before the leg's first
+detected heel strike (minus the match window: nothing is emitted before it), are lock-on."""
+WALKER_LOCK_ON_S = 1.0
+"""The walker's first second (its first stride) is lock-on."""
+METHODS = {
+    "before (pp2_velocity)": "pp2_velocity",
+    "after (adaptive_velocity)": "adaptive_velocity",
+}
+KINDS = (("heel_strike", 3), ("toe_off", 2))
+
+
+def tolerance_s(rate_hz: float) -> float:
+    """The issue's window: 20 ms, or 1.5 frame periods where the capture rate is below 75 Hz."""
+    return 0.020 if rate_hz >= 75.0 else 1.5 / rate_hz
+
+
+def detect(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> dict[str, np.ndarray]:
+    """Times [s] at which the estimator's ports show each event, for frames at k * period."""
+    rows = GaitPhaseEstimator(leg, params).detect(markers)
+    shown = (np.arange(len(markers)) + 1) * params.period_s
+    return {kind: shown[rows[:, col] > 0] for kind, col in KINDS}
+
+
+def in_marker_gap(recording, leg: str, times: tuple[float, ...]) -> tuple[float, ...]:
+    """The ``times`` at which the leg's PP2 or an ASIS marker is missing (NaN in the resampled
+    recording at the nearest sample): such an event cannot be observed, and the detector
+    holds its phase through a gap by design."""
+    from systems.markers import marker_slice
+
+    prefix = "L" if leg == "left" else "R"
+    cols = [marker_slice(prefix + "PP2").start, marker_slice("LASI").start,
+            marker_slice("RASI").start]
+    missing = np.isnan(recording.markers[:, cols]).any(axis=1)
+    out = []
+    for time_s in times:
+        k = int(round(time_s / CONTROL_PERIOD_S))
+        if 0 <= k < len(missing) and missing[max(k - 1, 0) : k + 2].any():
+            out.append(time_s)
+    return tuple(out)
+
+
+def recording_matches(
+    path: Path, params: GaitPhaseParams, excluded: dict[str, tuple[float, ...]] | None = None
+) -> tuple[dict[str, EventMatch], float]:
+    """``({"<leg>/<kind>": evaluated EventMatch}, source rate [Hz])`` of one recording:
+    lock-on, events in marker gaps and ``excluded["<leg>/<kind>"]`` times left out."""
+    from systems.mocap import read_c3d
+
+    raw = read_c3d(path)
+    rec = raw.resampled(params.period_s)
+    out = {}
+    for leg in LEGS:
+        det = detect(rec.markers, leg, params)
+        lock_on = max(LOCK_ON_S, det["heel_strike"][0] - EVENT_MATCH_S) if len(
+            det["heel_strike"]) else LOCK_ON_S
+        for kind, _ in KINDS:
+            times = getattr(rec.events[leg], kind)
+            m = match_times(det[kind], np.array(times))
+            skip = in_marker_gap(rec, leg, times) + (excluded or {}).get(f"{leg}/{kind}", ())
+            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=lock_on, excluded_s=skip)
+    return out, raw.rate_hz
+
+
+def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
+    """(markers (N, 30), true_events (N, 6)) of the unstimulated walker, one row per period."""
+    from pydrake.systems.analysis import Simulator
+
+    from systems.plant import Treadmill, load_participant, make_simulated_walker
+
+    walker = make_simulated_walker(load_participant("P01"), Treadmill(speed, slope), seed=seed)
+    context = walker.CreateDefaultContext()
+    walker.GetInputPort("stimulation").FixValue(context, np.array([0, 0, 0, 0, 25, 25, 25, 25.0]))
+    simulator = Simulator(walker, context)
+    simulator.Initialize()
+    markers_port, events_port = walker.GetOutputPort("markers"), walker.GetOutputPort("true_events")
+    n = int(round(seconds / CONTROL_PERIOD_S))
+    markers, events = np.empty((n, 30)), np.empty((n, 6))
+    for k in range(n):
+        simulator.AdvanceTo(k * CONTROL_PERIOD_S)
+        markers[k] = markers_port.Eval(context)
+        events[k] = events_port.Eval(context)
+    return markers, events
+
+
+def walker_matches(
+    markers: np.ndarray, events: np.ndarray, params: GaitPhaseParams
+) -> dict[str, EventMatch]:
+    """Detected vs the walker's true events (flag sample times), after its first second."""
+    t = np.arange(len(markers)) * CONTROL_PERIOD_S
+    out = {}
+    for j, leg in enumerate(LEGS):
+        det = detect(markers, leg, params)
+        for kind, offset in (("heel_strike", 0), ("toe_off", 1)):
+            true = t[events[:, 3 * j + offset] > 0.5]
+            m = match_times(det[kind], true)
+            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=WALKER_LOCK_ON_S)
+    return out
+
+
+def _row(name: str, kind: str, a: Accuracy, tol: float) -> str:
+    within = " ".join(f"{w:5.0%}" if np.isfinite(w) else "    -" for w in a.within)
+    return (
+        f"  {name:<30} {kind:<11} {a.count:>3} {within}   {a.bias_s * 1e3:+6.1f} "
+        f"{a.worst_s * 1e3:6.1f}  {a.missed:>2} {a.extra:>2}   (window {tol * 1e3:.0f} ms)"
+    )
+
+
+def _header() -> str:
+    return (
+        f"  {'':<30} {'event':<11} {'n':>3} {'10ms':>5} {'20ms*':>5} {'30ms':>5}   "
+        f"{'bias':>6} {'worst':>6}  mi ex"
+    )
+
+
+def cost_per_step(steps: int = 20000) -> dict[str, float]:
+    """Mean wall time [us] of one compiled kernel call, per method, over walker-like frames."""
+    markers, _ = walker_run(1.2, 0.0, 4.0)
+    out = {}
+    for label, method in METHODS.items():
+        est = GaitPhaseEstimator("right", GaitPhaseParams(method=method))
+        x = np.array(est.CreateDefaultContext().get_discrete_state(0).value())
+        step, config, layout = est._gait_step, est._config, est._layout
+        frames = np.ascontiguousarray(np.resize(markers, (steps, 30)))
+        step(x, frames[0], config, layout)  # compiled already; warm the caches
+        start = time.perf_counter()
+        for k in range(steps):
+            step(x, frames[k], config, layout)
+        out[label] = (time.perf_counter() - start) / steps * 1e6
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=12.0, help="walker seconds (12)")
+    args = parser.parse_args()
+    print("share within 10 / 20* / 30 ms (*: 1.5 frames below 75 Hz), bias and worst [ms], "
+          "missed / extra")
+    for label, method in METHODS.items():
+        params = GaitPhaseParams(method=method)
+        print(f"\n{label}")
+        print(_header())
+        for rel in RECORDINGS:
+            matches, rate = recording_matches(DATA / rel, params)
+            tol = tolerance_s(rate)
+            for kind, _ in KINDS:
+                a = accuracy([m for k, m in matches.items() if k.endswith(kind)], tol)
+                print(_row(f"{Path(rel).name} ({rate:g} Hz)", kind, a, tol))
+        for speed in (0.7, 1.2):
+            for slope in (-5.0, 0.0, 5.0):
+                markers, events = walker_run(speed, slope, args.seconds)
+                matches = walker_matches(markers, events, params)
+                for kind, _ in KINDS:
+                    a = accuracy([m for k, m in matches.items() if k.endswith(kind)], 0.020)
+                    print(_row(f"walker {speed} m/s {slope:+.0f} deg", kind, a, 0.020))
+    print("\ndetector cost per step (compiled kernel call, us):")
+    for label, us in cost_per_step().items():
+        print(f"  {label:<30} {us:.2f}")
+
+
+if __name__ == "__main__":
+    main()

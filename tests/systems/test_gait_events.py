@@ -1,0 +1,413 @@
+"""The adaptive gait-event detector (GaitPhaseEstimator's default ``adaptive_velocity``): accuracy
+on every recording in tests/data with annotated events and on the simulated walker against its
+own true events, marker gaps, causality, a speed change mid-walk, the toe-off lead, and the
+compiled kernel against its plain-Python source.
+
+Detected time = the sample at which the port shows the event (one period after the frame that
+decided it), as in ``fesdiagram replay``'s table. Figures measured with ``benchmarks/events.py``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fesdiagram.analysis.events import (
+    EVENT_MATCH_S,
+    EventMatch,
+    accuracy,
+    evaluated,
+    match_times,
+)
+from systems.channels import CONTROL_PERIOD_S
+from systems.gait_codes import Phase
+from systems.gait_events_step import NUM_OUTPUTS, STATE_SIZE, V_WALK, events_step
+from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
+from systems.markers import LEGS, marker_slice
+from systems.mocap import read_c3d
+from tests.interpreted import interpreted_results
+from tests.systems.test_gait_phase import kernel_frames
+
+DT = CONTROL_PERIOD_S
+KINDS = (("heel_strike", 3), ("toe_off", 2))
+LOCK_ON_S = 0.3  # recorded events in the first 0.3 s are lock-on (benchmarks/events.py)
+
+
+def detected_times(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> dict[str, np.ndarray]:
+    rows = GaitPhaseEstimator(leg, params).detect(markers)
+    shown = (np.arange(len(markers)) + 1) * DT
+    return {kind: shown[rows[:, col] > 0] for kind, col in KINDS}
+
+
+# -- real recordings ------------------------------------------------------------------------------
+#
+# Each recording's events and where they come from (its PROVENANCE.md; force-plate times read
+# from the C3D's analog channels, Fz > 20 N):
+# - Qualisys.c3d (200 Hz): QTM label-coded LHS/RHS/LTO/RTO; strikes agree with the two force
+#   plates within 8 ms; LTO 4.160 s is 23 ms after plate 1 unloads (4.137 s), RTO 4.650 s 12 ms
+#   after plate 2 (4.638 s).
+# - test_small.c3d (gaitalytics, 100 Hz): Vicon Nexus "Foot Strike"/"Foot Off"; the six on force
+#   plates 1, 2, 4 agree with them within 5 ms, the others are Nexus' kinematic fill-in.
+# - walk.c3d (Kinetics Toolkit, 100 Hz): Vicon Nexus events; the five on force plates agree
+#   within 7 ms.
+# - PlugInC3D.c3d (c3d.org sample 09, 60 Hz): Vicon events; force plates 1 and 2 load/unload 4-22
+#   ms before the marked strike/off (R FS 1.117 vs 1.104 s, R FO 1.917 vs 1.895 s).
+# - gait-pig.c3d (c3d.org sample 03, 50 Hz, no heel markers): Vicon 370 events; the four on the
+#   plates agree within 1 ms.
+# Events inside a marker gap (gait-pig: LFS 2.48 s and RFO 2.60 s, the toe and pelvis markers are
+# NaN there, the subject leaves the volume) cannot be observed and are left out.
+
+RECORDINGS = {
+    "qualisys": ("c3d-qualisys-fm1fm5", "Qualisys.c3d"),
+    "gaitalytics": ("c3d-gaitalytics-pig", "test_small.c3d"),
+    "ktk": ("c3d-ktk-cgm21-walk", "walk.c3d"),
+    "pluginc3d": ("c3d-c3dorg-gait", "PlugInC3D.c3d"),
+    "gait_pig": ("c3d-c3dorg-gait", "gait-pig.c3d"),
+}
+
+
+def _in_gap(markers: np.ndarray, leg: str, times: tuple[float, ...]) -> tuple[float, ...]:
+    """Recorded times where the leg's PP2 or an ASIS is NaN (nearest sample +- 1)."""
+    prefix = "L" if leg == "left" else "R"
+    cols = [marker_slice(n).start for n in (prefix + "PP2", "LASI", "RASI")]
+    missing = np.isnan(markers[:, cols]).any(axis=1)
+    out = []
+    for time_s in times:
+        k = int(round(time_s / DT))
+        if missing[max(k - 1, 0) : k + 2].any():
+            out.append(time_s)
+    return tuple(out)
+
+
+def recording_accuracy(real_data: Path, name: str) -> dict[str, object]:
+    """Per kind: the Accuracy of the default detector, the source rate and the window."""
+    folder, file = RECORDINGS[name]
+    raw = read_c3d(real_data / folder / file)
+    rec = raw.resampled(DT)
+    params = GaitPhaseParams()
+    matches: dict[str, list[EventMatch]] = {kind: [] for kind, _ in KINDS}
+    for leg in LEGS:
+        det = detected_times(rec.markers, leg, params)
+        # lock-on: nothing is emitted before the first detected heel strike
+        lock_on = max(LOCK_ON_S, det["heel_strike"][0] - EVENT_MATCH_S)
+        for kind, _ in KINDS:
+            times = getattr(rec.events[leg], kind)
+            m = match_times(det[kind], np.array(times))
+            skip = _in_gap(rec.markers, leg, times)
+            matches[kind].append(evaluated(m, lock_on_s=lock_on, excluded_s=skip))
+    window = 0.020 if raw.rate_hz >= 75 else 1.5 / raw.rate_hz
+    return {
+        "rate_hz": raw.rate_hz,
+        "window_s": window,
+        **{kind: accuracy(ms, window) for kind, ms in matches.items()},
+    }
+
+
+@pytest.fixture(scope="module")
+def real_accuracy(real_data: Path) -> dict[str, dict[str, object]]:
+    return {name: recording_accuracy(real_data, name) for name in RECORDINGS}
+
+
+# Where the issue's figures hold (>= 95 % within the window, |bias| <= 10 ms, no missed or extra
+# event after lock-on): (recording, kind). The others are asserted at what is measured, with the
+# reason; docs/blocks/gait_phase.md has the table.
+MEETS_TARGET = (
+    ("qualisys", "heel_strike"),
+    ("gaitalytics", "heel_strike"),
+    ("gaitalytics", "toe_off"),
+    ("ktk", "heel_strike"),
+    ("pluginc3d", "heel_strike"),
+    ("gait_pig", "toe_off"),
+)
+
+
+@pytest.mark.parametrize(("name", "kind"), MEETS_TARGET)
+def test_recording_events_within_the_window(real_accuracy, name: str, kind: str) -> None:
+    a = real_accuracy[name][kind]
+    # the issue's item 2 on this recording: >= 95 % within 20 ms (1.5 frames below 75 Hz),
+    # bias within +-10 ms, no missed or extra event after lock-on
+    assert a.count >= 2, (name, kind)
+    assert a.share_within_20ms >= 0.95, (name, kind, a)
+    assert abs(a.bias_s) <= 0.010 + 1e-9, (name, kind, a)
+    assert (a.missed, a.extra) == (0, 0), (name, kind, a)
+
+
+def test_recording_events_short_of_the_target_are_bounded(real_accuracy) -> None:
+    # Measured, short of the issue's figures (reported, not hidden):
+    # - Qualisys toe-offs: both within 20 ms but late on average (+10, +20 ms: bias +15 ms); the
+    #   PP2 here is placed from FM1/FM5/heel (no toe marker), and the marked toe-offs are
+    #   already 12-23 ms after the plates unload.
+    q = real_accuracy["qualisys"]["toe_off"]
+    assert q.share_within_20ms == 1.0 and 0.010 < q.bias_s <= 0.020 + 1e-9
+    # - Kinetics Toolkit toe-offs (force-plate exact): detected 12-24 ms early; the CGM toe
+    #   marker (2nd metatarsal head) turns forward relative to the pelvis before the toes leave.
+    k = real_accuracy["ktk"]["toe_off"]
+    assert k.count == 3 and k.share_within_20ms >= 0.6 and -0.025 < k.bias_s < -0.010
+    assert k.worst_s <= 0.025 + 1e-9
+    # - PlugInC3D toe-offs (60 Hz, window 25 ms): -27, 0, +20, +43 ms; the left toe still moves
+    #   backwards at half walking speed at the marked foot off (2.467 s).
+    p = real_accuracy["pluginc3d"]["toe_off"]
+    assert p.count == 4 and p.share_within_20ms >= 0.5 and p.worst_s < 0.050
+    # - gait-pig heel strikes (50 Hz, no heel marker: PP2 decides): all within the 30 ms window,
+    #   bias +13 ms (the toe lands after the heel).
+    g = real_accuracy["gait_pig"]["heel_strike"]
+    assert g.share_within_20ms == 1.0 and 0.0 < g.bias_s < 0.020
+    for name in RECORDINGS:  # nowhere a missed or extra event after lock-on
+        for kind, _ in KINDS:
+            a = real_accuracy[name][kind]
+            assert (a.missed, a.extra) == (0, 0), (name, kind, a)
+
+
+def test_adaptive_beats_the_paper_method_on_toe_off(real_data: Path) -> None:
+    # the paper's fixed +0.15 m/s threshold shows toe-off 30-40 ms late on the gaitalytics walk
+    # (measured +32 ms mean); the adaptive default within 10 ms
+    folder, file = RECORDINGS["gaitalytics"]
+    rec = read_c3d(real_data / folder / file).resampled(DT)
+    errors = {}
+    for method in ("pp2_velocity", "adaptive_velocity"):
+        ms = []
+        for leg in LEGS:
+            det = detected_times(rec.markers, leg, GaitPhaseParams(method=method))
+            m = match_times(det["toe_off"], np.array(rec.events[leg].toe_off))
+            ms.append(evaluated(m, lock_on_s=1.0))
+        errors[method] = accuracy(ms).bias_s
+    assert errors["pp2_velocity"] > 0.025
+    assert abs(errors["adaptive_velocity"]) <= 0.010
+
+
+# -- gaps and causality ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gaitalytics(real_data: Path) -> np.ndarray:
+    folder, file = RECORDINGS["gaitalytics"]
+    return read_c3d(real_data / folder / file).resampled(DT).markers
+
+
+def test_no_event_inside_a_marker_gap_and_the_phase_is_held(gaitalytics: np.ndarray) -> None:
+    base = GaitPhaseEstimator("right").detect(gaitalytics)
+    for col in (2, 3):  # a gap over each detected toe-off, then over each heel strike
+        for k in np.flatnonzero(base[:, col] > 0)[1:]:
+            frames = gaitalytics.copy()
+            gap = slice(k - 8, k + 8)  # 160 ms of missing right PP2, the event in the middle
+            frames[gap, marker_slice("RPP2")] = np.nan
+            rows = GaitPhaseEstimator("right").detect(frames)
+            # nothing is emitted during the gap and the phase holds its value from before it
+            assert not rows[gap, 2:5].any(), (col, k)
+            assert (rows[gap, 0] == rows[gap.start - 1, 0]).all(), (col, k)
+            # before the gap nothing changed
+            np.testing.assert_array_equal(rows[: gap.start], base[: gap.start])
+            # the missed event is caught up at most once, right after the gap (the velocity
+            # spans the gap), and nothing else is invented: same number of events of each kind
+            for c in (2, 3):
+                assert rows[:, c].sum() == base[:, c].sum(), (col, k, c)
+
+
+def test_appending_future_frames_never_changes_an_emitted_event(gaitalytics: np.ndarray) -> None:
+    full = GaitPhaseEstimator("left").detect(gaitalytics)
+    rng = np.random.default_rng(3)
+    for n in sorted(rng.integers(20, len(gaitalytics), 12)):
+        prefix = GaitPhaseEstimator("left").detect(gaitalytics[:n])
+        # the outputs up to n depend on frames up to n only (no look-ahead)
+        np.testing.assert_array_equal(prefix, full[:n], str(n))
+        # and on other futures: the frames after n replaced by noise or NaN
+        other = gaitalytics.copy()
+        other[n:] = rng.normal(0.0, 1.0, other[n:].shape)
+        np.testing.assert_array_equal(GaitPhaseEstimator("left").detect(other)[:n], full[:n])
+
+
+# -- the simulated walker -------------------------------------------------------------------------
+
+
+def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
+    """(markers (N, 30), true_events (N, 6)) of the unstimulated walker, one row per period."""
+    from pydrake.systems.analysis import Simulator
+
+    from systems.plant import Treadmill, load_participant, make_simulated_walker
+
+    walker = make_simulated_walker(load_participant("P01"), Treadmill(speed, slope), seed=seed)
+    context = walker.CreateDefaultContext()
+    walker.GetInputPort("stimulation").FixValue(context, np.array([0, 0, 0, 0, 25, 25, 25, 25.0]))
+    simulator = Simulator(walker, context)
+    simulator.Initialize()
+    mp, ep = walker.GetOutputPort("markers"), walker.GetOutputPort("true_events")
+    n = int(round(seconds / DT))
+    markers, events = np.empty((n, 30)), np.empty((n, 6))
+    for k in range(n):
+        simulator.AdvanceTo(k * DT)
+        markers[k], events[k] = mp.Eval(context), ep.Eval(context)
+    return markers, events
+
+
+def walker_accuracy(markers, events, params=GaitPhaseParams(), start_s: float = 1.0):  # noqa: B008
+    t = np.arange(len(markers)) * DT
+    out = {}
+    for kind, _ in KINDS:
+        ms = []
+        for j, leg in enumerate(LEGS):
+            det = detected_times(markers, leg, params)[kind]
+            true = t[events[:, 3 * j + (0 if kind == "heel_strike" else 1)] > 0.5]
+            ms.append(evaluated(match_times(det, true), lock_on_s=start_s))
+        out[kind] = accuracy(ms)
+    return out
+
+
+@pytest.fixture(scope="module")
+def walker_runs() -> dict[tuple[float, float], tuple[np.ndarray, np.ndarray]]:
+    return {(v, s): walker_run(v, s, 8.0) for v in (0.7, 1.2) for s in (-5.0, 0.0, 5.0)}
+
+
+@pytest.mark.parametrize("speed", [0.7, 1.2])
+@pytest.mark.parametrize("slope", [-5.0, 0.0, 5.0])
+def test_walker_events_against_its_true_events(walker_runs, speed: float, slope: float) -> None:
+    a = walker_accuracy(*walker_runs[(speed, slope)])
+    hs, to = a["heel_strike"], a["toe_off"]
+    # every true event after the first second found once, none invented
+    for x in (hs, to):
+        assert x.count >= 8 and (x.missed, x.extra) == (0, 0), (speed, slope, x)
+    if speed == 1.2:
+        # heel strike: the issue's figures hold (measured 100 % within 10 ms, bias -3..-7 ms)
+        assert hs.share_within_20ms >= 0.95 and abs(hs.bias_s) <= 0.010
+        # toe-off: SHORT of them, +40..+45 ms late. The walker's rigid shoe keeps PP2 at belt
+        # speed until the toes lift, then accelerates it: no velocity threshold sees the lift
+        # sooner. toe_off_lead_s is the remedy (test below); docs/blocks/gait_phase.md.
+        assert 0.030 < to.bias_s < 0.050 and to.worst_s <= 0.060 + 1e-9
+    else:
+        # 0.7 m/s toe-off: the issue's window holds for >= 90 % (measured 93 %), bias +11..+15 ms
+        assert to.share_within_20ms >= 0.9 and 0.0 < to.bias_s < 0.020
+        # heel strike SHORT: -24..-32 ms early; the walker's swing foot retracts at belt speed
+        # 30-40 ms before contact at this speed, which a velocity threshold takes for contact
+        assert -0.035 < hs.bias_s < -0.015 and hs.worst_s <= 0.040 + 1e-9
+
+
+def test_toe_off_lead_declares_swing_earlier_by_about_the_lead(walker_runs) -> None:
+    markers, events = walker_runs[(1.2, 0.0)]
+    # from 3 s on: the first strides after lock-on teach the stance duration the lead uses
+    base = walker_accuracy(markers, events, start_s=3.0)
+    shifts = {}
+    for lead in (0.05, 0.1):
+        led = walker_accuracy(markers, events, GaitPhaseParams(toe_off_lead_s=lead), start_s=3.0)
+        # one toe-off per cycle still, heel strikes untouched
+        assert (led["toe_off"].missed, led["toe_off"].extra) == (0, 0), lead
+        assert led["heel_strike"] == base["heel_strike"], lead
+        shifts[lead] = base["toe_off"].bias_s - led["toe_off"].bias_s
+    # 50 ms: each toe-off comes 50 ms earlier, within the 2 frames the stance durations vary by
+    assert abs(shifts[0.05] - 0.05) <= 2 * DT + 1e-9, shifts
+    # 100 ms: capped by heel-off. Swing is declared only once the heel has left the floor, which
+    # on the walker at 1.2 m/s is 60-90 ms before the detected toe-off (measured shift 75 ms)
+    assert 0.06 <= shifts[0.1] < 0.1, shifts
+    # with the lead the output phase is swing from the declared toe-off on
+    rows = GaitPhaseEstimator("right", GaitPhaseParams(toe_off_lead_s=0.05)).detect(markers)
+    for k in np.flatnonzero(rows[:, 2] > 0):
+        assert rows[k, 0] == Phase.SWING
+
+
+def test_speed_change_mid_walk_is_followed(walker_runs) -> None:
+    # The walker's belt speed is fixed per construction, so the walk is two runs spliced at a
+    # right heel strike: 0.7 m/s up to its 3rd true right heel strike, then the 1.2 m/s run from
+    # its 3rd, each marker shifted by a constant so its position is continuous at the splice.
+    slow_m, slow_e = walker_runs[(0.7, 0.0)]
+    fast_m, fast_e = walker_runs[(1.2, 0.0)]
+    ka = int(np.flatnonzero(slow_e[:, 3] > 0.5)[2])
+    kb = int(np.flatnonzero(fast_e[:, 3] > 0.5)[2])
+    shift = slow_m[ka] - fast_m[kb]
+    markers = np.vstack([slow_m[:ka], fast_m[kb:] + np.where(np.isnan(shift), 0.0, shift)])
+    events = np.vstack([slow_e[:ka], fast_e[kb:]])
+    a = walker_accuracy(markers, events)
+    # no missed or extra event across the change
+    for kind, _ in KINDS:
+        assert (a[kind].missed, a[kind].extra) == (0, 0), kind
+    # after the change the detector is as accurate as on a walk at 1.2 m/s throughout (its
+    # thresholds follow the learnt speed within a stride or two)
+    after_change = walker_accuracy(markers, events, start_s=(ka + 150) * DT)
+    steady = walker_accuracy(fast_m, fast_e)
+    for kind, _ in KINDS:
+        assert abs(after_change[kind].bias_s - steady[kind].bias_s) <= DT, kind
+    # and the learnt walking speed went from ~0.7 to ~1.2 m/s
+    est = GaitPhaseEstimator("right")
+    x = np.array(est.CreateDefaultContext().get_discrete_state(0).value())
+    speeds = []
+    for k in range(len(markers)):
+        est._gait_step(x, np.ascontiguousarray(markers[k]), est._config, est._layout)
+        speeds.append(x[V_WALK])
+    assert abs(speeds[ka - 1] - 0.7) < 0.1 and abs(speeds[-1] - 1.2) < 0.15
+
+
+# -- parameters -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"method": "zeni"}, ["method", "zeni", "adaptive_velocity", "pp2_velocity"]),
+        ({"velocity_reference": "lab"}, ["velocity_reference", "lab", "pp2_velocity"]),
+        ({"toe_off_fraction": 1.5}, ["toe_off_fraction", "1.5", "(-1, 1)"]),
+        ({"toe_off_lead_s": 0.5}, ["toe_off_lead_s", "0.5", "[0, 0.3]"]),
+        ({"stride_weight": 0.0}, ["stride_weight", "0.0", "(0, 1]"]),
+    ],
+)
+def test_bad_params_name_parameter_value_and_range(kwargs: dict, words: list[str]) -> None:
+    with pytest.raises(ValueError) as err:
+        GaitPhaseParams(**kwargs)
+    for w in words:
+        assert w in str(err.value)
+
+
+# -- the compiled step equals its source run as plain Python ------------------------------------
+
+KERNEL_PARAMS = (
+    GaitPhaseParams(),
+    GaitPhaseParams(confirm_frames=1, toe_off_lead_s=0.05, max_gap_s=0.05, bootstrap_tau_s=0.0),
+)
+KERNEL_STEPS = 3000
+
+
+def events_kernel_frames(seed: int, count: int) -> np.ndarray:
+    """The pp2_velocity test's noisy, gappy synthetic walk (treadmill then overground, a speed
+    change, dropped frames, marker jumps), with a heel marker 0.18 m behind PP2 that lands 50 ms
+    before it and is missing in bursts of its own."""
+    frames = kernel_frames(seed, count)
+    rng = np.random.default_rng(seed + 100)
+    pp2, heel = marker_slice("RPP2"), marker_slice("RHEEL")
+    frames[:, heel.start] = np.roll(frames[:, pp2.start], -5) - 0.18  # PP2 5 frames later
+    frames[:, heel.start + 1] = -0.1
+    frames[:, heel.start + 2] = 0.02
+    for start in rng.integers(0, count - 30, 10):
+        frames[start : start + rng.integers(1, 20), heel] = np.nan
+    return frames
+
+
+def events_kernel_results() -> dict[str, np.ndarray]:
+    """State after every step and the change masks of the adaptive kernel, per parameter set."""
+    results = {}
+    for j, params in enumerate(KERNEL_PARAMS):
+        est = GaitPhaseEstimator("right", params)
+        x = np.array(est.CreateDefaultContext().get_discrete_state(0).value())
+        states = np.empty((KERNEL_STEPS, STATE_SIZE))
+        masks = np.empty(KERNEL_STEPS, dtype=np.int64)
+        for k, m in enumerate(events_kernel_frames(30 + j, KERNEL_STEPS)):
+            masks[k] = events_step(x, m, est._config, est._layout)
+            states[k] = x
+        results[f"states{j}"] = states
+        results[f"masks{j}"] = masks
+    return results
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.where(np.isnan(a), np.nan, a).view(np.uint64)
+
+
+def test_compiled_events_step_equals_interpreted(tmp_path: Path) -> None:
+    interpreted = interpreted_results(f"{__name__}:events_kernel_results", tmp_path)
+    compiled = events_kernel_results()
+    assert events_step.signatures  # this process ran the compiled kernel
+    for j in range(len(KERNEL_PARAMS)):
+        states, masks = compiled[f"states{j}"], compiled[f"masks{j}"]
+        # every output changed at some step, and most steps changed none
+        for bit in range(NUM_OUTPUTS):
+            assert np.count_nonzero(masks >> bit & 1) > 10, (j, bit)
+        assert np.count_nonzero(masks == 0) > KERNEL_STEPS // 2, j
+        np.testing.assert_array_equal(_bits(states), _bits(interpreted[f"states{j}"]), str(j))
+        np.testing.assert_array_equal(masks, interpreted[f"masks{j}"], str(j))
