@@ -175,6 +175,23 @@ def cost_per_step(steps: int = 20000) -> dict[str, float]:
         for k in range(steps):
             step(x, frames[k], config, layout)
         out[label] = (time.perf_counter() - start) / steps * 1e6
+        # the block's update callback as the diagram calls it (input port read, state view,
+        # kernel, output group writes), the input fixed to one frame per batch of 50 steps
+        ctx = est.CreateDefaultContext()
+        port = est.GetInputPort("markers")
+        xd = ctx.get_discrete_state().Clone()
+        n = steps // 4
+        start = time.perf_counter()
+        for k in range(0, n, 50):
+            port.FixValue(ctx, frames[k])
+            for _ in range(50):
+                est._update(ctx, xd)
+        # minus the FixValue calls, timed alone
+        middle = time.perf_counter()
+        for k in range(0, n, 50):
+            port.FixValue(ctx, frames[k])
+        fix = time.perf_counter() - middle
+        out[label + ", block update"] = (middle - start - fix) / n * 1e6
     return out
 
 
@@ -201,9 +218,9 @@ def main() -> None:
                 for kind, _ in KINDS:
                     a = accuracy([m for k, m in matches.items() if k.endswith(kind)], 0.020)
                     print(_row(f"walker {speed} m/s {slope:+.0f} deg", kind, a, 0.020))
-    print("\ndetector cost per step (compiled kernel call, us):")
+    print("\ndetector cost per step [us] (the compiled kernel call; the block's whole update):")
     for label, us in cost_per_step().items():
-        print(f"  {label:<30} {us:.2f}")
+        print(f"  {label:<45} {us:.2f}")
 
 
 if __name__ == "__main__":
