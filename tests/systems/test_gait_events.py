@@ -411,3 +411,75 @@ def test_compiled_events_step_equals_interpreted(tmp_path: Path) -> None:
         assert np.count_nonzero(masks == 0) > KERNEL_STEPS // 2, j
         np.testing.assert_array_equal(_bits(states), _bits(interpreted[f"states{j}"]), str(j))
         np.testing.assert_array_equal(masks, interpreted[f"masks{j}"], str(j))
+
+
+# -- invariants on arbitrary marker streams --------------------------------------------------------
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def marker_streams(draw) -> tuple[np.ndarray, np.ndarray]:
+    """A noisy synthetic walk (any speed 0.3-1.8 m/s, treadmill or overground, random start
+    phase) with random NaN bursts on PP2, HEEL and the ASIS, and random marker jumps; returns
+    (frames, missing) where ``missing`` marks the frames whose PP2 or ASIS is NaN."""
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    n = 400
+    speed = draw(st.floats(0.3, 1.8))
+    cycle = 1.1 * (1.2 / speed) ** 0.3
+    start = draw(st.floats(0.0, cycle))
+    overground = draw(st.booleans())
+    t = start + np.arange(n) * DT
+    phase = (t % cycle) / cycle
+    # PP2 relative to the pelvis: back at -speed in stance (60 %), a forward bump in swing
+    stance = 0.6 * cycle
+    swing = cycle - stance
+    rel = np.where(
+        phase < 0.6,
+        speed * stance / 2 - speed * (t % cycle),
+        speed * stance / 2 - speed * (t % cycle)
+        + speed * cycle / 2 * (1 - np.cos(np.pi * ((t % cycle) - stance) / swing)),
+    )
+    pelvis = speed * t if overground else np.zeros(n)
+    frames = np.zeros((n, 30))
+    frames[:, marker_slice("RPP2").start] = rel + pelvis
+    frames[:, marker_slice("RHEEL").start] = np.roll(rel, -4) - 0.18 + pelvis
+    for name in ("LASI", "RASI"):
+        frames[:, marker_slice(name).start] = pelvis
+    frames += rng.normal(0.0, draw(st.sampled_from([0.0, 0.0005, 0.002])), frames.shape)
+    for _ in range(draw(st.integers(0, 8))):
+        a = int(rng.integers(0, n - 1))
+        length = int(rng.integers(1, 40))
+        name = draw(st.sampled_from(["RPP2", "RHEEL", "LASI", "RASI"]))
+        frames[a : a + length, marker_slice(name)] = np.nan
+    jumps = rng.random(n) < 0.01
+    frames[jumps, marker_slice("RPP2").start] += 0.05
+    cols = [marker_slice(m).start for m in ("RPP2", "LASI", "RASI")]
+    return frames, np.isnan(frames[:, cols]).any(axis=1)
+
+
+@given(marker_streams(), st.sampled_from([0.0, 0.05]))
+def test_event_invariants_on_any_marker_stream(stream, lead: float) -> None:
+    frames, missing = stream
+    # (not vacuous: about two thirds of these streams give two or more heel strikes and
+    # toe-offs in their 4 s; the rest are slow, noisy or gappy enough to give fewer)
+    rows = GaitPhaseEstimator("right", GaitPhaseParams(toe_off_lead_s=lead)).detect(frames)
+    phase, cycle, to, hs, ms = rows.T
+    # safety: no toe-off or mid-stance (no stimulation window) before the first heel strike
+    first = np.flatnonzero(hs > 0)
+    head = slice(0, first[0] if len(first) else len(rows))
+    assert not to[head].any() and not ms[head].any()
+    assert (phase[head] == Phase.EARLY_STANCE).all()
+    # never an event, nor a phase change, in a frame whose PP2 or ASIS is missing
+    assert not rows[missing, 2:5].any()
+    changed = np.r_[False, phase[1:] != phase[:-1]]
+    assert not (changed & missing).any()
+    # at most one event per step; the phase only moves forward through the cycle
+    assert (to + hs + ms <= 1).all()
+    moves = {(int(a), int(b)) for a, b in zip(phase[:-1], phase[1:], strict=True) if a != b}
+    assert moves <= {(0, 1), (1, 2), (2, 0), (0, 2)}
+    # cycle_index counts the heel strikes, and each toe-off / heel strike enters its phase
+    assert np.array_equal(np.diff(cycle), hs[1:])
+    assert (phase[to > 0] == Phase.SWING).all() and (phase[hs > 0] == Phase.EARLY_STANCE).all()
