@@ -270,16 +270,19 @@ def test_walker_events_against_its_true_events(walker_runs, speed: float, slope:
     if speed == 1.2:
         # heel strike: the figures hold (measured 100 % within 10 ms, bias -3..-7 ms)
         assert hs.share_within_20ms >= 0.95 and abs(hs.bias_s) <= 0.010
-        # toe-off: SHORT of them, +40..+45 ms late. The walker's rigid shoe keeps PP2 at belt
-        # speed until the toes lift, then accelerates it: no velocity threshold sees the lift
-        # sooner. toe_off_lead_s is the remedy (test below); docs/blocks/gait_phase.md.
-        assert 0.030 < to.bias_s < 0.050 and to.worst_s <= 0.060 + 1e-9
+        # toe-off: SHORT of them, measured +42..+44 ms late. The walker's rigid shoe keeps PP2
+        # at belt speed until the toes lift, then accelerates it: no velocity threshold sees
+        # the lift sooner. toe_off_lead_s is the remedy (test below); docs/blocks/gait_phase.md.
+        # Guarded loosely (late, by less than the paper method's +60 ms) so a reworked walker
+        # swing does not break it for the wrong reason.
+        assert 0.0 < to.bias_s < 0.055 and to.worst_s <= 0.070 + 1e-9
     else:
         # 0.7 m/s toe-off: the window holds for >= 90 % (measured 93 %), bias +11..+15 ms
         assert to.share_within_20ms >= 0.9 and 0.0 < to.bias_s < 0.020
-        # heel strike SHORT: -24..-32 ms early; the walker's swing foot retracts at belt speed
-        # 30-40 ms before contact at this speed, which a velocity threshold takes for contact
-        assert -0.035 < hs.bias_s < -0.015 and hs.worst_s <= 0.040 + 1e-9
+        # heel strike SHORT: measured -24..-32 ms early; the walker's swing foot retracts at
+        # belt speed 30-40 ms before its gait clock's heel strike, with the heel still 2-10 mm
+        # above its stance height (docs/blocks/gait_phase.md). Guarded loosely, as above.
+        assert -0.040 < hs.bias_s < 0.0 and hs.worst_s <= 0.050 + 1e-9
 
 
 def test_toe_off_lead_declares_swing_earlier_by_about_the_lead(walker_runs) -> None:
