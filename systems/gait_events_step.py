@@ -276,15 +276,16 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
                 x[TOE_OFF] = 1.0
             x[DECLARED] = 0.0
     elif not in_swing:
-        if internal == int(early_f) and toe_rel <= 0.0 and v_toe < 0.0:
-            # mid-stance onset: PP2 passes the pelvis going backwards
+        mid = internal == int(early_f) and toe_rel <= 0.0 and v_toe < 0.0
+        if mid:  # mid-stance onset: PP2 passes the pelvis going backwards
             x[INTERNAL] = late_f
             if synced and x[DECLARED] < 0.5:
                 x[MID_STANCE] = 1.0
         lead = config[C_LEAD]
         pred = x[STANCE_PRED]
         if (
-            lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
+            not mid  # one event per step: an anticipated toe-off waits for the next one
+            and lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
             and x[FRAMES_IN_PHASE] >= pred - lead and toe_rel < 0.0
             # the heel has left the floor (no longer moving back with it), or has no marker
             and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
