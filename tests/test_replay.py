@@ -307,16 +307,31 @@ def test_replay_logs_per_event_errors_and_writes_the_events_csv(
     assert np.nanmax(np.abs(errors)) <= 0.020 + 1e-6
 
 
-def test_replay_detections_are_the_estimators_offline_detections(pig_run, real_data) -> None:
+@pytest.mark.parametrize(
+    "c3d",
+    [
+        "c3d-qualisys-fm1fm5/Qualisys.c3d",
+        "c3d-gaitalytics-pig/test_small.c3d",
+        "c3d-ktk-cgm21-walk/walk.c3d",
+        "c3d-c3dorg-gait/PlugInC3D.c3d",
+        "c3d-c3dorg-gait/gait-pig.c3d",
+    ],
+)
+def test_replay_detections_are_the_estimators_offline_detections(
+    c3d: str, real_data: Path, tmp_path: Path
+) -> None:
+    from fesdiagram.replay import run_replay
     from systems.gait_phase import GaitPhaseEstimator
 
-    _, _, path = pig_run
-    log = load(path)
-    markers = read_c3d(real_data / "c3d-gaitalytics-pig" / "test_small.c3d").resampled().markers
+    # every shipped recording with annotated events, replayed through the default scenario
+    result = run_replay(replay_scenario(real_data / c3d), tmp_path / "replay")
+    log = load(result.log_path)
+    markers = read_c3d(real_data / c3d).resampled().markers
     for leg in ("left", "right"):
         rows = GaitPhaseEstimator(leg).detect(markers)
-        # the diagram's estimator shows row k of the offline run at sample k + 1 (benchmarks
-        # and tests/systems/test_gait_events.py evaluate the replayed detector this way)
+        # the diagram's estimator shows row k of the offline run at sample k + 1, so the
+        # accuracy figures of tests/systems/test_gait_events.py and benchmarks/events.py
+        # (computed offline) are the replay's
         n = min(len(log.t), len(rows)) - 1
-        for col, kind in ((2, "toe_off"), (3, "heel_strike"), (0, "phase")):
+        for col, kind in ((2, "toe_off"), (3, "heel_strike"), (4, "mid_stance"), (0, "phase")):
             np.testing.assert_array_equal(log[f"{leg}/{kind}"][1 : n + 1], rows[:n, col], kind)
