@@ -232,7 +232,11 @@ def _add_leg(
         f"gait_phase_{leg}",
         GaitPhaseEstimator(
             leg,
-            GaitPhaseParams(offset_s=plan.stages.offset_s("phase")),
+            GaitPhaseParams(
+                offset_s=plan.stages.offset_s("phase"),
+                method=scenario.gait_phase.method,
+                toe_off_lead_s=scenario.gait_phase.toe_off_lead_s,
+            ),
             name=f"gait_phase_{leg}",
         ),
     )

@@ -145,6 +145,15 @@ class SupervisorConfig:
 
 
 @dataclass
+class GaitPhaseConfig:
+    """Gait-event detection of both legs (``systems/gait_phase.py``,
+    ``docs/blocks/gait_phase.md``): the method and the toe-off lead [s]."""
+
+    method: str = "adaptive_velocity"
+    toe_off_lead_s: float = 0.0
+
+
+@dataclass
 class StimulationConfig:
     """Pulse parameters shared by every channel (the paper: 25 Hz, 25 mA)."""
 
@@ -233,6 +242,7 @@ class Scenario:
     trapezoid: TrapezoidConfig = field(default_factory=TrapezoidConfig)
     assist_as_needed: AssistAsNeededConfig = field(default_factory=AssistAsNeededConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    gait_phase: GaitPhaseConfig = field(default_factory=GaitPhaseConfig)
     stimulation: StimulationConfig = field(default_factory=StimulationConfig)
     station: Station = field(default_factory=SimulatedWalker)
     log: LogOptions = field(default_factory=LogOptions)
@@ -327,6 +337,8 @@ RANGES: dict[str, Range | Choice] = {
     "supervisor.max_charge_per_pulse_uc": Range(0.0, 532.35, lo_open=True),
     "supervisor.max_total_charge_mc": Range(0.0, 1000.0, lo_open=True),
     "supervisor.stale_time_s": Range(0.0, 0.5),
+    "gait_phase.method": Choice(("adaptive_velocity", "pp2_velocity")),
+    "gait_phase.toe_off_lead_s": Range(0.0, 0.3),
     "stimulation.current_ma": Range(0.0, 130.0),
     "stimulation.frequency_hz": Range(1.0, 100.0),
     "runner": Choice(RUNNERS),

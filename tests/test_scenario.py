@@ -196,6 +196,8 @@ def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
         ("assist_as_needed: {c_min_mm: 30}\n", ["'assist_as_needed.c_thr_mm'", "25.0", "> "]),
         ("participant: P99\n", ["'participant'", "'P99'", "P01"]),
         ("trapezoid: {ta_peak_us: 900}\n", ["peak_us", "900", "[u_thr_us, u_max_us]"]),
+        ("gait_phase: {method: zeni}\n", ["'gait_phase.method'", "'zeni'", "pp2_velocity"]),
+        ("gait_phase: {toe_off_lead_s: 0.5}\n", ["'gait_phase.toe_off_lead_s'", "[0, 0.3]"]),
     ],
 )
 def test_bad_field_names_file_field_value_and_range(
@@ -231,3 +233,22 @@ def test_defaults_come_from_the_dataclasses() -> None:
     ) == (25.0, 0.7, 1.0)
     assert s.delivery_probability == 0.25
     assert (s.stimulation.current_ma, s.stimulation.frequency_hz) == (25.0, 25.0)
+
+
+def test_gait_phase_section_reaches_both_estimators() -> None:
+    from fesdiagram.diagram import make_diagram
+
+    scenario = load_scenario(
+        text="duration_s: 1\ngait_phase: {method: pp2_velocity, toe_off_lead_s: 0.05}\n"
+    )
+    built = make_diagram(scenario)
+    controller = built.diagram.GetSubsystemByName("controller")
+    for leg in ("left", "right"):
+        params = controller.GetSubsystemByName(f"gait_phase_{leg}").params
+        # the scenario's method and lead, the stage offset still from the control plan
+        assert (params.method, params.toe_off_lead_s) == ("pp2_velocity", 0.05)
+    # default: the adaptive detector with no lead
+    assert (Scenario().gait_phase.method, Scenario().gait_phase.toe_off_lead_s) == (
+        "adaptive_velocity",
+        0.0,
+    )
