@@ -15,10 +15,14 @@ Model (``docs/plant.md`` gives the equations with sources):
 * Gait clock: the right leg's cycle phase advances by ``h / T_n`` per tick; stride ``n`` has its
   own duration ``T_n`` and joint perturbations (seeded table); the left leg runs half a cycle
   out of phase.
-* Hip and knee (and the stance ankle) follow the reference; the pelvis height puts the lowest
-  rear-sole point of the stance foot that needs the highest hip on the (sloped) belt, so no
-  stance foot passes through it. In stance the toe part of the shoe turns up about the MTP line
-  by the smallest angle that keeps it on or above the belt (toe hinge); in swing it is rigid.
+* Hip and knee (and the stance ankle) follow the participant's reference, whose swing is
+  fitted to a real toe-clearance shape (``swing_calibration.py``); in swing the voluntary
+  clearance strategy adds hip and knee flexion (reflex-like and stride-to-stride). The pelvis
+  height puts the lowest rear-sole point of the stance foot that needs the highest hip on the
+  (sloped) belt, so no stance foot passes through it. In stance, and after foot off until the
+  rigid toe clears the belt (the true toe-off), the toe part of the shoe turns up about the MTP
+  line by the smallest angle that keeps it on or above the belt (toe hinge); in swing it is
+  rigid, and a toe that reaches the belt touches it (the belt turns the foot up).
 * Swing ankle deviation ``e = theta - theta_ref``:
   ``I e'' = -(k + kp) e - (b + kd) e' + tau_fes + [tau_gi(theta_ref + e) - tau_gi(theta_ref)]``
   (the voluntary feed-forward cancels the known dynamics; ``tau_gi`` = gravity plus the inertial
