@@ -34,28 +34,23 @@ port                        dir   size   unit / meaning
 ``<leg>.stimulated_cycle``  out   1      0/1, the gate's draw for this cycle
 ==========================  ====  =====  ====================================================
 
-Parameters come from the scenario (``fesdiagram/scenario.py``) and the participant's calibration
-(``u_thr_us``, ``u_max_us`` per muscle); :func:`block_params` turns them into the blocks'
-parameter dataclasses, and :func:`check_block_params` builds them once at load time so that a
-combination a block rejects is reported before anything runs.
+The Diagram is built from the plan of blocks (``fesdiagram/plan.py``: the scenario's block
+sections with the participant's calibration and the stage offsets); this module only wires.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from fesdiagram.scenario import Scenario, condition_controllers, resolved_participant
-from systems.assist_as_needed import AssistAsNeededParams
+from fesdiagram.plan import AssistAsNeededPlan, ChannelPlan, ControllerPlan, make_plan
+from fesdiagram.scenario import Scenario, resolved_participant
 from systems.channels import CHANNELS, NUM_CHANNELS, STIMULATION_PORT_SIZE, channel_name
-from systems.control_stages import ControlStages
 from systems.markers import LEGS
-from systems.stimulation_gate import StimulationGateParams
-from systems.trapezoid import TrapezoidParams
+
+__all__ = ["ChannelPlan", "ControllerPlan", "build_controller", "make_controller"]
 
 LEG_SIGNALS: tuple[str, ...] = (
     "clearance",
@@ -68,132 +63,6 @@ LEG_SIGNALS: tuple[str, ...] = (
     "stimulated_cycle",
 )
 """Per-leg scalar outputs the controller exports as ``<leg>.<signal>``."""
-
-
-@dataclass(frozen=True)
-class ChannelPlan:
-    """What drives one channel: the controller kind and its block parameters (None for none)."""
-
-    channel: str
-    kind: str
-    params: TrapezoidParams | AssistAsNeededParams | None
-    current_ma: float
-
-
-@dataclass(frozen=True)
-class ControllerPlan:
-    """Everything the controller diagram is built from (pure data, built before any system)."""
-
-    channels: dict[str, ChannelPlan]
-    gates: dict[str, StimulationGateParams]
-    supervisor: Any
-    stages: ControlStages = ControlStages()
-
-
-def _muscle(participant: Any, channel: str) -> tuple[float, float]:
-    m = participant.muscle(channel)
-    return float(m.u_thr_us), float(m.u_max_us)
-
-
-def block_params(scenario: Scenario) -> ControllerPlan:
-    """The blocks' parameter dataclasses for a loaded scenario (raises ``ValueError`` naming the
-    scenario field when a block rejects a value)."""
-    participant = resolved_participant(scenario)
-    kinds = condition_controllers(scenario)
-    stages = control_stages(scenario)
-    control_offset = stages.offset_s("control")
-    trap = scenario.trapezoid
-    aan = scenario.assist_as_needed
-    channels: dict[str, ChannelPlan] = {}
-    for leg in LEGS:
-        for muscle in ("ta", "gs"):
-            ch = channel_name(muscle, leg)
-            kind = kinds[leg][muscle]
-            params: TrapezoidParams | AssistAsNeededParams | None = None
-            u_thr, u_max = _muscle(participant, ch)
-            section = {"trapezoid": "trapezoid", "assist_as_needed": "assist_as_needed"}.get(kind)
-            where = (
-                f"{ch} ({kind}; section '{section}' with participant {scenario.participant}'s "
-                f"u_thr_us {u_thr:g}, u_max_us {u_max:g})"
-            )
-            try:
-                if kind == "trapezoid":
-                    if muscle == "ta":
-                        window, peak = "swing", trap.ta_peak_us
-                    else:
-                        window = "late_stance_and_swing"
-                        peak = min(u_thr + trap.gs_peak_above_thr_us, u_max)
-                    params = TrapezoidParams(
-                        u_thr_us=u_thr,
-                        u_max_us=u_max,
-                        window=window,
-                        peak_us=peak,
-                        ramp_up_s=trap.ramp_up_s,
-                        ramp_down_s=trap.ramp_down_s,
-                        slew_us_per_step=trap.slew_us_per_step,
-                        min_window_s=trap.min_window_s,
-                        max_window_s=trap.max_window_s,
-                        offset_s=control_offset,
-                    )
-                elif kind == "assist_as_needed":
-                    # The scenario section mirrors the block's parameters field for field.
-                    params = AssistAsNeededParams(
-                        u_thr_us=u_thr,
-                        u_max_us=u_max,
-                        offset_s=control_offset,
-                        **dataclasses.asdict(aan),
-                    )
-            except ValueError as exc:
-                raise ValueError(f"{where}: {exc}") from None
-            current = scenario.stimulation.current_ma if kind != "none" else 0.0
-            channels[ch] = ChannelPlan(ch, kind, params, current)
-    gates = {
-        leg: StimulationGateParams(
-            probability=scenario.delivery_probability,
-            seed=int(getattr(scenario.seeds, f"gate_{leg}")),
-            num_channels=2,
-            offset_s=stages.offset_s("delivery"),
-        )
-        for leg in LEGS
-    }
-    supervisor = dataclasses.replace(
-        supervisor_params(scenario), offset_s=stages.offset_s("delivery")
-    )
-    return ControllerPlan(channels, gates, supervisor, stages)
-
-
-def control_stages(scenario: Scenario) -> ControlStages:
-    """The stage timing of the scenario's diagram (``stage_spacing_s``; the hardware runner
-    sets a spacing > 0, ``fesdiagram/realtime.py``)."""
-    try:
-        return ControlStages(spacing_s=float(scenario.stage_spacing_s))
-    except ValueError as exc:
-        raise ValueError(f"stage_spacing_s: {exc}") from None
-
-
-def supervisor_params(scenario: Scenario) -> Any:
-    """SafetySupervisorParams from the scenario's limits and each muscle's u_max."""
-    from systems.safety_supervisor import SafetySupervisorParams
-
-    participant = resolved_participant(scenario)
-    # The scenario section mirrors the block's parameters, except for the u_max margin.
-    fields = dataclasses.asdict(scenario.supervisor)
-    margin = fields.pop("pulse_width_margin_us")
-    if fields["max_pulse_width_us"] is not None:
-        fields["max_pulse_width_us"] = float(fields["max_pulse_width_us"])
-    else:
-        fields["max_pulse_width_us"] = tuple(
-            _muscle(participant, ch)[1] + margin for ch in CHANNELS
-        )
-    try:
-        return SafetySupervisorParams(frequency_hz=scenario.stimulation.frequency_hz, **fields)
-    except ValueError as exc:
-        raise ValueError(f"supervisor: {exc}") from None
-
-
-def check_block_params(scenario: Scenario) -> None:
-    """Build every block's parameters once (``ValueError`` naming the field on a bad value)."""
-    block_params(scenario)
 
 
 # --------------------------------------------------------------------------------------------
@@ -257,7 +126,17 @@ def _add_leg(
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
         elif ch.kind == "assist_as_needed":
-            system = builder.AddNamedSystem(name, AssistAsNeededController(ch.params, name=name))
+            aan: AssistAsNeededPlan = ch.params
+            system = builder.AddNamedSystem(
+                name,
+                AssistAsNeededController(
+                    aan.config,
+                    u_thr_us=aan.u_thr_us,
+                    u_max_us=aan.u_max_us,
+                    offset_s=aan.offset_s,
+                    name=name,
+                ),
+            )
             builder.Connect(out["clearance"], system.GetInputPort("clearance"))
             builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
@@ -330,7 +209,7 @@ def build_controller(
 
     from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
 
-    plan = plan if plan is not None else block_params(scenario)
+    plan = plan if plan is not None else make_plan(scenario)
     builder = DiagramBuilder()
 
     legs = {leg: _add_leg(builder, scenario, plan, leg, geometry) for leg in LEGS}
@@ -383,7 +262,7 @@ def build_controller(
 
 def build_off_controller(scenario: Scenario, *, name: str = "controller") -> Any:
     """FES OFF: estimators and phase only; every channel ``none`` unless the file says otherwise."""
-    _expect(scenario, "off")
+    _expect(scenario, "fes_off")
     return build_controller(scenario, name=name)
 
 
@@ -410,7 +289,7 @@ def _expect(scenario: Scenario, condition: str) -> None:
 
 
 CONTROLLER_BUILDERS: dict[str, Callable[..., Any]] = {
-    "off": build_off_controller,
+    "fes_off": build_off_controller,
     "fd": build_fd_controller,
     "ol_cl": build_ol_cl_controller,
 }

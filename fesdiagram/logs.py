@@ -570,11 +570,11 @@ class RunLog:
     def scenario(self) -> Any:
         """The scenario dataclass parsed from :attr:`scenario_yaml` (``fesdiagram.scenario``)."""
         try:
-            from fesdiagram.scenario import load_scenario_text  # type: ignore[attr-defined]
+            from fesdiagram.scenario_loading import load_scenario_text
         except ImportError as exc:  # the scenario module is optional for reading logs
             raise RuntimeError(
-                "RunLog.scenario() needs fesdiagram.scenario.load_scenario_text, which is not "
-                f"available ({exc}); read log.scenario_yaml with yaml.safe_load instead"
+                "RunLog.scenario() needs fesdiagram.scenario_loading.load_scenario_text, which is "
+                f"not available ({exc}); read log.scenario_yaml with yaml.safe_load instead"
             ) from exc
         return load_scenario_text(self.scenario_yaml)
 

@@ -26,7 +26,7 @@ COLORS = {"ta": "tab:blue", "gs": "tab:red", "true": "0.35", "est": "tab:green"}
 
 def _scenario_values(log: RunLog) -> dict[str, Any]:
     """c_min, c_thr [mm], condition, name from the log's scenario (raw YAML, tags ignored)."""
-    from fesdiagram.scenario import read_raw
+    from fesdiagram.scenario_yaml import read_raw
 
     raw = read_raw(log.scenario_yaml, str(log.path))
     aan = raw.get("assist_as_needed") or {}

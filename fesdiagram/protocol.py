@@ -24,7 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario import PROTOCOL_DIR, load_scenario, participant_names
+from fesdiagram.participants import participant_names
+from fesdiagram.scenario import PROTOCOL_DIR
+from fesdiagram.scenario_loading import load_scenario
 
 
 @dataclass(frozen=True)

@@ -50,7 +50,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario import Scenario, dump_participant, dump_scenario, resolved_participant
+from fesdiagram.participants import dump_participant
+from fesdiagram.scenario import Scenario, resolved_participant
+from fesdiagram.scenario_loading import dump_scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 
 ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
@@ -223,7 +225,7 @@ def staged_for_hardware(scenario: Scenario) -> Scenario:
     """``scenario`` with staged control steps (``stage_spacing_s`` > 0): unchanged when it
     already sets a spacing, else a copy with :data:`systems.control_stages.HARDWARE_SPACING_S`.
     A real-time run always stages its steps, so a frame reaches the device in one step."""
-    from fesdiagram.scenario import with_changes
+    from fesdiagram.scenario_loading import with_changes
     from systems.control_stages import HARDWARE_SPACING_S
 
     if scenario.stage_spacing_s > 0.0:
@@ -332,7 +334,7 @@ def run_realtime(
         raise UserInputError(f"--on-fault: got {on_fault!r}, allowed {ON_FAULT_CHOICES}")
     if pacing not in PACING_CHOICES:
         raise UserInputError(f"--pacing: got {pacing!r}, allowed {PACING_CHOICES}")
-    from fesdiagram.controller import control_stages
+    from fesdiagram.plan import control_stages
 
     scenario = staged_for_hardware(scenario)
     stages = control_stages(scenario)
@@ -582,7 +584,8 @@ def hardware_scenario(
     by ``!LiveMarkers {host: MARKERS, stimulator: !RehaMove3 {port: PORT}}`` and
     ``runner: hardware``, staged (:func:`staged_for_hardware`). ``markers`` None = the file's
     own ``!LiveMarkers`` host, else an error naming ``--markers``."""
-    from fesdiagram.scenario import LiveMarkers, RehaMove3, load_scenario, validate
+    from fesdiagram.scenario import LiveMarkers, RehaMove3
+    from fesdiagram.scenario_loading import load_scenario, validate
     from fesdiagram.stations.hardware import MARKER_KINDS
 
     scenario = load_scenario(scenario_path, participant=participant)
@@ -629,9 +632,9 @@ def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
 
 def banner(scenario: Scenario, *, duration_s: float, on_fault: str) -> str:
     """The confirmation text printed before a hardware run: port, markers, channels, limits."""
-    from fesdiagram.controller import block_params
+    from fesdiagram.plan import make_plan
 
-    plan = block_params(scenario)
+    plan = make_plan(scenario)
     sup = plan.supervisor
     station = scenario.station
     lines = [

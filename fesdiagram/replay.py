@@ -36,15 +36,9 @@ import numpy as np
 import yaml
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario import (
-    C3dReplay,
-    Scenario,
-    dump_participant,
-    dump_scenario,
-    load_scenario,
-    resolved_participant,
-    validate,
-)
+from fesdiagram.participants import dump_participant
+from fesdiagram.scenario import C3dReplay, Scenario, resolved_participant
+from fesdiagram.scenario_loading import dump_scenario, load_scenario, validate
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 

@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.scenario import Scenario, dump_participant, dump_scenario, resolved_participant
+from fesdiagram.participants import dump_participant
+from fesdiagram.scenario import Scenario, resolved_participant
+from fesdiagram.scenario_loading import dump_scenario
 
 PROGRESS_SLICE_S: float = 0.5
 """Simulated seconds between progress-bar updates."""

@@ -2,11 +2,13 @@
 
 The law is written once, in :meth:`AssistAsNeededController._law`; parameters the paper leaves
 open (integral reset, derivative filter, invalid clearance, boundary cases) are named fields of
-:class:`AssistAsNeededParams`. User documentation: ``docs/blocks/assist_as_needed.md``.
+:class:`AssistAsNeededConfig`. User documentation: ``docs/blocks/assist_as_needed.md``.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
+# AssistAsNeededConfig at run time.
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -46,20 +48,19 @@ def _check_non_negative(name: str, value: float) -> None:
         raise ValueError(f"{name}: got {value!r}, must be a finite number >= 0")
 
 
-@dataclass(frozen=True)
-class AssistAsNeededParams:
-    """Parameters of :class:`AssistAsNeededController` (paper's values as defaults).
+@dataclass
+class AssistAsNeededConfig:
+    """Configuration of :class:`AssistAsNeededController` (paper's values as defaults): the
+    scenario's ``assist_as_needed`` section, defined here once and embedded by the scenario.
 
-    u_thr_us, u_max_us: the participant's motor threshold and maximum tolerated pulse width of
-        this TA [us] (calibration, ``paper-method.md``); required, ``0 <= u_thr_us < u_max_us``.
+    The participant's calibration (u_thr, u_max) and the control stage's offset are not part of
+    it: they are constructor arguments of the controller.
+
     c_min_mm, c_thr_mm: clearance below which the full PID acts, and above which no assistance
         is asked [mm] (paper: 10 and 25); ``c_thr_mm > c_min_mm``.
     kp_us_per_mm, kd_us_s_per_mm, ki_us_per_mm_s: gains (paper: 25 us/mm, 0.7 s*us/mm,
         1 us/(mm*s)); each >= 0.
     slew_us_per_step: largest change of the output per control step [us] (paper: 50 per 10 ms).
-    period_s: control period [s] (paper: 10 ms).
-    offset_s: when in each period the update runs [s], in [0, period_s) (the control stage,
-        ``systems/control_stages.py``; default 0, the period's start).
     integral_reset: when the integral of ``e_min`` returns to 0 (the paper leaves it open):
         ``"toe_off"`` (default: each swing starts from 0, so one swing's trouble does not carry
         into the next), ``"leave_c_min"`` (whenever the clearance is valid and >= c_min, a plain
@@ -72,28 +73,23 @@ class AssistAsNeededParams:
         ``"hold"`` (default) keeps the last command (during swing, clipped to [u_thr, u_max]),
         still slew-limited; ``"zero"`` ramps to 0 through the slew limit. Either way the
         integral, derivative and previous clearance are frozen, so no NaN enters the state.
+
+    A plain (not frozen) dataclass so that Drake's ``yaml_load_typed`` can fill it; the
+    controller keeps its own copy, so changing a config after building changes nothing.
     """
 
-    u_thr_us: float
-    u_max_us: float
     c_min_mm: float = 10.0
     c_thr_mm: float = 25.0
     kp_us_per_mm: float = 25.0
     kd_us_s_per_mm: float = 0.7
     ki_us_per_mm_s: float = 1.0
     slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
-    period_s: float = CONTROL_PERIOD_S
-    offset_s: float = 0.0
     integral_reset: str = "toe_off"
     derivative_tau_s: float = 0.0
     invalid_clearance: str = "hold"
 
-    def __post_init__(self) -> None:
-        _check_non_negative("u_thr_us", self.u_thr_us)
-        if not (math.isfinite(self.u_max_us) and self.u_max_us > self.u_thr_us):
-            raise ValueError(
-                f"u_max_us: got {self.u_max_us!r}, must be > u_thr_us ({self.u_thr_us!r})"
-            )
+    def validate(self) -> None:
+        """Raise ``ValueError("<field>: got <value>, must be ...")`` on the first bad field."""
         _check_finite("c_min_mm", self.c_min_mm)
         if not (math.isfinite(self.c_thr_mm) and self.c_thr_mm > self.c_min_mm):
             raise ValueError(
@@ -102,8 +98,6 @@ class AssistAsNeededParams:
         for name in ("kp_us_per_mm", "kd_us_s_per_mm", "ki_us_per_mm_s", "derivative_tau_s"):
             _check_non_negative(name, getattr(self, name))
         check_slew_step("slew_us_per_step", self.slew_us_per_step)
-        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
-            raise ValueError(f"period_s: got {self.period_s!r}, must be a finite number > 0")
         if self.integral_reset not in INTEGRAL_RESETS:
             raise ValueError(
                 f"integral_reset: got {self.integral_reset!r}, allowed values are {INTEGRAL_RESETS}"
@@ -113,7 +107,13 @@ class AssistAsNeededParams:
                 f"invalid_clearance: got {self.invalid_clearance!r}, allowed values are "
                 f"{INVALID_CLEARANCE_POLICIES}"
             )
-        check_offset("offset_s", self.offset_s, self.period_s)
+
+
+def check_calibration(u_thr_us: float, u_max_us: float) -> None:
+    """``0 <= u_thr_us < u_max_us`` (``ValueError`` naming the value otherwise)."""
+    _check_non_negative("u_thr_us", u_thr_us)
+    if not (math.isfinite(u_max_us) and u_max_us > u_thr_us):
+        raise ValueError(f"u_max_us: got {u_max_us!r}, must be > u_thr_us ({u_thr_us!r})")
 
 
 class AssistAsNeededController(LeafSystem):
@@ -161,20 +161,40 @@ class AssistAsNeededController(LeafSystem):
     0/1; the output is repeated there so one state read per step suffices).
     """
 
-    def __init__(self, params: AssistAsNeededParams, *, name: str = "assist_as_needed") -> None:
+    def __init__(
+        self,
+        config: AssistAsNeededConfig | None = None,
+        *,
+        u_thr_us: float,
+        u_max_us: float,
+        period_s: float = CONTROL_PERIOD_S,
+        offset_s: float = 0.0,
+        name: str = "assist_as_needed",
+    ) -> None:
+        """config: the law's settings (None: the defaults; the controller keeps a copy).
+        u_thr_us, u_max_us: this TA's calibration [us] (``0 <= u_thr_us < u_max_us``).
+        period_s: control period [s] (paper: 10 ms). offset_s: when in each period the update
+        runs [s], in [0, period_s) (the control stage, ``systems/control_stages.py``).
+        Raises ``ValueError`` naming the field on a bad value."""
         super().__init__()
         self.set_name(name)
-        self._params = params
-        p = params
+        config = AssistAsNeededConfig() if config is None else dataclasses.replace(config)
+        config.validate()
+        check_calibration(u_thr_us, u_max_us)
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise ValueError(f"period_s: got {period_s!r}, must be a finite number > 0")
+        check_offset("offset_s", offset_s, period_s)
+        self._config = config
+        p = config
         self._c_min = p.c_min_mm
         self._c_thr = p.c_thr_mm
         self._kp = p.kp_us_per_mm
         self._kd = p.kd_us_s_per_mm
         self._ki = p.ki_us_per_mm_s
-        self._dt = p.period_s
-        self._alpha = p.period_s / (p.derivative_tau_s + p.period_s)
-        self._u_thr = p.u_thr_us
-        self._u_max = p.u_max_us
+        self._dt = period_s
+        self._alpha = period_s / (p.derivative_tau_s + period_s)
+        self._u_thr = float(u_thr_us)
+        self._u_max = float(u_max_us)
         self._slew = p.slew_us_per_step
         self._reset_at_toe_off = p.integral_reset == "toe_off"
         self._reset_outside_c_min = p.integral_reset == "leave_c_min"
@@ -189,12 +209,17 @@ class AssistAsNeededController(LeafSystem):
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
         self._out = int(self._out_group)  # plain ints index faster on the hot path
         self._mem = int(self._mem_group)
-        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, p.offset_s, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 
     @property
-    def params(self) -> AssistAsNeededParams:
-        """The parameters this controller was built with."""
-        return self._params
+    def config(self) -> AssistAsNeededConfig:
+        """A copy of the configuration this controller was built with."""
+        return dataclasses.replace(self._config)
+
+    @property
+    def calibration(self) -> tuple[float, float]:
+        """(u_thr_us, u_max_us) this controller was built with."""
+        return self._u_thr, self._u_max
 
     def _law(self, c_mm: float, derivative: float, integral: float) -> float:
         """The paper's piecewise law [us] (see the class docstring); ``derivative`` = de/dt."""

@@ -18,7 +18,8 @@ a new fault zeroes stimulation in the step it appears. The periodic update latch
 integrates the charge it let through.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
+# SafetySupervisorConfig at run time.
 
 import math
 from collections.abc import Sequence
@@ -38,6 +39,7 @@ from systems.channels import (
     CHANNELS,
     CONTROL_PERIOD_S,
     DEFAULT_FREQUENCY_HZ,
+    DEFAULT_SLEW_US_PER_STEP,
     NUM_CHANNELS,
     STIMULATION_PORT_SIZE,
     channel_index,
@@ -81,6 +83,74 @@ def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]
     return values
 
 
+@dataclass
+class SafetySupervisorConfig:
+    """The supervisor's configuration, the same for every channel: the scenario's ``supervisor``
+    section, defined here once and embedded by the scenario. :meth:`params` turns it, with the
+    participant's calibration, into the block's :class:`SafetySupervisorParams`.
+
+    max_pulse_width_us: null (default) = each muscle's calibrated ``u_max_us`` plus
+        ``pulse_width_margin_us`` [us], so no command above a participant's u_max ever reaches
+        them; a number = that limit on every channel.
+    max_current_ma, max_charge_per_pulse_uc, max_total_charge_mc, stale_time_s, latch_*: see
+        :class:`SafetySupervisorParams` (current [mA], charge per pulse [uC], total charge per
+        channel and run [mC], stale time [s]). A plain (not frozen) dataclass so that Drake's
+        ``yaml_load_typed`` can fill it.
+    """
+
+    max_pulse_width_us: float | None = None
+    pulse_width_margin_us: float = 0.0
+    max_current_ma: float = 40.0
+    max_charge_per_pulse_uc: float = 25.0
+    max_total_charge_mc: float = 30.0
+    stale_time_s: float = 0.05
+    latch_limits: bool = True
+    latch_stale_markers: bool = True
+    latch_invalid_clearance: bool = False
+    latch_stimulator: bool = True
+
+    def validate(self) -> None:
+        """Raise ``ValueError("<field>: got <value>, must be ...")`` on the first bad field
+        (the limits themselves are checked by :class:`SafetySupervisorParams`)."""
+        margin = self.pulse_width_margin_us
+        if not (isinstance(margin, int | float) and math.isfinite(margin) and 0.0 <= margin):
+            raise ValueError(f"pulse_width_margin_us: got {margin!r}, must be a number >= 0 us")
+        self.params(u_max_us=None)
+
+    def params(
+        self,
+        *,
+        u_max_us: Sequence[float] | None,
+        frequency_hz: float = DEFAULT_FREQUENCY_HZ,
+        period_s: float = CONTROL_PERIOD_S,
+        offset_s: float = 0.0,
+    ) -> "SafetySupervisorParams":
+        """The block's parameters: ``u_max_us`` per channel (:data:`CHANNELS` order) is the
+        participant's calibration, used when ``max_pulse_width_us`` is null (None: the block's
+        own default limit); ``frequency_hz`` the pulse frequency; ``period_s``, ``offset_s``
+        the control stage."""
+        if self.max_pulse_width_us is not None:
+            max_pw: tuple[float, ...] | float = float(self.max_pulse_width_us)
+        elif u_max_us is not None:
+            max_pw = tuple(float(u) + self.pulse_width_margin_us for u in u_max_us)
+        else:
+            max_pw = SafetySupervisorParams.max_pulse_width_us
+        return SafetySupervisorParams(
+            max_pulse_width_us=max_pw,
+            max_current_ma=self.max_current_ma,
+            max_charge_per_pulse_uc=self.max_charge_per_pulse_uc,
+            max_total_charge_mc=self.max_total_charge_mc,
+            frequency_hz=frequency_hz,
+            stale_time_s=self.stale_time_s,
+            period_s=period_s,
+            offset_s=offset_s,
+            latch_limits=self.latch_limits,
+            latch_stale_markers=self.latch_stale_markers,
+            latch_invalid_clearance=self.latch_invalid_clearance,
+            latch_stimulator=self.latch_stimulator,
+        )
+
+
 @dataclass(frozen=True)
 class SafetySupervisorParams:
     """Hard limits and watchdog settings (per-channel values in :data:`CHANNELS` order; a single
@@ -122,19 +192,22 @@ class SafetySupervisorParams:
     latch_stimulator: a non-OK ``device_fault`` latches (default True).
     """
 
+    # The defaults shared with the YAML-facing config are stated once, in SafetySupervisorConfig.
     max_pulse_width_us: tuple[float, ...] | float = 500.0
-    max_current_ma: tuple[float, ...] | float = 40.0
-    max_charge_per_pulse_uc: tuple[float, ...] | float = 25.0
-    max_total_charge_mc: tuple[float, ...] | float = 30.0
-    max_rise_us_per_step: float = 50.0
+    max_current_ma: tuple[float, ...] | float = SafetySupervisorConfig.max_current_ma
+    max_charge_per_pulse_uc: tuple[float, ...] | float = (
+        SafetySupervisorConfig.max_charge_per_pulse_uc
+    )
+    max_total_charge_mc: tuple[float, ...] | float = SafetySupervisorConfig.max_total_charge_mc
+    max_rise_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
-    stale_time_s: float = 0.05
+    stale_time_s: float = SafetySupervisorConfig.stale_time_s
     period_s: float = CONTROL_PERIOD_S
     offset_s: float = 0.0
-    latch_limits: bool = True
-    latch_stale_markers: bool = True
-    latch_invalid_clearance: bool = False
-    latch_stimulator: bool = True
+    latch_limits: bool = SafetySupervisorConfig.latch_limits
+    latch_stale_markers: bool = SafetySupervisorConfig.latch_stale_markers
+    latch_invalid_clearance: bool = SafetySupervisorConfig.latch_invalid_clearance
+    latch_stimulator: bool = SafetySupervisorConfig.latch_stimulator
 
     def __post_init__(self) -> None:
         ranges = {

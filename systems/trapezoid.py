@@ -6,7 +6,8 @@ on the left TA (window toe-off -> heel strike, peak ``u_thr + (u_max - u_thr)/2`
 documentation: ``docs/blocks/trapezoid.md``.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
+# TrapezoidConfig at run time.
 
 import math
 from dataclasses import dataclass
@@ -42,6 +43,84 @@ def paper_peak_us(u_thr_us: float, u_max_us: float) -> float:
     return u_thr_us + 0.5 * (u_max_us - u_thr_us)
 
 
+@dataclass
+class TrapezoidConfig:
+    """Trapezoid profiles, shared by every trapezoid channel: the scenario's ``trapezoid``
+    section, defined here once and embedded by the scenario. :meth:`params` makes one
+    generator's :class:`TrapezoidParams` from it and the muscle's calibration.
+
+    The TA window is swing (toe-off -> heel strike); the GS window is mid-stance -> heel strike.
+    ``ta_peak_us``: the TA plateau [us]; null = the paper's open-loop rule
+    ``u_thr + (u_max - u_thr)/2``. ``gs_peak_above_thr_us``: the foot-drop GS plateau is
+    ``u_thr + this`` [us] ("just above u_thr", clipped to u_max). The default 10 us follows the
+    paper's calibration, "about 10-15 N of plantarflexion force" at the forefoot: the simulated
+    participants give 10-15 N at u_thr itself and about 2.5 times that at u_thr + 25 us, because
+    recruitment is steep just above threshold (``docs/plant.md``). Ramps [s], slew limit
+    [us per 10 ms step], plausible window durations [s] (a window outside is not used to predict
+    the next one). A plain (not frozen) dataclass so that Drake's ``yaml_load_typed`` can fill
+    it.
+    """
+
+    ramp_up_s: float = 0.1
+    ramp_down_s: float = 0.1
+    slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
+    min_window_s: float = 0.15
+    max_window_s: float = 2.0
+    ta_peak_us: float | None = None
+    gs_peak_above_thr_us: float = 10.0
+
+    def validate(self) -> None:
+        """Raise ``ValueError("<field>: got <value>, must be ...")`` on the first bad field
+        (the peaks against a muscle's calibration are checked by :class:`TrapezoidParams`)."""
+        _check_ramps_and_windows(self)
+        if self.ta_peak_us is not None and not (
+            math.isfinite(self.ta_peak_us) and self.ta_peak_us >= 0.0
+        ):
+            raise ValueError(f"ta_peak_us: got {self.ta_peak_us!r}, must be a number >= 0 us")
+        if not (math.isfinite(self.gs_peak_above_thr_us) and self.gs_peak_above_thr_us >= 0.0):
+            raise ValueError(
+                f"gs_peak_above_thr_us: got {self.gs_peak_above_thr_us!r}, must be a number "
+                ">= 0 us"
+            )
+
+    def params(
+        self, muscle: str, *, u_thr_us: float, u_max_us: float, offset_s: float = 0.0
+    ) -> "TrapezoidParams":
+        """The generator of ``muscle`` (``"ta"``: swing window, peak ``ta_peak_us``; ``"gs"``:
+        mid-stance -> heel strike, peak ``min(u_thr + gs_peak_above_thr_us, u_max)``) for a
+        muscle with this calibration [us], updating at ``offset_s`` in each period [s]."""
+        if muscle == "ta":
+            window, peak = "swing", self.ta_peak_us
+        elif muscle == "gs":
+            window = "late_stance_and_swing"
+            peak = min(u_thr_us + self.gs_peak_above_thr_us, u_max_us)
+        else:
+            raise ValueError(f"muscle: got {muscle!r}, allowed values are ('ta', 'gs')")
+        return TrapezoidParams(
+            u_thr_us=u_thr_us,
+            u_max_us=u_max_us,
+            window=window,
+            peak_us=peak,
+            ramp_up_s=self.ramp_up_s,
+            ramp_down_s=self.ramp_down_s,
+            slew_us_per_step=self.slew_us_per_step,
+            min_window_s=self.min_window_s,
+            max_window_s=self.max_window_s,
+            offset_s=offset_s,
+        )
+
+
+def _check_ramps_and_windows(p: "TrapezoidParams | TrapezoidConfig") -> None:
+    _check_positive("ramp_up_s", p.ramp_up_s)
+    _check_positive("ramp_down_s", p.ramp_down_s)
+    check_slew_step("slew_us_per_step", p.slew_us_per_step)
+    _check_positive("min_window_s", p.min_window_s)
+    if not (math.isfinite(p.max_window_s) and p.max_window_s > p.min_window_s):
+        raise ValueError(
+            f"max_window_s: got {p.max_window_s!r}, must be > min_window_s ({p.min_window_s!r})"
+        )
+
+
 @dataclass(frozen=True)
 class TrapezoidParams:
     """Parameters of :class:`TrapezoidGenerator`.
@@ -70,14 +149,15 @@ class TrapezoidParams:
     u_max_us: float
     window: str = "swing"
     peak_us: float | None = None
-    ramp_up_s: float = 0.1
-    ramp_down_s: float = 0.1
-    slew_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
+    # The defaults shared with the YAML-facing config are stated once, in TrapezoidConfig.
+    ramp_up_s: float = TrapezoidConfig.ramp_up_s
+    ramp_down_s: float = TrapezoidConfig.ramp_down_s
+    slew_us_per_step: float = TrapezoidConfig.slew_us_per_step
     period_s: float = CONTROL_PERIOD_S
     offset_s: float = 0.0
     initial_window_s: float | None = None
-    min_window_s: float = 0.15
-    max_window_s: float = 2.0
+    min_window_s: float = TrapezoidConfig.min_window_s
+    max_window_s: float = TrapezoidConfig.max_window_s
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.u_thr_us) and self.u_thr_us >= 0.0):
@@ -95,16 +175,8 @@ class TrapezoidParams:
                 f"peak_us: got {self.peak_us!r}, must be in [u_thr_us, u_max_us] = "
                 f"[{self.u_thr_us!r}, {self.u_max_us!r}] (or None for the paper's rule)"
             )
-        _check_positive("ramp_up_s", self.ramp_up_s)
-        _check_positive("ramp_down_s", self.ramp_down_s)
-        check_slew_step("slew_us_per_step", self.slew_us_per_step)
+        _check_ramps_and_windows(self)
         _check_positive("period_s", self.period_s)
-        _check_positive("min_window_s", self.min_window_s)
-        if not (math.isfinite(self.max_window_s) and self.max_window_s > self.min_window_s):
-            raise ValueError(
-                f"max_window_s: got {self.max_window_s!r}, must be > min_window_s "
-                f"({self.min_window_s!r})"
-            )
         if self.initial_window_s is not None and not (
             math.isfinite(self.initial_window_s)
             and self.min_window_s <= self.initial_window_s <= self.max_window_s

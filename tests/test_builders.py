@@ -9,7 +9,8 @@ import pytest
 
 from fesdiagram.controller import CONTROLLER_BUILDERS, LEG_SIGNALS, make_controller
 from fesdiagram.diagram import make_diagram
-from fesdiagram.scenario import load_participant, load_scenario
+from fesdiagram.participants import load_participant
+from fesdiagram.scenario_loading import load_scenario
 from fesdiagram.simulate import simulate_arrays
 from fesdiagram.station import STATION_OUTPUTS, make_station
 from systems.gait_codes import Phase
@@ -42,10 +43,10 @@ def _all_systems(system, prefix: str = ""):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, np.ndarray]]:
     tmp = tmp_path_factory.mktemp("builders")
-    return {c: simulate_arrays(_scenario(tmp, c))[0] for c in ("off", "fd", "ol_cl")}
+    return {c: simulate_arrays(_scenario(tmp, c))[0] for c in ("fes_off", "fd", "ol_cl")}
 
 
-@pytest.mark.parametrize("condition", ["off", "fd", "ol_cl"])
+@pytest.mark.parametrize("condition", ["fes_off", "fd", "ol_cl"])
 def test_every_system_and_port_is_named(tmp_path: Path, condition: str) -> None:
     built = make_diagram(_scenario(tmp_path, condition))
     systems = _all_systems(built.diagram)
@@ -69,7 +70,7 @@ def test_condition_builders_hold_the_paper_controllers(tmp_path: Path) -> None:
         controller = make_controller(_scenario(tmp_path, condition))
         return {s.get_name() for s in controller.GetSystems()}
 
-    off, fd, olcl = children("off"), children("fd"), children("ol_cl")
+    off, fd, olcl = children("fes_off"), children("fd"), children("ol_cl")
     common = {"clearance_left", "clearance_right", "gait_phase_left", "gait_phase_right",
               "supervisor"}
     assert common <= off and common <= fd and common <= olcl
@@ -86,7 +87,7 @@ def test_condition_builders_hold_the_paper_controllers(tmp_path: Path) -> None:
     controller = make_controller(_scenario(tmp_path, "ol_cl"))
     assert isinstance(controller.GetSubsystemByName("ta_right"), AssistAsNeededController)
     assert isinstance(controller.GetSubsystemByName("ta_left"), TrapezoidGenerator)
-    assert set(CONTROLLER_BUILDERS) == {"off", "fd", "ol_cl"}
+    assert set(CONTROLLER_BUILDERS) == {"fes_off", "fd", "ol_cl"}
 
 
 def test_builders_export_the_contract_ports(tmp_path: Path) -> None:
@@ -107,7 +108,7 @@ def test_builders_export_the_contract_ports(tmp_path: Path) -> None:
 
 
 def test_explicit_combination_is_one_file_away(tmp_path: Path) -> None:
-    s = _scenario(tmp_path, "off", "controllers: {left: {ta: assist_as_needed}}\n")
+    s = _scenario(tmp_path, "fes_off", "controllers: {left: {ta: assist_as_needed}}\n")
     names = {x.get_name() for x in make_controller(s).GetSystems()}
     # Only the one channel named in the file, plus its leg's gate.
     assert {"ta_left", "gate_left"} <= names
@@ -115,7 +116,7 @@ def test_explicit_combination_is_one_file_away(tmp_path: Path) -> None:
 
 
 def test_off_never_stimulates(runs: dict) -> None:
-    log = runs["off"]
+    log = runs["fes_off"]
     for ch in ("ta_left", "ta_right", "gs_left", "gs_right"):
         # FES OFF: nothing is sent and no charge accumulates.
         assert np.all(log[f"{ch}/pulse_width_us"] == 0.0)

@@ -22,7 +22,8 @@ import pytest
 from fesdiagram.cli import main
 from fesdiagram.logs import is_complete, load
 from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
-from fesdiagram.scenario import LiveMarkers, RehaMove3, load_scenario_text
+from fesdiagram.scenario import LiveMarkers, RehaMove3
+from fesdiagram.scenario_loading import load_scenario_text
 from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
 from systems.channels import CHANNELS
 from systems.gait_codes import DeviceStatus, Fault
@@ -174,9 +175,9 @@ def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> N
     result, log, commands, stimulation, backend = healthy
     pw = _pulse_widths(log)
     scenario = load_scenario_text(log.scenario_yaml)
-    from fesdiagram.controller import supervisor_params
+    from fesdiagram.plan import make_plan
 
-    limits = np.array(supervisor_params(scenario).max_pulse_width_us)
+    limits = np.array(make_plan(scenario).supervisor.max_pulse_width_us)
     # the OL + CL diagram stimulated (all cycles drawn) and never above a channel's limit
     assert pw.max() > 0.0
     assert (pw <= limits).all()

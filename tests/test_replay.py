@@ -19,7 +19,8 @@ from fesdiagram.replay import (
     minimum_swing_clearance,
     replay_scenario,
 )
-from fesdiagram.scenario import C3dReplay, load_scenario_text
+from fesdiagram.scenario import C3dReplay
+from fesdiagram.scenario_loading import load_scenario_text
 from systems.channels import CONTROL_PERIOD_S
 from systems.mocap import read_c3d
 from systems.shoe_calibration import foot_flat_frames
@@ -269,7 +270,7 @@ def test_replay_station_exports_the_station_ports(real_data: Path) -> None:
 
 
 def test_replay_station_with_a_missing_file_names_the_field() -> None:
-    from fesdiagram.scenario import load_scenario
+    from fesdiagram.scenario_loading import load_scenario
     from fesdiagram.station import make_station
 
     scenario = load_scenario(text="runner: replay\nstation: !C3dReplay {path: missing.c3d}\n")

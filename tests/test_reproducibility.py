@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from fesdiagram.logs import load
-from fesdiagram.scenario import load_scenario, load_scenario_text
+from fesdiagram.scenario_loading import load_scenario, load_scenario_text
 from fesdiagram.simulate import run_simulation
 
 

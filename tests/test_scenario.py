@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.participants import load_participant, participant_names
 from fesdiagram.scenario import (
     DEFAULT_SCENARIO,
     PROTOCOL_DIR,
@@ -16,16 +17,14 @@ from fesdiagram.scenario import (
     Scenario,
     SimulatedWalker,
     condition_controllers,
-    derive_seed,
-    dump_scenario,
-    load_participant,
-    load_scenario,
-    load_scenario_text,
-    participant_names,
 )
+from fesdiagram.scenario_loading import dump_scenario, load_scenario, load_scenario_text
+from fesdiagram.seeds import derive_seed
 from fesdiagram.station import make_station
 
 CONDITIONS = {"off": 60.0, "fd": 180.0, "ol_cl": 180.0}
+"""Protocol file prefix -> duration [s]; the ``off_*`` files hold ``condition: fes_off``."""
+FILE_CONDITION = {"off": "fes_off", "fd": "fd", "ol_cl": "ol_cl"}
 SPEEDS = {"0.7ms": 0.7, "1.2ms": 1.2}
 SLOPES = {"decline5": -5.0, "level": 0.0, "incline5": 5.0}
 
@@ -57,7 +56,7 @@ def test_eighteen_protocol_files_load_for_every_participant() -> None:
             s = load_scenario(file, participant=person)
             # The file name states what the file contains.
             assert (s.condition, s.speed_m_s, s.slope_deg) == (
-                condition,
+                FILE_CONDITION[condition],
                 SPEEDS[speed],
                 SLOPES[slope],
             )
@@ -92,9 +91,13 @@ def test_condition_defaults_and_explicit_override(tmp_path: Path) -> None:
     }
     fd = load_scenario(_write(tmp_path, "condition: fd\n"))
     assert condition_controllers(fd)["left"] == {"ta": "none", "gs": "trapezoid"}
-    off = load_scenario(_write(tmp_path, "condition: off\n"))  # unquoted YAML 'off' is text here
-    assert off.condition == "off"
+    off = load_scenario(_write(tmp_path, "condition: fes_off\n"))
+    assert off.condition == "fes_off"
     assert condition_controllers(off)["right"] == {"ta": "none", "gs": "none"}
+    # Old files: an unquoted ``off`` (a YAML boolean) and a quoted 'off' (old logs'
+    # scenario_yaml) both still load, as fes_off.
+    for legacy in ("condition: off  # old spelling\n", "condition: 'off'\n"):
+        assert load_scenario(_write(tmp_path, legacy)).condition == "fes_off"
     # One explicit entry changes one channel and leaves the others to the condition.
     mixed = load_scenario(
         _write(tmp_path, "condition: ol_cl\ncontrollers: {left: {ta: assist_as_needed}}\n")
@@ -185,7 +188,7 @@ def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
         ("speed_m_s: fast\n", ["'speed_m_s'", "'fast'", "a number"]),
         ("seed: 1.5\n", ["'seed'", "'1.5'", "integer"]),
         # bad choices and tags
-        ("condition: ol\n", ["'condition'", "'ol'", "off, fd, ol_cl"]),
+        ("condition: ol\n", ["'condition'", "'ol'", "fes_off, fd, ol_cl"]),
         (
             "controllers: {right: {ta: pid}}\n",
             ["'controllers.right.ta'", "'pid'", "none, trapezoid, assist_as_needed"],

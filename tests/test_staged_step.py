@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fesdiagram.diagram import make_diagram
-from fesdiagram.scenario import load_scenario, with_changes
+from fesdiagram.scenario_loading import load_scenario, with_changes
 from fesdiagram.simulate import simulate_arrays
 from systems.control_stages import ControlStages
 
@@ -48,7 +48,9 @@ def test_the_builder_puts_each_block_in_its_stage() -> None:
     }
     for name, stage in expected.items():
         system = controller.GetSubsystemByName(name)
-        assert system.params.offset_s == pytest.approx(stages.offset_s(stage)), name
+        # the offset the block's periodic update is scheduled at
+        offset = system.GetUniquePeriodicDiscreteUpdateAttribute().offset_sec()
+        assert offset == pytest.approx(stages.offset_s(stage)), name
 
 
 @pytest.mark.parametrize(("leg", "channel"), [("left", "ta_left"), ("right", "ta_right")])

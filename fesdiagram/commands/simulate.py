@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fesdiagram.scenario import load_scenario
+    from fesdiagram.scenario_loading import load_scenario
     from fesdiagram.simulate import run_simulation
 
     scenario = load_scenario(

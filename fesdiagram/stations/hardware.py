@@ -206,7 +206,7 @@ def make_backend(scenario: Scenario) -> Any:
 
 def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
     """The station Diagram of a scenario whose ``station`` is ``!LiveMarkers``."""
-    from fesdiagram.controller import control_stages
+    from fesdiagram.plan import control_stages
     from systems.mocap import LiveMarkerSource
     from systems.mocap.live_marker_source import LiveMarkerSourceParams
 

@@ -3,7 +3,7 @@
 #   fesdiagram simulate scenarios/protocol/off_0.7ms_incline5.yaml --participant P02
 name: off_0.7ms_incline5
 participant: P01
-condition: off
+condition: fes_off
 speed_m_s: 0.7
 slope_deg: 5.0
 duration_s: 60.0

@@ -3,7 +3,7 @@
 #   fesdiagram simulate scenarios/protocol/off_1.2ms_decline5.yaml --participant P02
 name: off_1.2ms_decline5
 participant: P01
-condition: off
+condition: fes_off
 speed_m_s: 1.2
 slope_deg: -5.0
 duration_s: 60.0

@@ -3,7 +3,7 @@
 #   fesdiagram simulate scenarios/protocol/off_1.2ms_level.yaml --participant P02
 name: off_1.2ms_level
 participant: P01
-condition: off
+condition: fes_off
 speed_m_s: 1.2
 slope_deg: 0.0
 duration_s: 60.0

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from systems.assist_as_needed import (
     MEMORY_FIELDS,
+    AssistAsNeededConfig,
     AssistAsNeededController,
-    AssistAsNeededParams,
 )
 from systems.gait_codes import Phase
 
@@ -44,8 +44,18 @@ class Stepper:
         return self.memory()[MEMORY_FIELDS.index(name)]
 
 
+_CONSTRUCTOR_ARGS = ("u_thr_us", "u_max_us", "period_s", "offset_s")
+"""Calibration and stage: constructor arguments; every other keyword is a config field."""
+
+
+def controller(**kw: object) -> AssistAsNeededController:
+    args = {k: v for k, v in kw.items() if k in _CONSTRUCTOR_ARGS}
+    config = AssistAsNeededConfig(**{k: v for k, v in kw.items() if k not in _CONSTRUCTOR_ARGS})
+    return AssistAsNeededController(config, **args)
+
+
 def make(**kw: object) -> Stepper:
-    return Stepper(AssistAsNeededController(AssistAsNeededParams(**kw)))
+    return Stepper(controller(**kw))
 
 
 def test_each_branch_of_the_law_boundaries_and_saturation() -> None:
@@ -157,7 +167,7 @@ def test_derivative_filter() -> None:
 
 
 def test_ports_and_no_direct_feedthrough() -> None:
-    c = AssistAsNeededController(AssistAsNeededParams(u_thr_us=150.0, u_max_us=300.0))
+    c = AssistAsNeededController(u_thr_us=150.0, u_max_us=300.0)
     assert c.get_name() == "assist_as_needed"
     assert [c.get_input_port(i).get_name() for i in range(3)] == [
         "clearance", "clearance_valid", "phase"]
@@ -166,8 +176,14 @@ def test_ports_and_no_direct_feedthrough() -> None:
     assert not any(c.HasDirectFeedthrough(i, 0) for i in range(3))
     # One periodic update at the 10 ms control period.
     assert c.GetUniquePeriodicDiscreteUpdateAttribute().period_sec() == pytest.approx(0.01)
-    named = AssistAsNeededController(c.params, name="aan_right")
+    u_thr, u_max = c.calibration
+    named = AssistAsNeededController(c.config, u_thr_us=u_thr, u_max_us=u_max, name="aan_right")
     assert named.get_name() == "aan_right"
+    # The controller keeps its own copy: changing the config afterwards changes nothing.
+    config = AssistAsNeededConfig()
+    kept = AssistAsNeededController(config, u_thr_us=150.0, u_max_us=300.0)
+    config.kp_us_per_mm = 99.0
+    assert kept.config.kp_us_per_mm == 25.0
 
 
 @pytest.mark.parametrize(
@@ -188,7 +204,7 @@ def test_ports_and_no_direct_feedthrough() -> None:
 def test_bad_parameters_name_value_and_range(kw: dict, fragment: str) -> None:
     full = dict(u_thr_us=150.0, u_max_us=300.0) | kw
     with pytest.raises(ValueError) as info:
-        AssistAsNeededParams(**full)
+        controller(**full)
     assert fragment in str(info.value)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from systems.assist_as_needed import AssistAsNeededParams
+from systems.assist_as_needed import AssistAsNeededController
 from systems.control_stages import HARDWARE_SPACING_S, STAGES, ControlStages
 from systems.gait_phase import GaitPhaseParams
 from systems.mocap.live_marker_source import LiveMarkerSourceParams
@@ -58,7 +58,7 @@ def test_the_hardware_spacing_is_valid_and_short_against_the_deadline() -> None:
     [
         lambda o: GaitPhaseParams(offset_s=o),
         lambda o: TrapezoidParams(u_thr_us=100.0, u_max_us=300.0, offset_s=o),
-        lambda o: AssistAsNeededParams(u_thr_us=100.0, u_max_us=300.0, offset_s=o),
+        lambda o: AssistAsNeededController(u_thr_us=100.0, u_max_us=300.0, offset_s=o),
         lambda o: StimulationGateParams(offset_s=o),
         lambda o: SafetySupervisorParams(offset_s=o),
         lambda o: StimulatorSinkParams(offset_s=o),
@@ -66,7 +66,12 @@ def test_the_hardware_spacing_is_valid_and_short_against_the_deadline() -> None:
     ],
 )
 def test_every_staged_block_validates_its_offset(make) -> None:
-    assert make(0.005).offset_s == 0.005
+    made = make(0.005)
+    # a parameter dataclass holds its offset; a block taking it as an argument schedules it
+    offset = getattr(made, "offset_s", None)
+    if offset is None:
+        offset = made.GetUniquePeriodicDiscreteUpdateAttribute().offset_sec()
+    assert offset == 0.005
     # an offset of a whole period or more, or negative, is no place in the period
     for bad in (0.01, -0.001, float("nan")):
         with pytest.raises(ValueError, match="offset_s: got"):

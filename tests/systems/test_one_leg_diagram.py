@@ -25,7 +25,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from systems.assist_as_needed import AssistAsNeededController, AssistAsNeededParams
+from systems.assist_as_needed import AssistAsNeededController
 from systems.channels import CHANNELS, channel_index
 from systems.clearance_estimator import ClearanceEstimator
 from systems.gait_codes import Phase
@@ -83,9 +83,7 @@ def run() -> dict:
     )
     phase = builder.AddSystem(GaitPhaseEstimator("right"))
     controller = builder.AddSystem(
-        AssistAsNeededController(
-            AssistAsNeededParams(u_thr_us=U_THR, u_max_us=U_MAX), name="aan_right"
-        )
+        AssistAsNeededController(u_thr_us=U_THR, u_max_us=U_MAX, name="aan_right")
     )
     for port in ("markers",):
         builder.Connect(markers.get_output_port(), clearance.GetInputPort(port))

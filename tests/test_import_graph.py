@@ -1,0 +1,111 @@
+"""The import graph of ``fesdiagram/`` and ``systems/`` has no cycle, counting imports inside
+functions (a function-level import only hides a cycle until the function runs), and
+``systems/`` never imports ``fesdiagram/`` (blocks know nothing of scenarios).
+
+The graph is read from the source (``ast``), not by importing: every ``import`` and
+``from ... import`` statement anywhere in a module is an edge to the project module it names
+(``from package import name`` is an edge to ``package.name`` when that is a module, else to the
+package).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("fesdiagram", "systems")
+
+
+def _modules() -> dict[str, Path]:
+    """Dotted module name -> file, for every module of the two packages."""
+    found: dict[str, Path] = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            found[".".join(parts)] = path
+    return found
+
+
+def _edges(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """The project modules ``name`` imports anywhere in its source."""
+    is_package = path.name == "__init__.py"
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = name.split(".") if is_package else name.split(".")[:-1]
+                anchor = anchor[: len(anchor) - (node.level - 1)]
+                base = ".".join([*anchor, base] if base else anchor)
+            targets = [
+                f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+                for alias in node.names
+            ]
+        else:
+            continue
+        out.update(t for t in targets if t in modules and t != name)
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    modules = _modules()
+    return {name: _edges(name, path, modules) for name, path in modules.items()}
+
+
+def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle as a list of modules (first == last), or None (iterative depth-first search)."""
+    colour: dict[str, int] = dict.fromkeys(graph, 0)  # 0 new, 1 on the stack, 2 done
+    for start in sorted(graph):
+        if colour[start]:
+            continue
+        stack: list[tuple[str, list[str]]] = [(start, sorted(graph[start]))]
+        colour[start] = 1
+        while stack:
+            node, todo = stack[-1]
+            if not todo:
+                colour[node] = 2
+                stack.pop()
+                continue
+            nxt = todo.pop()
+            if colour[nxt] == 1:
+                path = [n for n, _ in stack]
+                return [*path[path.index(nxt) :], nxt]
+            if colour[nxt] == 0:
+                colour[nxt] = 1
+                stack.append((nxt, sorted(graph[nxt])))
+    return None
+
+
+def test_walker_finds_a_planted_cycle() -> None:
+    # The search itself must see a cycle when there is one (a -> b -> c -> a), and only then.
+    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+
+
+def test_walker_counts_imports_inside_functions() -> None:
+    # scenario loading must not import a builder, even lazily: the graph has to see the
+    # function-level imports (the diagram builder imports its blocks inside functions).
+    graph = _graph()
+    assert "systems.safety_supervisor" in graph["fesdiagram.controller"]
+
+
+def test_no_import_cycle() -> None:
+    cycle = _find_cycle(_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_systems_never_imports_fesdiagram() -> None:
+    graph = _graph()
+    bad = sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if m.startswith("systems")
+        for t in targets
+        if t.startswith("fesdiagram")
+    )
+    assert not bad, bad
