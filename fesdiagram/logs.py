@@ -38,8 +38,29 @@ CHANNELS: tuple[str, ...] = ("ta_left", "ta_right", "gs_left", "gs_right")
 
 META_KEYS: tuple[str, ...] = ("scenario_yaml", "participant_yaml", "fesdiagram_version", "complete")
 """Scalar keys every log carries (``docs/logs.md``)."""
-STATIC_KEYS: frozenset[str] = frozenset({"marker_labels", "recording/label_map", *META_KEYS})
+FAULT_KEY = "supervisor/fault"
+FAULT_LAYOUT_KEY = "supervisor/fault_layout"
+"""() int: the bit layout of ``supervisor/fault`` (``docs/logs.md``, "Fault bits"); written with
+every log that has the fault series. Logs without it were written with layout 1."""
+STATIC_KEYS: frozenset[str] = frozenset(
+    {"marker_labels", "recording/label_map", FAULT_LAYOUT_KEY, *META_KEYS}
+)
 """Keys that are not time series (no leading time axis)."""
+
+# The bits of ``systems.gait_codes.Fault`` this module needs, as plain ints (logs are readable
+# with numpy alone; tests/test_logs.py checks they agree with the enum).
+FAULT_LAYOUT = 2
+"""The layout written now (``systems.gait_codes.FAULT_LAYOUT``)."""
+OPERATOR_STOP_BIT = 1 << 7
+"""``Fault.OPERATOR_STOP``: the runner stopped stimulation (set on a log's last sample)."""
+MARKERS_STALE_BIT = 1 << 8
+"""``Fault.MARKERS_STALE`` (layout 2): the marker stream was stale."""
+LAYOUT_1_LEG_BITS = (1 << 4) | (1 << 5)
+"""Layout 1's ``MARKERS_STALE_LEFT | MARKERS_STALE_RIGHT``: bits 4 and 5 were set both by one
+foot's invalid clearance and (on both legs) by a stale stream. Layout 2 keeps bits 4 and 5 for
+the feet (``CLEARANCE_INVALID_LEFT`` / ``_RIGHT``) and gives the stream bit 8."""
+DEFAULT_STALE_TIME_S = 0.05
+"""The supervisor's default ``stale_time_s``, used when an old log's scenario does not say."""
 
 LEG_FIELDS: tuple[str, ...] = (
     "clearance_m",
@@ -155,6 +176,7 @@ def _assemble(
     participant_yaml: str,
     extra: Mapping[str, Any] | None,
     complete: bool,
+    operator_stop: bool = False,
 ) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for source in (arrays, extra or {}):
@@ -163,6 +185,13 @@ def _assemble(
                 raise ValueError(f"log key {key!r} is written by fesdiagram.logs; do not pass it")
             out[key] = _as_array(key, value)
     _check_lengths(out)
+    if FAULT_KEY in out:
+        out.setdefault(FAULT_LAYOUT_KEY, np.asarray(FAULT_LAYOUT))
+        fault = out[FAULT_KEY]
+        if operator_stop and fault.ndim == 1 and len(fault):
+            fault = fault.copy()
+            fault[-1] |= OPERATOR_STOP_BIT
+            out[FAULT_KEY] = fault
     out["scenario_yaml"] = np.asarray(str(scenario_yaml))
     out["participant_yaml"] = np.asarray(str(participant_yaml))
     out["fesdiagram_version"] = np.asarray(_version())
@@ -179,6 +208,7 @@ def save(
     extra: Mapping[str, Any] | None = None,
     complete: bool = True,
     compress: bool = False,
+    operator_stop: bool = False,
 ) -> Path:
     """Write a whole log atomically and return its path.
 
@@ -187,6 +217,8 @@ def save(
     ``<name>.npz.tmp``, flushed to disk and renamed, so a run that dies never leaves a file that
     looks complete. ``complete`` (default True) and ``fesdiagram_version`` are added here.
     ``compress`` trades write time for a smaller file (zip deflate; numpy still reads it).
+    ``operator_stop``: the runner stopped stimulation after the last sample (the end of the run,
+    Ctrl-C, SIGTERM or an exception): ``OPERATOR_STOP`` is set on the last ``supervisor/fault``.
 
     Raises ``ValueError`` naming the key when a value needs pickle or a time series does not have
     ``len(t)`` samples.
@@ -198,6 +230,7 @@ def save(
         participant_yaml=participant_yaml,
         extra=extra,
         complete=complete,
+        operator_stop=operator_stop,
     )
     _write_npz_atomic(p, out, compress=compress)
     return p
@@ -311,12 +344,19 @@ class LogWriter:
         self._buffer = {k: [] for k in self._buffer}
         self._last_flush_wall = time.monotonic()
 
-    def close(self, complete: bool = True) -> Path:
-        """Flush, merge the chunks into ``<name>.npz`` atomically, remove the chunk folder."""
+    def close(self, complete: bool = True, *, operator_stop: bool = False) -> Path:
+        """Flush, merge the chunks into ``<name>.npz`` atomically, remove the chunk folder.
+        ``operator_stop``: as for :func:`save` (the runner stopped stimulation at the end)."""
         if self._closed:
             return self.path
         self.flush()
-        path = _merge(self.partial_dir, self.path, complete=complete, compress=self._compress)
+        path = _merge(
+            self.partial_dir,
+            self.path,
+            complete=complete,
+            compress=self._compress,
+            operator_stop=operator_stop,
+        )
         shutil.rmtree(self.partial_dir, ignore_errors=True)
         self._closed = True
         return path
@@ -332,7 +372,14 @@ def _chunk_files(partial_dir: Path) -> list[Path]:
     return sorted(partial_dir.glob("chunk_*.npz"))
 
 
-def _merge(partial_dir: Path, out_path: Path, *, complete: bool, compress: bool) -> Path:
+def _merge(
+    partial_dir: Path,
+    out_path: Path,
+    *,
+    complete: bool,
+    compress: bool,
+    operator_stop: bool = False,
+) -> Path:
     """Concatenate the readable chunks of ``partial_dir`` into ``out_path`` (atomic)."""
     meta_path = partial_dir / META_FILE
     try:
@@ -368,6 +415,7 @@ def _merge(partial_dir: Path, out_path: Path, *, complete: bool, compress: bool)
         extra=static,
         complete=complete,
         compress=compress,
+        operator_stop=operator_stop,
     )
 
 
@@ -409,6 +457,60 @@ def is_complete(path: str | os.PathLike[str]) -> bool:
             return bool(f["complete"])
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError):
         return False
+
+
+def fault_from_layout_1(
+    fault: np.ndarray, marker_age_s: np.ndarray | None, stale_time_s: float
+) -> np.ndarray:
+    """``supervisor/fault`` of a layout-1 log (no ``supervisor/fault_layout`` key) in layout 2.
+
+    Layout 1 set bits 4 and 5 (``MARKERS_STALE_LEFT`` / ``_RIGHT``) for one foot's invalid
+    clearance and, on both legs, for a stale stream. The mapping (``docs/logs.md``): a sample
+    where both bits are set and ``marker_age_s > stale_time_s`` is a stale stream, and so is
+    every following sample while both bits stay set (the latch); those samples get
+    ``MARKERS_STALE`` (bit 8) instead of bits 4 and 5. Every other bit 4 or 5 is one foot's
+    invalid clearance (``CLEARANCE_INVALID_LEFT`` / ``_RIGHT``, the same bits). Other bits are
+    unchanged. A log without ``marker_age_s`` (none was ever written) keeps bits 4 and 5.
+    """
+    fault = np.asarray(fault).copy()
+    if marker_age_s is None or not len(fault):
+        return fault
+    age = np.asarray(marker_age_s, dtype=float)
+    both = (fault & LAYOUT_1_LEG_BITS) == LAYOUT_1_LEG_BITS
+    stale_now = both & ~(age <= stale_time_s)  # NaN age counts as stale, as in the supervisor
+    stream = np.zeros(len(fault), dtype=bool)
+    # runs of consecutive samples with both bits set; from the first stale sample to the end
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], both.astype(np.int8), [0]))))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        hits = np.flatnonzero(stale_now[start:stop])
+        if len(hits):
+            stream[start + hits[0] : stop] = True
+    fault[stream] = (fault[stream] & ~LAYOUT_1_LEG_BITS) | MARKERS_STALE_BIT
+    return fault
+
+
+def _stale_time_s(scenario_yaml: str) -> float:
+    """``supervisor.stale_time_s`` of a log's scenario (the default when it cannot be read)."""
+    try:
+        import yaml
+
+        doc = yaml.safe_load(scenario_yaml) or {}
+        value = (doc.get("supervisor") or {}).get("stale_time_s", DEFAULT_STALE_TIME_S)
+        return float(value)
+    except Exception:  # noqa: BLE001 - any unreadable scenario: the default
+        return DEFAULT_STALE_TIME_S
+
+
+def _upgrade(arrays: dict[str, np.ndarray]) -> int | None:
+    """Bring an old log's arrays to the current layouts in place; the layout it had, or None."""
+    if FAULT_KEY not in arrays or FAULT_LAYOUT_KEY in arrays:
+        return None
+    scenario_yaml = str(arrays["scenario_yaml"]) if "scenario_yaml" in arrays else ""
+    arrays[FAULT_KEY] = fault_from_layout_1(
+        arrays[FAULT_KEY], arrays.get("marker_age_s"), _stale_time_s(scenario_yaml)
+    )
+    arrays[FAULT_LAYOUT_KEY] = np.asarray(FAULT_LAYOUT)
+    return 1
 
 
 @dataclass(frozen=True)
@@ -479,6 +581,10 @@ class RunLog:
     REQUIRED: tuple[str, ...] = ("t", *META_KEYS)
 
     def __init__(self, path: Path, arrays: dict[str, np.ndarray]) -> None:
+        self.fault_layout_read: int = int(arrays.get(FAULT_LAYOUT_KEY, 1))
+        """The fault layout the file was written with (1: mapped on loading, see
+        :func:`fault_from_layout_1`; :attr:`fault` is always in the current layout)."""
+        _upgrade(arrays)
         self.path = path
         self._arrays = arrays
         for key in self.REQUIRED:

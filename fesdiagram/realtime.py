@@ -50,9 +50,8 @@ from typing import Any, TextIO
 import numpy as np
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.participants import dump_participant
-from fesdiagram.scenario import Scenario, resolved_participant
-from fesdiagram.scenario_loading import dump_scenario
+from fesdiagram.run_core import log_metadata
+from fesdiagram.scenario import Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 
 ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
@@ -355,8 +354,7 @@ def run_realtime(
 
     writer = logs.LogWriter(
         out,
-        scenario_yaml=dump_scenario(scenario),
-        participant_yaml=dump_participant(resolved_participant(scenario)),
+        **log_metadata(scenario),
         chunk_s=CHUNK_S,
         static={"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
     )
@@ -549,7 +547,8 @@ def run_realtime(
                 writer.partial_dir,
                 {"run/end_reason": end_reason, "device/last_error": device_error},
             )
-            path = writer.close(complete=complete)
+            # the runner stopped stimulation (end, fault, signal or exception): OPERATOR_STOP
+            path = writer.close(complete=complete, operator_stop=True)
         except Exception as exc:  # noqa: BLE001
             print(f"log: merge failed ({exc!r}); recovering the chunks", file=sys.stderr)
             path = logs.recover(writer.partial_dir)

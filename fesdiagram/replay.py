@@ -27,7 +27,6 @@ simulation does (for recordings made with that shoe).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,9 +35,9 @@ import numpy as np
 import yaml
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.participants import dump_participant
-from fesdiagram.scenario import C3dReplay, Scenario, resolved_participant
-from fesdiagram.scenario_loading import dump_scenario, load_scenario, validate
+from fesdiagram.run_core import run_to_end, save_run
+from fesdiagram.scenario import C3dReplay, Scenario
+from fesdiagram.scenario_loading import load_scenario, validate
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 
@@ -169,10 +168,6 @@ def run_replay(
     participant's shoe and the scenario's slope plane). ``calibration_params``: a
     :class:`systems.shoe_calibration.SessionCalibrationParams` (default values when None).
     """
-    from pydrake.systems.analysis import Simulator
-
-    from fesdiagram import logs
-    from fesdiagram.diagram import log_arrays, make_diagram
     from fesdiagram.stations.replay import load_recording, recording_path
 
     if shoe not in SHOE_CHOICES:
@@ -184,34 +179,18 @@ def run_replay(
     else:
         geometry, calibration = None, None
 
-    built = make_diagram(scenario, geometry=geometry)
-    simulator = Simulator(built.diagram)
     config = scenario.station
-    if isinstance(config, C3dReplay) and config.realtime:
-        simulator.set_target_realtime_rate(1.0)
-    context = simulator.get_mutable_context()
-    start = time.perf_counter()
-    try:
-        simulator.Initialize()
-        simulator.AdvanceTo(float(scenario.duration_s))
-    finally:
-        wall = time.perf_counter() - start
-        _stop_stimulator(built.diagram)
-    log = built.logger.FindLog(context)
-    arrays = log_arrays(built, log.sample_times().copy(), log.data().copy())
+    realtime = isinstance(config, C3dReplay) and config.realtime
+    arrays, wall = run_to_end(
+        scenario, geometry=geometry, slice_s=None, realtime_rate=1.0 if realtime else 0.0
+    )
     t = arrays["t"]
     extra: dict[str, Any] = {
         f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
     }
     extra["recording/label_map"] = recording.label_map_yaml()
     extra["recording/calibration"] = calibration_yaml(calibration, shoe)
-    path = logs.save(
-        out,
-        arrays,
-        scenario_yaml=dump_scenario(scenario),
-        participant_yaml=dump_participant(resolved_participant(scenario)),
-        extra=extra,
-    )
+    path = save_run(out, scenario, arrays, extra=extra)
     legs = {
         leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
     }
@@ -219,17 +198,6 @@ def run_replay(
     return ReplayResult(
         path, float(scenario.duration_s), wall, recording, calibration, legs, faults
     )
-
-
-def _stop_stimulator(diagram: Any) -> None:
-    """Switch the station's (recording) stimulator off at the end of the run."""
-    try:
-        sink = diagram.GetSubsystemByName("station").GetSubsystemByName("stimulator_sink")
-    except Exception:  # a station without a sink of that name
-        return
-    stop = getattr(sink, "stop", None)
-    if callable(stop):
-        stop()
 
 
 def calibration_yaml(calibration: Any, shoe: str) -> str:

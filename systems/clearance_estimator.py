@@ -22,7 +22,20 @@ import numpy as np
 import trimesh
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from systems.clearance_fit import clearance_from_markers, horn_fit, pack_model
+from systems.clearance_fit import (
+    OUT_CLEARANCE,
+    OUT_SIZE,
+    OUT_VALID,
+    PLANE_D,
+    PLANE_MAX_RMS,
+    PLANE_NX,
+    PLANE_NY,
+    PLANE_NZ,
+    PLANE_SIZE,
+    clearance_from_markers,
+    horn_fit,
+    pack_model,
+)
 from systems.ground_plane import GroundPlane
 from systems.markers import MARKER_PORT_SIZE, check_leg, foot_marker_indices
 from systems.shoe import ShoeModel
@@ -109,13 +122,16 @@ class ClearanceEstimator(LeafSystem):
         # on the input only).
         bases = [3 * int(i) for i in foot_marker_indices(leg)]
         self._bases, self._fits = pack_model(self._model, bases, params.min_markers)
-        self._plane = np.array([*ground.normal.tolist(), ground.offset_m,
-                                params.residual_threshold_m])
+        plane = np.empty(PLANE_SIZE)
+        plane[PLANE_NX], plane[PLANE_NY], plane[PLANE_NZ] = ground.normal.tolist()
+        plane[PLANE_D] = ground.offset_m
+        plane[PLANE_MAX_RMS] = params.residual_threshold_m
+        self._plane = plane
 
         self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
         self.DeclareVectorOutputPort(
             "estimate",
-            2,
+            OUT_SIZE,
             self._calc_estimate,
             prerequisites_of_calc={self._markers.ticket()},
         )
@@ -127,12 +143,12 @@ class ClearanceEstimator(LeafSystem):
     def estimate(self, markers: np.ndarray) -> tuple[float, float]:
         """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,): the per-frame math
         of :func:`systems.clearance_fit.clearance_from_markers`."""
-        out = np.empty(2)
+        out = np.empty(OUT_SIZE)
         clearance_from_markers(
             np.ascontiguousarray(markers, dtype=float), self._bases, self._fits, self._plane,
             self._sole, out,
         )
-        return float(out[0]), float(out[1])
+        return float(out[OUT_CLEARANCE]), float(out[OUT_VALID])
 
     def _calc_estimate(self, context: Context, output: BasicVector) -> None:
         clearance_from_markers(

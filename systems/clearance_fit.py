@@ -29,8 +29,18 @@ from numba import njit
 NUM_SHOE_MARKERS = 4
 """Markers per shoe (the marker layout's heel, lateral, medial and toe markers)."""
 
-MODEL_ROWS = 6
+# Named offsets of the array layouts above (the kernels index with these, never bare numbers).
+CENTROID_ROW = 4  # row of a ``model`` block holding the model centroid
+INFO_ROW = 5  # row of a ``model`` block holding [usable, sum of squared norms, count]
+INFO_USABLE, INFO_SUM_SQ, INFO_COUNT = 0, 1, 2  # columns of INFO_ROW
+MODEL_ROWS = INFO_ROW + 1
 """Rows of one visible-marker-set block of ``model`` (see the module docstring)."""
+PLANE_NX, PLANE_NY, PLANE_NZ, PLANE_D, PLANE_MAX_RMS = range(5)
+PLANE_SIZE = 5
+"""Entries of ``plane``: unit normal, offset d [m], largest RMS fit residual [m]."""
+OUT_CLEARANCE, OUT_VALID = 0, 1
+OUT_SIZE = 2
+"""Entries of ``out``: clearance [m] (NaN when invalid), validity (0/1)."""
 
 
 def pack_model(
@@ -55,8 +65,11 @@ def pack_model(
         centroid = pts.mean(axis=0)
         centred = pts - centroid
         model[mask, : len(rows)] = centred
-        model[mask, 4] = centroid
-        model[mask, 5] = (1.0, float(np.sum(centred * centred)), float(len(rows)))
+        model[mask, CENTROID_ROW] = centroid
+        info = model[mask, INFO_ROW]
+        info[INFO_USABLE] = 1.0
+        info[INFO_SUM_SQ] = float(np.sum(centred * centred))
+        info[INFO_COUNT] = float(len(rows))
     return bases, model
 
 
@@ -240,21 +253,23 @@ def clearance_from_markers(
             meas[k, 2] = z
             k += 1
     block = model[mask]
-    if block[5, 0] == 0.0:  # fewer than min_markers visible
-        out[0] = np.nan
-        out[1] = 0.0
+    if block[INFO_ROW, INFO_USABLE] == 0.0:  # fewer than min_markers visible
+        out[OUT_CLEARANCE] = np.nan
+        out[OUT_VALID] = 0.0
         return
-    ok, q0, q1, q2, q3, qq, sum_sq, bx, by, bz = horn_fit(block, block[5, 1], k, meas)
+    ok, q0, q1, q2, q3, qq, sum_sq, bx, by, bz = horn_fit(
+        block, block[INFO_ROW, INFO_SUM_SQ], k, meas
+    )
     if not ok:  # degenerate geometry (e.g. every marker at one point)
-        out[0] = np.nan
-        out[1] = 0.0
+        out[OUT_CLEARANCE] = np.nan
+        out[OUT_VALID] = 0.0
         return
     rms = math.sqrt(max(sum_sq, 0.0) / k)
-    if not rms <= plane[4]:
-        out[0] = np.nan
-        out[1] = 0.0
+    if not rms <= plane[PLANE_MAX_RMS]:
+        out[OUT_CLEARANCE] = np.nan
+        out[OUT_VALID] = 0.0
         return
-    nx, ny, nz = plane[0], plane[1], plane[2]
+    nx, ny, nz = plane[PLANE_NX], plane[PLANE_NY], plane[PLANE_NZ]
     # m = R^T n with R the rotation of the unnormalised quaternion q (|q|^2 = qq): the
     # columns of qq * R dotted with n
     w = 1.0 / qq
@@ -270,9 +285,7 @@ def clearance_from_markers(
         if v < low:
             low = v
     # n . t - d with t = b_mean - R a_mean, and n . R a_mean = m . a_mean
-    offset = (
-        nx * bx + ny * by + nz * bz - (dx * block[4, 0] + dy * block[4, 1] + dz * block[4, 2])
-        - plane[3]
-    )
-    out[0] = low + offset
-    out[1] = 1.0
+    c = block[CENTROID_ROW]
+    offset = nx * bx + ny * by + nz * bz - (dx * c[0] + dy * c[1] + dz * c[2]) - plane[PLANE_D]
+    out[OUT_CLEARANCE] = low + offset
+    out[OUT_VALID] = 1.0

@@ -23,7 +23,8 @@ class Phase(IntEnum):
 class Fault(IntFlag):
     """Reasons the safety supervisor intervened (bit flags, OR-ed when several apply).
 
-    Logged as ``supervisor/fault``. A fault latches until the operator resets it.
+    Logged as ``supervisor/fault``. A latching fault holds stimulation at zero until the operator
+    resets it (which kinds latch: ``SafetySupervisorParams.latch_*``).
     """
 
     NONE = 0
@@ -35,14 +36,27 @@ class Fault(IntFlag):
     """Pulse width x current exceeded the charge-per-pulse limit."""
     TOTAL_CHARGE_LIMIT = 1 << 3
     """The run's cumulative charge on a channel reached its limit."""
-    MARKERS_STALE_LEFT = 1 << 4
-    """The left leg's markers (or clearance) were stale or invalid for too long."""
-    MARKERS_STALE_RIGHT = 1 << 5
-    """The right leg's markers (or clearance) were stale or invalid for too long."""
+    CLEARANCE_INVALID_LEFT = 1 << 4
+    """The left foot's clearance was invalid (too few shoe markers seen) for longer than the
+    stale time: the left TA and GS were held at 0 (the right leg was not affected)."""
+    CLEARANCE_INVALID_RIGHT = 1 << 5
+    """The right foot's clearance was invalid for longer than the stale time: the right TA and
+    GS were held at 0."""
     STIMULATOR = 1 << 6
     """The stimulator reported a fault (no ack, error ack, corrupt reply, disconnect)."""
     OPERATOR_STOP = 1 << 7
-    """The operator or the runner stopped stimulation (Ctrl-C, end of run, exception)."""
+    """The runner stopped stimulation: the end of the run, Ctrl-C, SIGTERM or an exception. Set
+    on the log's last sample (after it the stimulator was switched off)."""
+    MARKERS_STALE = 1 << 8
+    """The marker stream was older than the stale time (it stopped or lags): both legs were
+    zeroed, whatever each foot's clearance."""
+
+
+FAULT_LAYOUT: int = 2
+"""Version of the bit layout above, written in every log as ``supervisor/fault_layout``. Layout 1
+(logs written before it, which have no such key) had ``MARKERS_STALE_LEFT`` / ``_RIGHT`` on bits
+4 and 5 for both a stale stream and one foot's invalid clearance, and no MARKERS_STALE bit;
+``fesdiagram.logs`` maps such logs on loading (``docs/logs.md``, "Fault bits")."""
 
 
 class DeviceStatus(IntEnum):

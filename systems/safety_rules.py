@@ -12,13 +12,13 @@ Array layouts (built once per supervisor from its parameters):
   previous step per channel [us] (4) (:data:`STATE_SIZE`);
 * ``limits`` (4, 4): per channel (rows in ``CHANNELS`` order) max pulse width [us], max current
   [mA], max charge per pulse [uC], max total charge [mC];
-* ``config`` (7,): charge per us*mA per step [mC], max rise per step [us], stale time [s],
-  stale steps, latch mask (Fault bits), latch stale markers (0/1), latch invalid clearance
-  (0/1);
+* ``config`` (:data:`CONFIG_SIZE`,): at the named offsets ``CFG_*`` below: charge per us*mA
+  per step [mC], max rise per step [us], stale time [s], stale steps, latch mask (Fault bits),
+  latch stale markers (0/1), latch invalid clearance (0/1);
 * ``legs`` (2, 3) int64: per leg (left, right) its TA and GS channel indices and its
-  ``MARKERS_STALE_*`` Fault bit;
-* ``fault_bits`` (5,) int64: :data:`FAULT_BITS`, the Fault bits of the pulse-width, current,
-  charge-per-pulse, total-charge and stimulator faults.
+  ``CLEARANCE_INVALID_*`` Fault bit (columns ``LEG_TA``, ``LEG_GS``, ``LEG_BIT``);
+* ``fault_bits`` (6,) int64: :data:`FAULT_BITS`, the Fault bits of the pulse-width, current,
+  charge-per-pulse, total-charge, stimulator and stale-stream faults.
 
 The channel count is that of ``limits`` (4). Nothing from another module is compiled in, so
 the cached machine code cannot go stale when another module changes.
@@ -39,16 +39,30 @@ FAULT_BITS = np.array(
         int(Fault.CHARGE_PER_PULSE_LIMIT),
         int(Fault.TOTAL_CHARGE_LIMIT),
         int(Fault.STIMULATOR),
+        int(Fault.MARKERS_STALE),
     ],
     dtype=np.int64,
 )
 """The ``fault_bits`` argument of :func:`apply_rules`. The Fault codes are passed in, not
 compiled in: numba's on-disk cache is keyed on this file only, so a constant taken from
 :mod:`systems.gait_codes` would survive a change there in stale machine code."""
-_B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR = range(5)
+_B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR, _B_STALE = range(6)
 LIMIT_FAULTS = int(np.bitwise_or.reduce(FAULT_BITS[:_B_STIMULATOR]))
 """The four hard-limit Fault bits (pulse width, current, charge per pulse, total charge)."""
 STIMULATOR_FAULT = int(FAULT_BITS[_B_STIMULATOR])
+
+# Config layout (named offsets into the ``config`` argument).
+CFG_MC_PER_US_MA = 0  # charge of one step per us*mA of command [mC]
+CFG_MAX_RISE = 1  # largest rise of a pulse width per step [us]
+CFG_STALE_TIME = 2  # marker age above which the stream is stale [s]
+CFG_STALE_STEPS = 3  # invalid-clearance steps tolerated (longer = fault)
+CFG_LATCH_MASK = 4  # Fault bits that latch whatever their cause
+CFG_LATCH_STALE = 5  # 1: a stale stream latches
+CFG_LATCH_INVALID = 6  # 1: a foot's long invalid clearance latches
+CONFIG_SIZE = 7
+
+# Legs layout (columns of the ``legs`` argument).
+LEG_TA, LEG_GS, LEG_BIT = 0, 1, 2
 
 # State layout (one discrete group).
 LATCHED = 0  # latched Fault flags
@@ -87,13 +101,13 @@ def apply_rules(
     pw_fault, ma_fault = fault_bits[_B_PW], fault_bits[_B_MA]
     q_fault, total_fault = fault_bits[_B_Q], fault_bits[_B_TOTAL]
     stimulator_fault = fault_bits[_B_STIMULATOR]
-    stale_both = legs[0, 2] | legs[1, 2]
+    stale_fault = fault_bits[_B_STALE]
     prev_pw = CHARGE + n  # PREV_PW, from the channel count of the arguments
-    mc_per_us_ma = config[0]
-    rise = config[1]
-    stale_time = config[2]
-    stale_steps = config[3]
-    latch_mask = int(config[4])
+    mc_per_us_ma = config[CFG_MC_PER_US_MA]
+    rise = config[CFG_MAX_RISE]
+    stale_time = config[CFG_STALE_TIME]
+    stale_steps = config[CFG_STALE_STEPS]
+    latch_mask = int(config[CFG_LATCH_MASK])
     age = health[0]
     device = health[3]
     latched = 0 if (reset > 0.5 and not state[PREV_RESET] > 0.5) else int(state[LATCHED])
@@ -123,19 +137,19 @@ def apply_rules(
         latching |= latch_mask & stimulator_fault
     # marker watchdog: stream age (both legs) and per-leg clearance validity duration
     if not age <= stale_time:
-        faults |= stale_both
-        if config[5] != 0.0:
-            latching |= stale_both
+        faults |= stale_fault
+        if config[CFG_LATCH_STALE] != 0.0:
+            latching |= stale_fault
     for leg in range(2):
         steps = 0.0 if health[1 + leg] > 0.5 else state[INVALID_STEPS + leg] + 1.0
         state[INVALID_STEPS + leg] = steps
-        bit = legs[leg, 2]
+        bit = legs[leg, LEG_BIT]
         if steps > stale_steps:
             faults |= bit
-            if config[6] != 0.0:
+            if config[CFG_LATCH_INVALID] != 0.0:
                 latching |= bit
-        if faults & bit:
-            for j in range(2):
+        if faults & (bit | stale_fault):
+            for j in (LEG_TA, LEG_GS):
                 c = legs[leg, j]
                 out[c] = 0.0
                 out[n + c] = 0.0

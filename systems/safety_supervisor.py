@@ -2,9 +2,11 @@
 
 Every command to the stimulator passes through here, in simulation, replay and on hardware.
 Per channel it enforces a maximum pulse width, current, charge per pulse and total charge per
-run; per leg it zeroes the TA and GS when that leg's data are stale or invalid for longer than
-``stale_time_s``; it zeroes everything on a stimulator fault. Each intervention sets a
-:class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as ``supervisor/fault``).
+run; it zeroes both legs when the marker stream is older than ``stale_time_s`` (MARKERS_STALE)
+and one leg's TA and GS when that foot's clearance is invalid for longer than ``stale_time_s``
+(CLEARANCE_INVALID_LEFT / _RIGHT); it zeroes everything on a stimulator fault. Each
+intervention sets a :class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as
+``supervisor/fault``).
 Latching faults (all kinds by default except a brief clearance dropout) hold every channel at
 zero until the operator's ``reset`` has a rising edge; nothing is clipped: an over-limit command
 is refused (zeroed), never shortened, because a command over a hard limit means something upstream
@@ -48,9 +50,20 @@ from systems.channels import (
 from systems.control_stages import check_offset
 from systems.gait_codes import Fault
 from systems.safety_rules import (
+    CFG_LATCH_INVALID,
+    CFG_LATCH_MASK,
+    CFG_LATCH_STALE,
+    CFG_MAX_RISE,
+    CFG_MC_PER_US_MA,
+    CFG_STALE_STEPS,
+    CFG_STALE_TIME,
     CHARGE,
+    CONFIG_SIZE,
     FAULT_BITS,
     LATCHED,
+    LEG_BIT,
+    LEG_GS,
+    LEG_TA,
     LIMIT_FAULTS,
     STATE_SIZE,
     STIMULATOR_FAULT,
@@ -188,7 +201,8 @@ class SafetySupervisorParams:
     latch_invalid_clearance: a leg's ``clearance_valid == 0`` for longer than ``stale_time_s``
         latches (default False: brief occlusions are normal in motion capture, e.g. a foot hidden
         by the other leg in stance when its TA is not stimulated anyway; the leg's channels are
-        held at 0 while it lasts and the MARKERS_STALE bit is set, then stimulation resumes).
+        held at 0 while it lasts and its CLEARANCE_INVALID_<LEG> bit is set, then stimulation
+        resumes).
     latch_stimulator: a non-OK ``device_fault`` latches (default True).
     """
 
@@ -285,27 +299,22 @@ class SafetySupervisor(LeafSystem):
              p.max_total_charge_mc]
         ).T.copy()
         # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
-        self._config = np.array(
-            [
-                1e-6 * p.frequency_hz * p.period_s,
-                float(p.max_rise_us_per_step),
-                p.stale_time_s,
-                float(p.stale_steps()),
-                float(p.latch_mask()),
-                float(p.latch_stale_markers),
-                float(p.latch_invalid_clearance),
-            ]
-        )
-        self._legs = np.array(
-            [
-                [*(channel_index(c) for c in leg_channels(leg)), int(bit)]
-                for leg, bit in (
-                    ("left", Fault.MARKERS_STALE_LEFT),
-                    ("right", Fault.MARKERS_STALE_RIGHT),
-                )
-            ],
-            dtype=np.int64,
-        )
+        config = np.zeros(CONFIG_SIZE)
+        config[CFG_MC_PER_US_MA] = 1e-6 * p.frequency_hz * p.period_s
+        config[CFG_MAX_RISE] = float(p.max_rise_us_per_step)
+        config[CFG_STALE_TIME] = p.stale_time_s
+        config[CFG_STALE_STEPS] = float(p.stale_steps())
+        config[CFG_LATCH_MASK] = float(p.latch_mask())
+        config[CFG_LATCH_STALE] = float(p.latch_stale_markers)
+        config[CFG_LATCH_INVALID] = float(p.latch_invalid_clearance)
+        self._config = config
+        legs = np.zeros((2, 3), dtype=np.int64)
+        for row, (leg, bit) in enumerate(
+            (("left", Fault.CLEARANCE_INVALID_LEFT), ("right", Fault.CLEARANCE_INVALID_RIGHT))
+        ):
+            legs[row, LEG_TA], legs[row, LEG_GS] = (channel_index(c) for c in leg_channels(leg))
+            legs[row, LEG_BIT] = int(bit)
+        self._legs = legs
 
         self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
         # The four scalar health signals in one port (one Eval per step instead of four);

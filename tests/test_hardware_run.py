@@ -120,8 +120,10 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
     assert (log["device/status"] == DeviceStatus.OK).all()
     assert (log["timing/deadline_met"] >= 0).all()
     # no latched fault: nothing but the per-leg clearance dropouts (which do not latch)
-    transient = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
-    assert (log.fault & ~transient == 0).all()
+    transient = int(Fault.CLEARANCE_INVALID_LEFT | Fault.CLEARANCE_INVALID_RIGHT)
+    assert (log.fault[:-1] & ~transient == 0).all()
+    # the runner's stop at the end of the run is on the last sample
+    assert log.fault[-1] & Fault.OPERATOR_STOP
     # the scenario in the log is the hardware one and loads back
     scenario = load_scenario_text(log.scenario_yaml)
     assert isinstance(scenario.station, LiveMarkers)
@@ -297,9 +299,9 @@ def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
         result, backend, log = _run(fake, c3d, tmp_path / "run.npz", 6.0, wrap=wrap)
         paused_at = wrapped[0].paused_at
         assert paused_at is not None
-        stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+        stale = int(Fault.MARKERS_STALE)
         # the supervisor's 50 ms rule latched both legs and the run stopped on it
-        assert result.end_reason == "fault: MARKERS_STALE_LEFT|MARKERS_STALE_RIGHT"
+        assert result.end_reason == "fault: MARKERS_STALE"
         first = int(np.argmax(log.marker_age_s > 0.05))
         assert first > 0
         assert log.fault[first] & stale == stale
@@ -332,9 +334,9 @@ def test_on_fault_continue_keeps_running_at_zero_stimulation(c3d: Path, tmp_path
     assert first > 0
     pw = _pulse_widths(log)
     assert pw[:first].max() > 0.0  # it had been stimulating
-    # latched from the stale step to the end: both stale bits on every later sample, and zero
-    # stimulation although the markers came back 100 ms later
-    stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+    # latched from the stale step to the end: the stale-stream bit on every later sample, and
+    # zero stimulation although the markers came back 100 ms later
+    stale = int(Fault.MARKERS_STALE)
     assert (log.fault[first:] & stale == stale).all()
     assert (pw[first:] == 0.0).all()
     assert np.nanmax(log.marker_age_s[first + 20 :]) < 0.05
@@ -363,6 +365,8 @@ def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(c3d: Path, tmp_
     log = load(out)
     assert log.num_samples > 100  # about 2 s of samples survived
     assert str(log["run/end_reason"]).startswith("error: RuntimeError")
+    # the runner's stop after the exception is on the last sample
+    assert log.fault[-1] & Fault.OPERATOR_STOP
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -406,6 +410,8 @@ def test_process_interrupt_stops_the_device_and_finalises_the_log(
     assert is_complete(logs[0])
     log = load(logs[0])
     assert str(log["run/end_reason"]) == f"stopped by {sig.name}"
+    # the signal's stop is in the fault bits too: OPERATOR_STOP on the last sample only
+    assert np.flatnonzero(log.fault & Fault.OPERATOR_STOP).tolist() == [log.num_samples - 1]
     # nothing on disk before the signal was lost, and the steps after it were added
     assert seen > 0
     assert log.num_samples > seen

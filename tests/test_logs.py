@@ -307,3 +307,59 @@ def test_saved_file_is_a_plain_zip_of_npy(tmp_path: Path) -> None:
     with zipfile.ZipFile(path) as zf:
         # Member names are the keys plus .npy, so any npy reader (MATLAB, Julia) finds them.
         assert "left/clearance_m.npy" in zf.namelist()
+
+
+# ------------------------------------------------------------------------------ fault bits
+
+
+def test_the_log_modules_fault_bits_are_the_enums() -> None:
+    # fesdiagram.logs reads logs with numpy alone, so it states the bits it needs as ints.
+    from systems.gait_codes import FAULT_LAYOUT, Fault
+
+    assert logs.FAULT_LAYOUT == FAULT_LAYOUT
+    assert logs.OPERATOR_STOP_BIT == Fault.OPERATOR_STOP
+    assert logs.MARKERS_STALE_BIT == Fault.MARKERS_STALE
+    # layout 1's two leg bits are layout 2's two clearance bits (same positions)
+    assert logs.LAYOUT_1_LEG_BITS == Fault.CLEARANCE_INVALID_LEFT | Fault.CLEARANCE_INVALID_RIGHT
+
+
+def test_save_writes_the_layout_and_the_operator_stop_on_the_last_sample(tmp_path: Path) -> None:
+    arrays = full_arrays(10)
+    arrays["supervisor/fault"][4] = 16  # a left-foot dropout somewhere in the run
+    path = logs.save(
+        tmp_path / "run", arrays, scenario_yaml=SCENARIO, participant_yaml=PARTICIPANT,
+        operator_stop=True,
+    )  # fmt: skip
+    with np.load(path) as f:
+        fault = f["supervisor/fault"]
+        assert int(f["supervisor/fault_layout"]) == 2
+    # only the last sample gains OPERATOR_STOP (128); the caller's array is left alone
+    assert fault.tolist() == [0, 0, 0, 0, 16, 0, 0, 0, 0, 128]
+    assert arrays["supervisor/fault"][-1] == 0
+    log = logs.load(path)
+    assert log.fault_layout_read == 2 and log.fault.tolist() == fault.tolist()
+
+
+def test_an_old_log_loads_with_its_fault_bits_mapped(real_data: Path) -> None:
+    # Written at commit c92f12e (layout 1): 100 ms stream pause at 2.5 s, then latched
+    # (tests/data/old-logs/PROVENANCE.md).
+    path = real_data / "old-logs" / "realtime_fault_layout_1.npz"
+    with np.load(path) as f:
+        raw = f["supervisor/fault"].copy()
+        age = f["marker_age_s"].copy()
+        assert "supervisor/fault_layout" not in f.files
+    log = logs.load(path)
+    assert log.fault_layout_read == 1
+    fault = log.fault
+    first_stale = int(np.argmax(age > 0.05))  # the supervisor's default stale time
+    assert first_stale == 256
+    # from the first stale sample on (latched): the stream's bit, no foot blamed
+    assert (fault[first_stale:] == logs.MARKERS_STALE_BIT).all()
+    # before it: single-foot dropouts keep their bit (left 16, right 32), now the clearance bits
+    assert (fault[:first_stale] == raw[:first_stale]).all()
+    assert set(np.unique(raw[:first_stale]).tolist()) == {0, 16, 32, 48}
+    # the 48s before the stale stream are both feet invalid at once (marker age still fresh)
+    both_early = np.flatnonzero(raw[:first_stale] == 48)
+    assert len(both_early) and (age[both_early] <= 0.05).all()
+    # every sample kept (4 s at 100 Hz, both ends included)
+    assert log.num_samples == 401 and len(fault) == 401

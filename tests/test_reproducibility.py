@@ -31,6 +31,11 @@ def test_rerunning_scenario_yaml_gives_an_identical_log(tmp_path: Path) -> None:
     for key in a:
         # Bit for bit, NaNs in the same places (equal_nan) and the same scenario text.
         assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), key
+    # The end of the run is the runner's stop: OPERATOR_STOP on the last sample only.
+    from systems.gait_codes import Fault
+
+    stops = np.flatnonzero(a["supervisor/fault"] & Fault.OPERATOR_STOP)
+    assert stops.tolist() == [len(a["t"]) - 1]
     # The run is not trivially constant: the markers moved and some marker was occluded.
     assert np.nanstd(a["markers"][:, 0]) > 0.01
     assert np.isnan(a["markers"]).any()

@@ -9,12 +9,6 @@ from typing import Any
 
 DEFAULT_OUT = Path("fesdiagram-out")
 
-_FAULT_TEXT = {
-    "MARKERS_STALE_LEFT": "left TA/GS zeroed: markers stale or clearance invalid",
-    "MARKERS_STALE_RIGHT": "right TA/GS zeroed: markers stale or clearance invalid",
-}
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "replay",
@@ -121,8 +115,8 @@ def report_lines(result: Any) -> list[str]:
     lines.append(f"max pulse width sent [us]: {pulses}")
     if result.fault_flags:
         names = [f for f in Fault if f and result.fault_flags & f]
-        text = " | ".join(f"{f.name} ({_FAULT_TEXT.get(f.name or '', 'see Fault')})" for f in names)
-        lines.append(f"supervisor interventions: {text}")
+        text = " | ".join(f.name or "" for f in names)
+        lines.append(f"supervisor interventions: {text} (docs/logs.md, 'Fault bits')")
     else:
         lines.append("supervisor interventions: none")
     lines.append(

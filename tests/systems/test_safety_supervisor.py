@@ -171,7 +171,8 @@ def test_stale_marker_stream_zeroes_both_legs_and_latches() -> None:
     b.set(stim=OK_CMD, age=0.05)
     assert b.step() == (OK_CMD, 0)  # 50 ms old is not "longer than" 50 ms
     b.set(age=0.06)
-    stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+    # the stream's own bit: no foot's clearance is blamed (both are valid here)
+    stale = int(Fault.MARKERS_STALE)
     assert b.step() == ([0.0] * 8, stale)  # zero within the same control step
     b.set(age=0.0)
     assert b.step() == ([0.0] * 8, stale)  # latched until reset
@@ -186,7 +187,7 @@ def test_invalid_clearance_zeroes_that_leg_after_stale_time_without_latching() -
         assert b.step() == (OK_CMD, 0)
     left_off = with_channel(with_channel(OK_CMD, TA_L, 0.0, 0.0), GS_L, 0.0, 0.0)
     for _ in range(3):  # 60 ms and longer: the left leg's TA and GS are held at zero
-        assert b.step() == (left_off, int(Fault.MARKERS_STALE_LEFT))
+        assert b.step() == (left_off, int(Fault.CLEARANCE_INVALID_LEFT))
     assert not b.sup.is_latched(b.ctx)  # default: clearance dropouts do not latch
     b.set(valid=(1.0, 1.0))
     assert b.step() == (OK_CMD, 0)  # resumes as soon as the clearance is valid
@@ -253,9 +254,9 @@ def test_invalid_clearance_latches_when_asked() -> None:
     b.set(stim=OK_CMD, valid=(1.0, 0.0))
     for _ in range(5):
         b.step()
-    assert b.step() == ([0.0] * 8, int(Fault.MARKERS_STALE_RIGHT))
+    assert b.step() == ([0.0] * 8, int(Fault.CLEARANCE_INVALID_RIGHT))
     b.set(valid=(1.0, 1.0))
-    assert b.step() == ([0.0] * 8, int(Fault.MARKERS_STALE_RIGHT))  # latched
+    assert b.step() == ([0.0] * 8, int(Fault.CLEARANCE_INVALID_RIGHT))  # latched
 
 
 @pytest.mark.parametrize("status", [float(s) for s in DeviceStatus if s != 0] + [math.nan])

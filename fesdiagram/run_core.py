@@ -1,0 +1,151 @@
+"""The run core: what every runner (simulation, replay, real time) does the same way.
+
+Build the scenario's diagram (``fesdiagram/diagram.py``), run a Drake ``Simulator`` on it, turn
+the logger's samples into the keys of ``docs/logs.md``, stop the stimulator, and write the log
+with the resolved scenario and participant. :func:`run_to_end` does it for the runners that
+advance as fast as possible (``fesdiagram simulate``, ``fesdiagram replay``); the real-time
+runner (``fesdiagram/realtime.py``) paces the same Simulator step by step and shares
+:func:`stop_stimulator`, :func:`log_metadata` and the operator stop of the log.
+
+Whatever ends a run, the runner sets ``Fault.OPERATOR_STOP`` on the log's last sample (the end
+of the run, Ctrl-C, SIGTERM, an exception): after that sample the stimulator was switched off.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fesdiagram.participants import dump_participant
+from fesdiagram.scenario import Scenario, resolved_participant
+from fesdiagram.scenario_loading import dump_scenario
+
+PROGRESS_SLICE_S: float = 0.5
+"""Simulated seconds between progress-bar updates."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What one run produced."""
+
+    log_path: Path
+    simulated_s: float
+    wall_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
+
+
+def stop_stimulator(diagram: Any) -> None:
+    """Switch the station's stimulator off (``StimulatorSink.stop``: every channel to 0, the
+    backend stopped; idempotent, never raises). A station without a sink: nothing to stop."""
+    try:
+        sink = diagram.GetSubsystemByName("station").GetSubsystemByName("stimulator_sink")
+    except Exception:  # a station without a sink of that name
+        return
+    stop = getattr(sink, "stop", None)
+    if callable(stop):
+        stop()
+
+
+def log_metadata(scenario: Scenario) -> dict[str, str]:
+    """The log's ``scenario_yaml`` and ``participant_yaml`` (keyword arguments of
+    :func:`fesdiagram.logs.save` and :class:`fesdiagram.logs.LogWriter`)."""
+    return {
+        "scenario_yaml": dump_scenario(scenario),
+        "participant_yaml": dump_participant(resolved_participant(scenario)),
+    }
+
+
+def run_to_end(
+    scenario: Scenario,
+    *,
+    geometry: Any = None,
+    slice_s: float | None = PROGRESS_SLICE_S,
+    realtime_rate: float = 0.0,
+    progress: bool = False,
+    desc: str | None = None,
+) -> tuple[dict[str, np.ndarray], float]:
+    """Build ``scenario``'s diagram, simulate it to ``duration_s``, stop the stimulator, and
+    return the log's time series and the wall time [s].
+
+    geometry: see ``fesdiagram/diagram.py``. slice_s: simulated seconds per ``AdvanceTo`` (the
+    progress bar's updates); None = one ``AdvanceTo`` to the end. realtime_rate: the
+    Simulator's target real-time rate (0 = as fast as possible)."""
+    from pydrake.systems.analysis import Simulator
+
+    from fesdiagram.diagram import log_arrays, make_diagram
+
+    built = make_diagram(scenario, geometry=geometry)
+    simulator = Simulator(built.diagram)
+    if realtime_rate:
+        simulator.set_target_realtime_rate(realtime_rate)
+    context = simulator.get_mutable_context()
+    duration = float(scenario.duration_s)
+    bar = _progress_bar(duration, desc or scenario.name, enabled=progress)
+    on_slice = _bar_updater(bar)
+    start = time.perf_counter()
+    try:
+        simulator.Initialize()
+        t = 0.0
+        while t < duration - 1e-12:
+            t = min(duration, t + slice_s) if slice_s else duration
+            simulator.AdvanceTo(t)
+            on_slice(t, time.perf_counter() - start)
+    finally:
+        wall = time.perf_counter() - start
+        if bar is not None:
+            bar.close()
+        stop_stimulator(built.diagram)
+    log = built.logger.FindLog(context)
+    return log_arrays(built, log.sample_times().copy(), log.data().copy()), wall
+
+
+def save_run(
+    out: str | Path,
+    scenario: Scenario,
+    arrays: Mapping[str, np.ndarray],
+    *,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write a finished run's log (atomically), the runner's stop on its last sample."""
+    from fesdiagram import logs
+
+    return logs.save(out, arrays, extra=extra, operator_stop=True, **log_metadata(scenario))
+
+
+def _bar_updater(bar: Any) -> Callable[[float, float], None]:
+    if bar is None:
+        return lambda t, wall: None
+
+    def update(t: float, wall: float) -> None:
+        bar.set_postfix_str(f"{t / wall if wall > 0 else 0.0:.0f}x real time", refresh=False)
+        bar.update(round(t - bar.n, 6))  # redraws at most every mininterval
+
+    return update
+
+
+def _progress_bar(total: float, desc: str, *, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="s sim",
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} s simulated "
+        "[{elapsed}<{remaining}{postfix}]",
+        file=sys.stderr,
+        leave=True,
+        mininterval=0.2,
+    )
