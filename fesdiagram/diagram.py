@@ -6,7 +6,7 @@ wired station ``markers``/``marker_age``/``device_fault`` -> controller and cont
 ``stimulation`` -> station, plus the logger: one C++ Multiplexer (``log_mux``) gathering every
 signal of ``docs/logs.md`` into one C++ VectorLogSink (``logger``) sampled at the control period.
 :data:`BuiltDiagram.columns` says which logger rows hold which log key; the runner
-(``fesdiagram/simulate.py``) turns them into the log with :func:`log_arrays`.
+(``fesdiagram/run_core.py``) turns them into the log with :func:`log_arrays`.
 
 One logger instead of one per signal: each VectorLogSink is a publish event per tick, so a single
 wide one is the cheapest way to keep every signal.

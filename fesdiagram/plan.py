@@ -61,7 +61,7 @@ def _calibration(participant: Participant, channel: str) -> tuple[float, float]:
 
 def control_stages(scenario: Scenario) -> ControlStages:
     """The stage timing of the scenario's diagram (``stage_spacing_s``; the hardware runner
-    sets a spacing > 0, ``fesdiagram/realtime.py``)."""
+    sets a spacing > 0, ``fesdiagram/realtime/runner.py``)."""
     try:
         return ControlStages(spacing_s=float(scenario.stage_spacing_s))
     except ValueError as exc:

@@ -179,11 +179,7 @@ def run_replay(
     else:
         geometry, calibration = None, None
 
-    config = scenario.station
-    realtime = isinstance(config, C3dReplay) and config.realtime
-    arrays, wall = run_to_end(
-        scenario, geometry=geometry, slice_s=None, realtime_rate=1.0 if realtime else 0.0
-    )
+    arrays, wall = run_to_end(scenario, geometry=geometry, slice_s=None)
     t = arrays["t"]
     extra: dict[str, Any] = {
         f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()

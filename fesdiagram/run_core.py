@@ -4,7 +4,7 @@ Build the scenario's diagram (``fesdiagram/diagram.py``), run a Drake ``Simulato
 the logger's samples into the keys of ``docs/logs.md``, stop the stimulator, and write the log
 with the resolved scenario and participant. :func:`run_to_end` does it for the runners that
 advance as fast as possible (``fesdiagram simulate``, ``fesdiagram replay``); the real-time
-runner (``fesdiagram/realtime.py``) paces the same Simulator step by step and shares
+runner (``fesdiagram/realtime/runner.py``) paces the same Simulator step by step and shares
 :func:`stop_stimulator`, :func:`log_metadata` and the operator stop of the log.
 
 Whatever ends a run, the runner sets ``Fault.OPERATOR_STOP`` on the log's last sample (the end
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from fesdiagram.participants import dump_participant
-from fesdiagram.scenario import Scenario, resolved_participant
+from fesdiagram.scenario import C3dReplay, Scenario, resolved_participant
 from fesdiagram.scenario_loading import dump_scenario
 
 PROGRESS_SLICE_S: float = 0.5
@@ -45,16 +45,39 @@ class RunResult:
         return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
 
 
-def stop_stimulator(diagram: Any) -> None:
-    """Switch the station's stimulator off (``StimulatorSink.stop``: every channel to 0, the
-    backend stopped; idempotent, never raises). A station without a sink: nothing to stop."""
+def stop_stimulator(diagram: Any, *, close: bool = False) -> None:
+    """Switch the station's stimulator off: its backend's ``stop()`` (every channel to 0; for a
+    RehaMove3 an all-off update then Ml_stop), then with ``close`` its ``close()``. Each is
+    tried even when the other fails, errors go to stderr: this runs in every runner's cleanup,
+    whatever ended the run, and must not hide why it ended. A station without a stimulator
+    sink: nothing to stop."""
     try:
         sink = diagram.GetSubsystemByName("station").GetSubsystemByName("stimulator_sink")
     except Exception:  # a station without a sink of that name
         return
-    stop = getattr(sink, "stop", None)
-    if callable(stop):
-        stop()
+    backend = getattr(sink, "backend", None)
+    if backend is None:
+        return
+    actions = (backend.stop, backend.close) if close else (backend.stop,)
+    for action in actions:
+        try:
+            action()
+        except Exception as exc:  # noqa: BLE001 - keep cleaning up
+            print(f"stimulator cleanup: {exc!r}", file=sys.stderr)
+
+
+def make_simulator(scenario: Scenario, diagram: Any) -> Any:
+    """A Drake ``Simulator`` of ``diagram`` with the scenario's ``simulator`` settings
+    (``ApplySimulatorConfig``; not yet initialised)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    config = scenario.simulator.to_drake()
+    station = scenario.station
+    if isinstance(station, C3dReplay) and station.realtime and not config.target_realtime_rate:
+        config.target_realtime_rate = 1.0  # ``realtime: true``: shorthand for a rate of 1
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(config, simulator)
+    return simulator
 
 
 def log_metadata(scenario: Scenario) -> dict[str, str]:
@@ -71,7 +94,6 @@ def run_to_end(
     *,
     geometry: Any = None,
     slice_s: float | None = PROGRESS_SLICE_S,
-    realtime_rate: float = 0.0,
     progress: bool = False,
     desc: str | None = None,
 ) -> tuple[dict[str, np.ndarray], float]:
@@ -79,16 +101,12 @@ def run_to_end(
     return the log's time series and the wall time [s].
 
     geometry: see ``fesdiagram/diagram.py``. slice_s: simulated seconds per ``AdvanceTo`` (the
-    progress bar's updates); None = one ``AdvanceTo`` to the end. realtime_rate: the
-    Simulator's target real-time rate (0 = as fast as possible)."""
-    from pydrake.systems.analysis import Simulator
-
+    progress bar's updates); None = one ``AdvanceTo`` to the end. The Simulator's settings are
+    the scenario's ``simulator`` section (:func:`make_simulator`)."""
     from fesdiagram.diagram import log_arrays, make_diagram
 
     built = make_diagram(scenario, geometry=geometry)
-    simulator = Simulator(built.diagram)
-    if realtime_rate:
-        simulator.set_target_realtime_rate(realtime_rate)
+    simulator = make_simulator(scenario, built.diagram)
     context = simulator.get_mutable_context()
     duration = float(scenario.duration_s)
     bar = _progress_bar(duration, desc or scenario.name, enabled=progress)

@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+
 from fesdiagram.errors import UserInputError
 from systems.assist_as_needed import AssistAsNeededConfig
 from systems.channels import DEFAULT_CURRENT_MA, DEFAULT_FREQUENCY_HZ
@@ -132,6 +134,39 @@ class Seeds:
     gate_right: int | None = None
 
 
+_DRAKE_SIMULATOR = SimulatorConfig()
+
+
+@dataclass
+class SimulatorSettings:
+    """Drake ``Simulator`` settings: the fields of ``pydrake.systems.analysis.SimulatorConfig``
+    (its defaults, read from Drake), applied with ``ApplySimulatorConfig`` by the run core
+    (``fesdiagram/run_core.py``). The diagram has no continuous state, so only
+    ``target_realtime_rate`` (0 = as fast as possible; 1 = paced at wall-clock time) changes a
+    run; the integrator fields are kept so the section is Drake's whole config. A dataclass
+    rather than the bound C++ type itself so that scenarios compare and copy by value.
+    ``start_time`` is not offered: every run starts at t = 0.
+    """
+
+    integration_scheme: str = _DRAKE_SIMULATOR.integration_scheme
+    max_step_size: float = _DRAKE_SIMULATOR.max_step_size
+    accuracy: float = _DRAKE_SIMULATOR.accuracy
+    use_error_control: bool = _DRAKE_SIMULATOR.use_error_control
+    target_realtime_rate: float = _DRAKE_SIMULATOR.target_realtime_rate
+    publish_every_time_step: bool = _DRAKE_SIMULATOR.publish_every_time_step
+
+    def to_drake(self) -> SimulatorConfig:
+        """The ``SimulatorConfig`` for ``ApplySimulatorConfig``."""
+        return SimulatorConfig(
+            integration_scheme=self.integration_scheme,
+            max_step_size=self.max_step_size,
+            accuracy=self.accuracy,
+            use_error_control=self.use_error_control,
+            target_realtime_rate=self.target_realtime_rate,
+            publish_every_time_step=self.publish_every_time_step,
+        )
+
+
 @dataclass
 class LogOptions:
     """Optional log groups (the keys docs/logs.md requires are always written)."""
@@ -163,6 +198,7 @@ class Scenario:
     log: LogOptions = field(default_factory=LogOptions)
     runner: str = "simulate"
     stage_spacing_s: float = 0.0
+    simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
 
 
 
@@ -236,6 +272,10 @@ RANGES: dict[str, Range | Choice] = {
     "stimulation.frequency_hz": Range(1.0, 100.0),
     "runner": Choice(RUNNERS),
     "stage_spacing_s": Range(0.0, 0.001),
+    "simulator.integration_scheme": Choice(tuple(GetIntegrationSchemes())),
+    "simulator.max_step_size": Range(0.0, 1.0, lo_open=True),
+    "simulator.accuracy": Range(0.0, 1.0, lo_open=True),
+    "simulator.target_realtime_rate": Range(0.0, 100.0),
 }
 """Allowed value of every checked scenario field, by dotted path (``docs/scenarios.md``)."""
 

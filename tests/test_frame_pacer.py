@@ -7,7 +7,8 @@ import time
 
 import numpy as np
 
-from fesdiagram.realtime import _FramePacer, _timing_for_steps
+from fesdiagram.realtime.pacer import FramePacer as _FramePacer
+from fesdiagram.realtime.timing import timing_for_steps as _timing_for_steps
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 PERIOD_S = 0.01

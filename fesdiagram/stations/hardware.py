@@ -5,7 +5,7 @@ live client each 10 ms step, its age and arrival time) and ``stimulator_sink``
 (:class:`systems.stimulator_sink.StimulatorSink` whose backend is a :class:`RehaMove3Backend`,
 or a :class:`RecordingBackend` for ``stimulator: !RecordingStimulator`` dry runs). Both
 devices are wrapped by :class:`TimedMarkerClient` / :class:`TimedBackend`, which stamp every
-call with ``time.monotonic()`` so the real-time runner (``fesdiagram/realtime.py``) can log the
+call with ``time.monotonic()`` so the real-time runner (``fesdiagram/realtime/``) can log the
 frame-to-bytes latency and the deadline of each control step without any extra port.
 
 Exported ports (``docs/ports.md``, "Station"): in ``stimulation`` (8, us then mA); out
