@@ -57,8 +57,9 @@ def main() -> int:
     )
     args = parser.parse_args()
 
+    from fesdiagram.marker_sources import make_marker_client
     from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
-    from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+    from fesdiagram.stations.hardware import make_backend
 
     fake = subprocess.Popen(
         [sys.executable, "-m", "fesdiagram.cli", "fake-stimulator", "--record", os.devnull],
@@ -70,9 +71,11 @@ def main() -> int:
     try:
         assert fake.stdout is not None
         port = fake.stdout.readline().strip()
-        scenario = hardware_scenario(None, port=port, markers=f"c3d:{args.c3d}")
+        scenario = hardware_scenario(
+            None, port=port, markers=f"c3d:{args.c3d}", c3d_loop=True
+        )
         scenario.delivery_probability = 1.0
-        client = make_marker_client(marker_spec(scenario), loop=True)
+        client = make_marker_client(scenario.station.markers)
         geometry, static = c3d_session(client)
         duration = 60.0 * args.minutes
         with tempfile.TemporaryDirectory() as tmp:

@@ -76,13 +76,15 @@ def make_diagram(
     *,
     name: str = "fesdiagram",
     geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)} for the controller
+    devices: Any = None,
 ) -> BuiltDiagram:
-    """Station, controller and logger for a loaded scenario (``load_scenario``)."""
+    """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:
+    a hardware run's devices (``fesdiagram.station.make_station``)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
     builder = DiagramBuilder()
-    station = builder.AddSystem(make_station(scenario, name="station"))
+    station = builder.AddSystem(make_station(scenario, name="station", devices=devices))
     controller = builder.AddSystem(
         make_controller(scenario, name="controller", geometry=geometry)  # hook for replay
     )

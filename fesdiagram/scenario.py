@@ -115,11 +115,46 @@ class C3dReplay:
 
 
 @dataclass
-class LiveMarkers:
-    """Station: markers from a live motion-capture stream (arrives with the hardware issue)."""
+class Vicon:
+    """Marker source: a Vicon DataStream server (``host`` as ``NAME:PORT``) and optionally one
+    subject's markers (empty = the first subject)."""
 
     host: str = "localhost:801"
+    subject: str = ""
+
+
+@dataclass
+class Lsl:
+    """Marker source: the Lab Streaming Layer stream called ``name`` (e.g. Qualisys, OptiTrack)."""
+
+    name: str = ""
+
+
+@dataclass
+class C3dStream:
+    """Marker source: a C3D file streamed in real time (CI, demos; no lab); ``loop`` plays it
+    again from the start at its end."""
+
+    path: str = ""
+    loop: bool = False
+
+
+MarkerSource = Vicon | Lsl | C3dStream
+"""A live marker source config; ``fesdiagram/marker_sources.py`` makes its client."""
+
+
+@dataclass
+class LiveMarkers:
+    """Station: markers from a live motion-capture stream, a stimulator (``docs/hardware.md``).
+
+    ``markers``: ``!Vicon {host, subject}``, ``!Lsl {name}`` or ``!C3dStream {path, loop}``.
+    ``host``: the old spelling, a marker spec text (``vicon:HOST[/SUBJECT]``, ``lsl:NAME``,
+    ``c3d:FILE``, a bare host = Vicon); read into ``markers`` on loading, then null.
+    """
+
+    markers: MarkerSource = field(default_factory=Vicon)
     stimulator: RehaMove3 | RecordingStimulator = field(default_factory=RehaMove3)
+    host: str | None = None
 
 
 Station = SimulatedWalker | C3dReplay | LiveMarkers

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.marker_sources import parse_marker_spec
 from fesdiagram.participants import (
     load_participant,
     participant_names,
@@ -105,6 +106,13 @@ def load_scenario(
     )
     scenario.participant = participant_name
     scenario.condition = LEGACY_CONDITIONS.get(scenario.condition, scenario.condition)
+    station = scenario.station
+    if isinstance(station, LiveMarkers) and station.host is not None:
+        # the old spelling: a marker spec text, read into the tagged source config
+        station.markers = parse_marker_spec(
+            station.host, where=f"{source}: field 'station.host'"
+        )
+        station.host = None
     if not scenario.name:
         scenario.name = stem
     if not (math.isfinite(duration_scale) and duration_scale > 0):

@@ -35,9 +35,17 @@ _VARIANTS: dict[type, tuple[str, str, str]] = {
 }
 
 
-def make_station(scenario: Scenario, *, name: str = "station") -> Any:
-    """The station Diagram for ``scenario.station`` (dispatch on the YAML tag)."""
+def make_station(scenario: Scenario, *, name: str = "station", devices: Any = None) -> Any:
+    """The station Diagram for ``scenario.station`` (dispatch on the YAML tag).
+
+    devices: the runner's :class:`fesdiagram.stations.hardware.HardwareDevices` (marker client
+    and stimulator backend) for a ``!LiveMarkers`` station; None = made from its config. Other
+    stations take none (an error names the mismatch)."""
     kind = type(scenario.station)
+    if devices is not None and kind is not LiveMarkers:
+        raise UserInputError(
+            f"field 'station': got !{kind.__name__}, hardware devices need !LiveMarkers"
+        )
     try:
         module_name, factory_name, capability = _VARIANTS[kind]
     except KeyError:
@@ -52,4 +60,6 @@ def make_station(scenario: Scenario, *, name: str = "station") -> Any:
             "!SimulatedWalker with runner: simulate"
         )
     factory = getattr(importlib.import_module(module_name), factory_name)
+    if devices is not None:
+        return factory(scenario, name=name, devices=devices)
     return factory(scenario, name=name)

@@ -20,11 +20,13 @@ import numpy as np
 import pytest
 
 from fesdiagram.cli import main
+from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
+from fesdiagram.marker_sources import make_marker_client, parse_marker_spec
 from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
 from fesdiagram.scenario import LiveMarkers, RehaMove3
 from fesdiagram.scenario_loading import load_scenario_text
-from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+from fesdiagram.stations.hardware import make_backend
 from systems.channels import CHANNELS
 from systems.gait_codes import DeviceStatus, Fault
 from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
@@ -41,7 +43,7 @@ def c3d(real_data: Path) -> Path:
 
 
 def _scenario(port: str, c3d: Path) -> Any:
-    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}")
+    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}", c3d_loop=True)
     scenario.delivery_probability = 1.0  # every cycle stimulated: the commands are exercised
     return scenario
 
@@ -55,7 +57,7 @@ def _run(
     on_fault: str = "stop",
 ) -> tuple[Any, Any, Any]:
     scenario = _scenario(fake.device_path, c3d)
-    client = make_marker_client(marker_spec(scenario), loop=True)
+    client = make_marker_client(scenario.station.markers)
     geometry, static = c3d_session(client)
     backend = make_backend(scenario)
     result = run_realtime(
@@ -151,7 +153,7 @@ def test_frame_paced_steps_use_the_frame_that_triggered_them(healthy) -> None:
 def test_wall_paced_run_completes_with_the_same_log(c3d: Path, tmp_path: Path) -> None:
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
         scenario = _scenario(fake.device_path, c3d)
-        client = make_marker_client(marker_spec(scenario), loop=True)
+        client = make_marker_client(scenario.station.markers)
         geometry, static = c3d_session(client)
         result = run_realtime(
             scenario,
@@ -435,12 +437,26 @@ def test_run_without_markers_names_the_option(capsys: pytest.CaptureFixture) -> 
     assert "--markers" in capsys.readouterr().err
 
 
-def test_marker_spec_of_a_bare_host_is_vicon() -> None:
+def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() -> None:
+    from fesdiagram.scenario import C3dStream, Lsl, Vicon
+
+    # the one parser of --markers: each form gives its tagged config
+    assert parse_marker_spec("lsl:Mocap") == Lsl(name="Mocap")
+    assert parse_marker_spec("vicon:10.0.0.2:801/P01") == Vicon(host="10.0.0.2:801", subject="P01")
+    assert parse_marker_spec("c3d:walk.c3d", loop=True) == C3dStream(path="walk.c3d", loop=True)
+    # a host without a known prefix is a Vicon DataStream server (the LiveMarkers default)
+    assert parse_marker_spec("localhost:801") == Vicon(host="localhost:801")
+    for bad in ("qtm:host", "lsl:", "walk.c3d/"):
+        with pytest.raises(UserInputError, match=f"--markers: got '{bad}'"):
+            parse_marker_spec(bad)
+    # the flags build the run's station beside the scenario: the loaded file is not edited
     scenario = hardware_scenario(None, port="/dev/null", markers="lsl:Mocap")
-    assert marker_spec(scenario) == "lsl:Mocap"
-    scenario.station.host = "localhost:801"  # the LiveMarkers default
-    # a host without a known prefix is a Vicon DataStream server
-    assert marker_spec(scenario) == "vicon:localhost:801"
+    assert scenario.station.markers == Lsl(name="Mocap")
+    assert scenario.runner == "hardware" and scenario.stage_spacing_s > 0.0
+    # a file (or an old log's scenario_yaml) with the old ``host`` spec loads into the config
+    old = "name: old\nrunner: hardware\nstation: !LiveMarkers {host: 'lsl:Qualisys'}\n"
+    loaded = load_scenario_text(old)
+    assert loaded.station.markers == Lsl(name="Qualisys") and loaded.station.host is None
 
 
 def test_station_built_outside_the_runner_has_the_station_ports(c3d: Path) -> None:

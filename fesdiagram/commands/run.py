@@ -86,17 +86,24 @@ def run(args: argparse.Namespace) -> int:
         )
     if not args.port:
         raise UserInputError("--port: missing; name the stimulator's serial port")
+    from fesdiagram.marker_sources import make_marker_client
     from fesdiagram.realtime import banner, c3d_session, hardware_scenario, run_realtime
-    from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+    from fesdiagram.scenario import C3dStream
+    from fesdiagram.stations.hardware import make_backend
 
+    # the flags build a hardware config beside the scenario (the file is not edited)
     scenario = hardware_scenario(
-        args.scenario, port=args.port, markers=args.markers, participant=args.participant
+        args.scenario,
+        port=args.port,
+        markers=args.markers,
+        participant=args.participant,
+        c3d_loop=args.c3d_loop,
     )
     duration = float(args.duration_s if args.duration_s is not None else scenario.duration_s)
-    spec = marker_spec(scenario)
-    client = make_marker_client(spec, loop=args.c3d_loop)
+    source = scenario.station.markers
+    client = make_marker_client(source)
     geometry, static = (None, {})
-    if spec.lower().startswith("c3d:"):
+    if isinstance(source, C3dStream):
         geometry, static = c3d_session(client)
     print(banner(scenario, duration_s=duration, on_fault=args.on_fault), file=sys.stderr)
     if not args.yes:

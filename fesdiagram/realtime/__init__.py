@@ -13,17 +13,27 @@ from fesdiagram.realtime.runner import (
     run_realtime,
     staged_for_hardware,
 )
-from fesdiagram.realtime.session import banner, c3d_session, hardware_scenario
+from fesdiagram.realtime.session import (
+    HardwareConfig,
+    banner,
+    c3d_session,
+    hardware_config,
+    hardware_scenario,
+    run_scenario,
+)
 from fesdiagram.realtime.status_line import status_line
 
 __all__ = [
+    "HardwareConfig",
     "ON_FAULT_CHOICES",
     "PACING_CHOICES",
     "RealtimeResult",
     "RealtimeRun",
     "banner",
     "c3d_session",
+    "hardware_config",
     "hardware_scenario",
+    "run_scenario",
     "run_realtime",
     "staged_for_hardware",
     "status_line",

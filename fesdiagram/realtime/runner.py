@@ -148,12 +148,7 @@ class RealtimeRun:
         from fesdiagram import logs
         from fesdiagram.diagram import make_diagram
         from fesdiagram.plan import control_stages
-        from fesdiagram.stations.hardware import (
-            Rows,
-            TimedBackend,
-            TimedMarkerClient,
-            hardware_devices,
-        )
+        from fesdiagram.stations.hardware import HardwareDevices, Rows
         from systems.markers import MARKER_LABELS
 
         if on_fault not in ON_FAULT_CHOICES:
@@ -171,10 +166,10 @@ class RealtimeRun:
         self.pacing = pacing
         self.handle_signals = handle_signals
         self.verify_sides = verify_sides
-        self.client = TimedMarkerClient(client)
-        self.backend = TimedBackend(backend)
-        with hardware_devices(self.client, self.backend):
-            self.built = make_diagram(scenario, geometry=geometry)
+        devices = HardwareDevices.wrap(client, backend)
+        self.client = devices.client
+        self.backend = devices.backend
+        self.built = make_diagram(scenario, geometry=geometry, devices=devices)
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
         self.supervisor = self.built.controller.GetSubsystemByName("supervisor")
@@ -439,7 +434,7 @@ def run_realtime(
 ) -> RealtimeResult:
     """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
 
-    client: an unstarted marker client (``fesdiagram.stations.hardware.make_marker_client``;
+    client: an unstarted marker client (``fesdiagram.marker_sources.make_marker_client``;
     any :class:`systems.mocap.marker_client.BackgroundMarkerClient`: frame pacing waits on
     its ``wait_for_arrival``).
     backend: an unopened stimulator backend (``make_backend``); both are wrapped for timing.

@@ -2,13 +2,71 @@
 
 from __future__ import annotations
 
+import copy
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.realtime.runner import staged_for_hardware
-from fesdiagram.scenario import Scenario
+from fesdiagram.scenario import (
+    C3dStream,
+    LiveMarkers,
+    MarkerSource,
+    RecordingStimulator,
+    RehaMove3,
+    Scenario,
+)
+from fesdiagram.scenario_loading import load_scenario, with_changes
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
+
+
+@dataclass(frozen=True)
+class HardwareConfig:
+    """What a hardware run adds beside its scenario: the marker source and the stimulator.
+
+    The command line builds it (``fesdiagram run --markers ... --port ...``,
+    :func:`hardware_config`); the scenario file itself is not edited.
+    """
+
+    markers: MarkerSource
+    stimulator: RehaMove3 | RecordingStimulator
+
+
+def hardware_config(
+    scenario: Scenario, *, port: str, markers: str | None = None, c3d_loop: bool = False
+) -> HardwareConfig:
+    """The hardware config of the command-line flags: ``--markers`` (a spec; None = the
+    scenario's own ``!LiveMarkers`` source, else an error naming ``--markers``), ``--port`` (the
+    RehaMove3's serial port), ``--c3d-loop``."""
+    from fesdiagram.marker_sources import parse_marker_spec
+
+    if markers is None:
+        station = scenario.station
+        if not isinstance(station, LiveMarkers):
+            raise UserInputError(
+                f"--markers: missing; the scenario's station is !{type(station).__name__}, so "
+                "name the motion-capture stream: --markers lsl:NAME, --markers vicon:HOST or "
+                "--markers c3d:FILE"
+            )
+        source = copy.deepcopy(station.markers)
+        if isinstance(source, C3dStream) and c3d_loop:
+            source.loop = True
+    else:
+        source = parse_marker_spec(markers, loop=c3d_loop)
+    if not port:
+        raise UserInputError("--port: missing; name the stimulator's serial port")
+    return HardwareConfig(markers=source, stimulator=RehaMove3(port=port))
+
+
+def run_scenario(scenario: Scenario, hardware: HardwareConfig) -> Scenario:
+    """The scenario a hardware run executes and logs: a copy of ``scenario`` with the station
+    ``!LiveMarkers`` of ``hardware``, ``runner: hardware``, staged (:func:`staged_for_hardware`).
+    Its parts are valid already (the loaded scenario and the config), so nothing is re-read."""
+    station = LiveMarkers(
+        markers=copy.deepcopy(hardware.markers), stimulator=copy.deepcopy(hardware.stimulator)
+    )
+    return staged_for_hardware(with_changes(scenario, station=station, runner="hardware"))
 
 
 def hardware_scenario(
@@ -17,37 +75,13 @@ def hardware_scenario(
     port: str,
     markers: str | None = None,
     participant: str | None = None,
+    c3d_loop: bool = False,
 ) -> Scenario:
-    """The scenario of a hardware run: the file's (default: built-in) with its station replaced
-    by ``!LiveMarkers {host: MARKERS, stimulator: !RehaMove3 {port: PORT}}`` and
-    ``runner: hardware``, staged (:func:`staged_for_hardware`). ``markers`` None = the file's
-    own ``!LiveMarkers`` host, else an error naming ``--markers``."""
-    from fesdiagram.scenario import LiveMarkers, RehaMove3
-    from fesdiagram.scenario_loading import load_scenario, validate
-    from fesdiagram.stations.hardware import MARKER_KINDS
-
+    """Load ``scenario_path`` (default: the built-in scenario) and return the scenario of a
+    hardware run with these flags (:func:`hardware_config`, :func:`run_scenario`)."""
     scenario = load_scenario(scenario_path, participant=participant)
-    old = scenario.station
-    if markers is None:
-        if not isinstance(old, LiveMarkers):
-            raise UserInputError(
-                f"--markers: missing; the scenario's station is !{type(old).__name__}, so name "
-                "the motion-capture stream: --markers lsl:NAME, --markers vicon:HOST or "
-                "--markers c3d:FILE"
-            )
-        markers = old.host
-    kind, sep, arg = markers.partition(":")
-    if not sep or not arg or kind.lower() not in MARKER_KINDS:
-        raise UserInputError(
-            f"--markers: got {markers!r}, allowed forms lsl:NAME, vicon:HOST[/SUBJECT], c3d:FILE"
-        )
-    if not port:
-        raise UserInputError("--port: missing; name the stimulator's serial port")
-    scenario.station = LiveMarkers(host=markers, stimulator=RehaMove3(port=port))
-    scenario.runner = "hardware"
-    scenario = staged_for_hardware(scenario)
-    validate(scenario, str(scenario_path or "default scenario"))
-    return scenario
+    config = hardware_config(scenario, port=port, markers=markers, c3d_loop=c3d_loop)
+    return run_scenario(scenario, config)
 
 
 def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
@@ -70,6 +104,7 @@ def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
 
 def banner(scenario: Scenario, *, duration_s: float, on_fault: str) -> str:
     """The confirmation text printed before a hardware run: port, markers, channels, limits."""
+    from fesdiagram.marker_sources import describe
     from fesdiagram.plan import make_plan
 
     plan = make_plan(scenario)
@@ -79,7 +114,7 @@ def banner(scenario: Scenario, *, duration_s: float, on_fault: str) -> str:
         "=" * 72,
         "HARDWARE RUN: a real stimulator will deliver current.",
         f"  stimulator port : {station.stimulator.port}",
-        f"  markers         : {station.host}",
+        f"  markers         : {describe(station.markers)}",
         f"  scenario        : {scenario.name} (condition {scenario.condition}, participant "
         f"{scenario.participant}), {duration_s:g} s, on fault: {on_fault}",
         f"  frequency       : {scenario.stimulation.frequency_hz:g} Hz, delivery probability "

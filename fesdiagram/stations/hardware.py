@@ -12,25 +12,24 @@ Exported ports (``docs/ports.md``, "Station"): in ``stimulation`` (8, us then mA
 ``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1,
 DeviceStatus), plus ``frame_arrival_s`` (1, s, monotonic arrival time of the frame in use).
 
-The scenario's station is ``!LiveMarkers {host: SPEC, stimulator: !RehaMove3 {port: DEV}}``.
-``host`` is a marker spec (``c3d:FILE``, ``lsl:NAME``, ``vicon:HOST[/SUBJECT]``); a bare host
-name (the default ``localhost:801``) means ``vicon:HOST``.
+The scenario's station is ``!LiveMarkers {markers: !Vicon {...} | !Lsl {...} | !C3dStream
+{...}, stimulator: !RehaMove3 {port: DEV}}`` (``fesdiagram/marker_sources.py`` makes the
+client of the marker source).
 
 Who owns the devices: the runner. It makes the client and the backend
-(:func:`make_marker_client`, :func:`make_backend`), wraps them, and builds the diagram inside
-``with hardware_devices(client, backend):`` so that :func:`make_hardware_station` (called by
-``fesdiagram.station.make_station`` with the fixed signature ``(scenario, name=...)``) uses
-those objects; it then opens, stops and closes them itself. Built outside that block, the
-station makes its own devices from the scenario (unstarted, unopened).
+(:func:`fesdiagram.marker_sources.make_marker_client`, :func:`make_backend`), wraps them in
+:class:`HardwareDevices` and passes them as an argument:
+``make_station(scenario, devices=devices)`` (``fesdiagram/station.py``), then opens, stops and
+closes them itself. Built without devices, the station makes its own from the scenario
+(:func:`make_devices`: unstarted, unopened).
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
-from collections.abc import Iterator, Sequence
-from pathlib import Path
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,18 +39,13 @@ from fesdiagram.scenario import LiveMarkers, RecordingStimulator, RehaMove3, Sce
 from fesdiagram.stations.marker_station import build_marker_station
 
 __all__ = [
-    "MARKER_KINDS",
+    "HardwareDevices",
     "TimedBackend",
     "TimedMarkerClient",
-    "hardware_devices",
     "make_backend",
+    "make_devices",
     "make_hardware_station",
-    "make_marker_client",
-    "marker_spec",
 ]
-
-MARKER_KINDS: tuple[str, ...] = ("c3d", "lsl", "vicon")
-"""Prefixes of a marker spec (``c3d:FILE``, ``lsl:NAME``, ``vicon:HOST[/SUBJECT]``)."""
 
 _NAN = math.nan
 
@@ -138,17 +132,18 @@ class TimedMarkerClient:
         return getattr(self.inner, name)
 
 
-_DEVICES: list[tuple[Any, Any]] = []
+@dataclass(frozen=True)
+class HardwareDevices:
+    """The devices a hardware station uses, owned by the runner (it starts, opens, stops and
+    closes them): a marker client and a stimulator backend, each wrapped for timing."""
 
+    client: TimedMarkerClient
+    backend: TimedBackend
 
-@contextlib.contextmanager
-def hardware_devices(client: Any, backend: Any) -> Iterator[None]:
-    """Within this block :func:`make_hardware_station` uses ``client`` and ``backend``."""
-    _DEVICES.append((client, backend))
-    try:
-        yield
-    finally:
-        _DEVICES.pop()
+    @staticmethod
+    def wrap(client: Any, backend: Any) -> HardwareDevices:
+        """Devices from a bare client and backend (wrapped for timing here)."""
+        return HardwareDevices(TimedMarkerClient(client), TimedBackend(backend))
 
 
 def _station(scenario: Scenario) -> LiveMarkers:
@@ -159,31 +154,6 @@ def _station(scenario: Scenario) -> LiveMarkers:
             "!LiveMarkers (fesdiagram run --hardware sets it)"
         )
     return config
-
-
-def marker_spec(scenario: Scenario) -> str:
-    """The marker spec of a ``!LiveMarkers`` station (``host``; a bare host = ``vicon:HOST``)."""
-    host = _station(scenario).host.strip()
-    kind, sep, _ = host.partition(":")
-    if sep and kind.lower() in MARKER_KINDS:
-        return host
-    return f"vicon:{host}"
-
-
-def make_marker_client(spec: str, *, loop: bool = False) -> Any:
-    """An unstarted client for ``spec``; ``loop`` replays a ``c3d:`` file again at its end."""
-    from systems.mocap import C3dStreamClient, open_marker_client
-
-    kind, _, arg = spec.partition(":")
-    try:
-        if kind.strip().lower() == "c3d" and arg:
-            path = Path(arg).expanduser()
-            if not path.is_file():
-                raise UserInputError(f"--markers: got {spec!r}, no such C3D file")
-            return C3dStreamClient(path, loop=loop)
-        return open_marker_client(spec)
-    except ValueError as exc:
-        raise UserInputError(str(exc)) from None
 
 
 def make_backend(scenario: Scenario) -> Any:
@@ -204,18 +174,26 @@ def make_backend(scenario: Scenario) -> Any:
     return RehaMove3Backend(stimulator.port, params)
 
 
-def make_hardware_station(scenario: Scenario, *, name: str = "station") -> Any:
-    """The station Diagram of a scenario whose ``station`` is ``!LiveMarkers``."""
+def make_devices(scenario: Scenario) -> HardwareDevices:
+    """Devices from a ``!LiveMarkers`` station's config: unstarted client, unopened backend."""
+    from fesdiagram.marker_sources import make_marker_client
+
+    client = make_marker_client(_station(scenario).markers)
+    return HardwareDevices.wrap(client, make_backend(scenario))
+
+
+def make_hardware_station(
+    scenario: Scenario, *, name: str = "station", devices: HardwareDevices | None = None
+) -> Any:
+    """The station Diagram of a hardware run: ``devices`` (the runner's), or those of the
+    scenario's ``!LiveMarkers`` station (:func:`make_devices`) when None."""
     from fesdiagram.plan import control_stages
     from systems.mocap import LiveMarkerSource
     from systems.mocap.live_marker_source import LiveMarkerSourceParams
 
-    _station(scenario)
-    if _DEVICES:
-        client, backend = _DEVICES[-1]
-    else:
-        client = TimedMarkerClient(make_marker_client(marker_spec(scenario)))
-        backend = TimedBackend(make_backend(scenario))
+    if devices is None:
+        devices = make_devices(scenario)
+    client, backend = devices.client, devices.backend
 
     return build_marker_station(
         scenario,
