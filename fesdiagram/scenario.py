@@ -107,7 +107,7 @@ class RehaMove3:
 
 @dataclass
 class C3dReplay:
-    """Station: markers from a recorded C3D file (arrives with the replay issue)."""
+    """Station: markers from a recorded C3D file (``fesdiagram replay``, ``docs/markers.md``)."""
 
     path: str = ""
     realtime: bool = False

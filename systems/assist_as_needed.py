@@ -117,7 +117,7 @@ def check_calibration(u_thr_us: float, u_max_us: float) -> None:
 
 
 class AssistAsNeededController(LeafSystem):
-    """Closed-loop TA pulse width from toe clearance (``paper-method.md``, "Controllers").
+    """Closed-loop TA pulse width from toe clearance (``docs/method.md``, "Controllers").
 
     The law, with ``c`` the toe clearance [mm], ``e_min = c_min - c`` and ``e_thr = c_thr - c``
     [mm], gains kp [us/mm], kd [us*s/mm], ki [us/(mm*s)], ``u`` in us::

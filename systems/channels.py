@@ -6,7 +6,7 @@ Four channels, named ``<muscle>_<leg>``: TA (tibialis anterior, dorsiflexor) and
 pulse width in microseconds and current in milliamperes, what the stimulator and the paper use.
 
 Defaults are the paper's: pulse-width modulation at 25 Hz and 25 mA, controller period 10 ms
-(``paper-method.md``, "Lab setup" and "Controllers").
+(``docs/method.md``, "Lab setup" and "Controllers").
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """ClearanceEstimator: toe clearance of one shoe from its markers (paper, "Toe clearance").
 
-Each frame the shoe scan is registered to the leg's shoe markers (least-squares rigid transform,
-Kabsch/SVD) and the clearance is the shortest signed distance from the registered anterior sole
-points to the ground plane::
+Each frame the shoe scan is registered to the leg's shoe markers (the least-squares rigid fit of
+``systems/rigid_fit.py``, by its compiled fast path: Horn's quaternion method,
+:func:`systems.clearance_fit.horn_fit`, tested against the SVD reference) and the clearance is
+the shortest signed distance from the registered anterior sole points to the ground plane::
 
     c = min_i  n . (R p_i + t) - d  =  min_i (p_i . (R^T n)) + n . t - d      [m]
 
@@ -15,7 +16,6 @@ in stance, as in the paper).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +33,6 @@ from systems.clearance_fit import (
     PLANE_NZ,
     PLANE_SIZE,
     clearance_from_markers,
-    horn_fit,
     pack_model,
 )
 from systems.ground_plane import GroundPlane
@@ -155,47 +154,3 @@ class ClearanceEstimator(LeafSystem):
             self._markers.Eval(context), self._bases, self._fits, self._plane, self._sole,
             output.get_mutable_value(),
         )
-
-
-_Vec3 = tuple[float, float, float]
-
-def _fit_pose(
-    pm: list[_Vec3], py: list[_Vec3]
-) -> tuple[tuple[float, ...], _Vec3, float] | None:
-    """Least-squares rigid pose taking model points ``pm`` onto measured ``py`` (k >= 3).
-
-    Returns (R row-major 9-tuple, t, summed squared residual), or None when the best rotation
-    is not unique (degenerate point sets). ``p_measured ~ R p_model + t``. The same fit as the
-    estimator's hot path (:func:`systems.clearance_fit.horn_fit`), with R and t formed (for
-    tests and callers that need the pose).
-    """
-    inv = 1.0 / len(pm)
-    mx = sum(p[0] for p in pm) * inv
-    my = sum(p[1] for p in pm) * inv
-    mz = sum(p[2] for p in pm) * inv
-    centred = np.array([(p[0] - mx, p[1] - my, p[2] - mz) for p in pm])
-    a_sq = float(np.sum(centred * centred))
-    ok, q0, q1, q2, q3, qq, sum_sq, yx, yy, yz = horn_fit(
-        centred, a_sq, len(pm), np.array(py, dtype=float)
-    )
-    if not ok:
-        return None
-    s = 1.0 / math.sqrt(qq)
-    q0, q1, q2, q3 = q0 * s, q1 * s, q2 * s, q3 * s
-    r = (
-        q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3,
-        2.0 * (q1 * q2 - q0 * q3),
-        2.0 * (q1 * q3 + q0 * q2),
-        2.0 * (q1 * q2 + q0 * q3),
-        q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3,
-        2.0 * (q2 * q3 - q0 * q1),
-        2.0 * (q1 * q3 - q0 * q2),
-        2.0 * (q2 * q3 + q0 * q1),
-        q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
-    )
-    t = (
-        yx - (r[0] * mx + r[1] * my + r[2] * mz),
-        yy - (r[3] * mx + r[4] * my + r[5] * mz),
-        yz - (r[6] * mx + r[7] * my + r[8] * mz),
-    )
-    return r, t, sum_sq

@@ -1,5 +1,6 @@
 """The clearance estimator's per-frame math, compiled: rigid fit of the shoe markers (Horn's
-quaternion method) and the lowest registered sole point over the ground plane.
+quaternion method, the fast path of ``systems/rigid_fit.py``, tested against its SVD reference in
+``tests/systems/test_rigid_fit.py``) and the lowest registered sole point over the ground plane.
 
 One frame is one call of :func:`clearance_from_markers` (numba ``njit``, cached on disk after
 the first compilation), so the :class:`~systems.clearance_estimator.ClearanceEstimator` costs

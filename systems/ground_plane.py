@@ -2,7 +2,7 @@
 
 Zero clearance is defined by the **static pose**: in the paper the unloaded shoes are recorded
 standing still on the treadmill at 0 and 10 degrees, and the plane is placed so that those poses
-read zero clearance (``paper-method.md``, "Lab setup"). :meth:`GroundPlane.from_static_poses`
+read zero clearance (``docs/method.md``, "Lab setup"). :meth:`GroundPlane.from_static_poses`
 does that; :meth:`GroundPlane.from_slope` gives the ideal plane of a simulated treadmill.
 """
 

@@ -10,7 +10,7 @@ NaN in all three coordinates.
 
 Per leg the shoe carries MTP1 (above the first metatarsophalangeal joint), MTP5 (above the
 fifth), PP2 (above the second proximal phalanx) and HEEL; the pelvis carries LASI and RASI
-(anterior superior iliac spines). See ``paper-method.md`` ("Markers").
+(anterior superior iliac spines). See ``docs/method.md`` ("Markers").
 """
 
 from __future__ import annotations

@@ -2,8 +2,9 @@
 
 The paper scans each shoe with its reflective markers on (EinScan HX), so one scan gives the
 shoe's surface and the marker centres in the same frame. Toe clearance is then computed by
-registering the scan to the live shoe markers (a least-squares rigid transform) and taking the
-anterior half of the scanned sole (``paper-method.md``, "Toe clearance").
+registering the scan to the live shoe markers (the least-squares rigid fit of
+``systems/rigid_fit.py``) and taking the
+anterior half of the scanned sole (``docs/method.md``, "Toe clearance").
 
 **Shoe frame** (every attribute of :class:`ShoeModel`): x forward (heel -> toe, along the foot's
 long axis: heel centre -> second toe), y to the wearer's left, z up, metres; origin at the heel
@@ -43,6 +44,7 @@ import trimesh
 import yaml
 
 from systems.markers import FOOT_MARKERS, canonical_label, check_leg
+from systems.rigid_fit import rigid_fit
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_MESH = DATA_DIR / "default_shoe.obj"
@@ -104,27 +106,6 @@ class Registration:
     translation: np.ndarray
     residual_m: float
     num_markers: int
-
-
-def rigid_fit(model: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Least-squares rigid transform (Kabsch / SVD) taking ``model`` points onto ``measured``.
-
-    Both (k, 3) with k >= 3 rows that correspond. Returns ``(R, t, rms)`` minimising
-    ``sum |R m_i + t - y_i|^2`` with det R = +1, and the RMS residual [same units as input].
-    Pure numpy (one 3x3 SVD): cheap enough for the per-frame path.
-    """
-    cm = model.mean(axis=0)
-    cy = measured.mean(axis=0)
-    a = model - cm
-    b = measured - cy
-    u, _, vt = np.linalg.svd(a.T @ b)
-    d = 1.0 if np.linalg.det(u @ vt) >= 0.0 else -1.0
-    vt[2] *= d
-    r = (u @ vt).T
-    t = cy - r @ cm
-    err = a @ r.T - b
-    rms = math.sqrt(float(np.einsum("ij,ij->", err, err)) / len(model))
-    return r, t, rms
 
 
 def _foot_label(raw: Any, sidecar: str) -> str:

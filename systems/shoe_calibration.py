@@ -2,7 +2,7 @@
 
 **This is an approximation, not the paper's calibration.** The paper scans each shoe with its
 markers on, so the sole is known relative to the markers to a fraction of a millimetre, and it
-records static poses of the unloaded shoes to place the ground plane (``paper-method.md``,
+records static poses of the unloaded shoes to place the ground plane (``docs/method.md``,
 "Per-participant calibration"). Public recordings have neither: they were made barefoot or in
 other footwear, with markers placed elsewhere than on the packaged default shoe, so the rigid
 fit of the default shoe to them leaves a residual of 8-29 mm, far above the clearance
@@ -82,7 +82,7 @@ from systems.markers import (
 )
 from systems.mocap.c3d_recording import MarkerRecording
 from systems.mocap.label_map import MIN_CLEARANCE_MARKERS
-from systems.mocap.stand_ins import rigid_fit_batch
+from systems.rigid_fit import rigid_fit_batch
 from systems.shoe import ShoeModel
 
 _I_MTP1, _I_MTP5, _I_PP2, _I_HEEL = (FOOT_MARKERS.index(n) for n in FOOT_MARKERS)

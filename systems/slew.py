@@ -1,7 +1,7 @@
 """The slew limit on stimulation commands: one definition, used by every controller.
 
 The paper: "All controllers limit the change of pulse width to 50 us per time step (10 ms)"
-(``paper-method.md``, "Controllers"). Each controller keeps its previous output in discrete state
+(``docs/method.md``, "Controllers"). Each controller keeps its previous output in discrete state
 and passes it here with the new target at every control step.
 """
 

@@ -1,7 +1,7 @@
 """Per-cycle random delivery of one leg's stimulation (the paper's probability 0.25).
 
 In the paper's FES FD and FES OL+CL conditions the targeted muscles are stimulated in a gait cycle
-with probability 0.25, so participants cannot anticipate it (``paper-method.md``, "Protocol").
+with probability 0.25, so participants cannot anticipate it (``docs/method.md``, "Protocol").
 The gate draws once at start and once at every detected heel strike, and for the whole cycle
 passes its channels unchanged (stimulated cycle) or outputs 0 us.
 

@@ -1,6 +1,6 @@
 """Open-loop trapezoid stimulation profile over a gait-phase window, as a Drake LeafSystem.
 
-Used twice in the paper's protocol (``paper-method.md``, "Controllers"): foot-drop induction on
+Used twice in the paper's protocol (``docs/method.md``, "Controllers"): foot-drop induction on
 GS (window mid-stance onset -> heel strike, peak just above GS u_thr) and open-loop correction
 on the left TA (window toe-off -> heel strike, peak ``u_thr + (u_max - u_thr)/2``). User
 documentation: ``docs/blocks/trapezoid.md``.

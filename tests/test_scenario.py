@@ -225,7 +225,7 @@ def test_all_range_violations_are_reported_together(tmp_path: Path) -> None:
 
 def test_defaults_come_from_the_dataclasses() -> None:
     s = Scenario()
-    # The paper's values (paper-method.md, "Controllers").
+    # The paper's values (docs/method.md, "Controllers").
     assert (s.assist_as_needed.c_min_mm, s.assist_as_needed.c_thr_mm) == (10.0, 25.0)
     assert (
         s.assist_as_needed.kp_us_per_mm,

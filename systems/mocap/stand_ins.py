@@ -4,10 +4,10 @@ Qualisys-style marker sets (FM1/FM5/FCC, MT_1/MT_5/HEEL) have no marker near the
 phalanx, but the gait-phase estimator follows PP2. With MTP1, MTP5 and HEEL all visible in a
 frame, the shoe's pose is known, so PP2 is placed where the shoe model carries it: the rigid
 transform that best maps the model's (MTP1, MTP5, HEEL) onto the measured three (least squares,
-Kabsch) is applied to the model's PP2. The result is consistent with the same rigid fit the
-clearance estimator makes, so it adds no contradiction to the registration; its error is the
-difference between the recorded foot and the model shoe (a few mm to about 2 cm at the toe).
-A frame missing any of the three gives NaN.
+:func:`systems.rigid_fit.rigid_fit_batch`) is applied to the model's PP2. The result is
+consistent with the same rigid fit the clearance estimator makes, so it adds no contradiction to
+the registration; its error is the difference between the recorded foot and the model shoe (a
+few mm to about 2 cm at the toe). A frame missing any of the three gives NaN.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 
 from systems.markers import FOOT_MARKERS
+from systems.rigid_fit import rigid_fit_batch
 
 _DEFAULT_SHOE_YAML = Path(__file__).resolve().parents[1] / "data" / "default_shoe.yaml"
 
@@ -48,24 +49,6 @@ def _default_shoe_markers(leg: str) -> np.ndarray:
     if side != leg:
         p[:, 1] *= -1.0
     return p
-
-
-def rigid_fit_batch(model: np.ndarray, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares rigid transforms (Kabsch) mapping ``model`` (K, 3) onto ``measured``.
-
-    ``measured`` (N, K, 3), all finite. Returns rotations (N, 3, 3) and translations (N, 3)
-    with ``measured[n] ~ model @ R[n].T + t[n]``.
-    """
-    mc = model.mean(axis=0)
-    sc = measured.mean(axis=1)
-    h = np.einsum("ki,nkj->nij", model - mc, measured - sc[:, None, :])
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))
-    fix = np.ones((len(h), 3))
-    fix[:, 2] = d
-    r = np.einsum("nji,nj,nkj->nik", vt, fix, u)
-    t = sc - np.einsum("nij,j->ni", r, mc)
-    return r, t
 
 
 def pp2_from_shoe(

@@ -12,10 +12,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from scipy.spatial.transform import Rotation
 
-from systems.clearance_estimator import ClearanceEstimator, ClearanceParams, _fit_pose
+from systems.clearance_estimator import ClearanceEstimator, ClearanceParams
 from systems.ground_plane import GroundPlane
 from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, foot_marker_indices
-from systems.shoe import ShoeModel, rigid_fit
+from systems.shoe import ShoeModel
 
 SLOPE_DEG = 5.0
 
@@ -143,33 +143,6 @@ def test_one_marker_missing_and_half_millimetre_noise(
         errors.append(c - truth)
     assert math.sqrt(np.mean(np.square(errors))) < 1e-3
     assert abs(np.mean(errors)) < 3e-4  # and unbiased
-
-
-@given(
-    quat=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
-        lambda q: sum(x * x for x in q) > 0.01
-    ),
-    noise_mm=st.floats(0.0, 5.0),
-    seed=st.integers(0, 1000),
-)
-def test_fast_fit_equals_the_svd_fit(
-    shoe: ShoeModel, quat: list[float], noise_mm: float, seed: int
-) -> None:
-    # the estimator's quaternion fit and ShoeModel's Kabsch/SVD fit solve the same problem:
-    # same rotation and residual for any rotation (including half turns) and noise
-    rot = Rotation.from_quat(quat).as_matrix()
-    rng = np.random.default_rng(seed)
-    meas = shoe.markers_in_lab(rot, np.array([0.5, -0.2, 0.1]))
-    meas += rng.normal(scale=noise_mm * 1e-3, size=meas.shape)
-    pose = _fit_pose(
-        [tuple(p) for p in shoe.marker_positions.tolist()], [tuple(p) for p in meas.tolist()]
-    )
-    assert pose is not None
-    r_fast, t_fast, sum_sq = pose
-    r, t, rms = rigid_fit(shoe.marker_positions, meas)
-    np.testing.assert_allclose(np.reshape(r_fast, (3, 3)), r, atol=1e-7)
-    np.testing.assert_allclose(t_fast, t, atol=1e-7)
-    assert math.sqrt(max(sum_sq, 0.0) / 4) == pytest.approx(rms, abs=1e-8)
 
 
 def test_too_few_markers_is_invalid(estimator: ClearanceEstimator, shoe: ShoeModel) -> None:

@@ -15,7 +15,8 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from systems.markers import FOOT_MARKERS
-from systems.shoe import DEFAULT_MESH, ShoeModel, ShoeParams, rigid_fit
+from systems.rigid_fit import rigid_fit
+from systems.shoe import DEFAULT_MESH, ShoeModel, ShoeParams
 
 
 @pytest.fixture(scope="module")
