@@ -2,7 +2,7 @@
 
 A source is a tagged config of the scenario (``fesdiagram/scenario.py``): ``!Vicon {host,
 subject}``, ``!Lsl {name}``, ``!C3dStream {path, loop}``. The command line names it as a short
-spec, ``vicon:HOST[/SUBJECT]``, ``lsl:NAME`` or ``c3d:FILE`` (a bare host = Vicon), which
+spec, ``vicon:HOST[/SUBJECT]``, ``lsl:NAME`` or ``c3d:FILE``, which
 :func:`parse_marker_spec` turns into the config; :func:`make_marker_client` makes the client
 (unstarted) from the config. Nothing else in fesdiagram reads a spec.
 """
@@ -23,9 +23,13 @@ _BARE_HOST = re.compile(r"[A-Za-z0-9_.\-]+(:[0-9]+)?")
 """A host name or address with an optional port (``localhost:801``, ``10.0.0.2``)."""
 
 
-def parse_marker_spec(spec: str, *, loop: bool = False, where: str = "--markers") -> MarkerSource:
-    """The marker source config of ``spec``; ``loop`` for a ``c3d:`` file. ``UserInputError``
-    naming ``where``, the value and the allowed forms for a bad spec."""
+def parse_marker_spec(
+    spec: str, *, loop: bool = False, where: str = "--markers", bare_host: bool = False
+) -> MarkerSource:
+    """The marker source config of ``spec``; ``loop`` for a ``c3d:`` file; ``bare_host``: a
+    host name without a prefix (``localhost:801``) is a Vicon server (the old ``host`` field of
+    ``!LiveMarkers``; ``--markers`` needs the prefix). ``UserInputError`` naming ``where``, the
+    value and the allowed forms for a bad spec."""
     text = spec.strip()
     kind, sep, arg = text.partition(":")
     kind = kind.strip().lower()
@@ -40,7 +44,7 @@ def parse_marker_spec(spec: str, *, loop: bool = False, where: str = "--markers"
             return Lsl(name=arg.strip())
         host, _, subject = arg.strip().partition("/")
         return Vicon(host=host, subject=subject)
-    if _BARE_HOST.fullmatch(text):
+    if bare_host and _BARE_HOST.fullmatch(text):
         return Vicon(host=text)  # a bare host (``localhost:801``): a Vicon DataStream server
     raise UserInputError(f"{where}: got {spec!r}, allowed forms {', '.join(SPEC_FORMS)}")
 

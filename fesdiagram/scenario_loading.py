@@ -110,7 +110,7 @@ def load_scenario(
     if isinstance(station, LiveMarkers) and station.host is not None:
         # the old spelling: a marker spec text, read into the tagged source config
         station.markers = parse_marker_spec(
-            station.host, where=f"{source}: field 'station.host'"
+            station.host, where=f"{source}: field 'station.host'", bare_host=True
         )
         station.host = None
     if not scenario.name:

@@ -444,9 +444,10 @@ def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() 
     assert parse_marker_spec("lsl:Mocap") == Lsl(name="Mocap")
     assert parse_marker_spec("vicon:10.0.0.2:801/P01") == Vicon(host="10.0.0.2:801", subject="P01")
     assert parse_marker_spec("c3d:walk.c3d", loop=True) == C3dStream(path="walk.c3d", loop=True)
-    # a host without a known prefix is a Vicon DataStream server (the LiveMarkers default)
-    assert parse_marker_spec("localhost:801") == Vicon(host="localhost:801")
-    for bad in ("qtm:host", "lsl:", "walk.c3d/"):
+    # in the old ``host`` field a host without a prefix is a Vicon DataStream server; the
+    # flag needs the prefix (a bare "walk.c3d" is a mistake, not a host)
+    assert parse_marker_spec("localhost:801", bare_host=True) == Vicon(host="localhost:801")
+    for bad in ("qtm:host", "lsl:", "walk.c3d", "localhost:801"):
         with pytest.raises(UserInputError, match=f"--markers: got '{bad}'"):
             parse_marker_spec(bad)
     # the flags build the run's station beside the scenario: the loaded file is not edited

@@ -109,3 +109,46 @@ def test_systems_never_imports_fesdiagram() -> None:
         if t.startswith("fesdiagram")
     )
     assert not bad, bad
+
+
+def _closure(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen: set[str] = set()
+    todo = [start]
+    while todo:
+        for nxt in graph[todo.pop()]:
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
+
+
+BUILDERS = ("fesdiagram.controller", "fesdiagram.diagram", "fesdiagram.station")
+
+
+def test_loading_a_scenario_imports_no_builder() -> None:
+    # docs/architecture.md: scenario -> plan -> builders, never back; loading (and the plan it
+    # makes to check the blocks' values) reaches no builder, station or runner, even lazily.
+    reached = _closure(_graph(), "fesdiagram.scenario_loading")
+    bad = sorted(
+        m
+        for m in reached
+        if m in BUILDERS or m.startswith(("fesdiagram.stations", "fesdiagram.realtime"))
+        or m in ("fesdiagram.run_core", "fesdiagram.simulate", "fesdiagram.replay")
+    )
+    assert not bad, bad
+    # and what it does reach is the scenario's own modules and the blocks
+    assert "fesdiagram.plan" in reached and "systems.safety_supervisor" in reached
+
+
+def test_analysis_needs_only_the_log_reader() -> None:
+    # the analysis layer reads logs with numpy alone: no scenario, no builder, no block
+    graph = _graph()
+    allowed = {"fesdiagram", "fesdiagram.errors", "fesdiagram.logs"}
+    bad = sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if m.startswith("fesdiagram.analysis")
+        for t in targets
+        if not t.startswith("fesdiagram.analysis") and t not in allowed
+    )
+    assert not bad, bad

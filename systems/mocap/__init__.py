@@ -8,7 +8,6 @@ from systems.mocap.c3d_recording import (
     read_c3d,
 )
 from systems.mocap.c3d_stream_client import C3dStreamClient
-from systems.mocap.client_spec import open_marker_client
 from systems.mocap.live_marker_source import (
     LiveMarkerSource,
     LiveMarkerSourceParams,
@@ -35,6 +34,5 @@ __all__ = [
     "RecordingMarkerSource",
     "RecordingMarkerSourceParams",
     "ViconMarkerClient",
-    "open_marker_client",
     "read_c3d",
 ]

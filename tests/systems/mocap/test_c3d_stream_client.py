@@ -49,22 +49,3 @@ def test_bad_arguments_raise() -> None:
         C3dStreamClient(_recording(), speed=0.0)
     with pytest.raises(ValueError, match="rate_hz"):
         C3dStreamClient(_recording(), rate_hz=0.1)
-
-
-def test_client_specs(real_data) -> None:
-    from systems.mocap.client_spec import open_marker_client
-    from systems.mocap.lsl_client import LslMarkerClient
-    from systems.mocap.vicon_client import ViconMarkerClient
-
-    path = real_data / "c3d-ktk-cgm21-walk/walk.c3d"
-    client = open_marker_client(f"c3d:{path}")
-    assert isinstance(client, C3dStreamClient)
-    assert client.recording.progression.direction == "+Y"  # detected from the file
-    assert isinstance(open_marker_client("lsl:Qualisys"), LslMarkerClient)
-    vicon = open_marker_client("vicon:10.0.0.2:801/P01")
-    assert isinstance(vicon, ViconMarkerClient)
-    assert (vicon.host, vicon.subject) == ("10.0.0.2:801", "P01")
-    with pytest.raises(ValueError, match="allowed forms"):
-        open_marker_client("qtm:host")
-    with pytest.raises(ValueError, match="allowed forms"):
-        open_marker_client("walk.c3d")
