@@ -35,7 +35,7 @@ import numpy as np
 import yaml
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.run_core import run_to_end, save_run
+from fesdiagram.run_core import RunResult, run_to_end, save_run
 from fesdiagram.scenario import C3dReplay, Scenario
 from fesdiagram.scenario_loading import load_scenario, validate
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
@@ -82,20 +82,13 @@ class LegReport:
 
 
 @dataclass(frozen=True)
-class ReplayResult:
-    """What one replay produced."""
+class ReplayResult(RunResult):
+    """What one replay produced: the run (log, simulated and wall time) and its report."""
 
-    log_path: Path
-    simulated_s: float
-    wall_s: float
     recording: Any
     calibration: Any
     legs: dict[str, LegReport]
     fault_flags: int
-
-    @property
-    def realtime_factor(self) -> float:
-        return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
 
 
 # ------------------------------------------------------------------------------ scenario

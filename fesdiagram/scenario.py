@@ -18,6 +18,7 @@ structural pass and typed load with located errors), ``fesdiagram/participants.p
 # No ``from __future__ import annotations`` here: Drake's yaml_load_typed reads the dataclass
 # field types at run time and cannot resolve string annotations of nested dataclasses.
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,15 +192,8 @@ class SimulatorSettings:
     publish_every_time_step: bool = _DRAKE_SIMULATOR.publish_every_time_step
 
     def to_drake(self) -> SimulatorConfig:
-        """The ``SimulatorConfig`` for ``ApplySimulatorConfig``."""
-        return SimulatorConfig(
-            integration_scheme=self.integration_scheme,
-            max_step_size=self.max_step_size,
-            accuracy=self.accuracy,
-            use_error_control=self.use_error_control,
-            target_realtime_rate=self.target_realtime_rate,
-            publish_every_time_step=self.publish_every_time_step,
-        )
+        """The ``SimulatorConfig`` for ``ApplySimulatorConfig`` (same field names)."""
+        return SimulatorConfig(**dataclasses.asdict(self))
 
 
 @dataclass

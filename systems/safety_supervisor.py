@@ -23,6 +23,7 @@ integrates the charge it let through.
 # No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
 # SafetySupervisorConfig at run time.
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -142,25 +143,16 @@ class SafetySupervisorConfig:
         participant's calibration, used when ``max_pulse_width_us`` is null (None: the block's
         own default limit); ``frequency_hz`` the pulse frequency; ``period_s``, ``offset_s``
         the control stage."""
+        fields = dataclasses.asdict(self)  # the config's fields are the parameters' names
+        margin = fields.pop("pulse_width_margin_us")
         if self.max_pulse_width_us is not None:
-            max_pw: tuple[float, ...] | float = float(self.max_pulse_width_us)
+            fields["max_pulse_width_us"] = float(self.max_pulse_width_us)
         elif u_max_us is not None:
-            max_pw = tuple(float(u) + self.pulse_width_margin_us for u in u_max_us)
+            fields["max_pulse_width_us"] = tuple(float(u) + margin for u in u_max_us)
         else:
-            max_pw = SafetySupervisorParams.max_pulse_width_us
+            fields["max_pulse_width_us"] = SafetySupervisorParams.max_pulse_width_us
         return SafetySupervisorParams(
-            max_pulse_width_us=max_pw,
-            max_current_ma=self.max_current_ma,
-            max_charge_per_pulse_uc=self.max_charge_per_pulse_uc,
-            max_total_charge_mc=self.max_total_charge_mc,
-            frequency_hz=frequency_hz,
-            stale_time_s=self.stale_time_s,
-            period_s=period_s,
-            offset_s=offset_s,
-            latch_limits=self.latch_limits,
-            latch_stale_markers=self.latch_stale_markers,
-            latch_invalid_clearance=self.latch_invalid_clearance,
-            latch_stimulator=self.latch_stimulator,
+            frequency_hz=frequency_hz, period_s=period_s, offset_s=offset_s, **fields
         )
 
 

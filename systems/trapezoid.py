@@ -9,6 +9,7 @@ documentation: ``docs/blocks/trapezoid.md``.
 # No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
 # TrapezoidConfig at run time.
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -96,17 +97,15 @@ class TrapezoidConfig:
             peak = min(u_thr_us + self.gs_peak_above_thr_us, u_max_us)
         else:
             raise ValueError(f"muscle: got {muscle!r}, allowed values are ('ta', 'gs')")
+        fields = dataclasses.asdict(self)  # ramps, slew, windows: the parameters' names
+        del fields["ta_peak_us"], fields["gs_peak_above_thr_us"]
         return TrapezoidParams(
             u_thr_us=u_thr_us,
             u_max_us=u_max_us,
             window=window,
             peak_us=peak,
-            ramp_up_s=self.ramp_up_s,
-            ramp_down_s=self.ramp_down_s,
-            slew_us_per_step=self.slew_us_per_step,
-            min_window_s=self.min_window_s,
-            max_window_s=self.max_window_s,
             offset_s=offset_s,
+            **fields,
         )
 
 
