@@ -45,7 +45,13 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.plan import AssistAsNeededPlan, ChannelPlan, ControllerPlan, make_plan
+from fesdiagram.plan import (
+    AssistAsNeededPlan,
+    ChannelPlan,
+    ControllerPlan,
+    SessionGeometry,
+    make_plan,
+)
 from fesdiagram.scenario import Scenario, resolved_participant
 from systems.channels import CHANNELS, NUM_CHANNELS, STIMULATION_PORT_SIZE, channel_name
 from systems.markers import LEGS
@@ -71,7 +77,11 @@ LEG_SIGNALS: tuple[str, ...] = (
 
 
 def _add_leg(
-    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, geometry: Any = None
+    builder: Any,
+    scenario: Scenario,
+    plan: ControllerPlan,
+    leg: str,
+    geometry: SessionGeometry | None = None,
 ) -> dict[str, Any]:
     """Add one leg's estimator, phase, channel controllers and gate; return its output ports.
 
@@ -196,7 +206,7 @@ def build_controller(
     *,
     name: str = "controller",
     plan: ControllerPlan | None = None,
-    geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)}, see _add_leg
+    geometry: SessionGeometry | None = None,  # a session's shoes and floor (fesdiagram.plan)
 ) -> Any:
     """The controller Diagram for any per-channel combination (the per-condition builders call
     this with the condition's defaults already folded into ``scenario.controllers``)."""
@@ -296,7 +306,9 @@ CONTROLLER_BUILDERS: dict[str, Callable[..., Any]] = {
 """The controller builder of each condition."""
 
 
-def make_controller(scenario: Scenario, *, name: str = "controller", geometry: Any = None) -> Any:
+def make_controller(
+    scenario: Scenario, *, name: str = "controller", geometry: SessionGeometry | None = None
+) -> Any:
     """The controller Diagram of the scenario's condition (``geometry``: see ``_add_leg``)."""
     if geometry is not None:  # hook for replay: same wiring, the session shoes and floor
         return build_controller(scenario, name=name, geometry=geometry)

@@ -15,7 +15,7 @@ wide one is the cheapest way to keep every signal.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from fesdiagram.scenario import Scenario
 from fesdiagram.station import make_station
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
+
+if TYPE_CHECKING:
+    from fesdiagram.plan import SessionGeometry
 
 LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
     "clearance": ("clearance_m", np.float64),
@@ -39,7 +42,6 @@ LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
 
 JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 TRUE_EVENTS: tuple[str, ...] = ("heel_strike", "toe_off", "swing")
-
 
 @dataclass(frozen=True)
 class Column:
@@ -75,7 +77,7 @@ def make_diagram(
     scenario: Scenario,
     *,
     name: str = "fesdiagram",
-    geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)} for the controller
+    geometry: SessionGeometry | None = None,  # a session's shoes and floor (fesdiagram.plan)
     devices: Any = None,
 ) -> BuiltDiagram:
     """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:

@@ -12,6 +12,7 @@ The controller builder (``fesdiagram/controller.py``) builds the Diagram from it
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from fesdiagram.scenario import Scenario, condition_controllers, resolved_participant
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
@@ -22,6 +23,14 @@ from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorParams
 from systems.stimulation_gate import StimulationGateParams
 from systems.trapezoid import TrapezoidParams
+
+if TYPE_CHECKING:  # heavy (trimesh); only the annotation needs them
+    pass
+
+SessionGeometry = "dict[str, tuple[ShoeModel, GroundPlane]]"
+"""``{leg: (ShoeModel, GroundPlane)}``: a session's shoe and floor for the clearance estimators
+(a replayed or streamed C3D's session calibration, ``fesdiagram/replay.py``), replacing the
+participant's shoe scan and the scenario's slope plane. Written as text: an annotation only."""
 
 
 @dataclass(frozen=True)

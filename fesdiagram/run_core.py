@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,9 +27,11 @@ from fesdiagram.participants import dump_participant
 from fesdiagram.scenario import C3dReplay, Scenario, resolved_participant
 from fesdiagram.scenario_loading import dump_scenario
 
+if TYPE_CHECKING:
+    from fesdiagram.plan import SessionGeometry
+
 PROGRESS_SLICE_S: float = 0.5
 """Simulated seconds between progress-bar updates."""
-
 
 @dataclass(frozen=True)
 class RunResult:
@@ -92,7 +94,7 @@ def log_metadata(scenario: Scenario) -> dict[str, str]:
 def run_to_end(
     scenario: Scenario,
     *,
-    geometry: Any = None,
+    geometry: SessionGeometry | None = None,
     slice_s: float | None = PROGRESS_SLICE_S,
     progress: bool = False,
     desc: str | None = None,

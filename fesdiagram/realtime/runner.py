@@ -50,7 +50,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -62,6 +62,9 @@ from fesdiagram.realtime.timing import timing_for_steps
 from fesdiagram.run_core import log_metadata, make_simulator, stop_stimulator
 from fesdiagram.scenario import Scenario
 from systems.channels import CONTROL_PERIOD_S
+
+if TYPE_CHECKING:
+    from fesdiagram.plan import SessionGeometry
 
 ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
 PACING_CHOICES: tuple[str, ...] = ("frames", "wall")
@@ -136,7 +139,7 @@ class RealtimeRun:
         *,
         client: Any,
         backend: Any,
-        geometry: Any,
+        geometry: SessionGeometry | None,
         on_fault: str,
         duration_s: float | None,
         status: TextIO | None,
@@ -423,7 +426,7 @@ def run_realtime(
     *,
     client: Any,
     backend: Any,
-    geometry: Any = None,
+    geometry: SessionGeometry | None = None,
     on_fault: str = "stop",
     duration_s: float | None = None,
     status: TextIO | None = sys.stderr,
