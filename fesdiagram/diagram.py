@@ -6,7 +6,7 @@ wired station ``markers``/``marker_age``/``device_fault`` -> controller and cont
 ``stimulation`` -> station, plus the logger: one C++ Multiplexer (``log_mux``) gathering every
 signal of ``docs/logs.md`` into one C++ VectorLogSink (``logger``) sampled at the control period.
 :data:`BuiltDiagram.columns` says which logger rows hold which log key; the runner
-(``fesdiagram/simulate.py``) turns them into the log with :func:`log_arrays`.
+(``fesdiagram/run_core.py``) turns them into the log with :func:`log_arrays`.
 
 One logger instead of one per signal: each VectorLogSink is a publish event per tick, so a single
 wide one is the cheapest way to keep every signal.
@@ -15,7 +15,7 @@ wide one is the cheapest way to keep every signal.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from fesdiagram.scenario import Scenario
 from fesdiagram.station import make_station
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
+
+if TYPE_CHECKING:
+    from fesdiagram.plan import SessionGeometry
 
 LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
     "clearance": ("clearance_m", np.float64),
@@ -39,7 +42,6 @@ LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
 
 JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 TRUE_EVENTS: tuple[str, ...] = ("heel_strike", "toe_off", "swing")
-
 
 @dataclass(frozen=True)
 class Column:
@@ -75,14 +77,16 @@ def make_diagram(
     scenario: Scenario,
     *,
     name: str = "fesdiagram",
-    geometry: Any = None,  # hook for replay: {leg: (ShoeModel, GroundPlane)} for the controller
+    geometry: SessionGeometry | None = None,  # a session's shoes and floor (fesdiagram.plan)
+    devices: Any = None,
 ) -> BuiltDiagram:
-    """Station, controller and logger for a loaded scenario (``load_scenario``)."""
+    """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:
+    a hardware run's devices (``fesdiagram.station.make_station``)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
     builder = DiagramBuilder()
-    station = builder.AddSystem(make_station(scenario, name="station"))
+    station = builder.AddSystem(make_station(scenario, name="station", devices=devices))
     controller = builder.AddSystem(
         make_controller(scenario, name="controller", geometry=geometry)  # hook for replay
     )

@@ -27,7 +27,6 @@ simulation does (for recordings made with that shoe).
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,34 +44,21 @@ from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMat
     write_events_csv,
 )
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario import (
-    C3dReplay,
-    Scenario,
-    dump_participant,
-    dump_scenario,
-    load_scenario,
-    resolved_participant,
-    validate,
-)
+from fesdiagram.run_core import RunResult, run_to_end, save_run
+from fesdiagram.scenario import C3dReplay, Scenario
+from fesdiagram.scenario_loading import load_scenario, validate
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
 @dataclass(frozen=True)
-class ReplayResult:
-    """What one replay produced."""
+class ReplayResult(RunResult):
+    """What one replay produced: the run (log, simulated and wall time) and its report."""
 
-    log_path: Path
-    simulated_s: float
-    wall_s: float
     recording: Any
     calibration: Any
     legs: dict[str, LegReport]
     fault_flags: int
-
-    @property
-    def realtime_factor(self) -> float:
-        return self.simulated_s / self.wall_s if self.wall_s > 0 else math.inf
 
 
 # ------------------------------------------------------------------------------ scenario
@@ -149,10 +135,6 @@ def run_replay(
     :func:`fesdiagram.analysis.events.write_events_csv`). The log gets the per-event errors
     as ``events/<leg>/<kind>/...`` keys either way (docs/logs.md).
     """
-    from pydrake.systems.analysis import Simulator
-
-    from fesdiagram import logs
-    from fesdiagram.diagram import log_arrays, make_diagram
     from fesdiagram.stations.replay import load_recording, recording_path
 
     if shoe not in SHOE_CHOICES:
@@ -164,21 +146,7 @@ def run_replay(
     else:
         geometry, calibration = None, None
 
-    built = make_diagram(scenario, geometry=geometry)
-    simulator = Simulator(built.diagram)
-    config = scenario.station
-    if isinstance(config, C3dReplay) and config.realtime:
-        simulator.set_target_realtime_rate(1.0)
-    context = simulator.get_mutable_context()
-    start = time.perf_counter()
-    try:
-        simulator.Initialize()
-        simulator.AdvanceTo(float(scenario.duration_s))
-    finally:
-        wall = time.perf_counter() - start
-        _stop_stimulator(built.diagram)
-    log = built.logger.FindLog(context)
-    arrays = log_arrays(built, log.sample_times().copy(), log.data().copy())
+    arrays, wall = run_to_end(scenario, geometry=geometry, slice_s=None)
     t = arrays["t"]
     extra: dict[str, Any] = {
         f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
@@ -193,13 +161,7 @@ def run_replay(
     extra.update(event_log_arrays(t, matches))
     if events_csv is not None:
         write_events_csv(events_csv, matches)
-    path = logs.save(
-        out,
-        arrays,
-        scenario_yaml=dump_scenario(scenario),
-        participant_yaml=dump_participant(resolved_participant(scenario)),
-        extra=extra,
-    )
+    path = save_run(out, scenario, arrays, extra=extra)
     legs = {
         leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
     }
@@ -207,17 +169,6 @@ def run_replay(
     return ReplayResult(
         path, float(scenario.duration_s), wall, recording, calibration, legs, faults
     )
-
-
-def _stop_stimulator(diagram: Any) -> None:
-    """Switch the station's (recording) stimulator off at the end of the run."""
-    try:
-        sink = diagram.GetSubsystemByName("station").GetSubsystemByName("stimulator_sink")
-    except Exception:  # a station without a sink of that name
-        return
-    stop = getattr(sink, "stop", None)
-    if callable(stop):
-        stop()
 
 
 def calibration_yaml(calibration: Any, shoe: str) -> str:

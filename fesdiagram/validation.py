@@ -10,7 +10,6 @@ bands of :mod:`fesdiagram.analysis.fidelity_bands`. The report (``validation.md`
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,16 +18,17 @@ import numpy as np
 
 from fesdiagram.analysis.fidelity_bands import (
     BANDS,
+    CONDITIONS,
+    SLOPES,
+    SPEEDS,
     Band,
     estimate_dip_mm,
+    group_walks,
     mean_of,
 )
 from fesdiagram.analysis.walk_fidelity import WalkFeatures, walk_features
 from fesdiagram.errors import UserInputError
 
-SPEEDS = (0.7, 1.2)
-SLOPES = (-5.0, 0.0, 5.0)
-CONDITIONS = ("fes_off", "fd")
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_RECORDINGS = REPO / "tests" / "data"
 """Where the real recordings are when none are given: the project's own copies (a clone)."""
@@ -63,6 +63,11 @@ class ValidationResult:
     walks: list[WalkFeatures]
     recordings: list[WalkFeatures]
     failed_runs: list[str]
+    normative: dict[float, dict[str, tuple[np.ndarray, np.ndarray]]] = field(
+        default_factory=dict
+    )
+    """Per speed the Schwartz 2008 mean and SD (51 points) of hip, knee, ankle [deg], for the
+    joint-angle figure (the cohort's mean leg length)."""
 
     @property
     def passed(self) -> bool:
@@ -135,14 +140,6 @@ def replay_recordings(folder: Path, out: Path) -> list[WalkFeatures]:
     return walks
 
 
-def _group(walks: Sequence[WalkFeatures], condition: str, speed: float, slope: float) -> list:
-    return [
-        w for w in walks
-        if w.condition == condition and math.isclose(w.speed_m_s, speed)
-        and math.isclose(w.slope_deg, slope)
-    ]
-
-
 def swing_mean(walks: Sequence[WalkFeatures], joint: str) -> float:
     """Mean over swings of the joint's mean swing angle [deg]."""
     vals = [v for w in walks for v in w.swing_mean_deg.get(joint, [])]
@@ -163,7 +160,7 @@ def evaluate(walks: Sequence[WalkFeatures], recordings: Sequence[WalkFeatures]) 
         for condition in band.conditions:
             for speed in band.speeds:
                 for slope in band.slopes:
-                    group = _group(walks, condition, speed, slope)
+                    group = group_walks(walks, condition, speed, slope)
                     if not group:
                         continue
                     value = band.value(group)
@@ -175,9 +172,9 @@ def evaluate(walks: Sequence[WalkFeatures], recordings: Sequence[WalkFeatures]) 
                     )
     mtc = mean_of("mtc_m", 1000.0)
     for speed in SPEEDS:
-        level = mtc(_group(walks, "fes_off", speed, 0.0))
-        up = mtc(_group(walks, "fes_off", speed, 5.0))
-        down = mtc(_group(walks, "fes_off", speed, -5.0))
+        level = mtc(group_walks(walks, "fes_off", speed, 0.0))
+        up = mtc(group_walks(walks, "fes_off", speed, 5.0))
+        down = mtc(group_walks(walks, "fes_off", speed, -5.0))
         for slope, value in ((5.0, up), (-5.0, down)):
             ratio = value / level if level else float("nan")
             rows.append(
@@ -191,8 +188,8 @@ def evaluate(walks: Sequence[WalkFeatures], recordings: Sequence[WalkFeatures]) 
                 float(up < level < down), bool(up < level < down))
         )
         for slope in SLOPES:
-            off = _group(walks, "fes_off", speed, slope)
-            fd = _group(walks, "fd", speed, slope)
+            off = group_walks(walks, "fes_off", speed, slope)
+            fd = group_walks(walks, "fd", speed, slope)
             for joint in ("hip", "knee"):
                 delta = swing_mean(fd, joint) - swing_mean(off, joint)
                 rows.append(
@@ -206,7 +203,7 @@ def evaluate(walks: Sequence[WalkFeatures], recordings: Sequence[WalkFeatures]) 
     real_dips = [d for d in real_dips if np.isfinite(d)]
     deepest = min(real_dips) if real_dips else float("nan")
     for speed in SPEEDS:
-        dip = estimate_dip_mm(_group(walks, "fes_off", speed, 0.0))
+        dip = estimate_dip_mm(group_walks(walks, "fes_off", speed, 0.0))
         ok = bool(np.isfinite(dip) and (not np.isfinite(deepest) or dip >= deepest))
         rows.append(
             Row("estimated clearance dip at push-off (mean cycle)",
@@ -216,6 +213,21 @@ def evaluate(walks: Sequence[WalkFeatures], recordings: Sequence[WalkFeatures]) 
                 {r.label: estimate_dip_mm([r]) for r in recordings})
         )
     return rows
+
+
+def normative_bands(
+    participants: Sequence[str] | None,
+) -> dict[float, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """The Schwartz 2008 bands at each speed for the cohort's mean leg length."""
+    from fesdiagram.participants import load_participant, participant_names
+    from systems.plant.leg_geometry import body_geometry
+    from systems.plant.reference_gait import reference_band_deg
+    from systems.shoe import ShoeModel
+
+    names = list(participants) if participants else participant_names()
+    heights = [load_participant(n).height_m for n in names]
+    leg = body_geometry(float(np.mean(heights)), ShoeModel.default("right")).leg_length_m
+    return {v: reference_band_deg(v, leg) for v in SPEEDS}
 
 
 def run_validation(
@@ -240,6 +252,6 @@ def run_validation(
     )
     real = replay_recordings(folder, out_dir / "replays") if folder.is_dir() else []
     rows = evaluate(walks, real)
-    result = ValidationResult(rows, walks, real, failed)
+    result = ValidationResult(rows, walks, real, failed, normative_bands(participants))
     write_report(result, out_dir)
     return result

@@ -2,9 +2,11 @@
 
 Every command to the stimulator passes through here, in simulation, replay and on hardware.
 Per channel it enforces a maximum pulse width, current, charge per pulse and total charge per
-run; per leg it zeroes the TA and GS when that leg's data are stale or invalid for longer than
-``stale_time_s``; it zeroes everything on a stimulator fault. Each intervention sets a
-:class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as ``supervisor/fault``).
+run; it zeroes both legs when the marker stream is older than ``stale_time_s`` (MARKERS_STALE)
+and one leg's TA and GS when that foot's clearance is invalid for longer than ``stale_time_s``
+(CLEARANCE_INVALID_LEFT / _RIGHT); it zeroes everything on a stimulator fault. Each
+intervention sets a :class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as
+``supervisor/fault``).
 Latching faults (all kinds by default except a brief clearance dropout) hold every channel at
 zero until the operator's ``reset`` has a rising edge; nothing is clipped: an over-limit command
 is refused (zeroed), never shortened, because a command over a hard limit means something upstream
@@ -18,8 +20,10 @@ a new fault zeroes stimulation in the step it appears. The periodic update latch
 integrates the charge it let through.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: Drake's yaml_load_typed reads the field types of
+# SafetySupervisorConfig at run time.
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -38,6 +42,7 @@ from systems.channels import (
     CHANNELS,
     CONTROL_PERIOD_S,
     DEFAULT_FREQUENCY_HZ,
+    DEFAULT_SLEW_US_PER_STEP,
     NUM_CHANNELS,
     STIMULATION_PORT_SIZE,
     channel_index,
@@ -46,9 +51,20 @@ from systems.channels import (
 from systems.control_stages import check_offset
 from systems.gait_codes import Fault
 from systems.safety_rules import (
+    CFG_LATCH_INVALID,
+    CFG_LATCH_MASK,
+    CFG_LATCH_STALE,
+    CFG_MAX_RISE,
+    CFG_MC_PER_US_MA,
+    CFG_STALE_STEPS,
+    CFG_STALE_TIME,
     CHARGE,
+    CONFIG_SIZE,
     FAULT_BITS,
     LATCHED,
+    LEG_BIT,
+    LEG_GS,
+    LEG_TA,
     LIMIT_FAULTS,
     STATE_SIZE,
     STIMULATOR_FAULT,
@@ -79,6 +95,65 @@ def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]
             f"{name}: got {len(values)} values, must be one per channel {CHANNELS} or one number"
         )
     return values
+
+
+@dataclass
+class SafetySupervisorConfig:
+    """The supervisor's configuration, the same for every channel: the scenario's ``supervisor``
+    section, defined here once and embedded by the scenario. :meth:`params` turns it, with the
+    participant's calibration, into the block's :class:`SafetySupervisorParams`.
+
+    max_pulse_width_us: null (default) = each muscle's calibrated ``u_max_us`` plus
+        ``pulse_width_margin_us`` [us], so no command above a participant's u_max ever reaches
+        them; a number = that limit on every channel.
+    max_current_ma, max_charge_per_pulse_uc, max_total_charge_mc, stale_time_s, latch_*: see
+        :class:`SafetySupervisorParams` (current [mA], charge per pulse [uC], total charge per
+        channel and run [mC], stale time [s]). A plain (not frozen) dataclass so that Drake's
+        ``yaml_load_typed`` can fill it.
+    """
+
+    max_pulse_width_us: float | None = None
+    pulse_width_margin_us: float = 0.0
+    max_current_ma: float = 40.0
+    max_charge_per_pulse_uc: float = 25.0
+    max_total_charge_mc: float = 30.0
+    stale_time_s: float = 0.05
+    latch_limits: bool = True
+    latch_stale_markers: bool = True
+    latch_invalid_clearance: bool = False
+    latch_stimulator: bool = True
+
+    def validate(self) -> None:
+        """Raise ``ValueError("<field>: got <value>, must be ...")`` on the first bad field
+        (the limits themselves are checked by :class:`SafetySupervisorParams`)."""
+        margin = self.pulse_width_margin_us
+        if not (isinstance(margin, int | float) and math.isfinite(margin) and 0.0 <= margin):
+            raise ValueError(f"pulse_width_margin_us: got {margin!r}, must be a number >= 0 us")
+        self.params(u_max_us=None)
+
+    def params(
+        self,
+        *,
+        u_max_us: Sequence[float] | None,
+        frequency_hz: float = DEFAULT_FREQUENCY_HZ,
+        period_s: float = CONTROL_PERIOD_S,
+        offset_s: float = 0.0,
+    ) -> "SafetySupervisorParams":
+        """The block's parameters: ``u_max_us`` per channel (:data:`CHANNELS` order) is the
+        participant's calibration, used when ``max_pulse_width_us`` is null (None: the block's
+        own default limit); ``frequency_hz`` the pulse frequency; ``period_s``, ``offset_s``
+        the control stage."""
+        fields = dataclasses.asdict(self)  # the config's fields are the parameters' names
+        margin = fields.pop("pulse_width_margin_us")
+        if self.max_pulse_width_us is not None:
+            fields["max_pulse_width_us"] = float(self.max_pulse_width_us)
+        elif u_max_us is not None:
+            fields["max_pulse_width_us"] = tuple(float(u) + margin for u in u_max_us)
+        else:
+            fields["max_pulse_width_us"] = SafetySupervisorParams.max_pulse_width_us
+        return SafetySupervisorParams(
+            frequency_hz=frequency_hz, period_s=period_s, offset_s=offset_s, **fields
+        )
 
 
 @dataclass(frozen=True)
@@ -118,23 +193,27 @@ class SafetySupervisorParams:
     latch_invalid_clearance: a leg's ``clearance_valid == 0`` for longer than ``stale_time_s``
         latches (default False: brief occlusions are normal in motion capture, e.g. a foot hidden
         by the other leg in stance when its TA is not stimulated anyway; the leg's channels are
-        held at 0 while it lasts and the MARKERS_STALE bit is set, then stimulation resumes).
+        held at 0 while it lasts and its CLEARANCE_INVALID_<LEG> bit is set, then stimulation
+        resumes).
     latch_stimulator: a non-OK ``device_fault`` latches (default True).
     """
 
+    # The defaults shared with the YAML-facing config are stated once, in SafetySupervisorConfig.
     max_pulse_width_us: tuple[float, ...] | float = 500.0
-    max_current_ma: tuple[float, ...] | float = 40.0
-    max_charge_per_pulse_uc: tuple[float, ...] | float = 25.0
-    max_total_charge_mc: tuple[float, ...] | float = 30.0
-    max_rise_us_per_step: float = 50.0
+    max_current_ma: tuple[float, ...] | float = SafetySupervisorConfig.max_current_ma
+    max_charge_per_pulse_uc: tuple[float, ...] | float = (
+        SafetySupervisorConfig.max_charge_per_pulse_uc
+    )
+    max_total_charge_mc: tuple[float, ...] | float = SafetySupervisorConfig.max_total_charge_mc
+    max_rise_us_per_step: float = DEFAULT_SLEW_US_PER_STEP
     frequency_hz: float = DEFAULT_FREQUENCY_HZ
-    stale_time_s: float = 0.05
+    stale_time_s: float = SafetySupervisorConfig.stale_time_s
     period_s: float = CONTROL_PERIOD_S
     offset_s: float = 0.0
-    latch_limits: bool = True
-    latch_stale_markers: bool = True
-    latch_invalid_clearance: bool = False
-    latch_stimulator: bool = True
+    latch_limits: bool = SafetySupervisorConfig.latch_limits
+    latch_stale_markers: bool = SafetySupervisorConfig.latch_stale_markers
+    latch_invalid_clearance: bool = SafetySupervisorConfig.latch_invalid_clearance
+    latch_stimulator: bool = SafetySupervisorConfig.latch_stimulator
 
     def __post_init__(self) -> None:
         ranges = {
@@ -212,27 +291,22 @@ class SafetySupervisor(LeafSystem):
              p.max_total_charge_mc]
         ).T.copy()
         # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
-        self._config = np.array(
-            [
-                1e-6 * p.frequency_hz * p.period_s,
-                float(p.max_rise_us_per_step),
-                p.stale_time_s,
-                float(p.stale_steps()),
-                float(p.latch_mask()),
-                float(p.latch_stale_markers),
-                float(p.latch_invalid_clearance),
-            ]
-        )
-        self._legs = np.array(
-            [
-                [*(channel_index(c) for c in leg_channels(leg)), int(bit)]
-                for leg, bit in (
-                    ("left", Fault.MARKERS_STALE_LEFT),
-                    ("right", Fault.MARKERS_STALE_RIGHT),
-                )
-            ],
-            dtype=np.int64,
-        )
+        config = np.zeros(CONFIG_SIZE)
+        config[CFG_MC_PER_US_MA] = 1e-6 * p.frequency_hz * p.period_s
+        config[CFG_MAX_RISE] = float(p.max_rise_us_per_step)
+        config[CFG_STALE_TIME] = p.stale_time_s
+        config[CFG_STALE_STEPS] = float(p.stale_steps())
+        config[CFG_LATCH_MASK] = float(p.latch_mask())
+        config[CFG_LATCH_STALE] = float(p.latch_stale_markers)
+        config[CFG_LATCH_INVALID] = float(p.latch_invalid_clearance)
+        self._config = config
+        legs = np.zeros((2, 3), dtype=np.int64)
+        for row, (leg, bit) in enumerate(
+            (("left", Fault.CLEARANCE_INVALID_LEFT), ("right", Fault.CLEARANCE_INVALID_RIGHT))
+        ):
+            legs[row, LEG_TA], legs[row, LEG_GS] = (channel_index(c) for c in leg_channels(leg))
+            legs[row, LEG_BIT] = int(bit)
+        self._legs = legs
 
         self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
         # The four scalar health signals in one port (one Eval per step instead of four);

@@ -20,10 +20,13 @@ import numpy as np
 import pytest
 
 from fesdiagram.cli import main
+from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
+from fesdiagram.marker_sources import make_marker_client, parse_marker_spec
 from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
-from fesdiagram.scenario import LiveMarkers, RehaMove3, load_scenario_text
-from fesdiagram.stations.hardware import make_backend, make_marker_client, marker_spec
+from fesdiagram.scenario import LiveMarkers, RehaMove3
+from fesdiagram.scenario_loading import load_scenario_text
+from fesdiagram.stations.hardware import make_backend
 from systems.channels import CHANNELS
 from systems.gait_codes import DeviceStatus, Fault
 from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
@@ -40,7 +43,7 @@ def c3d(real_data: Path) -> Path:
 
 
 def _scenario(port: str, c3d: Path) -> Any:
-    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}")
+    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}", c3d_loop=True)
     scenario.delivery_probability = 1.0  # every cycle stimulated: the commands are exercised
     return scenario
 
@@ -54,7 +57,7 @@ def _run(
     on_fault: str = "stop",
 ) -> tuple[Any, Any, Any]:
     scenario = _scenario(fake.device_path, c3d)
-    client = make_marker_client(marker_spec(scenario), loop=True)
+    client = make_marker_client(scenario.station.markers)
     geometry, static = c3d_session(client)
     backend = make_backend(scenario)
     result = run_realtime(
@@ -119,8 +122,10 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
     assert (log["device/status"] == DeviceStatus.OK).all()
     assert (log["timing/deadline_met"] >= 0).all()
     # no latched fault: nothing but the per-leg clearance dropouts (which do not latch)
-    transient = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
-    assert (log.fault & ~transient == 0).all()
+    transient = int(Fault.CLEARANCE_INVALID_LEFT | Fault.CLEARANCE_INVALID_RIGHT)
+    assert (log.fault[:-1] & ~transient == 0).all()
+    # the runner's stop at the end of the run is on the last sample
+    assert log.fault[-1] & Fault.OPERATOR_STOP
     # the scenario in the log is the hardware one and loads back
     scenario = load_scenario_text(log.scenario_yaml)
     assert isinstance(scenario.station, LiveMarkers)
@@ -148,7 +153,7 @@ def test_frame_paced_steps_use_the_frame_that_triggered_them(healthy) -> None:
 def test_wall_paced_run_completes_with_the_same_log(c3d: Path, tmp_path: Path) -> None:
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
         scenario = _scenario(fake.device_path, c3d)
-        client = make_marker_client(marker_spec(scenario), loop=True)
+        client = make_marker_client(scenario.station.markers)
         geometry, static = c3d_session(client)
         result = run_realtime(
             scenario,
@@ -174,9 +179,9 @@ def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> N
     result, log, commands, stimulation, backend = healthy
     pw = _pulse_widths(log)
     scenario = load_scenario_text(log.scenario_yaml)
-    from fesdiagram.controller import supervisor_params
+    from fesdiagram.plan import make_plan
 
-    limits = np.array(supervisor_params(scenario).max_pulse_width_us)
+    limits = np.array(make_plan(scenario).supervisor.max_pulse_width_us)
     # the OL + CL diagram stimulated (all cycles drawn) and never above a channel's limit
     assert pw.max() > 0.0
     assert (pw <= limits).all()
@@ -296,9 +301,9 @@ def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
         result, backend, log = _run(fake, c3d, tmp_path / "run.npz", 6.0, wrap=wrap)
         paused_at = wrapped[0].paused_at
         assert paused_at is not None
-        stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+        stale = int(Fault.MARKERS_STALE)
         # the supervisor's 50 ms rule latched both legs and the run stopped on it
-        assert result.end_reason == "fault: MARKERS_STALE_LEFT|MARKERS_STALE_RIGHT"
+        assert result.end_reason == "fault: MARKERS_STALE"
         first = int(np.argmax(log.marker_age_s > 0.05))
         assert first > 0
         assert log.fault[first] & stale == stale
@@ -331,9 +336,9 @@ def test_on_fault_continue_keeps_running_at_zero_stimulation(c3d: Path, tmp_path
     assert first > 0
     pw = _pulse_widths(log)
     assert pw[:first].max() > 0.0  # it had been stimulating
-    # latched from the stale step to the end: both stale bits on every later sample, and zero
-    # stimulation although the markers came back 100 ms later
-    stale = int(Fault.MARKERS_STALE_LEFT | Fault.MARKERS_STALE_RIGHT)
+    # latched from the stale step to the end: the stale-stream bit on every later sample, and
+    # zero stimulation although the markers came back 100 ms later
+    stale = int(Fault.MARKERS_STALE)
     assert (log.fault[first:] & stale == stale).all()
     assert (pw[first:] == 0.0).all()
     assert np.nanmax(log.marker_age_s[first + 20 :]) < 0.05
@@ -362,6 +367,8 @@ def test_an_exception_mid_run_stops_the_device_and_keeps_the_log(c3d: Path, tmp_
     log = load(out)
     assert log.num_samples > 100  # about 2 s of samples survived
     assert str(log["run/end_reason"]).startswith("error: RuntimeError")
+    # the runner's stop after the exception is on the last sample
+    assert log.fault[-1] & Fault.OPERATOR_STOP
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -405,6 +412,8 @@ def test_process_interrupt_stops_the_device_and_finalises_the_log(
     assert is_complete(logs[0])
     log = load(logs[0])
     assert str(log["run/end_reason"]) == f"stopped by {sig.name}"
+    # the signal's stop is in the fault bits too: OPERATOR_STOP on the last sample only
+    assert np.flatnonzero(log.fault & Fault.OPERATOR_STOP).tolist() == [log.num_samples - 1]
     # nothing on disk before the signal was lost, and the steps after it were added
     assert seen > 0
     assert log.num_samples > seen
@@ -428,12 +437,27 @@ def test_run_without_markers_names_the_option(capsys: pytest.CaptureFixture) -> 
     assert "--markers" in capsys.readouterr().err
 
 
-def test_marker_spec_of_a_bare_host_is_vicon() -> None:
+def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() -> None:
+    from fesdiagram.scenario import C3dStream, Lsl, Vicon
+
+    # the one parser of --markers: each form gives its tagged config
+    assert parse_marker_spec("lsl:Mocap") == Lsl(name="Mocap")
+    assert parse_marker_spec("vicon:10.0.0.2:801/P01") == Vicon(host="10.0.0.2:801", subject="P01")
+    assert parse_marker_spec("c3d:walk.c3d", loop=True) == C3dStream(path="walk.c3d", loop=True)
+    # in the old ``host`` field a host without a prefix is a Vicon DataStream server; the
+    # flag needs the prefix (a bare "walk.c3d" is a mistake, not a host)
+    assert parse_marker_spec("localhost:801", bare_host=True) == Vicon(host="localhost:801")
+    for bad in ("qtm:host", "lsl:", "walk.c3d", "localhost:801"):
+        with pytest.raises(UserInputError, match=f"--markers: got '{bad}'"):
+            parse_marker_spec(bad)
+    # the flags build the run's station beside the scenario: the loaded file is not edited
     scenario = hardware_scenario(None, port="/dev/null", markers="lsl:Mocap")
-    assert marker_spec(scenario) == "lsl:Mocap"
-    scenario.station.host = "localhost:801"  # the LiveMarkers default
-    # a host without a known prefix is a Vicon DataStream server
-    assert marker_spec(scenario) == "vicon:localhost:801"
+    assert scenario.station.markers == Lsl(name="Mocap")
+    assert scenario.runner == "hardware" and scenario.stage_spacing_s > 0.0
+    # a file (or an old log's scenario_yaml) with the old ``host`` spec loads into the config
+    old = "name: old\nrunner: hardware\nstation: !LiveMarkers {host: 'lsl:Qualisys'}\n"
+    loaded = load_scenario_text(old)
+    assert loaded.station.markers == Lsl(name="Qualisys") and loaded.station.host is None
 
 
 def test_station_built_outside_the_runner_has_the_station_ports(c3d: Path) -> None:

@@ -11,7 +11,8 @@ import pytest
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.protocol import plan_runs
-from fesdiagram.scenario import PARTICIPANTS_DIR, PROTOCOL_DIR, load_scenario
+from fesdiagram.scenario import PARTICIPANTS_DIR, PROTOCOL_DIR
+from fesdiagram.scenario_loading import load_scenario
 
 
 def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, real_data) -> None:

@@ -9,12 +9,31 @@ where the recording can give it, and pass or fail. The numbers below are the one
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from fesdiagram.analysis.walk_fidelity import WalkFeatures, mean_profile, profile_peaks
+
+SPEEDS = (0.7, 1.2)
+"""Walking speeds of the validation [m/s] (the protocol's)."""
+SLOPES = (-5.0, 0.0, 5.0)
+"""Belt slopes of the validation [deg] (the protocol's)."""
+CONDITIONS = ("fes_off", "fd")
+"""Conditions of the validation: FES off and induced foot drop."""
+
+
+def group_walks(
+    walks: Sequence[WalkFeatures], condition: str, speed: float, slope: float
+) -> list[WalkFeatures]:
+    """The walks of one condition, speed and slope."""
+    return [
+        w for w in walks
+        if w.condition == condition and math.isclose(w.speed_m_s, speed)
+        and math.isclose(w.slope_deg, slope)
+    ]
 
 
 def _nanmean(x: Sequence[float]) -> float:

@@ -14,7 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.analysis.fidelity_bands import BANDS
+from fesdiagram.analysis.fidelity_bands import (
+    BANDS,
+    CONDITIONS,
+    SLOPES,
+    SPEEDS,
+    group_walks,
+)
 from fesdiagram.analysis.walk_fidelity import SWING_POINTS, mean_profile
 
 
@@ -53,8 +59,6 @@ def _recording_lines(result: Any) -> list[str]:
 
 def _toe_marker_lines(result: Any) -> list[str]:
     """The single-marker comparison: every recording with a toe marker against the walker."""
-    from fesdiagram.validation import SPEEDS, _group
-
     def stats(walks: list) -> list[str]:
         out = []
         for attr in ("toe_marker_mtc_m", "toe_marker_mx1_m", "toe_marker_mx2_m"):
@@ -71,15 +75,13 @@ def _toe_marker_lines(result: Any) -> list[str]:
     ]
     for v in SPEEDS:
         lines.append("| walker " + f"{v:g} m/s level | " + " | ".join(stats(
-            _group(result.walks, "fes_off", v, 0.0))) + " |")
+            group_walks(result.walks, "fes_off", v, 0.0))) + " |")
     for r in result.recordings:
         lines.append(f"| {r.label} | " + " | ".join(stats([r])) + " |")
     return lines
 
 
 def _walker_lines(result: Any) -> list[str]:
-    from fesdiagram.validation import CONDITIONS, SLOPES, SPEEDS, _group
-
     lines = [
         "| condition | speed | slope | MTC mean +- SD [mm] | MTC at [% swing] | MX1 [mm] | "
         "MX2 [mm] | toe-off [%] | distinct MTC | worst true clearance [mm] | toe contacts | "
@@ -89,7 +91,7 @@ def _walker_lines(result: Any) -> list[str]:
     for c in CONDITIONS:
         for v in SPEEDS:
             for s in SLOPES:
-                g = _group(result.walks, c, v, s)
+                g = group_walks(result.walks, c, v, s)
                 if not g:
                     continue
                 mtc = np.concatenate([np.asarray(w.mtc_m, dtype=float) for w in g])
@@ -117,13 +119,11 @@ def _figures(result: Any, out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fesdiagram.validation import SPEEDS, _group
-
     names = []
     s = np.linspace(0.0, 100.0, SWING_POINTS)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, v in zip(axes, SPEEDS, strict=True):
-        g = _group(result.walks, "fes_off", v, 0.0)
+        g = group_walks(result.walks, "fes_off", v, 0.0)
         profiles = [p for w in g for p in w.swing_profiles]
         if profiles:
             arr = 1000 * np.vstack(profiles)
@@ -149,22 +149,21 @@ def _figures(result: Any, out: Path) -> list[str]:
     plt.close(fig)
     names.append("clearance_profile.png")
 
-    from systems.plant.reference_gait import reference_band_deg
-
     fig, axes = plt.subplots(2, 3, figsize=(12, 6))
     pct = np.linspace(0.0, 100.0, SWING_POINTS)
     for row, v in enumerate(SPEEDS):
-        g = _group(result.walks, "fes_off", v, 0.0)
-        band = reference_band_deg(v, 0.93)
+        g = group_walks(result.walks, "fes_off", v, 0.0)
+        band = result.normative.get(v)
         for col, joint in enumerate(("hip", "knee", "ankle")):
             ax = axes[row, col]
-            m, sd = band[joint]
-            ax.fill_between(pct, m - 2 * sd, m + 2 * sd, color="0.88", label="Schwartz +-2 SD")
-            ax.fill_between(pct, m - sd, m + sd, color="0.75", label="+-1 SD")
+            if band is not None:
+                m, sd = band[joint]
+                ax.fill_between(pct, m - 2 * sd, m + 2 * sd, color="0.88", label="Schwartz +-2 SD")
+                ax.fill_between(pct, m - sd, m + sd, color="0.75", label="+-1 SD")
             cycles = [c for w in g for c in w.angle_cycles.get(joint, [])]
             if cycles:
                 ax.plot(pct, np.nanmean(np.vstack(cycles), axis=0), "C0", lw=2, label="walker")
-            fd = [c for w in _group(result.walks, "fd", v, 0.0)
+            fd = [c for w in group_walks(result.walks, "fd", v, 0.0)
                   for c in w.angle_cycles.get(joint, [])]
             if fd:
                 ax.plot(pct, np.nanmean(np.vstack(fd), axis=0), "C3", lw=1.2, label="walker FD")
@@ -181,7 +180,7 @@ def _figures(result: Any, out: Path) -> list[str]:
     for i, v in enumerate(SPEEDS):
         lo, hi = bands[v]
         ax.axhspan(lo, hi, xmin=i / 2 + 0.02, xmax=(i + 1) / 2 - 0.02, color="0.85")
-        g = _group(result.walks, "fes_off", v, 0.0)
+        g = group_walks(result.walks, "fes_off", v, 0.0)
         for k, w in enumerate(g):
             ax.plot(i + 0.1 + 0.8 * k / max(len(g), 1), np.mean(w.toe_off_pct), "o", color="C0")
     for r in result.recordings:
