@@ -9,9 +9,10 @@ bias (mean error, + = detected late), worst error, missed and extra events; then
 cost per step (one compiled kernel call, the block's update minus its Drake overhead).
 
 Detected time = the sample at which the port shows the event (one period after the frame that
-decided it), the convention of ``fesdiagram replay``'s event table. Recorded events in the first
-:data:`LOCK_ON_S` of a recording are left out (lock-on, reported as such); see
-docs/blocks/gait_phase.md for the exclusions and their evidence.
+decided it), the convention of ``fesdiagram replay``'s event table. Reference events in the
+first :data:`LOCK_ON_S` or before the leg's first detected heel strike are left out (lock-on), as
+are the annotations of :data:`WRONG_ANNOTATIONS` and the walker's dragged toe-offs
+(:func:`walker_dragged_toe_offs`); docs/blocks/gait_phase.md gives the evidence.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from fesdiagram.analysis.events import (  # noqa: E402
     accuracy,
     evaluated,
     match_times,
+    moving_forward_before,
 )
 from systems.channels import CONTROL_PERIOD_S  # noqa: E402
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams  # noqa: E402
@@ -49,8 +51,17 @@ RECORDINGS: tuple[str, ...] = (
 LOCK_ON_S = 0.3
 """Recorded events before this time [s] from the first frame, or before the leg's first
 detected heel strike (minus the match window: nothing is emitted before it), are lock-on."""
-WALKER_LOCK_ON_S = 1.0
-"""The walker's first second (its first stride) is lock-on."""
+WRONG_ANNOTATIONS: dict[str, dict[str, tuple[float, ...]]] = {
+    # R foot off 1.917 s: force plate 1 unloads 22 ms before it (1.895 s), and the toe marker is
+    # 38 mm above its stance minimum there, against 13-27 mm at the file's other three marked
+    # foot offs (tests/systems/test_gait_events.py shows both)
+    "c3d-c3dorg-gait/PlugInC3D.c3d": {"right/toe_off": (1.9167,)},
+}
+"""Annotations left out as wrong, with the evidence (docs/blocks/gait_phase.md)."""
+WALKER_DRAGGED_FRAMES = 3
+"""A walker true toe-off preceded by this many samples of PP2 moving forward relative to the
+pelvis is left out: the walker kept its toe part "on the belt" while the shoe already swung
+forward (docs/blocks/gait_phase.md, "The walker's true events")."""
 METHODS = {
     "before (pp2_velocity)": "pp2_velocity",
     "after (adaptive_velocity)": "adaptive_velocity",
@@ -131,18 +142,37 @@ def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
     return markers, events
 
 
+def walker_dragged_toe_offs(markers: np.ndarray, events: np.ndarray, leg: str) -> tuple[float, ...]:
+    """The leg's true toe-offs [s] that the walker declared after its shoe had already moved
+    forward relative to the pelvis for :data:`WALKER_DRAGGED_FRAMES` samples."""
+    from systems.markers import marker_slice
+
+    j = LEGS.index(leg)
+    t = np.arange(len(markers)) * CONTROL_PERIOD_S
+    prefix = "L" if leg == "left" else "R"
+    pelvis = 0.5 * (markers[:, marker_slice("LASI").start] + markers[:, marker_slice("RASI").start])
+    toe = markers[:, marker_slice(prefix + "PP2").start] - pelvis
+    return moving_forward_before(
+        toe, t[events[:, 3 * j + 1] > 0.5], CONTROL_PERIOD_S, WALKER_DRAGGED_FRAMES
+    )
+
+
 def walker_matches(
     markers: np.ndarray, events: np.ndarray, params: GaitPhaseParams
 ) -> dict[str, EventMatch]:
-    """Detected vs the walker's true events (flag sample times), after its first second."""
+    """Detected vs the walker's true events (flag sample times), from each leg's first detected
+    heel strike on (lock-on, as for the recordings), dragged toe-offs left out."""
     t = np.arange(len(markers)) * CONTROL_PERIOD_S
     out = {}
     for j, leg in enumerate(LEGS):
         det = detect(markers, leg, params)
+        lock_on = max(LOCK_ON_S, det["heel_strike"][0] - EVENT_MATCH_S) if len(
+            det["heel_strike"]) else LOCK_ON_S
         for kind, offset in (("heel_strike", 0), ("toe_off", 1)):
             true = t[events[:, 3 * j + offset] > 0.5]
             m = match_times(det[kind], true)
-            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=WALKER_LOCK_ON_S)
+            skip = walker_dragged_toe_offs(markers, events, leg) if kind == "toe_off" else ()
+            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=lock_on, excluded_s=skip)
     return out
 
 
@@ -206,7 +236,7 @@ def main() -> None:
         print(f"\n{label}")
         print(_header())
         for rel in RECORDINGS:
-            matches, rate = recording_matches(DATA / rel, params)
+            matches, rate = recording_matches(DATA / rel, params, WRONG_ANNOTATIONS.get(rel))
             tol = tolerance_s(rate)
             for kind, _ in KINDS:
                 a = accuracy([m for k, m in matches.items() if k.endswith(kind)], tol)

@@ -8,15 +8,21 @@ ASIS midpoint (pelvis), all relative to the pelvis:
 * **heel strike** when the heel's pelvis-relative velocity (PP2's where the heel marker is
   missing) falls below ``hs_fraction * v_walk`` while the heel is ahead of the pelvis, on
   ``confirm`` consecutive samples;
-* **toe-off** when PP2's pelvis-relative velocity rises above ``to_fraction * v_walk`` while PP2
-  is behind the pelvis, on ``confirm`` consecutive samples (or, with a toe-off lead, when the
-  stance has lasted the predicted stance duration minus the lead and the heel has left the
-  floor: its pelvis-relative velocity is above -PLATEAU_FRACTION of the walking speed);
+* **toe-off** when PP2's pelvis-relative velocity rises above
+  ``max(to_fraction * v_walk - peak_gain * max(0, peak - v_walk), to_min * v_walk)`` while PP2
+  is behind the pelvis and the heel has left the floor (its pelvis-relative velocity is above
+  -PLATEAU_FRACTION of the walking speed, or it has no marker), on ``confirm`` consecutive
+  samples; ``peak`` is this stance's peak low-passed backward toe speed (the push-off: a PP2
+  rigid with the rear foot keeps moving back as the heel rises, so its toe-off comes at a lower
+  velocity). With a toe-off lead: also when the stance has lasted the predicted stance duration
+  minus the lead, PP2 is behind the pelvis and the heel has risen (heel-off: the HEEL marker
+  ``heel_rise`` above its lowest height of this stance, or no heel marker);
 * **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
 * ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
   to the pelvis over each stance's plateau, averaged over the last strides (before the first
-  complete stance: a peak-hold of the low-passed backward toe speed). Thresholds are fractions
-  of it (Bruening & Ridge 2014: thresholds scaled to walking speed).
+  complete stance: a peak-hold of the low-passed backward toe speed while PP2 is ahead of the
+  pelvis, the loading stance). Thresholds are fractions of it (Bruening & Ridge 2014:
+  thresholds scaled to walking speed).
 
 No look-ahead: the step at ``t`` reads the markers at ``t`` only. A frame where PP2 or the
 pelvis is NaN holds everything (no velocity, no transition, no event); a missing heel falls back
@@ -32,16 +38,20 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   (NaN until two valid frames), the same three for the heel, consecutive samples beyond the
   transition threshold, walking speed [m/s] (NaN until learnt), low-passed backward toe speed
   [m/s], sum and count of the current stance's plateau speeds, completed stances, predicted
-  stance duration [steps] (NaN until one stance), toe-off declared early in this stance (0/1);
+  stance duration [steps] (NaN until one stance), toe-off declared early in this stance (0/1),
+  this stance's peak low-passed backward toe speed [m/s] (0 from each heel strike);
 * ``markers`` (30,) float64 [m], NaN = occluded;
 * ``config`` (:data:`CONFIG_SIZE`,) float64: walking-direction sign, period [s], longest bridged
   gap [steps], heel-strike and toe-off fractions of the walking speed, confirmation count,
   minimum steps in each internal phase (indexed by ``Phase`` code), those three ``Phase`` codes
   (passed in so numba's on-disk cache cannot hold stale codes), toe-off lead [steps], lowest
   walking speed used for the thresholds [m/s], weight of a new stride in the learnt speed and
-  stance duration, low-pass coefficient of the bootstrap toe speed;
+  stance duration, low-pass coefficient of the bootstrap toe speed, gain of the push-off peak's
+  excess over the walking speed in the toe-off threshold, lowest toe-off threshold [fraction of
+  the walking speed], heel rise that counts as heel-off [m];
 * ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the 30-vector of the walking-direction
-  coordinate of the leg's PP2, HEEL, LASI and RASI.
+  coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL vertical (Z)
+  coordinate.
 
 The return value is the bit mask of the outputs that changed (bit ``i``: ``x[i]``).
 """
@@ -78,7 +88,9 @@ STANCE_COUNT = 18  # their number
 STANCES = 19  # completed stances that taught V_WALK
 STANCE_PRED = 20  # predicted stance duration [steps]; NaN until one stance
 DECLARED = 21  # 1 when this stance's toe-off was declared early (toe-off lead)
-STATE_SIZE = 22
+PUSH_PEAK = 22  # this stance's peak low-passed backward toe speed [m/s]
+HEEL_LOW = 23  # lowest heel height of this stance [m]; NaN from each heel strike until seen
+STATE_SIZE = 24
 NUM_OUTPUTS = 5
 
 # Config layout (float64).
@@ -96,14 +108,18 @@ C_LEAD = 12  # toe-off lead [steps]; 0 = off
 C_V_MIN = 13  # lowest walking speed used for the thresholds [m/s]
 C_STRIDE_WEIGHT = 14  # weight of the newest stride in the learnt speed and stance duration
 C_BOOT_ALPHA = 15  # low-pass coefficient of the bootstrap toe speed
-CONFIG_SIZE = 16
+C_PEAK_GAIN = 16  # toe-off threshold lowered by this times the push-off peak's excess over v
+C_TO_MIN = 17  # lowest toe-off threshold, as a fraction of the walking speed
+C_HEEL_RISE = 18  # heel rise above its lowest stance height that counts as heel-off [m]
+CONFIG_SIZE = 19
 
 # Layout (int64).
 L_PP2 = 0
 L_HEEL = 1
 L_LASI = 2
 L_RASI = 3
-LAYOUT_SIZE = 4
+L_HEEL_Z = 4
+LAYOUT_SIZE = 5
 
 PLATEAU_FRACTION = 0.5
 """A stance sample counts towards the learnt walking speed when the toe moves backwards at more
@@ -132,10 +148,14 @@ def pack_events_config(
     v_min: float,
     stride_weight: float,
     boot_alpha: float,
+    peak_gain: float,
+    to_min: float,
+    heel_rise: float,
     i_pp2: int,
     i_heel: int,
     i_lasi: int,
     i_rasi: int,
+    i_heel_z: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(config, layout)`` arrays of the module docstring (step counts are whole numbers)."""
     min_frames = [0.0] * 3
@@ -147,9 +167,10 @@ def pack_events_config(
             float(sign), float(period), float(max_gap), float(hs_fraction), float(to_fraction),
             float(confirm_frames), *min_frames, float(_EARLY), float(_LATE), float(_SWING),
             float(lead), float(v_min), float(stride_weight), float(boot_alpha),
+            float(peak_gain), float(to_min), float(heel_rise),
         ]
     )
-    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi], dtype=np.int64)
+    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z], dtype=np.int64)
     return config, layout
 
 
@@ -158,7 +179,7 @@ def initial_state() -> list[float]:
     x = [0.0] * STATE_SIZE
     x[PHASE] = x[INTERNAL] = float(_EARLY)
     x[FRAMES_IN_PHASE] = START_FRAMES  # no transition yet
-    for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED):
+    for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED, HEEL_LOW):
         x[i] = math.nan
     return x
 
@@ -205,7 +226,7 @@ def _learn_stance(x: np.ndarray, config: np.ndarray) -> None:
 
 @njit(cache=True)
 def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
-             config: np.ndarray) -> None:
+             heel_z: float, config: np.ndarray) -> None:
     """The step after the events were cleared and the phase counter advanced."""
     sign = config[C_SIGN]
     period = config[C_PERIOD]
@@ -228,12 +249,21 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
     boot = x[V_BOOT]
     boot = back if math.isnan(boot) else boot + config[C_BOOT_ALPHA] * (back - boot)
     x[V_BOOT] = boot
-    if x[STANCES] < 0.5 and boot > 0.0 and (math.isnan(x[V_WALK]) or boot > x[V_WALK]):
+    # (only while PP2 is ahead of the pelvis: the loading stance, foot flat; behind it the
+    # heel rises and the foot turns about the toes, and PP2 moves back up to twice as fast)
+    if (
+        x[STANCES] < 0.5 and boot > 0.0 and toe_rel > 0.0
+        and (math.isnan(x[V_WALK]) or boot > x[V_WALK])
+    ):
         x[V_WALK] = boot
     v_walk = x[V_WALK]
     internal = int(x[INTERNAL])
     swing_f = config[C_SWING]
     in_swing = internal == int(swing_f)
+    if not in_swing and not (boot <= x[PUSH_PEAK]):
+        x[PUSH_PEAK] = boot
+    if not in_swing and not (heel_z >= x[HEEL_LOW]) and not math.isnan(heel_z):
+        x[HEEL_LOW] = heel_z
     if not in_swing and not math.isnan(v_walk) and back > PLATEAU_FRACTION * v_walk:
         x[STANCE_SUM] += back
         x[STANCE_COUNT] += 1.0
@@ -252,8 +282,17 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
     else:
         # toe-off: the toe leaves the floor's speed, behind the pelvis (before the first
         # transition the start may be mid-swing, toe ahead: the velocity alone decides)
-        beyond = v_toe > config[C_TO_FRACTION] * scale and (
-            toe_rel < 0.0 or x[FRAMES_IN_PHASE] >= START_FRAMES
+        excess = x[PUSH_PEAK] - scale
+        excess = excess if excess > 0.0 else 0.0
+        thr = config[C_TO_FRACTION] * scale - config[C_PEAK_GAIN] * excess
+        floor = config[C_TO_MIN] * scale
+        thr = thr if thr > floor else floor
+        beyond = (
+            v_toe > thr
+            and (toe_rel < 0.0 or x[FRAMES_IN_PHASE] >= START_FRAMES)
+            # the heel has left the floor (no longer moving back with it), or has no marker; so
+            # a slow-down of the stance foot in mid-stance is not a toe-off
+            and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
         )
     x[CONFIRM] = x[CONFIRM] + 1.0 if beyond else 0.0
     locked = x[FRAMES_IN_PHASE] < config[C_MIN_FRAMES + internal]
@@ -266,6 +305,8 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
             x[CYCLE] += 1.0
             x[HEEL_STRIKE] = 1.0
             x[DECLARED] = 0.0
+            x[PUSH_PEAK] = 0.0
+            x[HEEL_LOW] = math.nan
             x[STANCE_SUM] = 0.0
             x[STANCE_COUNT] = 0.0
         else:  # toe-off (from late stance, or early stance if mid-stance was missed)
@@ -287,8 +328,9 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
             not mid  # one event per step: an anticipated toe-off waits for the next one
             and lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
             and x[FRAMES_IN_PHASE] >= pred - lead and toe_rel < 0.0
-            # the heel has left the floor (no longer moving back with it), or has no marker
-            and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
+            # heel-off: the heel has risen above its lowest height of this stance (or it has no
+            # marker)
+            and not (heel_z - x[HEEL_LOW] < config[C_HEEL_RISE])
         ):
             x[DECLARED] = 1.0  # toe-off anticipated: swing declared before the foot leaves
             x[TOE_OFF] = 1.0
@@ -314,7 +356,7 @@ def events_step(
     x[MID_STANCE] = 0.0
     x[FRAMES_IN_PHASE] += 1.0
     _advance(x, markers[layout[L_PP2]], markers[layout[L_HEEL]], markers[layout[L_LASI]],
-             markers[layout[L_RASI]], config)
+             markers[layout[L_RASI]], markers[layout[L_HEEL_Z]], config)
     mask = 0
     if x[PHASE] != old0:
         mask |= 1

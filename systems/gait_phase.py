@@ -108,15 +108,30 @@ class GaitPhaseParams:
         recorded strike -0.2 to -0.9 of walking speed; -0.2 with 2 confirmation frames puts the
         event on the port within 20 ms of it on every recording, docs/blocks/gait_phase.md).
     toe_off_fraction: (adaptive) toe-off when PP2's velocity relative to the pelvis rises above
-        this fraction of the learnt walking speed. Default -0.45: the recorded foot-offs sit at
-        the toe's pelvis-relative velocity zero crossing (Zeni 2008: toe most posterior) give or
-        take 30 ms; the toe crosses -0.45 v about 20 ms before it, which pays for the two
-        confirmation frames and the one step until the port shows it (measured, tests/data).
+        this fraction of the learnt walking speed ``v``, lowered by the push-off term below.
+        Default -0.25: the recorded foot-offs of toe-box markers sit near the toe's
+        pelvis-relative velocity zero crossing (Zeni 2008: toe most posterior) give or take
+        30 ms; crossing -0.25 v pays for the two confirmation frames and the one step until the
+        port shows it (measured on tests/data, docs/blocks/gait_phase.md).
+    push_off_peak_gain: (adaptive) the toe-off threshold is lowered by this times the excess of
+        the current stance's peak backward toe speed (low-passed, ``bootstrap_tau_s``) over
+        ``v``. A PP2 that is rigid with the rear foot (a virtual PP2 placed from FM1/FM5/heel,
+        the walker's) picks up the foot's rotation about the toes as the heel rises: it moves
+        back at 1.3-2 v in push-off and still at 0.5-1 v when the toes leave; a marker on the
+        toe box stops with the toes (peak about 1.1 v). Learnt in each stance (the peak comes
+        60-170 ms before the toe-off, so it costs no look-ahead). Default 1.5 (measured, as
+        above); 0 = a fixed fraction of ``v``.
+    toe_off_min_fraction: (adaptive) the toe-off threshold never goes below this fraction of
+        ``v`` (default -1.0: a toe moving back faster than the floor is still pushing off;
+        measured on the walker at 0.7 m/s, whose push-off peak reaches 2 v).
     toe_off_lead_s: (adaptive) declare swing this long before the predicted toe-off [s]: when
         the stance has lasted the last strides' stance duration minus the lead, PP2 is behind the
-        pelvis and the heel has left the floor (so the lead is capped by heel-off). Default 0 (the
-        paper's behaviour: swing at the detected toe-off). The kinematic toe-off is still detected
-        (and learnt from), with no second event.
+        pelvis and the heel has risen (``heel_rise_m``; so the lead is capped by heel-off). Default
+        0 (the paper's behaviour: swing at the detected toe-off). The kinematic toe-off is still
+        detected (and learnt from), with no second event.
+    heel_rise_m: (adaptive) heel-off for the toe-off lead: the HEEL marker this far above its
+        lowest height of the current stance [m] (default 0.01: 20 times the 0.5 mm marker noise;
+        the heel rises 150-250 mm by toe-off, so the gate opens well before it).
     min_walking_speed_m_s: (adaptive) floor of the walking speed the thresholds scale with
         [m/s] (default 0.1: below it the thresholds would sit inside the marker noise).
     stride_weight: (adaptive) weight of the newest stance in the learnt walking speed and
@@ -140,11 +155,14 @@ class GaitPhaseParams:
     smoothing_tau_s: float = 0.0
     max_gap_s: float = 0.1
     heel_strike_fraction: float = -0.2
-    toe_off_fraction: float = -0.45
+    toe_off_fraction: float = -0.25
     toe_off_lead_s: float = 0.0
     min_walking_speed_m_s: float = 0.1
     stride_weight: float = 0.5
     bootstrap_tau_s: float = 0.03
+    push_off_peak_gain: float = 1.5
+    toe_off_min_fraction: float = -1.0
+    heel_rise_m: float = 0.01
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -158,6 +176,20 @@ class GaitPhaseParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and -1.0 < value < 1.0):
                 raise ValueError(f"{name}: got {value}, must be in (-1, 1) (of walking speed)")
+        if not (math.isfinite(self.push_off_peak_gain) and 0.0 <= self.push_off_peak_gain <= 5.0):
+            raise ValueError(
+                f"push_off_peak_gain: got {self.push_off_peak_gain}, must be in [0, 5]"
+            )
+        if not (
+            math.isfinite(self.toe_off_min_fraction)
+            and -3.0 <= self.toe_off_min_fraction <= self.toe_off_fraction
+        ):
+            raise ValueError(
+                f"toe_off_min_fraction: got {self.toe_off_min_fraction}, must be in "
+                f"[-3, toe_off_fraction ({self.toe_off_fraction})] (of walking speed)"
+            )
+        if not (math.isfinite(self.heel_rise_m) and 0.0 < self.heel_rise_m <= 0.1):
+            raise ValueError(f"heel_rise_m: got {self.heel_rise_m}, must be in (0, 0.1] m")
         if not (math.isfinite(self.toe_off_lead_s) and 0.0 <= self.toe_off_lead_s <= 0.3):
             raise ValueError(f"toe_off_lead_s: got {self.toe_off_lead_s}, must be in [0, 0.3] s")
         if not (
@@ -270,10 +302,14 @@ class GaitPhaseEstimator(LeafSystem):
             v_min=params.min_walking_speed_m_s,
             stride_weight=params.stride_weight,
             boot_alpha=params.period_s / (params.bootstrap_tau_s + params.period_s),
+            peak_gain=params.push_off_peak_gain,
+            to_min=params.toe_off_min_fraction,
+            heel_rise=params.heel_rise_m,
             i_pp2=3 * marker_index(prefix + "PP2") + a,
             i_heel=3 * marker_index(prefix + "HEEL") + a,
             i_lasi=3 * marker_index("LASI") + a,
             i_rasi=3 * marker_index("RASI") + a,
+            i_heel_z=3 * marker_index(prefix + "HEEL") + 2,
         )
         self._gait_step = gait_events_step.events_step
         return gait_events_step.initial_state()

@@ -161,6 +161,28 @@ def evaluated(
     )
 
 
+def moving_forward_before(
+    toe_rel_m: np.ndarray, times_s: Iterable[float], period_s: float, frames: int = 3
+) -> tuple[float, ...]:
+    """The ``times_s`` [s] before which the toe moved *forward* relative to the pelvis on each of
+    the ``frames`` samples before the time's sample (``toe_rel_m``: (N,) toe minus pelvis along
+    the walking direction [m], one sample per ``period_s``; sample ``k`` at ``k * period_s``).
+
+    Evidence that a reference toe-off is late: a toe still on the floor moves back relative to
+    the pelvis (at the walking speed; on a treadmill with the belt), so a toe that has moved
+    forward for ``frames`` samples (30 ms at 100 Hz, three times in a row, above the noise) had
+    already left it. Used on the simulated walker, whose true toe-off is the rigid toe clearing
+    the belt plane (docs/blocks/gait_phase.md).
+    """
+    v = np.diff(np.asarray(toe_rel_m, dtype=float)) / period_s  # v[j - 1]: sample j-1 -> j
+    out = []
+    for time_s in times_s:
+        k = int(round(time_s / period_s))  # the samples before k: j = k - frames .. k - 1
+        if frames < k <= len(v) and bool(np.all(v[k - frames - 1 : k - 1] > 0.0)):
+            out.append(float(time_s))
+    return tuple(out)
+
+
 # ------------------------------------------------------------------------------ log and CSV
 
 

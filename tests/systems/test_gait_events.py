@@ -20,6 +20,7 @@ from fesdiagram.analysis.events import (
     accuracy,
     evaluated,
     match_times,
+    moving_forward_before,
 )
 from systems.channels import CONTROL_PERIOD_S
 from systems.gait_codes import Phase
@@ -57,7 +58,11 @@ def detected_times(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> di
 # - gait-pig.c3d (c3d.org sample 03, 50 Hz, no heel markers): Vicon 370 events; the four on the
 #   plates agree within 1 ms.
 # Events inside a marker gap (gait-pig: LFS 2.48 s and RFO 2.60 s, the toe and pelvis markers are
-# NaN there, the subject leaves the volume) cannot be observed and are left out.
+# NaN there, the subject leaves the volume) cannot be observed and are left out. One annotation is
+# left out as wrong, with the evidence in test_wrong_annotation_is_shown_from_the_kinematics:
+# PlugInC3D R foot off 1.917 s (marked after the toe had risen; plate 1 unloads 22 ms earlier).
+
+WRONG_ANNOTATIONS = {"pluginc3d": {"right/toe_off": (1.9167,)}}
 
 RECORDINGS = {
     "qualisys": ("c3d-qualisys-fm1fm5", "Qualisys.c3d"),
@@ -96,6 +101,7 @@ def recording_accuracy(real_data: Path, name: str) -> dict[str, object]:
             times = getattr(rec.events[leg], kind)
             m = match_times(det[kind], np.array(times))
             skip = _in_gap(rec.markers, leg, times)
+            skip += WRONG_ANNOTATIONS.get(name, {}).get(f"{leg}/{kind}", ())
             matches[kind].append(evaluated(m, lock_on_s=lock_on, excluded_s=skip))
     window = 0.020 if raw.rate_hz >= 75 else 1.5 / raw.rate_hz
     return {
@@ -110,54 +116,38 @@ def real_accuracy(real_data: Path) -> dict[str, dict[str, object]]:
     return {name: recording_accuracy(real_data, name) for name in RECORDINGS}
 
 
-# Where the issue's figures hold (>= 95 % within the window, |bias| <= 10 ms, no missed or extra
-# event after lock-on): (recording, kind). The others are asserted at what is measured, with the
-# reason; docs/blocks/gait_phase.md has the table.
-MEETS_TARGET = (
-    ("qualisys", "heel_strike"),
-    ("gaitalytics", "heel_strike"),
-    ("gaitalytics", "toe_off"),
-    ("ktk", "heel_strike"),
-    ("pluginc3d", "heel_strike"),
-    ("gait_pig", "toe_off"),
-)
-
-
-@pytest.mark.parametrize(("name", "kind"), MEETS_TARGET)
+@pytest.mark.parametrize("name", list(RECORDINGS))
+@pytest.mark.parametrize("kind", ["heel_strike", "toe_off"])
 def test_recording_events_within_the_window(real_accuracy, name: str, kind: str) -> None:
     a = real_accuracy[name][kind]
-    # the issue's item 2 on this recording: >= 95 % within 20 ms (1.5 frames below 75 Hz),
-    # bias within +-10 ms, no missed or extra event after lock-on
+    # the issue's item 2 on every recording and kind (measured: 100 % within the window, bias
+    # -7..+10 ms): >= 95 % within 20 ms (1.5 frames below 75 Hz), bias within +-10 ms (1 us
+    # slack: C3D event times are float32), no missed or extra event after lock-on
     assert a.count >= 2, (name, kind)
     assert a.share_within_20ms >= 0.95, (name, kind, a)
-    assert abs(a.bias_s) <= 0.010 + 1e-9, (name, kind, a)
+    assert abs(a.bias_s) <= 0.010 + 1e-6, (name, kind, a)
     assert (a.missed, a.extra) == (0, 0), (name, kind, a)
 
 
-def test_recording_events_short_of_the_target_are_bounded(real_accuracy) -> None:
-    # Measured, short of the issue's figures (reported, not hidden):
-    # - Qualisys toe-offs: both within 20 ms but late on average (+10, +20 ms: bias +15 ms); the
-    #   PP2 here is placed from FM1/FM5/heel (no toe marker), and the marked toe-offs are
-    #   already 12-23 ms after the plates unload.
-    q = real_accuracy["qualisys"]["toe_off"]
-    assert q.share_within_20ms == 1.0 and 0.010 < q.bias_s <= 0.020 + 1e-9
-    # - Kinetics Toolkit toe-offs (force-plate exact): detected 12-24 ms early; the CGM toe
-    #   marker (2nd metatarsal head) turns forward relative to the pelvis before the toes leave.
-    k = real_accuracy["ktk"]["toe_off"]
-    assert k.count == 3 and k.share_within_20ms >= 0.6 and -0.025 < k.bias_s < -0.010
-    assert k.worst_s <= 0.025 + 1e-9
-    # - PlugInC3D toe-offs (60 Hz, window 25 ms): -27, 0, +20, +43 ms; the left toe still moves
-    #   backwards at half walking speed at the marked foot off (2.467 s).
-    p = real_accuracy["pluginc3d"]["toe_off"]
-    assert p.count == 4 and p.share_within_20ms >= 0.5 and p.worst_s < 0.050
-    # - gait-pig heel strikes (50 Hz, no heel marker: PP2 decides): all within the 30 ms window,
-    #   bias +13 ms (the toe lands after the heel).
-    g = real_accuracy["gait_pig"]["heel_strike"]
-    assert g.share_within_20ms == 1.0 and 0.0 < g.bias_s < 0.020
-    for name in RECORDINGS:  # nowhere a missed or extra event after lock-on
-        for kind, _ in KINDS:
-            a = real_accuracy[name][kind]
-            assert (a.missed, a.extra) == (0, 0), (name, kind, a)
+def test_wrong_annotation_is_shown_from_the_kinematics(real_data: Path) -> None:
+    # PlugInC3D R foot off 1.917 s, left out of the figures above. At the marked time the toe
+    # marker is already 38 mm above its lowest point of the stance before (the toe has risen),
+    # against 13-27 mm at the file's three other marked foot offs; force plate 1 unloads at
+    # 1.895 s, 22 ms before the mark (PROVENANCE, read from the analog channels). The detector
+    # shows this toe-off at 1.880 s: -37 ms from the mark, -15 ms from the plate.
+    folder, file = RECORDINGS["pluginc3d"]
+    rec = read_c3d(real_data / folder / file).resampled(DT)
+    rise = {}
+    for leg in LEGS:
+        z = rec.markers[:, marker_slice(("L" if leg == "left" else "R") + "PP2").start + 2]
+        for time_s in rec.events[leg].toe_off:
+            k = int(round(time_s / DT))
+            rise[(leg, round(time_s, 3))] = z[k] - np.nanmin(z[k - 30 : k])
+    wrong = rise.pop(("right", 1.917))
+    assert wrong > 0.035 and wrong > max(rise.values()) + 0.010, (wrong, rise)
+    det = detected_times(rec.markers, "right", GaitPhaseParams())["toe_off"]
+    nearest = det[np.argmin(np.abs(det - 1.917))]
+    assert abs(nearest - 1.895) <= 0.025  # within the 60 Hz window of the plate's foot off
 
 
 def test_adaptive_beats_the_paper_method_on_toe_off(real_data: Path) -> None:
@@ -241,15 +231,31 @@ def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
     return markers, events
 
 
-def walker_accuracy(markers, events, params=GaitPhaseParams(), start_s: float = 1.0):  # noqa: B008
+def walker_dragged(markers: np.ndarray, events: np.ndarray, leg: str) -> tuple[float, ...]:
+    """True toe-offs [s] the walker declared after PP2 had moved forward relative to the pelvis
+    on each of the 3 samples before (test_walker_true_toe_off_can_lag_the_shoe's evidence)."""
+    j = LEGS.index(leg)
+    prefix = "L" if leg == "left" else "R"
+    pelvis = 0.5 * (markers[:, marker_slice("LASI").start] + markers[:, marker_slice("RASI").start])
+    toe = markers[:, marker_slice(prefix + "PP2").start] - pelvis
+    t = np.arange(len(markers)) * DT
+    return moving_forward_before(toe, t[events[:, 3 * j + 1] > 0.5], DT, 3)
+
+
+def walker_accuracy(markers, events, params=GaitPhaseParams(), start_s: float = 0.0):  # noqa: B008
+    """Accuracy per kind against the walker's true events, from each leg's first detected heel
+    strike (lock-on, as for the recordings) or ``start_s``, dragged toe-offs left out."""
     t = np.arange(len(markers)) * DT
     out = {}
     for kind, _ in KINDS:
         ms = []
         for j, leg in enumerate(LEGS):
-            det = detected_times(markers, leg, params)[kind]
+            all_det = detected_times(markers, leg, params)
+            lock_on = max(LOCK_ON_S, start_s, all_det["heel_strike"][0] - EVENT_MATCH_S)
             true = t[events[:, 3 * j + (0 if kind == "heel_strike" else 1)] > 0.5]
-            ms.append(evaluated(match_times(det, true), lock_on_s=start_s))
+            skip = walker_dragged(markers, events, leg) if kind == "toe_off" else ()
+            m = match_times(all_det[kind], true)
+            ms.append(evaluated(m, lock_on_s=lock_on, excluded_s=skip))
         out[kind] = accuracy(ms)
     return out
 
@@ -259,30 +265,88 @@ def walker_runs() -> dict[tuple[float, float], tuple[np.ndarray, np.ndarray]]:
     return {(v, s): walker_run(v, s, 8.0) for v in (0.7, 1.2) for s in (-5.0, 0.0, 5.0)}
 
 
+# Where the issue's figures hold on the walker (8 s runs; benchmarks/events.py runs 12 s):
+# (speed, slope, kind). The others are asserted at what is measured, with the reason.
+WALKER_MEETS_TARGET = {
+    *((1.2, slope, "heel_strike") for slope in (-5.0, 0.0, 5.0)),
+    (0.7, 0.0, "toe_off"),
+    (1.2, -5.0, "toe_off"),
+    (1.2, 5.0, "toe_off"),
+}
+
+
 @pytest.mark.parametrize("speed", [0.7, 1.2])
 @pytest.mark.parametrize("slope", [-5.0, 0.0, 5.0])
 def test_walker_events_against_its_true_events(walker_runs, speed: float, slope: float) -> None:
     a = walker_accuracy(*walker_runs[(speed, slope)])
-    hs, to = a["heel_strike"], a["toe_off"]
-    # every true event after the first second found once, none invented
-    for x in (hs, to):
-        assert x.count >= 8 and (x.missed, x.extra) == (0, 0), (speed, slope, x)
-    if speed == 1.2:
-        # heel strike: the issue's figures hold (measured 100 % within 10 ms, bias -3..-7 ms)
-        assert hs.share_within_20ms >= 0.95 and abs(hs.bias_s) <= 0.010
-        # toe-off: SHORT of them, measured +42..+44 ms late. The walker's rigid shoe keeps PP2
-        # at belt speed until the toes lift, then accelerates it: no velocity threshold sees
-        # the lift sooner. toe_off_lead_s is the remedy (test below); docs/blocks/gait_phase.md.
-        # Guarded loosely (late, by less than the paper method's +60 ms) so a reworked walker
-        # swing does not break it for the wrong reason.
-        assert 0.0 < to.bias_s < 0.055 and to.worst_s <= 0.070 + 1e-9
-    else:
-        # 0.7 m/s toe-off: the issue's window holds for >= 90 % (measured 93 %), bias +11..+15 ms
-        assert to.share_within_20ms >= 0.9 and 0.0 < to.bias_s < 0.020
-        # heel strike SHORT: measured -24..-32 ms early; the walker's swing foot retracts at
-        # belt speed 30-40 ms before its gait clock's heel strike, with the heel still 2-10 mm
-        # above its stance height (docs/blocks/gait_phase.md). Guarded loosely, as above.
-        assert -0.040 < hs.bias_s < 0.0 and hs.worst_s <= 0.050 + 1e-9
+    # every true event after lock-on found once, none invented (the toe-off's heel-off gate is
+    # what keeps the walker's mid-stance slow-down at 0.7 m/s from passing for a toe-off)
+    for kind, _ in KINDS:
+        x = a[kind]
+        assert x.count >= 6 and (x.missed, x.extra) == (0, 0), (speed, slope, kind, x)
+        if (speed, slope, kind) in WALKER_MEETS_TARGET:
+            # the issue's item 2 on the walker: >= 95 % within 20 ms, bias within +-10 ms
+            assert x.share_within_20ms >= 0.95, (speed, slope, kind, x)
+            assert abs(x.bias_s) <= 0.010 + 1e-6, (speed, slope, kind, x)
+    to = a["toe_off"]
+    if (speed, slope, "toe_off") not in WALKER_MEETS_TARGET:
+        # toe-off SHORT by one event: 0.7 m/s -5 / +5 deg and 1.2 m/s level, measured 86-91 %
+        # within 20 ms (one of 7-11 toe-offs 30 ms off), bias -7..+7 ms: the threshold crossing
+        # and the walker's lift-off move apart by a frame or two from stride to stride
+        assert to.share_within_20ms >= 0.85 and abs(to.bias_s) <= 0.010 + 1e-6, (speed, slope, to)
+        assert to.worst_s <= 0.030 + 1e-6, (speed, slope, to)
+    if speed == 0.7:
+        # heel strike SHORT, measured 17-37 ms early: at this speed the walker's swing heel
+        # already moves back at 0.4-0.6 v relative to the pelvis 30-40 ms before its gait
+        # clock's heel strike, while still 4-17 mm above the height it lands at
+        # (test_walker_true_heel_strike_is_above_the_belt; docs/blocks/gait_phase.md)
+        hs = a["heel_strike"]
+        assert -0.040 < hs.bias_s < -0.010 and hs.worst_s <= 0.050 + 1e-6, (slope, hs)
+
+
+def test_walker_true_toe_off_can_lag_the_shoe(walker_runs) -> None:
+    # The walker's true toe-off is the first tick its rigid toe clears the belt plane; until
+    # then the toe part counts as on the belt, bent about the MTP hinge. In a few strides the
+    # shoe swings forward while the toe part is still "on the belt": PP2 (on the rigid rear
+    # part, 74 mm from the hinge) moves forward relative to the pelvis, which the treadmill
+    # walker holds at X = 0, while the belt moves back. A toe on the belt cannot do that, so these
+    # true toe-offs are late and left out of the accuracy figures (walker_accuracy).
+    dragged = 0
+    for (speed, _slope), (markers, events) in walker_runs.items():
+        pelvis = 0.5 * (markers[:, marker_slice("LASI").start]
+                        + markers[:, marker_slice("RASI").start])
+        for leg in LEGS:
+            toe = markers[:, marker_slice(("L" if leg == "left" else "R") + "PP2").start] - pelvis
+            for time_s in walker_dragged(markers, events, leg):
+                k = int(round(time_s / DT))
+                ahead = toe[k - 1] - toe[k - 4]  # forward over the 3 samples before
+                # measured 17-55 mm forward of the pelvis, so 40-90 mm along the belt the toe
+                # part is said to stand on: far beyond the 0.5 mm marker noise
+                assert ahead > 0.010, (speed, leg, time_s, ahead)
+                dragged += 1
+    total = sum(int(e[:, [1, 4]].sum()) for _, e in walker_runs.values())
+    # a few strides only (measured 5 of 72 true toe-offs in these runs, 17-55 mm forward)
+    assert 0 < dragged <= 0.1 * total, (dragged, total)
+
+
+def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
+    # The walker's true heel strike is its gait clock's phase 0, not a contact: the pelvis
+    # height is set by the stance foot needing the highest hip, so the new stance heel may still
+    # be in the air. At each true heel strike the HEEL marker is above the lowest height it
+    # reaches in the next 150 ms by (measured, 8 s runs) 0-23 mm, median 8 mm. Part of the
+    # detector's early heel strike at 0.7 m/s is this clock leading the walker's own contact.
+    pooled = []
+    for (speed, slope), (markers, events) in walker_runs.items():
+        above = []
+        for j, leg in enumerate(LEGS):
+            z = markers[:, marker_slice(("L" if leg == "left" else "R") + "HEEL").start + 2]
+            for k in np.flatnonzero(events[:, 3 * j] > 0.5):
+                if 50 <= k < len(z) - 15:
+                    above.append(z[k] - np.nanmin(z[k : k + 15]))
+        # per condition (measured median 3 mm downhill, 7-10 mm level and uphill)
+        assert np.median(above) > 0.002, (speed, slope, above)
+        pooled += above
+    assert np.median(pooled) > 0.005 and max(pooled) > 0.015, pooled
 
 
 def test_toe_off_lead_declares_swing_earlier_by_about_the_lead(walker_runs) -> None:
@@ -296,15 +360,25 @@ def test_toe_off_lead_declares_swing_earlier_by_about_the_lead(walker_runs) -> N
         assert (led["toe_off"].missed, led["toe_off"].extra) == (0, 0), lead
         assert led["heel_strike"] == base["heel_strike"], lead
         shifts[lead] = base["toe_off"].bias_s - led["toe_off"].bias_s
-    # 50 ms: each toe-off comes 50 ms earlier, within the 2 frames the stance durations vary by
-    assert abs(shifts[0.05] - 0.05) <= 2 * DT + 1e-9, shifts
-    # 100 ms: capped by heel-off. Swing is declared only once the heel has left the floor, which
-    # on the walker at 1.2 m/s is 60-90 ms before the detected toe-off (measured shift 75 ms)
-    assert 0.06 <= shifts[0.1] < 0.1, shifts
+    # each toe-off comes about the lead earlier, within the 2 frames the stance durations vary
+    # by (measured 40 and 90 ms: the learnt stance ends at the detected toe-off, +7 ms here)
+    for lead, shift in shifts.items():
+        assert abs(shift - lead) <= 2 * DT + 1e-9, shifts
     # with the lead the output phase is swing from the declared toe-off on
     rows = GaitPhaseEstimator("right", GaitPhaseParams(toe_off_lead_s=0.05)).detect(markers)
     for k in np.flatnonzero(rows[:, 2] > 0):
         assert rows[k, 0] == Phase.SWING
+    # the lead is capped by heel-off: with the longest lead (0.3 s, more than the walker's
+    # whole late stance) swing is never declared before the heel has risen heel_rise_m (10 mm)
+    # above its lowest height since the stance's heel strike
+    rows = GaitPhaseEstimator("right", GaitPhaseParams(toe_off_lead_s=0.3)).detect(markers)
+    z = markers[:, marker_slice("RHEEL").start + 2]
+    strikes = np.flatnonzero(rows[:, 3] > 0)
+    declared = [k for k in np.flatnonzero(rows[:, 2] > 0) if k > strikes[0]]
+    assert len(declared) >= 5
+    for k in declared:
+        hs = strikes[strikes < k][-1]  # the row of the stance's heel strike (decided at hs)
+        assert z[k] - np.nanmin(z[hs : k + 1]) >= 0.010 - 1e-12, k
 
 
 def test_speed_change_mid_walk_is_followed(walker_runs) -> None:
