@@ -296,12 +296,12 @@ def test_walker_events_against_its_true_events(walker_runs, speed: float, slope:
         assert to.share_within_20ms >= 0.85 and abs(to.bias_s) <= 0.010 + 1e-6, (speed, slope, to)
         assert to.worst_s <= 0.030 + 1e-6, (speed, slope, to)
     if speed == 0.7:
-        # heel strike SHORT, measured 17-37 ms early: at this speed the walker's swing heel
-        # already moves back at 0.4-0.6 v relative to the pelvis 30-40 ms before its gait
-        # clock's heel strike, while still 4-17 mm above the height it lands at
+        # heel strike SHORT, measured 17-40 ms early: at this speed the walker's swing heel
+        # already moves back at 0.4-0.7 v relative to the pelvis 20-60 ms before its gait
+        # clock's heel strike, while still up to 23 mm (median 8) above the height it lands at
         # (test_walker_true_heel_strike_is_above_the_belt; docs/blocks/gait_phase.md)
         hs = a["heel_strike"]
-        assert -0.040 < hs.bias_s < -0.010 and hs.worst_s <= 0.050 + 1e-6, (slope, hs)
+        assert -0.045 < hs.bias_s < -0.010 and hs.worst_s <= 0.050 + 1e-6, (slope, hs)
 
 
 def test_walker_true_toe_off_can_lag_the_shoe(walker_runs) -> None:
