@@ -52,7 +52,7 @@ LOCK_ON_S = 0.3
 """Recorded events before this time [s] from the first frame, or before the leg's first
 detected heel strike (minus the match window: nothing is emitted before it), are lock-on."""
 WRONG_ANNOTATIONS: dict[str, dict[str, tuple[float, ...]]] = {
-    # R foot off 1.917 s: force plate 1 unloads 22 ms before it (1.895 s), and the toe marker is
+    # R foot off 1.917 s: force plate 1 unloads 21 ms before it (1.896 s), and the toe marker is
     # 38 mm above its stance minimum there, against 13-27 mm at the file's other three marked
     # foot offs (tests/systems/test_gait_events.py shows both)
     "c3d-c3dorg-gait/PlugInC3D.c3d": {"right/toe_off": (1.9167,)},

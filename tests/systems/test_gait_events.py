@@ -54,13 +54,13 @@ def detected_times(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> di
 # - walk.c3d (Kinetics Toolkit, 100 Hz): Vicon Nexus events; the five on force plates agree
 #   within 7 ms.
 # - PlugInC3D.c3d (c3d.org sample 09, 60 Hz): Vicon events; force plates 1 and 2 load/unload 4-22
-#   ms before the marked strike/off (R FS 1.117 vs 1.104 s, R FO 1.917 vs 1.895 s).
+#   ms before the marked strike/off (R FS 1.117 vs 1.104 s, R FO 1.917 vs 1.896 s).
 # - gait-pig.c3d (c3d.org sample 03, 50 Hz, no heel markers): Vicon 370 events; the four on the
 #   plates agree within 1 ms.
 # Events inside a marker gap (gait-pig: LFS 2.48 s and RFO 2.60 s, the toe and pelvis markers are
 # NaN there, the subject leaves the volume) cannot be observed and are left out. One annotation is
 # left out as wrong, with the evidence in test_wrong_annotation_is_shown_from_the_kinematics:
-# PlugInC3D R foot off 1.917 s (marked after the toe had risen; plate 1 unloads 22 ms earlier).
+# PlugInC3D R foot off 1.917 s (marked after the toe had risen; plate 1 unloads 21 ms earlier).
 
 WRONG_ANNOTATIONS = {"pluginc3d": {"right/toe_off": (1.9167,)}}
 
@@ -133,8 +133,8 @@ def test_wrong_annotation_is_shown_from_the_kinematics(real_data: Path) -> None:
     # PlugInC3D R foot off 1.917 s, left out of the figures above. At the marked time the toe
     # marker is already 38 mm above its lowest point of the stance before (the toe has risen),
     # against 13-27 mm at the file's three other marked foot offs; force plate 1 unloads at
-    # 1.895 s, 22 ms before the mark (PROVENANCE, read from the analog channels). The detector
-    # shows this toe-off at 1.880 s: -37 ms from the mark, -15 ms from the plate.
+    # 1.896 s, 21 ms before the mark (its analog FZ1 below 20 N; read with ezc3d). The detector
+    # shows this toe-off at 1.880 s: -37 ms from the mark, -16 ms from the plate.
     folder, file = RECORDINGS["pluginc3d"]
     rec = read_c3d(real_data / folder / file).resampled(DT)
     rise = {}
@@ -147,7 +147,7 @@ def test_wrong_annotation_is_shown_from_the_kinematics(real_data: Path) -> None:
     assert wrong > 0.035 and wrong > max(rise.values()) + 0.010, (wrong, rise)
     det = detected_times(rec.markers, "right", GaitPhaseParams())["toe_off"]
     nearest = det[np.argmin(np.abs(det - 1.917))]
-    assert abs(nearest - 1.895) <= 0.025  # within the 60 Hz window of the plate's foot off
+    assert abs(nearest - 1.896) <= 0.025  # within the 60 Hz window of the plate's foot off
 
 
 def test_adaptive_beats_the_paper_method_on_toe_off(real_data: Path) -> None:
