@@ -78,8 +78,10 @@ def worst_true_mm(walks: Sequence[WalkFeatures]) -> float:
     return 1000.0 * min(vals) if vals else float("nan")
 
 
-def toe_contacts(walks: Sequence[WalkFeatures]) -> float:
-    return float(sum(w.toe_contacts for w in walks))
+def toe_contact_share_pct(walks: Sequence[WalkFeatures]) -> float:
+    """Swings with a toe contact [% of swings]."""
+    swings = sum(w.swings for w in walks)
+    return 100.0 * sum(w.toe_contacts for w in walks) / swings if swings else float("nan")
 
 
 @dataclass(frozen=True)
@@ -139,8 +141,8 @@ BANDS: tuple[Band, ...] = (
     Band("slope_mtc", "MTC relative to the belt on a slope", "mm", 0.0, INF,
          "Khandoker 2010 (JNER 7:18): MTC stays positive", mean_of("mtc_m", 1000.0),
          slopes=(-5.0, 5.0), real=False),
-    Band("off_contacts", "toe contacts in swing, FES OFF", "swings", 0.0, 0.0,
-         "healthy treadmill walking does not scuff", toe_contacts, slopes=(-5.0, 0.0, 5.0),
-         real=False),
+    Band("off_contacts", "swings with a toe contact, FES OFF", "%", 0.0, 1.0,
+         "healthy walking rarely scuffs: MTC 11.1 +- 5.7 mm (Schulz 2011) puts < 3 % of swings "
+         "below 0 even if Gaussian", toe_contact_share_pct, slopes=(-5.0, 0.0, 5.0), real=False),
 )
 """The bands of issue 11 (items 1-3), in report order."""
