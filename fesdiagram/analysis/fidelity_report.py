@@ -48,7 +48,8 @@ def _recording_lines(result: Any) -> list[str]:
         mtc = np.asarray(r.mtc_m, dtype=float)
         toe = np.asarray(r.toe_marker_mtc_m, dtype=float)
         lines.append(
-            f"- `{r.label}`: {r.swings} swing(s) with a toe-off between two heel strikes; "
+            f"- `{r.label}`: {r.swings} swing(s) with a shoe-fit clearance, "
+            f"{len(r.toe_marker_profiles)} with a toe marker; "
             f"shoe-fit MTC {_fmt(1000 * np.nanmean(mtc)) if np.isfinite(mtc).any() else '-'} mm "
             f"({int(np.isfinite(mtc).sum())} distinct); toe-marker MTC "
             f"{_fmt(1000 * np.nanmean(toe)) if np.isfinite(toe).any() else '-'} mm; toe-off "
