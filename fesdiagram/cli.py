@@ -20,6 +20,7 @@ COMMANDS: tuple[str, ...] = (
     "plot",
     "export",
     "analyze",
+    "recover",
     "replay",
     "run",
     "fake_stimulator",

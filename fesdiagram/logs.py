@@ -8,6 +8,7 @@ The format (keys, shapes, units) is fixed by ``docs/logs.md``. This module write
   every ``chunk_s`` seconds (so a crash loses at most the last chunk), merged into ``<name>.npz``
   on :meth:`LogWriter.close`;
 - :func:`recover` merges the chunks a dead run left behind into a log with ``complete=False``;
+  :func:`unrecovered_chunk_dirs` finds the chunk folders under a folder that have no log yet;
 - :func:`is_complete` says whether a file is a finished, readable log;
 - :func:`load` returns a typed, read-only view (:class:`RunLog`).
 
@@ -269,7 +270,7 @@ class LogWriter:
         if self.partial_dir.exists():
             raise UserInputError(
                 f"{self.partial_dir}: chunks of an earlier run are still there; recover them "
-                "with fesdiagram.logs.recover() or delete the folder"
+                "with 'fesdiagram recover DIR' (or fesdiagram.logs.recover()) or delete the folder"
             )
         self.partial_dir.mkdir(parents=True)
         meta = {key: _as_array(key, value) for key, value in (static or {}).items()}
@@ -436,6 +437,21 @@ def recover(partial_dir: str | os.PathLike[str]) -> Path:
     if is_complete(out):
         return out
     return _merge(folder, out, complete=False, compress=False)
+
+
+def unrecovered_chunk_dirs(folder: str | os.PathLike[str]) -> list[Path]:
+    """Every ``<name>.partial/`` chunk folder under ``folder`` (recursively, or ``folder``
+    itself) whose log ``<name>.npz`` does not exist yet: a run cut short by a crash or a kill
+    whose chunks :func:`recover` has not merged. Sorted; empty for a missing folder."""
+    root = Path(folder)
+    if not root.is_dir():
+        return []
+    candidates = [root] if root.name.endswith(PARTIAL_SUFFIX) else []
+    candidates += [p for p in root.rglob("*" + PARTIAL_SUFFIX) if p.is_dir()]
+    return sorted(
+        p for p in candidates
+        if not p.with_name(p.name[: -len(PARTIAL_SUFFIX)] + ".npz").is_file()
+    )
 
 
 def is_complete(path: str | os.PathLike[str]) -> bool:

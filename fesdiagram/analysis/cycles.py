@@ -141,11 +141,15 @@ def load_run(path: str | os.PathLike[str]) -> Run:
 
 
 def find_logs(folder: str | os.PathLike[str]) -> list[Path]:
-    """Every ``*.npz`` under ``folder`` (recursively), sorted."""
+    """Every ``*.npz`` log under ``folder`` (recursively), sorted; the chunks and metadata
+    inside a ``<run>.partial/`` folder (a run not yet recovered) are not logs and are left out."""
     root = Path(folder)
     if not root.is_dir():
         raise UserInputError(f"{root}: no such folder of logs")
-    return sorted(p for p in root.rglob("*.npz") if p.is_file())
+    def in_chunk_folder(p: Path) -> bool:
+        return any(q.name.endswith(logs.PARTIAL_SUFFIX) for q in p.relative_to(root).parents)
+
+    return sorted(p for p in root.rglob("*.npz") if p.is_file() and not in_chunk_folder(p))
 
 
 def load_runs(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -42,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fesdiagram import logs
     from fesdiagram.analysis.cycles import CycleOptions
     from fesdiagram.analysis.metrics import MetricOptions
     from fesdiagram.analysis.pipeline import AnalysisOptions, analyze
@@ -62,9 +64,25 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UserInputError(str(exc)) from exc
-    result = analyze(args.logs, options)
+    pending = logs.unrecovered_chunk_dirs(args.logs)
+    hint = ""
+    if pending:
+        hint = (
+            f"{len(pending)} unrecovered chunk folder(s) (runs cut short): "
+            f"{', '.join(str(p) for p in pending)}; run 'fesdiagram recover {args.logs}' first"
+        )
+        print(f"warning: {hint}", file=sys.stderr)
+    try:
+        result = analyze(args.logs, options)
+    except UserInputError as exc:
+        raise UserInputError(f"{exc}; {hint}" if hint else str(exc)) from exc
     if result.cycles.num_cycles == 0:
-        raise UserInputError(f"{args.logs}: no usable gait cycles in {len(result.runs)} logs")
+        skipped = len(result.skipped_incomplete)
+        raise UserInputError(
+            f"{args.logs}: no usable gait cycles in {len(result.runs)} logs"
+            + (f"; {skipped} incomplete (recovered) logs skipped, --include-incomplete "
+               "analyses them" if skipped else "")
+        )
     files = write_report(result, args.out)
     counts = result.cycles.counts()
     print(
