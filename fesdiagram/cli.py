@@ -25,6 +25,7 @@ COMMANDS: tuple[str, ...] = (
     "run",
     "fake_stimulator",
     "identify",
+    "calibrate",
 )
 
 

@@ -1,0 +1,131 @@
+"""The participant's session file: a small YAML that the calibrations of one lab session fill.
+
+Format (``docs/hardware.md``, "The session file")::
+
+    fesdiagram_session: 1          # format version
+    participant: P01               # name or participant file (informative)
+    ground:                        # written by 'fesdiagram calibrate ground'
+      calibrated_utc: '2026-12-18T08:30:00Z'
+      shoe: default                # the shoe model the poses were fitted with
+      tilted_deg: 10.0
+      angle_between_poses_deg: 10.01
+      poses:
+        level:  {slope_deg: 0.0, source: 'lsl:...', frames: 200, plane_fit_residual_mm: 0.03,
+                 shoe_residual_mm: {left: 0.2, right: 0.2}, max_marker_motion_mm: 0.4}
+        tilted: {...}
+      tilt_axis: {point_m: [x, y, z], direction: [x, y, z]}
+      planes:                      # one belt plane per protocol slope
+        - {slope_deg: -5.0, point_m: [x, y, z], normal: [x, y, z]}
+
+Other top-level sections (the shoe, the muscles, the recordings) are kept as they are when a
+calibration rewrites its own section; the file is written atomically (``.tmp`` + rename).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fesdiagram.errors import UserInputError
+
+FORMAT_KEY = "fesdiagram_session"
+FORMAT_VERSION = 1
+SLOPE_MATCH_DEG = 1e-6
+"""A stored plane serves a scenario slope equal to its own within this [deg]."""
+
+
+def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The session file as a mapping; ``UserInputError`` naming the file for a bad one."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserInputError(f"{p}: no such session file")
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise UserInputError(f"{p}: not valid YAML: {exc}") from None
+    if not isinstance(doc, dict) or doc.get(FORMAT_KEY) != FORMAT_VERSION:
+        raise UserInputError(
+            f"{p}: {FORMAT_KEY}: got {None if not isinstance(doc, dict) else doc.get(FORMAT_KEY)!r}"
+            f", must be {FORMAT_VERSION} (a file written by 'fesdiagram calibrate')"
+        )
+    return doc
+
+
+def write_section(
+    path: str | os.PathLike[str], section: str, value: Any, *, participant: str | None = None
+) -> Path:
+    """Set one top-level ``section`` of the session file (created if missing), atomically."""
+    p = Path(path)
+    doc = read_session(p) if p.exists() else {FORMAT_KEY: FORMAT_VERSION}
+    if participant:
+        doc["participant"] = participant
+    doc[section] = value
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+    os.replace(tmp, p)
+    return p
+
+
+def ground_section(cal: Any, *, shoe: str, calibrated_utc: str) -> dict[str, Any]:
+    """The ``ground`` section of a :class:`~fesdiagram.ground_calibration.GroundCalibration`."""
+
+    def vec(a: Any, digits: int) -> list[float]:
+        return [round(float(x), digits) for x in a]
+
+    def pose(p: Any) -> dict[str, Any]:
+        return {
+            "slope_deg": float(p.slope_deg),
+            "source": p.source,
+            "frames": int(p.num_frames),
+            "plane_fit_residual_mm": round(p.plane_fit_residual_m * 1e3, 4),
+            "shoe_residual_mm": {k: round(v * 1e3, 4) for k, v in p.shoe_residual_m.items()},
+            "max_marker_motion_mm": round(p.max_motion_m * 1e3, 4),
+        }
+
+    return {
+        "calibrated_utc": calibrated_utc,
+        "shoe": shoe,
+        "tilted_deg": float(cal.tilted.slope_deg),
+        "angle_between_poses_deg": round(float(cal.angle_between_poses_deg), 4),
+        "poses": {"level": pose(cal.level), "tilted": pose(cal.tilted)},
+        "tilt_axis": {
+            "point_m": vec(cal.axis_point_m, 7),
+            "direction": vec(cal.axis_direction, 9),
+        },
+        "planes": [
+            {"slope_deg": float(s), "point_m": vec(pl.point, 7), "normal": vec(pl.normal, 9)}
+            for s, pl in cal.planes.items()
+        ],
+    }
+
+
+def ground_slopes(doc: dict[str, Any]) -> list[float]:
+    """The slopes [deg] the session's ground calibration has a plane for (empty: none)."""
+    ground = doc.get("ground") or {}
+    return [float(p["slope_deg"]) for p in ground.get("planes", [])]
+
+
+def ground_plane(doc: dict[str, Any], slope_deg: float, *, where: str = "session") -> Any:
+    """The calibrated belt plane at ``slope_deg`` (a :class:`GroundPlane`); ``UserInputError``
+    naming the calibrated slopes when the session has none for it."""
+    from systems.ground_plane import GroundPlane
+
+    ground = doc.get("ground")
+    if not ground:
+        raise UserInputError(
+            f"{where}: no ground calibration; run 'fesdiagram calibrate ground' first"
+        )
+    for entry in ground.get("planes", []):
+        if abs(float(entry["slope_deg"]) - float(slope_deg)) <= SLOPE_MATCH_DEG:
+            n = [float(x) for x in entry["normal"]]
+            norm = sum(x * x for x in n) ** 0.5
+            return GroundPlane(entry["point_m"], [x / norm for x in n])
+    have = ", ".join(f"{s:+g}" for s in ground_slopes(doc)) or "none"
+    raise UserInputError(
+        f"{where}: no ground plane for slope {slope_deg:+g} deg (calibrated: {have} deg); run "
+        f"'fesdiagram calibrate ground --slopes ... {slope_deg:g}'"
+    )
