@@ -99,7 +99,7 @@ def _add_leg(
     if geometry is not None:  # hook for replay: the recording's session shoe and floor
         shoe, ground = geometry[leg]
     else:
-        shoe = _shoe(resolved_participant(scenario), leg)
+        shoe = participant_shoe(resolved_participant(scenario), leg)
         ground = GroundPlane.from_slope(scenario.slope_deg)
     clearance = builder.AddNamedSystem(
         f"clearance_{leg}", ClearanceEstimator(shoe, ground, leg, name=f"clearance_{leg}")
@@ -183,7 +183,7 @@ def _add_leg(
     return out
 
 
-def _shoe(participant: Any, leg: str) -> Any:
+def participant_shoe(participant: Any, leg: str) -> Any:
     """The participant's shoe scan for ``leg`` (the packaged default shoe when none is given);
     the left shoe is the mirror image of the scanned right one, as in the simulated walker."""
     from systems.shoe import ShoeModel

@@ -381,6 +381,8 @@ def test_process_interrupt_stops_the_device_and_finalises_the_log(
             sys.executable, "-m", "fesdiagram.cli", "run", "--hardware", "--port",
             fake.device_path, "--markers", f"c3d:{c3d}", "--c3d-loop", "--yes",
             "--duration-s", "60", "--out", str(out),
+            # walking2.c3d is overground (feet in view 2 of 5 s): its pre-flight shoe fit FAILs
+            "--force-start",
         ]  # fmt: skip
         proc = subprocess.Popen(
             cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

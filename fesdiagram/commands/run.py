@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from fesdiagram.errors import UserInputError
 
@@ -74,6 +75,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "frame reaches the stimulator within about a millisecond; 'wall': steps at fixed "
         "wall-clock times (Drake's real-time rate 1.0), a frame waits up to one period",
     )
+    parser.add_argument(
+        "--session",
+        metavar="FILE",
+        help="the participant's session file ('fesdiagram calibrate ground'): its belt plane "
+        "for the scenario's slope is the clearance's ground (live markers)",
+    )
+    parser.add_argument(
+        "--force-start",
+        action="store_true",
+        help="start even when a pre-flight check FAILs (the list is logged with the run)",
+    )
+    parser.add_argument(
+        "--preflight-s",
+        type=float,
+        default=2.0,
+        help="length of the pre-flight marker window [s] (default 2)",
+    )
     parser.add_argument("--yes", action="store_true", help="start without asking for confirmation")
     parser.set_defaults(func=run)
 
@@ -105,6 +123,9 @@ def run(args: argparse.Namespace) -> int:
     geometry, static = (None, {})
     if isinstance(source, C3dStream):
         geometry, static = c3d_session(client)
+    geometry, checks_text, ground_text = _preflight(args, scenario, geometry)
+    static["run/preflight"] = checks_text
+    static["run/ground_plane"] = ground_text
     print(banner(scenario, duration_s=duration, on_fault=args.on_fault), file=sys.stderr)
     if not args.yes:
         try:
@@ -144,3 +165,76 @@ def run(args: argparse.Namespace) -> int:
     return (
         0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") else 1
     )
+
+
+def _preflight(
+    args: argparse.Namespace, scenario: Any, geometry: Any
+) -> tuple[Any, str, str]:
+    """Run the pre-flight checks (``fesdiagram/realtime/preflight.py``) and print the list;
+    ``UserInputError`` on a FAIL without ``--force-start``. Returns the run's clearance
+    geometry (the session's belt plane for live markers, when calibrated), the list, and which
+    ground plane the clearance uses (both logged as static keys)."""
+    from fesdiagram.controller import participant_shoe
+    from fesdiagram.marker_sources import make_marker_client
+    from fesdiagram.realtime.preflight import PreflightLimits, report, run_preflight
+    from fesdiagram.scenario import C3dStream, resolved_participant
+    from fesdiagram.session_file import ground_plane, read_session
+    from fesdiagram.stations.hardware import make_backend
+    from systems.markers import LEGS
+
+    source = scenario.station.markers
+    c3d = isinstance(source, C3dStream)
+    session = read_session(args.session) if args.session else None
+    if geometry is not None:
+        shoes = {leg: geometry[leg][0] for leg in LEGS}
+    else:
+        person = resolved_participant(scenario)
+        shoes = {leg: participant_shoe(person, leg) for leg in LEGS}
+    try:
+        limits = PreflightLimits(window_s=args.preflight_s)
+    except ValueError as exc:
+        raise UserInputError(f"--preflight-s: {exc}") from None
+    client = make_marker_client(source)
+    not_recorded: tuple[str, ...] = ()
+    if c3d:  # markers the file never carries: named, not failed (no labelling can fix a file)
+        import numpy as np
+
+        from systems.markers import MARKER_LABELS
+
+        seen = np.isfinite(client.recording.markers.reshape(-1, len(MARKER_LABELS), 3))
+        not_recorded = tuple(
+            m for m, s in zip(MARKER_LABELS, seen.all(axis=2).any(axis=0), strict=True) if not s
+        )
+    checks = run_preflight(
+        client,
+        make_backend(scenario),
+        shoes=shoes,
+        slope_deg=scenario.slope_deg,
+        session=session,
+        session_name=str(args.session),
+        c3d=c3d,
+        port=str(getattr(scenario.station.stimulator, "port", "")),
+        limits=limits,
+        not_recorded=not_recorded,
+    )
+    text = report(checks)
+    print(text, file=sys.stderr)
+    failed = [c.name for c in checks if not c.passed]
+    if failed:
+        if not args.force_start:
+            raise UserInputError(
+                f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
+                "--force-start to start anyway"
+            )
+        print(f"starting despite FAILED checks ({', '.join(failed)}): --force-start",
+              file=sys.stderr)
+    if c3d:
+        ground = "the recording's session calibration (c3d:)"
+    elif session is not None and all(c.passed for c in checks if c.name == "ground plane"):
+        plane = ground_plane(session, scenario.slope_deg, where=str(args.session))
+        geometry = {leg: (shoes[leg], plane) for leg in LEGS}
+        ground = (f"{args.session} at {scenario.slope_deg:+g} deg: point {plane.point.tolist()} "
+                  f"m, normal {plane.normal.tolist()}")
+    else:
+        ground = f"uncalibrated: the ideal {scenario.slope_deg:+g} deg plane through the origin"
+    return geometry, text, ground

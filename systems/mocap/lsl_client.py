@@ -173,7 +173,12 @@ class LslMarkerClient(BackgroundMarkerClient):
         inlet, mapper, table = self._inlet, self.mapper, self._table
         assert inlet is not None and mapper is not None and table is not None
         while not stop_event.is_set():
-            samples, _ = inlet.pull_chunk(timeout=self._poll_timeout)
-            if samples:
-                newest = np.asarray(samples[-1], dtype=float)
-                self._publish(mapper.to_layout(newest[table]))
+            # Block for one sample, then take whatever else is already there (no wait): a
+            # pull_chunk with a timeout waits out the whole timeout to fill its buffer, which
+            # capped the frames published at 1 / poll_timeout_s (50 Hz) for a 100 Hz stream.
+            first, _ = inlet.pull_sample(timeout=self._poll_timeout)
+            if first is None:
+                continue
+            rest, _ = inlet.pull_chunk(timeout=0.0)
+            newest = np.asarray(rest[-1] if rest else first, dtype=float)
+            self._publish(mapper.to_layout(newest[table]))

@@ -108,3 +108,36 @@ def test_channel_label_parsing() -> None:
     assert names == ["A22:LTOE"] and table[0].tolist() == [1, 2, 0]
     with pytest.raises(ValueError, match="without all of X, Y, Z"):
         parse_channel_labels(["LASI_X", "LASI_Y"])
+
+
+def test_a_100_hz_stream_is_published_at_100_hz() -> None:
+    """Every sample of a 100 Hz stream becomes a frame (the control loop's rate). A
+    ``pull_chunk`` with a timeout waits out the whole timeout, which once capped the client at
+    1 / poll_timeout_s = 50 frames/s; the pre-flight rate check found it."""
+    import threading
+
+    name = _name()
+    outlet = _outlet(name, None, 30)
+    stop = threading.Event()
+
+    def push() -> None:
+        k, start = 0, time.monotonic()
+        while not stop.is_set():
+            outlet.push_sample([float(k)] * 30)
+            k += 1
+            stop.wait(max(0.0, start + k * 0.01 - time.monotonic()))
+
+    pusher = threading.Thread(target=push, daemon=True)
+    pusher.start()
+    try:
+        with LslMarkerClient(name) as client:
+            assert client.wait_for_frame(5.0)
+            before = client.frames_received
+            time.sleep(1.0)
+            published = client.frames_received - before
+    finally:
+        stop.set()
+        pusher.join(2.0)
+    # about 100 in 1 s; >= 85 leaves room for a loaded machine, and is far above the 50 of
+    # the old client
+    assert published >= 85, published
