@@ -17,7 +17,15 @@ Format (``docs/hardware.md``, "The session file")::
       planes:                      # one belt plane per protocol slope
         - {slope_deg: -5.0, point_m: [x, y, z], normal: [x, y, z]}
 
-Other top-level sections (the shoe, the muscles, the recordings) are kept as they are when a
+    shoe:                          # written by 'fesdiagram calibrate shoe'
+      calibrated_utc: '...'
+      mesh: /abs/path/scan.ply     # the scan (with its marker balls)
+      markers: /abs/path/scan.markers.yaml   # its sidecar (systems/shoe.py), frame: scan
+      side: right                  # the scanned shoe; the other is its mirror image
+      centres_from: spheres (14 mm)   # or: csv FILE
+      pose_check: {source: 'lsl:...', residual_mm: 0.4}   # or null
+
+Other top-level sections (the muscles, the recordings) are kept as they are when a
 calibration rewrites its own section; the file is written atomically (``.tmp`` + rename).
 """
 
@@ -129,3 +137,19 @@ def ground_plane(doc: dict[str, Any], slope_deg: float, *, where: str = "session
         f"{where}: no ground plane for slope {slope_deg:+g} deg (calibrated: {have} deg); run "
         f"'fesdiagram calibrate ground --slopes ... {slope_deg:g}'"
     )
+
+
+def session_shoes(doc: dict[str, Any] | None, *, where: str = "session") -> dict[str, Any] | None:
+    """``{"left": ShoeModel, "right": ShoeModel}`` of the session's ``shoe`` section (the
+    scanned shoe and its mirror image), or None when the session has none."""
+    from systems.shoe import ShoeModel
+
+    shoe = (doc or {}).get("shoe")
+    if not shoe:
+        return None
+    try:
+        scanned = ShoeModel.load(shoe["mesh"], shoe["markers"])
+    except (KeyError, ValueError) as exc:
+        raise UserInputError(f"{where}: shoe: {exc}") from None
+    other = scanned.mirrored()
+    return {scanned.leg: scanned, other.leg: other}

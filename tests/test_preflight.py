@@ -222,6 +222,11 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
             # a level plane 30 mm above the walker's belt: every check passes, and the run's
             # clearance is measured from that plane (so it reads about 30 mm lower)
             raised = _session(tmp_path / "raised.yaml", 0.0, 0.03)
+            # ... with the shoe calibrated from a scan of the (default) shoe with its balls on
+            from tests.test_calibrate_shoe import write_scan
+
+            scan = write_scan(tmp_path / "shoe.ply")
+            assert main(["calibrate", "shoe", str(scan), "--session", str(raised), "--yes"]) == 0
             assert main([*base, "--session", str(raised), "--out", str(tmp_path / "b")]) == 0
             err = capsys.readouterr().err
             assert err.count("  PASS  ") == 6, err
@@ -231,6 +236,7 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
     (log_path,) = (tmp_path / "b").glob("*.npz")
     log = load(log_path)
     assert str(log["run/ground_plane"]).startswith(f"{raised} at +0 deg: point [0.0, 0.0, 0.03]")
+    assert str(log["run/ground_plane"]).endswith(f"shoe: {raised}: {scan.resolve()}")
     # stance reads about -30 mm: the lowest clearance of each foot is below -20 mm, where the
     # walker's own floor would give about 0
     for leg in ("left", "right"):

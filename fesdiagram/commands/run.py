@@ -178,18 +178,25 @@ def _preflight(
     from fesdiagram.marker_sources import make_marker_client
     from fesdiagram.realtime.preflight import PreflightLimits, report, run_preflight
     from fesdiagram.scenario import C3dStream, resolved_participant
-    from fesdiagram.session_file import ground_plane, read_session
+    from fesdiagram.session_file import ground_plane, read_session, session_shoes
     from fesdiagram.stations.hardware import make_backend
+    from systems.ground_plane import GroundPlane
     from systems.markers import LEGS
 
     source = scenario.station.markers
     c3d = isinstance(source, C3dStream)
     session = read_session(args.session) if args.session else None
+    calibrated = session_shoes(session, where=str(args.session)) if session else None
     if geometry is not None:
         shoes = {leg: geometry[leg][0] for leg in LEGS}
+        shoe_text = "the recording's session calibration (c3d:)"
+    elif calibrated is not None:
+        shoes = calibrated
+        shoe_text = f"{args.session}: {session['shoe']['mesh']}"
     else:
         person = resolved_participant(scenario)
         shoes = {leg: participant_shoe(person, leg) for leg in LEGS}
+        shoe_text = shoes["right"].source
     try:
         limits = PreflightLimits(window_s=args.preflight_s)
     except ValueError as exc:
@@ -237,4 +244,7 @@ def _preflight(
                   f"m, normal {plane.normal.tolist()}")
     else:
         ground = f"uncalibrated: the ideal {scenario.slope_deg:+g} deg plane through the origin"
-    return geometry, text, ground
+        if calibrated is not None:  # a calibrated shoe over the ideal plane (--force-start)
+            geometry = {leg: (shoes[leg], GroundPlane.from_slope(scenario.slope_deg))
+                        for leg in LEGS}
+    return geometry, text, f"{ground}; shoe: {shoe_text}"
