@@ -26,6 +26,7 @@ COMMANDS: tuple[str, ...] = (
     "fake_stimulator",
     "identify",
     "calibrate",
+    "sim_lab",
 )
 
 
