@@ -20,10 +20,13 @@ COMMANDS: tuple[str, ...] = (
     "plot",
     "export",
     "analyze",
+    "recover",
     "replay",
     "run",
     "fake_stimulator",
     "identify",
+    "calibrate",
+    "sim_lab",
 )
 
 
