@@ -51,6 +51,11 @@ from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
+
+EXAMPLE_C3D: Path = Path(__file__).resolve().parent / "data" / "example" / "test_small.c3d"
+"""The real recording ``fesdiagram replay --example`` replays (package data; provenance and
+MIT licence in ``fesdiagram/data/example/PROVENANCE.md``): 3.4 s of overground walking, Plug-in
+Gait markers at 100 Hz, 13 Vicon Nexus gait events."""
 @dataclass(frozen=True)
 class ReplayResult(RunResult):
     """What one replay produced: the run (log, simulated and wall time) and its report."""

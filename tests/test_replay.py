@@ -14,7 +14,7 @@ from fesdiagram.analysis.events import EVENT_MATCH_S, match_events, minimum_swin
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.replay import replay_scenario
+from fesdiagram.replay import EXAMPLE_C3D, replay_scenario
 from fesdiagram.scenario import C3dReplay
 from fesdiagram.scenario_loading import load_scenario_text
 from systems.channels import CONTROL_PERIOD_S
@@ -38,8 +38,9 @@ PIG_EVENTS = {
 }
 
 
-def _replay(folder: Path, c3d: Path) -> tuple[int, str]:
-    """Run ``fesdiagram replay C3D`` in ``folder`` (default --out); (exit code, stdout)."""
+def _replay(folder: Path, c3d: Path | str) -> tuple[int, str]:
+    """Run ``fesdiagram replay C3D`` (``c3d="--example"``: the packaged recording) in ``folder``
+    (default --out); (exit code, stdout)."""
     cwd = os.getcwd()
     os.chdir(folder)
     buffer = io.StringIO()
@@ -60,9 +61,31 @@ def qualisys_run(real_data: Path, tmp_path_factory: pytest.TempPathFactory):
 
 @pytest.fixture(scope="module")
 def pig_run(real_data: Path, tmp_path_factory: pytest.TempPathFactory):
+    """``fesdiagram replay --example``: the packaged example is the gaitalytics PiG walk of
+    tests/data, byte for byte, so the PiG checks below (events, clearance) hold for it."""
+    assert EXAMPLE_C3D.read_bytes() == (
+        real_data / "c3d-gaitalytics-pig" / "test_small.c3d"
+    ).read_bytes()
     folder = tmp_path_factory.mktemp("replay_pig")
-    code, out = _replay(folder, real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
+    code, out = _replay(folder, "--example")
     return code, out, folder / "fesdiagram-out" / "default_test_small.npz"
+
+
+def test_replay_example_prints_the_packaged_recording(pig_run) -> None:
+    _, out, _ = pig_run
+    # the report names the shipped file: 100 Hz, 337 frames (its PROVENANCE.md), i.e. 3.36 s
+    # from the first frame to the last
+    assert "recording: test_small.c3d, 100 Hz, 3.36 s" in out
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["replay"], ["replay", "--example", "walk.c3d"], ["replay", "--example", "a.c3d", "s.yaml"]],
+)
+def test_replay_example_and_a_file_is_bad_input(argv: list[str], capsys) -> None:
+    # neither a C3D nor --example, or both: exit code 2 with a message naming --example
+    assert main(argv) == 2
+    assert "--example" in capsys.readouterr().err
 
 
 def _event_times(log, leg: str, kind: str, prefix: str = "recording/") -> np.ndarray:

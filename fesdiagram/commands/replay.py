@@ -1,4 +1,7 @@
-"""``fesdiagram replay C3D [SCENARIO] [--out DIR]``: a recorded walk through a controller."""
+"""``fesdiagram replay C3D [SCENARIO] [--out DIR]``: a recorded walk through a controller.
+
+``fesdiagram replay --example [SCENARIO]`` replays the real recording shipped with the package
+(``fesdiagram/data/example/``, its provenance and licence beside it)."""
 
 from __future__ import annotations
 
@@ -23,8 +26,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "markers have no valid clearance and get no stimulation."
         ),
     )
-    parser.add_argument("c3d", help="the C3D recording")
+    parser.add_argument("c3d", nargs="?", help="the C3D recording (or --example)")
     parser.add_argument("scenario", nargs="?", help="scenario YAML file (default: built-in)")
+    parser.add_argument("--example", action="store_true",
+                        help="replay the small real recording shipped with the package (a 3.4 s "
+                        "Plug-in Gait overground walk with Vicon events, MIT licence; see "
+                        "fesdiagram/data/example/PROVENANCE.md) instead of a C3D file")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
                         help=f"output folder (default: ./{DEFAULT_OUT}/)")
     parser.add_argument("--participant", help="participant name or YAML file (replaces the "
@@ -39,10 +46,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def recording_and_scenario(args: argparse.Namespace) -> tuple[Path, str | None]:
+    """The C3D to replay and the scenario file (None: built-in) from the arguments: with
+    ``--example`` the one positional argument, if any, is the scenario."""
+    from fesdiagram.errors import UserInputError
+    from fesdiagram.replay import EXAMPLE_C3D
+
+    if not args.example:
+        if args.c3d is None:
+            raise UserInputError("replay: give a C3D recording, or --example for the one "
+                                 "shipped with the package")
+        return Path(args.c3d), args.scenario
+    if args.scenario is not None:
+        raise UserInputError(
+            f"replay --example: got a C3D file and a scenario ({args.c3d}, {args.scenario}); "
+            "--example replays the packaged recording, give at most a scenario"
+        )
+    if args.c3d is not None and Path(args.c3d).suffix.lower() == ".c3d":
+        raise UserInputError(
+            f"replay --example: got the C3D file {args.c3d}; give either a C3D file or "
+            "--example, not both"
+        )
+    return EXAMPLE_C3D, args.c3d
+
+
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.replay import replay_scenario, run_replay
 
-    scenario = replay_scenario(args.c3d, args.scenario, participant=args.participant)
+    c3d, scenario_path = recording_and_scenario(args)
+    scenario = replay_scenario(c3d, scenario_path, participant=args.participant)
     log_path = Path(args.out) / f"{scenario.name}.npz"
     result = run_replay(scenario, log_path, shoe=args.shoe, events_csv=args.events_csv)
     for line in report_lines(result):
