@@ -7,8 +7,14 @@ nothing Drake crosses a process boundary). Resumable: a run whose log
 :func:`fesdiagram.logs.is_complete` is skipped. One failed run does not stop the others: its
 error is collected and reported at the end.
 
-Every scenario is loaded and validated in the parent first, so a bad file stops the protocol
-before anything runs (exit code 2), not half-way through.
+Every scenario is loaded and validated for every participant first, so a bad file stops the
+protocol before anything runs (exit code 2), not half-way through. Validating a simulated walker
+fits its swing to the participant's targets at each speed and slope (about 0.7 s per
+participant, speed and slope: 36 fits, about 25 s, for the default cohort), so the validation
+runs in the pool too, one task per participant (:func:`validate_participant_runs`), and each
+participant's fits go with that participant's runs (:func:`run_one`): no worker fits again what
+another fitted, and the fit is deterministic (same inputs, same fit, same log wherever it was
+made).
 """
 
 from __future__ import annotations
@@ -77,34 +83,67 @@ def protocol_files(folder: Path = PROTOCOL_DIR) -> list[Path]:
     return files
 
 
+def _people(participants: Sequence[str] | None) -> list[str]:
+    people = list(participants) if participants else participant_names()
+    if not people:
+        raise UserInputError("--participants: no participants given and none installed")
+    return people
+
+
 def plan_runs(
     out: Path,
     participants: Sequence[str] | None = None,
     *,
     duration_scale: float = 1.0,
     scenarios: Sequence[Path] | None = None,
+    validate: bool = True,
 ) -> list[RunSpec]:
-    """Every run of the protocol; validates each scenario for each participant (raises
-    :class:`UserInputError` before anything runs)."""
-    people = list(participants) if participants else participant_names()
-    if not people:
-        raise UserInputError("--participants: no participants given and none installed")
+    """Every run of the protocol. With ``validate`` (default) each scenario is loaded and
+    validated for each participant here, in this process (raises :class:`UserInputError` before
+    anything runs); :func:`run_protocol` validates in its pool instead (``validate=False``)."""
+    people = _people(participants)
     files = list(scenarios) if scenarios is not None else protocol_files()
     specs: list[RunSpec] = []
     for person in people:
+        if validate:
+            error = validate_participant_runs(person, files, duration_scale)[0]
+            if error is not None:
+                raise UserInputError(error)
         for file in files:
-            load_scenario(file, participant=person, duration_scale=duration_scale)
             name = Path(file).stem
             folder = out / Path(person).stem  # a participant given as a file: its file name
             specs.append(RunSpec(person, Path(file), folder / f"{name}.npz", duration_scale))
     return specs
 
 
-def run_one(spec: RunSpec) -> RunOutcome:
-    """Run one recording (in a worker process); never raises."""
+def validate_participant_runs(
+    participant: str, files: Sequence[Path], duration_scale: float
+) -> tuple[str | None, dict[tuple, object]]:
+    """Load and validate every scenario file for one participant (in a worker process, or
+    here); ``(the first bad-input message or None, the swing fits this process holds)``.
+
+    Bad input comes back as its message (the :class:`UserInputError` text, naming file, field,
+    value and range), so the parent raises it as the same error, in protocol order."""
+    from systems.plant.swing_calibration import fit_cache
+
+    try:
+        for file in files:
+            load_scenario(file, participant=participant, duration_scale=duration_scale)
+    except UserInputError as exc:
+        return str(exc), {}
+    return None, fit_cache()
+
+
+def run_one(spec: RunSpec, fits: dict[tuple, object] | None = None) -> RunOutcome:
+    """Run one recording (in a worker process); never raises. ``fits``: swing fits made while
+    validating (:func:`validate_participant_runs`), added to this process's cache first."""
     start = time.perf_counter()
     try:
         from fesdiagram.simulate import run_simulation
+        from systems.plant.swing_calibration import seed_fit_cache
+
+        if fits:
+            seed_fit_cache(fits)  # type: ignore[arg-type]
 
         scenario = load_scenario(
             spec.scenario_path, participant=spec.participant, duration_scale=spec.duration_scale
@@ -117,6 +156,26 @@ def run_one(spec: RunSpec) -> RunOutcome:
         if not isinstance(exc, UserInputError):
             detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
         return RunOutcome(spec, "failed", time.perf_counter() - start, error=detail)
+
+
+WORKER_THREAD_ENV: dict[str, str] = {
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+"""One BLAS thread per protocol worker: the pool already runs one process per core, and the
+small matrix products of a diagram build (the muscle model's matrix exponentials) spun up to 4x
+slower with two BLAS threads per worker on a loaded 2-core machine (issue 15). Set in the
+environment the workers start with (OpenBLAS reads it when it loads); the parent's own
+environment is restored after the pool."""
+
+
+def _restore_env(saved: dict[str, str | None]) -> None:
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -138,10 +197,13 @@ def run_protocol(
 
     out_dir = Path(out)
     start = time.perf_counter()
-    specs = plan_runs(out_dir, participants, duration_scale=duration_scale, scenarios=scenarios)
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise UserInputError(f"--jobs: got {workers}, must be >= 1")
+    people = _people(participants)
+    files = list(scenarios) if scenarios is not None else protocol_files()
+    specs = plan_runs(out_dir, people, duration_scale=duration_scale, scenarios=files,
+                      validate=False)
     outcomes: dict[RunSpec, RunOutcome] = {}
     todo: list[RunSpec] = []
     for spec in specs:
@@ -151,6 +213,26 @@ def run_protocol(
             todo.append(spec)
 
     bar = None
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, max(len(todo), len(people))), mp_context=_context()
+    )
+    saved_env = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
+    os.environ.update(WORKER_THREAD_ENV)  # read by the workers' BLAS when they start
+    try:
+        # Validate every participant's runs in the pool before anything runs; the first bad
+        # input in protocol order stops the protocol (exit code 2), as when validated here.
+        checks = [pool.submit(validate_participant_runs, person, files, duration_scale)
+                  for person in people]
+        fits: dict[str, dict[tuple, object]] = {}
+        for person, check in zip(people, checks, strict=True):
+            error, made = check.result()
+            if error is not None:
+                raise UserInputError(error)
+            fits[person] = made
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        _restore_env(saved_env)
+        raise
     if progress:
         from tqdm import tqdm
 
@@ -158,16 +240,9 @@ def run_protocol(
                    unit="run", file=sys.stderr)
     try:
         if todo:
-            from systems.plant.swing_calibration import fit_cache, seed_fit_cache
-
-            # The parent fitted every participant's swing while validating (plan_runs): the
-            # workers start with those fits instead of fitting each again.
-            pool = ProcessPoolExecutor(
-                max_workers=min(workers, len(todo)), mp_context=_context(),
-                initializer=seed_fit_cache, initargs=(fit_cache(),),
-            )
             try:
-                futures = {pool.submit(run_one, spec): spec for spec in todo}
+                futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
+                           for spec in todo}
                 for future in as_completed(futures):
                     spec = futures[future]
                     try:
@@ -183,8 +258,9 @@ def run_protocol(
                 # leave a file that looks complete (atomic save), so a rerun resumes.
                 pool.shutdown(wait=False, cancel_futures=True)
                 raise
-            pool.shutdown(wait=True)
+        pool.shutdown(wait=True)
     finally:
+        _restore_env(saved_env)
         if bar is not None:
             bar.close()
     ordered = [outcomes[spec] for spec in specs]

@@ -34,6 +34,7 @@ the line through HEEL.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -277,6 +278,24 @@ def select_anterior_sole(
     return front[keep]
 
 
+@functools.lru_cache(maxsize=8)
+def _read_mesh(path: str, mtime_ns: int, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """A mesh file's (vertices (n, 3), faces (f, 3)), read-only, as trimesh reads them.
+
+    Cached per (file, modification time, size): a protocol worker builds about six shoes per
+    recording from the same packaged mesh, and reading it is most of their cost (about 20 ms
+    each); a changed file is read again. ``mtime_ns`` and ``size`` are the cache key only."""
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise ValueError(f"mesh_path: {path!r} is not a mesh trimesh can read: {exc}") from None
+    vertices = np.array(getattr(mesh, "vertices", np.empty((0, 3))), dtype=float)
+    faces = np.array(getattr(mesh, "faces", np.empty((0, 3), int)))
+    vertices.flags.writeable = False
+    faces.flags.writeable = False
+    return vertices, faces
+
+
 class ShoeModel:
     """A shoe scan in the shoe frame (see module docstring): surface, markers, sole, ankle.
 
@@ -362,19 +381,13 @@ class ShoeModel:
         side = _read_sidecar(sidecar_path)
         if not mesh_path.is_file():
             raise ValueError(f"mesh_path: file {str(mesh_path)!r} does not exist")
-        try:
-            mesh = trimesh.load(mesh_path, force="mesh")
-        except Exception as exc:  # trimesh raises many types for unreadable files
-            raise ValueError(
-                f"mesh_path: {str(mesh_path)!r} is not a mesh trimesh can read: {exc}"
-            ) from None
-        vertices = np.asarray(getattr(mesh, "vertices", np.empty((0, 3))), float)
+        stat = mesh_path.stat()
+        vertices, faces = _read_mesh(str(mesh_path.resolve()), stat.st_mtime_ns, stat.st_size)
         if len(vertices) < 4:
             raise ValueError(
                 f"mesh_path: {str(mesh_path)!r} has {len(vertices)} vertices, need >= 4"
             )
         vertices = vertices * side["mesh_scale"]
-        faces = np.asarray(getattr(mesh, "faces", np.empty((0, 3), int)))
         markers, ankle = side["markers"], side["ankle"]
         if side["frame"] == "scan":
             rot, origin = _stance_frame(vertices, markers, str(sidecar_path))

@@ -50,3 +50,34 @@ def test_another_seed_gives_another_walk(tmp_path: Path) -> None:
         logs.append(_arrays(result.log_path))
     # Different seeds: different marker noise, so the runs differ.
     assert not np.array_equal(logs[0]["markers"], logs[1]["markers"], equal_nan=True)
+
+
+def test_protocol_pool_gives_logs_bit_identical_to_separate_runs(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """The protocol validates (and fits each participant's swing) in its worker processes and
+    hands the fits with the runs to whichever worker runs them; each worker runs several
+    recordings in a row. Every log must equal, bit for bit, the same recording run alone here
+    with swing fits made afresh in this process."""
+    from fesdiagram.protocol import run_protocol
+    from fesdiagram.scenario import PROTOCOL_DIR
+    from systems.plant import swing_calibration
+
+    files = [PROTOCOL_DIR / "ol_cl_0.7ms_incline5.yaml", PROTOCOL_DIR / "fd_1.2ms_decline5.yaml"]
+    people, scale = ["P02", "P03"], 0.01  # 4 recordings of 0.6-1.8 s
+    result = run_protocol(tmp_path / "pool", people, jobs=2, duration_scale=scale,
+                          scenarios=files, progress=False)
+    assert result.count("done") == 4, [o.error for o in result.failed]
+    monkeypatch.setattr(swing_calibration, "_CACHE", {})  # fit again here, not from a cache
+    for person in people:
+        (tmp_path / "alone" / person).mkdir(parents=True)
+        for file in files:
+            alone = run_simulation(
+                load_scenario(file, participant=person, duration_scale=scale),
+                tmp_path / "alone" / person / f"{file.stem}.npz",
+            ).log_path
+            a, b = _arrays(tmp_path / "pool" / person / f"{file.stem}.npz"), _arrays(alone)
+            assert set(a) == set(b)
+            for key in a:
+                # bit-identical (assert_array_equal counts NaN equal to NaN)
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{person} {file} {key}")

@@ -1,0 +1,140 @@
+"""Wall time of the whole protocol, and its per-recording overhead, against a base checkout.
+
+For each code version (``--base DIR``, a checkout of the code before a change, then this
+checkout) in this one run, from the command line exactly as a user runs it
+(``python -m fesdiagram.cli protocol --jobs J --quiet``, start-up included):
+
+1. **per-recording overhead**: the protocol at ``--overhead-scale`` of its length (default
+   0.001: 0.06-0.18 s simulated per recording, so the simulation itself is negligible): its wall
+   time, and that wall time x jobs / recordings = the core-seconds each recording costs besides
+   simulating (start-up, validation and swing fits, scenario load, diagram build, log save);
+2. **the full protocol** (``--duration-scale``, default 1: the default cohort's 6 participants x
+   18 recordings = 15 120 simulated seconds): its wall time and simulated seconds per wall
+   second;
+3. the ratio base / this checkout of each figure, and whether every log of the two versions is
+   identical (every key, bit for bit; NaN equal to NaN).
+
+Usage: ``git worktree add /tmp/base <commit>`` then
+``python benchmarks/protocol.py --base /tmp/base [--jobs 2] [--participants P01 P02]
+[--duration-scale 1] [--overhead-scale 0.001] [--no-full]``. Without ``--base`` only this
+checkout is measured. Each version first runs one short simulation so that its compiled kernels
+are in numba's cache (the first import after a checkout compiles them, about 20 s). The target
+(issue 15) is the full protocol in <= 120 s wall with ``--jobs 2``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parents[1]
+
+
+def _cli(code: Path, args: list[str], cwd: Path) -> float:
+    """Run ``python -m fesdiagram.cli ARGS`` with ``code`` first on the path; wall time [s]."""
+    env = dict(os.environ, PYTHONPATH=str(code))
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "fesdiagram.cli", *args], cwd=cwd, env=env,
+                   check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def _protocol(code: Path, out: Path, scale: float, args: argparse.Namespace) -> tuple[float, int]:
+    """(wall s, recordings) of one protocol run of ``code`` into ``out``."""
+    command = ["protocol", "--jobs", str(args.jobs), "--duration-scale", repr(scale),
+               "--out", str(out), "--quiet"]
+    if args.participants:
+        command += ["--participants", *args.participants]
+    wall = _cli(code, command, out.parent)
+    return wall, len(list(out.glob("*/*.npz")))
+
+
+def _same_logs(a: Path, b: Path) -> tuple[int, int, list[str]]:
+    """(identical logs, logs, first differences) between two protocol output folders."""
+    names = sorted(p.relative_to(a) for p in a.glob("*/*.npz"))
+    same, notes = 0, []
+    for name in names:
+        other = b / name
+        if not other.is_file():
+            notes.append(f"{name}: missing in {b}")
+            continue
+        with np.load(a / name) as x, np.load(other) as y:
+            diff = sorted(set(x.files) ^ set(y.files))
+            for key in sorted(set(x.files) & set(y.files)):
+                u, v = x[key], y[key]
+                equal = (u.shape == v.shape and u.dtype == v.dtype and (
+                    np.array_equal(u, v, equal_nan=True) if u.dtype.kind in "fc"
+                    else np.array_equal(u, v)))
+                if not equal:
+                    diff.append(key)
+        if diff:
+            notes.append(f"{name}: {', '.join(diff[:5])}")
+        else:
+            same += 1
+    return same, len(names), notes
+
+
+def measure(code: Path, tmp: Path, label: str, args: argparse.Namespace) -> dict[str, float]:
+    """The figures of one code version; its full protocol's logs are left in ``tmp/label``."""
+    work = tmp / label
+    work.mkdir()
+    _cli(code, ["simulate", "--duration-scale", "0.01", "--out", str(work / "warm")], work)
+    wall0, runs = _protocol(code, work / "overhead", args.overhead_scale, args)
+    figures = {"overhead_wall_s": wall0, "runs": runs,
+               "overhead_per_run_s": wall0 * args.jobs / max(runs, 1)}
+    print(f"{label}: {runs} recordings at {args.overhead_scale:g} of their length in "
+          f"{wall0:.1f} s wall = {figures['overhead_per_run_s']:.2f} core-s per recording",
+          flush=True)
+    if not args.no_full:
+        wall, runs = _protocol(code, work / "full", args.duration_scale, args)
+        figures["full_wall_s"] = wall
+        print(f"{label}: full protocol, {runs} recordings x {args.duration_scale:g} of their "
+              f"length in {wall:.1f} s wall with --jobs {args.jobs}", flush=True)
+    return figures
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", type=Path, help="a checkout of the code before the change")
+    parser.add_argument("--jobs", type=int, default=2, help="protocol processes (default 2)")
+    parser.add_argument("--participants", nargs="+", help="default: the whole cohort")
+    parser.add_argument("--duration-scale", type=float, default=1.0,
+                        help="the full run's length (default 1: full length)")
+    parser.add_argument("--overhead-scale", type=float, default=0.001,
+                        help="the overhead run's length (default 0.001)")
+    parser.add_argument("--no-full", action="store_true", help="only the overhead run")
+    args = parser.parse_args()
+
+    versions = ([("base", args.base.resolve())] if args.base else []) + [("this", HERE)]
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        figures = {label: measure(code, tmp, label, args) for label, code in versions}
+        if args.base is None:
+            return
+        base, this = figures["base"], figures["this"]
+        print(f"per-recording overhead: {base['overhead_per_run_s']:.2f} -> "
+              f"{this['overhead_per_run_s']:.2f} core-s (base / this = "
+              f"{base['overhead_per_run_s'] / this['overhead_per_run_s']:.2f})")
+        if not args.no_full:
+            simulated = 15120.0 * args.duration_scale if not args.participants else float("nan")
+            print(f"full protocol wall: {base['full_wall_s']:.1f} -> {this['full_wall_s']:.1f} s "
+                  f"(base / this = {base['full_wall_s'] / this['full_wall_s']:.2f}); "
+                  f"{simulated / this['full_wall_s']:.0f} simulated s per wall s")
+            kind = "full"
+        else:
+            kind = "overhead"
+        same, total, notes = _same_logs(tmp / "this" / kind, tmp / "base" / kind)
+        print(f"logs identical to the base's: {same} of {total}")
+        for note in notes[:10]:
+            print(f"  differs: {note}")
+
+
+if __name__ == "__main__":
+    main()
