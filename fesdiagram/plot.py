@@ -24,6 +24,22 @@ from fesdiagram.logs import RunLog, load
 COLORS = {"ta": "tab:blue", "gs": "tab:red", "true": "0.35", "est": "tab:green"}
 
 
+def fault_banner(fault: Any) -> str:
+    """The title's note of the supervisor's interventions: the names of the fault bits the log
+    holds, ``""`` when none. ``OPERATOR_STOP`` is left out: the runner sets it on the last
+    sample of every run (the stimulator switched off at the end), it is no intervention."""
+    from systems.gait_codes import Fault
+
+    if fault is None:
+        return ""
+    bits = int(np.bitwise_or.reduce(np.asarray(fault, dtype=np.int64))) if len(fault) else 0
+    bits &= ~int(Fault.OPERATOR_STOP)
+    if not bits:
+        return ""
+    names = [f.name for f in Fault if f.value & bits and f.name]
+    return "  |  SUPERVISOR: " + ", ".join(names)
+
+
 def _scenario_values(log: RunLog) -> dict[str, Any]:
     """c_min, c_thr [mm], condition, name from the log's scenario (raw YAML, tags ignored)."""
     from fesdiagram.scenario_yaml import read_raw
@@ -113,8 +129,7 @@ def plot_log(log_path: str | Path, out: str | Path | None = None) -> Path:
         ax.set_ylabel("charge [mC]")
         ax.set_xlabel("time [s]")
         ax.legend(loc="upper left", fontsize=7)
-    fault = log.get("supervisor/fault")
-    faults = "" if fault is None or not np.any(fault) else "  |  SUPERVISOR FAULT"
+    faults = fault_banner(log.get("supervisor/fault"))
     fig.suptitle(
         f"{info['name']}: participant {info['participant']}, condition {info['condition']}, "
         f"{info['speed']} m/s, slope {info['slope']}°  (swing shaded){faults}"
