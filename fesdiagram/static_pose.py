@@ -17,6 +17,7 @@ import numpy as np
 from fesdiagram.errors import UserInputError
 from fesdiagram.marker_sources import describe, make_marker_client
 from fesdiagram.scenario import C3dStream
+from systems.markers import MARKER_PORT_SIZE
 
 FIRST_FRAME_TIMEOUT_S = 5.0
 
@@ -45,17 +46,25 @@ def record_pose(source: Any, duration_s: float, *, client: Any | None = None) ->
             raise UserInputError(
                 f"{describe(source)}: no marker frame within {FIRST_FRAME_TIMEOUT_S:g} s"
             )
-        frames: list[np.ndarray] = []
-        last = -np.inf
-        end = time.monotonic() + duration_s
-        while True:
-            arrival = client.wait_for_arrival(last + 1e-9, end)
-            if arrival is None:
-                break
-            newest = client.latest()
-            if newest is not None and newest[1] > last:
-                frames.append(newest[0])
-                last = newest[1]
+        frames, _ = collect_window(client, duration_s)
     finally:
         client.stop()
-    return np.array(frames, dtype=float).reshape(-1, 30)
+    return frames
+
+
+def collect_window(client: Any, window_s: float) -> tuple[np.ndarray, float]:
+    """``(frames (N, 30), span_s)``: the frames a started client delivers in ``window_s``
+    (after its first frame); ``span_s`` is the window actually waited [s]."""
+    frames: list[np.ndarray] = []
+    last = -np.inf
+    start = time.monotonic()
+    end = start + window_s
+    while True:
+        arrival = client.wait_for_arrival(last + 1e-9, end)
+        if arrival is None:
+            break
+        newest = client.latest()
+        if newest is not None and newest[1] > last:
+            frames.append(newest[0])
+            last = newest[1]
+    return np.array(frames, dtype=float).reshape(-1, MARKER_PORT_SIZE), time.monotonic() - start

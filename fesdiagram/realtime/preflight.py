@@ -18,13 +18,13 @@ station config, started and stopped here), so the run itself starts as it always
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.static_pose import collect_window
 from systems.markers import LEGS, MARKER_LABELS, NUM_MARKERS, foot_marker_indices
 
 FIRST_FRAME_TIMEOUT_S = 5.0
@@ -69,24 +69,6 @@ class Check:
 
     def line(self) -> str:
         return f"  {'PASS' if self.passed else 'FAIL'}  {self.name:<15} {self.detail}"
-
-
-def collect_window(client: Any, window_s: float) -> tuple[np.ndarray, float]:
-    """``(frames (N, 30), span_s)``: the frames a started client delivers in ``window_s``
-    (after its first frame); ``span_s`` is the window actually waited [s]."""
-    frames: list[np.ndarray] = []
-    last = -np.inf
-    start = time.monotonic()
-    end = start + window_s
-    while True:
-        arrival = client.wait_for_arrival(last + 1e-9, end)
-        if arrival is None:
-            break
-        newest = client.latest()
-        if newest is not None and newest[1] > last:
-            frames.append(newest[0])
-            last = newest[1]
-    return np.array(frames, dtype=float).reshape(-1, 3 * NUM_MARKERS), time.monotonic() - start
 
 
 def marker_checks(

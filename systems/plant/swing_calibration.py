@@ -117,28 +117,16 @@ class SwingFit:
     mx2_at: float
 
 
-def nominal_profile(
+def _chains(
     body: BodyGeometry,
-    shoes: tuple[ShoePoints, ShoePoints],
     ref: ReferenceGait,
-    normal: np.ndarray,
-    *,
-    num: int = PROFILE_POINTS,
+    phi: np.ndarray,
     right_ankle_offset_rad: float = 0.0,
     right_flexion_rad: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Right-leg rigid anterior-sole clearance over the cycle of the unperturbed reference.
-
-    Returns right-leg phases (num,) and clearance [m]: the pelvis puts the stance foot that
-    needs the highest hip on the belt (``walker_kernel.write_outputs``). The rigid toe is used
-    throughout (in stance the walker bends it about the MTP hinge instead).
-
-    ``right_ankle_offset_rad`` turns the right foot; ``right_flexion_rad`` adds (thigh, knee)
-    angles (num,) to the right leg: both measure the clearance's sensitivities.
-    """
-    phi = np.arange(num) / num
-    req = []
-    chains = []
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per leg (left, right) the ankle position relative to the hip (x, z) [m] and the foot
+    pitch [rad] of the reference at right-leg phases ``phi``."""
+    out = []
     for leg, phases in enumerate(((phi + 0.5) % 1.0, phi)):
         v = ref.evaluate(phases)[0]
         th, kn, an = v[THIGH], v[KNEE], v[ANKLE]
@@ -151,13 +139,61 @@ def nominal_profile(
         pitch = al + an
         ax = body.thigh_m * np.sin(th) + body.shank_m * np.sin(al)
         az = -body.thigh_m * np.cos(th) - body.shank_m * np.cos(al)
-        chains.append((ax, az, pitch))
-        hull = shoes[leg].sole_hull_xz
-        req.append(-_lowest_along(normal, ax, az, pitch, hull) / normal[1])
-    fo = ref.foot_off
-    st_l = ((phi + 0.5) % 1.0) < fo
-    st_r = phi < fo
-    hz = np.where(st_l & st_r, np.maximum(req[0], req[1]), np.where(st_l, req[0], req[1]))
+        out.append((ax, az, pitch))
+    return out
+
+
+def _pelvis_height(
+    shoes: tuple[ShoePoints, ShoePoints],
+    chains: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    phi: np.ndarray,
+    foot_off: float,
+    normal: np.ndarray,
+) -> np.ndarray:
+    """Hip height above the belt plane's origin [m]: the stance foot that needs the highest
+    hip puts its lowest rear-sole point on the belt (``walker_kernel.write_outputs``)."""
+    req = [
+        -_lowest_along(normal, ax, az, pitch, shoes[leg].sole_hull_xz) / normal[1]
+        for leg, (ax, az, pitch) in enumerate(chains)
+    ]
+    st_l = ((phi + 0.5) % 1.0) < foot_off
+    st_r = phi < foot_off
+    return np.where(st_l & st_r, np.maximum(req[0], req[1]), np.where(st_l, req[0], req[1]))
+
+
+def nominal_pelvis_height(
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    ref: ReferenceGait,
+    normal: np.ndarray,
+    phi: np.ndarray,
+) -> np.ndarray:
+    """Hip height [m] of the unperturbed reference at right-leg phases ``phi``."""
+    return _pelvis_height(shoes, _chains(body, ref, phi), phi, ref.foot_off, normal)
+
+
+def nominal_profile(
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    ref: ReferenceGait,
+    normal: np.ndarray,
+    *,
+    num: int = PROFILE_POINTS,
+    right_ankle_offset_rad: float = 0.0,
+    right_flexion_rad: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Right-leg rigid anterior-sole clearance over the cycle of the unperturbed reference.
+
+    Returns right-leg phases (num,) and clearance [m], the pelvis from
+    :func:`nominal_pelvis_height`'s rule. The rigid toe is used throughout (in stance the
+    walker bends it about the MTP hinge instead).
+
+    ``right_ankle_offset_rad`` turns the right foot; ``right_flexion_rad`` adds (thigh, knee)
+    angles (num,) to the right leg: both measure the clearance's sensitivities.
+    """
+    phi = np.arange(num) / num
+    chains = _chains(body, ref, phi, right_ankle_offset_rad, right_flexion_rad)
+    hz = _pelvis_height(shoes, chains, phi, ref.foot_off, normal)
     ax, az, pitch = chains[1]
     c = _lowest_along(normal, ax, az + hz, pitch, shoes[1].anterior_hull_xz)
     return phi, c

@@ -60,9 +60,6 @@ from systems.plant.muscle import (
 )
 from systems.plant.participant import Participant
 from systems.plant.reference_gait import (
-    ANKLE,
-    KNEE,
-    THIGH,
     TILT,
     ReferenceGait,
     fourier_basis,
@@ -70,6 +67,7 @@ from systems.plant.reference_gait import (
 )
 from systems.plant.swing_calibration import (
     SwingFit,
+    nominal_pelvis_height,
     nominal_profile,
     participant_swing,
     slope_mtc_factor,
@@ -328,13 +326,8 @@ class WalkerCore:
         """Fourier coefficients (right-leg phase) of the nominal pelvis height: the contact
         height of the unperturbed reference; its second derivative is the hip's vertical
         acceleration used in the ankle's inertial coupling."""
-        num = 200
-        phi = np.arange(num) / num
-        vals = self._chain(self.ref, phi)
-        z = np.zeros(num)
-        for i in range(num):
-            req = [self._required_height(leg, *vals[leg][:, i]) for leg in (LEFT, RIGHT)]
-            z[i] = self.contact_height(req, ((phi[i] + 0.5) % 1.0, phi[i]))
+        phi = np.arange(200) / 200
+        z = nominal_pelvis_height(self.body, self.shoe_pts, self.ref, self.normal, phi)
         coeffs, *_ = np.linalg.lstsq(fourier_basis(phi)[0], z, rcond=None)
         return coeffs
 
@@ -363,15 +356,6 @@ class WalkerCore:
         self.marker_template = template
 
     # ----------------------------------------------------------------------------- calibration
-    def _chain(self, ref: ReferenceGait, phi_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(thigh, shank, foot pitch) [rad] of (left, right) at right-leg phases ``phi_r``."""
-        out = []
-        for phases in ((phi_r + 0.5) % 1.0, phi_r):
-            v = ref.evaluate(phases)[0]
-            th, kn, an = v[THIGH], v[KNEE], v[ANKLE]
-            out.append(np.stack([th, th - kn, th - kn + an]))
-        return out[0], out[1]
-
     def nominal_clearance(
         self,
         ref: ReferenceGait,
@@ -427,40 +411,6 @@ class WalkerCore:
             self.ref, self.normal, right_flexion_rad=(-du * shape, -kr * du * shape)
         )
         return (up - down) / (2.0 * du)
-
-    # ----------------------------------------------------------------------------- geometry
-    def ankle_xz(self, alpha_t: np.ndarray, alpha_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ankle position relative to the hip joint centre (x, z) [m]."""
-        b = self.body
-        x = b.thigh_m * np.sin(alpha_t) + b.shank_m * np.sin(alpha_s)
-        z = -b.thigh_m * np.cos(alpha_t) - b.shank_m * np.cos(alpha_s)
-        return x, z
-
-    def _required_height(
-        self,
-        leg: int,
-        alpha_t: float,
-        alpha_s: float,
-        phi: float,
-        normal: np.ndarray | None = None,
-    ) -> float:
-        """Hip height above the belt plane's origin that makes the shoe touch the belt."""
-        nx, nz = self.normal if normal is None else normal
-        ax, az = self.ankle_xz(alpha_t, alpha_s)
-        c, s = math.cos(phi), math.sin(phi)
-        hull = self.shoe_pts[leg].sole_hull_xz
-        px = ax + c * hull[:, 0] - s * hull[:, 1]
-        pz = az + s * hull[:, 0] + c * hull[:, 1]
-        return float(-(nx * px + nz * pz).min() / nz)
-
-    def contact_height(
-        self, required: list[float], phases: tuple[float, float], foot_off: float | None = None
-    ) -> float:
-        """Hip height [m] from the legs' required contact heights (``_required_height``): the
-        highest requirement among the legs in stance, so that no stance foot passes through
-        the belt; in double support the other stance foot is on or just above it."""
-        fo = self.ref.foot_off if foot_off is None else foot_off
-        return max(r for r, p in zip(required, phases, strict=True) if p < fo)
 
     # ----------------------------------------------------------------------------- hot-path data
     def _build_fast_tables(self) -> None:
