@@ -67,6 +67,22 @@ FIT_POINTS = 40
 PROFILE_POINTS = 400
 """Phase samples per cycle of the nominal profile."""
 
+HEEL_RETRACTION_S = 0.036
+"""The earliest before heel strike a fitted swing's heel may stop moving forward relative to
+the pelvis [s]. In the shipped recordings (18 annotated heel strikes with heel markers,
+0.9-1.4 m/s: Qualisys 200 Hz, test_small and walk.c3d 100 Hz, PlugInC3D 60 Hz) it stops 36 ms
+before (median; IQR 31-42 ms, range 7-61 ms): a swing that stops its heel earlier is pulled
+to the median, one that stops it later is left as the data's own. Unheld, the Schwartz 2008
+slow-speed curves on this body stop the heel 55-76 ms before heel strike at 0.7 m/s: the foot
+hangs in the air moving back with the belt, and an online heel-strike detector sees the
+landing 17-37 ms early (``tests/systems/test_gait_events.py``,
+``test_walker_heel_stops_forward_when_real_heels_do``)."""
+RETRACTION_WEIGHT = 4.0
+"""Weight of the one-sided heel-retraction residual (the heel moving back relative to the
+pelvis :data:`HEEL_RETRACTION_S` before heel strike), per :data:`RETRACTION_SCALE_M_S`."""
+RETRACTION_SCALE_M_S = 0.05
+"""Heel velocity [m/s] worth one fit unit (2 mm of profile error)."""
+
 TOLERANCE_LIFT_M = 0.002
 """A fit is refused if the rigid toe at foot off is more than this below the belt [m]."""
 TOLERANCE_MTC_M = 0.002
@@ -210,6 +226,25 @@ def _lowest_along(
     return (normal[0] * px + normal[1] * pz).min(axis=1)
 
 
+def heel_forward_velocity(
+    body: BodyGeometry, shoe: ShoePoints, ref: ReferenceGait, phi: np.ndarray
+) -> np.ndarray:
+    """Forward velocity of the right HEEL marker relative to the hip [m/s] at right-leg phases
+    ``phi`` (the pelvis is held at the belt's origin, so relative to the pelvis too)."""
+    v = ref.evaluate(phi)
+    th, kn, an = v[0][THIGH], v[0][KNEE], v[0][ANKLE]
+    dth, dkn, dan = v[1][THIGH], v[1][KNEE], v[1][ANKLE]
+    al, dal = th - kn, dth - dkn
+    pitch, dp = al + an, dal + dan
+    hx, hz = shoe.markers_xz[3]
+    dx = (
+        body.thigh_m * np.cos(th) * dth
+        + body.shank_m * np.cos(al) * dal
+        + (-np.sin(pitch) * hx - np.cos(pitch) * hz) * dp
+    )
+    return dx / ref.stride_time_s
+
+
 def swing_fraction(phi: np.ndarray, foot_off: float) -> np.ndarray:
     """Fraction of swing of cycle phases (negative in stance)."""
     return (np.asarray(phi) - foot_off) / (1.0 - foot_off)
@@ -278,6 +313,8 @@ def fit_swing(
     weight = np.ones(FIT_POINTS)
     weight[0] = LIFT_WEIGHT
     shape = NO_SWING_ADJUSTMENT.shape
+    t_stride = make_reference_gait(speed_m_s, slope_deg, leg).stride_time_s
+    retract_at = np.array([1.0 - HEEL_RETRACTION_S / t_stride])
     scale_m = 0.002  # residuals in units of 2 mm
 
     def residuals(p: np.ndarray) -> np.ndarray:
@@ -288,7 +325,9 @@ def fit_swing(
         got = np.interp(points, s[m], c[m])
         over = np.maximum(np.interp(late, s[m], c[m]) - targets.max_mx2_m, 0.0)
         reg = p * (ADJUST_COST_MM_PER_SD * 0.001 / scale_m)
-        return np.concatenate([weight * (got - want) / scale_m, 0.5 * over / scale_m, reg])
+        heel = heel_forward_velocity(body, shoes[1], ref, retract_at)
+        ret = RETRACTION_WEIGHT * np.minimum(heel, 0.0) / RETRACTION_SCALE_M_S
+        return np.concatenate([weight * (got - want) / scale_m, 0.5 * over / scale_m, reg, ret])
 
     sol = least_squares(
         residuals,

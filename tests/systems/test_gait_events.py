@@ -266,13 +266,11 @@ def walker_runs() -> dict[tuple[float, float], tuple[np.ndarray, np.ndarray]]:
 
 
 # Where the issue's figures hold on the walker (8 s runs; benchmarks/events.py runs 12 s):
-# (speed, slope, kind). The others are asserted at what is measured, with the reason.
+# (speed, slope, kind). The other one is asserted at what is measured, with the reason.
 WALKER_MEETS_TARGET = {
-    *((1.2, slope, "heel_strike") for slope in (-5.0, 0.0, 5.0)),
-    (0.7, 0.0, "toe_off"),
-    (1.2, -5.0, "toe_off"),
-    (1.2, 5.0, "toe_off"),
-}
+    *((speed, slope, kind) for speed in (0.7, 1.2) for slope in (-5.0, 0.0, 5.0)
+      for kind in ("heel_strike", "toe_off")),
+} - {(0.7, 5.0, "toe_off")}
 
 
 @pytest.mark.parametrize("speed", [0.7, 1.2])
@@ -290,18 +288,58 @@ def test_walker_events_against_its_true_events(walker_runs, speed: float, slope:
             assert abs(x.bias_s) <= 0.010 + 1e-6, (speed, slope, kind, x)
     to = a["toe_off"]
     if (speed, slope, "toe_off") not in WALKER_MEETS_TARGET:
-        # toe-off SHORT by one event: 0.7 m/s -5 / +5 deg and 1.2 m/s level, measured 86-91 %
-        # within 20 ms (one of 7-11 toe-offs 30 ms off), bias -7..+7 ms: the threshold crossing
-        # and the walker's lift-off move apart by a frame or two from stride to stride
+        # toe-off SHORT by one event at 0.7 m/s +5 deg: measured 7 of 8 within 20 ms (one 30 ms
+        # early), bias -6 ms: in a few strides the belt turns the foot up by up to 11 deg in the
+        # tick before the walker's lift-off (walker_kernel._contact), a step in the shoe's pose
+        # that the threshold crossing and the lift-off straddle differently
         assert to.share_within_20ms >= 0.85 and abs(to.bias_s) <= 0.010 + 1e-6, (speed, slope, to)
         assert to.worst_s <= 0.030 + 1e-6, (speed, slope, to)
-    if speed == 0.7:
-        # heel strike SHORT, measured 17-40 ms early: at this speed the walker's swing heel
-        # already moves back at 0.4-0.7 v relative to the pelvis 20-60 ms before its gait
-        # clock's heel strike, while still up to 23 mm (median 8) above the height it lands at
-        # (test_walker_true_heel_strike_is_above_the_belt; docs/blocks/gait_phase.md)
-        hs = a["heel_strike"]
-        assert -0.045 < hs.bias_s < -0.010 and hs.worst_s <= 0.050 + 1e-6, (slope, hs)
+
+
+def heel_retraction_ms(markers: np.ndarray, times_s, dt: float, leg: str) -> list[float]:
+    """For each heel strike at ``times_s``: how long before it [ms] the HEEL marker stopped
+    moving forward relative to the mid-ASIS, along the walking direction (last zero crossing
+    of its velocity, linearly interpolated; None where it moves back for over 200 ms)."""
+    pelvis = 0.5 * (markers[:, marker_slice("LASI")] + markers[:, marker_slice("RASI")])
+    moving = np.gradient(pelvis, dt, axis=0)
+    axis = int(np.nanargmax(np.nanmean(np.abs(moving[:, :2]), axis=0)))
+    direction = np.sign(np.nanmedian(moving[:, axis]))
+    if not abs(np.nanmedian(moving[:, axis])) > 0.2:
+        direction = 1.0  # treadmill: the walker faces +X, its pelvis held still
+    heel = markers[:, marker_slice(("L" if leg == "left" else "R") + "HEEL")][:, axis]
+    v = np.gradient((heel - pelvis[:, axis]) * direction, dt)
+    out = []
+    for t in times_s:
+        k = j = int(round(t / dt))
+        while j > 0 and v[j] < 0.0:
+            j -= 1
+        if k - j <= round(0.2 / dt) and not np.isnan(v[j]):
+            out.append(1000.0 * (t - (j + v[j] / (v[j] - v[j + 1])) * dt))
+    return out
+
+
+def test_walker_heel_stops_forward_when_real_heels_do(real_data: Path, walker_runs) -> None:
+    # Terminal swing: a person's heel stops moving forward relative to the pelvis a few tens of
+    # ms before heel strike, then moves back with the belt. The swing fit holds the walker to
+    # this (swing_calibration.HEEL_RETRACTION_S); unheld, the Schwartz 2008 slow-speed curves
+    # stopped it 55-76 ms before heel strike at 0.7 m/s and the detector's heel strikes came
+    # 17-37 ms early there.
+    real = []
+    for name in ("qualisys", "gaitalytics", "ktk", "pluginc3d"):  # the ones with HEEL markers
+        folder, file = RECORDINGS[name]
+        raw = read_c3d(real_data / folder / file)
+        for leg in LEGS:
+            hs = raw.events[leg].heel_strike
+            real += heel_retraction_ms(raw.markers, hs, 1.0 / raw.rate_hz, leg)
+    # 18 strikes, measured median 36 ms, IQR 31-42 ms
+    assert len(real) == 18 and 30.0 < np.median(real) < 42.0, real
+    for (speed, slope), (markers, events) in walker_runs.items():
+        ours = []
+        for j, leg in enumerate(LEGS):
+            hs = np.flatnonzero(events[:, 3 * j] > 0.5)[2:] * DT  # after the first stride
+            ours += heel_retraction_ms(markers, hs, DT, leg)
+        # within 10 ms of the people's median in every condition (measured 27-42 ms)
+        assert abs(np.median(ours) - np.median(real)) <= 10.0, (speed, slope, np.median(ours))
 
 
 def test_walker_true_toe_off_can_lag_the_shoe(walker_runs) -> None:
@@ -333,8 +371,7 @@ def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
     # The walker's true heel strike is its gait clock's phase 0, not a contact: the pelvis
     # height is set by the stance foot needing the highest hip, so the new stance heel may still
     # be in the air. At each true heel strike the HEEL marker is above the lowest height it
-    # reaches in the next 150 ms by (measured, 8 s runs) 0-23 mm, median 8 mm. Part of the
-    # detector's early heel strike at 0.7 m/s is this clock leading the walker's own contact.
+    # reaches in the next 150 ms by (measured, 8 s runs) 0-23 mm, median 8 mm.
     pooled = []
     for (speed, slope), (markers, events) in walker_runs.items():
         above = []
