@@ -1,6 +1,6 @@
 """Gait-event accuracy of the phase estimator: real recordings and the simulated walker.
 
-Run: ``.venv/bin/python benchmarks/events.py [--seconds 12]``. Prints, per recording in
+Run: ``.venv/bin/python benchmarks/events.py [--seconds 40]``. Prints, per recording in
 tests/data that carries annotated events and per walker condition (0.7 and 1.2 m/s, slopes
 -5, 0, +5 deg, against the walker's ``true_events``), for each method (``pp2_velocity``, the
 paper's, the "before" column; ``adaptive_velocity``, the default, "after"): the share of heel
@@ -227,7 +227,7 @@ def cost_per_step(steps: int = 20000) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=12.0, help="walker seconds (12)")
+    parser.add_argument("--seconds", type=float, default=40.0, help="walker seconds (40)")
     args = parser.parse_args()
     print("share within 10 / 20* / 30 ms (*: 1.5 frames below 75 Hz), bias and worst [ms], "
           "missed / extra")

@@ -16,7 +16,8 @@ ASIS midpoint (pelvis), all relative to the pelvis:
   rigid with the rear foot keeps moving back as the heel rises, so its toe-off comes at a lower
   velocity). With a toe-off lead: also when the stance has lasted the predicted stance duration
   minus the lead, PP2 is behind the pelvis and the heel has risen (heel-off: the HEEL marker
-  ``heel_rise`` above its lowest height of this stance, or no heel marker);
+  ``heel_rise`` above its lowest height of this stance, or no heel marker); and never before
+  ``min_stance_fraction`` of the learnt stance duration (once one stance is learnt);
 * **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
 * ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
   to the pelvis over each stance's plateau, averaged over the last strides (before the first
@@ -48,7 +49,8 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   walking speed used for the thresholds [m/s], weight of a new stride in the learnt speed and
   stance duration, low-pass coefficient of the bootstrap toe speed, gain of the push-off peak's
   excess over the walking speed in the toe-off threshold, lowest toe-off threshold [fraction of
-  the walking speed], heel rise that counts as heel-off [m];
+  the walking speed], heel rise that counts as heel-off [m], shortest stance before a toe-off
+  [fraction of the learnt stance duration];
 * ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the 30-vector of the walking-direction
   coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL vertical (Z)
   coordinate.
@@ -111,7 +113,8 @@ C_BOOT_ALPHA = 15  # low-pass coefficient of the bootstrap toe speed
 C_PEAK_GAIN = 16  # toe-off threshold lowered by this times the push-off peak's excess over v
 C_TO_MIN = 17  # lowest toe-off threshold, as a fraction of the walking speed
 C_HEEL_RISE = 18  # heel rise above its lowest stance height that counts as heel-off [m]
-CONFIG_SIZE = 19
+C_TO_MIN_STANCE = 19  # no toe-off before this fraction of the learnt stance duration
+CONFIG_SIZE = 20
 
 # Layout (int64).
 L_PP2 = 0
@@ -151,6 +154,7 @@ def pack_events_config(
     peak_gain: float,
     to_min: float,
     heel_rise: float,
+    min_stance_fraction: float,
     i_pp2: int,
     i_heel: int,
     i_lasi: int,
@@ -167,7 +171,7 @@ def pack_events_config(
             float(sign), float(period), float(max_gap), float(hs_fraction), float(to_fraction),
             float(confirm_frames), *min_frames, float(_EARLY), float(_LATE), float(_SWING),
             float(lead), float(v_min), float(stride_weight), float(boot_alpha),
-            float(peak_gain), float(to_min), float(heel_rise),
+            float(peak_gain), float(to_min), float(heel_rise), float(min_stance_fraction),
         ]
     )
     layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z], dtype=np.int64)
@@ -293,6 +297,9 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
             # the heel has left the floor (no longer moving back with it), or has no marker; so
             # a slow-down of the stance foot in mid-stance is not a toe-off
             and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
+            # and the stance has lasted the learnt share of the last strides' stances (no
+            # toe-off in the first half of a stance, whatever the foot does)
+            and not (x[FRAMES_IN_PHASE] < config[C_TO_MIN_STANCE] * x[STANCE_PRED])
         )
     x[CONFIRM] = x[CONFIRM] + 1.0 if beyond else 0.0
     locked = x[FRAMES_IN_PHASE] < config[C_MIN_FRAMES + internal]

@@ -132,6 +132,12 @@ class GaitPhaseParams:
     heel_rise_m: (adaptive) heel-off for the toe-off lead: the HEEL marker this far above its
         lowest height of the current stance [m] (default 0.01: 20 times the 0.5 mm marker noise;
         the heel rises 150-250 mm by toe-off, so the gate opens well before it).
+    toe_off_min_stance_fraction: (adaptive) no toe-off before this fraction of the learnt stance
+        duration (heel strike to toe-off, averaged over the last strides; off until one stance is
+        learnt). Default 0.7: in steady walking stance durations vary by a few per cent stride
+        to stride, and a walk that speeds up from 0.7 to 1.2 m/s shortens its stance to 0.78 of
+        the last one; the walker at 0.7 m/s on +-5 deg otherwise passes a late-stance slow-down
+        of its stance foot at 55-60 % of the stance for a toe-off (2 in 40 s). 0 = off.
     min_walking_speed_m_s: (adaptive) floor of the walking speed the thresholds scale with
         [m/s] (default 0.1: below it the thresholds would sit inside the marker noise).
     stride_weight: (adaptive) weight of the newest stance in the learnt walking speed and
@@ -163,6 +169,7 @@ class GaitPhaseParams:
     push_off_peak_gain: float = 1.5
     toe_off_min_fraction: float = -1.0
     heel_rise_m: float = 0.01
+    toe_off_min_stance_fraction: float = 0.7
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -187,6 +194,14 @@ class GaitPhaseParams:
             raise ValueError(
                 f"toe_off_min_fraction: got {self.toe_off_min_fraction}, must be in "
                 f"[-3, toe_off_fraction ({self.toe_off_fraction})] (of walking speed)"
+            )
+        if not (
+            math.isfinite(self.toe_off_min_stance_fraction)
+            and 0.0 <= self.toe_off_min_stance_fraction <= 0.9
+        ):
+            raise ValueError(
+                f"toe_off_min_stance_fraction: got {self.toe_off_min_stance_fraction}, must be in "
+                "[0, 0.9] (of the learnt stance duration)"
             )
         if not (math.isfinite(self.heel_rise_m) and 0.0 < self.heel_rise_m <= 0.1):
             raise ValueError(f"heel_rise_m: got {self.heel_rise_m}, must be in (0, 0.1] m")
@@ -305,6 +320,7 @@ class GaitPhaseEstimator(LeafSystem):
             peak_gain=params.push_off_peak_gain,
             to_min=params.toe_off_min_fraction,
             heel_rise=params.heel_rise_m,
+            min_stance_fraction=params.toe_off_min_stance_fraction,
             i_pp2=3 * marker_index(prefix + "PP2") + a,
             i_heel=3 * marker_index(prefix + "HEEL") + a,
             i_lasi=3 * marker_index("LASI") + a,

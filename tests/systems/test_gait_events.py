@@ -460,6 +460,7 @@ def test_speed_change_mid_walk_is_followed(walker_runs) -> None:
         ({"toe_off_fraction": 1.5}, ["toe_off_fraction", "1.5", "(-1, 1)"]),
         ({"toe_off_lead_s": 0.5}, ["toe_off_lead_s", "0.5", "[0, 0.3]"]),
         ({"stride_weight": 0.0}, ["stride_weight", "0.0", "(0, 1]"]),
+        ({"toe_off_min_stance_fraction": 1.0}, ["toe_off_min_stance_fraction", "1.0", "[0, 0.9]"]),
     ],
 )
 def test_bad_params_name_parameter_value_and_range(kwargs: dict, words: list[str]) -> None:
@@ -597,3 +598,23 @@ def test_event_invariants_on_any_marker_stream(stream, lead: float) -> None:
     # cycle_index counts the heel strikes, and each toe-off / heel strike enters its phase
     assert np.array_equal(np.diff(cycle), hs[1:])
     assert (phase[to > 0] == Phase.SWING).all() and (phase[hs > 0] == Phase.EARLY_STANCE).all()
+
+
+def test_no_toe_off_early_in_a_stance() -> None:
+    # The walker at 0.7 m/s, -5 deg: in the left stance from 13.4 s its stance foot slows to
+    # 0.4-0.6 v relative to the pelvis at 55-60 % of the stance (13.88 s; the walker's feet are
+    # not held to the belt, docs/plant.md limits), and without the stance-duration gate the
+    # detector takes that for a toe-off 350 ms before the true one (14.23 s).
+    markers, events = walker_run(0.7, -5.0, 15.0)
+    true = np.flatnonzero(events[:, 1] > 0.5) * DT  # left true toe-offs
+    window = (13.6, 14.1)
+    default = GaitPhaseParams().toe_off_min_stance_fraction
+    for fraction, expect_extra in ((0.0, True), (default, False)):
+        got = detected_times(markers, "left", GaitPhaseParams(toe_off_min_stance_fraction=fraction))
+        early = [t for t in got["toe_off"] if window[0] <= t <= window[1]]
+        assert not any(window[0] <= t <= window[1] for t in true)  # no true toe-off in there
+        assert bool(early) == expect_extra, (fraction, early)
+        if not expect_extra:
+            # the true toe-off after it is then found, within a frame or two
+            m = match_times(got["toe_off"], true[(true > 14.0) & (true < 14.5)])
+            assert len(m.errors_s) == 1 and abs(m.errors_s[0]) <= 0.020 + 1e-9, m
