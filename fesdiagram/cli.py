@@ -18,6 +18,7 @@ COMMANDS: tuple[str, ...] = (
     "validate",
     "diagram",
     "plot",
+    "view",
     "export",
     "analyze",
     "recover",
