@@ -79,9 +79,12 @@ def make_diagram(
     name: str = "fesdiagram",
     geometry: SessionGeometry | None = None,  # a session's shoes and floor (fesdiagram.plan)
     devices: Any = None,
+    meshcat: Any = None,
 ) -> BuiltDiagram:
     """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:
-    a hardware run's devices (``fesdiagram.station.make_station``)."""
+    a hardware run's devices (``fesdiagram.station.make_station``); ``meshcat``: a
+    ``pydrake.geometry.Meshcat`` to draw the walk into while it runs (``fesdiagram/view/live.py``,
+    ``meshcat_view``)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
@@ -97,6 +100,10 @@ def make_diagram(
         station.GetOutputPort("device_fault"), controller.GetInputPort("device_fault")
     )
     builder.Connect(controller.GetOutputPort("stimulation"), station.GetInputPort("stimulation"))
+    if meshcat is not None:
+        from fesdiagram.view.live import add_live_view
+
+        add_live_view(builder, meshcat, scenario, station, controller)
 
     # What to log: (port, key, size, dtype, matrix).
     sources: list[tuple[Any, str, int, Any, bool]] = [

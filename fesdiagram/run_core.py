@@ -32,6 +32,8 @@ if TYPE_CHECKING:
 
 PROGRESS_SLICE_S: float = 0.5
 """Simulated seconds between progress-bar updates."""
+LIVE_VIEW_REALTIME_RATE: float = 1.0
+"""Simulated seconds per wall-clock second while Meshcat shows a run (real time)."""
 
 @dataclass(frozen=True)
 class RunResult:
@@ -98,17 +100,22 @@ def run_to_end(
     slice_s: float | None = PROGRESS_SLICE_S,
     progress: bool = False,
     desc: str | None = None,
+    meshcat: Any = None,
 ) -> tuple[dict[str, np.ndarray], float]:
     """Build ``scenario``'s diagram, simulate it to ``duration_s``, stop the stimulator, and
     return the log's time series and the wall time [s].
 
     geometry: see ``fesdiagram/diagram.py``. slice_s: simulated seconds per ``AdvanceTo`` (the
     progress bar's updates); None = one ``AdvanceTo`` to the end. The Simulator's settings are
-    the scenario's ``simulator`` section (:func:`make_simulator`)."""
+    the scenario's ``simulator`` section (:func:`make_simulator`). meshcat: draw the walk into
+    this ``pydrake.geometry.Meshcat`` while it runs, paced to real time (the Simulator's
+    target real-time rate 1: a person watches it; ``docs/view.md``)."""
     from fesdiagram.diagram import log_arrays, make_diagram
 
-    built = make_diagram(scenario, geometry=geometry)
+    built = make_diagram(scenario, geometry=geometry, meshcat=meshcat)
     simulator = make_simulator(scenario, built.diagram)
+    if meshcat is not None:
+        simulator.set_target_realtime_rate(LIVE_VIEW_REALTIME_RATE)
     context = simulator.get_mutable_context()
     duration = float(scenario.duration_s)
     bar = _progress_bar(duration, desc or scenario.name, enabled=progress)

@@ -12,6 +12,7 @@ with replay and the real-time run are in ``fesdiagram/run_core.py``.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,16 +23,24 @@ __all__ = ["PROGRESS_SLICE_S", "RunResult", "run_simulation", "simulate_arrays"]
 
 
 def simulate_arrays(
-    scenario: Scenario, *, progress: bool = False, desc: str | None = None
+    scenario: Scenario, *, progress: bool = False, desc: str | None = None, meshcat: Any = None
 ) -> tuple[dict[str, np.ndarray], float]:
-    """Build and simulate ``scenario``; return the log's time series and the wall time [s]."""
-    return run_to_end(scenario, slice_s=PROGRESS_SLICE_S, progress=progress, desc=desc)
+    """Build and simulate ``scenario``; return the log's time series and the wall time [s].
+    ``meshcat``: draw the walk live, paced to real time (``run_core.run_to_end``)."""
+    return run_to_end(
+        scenario, slice_s=PROGRESS_SLICE_S, progress=progress, desc=desc, meshcat=meshcat
+    )
 
 
 def run_simulation(
-    scenario: Scenario, out: str | Path, *, progress: bool = False, desc: str | None = None
+    scenario: Scenario,
+    out: str | Path,
+    *,
+    progress: bool = False,
+    desc: str | None = None,
+    meshcat: Any = None,
 ) -> RunResult:
     """Simulate ``scenario`` and write its log to ``out`` (a ``.npz`` path); return the result."""
-    arrays, wall = simulate_arrays(scenario, progress=progress, desc=desc)
+    arrays, wall = simulate_arrays(scenario, progress=progress, desc=desc, meshcat=meshcat)
     path = save_run(out, scenario, arrays)
     return RunResult(path, float(scenario.duration_s), wall)

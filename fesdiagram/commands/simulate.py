@@ -27,6 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="multiply the scenario's duration (quick looks)")
     parser.add_argument("--no-plot", action="store_true", help="do not draw the PNG")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the walk in 3D while it runs (a Meshcat server on localhost; "
+                        "its URL is printed; the run is paced to real time)")
     parser.set_defaults(func=run)
 
 
@@ -61,8 +64,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.participant:
         name = f"{Path(args.participant).stem}_{name}"
     log_path = Path(args.out) / f"{name}.npz"
+    meshcat = _start_meshcat() if args.meshcat else None
     try:
-        result = run_simulation(scenario, log_path, progress=not args.quiet)
+        result = run_simulation(scenario, log_path, progress=not args.quiet, meshcat=meshcat)
     except KeyboardInterrupt:
         print("simulate: interrupted; no log written", file=sys.stderr)
         return 130
@@ -77,3 +81,15 @@ def _run(args: argparse.Namespace) -> int:
         f"({result.realtime_factor:.0f}x real time)"
     )
     return 0
+
+
+def _start_meshcat() -> object:
+    """A Meshcat server on localhost (the first free port from 7000), its URL printed."""
+    import logging
+
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    logging.getLogger("drake").setLevel(logging.WARNING)  # the URL is printed below instead
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
+    print(f"meshcat: {meshcat.web_url()} (open it in a browser; paced to real time)", flush=True)
+    return meshcat

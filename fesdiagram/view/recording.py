@@ -12,6 +12,7 @@ position and orientation as doubles), so the frame rate and the time window set 
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -136,6 +137,7 @@ def write_walk_html(log_path: str | Path, out: str | Path, *, fps: float = DEFAU
     from fesdiagram import logs
 
     replay = prepare_replay(logs.load(log_path), fps, start_s, end_s)
+    logging.getLogger("drake").setLevel(logging.WARNING)  # no "listening" line: nobody connects
     meshcat = Meshcat(MeshcatParams(host="localhost"))  # a server on localhost, for StaticHtml
     record_replay(meshcat, replay)
     html = meshcat.StaticHtml()

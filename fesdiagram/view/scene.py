@@ -156,6 +156,10 @@ class WalkScene:
 
         self.meshcat.SetTransform(path, RigidTransform(RotationMatrix(rot), pos), time_s)
 
+    def _move(self, path: str, pos: np.ndarray, time_s: float | None) -> None:
+        """Position only (a sphere's orientation does not show: half the recorded bytes)."""
+        self.meshcat.SetProperty(path, "position", [float(v) for v in pos], time_s)
+
     def _segment(
         self, path: str, proximal: np.ndarray, distal: np.ndarray, ok: bool, time_s: float | None
     ) -> None:
@@ -199,7 +203,7 @@ class WalkScene:
             seen = bool(np.isfinite(pos).all())
             self._show(path, seen, time_s)
             if seen:
-                self._place(path, np.eye(3), pos, time_s)
+                self._move(path, pos, time_s)
 
     def _clearance(
         self, base: str, lowest: np.ndarray, clearance_m: float, time_s: float | None
@@ -211,9 +215,8 @@ class WalkScene:
         self._show(f"{base}/clearance/low", low, time_s)
         if not ok:
             return
-        from pydrake.math import RigidTransform
 
-        self.meshcat.SetTransform(f"{base}/lowest", RigidTransform(lowest), time_s)
+        self._move(f"{base}/lowest", lowest, time_s)
         n = self.setup.plane.normal
         rot = plane_rotation(n)
         length = max(abs(clearance_m), 1e-4)

@@ -122,10 +122,27 @@ def _participant_shoe(participant: dict[str, Any], leg: str, where: str) -> Shoe
 
 def setup_from_log(log: Any) -> ViewSetup:
     """The :class:`ViewSetup` of a loaded log (``fesdiagram.logs.load``)."""
-    where = str(log.path)
     check_markers(log)
-    scenario = _yaml(log.scenario_yaml, "scenario_yaml", where)
-    participant = _yaml(log.participant_yaml, "participant_yaml", where)
+    calibration = log.get("recording/calibration")
+    return setup_from_texts(
+        log.scenario_yaml,
+        log.participant_yaml,
+        None if calibration is None else str(calibration),
+        where=str(log.path),
+    )
+
+
+def setup_from_texts(
+    scenario_yaml: str,
+    participant_yaml: str,
+    calibration_yaml: str | None = None,
+    *,
+    where: str = "scenario",
+) -> ViewSetup:
+    """The :class:`ViewSetup` from a log's (or a run's) ``scenario_yaml``, ``participant_yaml``
+    and, for a replayed recording, ``recording/calibration`` texts."""
+    scenario = _yaml(scenario_yaml, "scenario_yaml", where)
+    participant = _yaml(participant_yaml, "participant_yaml", where)
     slope = float(scenario.get("slope_deg", 0.0) or 0.0)
     height = float(participant.get("height_m", DEFAULT_HEIGHT_M) or DEFAULT_HEIGHT_M)
     aan = scenario.get("assist_as_needed") or {}
@@ -133,8 +150,8 @@ def setup_from_log(log: Any) -> ViewSetup:
     shoes = {leg: _participant_shoe(participant, leg, where) for leg in LEGS}
     plane = GroundPlane.from_slope(slope)
     source = "participant's shoe, the scenario's slope plane"
-    if "recording/calibration" in log:
-        cal = _yaml(str(log["recording/calibration"]), "recording/calibration", where)
+    if calibration_yaml is not None:
+        cal = _yaml(calibration_yaml, "recording/calibration", where)
         floor = cal.get("floor")
         if isinstance(floor, dict) and "normal" in floor:
             plane = GroundPlane(np.asarray(floor["point_m"]), np.asarray(floor["normal"]))
