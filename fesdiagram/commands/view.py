@@ -47,4 +47,10 @@ def run(args: argparse.Namespace) -> int:
         f"{result.size_bytes / 1e6:.1f} MB; open it in a browser (offline), Open Controls > "
         "Animations to play"
     )
+    for leg, share in result.shoe_drawn.items():
+        if share < 1.0:
+            print(
+                f"note: {leg} shoe drawn in {100 * share:.0f} % of the frames (the others have "
+                "fewer than 3 shoe markers: no shoe, lowest point or clearance there)"
+            )
     return 0

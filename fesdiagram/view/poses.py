@@ -4,7 +4,11 @@ replayed or hardware).
 - **Shoe**: the least-squares rigid fit of the shoe's marker centres onto the foot markers
   (``systems/rigid_fit.py``, the clearance estimator's fit), with every marker present in both
   (>= 3; fewer: the shoe is not drawn in that sample).
-- **Ankle**: the shoe's ankle point (its sidecar's ``ankle``) carried by that fit.
+- **Ankle**: the shoe's ankle point (its sidecar's ``ankle``) carried by that fit. Where the
+  shoe cannot be fitted (fewer than 3 shoe markers, e.g. a recording with only the heel and
+  toe markers) but HEEL and PP2 are seen, an approximation keeps the leg drawn: the default
+  shoe's ankle offset from its HEEL marker (``HEEL_TO_ANKLE_M``: along the heel-to-toe line
+  and up); the shoe, its lowest point and clearance are then not drawn.
 - **Hip**: Bell's hip joint centre from the two ASIS markers (0.19 IAD posterior, 0.30 IAD
   inferior, 0.14 IAD medial of each ASIS, IAD the measured inter-ASIS distance; Bell,
   Pedersen & Brand 1990, as the walker places its pelvis markers,
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fesdiagram.view.setup import ViewSetup
-from systems.markers import LEGS, foot_marker_indices, marker_index
+from systems.markers import FOOT_MARKERS, LEGS, foot_marker_indices, marker_index
 from systems.plant.leg_geometry import BELL_INFERIOR, BELL_MEDIAL, BELL_POSTERIOR
 from systems.rigid_fit import rigid_fit_batch
 from systems.shoe import ShoeModel
@@ -39,6 +43,8 @@ ANKLE_FALLBACK_FRACTION_X = 0.21
 shoe's 60 mm of 290 mm)."""
 ANKLE_FALLBACK_Z_M = 0.09
 """Ankle height [m] above the flat sole when a scan's sidecar gives no ankle (default shoe)."""
+HEEL_TO_ANKLE_M = (0.067, 0.045)
+"""Ankle from the HEEL marker [m]: forward along HEEL -> PP2, and up (the default shoe's)."""
 _CHUNK = 512
 
 
@@ -66,8 +72,8 @@ class LegPoses:
 
     @property
     def leg_ok(self) -> np.ndarray:
-        """(N,) hip and ankle known: the segments can be drawn."""
-        return self.shoe_ok & np.isfinite(self.hip).all(axis=1)
+        """(N,) hip, knee and ankle known: the segments can be drawn."""
+        return np.isfinite(np.hstack([self.hip, self.knee, self.ankle])).all(axis=1)
 
 
 def fit_shoe(shoe: ShoeModel, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -99,6 +105,27 @@ def ankle_in_shoe(shoe: ShoeModel) -> np.ndarray:
     return np.array([ANKLE_FALLBACK_FRACTION_X * shoe.length_m, 0.0, ANKLE_FALLBACK_Z_M])
 
 
+def foot_forward(foot: np.ndarray) -> np.ndarray:
+    """The unit HEEL -> PP2 direction (N, 3) of ``foot`` (N, 4, 3); the lab's x where unseen."""
+    d = foot[:, FOOT_MARKERS.index("PP2")] - foot[:, FOOT_MARKERS.index("HEEL")]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return np.where(np.isfinite(d).all(axis=1, keepdims=True), d, [1.0, 0.0, 0.0])
+
+
+def ankle_from_heel(foot: np.ndarray) -> np.ndarray:
+    """The approximate ankle (N, 3) from the HEEL and PP2 markers of ``foot`` (N, 4, 3)
+    (``HEEL_TO_ANKLE_M``), NaN where either is missing."""
+    heel = foot[:, FOOT_MARKERS.index("HEEL")]
+    toe = foot[:, FOOT_MARKERS.index("PP2")]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fwd = toe - heel
+        fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
+        up = np.array([0.0, 0.0, 1.0]) - fwd[:, 2:] * fwd
+        up /= np.linalg.norm(up, axis=1, keepdims=True)
+    return heel + HEEL_TO_ANKLE_M[0] * fwd + HEEL_TO_ANKLE_M[1] * up
+
+
 def hip_centres(markers: np.ndarray) -> dict[str, np.ndarray]:
     """Bell's hip joint centres (N, 3) per leg from LASI and RASI (NaN where either is missing)."""
     lasi = markers[:, 3 * marker_index("LASI") : 3 * marker_index("LASI") + 3]
@@ -117,9 +144,17 @@ def hip_centres(markers: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def knee_centres(hip: np.ndarray, ankle: np.ndarray, thigh_m: float, shank_m: float) -> np.ndarray:
+def knee_centres(
+    hip: np.ndarray,
+    ankle: np.ndarray,
+    thigh_m: float,
+    shank_m: float,
+    forward: np.ndarray | None = None,
+) -> np.ndarray:
     """Two-link inverse kinematics: the knee (N, 3) at ``thigh_m`` from the hip and ``shank_m``
-    from the ankle, in front of the hip-ankle line (straight leg when they are too far apart)."""
+    from the ankle, in front of the hip-ankle line (straight leg when they are too far apart);
+    ``forward`` (N, 3): the direction the foot points (default the lab's x), so an overground
+    recording walking any way bends its knees the right way."""
     axis = ankle - hip
     d = np.linalg.norm(axis, axis=1)
     d = np.clip(d, abs(thigh_m - shank_m) + 1e-9, thigh_m + shank_m)
@@ -127,7 +162,8 @@ def knee_centres(hip: np.ndarray, ankle: np.ndarray, thigh_m: float, shank_m: fl
         e = axis / np.linalg.norm(axis, axis=1, keepdims=True)
         along = (thigh_m**2 - shank_m**2 + d**2) / (2.0 * d)
         off = np.sqrt(np.maximum(thigh_m**2 - along**2, 0.0))
-        fwd = np.array([1.0, 0.0, 0.0]) - e[:, :1] * e
+        ahead = np.array([1.0, 0.0, 0.0]) if forward is None else forward
+        fwd = ahead - np.sum(ahead * e, axis=1, keepdims=True) * e
         fwd /= np.linalg.norm(fwd, axis=1, keepdims=True)
     return hip + along[:, None] * e + off[:, None] * fwd
 
@@ -188,8 +224,10 @@ def walk_poses(
         foot = m.reshape(len(m), -1, 3)[:, idx, :]
         rot, trans, ok = fit_shoe(shoe, foot)
         ankle = np.einsum("nij,j->ni", rot, ankle_in_shoe(shoe)) + trans
+        ankle = np.where(ok[:, None], ankle, ankle_from_heel(foot))
         hip = hips[leg]
-        knee = knee_centres(hip, ankle, setup.thigh_m, setup.shank_m)
+        forward = np.where(ok[:, None], rot[:, :, 0], foot_forward(foot))
+        knee = knee_centres(hip, ankle, setup.thigh_m, setup.shank_m, forward)
         if angles_deg is not None and leg in angles_deg:
             k_deg, a_deg = (np.asarray(a, dtype=float).reshape(-1) for a in angles_deg[leg])
             use = ok & np.isfinite(k_deg) & np.isfinite(a_deg)

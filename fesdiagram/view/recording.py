@@ -37,6 +37,8 @@ class WalkHtml:
     start_s: float
     end_s: float
     size_bytes: int
+    shoe_drawn: dict[str, float]
+    """Per leg, the fraction of frames whose shoe was fitted (>= 3 shoe markers)."""
 
 
 def frame_samples(t: np.ndarray, fps: float, start_s: float | None, end_s: float | None,
@@ -108,12 +110,23 @@ def prepare_replay(log: Any, fps: float = DEFAULT_FPS, start_s: float | None = N
     return Replay(setup, idx, start, end, fps, markers, poses, pulses)
 
 
+def camera_target(replay: Replay) -> np.ndarray | None:
+    """Mid-leg height above the median hip midpoint (an overground recording walks away from
+    the lab origin); None (the treadmill's centre) when no hip is known."""
+    mid = 0.5 * (replay.poses["left"].hip + replay.poses["right"].hip)
+    mid = mid[np.isfinite(mid).all(axis=1)]
+    if len(mid) == 0:
+        return None
+    centre = np.median(mid, axis=0)
+    return np.array([centre[0], centre[1], 0.5 * centre[2]])
+
+
 def record_replay(meshcat: Any, replay: Replay) -> None:
     """Draw ``replay`` into ``meshcat``'s recording and publish it (the time slider)."""
     from fesdiagram.view.scene import WalkScene
 
     scene = WalkScene(meshcat, replay.setup)
-    scene.add_objects()
+    scene.add_objects(camera_target(replay))
 
     def pulses(k: int) -> dict[str, float]:
         return {ch: float(v[k]) for ch, v in replay.pulse_width_us.items()}
@@ -147,4 +160,7 @@ def write_walk_html(log_path: str | Path, out: str | Path, *, fps: float = DEFAU
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(html, encoding="utf-8")
     tmp.replace(path)
-    return WalkHtml(path, len(replay.samples), replay.start_s, replay.end_s, path.stat().st_size)
+    drawn = {leg: float(np.mean(p.shoe_ok)) for leg, p in replay.poses.items()}
+    return WalkHtml(
+        path, len(replay.samples), replay.start_s, replay.end_s, path.stat().st_size, drawn
+    )

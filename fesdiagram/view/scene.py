@@ -91,8 +91,9 @@ class WalkScene:
         self._visible: dict[str, bool] = {}
 
     # ------------------------------------------------------------------ objects
-    def add_objects(self) -> None:
-        """Every object of the scene, and the camera."""
+    def add_objects(self, target: np.ndarray | None = None) -> None:
+        """Every object of the scene, and the camera looking at ``target`` (lab frame [m];
+        default ``CAMERA_TARGET_M``, the treadmill's centre)."""
         from pydrake.geometry import Box, Cylinder, Rgba, Sphere
         from pydrake.math import RigidTransform, RotationMatrix
 
@@ -100,9 +101,12 @@ class WalkScene:
         mc.Delete(ROOT)
         belt = Box(*BELT_SIZE_M)
         mc.SetObject(f"{ROOT}/belt", belt, Rgba(0.25, 0.25, 0.28, 1.0))
-        rot = plane_rotation(s.plane.normal)
-        centre = s.plane.point - 0.5 * BELT_SIZE_M[2] * s.plane.normal
-        mc.SetTransform(f"{ROOT}/belt", RigidTransform(RotationMatrix(rot), centre))
+        aim = np.asarray(CAMERA_TARGET_M if target is None else target, dtype=float)
+        # The belt under the camera's target (the lab origin on a treadmill), its top the plane.
+        n = s.plane.normal
+        under = aim - float((aim - s.plane.point) @ n) * n
+        centre = under - 0.5 * BELT_SIZE_M[2] * n
+        mc.SetTransform(f"{ROOT}/belt", RigidTransform(RotationMatrix(plane_rotation(n)), centre))
         grey = Rgba(0.8, 0.8, 0.8, 1.0)
         mc.SetObject(f"{ROOT}/pelvis", Cylinder(SEGMENT_RADIUS_M, 0.18), grey)
         for leg in LEGS:
@@ -133,10 +137,11 @@ class WalkScene:
             mc.SetObject(f"{ROOT}/markers/{label}", Sphere(MARKER_RADIUS_M), rgba)
         # The camera as properties of the scene tree, so that the saved page keeps it: the
         # camera frame at the target, the camera offset in three.js axes (y up, z = -Drake y).
-        mc.SetTransform("/Cameras/default", RigidTransform(list(CAMERA_TARGET_M)))
+        mc.SetTransform("/Cameras/default", RigidTransform(aim))
         x, y, z = CAMERA_OFFSET_M
         mc.SetProperty("/Cameras/default/rotated/<object>", "position", [x, z, -y])
         mc.SetProperty("/Grid", "visible", False)  # the belt is the floor that matters
+        mc.SetProperty("/Axes", "visible", False)
         self.forget_sent()
 
     def forget_sent(self) -> None:
