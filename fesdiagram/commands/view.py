@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "segments, the shoes from their mesh, the markers, the belt plane at its slope, the "
             "lowest sole point and its clearance, each muscle coloured by its pulse width, and "
             "Meshcat's animation controls (Open Controls > Animations: play, time slider). "
-            "The page is about 2.2 MB plus about 3 kB per frame: --fps and --start/--end set "
+            "The page is about 2.7 MB plus about 2.3 kB per frame: --fps and --start/--end set "
             "its size (docs/view.md)."
         ),
     )

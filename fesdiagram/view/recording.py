@@ -5,9 +5,9 @@
 ``PublishRecording`` (the animation and its time slider), then ``StaticHtml()``: the viewer's
 JavaScript, the scene and the animation inlined in one page that opens offline.
 
-Size: the page is about 2.2 MB of viewer plus about 3 kB per frame (each moving object's
-position and orientation as doubles), so the frame rate and the time window set it
-(``docs/view.md`` gives the figures).
+Size: the page is about 2.7 MB (the viewer, 2.2 MB, and the shoe meshes) plus about 2.3 kB per
+frame (each moving object's position, and orientation where it shows, as doubles), so the frame
+rate and the time window set it (``docs/view.md`` gives the figures).
 """
 
 from __future__ import annotations
