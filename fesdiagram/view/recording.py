@@ -110,15 +110,18 @@ def prepare_replay(log: Any, fps: float = DEFAULT_FPS, start_s: float | None = N
     return Replay(setup, idx, start, end, fps, markers, poses, pulses)
 
 
-def camera_target(replay: Replay) -> np.ndarray | None:
-    """Mid-leg height above the median hip midpoint (an overground recording walks away from
-    the lab origin); None (the treadmill's centre) when no hip is known."""
+def walk_area(replay: Replay) -> tuple[np.ndarray | None, tuple[float, float] | None]:
+    """The camera's target (mid-leg height above the centre of the hips' path) and the (x, y)
+    extent of that path [m]; (None, None) when no hip is known (the treadmill's defaults). An
+    overground recording walks metres away from the lab origin; a treadmill barely moves."""
     mid = 0.5 * (replay.poses["left"].hip + replay.poses["right"].hip)
     mid = mid[np.isfinite(mid).all(axis=1)]
     if len(mid) == 0:
-        return None
-    centre = np.median(mid, axis=0)
-    return np.array([centre[0], centre[1], 0.5 * centre[2]])
+        return None, None
+    low, high = mid.min(axis=0), mid.max(axis=0)
+    centre = 0.5 * (low + high)
+    span = (float(high[0] - low[0]), float(high[1] - low[1]))
+    return np.array([centre[0], centre[1], 0.5 * float(np.median(mid[:, 2]))]), span
 
 
 def record_replay(meshcat: Any, replay: Replay) -> None:
@@ -126,7 +129,7 @@ def record_replay(meshcat: Any, replay: Replay) -> None:
     from fesdiagram.view.scene import WalkScene
 
     scene = WalkScene(meshcat, replay.setup)
-    scene.add_objects(camera_target(replay))
+    scene.add_objects(*walk_area(replay))
 
     def pulses(k: int) -> dict[str, float]:
         return {ch: float(v[k]) for ch, v in replay.pulse_width_us.items()}

@@ -91,15 +91,22 @@ class WalkScene:
         self._visible: dict[str, bool] = {}
 
     # ------------------------------------------------------------------ objects
-    def add_objects(self, target: np.ndarray | None = None) -> None:
+    def add_objects(
+        self, target: np.ndarray | None = None, span_m: tuple[float, float] | None = None
+    ) -> None:
         """Every object of the scene, and the camera looking at ``target`` (lab frame [m];
-        default ``CAMERA_TARGET_M``, the treadmill's centre)."""
+        default ``CAMERA_TARGET_M``, the treadmill's centre). ``span_m``: the (x, y) extent
+        the walk covers [m] (an overground recording): the floor slab covers it and the camera
+        steps back to see it (default: a treadmill, ``BELT_SIZE_M``)."""
         from pydrake.geometry import Box, Cylinder, Rgba, Sphere
         from pydrake.math import RigidTransform, RotationMatrix
 
         mc, s = self.meshcat, self.setup
         mc.Delete(ROOT)
-        belt = Box(*BELT_SIZE_M)
+        length, width = BELT_SIZE_M[:2]
+        if span_m is not None:
+            length, width = max(length, span_m[0] + 1.0), max(width, span_m[1] + 1.0)
+        belt = Box(length, width, BELT_SIZE_M[2])
         mc.SetObject(f"{ROOT}/belt", belt, Rgba(0.25, 0.25, 0.28, 1.0))
         aim = np.asarray(CAMERA_TARGET_M if target is None else target, dtype=float)
         # The belt under the camera's target (the lab origin on a treadmill), its top the plane.
@@ -138,7 +145,7 @@ class WalkScene:
         # The camera as properties of the scene tree, so that the saved page keeps it: the
         # camera frame at the target, the camera offset in three.js axes (y up, z = -Drake y).
         mc.SetTransform("/Cameras/default", RigidTransform(aim))
-        x, y, z = CAMERA_OFFSET_M
+        x, y, z = np.asarray(CAMERA_OFFSET_M) * max(1.0, 0.5 * length / BELT_SIZE_M[0])
         mc.SetProperty("/Cameras/default/rotated/<object>", "position", [x, z, -y])
         mc.SetProperty("/Grid", "visible", False)  # the belt is the floor that matters
         mc.SetProperty("/Axes", "visible", False)

@@ -140,3 +140,39 @@ def test_simulate_meshcat_cli_prints_the_url(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert re.search(r"meshcat: http://localhost:\d+ ", out)
     assert load(tmp_path / "default.npz").t[-1] == pytest.approx(0.6)  # 60 s x 0.01
+
+
+def test_view_of_a_real_time_run_of_a_recording(real_data: Path, tmp_path: Path, capsys) -> None:
+    # A real-time run (the hardware runner, a fake RehaMove3) streaming a real overground
+    # recording: no joint angles, the session calibration's floor and shoes, markers often
+    # occluded (tests/data/old-logs/PROVENANCE.md).
+    log = real_data / "old-logs" / "realtime_fault_layout_1.npz"
+    out = tmp_path / "realtime.html"
+    assert main(["view", str(log), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    # 4 s at 20 fps: 81 frames; the shoes are drawn only where >= 3 shoe markers are seen, and
+    # the command says how often.
+    assert "81 frames at 20 fps, 0-4 s" in printed
+    assert re.search(r"note: left shoe drawn in \d+ % of the frames", printed)
+    commands = page_commands(out.read_text(encoding="utf-8"))
+    (belt,) = [c for c in commands if c["type"] == "set_transform" and c["path"] == "/walk/belt"]
+    # The floor is the session calibration's: level, its top at z = floor point (the log's
+    # recording/calibration), so the slab's centre is half its 2 cm thickness below.
+    import yaml
+
+    floor = yaml.safe_load(str(load(log)["recording/calibration"]))["floor"]
+    m = np.array(belt["matrix"]).reshape(4, 4).T
+    np.testing.assert_allclose(m[:3, 2], floor["normal"], atol=1e-9)
+    assert m[2, 3] == pytest.approx(floor["point_m"][2] - 0.01, abs=1e-9)
+
+
+def test_view_of_a_log_whose_markers_are_all_occluded(sloped_log: Path, tmp_path: Path,
+                                                      capsys) -> None:
+    arrays = dict(np.load(sloped_log, allow_pickle=False))
+    arrays["markers"] = np.full_like(arrays["markers"], np.nan)
+    blind = tmp_path / "blind.npz"
+    np.savez(blind, **arrays)
+    assert main(["view", str(blind)]) == 2
+    assert f"{blind}: key 'markers': no finite marker position in 361 samples" in (
+        capsys.readouterr().err
+    )
