@@ -115,7 +115,7 @@ class WalkScene:
         centre = under - 0.5 * BELT_SIZE_M[2] * n
         mc.SetTransform(f"{ROOT}/belt", RigidTransform(RotationMatrix(plane_rotation(n)), centre))
         grey = Rgba(0.8, 0.8, 0.8, 1.0)
-        mc.SetObject(f"{ROOT}/pelvis", Cylinder(SEGMENT_RADIUS_M, 0.18), grey)
+        mc.SetObject(f"{ROOT}/pelvis", Cylinder(SEGMENT_RADIUS_M, s.hip_width_m), grey)
         for leg in LEGS:
             colour = Rgba(*LEG_COLOURS[leg])
             base = f"{ROOT}/{leg}"

@@ -19,7 +19,12 @@ from fesdiagram.errors import UserInputError
 from systems.channels import CHANNELS
 from systems.ground_plane import GroundPlane
 from systems.markers import FOOT_MARKERS, LEGS, MARKER_LABELS
-from systems.plant.leg_geometry import SHANK_FRACTION, THIGH_FRACTION
+from systems.plant.leg_geometry import (
+    BELL_MEDIAL,
+    IAD_FRACTION,
+    SHANK_FRACTION,
+    THIGH_FRACTION,
+)
 from systems.shoe import ShoeModel
 
 DEFAULT_HEIGHT_M = 1.78
@@ -38,6 +43,7 @@ class ViewSetup:
         slope_deg: the treadmill slope of the scenario [deg] (uphill positive).
         thigh_m, shank_m: segment lengths [m] (Drillis & Contini fractions of the height, as
             the walker uses, ``systems/plant/leg_geometry.py``).
+        hip_width_m: distance between the hip joint centres [m] (Bell's, from the height).
         u_max_us: per channel, the pulse width drawn in the hottest colour [us] (the
             participant's calibrated maximum).
         c_min_m: clearance below which the clearance bar turns red [m] (the scenario's
@@ -50,6 +56,7 @@ class ViewSetup:
     slope_deg: float
     thigh_m: float
     shank_m: float
+    hip_width_m: float
     u_max_us: dict[str, float]
     c_min_m: float
     source: str
@@ -186,6 +193,7 @@ def setup_from_texts(
         slope_deg=slope,
         thigh_m=THIGH_FRACTION * height,
         shank_m=SHANK_FRACTION * height,
+        hip_width_m=2.0 * (0.5 - BELL_MEDIAL) * IAD_FRACTION * height,
         u_max_us=u_max,
         c_min_m=c_min,
         source=source,
