@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "segments, the shoes from their mesh, the markers, the belt plane at its slope, the "
             "lowest sole point and its clearance, each muscle coloured by its pulse width, and "
             "Meshcat's animation controls (Open Controls > Animations: play, time slider). "
-            "The page is about 2.7 MB plus about 2.3 kB per frame: --fps and --start/--end set "
+            "The page is about 2.6 MB plus about 2.3 kB per frame: --fps and --start/--end set "
             "its size (docs/view.md)."
         ),
     )
@@ -33,6 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--start", type=float, help="first time drawn [s] (default: the log's "
                         "start)")
     parser.add_argument("--end", type=float, help="last time drawn [s] (default: the log's end)")
+    parser.add_argument("--play", action="store_true",
+                        help="start playing when the page opens (default: paused at the start)")
     parser.set_defaults(func=run)
 
 
@@ -40,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from fesdiagram.view.recording import write_walk_html
 
     out = args.out if args.out is not None else Path(args.log).with_suffix(".html")
-    result = write_walk_html(args.log, out, fps=args.fps, start_s=args.start, end_s=args.end)
+    result = write_walk_html(
+        args.log, out, fps=args.fps, start_s=args.start, end_s=args.end, play=args.play
+    )
     print(f"view: {result.path}")
     print(
         f"{result.frames} frames at {args.fps:g} fps, {result.start_s:g}-{result.end_s:g} s, "

@@ -5,7 +5,7 @@
 ``PublishRecording`` (the animation and its time slider), then ``StaticHtml()``: the viewer's
 JavaScript, the scene and the animation inlined in one page that opens offline.
 
-Size: the page is about 2.7 MB (the viewer, 2.2 MB, and the shoe meshes) plus about 2.3 kB per
+Size: the page is about 2.6 MB (the viewer, 2.2 MB, and the shoe meshes) plus about 2.3 kB per
 frame (each moving object's position, and orientation where it shows, as doubles), so the frame
 rate and the time window set it (``docs/view.md`` gives the figures).
 """
@@ -124,8 +124,9 @@ def walk_area(replay: Replay) -> tuple[np.ndarray | None, tuple[float, float] | 
     return np.array([centre[0], centre[1], 0.5 * float(np.median(mid[:, 2]))]), span
 
 
-def record_replay(meshcat: Any, replay: Replay) -> None:
-    """Draw ``replay`` into ``meshcat``'s recording and publish it (the time slider)."""
+def record_replay(meshcat: Any, replay: Replay, *, play: bool = False) -> None:
+    """Draw ``replay`` into ``meshcat``'s recording and publish it (the time slider);
+    ``play``: the animation starts when the page opens (else at the first frame, paused)."""
     from fesdiagram.view.scene import WalkScene
 
     scene = WalkScene(meshcat, replay.setup)
@@ -141,13 +142,15 @@ def record_replay(meshcat: Any, replay: Replay) -> None:
     for k in range(len(replay.samples)):
         scene.show(replay.markers[k], replay.poses, k, pulses(k), k / replay.fps)
     meshcat.StopRecording()
-    meshcat.get_mutable_recording().set_autoplay(False)
+    meshcat.get_mutable_recording().set_autoplay(play)
     meshcat.PublishRecording()
 
 
 def write_walk_html(log_path: str | Path, out: str | Path, *, fps: float = DEFAULT_FPS,
-                    start_s: float | None = None, end_s: float | None = None) -> WalkHtml:
-    """Replay the log at ``log_path`` into a Meshcat recording and write ``out`` (HTML)."""
+                    start_s: float | None = None, end_s: float | None = None,
+                    play: bool = False) -> WalkHtml:
+    """Replay the log at ``log_path`` into a Meshcat recording and write ``out`` (HTML);
+    ``play``: the page starts playing when opened."""
     from pydrake.geometry import Meshcat, MeshcatParams
 
     from fesdiagram import logs
@@ -155,7 +158,7 @@ def write_walk_html(log_path: str | Path, out: str | Path, *, fps: float = DEFAU
     replay = prepare_replay(logs.load(log_path), fps, start_s, end_s)
     logging.getLogger("drake").setLevel(logging.WARNING)  # no "listening" line: nobody connects
     meshcat = Meshcat(MeshcatParams(host="localhost"))  # a server on localhost, for StaticHtml
-    record_replay(meshcat, replay)
+    record_replay(meshcat, replay, play=play)
     html = meshcat.StaticHtml()
     path = Path(out)
     if path.parent and not path.parent.exists():

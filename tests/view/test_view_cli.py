@@ -108,6 +108,28 @@ def test_the_page_loads_in_headless_chromium(walk_html: Path, tmp_path: Path) ->
         assert close.sum() > 300, leg
 
 
+@pytest.mark.skipif(_chromium() is None, reason="no chromium on PATH (Debian: apt install "
+                    "chromium) to open the page headless")
+def test_the_page_plays_in_headless_chromium(sloped_log: Path, tmp_path: Path) -> None:
+    import matplotlib.image
+
+    page = tmp_path / "play.html"
+    assert main(["view", str(sloped_log), "--out", str(page), "--fps", "10", "--play"]) == 0
+    shots = []
+    for budget_ms in (500, 2500):  # the browser's virtual clock: 0.5 s and 2.5 s after loading
+        shot = tmp_path / f"play_{budget_ms}.png"
+        flags = [f for f in CHROMIUM_FLAGS if not f.startswith("--virtual-time-budget")]
+        subprocess.run(
+            [_chromium(), *flags, f"--virtual-time-budget={budget_ms}", "--window-size=800,600",
+             f"--screenshot={shot}", page.as_uri()],
+            capture_output=True, timeout=120, check=True,
+        )
+        shots.append(matplotlib.image.imread(shot)[:, :, :3])
+    # The animation plays: two seconds of walking later the legs are elsewhere on the screen.
+    moved = np.abs(shots[0] - shots[1]).sum(axis=2) > 0.1
+    assert moved.sum() > 1000
+
+
 def test_simulate_meshcat_draws_the_walk_live(tmp_path: Path) -> None:
     import msgpack
     from pydrake.geometry import Meshcat, MeshcatParams
