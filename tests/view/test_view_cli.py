@@ -110,24 +110,30 @@ def test_the_page_loads_in_headless_chromium(walk_html: Path, tmp_path: Path) ->
 
 @pytest.mark.skipif(_chromium() is None, reason="no chromium on PATH (Debian: apt install "
                     "chromium) to open the page headless")
-def test_the_page_plays_in_headless_chromium(sloped_log: Path, tmp_path: Path) -> None:
+def test_the_page_plays_in_headless_chromium(sloped_log: Path, walk_html: Path,
+                                            tmp_path: Path) -> None:
     import matplotlib.image
 
-    page = tmp_path / "play.html"
-    assert main(["view", str(sloped_log), "--out", str(page), "--fps", "10", "--play"]) == 0
-    shots = []
-    for budget_ms in (500, 2500):  # the browser's virtual clock: 0.5 s and 2.5 s after loading
-        shot = tmp_path / f"play_{budget_ms}.png"
-        flags = [f for f in CHROMIUM_FLAGS if not f.startswith("--virtual-time-budget")]
-        subprocess.run(
-            [_chromium(), *flags, f"--virtual-time-budget={budget_ms}", "--window-size=800,600",
-             f"--screenshot={shot}", page.as_uri()],
-            capture_output=True, timeout=120, check=True,
-        )
-        shots.append(matplotlib.image.imread(shot)[:, :, :3])
-    # The animation plays: two seconds of walking later the legs are elsewhere on the screen.
-    moved = np.abs(shots[0] - shots[1]).sum(axis=2) > 0.1
-    assert moved.sum() > 1000
+    playing = tmp_path / "play.html"
+    assert main(["view", str(sloped_log), "--out", str(playing), "--fps", "10", "--play"]) == 0
+
+    def moved_pixels(page: Path) -> int:
+        shots = []
+        for budget_ms in (500, 2500):  # the browser's virtual clock after loading
+            shot = tmp_path / f"{page.stem}_{budget_ms}.png"
+            flags = [f for f in CHROMIUM_FLAGS if not f.startswith("--virtual-time-budget")]
+            subprocess.run(
+                [_chromium(), *flags, f"--virtual-time-budget={budget_ms}",
+                 "--window-size=800,600", f"--screenshot={shot}", page.as_uri()],
+                capture_output=True, timeout=120, check=True,
+            )
+            shots.append(matplotlib.image.imread(shot)[:, :, :3])
+        return int((np.abs(shots[0] - shots[1]).sum(axis=2) > 0.1).sum())
+
+    # The animation plays: two seconds of walking later the legs are elsewhere on the screen;
+    # the paused page (the default) shows its first frame all along.
+    assert moved_pixels(playing) > 1000
+    assert moved_pixels(walk_html) < 50
 
 
 def test_simulate_meshcat_draws_the_walk_live(tmp_path: Path) -> None:
