@@ -15,6 +15,7 @@ from fesdiagram.errors import UserInputError
 COMMANDS: tuple[str, ...] = (
     "simulate",
     "protocol",
+    "sweep",
     "validate",
     "diagram",
     "plot",

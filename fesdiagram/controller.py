@@ -3,10 +3,11 @@
 Per leg: ``clearance_<leg>`` (ClearanceEstimator, its ``estimate`` port split into clearance
 and validity by the C++ Demultiplexer ``clearance_split_<leg>``) and ``gait_phase_<leg>``
 (GaitPhaseEstimator) read the station's markers; ``ta_<leg>`` and ``gs_<leg>`` are the channel
-controllers the scenario names (TrapezoidGenerator, AssistAsNeededController, or nothing);
-``gate_<leg>`` (StimulationGate, 2 channels: the leg's TA and GS share one draw per cycle, as the
-paper stimulates "the targeted muscles" of a cycle with probability 0.25). Then, in C++
-primitives:
+controllers the scenario names (TrapezoidGenerator, AssistAsNeededController,
+IterativeLearningController, whose ``stimulated_cycle`` input is the leg's gate's draw so that
+catch cycles teach it nothing, or nothing); ``gate_<leg>`` (StimulationGate, 2 channels: the
+leg's TA and GS share one draw per cycle, as the paper stimulates "the targeted muscles" of a
+cycle with probability 0.25). Then, in C++ primitives:
 ``stimulation_mux`` (Multiplexer) gathers both gates' pulse widths and the constant currents
 (``currents``, ConstantVectorSource), ``stimulation_order`` (MatrixGain, a permutation) puts them
 in the ``stimulation`` layout of ``systems/channels.py``, ``supervisor_health`` (Multiplexer)
@@ -49,6 +50,7 @@ from fesdiagram.plan import (
     AssistAsNeededPlan,
     ChannelPlan,
     ControllerPlan,
+    IterativeLearningPlan,
     SessionGeometry,
     make_plan,
 )
@@ -93,6 +95,7 @@ def _add_leg(
     from systems.clearance_estimator import ClearanceEstimator
     from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
     from systems.ground_plane import GroundPlane
+    from systems.ilc import IterativeLearningController
     from systems.stimulation_gate import StimulationGate
     from systems.trapezoid import TrapezoidGenerator
 
@@ -132,6 +135,7 @@ def _add_leg(
     }
 
     pulse_ports = []
+    learners = []  # ILC blocks: their stimulated_cycle input comes from the leg's gate
     for muscle in ("ta", "gs"):
         ch = plan.channels[channel_name(muscle, leg)]
         name = f"{muscle}_{leg}"
@@ -155,6 +159,23 @@ def _add_leg(
             builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
+        elif ch.kind == "ilc":
+            ilc: IterativeLearningPlan = ch.params
+            system = builder.AddNamedSystem(
+                name,
+                IterativeLearningController(
+                    ilc.config,
+                    u_thr_us=ilc.u_thr_us,
+                    u_max_us=ilc.u_max_us,
+                    offset_s=ilc.offset_s,
+                    name=name,
+                ),
+            )
+            builder.Connect(out["clearance"], system.GetInputPort("clearance"))
+            builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
+            builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
+            pulse_ports.append(system.GetOutputPort("pulse_width_us"))
+            learners.append(system)
         else:
             pulse_ports.append(None)
 
@@ -180,6 +201,9 @@ def _add_leg(
     builder.Connect(mux.get_output_port(0), gate.GetInputPort("pulse_width_us"))
     out["pulse_width_us"] = gate.GetOutputPort("pulse_width_us")
     out["stimulated_cycle"] = gate.GetOutputPort("stimulated_cycle")
+    for system in learners:  # state-backed on both ends: no algebraic loop
+        builder.Connect(gate.GetOutputPort("stimulated_cycle"),
+                        system.GetInputPort("stimulated_cycle"))
     return out
 
 

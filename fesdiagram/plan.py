@@ -18,6 +18,7 @@ from fesdiagram.scenario import Scenario, condition_controllers, resolved_partic
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
 from systems.channels import CHANNELS, MUSCLES, channel_name
 from systems.control_stages import ControlStages
+from systems.ilc import IterativeLearningConfig
 from systems.markers import LEGS
 from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorParams
@@ -44,12 +45,22 @@ class AssistAsNeededPlan:
 
 
 @dataclass(frozen=True)
+class IterativeLearningPlan:
+    """The iterative learning controller of one TA: its config and this TA's calibration."""
+
+    config: IterativeLearningConfig
+    u_thr_us: float
+    u_max_us: float
+    offset_s: float
+
+
+@dataclass(frozen=True)
 class ChannelPlan:
     """What drives one channel: the controller kind and its block settings (None for none)."""
 
     channel: str
     kind: str
-    params: TrapezoidParams | AssistAsNeededPlan | None
+    params: TrapezoidParams | AssistAsNeededPlan | IterativeLearningPlan | None
     current_ma: float
 
 
@@ -90,7 +101,7 @@ def make_plan(scenario: Scenario, participant: Participant | None = None) -> Con
         for muscle in MUSCLES:
             ch = channel_name(muscle, leg)
             kind = kinds[leg][muscle]
-            params: TrapezoidParams | AssistAsNeededPlan | None = None
+            params: TrapezoidParams | AssistAsNeededPlan | IterativeLearningPlan | None = None
             u_thr, u_max = _calibration(participant, ch)
             where = (
                 f"{ch} ({kind}; section '{kind}' with participant {scenario.participant}'s "
@@ -106,6 +117,11 @@ def make_plan(scenario: Scenario, participant: Participant | None = None) -> Con
                     params = AssistAsNeededPlan(
                         scenario.assist_as_needed, u_thr, u_max, control_offset
                     )
+                elif kind == "ilc":
+                    if muscle != "ta":
+                        raise ValueError("the iterative learning controller drives a TA only")
+                    check_calibration(u_thr, u_max)
+                    params = IterativeLearningPlan(scenario.ilc, u_thr, u_max, control_offset)
             except ValueError as exc:
                 raise ValueError(f"{where}: {exc}") from None
             current = scenario.stimulation.current_ma if kind != "none" else 0.0

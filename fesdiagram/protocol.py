@@ -24,15 +24,19 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TypeVar
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.participants import participant_names
 from fesdiagram.scenario import PROTOCOL_DIR
 from fesdiagram.scenario_loading import load_scenario
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -183,6 +187,45 @@ def _context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+@contextmanager
+def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """The process pool of the protocol and the sweep: ``workers`` processes from the
+    :func:`_context` start method, each starting with :data:`WORKER_THREAD_ENV` (the parent's
+    environment is restored when the pool closes). On any exception (bad input, Ctrl-C) queued
+    tasks are dropped and the pool is not waited for; finished logs are complete, running ones
+    never leave a file that looks complete (atomic save), so a rerun resumes."""
+    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_context())
+    saved_env = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
+    os.environ.update(WORKER_THREAD_ENV)  # read by the workers' BLAS when they start
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        _restore_env(saved_env)
+
+
+def drain(futures: dict[Future, T], bar: Any = None) -> Iterator[tuple[T, Any, str]]:
+    """``(key, result, died)`` of every future as it completes (``result`` None and ``died``
+    the exception's repr when the worker died, else ""), advancing the progress ``bar`` (tqdm
+    or None) with the key's label and the result's status."""
+    for future in as_completed(futures):
+        key = futures[future]
+        died = ""
+        try:
+            result = future.result()
+        except Exception as exc:  # noqa: BLE001 (a worker died: its key is reported as failed)
+            result, died = None, repr(exc)
+        if bar is not None:
+            status = getattr(result, "status", "failed")
+            bar.set_postfix_str(f"{getattr(key, 'label', key)} {status}")
+            bar.update(1)
+        yield key, result, died
+
+
 def run_protocol(
     out: str | Path,
     participants: Sequence[str] | None = None,
@@ -213,12 +256,7 @@ def run_protocol(
             todo.append(spec)
 
     bar = None
-    pool = ProcessPoolExecutor(
-        max_workers=min(workers, max(len(todo), len(people))), mp_context=_context()
-    )
-    saved_env = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
-    os.environ.update(WORKER_THREAD_ENV)  # read by the workers' BLAS when they start
-    try:
+    with worker_pool(min(workers, max(len(todo), len(people)))) as pool:
         # Validate every participant's runs in the pool before anything runs; the first bad
         # input in protocol order stops the protocol (exit code 2), as when validated here.
         checks = [pool.submit(validate_participant_runs, person, files, duration_scale)
@@ -229,39 +267,19 @@ def run_protocol(
             if error is not None:
                 raise UserInputError(error)
             fits[person] = made
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        _restore_env(saved_env)
-        raise
-    if progress:
-        from tqdm import tqdm
+        if progress:
+            from tqdm import tqdm
 
-        bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
-                   unit="run", file=sys.stderr)
-    try:
-        if todo:
-            try:
-                futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
-                           for spec in todo}
-                for future in as_completed(futures):
-                    spec = futures[future]
-                    try:
-                        outcome = future.result()
-                    except Exception as exc:  # noqa: BLE001 (a worker died)
-                        outcome = RunOutcome(spec, "failed", error=f"worker died: {exc!r}")
-                    outcomes[spec] = outcome
-                    if bar is not None:
-                        bar.set_postfix_str(f"{outcome.spec.label} {outcome.status}")
-                        bar.update(1)
-            except BaseException:
-                # Ctrl-C: drop the queued runs; finished logs are complete, running ones never
-                # leave a file that looks complete (atomic save), so a rerun resumes.
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-        pool.shutdown(wait=True)
-    finally:
-        _restore_env(saved_env)
-        if bar is not None:
-            bar.close()
+            bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
+                       unit="run", file=sys.stderr)
+        try:
+            futures = {pool.submit(run_one, spec, fits[spec.participant]): spec for spec in todo}
+            for spec, outcome, died in drain(futures, bar):
+                if outcome is None:
+                    outcome = RunOutcome(spec, "failed", error=f"worker died: {died}")
+                outcomes[spec] = outcome
+        finally:
+            if bar is not None:
+                bar.close()
     ordered = [outcomes[spec] for spec in specs]
     return ProtocolResult(ordered, time.perf_counter() - start)

@@ -29,6 +29,7 @@ from fesdiagram.errors import UserInputError
 from systems.assist_as_needed import AssistAsNeededConfig
 from systems.channels import DEFAULT_CURRENT_MA, DEFAULT_FREQUENCY_HZ
 from systems.gait_phase_config import GaitPhaseConfig
+from systems.ilc import IterativeLearningConfig
 from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorConfig
 from systems.stimulation_gate import StimulationGateParams
@@ -45,7 +46,9 @@ CONDITIONS: tuple[str, ...] = ("fes_off", "fd", "ol_cl")
 ``fes_off`` rather than ``off``: YAML reads an unquoted ``off`` as the boolean false."""
 LEGACY_CONDITIONS: dict[str, str] = {"off": "fes_off"}
 """Old spellings still accepted on loading (files and logs written before ``fes_off``)."""
-CONTROLLER_KINDS: tuple[str, ...] = ("none", "trapezoid", "assist_as_needed")
+CONTROLLER_KINDS: tuple[str, ...] = ("none", "trapezoid", "assist_as_needed", "ilc")
+"""The controller zoo: a channel is driven by nothing, the open-loop trapezoid, the paper's
+assist-as-needed law or the stride-to-stride iterative learning controller (TA only)."""
 RUNNERS: tuple[str, ...] = ("simulate", "replay", "hardware")
 
 
@@ -56,7 +59,8 @@ RUNNERS: tuple[str, ...] = ("simulate", "replay", "hardware")
 
 @dataclass
 class LegControllers:
-    """Controller of each channel of one leg: ``none``, ``trapezoid`` or ``assist_as_needed``.
+    """Controller of each channel of one leg: ``none``, ``trapezoid``, ``assist_as_needed`` or
+    ``ilc`` (the last two drive a TA only).
 
     ``null`` (the default) takes the condition's choice (see :func:`condition_controllers`).
     """
@@ -222,6 +226,7 @@ class Scenario:
     controllers: Controllers = field(default_factory=Controllers)
     trapezoid: TrapezoidConfig = field(default_factory=TrapezoidConfig)
     assist_as_needed: AssistAsNeededConfig = field(default_factory=AssistAsNeededConfig)
+    ilc: IterativeLearningConfig = field(default_factory=IterativeLearningConfig)
     supervisor: SafetySupervisorConfig = field(default_factory=SafetySupervisorConfig)
     gait_phase: GaitPhaseConfig = field(default_factory=GaitPhaseConfig)
     stimulation: StimulationConfig = field(default_factory=StimulationConfig)
@@ -310,7 +315,9 @@ RANGES: dict[str, Range | Choice] = {
 }
 """Allowed value of every checked scenario field, by dotted path (``docs/scenarios.md``)."""
 
-BLOCK_SECTIONS: tuple[str, ...] = ("trapezoid", "assist_as_needed", "supervisor", "gait_phase")
+BLOCK_SECTIONS: tuple[str, ...] = (
+    "trapezoid", "assist_as_needed", "ilc", "supervisor", "gait_phase"
+)
 """Scenario sections that are a block's own config (checked by its ``validate()``)."""
 
 STATION_RANGES: dict[type, dict[str, Range]] = {
