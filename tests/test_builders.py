@@ -177,3 +177,30 @@ def test_log_has_every_docs_logs_key(runs: dict) -> None:
     # Simulation: the true clearance and angles are there, finite.
     assert np.isfinite(log["right/clearance_true_m"]).all()
     assert np.isfinite(log["left/knee_deg"]).all()
+
+
+def test_ilc_is_wired_to_its_leg_and_gate(tmp_path: Path) -> None:
+    from systems.ilc import IterativeLearningController
+
+    s = _scenario(tmp_path, "ol_cl", "controllers: {right: {ta: ilc}}\nilc: {num_bins: 10}\n")
+    controller = make_controller(s)
+    ilc = controller.GetSubsystemByName("ta_right")
+    assert isinstance(ilc, IterativeLearningController)
+    assert ilc.config.num_bins == 10  # the scenario's ilc section reaches the block
+    # P01's right TA calibration (scenarios/participants/P01.yaml).
+    assert ilc.calibration == (150.0, 350.0)
+    arrays, _ = simulate_arrays(s)
+    pw = arrays["ta_right/pulse_width_us"]
+    swing = arrays["right/phase"] == SWING
+    # Stimulation in swing only (with the slew ramp down after it), never above u_max.
+    assert pw[swing].max() > 0.0 and pw.max() <= 350.0
+    assert np.all(arrays["supervisor/fault"] == 0)  # behind the same supervisor, untouched
+    assert np.all(pw[~swing & ~np.roll(swing, 1) & ~np.roll(swing, 2) & ~np.roll(swing, 3)]
+                  == 0.0)
+
+
+def test_ilc_on_a_gs_channel_is_rejected(tmp_path: Path) -> None:
+    from fesdiagram.errors import UserInputError
+
+    with pytest.raises(UserInputError, match="gs_left.*drives a TA only"):
+        _scenario(tmp_path, "fd", "controllers: {left: {gs: ilc}}\n")
