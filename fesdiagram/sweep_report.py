@@ -176,8 +176,10 @@ def figure_effects(spec: SweepSpec, results: Sequence[PointResult], path: Path) 
             ax.set_xlabel(field)
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
-            if row == 0 and col == 0 and len(kinds) > 1 and field not in _controller_fields(spec):
-                ax.legend(title="TA controller", fontsize=8)
+
+    legend_col = next((c for c, f in enumerate(fields) if f not in _controller_fields(spec)), None)
+    if legend_col is not None and len(kinds) > 1:
+        axes[0][legend_col].legend(title="TA controller", fontsize=8)
     fig.suptitle("Effect of each swept field: cohort mean ± SD (dots: runs)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -215,6 +217,14 @@ def figure_timeline(results: Sequence[PointResult], path: Path) -> None:
     plt.close(fig)
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder when inside it (what the user typed)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 def write_report(spec: SweepSpec, results: Sequence[PointResult], out: Path, *,
                  command: str, wall_s: float, duration_scale: float) -> list[Path]:
     """Write results.csv, summary.md and the figures into ``out``; return the paths."""
@@ -234,17 +244,18 @@ def write_report(spec: SweepSpec, results: Sequence[PointResult], out: Path, *,
     skipped = sum(r.status == "skipped" for r in results)
     failed = [r for r in results if r.status == "failed"]
     simulated = sum(r.simulated_s for r in ok)
+    worker = sum(r.wall_s for r in ok)
     lines = [
         f"# Sweep {spec.name}",
         "",
         spec.description.strip() or "",
         "",
-        f"- sweep file: `{spec.path}`; base scenario: `{spec.scenario}`",
+        f"- sweep file: `{_shown(spec.path)}`; base scenario: `{_shown(spec.scenario)}`",
         f"- command: `{command}`",
         f"- runs: {len(results)} ({done} run now, {skipped} from an earlier run, "
         f"{len(failed)} failed); duration scale {duration_scale:g}",
         f"- wall time of this invocation: {wall_s:.1f} s; simulated walking in all runs: "
-        f"{simulated:.0f} s",
+        f"{simulated:.0f} s; worker time of all runs (build, simulate, reduce): {worker:.0f} s",
         f"- studied leg: {spec.leg}; cohort: {', '.join(Path(p).stem for p in spec.participants)}",
         "",
         "Cohort mean ± SD (between participants) per controller and swept value:",

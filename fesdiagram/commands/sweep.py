@@ -40,10 +40,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import time
+
     from fesdiagram.sweep import load_sweep, plan_sweep
     from fesdiagram.sweep_report import write_report
     from fesdiagram.sweep_run import run_points
 
+    start = time.perf_counter()
     spec = load_sweep(args.sweep)
     points = plan_sweep(spec, duration_scale=args.duration_scale)
     command = "fesdiagram " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -54,10 +57,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"sweep: interrupted; finished runs in {args.out} are kept, run the same command "
               "again to resume", file=sys.stderr)
         return 130
-    write_report(spec, result.results, args.out, command=command, wall_s=result.wall_s,
+    wall = time.perf_counter() - start  # planning (every point checked) and running
+    write_report(spec, result.results, args.out, command=command, wall_s=wall,
                  duration_scale=args.duration_scale)
     print(f"sweep {spec.name}: {result.count('done')} run, {result.count('skipped')} skipped "
-          f"(done before), {len(result.failed)} failed, in {result.wall_s:.1f} s; "
+          f"(done before), {len(result.failed)} failed, in {wall:.1f} s; "
           f"{args.out}/results.csv, {args.out}/summary.md")
     for r in result.failed:
         print(f"FAILED {r.point.run_id} ({r.point.participant}): {r.error}", file=sys.stderr)
