@@ -34,6 +34,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass
@@ -332,7 +333,7 @@ def plan_sweep(spec: SweepSpec, *, duration_scale: float = 1.0) -> list[SweepPoi
                 if stream not in explicit_seeds and not touched:
                     setattr(scenario.seeds, stream, None)  # re-derived from the run's seed
             scenario.duration_s = scenario.duration_s * duration_scale
-            scenario.name = f"{spec.name}_{len(points):04d}"
+            scenario.name = f"{re.sub(r'[^A-Za-z0-9._-]', '_', spec.name)}_{len(points):04d}"
             source = f"{spec.path} (run {len(points)}: {person}, {_describe(params)})"
             try:
                 assert scenario.participant_overrides is not None
