@@ -60,7 +60,7 @@ RUNNERS: tuple[str, ...] = ("simulate", "replay", "hardware")
 @dataclass
 class LegControllers:
     """Controller of each channel of one leg: ``none``, ``trapezoid``, ``assist_as_needed`` or
-    ``ilc`` (the last two drive a TA only).
+    ``ilc`` (the iterative learning controller, TA only).
 
     ``null`` (the default) takes the condition's choice (see :func:`condition_controllers`).
     """
