@@ -1,14 +1,25 @@
-"""A simulated lab to rehearse a session against (first part: the treadmill with the shoes).
+"""A simulated lab to rehearse a session against: a treadmill, a participant, a dynamometer.
 
-Built so far: the treadmill console (``slope DEG``, ``speed V``) and the unloaded shoes lying
-on the belt (``shoes``, for ``fesdiagram calibrate ground``), published as an LSL marker stream
-in the layout (100 Hz, metres, channel labels ``LMTP1_X`` ...), beside a fake RehaMove3 served
-on a pseudo-terminal. Not built yet: ``walk``, ``stand`` and ``dyno`` (the simulated walker in
-real time, driven by the decoded stimulation; the dynamometer); they answer so.
+``fesdiagram sim-lab`` serves a fake RehaMove3 on a pseudo-terminal and publishes one LSL marker
+stream (100 Hz, metres, channel labels ``LMTP1_X`` ...) of what stands on the simulated belt, one
+of four modes set from the treadmill console:
+
+- ``shoes``: the unloaded shoes lying flat on the belt (for ``fesdiagram calibrate ground``);
+- ``stand``: the participant standing still on the belt (shoes flat, pelvis markers at standing
+  height), for static poses;
+- ``walk``: the participant's simulated walker (``systems/plant``, the same Drake Diagram and
+  seed as ``fesdiagram simulate``) on the treadmill at the console's speed and slope, stepped
+  once per 10 ms frame in a Drake context; its muscles are driven by what the fake device is
+  executing (the decoded Ml_update of the real driver's bytes), so the real driver, the real
+  marker client and the physics close one loop;
+- ``dyno CHANNEL``: the leg on an isometric dynamometer; the torque of that channel's muscle
+  (``systems/plant/dynamometer.py``, the model the simulated identification uses) under the
+  decoded pulse width and current is published as LSL stream ``<name>-force`` (1 channel,
+  N*m, 100 Hz); the marker stream carries NaN (nobody on the belt).
 
 The belt is the simulated walker's: the plane :meth:`GroundPlane.from_slope` gives, tilting
-about the lab Y axis through the origin. The shoes are the participant's shoe model (its scan
-or the default shoe), standing flat on it, with seeded Gaussian capture noise on every marker.
+about the lab Y axis through the origin. Randomness (capture noise of shoes and standing pose,
+the dynamometer's noise; the walker's own seeded tables) comes from seeds printed on start.
 """
 
 from __future__ import annotations
@@ -16,12 +27,14 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from systems.markers import LEGS, NUM_MARKERS, foot_marker_indices
+from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS
+from systems.markers import LEGS, NUM_MARKERS, foot_marker_indices, marker_index
 
 SHOE_PLACES: dict[str, tuple[float, float, float]] = {
     "left": (0.10, 0.12, 3.0),
@@ -29,53 +42,154 @@ SHOE_PLACES: dict[str, tuple[float, float, float]] = {
 }
 """Where the shoes lie on the level belt: x, y [m] of the shoe-frame origin, yaw [deg]."""
 
+STAND_PLACES: dict[str, tuple[float, float, float]] = {
+    "left": (0.0, 0.10, 0.0),
+    "right": (0.0, -0.10, 0.0),
+}
+"""Where the shoes stand when the participant stands still: x, y [m], yaw [deg]."""
+
+ASIS_HEIGHT_PER_HEIGHT: float = 0.53
+"""Standing ASIS height over body height (anthropometric proportion, design value)."""
+ASIS_HALF_WIDTH_M: float = 0.12
+"""Half the distance between the ASIS markers [m] (design value)."""
+ASIS_FORWARD_M: float = 0.06
+"""ASIS markers ahead of the shoe-frame origins when standing [m] (design value)."""
+
+MODES: tuple[str, ...] = ("shoes", "stand", "walk", "dyno")
+
 
 @dataclass(frozen=True)
 class SimLabParams:
     """rate_hz: marker stream rate (100 Hz, the control rate). noise_m: standard deviation of
-    the capture noise on each coordinate [m] (0.3 mm, optical motion capture). seed: the
-    noise's seed (printed on start, so a rehearsal is reproducible)."""
+    the capture noise on each coordinate of the static modes [m] (0.3 mm, optical motion
+    capture; the walker has its own, the scenario's ``marker_noise_m``). seed: the seed of that
+    noise and of the dynamometer's. dyno_noise_nm: SD of the dynamometer's noise [N*m] (the
+    simulated identification's ``torque_noise_nm``)."""
 
     rate_hz: float = 100.0
     noise_m: float = 0.0003
     seed: int = 0
+    dyno_noise_nm: float = 0.02
+
+
+def _belt(slope_deg: float) -> np.ndarray:
+    """Rotation of the level belt to the belt at ``slope_deg`` (uphill along +X: turned by
+    -slope about +Y through the origin)."""
+    a = math.radians(-slope_deg)
+    return np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0],
+                     [-math.sin(a), 0.0, math.cos(a)]])
+
+
+def _flat_shoes(shoes: dict[str, Any], places: dict[str, tuple[float, float, float]],
+                frame: np.ndarray) -> None:
+    for leg in LEGS:
+        x, y, yaw = places[leg]
+        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        frame[list(foot_marker_indices(leg))] = shoes[leg].markers_in_lab(rot,
+                                                                          np.array([x, y, 0.0]))
 
 
 def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generator,
                 noise_m: float) -> np.ndarray:
-    """One marker frame (30,) [m]: the unloaded shoes flat on the belt at ``slope_deg``
-    (uphill along +X: the level belt turned by -slope about +Y through the origin); pelvis NaN
-    (nobody on the treadmill)."""
-    a = math.radians(-slope_deg)
-    belt = np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0],
-                     [-math.sin(a), 0.0, math.cos(a)]])
+    """One marker frame (30,) [m]: the unloaded shoes flat on the belt at ``slope_deg``; pelvis
+    NaN (nobody on the treadmill)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
-    for leg in LEGS:
-        x, y, yaw = SHOE_PLACES[leg]
-        c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        level = shoes[leg].markers_in_lab(rot, np.array([x, y, 0.0]))
-        frame[list(foot_marker_indices(leg))] = level @ belt.T
+    _flat_shoes(shoes, SHOE_PLACES, frame)
+    frame = frame @ _belt(slope_deg).T
     frame[:8] += rng.normal(0.0, noise_m, size=(8, 3))
     return frame.reshape(3 * NUM_MARKERS)
 
 
-class SimLab:
-    """The console state and the LSL publisher thread (``start()``/``stop()``)."""
+def standing_frame(shoes: dict[str, Any], height_m: float, slope_deg: float,
+                   rng: np.random.Generator, noise_m: float) -> np.ndarray:
+    """One marker frame (30,) [m]: the participant standing still on the belt at ``slope_deg``
+    (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height)."""
+    frame = np.full((NUM_MARKERS, 3), np.nan)
+    _flat_shoes(shoes, STAND_PLACES, frame)
+    z = ASIS_HEIGHT_PER_HEIGHT * height_m
+    frame[marker_index("LASI")] = (ASIS_FORWARD_M, ASIS_HALF_WIDTH_M, z)
+    frame[marker_index("RASI")] = (ASIS_FORWARD_M, -ASIS_HALF_WIDTH_M, z)
+    frame = frame @ _belt(slope_deg).T
+    frame += rng.normal(0.0, noise_m, size=frame.shape)
+    return frame.reshape(3 * NUM_MARKERS)
 
-    def __init__(self, shoes: dict[str, Any], lsl_name: str, params: SimLabParams) -> None:
+
+class TreadmillWalker:
+    """The participant's walker Diagram (``make_simulated_walker``) in its own Drake context,
+    stepped one 10 ms tick per :meth:`step` with the stimulation held over the tick.
+
+    The state lives in the context, so a walker built with the same participant, treadmill,
+    seed and options walks exactly as the offline simulation's (``fesdiagram simulate``)
+    under the same stimulation."""
+
+    def __init__(self, participant: Any, speed_m_s: float, slope_deg: float, *, seed: int,
+                 marker_noise_m: float) -> None:
+        from pydrake.systems.analysis import Simulator
+
+        from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
+
+        self.speed_m_s, self.slope_deg, self.seed = speed_m_s, slope_deg, seed
+        self.diagram = make_simulated_walker(
+            participant, Treadmill(speed_m_s=speed_m_s, slope_deg=slope_deg), seed=seed,
+            options=WalkerOptions(marker_noise_m=marker_noise_m),
+        )
+        self._sim = Simulator(self.diagram)
+        self._context = self._sim.get_mutable_context()
+        self._stim = self.diagram.GetInputPort("stimulation")
+        self._markers = self.diagram.GetOutputPort("markers")
+        self._clearance = self.diagram.GetOutputPort("true_clearance_m")
+        self._stim.FixValue(self._context, np.zeros(2 * NUM_CHANNELS))
+        self._ticks = 0
+
+    def step(self, stimulation: np.ndarray) -> np.ndarray:
+        """One tick with ``stimulation`` (8: us then mA); returns the markers (30) after it."""
+        self._stim.FixValue(self._context, stimulation)
+        self._ticks += 1
+        self._sim.AdvanceTo(self._ticks * CONTROL_PERIOD_S)
+        return np.array(self._markers.Eval(self._context))
+
+    def true_clearance_m(self) -> np.ndarray:
+        """Ground truth (left, right) [m], for checks only (the stream carries markers)."""
+        return np.array(self._clearance.Eval(self._context))
+
+
+@dataclass(frozen=True)
+class WalkerSpec:
+    """What the simulated walker is: the participant, its seed, its marker noise [m]."""
+
+    participant: Any
+    seed: int
+    marker_noise_m: float
+
+
+class SimLab:
+    """The console state and the publisher thread (``start()``/``stop()``).
+
+    ``device``: returns ``(state, channels)`` of what the stimulator executes now (the fake
+    RehaMove3's output record); decoded into the muscles' stimulation each frame.
+    """
+
+    def __init__(self, shoes: dict[str, Any], lsl_name: str, params: SimLabParams, *,
+                 walker: WalkerSpec | None = None,
+                 device: Callable[[], tuple[str, tuple]] | None = None) -> None:
         import pylsl
 
         from systems.mocap.lsl_client import layout_channel_labels
 
         self.shoes = shoes
         self.params = params
+        self.walker_spec = walker
         self.slope_deg = 0.0
         self.speed_m_s = 0.0
         self.mode = "shoes"
+        self._device = device or (lambda: ("idle", ()))
+        self._walker: TreadmillWalker | None = None
+        self._dyno: Any = None
         self._rng = np.random.default_rng(params.seed)
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self.frames = 0
         info = pylsl.StreamInfo(lsl_name, "Mocap", 3 * NUM_MARKERS, params.rate_hz,
                                 pylsl.cf_float32, f"fesdiagram-sim-lab-{lsl_name}")
         channels = info.desc().append_child("channels")
@@ -84,6 +198,12 @@ class SimLab:
             ch.append_child_value("label", label)
             ch.append_child_value("unit", "meters")
         self._outlet = pylsl.StreamOutlet(info)
+        force = pylsl.StreamInfo(f"{lsl_name}-force", "Force", 1, params.rate_hz,
+                                 pylsl.cf_float32, f"fesdiagram-sim-lab-{lsl_name}-force")
+        ch = force.desc().append_child("channels").append_child("channel")
+        ch.append_child_value("label", "torque")
+        ch.append_child_value("unit", "N*m")
+        self._force_outlet = pylsl.StreamOutlet(force)
         self._thread = threading.Thread(target=self._publish, name="sim_lab_lsl", daemon=True)
 
     def start(self) -> None:
@@ -93,16 +213,65 @@ class SimLab:
         self._stop.set()
         self._thread.join(2.0)
 
+    def stimulation(self) -> np.ndarray:
+        """The stimulation (8) the device delivers now, decoded from its output."""
+        from systems.hardware.decoded_stimulation import stimulation_vector
+
+        state, channels = self._device()
+        return stimulation_vector(state, channels)
+
+    def tick(self) -> np.ndarray:
+        """One frame of the current mode (30,) [m]; steps the walker or the dynamometer."""
+        with self._lock:
+            mode = self.mode
+            if mode == "walk" and self._walker is not None:
+                return self._walker.step(self.stimulation())
+            if mode == "dyno" and self._dyno is not None:
+                c = CHANNELS.index(self._dyno.channel)
+                stim = self.stimulation()
+                self._dyno.step(self._dyno.recruitment(stim[c], stim[NUM_CHANNELS + c]))
+                self._force_outlet.push_sample([float(self._dyno.reading())])
+                return np.full(3 * NUM_MARKERS, np.nan)
+            if mode == "stand":
+                height = getattr(self.walker_spec.participant, "height_m", 1.75) \
+                    if self.walker_spec else 1.75
+                return standing_frame(self.shoes, height, self.slope_deg, self._rng,
+                                      self.params.noise_m)
+            return shoes_frame(self.shoes, self.slope_deg, self._rng, self.params.noise_m)
+
     def _publish(self) -> None:
         period = 1.0 / self.params.rate_hz
         start = time.monotonic()
         k = 0
         while not self._stop.is_set():
-            with self._lock:
-                frame = shoes_frame(self.shoes, self.slope_deg, self._rng, self.params.noise_m)
+            frame = self.tick()
             self._outlet.push_sample(frame.astype(np.float32).tolist())
+            self.frames += 1
             k += 1
-            self._stop.wait(max(0.0, start + k * period - time.monotonic()))
+            delay = start + k * period - time.monotonic()
+            if delay < -0.5:  # fell far behind (a stall): restart the schedule, no burst
+                start, k = time.monotonic(), 0
+            self._stop.wait(max(0.0, delay))
+
+    def _start_walker(self) -> str:
+        """Build the walker at the console's speed and slope (outside the lock: a first fit
+        takes a while, frames of the old mode go on meanwhile), then switch to it."""
+        from systems.plant import Treadmill
+
+        spec = self.walker_spec
+        if spec is None:
+            return "error: walk: no participant"
+        try:
+            Treadmill(speed_m_s=self.speed_m_s, slope_deg=self.slope_deg)
+        except ValueError as exc:
+            return f"error: walk: the walker needs speed in [0.4, 1.6] m/s and slope in " \
+                   f"[-10, 10] deg ({exc}); set 'speed V' first"
+        walker = TreadmillWalker(spec.participant, self.speed_m_s, self.slope_deg,
+                                 seed=spec.seed, marker_noise_m=spec.marker_noise_m)
+        with self._lock:
+            self._walker, self.mode = walker, "walk"
+        return (f"ok walk {self.speed_m_s:g} m/s {self.slope_deg:+g} deg "
+                f"(walker seed {spec.seed})")
 
     def command(self, line: str) -> tuple[str, bool]:
         """Apply one console line; ``(answer, keep_serving)``."""
@@ -126,13 +295,33 @@ class SimLab:
                     self.slope_deg = value
                 else:
                     self.speed_m_s = value
+                walking = self.mode == "walk"
+            if walking:  # the belt changed under the walker: a new walker at the new setting
+                answer = self._start_walker()
+                if answer.startswith("error"):
+                    with self._lock:
+                        self.mode, self._walker = "stand", None
+                    return answer + " (now standing)", True
+                return f"ok {verb} {value:g}; {answer[3:]}", True
             return f"ok {verb} {value:g}", True
-        if verb == "shoes":
+        if verb in ("shoes", "stand"):
             with self._lock:
-                self.mode = "shoes"
-            return "ok shoes", True
-        if verb in ("walk", "stand", "dyno"):
-            return f"error: {verb}: not built yet (issue 13: the simulated walker in real time)", \
-                True
+                self.mode, self._walker, self._dyno = verb, None, None
+            return f"ok {verb}", True
+        if verb == "walk":
+            return self._start_walker(), True
+        if verb == "dyno":
+            if len(args) != 1 or args[0] not in CHANNELS:
+                return f"error: dyno: got {' '.join(args)!r}, must be one channel of " \
+                       f"{', '.join(CHANNELS)}", True
+            if self.walker_spec is None:
+                return "error: dyno: no participant", True
+            from systems.plant.dynamometer import IsometricMuscle
+
+            muscle = IsometricMuscle(self.walker_spec.participant, args[0],
+                                     noise_nm=self.params.dyno_noise_nm, seed=self.params.seed)
+            with self._lock:
+                self.mode, self._walker, self._dyno = "dyno", None, muscle
+            return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
                 "shoes, dyno CHANNEL, quit"), True

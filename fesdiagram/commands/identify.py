@@ -1,20 +1,28 @@
-"""``fesdiagram identify PARTICIPANT [--muscle CH]``: the muscle identification, in simulation."""
+"""``fesdiagram identify PARTICIPANT [--muscle CH]``: the muscle identification, on the simulated
+muscles, or with ``--hardware --port DEV`` on the real stimulator (readings from ``--force
+lsl:NAME`` or typed by the operator; ``fesdiagram/hardware_identification.py``)."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "identify",
-        help="run the paper's muscle identification on a simulated participant",
+        help="run the paper's muscle identification (simulated, or --hardware)",
         description=(
-            "Run the paper's per-muscle calibration against the simulated muscles: pulse width "
-            "raised in 50 us steps at 25 Hz and 25 mA, 1 s bursts and 5 s rests, ankle torque "
-            "from a simulated dynamometer. u_thr is the first step with measurable torque, "
-            "u_max the step where the torque saturates (or the pulse-width limit). Prints what "
-            "was found next to the participant file's u_thr/u_max."
+            "Run the paper's per-muscle calibration: pulse width raised in 50 us steps at 25 Hz "
+            "and 25 mA, 1 s bursts and 5 s rests. u_thr is the first step with measurable "
+            "torque, u_max the step where the torque saturates (or the pulse-width limit, or, "
+            "on the hardware, the participant's discomfort). Without --hardware: against the "
+            "simulated muscles and dynamometer, printed next to the participant file's "
+            "u_thr/u_max. With --hardware --port DEV: on the stimulator, the dynamometer read "
+            "from --force lsl:NAME or typed in after each burst; type 'd' + Enter for "
+            "discomfort, any other line during a burst or rest aborts at once; the result is "
+            "written into --session with the date, every burst into a log, and a force-pulse "
+            "width plot beside it. See docs/hardware.md, 'Muscle identification'."
         ),
     )
     parser.add_argument(
@@ -38,10 +46,34 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--steps", action="store_true", help="also print the peak torque of every step"
     )
+    hw = parser.add_argument_group("on the hardware")
+    hw.add_argument("--hardware", action="store_true",
+                    help="identify on the real stimulator (required with --port)")
+    hw.add_argument("--port", help="the stimulator's serial port")
+    hw.add_argument("--force", metavar="lsl:NAME",
+                    help="read the dynamometer from this LSL stream (default: typed readings)")
+    hw.add_argument("--session", metavar="FILE",
+                    help="session file the result is written into (section 'muscles')")
+    hw.add_argument("--out", type=Path, default=None,
+                    help="folder of the burst log and the plot (default: beside --session, "
+                         "else ./fesdiagram-out/)")
+    hw.add_argument("--burst-s", type=float, default=1.0,
+                    help="burst length [s] (the method's 1 s; shorten only for rehearsals)")
+    hw.add_argument("--rest-s", type=float, default=5.0,
+                    help="rest after each burst [s] (the method's 5 s; shorten only for "
+                         "rehearsals)")
+    hw.add_argument("--current-ma", type=float, default=25.0, help="current [mA] (25)")
+    hw.add_argument("--measurable", type=float, default=None,
+                    help="smallest reading counted as a response (default: the protocol's "
+                         "0.3 N*m)")
+    hw.add_argument("--yes", action="store_true",
+                    help="start each channel without asking (scripts)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.hardware or args.port or args.force:
+        return run_hardware(args)
     from fesdiagram.errors import UserInputError
     from systems.channels import CHANNELS
     from systems.plant.identification import IdentificationProtocol, identify_muscle
@@ -88,4 +120,125 @@ def run(args: argparse.Namespace) -> int:
             ok &= abs(res.u_thr_us - m.u_thr_us) <= protocol.step_us
             ok &= abs(res.u_max_us - m.u_max_us) <= protocol.step_us
     print("all within one step of the file" if ok else "some differ by more than one step")
+    return 0
+
+
+def run_hardware(args: argparse.Namespace) -> int:
+    """``identify --hardware --port DEV``: the ladder on the stimulator (module docstring)."""
+    import datetime
+    import time
+
+    import yaml
+
+    from fesdiagram.errors import UserInputError
+    from fesdiagram.hardware_identification import (
+        HardwareIdentification,
+        IdentificationAborted,
+        IdentificationLog,
+        LslForce,
+        StdinOperator,
+        identify_on_hardware,
+        plot_identification,
+    )
+    from fesdiagram.participants import load_participant
+    from fesdiagram.session_file import write_section
+    from systems.channels import CHANNELS
+    from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
+    from systems.plant.identification import IdentificationProtocol
+
+    if not args.hardware:
+        raise UserInputError("refusing to stimulate: pass --hardware with --port DEV "
+                             "(without them, identify runs on the simulated muscles)")
+    if not args.port:
+        raise UserInputError("--port: missing; name the stimulator's serial port")
+    person = load_participant(args.participant)
+    channels = tuple(args.muscle) if args.muscle else CHANNELS
+    for ch in channels:
+        if ch not in CHANNELS:
+            raise UserInputError(f"--muscle: got {ch!r}, allowed channels are {CHANNELS}")
+    extra = {} if args.measurable is None else {"measurable_torque_nm": args.measurable}
+    try:
+        protocol = IdentificationProtocol(max_pulse_width_us=args.max_us, burst_s=args.burst_s,
+                                          rest_s=args.rest_s, current_ma=args.current_ma,
+                                          **extra)
+    except ValueError as exc:
+        raise UserInputError(f"identification options: {exc}") from None
+    force = None
+    if args.force:
+        kind, _, name = args.force.partition(":")
+        if kind != "lsl" or not name:
+            raise UserInputError(f"--force: got {args.force!r}, must be lsl:NAME")
+        try:
+            force = LslForce(name)
+        except LookupError as exc:
+            raise UserInputError(f"--force: {exc}") from None
+    out = args.out or (Path(args.session).parent if args.session else Path("fesdiagram-out"))
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    log_path = out / f"identify_{person.name}_{stamp}.yaml"
+    plot_path = out / f"identify_{person.name}_{stamp}.png"
+    operator = StdinOperator()
+    settings = HardwareIdentification(protocol=protocol, channels=channels)
+    print(f"identification on {args.port}: {', '.join(channels)}; {protocol.step_us:g}-us steps "
+          f"from {protocol.start_us:g} to {protocol.max_pulse_width_us:g} us at 25 Hz, "
+          f"{protocol.current_ma:g} mA, {protocol.burst_s:g} s bursts, {protocol.rest_s:g} s "
+          f"rests; readings {'from lsl:' + force.name if force else 'typed'}. During a burst: "
+          "'d' + Enter = discomfort, any other line aborts.", flush=True)
+
+    def before(channel: str) -> None:
+        if args.yes:
+            return
+        answer = operator.prompt(f"channel {channel}: electrodes on, the leg on the "
+                                 "dynamometer; press Enter to start (anything else aborts):")
+        if answer:
+            raise IdentificationAborted(f"aborted before {channel} (typed {answer!r})")
+
+    backend = RehaMove3Backend(args.port)
+    try:
+        backend.open()
+    except RehaMove3Error as exc:
+        raise UserInputError(f"--port: {exc}") from None
+    log = IdentificationLog()
+    aborted = ""
+    results = {}
+    try:
+        results = identify_on_hardware(backend, settings, force=force, operator=operator,
+                                       log=log, before_channel=before)
+    except (IdentificationAborted, KeyboardInterrupt) as exc:
+        aborted = str(exc) or "Ctrl-C"
+    finally:
+        backend.close()
+        if force is not None:
+            force.close()
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    doc = {
+        "identified_utc": when, "participant": person.name, "port": args.port,
+        "readings": f"lsl:{force.name}" if force else "typed",
+        "protocol": {k: getattr(protocol, k) for k in (
+            "step_us", "start_us", "burst_s", "rest_s", "current_ma", "max_pulse_width_us",
+            "measurable_torque_nm", "saturation_fraction")},
+        "aborted": aborted or None,
+        "results": {c: {"u_thr_us": r.u_thr_us, "u_max_us": r.u_max_us,
+                        "limited_by": r.limited_by} for c, r in results.items()},
+        **log.as_dict(),
+    }
+    log_path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    print(f"log:  {log_path}")
+    if aborted:
+        print(f"identification ABORTED: {aborted}; stimulation stopped; nothing written to the "
+              "session", flush=True)
+        return 1
+    plot_identification(results, plot_path)
+    print(f"plot: {plot_path}")
+    print(f"{'channel':<10} {'u_thr':>6} {'u_max':>6}  limited by")
+    for c, r in results.items():
+        fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
+        print(f"{c:<10} {fmt(r.u_thr_us):>6} {fmt(r.u_max_us):>6}  {r.limited_by}")
+    if args.session:
+        section = {"identified_utc": when, "current_ma": protocol.current_ma,
+                   "log": str(log_path.resolve()),
+                   **{c: {"u_thr_us": r.u_thr_us, "u_max_us": r.u_max_us,
+                          "limited_by": r.limited_by} for c, r in results.items()}}
+        write_section(args.session, "muscles", section, participant=person.name)
+        print(f"session: {args.session} (muscles, {when})")
     return 0

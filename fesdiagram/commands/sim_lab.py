@@ -1,5 +1,5 @@
-"""``fesdiagram sim-lab``: a simulated lab (so far: the treadmill with the shoes) to rehearse
-the calibrations against, with no person and no device.
+"""``fesdiagram sim-lab [SCENARIO]``: a simulated lab (treadmill, participant, dynamometer) to
+rehearse a session against, with no person and no device.
 
 Prints ``port: <pty>`` (a fake RehaMove3) and ``lsl: <name>`` (the marker stream) as its first
 two lines, flushed, then takes treadmill-console commands on stdin, one answer line each
@@ -19,19 +19,27 @@ DEFAULT_LSL = "fesdiagram-sim-lab"
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "sim-lab",
-        help="a simulated lab to rehearse against (so far: shoes on the treadmill)",
+        help="a simulated lab to rehearse against (treadmill, walker, dynamometer)",
         description=(
             "Serve a simulated lab: an LSL marker stream (--lsl, default "
-            f"{DEFAULT_LSL}, 100 Hz) of the participant's unloaded shoes lying on the "
-            "treadmill belt, and a fake RehaMove3 on a pseudo-terminal. Prints 'port: <pty>' "
-            "and 'lsl: <name>' first, then reads console commands on stdin: 'slope DEG', "
-            "'speed V', 'shoes', 'quit' ('walk', 'stand' and 'dyno CHANNEL' are not built "
-            "yet). See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab'."
+            f"{DEFAULT_LSL}, 100 Hz) of what is on the treadmill belt, and a fake RehaMove3 on "
+            "a pseudo-terminal whose decoded stimulation drives the simulated participant's "
+            "muscles. Prints 'port: <pty>' and 'lsl: <name>' first, then reads console "
+            "commands on stdin: 'speed V', 'slope DEG', 'shoes' (unloaded shoes on the belt), "
+            "'stand', 'walk' (the scenario's walker at the console's speed and slope, in real "
+            "time), 'dyno CHANNEL' (that muscle on a dynamometer; torque on LSL stream "
+            "'<name>-force'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab'."
         ),
     )
-    p.add_argument("--participant", default="P01", help="participant name or file (P01)")
+    p.add_argument("scenario", nargs="?",
+                   help="scenario YAML: its participant, speed, slope and walker seed (default: "
+                        "the built-in scenario)")
+    p.add_argument("--participant", default=None,
+                   help="participant name or file (default: the scenario's)")
     p.add_argument("--lsl", default=DEFAULT_LSL, metavar="NAME", help="LSL stream name")
-    p.add_argument("--seed", type=int, default=0, help="seed of the capture noise (0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the static poses' capture noise and the dynamometer's (0); "
+                        "the walker's seed is the scenario's")
     p.set_defaults(func=run)
 
 
@@ -41,23 +49,37 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.controller import participant_shoe
-    from fesdiagram.participants import load_participant
-    from fesdiagram.sim_lab import SimLab, SimLabParams
+    from fesdiagram.scenario import SimulatedWalker, resolved_participant
+    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.seeds import resolve_seeds
+    from fesdiagram.sim_lab import SimLab, SimLabParams, WalkerSpec
     from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
     from systems.markers import LEGS
 
-    person = load_participant(args.participant)
+    scenario = resolve_seeds(load_scenario(args.scenario, participant=args.participant))
+    person = resolved_participant(scenario)
     shoes = {leg: participant_shoe(person, leg) for leg in LEGS}
-    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed))
+    station = scenario.station
+    noise = station.marker_noise_m if isinstance(station, SimulatedWalker) else \
+        SimulatedWalker().marker_noise_m
+    spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
     fake = FakeRehaMove3(FakeRehaMove3Params())
+
+    def device() -> tuple[str, tuple]:
+        out = fake.core.output
+        return out.state, out.channels
+
+    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed), walker=spec, device=device)
+    lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         fake.start()
         lab.start()
         print(f"port: {fake.device_path}", flush=True)
         print(f"lsl: {args.lsl}", flush=True)
-        print(f"sim-lab: participant {args.participant}, noise seed {args.seed}; shoes on the "
-              "belt at 0 deg", file=sys.stderr, flush=True)
+        print(f"sim-lab: scenario {scenario.name}, participant {scenario.participant}, walker "
+              f"seed {spec.seed}, noise seed {args.seed}; treadmill {lab.speed_m_s:g} m/s "
+              f"{lab.slope_deg:+g} deg; shoes on the belt", file=sys.stderr, flush=True)
         try:
             for line in sys.stdin:
                 answer, keep = lab.command(line)

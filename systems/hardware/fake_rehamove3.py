@@ -227,6 +227,12 @@ class FakeRehaMove3Core:
         with self._lock:
             return list(self._stimulation)
 
+    @property
+    def output(self) -> StimulationRecord:
+        """The device's output now (the last record; the watchdog is applied by :meth:`poll`)."""
+        with self._lock:
+            return self._stimulation[-1]
+
     def stimulating_after(self, t_s: float) -> bool:
         """True if pulses were delivered at any time after ``t_s`` (monotonic seconds)."""
         records = self.stimulation

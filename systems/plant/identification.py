@@ -7,9 +7,10 @@ measurable torque; ``u_max`` the step at which the torque saturates (the next st
 than ``saturation_fraction`` of it), or the protocol's pulse-width limit (discomfort) if reached
 first.
 
-The muscle is the walker's own model (``muscle.py``: recruitment, delay, activation lag,
-fatigue and recovery between bursts), stepped at 10 ms; the dynamometer adds seeded Gaussian
-noise of ``torque_noise_nm`` to each sample.
+The muscle is the walker's own model on an isometric dynamometer (``dynamometer.py``,
+``IsometricMuscle``: recruitment, delay, activation lag, fatigue and recovery between bursts),
+stepped at 10 ms; the dynamometer adds seeded Gaussian noise of ``torque_noise_nm`` to each
+sample. ``fesdiagram sim-lab``'s ``dyno`` publishes the same model's readings.
 """
 
 from __future__ import annotations
@@ -17,10 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, DEFAULT_CURRENT_MA
-from systems.plant.muscle import MAX_DELAY_TICKS, make_muscle_bank
+from systems.plant.dynamometer import IsometricMuscle
 from systems.plant.participant import IDENTIFICATION_STEP_US, Participant
 
 
@@ -78,58 +77,36 @@ def _burst_peaks(
     participant: Participant, channel: str, widths: list[float], protocol: IdentificationProtocol
 ) -> list[float]:
     """Peak dynamometer torque [N*m] of each burst, bursts in order with rests between."""
-    c = CHANNELS.index(channel)
-    h = CONTROL_PERIOD_S
-    bank = make_muscle_bank(participant, h)
-    trans = bank.transition[c].tolist()
-    mean = bank.mean[c].tolist()
-    m = int(bank.delay_ticks[c])
-    inv_tf, inv_tr = 1.0 / bank.fatigue_time_s[c], 1.0 / bank.recovery_time_s[c]
-    mu_min, tmax = float(bank.fatigue_min[c]), float(bank.max_torque_nm[c])
-    rng = np.random.default_rng([protocol.seed, participant.seed, c])
-    n_burst = round(protocol.burst_s / h)
-    n_rest = round(protocol.rest_s / h)
-    a, ad, mu = 0.0, 0.0, 1.0
-    hist = [0.0] * MAX_DELAY_TICKS
-    tick = 0
+    muscle = IsometricMuscle(participant, channel, noise_nm=protocol.torque_noise_nm,
+                             seed=protocol.seed, period_s=CONTROL_PERIOD_S)
+    n_burst = round(protocol.burst_s / CONTROL_PERIOD_S)
+    n_rest = round(protocol.rest_s / CONTROL_PERIOD_S)
     peaks = []
     for pw in widths:
-        r_on = float(bank.recruit(np.full(4, pw), np.full(4, protocol.current_ma))[c])
+        r_on = muscle.recruitment(pw, protocol.current_ma)
         peak = 0.0
         for k in range(n_burst + n_rest):
-            hist[tick % MAX_DELAY_TICKS] = r_on if k < n_burst else 0.0
-            r_new = hist[(tick - m) % MAX_DELAY_TICKS]
-            r_old = hist[(tick - m - 1) % MAX_DELAY_TICKS]
-            s = (a, ad, r_old, r_new)
-            am = min(1.0, max(0.0, sum(w * v for w, v in zip(mean, s, strict=True))))
-            a, ad = (sum(w * v for w, v in zip(row, s, strict=True)) for row in trans)
-            rate = am * inv_tf + (1.0 - am) * inv_tr
-            target = (mu_min * am * inv_tf + (1.0 - am) * inv_tr) / rate
-            mu = target + (mu - target) * math.exp(-rate * h)
-            tick += 1
+            muscle.step(r_on if k < n_burst else 0.0)
             if k < n_burst + 30:  # the burst and 0.3 s after it
-                torque = tmax * mu * max(0.0, a) + protocol.torque_noise_nm * rng.standard_normal()
-                peak = max(peak, torque)
+                peak = max(peak, muscle.reading())
         peaks.append(peak)
     return peaks
 
 
-def identify_muscle(
-    participant: Participant,
+def ladder_result(
     channel: str,
-    protocol: IdentificationProtocol = IdentificationProtocol(),  # noqa: B008 (frozen)
-) -> IdentificationResult:
-    """Run the identification on one channel of ``participant`` (module docstring)."""
-    if channel not in CHANNELS:
-        raise ValueError(f"channel: got {channel!r}, allowed channels are {CHANNELS}")
-    widths: list[float] = []
-    pw = protocol.start_us
-    while pw <= protocol.max_pulse_width_us + 1e-9:
-        widths.append(pw)
-        pw += protocol.step_us
-    # Bursts are causal: the bursts the protocol would stop after do not change earlier ones,
-    # so simulate the whole ladder once and stop where the protocol would have.
-    peaks = _burst_peaks(participant, channel, widths, protocol)
+    widths: list[float],
+    peaks: list[float],
+    protocol: IdentificationProtocol,
+    *,
+    final: bool,
+) -> IdentificationResult | None:
+    """The method's decision on a ladder read so far (``peaks[i]`` after the burst at
+    ``widths[i]``): ``u_thr`` the first step with a measurable response, ``u_max`` the step
+    after which the next adds less than ``saturation_fraction``; ``None`` while neither is
+    decided and more steps follow (``final=False``), else the result ("limit" when the last
+    step was reached unsaturated, "no response" when nothing was measurable). The simulated
+    identification and ``fesdiagram identify --hardware`` both decide with it."""
     u_thr: float | None = None
     for i, pw_i in enumerate(widths):
         if u_thr is None and peaks[i] >= protocol.measurable_torque_nm:
@@ -144,9 +121,39 @@ def identify_muscle(
                     tuple(widths[: i + 1]),
                     tuple(peaks[: i + 1]),
                 )
+    if not final:
+        return None
     if u_thr is None:
         return IdentificationResult(channel, None, None, "no response", tuple(widths), tuple(peaks))
     return IdentificationResult(channel, u_thr, widths[-1], "limit", tuple(widths), tuple(peaks))
+
+
+def ladder_widths(protocol: IdentificationProtocol) -> list[float]:
+    """The pulse widths of the ladder [us]: ``start_us`` in ``step_us`` steps up to
+    ``max_pulse_width_us``."""
+    widths: list[float] = []
+    pw = protocol.start_us
+    while pw <= protocol.max_pulse_width_us + 1e-9:
+        widths.append(pw)
+        pw += protocol.step_us
+    return widths
+
+
+def identify_muscle(
+    participant: Participant,
+    channel: str,
+    protocol: IdentificationProtocol = IdentificationProtocol(),  # noqa: B008 (frozen)
+) -> IdentificationResult:
+    """Run the identification on one channel of ``participant`` (module docstring)."""
+    if channel not in CHANNELS:
+        raise ValueError(f"channel: got {channel!r}, allowed channels are {CHANNELS}")
+    widths = ladder_widths(protocol)
+    # Bursts are causal: the bursts the protocol would stop after do not change earlier ones,
+    # so simulate the whole ladder once and stop where the protocol would have.
+    peaks = _burst_peaks(participant, channel, widths, protocol)
+    result = ladder_result(channel, widths, peaks, protocol, final=True)
+    assert result is not None
+    return result
 
 
 def identify_participant(
