@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "recover",
     "replay",
     "run",
+    "session",
     "fake_stimulator",
     "identify",
     "calibrate",

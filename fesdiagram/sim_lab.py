@@ -11,7 +11,10 @@ of four modes set from the treadmill console:
   seed as ``fesdiagram simulate``) on the treadmill at the console's speed and slope, stepped
   once per 10 ms frame in a Drake context; its muscles are driven by what the fake device is
   executing (the decoded Ml_update of the real driver's bytes), so the real driver, the real
-  marker client and the physics close one loop;
+  marker client and the physics close one loop. ``walk sync`` (rehearsal only: no person
+  does this) also restarts the walker from its initial state whenever the stimulator is
+  initialised (Ml_init), so a recording starts where its offline simulation starts: same
+  strides, same seeded variability;
 - ``dyno CHANNEL``: the leg on an isometric dynamometer; the torque of that channel's muscle
   (``systems/plant/dynamometer.py``, the model the simulated identification uses) under the
   decoded pulse width and current is published as LSL stream ``<name>-force`` (1 channel,
@@ -56,6 +59,19 @@ ASIS_FORWARD_M: float = 0.06
 """ASIS markers ahead of the shoe-frame origins when standing [m] (design value)."""
 
 MODES: tuple[str, ...] = ("shoes", "stand", "walk", "dyno")
+
+
+@dataclass(frozen=True)
+class _Output:
+    state: str
+    channels: tuple = ()
+
+
+_IDLE = _Output("idle")
+LATE_GAP_S: float = 0.02
+"""A gap between two published frames longer than this (two periods) counts as late: the host
+did not run the simulated lab on time (``stats`` reports them, so a rehearsal can tell a
+stalled simulated lab from a fault of the system under test)."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +158,13 @@ class TreadmillWalker:
         self._stim.FixValue(self._context, np.zeros(2 * NUM_CHANNELS))
         self._ticks = 0
 
+    def restart(self) -> None:
+        """Back to the walker's initial state at t = 0 (right heel strike, fresh muscles)."""
+        self.diagram.SetDefaultContext(self._context)
+        self._context.SetTime(0.0)
+        self._sim.Initialize()
+        self._ticks = 0
+
     def step(self, stimulation: np.ndarray) -> np.ndarray:
         """One tick with ``stimulation`` (8: us then mA); returns the markers (30) after it."""
         self._stim.FixValue(self._context, stimulation)
@@ -166,13 +189,14 @@ class WalkerSpec:
 class SimLab:
     """The console state and the publisher thread (``start()``/``stop()``).
 
-    ``device``: returns ``(state, channels)`` of what the stimulator executes now (the fake
-    RehaMove3's output record); decoded into the muscles' stimulation each frame.
+    ``device``: returns what the stimulator executes now, an object with ``state`` and
+    ``channels`` (the fake RehaMove3's output record, a new object at every change); decoded
+    into the muscles' stimulation each frame.
     """
 
     def __init__(self, shoes: dict[str, Any], lsl_name: str, params: SimLabParams, *,
                  walker: WalkerSpec | None = None,
-                 device: Callable[[], tuple[str, tuple]] | None = None) -> None:
+                 device: Callable[[], Any] | None = None) -> None:
         import pylsl
 
         from systems.mocap.lsl_client import layout_channel_labels
@@ -183,13 +207,17 @@ class SimLab:
         self.slope_deg = 0.0
         self.speed_m_s = 0.0
         self.mode = "shoes"
-        self._device = device or (lambda: ("idle", ()))
+        self._device = device or (lambda: _IDLE)
         self._walker: TreadmillWalker | None = None
+        self._sync = False
+        self._last_output: Any = None
         self._dyno: Any = None
         self._rng = np.random.default_rng(params.seed)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self.frames = 0
+        self._max_gap_s = 0.0
+        self._late = 0
         info = pylsl.StreamInfo(lsl_name, "Mocap", 3 * NUM_MARKERS, params.rate_hz,
                                 pylsl.cf_float32, f"fesdiagram-sim-lab-{lsl_name}")
         channels = info.desc().append_child("channels")
@@ -217,8 +245,12 @@ class SimLab:
         """The stimulation (8) the device delivers now, decoded from its output."""
         from systems.hardware.decoded_stimulation import stimulation_vector
 
-        state, channels = self._device()
-        return stimulation_vector(state, channels)
+        out = self._device()
+        if self._sync and out is not self._last_output and out.state == "initialized" \
+                and self._walker is not None:
+            self._walker.restart()  # walk sync: the stimulator was initialised (Ml_init)
+        self._last_output = out
+        return stimulation_vector(out.state, out.channels)
 
     def tick(self) -> np.ndarray:
         """One frame of the current mode (30,) [m]; steps the walker or the dynamometer."""
@@ -243,9 +275,17 @@ class SimLab:
         period = 1.0 / self.params.rate_hz
         start = time.monotonic()
         k = 0
+        last = None
         while not self._stop.is_set():
             frame = self.tick()
             self._outlet.push_sample(frame.astype(np.float32).tolist())
+            now = time.monotonic()
+            if last is not None:
+                gap = now - last
+                with self._lock:
+                    self._max_gap_s = max(self._max_gap_s, gap)
+                    self._late += gap > LATE_GAP_S
+            last = now
             self.frames += 1
             k += 1
             delay = start + k * period - time.monotonic()
@@ -253,7 +293,7 @@ class SimLab:
                 start, k = time.monotonic(), 0
             self._stop.wait(max(0.0, delay))
 
-    def _start_walker(self) -> str:
+    def _start_walker(self, sync: bool | None = None) -> str:
         """Build the walker at the console's speed and slope (outside the lock: a first fit
         takes a while, frames of the old mode go on meanwhile), then switch to it."""
         from systems.plant import Treadmill
@@ -270,8 +310,11 @@ class SimLab:
                                  seed=spec.seed, marker_noise_m=spec.marker_noise_m)
         with self._lock:
             self._walker, self.mode = walker, "walk"
+            if sync is not None:
+                self._sync = sync
+            synced = self._sync
         return (f"ok walk {self.speed_m_s:g} m/s {self.slope_deg:+g} deg "
-                f"(walker seed {spec.seed})")
+                f"(walker seed {spec.seed}{'; sync' if synced else ''})")
 
     def command(self, line: str) -> tuple[str, bool]:
         """Apply one console line; ``(answer, keep_serving)``."""
@@ -304,12 +347,21 @@ class SimLab:
                     return answer + " (now standing)", True
                 return f"ok {verb} {value:g}; {answer[3:]}", True
             return f"ok {verb} {value:g}", True
+        if verb == "stats":
+            with self._lock:
+                text = (f"ok stats frames {self.frames} max_gap_ms {1e3 * self._max_gap_s:.1f} "
+                        f"late_gaps {self._late}")
+                self._max_gap_s, self._late = 0.0, 0
+            return text, True
         if verb in ("shoes", "stand"):
             with self._lock:
                 self.mode, self._walker, self._dyno = verb, None, None
             return f"ok {verb}", True
         if verb == "walk":
-            return self._start_walker(), True
+            if args not in ([], ["sync"]):
+                return f"error: walk: got {' '.join(args)!r}, must be 'walk' or 'walk sync'", \
+                    True
+            return self._start_walker(sync=bool(args)), True
         if verb == "dyno":
             if len(args) != 1 or args[0] not in CHANNELS:
                 return f"error: dyno: got {' '.join(args)!r}, must be one channel of " \
@@ -324,4 +376,4 @@ class SimLab:
                 self.mode, self._walker, self._dyno = "dyno", None, muscle
             return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
-                "shoes, dyno CHANNEL, quit"), True
+                "shoes, dyno CHANNEL, stats, quit"), True

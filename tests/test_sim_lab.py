@@ -50,7 +50,19 @@ def test_prints_port_and_lsl_and_answers_the_console(sim_lab) -> None:
     assert _say(proc, "slope 10") == "ok slope 10"
     assert _say(proc, "speed 1.2") == "ok speed 1.2"
     assert _say(proc, "slope 40").startswith("error: slope: got '40', must be one number in")
-    assert _say(proc, "walk").startswith("error: walk: not built yet")
+    assert _say(proc, "stand") == "ok stand"
+    assert _say(proc, "dyno ta_middle").startswith("error: dyno: got 'ta_middle', must be one "
+                                                  "channel of ta_left, ta_right")
+    assert _say(proc, "dyno gs_right") == "ok dyno gs_right"
+    assert _say(proc, "walk fast").startswith("error: walk: got 'fast'")
+    # the walker walks at 0.4-1.6 m/s only (systems/plant Treadmill)
+    assert _say(proc, "speed 0") == "ok speed 0"
+    assert _say(proc, "walk").startswith("error: walk: the walker needs speed in [0.4, 1.6]")
+    assert _say(proc, "speed 1.2") == "ok speed 1.2"
+    assert _say(proc, "walk").startswith("ok walk 1.2 m/s +10 deg (walker seed ")
+    # the belt tilted under the walker: a new walker at the new slope
+    assert _say(proc, "slope 5").startswith("ok slope 5; walk 1.2 m/s +5 deg (walker seed ")
+    assert _say(proc, "stats").startswith("ok stats frames ")
     assert _say(proc, "jump").startswith("error: unknown command 'jump'")
     assert _say(proc, "quit") == "ok quit"
     assert proc.wait(10) == 0

@@ -97,6 +97,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    code, _ = run_recording(args)
+    return code
+
+
+def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
+    """The command's work: ``(exit code, RealtimeResult)`` (``fesdiagram session`` runs each
+    recording through it, with the same flags)."""
     if not args.hardware:
         raise UserInputError(
             "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
@@ -162,9 +169,8 @@ def run(args: argparse.Namespace) -> int:
             p50, p99 = np.percentile(lat, [50, 99]) * 1e3
             print(f"{what} latency p50 {p50:.2f} ms, p99 {p99:.2f} ms")
     print(f"missed 10 ms deadlines: {result.missed_deadlines}")
-    return (
-        0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") else 1
-    )
+    ok = result.end_reason in ("completed",) or result.end_reason.startswith("stopped")
+    return (0 if ok else 1), result
 
 
 def _preflight(

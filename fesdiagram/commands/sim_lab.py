@@ -27,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "muscles. Prints 'port: <pty>' and 'lsl: <name>' first, then reads console "
             "commands on stdin: 'speed V', 'slope DEG', 'shoes' (unloaded shoes on the belt), "
             "'stand', 'walk' (the scenario's walker at the console's speed and slope, in real "
-            "time), 'dyno CHANNEL' (that muscle on a dynamometer; torque on LSL stream "
+            "time; 'walk sync': restarted at every Ml_init), 'stats' (frames, stalls), "
+            "'dyno CHANNEL' (that muscle on a dynamometer; torque on LSL stream "
             "'<name>-force'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab'."
         ),
     )
@@ -65,11 +66,8 @@ def run(args: argparse.Namespace) -> int:
     spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
     fake = FakeRehaMove3(FakeRehaMove3Params())
 
-    def device() -> tuple[str, tuple]:
-        out = fake.core.output
-        return out.state, out.channels
-
-    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed), walker=spec, device=device)
+    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed), walker=spec,
+                 device=lambda: fake.core.output)
     lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
