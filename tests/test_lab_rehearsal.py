@@ -25,6 +25,7 @@ import yaml
 
 from fesdiagram.analysis.run_summary import summarize_run
 from fesdiagram.cli import main
+from fesdiagram.lab_session import read_lab_session
 from fesdiagram.participants import load_participant
 from fesdiagram.session_file import read_session
 from systems.control_stages import HARDWARE_SPACING_S
@@ -111,7 +112,7 @@ def test_identification_rehearsed_on_the_dynamometer(lab: Lab, tmp_path: Path) -
     assert Path(muscles["log"]).with_suffix(".png").is_file()
 
 
-def _calibrate_ground(lab: Lab, session: Path, monkeypatch) -> None:
+def _calibrate_ground(lab: Lab, session: Path, monkeypatch, slopes: tuple[str, ...] = ()) -> None:
     """The ground calibration as an operator runs it: set the console's slope at each prompt."""
     assert lab.say("shoes") == "ok shoes"
 
@@ -123,7 +124,8 @@ def _calibrate_ground(lab: Lab, session: Path, monkeypatch) -> None:
 
     monkeypatch.setattr("builtins.input", operator)
     assert main(["calibrate", "ground", "--markers", f"lsl:{lab.name}", "--session",
-                 str(session), "--participant", "P01", "--pose-s", "1"]) == 0
+                 str(session), "--participant", "P01", "--pose-s", "1",
+                 *(["--slopes", *slopes] if slopes else [])]) == 0
     assert lab.say("slope 0") == "ok slope 0"
 
 
@@ -197,3 +199,60 @@ def test_recording_rehearsed_against_sim_lab_matches_offline(lab: Lab, tmp_path:
             a, b = getattr(summary, what)[leg], getattr(offline, what)[leg]
             assert math.isfinite(a) and math.isfinite(b)
             assert abs(a - b) <= 0.15 * abs(b), (what, leg, a, b)
+
+
+def _session(lab: Lab, args: list[str], out: Path) -> int:
+    """``fesdiagram session`` as an operator runs it on an overloaded host: a recording that
+    ended on a fault while the simulated lab stalled is resumed (the command's own resume),
+    at most ATTEMPTS times; a fault without a stall fails the test."""
+    for _ in range(ATTEMPTS):
+        lab.stats()
+        rc = main(args)
+        stats = lab.stats()
+        faulted = [r for r in read_lab_session(out)["recordings"]
+                   if r["status"] in ("fault", "error")
+                   or (r["status"] == "refused" and "marker rate" in r["end_reason"])]
+        if not faulted:
+            return rc
+        assert stats["max_gap_ms"] > 50.0 or stats["late_gaps"] > 0, (faulted, stats)
+    return rc
+
+
+def test_session_refuses_resumes_and_analyzes(lab: Lab, tmp_path: Path, monkeypatch,
+                                              capsys) -> None:
+    session = tmp_path / "P01.yaml"
+    _calibrate_ground(lab, session, monkeypatch, slopes=("0",))  # no plane for +5 deg
+    assert lab.say("walk").startswith("ok walk")
+    out = tmp_path / "P01"
+    (out / "earlier_run.partial").mkdir(parents=True)  # chunks of a recording cut short
+    capsys.readouterr()
+    base = ["session", "--participant", "P01", "--hardware", "--port", lab.port, "--markers",
+            f"lsl:{lab.name}", "--session", str(session), "--out", str(out),
+            "--only", "off_1.2ms_level", "--only", "ol_cl_1.2ms_incline5", "--duration-s", "8",
+            "--preflight-s", "1", "--yes", "--permutations", "20"]
+    # file order: off_1.2ms_level runs; ol_cl_1.2ms_incline5's pre-flight FAILs (no ground
+    # plane for +5 deg): refused, the session stops (exit 2) and says how to resume
+    assert _session(lab, base, out) == 2
+    captured = capsys.readouterr()
+    assert "unrecovered chunk folder(s)" in captured.err and "earlier_run.partial" in \
+        captured.err
+    assert "ol_cl_1.2ms_incline5 refused: pre-flight FAILED (" in captured.err
+    assert "no ground plane for slope +5 deg" in captured.err
+    doc = read_lab_session(out)
+    recs = {r["name"]: r for r in doc["recordings"]}
+    assert [r["name"] for r in doc["recordings"]] == ["off_1.2ms_level", "ol_cl_1.2ms_incline5"]
+    assert recs["off_1.2ms_level"]["status"] == "done", recs
+    assert recs["off_1.2ms_level"]["end_reason"] == "completed"
+    assert (out / recs["off_1.2ms_level"]["log"]).is_file()
+    assert recs["ol_cl_1.2ms_incline5"]["status"] == "refused"
+    assert doc["calibration"]["ground"]["planes"][0]["slope_deg"] == 0.0
+    assert "name: P01" in doc["participant_yaml"]
+    # resumed: only the refused recording runs again (knowingly without its plane), then the
+    # folder is analysed
+    assert _session(lab, [*base, "--force-start"], out) == 0
+    out_text = capsys.readouterr().out
+    assert "resuming, 1 of 2 recordings done" in out_text
+    assert "recording 1/2 off_1.2ms_level" not in out_text  # done: not run again
+    doc = read_lab_session(out)
+    assert [r["status"] for r in doc["recordings"]] == ["done", "done"]
+    assert (out / "report" / "summary.md").is_file()
