@@ -153,3 +153,36 @@ def session_shoes(doc: dict[str, Any] | None, *, where: str = "session") -> dict
         raise UserInputError(f"{where}: shoe: {exc}") from None
     other = scanned.mirrored()
     return {scanned.leg: scanned, other.leg: other}
+
+
+def session_muscles(doc: dict[str, Any] | None, participant: Any, *,
+                    where: str = "session") -> tuple[Any, str] | None:
+    """The participant with the session's identified ``u_thr_us``/``u_max_us`` per channel
+    (section ``muscles``, written by ``fesdiagram identify --hardware``) and the date they
+    were identified; None when the session has no identification. A channel identified with
+    no response keeps the participant file's values. ``UserInputError`` (file, field) when
+    the identified values do not make a valid muscle."""
+    import dataclasses
+
+    from systems.channels import CHANNELS
+
+    muscles = (doc or {}).get("muscles")
+    if not muscles:
+        return None
+    changes = {}
+    for channel in CHANNELS:
+        entry = muscles.get(channel) or {}
+        u_thr, u_max = entry.get("u_thr_us"), entry.get("u_max_us")
+        if u_thr is None or u_max is None:
+            continue
+        try:
+            changes[channel] = dataclasses.replace(
+                participant.muscle(channel), u_thr_us=float(u_thr), u_max_us=float(u_max))
+        except (TypeError, ValueError) as exc:
+            raise UserInputError(f"{where}: muscles: {channel}: {exc}") from None
+    person = dataclasses.replace(participant, **changes)
+    try:
+        person.validate()
+    except ValueError as exc:
+        raise UserInputError(f"{where}: muscles: {exc}") from None
+    return person, str(muscles.get("identified_utc", "an unknown date"))

@@ -184,3 +184,24 @@ def test_sim_lab_walker_walks_as_the_offline_walker() -> None:
     assert np.array_equal(got, offline.GetOutputPort("markers").Eval(ctx), equal_nan=True)
     lab.restart()  # walk sync: back to the initial state
     assert np.array_equal(lab.step(stim), first, equal_nan=True)
+
+
+def test_a_runs_session_muscles_replace_the_participant_files(tmp_path: Path) -> None:
+    from fesdiagram.errors import UserInputError
+    from fesdiagram.session_file import read_session, session_muscles, write_section
+
+    session = tmp_path / "P01.yaml"
+    write_section(session, "muscles", {
+        "identified_utc": "2026-12-18T09:00:00Z",
+        "ta_left": {"u_thr_us": 200.0, "u_max_us": 450.0, "limited_by": "saturation"},
+        "gs_left": {"u_thr_us": None, "u_max_us": None, "limited_by": "no response"},
+    })
+    person = load_participant("P01")
+    got, when = session_muscles(read_session(session), person, where=str(session))
+    assert when == "2026-12-18T09:00:00Z"
+    assert (got.ta_left.u_thr_us, got.ta_left.u_max_us) == (200.0, 450.0)
+    assert got.gs_left == person.gs_left  # no response: the participant file's values stay
+    assert got.ta_right == person.ta_right  # not identified
+    write_section(session, "muscles", {"ta_left": {"u_thr_us": 400.0, "u_max_us": 300.0}})
+    with pytest.raises(UserInputError, match=r"P01.yaml: muscles: ta_left: u_max_us: got 300.0"):
+        session_muscles(read_session(session), person, where=str(session))

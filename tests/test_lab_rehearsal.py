@@ -75,8 +75,10 @@ def lab():
         proc.wait(10)
 
 
-def test_identification_rehearsed_on_the_dynamometer(lab: Lab, tmp_path: Path) -> None:
-    session = tmp_path / "P01.yaml"
+def _identify(lab: Lab, session: Path) -> tuple[int, list[str], list[str]]:
+    """``identify --hardware`` with the dynamometer's force stream, the operator moving the
+    simulated leg to each channel's dynamometer at its prompt: (exit code, channels asked,
+    output lines)."""
     cmd = [sys.executable, "-m", "fesdiagram.cli", "identify", "P01", "--hardware", "--port",
            lab.port, "--force", f"lsl:{lab.name}-force", "--burst-s", "0.3", "--rest-s", "0.2",
            "--session", str(session)]
@@ -91,7 +93,20 @@ def test_identification_rehearsed_on_the_dynamometer(lab: Lab, tmp_path: Path) -
             assert lab.say(f"dyno {channel}") == f"ok dyno {channel}"
             proc.stdin.write("\n")
             proc.stdin.flush()
-    assert proc.wait(60) == 0, "".join(lines)
+    return proc.wait(60), asked, lines
+
+
+def test_identification_rehearsed_on_the_dynamometer(lab: Lab, tmp_path: Path) -> None:
+    session = tmp_path / "P01.yaml"
+    for _ in range(ATTEMPTS):
+        lab.stats()
+        rc, asked, lines = _identify(lab, session)
+        stats = lab.stats()
+        if rc == 0:
+            break
+        # a device fault (an ack > 100 ms late) is only accepted from a stalled host
+        assert stats["max_gap_ms"] > 50.0 or stats["late_gaps"] > 0, "".join(lines)
+    assert rc == 0, "".join(lines)
     assert asked == ["ta_left", "ta_right", "gs_left", "gs_right"]
     muscles = read_session(session)["muscles"]
     assert muscles["identified_utc"].startswith("20")

@@ -124,6 +124,16 @@ def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
         participant=args.participant,
         c3d_loop=args.c3d_loop,
     )
+    if args.session:  # the session's identified muscles ('identify --hardware'), if any
+        from fesdiagram.scenario import resolved_participant
+        from fesdiagram.session_file import read_session, session_muscles
+
+        found = session_muscles(read_session(args.session), resolved_participant(scenario),
+                                where=str(args.session))
+        if found is not None:
+            scenario.participant_overrides = found[0]
+            print(f"muscles: u_thr/u_max from {args.session} (identified {found[1]})",
+                  file=sys.stderr)
     duration = float(args.duration_s if args.duration_s is not None else scenario.duration_s)
     source = scenario.station.markers
     client = make_marker_client(source)
