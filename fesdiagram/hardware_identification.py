@@ -11,7 +11,8 @@ reports discomfort (``d`` + Enter) or the reading saturates (the simulated ident
 :func:`~systems.plant.identification.ladder_result`).
 
 Safety: any other line typed during a burst or a rest aborts at once (every channel off, the
-device stopped); a device fault does the same; the supervisor's hard limits (current, charge per
+device stopped); a device fault and a force stream without a sample in a burst's window do the
+same; the supervisor's hard limits (current, charge per
 pulse, total charge per channel: :class:`~systems.safety_supervisor.SafetySupervisorConfig`)
 end a channel's ladder before a burst would exceed them. Every burst and reading is recorded.
 """
@@ -274,6 +275,13 @@ class _Runner:
             if self.force is not None:
                 record.reading = self.force.peak(start, burst_end + after)
                 record.source = f"lsl:{self.force.name}"
+                if record.reading is None:  # a lost stream must not let the ladder climb
+                    record.note = "no force reading"
+                    self.log.event(self.now(), f"no sample from lsl:{self.force.name} during "
+                                               f"the {pw:g} us burst; stimulation off")
+                    raise IdentificationAborted(
+                        f"force stream lsl:{self.force.name} lost: no reading during the "
+                        f"{channel} {pw:g} us burst")
             elif outcome is None:
                 outcome = self._typed(record)
             reading = record.reading if record.reading is not None else 0.0

@@ -205,3 +205,49 @@ def test_a_runs_session_muscles_replace_the_participant_files(tmp_path: Path) ->
     write_section(session, "muscles", {"ta_left": {"u_thr_us": 400.0, "u_max_us": 300.0}})
     with pytest.raises(UserInputError, match=r"P01.yaml: muscles: ta_left: u_max_us: got 300.0"):
         session_muscles(read_session(session), person, where=str(session))
+
+
+class _SilentForce:
+    """A force stream that stopped delivering samples."""
+
+    name = "dyno"
+
+    def peak(self, t0: float, t1: float) -> None:
+        return None
+
+
+def test_a_lost_force_stream_aborts_instead_of_climbing() -> None:
+    log = IdentificationLog()
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        backend = RehaMove3Backend(fake.device_path)
+        backend.open()
+        try:
+            with pytest.raises(IdentificationAborted, match="force stream lsl:dyno lost"):
+                identify_on_hardware(backend, HardwareIdentification(FAST), force=_SilentForce(),
+                                     operator=Operator({}, log=log), log=log)
+        finally:
+            backend.close()
+        assert not fake.core.output.stimulating
+    assert len(log.bursts) == 1 and log.bursts[0].note == "no force reading"
+
+
+def test_identify_cli_aborts_on_a_key_and_writes_nothing_to_the_session(
+        tmp_path: Path, monkeypatch, capsys) -> None:
+    import io
+
+    import yaml
+
+    session = tmp_path / "P01.yaml"
+    # Enter at the channel's prompt, then a stray line: seen during the first burst
+    monkeypatch.setattr("sys.stdin", io.StringIO("\nx\n"))
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        rc = main(["identify", "P01", "--hardware", "--port", fake.device_path, "--muscle",
+                   "ta_left", "--session", str(session), "--burst-s", "0.2", "--rest-s", "0"])
+        assert not fake.core.output.stimulating
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "identification ABORTED: aborted by the operator (typed 'x')" in out
+    assert not session.exists()
+    log = yaml.safe_load(next(tmp_path.glob("identify_P01_*.yaml")).read_text())
+    assert log["aborted"].startswith("aborted by the operator")
+    assert log["bursts"][0]["note"] == "aborted"

@@ -199,6 +199,7 @@ def run_hardware(args: argparse.Namespace) -> int:
     except RehaMove3Error as exc:
         raise UserInputError(f"--port: {exc}") from None
     log = IdentificationLog()
+    started = time.monotonic()
     aborted = ""
     results = {}
     try:
@@ -206,6 +207,7 @@ def run_hardware(args: argparse.Namespace) -> int:
                                        log=log, before_channel=before)
     except (IdentificationAborted, KeyboardInterrupt) as exc:
         aborted = str(exc) or "Ctrl-C"
+        log.event(time.monotonic() - started, f"ABORTED: {aborted}")
     finally:
         backend.close()
         if force is not None:

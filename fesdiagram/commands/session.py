@@ -66,9 +66,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _ask(text: str) -> str:
+    """The operator's answer; end of input or Ctrl-C at the question stops the session."""
     try:
         return input(text)
-    except EOFError:
+    except (EOFError, KeyboardInterrupt):
+        print()
         return "q"
 
 
