@@ -27,9 +27,10 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS
+from systems.channels import CHANNELS, CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, NUM_CHANNELS
 from systems.gait_codes import DeviceStatus
 from systems.plant.identification import (
+    PEAK_AFTER_BURST_S,
     IdentificationProtocol,
     IdentificationResult,
     ladder_result,
@@ -37,13 +38,10 @@ from systems.plant.identification import (
 )
 from systems.safety_supervisor import SafetySupervisorConfig
 
-AFTER_BURST_S: float = 0.3
-"""How long after a burst the force stream's peak is still taken [s] (the activation's tail;
-the simulated identification's window), cut to the rest when the rest is shorter."""
 DISCOMFORT_KEY: str = "d"
 """The line the operator types when the participant reports discomfort."""
-FREQUENCY_HZ: float = 25.0
-"""Pulse frequency of the identification [Hz] (the method's)."""
+FREQUENCY_HZ: float = DEFAULT_FREQUENCY_HZ
+"""Pulse frequency of the identification [Hz] (the method's 25 Hz; the backend's period)."""
 
 
 class IdentificationAborted(RuntimeError):
@@ -252,7 +250,7 @@ class _Runner:
         p = self.settings.protocol
         widths, peaks = [], []
         delivered_mc = 0.0
-        after = min(AFTER_BURST_S, p.rest_s)
+        after = min(PEAK_AFTER_BURST_S, p.rest_s)  # the force stream's window, within the rest
         for pw in ladder_widths(p):
             reason = _limit_reason(pw, p.current_ma, delivered_mc, p.burst_s,
                                    self.settings.limits)

@@ -38,6 +38,7 @@ import numpy as np
 
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS
 from systems.markers import LEGS, NUM_MARKERS, foot_marker_indices, marker_index
+from systems.plant.identification import IdentificationProtocol
 
 SHOE_PLACES: dict[str, tuple[float, float, float]] = {
     "left": (0.10, 0.12, 3.0),
@@ -85,7 +86,7 @@ class SimLabParams:
     rate_hz: float = 100.0
     noise_m: float = 0.0003
     seed: int = 0
-    dyno_noise_nm: float = 0.02
+    dyno_noise_nm: float = IdentificationProtocol.torque_noise_nm
 
 
 def _belt(slope_deg: float) -> np.ndarray:

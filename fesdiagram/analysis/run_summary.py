@@ -16,12 +16,14 @@ import numpy as np
 
 from fesdiagram.analysis.cycles import load_run, segment_runs
 from fesdiagram.analysis.metrics import cycle_metrics
-from systems.markers import LEGS
+
+LEGS: tuple[str, str] = ("left", "right")
+"""The log's legs, in the order of the summary's pairs (the logs' ``<leg>/...`` keys)."""
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """mtc_m, ta_charge_mc, valid_share, cycles: per leg (``LEGS`` order). missed_deadlines:
+    """mtc_m, ta_charge_mc, valid_share, cycles: per leg (left, right). missed_deadlines:
     steps with ``timing/deadline_met == 0`` (None in a log without timing: a simulation)."""
 
     mtc_m: tuple[float, float]

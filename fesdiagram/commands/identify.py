@@ -57,12 +57,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     hw.add_argument("--out", type=Path, default=None,
                     help="folder of the burst log and the plot (default: beside --session, "
                          "else ./fesdiagram-out/)")
-    hw.add_argument("--burst-s", type=float, default=1.0,
-                    help="burst length [s] (the method's 1 s; shorten only for rehearsals)")
-    hw.add_argument("--rest-s", type=float, default=5.0,
-                    help="rest after each burst [s] (the method's 5 s; shorten only for "
+    hw.add_argument("--burst-s", type=float, default=None,
+                    help="burst length [s] (default: the method's 1 s; shorten only for "
                          "rehearsals)")
-    hw.add_argument("--current-ma", type=float, default=25.0, help="current [mA] (25)")
+    hw.add_argument("--rest-s", type=float, default=None,
+                    help="rest after each burst [s] (default: the method's 5 s; shorten only "
+                         "for rehearsals)")
+    hw.add_argument("--current-ma", type=float, default=None,
+                    help="current [mA] (default: the method's 25 mA)")
     hw.add_argument("--measurable", type=float, default=None,
                     help="smallest reading counted as a response (default: the protocol's "
                          "0.3 N*m)")
@@ -156,11 +158,11 @@ def run_hardware(args: argparse.Namespace) -> int:
     for ch in channels:
         if ch not in CHANNELS:
             raise UserInputError(f"--muscle: got {ch!r}, allowed channels are {CHANNELS}")
-    extra = {} if args.measurable is None else {"measurable_torque_nm": args.measurable}
-    try:
-        protocol = IdentificationProtocol(max_pulse_width_us=args.max_us, burst_s=args.burst_s,
-                                          rest_s=args.rest_s, current_ma=args.current_ma,
-                                          **extra)
+    given = {"burst_s": args.burst_s, "rest_s": args.rest_s, "current_ma": args.current_ma,
+             "measurable_torque_nm": args.measurable}
+    try:  # the protocol's defaults are the method's (IdentificationProtocol); flags replace
+        protocol = IdentificationProtocol(max_pulse_width_us=args.max_us,
+                                          **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise UserInputError(f"identification options: {exc}") from None
     force = None

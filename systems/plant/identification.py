@@ -22,6 +22,10 @@ from systems.channels import CHANNELS, CONTROL_PERIOD_S, DEFAULT_CURRENT_MA
 from systems.plant.dynamometer import IsometricMuscle
 from systems.plant.participant import IDENTIFICATION_STEP_US, Participant
 
+PEAK_AFTER_BURST_S: float = 0.3
+"""A burst's peak reading is taken over the burst and this long after it [s]: the activation's
+tail (delay and lag) outlasts the pulses (design value)."""
+
 
 @dataclass(frozen=True)
 class IdentificationProtocol:
@@ -81,13 +85,14 @@ def _burst_peaks(
                              seed=protocol.seed, period_s=CONTROL_PERIOD_S)
     n_burst = round(protocol.burst_s / CONTROL_PERIOD_S)
     n_rest = round(protocol.rest_s / CONTROL_PERIOD_S)
+    n_after = round(PEAK_AFTER_BURST_S / CONTROL_PERIOD_S)
     peaks = []
     for pw in widths:
         r_on = muscle.recruitment(pw, protocol.current_ma)
         peak = 0.0
         for k in range(n_burst + n_rest):
             muscle.step(r_on if k < n_burst else 0.0)
-            if k < n_burst + 30:  # the burst and 0.3 s after it
+            if k < n_burst + n_after:  # the burst and PEAK_AFTER_BURST_S after it
                 peak = max(peak, muscle.reading())
         peaks.append(peak)
     return peaks
