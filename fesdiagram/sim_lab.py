@@ -59,20 +59,21 @@ ASIS_HALF_WIDTH_M: float = 0.12
 ASIS_FORWARD_M: float = 0.06
 """ASIS markers ahead of the shoe-frame origins when standing [m] (design value)."""
 
-MODES: tuple[str, ...] = ("shoes", "stand", "walk", "dyno")
+LATE_GAP_S: float = 0.02
+"""A gap between two published frames longer than this (two periods) counts as late: the host
+did not run the simulated lab on time (``stats`` reports them, so a rehearsal can tell a
+stalled simulated lab from a fault of the system under test)."""
 
 
 @dataclass(frozen=True)
 class _Output:
+    """A device output record with nothing delivered (no device given)."""
+
     state: str
     channels: tuple = ()
 
 
 _IDLE = _Output("idle")
-LATE_GAP_S: float = 0.02
-"""A gap between two published frames longer than this (two periods) counts as late: the host
-did not run the simulated lab on time (``stats`` reports them, so a rehearsal can tell a
-stalled simulated lab from a fault of the system under test)."""
 
 
 @dataclass(frozen=True)
