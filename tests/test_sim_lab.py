@@ -1,4 +1,4 @@
-"""`fesdiagram sim-lab` (so far the treadmill with the shoes) and the ground calibration
+"""`fesdiagram sim-lab`'s console (shoes, stand, walk, dyno, stats) and the ground calibration
 rehearsed against it over LSL, prompted in turn, as an operator would run it."""
 
 from __future__ import annotations
