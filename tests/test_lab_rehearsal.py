@@ -35,6 +35,7 @@ SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 RECORDING_S = 40.0
 ATTEMPTS = 3
+RETRY_PAUSE_S = 10.0
 
 
 class Lab:
@@ -179,6 +180,7 @@ def test_recording_rehearsed_against_sim_lab_matches_offline(lab: Lab, tmp_path:
                   f"sim-lab stats {stats}")
         assert stalled, f"the recording failed with no stall of the simulated lab:\n" \
                         f"{run.stdout}\n{run.stderr[-3000:]}"
+        time.sleep(RETRY_PAUSE_S)  # a host busy with other jobs is often quieter a bit later
     assert ok, f"the host stalled the simulated lab in all {ATTEMPTS} attempts"
     # every pre-flight check passed with the rehearsed ground calibration (no --force-start)
     assert "FAIL" not in run.stderr.split("HARDWARE RUN")[0]
