@@ -25,6 +25,7 @@ COMMANDS: tuple[str, ...] = (
     "recover",
     "replay",
     "run",
+    "session",
     "fake_stimulator",
     "identify",
     "calibrate",

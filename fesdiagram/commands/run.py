@@ -97,6 +97,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    code, _ = run_recording(args)
+    return code
+
+
+def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
+    """The command's work: ``(exit code, RealtimeResult)`` (``fesdiagram session`` runs each
+    recording through it, with the same flags)."""
     if not args.hardware:
         raise UserInputError(
             "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
@@ -117,6 +124,16 @@ def run(args: argparse.Namespace) -> int:
         participant=args.participant,
         c3d_loop=args.c3d_loop,
     )
+    if args.session:  # the session's identified muscles ('identify --hardware'), if any
+        from fesdiagram.scenario import resolved_participant
+        from fesdiagram.session_file import read_session, session_muscles
+
+        found = session_muscles(read_session(args.session), resolved_participant(scenario),
+                                where=str(args.session))
+        if found is not None:
+            scenario.participant_overrides = found[0]
+            print(f"muscles: u_thr/u_max from {args.session} (identified {found[1]})",
+                  file=sys.stderr)
     duration = float(args.duration_s if args.duration_s is not None else scenario.duration_s)
     source = scenario.station.markers
     client = make_marker_client(source)
@@ -162,9 +179,8 @@ def run(args: argparse.Namespace) -> int:
             p50, p99 = np.percentile(lat, [50, 99]) * 1e3
             print(f"{what} latency p50 {p50:.2f} ms, p99 {p99:.2f} ms")
     print(f"missed 10 ms deadlines: {result.missed_deadlines}")
-    return (
-        0 if result.end_reason in ("completed",) or result.end_reason.startswith("stopped") else 1
-    )
+    ok = result.end_reason in ("completed",) or result.end_reason.startswith("stopped")
+    return (0 if ok else 1), result
 
 
 def _preflight(
