@@ -55,6 +55,9 @@ def main() -> int:
     parser.add_argument(
         "--pacing", choices=("frames", "wall"), default="frames", help="step pacing (run --pacing)"
     )
+    parser.add_argument(
+        "--normal-priority", action="store_true", help="no SCHED_FIFO (run --normal-priority)"
+    )
     args = parser.parse_args()
 
     from fesdiagram.marker_sources import make_marker_client
@@ -89,6 +92,7 @@ def main() -> int:
                 static=static,
                 status=None,
                 pacing=args.pacing,
+                **({"realtime_priority": False} if args.normal_priority else {}),
             )
         timing = result.timing
         met = timing["timing/deadline_met"]
@@ -97,6 +101,10 @@ def main() -> int:
         print(
             f"real-time replay of {args.c3d.name} ({client.recording.rate_hz:g} Hz, looped) "
             f"against the fake RehaMove3 on {port}; pacing: {args.pacing}"
+        )
+        print(
+            f"  scheduling: {result.scheduling}; "
+            f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
         )
         print(
             f"  {result.simulated_s:.1f} s simulated in {result.wall_s:.1f} s wall; end: "

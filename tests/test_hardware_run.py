@@ -115,6 +115,10 @@ def test_twenty_second_realtime_replay_completes_with_a_full_log(healthy) -> Non
     assert log.num_samples == 2001
     np.testing.assert_allclose(np.diff(log.t), 0.01, atol=1e-9)
     assert str(log["run/end_reason"]) == "completed"
+    # what the OS granted the control thread is logged: SCHED_FIFO (root, CAP_SYS_NICE) or
+    # the refusal, which never stops a run
+    assert str(log["run/scheduling"]) == result.scheduling
+    assert result.scheduling.startswith(("SCHED_FIFO priority", "normal scheduling"))
     # the live stream kept up: no frame older than the supervisor's 50 ms stale time
     assert np.nanmax(log.marker_age_s) < 0.05
     # the device stayed healthy while the run went on; every sample's step ran, the last
@@ -300,7 +304,7 @@ def test_markers_stale_for_100_ms_zero_the_channels_within_one_step(
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
         result, backend, log = _run(fake, c3d, tmp_path / "run.npz", 6.0, wrap=wrap)
         paused_at = wrapped[0].paused_at
-        assert paused_at is not None
+        assert paused_at is not None, f"the run ended before the pause: {result.end_reason}"
         stale = int(Fault.MARKERS_STALE)
         # the supervisor's 50 ms rule latched both legs and the run stopped on it
         assert result.end_reason == "fault: MARKERS_STALE"

@@ -76,6 +76,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "wall-clock times (Drake's real-time rate 1.0), a frame waits up to one period",
     )
     parser.add_argument(
+        "--normal-priority",
+        action="store_true",
+        help="do not ask for real-time scheduling (by default the control thread asks for "
+        "SCHED_FIFO; where the system refuses, the run goes on and says so)",
+    )
+    parser.add_argument(
         "--session",
         metavar="FILE",
         help="the participant's session file ('fesdiagram calibrate ground'): its belt plane "
@@ -146,8 +152,10 @@ def run(args: argparse.Namespace) -> int:
         duration_s=duration,
         static=static,
         pacing=args.pacing,
+        realtime_priority=not args.normal_priority,
     )
     print(f"log:  {result.log_path}")
+    print(f"scheduling: {result.scheduling}")
     print(f"end:  {result.end_reason}; device {result.device_status} {result.device_error}")
     timing = result.timing
     import numpy as np

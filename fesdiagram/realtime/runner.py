@@ -57,6 +57,12 @@ import numpy as np
 from fesdiagram.errors import UserInputError
 from fesdiagram.realtime.log_thread import LogThread, set_static
 from fesdiagram.realtime.pacer import FIRST_FRAME_TIMEOUT_S, FramePacer
+from fesdiagram.realtime.scheduling import (
+    SchedulingGrant,
+    freeze_heap,
+    request_realtime_priority,
+    thaw_heap,
+)
 from fesdiagram.realtime.status_line import StatusLine, device_name, status_line
 from fesdiagram.realtime.timing import timing_for_steps
 from fesdiagram.run_core import log_metadata, make_simulator, stop_stimulator
@@ -95,6 +101,7 @@ class RealtimeResult:
     device_status: int
     device_error: str
     timing: dict[str, np.ndarray] = field(default_factory=dict)
+    scheduling: str = ""
 
     @property
     def missed_deadlines(self) -> int:
@@ -147,6 +154,7 @@ class RealtimeRun:
         handle_signals: bool,
         verify_sides: bool,
         pacing: str,
+        realtime_priority: bool = True,
     ) -> None:
         from fesdiagram import logs
         from fesdiagram.diagram import make_diagram
@@ -161,6 +169,10 @@ class RealtimeRun:
         scenario = staged_for_hardware(scenario)
         self.stages = control_stages(scenario)
         self.latch_lead_s = -self.stages.offset_s("markers") % CONTROL_PERIOD_S
+        # Frame pacing: step k's AdvanceTo ends at the next step's latch instant, whose updates
+        # Drake leaves to the next AdvanceTo; so the next frame's step starts with its latch
+        # and the empty time advance to it runs after this step's bytes, not before them.
+        self.next_latch_s = CONTROL_PERIOD_S - self.latch_lead_s
         duration = float(scenario.duration_s if duration_s is None else duration_s)
         if not (math.isfinite(duration) and duration > 0):
             raise UserInputError(f"--duration-s: got {duration!r}, must be > 0")
@@ -169,6 +181,8 @@ class RealtimeRun:
         self.pacing = pacing
         self.handle_signals = handle_signals
         self.verify_sides = verify_sides
+        self.realtime_priority = realtime_priority
+        self.grant = SchedulingGrant(False, "normal scheduling (not asked: --normal-priority)")
         devices = HardwareDevices.wrap(client, backend)
         self.client = devices.client
         self.backend = devices.backend
@@ -228,6 +242,11 @@ class RealtimeRun:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 self._previous_handlers[sig] = signal.signal(sig, self._on_signal)
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+        freeze_heap()  # no full garbage collection inside a step (scheduling.py)
+        if self.realtime_priority:
+            # before the client starts: its thread (the frames' arrival stamps) inherits it
+            self.grant = request_realtime_priority()
+        self.status.note(f"scheduling: {self.grant.note}")
         try:
             self.client.start()
         except (OSError, RuntimeError, ValueError) as exc:
@@ -281,9 +300,7 @@ class RealtimeRun:
                 for _ in range(steps_per_slice):
                     k = next_step
                     self.triggers.add((time.monotonic() if k == 0 else pacer.wait(k),))
-                    result = self.simulator.AdvanceTo(
-                        k * CONTROL_PERIOD_S + self.stages.step_end_s
-                    )
+                    result = self.simulator.AdvanceTo(k * CONTROL_PERIOD_S + self.next_latch_s)
                     next_step = k + 1
                     if result.reason() == terminated or k == last_step:
                         break
@@ -367,6 +384,8 @@ class RealtimeRun:
         for sig, handler in self._previous_handlers.items():
             signal.signal(sig, handler)
         sys.setswitchinterval(self._previous_switch_interval)
+        self.grant.restore()
+        thaw_heap()
         self.wall = time.perf_counter() - self._wall_start
         self.status.end()
         # 2. the log: the last samples, the end reason, then merge (recover if that fails)
@@ -378,7 +397,11 @@ class RealtimeRun:
         try:
             set_static(
                 self.writer.partial_dir,
-                {"run/end_reason": self.end_reason, "device/last_error": self.backend.last_error},
+                {
+                    "run/end_reason": self.end_reason,
+                    "run/scheduling": self.grant.note,
+                    "device/last_error": self.backend.last_error,
+                },
             )
             # the runner stopped stimulation (end, fault, signal or exception): OPERATOR_STOP
             return self.writer.close(complete=self.complete, operator_stop=True)
@@ -417,6 +440,7 @@ class RealtimeRun:
             device_status=self.backend.status,
             device_error=self.backend.last_error,
             timing=timing,
+            scheduling=self.grant.note,
         )
 
 
@@ -434,6 +458,7 @@ def run_realtime(
     handle_signals: bool = True,
     verify_sides: bool = True,
     pacing: str = "frames",
+    realtime_priority: bool = True,
 ) -> RealtimeResult:
     """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
 
@@ -454,6 +479,8 @@ def run_realtime(
     (``client.verify_sides``): swapped labels would stimulate the wrong leg.
     pacing: ``"frames"`` (default: each step triggered by a frame's arrival) or ``"wall"``
     (Drake's real-time rate 1.0); see the module docstring.
+    realtime_priority: ask for ``SCHED_FIFO`` for the control thread during the run
+    (``fesdiagram/realtime/scheduling.py``); a refusal is noted (``run/scheduling``), not raised.
     """
     return RealtimeRun(
         scenario,
@@ -468,4 +495,5 @@ def run_realtime(
         handle_signals=handle_signals,
         verify_sides=verify_sides,
         pacing=pacing,
+        realtime_priority=realtime_priority,
     ).run()
