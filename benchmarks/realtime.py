@@ -4,7 +4,9 @@ Prints numbers, asserts nothing. Run:
 ``.venv/bin/python benchmarks/realtime.py [--minutes 10] [--c3d FILE]``.
 
 The fake device runs as ``fesdiagram fake-stimulator`` in a separate process (so its thread does
-not compete for this process's GIL) on a pseudo-terminal; the markers are a real C3D recording
+not compete for this process's GIL) on a pseudo-terminal, at ``SCHED_FIFO`` 40 where granted
+(it stands in for a device with its own processor; ``--normal-priority``: neither the run nor
+the fake ask for real-time scheduling); the markers are a real C3D recording
 played in real time, looped (``C3dStreamClient``); the diagram is the default scenario
 (FES OL left + CL right) with every cycle stimulated (delivery probability 1). Reported, per
 ``docs/hardware.md`` "Latency and deadlines":
@@ -48,6 +50,16 @@ def _ms(values: np.ndarray) -> str:
     )
 
 
+def _device_priority() -> None:
+    """In the fake device's process before it starts: SCHED_FIFO 40 where granted. The fake
+    stands in for a stimulator with its own processor; under a loaded machine an ordinary
+    process would answer late and the run would stop on a (fake) missing acknowledgement."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(40))
+    except (AttributeError, OSError):
+        pass
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="run length (default 10)")
@@ -67,6 +79,7 @@ def main() -> int:
     fake = subprocess.Popen(
         [sys.executable, "-m", "fesdiagram.cli", "fake-stimulator", "--record", os.devnull],
         cwd=REPO,
+        preexec_fn=None if args.normal_priority else _device_priority,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,

@@ -172,6 +172,7 @@ class Seeds:
 
 
 _DRAKE_SIMULATOR = SimulatorConfig()
+_DRAKE_HAS_PER_STEP_PUBLISH: bool = hasattr(_DRAKE_SIMULATOR, "publish_every_time_step")
 
 
 @dataclass
@@ -183,6 +184,10 @@ class SimulatorSettings:
     run; the integrator fields are kept so the section is Drake's whole config. A dataclass
     rather than the bound C++ type itself so that scenarios compare and copy by value.
     ``start_time`` is not offered: every run starts at t = 0.
+
+    ``publish_every_time_step`` is Drake 1.51's field (default false), which Drake 1.58 removed;
+    it stays here so scenario files and logs are the same under both, and it must be false
+    under a Drake without it (no diagram of this project declares a per-step publish).
     """
 
     integration_scheme: str = _DRAKE_SIMULATOR.integration_scheme
@@ -190,11 +195,19 @@ class SimulatorSettings:
     accuracy: float = _DRAKE_SIMULATOR.accuracy
     use_error_control: bool = _DRAKE_SIMULATOR.use_error_control
     target_realtime_rate: float = _DRAKE_SIMULATOR.target_realtime_rate
-    publish_every_time_step: bool = _DRAKE_SIMULATOR.publish_every_time_step
+    publish_every_time_step: bool = False
 
     def to_drake(self) -> SimulatorConfig:
-        """The ``SimulatorConfig`` for ``ApplySimulatorConfig`` (same field names)."""
-        return SimulatorConfig(**dataclasses.asdict(self))
+        """The ``SimulatorConfig`` for ``ApplySimulatorConfig`` (same field names; raises
+        ``UserInputError`` for ``publish_every_time_step: true`` under a Drake without it)."""
+        fields = dataclasses.asdict(self)
+        if not _DRAKE_HAS_PER_STEP_PUBLISH:
+            if fields.pop("publish_every_time_step"):
+                raise UserInputError(
+                    "field 'simulator.publish_every_time_step': got true, this Drake has no "
+                    "such setting (removed in Drake 1.58); allowed: false"
+                )
+        return SimulatorConfig(**fields)
 
 
 @dataclass

@@ -22,6 +22,11 @@ class LogThread:
         self._thread = threading.Thread(target=self._run, name="log_writer", daemon=True)
         self._thread.start()
 
+    @property
+    def native_id(self) -> int | None:
+        """The writer thread's kernel thread id (for its scheduling policy)."""
+        return self._thread.native_id
+
     def put(self, t: np.ndarray, arrays: dict[str, np.ndarray]) -> None:
         if len(t):
             self._queue.put((t, arrays))

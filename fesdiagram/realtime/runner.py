@@ -60,6 +60,7 @@ from fesdiagram.realtime.pacer import FIRST_FRAME_TIMEOUT_S, FramePacer
 from fesdiagram.realtime.scheduling import (
     SchedulingGrant,
     freeze_heap,
+    lift_helper_thread,
     request_realtime_priority,
     thaw_heap,
 )
@@ -246,6 +247,8 @@ class RealtimeRun:
         if self.realtime_priority:
             # before the client starts: its thread (the frames' arrival stamps) inherits it
             self.grant = request_realtime_priority()
+            if self.grant.granted and not lift_helper_thread(self.log_thread.native_id):
+                self.grant.note += "; log writer left at normal scheduling"
         self.status.note(f"scheduling: {self.grant.note}")
         try:
             self.client.start()

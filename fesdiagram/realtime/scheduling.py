@@ -4,9 +4,12 @@ The step loop runs in the runner's (main) thread. On a shared or busy machine th
 give the core to another process just as a marker frame arrives, and the step then starts late
 by a scheduler time slice. :func:`request_realtime_priority` asks Linux for ``SCHED_FIFO`` for
 the calling thread, so a woken control step preempts ordinary processes; threads it starts
-afterwards (the marker client, which stamps each frame's arrival) inherit the policy. Threads
-started before it (the log writer) keep the normal policy, so a chunk write never competes
-with a step.
+afterwards (the marker client, which stamps each frame's arrival) inherit the policy. The
+log writer, started before, is lifted to ``SCHED_FIFO`` at a lower priority
+(:func:`lift_helper_thread`): it never preempts a step, but it holds Python's interpreter lock
+while it works, and a normal-policy thread that ordinary processes preempt while holding the
+lock would stall the control thread behind it (priority inversion: 50-300 ms stalls measured
+under a load of 6-7 on 2 cores).
 
 Where the operating system refuses (not root, no ``CAP_SYS_NICE``, no ``rtprio`` limit, or a
 system without ``sched_setscheduler``), the run goes on at the normal policy: the refusal is a
@@ -27,6 +30,10 @@ from dataclasses import dataclass
 REALTIME_PRIORITY: int = 50
 """``SCHED_FIFO`` priority asked for the control thread (1-99; 50 is the usual default of
 PREEMPT_RT threaded interrupts, so device interrupts still run ahead of the step)."""
+
+HELPER_PRIORITY: int = 10
+"""``SCHED_FIFO`` priority of the run's helper threads (the log writer): above every ordinary
+process, below the control thread."""
 
 
 @dataclass
@@ -76,6 +83,21 @@ def request_realtime_priority(priority: int = REALTIME_PRIORITY) -> SchedulingGr
             False, f"normal scheduling: SCHED_FIFO refused ({exc.strerror or exc})", None
         )
     return SchedulingGrant(True, f"SCHED_FIFO priority {priority}", previous)
+
+
+def lift_helper_thread(native_id: int | None, priority: int = HELPER_PRIORITY) -> bool:
+    """Put the thread ``native_id`` (``threading.Thread.native_id``) under ``SCHED_FIFO`` at
+    ``priority``; False where the system refuses or has no such call (nothing else changes).
+    The thread keeps the policy until it ends (a run's helper threads end with the run)."""
+    setter = getattr(os, "sched_setscheduler", None)
+    fifo = getattr(os, "SCHED_FIFO", None)
+    if setter is None or fifo is None or native_id is None:
+        return False
+    try:
+        setter(native_id, fifo, os.sched_param(priority))
+    except OSError:
+        return False
+    return True
 
 
 def freeze_heap() -> None:
