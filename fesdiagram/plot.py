@@ -22,6 +22,10 @@ import numpy as np
 from fesdiagram.logs import RunLog, load
 
 COLORS = {"ta": "tab:blue", "gs": "tab:red", "true": "0.35", "est": "tab:green"}
+SUBPLOT_MARGINS = {
+    "left": 0.058, "right": 0.989, "bottom": 0.065, "top": 0.924, "wspace": 0.132, "hspace": 0.118
+}
+"""The figure's margins: what ``tight_layout`` computed for it (fractions of the figure)."""
 
 
 def fault_banner(fault: Any) -> str:
@@ -64,12 +68,26 @@ def _scenario_values(log: RunLog) -> dict[str, Any]:
     }
 
 
+def swing_spans(t: np.ndarray, phase: np.ndarray) -> list[tuple[float, float]]:
+    """``(start, width)`` [s] of each run of swing samples (phase code 2): from its first
+    sample's time to its last's (the spans the former ``fill_between(where=...)`` drew)."""
+    swing = np.asarray(phase) == 2
+    if not swing.any():
+        return []
+    edges = np.diff(np.concatenate(([False], swing, [False])).astype(np.int8))
+    starts = np.flatnonzero(edges == 1)
+    ends = t[np.flatnonzero(edges == -1) - 1]  # the run's last sample
+    return [(float(t[a]), float(e - t[a])) for a, e in zip(starts, ends, strict=True)]
+
+
 def _shade_swing(ax: Any, t: np.ndarray, phase: np.ndarray) -> None:
-    swing = phase == 2
-    if swing.any():
-        ax.fill_between(
-            t, 0, 1, where=swing, transform=ax.get_xaxis_transform(), color="0.85", lw=0,
-            step="post", zorder=0,
+    """Swing shaded over the whole height of ``ax``: one collection of rectangles (a 180 s log
+    has about 150 swings per leg; one polygon per span instead of a 18 000-point fill)."""
+    spans = swing_spans(t, phase)
+    if spans:
+        ax.broken_barh(
+            spans, (0.0, 1.0), transform=ax.get_xaxis_transform(), color="0.85", lw=0,
+            zorder=0,
         )
 
 
@@ -134,7 +152,9 @@ def plot_log(log_path: str | Path, out: str | Path | None = None) -> Path:
         f"{info['name']}: participant {info['participant']}, condition {info['condition']}, "
         f"{info['speed']} m/s, slope {info['slope']}°  (swing shaded){faults}"
     )
-    fig.tight_layout()
+    # fixed margins for this fixed layout (4 x 2 axes, 14 x 9 in): what tight_layout computed,
+    # without its second pass over every tick label (about 1 s of a 180 s log's 2.3 s plot)
+    fig.subplots_adjust(**SUBPLOT_MARGINS)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_path, dpi=110)
     plt.close(fig)
