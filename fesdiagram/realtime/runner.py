@@ -20,12 +20,16 @@ Pacing (``pacing``):
   Step k owns the wall-clock window ``[nominal_k - period/2, nominal_k + period/2)`` with
   ``nominal_k = anchor + k * period`` (anchored on the first frame after start, so the
   simulated clock keeps the wall clock's pace whatever the stream's rate); it runs as soon as
-  a frame arrives in its window (``AdvanceTo`` through all the step's stages at once), or at
+  a frame arrives in its window (one ``AdvanceTo`` through all the step's stages, ending at
+  the next step's latch instant, whose updates Drake leaves to the next call), or at
   the window's end with the previous frame when none arrives, so the marker age grows and the
   supervisor stops stimulation after ``stale_time_s``. Frame-to-bytes is then the step's own
   computation, for any stream at or above the control rate.
 - ``"wall"``: Drake's ``Simulator.set_target_realtime_rate(1.0)`` on its own: steps at fixed
   wall-clock times, each frame waiting up to one period for the next step.
+
+Scheduling (``scheduling.py``): the heap is frozen for the run and the control thread asks for
+``SCHED_FIFO`` before the marker client starts (a refusal is a note in ``run/scheduling``).
 
 Order: the marker client is started and must deliver a first frame; the backend is opened
 (Ml_init); the live source is primed with the newest frame (so step 0 does not see an infinite
