@@ -105,7 +105,7 @@ def main() -> int:
                 static=static,
                 status=None,
                 pacing=args.pacing,
-                **({"realtime_priority": False} if args.normal_priority else {}),
+                realtime_priority=not args.normal_priority,
             )
         timing = result.timing
         met = timing["timing/deadline_met"]
