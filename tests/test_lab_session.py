@@ -55,3 +55,22 @@ def test_a_burst_the_limits_let_through_never_exceeds_them(pw: float, ma: float,
     assert ma <= limits.max_current_ma
     assert pw * ma * 1e-3 <= limits.max_charge_per_pulse_uc
     assert delivered + pw * ma * 1e-6 * FREQUENCY_HZ * burst <= limits.max_total_charge_mc
+
+
+def test_session_passes_every_flag_the_run_command_reads() -> None:
+    # `session` runs each recording through `fesdiagram run`'s own code with a Namespace it
+    # builds itself; a flag added to `run` and not to that Namespace crashed the session at
+    # its first recording (found when --normal-priority was added). Every dest of the run
+    # parser must be in it.
+    import argparse
+
+    from fesdiagram.cli import build_parser
+    from fesdiagram.commands.session import _run_args
+
+    parser = build_parser()
+    run_args = vars(parser.parse_args(["run", "some.yaml"]))
+    session = parser.parse_args(["session", "--participant", "P01", "--out", "x"])
+    made = vars(_run_args(session, "some.yaml"))
+    assert isinstance(_run_args(session, "some.yaml"), argparse.Namespace)
+    missing = set(run_args) - set(made) - {"func", "command"}
+    assert not missing, missing

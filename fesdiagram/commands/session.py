@@ -55,6 +55,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="as in 'fesdiagram run'")
     p.add_argument("--force-start", action="store_true",
                    help="start each recording even when a pre-flight check FAILs")
+    p.add_argument("--normal-priority", action="store_true",
+                   help="as in 'fesdiagram run': do not ask for real-time scheduling")
     p.add_argument("--preflight-s", type=float, default=2.0,
                    help="pre-flight marker window [s] (2)")
     p.add_argument("--permutations", type=int, default=10_000,
@@ -88,7 +90,7 @@ def _run_args(args: argparse.Namespace, scenario: str) -> argparse.Namespace:
         c3d_loop=args.c3d_loop, out=args.out, participant=args.participant,
         duration_s=args.duration_s, on_fault=args.on_fault, pacing="frames",
         session=args.session, force_start=args.force_start, preflight_s=args.preflight_s,
-        yes=True,
+        normal_priority=args.normal_priority, yes=True,
     )
 
 
