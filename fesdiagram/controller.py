@@ -143,15 +143,20 @@ def _add_leg(
             system = builder.AddNamedSystem(name, TrapezoidGenerator(ch.params, name=name))
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
-        elif ch.kind == "assist_as_needed":
-            aan: AssistAsNeededPlan = ch.params
+        elif ch.kind in ("assist_as_needed", "ilc"):
+            # the two clearance-driven laws: the same calibration, stage offset and inputs
+            law: AssistAsNeededPlan | IterativeLearningPlan = ch.params
+            block = (
+                AssistAsNeededController if ch.kind == "assist_as_needed"
+                else IterativeLearningController
+            )
             system = builder.AddNamedSystem(
                 name,
-                AssistAsNeededController(
-                    aan.config,
-                    u_thr_us=aan.u_thr_us,
-                    u_max_us=aan.u_max_us,
-                    offset_s=aan.offset_s,
+                block(
+                    law.config,
+                    u_thr_us=law.u_thr_us,
+                    u_max_us=law.u_max_us,
+                    offset_s=law.offset_s,
                     name=name,
                 ),
             )
@@ -159,23 +164,8 @@ def _add_leg(
             builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
             builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
             pulse_ports.append(system.GetOutputPort("pulse_width_us"))
-        elif ch.kind == "ilc":
-            ilc: IterativeLearningPlan = ch.params
-            system = builder.AddNamedSystem(
-                name,
-                IterativeLearningController(
-                    ilc.config,
-                    u_thr_us=ilc.u_thr_us,
-                    u_max_us=ilc.u_max_us,
-                    offset_s=ilc.offset_s,
-                    name=name,
-                ),
-            )
-            builder.Connect(out["clearance"], system.GetInputPort("clearance"))
-            builder.Connect(out["clearance_valid"], system.GetInputPort("clearance_valid"))
-            builder.Connect(phase.GetOutputPort("phase"), system.GetInputPort("phase"))
-            pulse_ports.append(system.GetOutputPort("pulse_width_us"))
-            learners.append(system)
+            if ch.kind == "ilc":
+                learners.append(system)
         else:
             pulse_ports.append(None)
 
