@@ -122,24 +122,12 @@ def recording_matches(
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
-    """(markers (N, 30), true_events (N, 6)) of the unstimulated walker, one row per period."""
-    from pydrake.systems.analysis import Simulator
+    """(markers (N, 30), true_events (N, 6)) of P01 unstimulated, one row per period."""
+    from systems.plant import Treadmill, load_participant, record_unstimulated_walk
 
-    from systems.plant import Treadmill, load_participant, make_simulated_walker
-
-    walker = make_simulated_walker(load_participant("P01"), Treadmill(speed, slope), seed=seed)
-    context = walker.CreateDefaultContext()
-    walker.GetInputPort("stimulation").FixValue(context, np.array([0, 0, 0, 0, 25, 25, 25, 25.0]))
-    simulator = Simulator(walker, context)
-    simulator.Initialize()
-    markers_port, events_port = walker.GetOutputPort("markers"), walker.GetOutputPort("true_events")
-    n = int(round(seconds / CONTROL_PERIOD_S))
-    markers, events = np.empty((n, 30)), np.empty((n, 6))
-    for k in range(n):
-        simulator.AdvanceTo(k * CONTROL_PERIOD_S)
-        markers[k] = markers_port.Eval(context)
-        events[k] = events_port.Eval(context)
-    return markers, events
+    return record_unstimulated_walk(
+        load_participant("P01"), Treadmill(speed, slope), seconds, seed=seed
+    )
 
 
 def walker_dragged_toe_offs(markers: np.ndarray, events: np.ndarray, leg: str) -> tuple[float, ...]:

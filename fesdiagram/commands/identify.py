@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fesdiagram.commands.hardware_confirm import require_hardware_port
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -148,11 +150,8 @@ def run_hardware(args: argparse.Namespace) -> int:
     from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
     from systems.plant.identification import IdentificationProtocol
 
-    if not args.hardware:
-        raise UserInputError("refusing to stimulate: pass --hardware with --port DEV "
-                             "(without them, identify runs on the simulated muscles)")
-    if not args.port:
-        raise UserInputError("--port: missing; name the stimulator's serial port")
+    require_hardware_port(args, "refusing to stimulate: pass --hardware with --port DEV "
+                          "(without them, identify runs on the simulated muscles)")
     person = load_participant(args.participant)
     channels = tuple(args.muscle) if args.muscle else CHANNELS
     for ch in channels:

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from fesdiagram.commands.hardware_confirm import require_hardware_port
 from fesdiagram.errors import UserInputError
 
 DEFAULT_OUT = Path("fesdiagram-out")
@@ -110,13 +111,11 @@ def run(args: argparse.Namespace) -> int:
 def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
     """The command's work: ``(exit code, RealtimeResult)`` (``fesdiagram session`` runs each
     recording through it, with the same flags)."""
-    if not args.hardware:
-        raise UserInputError(
-            "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
-            "--port DEV to confirm (use 'fesdiagram simulate' or 'fesdiagram replay' otherwise)"
-        )
-    if not args.port:
-        raise UserInputError("--port: missing; name the stimulator's serial port")
+    require_hardware_port(
+        args,
+        "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
+        "--port DEV to confirm (use 'fesdiagram simulate' or 'fesdiagram replay' otherwise)",
+    )
     from fesdiagram.marker_sources import make_marker_client
     from fesdiagram.realtime import banner, c3d_session, hardware_scenario, run_realtime
     from fesdiagram.scenario import C3dStream

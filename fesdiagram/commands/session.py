@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from fesdiagram.commands.hardware_confirm import require_hardware_port
 from fesdiagram.errors import UserInputError
 
 
@@ -120,11 +121,8 @@ def run(args: argparse.Namespace) -> int:
     from fesdiagram.scenario_loading import load_scenario
     from fesdiagram.session_file import read_session
 
-    if not args.hardware:
-        raise UserInputError("refusing to start: 'fesdiagram session' drives a real stimulator; "
-                             "pass --hardware --port DEV to confirm")
-    if not args.port:
-        raise UserInputError("--port: missing; name the stimulator's serial port")
+    require_hardware_port(args, "refusing to start: 'fesdiagram session' drives a real "
+                          "stimulator; pass --hardware --port DEV to confirm")
     files = protocol_files(args.protocol or PROTOCOL_DIR)
     if args.only:
         by_name = {f.stem: f for f in files}

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import yaml
 
+from fesdiagram.analysis.metadata import parse_yaml
 from fesdiagram.errors import UserInputError
 from systems.channels import CHANNELS
 from systems.ground_plane import GroundPlane
@@ -62,27 +62,10 @@ class ViewSetup:
     source: str
 
 
-class _TaggedLoader(yaml.SafeLoader):
-    """Safe YAML that reads a tagged node (a scenario's ``station: !C3dReplay``) as plain data:
-    the view needs a few fields, not the scenario's classes."""
-
-
-def _untagged(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> Any:
-    if isinstance(node, yaml.MappingNode):
-        return loader.construct_mapping(node, deep=True)
-    if isinstance(node, yaml.SequenceNode):
-        return loader.construct_sequence(node, deep=True)
-    return loader.construct_scalar(node)
-
-
-_TaggedLoader.add_multi_constructor("!", _untagged)
-
-
 def _yaml(text: str, key: str, where: str) -> dict[str, Any]:
-    try:
-        doc = yaml.load(text, Loader=_TaggedLoader) if text else {}  # noqa: S506 (safe loader)
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{where}: key {key!r} is not readable YAML: {exc}") from exc
+    """A log's YAML text as plain data (a scenario's ``station: !C3dReplay`` read as its
+    mapping: the view needs a few fields, not the scenario's classes); {} when empty."""
+    doc = parse_yaml(text, what=f"{where}: key {key!r}")
     return doc if isinstance(doc, dict) else {}
 
 

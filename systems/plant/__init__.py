@@ -25,6 +25,7 @@ from systems.plant.walker import (
     check_swing_targets,
     make_simulated_walker,
     make_walker_core,
+    record_unstimulated_walk,
 )
 
 __all__ = [
@@ -42,4 +43,5 @@ __all__ = [
     "make_simulated_walker",
     "make_walker_core",
     "participant_path",
+    "record_unstimulated_walk",
 ]

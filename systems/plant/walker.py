@@ -22,10 +22,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
-from systems.channels import CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, STIMULATION_PORT_SIZE
+from systems.channels import (
+    CONTROL_PERIOD_S,
+    DEFAULT_FREQUENCY_HZ,
+    STIMULATION_PORT_SIZE,
+    current_slice,
+)
 from systems.plant import walker_kernel
 from systems.plant.leg_geometry import ShoeLike
 from systems.plant.participant import Participant
@@ -213,3 +219,28 @@ def make_simulated_walker(
     diagram = builder.Build()
     diagram.set_name("walker")
     return diagram
+
+
+def record_unstimulated_walk(
+    participant: Participant, treadmill: Treadmill, seconds: float, *, seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The walker Diagram with no stimulation (25 mA, 0 us on every channel), sampled once per
+    10 ms: ``(markers (N, 30) [m], true_events (N, 6))`` at t = 0, 0.01, ... (N = seconds /
+    0.01). The recording the gait-event tests and ``benchmarks/events.py`` evaluate the
+    detector on."""
+    from pydrake.systems.analysis import Simulator
+
+    walker = make_simulated_walker(participant, treadmill, seed=seed)
+    context = walker.CreateDefaultContext()
+    stimulation = np.zeros(STIMULATION_PORT_SIZE)
+    stimulation[current_slice()] = 25.0
+    walker.GetInputPort("stimulation").FixValue(context, stimulation)
+    simulator = Simulator(walker, context)
+    simulator.Initialize()
+    markers_port, events_port = walker.GetOutputPort("markers"), walker.GetOutputPort("true_events")
+    n = int(round(seconds / CONTROL_PERIOD_S))
+    markers, events = np.empty((n, markers_port.size())), np.empty((n, events_port.size()))
+    for k in range(n):
+        simulator.AdvanceTo(k * CONTROL_PERIOD_S)
+        markers[k], events[k] = markers_port.Eval(context), events_port.Eval(context)
+    return markers, events

@@ -212,23 +212,12 @@ def test_appending_future_frames_never_changes_an_emitted_event(gaitalytics: np.
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
-    """(markers (N, 30), true_events (N, 6)) of the unstimulated walker, one row per period."""
-    from pydrake.systems.analysis import Simulator
+    """(markers (N, 30), true_events (N, 6)) of P01 unstimulated, one row per period."""
+    from systems.plant import Treadmill, load_participant, record_unstimulated_walk
 
-    from systems.plant import Treadmill, load_participant, make_simulated_walker
-
-    walker = make_simulated_walker(load_participant("P01"), Treadmill(speed, slope), seed=seed)
-    context = walker.CreateDefaultContext()
-    walker.GetInputPort("stimulation").FixValue(context, np.array([0, 0, 0, 0, 25, 25, 25, 25.0]))
-    simulator = Simulator(walker, context)
-    simulator.Initialize()
-    mp, ep = walker.GetOutputPort("markers"), walker.GetOutputPort("true_events")
-    n = int(round(seconds / DT))
-    markers, events = np.empty((n, 30)), np.empty((n, 6))
-    for k in range(n):
-        simulator.AdvanceTo(k * DT)
-        markers[k], events[k] = mp.Eval(context), ep.Eval(context)
-    return markers, events
+    return record_unstimulated_walk(
+        load_participant("P01"), Treadmill(speed, slope), seconds, seed=seed
+    )
 
 
 def walker_dragged(markers: np.ndarray, events: np.ndarray, leg: str) -> tuple[float, ...]:
