@@ -56,8 +56,14 @@ def _protocol(code: Path, out: Path, scale: float, args: argparse.Namespace) -> 
     return wall, len(list(out.glob("*/*.npz")))
 
 
+ENVIRONMENT_KEYS: frozenset[str] = frozenset({"software_versions"})
+"""Keys that record where a log was written, not what the run computed: left out of the
+comparison (a base older than the key lacks it; two stacks name different versions)."""
+
+
 def _same_logs(a: Path, b: Path) -> tuple[int, int, list[str]]:
-    """(identical logs, logs, first differences) between two protocol output folders."""
+    """(identical logs, logs, first differences) between two protocol output folders: every key
+    but :data:`ENVIRONMENT_KEYS`, bit for bit."""
     names = sorted(p.relative_to(a) for p in a.glob("*/*.npz"))
     same, notes = 0, []
     for name in names:
@@ -66,8 +72,9 @@ def _same_logs(a: Path, b: Path) -> tuple[int, int, list[str]]:
             notes.append(f"{name}: missing in {b}")
             continue
         with np.load(a / name) as x, np.load(other) as y:
-            diff = sorted(set(x.files) ^ set(y.files))
-            for key in sorted(set(x.files) & set(y.files)):
+            keys_x, keys_y = set(x.files) - ENVIRONMENT_KEYS, set(y.files) - ENVIRONMENT_KEYS
+            diff = sorted(keys_x ^ keys_y)
+            for key in sorted(keys_x & keys_y):
                 u, v = x[key], y[key]
                 equal = (u.shape == v.shape and u.dtype == v.dtype and (
                     np.array_equal(u, v, equal_nan=True) if u.dtype.kind in "fc"

@@ -43,8 +43,11 @@ FAULT_KEY = "supervisor/fault"
 FAULT_LAYOUT_KEY = "supervisor/fault_layout"
 """() int: the bit layout of ``supervisor/fault`` (``docs/logs.md``, "Fault bits"); written with
 every log that has the fault series. Logs without it were written with layout 1."""
+SOFTWARE_KEY = "software_versions"
+"""() str: the interpreter and the numeric libraries that wrote the log (``docs/logs.md``);
+written with every log since issue 15, optional on reading (older logs lack it)."""
 STATIC_KEYS: frozenset[str] = frozenset(
-    {"marker_labels", "recording/label_map", FAULT_LAYOUT_KEY, *META_KEYS}
+    {"marker_labels", "recording/label_map", FAULT_LAYOUT_KEY, SOFTWARE_KEY, *META_KEYS}
 )
 """Keys that are not time series (no leading time axis)."""
 
@@ -94,6 +97,31 @@ def _version() -> str:
     from fesdiagram import __version__
 
     return __version__
+
+
+SOFTWARE_PACKAGES: tuple[str, ...] = ("drake", "numpy", "scipy", "numba")
+"""The libraries whose version a log records: the same scenario gives bit-identical logs on one
+stack, but not across them (Drake 1.51.1 / numpy 2.4 against 1.58 / 2.5 differ in the last
+bits from the first sample, which the gait events can grow to centimetres; docs/performance.md)."""
+
+_SOFTWARE: list[str] = []
+
+
+def software_versions() -> str:
+    """``"python 3.11.7; drake 1.51.1; numpy ...; scipy ...; numba ..."`` for this process
+    (a package that is not installed reads ``-``); computed once."""
+    if not _SOFTWARE:
+        import platform
+        from importlib import metadata
+
+        parts = [f"python {platform.python_version()}"]
+        for name in SOFTWARE_PACKAGES:
+            try:
+                parts.append(f"{name} {metadata.version(name)}")
+            except metadata.PackageNotFoundError:
+                parts.append(f"{name} -")
+        _SOFTWARE.append("; ".join(parts))
+    return _SOFTWARE[0]
 
 
 def log_path(path: str | os.PathLike[str]) -> Path:
@@ -196,6 +224,8 @@ def _assemble(
     out["scenario_yaml"] = np.asarray(str(scenario_yaml))
     out["participant_yaml"] = np.asarray(str(participant_yaml))
     out["fesdiagram_version"] = np.asarray(_version())
+    # kept when given (a merged run's chunks carry the stack that recorded them)
+    out.setdefault(SOFTWARE_KEY, np.asarray(software_versions()))
     out["complete"] = np.asarray(bool(complete))
     return out
 
@@ -277,6 +307,7 @@ class LogWriter:
         meta["scenario_yaml"] = np.asarray(str(scenario_yaml))
         meta["participant_yaml"] = np.asarray(str(participant_yaml))
         meta["fesdiagram_version"] = np.asarray(_version())
+        meta[SOFTWARE_KEY] = np.asarray(software_versions())
         _write_npz_atomic(self.partial_dir / META_FILE, meta, compress=False)
         self._keys: tuple[str, ...] | None = None
         self._buffer: dict[str, list[np.ndarray]] = {}
@@ -609,6 +640,8 @@ class RunLog:
         self.scenario_yaml: str = str(arrays["scenario_yaml"])
         self.participant_yaml: str = str(arrays["participant_yaml"])
         self.version: str = str(arrays["fesdiagram_version"])
+        self.software_versions: str = str(arrays.get(SOFTWARE_KEY, ""))
+        """The stack that wrote the log ("" for logs older than the key)."""
         self.complete: bool = bool(arrays["complete"])
 
     def _require(self, key: str) -> np.ndarray:

@@ -60,6 +60,12 @@ def test_save_round_trip_with_numpy_alone(tmp_path: Path) -> None:
         assert str(f["participant_yaml"]) == PARTICIPANT
         assert str(f["fesdiagram_version"]) == fesdiagram.__version__
         assert bool(f["complete"]) is True
+        # ... and the stack that wrote it: logs are bit-identical on one stack only.
+        assert str(f["software_versions"]) == logs.software_versions()
+    stack = logs.software_versions()
+    # the running interpreter's numpy is the one named
+    assert stack.startswith("python 3.") and f"numpy {np.__version__}" in stack
+    assert logs.load(path).software_versions == stack
 
 
 def test_save_rejects_values_that_need_pickle(tmp_path: Path) -> None:
@@ -190,6 +196,18 @@ def test_crash_loses_at_most_the_last_second_and_recover_marks_it_incomplete(
     np.testing.assert_array_equal(log.t, arrays["t"][: log.num_samples])
     np.testing.assert_array_equal(log["markers"], arrays["markers"][: log.num_samples])
     assert log.scenario_yaml == SCENARIO
+    # the recovered log names the stack the chunks were recorded with (from the chunk folder)
+    assert log.software_versions == logs.software_versions()
+
+
+def test_a_log_without_software_versions_still_loads(tmp_path: Path) -> None:
+    # logs written before issue 15 lack the key: they load, with an empty string
+    path = logs.save(tmp_path / "old", full_arrays(), scenario_yaml=SCENARIO,
+                     participant_yaml=PARTICIPANT)
+    with np.load(path) as f:
+        kept = {k: f[k] for k in f.files if k != "software_versions"}
+    np.savez(path, **kept)
+    assert logs.load(path).software_versions == ""
 
 
 def test_recover_skips_a_corrupt_chunk(tmp_path: Path) -> None:

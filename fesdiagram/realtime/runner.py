@@ -38,7 +38,8 @@ latched fault, Ctrl-C (SIGINT), SIGTERM or an exception — the ``finally`` bloc
 stimulator (all channels off, then Ml_stop), closes it, stops the client and finalises the log
 (or, if even that fails, merges its chunks with ``fesdiagram.logs.recover``).
 
-Faults: a Simulator monitor looks at the safety supervisor's latch after every step. With
+Faults: the runner looks at the safety supervisor's latch after every control step (frame
+pacing: after each step's ``AdvanceTo``; wall pacing: a Simulator monitor). With
 ``on_fault="stop"`` (the default: the safe choice, nothing runs unattended after a fault) the run
 ends at the first latched fault; with ``"continue"`` it keeps running (and logging) at zero
 stimulation until the operator stops it or the duration ends — the supervisor never re-arms
@@ -229,13 +230,22 @@ class RealtimeRun:
             raise KeyboardInterrupt
         self.stop_reason = f"stopped by {name}"
 
+    def _should_end(self) -> bool:
+        """A signal arrived, or a fault is latched and ``on_fault`` is ``"stop"``."""
+        return self.stop_reason is not None or (
+            self.on_fault == "stop" and self.supervisor.is_latched(self.sup_ctx)
+        )
+
     def _monitor(self, context: Any) -> Any:
+        """Wall pacing's Simulator monitor (after every simulator step): :meth:`_should_end`.
+        Frame pacing asks the same question once per control step instead, after its
+        ``AdvanceTo`` (``loop``): the stages' three simulator steps then cost no Python
+        callback of the runner's own, and a step is never cut between its latch and its
+        delivery."""
         from pydrake.systems.framework import EventStatus
 
-        if self.stop_reason is not None:
-            return EventStatus.ReachedTermination(self.diagram, self.stop_reason)
-        if self.on_fault == "stop" and self.supervisor.is_latched(self.sup_ctx):
-            return EventStatus.ReachedTermination(self.diagram, "fault")
+        if self._should_end():
+            return EventStatus.ReachedTermination(self.diagram, self.stop_reason or "fault")
         return EventStatus.DidNothing()
 
     # -- the parts of the run ------------------------------------------------------------------
@@ -279,7 +289,7 @@ class RealtimeRun:
         )
         if self.pacing == "wall":
             self.simulator.set_target_realtime_rate(1.0)
-        self.simulator.set_monitor(self._monitor)
+            self.simulator.set_monitor(self._monitor)
         self.simulator.Initialize()
         self._wall_start = time.perf_counter()
 
@@ -299,24 +309,28 @@ class RealtimeRun:
         next_step = 0  # frame pacing: the next step to run (its delivery at k * period)
         last_step = int(math.floor(self.duration / CONTROL_PERIOD_S + 1e-9))
         while t_now < self.duration - 1e-9:
+            ended = False
             if pacer is None:
                 result = self.simulator.AdvanceTo(min(self.duration, t_now + SLICE_S))
+                ended = result.reason() == terminated
             else:
                 # Step by step, each as soon as its frame arrives; hand over every slice.
-                # Step 0 is the delivery at t = 0 (before any latch): it runs at once.
+                # Step 0 is the delivery at t = 0 (before any latch): it runs at once. The
+                # end check (signal, latched fault) runs once per step, after its bytes.
                 for _ in range(steps_per_slice):
                     k = next_step
                     self.triggers.add((time.monotonic() if k == 0 else pacer.wait(k),))
-                    result = self.simulator.AdvanceTo(k * CONTROL_PERIOD_S + self.next_latch_s)
+                    self.simulator.AdvanceTo(k * CONTROL_PERIOD_S + self.next_latch_s)
                     next_step = k + 1
-                    if result.reason() == terminated or k == last_step:
+                    ended = self._should_end()
+                    if ended or k == last_step:
                         break
             t_now = self.duration if next_step > last_step else self.root.get_time()
             self.simulated = t_now
             self.hand_over(final=False)
             self.fault_flags |= int(self.supervisor.latched_faults(self.sup_ctx))
             self.show_status(t_now)
-            if result.reason() == terminated:
+            if ended:
                 if self.stop_reason is not None:
                     self.end_reason = self.stop_reason
                 else:
