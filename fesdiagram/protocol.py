@@ -9,12 +9,15 @@ error is collected and reported at the end.
 
 Every scenario is loaded and validated for every participant first, so a bad file stops the
 protocol before anything runs (exit code 2), not half-way through. Validating a simulated walker
-fits its swing to the participant's targets at each speed and slope (about 0.7 s per
-participant, speed and slope: 36 fits, about 25 s, for the default cohort), so the validation
-runs in the pool too, one task per participant (:func:`validate_participant_runs`), and each
+fits its swing to the participant's targets at each speed and slope (0.4-2 s per participant,
+speed and slope: 36 fits for the default cohort, unless the swing-fit cache on disk has them),
+so the validation runs in the pool too, one task per participant and walking speed (the fits
+one speed needs: level ground, then each slope from it; :func:`validation_groups`), and each
 participant's fits go with that participant's runs (:func:`run_one`): no worker fits again what
 another fitted, and the fit is deterministic (same inputs, same fit, same log wherever it was
-made).
+made). The runs are then handed to the pool longest first (:func:`expected_cost`), so the last
+ones to finish are short and no core waits long for the other at the end; the outcomes are
+reported in protocol order.
 """
 
 from __future__ import annotations
@@ -128,14 +131,67 @@ def validate_participant_runs(
 
     Bad input comes back as its message (the :class:`UserInputError` text, naming file, field,
     value and range), so the parent raises it as the same error, in protocol order."""
+    _, error, fits = validate_files(participant, files, duration_scale)
+    return error, fits
+
+
+def validate_files(
+    participant: str, files: Sequence[Path], duration_scale: float
+) -> tuple[int | None, str | None, dict[tuple, object]]:
+    """:func:`validate_participant_runs` that also says where: ``(index in files of the first
+    bad one or None, its message or None, the swing fits this process holds)``."""
     from systems.plant.swing_calibration import fit_cache
 
-    try:
-        for file in files:
+    for index, file in enumerate(files):
+        try:
             load_scenario(file, participant=participant, duration_scale=duration_scale)
-    except UserInputError as exc:
-        return str(exc), {}
-    return None, fit_cache()
+        except UserInputError as exc:
+            return index, str(exc), {}
+    return None, None, fit_cache()
+
+
+def _scenario_fields(file: Path) -> dict[str, Any]:
+    """The top-level fields of a scenario file as written ({} when it cannot be read: its
+    validation then reports why)."""
+    from fesdiagram.analysis.metadata import parse_yaml
+
+    try:
+        tree = parse_yaml(Path(file).read_text(), what=str(file))
+    except (OSError, UserInputError):
+        return {}
+    return tree if isinstance(tree, dict) else {}
+
+
+def validation_groups(files: Sequence[Path]) -> list[list[int]]:
+    """Indices into ``files`` grouped by walking speed (``speed_m_s``; a file that does not set
+    it, or cannot be read, is a group of its own), groups in the order of their first file.
+
+    One validation task per participant and group: the swing fits of one speed (level ground,
+    and each slope, blended from it) are made by one task, so none is made twice, and a
+    participant's validation is split over as many cores as the protocol has speeds."""
+    groups: dict[Any, list[int]] = {}
+    for index, file in enumerate(files):
+        speed = _scenario_fields(file).get("speed_m_s")
+        key = ("speed", float(speed)) if isinstance(speed, int | float) else ("file", index)
+        groups.setdefault(key, []).append(index)
+    return list(groups.values())
+
+
+CONDITION_COST: dict[str, float] = {"fes_off": 0.55, "fd": 0.82, "ol_cl": 1.0}
+"""Simulation cost per simulated second of each condition relative to ``ol_cl`` (measured on one
+core: 113, 170 and 207 us per 10 ms tick; issue 15). Only orders the runs (longest first)."""
+
+
+def expected_cost(file: Path, duration_scale: float) -> float:
+    """Relative simulation cost of one run of ``file``: its duration x :data:`CONDITION_COST`
+    (a file that cannot be read counts as 180 s of ``ol_cl``; it fails at once anyway)."""
+    fields = _scenario_fields(file)
+    duration = fields.get("duration_s", 180.0)
+    if not isinstance(duration, int | float):
+        duration = 180.0
+    return float(duration) * duration_scale * CONDITION_COST.get(
+        str(fields.get("condition", "ol_cl")), 1.0
+    )
 
 
 def run_one(spec: RunSpec, fits: dict[tuple, object] | None = None) -> RunOutcome:
@@ -256,24 +312,37 @@ def run_protocol(
             todo.append(spec)
 
     bar = None
-    with worker_pool(min(workers, max(len(todo), len(people)))) as pool:
-        # Validate every participant's runs in the pool before anything runs; the first bad
-        # input in protocol order stops the protocol (exit code 2), as when validated here.
-        checks = [pool.submit(validate_participant_runs, person, files, duration_scale)
-                  for person in people]
-        fits: dict[str, dict[tuple, object]] = {}
-        for person, check in zip(people, checks, strict=True):
-            error, made = check.result()
-            if error is not None:
-                raise UserInputError(error)
-            fits[person] = made
+    groups = validation_groups(files)
+    with worker_pool(min(workers, max(len(todo), len(people) * len(groups)))) as pool:
+        # Validate every participant's runs in the pool before anything runs, one task per
+        # participant and speed; the first bad input in protocol order stops the protocol
+        # (exit code 2), as when validated here.
+        checks = [
+            (person, group, pool.submit(validate_files, person, [files[i] for i in group],
+                                        duration_scale))
+            for person in people for group in groups
+        ]
+        fits: dict[str, dict[tuple, object]] = {person: {} for person in people}
+        first_bad: tuple[int, int, str] | None = None  # (participant, file index, message)
+        for person, group, check in checks:
+            bad, error, made = check.result()
+            if bad is not None and error is not None:
+                where = (people.index(person), group[bad], error)
+                first_bad = where if first_bad is None else min(first_bad, where)
+            fits[person].update(made)
+        if first_bad is not None:
+            raise UserInputError(first_bad[2])
         if progress:
             from tqdm import tqdm
 
             bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
                        unit="run", file=sys.stderr)
         try:
-            futures = {pool.submit(run_one, spec, fits[spec.participant]): spec for spec in todo}
+            longest_first = sorted(
+                todo, key=lambda spec: -expected_cost(spec.scenario_path, spec.duration_scale)
+            )  # stable: equal costs stay in protocol order
+            futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
+                       for spec in longest_first}
             for spec, outcome, died in drain(futures, bar):
                 if outcome is None:
                     outcome = RunOutcome(spec, "failed", error=f"worker died: {died}")
