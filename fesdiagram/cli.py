@@ -30,6 +30,7 @@ COMMANDS: tuple[str, ...] = (
     "identify",
     "calibrate",
     "sim_lab",
+    "cache",
 )
 
 

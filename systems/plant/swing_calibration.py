@@ -22,11 +22,14 @@ The fit moves hip, knee and ankle by smooth bumps over pre-swing and swing
 bounded to :data:`MAX_ADJUST_SD` and penalised (:data:`ADJUST_COST_MM_PER_SD`), so the joints
 stay close to the normative mean. It is a bounded nonlinear least-squares problem
 (``scipy.optimize.least_squares``) on the walker's own closed-form geometry; the result is
-cached per (body, shoe, speed, slope, targets), so a protocol fits each condition once.
+cached per (body, shoe, speed, slope, targets), in memory and on disk (``swing_fit_store``:
+keyed on the inputs, the fit's source code and the library versions), so a protocol fits each
+condition once and a new process reads the fits earlier ones made.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -35,6 +38,7 @@ from scipy.interpolate import PchipInterpolator
 from scipy.optimize import least_squares
 
 from systems.clearance_profile import swing_profile_features
+from systems.plant import swing_fit_store
 from systems.plant.leg_geometry import BodyGeometry, ShoePoints
 from systems.plant.participant import Participant
 from systems.plant.reference_gait import (
@@ -277,6 +281,36 @@ def seed_fit_cache(entries: dict[tuple, SwingFit]) -> None:
     _CACHE.update(entries)
 
 
+def fit_key(
+    body: BodyGeometry,
+    shoes: tuple[ShoePoints, ShoePoints],
+    speed_m_s: float,
+    slope_deg: float,
+    targets: SwingTargets,
+) -> tuple:
+    """Everything of the inputs :func:`fit_swing` reads: the body's lengths, the hulls the
+    clearance and pelvis use, the right HEEL marker's shoe (the heel-retraction residual), the
+    speed, the slope and the targets. The memory cache's key, and part of the disk store's."""
+    return (
+        body.thigh_m,
+        body.shank_m,
+        body.leg_length_m,
+        shoes[0].sole_hull_xz.tobytes(),
+        shoes[1].sole_hull_xz.tobytes(),
+        shoes[1].anterior_hull_xz.tobytes(),
+        shoes[1].markers_xz.tobytes(),
+        float(speed_m_s),
+        float(slope_deg),
+        targets,
+    )
+
+
+_FIT_FIELDS: dict[str, type] = {
+    f.name: np.ndarray if f.name == "adjust" else float for f in dataclasses.fields(SwingFit)
+}
+"""The fields of a :class:`SwingFit` as the disk store keeps them."""
+
+
 def fit_swing(
     body: BodyGeometry,
     shoes: tuple[ShoePoints, ShoePoints],
@@ -285,20 +319,16 @@ def fit_swing(
     targets: SwingTargets,
 ) -> SwingFit:
     """The swing adjustment whose nominal toe clearance follows the template (module
-    docstring) on a belt of ``slope_deg``; cached (deterministic: same inputs, same fit)."""
-    key = (
-        body.thigh_m,
-        body.shank_m,
-        body.leg_length_m,
-        shoes[0].sole_hull_xz.tobytes(),
-        shoes[1].sole_hull_xz.tobytes(),
-        shoes[1].anterior_hull_xz.tobytes(),
-        float(speed_m_s),
-        float(slope_deg),
-        targets,
-    )
+    docstring) on a belt of ``slope_deg``; cached (deterministic: same inputs, same fit) in
+    this process and on disk (``swing_fit_store``: bit for bit the fit that was made)."""
+    key = fit_key(body, shoes, speed_m_s, slope_deg, targets)
     hit = _CACHE.get(key)
     if hit is not None:
+        return hit
+    stored = swing_fit_store.load(key, _FIT_FIELDS)
+    if stored is not None:
+        hit = SwingFit(**stored)  # type: ignore[arg-type]
+        _CACHE[key] = hit
         return hit
     sl = math.radians(slope_deg)
     normal = np.array([-math.sin(sl), math.cos(sl)])
@@ -342,6 +372,7 @@ def fit_swing(
     f = profile_features(phi, c, ref.foot_off)
     fit = SwingFit(adjust, f.lift_m, f.mx1_m, f.mx1_at, f.mtc_m, f.mtc_at, f.mx2_m, f.mx2_at)
     _CACHE[key] = fit
+    swing_fit_store.store(key, {name: getattr(fit, name) for name in _FIT_FIELDS})
     return fit
 
 
