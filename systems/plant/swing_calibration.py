@@ -289,8 +289,9 @@ def fit_key(
     targets: SwingTargets,
 ) -> tuple:
     """Everything of the inputs :func:`fit_swing` reads: the body's lengths, the hulls the
-    clearance and pelvis use, the right HEEL marker's shoe (the heel-retraction residual), the
-    speed, the slope and the targets. The memory cache's key, and part of the disk store's."""
+    pelvis and the clearance use, the right shoe's markers (its HEEL marker enters the
+    heel-retraction residual), the speed, the slope and the targets. The memory cache's key,
+    and the inputs' part of the disk store's (``swing_fit_store``)."""
     return (
         body.thigh_m,
         body.shank_m,
