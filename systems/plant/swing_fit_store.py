@@ -24,8 +24,8 @@ fit's result depends on, so a changed input, code or library never serves a stal
   closure of the ``systems`` modules that ``systems.plant.swing_calibration`` imports anywhere
   in its source (read with ``ast``, as ``tests/test_import_graph.py`` does): swing_calibration,
   reference_gait, reference_data (the Schwartz 2008 and OpenSim tables, inlined: the fit reads
-  no data file), leg_geometry, clearance_profile, this module, and the participant and channel
-  definitions swing_calibration imports (a superset costs at most a refit). The shoe's own data
+  no data file), leg_geometry, clearance_profile, this module, and the participant, channel and
+  marker definitions swing_calibration imports (a superset costs at most a refit). The shoe's data
   reach the fit only through the hull and marker arrays, which are in the inputs;
 * the numpy and scipy versions, the Python version, the machine architecture and numpy's
   enabled CPU features (the fit's float results depend on the libraries' code and on the SIMD
