@@ -24,6 +24,7 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     """Delete the session's swing-fit cache."""
     shutil.rmtree(_SESSION_CACHE, ignore_errors=True)
 
+
 settings.register_profile(
     "default", deadline=None, max_examples=100, suppress_health_check=[HealthCheck.too_slow]
 )
