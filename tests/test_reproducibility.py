@@ -68,7 +68,8 @@ def test_protocol_pool_gives_logs_bit_identical_to_separate_runs(
     result = run_protocol(tmp_path / "pool", people, jobs=2, duration_scale=scale,
                           scenarios=files, progress=False)
     assert result.count("done") == 4, [o.error for o in result.failed]
-    monkeypatch.setattr(swing_calibration, "_CACHE", {})  # fit again here, not from a cache
+    monkeypatch.setattr(swing_calibration, "_CACHE", {})  # fit again here, not from a cache:
+    monkeypatch.setenv("FESDIAGRAM_CACHE_DIR", "off")  # neither the memory nor the disk one
     for person in people:
         (tmp_path / "alone" / person).mkdir(parents=True)
         for file in files:
