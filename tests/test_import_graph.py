@@ -10,8 +10,9 @@ package).
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
+
+from systems.plant.swing_fit_store import module_imports
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("fesdiagram", "systems")
@@ -29,32 +30,9 @@ def _modules() -> dict[str, Path]:
     return found
 
 
-def _edges(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
-    """The project modules ``name`` imports anywhere in its source."""
-    is_package = path.name == "__init__.py"
-    out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
-            targets = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = name.split(".") if is_package else name.split(".")[:-1]
-                anchor = anchor[: len(anchor) - (node.level - 1)]
-                base = ".".join([*anchor, base] if base else anchor)
-            targets = [
-                f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
-                for alias in node.names
-            ]
-        else:
-            continue
-        out.update(t for t in targets if t in modules and t != name)
-    return out
-
-
 def _graph() -> dict[str, set[str]]:
     modules = _modules()
-    return {name: _edges(name, path, modules) for name, path in modules.items()}
+    return {name: module_imports(name, path, modules) for name, path in modules.items()}
 
 
 def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:

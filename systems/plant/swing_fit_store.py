@@ -111,9 +111,11 @@ def _statements(body: list) -> Iterator[ast.AST]:
                 yield from _statements(sub)
 
 
-def _imports(name: str, path: Path, modules: Mapping[str, Path]) -> set[str]:
-    """The project modules ``name`` imports anywhere in its source (``from package import
-    name`` counts as ``package.name`` when that is a module, else as the package)."""
+def module_imports(name: str, path: Path, modules: Mapping[str, Path]) -> set[str]:
+    """The modules of ``modules`` that module ``name`` (source ``path``) imports anywhere in
+    its source, inside functions too (``from package import name`` counts as ``package.name``
+    when that is a module, else as the package). Also the edges of
+    ``tests/test_import_graph.py``."""
     is_package = path.name == "__init__.py"
     out: set[str] = set()
     for node in _statements(ast.parse(path.read_text(encoding="utf-8"), str(path)).body):
@@ -145,7 +147,7 @@ def source_modules(root: str = ROOT_MODULE) -> tuple[tuple[str, Path], ...]:
     seen, todo = {root}, [root]
     while todo:
         name = todo.pop()
-        for dep in _imports(name, modules[name], modules):
+        for dep in module_imports(name, modules[name], modules):
             if dep not in seen:
                 seen.add(dep)
                 todo.append(dep)
