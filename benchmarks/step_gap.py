@@ -10,7 +10,7 @@ such a wait, but the processor it finds is not: after a wait its caches, branch 
 clock may have been taken by other work (on a virtual machine, by other tenants of the host).
 This script measures exactly that, without the marker client, the serial line or any thread:
 the default scenario's diagram with the hardware runner's staged steps
-(``systems/control_stages.py``, :data:`HARDWARE_SPACING_S`), stepped as the runner steps it
+(``staged_for_hardware``, ``systems/control_stages.py``), stepped as the runner steps it
 (``AdvanceTo`` to the next step's latch), with before each step
 
 - ``gap 0``: nothing (back to back: the step's own cost on a warm processor);
@@ -61,16 +61,15 @@ def _staged_simulator() -> tuple[object, float]:
     from pydrake.systems.analysis import Simulator
 
     from fesdiagram.diagram import make_diagram
-    from fesdiagram.scenario_loading import load_scenario, with_changes
-    from systems.channels import CONTROL_PERIOD_S
-    from systems.control_stages import HARDWARE_SPACING_S, ControlStages
+    from fesdiagram.plan import control_stages
+    from fesdiagram.realtime.runner import staged_for_hardware
+    from fesdiagram.scenario_loading import load_scenario
 
-    scenario = with_changes(load_scenario(None), stage_spacing_s=HARDWARE_SPACING_S)
-    stages = ControlStages(HARDWARE_SPACING_S)
-    lead = -stages.offset_s("markers") % CONTROL_PERIOD_S
+    scenario = staged_for_hardware(load_scenario(None))  # the runner's own staging
+    stages = control_stages(scenario)
     simulator = Simulator(make_diagram(scenario).diagram)
     simulator.Initialize()
-    return simulator, CONTROL_PERIOD_S - lead
+    return simulator, stages.period_s - stages.latch_lead_s
 
 
 def _ms(values: list[float]) -> str:

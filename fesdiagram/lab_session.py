@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.yaml_reading import read_yaml_file
 
 FORMAT_KEY = "fesdiagram_lab_session"
 FORMAT_VERSION = 1
@@ -69,10 +70,7 @@ def read_lab_session(folder: Path) -> dict[str, Any] | None:
     p = session_path(folder)
     if not p.is_file():
         return None
-    try:
-        doc = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{p}: not valid YAML: {exc}") from None
+    doc = read_yaml_file(p)
     if not isinstance(doc, dict) or doc.get(FORMAT_KEY) != FORMAT_VERSION:
         raise UserInputError(f"{p}: {FORMAT_KEY}: must be {FORMAT_VERSION} (a folder written "
                              "by 'fesdiagram session')")

@@ -18,6 +18,7 @@ Nothing is pickled: every value is a plain numpy array (strings as numpy unicode
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import time
@@ -104,24 +105,20 @@ SOFTWARE_PACKAGES: tuple[str, ...] = ("drake", "numpy", "scipy", "numba")
 stack, but not across them (Drake 1.51.1 / numpy 2.4 against 1.58 / 2.5 differ in the last
 bits from the first sample, which the gait events can grow to centimetres; docs/performance.md)."""
 
-_SOFTWARE: list[str] = []
-
-
+@functools.cache
 def software_versions() -> str:
     """``"python 3.11.7; drake 1.51.1; numpy ...; scipy ...; numba ..."`` for this process
     (a package that is not installed reads ``-``); computed once."""
-    if not _SOFTWARE:
-        import platform
-        from importlib import metadata
+    import platform
+    from importlib import metadata
 
-        parts = [f"python {platform.python_version()}"]
-        for name in SOFTWARE_PACKAGES:
-            try:
-                parts.append(f"{name} {metadata.version(name)}")
-            except metadata.PackageNotFoundError:
-                parts.append(f"{name} -")
-        _SOFTWARE.append("; ".join(parts))
-    return _SOFTWARE[0]
+    parts = [f"python {platform.python_version()}"]
+    for name in SOFTWARE_PACKAGES:
+        try:
+            parts.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            parts.append(f"{name} -")
+    return "; ".join(parts)
 
 
 def log_path(path: str | os.PathLike[str]) -> Path:

@@ -153,7 +153,7 @@ def validate_files(
 def _scenario_fields(file: Path) -> dict[str, Any]:
     """The top-level fields of a scenario file as written ({} when it cannot be read: its
     validation then reports why)."""
-    from fesdiagram.analysis.metadata import parse_yaml
+    from fesdiagram.yaml_reading import parse_yaml
 
     try:
         tree = parse_yaml(Path(file).read_text(), what=str(file))
@@ -338,8 +338,9 @@ def run_protocol(
             bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
                        unit="run", file=sys.stderr)
         try:
+            cost = {Path(f): expected_cost(Path(f), 1.0) for f in files}  # each file read once
             longest_first = sorted(
-                todo, key=lambda spec: -expected_cost(spec.scenario_path, spec.duration_scale)
+                todo, key=lambda spec: -cost[spec.scenario_path] * spec.duration_scale
             )  # stable: equal costs stay in protocol order
             futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
                        for spec in longest_first}

@@ -38,6 +38,7 @@ from typing import Any
 import yaml
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.yaml_reading import read_yaml_file
 
 FORMAT_KEY = "fesdiagram_session"
 FORMAT_VERSION = 1
@@ -50,10 +51,7 @@ def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise UserInputError(f"{p}: no such session file")
-    try:
-        doc = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{p}: not valid YAML: {exc}") from None
+    doc = read_yaml_file(p)
     if not isinstance(doc, dict) or doc.get(FORMAT_KEY) != FORMAT_VERSION:
         raise UserInputError(
             f"{p}: {FORMAT_KEY}: got {None if not isinstance(doc, dict) else doc.get(FORMAT_KEY)!r}"

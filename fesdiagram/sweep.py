@@ -42,13 +42,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.participants import participant_names, participant_path, validate_participant
 from fesdiagram.scenario import SCENARIOS_DIR, Scenario, condition_controllers
 from fesdiagram.scenario_loading import dump_scenario, load_scenario, validate
 from fesdiagram.scenario_yaml import read_raw
+from fesdiagram.yaml_reading import read_yaml_file
 from systems.markers import LEGS
 
 SWEEP_KEYS: tuple[str, ...] = (
@@ -151,10 +151,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     path = Path(path)
     if not path.is_file():
         raise UserInputError(f"{path}: sweep file not found")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{path}: not valid YAML: {exc}") from None
+    raw = read_yaml_file(path)
     if not isinstance(raw, dict):
         raise UserInputError(f"{path}: a sweep file is a mapping with keys {', '.join(SWEEP_KEYS)}")
     for key in raw:

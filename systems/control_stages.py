@@ -96,6 +96,12 @@ class ControlStages:
         return self.period_s - before_delivery * self.spacing_s
 
     @property
+    def latch_lead_s(self) -> float:
+        """Simulated time from a step's marker latch to its delivery [s] (0 when pipelined):
+        the latch of the step delivered at ``t`` is at ``t - latch_lead_s``."""
+        return -self.offset_s("markers") % self.period_s
+
+    @property
     def step_end_s(self) -> float:
         """Simulated time from a step's delivery instant to a point after it and before the
         next step's first stage: ``AdvanceTo(k * period + step_end_s)`` runs step k whole."""

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems.assist_as_needed import check_calibration
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
@@ -195,8 +196,7 @@ class IterativeLearningController(LeafSystem):
         self.set_name(name)
         config = IterativeLearningConfig() if config is None else dataclasses.replace(config)
         config.validate()
-        _check("u_thr_us", u_thr_us, u_thr_us >= 0.0, ">= 0")
-        _check("u_max_us", u_max_us, u_max_us > u_thr_us, f"> u_thr_us ({u_thr_us!r})")
+        check_calibration(u_thr_us, u_max_us)  # the AAN's rule: 0 <= u_thr < u_max
         _check("period_s", period_s, period_s > 0.0, "> 0")
         check_offset("offset_s", offset_s, period_s)
         self._config = config

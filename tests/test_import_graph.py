@@ -122,9 +122,12 @@ def test_analysis_needs_only_the_log_reader() -> None:
     # the analysis layer reads logs with numpy alone: no scenario, no builder, no block. The
     # one exception is a numpy-only definition shared with a block: the swing-profile features
     # (MX1, MTC, MX2) that the walker's swing fit and the validation report must agree on.
+    # fesdiagram.yaml_reading is the project's YAML reader (yaml and errors only): the analysis
+    # parses the log's scenario_yaml with it.
     graph = _graph()
     allowed = {
-        "fesdiagram", "fesdiagram.errors", "fesdiagram.logs", "systems", "systems.clearance_profile"
+        "fesdiagram", "fesdiagram.errors", "fesdiagram.logs", "fesdiagram.yaml_reading",
+        "systems", "systems.clearance_profile",
     }
     bad = sorted(
         f"{m} -> {t}"

@@ -30,9 +30,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import yaml
-
 from fesdiagram.errors import UserInputError
+from fesdiagram.yaml_reading import parse_yaml
 
 RUN_CONDITIONS: tuple[str, str, str] = ("off", "fd", "ol_cl")
 """Values of the scenario's ``condition`` field."""
@@ -53,29 +52,6 @@ _CONDITION_ALIASES = {
     "fes_ol_cl": "ol_cl",
     "fes_olcl": "ol_cl",
 }
-
-
-class _TagTolerantLoader(yaml.SafeLoader):
-    """SafeLoader that reads any ``!Tag`` value as the plain value it tags."""
-
-
-def _construct_tagged(loader: yaml.SafeLoader, suffix: str, node: yaml.Node) -> Any:
-    if isinstance(node, yaml.MappingNode):
-        return loader.construct_mapping(node, deep=True)
-    if isinstance(node, yaml.SequenceNode):
-        return loader.construct_sequence(node, deep=True)
-    return loader.construct_scalar(node)  # type: ignore[arg-type]
-
-
-_TagTolerantLoader.add_multi_constructor("!", _construct_tagged)
-
-
-def parse_yaml(text: str, *, what: str = "YAML") -> Any:
-    """``yaml.safe_load`` that tolerates Drake-style ``!Tags``; UserInputError on bad YAML."""
-    try:
-        return yaml.load(text or "", Loader=_TagTolerantLoader)  # noqa: S506 (safe loader)
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{what}: not valid YAML ({exc})") from exc
 
 
 def _dig(tree: Any, *path: str) -> Any:

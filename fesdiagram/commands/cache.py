@@ -12,7 +12,6 @@ only to reclaim the space of fits that older code made.
 from __future__ import annotations
 
 import argparse
-import os
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,18 +31,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _source() -> str:
-    """Which setting chose the folder (for the reader who wonders why it is there)."""
-    from systems.plant import swing_fit_store
-
-    if os.environ.get(swing_fit_store.ENV_DIR, "").strip():
-        return f"from {swing_fit_store.ENV_DIR}"
-    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    if xdg and os.path.isabs(xdg):
-        return "from XDG_CACHE_HOME"
-    return "the default"
-
-
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.errors import UserInputError
     from systems.plant import swing_fit_store
@@ -54,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
               "every process fits its swings")
         return 0
     if args.action == "info":
-        print(f"swing-fit cache: {state.folder} ({_source()})")
+        print(f"swing-fit cache: {state.folder} ({state.chosen_by})")
         print(f"  {state.entries} fit{'s' if state.entries != 1 else ''}, "
               f"{state.size_bytes / 1000:.1f} kB")
         print(f"  '{swing_fit_store.ENV_DIR}=off' turns it off; 'fesdiagram cache clear' "

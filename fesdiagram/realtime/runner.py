@@ -174,7 +174,7 @@ class RealtimeRun:
             raise UserInputError(f"--pacing: got {pacing!r}, allowed {PACING_CHOICES}")
         scenario = staged_for_hardware(scenario)
         self.stages = control_stages(scenario)
-        self.latch_lead_s = -self.stages.offset_s("markers") % CONTROL_PERIOD_S
+        self.latch_lead_s = self.stages.latch_lead_s
         # Frame pacing: step k's AdvanceTo ends at the next step's latch instant, whose updates
         # Drake leaves to the next AdvanceTo; so the next frame's step starts with its latch
         # and the empty time advance to it runs after this step's bytes, not before them.

@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.analysis.metadata import parse_yaml
 from fesdiagram.errors import UserInputError
+from fesdiagram.yaml_reading import parse_yaml
 from systems.channels import CHANNELS
 from systems.ground_plane import GroundPlane
 from systems.markers import FOOT_MARKERS, LEGS, MARKER_LABELS

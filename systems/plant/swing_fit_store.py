@@ -77,16 +77,24 @@ _PACKAGE_DIR = Path(__file__).resolve().parents[1]
 _noted = False
 
 
-def cache_dir() -> Path | None:
-    """The folder of the swing-fit entries, or ``None`` when :data:`ENV_DIR` is ``off``."""
+def cache_location() -> tuple[Path | None, str]:
+    """The folder of the swing-fit entries (``None`` when :data:`ENV_DIR` is ``off``) and
+    which setting chose it: ``"from FESDIAGRAM_CACHE_DIR"``, ``"from XDG_CACHE_HOME"``,
+    ``"the default"`` or ``"off"``."""
     chosen = os.environ.get(ENV_DIR, "").strip()
     if chosen.lower() == OFF:
-        return None
+        return None, "off"
     if chosen:
-        return Path(chosen).expanduser() / SUBDIR
+        return Path(chosen).expanduser() / SUBDIR, f"from {ENV_DIR}"
     xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    base = Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"
-    return base / "fesdiagram" / SUBDIR
+    if xdg and Path(xdg).is_absolute():
+        return Path(xdg) / "fesdiagram" / SUBDIR, "from XDG_CACHE_HOME"
+    return Path.home() / ".cache" / "fesdiagram" / SUBDIR, "the default"
+
+
+def cache_dir() -> Path | None:
+    """The folder of the swing-fit entries, or ``None`` when :data:`ENV_DIR` is ``off``."""
+    return cache_location()[0]
 
 
 def _module_files() -> dict[str, Path]:
@@ -297,6 +305,8 @@ class StoreInfo:
 
     folder: Path | None
     """``None``: the store is off."""
+    chosen_by: str
+    """Which setting chose the folder (:func:`cache_location`)."""
     entries: int
     size_bytes: int
     """Total size of the entries (and of any temporary files left by a killed writer)."""
@@ -304,13 +314,13 @@ class StoreInfo:
 
 def info() -> StoreInfo:
     """Where the store is, how many entries it holds and their size."""
-    folder = cache_dir()
+    folder, chosen_by = cache_location()
     if folder is None or not folder.is_dir():
-        return StoreInfo(folder, 0, 0)
+        return StoreInfo(folder, chosen_by, 0, 0)
     entries = list(folder.glob("*" + ENTRY_SUFFIX))
     temps = list(folder.glob("*" + TEMP_SUFFIX))
     size = sum(p.stat().st_size for p in entries + temps if p.is_file())
-    return StoreInfo(folder, len(entries), size)
+    return StoreInfo(folder, chosen_by, len(entries), size)
 
 
 def clear() -> int:
