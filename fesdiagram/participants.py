@@ -6,6 +6,8 @@ YAML file; a scenario names it in ``participant`` and may override fields of it.
 
 from __future__ import annotations
 
+import copy
+import functools
 from pathlib import Path
 
 from fesdiagram.errors import UserInputError
@@ -38,12 +40,19 @@ def load_participant(name_or_path: str, *, relative_to: Path | None = None) -> P
             f"field 'participant': got {name_or_path!r}, no such participant file ({path}); "
             f"allowed: a name in scenarios/participants/ ({known}) or a path to a YAML file"
         )
-    text = path.read_text()
+    # A copy of the file's parse: a protocol worker loads each participant for every one of
+    # its recordings, and a scenario may override fields of the copy it gets.
+    return copy.deepcopy(_parse_participant(str(path), path.read_text()))
+
+
+@functools.lru_cache(maxsize=16)
+def _parse_participant(source: str, text: str) -> Participant:
+    """A participant file's text, checked and loaded (once per source and text per process)."""
     errors: list[str] = []
-    check_raw(read_raw(text, str(path)), Participant, "", errors)
-    raise_all(str(path), errors)
-    person: Participant = typed_load(Participant, text, str(path))
-    validate_participant(person, str(path))
+    check_raw(read_raw(text, source), Participant, "", errors)
+    raise_all(source, errors)
+    person: Participant = typed_load(Participant, text, source)
+    validate_participant(person, source)
     return person
 
 

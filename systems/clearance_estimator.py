@@ -35,6 +35,7 @@ from systems.clearance_fit import (
     clearance_from_markers,
     pack_model,
 )
+from systems.content_key import Memo
 from systems.ground_plane import GroundPlane
 from systems.markers import MARKER_PORT_SIZE, check_leg, foot_marker_indices
 from systems.shoe import ShoeModel
@@ -63,6 +64,27 @@ class ClearanceParams:
             )
         if self.min_markers not in (3, 4):
             raise ValueError(f"min_markers: got {self.min_markers}, allowed values are 3 or 4")
+
+
+_SOLE_HULLS: Memo[np.ndarray] = Memo()
+
+
+def anterior_sole_hull(points: np.ndarray) -> np.ndarray:
+    """The vertices of the 3-D convex hull of the shoe's anterior sole points (all of them when
+    fewer than 4 or degenerate): the lowest sole point is always one of them. Kept per process
+    under the points' exact bytes (``systems/content_key.py``; a read-only shared array)."""
+    points = np.asarray(points, dtype=float)
+
+    def make() -> np.ndarray:
+        if len(points) >= 4:
+            try:
+                return np.ascontiguousarray(trimesh.convex.convex_hull(points).vertices,
+                                            dtype=float)
+            except Exception:  # degenerate (planar) point sets: keep them all
+                pass
+        return np.array(points)
+
+    return _SOLE_HULLS.get((points,), make)
 
 
 class ClearanceEstimator(LeafSystem):
@@ -107,13 +129,7 @@ class ClearanceEstimator(LeafSystem):
         self.params = params
         self.shoe = shoe
         self.ground = ground
-        pts = shoe.anterior_sole_points
-        if len(pts) >= 4:
-            try:
-                pts = np.asarray(trimesh.convex.convex_hull(pts).vertices, dtype=float)
-            except Exception:  # degenerate (planar) point sets: keep them all
-                pts = shoe.anterior_sole_points
-        self._sole = np.ascontiguousarray(pts)
+        self._sole = np.array(anterior_sole_hull(shoe.anterior_sole_points))  # own, writeable
         self._model = shoe.marker_positions.copy()
         # The per-frame math is the compiled kernel of systems.clearance_fit; its constant
         # arrays (which markers, the model side of every visible-marker set, the plane) are

@@ -34,6 +34,7 @@ the line through HEEL.
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import dataclass
@@ -152,10 +153,21 @@ def _check_spread(markers: np.ndarray, where: str) -> None:
 
 
 def _read_sidecar(path: Path) -> dict[str, Any]:
-    """Parse and validate the YAML sidecar; coordinates returned in metres (scan frame)."""
-    name = str(path)
+    """Parse and validate the YAML sidecar; coordinates returned in metres (scan frame).
+
+    Parsed once per (file, modification time, size) in a process, like :func:`_read_mesh`
+    (a protocol worker reads the packaged sidecar about six times per recording); every caller
+    gets its own copy."""
     if not path.is_file():
-        raise ValueError(f"markers_yaml_path: file {name!r} does not exist")
+        raise ValueError(f"markers_yaml_path: file {str(path)!r} does not exist")
+    stat = path.stat()
+    return copy.deepcopy(_parse_sidecar(str(path), stat.st_mtime_ns, stat.st_size))
+
+
+@functools.lru_cache(maxsize=8)
+def _parse_sidecar(name: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    """The body of :func:`_read_sidecar` (``mtime_ns`` and ``size`` are the cache key only)."""
+    path = Path(name)
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:

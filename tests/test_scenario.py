@@ -10,6 +10,7 @@ from fesdiagram.errors import UserInputError
 from fesdiagram.participants import load_participant, participant_names
 from fesdiagram.scenario import (
     DEFAULT_SCENARIO,
+    PARTICIPANTS_DIR,
     PROTOCOL_DIR,
     C3dReplay,
     LiveMarkers,
@@ -43,6 +44,21 @@ def test_six_participants_load() -> None:
         person = load_participant(name)
         # The file's name field is the participant it describes.
         assert person.name == name
+
+
+def test_each_load_of_a_participant_is_its_own_copy(tmp_path: Path) -> None:
+    # A file is parsed once per process (a protocol worker loads it for every recording), and
+    # a scenario's overrides change the copy it got, never a later load's.
+    first = load_participant("P01")
+    height = first.height_m
+    first.height_m = height + 0.5
+    assert load_participant("P01").height_m == height
+    # An edited file is parsed again (the text is the key).
+    edited = tmp_path / "P01.yaml"
+    text = (PARTICIPANTS_DIR / "P01.yaml").read_text()
+    assert f"height_m: {height}" in text
+    edited.write_text(text.replace(f"height_m: {height}", "height_m: 1.5"))
+    assert load_participant(str(edited)).height_m == 1.5
 
 
 def test_eighteen_protocol_files_load_for_every_participant() -> None:

@@ -29,6 +29,8 @@ from typing import Protocol
 
 import numpy as np
 
+from systems.content_key import Memo
+
 G = 9.81
 """Gravitational acceleration [m/s^2]."""
 
@@ -60,25 +62,28 @@ def lower_hull_2d(points_xz: np.ndarray) -> np.ndarray:
 
     The minimum of any linear function over a point set is reached at a hull vertex, so the
     walker's contact and clearance minima need only these few points instead of the whole mesh.
+    The chain runs on Python floats (the same IEEE doubles as numpy's, several times faster
+    than indexing arrays point by point).
     """
     pts = np.unique(np.asarray(points_xz, dtype=float), axis=0)
     if len(pts) <= 2:
         return pts
+    rows: list[list[float]] = pts.tolist()
+    return np.array(_half_hull(rows)[:-1] + _half_hull(rows[::-1])[:-1])
 
-    def cross(o: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
 
-    lower: list[np.ndarray] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list[np.ndarray] = []
-    for p in pts[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
+def _half_hull(rows: list[list[float]]) -> list[list[float]]:
+    """One half of the monotone chain over ``rows`` (sorted): counter-clockwise turns only."""
+    chain: list[list[float]] = []
+    for p in rows:
+        while len(chain) >= 2:
+            o, a = chain[-2], chain[-1]
+            if (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) <= 0:
+                chain.pop()
+            else:
+                break
+        chain.append(p)
+    return chain
 
 
 @dataclass(frozen=True)
@@ -142,8 +147,22 @@ class ShoePoints:
     relative to the hinge ``mtp_xz`` (they turn with the toe hinge in stance)."""
 
 
+_SHOE_POINTS: Memo[ShoePoints] = Memo()
+
+
 def shoe_points(shoe: ShoeLike) -> ShoePoints:
-    """Precompute the (few) points of a shoe the walker transforms each tick."""
+    """Precompute the (few) points of a shoe the walker transforms each tick.
+
+    Kept per process under the exact bytes of the shoe's arrays (``systems/content_key.py``):
+    every recording a protocol worker builds wears the same shoes, and the hulls are most of a
+    walker's build (read-only arrays: the result is shared)."""
+    parts = (shoe.ankle_position, shoe.marker_positions, shoe.vertices, shoe.anterior_sole_points)
+    return _SHOE_POINTS.get(
+        tuple(np.asarray(p, dtype=float) for p in parts), lambda: _shoe_points(shoe)
+    )
+
+
+def _shoe_points(shoe: ShoeLike) -> ShoePoints:
     ankle = np.asarray(shoe.ankle_position, dtype=float)
     markers = np.asarray(shoe.marker_positions, dtype=float)
     verts = np.asarray(shoe.vertices, dtype=float)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from systems.content_key import Memo
 from systems.plant import reference_data as rd
 from systems.plant.leg_geometry import G
 
@@ -113,9 +114,19 @@ def fourier_fit(samples_51: np.ndarray, num_harmonics: int = NUM_HARMONICS) -> n
     return coeffs
 
 
+_BASES: Memo[np.ndarray] = Memo()
+
+
 def fourier_basis(phi: np.ndarray, num_harmonics: int = NUM_HARMONICS) -> np.ndarray:
-    """(3, n, 2K+1): basis, d/dphi and d2/dphi2 at phases ``phi`` (n,)."""
+    """(3, n, 2K+1): basis, d/dphi and d2/dphi2 at phases ``phi`` (n,).
+
+    Kept per process under the exact phases (``systems/content_key.py``; read-only): every
+    walker a protocol worker builds evaluates the same table grids."""
     phi = np.atleast_1d(np.asarray(phi, dtype=float))
+    return _BASES.get((phi, int(num_harmonics)), lambda: _fourier_basis(phi, num_harmonics))
+
+
+def _fourier_basis(phi: np.ndarray, num_harmonics: int) -> np.ndarray:
     k = np.arange(1, num_harmonics + 1)
     w = 2 * math.pi * k
     arg = np.outer(phi, w)

@@ -19,7 +19,8 @@ fit's result depends on, so a changed input, code or library never serves a stal
 * the fit's own inputs, the tuple ``fit_swing`` keys its memory cache on
   (``swing_calibration.fit_key``: thigh, shank and leg lengths, the bytes of the sole and
   anterior hulls and of the right shoe's markers, speed, slope and the three targets), each
-  part encoded exactly (:func:`_encode`: floats as ``float.hex``, arrays with dtype and shape);
+  part encoded exactly (``systems.content_key.encode``: floats as ``float.hex``, arrays with
+  dtype and shape);
 * the source text of every module the fit runs: :func:`source_modules`, the transitive
   closure of the ``systems`` modules that ``systems.plant.swing_calibration`` imports anywhere
   in its source (read with ``ast``, as ``tests/test_import_graph.py`` does): swing_calibration,
@@ -58,6 +59,8 @@ from pathlib import Path
 
 import numpy as np
 import scipy
+
+from systems.content_key import encode
 
 FORMAT_VERSION = 1
 """Layout of the key and the entry; bump it when either changes."""
@@ -194,41 +197,13 @@ def environment_digest() -> str:
     return h.hexdigest()
 
 
-def _encode(obj: object) -> bytes:
-    """An exact, unambiguous byte encoding of one key part (``TypeError`` for other types)."""
-    if isinstance(obj, bool):
-        return b"B" + str(obj).encode()
-    if isinstance(obj, float | np.floating):
-        return b"F" + float(obj).hex().encode()
-    if isinstance(obj, int | np.integer):
-        return b"I" + str(int(obj)).encode()
-    if isinstance(obj, str):
-        raw = obj.encode()
-        return b"S%d:" % len(raw) + raw
-    if isinstance(obj, bytes):
-        return b"Y%d:" % len(obj) + obj
-    if isinstance(obj, np.ndarray):
-        raw = np.ascontiguousarray(obj).tobytes()
-        return f"A{obj.dtype.str}{obj.shape}".encode() + b"%d:" % len(raw) + raw
-    if isinstance(obj, tuple | list):
-        return b"T%d(" % len(obj) + b"".join(_encode(x) for x in obj) + b")"
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        items = [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)]
-        return (
-            f"D{type(obj).__qualname__}(".encode()
-            + b"".join(_encode(n) + _encode(v) for n, v in items)
-            + b")"
-        )
-    raise TypeError(f"cannot key a swing fit on a {type(obj).__name__}")
-
-
 def entry_name(key: tuple) -> str | None:
     """The entry's file name for the fit inputs ``key`` (the module docstring's key), or
     ``None`` when it cannot be built (no source file, an input of an unknown type)."""
     try:
         h = hashlib.sha256(f"swing fit v{FORMAT_VERSION}\n".encode())
         h.update(environment_digest().encode())
-        h.update(_encode(key))
+        h.update(encode(key))
     except (OSError, TypeError, SyntaxError, UnicodeDecodeError):
         return None
     return h.hexdigest() + ENTRY_SUFFIX

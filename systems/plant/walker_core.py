@@ -39,6 +39,7 @@ import math
 
 import numpy as np
 
+from systems.content_key import Memo
 from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS
 from systems.plant import walker_kernel as kernel
 from systems.plant.leg_geometry import (
@@ -163,6 +164,66 @@ onto it (foot slap; design value)."""
 MTC_WINDOW = (0.25, 0.75)
 """Fractions of swing between which the minimum toe clearance is sought (MTC occurs at about
 51 % of swing, Moosabhoy & Gard 2006, S30)."""
+
+
+ShoeTables = tuple[np.ndarray, np.ndarray, np.ndarray]
+_SHOE_TABLES: Memo[ShoeTables] = Memo()
+
+
+def shoe_tables(shoe_pts: tuple[ShoePoints, ShoePoints]) -> ShoeTables:
+    """The compiled tick's lookup tables of the two shoes (read-only): the support vertices
+    (2, 4, SUPPORT_STEPS, 3, 2), the toe-hinge cells (2, cells, 2, 2, zero-padded) and each
+    leg's number of cells (2,). They depend on the shoes only, so a process keeps them per pair
+    of shoes (``systems/content_key.py``)."""
+    return _SHOE_TABLES.get(shoe_pts, lambda: _shoe_tables(shoe_pts))
+
+
+def _shoe_tables(shoe_pts: tuple[ShoePoints, ShoePoints]) -> ShoeTables:
+    # Support-vertex tables: for a direction angle gamma the hull vertex lowest along the
+    # belt normal; the tick checks that vertex and its two neighbours (exact for a convex
+    # polygon as long as the table step is finer than the hull's smallest exterior angle
+    # difference, which holds with 2048 steps for these hulls).
+    support = np.zeros((2, 4, SUPPORT_STEPS, 3, 2))
+    gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
+    for leg in (LEFT, RIGHT):
+        sp = shoe_pts[leg]
+        hulls = (sp.sole_hull_xz, sp.anterior_hull_xz, sp.anterior_rear_hull_xz, sp.toe_hull_xz)
+        for which, hull in enumerate(hulls):
+            # Height of vertex p along the belt normal in the shoe frame rotated by gamma:
+            # -sin(gamma) p_x + cos(gamma) p_z.
+            heights = (
+                -np.sin(gam)[:, None] * hull[None, :, 0]
+                + np.cos(gam)[:, None] * (hull[None, :, 1])
+            )
+            idx = heights.argmin(axis=1)
+            n = len(hull)
+            for d, off in enumerate((-1, 0, 1)):
+                support[leg, which, :, d] = hull[(idx + off) % n]
+    # Toe hinge: the toe hull vertices in polar form about the hinge, (r, angle) with
+    # q = r (cos a, sin a). The binding point depends on the hinge height only: per cell
+    # of TOE_HINGE_STEP_M the points that bind at the cell's two ends (checked against all
+    # points in the tests); a cell with one such point repeats it.
+    cells = []
+    for leg in (LEFT, RIGHT):
+        q = shoe_pts[leg].toe_hull_xz
+        r = np.hypot(q[:, 0], q[:, 1])
+        keep = r > 1e-6
+        r, ang = r[keep], np.arctan2(q[keep, 1], q[keep, 0])
+        hh = np.arange(int(r.max() / TOE_HINGE_STEP_M) + 2) * TOE_HINGE_STEP_M
+        with np.errstate(invalid="ignore"):
+            val = -ang[None, :] - np.arcsin(hh[:, None] / r[None, :])
+        val = np.where(hh[:, None] < r[None, :], val, -np.inf)
+        best = val.argmax(axis=1)
+        leg_cells = np.zeros((len(hh) - 1, 2, 2))
+        for c in range(len(hh) - 1):
+            pts = sorted({best[c], best[c + 1]})
+            for j in range(2):
+                leg_cells[c, j] = r[pts[min(j, len(pts) - 1)]], ang[pts[min(j, len(pts) - 1)]]
+        cells.append(leg_cells)
+    toe = np.zeros((2, max(len(c) for c in cells), 2, 2))
+    for leg in (LEFT, RIGHT):
+        toe[leg, : len(cells[leg])] = cells[leg]
+    return support, toe, np.array([len(c) for c in cells], dtype=np.int64)
 
 
 class WalkerCore:
@@ -417,52 +478,9 @@ class WalkerCore:
         """Pack everything the compiled tick reads into the few contiguous arrays of
         :attr:`kernel_args` (layout in ``walker_kernel.py``): every array argument of a numba
         call costs dispatch time, so scalars and small matrices share one float vector."""
-        # Support-vertex tables: for a direction angle gamma the hull vertex lowest along the
-        # belt normal; the tick checks that vertex and its two neighbours (exact for a convex
-        # polygon as long as the table step is finer than the hull's smallest exterior angle
-        # difference, which holds with 2048 steps for these hulls).
-        support = np.zeros((2, 4, SUPPORT_STEPS, 3, 2))
-        gam = np.arange(SUPPORT_STEPS) * (2.0 * math.pi / SUPPORT_STEPS) - math.pi
-        for leg in (LEFT, RIGHT):
-            sp = self.shoe_pts[leg]
-            hulls = (sp.sole_hull_xz, sp.anterior_hull_xz, sp.anterior_rear_hull_xz, sp.toe_hull_xz)
-            for which, hull in enumerate(hulls):
-                # Height of vertex p along the belt normal in the shoe frame rotated by gamma:
-                # -sin(gamma) p_x + cos(gamma) p_z.
-                heights = (
-                    -np.sin(gam)[:, None] * hull[None, :, 0]
-                    + np.cos(gam)[:, None] * (hull[None, :, 1])
-                )
-                idx = heights.argmin(axis=1)
-                n = len(hull)
-                for d, off in enumerate((-1, 0, 1)):
-                    support[leg, which, :, d] = hull[(idx + off) % n]
-        self.support = support
-        # Toe hinge: the toe hull vertices in polar form about the hinge, (r, angle) with
-        # q = r (cos a, sin a). The binding point depends on the hinge height only: per cell
-        # of TOE_HINGE_STEP_M the points that bind at the cell's two ends (checked against all
-        # points in the tests); a cell with one such point repeats it.
-        cells = []
-        for leg in (LEFT, RIGHT):
-            q = self.shoe_pts[leg].toe_hull_xz
-            r = np.hypot(q[:, 0], q[:, 1])
-            keep = r > 1e-6
-            r, ang = r[keep], np.arctan2(q[keep, 1], q[keep, 0])
-            hh = np.arange(int(r.max() / TOE_HINGE_STEP_M) + 2) * TOE_HINGE_STEP_M
-            with np.errstate(invalid="ignore"):
-                val = -ang[None, :] - np.arcsin(hh[:, None] / r[None, :])
-            val = np.where(hh[:, None] < r[None, :], val, -np.inf)
-            best = val.argmax(axis=1)
-            leg_cells = np.zeros((len(hh) - 1, 2, 2))
-            for c in range(len(hh) - 1):
-                pts = sorted({best[c], best[c + 1]})
-                for j in range(2):
-                    leg_cells[c, j] = r[pts[min(j, len(pts) - 1)]], ang[pts[min(j, len(pts) - 1)]]
-            cells.append(leg_cells)
-        toe = np.zeros((2, max(len(c) for c in cells), 2, 2))
-        for leg in (LEFT, RIGHT):
-            toe[leg, : len(cells[leg])] = cells[leg]
-        self.toe_cells = toe
+        support, toe, toe_counts = shoe_tables(self.shoe_pts)
+        self.support = np.array(support)  # own, writeable copies: the kernel's argument types
+        self.toe_cells = np.array(toe)
         b = self.body
         template = self.marker_template.ravel()
         bank = self.bank
@@ -539,7 +557,7 @@ class WalkerCore:
         ip = np.zeros(kernel.P_SIZE, dtype=np.int64)
         ip[kernel.P_NOISE_ON] = int(self.noise_on)
         ip[kernel.P_OCC_ON] = int(self.occ_on)
-        ip[kernel.P_TOE_CELLS : kernel.P_TOE_CELLS + 2] = [len(c) for c in cells]
+        ip[kernel.P_TOE_CELLS : kernel.P_TOE_CELLS + 2] = toe_counts
         ip[kernel.P_DELAY : kernel.P_DELAY + 4] = np.asarray(bank.delay_ticks, dtype=np.int64)
         delay = round(strategy.reflex_latency_s / self.h)
         ip[kernel.P_REFLEX_DELAY] = min(max(delay, 1), kernel.MAX_REFLEX_TICKS - 1)
