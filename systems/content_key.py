@@ -77,6 +77,15 @@ def freeze_arrays(obj: T) -> T:
     return obj
 
 
+_MEMOS: list[Memo] = []
+
+
+def clear_memos() -> None:
+    """Forget every :class:`Memo`'s results in this process (tests that must build afresh)."""
+    for memo in _MEMOS:
+        memo.clear()
+
+
 class Memo(Generic[T]):
     """Results of one pure function in this process, under the :func:`digest` of its inputs.
 
@@ -86,6 +95,7 @@ class Memo(Generic[T]):
     def __init__(self, maxsize: int = 16) -> None:
         self._maxsize = maxsize
         self._entries: dict[str, T] = {}
+        _MEMOS.append(self)
 
     def get(self, key_parts: tuple, make: Callable[[], T]) -> T:
         """The result for ``key_parts``, made with ``make()`` the first time."""

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from systems.clearance_estimator import anterior_sole_hull
-from systems.content_key import Memo, digest, encode, freeze_arrays
+from systems.content_key import Memo, clear_memos, digest, encode, freeze_arrays
 from systems.plant import leg_geometry
 from systems.plant.leg_geometry import lower_hull_2d, shoe_points
 from systems.plant.reference_gait import fourier_basis
@@ -53,6 +53,8 @@ def test_a_memo_makes_once_freezes_and_evicts_the_oldest() -> None:
     assert len(memo) == 2
     memo.get((1,), lambda: make(1))
     assert calls == [1, 2, 3, 1]
+    clear_memos()  # every memo of the process, this one included
+    assert len(memo) == 0
 
 
 def test_freeze_reaches_tuples_and_dataclass_fields() -> None:
