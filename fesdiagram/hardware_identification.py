@@ -114,8 +114,17 @@ class StdinOperator:
 
 
 class LslForce:
-    """A force/torque LSL stream (first channel), each sample stamped with its arrival time
-    (``time.monotonic()``); :meth:`peak` is the largest sample arrived in a window."""
+    """A force/torque LSL stream (first channel); :meth:`peak` is the largest sample *measured*
+    in a window of ``time.monotonic()``.
+
+    Each sample is placed at its capture time: its LSL timestamp (made local with the offset
+    LSL measures between the sender's clock and this host's when the stream opens), as an age
+    on LSL's clock subtracted from its arrival on the monotonic clock. A sample that arrives
+    late (a loaded host, a network, a descheduled reader thread) still counts for the burst it
+    was measured in, never for the next one: on a loaded host
+    the last readings of one muscle's strongest burst arrived 80-130 ms late, after the next
+    channel's first burst had begun, and were taken for that channel's threshold
+    (``tests/test_lab_rehearsal.py``)."""
 
     def __init__(self, name: str, *, resolve_timeout_s: float = 5.0) -> None:
         import pylsl
@@ -124,8 +133,11 @@ class LslForce:
         if not found:
             raise LookupError(f"no LSL stream named {name!r} found within {resolve_timeout_s} s")
         self.name = name
+        self._local_clock = pylsl.local_clock
         self._inlet = pylsl.StreamInlet(found[0], max_buflen=30)
         self._inlet.open_stream(resolve_timeout_s)
+        # the sender's clock minus this host's LSL clock (0 on one host; a network's offset)
+        self._offset = float(self._inlet.time_correction(resolve_timeout_s))
         self._samples: list[tuple[float, float]] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -134,14 +146,17 @@ class LslForce:
 
     def _pull(self) -> None:
         while not self._stop.is_set():
-            sample, _ = self._inlet.pull_sample(0.1)
+            sample, stamp = self._inlet.pull_sample(0.1)
             if sample is None:
                 continue
+            # a negative age (clock skew) counts as no delay
+            age = max(0.0, self._local_clock() - (stamp + self._offset))
             with self._lock:
-                self._samples.append((time.monotonic(), float(sample[0])))
+                self._samples.append((time.monotonic() - age, float(sample[0])))
 
     def peak(self, t0: float, t1: float) -> float | None:
-        """Largest reading arrived in ``[t0, t1]`` (monotonic s); None when none arrived."""
+        """Largest reading measured in ``[t0, t1]`` (monotonic s) and arrived by now; None when
+        there is none."""
         with self._lock:
             values = [v for t, v in self._samples if t0 <= t <= t1]
             self._samples = [(t, v) for t, v in self._samples if t > t1 - 1.0]

@@ -251,3 +251,36 @@ def test_identify_cli_aborts_on_a_key_and_writes_nothing_to_the_session(
     log = yaml.safe_load(next(tmp_path.glob("identify_P01_*.yaml")).read_text())
     assert log["aborted"].startswith("aborted by the operator")
     assert log["bursts"][0]["note"] == "aborted"
+
+
+def test_a_late_force_sample_counts_for_when_it_was_measured() -> None:
+    # On a loaded host the last readings of one muscle's strongest burst arrived 80-130 ms
+    # late, after the next channel's first burst had begun, and were taken for that channel's
+    # threshold. A reading is placed at its LSL capture time, not its arrival.
+    import time
+    import uuid
+
+    import pylsl
+
+    from fesdiagram.hardware_identification import LslForce
+
+    name = "fesdiagram-test-force-" + uuid.uuid4().hex[:8]
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Force", 1, 20, pylsl.cf_float32, name))
+    force = LslForce(name)
+    try:
+        pushed = None
+        for i in range(30):
+            if i == 20:  # a 25 N*m reading measured 0.3 s ago, delivered only now
+                pushed = time.monotonic()
+                outlet.push_sample([25.0], pylsl.local_clock() - 0.3)
+            else:
+                outlet.push_sample([0.1])
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert pushed is not None
+        # while it arrived (its neighbours 50 ms either side): only the small readings
+        assert force.peak(pushed - 0.07, pushed + 0.07) == pytest.approx(0.1)
+        # when it was measured, 0.3 s before (within a few ms of scheduling)
+        assert force.peak(pushed - 0.33, pushed - 0.27) == 25.0
+    finally:
+        force.close()
