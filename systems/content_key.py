@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import weakref
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -77,7 +78,7 @@ def freeze_arrays(obj: T) -> T:
     return obj
 
 
-_MEMOS: list[Memo] = []
+_MEMOS: weakref.WeakSet[Memo] = weakref.WeakSet()  # every live memo, for clear_memos
 
 
 def clear_memos() -> None:
@@ -95,7 +96,7 @@ class Memo(Generic[T]):
     def __init__(self, maxsize: int = 16) -> None:
         self._maxsize = maxsize
         self._entries: dict[str, T] = {}
-        _MEMOS.append(self)
+        _MEMOS.add(self)
 
     def get(self, key_parts: tuple, make: Callable[[], T]) -> T:
         """The result for ``key_parts``, made with ``make()`` the first time."""
