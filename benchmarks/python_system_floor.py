@@ -18,6 +18,12 @@ each condition: 60 s FES OFF, 180 s FD and OL + CL) is priced at each figure on 
 no overhead at all: the skeleton's figure is the least any diagram of this design's shape can
 take on this machine.
 
+Then the floor of a shape this design does not have: one Python controller per leg
+(:data:`PER_LEG_SHAPE`: the walker, the stimulator sink, the supervisor and two leg blocks, each
+leg block standing for that leg's clearance estimator, gait phase, generators and gate), the
+same skeleton with 5 systems in every condition. It prices what merging the blocks of a leg
+would save at most, and is the figure behind issue 15's question to the project.
+
 Then pydrake's price per call, from chains of 13 such systems that do less and less: no
 update at all, an empty periodic callback, one that also reads its input, one that also writes
 its state (each row's increase over the previous one, per system and tick).
@@ -39,6 +45,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CONDITIONS = {"off": 60.0, "fd": 180.0, "ol_cl": 180.0}  # recording length [s] (docs/method.md)
 RECORDINGS_PER_CONDITION = 6 * 6  # 6 participants x (2 speeds x 3 slopes)
 PERIOD_S = 0.01
+PER_LEG_SHAPE = [1, 1, 3, 1, 1]
+"""Input ports of the per-leg shape's Python systems: walker (stimulation), sink (stimulation),
+supervisor (stimulation, health, reset), left and right leg blocks (markers)."""
 
 
 def _is_python_leaf(system: object) -> bool:
@@ -127,8 +136,11 @@ def _us_per_tick(diagram: object, seconds: float) -> float:
     return 1e6 * (time.perf_counter() - start) / (seconds / PERIOD_S)
 
 
-def measure(condition: str, seconds: float, repeat: int) -> tuple[int, int, float, float]:
-    """(Python systems, input ports read, real us per tick, skeleton us per tick), medians."""
+def measure(
+    condition: str, seconds: float, repeat: int
+) -> tuple[int, int, float, float, int]:
+    """(Python systems, input ports read, real us per tick, skeleton us per tick, log width),
+    the times as medians."""
     from fesdiagram.diagram import make_diagram
     from fesdiagram.scenario_loading import load_scenario
 
@@ -145,7 +157,7 @@ def measure(condition: str, seconds: float, repeat: int) -> tuple[int, int, floa
         real.append(_us_per_tick(built.diagram, seconds))
         floor.append(_us_per_tick(_skeleton(counts, log_width), seconds))
     inputs = sum(leaf.num_input_ports() for leaf in leaves)  # type: ignore[attr-defined]
-    return len(leaves), inputs, statistics.median(real), statistics.median(floor)
+    return len(leaves), inputs, statistics.median(real), statistics.median(floor), log_width
 
 
 def main() -> None:
@@ -158,8 +170,11 @@ def main() -> None:
     print(f"{'condition':<9} {'Python systems':>14} {'inputs':>7} {'real us/tick':>13} "
           f"{'skeleton us/tick':>17} {'blocks own':>11}")
     real_core_s = floor_core_s = 0.0
+    log_widths: dict[str, int] = {}
     for condition, length_s in CONDITIONS.items():
-        systems, inputs, real, floor = measure(condition, args.seconds, args.repeat)
+        systems, inputs, real, floor, log_widths[condition] = measure(
+            condition, args.seconds, args.repeat
+        )
         print(f"{condition:<9} {systems:>14} {inputs:>7} {real:>13.1f} {floor:>17.1f} "
               f"{real - floor:>11.1f}")
         ticks = RECORDINGS_PER_CONDITION * length_s / PERIOD_S
@@ -170,6 +185,16 @@ def main() -> None:
         f"{real_core_s / 2:.0f} s at the real diagrams' cost, {floor_core_s / 2:.0f} s at the "
         "skeletons' (the least this design's shape costs here)"
     )
+    per_leg_core_s = 0.0
+    for condition, length_s in CONDITIONS.items():
+        cost = statistics.median(
+            _us_per_tick(_skeleton(PER_LEG_SHAPE, log_widths[condition]), args.seconds)
+            for _ in range(max(1, args.repeat))
+        )
+        print(f"  per-leg shape, {condition:<6} (5 Python systems): skeleton {cost:5.1f} us/tick")
+        per_leg_core_s += RECORDINGS_PER_CONDITION * length_s / PERIOD_S * cost * 1e-6
+    print(f"  the protocol's simulation at the per-leg skeletons' cost: {per_leg_core_s / 2:.0f} s "
+          "on 2 cores (its blocks' own arithmetic comes on top)")
     print("pydrake's price per Python system and tick (13 systems of 1 input, logger included):")
     previous = None
     for work, what in (("none", "no update event"), ("empty", "an empty periodic callback"),
