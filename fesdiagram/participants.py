@@ -13,6 +13,7 @@ from pathlib import Path
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario import PARTICIPANTS_DIR
 from fesdiagram.scenario_yaml import check_raw, raise_all, read_raw, typed_load
+from systems.content_key import cleared_with_memos
 from systems.plant.participant import Participant
 
 
@@ -45,6 +46,7 @@ def load_participant(name_or_path: str, *, relative_to: Path | None = None) -> P
     return copy.deepcopy(_parse_participant(str(path), path.read_text()))
 
 
+@cleared_with_memos
 @functools.lru_cache(maxsize=16)
 def _parse_participant(source: str, text: str) -> Participant:
     """A participant file's text, checked and loaded (once per source and text per process)."""

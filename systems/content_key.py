@@ -79,12 +79,26 @@ def freeze_arrays(obj: T) -> T:
 
 
 _MEMOS: weakref.WeakSet[Memo] = weakref.WeakSet()  # every live memo, for clear_memos
+_LRU_CACHES: list[Callable[[], None]] = []  # cache_clear of each cleared_with_memos function
+
+F = TypeVar("F", bound=Callable[..., object])
+
+
+def cleared_with_memos(cached: F) -> F:
+    """Register a ``functools.lru_cache`` function (a file parsed once per content) so that
+    :func:`clear_memos` empties it too; returns it unchanged. For the caches that key on
+    text or a file's identity rather than on :func:`digest`."""
+    _LRU_CACHES.append(cached.cache_clear)  # type: ignore[attr-defined]
+    return cached
 
 
 def clear_memos() -> None:
-    """Forget every :class:`Memo`'s results in this process (tests that must build afresh)."""
+    """Forget everything this process keeps of its builds: every :class:`Memo`'s results and
+    every :func:`cleared_with_memos` cache (tests that must build afresh)."""
     for memo in _MEMOS:
         memo.clear()
+    for clear in _LRU_CACHES:
+        clear()
 
 
 class Memo(Generic[T]):

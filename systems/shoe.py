@@ -45,6 +45,7 @@ import numpy as np
 import trimesh
 import yaml
 
+from systems.content_key import cleared_with_memos
 from systems.markers import FOOT_MARKERS, canonical_label, check_leg
 from systems.rigid_fit import rigid_fit
 
@@ -164,6 +165,7 @@ def _read_sidecar(path: Path) -> dict[str, Any]:
     return copy.deepcopy(_parse_sidecar(str(path), stat.st_mtime_ns, stat.st_size))
 
 
+@cleared_with_memos
 @functools.lru_cache(maxsize=8)
 def _parse_sidecar(name: str, mtime_ns: int, size: int) -> dict[str, Any]:
     """The body of :func:`_read_sidecar` (``mtime_ns`` and ``size`` are the cache key only)."""
@@ -290,6 +292,7 @@ def select_anterior_sole(
     return front[keep]
 
 
+@cleared_with_memos
 @functools.lru_cache(maxsize=8)
 def _read_mesh(path: str, mtime_ns: int, size: int) -> tuple[np.ndarray, np.ndarray]:
     """A mesh file's (vertices (n, 3), faces (f, 3)), read-only, as trimesh reads them.

@@ -60,10 +60,9 @@ def test_protocol_pool_gives_logs_bit_identical_to_separate_runs(
     recordings in a row, reusing what the build keeps per process (``systems/content_key.py``
     memos, the parsed shoe and participant files). Every log must equal, bit for bit, the same
     recording run alone here with swing fits and all of those made afresh in this process."""
-    from fesdiagram import participants
     from fesdiagram.protocol import run_protocol
     from fesdiagram.scenario import PROTOCOL_DIR
-    from systems import content_key, shoe
+    from systems import content_key
     from systems.plant import swing_calibration
 
     files = [PROTOCOL_DIR / "ol_cl_0.7ms_incline5.yaml", PROTOCOL_DIR / "fd_1.2ms_decline5.yaml"]
@@ -76,10 +75,8 @@ def test_protocol_pool_gives_logs_bit_identical_to_separate_runs(
     for person in people:
         (tmp_path / "alone" / person).mkdir(parents=True)
         for file in files:
-            content_key.clear_memos()  # hulls, tables, bases: computed again for this run
-            shoe._read_mesh.cache_clear()
-            shoe._parse_sidecar.cache_clear()
-            participants._parse_participant.cache_clear()
+            # hulls, tables, bases and the parsed shoe and participant files: made again
+            content_key.clear_memos()
             alone = run_simulation(
                 load_scenario(file, participant=person, duration_scale=scale),
                 tmp_path / "alone" / person / f"{file.stem}.npz",

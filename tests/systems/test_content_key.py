@@ -57,6 +57,17 @@ def test_a_memo_makes_once_freezes_and_evicts_the_oldest() -> None:
     assert len(memo) == 0
 
 
+def test_clear_memos_also_forgets_the_parsed_shoe_files() -> None:
+    from systems import shoe
+
+    ShoeModel.default("right")  # parses the packaged mesh and sidecar (or finds them kept)
+    assert shoe._read_mesh.cache_info().currsize >= 1
+    assert shoe._parse_sidecar.cache_info().currsize >= 1
+    clear_memos()  # registered with cleared_with_memos: a fresh build reads them again
+    assert shoe._read_mesh.cache_info().currsize == 0
+    assert shoe._parse_sidecar.cache_info().currsize == 0
+
+
 def test_freeze_reaches_tuples_and_dataclass_fields() -> None:
     pts = shoe_points(ShoeModel.default("right"))
     assert all(not getattr(pts, f).flags.writeable for f in pts.__dataclass_fields__)
