@@ -36,8 +36,8 @@ def realtime_factor(seconds: float, participant: str | None) -> tuple[float, flo
     """(build s, wall s, real-time factor) of the default scenario's diagram."""
     from pydrake.systems.analysis import Simulator
 
-    from fesdiagram.diagram import make_diagram
-    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.builders.diagram import make_diagram
+    from fesdiagram.scenario.loading import load_scenario
 
     scenario = load_scenario(None, participant=participant)
     scenario.duration_s = seconds
@@ -157,8 +157,8 @@ def block_times(seconds: float, participant: str | None) -> None:
 
 def protocol_wall(jobs: int, participant: str | None) -> tuple[float, int]:
     """Wall time of one participant's 18 recordings with ``jobs`` processes."""
-    from fesdiagram.participants import participant_names
-    from fesdiagram.protocol import run_protocol
+    from fesdiagram.scenario.participants import participant_names
+    from fesdiagram.studies.protocol import run_protocol
 
     person = participant or participant_names()[0]
     with tempfile.TemporaryDirectory() as tmp:

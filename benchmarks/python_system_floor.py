@@ -141,8 +141,8 @@ def measure(
 ) -> tuple[int, int, float, float, int]:
     """(Python systems, input ports read, real us per tick, skeleton us per tick, log width),
     the times as medians."""
-    from fesdiagram.diagram import make_diagram
-    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.builders.diagram import make_diagram
+    from fesdiagram.scenario.loading import load_scenario
 
     file = ROOT / "scenarios" / "protocol" / f"{condition}_1.2ms_level.yaml"
     scenario = load_scenario(file, participant="P01")

@@ -72,9 +72,9 @@ def main() -> int:
     )
     args = parser.parse_args()
 
-    from fesdiagram.marker_sources import make_marker_client
-    from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
-    from fesdiagram.stations.hardware import make_backend
+    from fesdiagram.builders.marker_sources import make_marker_client
+    from fesdiagram.builders.stations.hardware import make_backend
+    from fesdiagram.runs.realtime import c3d_session, hardware_scenario, run_realtime
 
     fake = subprocess.Popen(
         [sys.executable, "-m", "fesdiagram.cli", "fake-stimulator", "--record", os.devnull],

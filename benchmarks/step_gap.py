@@ -60,10 +60,10 @@ def _staged_simulator() -> tuple[object, float]:
     offset from a step's delivery to the next step's latch [s]."""
     from pydrake.systems.analysis import Simulator
 
-    from fesdiagram.diagram import make_diagram
-    from fesdiagram.plan import control_stages
-    from fesdiagram.realtime.runner import staged_for_hardware
-    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.builders.diagram import make_diagram
+    from fesdiagram.runs.realtime.runner import staged_for_hardware
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.plan import control_stages
 
     scenario = staged_for_hardware(load_scenario(None))  # the runner's own staging
     stages = control_stages(scenario)

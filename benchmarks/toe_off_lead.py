@@ -26,8 +26,8 @@ from fesdiagram.analysis.cycles import CycleOptions, load_runs, segment_runs  # 
 from fesdiagram.analysis.events import match_events  # noqa: E402
 from fesdiagram.analysis.metrics import cycle_metrics  # noqa: E402
 from fesdiagram.logs import load  # noqa: E402
-from fesdiagram.scenario_loading import load_scenario  # noqa: E402
-from fesdiagram.simulate import run_simulation  # noqa: E402
+from fesdiagram.runs.simulate import run_simulation  # noqa: E402
+from fesdiagram.scenario.loading import load_scenario  # noqa: E402
 
 LEADS_S = (0.0, 0.05, 0.1)
 SPEEDS = (0.7, 1.2)

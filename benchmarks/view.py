@@ -44,8 +44,8 @@ def _page(log_path: Path, out: Path, fps: float) -> dict[str, float]:
 
 
 def _simulate(scenario: object, meshcat: object | None) -> float:
-    from fesdiagram.diagram import make_diagram
-    from fesdiagram.run_core import make_simulator
+    from fesdiagram.builders.diagram import make_diagram
+    from fesdiagram.runs.core import make_simulator
 
     built = make_diagram(scenario, meshcat=meshcat)
     simulator = make_simulator(scenario, built.diagram)
@@ -67,8 +67,8 @@ def main() -> None:
 
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.simulate import run_simulation
+    from fesdiagram.runs.simulate import run_simulation
+    from fesdiagram.scenario.loading import load_scenario
 
     logging.getLogger("drake").setLevel(logging.WARNING)
     with tempfile.TemporaryDirectory() as tmp:

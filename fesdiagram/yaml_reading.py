@@ -8,7 +8,8 @@
 
 Both raise :class:`fesdiagram.errors.UserInputError` naming what was read. Kept apart from the
 analysis package so that the protocol and the lab commands can read YAML without importing it.
-Scenario files themselves are loaded by ``fesdiagram/scenario_yaml.py`` (located field errors).
+Scenario files themselves are loaded by ``fesdiagram/scenario/typed_yaml.py`` (located field
+errors).
 """
 
 from __future__ import annotations

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fesdiagram.controller import CONTROLLER_BUILDERS, LEG_SIGNALS, make_controller
-from fesdiagram.diagram import make_diagram
-from fesdiagram.participants import load_participant
-from fesdiagram.scenario_loading import load_scenario
-from fesdiagram.simulate import simulate_arrays
-from fesdiagram.station import STATION_OUTPUTS, make_station
+from fesdiagram.builders.controller import CONTROLLER_BUILDERS, LEG_SIGNALS, make_controller
+from fesdiagram.builders.diagram import make_diagram
+from fesdiagram.builders.station import STATION_OUTPUTS, make_station
+from fesdiagram.runs.simulate import simulate_arrays
+from fesdiagram.scenario.loading import load_scenario
+from fesdiagram.scenario.participants import load_participant
 from systems.gait_codes import Phase
 
 SWING = int(Phase.SWING)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from fesdiagram import logs
-from fesdiagram.c3d_export import export_c3d
 from fesdiagram.errors import UserInputError
+from fesdiagram.logs.c3d_export import export_c3d
 from systems.markers import MARKER_LABELS
 
 N = 250  # 2.5 s at 100 Hz

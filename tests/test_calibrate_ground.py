@@ -19,8 +19,8 @@ import yaml
 
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
-from fesdiagram.ground_calibration import StaticPose, calibrate_ground
-from fesdiagram.session_file import ground_plane, read_session
+from fesdiagram.lab.ground_calibration import StaticPose, calibrate_ground
+from fesdiagram.lab.session_file import ground_plane, read_session
 from systems.markers import MARKER_LABELS, foot_marker_indices
 from systems.shoe import ShoeModel
 from tests.systems.mocap.c3d_helpers import write_c3d
@@ -204,8 +204,8 @@ def test_one_c3d_source_is_refused(poses, tmp_path: Path, capsys) -> None:
 
 def test_live_pose_is_the_frames_of_the_stream(poses) -> None:
     """A live pose (the LSL/Vicon path) records the frames the client delivers in --pose-s."""
-    from fesdiagram.scenario import Lsl
-    from fesdiagram.static_pose import record_pose
+    from fesdiagram.lab.static_pose import record_pose
+    from fesdiagram.scenario.schema import Lsl
     from systems.mocap import C3dStreamClient
 
     client = C3dStreamClient(poses["level"], speed=4.0, loop=True)  # 400 frames/s

@@ -16,7 +16,7 @@ import trimesh
 import yaml
 
 from fesdiagram.cli import main
-from fesdiagram.session_file import read_session, session_shoes
+from fesdiagram.lab.session_file import read_session, session_shoes
 from systems.markers import FOOT_MARKERS, MARKER_LABELS
 from systems.shoe import ShoeModel
 from tests.test_calibrate_ground import pose_frames, write_pose

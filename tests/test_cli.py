@@ -13,7 +13,7 @@ import pytest
 
 from fesdiagram.cli import main
 from fesdiagram.logs import is_complete, load
-from fesdiagram.scenario import PROTOCOL_DIR
+from fesdiagram.scenario.schema import PROTOCOL_DIR
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_protocol_two_participants_resumes(tmp_path: Path, capsys) -> None:
 
 
 def test_protocol_reports_a_failed_run_and_keeps_the_others(tmp_path: Path) -> None:
-    from fesdiagram.protocol import RunSpec, run_one
+    from fesdiagram.studies.protocol import RunSpec, run_one
 
     good = RunSpec("P01", PROTOCOL_DIR / "off_0.7ms_level.yaml", tmp_path / "good.npz", 0.02)
     bad = RunSpec("P01", tmp_path / "missing.yaml", tmp_path / "bad.npz", 0.02)

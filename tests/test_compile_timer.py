@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from fesdiagram.compile_report import compile_note, compile_timer
+from fesdiagram.runs.compile_report import compile_note, compile_timer
 
 
 def test_counts_compilation_and_not_calls_of_compiled_code() -> None:

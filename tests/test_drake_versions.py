@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from fesdiagram import scenario as scenario_module
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario import SimulatorSettings
+from fesdiagram.scenario import schema as scenario_module
+from fesdiagram.scenario.schema import SimulatorSettings
 
 
 def test_the_settings_map_to_this_drakes_config() -> None:

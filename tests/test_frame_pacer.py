@@ -1,4 +1,4 @@
-"""The frame-paced runner's step windows (``fesdiagram.realtime._FramePacer``)."""
+"""The frame-paced runner's step windows (``fesdiagram.runs.realtime._FramePacer``)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from fesdiagram.realtime.pacer import FramePacer as _FramePacer
-from fesdiagram.realtime.timing import timing_for_steps as _timing_for_steps
+from fesdiagram.runs.realtime.pacer import FramePacer as _FramePacer
+from fesdiagram.runs.realtime.timing import timing_for_steps as _timing_for_steps
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 PERIOD_S = 0.01

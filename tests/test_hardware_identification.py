@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from fesdiagram.cli import main
-from fesdiagram.hardware_identification import (
+from fesdiagram.lab.identification import (
     HardwareIdentification,
     IdentificationAborted,
     IdentificationLog,
     identify_on_hardware,
 )
-from fesdiagram.participants import load_participant
+from fesdiagram.scenario.participants import load_participant
 from systems.hardware.decoded_stimulation import DEFAULT_DEVICE_CHANNELS, stimulation_vector
 from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
 from systems.hardware.rehamove3_backend import DEFAULT_CHANNEL_MAP, RehaMove3Backend
@@ -165,7 +165,7 @@ def test_the_dynamometer_muscle_is_the_identifications_and_saturates() -> None:
 def test_sim_lab_walker_walks_as_the_offline_walker() -> None:
     from pydrake.systems.analysis import Simulator
 
-    from fesdiagram.sim_lab import TreadmillWalker
+    from fesdiagram.lab.sim_lab import TreadmillWalker
     from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
 
     person = load_participant("P01")
@@ -188,7 +188,7 @@ def test_sim_lab_walker_walks_as_the_offline_walker() -> None:
 
 def test_a_runs_session_muscles_replace_the_participant_files(tmp_path: Path) -> None:
     from fesdiagram.errors import UserInputError
-    from fesdiagram.session_file import read_session, session_muscles, write_section
+    from fesdiagram.lab.session_file import read_session, session_muscles, write_section
 
     session = tmp_path / "P01.yaml"
     write_section(session, "muscles", {
@@ -262,7 +262,7 @@ def test_a_late_force_sample_counts_for_when_it_was_measured() -> None:
 
     import pylsl
 
-    from fesdiagram.hardware_identification import LslForce
+    from fesdiagram.lab.identification import LslForce
 
     name = "fesdiagram-test-force-" + uuid.uuid4().hex[:8]
     outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Force", 1, 20, pylsl.cf_float32, name))

@@ -19,14 +19,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+from fesdiagram.builders.marker_sources import make_marker_client, parse_marker_spec
+from fesdiagram.builders.stations.hardware import make_backend
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.marker_sources import make_marker_client, parse_marker_spec
-from fesdiagram.realtime import c3d_session, hardware_scenario, run_realtime
-from fesdiagram.scenario import LiveMarkers, RehaMove3
-from fesdiagram.scenario_loading import load_scenario_text
-from fesdiagram.stations.hardware import make_backend
+from fesdiagram.runs.realtime import c3d_session, hardware_scenario, run_realtime
+from fesdiagram.scenario.loading import load_scenario_text
+from fesdiagram.scenario.schema import LiveMarkers, RehaMove3
 from systems.channels import CHANNELS
 from systems.gait_codes import DeviceStatus, Fault
 from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
@@ -183,7 +183,7 @@ def test_healthy_run_stimulates_within_limits_and_stops_the_device(healthy) -> N
     result, log, commands, stimulation, backend = healthy
     pw = _pulse_widths(log)
     scenario = load_scenario_text(log.scenario_yaml)
-    from fesdiagram.plan import make_plan
+    from fesdiagram.scenario.plan import make_plan
 
     limits = np.array(make_plan(scenario).supervisor.max_pulse_width_us)
     # the OL + CL diagram stimulated (all cycles drawn) and never above a channel's limit
@@ -444,7 +444,7 @@ def test_run_without_markers_names_the_option(capsys: pytest.CaptureFixture) -> 
 
 
 def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() -> None:
-    from fesdiagram.scenario import C3dStream, Lsl, Vicon
+    from fesdiagram.scenario.schema import C3dStream, Lsl, Vicon
 
     # the one parser of --markers: each form gives its tagged config
     assert parse_marker_spec("lsl:Mocap") == Lsl(name="Mocap")
@@ -467,9 +467,9 @@ def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() 
 
 
 def test_station_built_outside_the_runner_has_the_station_ports(c3d: Path) -> None:
-    from fesdiagram.scenario import RecordingStimulator
-    from fesdiagram.station import STATION_OUTPUTS, make_station
-    from fesdiagram.stations.hardware import TimedBackend, TimedMarkerClient
+    from fesdiagram.builders.station import STATION_OUTPUTS, make_station
+    from fesdiagram.builders.stations.hardware import TimedBackend, TimedMarkerClient
+    from fesdiagram.scenario.schema import RecordingStimulator
 
     scenario = hardware_scenario(None, port="/dev/null", markers=f"c3d:{c3d}")
     scenario.station.stimulator = RecordingStimulator()  # a dry run: nothing is opened

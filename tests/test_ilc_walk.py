@@ -8,9 +8,9 @@ import numpy as np
 from fesdiagram import logs
 from fesdiagram.analysis.cycles import load_run, segment_runs
 from fesdiagram.analysis.metrics import cycle_metrics
-from fesdiagram.diagram import log_arrays, make_diagram
-from fesdiagram.run_core import log_metadata, make_simulator
-from fesdiagram.scenario_loading import load_scenario
+from fesdiagram.builders.diagram import log_arrays, make_diagram
+from fesdiagram.runs.core import log_metadata, make_simulator
+from fesdiagram.scenario.loading import load_scenario
 
 WEAK_TA = """
 name: ilc_weak_ta

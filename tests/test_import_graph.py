@@ -69,7 +69,7 @@ def test_walker_counts_imports_inside_functions() -> None:
     # scenario loading must not import a builder, even lazily: the graph has to see the
     # function-level imports (the diagram builder imports its blocks inside functions).
     graph = _graph()
-    assert "systems.safety_supervisor" in graph["fesdiagram.controller"]
+    assert "systems.safety_supervisor" in graph["fesdiagram.builders.controller"]
 
 
 def test_no_import_cycle() -> None:
@@ -100,22 +100,25 @@ def _closure(graph: dict[str, set[str]], start: str) -> set[str]:
     return seen
 
 
-BUILDERS = ("fesdiagram.controller", "fesdiagram.diagram", "fesdiagram.station")
+BUILDERS = (
+    "fesdiagram.builders.controller", "fesdiagram.builders.diagram", "fesdiagram.builders.station"
+)
 
 
 def test_loading_a_scenario_imports_no_builder() -> None:
     # docs/architecture.md: scenario -> plan -> builders, never back; loading (and the plan it
     # makes to check the blocks' values) reaches no builder, station or runner, even lazily.
-    reached = _closure(_graph(), "fesdiagram.scenario_loading")
+    reached = _closure(_graph(), "fesdiagram.scenario.loading")
     bad = sorted(
         m
         for m in reached
-        if m in BUILDERS or m.startswith(("fesdiagram.stations", "fesdiagram.realtime"))
-        or m in ("fesdiagram.run_core", "fesdiagram.simulate", "fesdiagram.replay")
+        if m in BUILDERS
+        or m.startswith(("fesdiagram.builders.stations", "fesdiagram.runs.realtime"))
+        or m in ("fesdiagram.runs.core", "fesdiagram.runs.simulate", "fesdiagram.runs.replay")
     )
     assert not bad, bad
     # and what it does reach is the scenario's own modules and the blocks
-    assert "fesdiagram.plan" in reached and "systems.safety_supervisor" in reached
+    assert "fesdiagram.scenario.plan" in reached and "systems.safety_supervisor" in reached
 
 
 def test_analysis_needs_only_the_log_reader() -> None:

@@ -25,9 +25,9 @@ import yaml
 
 from fesdiagram.analysis.run_summary import summarize_run
 from fesdiagram.cli import main
-from fesdiagram.lab_session import read_lab_session
-from fesdiagram.participants import load_participant
-from fesdiagram.session_file import read_session
+from fesdiagram.lab.session import read_lab_session
+from fesdiagram.lab.session_file import read_session
+from fesdiagram.scenario.participants import load_participant
 from systems.control_stages import HARDWARE_SPACING_S
 
 REPO = Path(__file__).resolve().parents[1]
@@ -192,7 +192,7 @@ def test_recording_rehearsed_against_sim_lab_matches_offline(lab: Lab, tmp_path:
     assert summary.missed_deadlines == 0
 
     # offline: the same scenario with the staged control step every real-time run uses
-    # (fesdiagram/realtime/runner.py, staged_for_hardware), so both compute the command from
+    # (fesdiagram/runs/realtime/runner.py, staged_for_hardware), so both compute the command from
     # the same frame
     staged = tmp_path / SCENARIO.name
     staged.write_text(SCENARIO.read_text() + f"stage_spacing_s: {HARDWARE_SPACING_S!r}\n")

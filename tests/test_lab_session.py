@@ -9,8 +9,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fesdiagram.cli import main
-from fesdiagram.hardware_identification import FREQUENCY_HZ, _limit_reason
-from fesdiagram.lab_session import recording_order, to_run
+from fesdiagram.lab.identification import FREQUENCY_HZ, _limit_reason
+from fesdiagram.lab.session import recording_order, to_run
 from systems.safety_supervisor import SafetySupervisorConfig
 
 FILES = [Path(f"r{i:02d}.yaml") for i in range(18)]

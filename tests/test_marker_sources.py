@@ -1,4 +1,5 @@
-"""Marker sources: the one spec parser and the one client factory (fesdiagram/marker_sources.py)."""
+"""Marker sources: the one spec parser and the one client factory
+(fesdiagram/builders/marker_sources.py)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from fesdiagram.builders.marker_sources import describe, make_marker_client, parse_marker_spec
 from fesdiagram.errors import UserInputError
-from fesdiagram.marker_sources import describe, make_marker_client, parse_marker_spec
-from fesdiagram.scenario import C3dStream
+from fesdiagram.scenario.schema import C3dStream
 from systems.mocap import C3dStreamClient, LslMarkerClient, ViconMarkerClient
 
 

@@ -14,7 +14,7 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from fesdiagram.scenario import BLOCK_SECTIONS, Scenario
+from fesdiagram.scenario.schema import BLOCK_SECTIONS, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK_MODULES = (

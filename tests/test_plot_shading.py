@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fesdiagram.plot import swing_spans
+from fesdiagram.logs.plot import swing_spans
 
 
 def test_each_run_of_swing_samples_is_one_span_from_its_first_to_its_last_sample() -> None:

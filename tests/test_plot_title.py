@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fesdiagram.plot import fault_banner
+from fesdiagram.logs.plot import fault_banner
 from systems.gait_codes import Fault
 
 

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 from fesdiagram.cli import main
-from fesdiagram.logs import load
-from fesdiagram.realtime.preflight import (
+from fesdiagram.lab.preflight import (
     PreflightLimits,
     collect_window,
     ground_check,
     marker_checks,
     stimulator_check,
 )
-from fesdiagram.replay import session_geometry
-from fesdiagram.session_file import FORMAT_KEY, write_section
+from fesdiagram.lab.session_file import FORMAT_KEY, write_section
+from fesdiagram.logs import load
+from fesdiagram.runs.replay import session_geometry
 from systems.channels import CONTROL_PERIOD_S
 from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
 from systems.hardware.sciencemode_codec import Command

@@ -8,8 +8,13 @@ from pathlib import Path
 import pytest
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.protocol import expected_cost, protocol_files, run_protocol, validation_groups
-from fesdiagram.scenario import PARTICIPANTS_DIR, PROTOCOL_DIR
+from fesdiagram.scenario.schema import PARTICIPANTS_DIR, PROTOCOL_DIR
+from fesdiagram.studies.protocol import (
+    expected_cost,
+    protocol_files,
+    run_protocol,
+    validation_groups,
+)
 
 
 def test_validation_groups_are_the_walking_speeds(tmp_path: Path) -> None:

@@ -14,9 +14,9 @@ from fesdiagram.analysis.events import EVENT_MATCH_S, match_events, minimum_swin
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.replay import EXAMPLE_C3D, replay_scenario
-from fesdiagram.scenario import C3dReplay
-from fesdiagram.scenario_loading import load_scenario_text
+from fesdiagram.runs.replay import EXAMPLE_C3D, replay_scenario
+from fesdiagram.scenario.loading import load_scenario_text
+from fesdiagram.scenario.schema import C3dReplay
 from systems.channels import CONTROL_PERIOD_S
 from systems.mocap import read_c3d
 from systems.shoe_calibration import foot_flat_frames
@@ -266,7 +266,7 @@ def test_replay_refuses_a_real_stimulator(real_data: Path, tmp_path: Path, capsy
 def test_participant_shoe_does_not_fit_the_qualisys_markers(
     real_data: Path, tmp_path: Path
 ) -> None:
-    from fesdiagram.replay import run_replay
+    from fesdiagram.runs.replay import run_replay
 
     scenario = replay_scenario(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
     result = run_replay(scenario, tmp_path / "participant", shoe="participant")
@@ -278,7 +278,7 @@ def test_participant_shoe_does_not_fit_the_qualisys_markers(
 
 
 def test_replay_station_exports_the_station_ports(real_data: Path) -> None:
-    from fesdiagram.station import STATION_OUTPUTS, make_station
+    from fesdiagram.builders.station import STATION_OUTPUTS, make_station
 
     scenario = replay_scenario(real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
     station = make_station(scenario)
@@ -289,8 +289,8 @@ def test_replay_station_exports_the_station_ports(real_data: Path) -> None:
 
 
 def test_replay_station_with_a_missing_file_names_the_field() -> None:
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.station import make_station
+    from fesdiagram.builders.station import make_station
+    from fesdiagram.scenario.loading import load_scenario
 
     scenario = load_scenario(text="runner: replay\nstation: !C3dReplay {path: missing.c3d}\n")
     # the scenario loads (files are checked when the station is built), then names the field
@@ -344,7 +344,7 @@ def test_replay_logs_per_event_errors_and_writes_the_events_csv(
 def test_replay_detections_are_the_estimators_offline_detections(
     c3d: str, real_data: Path, tmp_path: Path
 ) -> None:
-    from fesdiagram.replay import run_replay
+    from fesdiagram.runs.replay import run_replay
     from systems.gait_phase import GaitPhaseEstimator
 
     # every shipped recording with annotated events, replayed through the default scenario

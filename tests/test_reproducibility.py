@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from fesdiagram.logs import load
-from fesdiagram.scenario_loading import load_scenario, load_scenario_text
-from fesdiagram.simulate import run_simulation
+from fesdiagram.runs.simulate import run_simulation
+from fesdiagram.scenario.loading import load_scenario, load_scenario_text
 
 
 def _arrays(path: Path) -> dict[str, np.ndarray]:
@@ -60,8 +60,8 @@ def test_protocol_pool_gives_logs_bit_identical_to_separate_runs(
     recordings in a row, reusing what the build keeps per process (``systems/content_key.py``
     memos, the parsed shoe and participant files). Every log must equal, bit for bit, the same
     recording run alone here with swing fits and all of those made afresh in this process."""
-    from fesdiagram.protocol import run_protocol
-    from fesdiagram.scenario import PROTOCOL_DIR
+    from fesdiagram.scenario.schema import PROTOCOL_DIR
+    from fesdiagram.studies.protocol import run_protocol
     from systems import content_key
     from systems.plant import swing_calibration
 

@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from fesdiagram.builders.station import make_station
 from fesdiagram.errors import UserInputError
-from fesdiagram.participants import load_participant, participant_names
-from fesdiagram.scenario import (
+from fesdiagram.scenario.loading import dump_scenario, load_scenario, load_scenario_text
+from fesdiagram.scenario.participants import load_participant, participant_names
+from fesdiagram.scenario.schema import (
     DEFAULT_SCENARIO,
     PARTICIPANTS_DIR,
     PROTOCOL_DIR,
@@ -19,9 +21,7 @@ from fesdiagram.scenario import (
     SimulatedWalker,
     condition_controllers,
 )
-from fesdiagram.scenario_loading import dump_scenario, load_scenario, load_scenario_text
-from fesdiagram.seeds import derive_seed
-from fesdiagram.station import make_station
+from fesdiagram.scenario.seeds import derive_seed
 
 CONDITIONS = {"off": 60.0, "fd": 180.0, "ol_cl": 180.0}
 """Protocol file prefix -> duration [s]; the ``off_*`` files hold ``condition: fes_off``."""
@@ -255,7 +255,7 @@ def test_defaults_come_from_the_dataclasses() -> None:
 
 
 def test_gait_phase_section_reaches_both_estimators() -> None:
-    from fesdiagram.diagram import make_diagram
+    from fesdiagram.builders.diagram import make_diagram
 
     scenario = load_scenario(
         text="duration_s: 1\ngait_phase: {method: pp2_velocity, toe_off_lead_s: 0.05}\n"

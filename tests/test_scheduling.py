@@ -8,8 +8,8 @@ import os
 
 import pytest
 
-from fesdiagram.realtime import scheduling
-from fesdiagram.realtime.scheduling import (
+from fesdiagram.runs.realtime import scheduling
+from fesdiagram.runs.realtime.scheduling import (
     REALTIME_PRIORITY,
     freeze_heap,
     request_realtime_priority,

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fesdiagram.cli import main
-from fesdiagram.session_file import read_session
+from fesdiagram.lab.session_file import read_session
 from systems.ground_plane import GroundPlane
 
 REPO = Path(__file__).resolve().parents[1]

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fesdiagram.diagram import make_diagram
-from fesdiagram.scenario_loading import load_scenario, with_changes
-from fesdiagram.simulate import simulate_arrays
+from fesdiagram.builders.diagram import make_diagram
+from fesdiagram.runs.simulate import simulate_arrays
+from fesdiagram.scenario.loading import load_scenario, with_changes
 from systems.control_stages import ControlStages
 
 SPACING_S = 0.00025

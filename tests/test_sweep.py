@@ -12,9 +12,9 @@ import pytest
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.scenario import SCENARIOS_DIR
-from fesdiagram.sweep import load_sweep, plan_sweep
-from fesdiagram.sweep_run import run_points
+from fesdiagram.scenario.schema import SCENARIOS_DIR
+from fesdiagram.studies.sweep import load_sweep, plan_sweep
+from fesdiagram.studies.sweep_run import run_points
 
 SWEEP_2X2 = """
 name: two_by_two
@@ -174,7 +174,7 @@ def test_a_failed_run_is_reported_and_the_others_kept(tmp_path: Path) -> None:
                     reason="ray is not installed (the optional extra: "
                            "pip install 'fesdiagram[cluster]')")
 def test_pool_and_local_ray_give_identical_results(tmp_path: Path) -> None:
-    from fesdiagram.sweep_report import results_table
+    from fesdiagram.studies.sweep_report import results_table
 
     spec = load_sweep(_write(tmp_path, SWEEP_2X2))
     points = plan_sweep(spec)

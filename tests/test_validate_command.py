@@ -10,9 +10,9 @@ import pytest
 
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
-from fesdiagram.protocol import plan_runs
-from fesdiagram.scenario import PARTICIPANTS_DIR, PROTOCOL_DIR
-from fesdiagram.scenario_loading import load_scenario
+from fesdiagram.scenario.loading import load_scenario
+from fesdiagram.scenario.schema import PARTICIPANTS_DIR, PROTOCOL_DIR
+from fesdiagram.studies.protocol import plan_runs
 
 
 def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, real_data) -> None:

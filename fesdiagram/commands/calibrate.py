@@ -101,7 +101,7 @@ def _shoes(participant: str | None, session: str | None = None) -> tuple[dict[st
     """The shoe models (the session's calibrated shoe, else the participant's scan, else the
     default shoe) and how to name them."""
     from fesdiagram.errors import UserInputError
-    from fesdiagram.session_file import read_session, session_shoes
+    from fesdiagram.lab.session_file import read_session, session_shoes
     from systems.shoe import ShoeModel
 
     if session and Path(session).exists():
@@ -111,7 +111,7 @@ def _shoes(participant: str | None, session: str | None = None) -> tuple[dict[st
             return shoes, f"session shoe {doc['shoe']['mesh']}"
 
     if participant:
-        from fesdiagram.participants import load_participant
+        from fesdiagram.scenario.participants import load_participant
 
         person = load_participant(participant)
         if person.shoe_mesh:
@@ -134,17 +134,17 @@ def _prompt(text: str) -> None:
 
 
 def run_ground(args: argparse.Namespace) -> int:
+    from fesdiagram.builders.marker_sources import describe, parse_marker_spec
     from fesdiagram.errors import UserInputError
-    from fesdiagram.ground_calibration import (
+    from fesdiagram.lab.ground_calibration import (
         PROTOCOL_SLOPES_DEG,
         StaticPose,
         calibrate_ground,
         report_lines,
     )
-    from fesdiagram.marker_sources import describe, parse_marker_spec
-    from fesdiagram.scenario import C3dStream
-    from fesdiagram.session_file import ground_section, write_section
-    from fesdiagram.static_pose import record_pose
+    from fesdiagram.lab.session_file import ground_section, write_section
+    from fesdiagram.lab.static_pose import record_pose
+    from fesdiagram.scenario.schema import C3dStream
 
     if len(args.markers) > 2:
         raise UserInputError(f"--markers: got {len(args.markers)}, give one or two (one per pose)")
@@ -225,10 +225,10 @@ def run_shoe(args: argparse.Namespace) -> int:
     import trimesh
     import yaml
 
+    from fesdiagram.builders.marker_sources import describe, parse_marker_spec
     from fesdiagram.errors import UserInputError
-    from fesdiagram.marker_sources import describe, parse_marker_spec
-    from fesdiagram.session_file import write_section
-    from fesdiagram.static_pose import record_pose
+    from fesdiagram.lab.session_file import write_section
+    from fesdiagram.lab.static_pose import record_pose
     from systems.markers import FOOT_MARKERS, foot_marker_indices
     from systems.shoe import ShoeModel
     from systems.shoe_scan import SphereSearch, find_marker_spheres, label_markers

@@ -27,9 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.diagram import make_diagram
+    from fesdiagram.builders.diagram import make_diagram
     from fesdiagram.errors import UserInputError
-    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.scenario.loading import load_scenario
 
     scenario = load_scenario(args.scenario, participant=args.participant)
     built = make_diagram(scenario)

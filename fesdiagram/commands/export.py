@@ -24,7 +24,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.c3d_export import export_c3d
+    from fesdiagram.logs.c3d_export import export_c3d
 
     print(export_c3d(args.log, args.c3d, events=args.events))
     return 0

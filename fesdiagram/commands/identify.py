@@ -1,6 +1,6 @@
 """``fesdiagram identify PARTICIPANT [--muscle CH]``: the muscle identification, on the simulated
 muscles, or with ``--hardware --port DEV`` on the real stimulator (readings from ``--force
-lsl:NAME`` or typed by the operator; ``fesdiagram/hardware_identification.py``)."""
+lsl:NAME`` or typed by the operator; ``fesdiagram/lab/identification.py``)."""
 
 from __future__ import annotations
 
@@ -135,7 +135,7 @@ def run_hardware(args: argparse.Namespace) -> int:
     import yaml
 
     from fesdiagram.errors import UserInputError
-    from fesdiagram.hardware_identification import (
+    from fesdiagram.lab.identification import (
         HardwareIdentification,
         IdentificationAborted,
         IdentificationLog,
@@ -144,8 +144,8 @@ def run_hardware(args: argparse.Namespace) -> int:
         identify_on_hardware,
         plot_identification,
     )
-    from fesdiagram.participants import load_participant
-    from fesdiagram.session_file import write_section
+    from fesdiagram.lab.session_file import write_section
+    from fesdiagram.scenario.participants import load_participant
     from systems.channels import CHANNELS
     from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
     from systems.plant.identification import IdentificationProtocol

@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.plot import plot_log
+    from fesdiagram.logs.plot import plot_log
 
     print(plot_log(args.log, args.out))
     return 0

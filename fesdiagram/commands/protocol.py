@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.protocol import run_protocol
+    from fesdiagram.studies.protocol import run_protocol
 
     try:
         result = run_protocol(

@@ -50,7 +50,7 @@ def recording_and_scenario(args: argparse.Namespace) -> tuple[Path, str | None]:
     """The C3D to replay and the scenario file (None: built-in) from the arguments: with
     ``--example`` the one positional argument, if any, is the scenario."""
     from fesdiagram.errors import UserInputError
-    from fesdiagram.replay import EXAMPLE_C3D
+    from fesdiagram.runs.replay import EXAMPLE_C3D
 
     if not args.example:
         if args.c3d is None:
@@ -71,7 +71,7 @@ def recording_and_scenario(args: argparse.Namespace) -> tuple[Path, str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.replay import replay_scenario, run_replay
+    from fesdiagram.runs.replay import replay_scenario, run_replay
 
     c3d, scenario_path = recording_and_scenario(args)
     scenario = replay_scenario(c3d, scenario_path, participant=args.participant)

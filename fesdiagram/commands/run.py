@@ -116,10 +116,10 @@ def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
         "refusing to start: 'fesdiagram run' drives a real stimulator; pass --hardware "
         "--port DEV to confirm (use 'fesdiagram simulate' or 'fesdiagram replay' otherwise)",
     )
-    from fesdiagram.marker_sources import make_marker_client
-    from fesdiagram.realtime import banner, c3d_session, hardware_scenario, run_realtime
-    from fesdiagram.scenario import C3dStream
-    from fesdiagram.stations.hardware import make_backend
+    from fesdiagram.builders.marker_sources import make_marker_client
+    from fesdiagram.builders.stations.hardware import make_backend
+    from fesdiagram.runs.realtime import banner, c3d_session, hardware_scenario, run_realtime
+    from fesdiagram.scenario.schema import C3dStream
 
     # the flags build a hardware config beside the scenario (the file is not edited)
     scenario = hardware_scenario(
@@ -130,8 +130,8 @@ def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
         c3d_loop=args.c3d_loop,
     )
     if args.session:  # the session's identified muscles ('identify --hardware'), if any
-        from fesdiagram.scenario import resolved_participant
-        from fesdiagram.session_file import read_session, session_muscles
+        from fesdiagram.lab.session_file import read_session, session_muscles
+        from fesdiagram.scenario.schema import resolved_participant
 
         found = session_muscles(read_session(args.session), resolved_participant(scenario),
                                 where=str(args.session))
@@ -193,16 +193,16 @@ def run_recording(args: argparse.Namespace) -> tuple[int, Any]:
 def _preflight(
     args: argparse.Namespace, scenario: Any, geometry: Any
 ) -> tuple[Any, str, str]:
-    """Run the pre-flight checks (``fesdiagram/realtime/preflight.py``) and print the list;
+    """Run the pre-flight checks (``fesdiagram/lab/preflight.py``) and print the list;
     ``UserInputError`` on a FAIL without ``--force-start``. Returns the run's clearance
     geometry (the session's belt plane for live markers, when calibrated), the list, and which
     ground plane the clearance uses (both logged as static keys)."""
-    from fesdiagram.controller import participant_shoe
-    from fesdiagram.marker_sources import make_marker_client
-    from fesdiagram.realtime.preflight import PreflightLimits, report, run_preflight
-    from fesdiagram.scenario import C3dStream, resolved_participant
-    from fesdiagram.session_file import ground_plane, read_session, session_shoes
-    from fesdiagram.stations.hardware import make_backend
+    from fesdiagram.builders.controller import participant_shoe
+    from fesdiagram.builders.marker_sources import make_marker_client
+    from fesdiagram.builders.stations.hardware import make_backend
+    from fesdiagram.lab.preflight import PreflightLimits, report, run_preflight
+    from fesdiagram.lab.session_file import ground_plane, read_session, session_shoes
+    from fesdiagram.scenario.schema import C3dStream, resolved_participant
     from systems.ground_plane import GroundPlane
     from systems.markers import LEGS
 

@@ -3,7 +3,7 @@
 Runs the protocol's recordings (``scenarios/protocol/``, 18) in file order or a seeded random
 order, asking the operator to set the treadmill's speed and slope before each (``--yes``: no
 questions, for scripts), each through ``fesdiagram run`` (pre-flight, banner, the same
-clean-up), logging into one folder with ``session.yaml`` (``fesdiagram/lab_session.py``);
+clean-up), logging into one folder with ``session.yaml`` (``fesdiagram/lab/session.py``);
 resumable: the same command again runs what is not done yet; at the end, ``fesdiagram
 analyze`` on the folder. It says when the folder holds unrecovered chunks (a run cut short).
 """
@@ -108,7 +108,7 @@ def _warn_chunks(folder: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.commands.run import run_recording
-    from fesdiagram.lab_session import (
+    from fesdiagram.lab.session import (
         check_same_plan,
         new_lab_session,
         read_lab_session,
@@ -116,10 +116,10 @@ def run(args: argparse.Namespace) -> int:
         utc_now,
         write_lab_session,
     )
-    from fesdiagram.participants import dump_participant, load_participant
-    from fesdiagram.protocol import PROTOCOL_DIR, protocol_files
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.session_file import read_session
+    from fesdiagram.lab.session_file import read_session
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.participants import dump_participant, load_participant
+    from fesdiagram.studies.protocol import PROTOCOL_DIR, protocol_files
 
     require_hardware_port(args, "refusing to start: 'fesdiagram session' drives a real "
                           "stimulator; pass --hardware --port DEV to confirm")
@@ -213,7 +213,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _outcome(result: Any, out: Path) -> dict[str, Any]:
-    from fesdiagram.lab_session import utc_now
+    from fesdiagram.lab.session import utc_now
 
     reason = result.end_reason
     if reason == "completed":

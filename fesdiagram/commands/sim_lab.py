@@ -49,11 +49,11 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.controller import participant_shoe
-    from fesdiagram.scenario import SimulatedWalker, resolved_participant
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.seeds import resolve_seeds
-    from fesdiagram.sim_lab import SimLab, SimLabParams, WalkerSpec
+    from fesdiagram.builders.controller import participant_shoe
+    from fesdiagram.lab.sim_lab import SimLab, SimLabParams, WalkerSpec
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.schema import SimulatedWalker, resolved_participant
+    from fesdiagram.scenario.seeds import resolve_seeds
     from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
     from systems.markers import LEGS
 

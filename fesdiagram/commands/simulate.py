@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.compile_report import compile_note, compile_timer
+    from fesdiagram.runs.compile_report import compile_note, compile_timer
 
     # Timed from before the blocks are imported: the control kernels compile at import.
     with compile_timer() as compiled:
@@ -46,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.simulate import run_simulation
+    from fesdiagram.runs.simulate import run_simulation
+    from fesdiagram.scenario.loading import load_scenario
 
     scenario = load_scenario(
         args.scenario, participant=args.participant, duration_scale=args.duration_scale
@@ -72,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
         return 130
     print(f"log:  {result.log_path}")
     if not args.no_plot:
-        from fesdiagram.plot import plot_log
+        from fesdiagram.logs.plot import plot_log
 
         png = plot_log(result.log_path, log_path.with_suffix(".png"))
         print(f"plot: {png}")

@@ -42,9 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from fesdiagram.sweep import load_sweep, plan_sweep
-    from fesdiagram.sweep_report import write_report
-    from fesdiagram.sweep_run import run_points
+    from fesdiagram.studies.sweep import load_sweep, plan_sweep
+    from fesdiagram.studies.sweep_report import write_report
+    from fesdiagram.studies.sweep_run import run_points
 
     start = time.perf_counter()
     spec = load_sweep(args.sweep)

@@ -10,7 +10,7 @@ DEFAULT_OUT = Path("fesdiagram-out") / "validation"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from fesdiagram.validation import DEFAULT_DURATION_SCALE
+    from fesdiagram.studies.validation import DEFAULT_DURATION_SCALE
 
     parser = subparsers.add_parser(
         "validate",
@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.validation import run_validation
+    from fesdiagram.studies.validation import run_validation
 
     result = run_validation(
         args.out,

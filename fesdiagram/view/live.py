@@ -4,7 +4,7 @@
 station's ``markers`` (and, from the simulated walker, ``joint_angles_deg``) with the
 controller's ``stimulation`` (pulse widths) through :class:`fesdiagram.view.scene.WalkScene`,
 the same scene ``fesdiagram view`` saves. :func:`add_live_view` wires it into a diagram under
-construction (``fesdiagram/diagram.py``).
+construction (``fesdiagram/builders/diagram.py``).
 """
 
 from __future__ import annotations
@@ -75,9 +75,9 @@ def add_live_view(builder: Any, meshcat: Any, scenario: Any, station: Any,
     """Add a :class:`MeshcatWalkView` of ``scenario`` to ``builder`` and connect it to the
     station's ``markers`` (and ``joint_angles_deg`` when the station has it) and the
     controller's ``stimulation``."""
-    from fesdiagram.participants import dump_participant
-    from fesdiagram.scenario import resolved_participant
-    from fesdiagram.scenario_loading import dump_scenario
+    from fesdiagram.scenario.loading import dump_scenario
+    from fesdiagram.scenario.participants import dump_participant
+    from fesdiagram.scenario.schema import resolved_participant
     from fesdiagram.view.setup import setup_from_texts
 
     # The texts the run's log will carry (``run_core.log_metadata``): the view of the live run

@@ -7,7 +7,7 @@ import pytest
 
 from fesdiagram.analysis.fidelity_bands import BANDS
 from fesdiagram.analysis.walk_fidelity import WalkFeatures, walk_features
-from fesdiagram.validation import Row, ValidationResult, evaluate
+from fesdiagram.studies.validation import Row, ValidationResult, evaluate
 from systems.clearance_profile import MIN_PROMINENCE_M, swing_profile_features
 
 S = np.linspace(0.0, 1.0, 41)

@@ -140,8 +140,8 @@ def test_simulate_meshcat_draws_the_walk_live(tmp_path: Path) -> None:
     import msgpack
     from pydrake.geometry import Meshcat, MeshcatParams
 
-    from fesdiagram.run_core import run_to_end
-    from fesdiagram.scenario_loading import load_scenario
+    from fesdiagram.runs.core import run_to_end
+    from fesdiagram.scenario.loading import load_scenario
     from fesdiagram.view.poses import walk_poses
     from fesdiagram.view.setup import setup_from_texts
     from tests.view.conftest import INCLINE
@@ -152,7 +152,7 @@ def test_simulate_meshcat_draws_the_walk_live(tmp_path: Path) -> None:
     # The view drew every 40 ms: its last frame is t = 0.48 s, sample 48 of the log.
     packed = msgpack.unpackb(meshcat._GetPackedTransform("/walk/right/shoe"), raw=False)
     m = np.array(packed["matrix"]).reshape(4, 4).T
-    from fesdiagram.run_core import log_metadata
+    from fesdiagram.runs.core import log_metadata
 
     meta = log_metadata(scenario)
     setup = setup_from_texts(meta["scenario_yaml"], meta["participant_yaml"])

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fesdiagram.scenario_loading import load_scenario
-from fesdiagram.simulate import run_simulation
+from fesdiagram.runs.simulate import run_simulation
+from fesdiagram.scenario.loading import load_scenario
 from systems.plant import load_participant, swing_calibration, swing_fit_store
 from systems.plant.leg_geometry import body_geometry, shoe_points
 from systems.plant.swing_calibration import SwingTargets, fit_key, fit_swing

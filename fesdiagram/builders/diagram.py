@@ -1,0 +1,211 @@
+"""The top builder: station + controller + loggers, every system and port named.
+
+``make_diagram(scenario)`` returns a :class:`BuiltDiagram`: the Drake Diagram (``fesdiagram``)
+holding ``station`` (``fesdiagram/builders/station.py``) and ``controller``
+(``fesdiagram/builders/controller.py``), wired station ``markers``/``marker_age``/``device_fault``
+-> controller and controller ``stimulation`` -> station, plus the logger: one C++ Multiplexer
+(``log_mux``) gathering every signal of ``docs/logs.md`` into one C++ VectorLogSink (``logger``)
+sampled at the control period.
+:data:`BuiltDiagram.columns` says which logger rows hold which log key; the runner
+(``fesdiagram/runs/core.py``) turns them into the log with :func:`log_arrays`.
+
+One logger instead of one per signal: each VectorLogSink is a publish event per tick, so a single
+wide one is the cheapest way to keep every signal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from fesdiagram.builders.controller import LEG_SIGNALS, make_controller
+from fesdiagram.builders.station import make_station
+from fesdiagram.scenario.schema import Scenario
+from systems.channels import CHANNELS, CONTROL_PERIOD_S
+from systems.markers import LEGS
+
+if TYPE_CHECKING:
+    from fesdiagram.scenario.plan import SessionGeometry
+
+LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
+    "clearance": ("clearance_m", np.float64),
+    "clearance_valid": ("clearance_valid", np.int8),
+    "phase": ("phase", np.int8),
+    "cycle_index": ("cycle_index", np.int32),
+    "toe_off": ("toe_off", np.int8),
+    "heel_strike": ("heel_strike", np.int8),
+    "mid_stance": ("mid_stance", np.int8),
+    "stimulated_cycle": ("stimulated_cycle", np.int8),
+}
+"""Controller output ``<leg>.<signal>`` -> log key ``<leg>/<key>`` and its dtype."""
+
+JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
+TRUE_EVENTS: tuple[str, ...] = ("heel_strike", "toe_off", "swing")
+
+@dataclass(frozen=True)
+class Column:
+    """Logger rows ``[start, start + size)`` hold log key ``key`` (``size`` > 1: a 2-D key)."""
+
+    key: str
+    start: int
+    size: int
+    dtype: Any = np.float64
+    matrix: bool = False
+
+
+@dataclass
+class BuiltDiagram:
+    """The built diagram and what the runner needs to read it."""
+
+    diagram: Any
+    logger: Any
+    columns: list[Column]
+    scenario: Scenario
+    simulation_outputs: tuple[str, ...] = field(default=())
+
+    @property
+    def station(self) -> Any:
+        return self.diagram.GetSubsystemByName("station")
+
+    @property
+    def controller(self) -> Any:
+        return self.diagram.GetSubsystemByName("controller")
+
+
+def make_diagram(
+    scenario: Scenario,
+    *,
+    name: str = "fesdiagram",
+    geometry: SessionGeometry | None = None,  # a session's shoes and floor (scenario.plan)
+    devices: Any = None,
+    meshcat: Any = None,
+) -> BuiltDiagram:
+    """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:
+    a hardware run's devices (``fesdiagram.builders.station.make_station``); ``meshcat``: a
+    ``pydrake.geometry.Meshcat`` to draw the walk into while it runs (``fesdiagram/view/live.py``,
+    ``meshcat_view``)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Multiplexer, VectorLogSink
+
+    builder = DiagramBuilder()
+    station = builder.AddSystem(make_station(scenario, name="station", devices=devices))
+    controller = builder.AddSystem(
+        make_controller(scenario, name="controller", geometry=geometry)  # hook for replay
+    )
+
+    builder.Connect(station.GetOutputPort("markers"), controller.GetInputPort("markers"))
+    builder.Connect(station.GetOutputPort("marker_age"), controller.GetInputPort("marker_age"))
+    builder.Connect(
+        station.GetOutputPort("device_fault"), controller.GetInputPort("device_fault")
+    )
+    builder.Connect(controller.GetOutputPort("stimulation"), station.GetInputPort("stimulation"))
+    if meshcat is not None:
+        from fesdiagram.view.live import add_live_view
+
+        add_live_view(builder, meshcat, scenario, station, controller)
+
+    # What to log: (port, key, size, dtype, matrix).
+    sources: list[tuple[Any, str, int, Any, bool]] = [
+        (station.GetOutputPort("markers"), "markers", 30, np.float64, True),
+        (station.GetOutputPort("marker_age"), "marker_age_s", 1, np.float64, False),
+    ]
+    for leg in LEGS:
+        for signal in LEG_SIGNALS:
+            key, dtype = LEG_LOG_KEYS[signal]
+            sources.append(
+                (controller.GetOutputPort(f"{leg}.{signal}"), f"{leg}/{key}", 1, dtype, False)
+            )
+    sources.append((controller.GetOutputPort("stimulation"), "stimulation", 8, np.float64, True))
+    sources.append((station.GetOutputPort("charge_mc"), "charge_mc", 4, np.float64, True))
+    sources.append((controller.GetOutputPort("fault"), "supervisor/fault", 1, np.int32, False))
+    sim_outputs = tuple(
+        port
+        for port in (
+            "true_clearance_m",
+            "joint_angles_deg",
+            "true_events",
+            "toe_contact",
+            "muscle_activation",
+            "fatigue",
+        )
+        if station.HasOutputPort(port)
+        and (
+            port in ("true_clearance_m", "joint_angles_deg", "toe_contact")
+            or (port == "true_events" and scenario.log.true_events)
+            or (port in ("muscle_activation", "fatigue") and scenario.log.plant)
+        )
+    )
+    for port in sim_outputs:
+        p = station.GetOutputPort(port)
+        sources.append((p, port, p.size(), np.float64, True))
+
+    sizes = [size for _, _, size, _, _ in sources]
+    mux = builder.AddNamedSystem("log_mux", Multiplexer(sizes))
+    columns: list[Column] = []
+    start = 0
+    for i, (port, key, size, dtype, matrix) in enumerate(sources):
+        builder.Connect(port, mux.get_input_port(i))
+        columns.append(Column(key, start, size, dtype, matrix))
+        start += size
+    logger = builder.AddNamedSystem("logger", VectorLogSink(start, CONTROL_PERIOD_S))
+    builder.Connect(mux.get_output_port(0), logger.get_input_port())
+
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs)
+
+
+def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict[str, np.ndarray]:
+    """The docs/logs.md time-series keys from the logger's ``sample_times()`` and ``data()``.
+
+    ``data`` has one row per logged scalar (Drake's layout) and one column per sample.
+    """
+    from systems.markers import MARKER_LABELS
+
+    n = times.shape[0]
+    out: dict[str, np.ndarray] = {"t": np.asarray(times, dtype=np.float64)}
+    raw: dict[str, np.ndarray] = {}
+    for col in built.columns:
+        block = data[col.start : col.start + col.size, :]
+        if col.matrix:
+            raw[col.key] = np.ascontiguousarray(block.T)
+        else:
+            value = block[0]
+            if col.dtype is not np.float64:
+                value = np.nan_to_num(value, nan=0.0).round().astype(col.dtype)
+            out[col.key] = value
+    out["markers"] = raw["markers"]
+    out["marker_labels"] = np.asarray(MARKER_LABELS)
+    stimulation = raw["stimulation"]
+    charge = raw["charge_mc"]
+    for i, ch in enumerate(CHANNELS):
+        out[f"{ch}/pulse_width_us"] = stimulation[:, i].copy()
+        out[f"{ch}/current_ma"] = stimulation[:, len(CHANNELS) + i].copy()
+        out[f"{ch}/charge_mc"] = charge[:, i].copy()
+    nan = np.full(n, np.nan)
+    true_clearance = raw.get("true_clearance_m")
+    angles = raw.get("joint_angles_deg")
+    for k, leg in enumerate(LEGS):
+        out[f"{leg}/clearance_true_m"] = (
+            true_clearance[:, k].copy() if true_clearance is not None else nan.copy()
+        )
+        for j, joint in enumerate(JOINTS):
+            column = angles[:, 3 * k + j] if angles is not None else nan
+            out[f"{leg}/{joint}"] = column.copy()
+    contact = raw.get("toe_contact")
+    if contact is not None:
+        for k, leg in enumerate(LEGS):
+            out[f"{leg}/toe_contact"] = (contact[:, k] > 0.5).astype(np.int8)
+    events = raw.get("true_events")
+    if events is not None:
+        for k, leg in enumerate(LEGS):
+            for j, event in enumerate(TRUE_EVENTS):
+                out[f"true/{leg}/{event}"] = (events[:, 3 * k + j] > 0.5).astype(np.int8)
+    for source, name in (("muscle_activation", "activation"), ("fatigue", "fatigue")):
+        values = raw.get(source)
+        if values is not None:
+            for i, ch in enumerate(CHANNELS):
+                out[f"plant/{ch}/{name}"] = values[:, i].copy()
+    return out

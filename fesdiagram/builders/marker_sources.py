@@ -1,0 +1,75 @@
+"""Live marker sources: the one parser of a ``--markers`` spec and the one client factory.
+
+A source is a tagged config of the scenario (``fesdiagram/scenario/schema.py``): ``!Vicon {host,
+subject}``, ``!Lsl {name}``, ``!C3dStream {path, loop}``. The command line names it as a short
+spec, ``vicon:HOST[/SUBJECT]``, ``lsl:NAME`` or ``c3d:FILE``, which
+:func:`parse_marker_spec` turns into the config; :func:`make_marker_client` makes the client
+(unstarted) from the config. Nothing else in fesdiagram reads a spec.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource, Vicon
+
+SPEC_FORMS: tuple[str, ...] = ("vicon:HOST[/SUBJECT]", "lsl:NAME", "c3d:FILE")
+"""The spec forms of ``--markers`` (a bare host name is a Vicon server)."""
+MARKER_KINDS: tuple[str, ...] = ("vicon", "lsl", "c3d")
+_BARE_HOST = re.compile(r"[A-Za-z0-9_.\-]+(:[0-9]+)?")
+"""A host name or address with an optional port (``localhost:801``, ``10.0.0.2``)."""
+
+
+def parse_marker_spec(
+    spec: str, *, loop: bool = False, where: str = "--markers", bare_host: bool = False
+) -> MarkerSource:
+    """The marker source config of ``spec``; ``loop`` for a ``c3d:`` file; ``bare_host``: a
+    host name without a prefix (``localhost:801``) is a Vicon server (the old ``host`` field of
+    ``!LiveMarkers``; ``--markers`` needs the prefix). ``UserInputError`` naming ``where``, the
+    value and the allowed forms for a bad spec."""
+    text = spec.strip()
+    kind, sep, arg = text.partition(":")
+    kind = kind.strip().lower()
+    if sep and kind in MARKER_KINDS:
+        if not arg.strip():
+            raise UserInputError(
+                f"{where}: got {spec!r}, allowed forms {', '.join(SPEC_FORMS)}"
+            )
+        if kind == "c3d":
+            return C3dStream(path=arg.strip(), loop=loop)
+        if kind == "lsl":
+            return Lsl(name=arg.strip())
+        host, _, subject = arg.strip().partition("/")
+        return Vicon(host=host, subject=subject)
+    if bare_host and _BARE_HOST.fullmatch(text):
+        return Vicon(host=text)  # a bare host (``localhost:801``): a Vicon DataStream server
+    raise UserInputError(f"{where}: got {spec!r}, allowed forms {', '.join(SPEC_FORMS)}")
+
+
+def describe(source: MarkerSource) -> str:
+    """The source as spec text (the banner, messages)."""
+    if isinstance(source, C3dStream):
+        return f"c3d:{source.path}" + (" (looped)" if source.loop else "")
+    if isinstance(source, Lsl):
+        return f"lsl:{source.name}"
+    return f"vicon:{source.host}" + (f"/{source.subject}" if source.subject else "")
+
+
+def make_marker_client(source: MarkerSource) -> Any:
+    """An unstarted client for ``source`` (a ``BackgroundMarkerClient``); ``UserInputError`` for
+    a missing C3D file or an empty stream name."""
+    from systems.mocap import C3dStreamClient, LslMarkerClient, ViconMarkerClient
+
+    if isinstance(source, C3dStream):
+        path = Path(source.path).expanduser()
+        if not path.is_file():
+            raise UserInputError(f"markers: got !C3dStream {{path: {source.path}}}, no such file")
+        return C3dStreamClient(path, loop=source.loop)
+    if isinstance(source, Lsl):
+        if not source.name:
+            raise UserInputError("markers: !Lsl needs the stream's name")
+        return LslMarkerClient(source.name, progression="+X")
+    return ViconMarkerClient(source.host, subject=source.subject or None, progression="+X")

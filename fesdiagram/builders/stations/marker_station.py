@@ -1,0 +1,47 @@
+"""The station shape shared by replay and hardware: a marker source plus a stimulator sink.
+
+Both export the station ports of ``docs/ports.md``: input ``stimulation``; outputs ``markers``
+and ``marker_age`` from the source, ``charge_mc`` and ``device_fault`` from the sink, plus any
+extra source outputs a variant adds (the live source's ``frame_arrival_s``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from fesdiagram.scenario.schema import Scenario
+
+
+def build_marker_station(
+    scenario: Scenario,
+    source: Any,
+    backend: Any,
+    *,
+    name: str,
+    extra_source_outputs: Sequence[str] = (),
+) -> Any:
+    """A named station Diagram wiring ``source`` (a marker-source LeafSystem named after its
+    role) and a StimulatorSink on ``backend`` at the scenario's stimulation frequency."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from systems.stimulator_sink import StimulatorSink, StimulatorSinkParams
+
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem(source.get_name(), source)
+    sink = builder.AddNamedSystem(
+        "stimulator_sink",
+        StimulatorSink(
+            backend,
+            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
+            name="stimulator_sink",
+        ),
+    )
+    builder.ExportInput(sink.GetInputPort("stimulation"), "stimulation")
+    for port in ("markers", "marker_age", *extra_source_outputs):
+        builder.ExportOutput(source.GetOutputPort(port), port)
+    builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
+    builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram

@@ -1,0 +1,78 @@
+"""The simulated station: the treadmill walker of ``systems/plant`` and a recording stimulator.
+
+Inside: ``walker`` (``make_simulated_walker``: participant, treadmill speed and slope, seed,
+marker noise and occlusions), ``stimulator_sink`` (StimulatorSink with a RecordingBackend: counts
+charge, never fails) and ``marker_age`` (ConstantVectorSource 0: simulated markers are never
+late). The exported ``stimulation`` input feeds both the walker (its muscles) and the sink.
+
+Exported ports are those of ``docs/ports.md`` ("Station"): in ``stimulation`` (8, us then mA);
+out ``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1),
+``true_clearance_m`` (2, m), ``joint_angles_deg`` (6, deg), ``true_events`` (6, 0/1),
+``toe_contact`` (2, 0/1),
+``muscle_activation`` (4, 0..1), ``fatigue`` (4, 0..1).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fesdiagram.scenario.schema import Scenario, SimulatedWalker, resolved_participant
+
+SIMULATION_OUTPUTS: tuple[str, ...] = (
+    "true_clearance_m",
+    "joint_angles_deg",
+    "true_events",
+    "toe_contact",
+    "muscle_activation",
+    "fatigue",
+)
+"""Ground-truth outputs only the simulated station has."""
+
+
+def make_simulated_station(scenario: Scenario, *, name: str = "station") -> Any:
+    """The station Diagram of a scenario whose ``station`` is ``!SimulatedWalker``."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
+    from systems.stimulator_sink import RecordingBackend, StimulatorSink, StimulatorSinkParams
+
+    config = scenario.station
+    if not isinstance(config, SimulatedWalker):
+        raise TypeError(f"station: got {type(config).__name__}, expected SimulatedWalker")
+    participant = resolved_participant(scenario)
+    options = WalkerOptions(
+        marker_noise_m=config.marker_noise_m,
+        occlusion_rate_hz=config.occlusion_rate_hz,
+        occlusion_burst_s=config.occlusion_burst_s,
+        stimulation_frequency_hz=scenario.stimulation.frequency_hz,
+    )
+    treadmill = Treadmill(speed_m_s=scenario.speed_m_s, slope_deg=scenario.slope_deg)
+
+    builder = DiagramBuilder()
+    walker = make_simulated_walker(
+        participant, treadmill, seed=int(scenario.seeds.walker), options=options
+    )
+    walker.set_name("walker")
+    builder.AddSystem(walker)
+    sink = builder.AddNamedSystem(
+        "stimulator_sink",
+        StimulatorSink(
+            RecordingBackend(),
+            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
+            name="stimulator_sink",
+        ),
+    )
+    age = builder.AddNamedSystem("marker_age", ConstantVectorSource([0.0]))
+
+    builder.ExportInput(walker.GetInputPort("stimulation"), "stimulation")
+    builder.ConnectInput("stimulation", sink.GetInputPort("stimulation"))
+    builder.ExportOutput(walker.GetOutputPort("markers"), "markers")
+    builder.ExportOutput(age.get_output_port(), "marker_age")
+    builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
+    builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
+    for port in SIMULATION_OUTPUTS:
+        builder.ExportOutput(walker.GetOutputPort(port), port)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram

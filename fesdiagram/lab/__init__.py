@@ -1,0 +1,1 @@
+"""Lab procedures: recordings, sessions, calibrations, identification, the simulated lab."""

@@ -1,0 +1,1 @@
+"""The runners: simulate, replay and real time on one run core."""

@@ -1,0 +1,522 @@
+"""The real-time run: the condition diagram paced at 1x against live markers and a stimulator.
+
+``run_realtime(scenario, out, client=..., backend=...)`` builds the same diagram as a simulation
+(``fesdiagram/builders/diagram.py``) with the hardware station
+(``fesdiagram/builders/stations/hardware.py``), always with staged control steps
+(``systems/control_stages.py``: frame latch, phase, channel controllers, then gate + supervisor +
+stimulator, so a frame reaches the device in the step that latched it), and writes the log of
+``docs/logs.md`` incrementally (a chunk each second, so a crash loses at most the last
+second), adding per step ``timing/*`` and ``device/status``.
+User documentation: ``docs/hardware.md``, "Running a session" and "Latency and deadlines".
+
+:class:`RealtimeRun` is the loop; its named parts live beside it: ``pacer.py`` (when a step
+starts), ``timing.py`` (per-step latency and deadline), ``status_line.py`` (the terminal line),
+``log_thread.py`` (the background log writer); ``session.py`` prepares a hardware session.
+Building the diagram, the Simulator settings, the log's metadata and the stop of the
+stimulator are the run core's (``fesdiagram/runs/core.py``), shared with simulate and replay.
+
+Pacing (``pacing``):
+
+- ``"frames"`` (default): each control step is triggered by the arrival of a marker frame.
+  Step k owns the wall-clock window ``[nominal_k - period/2, nominal_k + period/2)`` with
+  ``nominal_k = anchor + k * period`` (anchored on the first frame after start, so the
+  simulated clock keeps the wall clock's pace whatever the stream's rate); it runs as soon as
+  a frame arrives in its window (one ``AdvanceTo`` through all the step's stages, ending at
+  the next step's latch instant, whose updates Drake leaves to the next call), or at
+  the window's end with the previous frame when none arrives, so the marker age grows and the
+  supervisor stops stimulation after ``stale_time_s``. Frame-to-bytes is then the step's own
+  computation, for any stream at or above the control rate.
+- ``"wall"``: Drake's ``Simulator.set_target_realtime_rate(1.0)`` on its own: steps at fixed
+  wall-clock times, each frame waiting up to one period for the next step.
+
+Scheduling (``scheduling.py``): the heap is frozen for the run and the control thread asks for
+``SCHED_FIFO`` before the marker client starts (a refusal is a note in ``run/scheduling``).
+
+Order: the marker client is started and must deliver a first frame; the backend is opened
+(Ml_init); the live source is primed with the newest frame (so step 0 does not see an infinite
+marker age); only then does the Simulator start. Whatever happens next — the end of the run, a
+latched fault, Ctrl-C (SIGINT), SIGTERM or an exception — the ``finally`` block stops the
+stimulator (all channels off, then Ml_stop), closes it, stops the client and finalises the log
+(or, if even that fails, merges its chunks with ``fesdiagram.logs.recover``).
+
+Faults: the runner looks at the safety supervisor's latch after every control step (frame
+pacing: after each step's ``AdvanceTo``; wall pacing: a Simulator monitor). With
+``on_fault="stop"`` (the default: the safe choice, nothing runs unattended after a fault) the run
+ends at the first latched fault; with ``"continue"`` it keeps running (and logging) at zero
+stimulation until the operator stops it or the duration ends — the supervisor never re-arms
+without a reset, and the backend sends nothing after a device fault.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+import numpy as np
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.runs.core import log_metadata, make_simulator, stop_stimulator
+from fesdiagram.runs.realtime.log_thread import LogThread, set_static
+from fesdiagram.runs.realtime.pacer import FIRST_FRAME_TIMEOUT_S, FramePacer
+from fesdiagram.runs.realtime.scheduling import (
+    SchedulingGrant,
+    freeze_heap,
+    lift_helper_thread,
+    request_realtime_priority,
+    thaw_heap,
+)
+from fesdiagram.runs.realtime.status_line import StatusLine, device_name, status_line
+from fesdiagram.runs.realtime.timing import timing_for_steps
+from fesdiagram.scenario.schema import Scenario
+from systems.channels import CONTROL_PERIOD_S
+
+if TYPE_CHECKING:
+    from fesdiagram.scenario.plan import SessionGeometry
+
+ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
+PACING_CHOICES: tuple[str, ...] = ("frames", "wall")
+SLICE_S: float = 0.25
+"""Simulated seconds per AdvanceTo call: the log is handed over and the status line redrawn."""
+CHUNK_S: float = 0.75
+"""LogWriter chunk span; with 0.25 s slices a chunk is written every 1.0 s of run."""
+GIL_SWITCH_INTERVAL_S: float = 0.0005
+"""Python's thread switch interval during a run [s] (default 5 ms): when the log writer or a
+marker client thread holds the interpreter as a frame arrives, the control step waits for it at
+most this long instead of up to 5 ms."""
+
+
+@dataclass
+class RealtimeResult:
+    """What one real-time run produced.
+
+    end_reason: ``completed``, ``fault: ...``, ``stopped by SIGINT`` / ``SIGTERM``, or
+    ``error: ...``. ``timing``: the per-step timing arrays of the whole run (the log's
+    ``timing/*`` keys, without the NaN rows of steps that wrote nothing where relevant).
+    """
+
+    log_path: Path
+    simulated_s: float
+    wall_s: float
+    end_reason: str
+    fault_flags: int
+    device_status: int
+    device_error: str
+    timing: dict[str, np.ndarray] = field(default_factory=dict)
+    scheduling: str = ""
+
+    @property
+    def missed_deadlines(self) -> int:
+        met = self.timing.get("timing/deadline_met")
+        return 0 if met is None else int(np.sum(met == 0))
+
+
+class _Stop:
+    """Set by the signal handlers; read by the monitor (a flag, no exception through C++)."""
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+
+
+def staged_for_hardware(scenario: Scenario) -> Scenario:
+    """``scenario`` with staged control steps (``stage_spacing_s`` > 0): unchanged when it
+    already sets a spacing, else a copy with :data:`systems.control_stages.HARDWARE_SPACING_S`.
+    A real-time run always stages its steps, so a frame reaches the device in one step."""
+    from fesdiagram.scenario.loading import with_changes
+    from systems.control_stages import HARDWARE_SPACING_S
+
+    if scenario.stage_spacing_s > 0.0:
+        return scenario
+    return with_changes(scenario, stage_spacing_s=HARDWARE_SPACING_S)
+
+
+
+class RealtimeRun:
+    """One real-time run: the built diagram, its devices, and the loop's state.
+
+    :meth:`run` is the whole run: :meth:`start` (marker client, side check, stimulator, primed
+    source, Simulator), the step loop (:meth:`advance` one slice, :meth:`hand_over` the new
+    samples to the log thread, :meth:`show_status`), then, whatever ended it,
+    :meth:`clean_up` (stimulator off and closed, client stopped, log finalised with the
+    runner's OPERATOR_STOP). Arguments: see :func:`run_realtime`.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out: str | Path,
+        *,
+        client: Any,
+        backend: Any,
+        geometry: SessionGeometry | None,
+        on_fault: str,
+        duration_s: float | None,
+        status: TextIO | None,
+        static: dict[str, str] | None,
+        handle_signals: bool,
+        verify_sides: bool,
+        pacing: str,
+        realtime_priority: bool = True,
+    ) -> None:
+        from fesdiagram import logs
+        from fesdiagram.builders.diagram import make_diagram
+        from fesdiagram.builders.stations.hardware import HardwareDevices, Rows
+        from fesdiagram.scenario.plan import control_stages
+        from systems.markers import MARKER_LABELS
+
+        if on_fault not in ON_FAULT_CHOICES:
+            raise UserInputError(f"--on-fault: got {on_fault!r}, allowed {ON_FAULT_CHOICES}")
+        if pacing not in PACING_CHOICES:
+            raise UserInputError(f"--pacing: got {pacing!r}, allowed {PACING_CHOICES}")
+        scenario = staged_for_hardware(scenario)
+        self.stages = control_stages(scenario)
+        self.latch_lead_s = self.stages.latch_lead_s
+        # Frame pacing: step k's AdvanceTo ends at the next step's latch instant, whose updates
+        # Drake leaves to the next AdvanceTo; so the next frame's step starts with its latch
+        # and the empty time advance to it runs after this step's bytes, not before them.
+        self.next_latch_s = CONTROL_PERIOD_S - self.latch_lead_s
+        duration = float(scenario.duration_s if duration_s is None else duration_s)
+        if not (math.isfinite(duration) and duration > 0):
+            raise UserInputError(f"--duration-s: got {duration!r}, must be > 0")
+        self.duration = duration
+        self.on_fault = on_fault
+        self.pacing = pacing
+        self.handle_signals = handle_signals
+        self.verify_sides = verify_sides
+        self.realtime_priority = realtime_priority
+        self.grant = SchedulingGrant(False, "normal scheduling (not asked: --normal-priority)")
+        devices = HardwareDevices.wrap(client, backend)
+        self.client = devices.client
+        self.backend = devices.backend
+        self.built = make_diagram(scenario, geometry=geometry, devices=devices)
+        self.diagram = self.built.diagram
+        self.source = self.built.station.GetSubsystemByName("live_marker_source")
+        self.supervisor = self.built.controller.GetSubsystemByName("supervisor")
+        self.writer = logs.LogWriter(
+            out,
+            **log_metadata(scenario),
+            chunk_s=CHUNK_S,
+            static={"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
+        )
+        self.log_thread = LogThread(self.writer)
+        self.status = StatusLine(status)
+        self.simulator = make_simulator(scenario, self.diagram)
+        self.root = self.simulator.get_mutable_context()
+        self.sup_ctx = self.supervisor.GetMyContextFromRoot(self.root)
+        self.stop_reason: str | None = None  # set by the signal handlers
+        self.end_reason = "completed"
+        self.complete = True
+        self.fault_flags = 0
+        self.simulated = 0.0
+        self.wall = 0.0
+        self._ref = [math.inf]
+        self.triggers = Rows(1)  # per step k, in order: the monotonic time that triggered it
+        self._pending_t: list[np.ndarray] = []
+        self._pending_a: list[dict[str, np.ndarray]] = []
+        self._latest: dict[str, np.ndarray] = {}
+        self._previous_handlers: dict[int, Any] = {}
+        self._previous_switch_interval = sys.getswitchinterval()
+        self._wall_start = time.perf_counter()
+
+    # -- signals and the Simulator's monitor ---------------------------------------------------
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        name = signal.Signals(signum).name
+        if self.stop_reason is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.stop_reason = f"stopped by {name}"
+
+    def _should_end(self) -> bool:
+        """A signal arrived, or a fault is latched and ``on_fault`` is ``"stop"``."""
+        return self.stop_reason is not None or (
+            self.on_fault == "stop" and self.supervisor.is_latched(self.sup_ctx)
+        )
+
+    def _monitor(self, context: Any) -> Any:
+        """Wall pacing's Simulator monitor (after every simulator step): :meth:`_should_end`.
+        Frame pacing asks the same question once per control step instead, after its
+        ``AdvanceTo`` (``loop``): the stages' three simulator steps then cost no Python
+        callback of the runner's own, and a step is never cut between its latch and its
+        delivery."""
+        from pydrake.systems.framework import EventStatus
+
+        if self._should_end():
+            return EventStatus.ReachedTermination(self.diagram, self.stop_reason or "fault")
+        return EventStatus.DidNothing()
+
+    # -- the parts of the run ------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Signals, marker client and its first frame, side check, stimulator, primed source,
+        then the Simulator (nothing is stimulated before all of these succeeded)."""
+        if self.handle_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous_handlers[sig] = signal.signal(sig, self._on_signal)
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+        freeze_heap()  # no full garbage collection inside a step (scheduling.py)
+        if self.realtime_priority:
+            # before the client starts: its thread (the frames' arrival stamps) inherits it
+            self.grant = request_realtime_priority()
+            if self.grant.granted and not lift_helper_thread(self.log_thread.native_id):
+                self.grant.note += "; log writer left at normal scheduling"
+        self.status.note(f"scheduling: {self.grant.note}")
+        try:
+            self.client.start()
+        except (OSError, RuntimeError, ValueError) as exc:
+            raise UserInputError(f"markers: cannot start the marker client: {exc}") from None
+        if not self.client.wait_for_frame(FIRST_FRAME_TIMEOUT_S):
+            raise UserInputError(
+                f"markers: no frame within {FIRST_FRAME_TIMEOUT_S:g} s; is the stream running?"
+            )
+        if self.verify_sides:
+            try:
+                side_m = self.client.verify_sides(timeout_s=2.0)
+            except (ValueError, TimeoutError) as exc:
+                raise UserInputError(f"markers: side check failed: {exc}") from None
+            self.status.note(f"side check: LASI {side_m * 1e3:.0f} mm left of RASI")
+        try:
+            self.backend.open()
+        except RuntimeError as exc:  # RehaMove3Error
+            raise UserInputError(f"stimulator: {exc}") from None
+        # Prime the live source with the newest frame: step 0 then sees a fresh marker age
+        # instead of the initial infinity (which the supervisor would latch as stale markers).
+        self.source.ExecuteForcedEvents(
+            self.source.GetMyMutableContextFromRoot(self.root), publish=False
+        )
+        if self.pacing == "wall":
+            self.simulator.set_target_realtime_rate(1.0)
+            self.simulator.set_monitor(self._monitor)
+        self.simulator.Initialize()
+        self._wall_start = time.perf_counter()
+
+    def loop(self) -> None:
+        """The steps, slice by slice, until the duration, a latched fault or a signal."""
+        from pydrake.systems.analysis import SimulatorStatus
+
+        from systems.gait_codes import Fault
+
+        t_now = 0.0
+        if self.stop_reason is not None:  # a signal during the set-up: never start stimulating
+            self.end_reason = self.stop_reason
+            t_now = self.duration
+        pacer = FramePacer(self.client.inner, CONTROL_PERIOD_S) if self.pacing == "frames" else None
+        steps_per_slice = max(1, round(SLICE_S / CONTROL_PERIOD_S))
+        terminated = SimulatorStatus.ReturnReason.kReachedTerminationCondition
+        next_step = 0  # frame pacing: the next step to run (its delivery at k * period)
+        last_step = int(math.floor(self.duration / CONTROL_PERIOD_S + 1e-9))
+        while t_now < self.duration - 1e-9:
+            ended = False
+            if pacer is None:
+                result = self.simulator.AdvanceTo(min(self.duration, t_now + SLICE_S))
+                ended = result.reason() == terminated
+            else:
+                # Step by step, each as soon as its frame arrives; hand over every slice.
+                # Step 0 is the delivery at t = 0 (before any latch): it runs at once. The
+                # end check (signal, latched fault) runs once per step, after its bytes.
+                for _ in range(steps_per_slice):
+                    k = next_step
+                    self.triggers.add((time.monotonic() if k == 0 else pacer.wait(k),))
+                    self.simulator.AdvanceTo(k * CONTROL_PERIOD_S + self.next_latch_s)
+                    next_step = k + 1
+                    ended = self._should_end()
+                    if ended or k == last_step:
+                        break
+            t_now = self.duration if next_step > last_step else self.root.get_time()
+            self.simulated = t_now
+            self.hand_over(final=False)
+            self.fault_flags |= int(self.supervisor.latched_faults(self.sup_ctx))
+            self.show_status(t_now)
+            if ended:
+                if self.stop_reason is not None:
+                    self.end_reason = self.stop_reason
+                else:
+                    latched = self.supervisor.latched_faults(self.sup_ctx)
+                    names = "|".join(f.name or "" for f in Fault if f and latched & f)
+                    self.end_reason = f"fault: {names}"
+                break
+            if self.log_thread.error is not None:
+                raise RuntimeError(f"log writer failed: {self.log_thread.error!r}")
+
+    def hand_over(self, final: bool) -> None:
+        """Move the logger's new samples (and their steps' timing) to the log thread."""
+        from fesdiagram.builders.diagram import log_arrays
+
+        log = self.built.logger.FindMutableLog(self.root)
+        if log.num_samples():
+            times = log.sample_times().copy()
+            data = log.data().copy()
+            log.Clear()
+            arrays = log_arrays(self.built, times, data)
+            t = arrays.pop("t")
+            arrays.pop("marker_labels", None)
+            self._pending_t.append(t)
+            self._pending_a.append(arrays)
+        if not self._pending_t:
+            return
+        t = np.concatenate(self._pending_t)
+        arrays = {k: np.concatenate([a[k] for a in self._pending_a]) for k in self._pending_a[0]}
+        self._pending_t.clear()
+        self._pending_a.clear()
+        steps = np.rint(t / CONTROL_PERIOD_S).astype(np.int64)
+        ready = steps < self.backend.records.count
+        if not final and not ready.all():
+            cut = int(np.argmin(ready))
+            self._pending_t.append(t[cut:])
+            self._pending_a.append({k: v[cut:] for k, v in arrays.items()})
+            t, steps = t[:cut], steps[:cut]
+            arrays = {k: v[:cut] for k, v in arrays.items()}
+        arrays.update(
+            timing_for_steps(
+                self.backend.records.view(),
+                self.client.records.view(),
+                self.triggers.view()[:, 0],
+                steps,
+                self._ref,
+                self.latch_lead_s,
+            )
+        )
+        self._latest = arrays
+        self.log_thread.put(t, arrays)
+
+    def show_status(self, t_now: float) -> None:
+        from systems.gait_codes import DeviceStatus
+
+        if self.status.stream is None or not self._latest:
+            return
+        fault_now = int(self._latest["supervisor/fault"][-1])
+        device = device_name(self.backend.status, DeviceStatus)
+        self.status.show(status_line(t_now, self.duration, self._latest, fault_now, device))
+
+    def clean_up(self) -> Path:
+        """Stimulator off and closed, client stopped, signals restored, log finalised (the
+        runner's OPERATOR_STOP on its last sample; the chunks recovered if even that fails)."""
+        from fesdiagram import logs
+
+        # 1. the stimulator: all channels off and Ml_stop (best effort), then release it
+        stop_stimulator(self.diagram, close=True)
+        try:
+            self.client.stop()
+        except Exception as exc:  # noqa: BLE001
+            print(f"marker client cleanup: {exc!r}", file=sys.stderr)
+        for sig, handler in self._previous_handlers.items():
+            signal.signal(sig, handler)
+        sys.setswitchinterval(self._previous_switch_interval)
+        self.grant.restore()
+        thaw_heap()
+        self.wall = time.perf_counter() - self._wall_start
+        self.status.end()
+        # 2. the log: the last samples, the end reason, then merge (recover if that fails)
+        try:
+            self.hand_over(final=True)
+        except Exception as exc:  # noqa: BLE001
+            print(f"log: last samples lost: {exc!r}", file=sys.stderr)
+        self.log_thread.drain()
+        try:
+            set_static(
+                self.writer.partial_dir,
+                {
+                    "run/end_reason": self.end_reason,
+                    "run/scheduling": self.grant.note,
+                    "device/last_error": self.backend.last_error,
+                },
+            )
+            # the runner stopped stimulation (end, fault, signal or exception): OPERATOR_STOP
+            return self.writer.close(complete=self.complete, operator_stop=True)
+        except Exception as exc:  # noqa: BLE001
+            print(f"log: merge failed ({exc!r}); recovering the chunks", file=sys.stderr)
+            return logs.recover(self.writer.partial_dir)
+
+    def run(self) -> RealtimeResult:
+        """Start, loop, clean up (whatever ends the run); the result."""
+        try:
+            self.start()
+            self.loop()
+        except KeyboardInterrupt:
+            self.end_reason = "stopped by KeyboardInterrupt"
+        except BaseException as exc:
+            self.end_reason = f"error: {exc!r}"
+            self.complete = False
+            raise
+        finally:
+            path = self.clean_up()
+        rows_b = self.backend.records.view()
+        timing = timing_for_steps(
+            rows_b,
+            self.client.records.view(),
+            self.triggers.view()[:, 0],
+            np.arange(len(rows_b)),
+            [math.inf],
+            self.latch_lead_s,
+        )
+        return RealtimeResult(
+            log_path=path,
+            simulated_s=self.simulated,
+            wall_s=self.wall,
+            end_reason=self.end_reason,
+            fault_flags=self.fault_flags,
+            device_status=self.backend.status,
+            device_error=self.backend.last_error,
+            timing=timing,
+            scheduling=self.grant.note,
+        )
+
+
+def run_realtime(
+    scenario: Scenario,
+    out: str | Path,
+    *,
+    client: Any,
+    backend: Any,
+    geometry: SessionGeometry | None = None,
+    on_fault: str = "stop",
+    duration_s: float | None = None,
+    status: TextIO | None = sys.stderr,
+    static: dict[str, str] | None = None,
+    handle_signals: bool = True,
+    verify_sides: bool = True,
+    pacing: str = "frames",
+    realtime_priority: bool = True,
+) -> RealtimeResult:
+    """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
+
+    client: an unstarted marker client (``fesdiagram.builders.marker_sources.make_marker_client``;
+    any :class:`systems.mocap.marker_client.BackgroundMarkerClient`: frame pacing waits on
+    its ``wait_for_arrival``).
+    backend: an unopened stimulator backend (``make_backend``); both are wrapped for timing.
+    geometry: ``{leg: (ShoeModel, GroundPlane)}`` for the clearance estimators (a C3D session
+    calibration); None = the participant's shoe and the scenario's slope plane.
+    on_fault: ``"stop"`` (default) ends the run at the first latched supervisor fault;
+    ``"continue"`` keeps running at zero stimulation until the duration ends or a signal.
+    duration_s: run length [s] (default ``scenario.duration_s``).
+    status: where the live status line goes (None: nowhere); redrawn 4 times a second.
+    static: extra static log keys (e.g. ``recording/label_map``).
+    handle_signals: install SIGINT/SIGTERM handlers that stop the run at the next step (only
+    possible in the main thread; a second SIGINT raises KeyboardInterrupt at once).
+    verify_sides: before starting, check that LASI is to the left of RASI in the stream
+    (``client.verify_sides``): swapped labels would stimulate the wrong leg.
+    pacing: ``"frames"`` (default: each step triggered by a frame's arrival) or ``"wall"``
+    (Drake's real-time rate 1.0); see the module docstring.
+    realtime_priority: ask for ``SCHED_FIFO`` for the control thread during the run
+    (``fesdiagram/runs/realtime/scheduling.py``); a refusal is noted (``run/scheduling``), not
+    raised.
+    """
+    return RealtimeRun(
+        scenario,
+        out,
+        client=client,
+        backend=backend,
+        geometry=geometry,
+        on_fault=on_fault,
+        duration_s=duration_s,
+        status=status,
+        static=static,
+        handle_signals=handle_signals,
+        verify_sides=verify_sides,
+        pacing=pacing,
+        realtime_priority=realtime_priority,
+    ).run()

@@ -1,0 +1,265 @@
+"""The replay runner: a recorded walk through any controller, as fast as possible, one log.
+
+``fesdiagram replay WALK.c3d [SCENARIO]`` answers "what would the closed loop have commanded on
+this walk?". The markers come from the recording (``fesdiagram/builders/stations/replay.py``), the
+controller is the scenario's (default: the built-in ``scenarios/default.yaml``, OL left + CL
+right), and the log has the keys of ``docs/logs.md`` with the simulation-only truths NaN, plus
+the recording's own events beside the detected ones:
+
+- ``recording/<leg>/heel_strike``, ``recording/<leg>/toe_off``: the C3D's events as one-sample
+  flags on ``t`` (:meth:`MarkerRecording.event_flags`);
+- ``recording/label_map``: YAML of recorded label -> layout label, substitutions and notes;
+- ``recording/calibration``: YAML of the session calibration (floor, per-leg shoe, residuals).
+
+The recording cannot respond to stimulation: the replay shows the commands, not their effect.
+
+**Geometry.** With ``shoe="session"`` (default) the clearance estimator uses the recording's
+session calibration (``systems/shoe_calibration.py``: the session's own marker template over
+the default shoe's mesh, and the floor from foot-flat stance), because public recordings have no
+shoe scan and the default shoe does not fit their markers (residual 8-29 mm vs the 5 mm limit).
+It is an approximation: see ``docs/markers.md``, "Replaying recordings". A leg with fewer than
+three shoe markers (Plug-in Gait TOE + HEE) cannot be calibrated: its clearance stays invalid,
+the safety supervisor keeps that leg's TA and GS at zero, and the phase is still estimated.
+``shoe="participant"`` uses the participant's scanned shoe and the scenario's slope plane, as a
+simulation does (for recordings made with that shoe).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMatch: re-exported)
+    EVENT_MATCH_S,
+    EventMatch,
+    LegReport,
+    event_log_arrays,
+    match_events,
+    minimum_swing_clearance,
+    write_events_csv,
+)
+from fesdiagram.errors import UserInputError
+from fesdiagram.runs.core import RunResult, run_to_end, save_run
+from fesdiagram.scenario.loading import load_scenario, validate
+from fesdiagram.scenario.schema import C3dReplay, Scenario
+from systems.channels import CHANNELS, CONTROL_PERIOD_S
+from systems.markers import LEGS
+
+SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
+
+EXAMPLE_C3D: Path = Path(__file__).resolve().parents[1] / "data" / "example" / "test_small.c3d"
+"""The real recording ``fesdiagram replay --example`` replays (package data; provenance and
+MIT licence in ``fesdiagram/data/example/PROVENANCE.md``): 3.4 s of overground walking, Plug-in
+Gait markers at 100 Hz, 13 Vicon Nexus gait events."""
+@dataclass(frozen=True)
+class ReplayResult(RunResult):
+    """What one replay produced: the run (log, simulated and wall time) and its report."""
+
+    recording: Any
+    calibration: Any
+    legs: dict[str, LegReport]
+    fault_flags: int
+
+
+# ------------------------------------------------------------------------------ scenario
+
+
+def replay_scenario(
+    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None
+) -> Scenario:
+    """The scenario of a replay: ``scenario_path`` (default: the built-in default scenario) with
+    its station replaced by ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other
+    fields kept), ``runner: replay``, duration = the recording's length at the control period
+    and name ``<scenario name>_<c3d stem>``."""
+    from fesdiagram.builders.stations.replay import load_recording
+
+    path = Path(c3d).expanduser()
+    if not path.is_file():
+        raise UserInputError(f"{c3d}: no such C3D file")
+    recording = load_recording(path)
+    scenario = load_scenario(scenario_path, participant=participant)
+    station = scenario.station
+    if isinstance(station, C3dReplay):
+        station.path = str(path.resolve())
+    else:
+        scenario.station = C3dReplay(path=str(path.resolve()))
+    scenario.runner = "replay"
+    steps = math.floor(recording.duration_s / CONTROL_PERIOD_S + 1e-9)
+    if steps < 1:
+        raise UserInputError(
+            f"{c3d}: the recording lasts {recording.duration_s:.3f} s, shorter than one control "
+            f"period ({CONTROL_PERIOD_S} s)"
+        )
+    scenario.duration_s = steps * CONTROL_PERIOD_S
+    scenario.name = f"{scenario.name}_{path.stem}"
+    validate(scenario, str(scenario_path or "default scenario"))
+    return scenario
+
+
+# ------------------------------------------------------------------------------ running
+
+
+def session_geometry(
+    recording: Any, params: Any = None
+) -> tuple[dict[str, tuple[Any, Any]], Any]:
+    """``({leg: (ShoeModel, GroundPlane)}, SessionCalibration)`` of a resampled recording.
+
+    A leg without a session shoe gets the default shoe over the estimated floor; with fewer than
+    three shoe markers its clearance is invalid whatever the shoe.
+    """
+    from systems.shoe import ShoeModel
+    from systems.shoe_calibration import SessionCalibrationParams, calibrate_session
+
+    calibration = calibrate_session(recording, params or SessionCalibrationParams())
+    plane = calibration.floor.plane
+    geometry = {
+        leg: (calibration.shoe(leg) or ShoeModel.default(leg), plane) for leg in LEGS
+    }
+    return geometry, calibration
+
+
+def run_replay(
+    scenario: Scenario,
+    out: str | Path,
+    *,
+    shoe: str = "session",
+    calibration_params: Any = None,
+    events_csv: str | Path | None = None,
+) -> ReplayResult:
+    """Replay ``scenario`` (station ``!C3dReplay``) and write its log to ``out`` (``.npz``).
+
+    ``shoe``: ``"session"`` (calibrate from the recording) or ``"participant"`` (the
+    participant's shoe and the scenario's slope plane). ``calibration_params``: a
+    :class:`systems.shoe_calibration.SessionCalibrationParams` (default values when None).
+    ``events_csv``: also write the detected-vs-recorded event table there (one row per event,
+    :func:`fesdiagram.analysis.events.write_events_csv`). The log gets the per-event errors
+    as ``events/<leg>/<kind>/...`` keys either way (docs/logs.md).
+    """
+    from fesdiagram.builders.stations.replay import load_recording, recording_path
+
+    if shoe not in SHOE_CHOICES:
+        raise UserInputError(f"--shoe: got {shoe!r}, allowed values are {SHOE_CHOICES}")
+    recording = load_recording(recording_path(scenario))
+    resampled = recording.resampled(CONTROL_PERIOD_S)
+    if shoe == "session":
+        geometry, calibration = session_geometry(resampled, calibration_params)
+    else:
+        geometry, calibration = None, None
+
+    arrays, wall = run_to_end(scenario, geometry=geometry, slice_s=None)
+    t = arrays["t"]
+    extra: dict[str, Any] = {
+        f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
+    }
+    extra["recording/label_map"] = recording.label_map_yaml()
+    extra["recording/calibration"] = calibration_yaml(calibration, shoe)
+    matches = {
+        f"{leg}/{kind}": match_events(arrays[f"{leg}/{kind}"], extra[f"recording/{leg}/{kind}"], t)
+        for leg in LEGS
+        for kind in ("heel_strike", "toe_off")
+    }
+    extra.update(event_log_arrays(t, matches))
+    if events_csv is not None:
+        write_events_csv(events_csv, matches)
+    path = save_run(out, scenario, arrays, extra=extra)
+    legs = {
+        leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
+    }
+    faults = int(np.bitwise_or.reduce(arrays["supervisor/fault"].astype(np.int64)))
+    return ReplayResult(
+        path, float(scenario.duration_s), wall, recording, calibration, legs, faults
+    )
+
+
+def calibration_yaml(calibration: Any, shoe: str) -> str:
+    """The session calibration as YAML for the log's ``recording/calibration``."""
+    if calibration is None:
+        return yaml.safe_dump(
+            {"shoe": shoe, "note": "participant's shoe and the scenario's slope plane"},
+            sort_keys=False,
+        )
+    floor = calibration.floor
+    doc: dict[str, Any] = {
+        "shoe": shoe,
+        "approximation": "session calibration from the recording's own markers; default shoe "
+        "mesh under them; no shoe scan (see docs/markers.md, Replaying recordings)",
+        "floor": {
+            "point_m": [float(x) for x in floor.plane.point],
+            "normal": [float(x) for x in floor.plane.normal],
+            "notes": list(floor.notes),
+        },
+        "legs": {},
+    }
+    for leg in LEGS:
+        cal = calibration.shoes[leg]
+        if cal is None:
+            doc["legs"][leg] = {"calibrated": False, "reason": calibration.reasons[leg]}
+            continue
+        doc["legs"][leg] = {
+            "calibrated": True,
+            "markers": list(cal.markers_used),
+            "marker_positions_m": {
+                name: [float(x) for x in row]
+                for name, row in zip(("MTP1", "MTP5", "PP2", "HEEL"), cal.template_m, strict=True)
+                if np.isfinite(row).all()
+            },
+            "length_scale": float(cal.length_scale),
+            "residual_median_m": float(np.nanmedian(cal.residual_m)),
+            "fraction_within_5mm": cal.fraction_within(0.005),
+            "notes": list(cal.notes),
+        }
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+# ------------------------------------------------------------------------------ report
+
+
+def _leg_report(
+    leg: str,
+    arrays: dict[str, np.ndarray],
+    extra: dict[str, Any],
+    recording: Any,
+    calibration: Any,
+    shoe: str,
+) -> LegReport:
+    t = arrays["t"]
+    valid = arrays[f"{leg}/clearance_valid"] > 0
+    clearance = np.where(valid, arrays[f"{leg}/clearance_m"], np.nan)
+    rec_hs = extra[f"recording/{leg}/heel_strike"]
+    rec_to = extra[f"recording/{leg}/toe_off"]
+    mtc = minimum_swing_clearance(clearance, rec_to, rec_hs)
+    calibrated = calibration is not None and calibration.shoes[leg] is not None
+    if calibration is None:
+        reason = "participant's shoe"
+    elif calibrated:
+        reason = ""
+    else:
+        reason = calibration.reasons[leg]
+    if calibration is not None:
+        flat = calibration.floor.flat_frames[leg]
+        n = min(len(flat), len(clearance))
+        with np.errstate(all="ignore"):
+            values = clearance[:n][flat[:n]]
+        flat_mm = float(np.nanmedian(values) * 1e3) if np.isfinite(values).any() else math.nan
+    else:
+        flat_mm = math.nan
+    channels = [ch for ch in CHANNELS if ch.endswith(leg)]
+    return LegReport(
+        leg=leg,
+        clearance_possible=recording.clearance_possible(leg),
+        calibrated=calibrated,
+        reason=reason,
+        valid_fraction=float(np.mean(valid)) if len(valid) else 0.0,
+        minimum_swing_clearance_mm=tuple(m * 1e3 for m in mtc),
+        foot_flat_clearance_mm=flat_mm,
+        heel_strike=match_events(arrays[f"{leg}/heel_strike"], rec_hs, t),
+        toe_off=match_events(arrays[f"{leg}/toe_off"], rec_to, t),
+        max_pulse_width_us={
+            ch: float(np.max(arrays[f"{ch}/pulse_width_us"], initial=0.0)) for ch in channels
+        },
+    )

@@ -1,0 +1,1 @@
+"""A scenario file -> a validated, resolved Scenario, and the typed plan of blocks."""

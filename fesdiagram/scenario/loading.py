@@ -1,0 +1,225 @@
+"""Load, validate and dump scenarios: the one way a scenario file becomes a :class:`Scenario`.
+
+:func:`load_scenario` runs the structural pass and Drake's typed load
+(``fesdiagram/scenario/typed_yaml.py``), reads the participant
+(``fesdiagram/scenario/participants.py``), then one validation pass: the scenario's own fields
+against
+:data:`fesdiagram.scenario.schema.RANGES`, each block section by its own config's ``validate()``
+(``systems/``), the cross-field rules, and finally the plan of blocks
+(``fesdiagram/scenario/plan.py``) once, so that a value a block rejects with this participant's
+calibration is reported too. Every problem is a
+:class:`fesdiagram.errors.UserInputError` naming the file, the field, the value and the allowed
+range; nothing runs before the scenario is valid.
+
+It returns a *resolved* scenario: participant file read and overrides folded in
+(``participant_overrides`` then holds the full participant), per-leg seeds derived, name set,
+legacy spellings (``condition: off``) replaced. :func:`dump_scenario` writes it back; loading
+that text again gives the same scenario, which is what makes a log's ``scenario_yaml``
+re-runnable.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from fesdiagram.builders.marker_sources import parse_marker_spec
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.participants import (
+    load_participant,
+    participant_names,
+    participant_path,
+    validate_participant,
+)
+from fesdiagram.scenario.plan import make_plan
+from fesdiagram.scenario.schema import (
+    BLOCK_SECTIONS,
+    DEFAULT_SCENARIO,
+    LEGACY_CONDITIONS,
+    RANGES,
+    STATION_RANGES,
+    C3dReplay,
+    LiveMarkers,
+    Range,
+    Scenario,
+    SimulatedWalker,
+)
+from fesdiagram.scenario.seeds import resolve_seeds
+from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, read_raw, typed_load
+from systems.plant.participant import Participant
+
+
+def load_scenario(
+    path: str | Path | None = None,
+    *,
+    text: str | None = None,
+    participant: str | None = None,
+    duration_scale: float = 1.0,
+) -> Scenario:
+    """Load, validate and resolve a scenario.
+
+    path: the scenario file (``None`` with ``text=None``: the built-in ``scenarios/default.yaml``).
+    text: YAML text instead of a file (``path`` then only names the source in messages).
+    participant: replaces the file's ``participant`` (``--participant``).
+    duration_scale: multiplies ``duration_s`` (``--duration-scale``, for quick looks).
+
+    Raises :class:`UserInputError` (file, field, value, allowed range) on any problem.
+    """
+    if text is None:
+        file = Path(path) if path is not None else DEFAULT_SCENARIO
+        if not file.is_file():
+            raise UserInputError(f"{file}: scenario file not found")
+        text = file.read_text()
+        source = str(file)
+        base_dir: Path | None = file.resolve().parent
+        stem = file.stem
+    else:
+        source = str(path) if path is not None else "<scenario text>"
+        base_dir = Path(path).resolve().parent if path is not None else None
+        stem = Path(path).stem if path is not None else "scenario"
+
+    raw = read_raw(text, source)
+    errors: list[str] = []
+    check_raw(raw, Scenario, "", errors)
+    raise_all(source, errors)
+
+    participant_name = participant if participant is not None else raw.get("participant", "P01")
+    if not isinstance(participant_name, str) or participant_name in NULLS:
+        raise UserInputError(
+            f"{source}: field 'participant': got {participant_name!r}, must be a participant "
+            f"name ({', '.join(participant_names())}) or a path to a YAML file"
+        )
+    file_missing = not participant_path(participant_name, relative_to=base_dir).is_file()
+    if file_missing and participant is None and raw.get("participant_overrides"):
+        # A resolved scenario (a log's scenario_yaml) carries the whole participant in
+        # participant_overrides, so it runs even where the participant file does not exist.
+        base_participant = Participant()
+    else:
+        try:
+            base_participant = load_participant(participant_name, relative_to=base_dir)
+        except UserInputError as exc:
+            raise UserInputError(f"{source}: {exc}") from None
+
+    scenario: Scenario = typed_load(
+        Scenario, text, source, defaults=Scenario(participant_overrides=base_participant)
+    )
+    scenario.participant = participant_name
+    scenario.condition = LEGACY_CONDITIONS.get(scenario.condition, scenario.condition)
+    station = scenario.station
+    if isinstance(station, LiveMarkers) and station.host is not None:
+        # the old spelling: a marker spec text, read into the tagged source config
+        station.markers = parse_marker_spec(
+            station.host, where=f"{source}: field 'station.host'", bare_host=True
+        )
+        station.host = None
+    if not scenario.name:
+        scenario.name = stem
+    if not (math.isfinite(duration_scale) and duration_scale > 0):
+        raise UserInputError(f"--duration-scale: got {duration_scale!r}, must be a number > 0")
+    scenario.duration_s = scenario.duration_s * duration_scale
+
+    if scenario.participant_overrides is not None:
+        validate_participant(scenario.participant_overrides, f"{source}: participant_overrides")
+    validate(scenario, source)
+    _validate_walker(scenario, participant_path(participant_name, relative_to=base_dir))
+    return scenario
+
+
+def _validate_walker(scenario: Scenario, participant_file: Path) -> None:
+    """A simulated participant whose swing targets cannot be met at the scenario's speed and
+    slope is refused now, naming the participant file and field, not mid-run."""
+    if not isinstance(scenario.station, SimulatedWalker):
+        return
+    from systems.plant import check_swing_targets
+
+    assert scenario.participant_overrides is not None
+    try:
+        check_swing_targets(scenario.participant_overrides, scenario.speed_m_s, scenario.slope_deg)
+    except ValueError as exc:
+        raise UserInputError(f"{participant_file}: participant field {exc}") from None
+
+
+def load_scenario_text(text: str, *, source: str = "<scenario_yaml>") -> Scenario:
+    """Load a scenario from YAML text (e.g. a log's ``scenario_yaml``)."""
+    return load_scenario(source, text=text)
+
+
+_NAME = re.compile(r"[A-Za-z0-9_.\-]+")
+
+
+def _get(obj: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _block_error(section: str, exc: ValueError) -> str:
+    """``field '<section>.<name>': got ...`` from a block's ``"<name>: got ..."`` message."""
+    name, _, rest = str(exc).partition(": ")
+    return f"field '{section}.{name}': {rest}" if rest else f"field '{section}': {exc}"
+
+
+def validate(scenario: Scenario, source: str = "<scenario>") -> None:
+    """Check every field (ranges, block configs, cross-field rules), resolve the seeds, then
+    make the plan of blocks once; raise every problem found at once."""
+    errors: list[str] = []
+    for dotted, allowed in RANGES.items():
+        value = _get(scenario, dotted)
+        if value is None and isinstance(allowed, Range):
+            continue  # optional numeric fields: null = default rule
+        if not allowed.contains(value):
+            errors.append(f"field '{dotted}': got {value!r}, allowed {allowed}")
+    for name, allowed_range in STATION_RANGES.get(type(scenario.station), {}).items():
+        value = getattr(scenario.station, name)
+        if not allowed_range.contains(value):
+            errors.append(f"field 'station.{name}': got {value!r}, allowed {allowed_range}")
+    for section in BLOCK_SECTIONS:
+        try:
+            getattr(scenario, section).validate()
+        except ValueError as exc:
+            errors.append(_block_error(section, exc))
+    if not _NAME.fullmatch(scenario.name or "x"):
+        errors.append(
+            f"field 'name': got {scenario.name!r}, allowed letters, digits and . _ - "
+            "(it names the log file)"
+        )
+    if isinstance(scenario.station, C3dReplay) and not scenario.station.path:
+        errors.append("field 'station.path': missing, !C3dReplay needs the C3D file to replay")
+    if scenario.stimulation.current_ma > scenario.supervisor.max_current_ma:
+        errors.append(
+            f"field 'stimulation.current_ma': got {scenario.stimulation.current_ma!r}, must be "
+            f"<= supervisor.max_current_ma ({scenario.supervisor.max_current_ma!r})"
+        )
+    expected_station = {"simulate": SimulatedWalker, "replay": C3dReplay, "hardware": LiveMarkers}
+    want = expected_station.get(scenario.runner)
+    if want is not None and not isinstance(scenario.station, want):
+        errors.append(
+            f"field 'station': got !{type(scenario.station).__name__}, runner "
+            f"'{scenario.runner}' needs a !{want.__name__} station"
+        )
+    raise_all(source, errors)
+    resolve_seeds(scenario)
+    try:
+        make_plan(scenario)
+    except ValueError as exc:
+        raise UserInputError(f"{source}: {exc}") from None
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The resolved scenario as YAML (``yaml_dump_typed``); :func:`load_scenario` reads it back."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return yaml_dump_typed(scenario)
+
+
+def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
+    """A deep copy of ``scenario`` with top-level fields replaced (for tests and the protocol)."""
+    result = copy.deepcopy(scenario)
+    for key, value in changes.items():
+        if not hasattr(result, key):
+            raise AttributeError(key)
+        setattr(result, key, value)
+    return result

@@ -1,0 +1,73 @@
+"""Participant files: find them by name or path, load them with located errors, dump them.
+
+A participant (``systems/plant/participant.py``) is a file in ``scenarios/participants/`` or any
+YAML file; a scenario names it in ``participant`` and may override fields of it.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from pathlib import Path
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.schema import PARTICIPANTS_DIR
+from fesdiagram.scenario.typed_yaml import check_raw, raise_all, read_raw, typed_load
+from systems.content_key import cleared_with_memos
+from systems.plant.participant import Participant
+
+
+def participant_names() -> list[str]:
+    """The participants packaged in ``scenarios/participants/`` (file stems, sorted)."""
+    return sorted(p.stem for p in PARTICIPANTS_DIR.glob("*.yaml"))
+
+
+def participant_path(name_or_path: str, *, relative_to: Path | None = None) -> Path:
+    """The file of a participant given by name (``P01``) or by a path to a YAML file."""
+    if name_or_path.endswith((".yaml", ".yml")) or "/" in name_or_path:
+        path = Path(name_or_path).expanduser()
+        if not path.is_absolute() and relative_to is not None and (relative_to / path).exists():
+            path = relative_to / path
+        return path
+    return PARTICIPANTS_DIR / f"{name_or_path}.yaml"
+
+
+def load_participant(name_or_path: str, *, relative_to: Path | None = None) -> Participant:
+    """Load a participant file with ``yaml_load_typed`` (errors as :class:`UserInputError`)."""
+    path = participant_path(name_or_path, relative_to=relative_to)
+    if not path.is_file():
+        known = ", ".join(participant_names()) or "none installed"
+        raise UserInputError(
+            f"field 'participant': got {name_or_path!r}, no such participant file ({path}); "
+            f"allowed: a name in scenarios/participants/ ({known}) or a path to a YAML file"
+        )
+    # A copy of the file's parse: a protocol worker loads each participant for every one of
+    # its recordings, and a scenario may override fields of the copy it gets.
+    return copy.deepcopy(_parse_participant(str(path), path.read_text()))
+
+
+@cleared_with_memos
+@functools.lru_cache(maxsize=16)
+def _parse_participant(source: str, text: str) -> Participant:
+    """A participant file's text, checked and loaded (once per source and text per process)."""
+    errors: list[str] = []
+    check_raw(read_raw(text, source), Participant, "", errors)
+    raise_all(source, errors)
+    person: Participant = typed_load(Participant, text, source)
+    validate_participant(person, source)
+    return person
+
+
+def validate_participant(person: Participant, source: str) -> None:
+    try:
+        person.validate()
+    except ValueError as exc:
+        raise UserInputError(f"{source}: participant field {exc}") from None
+
+
+
+def dump_participant(person: Participant) -> str:
+    """A participant as YAML (``yaml_dump_typed``)."""
+    from pydrake.common.yaml import yaml_dump_typed
+
+    return yaml_dump_typed(person)

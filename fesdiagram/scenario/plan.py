@@ -1,0 +1,146 @@
+"""The typed plan of blocks: one function turns (scenario, participant) into every block's settings.
+
+:func:`make_plan` is the only place a scenario's sections meet a participant's calibration. Each
+block's YAML-facing configuration is the block's own dataclass (``systems/``), embedded in the
+scenario; here it is combined with what is not configuration: the muscle's calibration
+(``u_thr_us``, ``u_max_us``), the stage offset of its update (``systems/control_stages.py``) and
+the gate's seed. The plan is pure data (no Drake system is built), so loading a scenario can make
+it once to report a value a block rejects before anything runs, without importing a builder.
+The controller builder (``fesdiagram/builders/controller.py``) builds the Diagram from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from fesdiagram.scenario.schema import Scenario, condition_controllers, resolved_participant
+from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
+from systems.channels import CHANNELS, MUSCLES, channel_name
+from systems.control_stages import ControlStages
+from systems.ilc import IterativeLearningConfig
+from systems.markers import LEGS
+from systems.plant.participant import Participant
+from systems.safety_supervisor import SafetySupervisorParams
+from systems.stimulation_gate import StimulationGateParams
+from systems.trapezoid import TrapezoidParams
+
+if TYPE_CHECKING:  # heavy (trimesh); only the annotation needs them
+    pass
+
+SessionGeometry = "dict[str, tuple[ShoeModel, GroundPlane]]"
+"""``{leg: (ShoeModel, GroundPlane)}``: a session's shoe and floor for the clearance estimators
+(a replayed or streamed C3D's session calibration, ``fesdiagram/runs/replay.py``), replacing the
+participant's shoe scan and the scenario's slope plane. Written as text: an annotation only."""
+
+
+@dataclass(frozen=True)
+class AssistAsNeededPlan:
+    """The assist-as-needed controller of one channel: its config and this TA's calibration."""
+
+    config: AssistAsNeededConfig
+    u_thr_us: float
+    u_max_us: float
+    offset_s: float
+
+
+@dataclass(frozen=True)
+class IterativeLearningPlan:
+    """The iterative learning controller of one TA: its config and this TA's calibration."""
+
+    config: IterativeLearningConfig
+    u_thr_us: float
+    u_max_us: float
+    offset_s: float
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """What drives one channel: the controller kind and its block settings (None for none)."""
+
+    channel: str
+    kind: str
+    params: TrapezoidParams | AssistAsNeededPlan | IterativeLearningPlan | None
+    current_ma: float
+
+
+@dataclass(frozen=True)
+class ControllerPlan:
+    """Everything the controller diagram is built from (pure data, built before any system)."""
+
+    channels: dict[str, ChannelPlan]
+    gates: dict[str, StimulationGateParams]
+    supervisor: SafetySupervisorParams
+    stages: ControlStages = field(default_factory=ControlStages)
+
+
+def _calibration(participant: Participant, channel: str) -> tuple[float, float]:
+    m = participant.muscle(channel)
+    return float(m.u_thr_us), float(m.u_max_us)
+
+
+def control_stages(scenario: Scenario) -> ControlStages:
+    """The stage timing of the scenario's diagram (``stage_spacing_s``; the hardware runner
+    sets a spacing > 0, ``fesdiagram/runs/realtime/runner.py``)."""
+    try:
+        return ControlStages(spacing_s=float(scenario.stage_spacing_s))
+    except ValueError as exc:
+        raise ValueError(f"stage_spacing_s: {exc}") from None
+
+
+def make_plan(scenario: Scenario, participant: Participant | None = None) -> ControllerPlan:
+    """Every block's settings for a loaded scenario and its participant (default: the one the
+    scenario was loaded with). Raises ``ValueError`` naming the channel, the scenario section and
+    the field when a block rejects a value."""
+    participant = participant if participant is not None else resolved_participant(scenario)
+    kinds = condition_controllers(scenario)
+    stages = control_stages(scenario)
+    control_offset = stages.offset_s("control")
+    channels: dict[str, ChannelPlan] = {}
+    for leg in LEGS:
+        for muscle in MUSCLES:
+            ch = channel_name(muscle, leg)
+            kind = kinds[leg][muscle]
+            params: TrapezoidParams | AssistAsNeededPlan | IterativeLearningPlan | None = None
+            u_thr, u_max = _calibration(participant, ch)
+            where = (
+                f"{ch} ({kind}; section '{kind}' with participant {scenario.participant}'s "
+                f"u_thr_us {u_thr:g}, u_max_us {u_max:g})"
+            )
+            try:
+                if kind == "trapezoid":
+                    params = scenario.trapezoid.params(
+                        muscle, u_thr_us=u_thr, u_max_us=u_max, offset_s=control_offset
+                    )
+                elif kind == "assist_as_needed":
+                    check_calibration(u_thr, u_max)
+                    params = AssistAsNeededPlan(
+                        scenario.assist_as_needed, u_thr, u_max, control_offset
+                    )
+                elif kind == "ilc":
+                    if muscle != "ta":
+                        raise ValueError("the iterative learning controller drives a TA only")
+                    check_calibration(u_thr, u_max)
+                    params = IterativeLearningPlan(scenario.ilc, u_thr, u_max, control_offset)
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
+            current = scenario.stimulation.current_ma if kind != "none" else 0.0
+            channels[ch] = ChannelPlan(ch, kind, params, current)
+    gates = {
+        leg: StimulationGateParams(
+            probability=scenario.delivery_probability,
+            seed=int(getattr(scenario.seeds, f"gate_{leg}")),
+            num_channels=len(MUSCLES),  # a leg's TA and GS share one draw per cycle
+            offset_s=stages.offset_s("delivery"),
+        )
+        for leg in LEGS
+    }
+    try:
+        supervisor = scenario.supervisor.params(
+            u_max_us=[_calibration(participant, ch)[1] for ch in CHANNELS],
+            frequency_hz=scenario.stimulation.frequency_hz,
+            offset_s=stages.offset_s("delivery"),
+        )
+    except ValueError as exc:
+        raise ValueError(f"supervisor: {exc}") from None
+    return ControllerPlan(channels, gates, supervisor, stages)

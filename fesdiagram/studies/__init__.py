@@ -1,0 +1,1 @@
+"""Studies over many runs: the protocol, sweeps, the walker's validation."""

@@ -1,0 +1,355 @@
+"""The whole protocol: participants x the 18 protocol scenarios, in parallel processes.
+
+Each run is one scenario file of ``scenarios/protocol/`` with ``--participant`` applied and
+``duration_s`` scaled; it writes ``<out>/<participant>/<scenario>.npz``. Runs go to a process
+pool (``forkserver`` context where available, else ``spawn``; each worker builds its own diagram,
+nothing Drake crosses a process boundary). Resumable: a run whose log
+:func:`fesdiagram.logs.is_complete` is skipped. One failed run does not stop the others: its
+error is collected and reported at the end.
+
+Every scenario is loaded and validated for every participant first, so a bad file stops the
+protocol before anything runs (exit code 2), not half-way through. Validating a simulated walker
+fits its swing to the participant's targets at each speed and slope (0.4-2 s per participant,
+speed and slope: 36 fits for the default cohort, unless the swing-fit cache on disk has them),
+so the validation runs in the pool too, one task per participant and walking speed (the fits
+one speed needs: level ground, then each slope from it; :func:`validation_groups`), and each
+participant's fits go with that participant's runs (:func:`run_one`): no worker fits again what
+another fitted, and the fit is deterministic (same inputs, same fit, same log wherever it was
+made). The runs are then handed to the pool longest first (:func:`expected_cost`), so the last
+ones to finish are short and no core waits long for the other at the end; the outcomes are
+reported in protocol order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.loading import load_scenario
+from fesdiagram.scenario.participants import participant_names
+from fesdiagram.scenario.schema import PROTOCOL_DIR
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One recording of the protocol."""
+
+    participant: str
+    scenario_path: Path
+    out_path: Path
+    duration_scale: float
+
+    @property
+    def label(self) -> str:
+        return f"{self.participant}/{self.scenario_path.stem}"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What happened to one run: ``status`` is ``done``, ``skipped`` or ``failed``."""
+
+    spec: RunSpec
+    status: str
+    wall_s: float = 0.0
+    simulated_s: float = 0.0
+    error: str = ""
+
+
+@dataclass(frozen=True)
+class ProtocolResult:
+    """All outcomes, in protocol order."""
+
+    outcomes: list[RunOutcome]
+    wall_s: float
+
+    @property
+    def failed(self) -> list[RunOutcome]:
+        return [o for o in self.outcomes if o.status == "failed"]
+
+    def count(self, status: str) -> int:
+        return sum(o.status == status for o in self.outcomes)
+
+
+def protocol_files(folder: Path = PROTOCOL_DIR) -> list[Path]:
+    """The protocol's scenario files, sorted (18 in ``scenarios/protocol/``)."""
+    files = sorted(folder.glob("*.yaml"))
+    if not files:
+        raise UserInputError(f"{folder}: no protocol scenario files (*.yaml)")
+    return files
+
+
+def _people(participants: Sequence[str] | None) -> list[str]:
+    people = list(participants) if participants else participant_names()
+    if not people:
+        raise UserInputError("--participants: no participants given and none installed")
+    return people
+
+
+def plan_runs(
+    out: Path,
+    participants: Sequence[str] | None = None,
+    *,
+    duration_scale: float = 1.0,
+    scenarios: Sequence[Path] | None = None,
+    validate: bool = True,
+) -> list[RunSpec]:
+    """Every run of the protocol. With ``validate`` (default) each scenario is loaded and
+    validated for each participant here, in this process (raises :class:`UserInputError` before
+    anything runs); :func:`run_protocol` validates in its pool instead (``validate=False``)."""
+    people = _people(participants)
+    files = list(scenarios) if scenarios is not None else protocol_files()
+    specs: list[RunSpec] = []
+    for person in people:
+        if validate:
+            error = validate_participant_runs(person, files, duration_scale)[0]
+            if error is not None:
+                raise UserInputError(error)
+        for file in files:
+            name = Path(file).stem
+            folder = out / Path(person).stem  # a participant given as a file: its file name
+            specs.append(RunSpec(person, Path(file), folder / f"{name}.npz", duration_scale))
+    return specs
+
+
+def validate_participant_runs(
+    participant: str, files: Sequence[Path], duration_scale: float
+) -> tuple[str | None, dict[tuple, object]]:
+    """Load and validate every scenario file for one participant (in a worker process, or
+    here); ``(the first bad-input message or None, the swing fits this process holds)``.
+
+    Bad input comes back as its message (the :class:`UserInputError` text, naming file, field,
+    value and range), so the parent raises it as the same error, in protocol order."""
+    _, error, fits = validate_files(participant, files, duration_scale)
+    return error, fits
+
+
+def validate_files(
+    participant: str, files: Sequence[Path], duration_scale: float
+) -> tuple[int | None, str | None, dict[tuple, object]]:
+    """:func:`validate_participant_runs` that also says where: ``(index in files of the first
+    bad one or None, its message or None, the swing fits this process holds)``."""
+    from systems.plant.swing_calibration import fit_cache
+
+    for index, file in enumerate(files):
+        try:
+            load_scenario(file, participant=participant, duration_scale=duration_scale)
+        except UserInputError as exc:
+            return index, str(exc), {}
+    return None, None, fit_cache()
+
+
+def _scenario_fields(file: Path) -> dict[str, Any]:
+    """The top-level fields of a scenario file as written ({} when it cannot be read: its
+    validation then reports why)."""
+    from fesdiagram.yaml_reading import parse_yaml
+
+    try:
+        tree = parse_yaml(Path(file).read_text(), what=str(file))
+    except (OSError, UserInputError):
+        return {}
+    return tree if isinstance(tree, dict) else {}
+
+
+def validation_groups(files: Sequence[Path]) -> list[list[int]]:
+    """Indices into ``files`` grouped by walking speed (``speed_m_s``; a file that does not set
+    it, or cannot be read, is a group of its own), groups in the order of their first file.
+
+    One validation task per participant and group: the swing fits of one speed (level ground,
+    and each slope, blended from it) are made by one task, so none is made twice, and a
+    participant's validation is split over as many cores as the protocol has speeds."""
+    groups: dict[Any, list[int]] = {}
+    for index, file in enumerate(files):
+        speed = _scenario_fields(file).get("speed_m_s")
+        key = ("speed", float(speed)) if isinstance(speed, int | float) else ("file", index)
+        groups.setdefault(key, []).append(index)
+    return list(groups.values())
+
+
+CONDITION_COST: dict[str, float] = {"fes_off": 0.55, "fd": 0.82, "ol_cl": 1.0}
+"""Simulation cost per simulated second of each condition relative to ``ol_cl`` (measured on one
+core: 113, 170 and 207 us per 10 ms tick; issue 15). Only orders the runs (longest first)."""
+
+
+def expected_cost(file: Path, duration_scale: float) -> float:
+    """Relative simulation cost of one run of ``file``: its duration x :data:`CONDITION_COST`
+    (a file that cannot be read counts as 180 s of ``ol_cl``; it fails at once anyway)."""
+    fields = _scenario_fields(file)
+    duration = fields.get("duration_s", 180.0)
+    if not isinstance(duration, int | float):
+        duration = 180.0
+    return float(duration) * duration_scale * CONDITION_COST.get(
+        str(fields.get("condition", "ol_cl")), 1.0
+    )
+
+
+def run_one(spec: RunSpec, fits: dict[tuple, object] | None = None) -> RunOutcome:
+    """Run one recording (in a worker process); never raises. ``fits``: swing fits made while
+    validating (:func:`validate_participant_runs`), added to this process's cache first."""
+    start = time.perf_counter()
+    try:
+        from fesdiagram.runs.simulate import run_simulation
+        from systems.plant.swing_calibration import seed_fit_cache
+
+        if fits:
+            seed_fit_cache(fits)  # type: ignore[arg-type]
+
+        scenario = load_scenario(
+            spec.scenario_path, participant=spec.participant, duration_scale=spec.duration_scale
+        )
+        spec.out_path.parent.mkdir(parents=True, exist_ok=True)
+        result = run_simulation(scenario, spec.out_path, progress=False)
+        return RunOutcome(spec, "done", time.perf_counter() - start, result.simulated_s)
+    except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
+        detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+        if not isinstance(exc, UserInputError):
+            detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
+        return RunOutcome(spec, "failed", time.perf_counter() - start, error=detail)
+
+
+WORKER_THREAD_ENV: dict[str, str] = {
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+"""One BLAS thread per protocol worker: the pool already runs one process per core, and the
+small matrix products of a diagram build (the muscle model's matrix exponentials) spun up to 4x
+slower with two BLAS threads per worker on a loaded 2-core machine (issue 15). Set in the
+environment the workers start with (OpenBLAS reads it when it loads); the parent's own
+environment is restored after the pool."""
+
+
+def _restore_env(saved: dict[str, str | None]) -> None:
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+@contextmanager
+def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """The process pool of the protocol and the sweep: ``workers`` processes from the
+    :func:`_context` start method, each starting with :data:`WORKER_THREAD_ENV` (the parent's
+    environment is restored when the pool closes). On any exception (bad input, Ctrl-C) queued
+    tasks are dropped and the pool is not waited for; finished logs are complete, running ones
+    never leave a file that looks complete (atomic save), so a rerun resumes."""
+    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_context())
+    saved_env = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
+    os.environ.update(WORKER_THREAD_ENV)  # read by the workers' BLAS when they start
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    else:
+        pool.shutdown(wait=True)
+    finally:
+        _restore_env(saved_env)
+
+
+def drain(futures: dict[Future, T], bar: Any = None) -> Iterator[tuple[T, Any, str]]:
+    """``(key, result, died)`` of every future as it completes (``result`` None and ``died``
+    the exception's repr when the worker died, else ""), advancing the progress ``bar`` (tqdm
+    or None) with the key's label and the result's status."""
+    for future in as_completed(futures):
+        key = futures[future]
+        died = ""
+        try:
+            result = future.result()
+        except Exception as exc:  # noqa: BLE001 (a worker died: its key is reported as failed)
+            result, died = None, repr(exc)
+        if bar is not None:
+            status = getattr(result, "status", "failed")
+            bar.set_postfix_str(f"{getattr(key, 'label', key)} {status}")
+            bar.update(1)
+        yield key, result, died
+
+
+def run_protocol(
+    out: str | Path,
+    participants: Sequence[str] | None = None,
+    *,
+    jobs: int | None = None,
+    duration_scale: float = 1.0,
+    scenarios: Sequence[Path] | None = None,
+    progress: bool = True,
+) -> ProtocolResult:
+    """Run the protocol into ``out``; skip complete logs; collect failures."""
+    from fesdiagram.logs import is_complete
+
+    out_dir = Path(out)
+    start = time.perf_counter()
+    workers = jobs if jobs is not None else (os.cpu_count() or 1)
+    if workers < 1:
+        raise UserInputError(f"--jobs: got {workers}, must be >= 1")
+    people = _people(participants)
+    files = list(scenarios) if scenarios is not None else protocol_files()
+    specs = plan_runs(out_dir, people, duration_scale=duration_scale, scenarios=files,
+                      validate=False)
+    outcomes: dict[RunSpec, RunOutcome] = {}
+    todo: list[RunSpec] = []
+    for spec in specs:
+        if is_complete(spec.out_path):
+            outcomes[spec] = RunOutcome(spec, "skipped")
+        else:
+            todo.append(spec)
+
+    bar = None
+    groups = validation_groups(files)
+    with worker_pool(min(workers, max(len(todo), len(people) * len(groups)))) as pool:
+        # Validate every participant's runs in the pool before anything runs, one task per
+        # participant and speed; the first bad input in protocol order stops the protocol
+        # (exit code 2), as when validated here.
+        checks = [
+            (person, group, pool.submit(validate_files, person, [files[i] for i in group],
+                                        duration_scale))
+            for person in people for group in groups
+        ]
+        fits: dict[str, dict[tuple, object]] = {person: {} for person in people}
+        first_bad: tuple[int, int, str] | None = None  # (participant, file index, message)
+        for person, group, check in checks:
+            bad, error, made = check.result()
+            if bad is not None and error is not None:
+                where = (people.index(person), group[bad], error)
+                first_bad = where if first_bad is None else min(first_bad, where)
+            fits[person].update(made)
+        if first_bad is not None:
+            raise UserInputError(first_bad[2])
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
+                       unit="run", file=sys.stderr)
+        try:
+            cost = {Path(f): expected_cost(Path(f), 1.0) for f in files}  # each file read once
+            longest_first = sorted(
+                todo, key=lambda spec: -cost[spec.scenario_path] * spec.duration_scale
+            )  # stable: equal costs stay in protocol order
+            futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
+                       for spec in longest_first}
+            for spec, outcome, died in drain(futures, bar):
+                if outcome is None:
+                    outcome = RunOutcome(spec, "failed", error=f"worker died: {died}")
+                outcomes[spec] = outcome
+        finally:
+            if bar is not None:
+                bar.close()
+    ordered = [outcomes[spec] for spec in specs]
+    return ProtocolResult(ordered, time.perf_counter() - start)
