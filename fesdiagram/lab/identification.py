@@ -124,7 +124,7 @@ class LslForce:
     was measured in, never for the next one: on a loaded host
     the last readings of one muscle's strongest burst arrived 80-130 ms late, after the next
     channel's first burst had begun, and were taken for that channel's threshold
-    (``tests/test_lab_rehearsal.py``)."""
+    (``tests/lab/test_lab_rehearsal.py``)."""
 
     def __init__(self, name: str, *, resolve_timeout_s: float = 5.0) -> None:
         import pylsl

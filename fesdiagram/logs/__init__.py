@@ -53,7 +53,7 @@ STATIC_KEYS: frozenset[str] = frozenset(
 """Keys that are not time series (no leading time axis)."""
 
 # The bits of ``systems.gait_codes.Fault`` this module needs, as plain ints (logs are readable
-# with numpy alone; tests/test_logs.py checks they agree with the enum).
+# with numpy alone; tests/logs/test_logs.py checks they agree with the enum).
 FAULT_LAYOUT = 2
 """The layout written now (``systems.gait_codes.FAULT_LAYOUT``)."""
 OPERATOR_STOP_BIT = 1 << 7

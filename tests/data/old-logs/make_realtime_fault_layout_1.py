@@ -15,6 +15,7 @@ import numpy as np
 def main(checkout: Path, out: Path) -> None:
     sys.path.insert(0, str(checkout))
     import tests.test_hardware_run as h
+
     from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
 
     c3d = checkout / "tests/data/c3d-opensim-walking/walking2.c3d"

@@ -32,7 +32,7 @@ from systems.gait_codes import DeviceStatus, Fault
 from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
 from systems.hardware.sciencemode_codec import Command
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 RECORDING = ("c3d-opensim-walking", "walking2.c3d")  # 250 Hz, both legs' shoes calibratable
 FAULT_AT_S = 4.5  # device-side fault time after the fake starts (the run starts ~1 s later)
 

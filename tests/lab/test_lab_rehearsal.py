@@ -30,7 +30,7 @@ from fesdiagram.lab.session_file import read_session
 from fesdiagram.scenario.participants import load_participant
 from systems.control_stages import HARDWARE_SPACING_S
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 RECORDING_S = 40.0

@@ -18,7 +18,7 @@ from fesdiagram.cli import main
 from fesdiagram.lab.session_file import read_session
 from systems.ground_plane import GroundPlane
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture()

@@ -1,6 +1,6 @@
 """Pre-flight checks of `fesdiagram run --hardware`: the PASS/FAIL list, each FAIL with its
 message, and a FAIL refusing to start unless --force-start (against the fake RehaMove3 and a
-real C3D recording played in real time, as tests/test_hardware_run.py)."""
+real C3D recording played in real time, as tests/runs/test_hardware_run.py)."""
 
 from __future__ import annotations
 
@@ -223,7 +223,7 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
             # clearance is measured from that plane (so it reads about 30 mm lower)
             raised = _session(tmp_path / "raised.yaml", 0.0, 0.03)
             # ... with the shoe calibrated from a scan of the (default) shoe with its balls on
-            from tests.test_calibrate_shoe import write_scan
+            from tests.lab.test_calibrate_shoe import write_scan
 
             scan = write_scan(tmp_path / "shoe.ply")
             assert main(["calibrate", "shoe", str(scan), "--session", str(raised), "--yes"]) == 0

@@ -19,7 +19,7 @@ from fesdiagram.cli import main
 from fesdiagram.lab.session_file import read_session, session_shoes
 from systems.markers import FOOT_MARKERS, MARKER_LABELS
 from systems.shoe import ShoeModel
-from tests.test_calibrate_ground import pose_frames, write_pose
+from tests.lab.test_calibrate_ground import pose_frames, write_pose
 
 SHOE = ShoeModel.default("right")
 SCANNER = trimesh.transformations.rotation_matrix(0.7, [0.3, 0.5, 0.8])
