@@ -46,7 +46,7 @@ def fault_banner(fault: Any) -> str:
 
 def _scenario_values(log: RunLog) -> dict[str, Any]:
     """c_min, c_thr [mm], condition, name from the log's scenario (raw YAML, tags ignored)."""
-    from fesdiagram.scenario.typed_yaml import read_raw
+    from fesdiagram.yaml_reading import read_raw
 
     raw = read_raw(log.scenario_yaml, str(log.path))
     aan = raw.get("assist_as_needed") or {}

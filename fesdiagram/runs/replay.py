@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMatch: re-exported)
     EVENT_MATCH_S,
@@ -44,11 +43,12 @@ from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMat
     write_events_csv,
 )
 from fesdiagram.errors import UserInputError
+from fesdiagram.logs.recording import FloorCalibration, LegShoeCalibration, RecordingCalibration
 from fesdiagram.runs.core import RunResult, run_to_end, save_run
 from fesdiagram.scenario.loading import load_scenario, validate
 from fesdiagram.scenario.schema import C3dReplay, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
-from systems.markers import LEGS
+from systems.markers import FOOT_MARKERS, LEGS
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
 
@@ -157,7 +157,7 @@ def run_replay(
         f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
     }
     extra["recording/label_map"] = recording.label_map_yaml()
-    extra["recording/calibration"] = calibration_yaml(calibration, shoe)
+    extra["recording/calibration"] = recording_calibration(calibration, shoe).to_yaml()
     matches = {
         f"{leg}/{kind}": match_events(arrays[f"{leg}/{kind}"], extra[f"recording/{leg}/{kind}"], t)
         for leg in LEGS
@@ -176,44 +176,41 @@ def run_replay(
     )
 
 
-def calibration_yaml(calibration: Any, shoe: str) -> str:
-    """The session calibration as YAML for the log's ``recording/calibration``."""
+def recording_calibration(calibration: Any, shoe: str) -> RecordingCalibration:
+    """The log's ``recording/calibration`` (``fesdiagram/logs/recording.py``) of a session
+    calibration (``systems.shoe_calibration.SessionCalibration``; None with the participant's
+    shoe)."""
     if calibration is None:
-        return yaml.safe_dump(
-            {"shoe": shoe, "note": "participant's shoe and the scenario's slope plane"},
-            sort_keys=False,
-        )
+        return RecordingCalibration(shoe)
     floor = calibration.floor
-    doc: dict[str, Any] = {
-        "shoe": shoe,
-        "approximation": "session calibration from the recording's own markers; default shoe "
-        "mesh under them; no shoe scan (see docs/markers.md, Replaying recordings)",
-        "floor": {
-            "point_m": [float(x) for x in floor.plane.point],
-            "normal": [float(x) for x in floor.plane.normal],
-            "notes": list(floor.notes),
-        },
-        "legs": {},
-    }
+    legs: dict[str, LegShoeCalibration] = {}
     for leg in LEGS:
         cal = calibration.shoes[leg]
         if cal is None:
-            doc["legs"][leg] = {"calibrated": False, "reason": calibration.reasons[leg]}
+            legs[leg] = LegShoeCalibration(False, reason=calibration.reasons[leg])
             continue
-        doc["legs"][leg] = {
-            "calibrated": True,
-            "markers": list(cal.markers_used),
-            "marker_positions_m": {
-                name: [float(x) for x in row]
-                for name, row in zip(("MTP1", "MTP5", "PP2", "HEEL"), cal.template_m, strict=True)
+        legs[leg] = LegShoeCalibration(
+            True,
+            markers=tuple(cal.markers_used),
+            marker_positions_m={
+                name: tuple(float(x) for x in row)
+                for name, row in zip(FOOT_MARKERS, cal.template_m, strict=True)
                 if np.isfinite(row).all()
             },
-            "length_scale": float(cal.length_scale),
-            "residual_median_m": float(np.nanmedian(cal.residual_m)),
-            "fraction_within_5mm": cal.fraction_within(0.005),
-            "notes": list(cal.notes),
-        }
-    return yaml.safe_dump(doc, sort_keys=False)
+            length_scale=float(cal.length_scale),
+            residual_median_m=float(np.nanmedian(cal.residual_m)),
+            fraction_within_5mm=cal.fraction_within(0.005),
+            notes=tuple(cal.notes),
+        )
+    return RecordingCalibration(
+        shoe,
+        FloorCalibration(
+            tuple(float(x) for x in floor.plane.point),
+            tuple(float(x) for x in floor.plane.normal),
+            tuple(floor.notes),
+        ),
+        legs,
+    )
 
 
 # ------------------------------------------------------------------------------ report

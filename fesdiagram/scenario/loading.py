@@ -48,7 +48,8 @@ from fesdiagram.scenario.schema import (
     SimulatedWalker,
 )
 from fesdiagram.scenario.seeds import resolve_seeds
-from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, read_raw, typed_load
+from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
+from fesdiagram.yaml_reading import read_raw
 from systems.plant.participant import Participant
 
 

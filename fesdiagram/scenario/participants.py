@@ -12,7 +12,8 @@ from pathlib import Path
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario.schema import PARTICIPANTS_DIR
-from fesdiagram.scenario.typed_yaml import check_raw, raise_all, read_raw, typed_load
+from fesdiagram.scenario.typed_yaml import check_raw, raise_all, typed_load
+from fesdiagram.yaml_reading import read_raw
 from systems.content_key import cleared_with_memos
 from systems.plant.participant import Participant
 

@@ -2,9 +2,10 @@
 
 Loading is Drake's idiom (``pydrake.common.yaml.yaml_load_typed``) with one addition, so that a
 person who knows gait but not Python can fix a bad file: before Drake parses the file, a
-structural pass walks the raw YAML (every scalar a string, tags kept) against the schema and
-reports unknown fields, wrong types and unknown tags with their full field path, all at once.
-Drake then reads the very text the person wrote (no re-dump).
+structural pass walks the raw YAML (every scalar a string, tags kept:
+:func:`fesdiagram.yaml_reading.read_raw`) against the schema and reports unknown fields, wrong
+types and unknown tags with their full field path, all at once. Drake then reads the very text
+the person wrote (no re-dump).
 
 Every error is a :class:`fesdiagram.errors.UserInputError` naming the file, the field, the value
 and what is allowed.
@@ -16,35 +17,10 @@ import dataclasses
 import re
 import types
 import typing
-from dataclasses import dataclass
 from typing import Any
 
-import yaml
-
 from fesdiagram.errors import UserInputError
-
-
-@dataclass
-class _Tagged:
-    tag: str
-    value: Any
-
-
-class _RawLoader(yaml.BaseLoader):
-    """Every scalar a string (as Drake's yaml-cpp reads it), tags kept as :class:`_Tagged`."""
-
-
-def _construct_tagged(loader: yaml.BaseLoader, suffix: str, node: yaml.Node) -> _Tagged:
-    if isinstance(node, yaml.MappingNode):
-        value: Any = loader.construct_mapping(node, deep=True)
-    elif isinstance(node, yaml.SequenceNode):
-        value = loader.construct_sequence(node, deep=True)
-    else:
-        value = loader.construct_scalar(node)
-    return _Tagged(suffix, value)
-
-
-_RawLoader.add_multi_constructor("!", _construct_tagged)
+from fesdiagram.yaml_reading import Tagged
 
 NULLS = ("null", "~", "Null", "NULL", "")
 _BOOLS = ("true", "false", "True", "False", "TRUE", "FALSE", "yes", "no", "on", "off")
@@ -74,7 +50,7 @@ def check_raw(value: Any, tp: Any, path: str, errors: list[str]) -> None:
             return
         classes = [a for a in args if dataclasses.is_dataclass(a)]
         if classes and len(classes) == len(args) and len(args) > 1:
-            if isinstance(value, _Tagged):
+            if isinstance(value, Tagged):
                 match = [c for c in classes if c.__name__ == value.tag]
                 if not match:
                     names = ", ".join(f"!{c.__name__}" for c in classes)
@@ -85,10 +61,10 @@ def check_raw(value: Any, tp: Any, path: str, errors: list[str]) -> None:
                 check_raw(value, classes[0], path, errors)
             return
         if len(args) == 1:
-            check_raw(value.value if isinstance(value, _Tagged) else value, args[0], path, errors)
+            check_raw(value.value if isinstance(value, Tagged) else value, args[0], path, errors)
             return
         return  # other unions: leave to Drake
-    if isinstance(value, _Tagged):
+    if isinstance(value, Tagged):
         if dataclasses.is_dataclass(tp) and value.tag == tp.__name__:
             value = value.value
         else:
@@ -136,20 +112,6 @@ def check_raw(value: Any, tp: Any, path: str, errors: list[str]) -> None:
     if origin in (dict, typing.Mapping) and not isinstance(value, dict):
         errors.append(f"field '{path}': got {value!r}, must be a mapping")
         return
-
-
-def read_raw(text: str, source: str) -> Any:
-    """The YAML mapping as plain dicts and strings (tags as :class:`_Tagged`), for error checks
-    and for readers that only need a few values (``fesdiagram/logs/plot.py``)."""
-    try:
-        data = yaml.load(text, Loader=_RawLoader)  # noqa: S506 (BaseLoader: no objects built)
-    except yaml.YAMLError as exc:
-        raise UserInputError(f"{source}: not valid YAML: {exc}") from None
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise UserInputError(f"{source}: must be a mapping of scenario fields, got {data!r}")
-    return data
 
 
 def raise_all(source: str, errors: list[str]) -> None:

@@ -51,8 +51,7 @@ from fesdiagram.scenario.participants import (
     validate_participant,
 )
 from fesdiagram.scenario.schema import SCENARIOS_DIR, Scenario, condition_controllers
-from fesdiagram.scenario.typed_yaml import read_raw
-from fesdiagram.yaml_reading import read_yaml_file
+from fesdiagram.yaml_reading import read_raw, read_yaml_file
 from systems.markers import LEGS
 
 SWEEP_KEYS: tuple[str, ...] = (

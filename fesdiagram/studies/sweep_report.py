@@ -39,12 +39,13 @@ def _fmt(value: Any) -> str:
 
 
 def _duration(result: PointResult) -> float:
-    import yaml
+    """The point's ``duration_s`` [s], read from its scenario's top-level line (NaN: none)."""
+    from fesdiagram.yaml_reading import parse_yaml
 
     text = result.point.scenario_yaml
     for line in text.splitlines():
         if line.startswith("duration_s:"):
-            return float(yaml.safe_load(line)["duration_s"])
+            return float(parse_yaml(line, what="duration_s")["duration_s"])
     return math.nan
 
 

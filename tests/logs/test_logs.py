@@ -11,6 +11,7 @@ import pytest
 import fesdiagram
 from fesdiagram import logs
 from fesdiagram.errors import UserInputError
+from fesdiagram.logs import write
 
 SCENARIO = "condition: ol_cl\nspeed_m_s: 1.2\nslope_deg: 0.0\nparticipant: p01\n"
 PARTICIPANT = "name: p01\nseed: 3\n"
@@ -166,7 +167,7 @@ def test_log_writer_flushes_on_wall_clock_time(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     clock = [100.0]
-    monkeypatch.setattr(logs.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(write.time, "monotonic", lambda: clock[0])
     writer = logs.LogWriter(tmp_path / "w.npz", scenario_yaml="", participant_yaml="")
     writer.append(0.0, {"x": 1.0})
     assert writer.num_chunks == 0  # 0 s of run time and 0 s of wall time
@@ -381,3 +382,48 @@ def test_an_old_log_loads_with_its_fault_bits_mapped(real_data: Path) -> None:
     assert len(both_early) and (age[both_early] <= 0.05).all()
     # every sample kept (4 s at 100 Hz, both ends included)
     assert log.num_samples == 401 and len(fault) == 401
+
+
+def _layout_1_log(tmp_path: Path, scenario_yaml: str) -> Path:
+    """A layout-1 log (no ``supervisor/fault_layout``): both foot bits set from sample 2 on,
+    with the marker stream 0.1 s old from sample 2."""
+    n = 6
+    arrays = {
+        "t": np.arange(n) * 0.01,
+        "marker_age_s": np.array([0.0, 0.0, 0.1, 0.1, 0.1, 0.0]),
+        "supervisor/fault": np.array([0, 0, 48, 48, 48, 0], dtype=np.int32),
+    }
+    path = logs.save(tmp_path / "old.npz", arrays, scenario_yaml=scenario_yaml,
+                     participant_yaml=PARTICIPANT)
+    with np.load(path) as f:  # written as layout 1: drop the layout key save() adds
+        kept = {k: f[k] for k in f.files if k != "supervisor/fault_layout"}
+    np.savez(path, **kept)
+    return path
+
+
+def test_an_old_log_maps_its_faults_with_its_tagged_scenarios_stale_time(tmp_path: Path) -> None:
+    # A resolved scenario carries Drake's tags (station: !SimulatedWalker, ...): the old
+    # reader (yaml.safe_load) failed on them and used the default 0.05 s, so these 0.1 s old
+    # frames were taken for a stale stream. This run's supervisor allowed 0.2 s: both foot bits
+    # are two invalid feet at once (CLEARANCE_INVALID_LEFT | _RIGHT = 16 | 32), not MARKERS_STALE.
+    tagged = ("condition: ol_cl\nstation: !SimulatedWalker\n  marker_noise_m: 0.0005\n"
+              "stimulator: !RecordingStimulator {}\nsupervisor:\n  stale_time_s: 0.2\n")
+    assert logs.stale_time_s(tagged) == 0.2
+    log = logs.load(_layout_1_log(tmp_path, tagged))
+    assert log.fault_layout_read == 1
+    assert log.fault.tolist() == [0, 0, 48, 48, 48, 0]
+    # the same log with the default stale time (its scenario does not set one): stale stream
+    log = logs.load(_layout_1_log(tmp_path, "station: !SimulatedWalker {}\n"))
+    stale = logs.MARKERS_STALE_BIT
+    assert log.fault.tolist() == [0, 0, stale, stale, stale, 0]
+
+
+def test_an_old_logs_unreadable_stale_time_is_the_default_with_a_warning() -> None:
+    # a scenario text that is not YAML, or a value that is not a number, cannot say which
+    # stale time the run had: the supervisor's default, said, and the log still loads
+    with pytest.warns(UserWarning, match="not valid YAML"):
+        assert logs.stale_time_s("a: [1, 2", where="old.npz") == logs.DEFAULT_STALE_TIME_S
+    with pytest.warns(UserWarning, match=r"old.npz: scenario_yaml: supervisor.stale_time_s"):
+        value = logs.stale_time_s("supervisor: {stale_time_s: soon}", where="old.npz")
+    assert value == logs.DEFAULT_STALE_TIME_S
+    assert logs.stale_time_s("supervisor: {}") == logs.DEFAULT_STALE_TIME_S

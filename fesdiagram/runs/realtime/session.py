@@ -91,13 +91,13 @@ def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
     calibration (as ``fesdiagram replay`` does): returns ``(geometry, static)`` with
     ``recording/label_map`` and ``recording/calibration`` for the log.
     """
-    from fesdiagram.runs.replay import calibration_yaml, session_geometry
+    from fesdiagram.runs.replay import recording_calibration, session_geometry
 
     recording = client.recording
     geometry, calibration = session_geometry(recording.resampled(CONTROL_PERIOD_S))
     static = {
         "recording/label_map": recording.label_map_yaml(),
-        "recording/calibration": calibration_yaml(calibration, "session"),
+        "recording/calibration": recording_calibration(calibration, "session").to_yaml(),
     }
     return geometry, static
 
