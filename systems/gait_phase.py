@@ -1,9 +1,17 @@
-"""Gait phase of one leg from its PP2 (toe) marker and the two ASIS markers.
+"""Gait phase of one leg from its shoe markers (PP2, HEEL) and the two ASIS markers.
 
-Swing vs stance comes from the anterior-posterior velocity of PP2 *relative to the pelvis*
-(the ASIS midpoint), by backward difference over the capture period, with hysteresis,
-a confirmation count and minimum phase durations. Mid-stance onset is when PP2 passes the ASIS
-midpoint going backwards during early stance (``paper-method.md``, "Gait phase").
+Two event methods (``GaitPhaseParams.method``, ``docs/blocks/gait_phase.md``):
+
+- ``"adaptive_velocity"`` (the default): heel and toe velocity relative to the pelvis against
+  thresholds that scale with the walking speed learnt from the last strides (the compiled
+  kernel of ``systems/gait_events_step.py``);
+- ``"pp2_velocity"``: the paper's method (``docs/method.md``, "Gait phase"). Swing vs stance
+  comes from the anterior-posterior velocity of PP2 *relative to the pelvis* (the ASIS
+  midpoint), by backward difference over the capture period, with hysteresis, a confirmation
+  count and minimum phase durations (``systems/gait_phase_step.py``).
+
+In both, mid-stance onset is when PP2 passes the ASIS midpoint going backwards during early
+stance.
 
 Why pelvis-relative velocity: on a treadmill the pelvis stays in place, the stance foot moves
 backwards at belt speed (``v_rel ~ -v``) and the swing foot forwards; overground the whole body
@@ -17,9 +25,8 @@ emits no toe-off or mid-stance event, so no stimulation window (toe-off -> heel 
 mid-stance -> heel strike for the GS) can open on a guess. The first heel strike synchronises it
 (``cycle_index`` becomes 1). At most one partial gait cycle at the start is lost.
 
-The per-step logic is the compiled kernel :func:`systems.gait_phase_step.gait_step` (numba;
-``NUMBA_DISABLE_JIT=1`` runs the same source as plain Python); this module holds the parameters
-and the Drake block.
+Each method's per-step logic is one compiled kernel (numba; ``NUMBA_DISABLE_JIT=1`` runs the same
+source as plain Python); this module holds the parameters and the Drake block.
 """
 
 from __future__ import annotations

@@ -75,6 +75,8 @@ from systems.safety_rules import (
 # allowed range of the limits themselves.
 _DEVICE_MAX_CURRENT_MA = 130.0
 _DEVICE_MAX_PULSE_WIDTH_US = 4095.0
+DEVICE_MAX_PULSE_WIDTH_US = _DEVICE_MAX_PULSE_WIDTH_US
+"""The stimulator's longest pulse [us]: as ``max_rise_us_per_step`` it never binds."""
 
 HEALTH_FIELDS: tuple[str, ...] = (
     "marker_age_s",
@@ -265,6 +267,79 @@ class SafetySupervisorParams:
         return mask
 
 
+HEALTHY: tuple[float, ...] = (0.0, 1.0, 1.0, 0.0)
+"""A ``health`` input with nothing wrong (:data:`HEALTH_FIELDS`: fresh markers, both legs'
+clearance valid, the stimulator OK)."""
+
+
+class SupervisorRules:
+    """The supervisor's rules (:func:`systems.safety_rules.apply_rules`) on the constant arrays
+    of one :class:`SafetySupervisorParams`, with a state of their own.
+
+    :class:`SafetySupervisor` takes its arrays from here (its state is the Drake context's).
+    A procedure that stimulates outside a diagram steps one itself (``identify --hardware``'s
+    bursts, ``fesdiagram/lab/identification.py``), so every command it sends has passed the
+    very rules the supervisor applies: one copy of the safety rules.
+    """
+
+    def __init__(self, params: SafetySupervisorParams) -> None:
+        p = params
+        self.params = params
+        self.limits = np.array(
+            [p.max_pulse_width_us, p.max_current_ma, p.max_charge_per_pulse_uc,
+             p.max_total_charge_mc]
+        ).T.copy()
+        """(4, 4): per channel max pulse width [us], current [mA], charge per pulse [uC],
+        total charge [mC]."""
+        # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
+        config = np.zeros(CONFIG_SIZE)
+        config[CFG_MC_PER_US_MA] = 1e-6 * p.frequency_hz * p.period_s
+        config[CFG_MAX_RISE] = float(p.max_rise_us_per_step)
+        config[CFG_STALE_TIME] = p.stale_time_s
+        config[CFG_STALE_STEPS] = float(p.stale_steps())
+        config[CFG_LATCH_MASK] = float(p.latch_mask())
+        config[CFG_LATCH_STALE] = float(p.latch_stale_markers)
+        config[CFG_LATCH_INVALID] = float(p.latch_invalid_clearance)
+        self.config = config
+        legs = np.zeros((2, 3), dtype=np.int64)
+        for row, (leg, bit) in enumerate(
+            (("left", Fault.CLEARANCE_INVALID_LEFT), ("right", Fault.CLEARANCE_INVALID_RIGHT))
+        ):
+            legs[row, LEG_TA], legs[row, LEG_GS] = (channel_index(c) for c in leg_channels(leg))
+            legs[row, LEG_BIT] = int(bit)
+        self.legs = legs
+        self.state = np.zeros(STATE_SIZE)
+        """The rules' state at the start of a run (12, ``systems/safety_rules.py``)."""
+
+    def step(
+        self, stimulation: Sequence[float], health: Sequence[float] = HEALTHY, reset: float = 0.0
+    ) -> tuple[np.ndarray, int, int]:
+        """One period: ``(what to send (8), fault flags acting now, latched flags)``, the
+        state advanced (the supervisor's output and update of one step)."""
+        out = np.empty(STIMULATION_PORT_SIZE)
+        faults, latched = apply_rules(
+            self.state, np.ascontiguousarray(stimulation, dtype=float),
+            np.ascontiguousarray(health, dtype=float), float(reset), self.limits, self.config,
+            self.legs, FAULT_BITS, out,
+        )
+        return out, int(faults), int(latched)
+
+    def copy(self) -> "SupervisorRules":
+        """The same rules with a copy of the state (a dry run leaves this one as it is)."""
+        other = object.__new__(SupervisorRules)
+        other.__dict__.update(self.__dict__)
+        other.state = self.state.copy()
+        return other
+
+    def delivered_charge_mc(self) -> np.ndarray:
+        """Charge let through so far per channel [mC], :data:`CHANNELS` order."""
+        return self.state[CHARGE : CHARGE + NUM_CHANNELS].copy()
+
+    def latched_faults(self) -> Fault:
+        """Fault flags latched after the last step (Fault.NONE: none)."""
+        return Fault(int(self.state[LATCHED]))
+
+
 class SafetySupervisor(LeafSystem):
     """Limits, watchdog and fault latch on the 8-vector ``stimulation``.
 
@@ -286,27 +361,8 @@ class SafetySupervisor(LeafSystem):
         self.set_name(name)
         p = params
         # The rules' constants as the arrays of systems.safety_rules (fixed for the run).
-        self._limits = np.array(
-            [p.max_pulse_width_us, p.max_current_ma, p.max_charge_per_pulse_uc,
-             p.max_total_charge_mc]
-        ).T.copy()
-        # charge of one step [mC] = pw [us] * I [mA] * 1e-6 [mC per us*mA] * pulses per step
-        config = np.zeros(CONFIG_SIZE)
-        config[CFG_MC_PER_US_MA] = 1e-6 * p.frequency_hz * p.period_s
-        config[CFG_MAX_RISE] = float(p.max_rise_us_per_step)
-        config[CFG_STALE_TIME] = p.stale_time_s
-        config[CFG_STALE_STEPS] = float(p.stale_steps())
-        config[CFG_LATCH_MASK] = float(p.latch_mask())
-        config[CFG_LATCH_STALE] = float(p.latch_stale_markers)
-        config[CFG_LATCH_INVALID] = float(p.latch_invalid_clearance)
-        self._config = config
-        legs = np.zeros((2, 3), dtype=np.int64)
-        for row, (leg, bit) in enumerate(
-            (("left", Fault.CLEARANCE_INVALID_LEFT), ("right", Fault.CLEARANCE_INVALID_RIGHT))
-        ):
-            legs[row, LEG_TA], legs[row, LEG_GS] = (channel_index(c) for c in leg_channels(leg))
-            legs[row, LEG_BIT] = int(bit)
-        self._legs = legs
+        rules = SupervisorRules(params)
+        self._limits, self._config, self._legs = rules.limits, rules.config, rules.legs
 
         self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
         # The four scalar health signals in one port (one Eval per step instead of four);

@@ -471,3 +471,15 @@ class ShoeModel:
             f"vertices={len(self.vertices)}, anterior_sole_points="
             f"{len(self.anterior_sole_points)}, source={self.source!r})"
         )
+
+
+def participant_shoes(shoe_mesh: str = "", shoe_markers: str = "") -> dict[str, ShoeModel]:
+    """A participant's shoes by leg: their scan (``shoe_mesh`` with its marker sidecar
+    ``shoe_markers``, the right shoe; the left one is its mirror image) or, with no scan, the
+    packaged default shoe. The one definition the simulated walker, the controller, the
+    calibrations, the simulated lab and the 3D view use (``Participant.shoe_mesh``,
+    ``shoe_markers``). Raises ``ValueError`` for a scan or sidecar that cannot be read."""
+    if shoe_mesh:
+        right = ShoeModel.load(shoe_mesh, shoe_markers)
+        return {"left": right.mirrored(), "right": right}
+    return {"left": ShoeModel.default("left"), "right": ShoeModel.default("right")}

@@ -64,6 +64,10 @@ class C3dStreamClient(BackgroundMarkerClient):
     def wait_until_finished(self, timeout_s: float) -> bool:
         return self._finished.wait(timeout_s)
 
+    def _connect(self) -> None:
+        """Each start plays the recording from its first frame again."""
+        self._finished.clear()
+
     def _run(self, stop_event: threading.Event) -> None:
         n = len(self._frames_data)
         start = time.monotonic()

@@ -41,9 +41,17 @@ class BackgroundMarkerClient:
 
     # -- life cycle ----------------------------------------------------------------------
     def start(self) -> BackgroundMarkerClient:
-        """Connect (in the caller's thread, so errors surface here) and start the thread."""
+        """Connect (in the caller's thread, so errors surface here) and start the thread.
+
+        A client started again after :meth:`stop` begins as a new one (no frame, no error):
+        a recording's pre-flight and its run share one client."""
         if self._thread is not None:
             return self
+        with self._lock:
+            self._newest = None
+            self._frames = 0
+        self._have_frame.clear()
+        self.error = None
         self._connect()
         self._stop.clear()
         self._thread = threading.Thread(target=self._main, name=self.thread_name, daemon=True)

@@ -1,6 +1,6 @@
 """The paper's muscle identification, run on the simulated muscles with a simulated dynamometer.
 
-Protocol (paper-method.md, "Per-participant calibration"): for each muscle, pulse width raised
+Protocol (``docs/method.md``, "Per-participant calibration"): for each muscle, pulse width raised
 in 50 us steps at 25 Hz and 25 mA, each burst 1 s followed by 5 s of rest, ankle torque read by a
 dynamometer with the ankle held at neutral (isometric). ``u_thr`` is the first step with
 measurable torque; ``u_max`` the step at which the torque saturates (the next step adds less

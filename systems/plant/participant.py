@@ -23,7 +23,8 @@ PARTICIPANTS_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "particip
 """Where the default participant files live."""
 
 IDENTIFICATION_STEP_US: float = 50.0
-"""Pulse-width step of the paper's muscle identification [us] (paper-method.md, calibration)."""
+"""Pulse-width step of the paper's muscle identification [us] (``docs/method.md``,
+"Per-participant calibration")."""
 
 
 def _check(name: str, value: float, low: float, high: float, *, low_open: bool = False) -> None:

@@ -128,13 +128,11 @@ class WalkerPlant(LeafSystem):
 
 
 def default_shoes(participant: Participant) -> tuple[ShoeLike, ShoeLike]:
-    """The participant's shoes (left, right): their scan if given, else the packaged shoe."""
-    from systems.shoe import ShoeModel
+    """The participant's shoes (left, right): :func:`systems.shoe.participant_shoes`."""
+    from systems.shoe import participant_shoes
 
-    if participant.shoe_mesh:
-        right = ShoeModel.load(participant.shoe_mesh, participant.shoe_markers)
-        return right.mirrored(), right
-    return ShoeModel.default("left"), ShoeModel.default("right")
+    shoes = participant_shoes(participant.shoe_mesh, participant.shoe_markers)
+    return shoes["left"], shoes["right"]
 
 
 def check_swing_targets(

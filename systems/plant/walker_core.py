@@ -633,12 +633,6 @@ class WalkerCore:
         kin = np.ascontiguousarray(k, dtype=np.float64).ravel()
         return kernel.swing_inputs(kin, 0, float(e0), self.fparams, leg)
 
-    def _lowest(self, leg: int, which: int, gamma: float, px: float, pz: float) -> float:
-        """``px`` + the lowest height along the belt normal of a shoe hull (0 sole, 1 anterior
-        sole, 2 its rear part, 3 its toe part) at ``gamma`` = slope - pitch [rad] (``pz`` is
-        unused)."""
-        return kernel.lowest(self.support, leg, which, float(gamma), float(px))
-
     def _stance_clearance(
         self, leg: int, k: int, cg: float, sg: float, gamma: float, ankle_h: float
     ) -> float:

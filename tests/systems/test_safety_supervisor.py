@@ -19,7 +19,12 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Mu
 
 from systems.channels import CHANNELS, channel_index
 from systems.gait_codes import DeviceStatus, Fault
-from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor, SafetySupervisorParams
+from systems.safety_supervisor import (
+    HEALTH_FIELDS,
+    SafetySupervisor,
+    SafetySupervisorParams,
+    SupervisorRules,
+)
 
 TA_L, TA_R, GS_L, GS_R = (channel_index(c) for c in CHANNELS)
 OK_CMD = [300.0, 250.0, 200.0, 150.0, 25.0, 25.0, 25.0, 25.0]  # within every default limit
@@ -72,6 +77,57 @@ class Bench:
         self.ctx.SetDiscreteState(xd)
         self.ctx.SetTime(self.ctx.get_time() + 0.01)
         return out, fault
+
+
+class RulesBench(Bench):
+    """The same bench on :class:`SupervisorRules` stepped alone, as ``identify --hardware``
+    steps them outside a diagram: one copy of the rules, held to the same properties."""
+
+    def __init__(self, params: SafetySupervisorParams | None = None) -> None:
+        self.rules = SupervisorRules(params or no_rise_params())
+        self.stim, self.reset = [0.0] * 8, 0.0
+        self.health = [0.0, 1.0, 1.0, 0.0]
+        self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
+        self.sup = self  # is_latched and delivered_charge_mc below, with a context argument
+        self.ctx = None
+
+    def set(self, **inputs: object) -> None:
+        for key, value in inputs.items():
+            if key == "stim":
+                self.stim = list(value)  # type: ignore[call-overload]
+            elif key == "reset":
+                self.reset = float(value)  # type: ignore[arg-type]
+            elif key == "valid":
+                left, right = value  # type: ignore[misc]
+                self.health[1], self.health[2] = left, right
+            else:
+                self.health[{"age": 0, "device": 3}[key]] = value  # type: ignore[assignment]
+
+    def step(self) -> tuple[list[float], int]:
+        out, faults, _ = self.rules.step(self.stim, self.health, self.reset)
+        return list(out), faults
+
+    def is_latched(self, _ctx: object) -> bool:
+        return self.rules.latched_faults() != Fault.NONE
+
+    def delivered_charge_mc(self, _ctx: object) -> np.ndarray:
+        return self.rules.delivered_charge_mc()
+
+
+def test_the_rules_alone_are_the_supervisors_rules() -> None:
+    # the block takes its rule arrays from SupervisorRules: the same arrays, and the same
+    # step-by-step outputs for the same inputs (here: a ramp, a fault, the latch)
+    p = SafetySupervisorParams(max_total_charge_mc=0.002, max_rise_us_per_step=NO_RISE_LIMIT)
+    block, alone = Bench(p), RulesBench(p)
+    rules = SupervisorRules(p)
+    for a, b in ((block.sup._limits, rules.limits), (block.sup._config, rules.config),
+                 (block.sup._legs, rules.legs)):
+        assert np.array_equal(a, b)
+    for pw in (100.0, 200.0, 300.0, 300.0, 300.0, 0.0, 100.0):
+        for bench in (block, alone):
+            bench.set(stim=with_channel([0.0] * 8, TA_L, pw, 25.0))
+        assert block.step() == alone.step()
+    assert alone.sup.is_latched(None)  # the total charge limit latched both alike
 
 
 def with_channel(cmd: list[float], channel: int, pw: float, ma: float) -> list[float]:
@@ -388,6 +444,7 @@ _step = st.fixed_dictionaries(
 _PROP_PARAMS = SafetySupervisorParams(max_total_charge_mc=0.01, max_current_ma=60.0)
 
 
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
 @given(
     steps=st.lists(_step, min_size=1, max_size=40),
     latch_limits=st.booleans(),
@@ -395,7 +452,7 @@ _PROP_PARAMS = SafetySupervisorParams(max_total_charge_mc=0.01, max_current_ma=6
     max_rise=st.sampled_from([50.0, 50.0, 10.0, 200.0]),
 )
 def test_property_limits_hold_and_nothing_is_sent_while_latched(
-    steps: list[dict], latch_limits: bool, latch_invalid: bool, max_rise: float
+    bench_type: type, steps: list[dict], latch_limits: bool, latch_invalid: bool, max_rise: float
 ) -> None:
     p = SafetySupervisorParams(
         max_total_charge_mc=_PROP_PARAMS.max_total_charge_mc,
@@ -404,7 +461,7 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
         latch_limits=latch_limits,
         latch_invalid_clearance=latch_invalid,
     )
-    b = Bench(p)
+    b = bench_type(p)
     prev_reset = 0.0
     prev_pw = [0.0] * 4  # the supervisor starts from 0 us on every channel
     for s in steps:
