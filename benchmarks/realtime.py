@@ -24,6 +24,7 @@ played in real time, looped (``C3dStreamClient``); the diagram is the default sc
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import signal
 import subprocess
@@ -74,7 +75,8 @@ def main() -> int:
 
     from fesdiagram.builders.marker_sources import make_marker_client
     from fesdiagram.builders.stations.hardware import make_backend
-    from fesdiagram.runs.realtime import c3d_session, hardware_scenario, run_realtime
+    from fesdiagram.runs.realtime import c3d_session, hardware_station, run_realtime
+    from fesdiagram.scenario.loading import load_scenario
 
     fake = subprocess.Popen(
         [sys.executable, "-m", "fesdiagram.cli", "fake-stimulator", "--record", os.devnull],
@@ -87,19 +89,19 @@ def main() -> int:
     try:
         assert fake.stdout is not None
         port = fake.stdout.readline().strip()
-        scenario = hardware_scenario(
-            None, port=port, markers=f"c3d:{args.c3d}", c3d_loop=True
-        )
-        scenario.delivery_probability = 1.0
-        client = make_marker_client(scenario.station.markers)
+        # every cycle stimulated: the commands are exercised
+        scenario = dataclasses.replace(load_scenario(None), delivery_probability=1.0)
+        station = hardware_station(scenario, port=port, markers=f"c3d:{args.c3d}", c3d_loop=True)
+        client = make_marker_client(station.markers)
         geometry, static = c3d_session(client)
         duration = 60.0 * args.minutes
         with tempfile.TemporaryDirectory() as tmp:
             result = run_realtime(
                 scenario,
                 Path(tmp) / "realtime.npz",
+                station=station,
                 client=client,
-                backend=make_backend(scenario),
+                backend=make_backend(scenario, station),
                 geometry=geometry,
                 duration_s=duration,
                 static=static,

@@ -10,7 +10,7 @@ such a wait, but the processor it finds is not: after a wait its caches, branch 
 clock may have been taken by other work (on a virtual machine, by other tenants of the host).
 This script measures exactly that, without the marker client, the serial line or any thread:
 the default scenario's diagram with the hardware runner's staged steps
-(``staged_for_hardware``, ``systems/control_stages.py``), stepped as the runner steps it
+(``realtime_stage_spacing``, ``systems/control_stages.py``), stepped as the runner steps it
 (``AdvanceTo`` to the next step's latch), with before each step
 
 - ``gap 0``: nothing (back to back: the step's own cost on a warm processor);
@@ -61,13 +61,16 @@ def _staged_simulator() -> tuple[object, float]:
     from pydrake.systems.analysis import Simulator
 
     from fesdiagram.builders.diagram import make_diagram
-    from fesdiagram.runs.realtime.runner import staged_for_hardware
+    from fesdiagram.runs.realtime.runner import realtime_stage_spacing
     from fesdiagram.scenario.loading import load_scenario
     from fesdiagram.scenario.plan import control_stages
+    from fesdiagram.scenario.run_setup import RunSetup
 
-    scenario = staged_for_hardware(load_scenario(None))  # the runner's own staging
-    stages = control_stages(scenario)
-    simulator = Simulator(make_diagram(scenario).diagram)
+    scenario = load_scenario(None)
+    # the runner's own staging, on the simulated station (no devices)
+    setup = RunSetup(stage_spacing_s=realtime_stage_spacing(scenario))
+    stages = control_stages(scenario, setup)
+    simulator = Simulator(make_diagram(scenario, setup=setup).diagram)
     simulator.Initialize()
     return simulator, stages.period_s - stages.latch_lead_s
 

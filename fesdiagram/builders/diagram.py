@@ -20,28 +20,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fesdiagram.builders.controller import LEG_SIGNALS, make_controller
+from fesdiagram.builders.controller import make_controller
 from fesdiagram.builders.station import make_station
+from fesdiagram.logs.keys import LEG_JOINTS, LEG_SIGNALS
+from fesdiagram.scenario.plan import make_plan
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import LEGS
 
 if TYPE_CHECKING:
-    from fesdiagram.scenario.plan import SessionGeometry
+    from fesdiagram.builders.geometry import SessionGeometry
 
-LEG_LOG_KEYS: dict[str, tuple[str, Any]] = {
-    "clearance": ("clearance_m", np.float64),
-    "clearance_valid": ("clearance_valid", np.int8),
-    "phase": ("phase", np.int8),
-    "cycle_index": ("cycle_index", np.int32),
-    "toe_off": ("toe_off", np.int8),
-    "heel_strike": ("heel_strike", np.int8),
-    "mid_stance": ("mid_stance", np.int8),
-    "stimulated_cycle": ("stimulated_cycle", np.int8),
-}
-"""Controller output ``<leg>.<signal>`` -> log key ``<leg>/<key>`` and its dtype."""
-
-JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 TRUE_EVENTS: tuple[str, ...] = ("heel_strike", "toe_off", "swing")
 
 @dataclass(frozen=True)
@@ -64,6 +54,7 @@ class BuiltDiagram:
     columns: list[Column]
     scenario: Scenario
     simulation_outputs: tuple[str, ...] = field(default=())
+    setup: RunSetup = field(default_factory=RunSetup)
 
     @property
     def station(self) -> Any:
@@ -78,21 +69,30 @@ def make_diagram(
     scenario: Scenario,
     *,
     name: str = "fesdiagram",
-    geometry: SessionGeometry | None = None,  # a session's shoes and floor (scenario.plan)
+    setup: RunSetup | None = None,
+    geometry: SessionGeometry | None = None,
     devices: Any = None,
     meshcat: Any = None,
 ) -> BuiltDiagram:
-    """Station, controller and logger for a loaded scenario (``load_scenario``); ``devices``:
-    a hardware run's devices (``fesdiagram.builders.station.make_station``); ``meshcat``: a
-    ``pydrake.geometry.Meshcat`` to draw the walk into while it runs (``fesdiagram/view/live.py``,
-    ``meshcat_view``)."""
+    """Station, controller and logger for a loaded scenario (``load_scenario``).
+
+    setup: what the run sets beside the scenario (``fesdiagram/scenario/run_setup.py``: the
+    station it runs against, its control stages); None = the scenario's own. geometry: a
+    session's shoes and floor (``fesdiagram/builders/geometry.py``; None = the participant's
+    shoes over the slope plane). devices: a hardware run's devices
+    (``fesdiagram.builders.station.make_station``). meshcat: a ``pydrake.geometry.Meshcat`` to
+    draw the walk into while it runs (``fesdiagram/view/live.py``, ``meshcat_view``)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
+    setup = setup if setup is not None else RunSetup()
     builder = DiagramBuilder()
-    station = builder.AddSystem(make_station(scenario, name="station", devices=devices))
+    station = builder.AddSystem(
+        make_station(scenario, setup=setup, name="station", devices=devices)
+    )
     controller = builder.AddSystem(
-        make_controller(scenario, name="controller", geometry=geometry)  # hook for replay
+        make_controller(scenario, name="controller", plan=make_plan(scenario, setup=setup),
+                        geometry=geometry)
     )
 
     builder.Connect(station.GetOutputPort("markers"), controller.GetInputPort("markers"))
@@ -113,10 +113,8 @@ def make_diagram(
     ]
     for leg in LEGS:
         for signal in LEG_SIGNALS:
-            key, dtype = LEG_LOG_KEYS[signal]
-            sources.append(
-                (controller.GetOutputPort(f"{leg}.{signal}"), f"{leg}/{key}", 1, dtype, False)
-            )
+            port = controller.GetOutputPort(f"{leg}.{signal.port}")
+            sources.append((port, f"{leg}/{signal.key}", 1, signal.dtype, False))
     sources.append((controller.GetOutputPort("stimulation"), "stimulation", 8, np.float64, True))
     sources.append((station.GetOutputPort("charge_mc"), "charge_mc", 4, np.float64, True))
     sources.append((controller.GetOutputPort("fault"), "supervisor/fault", 1, np.int32, False))
@@ -154,7 +152,7 @@ def make_diagram(
 
     diagram = builder.Build()
     diagram.set_name(name)
-    return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs)
+    return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs, setup)
 
 
 def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict[str, np.ndarray]:
@@ -191,7 +189,7 @@ def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict
         out[f"{leg}/clearance_true_m"] = (
             true_clearance[:, k].copy() if true_clearance is not None else nan.copy()
         )
-        for j, joint in enumerate(JOINTS):
+        for j, joint in enumerate(LEG_JOINTS):
             column = angles[:, 3 * k + j] if angles is not None else nan
             out[f"{leg}/{joint}"] = column.copy()
     contact = raw.get("toe_contact")

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from fesdiagram.analysis.pipeline import AnalysisOptions
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,15 +47,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram import logs
+    from fesdiagram.analysis.folder import analyze_folder
+
+    report = analyze_folder(args.logs, args.out, options_of(args),
+                            warn=lambda text: print(text, file=sys.stderr))
+    for line in report.lines():
+        print(line)
+    return 0
+
+
+def options_of(args: argparse.Namespace) -> AnalysisOptions:
+    """The analysis options of the flags; ``UserInputError`` for a value out of range."""
     from fesdiagram.analysis.cycles import CycleOptions
     from fesdiagram.analysis.metrics import MetricOptions
-    from fesdiagram.analysis.pipeline import AnalysisOptions, analyze
-    from fesdiagram.analysis.report import write_report
+    from fesdiagram.analysis.pipeline import AnalysisOptions
     from fesdiagram.errors import UserInputError
 
     try:
-        options = AnalysisOptions(
+        return AnalysisOptions(
             cycles=CycleOptions(events=args.events),
             metrics=MetricOptions(mtc_window=tuple(args.mtc_window)),
             n_permutations=args.permutations,
@@ -64,33 +77,3 @@ def run(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise UserInputError(str(exc)) from exc
-    pending = logs.unrecovered_chunk_dirs(args.logs)
-    hint = ""
-    if pending:
-        hint = (
-            f"{len(pending)} unrecovered chunk folder(s) (runs cut short): "
-            f"{', '.join(str(p) for p in pending)}; run 'fesdiagram recover {args.logs}' first"
-        )
-        print(f"warning: {hint}", file=sys.stderr)
-    try:
-        result = analyze(args.logs, options)
-    except UserInputError as exc:
-        raise UserInputError(f"{exc}; {hint}" if hint else str(exc)) from exc
-    if result.cycles.num_cycles == 0:
-        skipped = len(result.skipped_incomplete)
-        raise UserInputError(
-            f"{args.logs}: no usable gait cycles in {len(result.runs)} logs"
-            + (f"; {skipped} incomplete (recovered) logs skipped, --include-incomplete "
-               "analyses them" if skipped else "")
-        )
-    files = write_report(result, args.out)
-    counts = result.cycles.counts()
-    print(
-        f"analysed {len(result.runs)} logs, {result.cycles.num_cycles} cycles "
-        f"({', '.join(f'{g} {n}' for g, n in counts.items())})"
-    )
-    if result.skipped_incomplete:
-        print(f"skipped {len(result.skipped_incomplete)} incomplete logs")
-    print(f"report: {files.index}")
-    print(f"summary: {files.summary}")
-    return 0

@@ -13,10 +13,7 @@ and into the session file's ``shoe`` section; checked against a static pose (``-
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
-from typing import Any
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -97,242 +94,45 @@ def _no_what(args: argparse.Namespace) -> int:
     return 2
 
 
-def _shoes(participant: str | None, session: str | None = None) -> tuple[dict[str, Any], str]:
-    """The shoe models (the session's calibrated shoe, else the participant's scan, else the
-    default shoe) and how to name them."""
-    from fesdiagram.errors import UserInputError
-    from fesdiagram.lab.session_file import read_session, session_shoes
-    from systems.shoe import ShoeModel
-
-    if session and Path(session).exists():
-        doc = read_session(session)
-        shoes = session_shoes(doc, where=session)
-        if shoes is not None:
-            return shoes, f"session shoe {doc['shoe']['mesh']}"
-
-    if participant:
-        from fesdiagram.scenario.participants import load_participant
-
-        person = load_participant(participant)
-        if person.shoe_mesh:
-            try:
-                right = ShoeModel.load(person.shoe_mesh, person.shoe_markers)
-            except ValueError as exc:
-                raise UserInputError(f"participant {participant}: shoe: {exc}") from None
-            shoes = {"right": right, "left": right.mirrored()}
-            return shoes, f"{person.shoe_mesh} + {person.shoe_markers}"
-    return {leg: ShoeModel.default(leg) for leg in ("left", "right")}, "default"
-
-
-def _prompt(text: str) -> None:
-    from fesdiagram.errors import UserInputError
-
-    try:
-        input(text)
-    except EOFError:
-        raise UserInputError("ground calibration aborted (no answer on stdin)") from None
-
-
 def run_ground(args: argparse.Namespace) -> int:
-    from fesdiagram.builders.marker_sources import describe, parse_marker_spec
-    from fesdiagram.errors import UserInputError
     from fesdiagram.lab.ground_calibration import (
         PROTOCOL_SLOPES_DEG,
-        StaticPose,
-        calibrate_ground,
-        report_lines,
+        GroundRequest,
+        record_ground,
     )
-    from fesdiagram.lab.session_file import ground_section, write_section
-    from fesdiagram.lab.static_pose import record_pose
-    from fesdiagram.scenario.schema import C3dStream
+    from fesdiagram.lab.operator import Console, ask_stdin
 
-    if len(args.markers) > 2:
-        raise UserInputError(f"--markers: got {len(args.markers)}, give one or two (one per pose)")
-    sources = [parse_marker_spec(s) for s in args.markers]
-    if len(sources) == 1:
-        if isinstance(sources[0], C3dStream):
-            raise UserInputError(
-                "--markers: a c3d: file holds one pose; give --markers twice (the 0 deg pose, "
-                "then the tilted pose)"
-            )
-        sources = [sources[0], sources[0]]
-    shoes, shoe_name = _shoes(args.participant, args.session)
-    slopes = PROTOCOL_SLOPES_DEG if args.slopes is None else tuple(args.slopes)
-    for s in slopes:
-        if not (-10.0 <= s <= 10.0):
-            raise UserInputError(f"--slopes: got {s}, must be in [-10, 10] deg (a scenario's)")
-    poses = []
-    for source, angle in zip(sources, (0.0, float(args.tilted_deg)), strict=True):
-        if not isinstance(source, C3dStream):
-            _prompt(
-                f"Set the treadmill to {angle:g} deg, unloaded shoes standing still on the belt; "
-                "press Enter to record the pose: "
-            )
-        frames = record_pose(source, args.pose_s)
-        print(f"pose {angle:+g} deg: {len(frames)} frames from {describe(source)}",
-              file=sys.stderr)
-        poses.append(StaticPose(frames, angle, describe(source)))
-    cal = calibrate_ground(shoes, poses[0], poses[1], slopes_deg=slopes)
-    for line in report_lines(cal):
-        print(line)
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    path = write_section(
-        args.session,
-        "ground",
-        ground_section(cal, shoe=shoe_name, calibrated_utc=stamp),
+    request = GroundRequest(
+        markers=tuple(args.markers),
+        session=Path(args.session),
         participant=args.participant,
+        tilted_deg=args.tilted_deg,
+        slopes_deg=PROTOCOL_SLOPES_DEG if args.slopes is None else tuple(args.slopes),
+        pose_s=args.pose_s,
     )
-    print(f"session: {path} (ground written)")
+    outcome = record_ground(request, Console(ask=ask_stdin))
+    print(f"session: {outcome.session} (ground written)")
     return 0
 
 
-def _read_centres(path: str, scale: float) -> dict[str, Any]:
-    """``{label: centre [m]}`` from a CSV of ``label,x,y,z`` rows (a header row is allowed)."""
-    import csv
-
-    import numpy as np
-
-    from fesdiagram.errors import UserInputError
-    from systems.markers import FOOT_MARKERS
-
-    p = Path(path)
-    if not p.is_file():
-        raise UserInputError(f"--centres: {p}: no such file")
-    out: dict[str, Any] = {}
-    with p.open(newline="") as fh:
-        for row_no, row in enumerate(csv.reader(fh), start=1):
-            if not row or row[0].strip().lower() == "label":
-                continue
-            label = row[0].strip().upper()
-            if label not in FOOT_MARKERS or len(row) != 4:
-                raise UserInputError(
-                    f"{p}: row {row_no}: got {row!r}, must be label,x,y,z with a label in "
-                    f"{FOOT_MARKERS}"
-                )
-            try:
-                out[label] = np.array([float(x) for x in row[1:]]) * scale
-            except ValueError:
-                raise UserInputError(
-                    f"{p}: row {row_no}: got {row!r}, x,y,z must be numbers"
-                ) from None
-    if len(out) < 3:
-        raise UserInputError(f"{p}: got {len(out)} marker centres, need >= 3 of {FOOT_MARKERS}")
-    return out
-
-
 def run_shoe(args: argparse.Namespace) -> int:
-    import numpy as np
-    import trimesh
-    import yaml
+    from fesdiagram.lab.operator import Console, ask_stdin
+    from fesdiagram.lab.shoe_calibration import ShoeRequest, calibrate_shoe
 
-    from fesdiagram.builders.marker_sources import describe, parse_marker_spec
-    from fesdiagram.errors import UserInputError
-    from fesdiagram.lab.session_file import write_section
-    from fesdiagram.lab.static_pose import record_pose
-    from systems.markers import FOOT_MARKERS, foot_marker_indices
-    from systems.shoe import ShoeModel
-    from systems.shoe_scan import SphereSearch, find_marker_spheres, label_markers
-
-    scale = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}[args.units]
-    scan_path = Path(args.scan)
-    if not scan_path.is_file():
-        raise UserInputError(f"{scan_path}: no such scan file")
-    try:
-        mesh = trimesh.load(scan_path, force="mesh")
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise UserInputError(f"{scan_path}: not a mesh trimesh can read: {exc}") from None
-    vertices = np.asarray(mesh.vertices, dtype=float) * scale
-    if args.centres:
-        centres = _read_centres(args.centres, scale)
-        how = f"csv {args.centres}"
-    else:
-        try:
-            search = SphereSearch(radius_m=args.marker_diameter_mm * 1e-3 / 2.0)
-        except ValueError as exc:
-            raise UserInputError(f"--marker-diameter-mm: {exc}") from None
-        found = find_marker_spheres(vertices, np.asarray(mesh.vertex_normals), search)
-        for k, (c, votes) in enumerate(found, start=1):
-            print(f"ball #{k}: centre ({c[0] * 1e3:.1f}, {c[1] * 1e3:.1f}, {c[2] * 1e3:.1f}) mm, "
-                  f"{votes} vertices")
-        if args.labels:
-            names = [x.strip().upper() for x in args.labels.split(",")]
-            if len(names) != len(found) or not set(names) <= set(FOOT_MARKERS) or len(
-                set(names)) != len(names):
-                raise UserInputError(
-                    f"--labels: got {args.labels!r} for {len(found)} balls; give one distinct "
-                    f"label of {FOOT_MARKERS} per ball, in the printed order"
-                )
-            centres = {n: c for n, (c, _) in zip(names, found, strict=True)}
-        elif len(found) == 4:
-            centres = label_markers(np.array([c for c, _ in found]), vertices.mean(axis=0),
-                                    args.side)
-        else:
-            raise UserInputError(
-                f"{scan_path}: found {len(found)} marker balls of {args.marker_diameter_mm:g} mm, "
-                "need 4 to label them by position (name them with --labels, or give --centres)"
-            )
-        how = f"spheres ({args.marker_diameter_mm:g} mm)"
-    for label in FOOT_MARKERS:
-        if label in centres:
-            c = centres[label] * 1e3
-            print(f"{label:<5} ({c[0]:.1f}, {c[1]:.1f}, {c[2]:.1f}) mm")
-    if not (args.yes or args.labels or args.centres):
-        try:
-            answer = input("Are these labels right? [y/N] ")
-        except EOFError:
-            answer = ""
-        if answer.strip().lower() not in ("y", "yes"):
-            raise UserInputError("shoe calibration aborted: labels not confirmed (name them "
-                                 "with --labels)")
-    sidecar = {
-        "units": "mm",
-        "mesh_units": args.units,
-        "frame": "scan",
-        "side": args.side,
-        "markers": {k: [round(float(x) * 1e3, 4) for x in v] for k, v in centres.items()},
-    }
-    out = scan_path.with_name(scan_path.name + ".markers.yaml")
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text("# marker centres found by 'fesdiagram calibrate shoe'\n"
-                   + yaml.safe_dump(sidecar, sort_keys=False))
-    try:
-        try:
-            shoe = ShoeModel.load(scan_path, tmp)
-        except ValueError as exc:
-            text = str(exc).replace(str(tmp), str(out))
-            raise UserInputError(f"{scan_path}: shoe model: {text}") from None
-        check = None
-        if args.markers:
-            source = parse_marker_spec(args.markers)
-            frames = record_pose(source, args.pose_s)
-            idx = list(foot_marker_indices(args.side))
-            with np.errstate(all="ignore"):
-                mean = np.nanmean(frames.reshape(len(frames), 10, 3)[:, idx, :], axis=0)
-            try:
-                residual = shoe.register(mean).residual_m
-            except ValueError as exc:
-                raise UserInputError(f"{describe(source)}: {args.side} shoe: {exc}") from None
-            print(f"check against {describe(source)}: rigid-fit residual "
-                  f"{residual * 1e3:.2f} mm (allowed <= 5 mm)")
-            if residual > 0.005:
-                raise UserInputError(
-                    f"{describe(source)}: the scan's markers do not fit the live {args.side} "
-                    f"shoe markers: rigid-fit residual {residual * 1e3:.1f} mm (allowed <= 5.0 "
-                    "mm); check the labels, the side and the markers on the shoe; nothing written"
-                )
-            check = {"source": describe(source), "residual_mm": round(residual * 1e3, 4)}
-        tmp.replace(out)
-    finally:
-        tmp.unlink(missing_ok=True)
+    request = ShoeRequest(
+        scan=Path(args.scan),
+        session=Path(args.session),
+        side=args.side,
+        units=args.units,
+        marker_diameter_mm=args.marker_diameter_mm,
+        centres=Path(args.centres) if args.centres else None,
+        labels=tuple(args.labels.split(",")) if args.labels else None,
+        markers=args.markers,
+        pose_s=args.pose_s,
+    )
+    outcome = calibrate_shoe(request, Console(ask=None if args.yes else ask_stdin))
+    shoe = outcome.shoe
     print(f"shoe: {shoe.length_m * 1e3:.0f} mm long, {len(shoe.anterior_sole_points)} anterior "
-          f"sole points; sidecar {out}")
-    path = write_section(args.session, "shoe", {
-        "calibrated_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "mesh": str(scan_path.resolve()),
-        "markers": str(out.resolve()),
-        "side": args.side,
-        "centres_from": how,
-        "pose_check": check,
-    })
-    print(f"session: {path} (shoe written)")
+          f"sole points; sidecar {outcome.sidecar}")
+    print(f"session: {outcome.session} (shoe written)")
     return 0

@@ -96,9 +96,6 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserInputError(f"--max-us: {exc}") from None
 
-    def fmt(v: float | None) -> str:
-        return "-" if v is None else f"{v:.0f}"
-
     print(
         f"participant {participant.name}: 50-us steps at 25 Hz, {protocol.current_ma:g} mA, "
         f"1 s bursts, 5 s rests (simulated dynamometer)"
@@ -112,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         res = identify_muscle(participant, ch, protocol)
         m = participant.muscle(ch)
         print(
-            f"{ch:<10} {fmt(res.u_thr_us):>11} {m.u_thr_us:>6.0f} {fmt(res.u_max_us):>11} "
+            f"{ch:<10} {_fmt(res.u_thr_us):>11} {m.u_thr_us:>6.0f} {_fmt(res.u_max_us):>11} "
             f"{m.u_max_us:>6.0f}  {res.limited_by}"
         )
         if args.steps:
@@ -128,35 +125,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_hardware(args: argparse.Namespace) -> int:
-    """``identify --hardware --port DEV``: the ladder on the stimulator (module docstring)."""
-    import datetime
-    import time
-
-    import yaml
-
+    """``identify --hardware --port DEV``: the ladder on the stimulator
+    (:func:`fesdiagram.lab.identification.identify_session`), its results printed."""
     from fesdiagram.errors import UserInputError
     from fesdiagram.lab.identification import (
-        HardwareIdentification,
-        IdentificationAborted,
-        IdentificationLog,
-        LslForce,
+        IdentificationRequest,
         StdinOperator,
-        identify_on_hardware,
-        plot_identification,
+        identify_session,
     )
-    from fesdiagram.lab.session_file import write_section
-    from fesdiagram.scenario.participants import load_participant
     from systems.channels import CHANNELS
-    from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
     from systems.plant.identification import IdentificationProtocol
 
     require_hardware_port(args, "refusing to stimulate: pass --hardware with --port DEV "
                           "(without them, identify runs on the simulated muscles)")
-    person = load_participant(args.participant)
-    channels = tuple(args.muscle) if args.muscle else CHANNELS
-    for ch in channels:
-        if ch not in CHANNELS:
-            raise UserInputError(f"--muscle: got {ch!r}, allowed channels are {CHANNELS}")
     given = {"burst_s": args.burst_s, "rest_s": args.rest_s, "current_ma": args.current_ma,
              "measurable_torque_nm": args.measurable}
     try:  # the protocol's defaults are the method's (IdentificationProtocol); flags replace
@@ -164,84 +145,30 @@ def run_hardware(args: argparse.Namespace) -> int:
                                           **{k: v for k, v in given.items() if v is not None})
     except ValueError as exc:
         raise UserInputError(f"identification options: {exc}") from None
-    force = None
-    if args.force:
-        kind, _, name = args.force.partition(":")
-        if kind != "lsl" or not name:
-            raise UserInputError(f"--force: got {args.force!r}, must be lsl:NAME")
-        try:
-            force = LslForce(name)
-        except LookupError as exc:
-            raise UserInputError(f"--force: {exc}") from None
-    out = args.out or (Path(args.session).parent if args.session else Path("fesdiagram-out"))
-    out.mkdir(parents=True, exist_ok=True)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    log_path = out / f"identify_{person.name}_{stamp}.yaml"
-    plot_path = out / f"identify_{person.name}_{stamp}.png"
-    operator = StdinOperator()
-    settings = HardwareIdentification(protocol=protocol, channels=channels)
-    print(f"identification on {args.port}: {', '.join(channels)}; {protocol.step_us:g}-us steps "
-          f"from {protocol.start_us:g} to {protocol.max_pulse_width_us:g} us at 25 Hz, "
-          f"{protocol.current_ma:g} mA, {protocol.burst_s:g} s bursts, {protocol.rest_s:g} s "
-          f"rests; readings {'from lsl:' + force.name if force else 'typed'}. During a burst: "
-          "'d' + Enter = discomfort, any other line aborts.", flush=True)
-
-    def before(channel: str) -> None:
-        if args.yes:
-            return
-        answer = operator.prompt(f"channel {channel}: electrodes on, the leg on the "
-                                 "dynamometer; press Enter to start (anything else aborts):")
-        if answer:
-            raise IdentificationAborted(f"aborted before {channel} (typed {answer!r})")
-
-    backend = RehaMove3Backend(args.port)
-    try:
-        backend.open()
-    except RehaMove3Error as exc:
-        raise UserInputError(f"--port: {exc}") from None
-    log = IdentificationLog()
-    started = time.monotonic()
-    aborted = ""
-    results = {}
-    try:
-        results = identify_on_hardware(backend, settings, force=force, operator=operator,
-                                       log=log, before_channel=before)
-    except (IdentificationAborted, KeyboardInterrupt) as exc:
-        aborted = str(exc) or "Ctrl-C"
-        log.event(time.monotonic() - started, f"ABORTED: {aborted}")
-    finally:
-        backend.close()
-        if force is not None:
-            force.close()
-    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    doc = {
-        "identified_utc": when, "participant": person.name, "port": args.port,
-        "readings": f"lsl:{force.name}" if force else "typed",
-        "protocol": {k: getattr(protocol, k) for k in (
-            "step_us", "start_us", "burst_s", "rest_s", "current_ma", "max_pulse_width_us",
-            "measurable_torque_nm", "saturation_fraction")},
-        "aborted": aborted or None,
-        "results": {c: {"u_thr_us": r.u_thr_us, "u_max_us": r.u_max_us,
-                        "limited_by": r.limited_by} for c, r in results.items()},
-        **log.as_dict(),
-    }
-    log_path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    print(f"log:  {log_path}")
-    if aborted:
-        print(f"identification ABORTED: {aborted}; stimulation stopped; nothing written to the "
-              "session", flush=True)
-        return 1
-    plot_identification(results, plot_path)
-    print(f"plot: {plot_path}")
+    request = IdentificationRequest(
+        participant=args.participant,
+        port=args.port,
+        channels=tuple(args.muscle) if args.muscle else CHANNELS,
+        protocol=protocol,
+        force=args.force,
+        session=Path(args.session) if args.session else None,
+        out=args.out or (Path(args.session).parent if args.session else Path("fesdiagram-out")),
+        ask_before_channel=not args.yes,
+    )
+    outcome = identify_session(request, StdinOperator(), lambda text: print(text, flush=True))
+    print(f"log:  {outcome.log_path}")
+    if outcome.aborted:
+        print(f"identification ABORTED: {outcome.aborted}; stimulation stopped; nothing written "
+              "to the session", flush=True)
+        return outcome.exit_code
+    print(f"plot: {outcome.plot_path}")
     print(f"{'channel':<10} {'u_thr':>6} {'u_max':>6}  limited by")
-    for c, r in results.items():
-        fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
-        print(f"{c:<10} {fmt(r.u_thr_us):>6} {fmt(r.u_max_us):>6}  {r.limited_by}")
-    if args.session:
-        section = {"identified_utc": when, "current_ma": protocol.current_ma,
-                   "log": str(log_path.resolve()),
-                   **{c: {"u_thr_us": r.u_thr_us, "u_max_us": r.u_max_us,
-                          "limited_by": r.limited_by} for c, r in results.items()}}
-        write_section(args.session, "muscles", section, participant=person.name)
-        print(f"session: {args.session} (muscles, {when})")
-    return 0
+    for c, r in outcome.results.items():
+        print(f"{c:<10} {_fmt(r.u_thr_us):>6} {_fmt(r.u_max_us):>6}  {r.limited_by}")
+    if outcome.session_written:
+        print(f"session: {args.session} (muscles, {outcome.identified_utc})")
+    return outcome.exit_code
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.0f}"

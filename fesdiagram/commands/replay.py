@@ -71,12 +71,13 @@ def recording_and_scenario(args: argparse.Namespace) -> tuple[Path, str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.runs.replay import replay_scenario, run_replay
+    from fesdiagram.runs.replay import load_replay, run_replay
 
     c3d, scenario_path = recording_and_scenario(args)
-    scenario = replay_scenario(c3d, scenario_path, participant=args.participant)
-    log_path = Path(args.out) / f"{scenario.name}.npz"
-    result = run_replay(scenario, log_path, shoe=args.shoe, events_csv=args.events_csv)
+    scenario, setup = load_replay(c3d, scenario_path, participant=args.participant)
+    log_path = Path(args.out) / f"{setup.name_of(scenario)}.npz"
+    result = run_replay(scenario, log_path, setup=setup, shoe=args.shoe,
+                        events_csv=args.events_csv)
     for line in report_lines(result):
         print(line)
     if args.events_csv is not None:

@@ -1,22 +1,20 @@
 """``fesdiagram session``: one participant's protocol recordings on the hardware, one folder.
 
-Runs the protocol's recordings (``scenarios/protocol/``, 18) in file order or a seeded random
-order, asking the operator to set the treadmill's speed and slope before each (``--yes``: no
-questions, for scripts), each through ``fesdiagram run`` (pre-flight, banner, the same
-clean-up), logging into one folder with ``session.yaml`` (``fesdiagram/lab/session.py``);
-resumable: the same command again runs what is not done yet; at the end, ``fesdiagram
-analyze`` on the folder. It says when the folder holds unrecovered chunks (a run cut short).
+The flags of :func:`fesdiagram.lab.session.run_session` (the procedure: the protocol's
+recordings in file or seeded random order, each recorded as ``fesdiagram run`` records it,
+into one resumable folder with ``session.yaml``, analysed at the end).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from fesdiagram.commands.hardware_confirm import require_hardware_port
-from fesdiagram.errors import UserInputError
+
+if TYPE_CHECKING:
+    from fesdiagram.lab.session import SessionRequest
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -68,181 +66,39 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _ask(text: str) -> str:
-    """The operator's answer; end of input or Ctrl-C at the question stops the session."""
+def _ask(text: str) -> str | None:
+    """The operator's answer; end of input or Ctrl-C at the question (a new line, then None)
+    stops the session."""
     try:
         return input(text)
     except (EOFError, KeyboardInterrupt):
         print()
-        return "q"
+        return None
 
 
-def _fault_names(flags: int) -> str:
-    from systems.gait_codes import Fault
+def request_of(args: argparse.Namespace) -> SessionRequest:
+    """The session the flags ask for (``fesdiagram/lab/session.py``)."""
+    from fesdiagram.lab.recording import RecordingRequest
+    from fesdiagram.lab.session import SessionRequest
 
-    names = [f.name for f in Fault if f and (int(f) & flags) and f.name]
-    return "|".join(names) or "none"
-
-
-def _run_args(args: argparse.Namespace, scenario: str) -> argparse.Namespace:
-    """The flags of ``fesdiagram run`` for one recording."""
-    return argparse.Namespace(
-        scenario=scenario, hardware=True, port=args.port, markers=args.markers,
-        c3d_loop=args.c3d_loop, out=args.out, participant=args.participant,
-        duration_s=args.duration_s, on_fault=args.on_fault, pacing="frames",
-        session=args.session, force_start=args.force_start, preflight_s=args.preflight_s,
-        normal_priority=args.normal_priority, yes=True,
+    recording = RecordingRequest(
+        scenario=None, port=args.port, markers=args.markers, c3d_loop=args.c3d_loop,
+        out=Path(args.out), participant=args.participant, duration_s=args.duration_s,
+        on_fault=args.on_fault, pacing="frames",
+        session=Path(args.session) if args.session else None, force_start=args.force_start,
+        preflight_s=args.preflight_s, realtime_priority=not args.normal_priority,
     )
-
-
-def _warn_chunks(folder: Path) -> list[Path]:
-    from fesdiagram import logs
-
-    pending = logs.unrecovered_chunk_dirs(folder) if folder.is_dir() else []
-    if pending:
-        print(f"warning: {folder} holds {len(pending)} unrecovered chunk folder(s) (recordings "
-              f"cut short): {', '.join(p.name for p in pending)}; 'fesdiagram recover {folder}' "
-              "turns them into logs", file=sys.stderr, flush=True)
-    return pending
+    return SessionRequest(
+        participant=args.participant, recording=recording, out=Path(args.out),
+        protocol=args.protocol, only=tuple(args.only or ()), order=args.order, seed=args.seed,
+        analyze=not args.no_analyze, permutations=args.permutations,
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.commands.run import run_recording
-    from fesdiagram.lab.session import (
-        check_same_plan,
-        new_lab_session,
-        read_lab_session,
-        to_run,
-        utc_now,
-        write_lab_session,
-    )
-    from fesdiagram.lab.session_file import read_session
-    from fesdiagram.scenario.loading import load_scenario
-    from fesdiagram.scenario.participants import dump_participant, load_participant
-    from fesdiagram.studies.protocol import PROTOCOL_DIR, protocol_files
+    from fesdiagram.lab.operator import Console
+    from fesdiagram.lab.session import run_session
 
     require_hardware_port(args, "refusing to start: 'fesdiagram session' drives a real "
                           "stimulator; pass --hardware --port DEV to confirm")
-    files = protocol_files(args.protocol or PROTOCOL_DIR)
-    if args.only:
-        by_name = {f.stem: f for f in files}
-        unknown = [n for n in args.only if n not in by_name]
-        if unknown:
-            raise UserInputError(f"--only: got {unknown}, allowed recordings are "
-                                 f"{', '.join(sorted(by_name))}")
-        files = [f for f in files if f.stem in args.only]
-    person = load_participant(args.participant)
-    scenarios = {f: load_scenario(f, participant=args.participant) for f in files}
-    calibration = read_session(args.session) if args.session else None
-    out = Path(args.out)
-    doc = read_lab_session(out)
-    if doc is None:
-        doc = new_lab_session(
-            participant=args.participant, participant_yaml=dump_participant(person),
-            calibration={k: v for k, v in (calibration or {}).items()
-                         if k not in ("fesdiagram_session", "participant")},
-            calibration_source=str(Path(args.session).resolve()) if args.session else None,
-            files=files, order=args.order, seed=args.seed, scenarios=scenarios)
-        write_lab_session(out, doc)
-        print(f"session {out}: {len(doc['recordings'])} recordings, order {doc['order']}",
-              flush=True)
-    else:
-        check_same_plan(doc, args.participant, out)
-        done = len(doc["recordings"]) - len(to_run(doc))
-        print(f"session {out}: resuming, {done} of {len(doc['recordings'])} recordings done "
-              f"(order {doc['order']})", flush=True)
-    _warn_chunks(out)
-    for rec in doc["recordings"]:
-        if rec.get("status") == "running":  # started, never finished: a crash or a kill
-            rec["status"] = "interrupted"
-            rec.setdefault("notes", []).append(f"{utc_now()}: found interrupted on resume")
-    write_lab_session(out, doc)
-    pending = to_run(doc)
-    total = len(doc["recordings"])
-    code = 0
-    for rec in pending:
-        i = doc["recordings"].index(rec) + 1
-        where = (f"recording {i}/{total} {rec['name']}: set the treadmill to "
-                 f"{rec['speed_m_s']:g} m/s and {rec['slope_deg']:+g} deg, the participant "
-                 "walking")
-        if args.yes:
-            print(f"{where} (--yes)", flush=True)
-        else:
-            while True:
-                answer = _ask(f"{where}; Enter = start, s = skip, q = stop the session, "
-                              "other text = a note: ").strip()
-                if answer in ("", "s", "q"):
-                    break
-                rec.setdefault("notes", []).append(f"{utc_now()}: {answer}")
-                write_lab_session(out, doc)
-            if answer == "q":
-                print(f"session stopped before {rec['name']}; run the same command to resume",
-                      flush=True)
-                write_lab_session(out, doc)
-                return 0
-            if answer == "s":
-                rec["status"] = "skipped"
-                write_lab_session(out, doc)
-                continue
-        rec.update(status="running", started_utc=utc_now())
-        write_lab_session(out, doc)
-        try:
-            rc, result = run_recording(_run_args(args, rec["scenario"]))
-        except UserInputError as exc:
-            rec.update(status="refused", ended_utc=utc_now(), end_reason=str(exc))
-            write_lab_session(out, doc)
-            print(f"recording {rec['name']} refused: {exc}\nfix it, then run the same command "
-                  "to resume", file=sys.stderr, flush=True)
-            return 2
-        rec.update(_outcome(result, out))
-        write_lab_session(out, doc)
-        print(f"recording {rec['name']}: {rec['status']} ({rec['end_reason']}, faults "
-              f"{rec['faults']}, missed deadlines {rec['missed_deadlines']})", flush=True)
-        if rec["status"] != "done":
-            print("session stopped; run the same command to resume (this recording runs "
-                  "again)", flush=True)
-            code = rc or 1
-            break
-    _warn_chunks(out)
-    if code or to_run(doc):
-        return code
-    print(f"session {out}: all {total} recordings finished", flush=True)
-    if args.no_analyze:
-        return 0
-    return _analyze(out, args.permutations)
-
-
-def _outcome(result: Any, out: Path) -> dict[str, Any]:
-    from fesdiagram.lab.session import utc_now
-
-    reason = result.end_reason
-    if reason == "completed":
-        status = "done"
-    elif reason.startswith("stopped"):
-        status = "stopped"
-    elif reason.startswith("fault"):
-        status = "fault"
-    else:
-        status = "error"
-    log = Path(result.log_path)
-    return {
-        "status": status, "ended_utc": utc_now(),
-        "log": str(log.relative_to(out)) if log.is_relative_to(out) else str(log),
-        "end_reason": reason, "faults": _fault_names(int(result.fault_flags)),
-        "device": f"{result.device_status} {result.device_error}".strip(),
-        "missed_deadlines": int(result.missed_deadlines),
-        "duration_s": round(float(result.simulated_s), 2),
-    }
-
-
-def _analyze(out: Path, permutations: int) -> int:
-    from fesdiagram.cli import main
-
-    report = out / "report"
-    print(f"analysing: fesdiagram analyze {out} --out {report}", flush=True)
-    try:
-        return main(["analyze", str(out), "--out", str(report), "--permutations",
-                     str(permutations)])
-    except UserInputError as exc:
-        print(f"analysis not written: {exc}", file=sys.stderr)
-        return 2
+    return run_session(request_of(args), Console(ask=None if args.yes else _ask)).exit_code

@@ -49,26 +49,11 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.builders.controller import participant_shoe
-    from fesdiagram.lab.sim_lab import SimLab, SimLabParams, WalkerSpec
+    from fesdiagram.lab.sim_lab import sim_lab_of_scenario
     from fesdiagram.scenario.loading import load_scenario
-    from fesdiagram.scenario.schema import SimulatedWalker, resolved_participant
-    from fesdiagram.scenario.seeds import resolve_seeds
-    from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
-    from systems.markers import LEGS
 
-    scenario = resolve_seeds(load_scenario(args.scenario, participant=args.participant))
-    person = resolved_participant(scenario)
-    shoes = {leg: participant_shoe(person, leg) for leg in LEGS}
-    station = scenario.station
-    noise = station.marker_noise_m if isinstance(station, SimulatedWalker) else \
-        SimulatedWalker().marker_noise_m
-    spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
-    fake = FakeRehaMove3(FakeRehaMove3Params())
-
-    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed), walker=spec,
-                 device=lambda: fake.core.output)
-    lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
+    scenario = load_scenario(args.scenario, participant=args.participant)
+    lab, fake = sim_lab_of_scenario(scenario, args.lsl, args.seed)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         fake.start()
@@ -76,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"port: {fake.device_path}", flush=True)
         print(f"lsl: {args.lsl}", flush=True)
         print(f"sim-lab: scenario {scenario.name}, participant {scenario.participant}, walker "
-              f"seed {spec.seed}, noise seed {args.seed}; treadmill {lab.speed_m_s:g} m/s "
+              f"seed {lab.walker_spec.seed}, noise seed {args.seed}; treadmill "
+              f"{lab.speed_m_s:g} m/s "
               f"{lab.slope_deg:+g} deg; shoes on the belt", file=sys.stderr, flush=True)
         try:
             for line in sys.stdin:

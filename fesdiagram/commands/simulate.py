@@ -48,17 +48,19 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from fesdiagram.runs.simulate import run_simulation
     from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.schema import C3dReplay, SimulatedWalker
 
     scenario = load_scenario(
         args.scenario, participant=args.participant, duration_scale=args.duration_scale
     )
-    if scenario.runner != "simulate":
+    station = scenario.station
+    if not isinstance(station, SimulatedWalker):
         from fesdiagram.errors import UserInputError
 
-        other = {"replay": "fesdiagram replay", "hardware": "fesdiagram run"}[scenario.runner]
+        other = "fesdiagram replay" if isinstance(station, C3dReplay) else "fesdiagram run"
         raise UserInputError(
-            f"{args.scenario}: field 'runner': got {scenario.runner!r}, this command runs "
-            f"'simulate' scenarios; use {other}"
+            f"{args.scenario}: field 'station': got !{type(station).__name__}, this command "
+            f"simulates !SimulatedWalker scenarios; use {other}"
         )
     name = scenario.name
     if args.participant:

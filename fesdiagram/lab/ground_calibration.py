@@ -1,6 +1,6 @@
 """Ground calibration from two static poses of the unloaded shoes (0 deg and the tilted pose).
 
-The method (``/work/shared/reference/paper-method.md``, "Per-participant calibration"; here
+The method (``docs/method.md``, "Per-participant calibration"; the lab's steps in
 ``docs/hardware.md``, "Running a session"): the unloaded shoes stand still on the belt, recorded
 with the treadmill at 0 deg and at 10 deg. Each pose's belt plane comes from the shoe markers and
 the shoe model (where the marker centres sit above the sole): :meth:`GroundPlane.
@@ -13,17 +13,24 @@ Before anything is fitted every pose is checked, and a pose that fails is refuse
 (missing), a marker that travelled more than ``max_motion_m`` during the pose (the shoes moved),
 a shoe whose markers do not fit the shoe model (rigid-fit residual above ``max_shoe_residual_m``),
 and two poses whose planes are not ``tilted_deg`` apart within ``angle_tolerance_deg``.
+
+:func:`record_ground` is the procedure of ``fesdiagram calibrate ground``: the two poses from
+marker sources (the operator asked to set each angle of a live stream), the calibration, the
+session file's ``ground`` section.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.lab.operator import Console
 from systems.ground_plane import GroundPlane
 from systems.markers import LEGS, foot_marker_indices, foot_marker_labels
 from systems.shoe import ShoeModel
@@ -269,3 +276,103 @@ def report_lines(cal: GroundCalibration) -> list[str]:
         )
     return lines
 
+
+# ------------------------------------------------------------------------------ the procedure
+
+
+@dataclass(frozen=True)
+class GroundRequest:
+    """One ground calibration (the flags of ``calibrate ground``).
+
+    markers: the marker source specs of the poses: two (the 0 deg pose, then the tilted one),
+    or one live stream for both. session: the session file. participant: whose shoe scan is
+    the shoe model (None: the session's calibrated shoe, else the packaged default).
+    tilted_deg: the treadmill's angle of the second pose. slopes_deg: the slopes to write a
+    plane for. pose_s: the length of a live pose [s].
+    """
+
+    markers: tuple[str, ...]
+    session: Path
+    participant: str | None = None
+    tilted_deg: float = 10.0
+    slopes_deg: tuple[float, ...] = PROTOCOL_SLOPES_DEG
+    pose_s: float = 2.0
+
+
+@dataclass(frozen=True)
+class GroundOutcome:
+    """The calibration and the session file it was written into."""
+
+    calibration: GroundCalibration
+    session: Path
+
+
+def record_ground(request: GroundRequest, console: Console) -> GroundOutcome:
+    """Record both poses, calibrate, write the ``ground`` section; ``UserInputError`` (nothing
+    written) for bad input, a refused pose, or no answer when asked to set an angle."""
+    from fesdiagram.lab.session_file import ground_section, write_section
+    from fesdiagram.lab.static_pose import record_pose
+    from fesdiagram.scenario.marker_specs import describe, parse_marker_spec
+    from fesdiagram.scenario.schema import C3dStream
+
+    if len(request.markers) > 2:
+        raise UserInputError(f"--markers: got {len(request.markers)}, give one or two (one per "
+                             "pose)")
+    sources = [parse_marker_spec(s) for s in request.markers]
+    if len(sources) == 1:
+        if isinstance(sources[0], C3dStream):
+            raise UserInputError(
+                "--markers: a c3d: file holds one pose; give --markers twice (the 0 deg pose, "
+                "then the tilted pose)"
+            )
+        sources = [sources[0], sources[0]]
+    shoes, shoe_name = calibration_shoes(request.participant, request.session)
+    for s in request.slopes_deg:
+        if not (-10.0 <= s <= 10.0):
+            raise UserInputError(f"--slopes: got {s}, must be in [-10, 10] deg (a scenario's)")
+    poses = []
+    for source, angle in zip(sources, (0.0, float(request.tilted_deg)), strict=True):
+        if not isinstance(source, C3dStream) and console.ask is not None:
+            answer = console.ask(
+                f"Set the treadmill to {angle:g} deg, unloaded shoes standing still on the "
+                "belt; press Enter to record the pose: ")
+            if answer is None:
+                raise UserInputError("ground calibration aborted (no answer on stdin)")
+        frames = record_pose(source, request.pose_s)
+        console.note(f"pose {angle:+g} deg: {len(frames)} frames from {describe(source)}")
+        poses.append(StaticPose(frames, angle, describe(source)))
+    cal = calibrate_ground(shoes, poses[0], poses[1], slopes_deg=request.slopes_deg)
+    for line in report_lines(cal):
+        console.say(line)
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    path = write_section(
+        request.session,
+        "ground",
+        ground_section(cal, shoe=shoe_name, calibrated_utc=stamp),
+        participant=request.participant,
+    )
+    return GroundOutcome(cal, path)
+
+
+def calibration_shoes(participant: str | None, session: Path | None = None
+                      ) -> tuple[dict[str, ShoeModel], str]:
+    """The shoe models a calibration fits poses with (the session's calibrated shoe, else the
+    participant's scan, else the packaged default shoe) and how to name them."""
+    from fesdiagram.lab.session_file import read_session, session_shoes
+    from fesdiagram.scenario.participants import load_participant
+    from systems.shoe import participant_shoes
+
+    if session and Path(session).exists():
+        doc = read_session(session)
+        shoes = session_shoes(doc, where=str(session))
+        if shoes is not None:
+            return shoes, f"session shoe {doc['shoe']['mesh']}"
+    if participant:
+        person = load_participant(participant)
+        if person.shoe_mesh:
+            try:
+                shoes = participant_shoes(person.shoe_mesh, person.shoe_markers)
+            except ValueError as exc:
+                raise UserInputError(f"participant {participant}: shoe: {exc}") from None
+            return shoes, f"{person.shoe_mesh} + {person.shoe_markers}"
+    return participant_shoes(), "default"

@@ -1,6 +1,6 @@
 """``fesdiagram identify --hardware``: the method's muscle identification on the real stimulator.
 
-Per channel (paper-method.md, "Per-participant calibration"): the pulse width is raised in
+Per channel (``docs/method.md``, "Per-participant calibration"): the pulse width is raised in
 ``step_us`` (50 us) steps at 25 Hz and ``current_ma`` (25 mA), each a ``burst_s`` (1 s) burst
 followed by ``rest_s`` (5 s) of rest (:class:`~systems.plant.identification.IdentificationProtocol`,
 the simulated identification's parameters; only bursts and rests may be shortened, for tests).
@@ -10,25 +10,40 @@ lsl:NAME``: the peak over the burst and up to 0.3 s after it) or typed in by the
 reports discomfort (``d`` + Enter) or the reading saturates (the simulated identification's rule,
 :func:`~systems.plant.identification.ladder_result`).
 
-Safety: any other line typed during a burst or a rest aborts at once (every channel off, the
-device stopped); a device fault and a force stream without a sample in a burst's window do the
-same; the supervisor's hard limits (current, charge per
-pulse, total charge per channel: :class:`~systems.safety_supervisor.SafetySupervisorConfig`)
-end a channel's ladder before a burst would exceed them. Every burst and reading is recorded.
+Safety: every command of a burst or a rest passes the safety supervisor's own rules
+(:class:`~systems.safety_supervisor.SupervisorRules`, the compiled ``systems/safety_rules.py``
+the supervisor block runs) with the scenario's ``supervisor`` limits (current, charge per pulse,
+total charge per channel, pulse width up to the ladder's top): before a burst the rules are run
+over it on a copy of their state, and a burst they would refuse ends the channel's ladder
+before anything is sent; what is sent is what the rules let through. The rules' rise limit is
+set out of the way (the method's bursts are steps; the ladder rises 50 us per burst). Any other
+line typed during a burst or a rest aborts at once (every channel off, the device stopped); a
+device fault, a fault of the rules and a force stream without a sample in a burst's window do
+the same. Every burst and reading is recorded.
+
+:func:`identify_session` is the whole procedure of the command (the participant, the force
+stream, the stimulator opened and closed, the log and plot written, the session file's
+``muscles`` section); :func:`identify_on_hardware` is the ladder on an opened backend.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import datetime
+import math
 import queue
 import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, DEFAULT_FREQUENCY_HZ, NUM_CHANNELS
-from systems.gait_codes import DeviceStatus
+from systems.gait_codes import DeviceStatus, Fault
 from systems.plant.identification import (
     PEAK_AFTER_BURST_S,
     IdentificationProtocol,
@@ -36,7 +51,14 @@ from systems.plant.identification import (
     ladder_result,
     ladder_widths,
 )
-from systems.safety_supervisor import SafetySupervisorConfig
+from systems.safety_rules import CFG_MC_PER_US_MA
+from systems.safety_supervisor import (
+    DEVICE_MAX_PULSE_WIDTH_US,
+    HEALTH_FIELDS,
+    HEALTHY,
+    SafetySupervisorConfig,
+    SupervisorRules,
+)
 
 DISCOMFORT_KEY: str = "d"
 """The line the operator types when the participant reports discomfort."""
@@ -177,20 +199,61 @@ class HardwareIdentification:
     limits: SafetySupervisorConfig = field(default_factory=SafetySupervisorConfig)
     channels: tuple[str, ...] = CHANNELS
 
+    def rules(self) -> SupervisorRules:
+        """The supervisor's rules with these limits, a fresh state: the pulse width up to the
+        limits' ``max_pulse_width_us`` (else the ladder's top, the discomfort limit), charge at
+        :data:`FREQUENCY_HZ`, and no rise limit (the method's bursts are steps)."""
+        params = self.limits.params(u_max_us=None, frequency_hz=FREQUENCY_HZ,
+                                    period_s=CONTROL_PERIOD_S)
+        top = self.limits.max_pulse_width_us
+        params = dataclasses.replace(
+            params,
+            max_pulse_width_us=self.protocol.max_pulse_width_us if top is None else top,
+            max_rise_us_per_step=DEVICE_MAX_PULSE_WIDTH_US,
+        )
+        return SupervisorRules(params)
 
-def _limit_reason(pw: float, ma: float, delivered_mc: float, burst_s: float,
-                  limits: SafetySupervisorConfig) -> str:
-    """Which hard limit a burst at ``pw`` [us] and ``ma`` [mA] would exceed ('' = none)."""
-    if ma > limits.max_current_ma:
-        return f"current {ma:g} mA > {limits.max_current_ma:g} mA"
-    per_pulse_uc = pw * ma * 1e-3
-    if per_pulse_uc > limits.max_charge_per_pulse_uc:
-        return f"charge per pulse {per_pulse_uc:g} uC > {limits.max_charge_per_pulse_uc:g} uC"
-    burst_mc = per_pulse_uc * 1e-3 * FREQUENCY_HZ * burst_s
-    if delivered_mc + burst_mc > limits.max_total_charge_mc:
-        return (f"total charge {delivered_mc + burst_mc:.2f} mC > "
-                f"{limits.max_total_charge_mc:g} mC")
+
+def _command(channel: str | None, pw: float, ma: float) -> np.ndarray:
+    """The stimulation vector (8: pulse widths then currents) of ``pw`` [us] at ``ma`` [mA]
+    on ``channel`` and nothing on the others (None: all off)."""
+    stim = np.zeros(2 * NUM_CHANNELS)
+    if channel is not None:
+        i = CHANNELS.index(channel)
+        stim[i], stim[NUM_CHANNELS + i] = pw, ma
+    return stim
+
+
+def refusal(rules: SupervisorRules, channel: str, pw: float, ma: float, burst_s: float) -> str:
+    """Why the rules would refuse a ``burst_s`` burst of ``pw`` [us] at ``ma`` [mA] on
+    ``channel`` from their present state ('' = they let it through): the burst is run through
+    them on a copy of their state, one step per control period."""
+    trial = rules.copy()
+    limits = rules.params
+    i = CHANNELS.index(channel)
+    steps = max(1, math.ceil(burst_s / CONTROL_PERIOD_S - 1e-9))
+    per_step_mc = pw * ma * rules.config[CFG_MC_PER_US_MA]
+    before_mc = float(trial.delivered_charge_mc()[i])
+    for _ in range(steps):
+        _, faults, _ = trial.step(_command(channel, pw, ma))
+        if faults & Fault.PULSE_WIDTH_LIMIT:
+            return f"pulse width {pw:g} us > {limits.max_pulse_width_us[i]:g} us"
+        if faults & Fault.CURRENT_LIMIT:
+            return f"current {ma:g} mA > {limits.max_current_ma[i]:g} mA"
+        if faults & Fault.CHARGE_PER_PULSE_LIMIT:
+            return (f"charge per pulse {pw * ma * 1e-3:g} uC > "
+                    f"{limits.max_charge_per_pulse_uc[i]:g} uC")
+        if faults & Fault.TOTAL_CHARGE_LIMIT:
+            return (f"total charge {before_mc + steps * per_step_mc:.2f} mC > "
+                    f"{limits.max_total_charge_mc[i]:g} mC")
+        if faults:
+            return f"fault {_names(faults)}"
     return ""
+
+
+def _names(flags: int) -> str:
+    """Fault flags as ``NAME|NAME``."""
+    return "|".join(f.name or "" for f in Fault if f and flags & f)
 
 
 class _Runner:
@@ -201,17 +264,26 @@ class _Runner:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.backend, self.settings, self.force = backend, settings, force
         self.operator, self.log, self.clock = operator, log, clock
+        self.rules = settings.rules()
         self.t0 = clock()
 
     def now(self) -> float:
         return self.clock() - self.t0
 
     def _apply(self, channel: str | None, pw: float) -> None:
-        pws, mas = [0.0] * NUM_CHANNELS, [0.0] * NUM_CHANNELS
-        if channel is not None:
-            i = CHANNELS.index(channel)
-            pws[i], mas[i] = pw, self.settings.protocol.current_ma
-        result = self.backend.apply(self.now(), pws, mas)
+        """One control period: the command through the rules, what they let through to the
+        device; a fault of the rules or the device aborts (everything off)."""
+        health = np.array(HEALTHY)
+        health[HEALTH_FIELDS.index("device_fault")] = float(getattr(self.backend, "status", 0))
+        sent, faults, _ = self.rules.step(
+            _command(channel, pw, self.settings.protocol.current_ma), health
+        )
+        if faults:
+            self.backend.apply(self.now(), [0.0] * NUM_CHANNELS, [0.0] * NUM_CHANNELS)
+            raise IdentificationAborted(f"supervisor rules: {_names(faults)}; stimulation off")
+        result = self.backend.apply(
+            self.now(), sent[:NUM_CHANNELS].tolist(), sent[NUM_CHANNELS:].tolist()
+        )
         if result.status != DeviceStatus.OK:
             error = getattr(self.backend, "last_error", "")
             raise IdentificationAborted(
@@ -264,11 +336,9 @@ class _Runner:
     def channel(self, channel: str) -> IdentificationResult:
         p = self.settings.protocol
         widths, peaks = [], []
-        delivered_mc = 0.0
         after = min(PEAK_AFTER_BURST_S, p.rest_s)  # the force stream's window, within the rest
         for pw in ladder_widths(p):
-            reason = _limit_reason(pw, p.current_ma, delivered_mc, p.burst_s,
-                                   self.settings.limits)
+            reason = refusal(self.rules, channel, pw, p.current_ma, p.burst_s)
             if reason:
                 self.log.event(self.now(), f"{channel} {pw:g} us refused: supervisor limit "
                                            f"({reason})")
@@ -279,7 +349,6 @@ class _Runner:
             key = self._hold(channel, pw, p.burst_s)
             burst_end = self.clock()
             record.end_s = self.now()
-            delivered_mc += pw * p.current_ma * 1e-6 * FREQUENCY_HZ * (burst_end - start)
             outcome = self._key(key, record) if key is not None else None
             if outcome is None:
                 key = self._hold(None, 0.0, p.rest_s)
@@ -378,3 +447,158 @@ def plot_identification(results: dict[str, IdentificationResult], path: Any, *,
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+# ------------------------------------------------------------------------------ the procedure
+
+
+@dataclass(frozen=True)
+class IdentificationRequest:
+    """One identification on the hardware (the flags of ``identify --hardware``).
+
+    participant: name or participant file. port: the stimulator's serial port. channels: the
+    channels to identify, in order. protocol: the ladder (the method's, bursts and rests
+    shortened only for rehearsals). force: ``lsl:NAME`` of the dynamometer's stream (None:
+    typed readings). session: the session file the result goes into (section ``muscles``).
+    out: the folder of the burst log and the plot. ask_before_channel: wait for the operator's
+    Enter before each channel (False: ``--yes``). limits: the supervisor's limits.
+    """
+
+    participant: str
+    port: str
+    channels: tuple[str, ...] = CHANNELS
+    protocol: IdentificationProtocol = IdentificationProtocol()  # noqa: RUF009 (frozen)
+    force: str | None = None
+    session: Path | None = None
+    out: Path = Path("fesdiagram-out")
+    ask_before_channel: bool = True
+    limits: SafetySupervisorConfig = field(default_factory=SafetySupervisorConfig)
+
+
+@dataclass(frozen=True)
+class IdentificationOutcome:
+    """What an identification produced: each channel's result, the burst log's file, the plot
+    (None when aborted), the abort reason ('' when it ran to its end), when it ran, and whether
+    the session file was written."""
+
+    results: dict[str, IdentificationResult]
+    log_path: Path
+    plot_path: Path | None
+    aborted: str
+    identified_utc: str
+    session_written: bool
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.aborted else 0
+
+
+def identify_session(
+    request: IdentificationRequest, operator: Any, say: Callable[[str], None]
+) -> IdentificationOutcome:
+    """The whole ``identify --hardware`` (module docstring): ``UserInputError`` for a request
+    that cannot start (a participant, a channel, a force stream, a port); an abort (a key, a
+    device fault, a lost force stream, Ctrl-C) ends with stimulation off, the log written and
+    nothing written into the session file. ``say``: the procedure's report lines."""
+    from fesdiagram.errors import UserInputError
+    from fesdiagram.lab.session_file import write_section
+    from fesdiagram.scenario.participants import load_participant
+    from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
+
+    person = load_participant(request.participant)
+    for ch in request.channels:
+        if ch not in CHANNELS:
+            raise UserInputError(f"--muscle: got {ch!r}, allowed channels are {CHANNELS}")
+    force = _force(request.force)
+    protocol = request.protocol
+    out = Path(request.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    log_path = out / f"identify_{person.name}_{stamp}.yaml"
+    say(f"identification on {request.port}: {', '.join(request.channels)}; "
+        f"{protocol.step_us:g}-us steps from {protocol.start_us:g} to "
+        f"{protocol.max_pulse_width_us:g} us at 25 Hz, {protocol.current_ma:g} mA, "
+        f"{protocol.burst_s:g} s bursts, {protocol.rest_s:g} s rests; readings "
+        f"{'from lsl:' + force.name if force else 'typed'}. During a burst: "
+        "'d' + Enter = discomfort, any other line aborts.")
+
+    def before(channel: str) -> None:
+        if not request.ask_before_channel:
+            return
+        answer = operator.prompt(f"channel {channel}: electrodes on, the leg on the "
+                                 "dynamometer; press Enter to start (anything else aborts):")
+        if answer:
+            raise IdentificationAborted(f"aborted before {channel} (typed {answer!r})")
+
+    backend = RehaMove3Backend(request.port)
+    try:
+        backend.open()
+    except RehaMove3Error as exc:
+        raise UserInputError(f"--port: {exc}") from None
+    settings = HardwareIdentification(protocol=protocol, limits=request.limits,
+                                      channels=request.channels)
+    log = IdentificationLog()
+    started = time.monotonic()
+    aborted = ""
+    results: dict[str, IdentificationResult] = {}
+    try:
+        results = identify_on_hardware(backend, settings, force=force, operator=operator,
+                                       log=log, before_channel=before)
+    except (IdentificationAborted, KeyboardInterrupt) as exc:
+        aborted = str(exc) or "Ctrl-C"
+        log.event(time.monotonic() - started, f"ABORTED: {aborted}")
+    finally:
+        backend.close()
+        if force is not None:
+            force.close()
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    _write_log(log_path, request, person.name, force, protocol, aborted, results, log, when)
+    if aborted:
+        return IdentificationOutcome(results, log_path, None, aborted, when, False)
+    plot_path = out / f"identify_{person.name}_{stamp}.png"
+    plot_identification(results, plot_path)
+    if request.session:
+        section = {"identified_utc": when, "current_ma": protocol.current_ma,
+                   "log": str(log_path.resolve()), **_results_doc(results)}
+        write_section(request.session, "muscles", section, participant=person.name)
+    return IdentificationOutcome(results, log_path, plot_path, "", when, bool(request.session))
+
+
+def _force(spec: str | None) -> LslForce | None:
+    """The dynamometer's stream of ``--force lsl:NAME`` (None: typed readings)."""
+    from fesdiagram.errors import UserInputError
+
+    if not spec:
+        return None
+    kind, _, name = spec.partition(":")
+    if kind != "lsl" or not name:
+        raise UserInputError(f"--force: got {spec!r}, must be lsl:NAME")
+    try:
+        return LslForce(name)
+    except LookupError as exc:
+        raise UserInputError(f"--force: {exc}") from None
+
+
+def _results_doc(results: dict[str, IdentificationResult]) -> dict[str, Any]:
+    return {c: {"u_thr_us": r.u_thr_us, "u_max_us": r.u_max_us, "limited_by": r.limited_by}
+            for c, r in results.items()}
+
+
+def _write_log(path: Path, request: IdentificationRequest, name: str, force: LslForce | None,
+               protocol: IdentificationProtocol, aborted: str,
+               results: dict[str, IdentificationResult], log: IdentificationLog,
+               when: str) -> None:
+    """The burst log (YAML): who, where, the protocol, the results and every burst and event."""
+    import yaml
+
+    doc = {
+        "identified_utc": when, "participant": name, "port": request.port,
+        "readings": f"lsl:{force.name}" if force else "typed",
+        "protocol": {k: getattr(protocol, k) for k in (
+            "step_us", "start_us", "burst_s", "rest_s", "current_ma", "max_pulse_width_us",
+            "measurable_torque_nm", "saturation_fraction")},
+        "aborted": aborted or None,
+        "results": _results_doc(results),
+        **log.as_dict(),
+    }
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))

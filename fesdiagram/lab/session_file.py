@@ -38,6 +38,7 @@ from typing import Any
 import yaml
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.participants import SessionMuscles
 from fesdiagram.yaml_reading import read_yaml_file
 
 FORMAT_KEY = "fesdiagram_session"
@@ -153,34 +154,26 @@ def session_shoes(doc: dict[str, Any] | None, *, where: str = "session") -> dict
     return {scanned.leg: scanned, other.leg: other}
 
 
-def session_muscles(doc: dict[str, Any] | None, participant: Any, *,
-                    where: str = "session") -> tuple[Any, str] | None:
-    """The participant with the session's identified ``u_thr_us``/``u_max_us`` per channel
-    (section ``muscles``, written by ``fesdiagram identify --hardware``) and the date they
-    were identified; None when the session has no identification. A channel identified with
-    no response keeps the participant file's values. ``UserInputError`` (file, field) when
-    the identified values do not make a valid muscle."""
-    import dataclasses
-
+def session_muscles(doc: dict[str, Any] | None, *, where: str = "session") -> SessionMuscles | None:
+    """The session's identified ``u_thr_us``/``u_max_us`` per channel (section ``muscles``,
+    written by ``fesdiagram identify --hardware``) and the date they were identified, for
+    :func:`fesdiagram.scenario.loading.load_scenario` (``muscles=``); None when the session has
+    no identification. A channel identified with no response keeps the participant file's
+    values. ``UserInputError`` (file, field) when a value is not a number; whether the values
+    make a valid muscle is checked where they are applied (:meth:`SessionMuscles.apply`)."""
     from systems.channels import CHANNELS
 
     muscles = (doc or {}).get("muscles")
     if not muscles:
         return None
-    changes = {}
+    values: dict[str, tuple[float, float]] = {}
     for channel in CHANNELS:
         entry = muscles.get(channel) or {}
         u_thr, u_max = entry.get("u_thr_us"), entry.get("u_max_us")
         if u_thr is None or u_max is None:
             continue
         try:
-            changes[channel] = dataclasses.replace(
-                participant.muscle(channel), u_thr_us=float(u_thr), u_max_us=float(u_max))
+            values[channel] = (float(u_thr), float(u_max))
         except (TypeError, ValueError) as exc:
             raise UserInputError(f"{where}: muscles: {channel}: {exc}") from None
-    person = dataclasses.replace(participant, **changes)
-    try:
-        person.validate()
-    except ValueError as exc:
-        raise UserInputError(f"{where}: muscles: {exc}") from None
-    return person, str(muscles.get("identified_utc", "an unknown date"))
+    return SessionMuscles(values, str(muscles.get("identified_utc", "an unknown date")), where)

@@ -379,3 +379,25 @@ class SimLab:
             return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
                 "shoes, dyno CHANNEL, stats, quit"), True
+
+
+def sim_lab_of_scenario(scenario: Any, lsl_name: str, seed: int) -> tuple[SimLab, Any]:
+    """The simulated lab of a loaded scenario (``fesdiagram sim-lab``): its participant's
+    shoes on the belt, its walker (the scenario's seed and marker noise, the default noise for
+    a station that is not ``!SimulatedWalker``) at its speed and slope, and a fake RehaMove3
+    (unstarted) whose executed output drives the walker's muscles. ``seed``: the static poses'
+    capture noise and the dynamometer's."""
+    from fesdiagram.scenario.schema import SimulatedWalker, resolved_participant
+    from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
+    from systems.shoe import participant_shoes
+
+    person = resolved_participant(scenario)
+    station = scenario.station
+    noise = station.marker_noise_m if isinstance(station, SimulatedWalker) else \
+        SimulatedWalker().marker_noise_m
+    spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
+    fake = FakeRehaMove3(FakeRehaMove3Params())
+    lab = SimLab(participant_shoes(person.shoe_mesh, person.shoe_markers), lsl_name,
+                 SimLabParams(seed=seed), walker=spec, device=lambda: fake.core.output)
+    lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
+    return lab, fake

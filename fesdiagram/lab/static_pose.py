@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.builders.marker_sources import describe, make_marker_client
+from fesdiagram.builders.marker_sources import make_marker_client
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.marker_specs import describe
 from fesdiagram.scenario.schema import C3dStream
 from systems.markers import MARKER_PORT_SIZE
 

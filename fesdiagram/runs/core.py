@@ -25,10 +25,11 @@ import numpy as np
 
 from fesdiagram.scenario.loading import dump_scenario
 from fesdiagram.scenario.participants import dump_participant
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import C3dReplay, Scenario, resolved_participant
 
 if TYPE_CHECKING:
-    from fesdiagram.scenario.plan import SessionGeometry
+    from fesdiagram.builders.geometry import SessionGeometry
 
 PROGRESS_SLICE_S: float = 0.5
 """Simulated seconds between progress-bar updates."""
@@ -70,13 +71,13 @@ def stop_stimulator(diagram: Any, *, close: bool = False) -> None:
             print(f"stimulator cleanup: {exc!r}", file=sys.stderr)
 
 
-def make_simulator(scenario: Scenario, diagram: Any) -> Any:
+def make_simulator(scenario: Scenario, diagram: Any, setup: RunSetup | None = None) -> Any:
     """A Drake ``Simulator`` of ``diagram`` with the scenario's ``simulator`` settings
-    (``ApplySimulatorConfig``; not yet initialised)."""
+    (``ApplySimulatorConfig``; not yet initialised); ``setup``: the run's (its station)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     config = scenario.simulator.to_drake()
-    station = scenario.station
+    station = (setup or RunSetup()).station_of(scenario)
     if isinstance(station, C3dReplay) and station.realtime and not config.target_realtime_rate:
         config.target_realtime_rate = 1.0  # ``realtime: true``: shorthand for a rate of 1
     simulator = Simulator(diagram)
@@ -84,11 +85,12 @@ def make_simulator(scenario: Scenario, diagram: Any) -> Any:
     return simulator
 
 
-def log_metadata(scenario: Scenario) -> dict[str, str]:
-    """The log's ``scenario_yaml`` and ``participant_yaml`` (keyword arguments of
-    :func:`fesdiagram.logs.save` and :class:`fesdiagram.logs.LogWriter`)."""
+def log_metadata(scenario: Scenario, setup: RunSetup | None = None) -> dict[str, str]:
+    """The log's ``scenario_yaml`` (the scenario as the run of ``setup`` ran it) and
+    ``participant_yaml`` (keyword arguments of :func:`fesdiagram.logs.save` and
+    :class:`fesdiagram.logs.LogWriter`)."""
     return {
-        "scenario_yaml": dump_scenario(scenario),
+        "scenario_yaml": dump_scenario(scenario, setup),
         "participant_yaml": dump_participant(resolved_participant(scenario)),
     }
 
@@ -96,6 +98,7 @@ def log_metadata(scenario: Scenario) -> dict[str, str]:
 def run_to_end(
     scenario: Scenario,
     *,
+    setup: RunSetup | None = None,
     geometry: SessionGeometry | None = None,
     slice_s: float | None = PROGRESS_SLICE_S,
     progress: bool = False,
@@ -105,6 +108,8 @@ def run_to_end(
     """Build ``scenario``'s diagram, simulate it to ``duration_s``, stop the stimulator, and
     return the log's time series and the wall time [s].
 
+    setup: what the run sets beside the scenario (its station, length, name, stages:
+    ``fesdiagram/scenario/run_setup.py``); None = the scenario's own.
     geometry: see ``fesdiagram/builders/diagram.py``. slice_s: simulated seconds per
     ``AdvanceTo`` (the progress bar's updates); None = one ``AdvanceTo`` to the end. The
     Simulator's settings are the scenario's ``simulator`` section (:func:`make_simulator`).
@@ -112,13 +117,14 @@ def run_to_end(
     time (the Simulator's target real-time rate 1: a person watches it; ``docs/view.md``)."""
     from fesdiagram.builders.diagram import log_arrays, make_diagram
 
-    built = make_diagram(scenario, geometry=geometry, meshcat=meshcat)
-    simulator = make_simulator(scenario, built.diagram)
+    setup = setup if setup is not None else RunSetup()
+    built = make_diagram(scenario, setup=setup, geometry=geometry, meshcat=meshcat)
+    simulator = make_simulator(scenario, built.diagram, setup)
     if meshcat is not None:
         simulator.set_target_realtime_rate(LIVE_VIEW_REALTIME_RATE)
     context = simulator.get_mutable_context()
-    duration = float(scenario.duration_s)
-    bar = _progress_bar(duration, desc or scenario.name, enabled=progress)
+    duration = setup.duration_of(scenario)
+    bar = _progress_bar(duration, desc or setup.name_of(scenario), enabled=progress)
     on_slice = _bar_updater(bar)
     start = time.perf_counter()
     try:
@@ -142,12 +148,15 @@ def save_run(
     scenario: Scenario,
     arrays: Mapping[str, np.ndarray],
     *,
+    setup: RunSetup | None = None,
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write a finished run's log (atomically), the runner's stop on its last sample."""
+    """Write a finished run's log (atomically), the runner's stop on its last sample; the log's
+    scenario is ``scenario`` as the run of ``setup`` ran it."""
     from fesdiagram import logs
 
-    return logs.save(out, arrays, extra=extra, operator_stop=True, **log_metadata(scenario))
+    return logs.save(out, arrays, extra=extra, operator_stop=True,
+                     **log_metadata(scenario, setup))
 
 
 def _bar_updater(bar: Any) -> Callable[[float, float], None]:

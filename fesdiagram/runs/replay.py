@@ -26,6 +26,7 @@ simulation does (for recordings made with that shoe).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,10 +43,12 @@ from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMat
     minimum_swing_clearance,
     write_events_csv,
 )
+from fesdiagram.builders.geometry import SessionGeometry
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs.recording import FloorCalibration, LegShoeCalibration, RecordingCalibration
 from fesdiagram.runs.core import RunResult, run_to_end, save_run
-from fesdiagram.scenario.loading import load_scenario, validate
+from fesdiagram.scenario.loading import load_scenario
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import C3dReplay, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import FOOT_MARKERS, LEGS
@@ -69,45 +72,52 @@ class ReplayResult(RunResult):
 # ------------------------------------------------------------------------------ scenario
 
 
-def replay_scenario(
-    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None
-) -> Scenario:
-    """The scenario of a replay: ``scenario_path`` (default: the built-in default scenario) with
-    its station replaced by ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other
-    fields kept), ``runner: replay``, duration = the recording's length at the control period
-    and name ``<scenario name>_<c3d stem>``."""
+def replay_setup(scenario: Scenario, c3d: str | Path) -> RunSetup:
+    """What a replay of ``c3d`` sets beside ``scenario`` (which is not touched): the station
+    ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other fields kept), the duration
+    of the recording's length at the control period and the name ``<scenario name>_<c3d
+    stem>``."""
     from fesdiagram.builders.stations.replay import load_recording
 
     path = Path(c3d).expanduser()
     if not path.is_file():
         raise UserInputError(f"{c3d}: no such C3D file")
     recording = load_recording(path)
-    scenario = load_scenario(scenario_path, participant=participant)
-    station = scenario.station
-    if isinstance(station, C3dReplay):
-        station.path = str(path.resolve())
-    else:
-        scenario.station = C3dReplay(path=str(path.resolve()))
-    scenario.runner = "replay"
     steps = math.floor(recording.duration_s / CONTROL_PERIOD_S + 1e-9)
     if steps < 1:
         raise UserInputError(
             f"{c3d}: the recording lasts {recording.duration_s:.3f} s, shorter than one control "
             f"period ({CONTROL_PERIOD_S} s)"
         )
-    scenario.duration_s = steps * CONTROL_PERIOD_S
-    scenario.name = f"{scenario.name}_{path.stem}"
-    validate(scenario, str(scenario_path or "default scenario"))
-    return scenario
+    station = scenario.station
+    resolved = str(path.resolve())
+    replayed = (dataclasses.replace(station, path=resolved) if isinstance(station, C3dReplay)
+                else C3dReplay(path=resolved))
+    try:
+        return RunSetup(station=replayed, duration_s=steps * CONTROL_PERIOD_S,
+                        name=f"{scenario.name}_{path.stem}")
+    except ValueError as exc:
+        raise UserInputError(f"{c3d}: {exc}") from None
+
+
+def load_replay(
+    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None
+) -> tuple[Scenario, RunSetup]:
+    """The scenario of a replay (``scenario_path``, default: the built-in default scenario,
+    loaded once) and what the replay of ``c3d`` sets beside it (:func:`replay_setup`)."""
+    path = Path(c3d).expanduser()
+    if not path.is_file():
+        raise UserInputError(f"{c3d}: no such C3D file")
+    scenario = load_scenario(scenario_path, participant=participant)
+    return scenario, replay_setup(scenario, path)
 
 
 # ------------------------------------------------------------------------------ running
 
 
-def session_geometry(
-    recording: Any, params: Any = None
-) -> tuple[dict[str, tuple[Any, Any]], Any]:
-    """``({leg: (ShoeModel, GroundPlane)}, SessionCalibration)`` of a resampled recording.
+def session_geometry(recording: Any, params: Any = None) -> tuple[SessionGeometry, Any]:
+    """``(SessionGeometry, SessionCalibration)`` of a resampled recording: the recording's own
+    session calibration (``systems/shoe_calibration.py``).
 
     A leg without a session shoe gets the default shoe over the estimated floor; with fewer than
     three shoe markers its clearance is invalid whatever the shoe.
@@ -116,22 +126,22 @@ def session_geometry(
     from systems.shoe_calibration import SessionCalibrationParams, calibrate_session
 
     calibration = calibrate_session(recording, params or SessionCalibrationParams())
-    plane = calibration.floor.plane
-    geometry = {
-        leg: (calibration.shoe(leg) or ShoeModel.default(leg), plane) for leg in LEGS
-    }
-    return geometry, calibration
+    shoes = {leg: calibration.shoe(leg) or ShoeModel.default(leg) for leg in LEGS}
+    return SessionGeometry(shoes, calibration.floor.plane), calibration
 
 
 def run_replay(
     scenario: Scenario,
     out: str | Path,
     *,
+    setup: RunSetup | None = None,
     shoe: str = "session",
     calibration_params: Any = None,
     events_csv: str | Path | None = None,
 ) -> ReplayResult:
-    """Replay ``scenario`` (station ``!C3dReplay``) and write its log to ``out`` (``.npz``).
+    """Replay ``scenario`` against the ``!C3dReplay`` station of ``setup``
+    (:func:`replay_setup`; None: the scenario's own, e.g. a replay log's scenario) and write
+    its log to ``out`` (``.npz``).
 
     ``shoe``: ``"session"`` (calibrate from the recording) or ``"participant"`` (the
     participant's shoe and the scenario's slope plane). ``calibration_params``: a
@@ -144,14 +154,15 @@ def run_replay(
 
     if shoe not in SHOE_CHOICES:
         raise UserInputError(f"--shoe: got {shoe!r}, allowed values are {SHOE_CHOICES}")
-    recording = load_recording(recording_path(scenario))
+    setup = setup if setup is not None else RunSetup()
+    recording = load_recording(recording_path(setup.station_of(scenario)))
     resampled = recording.resampled(CONTROL_PERIOD_S)
     if shoe == "session":
         geometry, calibration = session_geometry(resampled, calibration_params)
     else:
         geometry, calibration = None, None
 
-    arrays, wall = run_to_end(scenario, geometry=geometry, slice_s=None)
+    arrays, wall = run_to_end(scenario, setup=setup, geometry=geometry, slice_s=None)
     t = arrays["t"]
     extra: dict[str, Any] = {
         f"recording/{key}": flags for key, flags in resampled.event_flags(t).items()
@@ -166,13 +177,13 @@ def run_replay(
     extra.update(event_log_arrays(t, matches))
     if events_csv is not None:
         write_events_csv(events_csv, matches)
-    path = save_run(out, scenario, arrays, extra=extra)
+    path = save_run(out, scenario, arrays, setup=setup, extra=extra)
     legs = {
         leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
     }
     faults = int(np.bitwise_or.reduce(arrays["supervisor/fault"].astype(np.int64)))
     return ReplayResult(
-        path, float(scenario.duration_s), wall, recording, calibration, legs, faults
+        path, setup.duration_of(scenario), wall, recording, calibration, legs, faults
     )
 
 

@@ -20,25 +20,27 @@ re-runnable.
 
 from __future__ import annotations
 
-import copy
 import math
 import re
 from pathlib import Path
 from typing import Any
 
-from fesdiagram.builders.marker_sources import parse_marker_spec
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.marker_specs import parse_marker_spec
 from fesdiagram.scenario.participants import (
+    SessionMuscles,
     load_participant,
     participant_names,
     participant_path,
     validate_participant,
 )
 from fesdiagram.scenario.plan import make_plan
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import (
     BLOCK_SECTIONS,
     DEFAULT_SCENARIO,
     LEGACY_CONDITIONS,
+    NAME_PATTERN,
     RANGES,
     STATION_RANGES,
     C3dReplay,
@@ -59,6 +61,7 @@ def load_scenario(
     text: str | None = None,
     participant: str | None = None,
     duration_scale: float = 1.0,
+    muscles: SessionMuscles | None = None,
 ) -> Scenario:
     """Load, validate and resolve a scenario.
 
@@ -66,6 +69,8 @@ def load_scenario(
     text: YAML text instead of a file (``path`` then only names the source in messages).
     participant: replaces the file's ``participant`` (``--participant``).
     duration_scale: multiplies ``duration_s`` (``--duration-scale``, for quick looks).
+    muscles: a session's identified muscle calibration (``fesdiagram identify --hardware``),
+    applied over the participant (its file and the scenario's overrides) before validation.
 
     Raises :class:`UserInputError` (file, field, value, allowed range) on any problem.
     """
@@ -83,6 +88,7 @@ def load_scenario(
         stem = Path(path).stem if path is not None else "scenario"
 
     raw = read_raw(text, source)
+    text = _without_runner(raw, text, source)
     errors: list[str] = []
     check_raw(raw, Scenario, "", errors)
     raise_all(source, errors)
@@ -122,6 +128,8 @@ def load_scenario(
         raise UserInputError(f"--duration-scale: got {duration_scale!r}, must be a number > 0")
     scenario.duration_s = scenario.duration_s * duration_scale
 
+    if muscles is not None and scenario.participant_overrides is not None:
+        scenario.participant_overrides = muscles.apply(scenario.participant_overrides)
     if scenario.participant_overrides is not None:
         validate_participant(scenario.participant_overrides, f"{source}: participant_overrides")
     validate(scenario, source)
@@ -143,12 +151,34 @@ def _validate_walker(scenario: Scenario, participant_file: Path) -> None:
         raise UserInputError(f"{participant_file}: participant field {exc}") from None
 
 
+LEGACY_RUNNERS: tuple[str, ...] = ("simulate", "replay", "hardware")
+"""The values of the old top-level ``runner`` field. It restated the station's tag (``simulate``
+= ``!SimulatedWalker``, ``replay`` = ``!C3dReplay``, ``hardware`` = ``!LiveMarkers``); files and
+logs that still carry it load, the station's tag deciding."""
+_RUNNER_LINE = re.compile(r"^runner:[^\n]*(\n|$)", re.MULTILINE)
+
+
+def _without_runner(raw: dict[str, Any], text: str, source: str) -> str:
+    """``text`` without an old file's top-level ``runner`` line (``raw`` without its key); an
+    error naming the field for a value that was never allowed."""
+    if "runner" not in raw:
+        return text
+    value = raw.pop("runner")
+    if value not in LEGACY_RUNNERS:
+        raise UserInputError(
+            f"{source}: field 'runner': got {value!r}; the field is no longer used (the "
+            f"station's tag decides how a scenario runs), old files may say "
+            f"{', '.join(LEGACY_RUNNERS)}"
+        )
+    stripped, count = _RUNNER_LINE.subn("", text)
+    if count != 1:
+        raise UserInputError(f"{source}: field 'runner': no longer used; remove it")
+    return stripped
+
+
 def load_scenario_text(text: str, *, source: str = "<scenario_yaml>") -> Scenario:
     """Load a scenario from YAML text (e.g. a log's ``scenario_yaml``)."""
     return load_scenario(source, text=text)
-
-
-_NAME = re.compile(r"[A-Za-z0-9_.\-]+")
 
 
 def _get(obj: Any, dotted: str) -> Any:
@@ -182,7 +212,7 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
             getattr(scenario, section).validate()
         except ValueError as exc:
             errors.append(_block_error(section, exc))
-    if not _NAME.fullmatch(scenario.name or "x"):
+    if not NAME_PATTERN.fullmatch(scenario.name or "x"):
         errors.append(
             f"field 'name': got {scenario.name!r}, allowed letters, digits and . _ - "
             "(it names the log file)"
@@ -194,13 +224,6 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
             f"field 'stimulation.current_ma': got {scenario.stimulation.current_ma!r}, must be "
             f"<= supervisor.max_current_ma ({scenario.supervisor.max_current_ma!r})"
         )
-    expected_station = {"simulate": SimulatedWalker, "replay": C3dReplay, "hardware": LiveMarkers}
-    want = expected_station.get(scenario.runner)
-    if want is not None and not isinstance(scenario.station, want):
-        errors.append(
-            f"field 'station': got !{type(scenario.station).__name__}, runner "
-            f"'{scenario.runner}' needs a !{want.__name__} station"
-        )
     raise_all(source, errors)
     resolve_seeds(scenario)
     try:
@@ -209,18 +232,10 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
         raise UserInputError(f"{source}: {exc}") from None
 
 
-def dump_scenario(scenario: Scenario) -> str:
-    """The resolved scenario as YAML (``yaml_dump_typed``); :func:`load_scenario` reads it back."""
+def dump_scenario(scenario: Scenario, setup: RunSetup | None = None) -> str:
+    """The resolved scenario as YAML (``yaml_dump_typed``), as the run of ``setup`` runs it
+    (``fesdiagram/scenario/run_setup.py``; None: as loaded); :func:`load_scenario` reads it
+    back."""
     from pydrake.common.yaml import yaml_dump_typed
 
-    return yaml_dump_typed(scenario)
-
-
-def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
-    """A deep copy of ``scenario`` with top-level fields replaced (for tests and the protocol)."""
-    result = copy.deepcopy(scenario)
-    for key, value in changes.items():
-        if not hasattr(result, key):
-            raise AttributeError(key)
-        setattr(result, key, value)
-    return result
+    return yaml_dump_typed(scenario if setup is None else setup.as_run(scenario))

@@ -7,7 +7,10 @@ YAML file; a scenario names it in ``participant`` and may override fields of it.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 from fesdiagram.errors import UserInputError
@@ -65,6 +68,34 @@ def validate_participant(person: Participant, source: str) -> None:
     except ValueError as exc:
         raise UserInputError(f"{source}: participant field {exc}") from None
 
+
+
+@dataclass(frozen=True)
+class SessionMuscles:
+    """A session's identified muscle calibration: ``{channel: (u_thr_us, u_max_us)}`` [us] for
+    the channels identified with a response, the date they were identified, and the file they
+    came from (``fesdiagram identify --hardware`` writes them into the session file)."""
+
+    values: Mapping[str, tuple[float, float]]
+    identified_utc: str
+    source: str
+
+    def apply(self, person: Participant) -> Participant:
+        """``person`` with these channels' ``u_thr_us`` and ``u_max_us``; ``UserInputError``
+        (the source, the channel) when they do not make a valid muscle."""
+        changes = {}
+        for channel, (u_thr, u_max) in self.values.items():
+            try:
+                changes[channel] = dataclasses.replace(
+                    person.muscle(channel), u_thr_us=float(u_thr), u_max_us=float(u_max))
+            except (TypeError, ValueError) as exc:
+                raise UserInputError(f"{self.source}: muscles: {channel}: {exc}") from None
+        result = dataclasses.replace(person, **changes)
+        try:
+            result.validate()
+        except ValueError as exc:
+            raise UserInputError(f"{self.source}: muscles: {exc}") from None
+        return result
 
 
 def dump_participant(person: Participant) -> str:

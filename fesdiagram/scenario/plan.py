@@ -12,8 +12,8 @@ The controller builder (``fesdiagram/builders/controller.py``) builds the Diagra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario, condition_controllers, resolved_participant
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
 from systems.channels import CHANNELS, MUSCLES, channel_name
@@ -24,14 +24,6 @@ from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorParams
 from systems.stimulation_gate import StimulationGateParams
 from systems.trapezoid import TrapezoidParams
-
-if TYPE_CHECKING:  # heavy (trimesh); only the annotation needs them
-    pass
-
-SessionGeometry = "dict[str, tuple[ShoeModel, GroundPlane]]"
-"""``{leg: (ShoeModel, GroundPlane)}``: a session's shoe and floor for the clearance estimators
-(a replayed or streamed C3D's session calibration, ``fesdiagram/runs/replay.py``), replacing the
-participant's shoe scan and the scenario's slope plane. Written as text: an annotation only."""
 
 
 @dataclass(frozen=True)
@@ -79,22 +71,26 @@ def _calibration(participant: Participant, channel: str) -> tuple[float, float]:
     return float(m.u_thr_us), float(m.u_max_us)
 
 
-def control_stages(scenario: Scenario) -> ControlStages:
-    """The stage timing of the scenario's diagram (``stage_spacing_s``; the hardware runner
-    sets a spacing > 0, ``fesdiagram/runs/realtime/runner.py``)."""
+def control_stages(scenario: Scenario, setup: RunSetup | None = None) -> ControlStages:
+    """The stage timing of the scenario's diagram (``stage_spacing_s``, or the run's: a
+    real-time run stages its steps, ``fesdiagram/runs/realtime/runner.py``)."""
+    spacing = scenario.stage_spacing_s if setup is None else setup.stage_spacing_of(scenario)
     try:
-        return ControlStages(spacing_s=float(scenario.stage_spacing_s))
+        return ControlStages(spacing_s=float(spacing))
     except ValueError as exc:
         raise ValueError(f"stage_spacing_s: {exc}") from None
 
 
-def make_plan(scenario: Scenario, participant: Participant | None = None) -> ControllerPlan:
+def make_plan(
+    scenario: Scenario, participant: Participant | None = None, *, setup: RunSetup | None = None
+) -> ControllerPlan:
     """Every block's settings for a loaded scenario and its participant (default: the one the
-    scenario was loaded with). Raises ``ValueError`` naming the channel, the scenario section and
-    the field when a block rejects a value."""
+    scenario was loaded with), with the run's control stages (``setup``; None: the
+    scenario's). Raises ``ValueError`` naming the channel, the scenario section and the field
+    when a block rejects a value."""
     participant = participant if participant is not None else resolved_participant(scenario)
     kinds = condition_controllers(scenario)
-    stages = control_stages(scenario)
+    stages = control_stages(scenario, setup)
     control_offset = stages.offset_s("control")
     channels: dict[str, ChannelPlan] = {}
     for leg in LEGS:

@@ -2,17 +2,20 @@
 
 A scenario names everything one recording needs: the participant, the condition (``fes_off``,
 ``fd``, ``ol_cl``), the controller of every channel, treadmill speed and slope, duration,
-delivery probability, seeds, what to log, the station (``!SimulatedWalker``, ``!C3dReplay`` or
-``!LiveMarkers``) and the runner. Defaults live in the dataclasses; a file overrides only what it
-names. ``docs/scenarios.md`` is the user-facing reference of every field.
+delivery probability, seeds, what to log and the station (``!SimulatedWalker``, ``!C3dReplay``
+or ``!LiveMarkers``; its tag says how the scenario runs). Defaults live in the dataclasses; a
+file overrides only what it names. ``docs/scenarios.md`` is the user-facing reference of every
+field.
 
 Each block's section (``trapezoid``, ``assist_as_needed``, ``supervisor``) is that block's own
 configuration dataclass, defined and validated next to the block in ``systems/`` and embedded
 here the way Drake's manipulation station embeds its driver configs; this module states no
 block default. Its neighbours do the other jobs: ``fesdiagram/scenario/typed_yaml.py`` (the
 structural pass and typed load with located errors), ``fesdiagram/scenario/participants.py``,
-``fesdiagram/scenario/seeds.py``, ``fesdiagram/scenario/loading.py`` (load, validate, dump) and
-``fesdiagram/scenario/plan.py`` (scenario + participant -> the typed plan of blocks).
+``fesdiagram/scenario/seeds.py``, ``fesdiagram/scenario/marker_specs.py``,
+``fesdiagram/scenario/loading.py`` (load, validate, dump), ``fesdiagram/scenario/run_setup.py``
+(what a run sets beside its scenario) and ``fesdiagram/scenario/plan.py`` (scenario +
+participant -> the typed plan of blocks).
 """
 
 # No ``from __future__ import annotations`` here: Drake's yaml_load_typed reads the dataclass
@@ -20,6 +23,7 @@ structural pass and typed load with located errors), ``fesdiagram/scenario/parti
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,6 +45,18 @@ PARTICIPANTS_DIR: Path = SCENARIOS_DIR / "participants"
 PROTOCOL_DIR: Path = SCENARIOS_DIR / "protocol"
 DEFAULT_SCENARIO: Path = SCENARIOS_DIR / "default.yaml"
 
+
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_.\-]+")
+"""A scenario's (or a run's) name: it names the log file."""
+
+
+def protocol_files(folder: Path = PROTOCOL_DIR) -> list[Path]:
+    """The protocol's scenario files, sorted (18 in ``scenarios/protocol/``)."""
+    files = sorted(Path(folder).glob("*.yaml"))
+    if not files:
+        raise UserInputError(f"{folder}: no protocol scenario files (*.yaml)")
+    return files
+
 CONDITIONS: tuple[str, ...] = ("fes_off", "fd", "ol_cl")
 """FES OFF, FES FD (GS both legs: induced foot drop), FES FD + OL left TA + CL right TA.
 ``fes_off`` rather than ``off``: YAML reads an unquoted ``off`` as the boolean false."""
@@ -49,7 +65,6 @@ LEGACY_CONDITIONS: dict[str, str] = {"off": "fes_off"}
 CONTROLLER_KINDS: tuple[str, ...] = ("none", "trapezoid", "assist_as_needed", "ilc")
 """The controller zoo: a channel is driven by nothing, the open-loop trapezoid, the paper's
 assist-as-needed law or the stride-to-stride iterative learning controller (TA only)."""
-RUNNERS: tuple[str, ...] = ("simulate", "replay", "hardware")
 
 
 # --------------------------------------------------------------------------------------------
@@ -245,7 +260,6 @@ class Scenario:
     stimulation: StimulationConfig = field(default_factory=StimulationConfig)
     station: Station = field(default_factory=SimulatedWalker)
     log: LogOptions = field(default_factory=LogOptions)
-    runner: str = "simulate"
     stage_spacing_s: float = 0.0
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
 
@@ -319,7 +333,6 @@ RANGES: dict[str, Range | Choice] = {
     "controllers.right.gs": _CONTROLLER,
     "stimulation.current_ma": Range(0.0, 130.0),
     "stimulation.frequency_hz": Range(1.0, 100.0),
-    "runner": Choice(RUNNERS),
     "stage_spacing_s": Range(0.0, 0.001),
     "simulator.integration_scheme": Choice(tuple(GetIntegrationSchemes())),
     "simulator.max_step_size": Range(0.0, 1.0, lo_open=True),

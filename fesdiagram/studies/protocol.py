@@ -37,7 +37,7 @@ from typing import Any, TypeVar
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario.loading import load_scenario
 from fesdiagram.scenario.participants import participant_names
-from fesdiagram.scenario.schema import PROTOCOL_DIR
+from fesdiagram.scenario.schema import protocol_files
 
 T = TypeVar("T")
 
@@ -80,14 +80,6 @@ class ProtocolResult:
 
     def count(self, status: str) -> int:
         return sum(o.status == status for o in self.outcomes)
-
-
-def protocol_files(folder: Path = PROTOCOL_DIR) -> list[Path]:
-    """The protocol's scenario files, sorted (18 in ``scenarios/protocol/``)."""
-    files = sorted(folder.glob("*.yaml"))
-    if not files:
-        raise UserInputError(f"{folder}: no protocol scenario files (*.yaml)")
-    return files
 
 
 def _people(participants: Sequence[str] | None) -> list[str]:

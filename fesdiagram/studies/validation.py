@@ -86,7 +86,8 @@ def simulate_cohort(
 ) -> tuple[list[WalkFeatures], list[str]]:
     """Run (or resume) the FES OFF and FD walks and read their features."""
     from fesdiagram import logs
-    from fesdiagram.studies.protocol import protocol_files, run_protocol
+    from fesdiagram.scenario.schema import protocol_files
+    from fesdiagram.studies.protocol import run_protocol
 
     wanted = {
         _scenario_name(c, v, s): (c, v, s) for c in CONDITIONS for v in SPEEDS for s in SLOPES
@@ -124,15 +125,15 @@ def simulate_cohort(
 def replay_recordings(folder: Path, out: Path) -> list[WalkFeatures]:
     """Replay every C3D recording under ``folder`` (FES OFF) and read its features."""
     from fesdiagram import logs
-    from fesdiagram.runs.replay import replay_scenario, run_replay
+    from fesdiagram.runs.replay import load_replay, run_replay
     from fesdiagram.scenario.schema import PROTOCOL_DIR
 
     files = sorted(folder.rglob("*.c3d"))
     walks = []
     for path in files:
-        scenario = replay_scenario(path, PROTOCOL_DIR / "off_1.2ms_level.yaml")
+        scenario, setup = load_replay(path, PROTOCOL_DIR / "off_1.2ms_level.yaml")
         log_file = out / f"{path.stem}.npz"
-        run_replay(scenario, log_file)
+        run_replay(scenario, log_file, setup=setup)
         log = logs.load(log_file)
         walks.append(
             walk_features({k: log[k] for k in log.keys()}, path.stem, kind="recording")

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.logs.recording import LegShoeCalibration, RecordingCalibration
 from fesdiagram.yaml_reading import parse_yaml
 from systems.channels import CHANNELS
 from systems.ground_plane import GroundPlane
@@ -25,7 +26,7 @@ from systems.plant.leg_geometry import (
     SHANK_FRACTION,
     THIGH_FRACTION,
 )
-from systems.shoe import ShoeModel
+from systems.shoe import ShoeModel, participant_shoes
 
 DEFAULT_HEIGHT_M = 1.78
 """Body height [m] when a log's participant gives none (``Participant.height_m``'s default)."""
@@ -91,17 +92,17 @@ def check_markers(log: Any) -> None:
         )
 
 
-def _session_shoe(leg: str, entry: dict[str, Any]) -> ShoeModel | None:
+def _session_shoe(leg: str, entry: LegShoeCalibration | None) -> ShoeModel | None:
     """A replay's session shoe of one leg from ``recording/calibration`` (None: none)."""
-    if not entry.get("calibrated"):
+    if entry is None or not entry.calibrated:
         return None
-    positions = entry.get("marker_positions_m") or {}
+    positions = entry.marker_positions_m
     markers = np.full((len(FOOT_MARKERS), 3), np.nan)
     for i, name in enumerate(FOOT_MARKERS):
         if name in positions:
             markers[i] = np.asarray(positions[name], dtype=float)
     default = ShoeModel.default(leg)
-    stretch = np.array([float(entry.get("length_scale", 1.0)), 1.0, 1.0])
+    stretch = np.array([entry.length_scale, 1.0, 1.0])
     return ShoeModel(
         default.vertices * stretch,
         default.faces,
@@ -113,17 +114,15 @@ def _session_shoe(leg: str, entry: dict[str, Any]) -> ShoeModel | None:
     )
 
 
-def _participant_shoe(participant: dict[str, Any], leg: str, where: str) -> ShoeModel:
+def _participant_shoes(participant: dict[str, Any], where: str) -> dict[str, ShoeModel]:
+    """The shoes of a log's ``participant_yaml`` (:func:`systems.shoe.participant_shoes`)."""
     mesh, sidecar = participant.get("shoe_mesh") or "", participant.get("shoe_markers") or ""
-    if not mesh:
-        return ShoeModel.default(leg)
     try:
-        right = ShoeModel.load(mesh, sidecar)
+        return participant_shoes(mesh, sidecar)
     except (OSError, ValueError) as exc:
         raise UserInputError(
             f"{where}: participant_yaml: shoe_mesh {mesh!r} / shoe_markers {sidecar!r}: {exc}"
         ) from exc
-    return right if leg == "right" else right.mirrored()
 
 
 def setup_from_log(log: Any) -> ViewSetup:
@@ -153,17 +152,16 @@ def setup_from_texts(
     height = float(participant.get("height_m", DEFAULT_HEIGHT_M) or DEFAULT_HEIGHT_M)
     aan = scenario.get("assist_as_needed") or {}
     c_min = 1e-3 * float(aan.get("c_min_mm", 10.0))
-    shoes = {leg: _participant_shoe(participant, leg, where) for leg in LEGS}
+    shoes = _participant_shoes(participant, where)
     plane = GroundPlane.from_slope(slope)
     source = "participant's shoe, the scenario's slope plane"
     if calibration_yaml is not None:
-        cal = _yaml(calibration_yaml, "recording/calibration", where)
-        floor = cal.get("floor")
-        if isinstance(floor, dict) and "normal" in floor:
-            plane = GroundPlane(np.asarray(floor["point_m"]), np.asarray(floor["normal"]))
+        cal = RecordingCalibration.from_yaml(calibration_yaml, where=where)
+        if cal.floor is not None:
+            plane = GroundPlane(np.asarray(cal.floor.point_m), np.asarray(cal.floor.normal))
             source = "the recording's session calibration (floor and shoes)"
         for leg in LEGS:
-            shoe = _session_shoe(leg, (cal.get("legs") or {}).get(leg) or {})
+            shoe = _session_shoe(leg, cal.legs.get(leg))
             if shoe is not None:
                 shoes[leg] = shoe
     u_max = {}

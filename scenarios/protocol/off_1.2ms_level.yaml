@@ -10,4 +10,3 @@ duration_s: 60.0
 delivery_probability: 0.25
 seed: 5
 station: !SimulatedWalker {}
-runner: simulate

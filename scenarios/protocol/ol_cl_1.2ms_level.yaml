@@ -10,4 +10,3 @@ duration_s: 180.0
 delivery_probability: 0.25
 seed: 17
 station: !SimulatedWalker {}
-runner: simulate

@@ -9,6 +9,7 @@ import pytest
 
 from fesdiagram import logs
 from fesdiagram.cli import main
+from fesdiagram.errors import UserInputError
 from tests.analysis import synthetic
 
 
@@ -90,5 +91,5 @@ def test_recover_bad_folder_exits_2(tmp_path: Path, capsys) -> None:
 
 def test_writer_names_the_recover_command(tmp_path: Path) -> None:
     _crashed_run(tmp_path, duration_s=1.5)
-    with pytest.raises(logs.UserInputError, match="fesdiagram recover"):
+    with pytest.raises(UserInputError, match="fesdiagram recover"):
         logs.LogWriter(tmp_path / "p01_ol_cl_v1.2_s+0.npz", scenario_yaml="", participant_yaml="")

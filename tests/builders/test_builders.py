@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fesdiagram.builders.controller import CONTROLLER_BUILDERS, LEG_SIGNALS, make_controller
+from fesdiagram.builders.controller import CONTROLLER_BUILDERS, make_controller
 from fesdiagram.builders.diagram import make_diagram
 from fesdiagram.builders.station import STATION_OUTPUTS, make_station
+from fesdiagram.logs import LEG_SIGNALS
 from fesdiagram.runs.simulate import simulate_arrays
 from fesdiagram.scenario.loading import load_scenario
 from fesdiagram.scenario.participants import load_participant
@@ -104,7 +105,7 @@ def test_builders_export_the_contract_ports(tmp_path: Path) -> None:
     assert controller.GetOutputPort("stimulation").size() == 8
     for leg in ("left", "right"):
         for signal in LEG_SIGNALS:
-            assert controller.GetOutputPort(f"{leg}.{signal}").size() == 1
+            assert controller.GetOutputPort(f"{leg}.{signal.port}").size() == 1
 
 
 def test_explicit_combination_is_one_file_away(tmp_path: Path) -> None:

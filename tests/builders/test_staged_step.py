@@ -3,19 +3,21 @@ step that latched it, in simulation as on hardware (``systems/control_stages.py`
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from fesdiagram.builders.diagram import make_diagram
 from fesdiagram.runs.simulate import simulate_arrays
-from fesdiagram.scenario.loading import load_scenario, with_changes
+from fesdiagram.scenario.loading import load_scenario
 from systems.control_stages import ControlStages
 
 SPACING_S = 0.00025
 
 
 def _arrays(spacing: float) -> dict[str, np.ndarray]:
-    scenario = with_changes(
+    scenario = dataclasses.replace(
         load_scenario(None), stage_spacing_s=spacing, delivery_probability=1.0, duration_s=8.0
     )
     arrays, _ = simulate_arrays(scenario)
@@ -33,7 +35,7 @@ def staged() -> dict[str, np.ndarray]:
 
 
 def test_the_builder_puts_each_block_in_its_stage() -> None:
-    scenario = with_changes(load_scenario(None), stage_spacing_s=SPACING_S)
+    scenario = dataclasses.replace(load_scenario(None), stage_spacing_s=SPACING_S)
     built = make_diagram(scenario)
     stages = ControlStages(SPACING_S)
     controller = built.controller

@@ -197,14 +197,21 @@ def test_a_runs_session_muscles_replace_the_participant_files(tmp_path: Path) ->
         "gs_left": {"u_thr_us": None, "u_max_us": None, "limited_by": "no response"},
     })
     person = load_participant("P01")
-    got, when = session_muscles(read_session(session), person, where=str(session))
-    assert when == "2026-12-18T09:00:00Z"
+    found = session_muscles(read_session(session), where=str(session))
+    assert found.identified_utc == "2026-12-18T09:00:00Z"
+    got = found.apply(person)
     assert (got.ta_left.u_thr_us, got.ta_left.u_max_us) == (200.0, 450.0)
     assert got.gs_left == person.gs_left  # no response: the participant file's values stay
     assert got.ta_right == person.ta_right  # not identified
+    # a recording loads its scenario with them: the plan and the log see the identified muscle
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.schema import resolved_participant
+
+    scenario = load_scenario(None, participant="P01", muscles=found)
+    assert resolved_participant(scenario).ta_left == got.ta_left
     write_section(session, "muscles", {"ta_left": {"u_thr_us": 400.0, "u_max_us": 300.0}})
     with pytest.raises(UserInputError, match=r"P01.yaml: muscles: ta_left: u_max_us: got 300.0"):
-        session_muscles(read_session(session), person, where=str(session))
+        session_muscles(read_session(session), where=str(session)).apply(person)
 
 
 class _SilentForce:

@@ -192,8 +192,8 @@ def test_recording_rehearsed_against_sim_lab_matches_offline(lab: Lab, tmp_path:
     assert summary.missed_deadlines == 0
 
     # offline: the same scenario with the staged control step every real-time run uses
-    # (fesdiagram/runs/realtime/runner.py, staged_for_hardware), so both compute the command from
-    # the same frame
+    # (fesdiagram/runs/realtime/runner.py, realtime_stage_spacing), so both compute the command
+    # from the same frame
     staged = tmp_path / SCENARIO.name
     staged.write_text(SCENARIO.read_text() + f"stage_spacing_s: {HARDWARE_SPACING_S!r}\n")
     offline_dir = tmp_path / "offline"
@@ -226,9 +226,9 @@ def _session(lab: Lab, args: list[str], out: Path) -> int:
         lab.stats()
         rc = main(args)
         stats = lab.stats()
-        faulted = [r for r in read_lab_session(out)["recordings"]
-                   if r["status"] in ("fault", "error")
-                   or (r["status"] == "refused" and "marker rate" in r["end_reason"])]
+        faulted = [r for r in read_lab_session(out).recordings
+                   if r.status in ("fault", "error")
+                   or (r.status == "refused" and "marker rate" in r.end_reason)]
         if not faulted:
             return rc
         assert stats["max_gap_ms"] > 50.0 or stats["late_gaps"] > 0, (faulted, stats)
@@ -256,14 +256,14 @@ def test_session_refuses_resumes_and_analyzes(lab: Lab, tmp_path: Path, monkeypa
     assert "ol_cl_1.2ms_incline5 refused: pre-flight FAILED (" in captured.err
     assert "no ground plane for slope +5 deg" in captured.err
     doc = read_lab_session(out)
-    recs = {r["name"]: r for r in doc["recordings"]}
-    assert [r["name"] for r in doc["recordings"]] == ["off_1.2ms_level", "ol_cl_1.2ms_incline5"]
-    assert recs["off_1.2ms_level"]["status"] == "done", recs
-    assert recs["off_1.2ms_level"]["end_reason"] == "completed"
-    assert (out / recs["off_1.2ms_level"]["log"]).is_file()
-    assert recs["ol_cl_1.2ms_incline5"]["status"] == "refused"
-    assert doc["calibration"]["ground"]["planes"][0]["slope_deg"] == 0.0
-    assert "name: P01" in doc["participant_yaml"]
+    recs = {r.name: r for r in doc.recordings}
+    assert [r.name for r in doc.recordings] == ["off_1.2ms_level", "ol_cl_1.2ms_incline5"]
+    assert recs["off_1.2ms_level"].status == "done", recs
+    assert recs["off_1.2ms_level"].end_reason == "completed"
+    assert (out / recs["off_1.2ms_level"].log).is_file()
+    assert recs["ol_cl_1.2ms_incline5"].status == "refused"
+    assert doc.calibration["ground"]["planes"][0]["slope_deg"] == 0.0
+    assert "name: P01" in doc.participant_yaml
     # resumed: only the refused recording runs again (knowingly without its plane), then the
     # folder is analysed
     assert _session(lab, [*base, "--force-start"], out) == 0
@@ -271,5 +271,5 @@ def test_session_refuses_resumes_and_analyzes(lab: Lab, tmp_path: Path, monkeypa
     assert "resuming, 1 of 2 recordings done" in out_text
     assert "recording 1/2 off_1.2ms_level" not in out_text  # done: not run again
     doc = read_lab_session(out)
-    assert [r["status"] for r in doc["recordings"]] == ["done", "done"]
+    assert [r.status for r in doc.recordings] == ["done", "done"]
     assert (out / "report" / "summary.md").is_file()

@@ -49,7 +49,7 @@ def _window(path: Path) -> tuple[np.ndarray, float, dict]:
     and the run's shoes for it (the recording's session calibration, as for --markers c3d:)."""
     recording = read_c3d(path)
     geometry, _ = session_geometry(recording.resampled(CONTROL_PERIOD_S))
-    shoes = {leg: geometry[leg][0] for leg in geometry}
+    shoes = dict(geometry.shoes)
     client = C3dStreamClient(recording, speed=4.0, loop=True)
     with client:
         assert client.wait_for_frame(5.0)

@@ -8,6 +8,7 @@ only used to bound runs and place faults, never asserted (benchmarks/realtime.py
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -19,14 +20,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from fesdiagram.builders.marker_sources import make_marker_client, parse_marker_spec
+from fesdiagram.builders.marker_sources import make_marker_client
 from fesdiagram.builders.stations.hardware import make_backend
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.runs.realtime import c3d_session, hardware_scenario, run_realtime
-from fesdiagram.scenario.loading import load_scenario_text
-from fesdiagram.scenario.schema import LiveMarkers, RehaMove3
+from fesdiagram.runs.realtime import c3d_session, hardware_station, realtime_setup, run_realtime
+from fesdiagram.scenario.loading import load_scenario, load_scenario_text
+from fesdiagram.scenario.marker_specs import parse_marker_spec
+from fesdiagram.scenario.schema import LiveMarkers, RehaMove3, SimulatedWalker
 from systems.channels import CHANNELS
 from systems.gait_codes import DeviceStatus, Fault
 from systems.hardware.fake_rehamove3 import FakeFault, FakeRehaMove3, FakeRehaMove3Params
@@ -42,10 +44,11 @@ def c3d(real_data: Path) -> Path:
     return real_data.joinpath(*RECORDING)
 
 
-def _scenario(port: str, c3d: Path) -> Any:
-    scenario = hardware_scenario(None, port=port, markers=f"c3d:{c3d}", c3d_loop=True)
-    scenario.delivery_probability = 1.0  # every cycle stimulated: the commands are exercised
-    return scenario
+def _scenario(port: str, c3d: Path) -> tuple[Any, Any]:
+    """The default scenario with every cycle stimulated (the commands are exercised) and the
+    station of ``--markers c3d:FILE --c3d-loop --port PORT``."""
+    scenario = dataclasses.replace(load_scenario(None), delivery_probability=1.0)
+    return scenario, hardware_station(scenario, port=port, markers=f"c3d:{c3d}", c3d_loop=True)
 
 
 def _run(
@@ -56,13 +59,14 @@ def _run(
     wrap: Any = None,
     on_fault: str = "stop",
 ) -> tuple[Any, Any, Any]:
-    scenario = _scenario(fake.device_path, c3d)
-    client = make_marker_client(scenario.station.markers)
+    scenario, station = _scenario(fake.device_path, c3d)
+    client = make_marker_client(station.markers)
     geometry, static = c3d_session(client)
-    backend = make_backend(scenario)
+    backend = make_backend(scenario, station)
     result = run_realtime(
         scenario,
         out,
+        station=station,
         client=wrap(client) if wrap else client,
         backend=backend,
         geometry=geometry,
@@ -156,14 +160,15 @@ def test_frame_paced_steps_use_the_frame_that_triggered_them(healthy) -> None:
 
 def test_wall_paced_run_completes_with_the_same_log(c3d: Path, tmp_path: Path) -> None:
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
-        scenario = _scenario(fake.device_path, c3d)
-        client = make_marker_client(scenario.station.markers)
+        scenario, station = _scenario(fake.device_path, c3d)
+        client = make_marker_client(station.markers)
         geometry, static = c3d_session(client)
         result = run_realtime(
             scenario,
             tmp_path / "wall.npz",
+            station=station,
             client=client,
-            backend=make_backend(scenario),
+            backend=make_backend(scenario, station),
             geometry=geometry,
             duration_s=3.0,
             static=static,
@@ -457,9 +462,12 @@ def test_marker_specs_parse_into_tagged_sources_and_old_host_files_still_load() 
         with pytest.raises(UserInputError, match=f"--markers: got '{bad}'"):
             parse_marker_spec(bad)
     # the flags build the run's station beside the scenario: the loaded file is not edited
-    scenario = hardware_scenario(None, port="/dev/null", markers="lsl:Mocap")
-    assert scenario.station.markers == Lsl(name="Mocap")
-    assert scenario.runner == "hardware" and scenario.stage_spacing_s > 0.0
+    scenario = load_scenario(None)
+    station = hardware_station(scenario, port="/dev/null", markers="lsl:Mocap")
+    assert station.markers == Lsl(name="Mocap") and station.stimulator.port == "/dev/null"
+    assert isinstance(scenario.station, SimulatedWalker) and scenario.stage_spacing_s == 0.0
+    setup = realtime_setup(scenario, station)  # a real-time run stages its steps
+    assert setup.station is station and setup.stage_spacing_s > 0.0
     # a file (or an old log's scenario_yaml) with the old ``host`` spec loads into the config
     old = "name: old\nrunner: hardware\nstation: !LiveMarkers {host: 'lsl:Qualisys'}\n"
     loaded = load_scenario_text(old)
@@ -471,12 +479,13 @@ def test_station_built_outside_the_runner_has_the_station_ports(c3d: Path) -> No
     from fesdiagram.builders.stations.hardware import TimedBackend, TimedMarkerClient
     from fesdiagram.scenario.schema import RecordingStimulator
 
-    scenario = hardware_scenario(None, port="/dev/null", markers=f"c3d:{c3d}")
-    scenario.station.stimulator = RecordingStimulator()  # a dry run: nothing is opened
-    station = make_station(scenario)
-    # the ports of docs/ports.md ("Station") plus the frame arrival time for the latency log
-    for port in (*STATION_OUTPUTS, "frame_arrival_s"):
-        assert station.HasOutputPort(port), port
+    scenario = load_scenario(None)
+    live = hardware_station(scenario, port="/dev/null", markers=f"c3d:{c3d}")
+    live = dataclasses.replace(live, stimulator=RecordingStimulator())  # a dry run: no device
+    station = make_station(scenario, setup=realtime_setup(scenario, live))
+    # the ports of docs/ports.md ("Station"), and only those
+    outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
+    assert outputs == set(STATION_OUTPUTS)
     assert station.get_input_port(0).get_name() == "stimulation"
     # devices made from the scenario, wrapped for timing, neither started nor opened
     sink = station.GetSubsystemByName("stimulator_sink")

@@ -14,9 +14,9 @@ from fesdiagram.analysis.events import EVENT_MATCH_S, match_events, minimum_swin
 from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import is_complete, load
-from fesdiagram.runs.replay import EXAMPLE_C3D, replay_scenario
+from fesdiagram.runs.replay import EXAMPLE_C3D, load_replay
 from fesdiagram.scenario.loading import load_scenario_text
-from fesdiagram.scenario.schema import C3dReplay
+from fesdiagram.scenario.schema import C3dReplay, SimulatedWalker
 from systems.channels import CONTROL_PERIOD_S
 from systems.mocap import read_c3d
 from systems.shoe_calibration import foot_flat_frames
@@ -112,7 +112,7 @@ def test_replay_writes_a_complete_log_with_the_simulation_keys(run: str, request
     # the scenario in the log is the replay (station C3dReplay) and loads back
     scenario = load_scenario_text(log.scenario_yaml)
     assert isinstance(scenario.station, C3dReplay)
-    assert scenario.runner == "replay"
+    assert "runner" not in log.scenario_yaml  # the station's tag says how it ran
     # the label map is stored as text for the log reader
     assert "markers:" in str(log["recording/label_map"])
 
@@ -202,23 +202,29 @@ def test_missing_c3d_is_a_user_error(tmp_path: Path, capsys) -> None:
     assert "nope.c3d" in capsys.readouterr().err
 
 
-def test_replay_scenario_replaces_the_station(real_data: Path) -> None:
+def test_a_replay_runs_the_loaded_scenario_against_the_recordings_station(
+    real_data: Path,
+) -> None:
     c3d = real_data / "c3d-gaitalytics-pig" / "test_small.c3d"
-    scenario = replay_scenario(c3d)
-    # the default scenario's condition, with the recording as its station
+    scenario, setup = load_replay(c3d)
+    # the default scenario's condition, with the recording as the run's station
     assert scenario.condition == "ol_cl"
-    assert isinstance(scenario.station, C3dReplay)
-    assert Path(scenario.station.path) == c3d.resolve()
+    station = setup.station_of(scenario)
+    assert isinstance(station, C3dReplay)
+    assert Path(station.path) == c3d.resolve()
     # 337 frames at 100 Hz: 3.36 s, the recording's length at the control period
-    assert scenario.duration_s == pytest.approx(3.36)
-    assert scenario.name == "default_test_small"
+    assert setup.duration_of(scenario) == pytest.approx(3.36)
+    assert setup.name_of(scenario) == "default_test_small"
+    # the loaded scenario itself is what its file says: loaded once, never edited
+    assert isinstance(scenario.station, SimulatedWalker)
+    assert (scenario.name, scenario.duration_s) == ("default", 60.0)
 
 
 def test_non_c3d_file_is_a_user_error(tmp_path: Path) -> None:
     bad = tmp_path / "walk.c3d"
     bad.write_text("not a c3d")
     with pytest.raises(UserInputError, match="walk.c3d"):
-        replay_scenario(bad)
+        load_replay(bad)
 
 
 def test_match_events_pairs_nearest_within_the_window() -> None:
@@ -268,8 +274,8 @@ def test_participant_shoe_does_not_fit_the_qualisys_markers(
 ) -> None:
     from fesdiagram.runs.replay import run_replay
 
-    scenario = replay_scenario(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
-    result = run_replay(scenario, tmp_path / "participant", shoe="participant")
+    scenario, setup = load_replay(real_data / "c3d-qualisys-fm1fm5" / "Qualisys.c3d")
+    result = run_replay(scenario, tmp_path / "participant", setup=setup, shoe="participant")
     for leg in ("left", "right"):
         # the packaged default shoe leaves ~15 mm residual on these barefoot markers (limit 5 mm):
         # the clearance is invalid in (nearly) every sample, which is why the replay calibrates
@@ -280,8 +286,8 @@ def test_participant_shoe_does_not_fit_the_qualisys_markers(
 def test_replay_station_exports_the_station_ports(real_data: Path) -> None:
     from fesdiagram.builders.station import STATION_OUTPUTS, make_station
 
-    scenario = replay_scenario(real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
-    station = make_station(scenario)
+    scenario, setup = load_replay(real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
+    station = make_station(scenario, setup=setup)
     # the ports every station has (docs/ports.md), and no simulation-only truth ports
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
     assert outputs == set(STATION_OUTPUTS)
@@ -348,7 +354,8 @@ def test_replay_detections_are_the_estimators_offline_detections(
     from systems.gait_phase import GaitPhaseEstimator
 
     # every shipped recording with annotated events, replayed through the default scenario
-    result = run_replay(replay_scenario(real_data / c3d), tmp_path / "replay")
+    scenario, setup = load_replay(real_data / c3d)
+    result = run_replay(scenario, tmp_path / "replay", setup=setup)
     log = load(result.log_path)
     markers = read_c3d(real_data / c3d).resampled().markers
     for leg in ("left", "right"):

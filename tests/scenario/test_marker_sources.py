@@ -1,5 +1,5 @@
-"""Marker sources: the one spec parser and the one client factory
-(fesdiagram/builders/marker_sources.py)."""
+"""Marker sources: the one spec parser (fesdiagram/scenario/marker_specs.py) and the one client
+factory (fesdiagram/builders/marker_sources.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from fesdiagram.builders.marker_sources import describe, make_marker_client, parse_marker_spec
+from fesdiagram.builders.marker_sources import make_marker_client
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.marker_specs import describe, parse_marker_spec
 from fesdiagram.scenario.schema import C3dStream
 from systems.mocap import C3dStreamClient, LslMarkerClient, ViconMarkerClient
 

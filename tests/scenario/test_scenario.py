@@ -182,6 +182,41 @@ def test_tagged_stations_parse(tmp_path: Path) -> None:
     assert live.station.stimulator.port == "/dev/ttyS9"
 
 
+def test_an_old_files_runner_line_is_read_as_its_stations_tag(tmp_path: Path) -> None:
+    # the runner field restated the station's tag; it is gone: a scenario dumps without it,
+    # and an old file (or an old log's scenario_yaml) that still says it loads the same
+    old = load_scenario(_write(tmp_path, "name: old\nrunner: simulate  # legacy\nseed: 3\n"))
+    new = load_scenario(_write(tmp_path, "name: old\nseed: 3\n"))
+    assert dump_scenario(old) == dump_scenario(new)
+    assert "runner" not in dump_scenario(new)
+    assert not hasattr(new, "runner")
+
+
+def test_a_run_setup_is_logged_as_run_and_leaves_the_scenario_alone(tmp_path: Path) -> None:
+    from fesdiagram.scenario.run_setup import RunSetup
+
+    scenario = load_scenario(None)
+    before = dump_scenario(scenario)
+    setup = RunSetup(station=C3dReplay(path="/walk.c3d"), duration_s=3.36, name="default_walk",
+                     stage_spacing_s=0.00025)
+    logged = load_scenario_text(dump_scenario(scenario, setup))
+    # the log's scenario is the scenario as the run ran it, and re-runs as such
+    assert isinstance(logged.station, C3dReplay) and logged.station.path == "/walk.c3d"
+    assert (logged.duration_s, logged.name, logged.stage_spacing_s) == (3.36, "default_walk",
+                                                                        0.00025)
+    # the loaded scenario is not edited
+    assert dump_scenario(scenario) == before
+    assert setup.station_of(scenario) is setup.station
+    assert RunSetup().station_of(scenario) is scenario.station
+    # a setup is checked like the fields it sets
+    with pytest.raises(ValueError, match="name: got 'a walk'"):
+        RunSetup(name="a walk")
+    with pytest.raises(ValueError, match="duration_s: got 0"):
+        RunSetup(duration_s=0.0)
+    with pytest.raises(ValueError, match=r"stage_spacing_s: got 0.5, allowed \[0, 0.001\]"):
+        RunSetup(stage_spacing_s=0.5)
+
+
 def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
     # The !C3dReplay tag dispatches to the replay station, which checks its file before building.
     s = load_scenario(_write(tmp_path, "runner: replay\nstation: !C3dReplay {path: nowhere.c3d}\n"))
@@ -210,7 +245,8 @@ def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
             ["'controllers.right.ta'", "'pid'", "none, trapezoid, assist_as_needed"],
         ),
         ("station: !Treadmill {}\n", ["'station'", "!Treadmill", "!SimulatedWalker"]),
-        ("runner: replay\n", ["'station'", "runner 'replay'", "!C3dReplay"]),
+        # the old runner field: its old values load (the station's tag decides), others do not
+        ("runner: sprint\n", ["'runner'", "'sprint'", "no longer used", "simulate, replay"]),
         # cross-field rules
         ("assist_as_needed: {c_min_mm: 30}\n", ["'assist_as_needed.c_thr_mm'", "25.0", "> "]),
         ("participant: P99\n", ["'participant'", "'P99'", "P01"]),

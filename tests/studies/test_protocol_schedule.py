@@ -8,10 +8,9 @@ from pathlib import Path
 import pytest
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario.schema import PARTICIPANTS_DIR, PROTOCOL_DIR
+from fesdiagram.scenario.schema import PARTICIPANTS_DIR, PROTOCOL_DIR, protocol_files
 from fesdiagram.studies.protocol import (
     expected_cost,
-    protocol_files,
     run_protocol,
     validation_groups,
 )

@@ -10,17 +10,18 @@ frame-to-bytes latency and the deadline of each control step without any extra p
 
 Exported ports (``docs/ports.md``, "Station"): in ``stimulation`` (8, us then mA); out
 ``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1,
-DeviceStatus), plus ``frame_arrival_s`` (1, s, monotonic arrival time of the frame in use).
+DeviceStatus).
 
-The scenario's station is ``!LiveMarkers {markers: !Vicon {...} | !Lsl {...} | !C3dStream
-{...}, stimulator: !RehaMove3 {port: DEV}}`` (``fesdiagram/builders/marker_sources.py`` makes the
-client of the marker source).
+The run's station is ``!LiveMarkers {markers: !Vicon {...} | !Lsl {...} | !C3dStream {...},
+stimulator: !RehaMove3 {port: DEV}}``: the scenario's own, or (``fesdiagram run``) the one its
+flags name, given as the run's setup (``fesdiagram/scenario/run_setup.py``;
+``fesdiagram/builders/marker_sources.py`` makes the client of the marker source).
 
-Who owns the devices: the runner. It makes the client and the backend
-(:func:`fesdiagram.builders.marker_sources.make_marker_client`, :func:`make_backend`), wraps them in
-:class:`HardwareDevices` and passes them as an argument:
-``make_station(scenario, devices=devices)`` (``fesdiagram/builders/station.py``), then opens, stops
-and closes them itself. Built without devices, the station makes its own from the scenario
+Who owns the devices: the runner. It makes the client and the backend once per recording
+(:func:`fesdiagram.builders.marker_sources.make_marker_client`, :func:`make_backend`), wraps
+them in :class:`HardwareDevices` and passes them as an argument: ``make_station(scenario,
+setup=setup, devices=devices)`` (``fesdiagram/builders/station.py``), then opens, stops and
+closes them itself. Built without devices, the station makes its own from the station config
 (:func:`make_devices`: unstarted, unopened).
 """
 
@@ -36,6 +37,7 @@ import numpy as np
 
 from fesdiagram.builders.stations.marker_station import build_marker_station
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import LiveMarkers, RecordingStimulator, RehaMove3, Scenario
 
 __all__ = [
@@ -146,8 +148,7 @@ class HardwareDevices:
         return HardwareDevices(TimedMarkerClient(client), TimedBackend(backend))
 
 
-def _station(scenario: Scenario) -> LiveMarkers:
-    config = scenario.station
+def _live_markers(config: Any) -> LiveMarkers:
     if not isinstance(config, LiveMarkers):
         raise UserInputError(
             f"field 'station': got !{type(config).__name__}, the hardware station needs "
@@ -156,9 +157,10 @@ def _station(scenario: Scenario) -> LiveMarkers:
     return config
 
 
-def make_backend(scenario: Scenario) -> Any:
-    """The station's stimulator backend, unopened (RehaMove3Backend or RecordingBackend)."""
-    stimulator = _station(scenario).stimulator
+def make_backend(scenario: Scenario, station: LiveMarkers) -> Any:
+    """The stimulator backend of a ``!LiveMarkers`` station, unopened (RehaMove3Backend or
+    RecordingBackend), pulsing at the scenario's stimulation frequency."""
+    stimulator = _live_markers(station).stimulator
     if isinstance(stimulator, RecordingStimulator):
         from systems.stimulator_sink import RecordingBackend
 
@@ -174,35 +176,37 @@ def make_backend(scenario: Scenario) -> Any:
     return RehaMove3Backend(stimulator.port, params)
 
 
-def make_devices(scenario: Scenario) -> HardwareDevices:
-    """Devices from a ``!LiveMarkers`` station's config: unstarted client, unopened backend."""
+def make_devices(scenario: Scenario, station: LiveMarkers) -> HardwareDevices:
+    """Devices from a ``!LiveMarkers`` station config: unstarted client, unopened backend."""
     from fesdiagram.builders.marker_sources import make_marker_client
 
-    client = make_marker_client(_station(scenario).markers)
-    return HardwareDevices.wrap(client, make_backend(scenario))
+    client = make_marker_client(_live_markers(station).markers)
+    return HardwareDevices.wrap(client, make_backend(scenario, station))
 
 
 def make_hardware_station(
-    scenario: Scenario, *, name: str = "station", devices: HardwareDevices | None = None
+    scenario: Scenario,
+    setup: RunSetup | None = None,
+    *,
+    name: str = "station",
+    devices: HardwareDevices | None = None,
 ) -> Any:
-    """The station Diagram of a hardware run: ``devices`` (the runner's), or those of the
-    scenario's ``!LiveMarkers`` station (:func:`make_devices`) when None."""
+    """The station Diagram of a hardware run (``setup``'s ``!LiveMarkers`` station, else the
+    scenario's): ``devices`` (the runner's), or those of the station config
+    (:func:`make_devices`) when None."""
     from fesdiagram.scenario.plan import control_stages
     from systems.mocap import LiveMarkerSource
     from systems.mocap.live_marker_source import LiveMarkerSourceParams
 
+    setup = setup if setup is not None else RunSetup()
     if devices is None:
-        devices = make_devices(scenario)
+        devices = make_devices(scenario, _live_markers(setup.station_of(scenario)))
     client, backend = devices.client, devices.backend
-
+    offset_s = control_stages(scenario, setup).offset_s("markers")
     return build_marker_station(
         scenario,
-        LiveMarkerSource(
-            client,
-            LiveMarkerSourceParams(offset_s=control_stages(scenario).offset_s("markers")),
-            name="live_marker_source",
-        ),
+        LiveMarkerSource(client, LiveMarkerSourceParams(offset_s=offset_s),
+                         name="live_marker_source"),
         backend,
         name=name,
-        extra_source_outputs=("frame_arrival_s",),
     )

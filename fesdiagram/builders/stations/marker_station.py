@@ -1,13 +1,11 @@
 """The station shape shared by replay and hardware: a marker source plus a stimulator sink.
 
 Both export the station ports of ``docs/ports.md``: input ``stimulation``; outputs ``markers``
-and ``marker_age`` from the source, ``charge_mc`` and ``device_fault`` from the sink, plus any
-extra source outputs a variant adds (the live source's ``frame_arrival_s``).
+and ``marker_age`` from the source, ``charge_mc`` and ``device_fault`` from the sink.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 from fesdiagram.scenario.schema import Scenario
@@ -19,7 +17,6 @@ def build_marker_station(
     backend: Any,
     *,
     name: str,
-    extra_source_outputs: Sequence[str] = (),
 ) -> Any:
     """A named station Diagram wiring ``source`` (a marker-source LeafSystem named after its
     role) and a StimulatorSink on ``backend`` at the scenario's stimulation frequency."""
@@ -38,7 +35,7 @@ def build_marker_station(
         ),
     )
     builder.ExportInput(sink.GetInputPort("stimulation"), "stimulation")
-    for port in ("markers", "marker_age", *extra_source_outputs):
+    for port in ("markers", "marker_age"):
         builder.ExportOutput(source.GetOutputPort(port), port)
     builder.ExportOutput(sink.GetOutputPort("charge_mc"), "charge_mc")
     builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")

@@ -24,15 +24,15 @@ from typing import Any
 
 from fesdiagram.builders.stations.marker_station import build_marker_station
 from fesdiagram.errors import UserInputError
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import C3dReplay, RecordingStimulator, Scenario
 
 __all__ = ["load_recording", "make_replay_station", "recording_path"]
 
 
-def recording_path(scenario: Scenario) -> Path:
-    """The C3D file of a ``!C3dReplay`` scenario (``UserInputError`` if it is not one or the
-    file does not exist)."""
-    config = scenario.station
+def recording_path(config: Any) -> Path:
+    """The C3D file of a ``!C3dReplay`` station config (``UserInputError`` if it is not one or
+    the file does not exist)."""
     if not isinstance(config, C3dReplay):
         raise UserInputError(
             f"field 'station': got !{type(config).__name__}, the replay station needs !C3dReplay"
@@ -72,13 +72,16 @@ def _load(path: str, size: int, mtime_ns: int) -> Any:
         raise UserInputError(f"{path}: not a readable C3D file: {exc}") from None
 
 
-def make_replay_station(scenario: Scenario, *, name: str = "station") -> Any:
-    """The station Diagram of a scenario whose ``station`` is ``!C3dReplay``."""
+def make_replay_station(
+    scenario: Scenario, setup: RunSetup | None = None, *, name: str = "station"
+) -> Any:
+    """The station Diagram of a run whose station is ``!C3dReplay`` (``setup``'s, else the
+    scenario's)."""
     from systems.mocap import RecordingMarkerSource
     from systems.stimulator_sink import RecordingBackend
 
-    path = recording_path(scenario)
-    config = scenario.station
+    config = (setup or RunSetup()).station_of(scenario)
+    path = recording_path(config)
     assert isinstance(config, C3dReplay)
     if not isinstance(config.stimulator, RecordingStimulator):
         raise UserInputError(

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario, SimulatedWalker, resolved_participant
 
 SIMULATION_OUTPUTS: tuple[str, ...] = (
@@ -29,15 +30,18 @@ SIMULATION_OUTPUTS: tuple[str, ...] = (
 """Ground-truth outputs only the simulated station has."""
 
 
-def make_simulated_station(scenario: Scenario, *, name: str = "station") -> Any:
-    """The station Diagram of a scenario whose ``station`` is ``!SimulatedWalker``."""
+def make_simulated_station(
+    scenario: Scenario, setup: RunSetup | None = None, *, name: str = "station"
+) -> Any:
+    """The station Diagram of a run whose station is ``!SimulatedWalker`` (``setup``'s, else
+    the scenario's)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
     from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
     from systems.stimulator_sink import RecordingBackend, StimulatorSink, StimulatorSinkParams
 
-    config = scenario.station
+    config = (setup or RunSetup()).station_of(scenario)
     if not isinstance(config, SimulatedWalker):
         raise TypeError(f"station: got {type(config).__name__}, expected SimulatedWalker")
     participant = resolved_participant(scenario)

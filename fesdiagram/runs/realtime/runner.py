@@ -1,6 +1,7 @@
 """The real-time run: the condition diagram paced at 1x against live markers and a stimulator.
 
-``run_realtime(scenario, out, client=..., backend=...)`` builds the same diagram as a simulation
+``run_realtime(scenario, out, station=..., client=..., backend=...)`` builds the same diagram as
+a simulation
 (``fesdiagram/builders/diagram.py``) with the hardware station
 (``fesdiagram/builders/stations/hardware.py``), always with staged control steps
 (``systems/control_stages.py``: frame latch, phase, channel controllers, then gate + supervisor +
@@ -73,11 +74,12 @@ from fesdiagram.runs.realtime.scheduling import (
 )
 from fesdiagram.runs.realtime.status_line import StatusLine, device_name, status_line
 from fesdiagram.runs.realtime.timing import timing_for_steps
-from fesdiagram.scenario.schema import Scenario
+from fesdiagram.scenario.run_setup import RunSetup
+from fesdiagram.scenario.schema import LiveMarkers, Scenario
 from systems.channels import CONTROL_PERIOD_S
 
 if TYPE_CHECKING:
-    from fesdiagram.scenario.plan import SessionGeometry
+    from fesdiagram.builders.geometry import SessionGeometry
 
 ON_FAULT_CHOICES: tuple[str, ...] = ("stop", "continue")
 PACING_CHOICES: tuple[str, ...] = ("frames", "wall")
@@ -116,24 +118,19 @@ class RealtimeResult:
         return 0 if met is None else int(np.sum(met == 0))
 
 
-class _Stop:
-    """Set by the signal handlers; read by the monitor (a flag, no exception through C++)."""
-
-    def __init__(self) -> None:
-        self.reason: str | None = None
-
-
-def staged_for_hardware(scenario: Scenario) -> Scenario:
-    """``scenario`` with staged control steps (``stage_spacing_s`` > 0): unchanged when it
-    already sets a spacing, else a copy with :data:`systems.control_stages.HARDWARE_SPACING_S`.
-    A real-time run always stages its steps, so a frame reaches the device in one step."""
-    from fesdiagram.scenario.loading import with_changes
+def realtime_stage_spacing(scenario: Scenario) -> float:
+    """The control stages' spacing of a real-time run [s]: the scenario's when it stages its
+    steps, else :data:`systems.control_stages.HARDWARE_SPACING_S`. A real-time run always
+    stages them, so a frame reaches the device in the step that latched it."""
     from systems.control_stages import HARDWARE_SPACING_S
 
-    if scenario.stage_spacing_s > 0.0:
-        return scenario
-    return with_changes(scenario, stage_spacing_s=HARDWARE_SPACING_S)
+    return scenario.stage_spacing_s if scenario.stage_spacing_s > 0.0 else HARDWARE_SPACING_S
 
+
+def realtime_setup(scenario: Scenario, station: LiveMarkers) -> RunSetup:
+    """What a real-time run sets beside ``scenario``: the ``!LiveMarkers`` station it runs
+    against and staged control steps (:func:`realtime_stage_spacing`)."""
+    return RunSetup(station=station, stage_spacing_s=realtime_stage_spacing(scenario))
 
 
 class RealtimeRun:
@@ -151,6 +148,7 @@ class RealtimeRun:
         scenario: Scenario,
         out: str | Path,
         *,
+        station: LiveMarkers,
         client: Any,
         backend: Any,
         geometry: SessionGeometry | None,
@@ -173,8 +171,8 @@ class RealtimeRun:
             raise UserInputError(f"--on-fault: got {on_fault!r}, allowed {ON_FAULT_CHOICES}")
         if pacing not in PACING_CHOICES:
             raise UserInputError(f"--pacing: got {pacing!r}, allowed {PACING_CHOICES}")
-        scenario = staged_for_hardware(scenario)
-        self.stages = control_stages(scenario)
+        self.setup = realtime_setup(scenario, station)
+        self.stages = control_stages(scenario, self.setup)
         self.latch_lead_s = self.stages.latch_lead_s
         # Frame pacing: step k's AdvanceTo ends at the next step's latch instant, whose updates
         # Drake leaves to the next AdvanceTo; so the next frame's step starts with its latch
@@ -193,19 +191,19 @@ class RealtimeRun:
         devices = HardwareDevices.wrap(client, backend)
         self.client = devices.client
         self.backend = devices.backend
-        self.built = make_diagram(scenario, geometry=geometry, devices=devices)
+        self.built = make_diagram(scenario, setup=self.setup, geometry=geometry, devices=devices)
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
         self.supervisor = self.built.controller.GetSubsystemByName("supervisor")
         self.writer = logs.LogWriter(
             out,
-            **log_metadata(scenario),
+            **log_metadata(scenario, self.setup),
             chunk_s=CHUNK_S,
             static={"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
         )
         self.log_thread = LogThread(self.writer)
         self.status = StatusLine(status)
-        self.simulator = make_simulator(scenario, self.diagram)
+        self.simulator = make_simulator(scenario, self.diagram, self.setup)
         self.root = self.simulator.get_mutable_context()
         self.sup_ctx = self.supervisor.GetMyContextFromRoot(self.root)
         self.stop_reason: str | None = None  # set by the signal handlers
@@ -470,30 +468,36 @@ def run_realtime(
     scenario: Scenario,
     out: str | Path,
     *,
+    station: LiveMarkers,
     client: Any,
     backend: Any,
     geometry: SessionGeometry | None = None,
     on_fault: str = "stop",
     duration_s: float | None = None,
-    status: TextIO | None = sys.stderr,
+    status: TextIO | None | str = "stderr",
     static: dict[str, str] | None = None,
     handle_signals: bool = True,
     verify_sides: bool = True,
     pacing: str = "frames",
     realtime_priority: bool = True,
 ) -> RealtimeResult:
-    """Run ``scenario`` (station ``!LiveMarkers``) in real time; write its log to ``out``.
+    """Run ``scenario`` in real time against ``station``; write its log to ``out``.
 
+    station: the ``!LiveMarkers`` station config the run uses (the scenario's own, or the one
+    the command's flags name: :func:`fesdiagram.runs.realtime.session.hardware_station`); the
+    scenario is not edited (:func:`realtime_setup`).
     client: an unstarted marker client (``fesdiagram.builders.marker_sources.make_marker_client``;
     any :class:`systems.mocap.marker_client.BackgroundMarkerClient`: frame pacing waits on
     its ``wait_for_arrival``).
     backend: an unopened stimulator backend (``make_backend``); both are wrapped for timing.
-    geometry: ``{leg: (ShoeModel, GroundPlane)}`` for the clearance estimators (a C3D session
-    calibration); None = the participant's shoe and the scenario's slope plane.
+    geometry: the clearance estimators' :class:`~fesdiagram.builders.geometry.SessionGeometry`
+    (a C3D session calibration, a session file's shoe and belt plane); None = the participant's
+    shoe and the scenario's slope plane.
     on_fault: ``"stop"`` (default) ends the run at the first latched supervisor fault;
     ``"continue"`` keeps running at zero stimulation until the duration ends or a signal.
     duration_s: run length [s] (default ``scenario.duration_s``).
-    status: where the live status line goes (None: nowhere); redrawn 4 times a second.
+    status: where the live status line goes (``"stderr"``, the default: the process's stderr
+    when the run starts; None: nowhere); redrawn 4 times a second.
     static: extra static log keys (e.g. ``recording/label_map``).
     handle_signals: install SIGINT/SIGTERM handlers that stop the run at the next step (only
     possible in the main thread; a second SIGINT raises KeyboardInterrupt at once).
@@ -508,12 +512,13 @@ def run_realtime(
     return RealtimeRun(
         scenario,
         out,
+        station=station,
         client=client,
         backend=backend,
         geometry=geometry,
         on_fault=on_fault,
         duration_s=duration_s,
-        status=status,
+        status=sys.stderr if status == "stderr" else status,
         static=static,
         handle_signals=handle_signals,
         verify_sides=verify_sides,

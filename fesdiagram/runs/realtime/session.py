@@ -1,45 +1,30 @@
-"""Session set-up of a hardware run: its scenario, the C3D session geometry, the banner."""
+"""Session set-up of a hardware run: its station from the flags, a C3D stream's session
+geometry, the banner.
+
+The scenario is loaded once and not edited: a hardware run takes its ``!LiveMarkers`` station
+(the scenario's own, or the one ``--markers`` and ``--port`` name: :func:`hardware_station`) as
+an argument, beside the scenario (:func:`fesdiagram.runs.realtime.runner.realtime_setup`).
+"""
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
+from fesdiagram.builders.geometry import SessionGeometry
 from fesdiagram.errors import UserInputError
-from fesdiagram.runs.realtime.runner import staged_for_hardware
-from fesdiagram.scenario.loading import load_scenario, with_changes
-from fesdiagram.scenario.schema import (
-    C3dStream,
-    LiveMarkers,
-    MarkerSource,
-    RecordingStimulator,
-    RehaMove3,
-    Scenario,
-)
+from fesdiagram.runs.realtime.runner import realtime_setup
+from fesdiagram.scenario.schema import C3dStream, LiveMarkers, RehaMove3, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 
 
-@dataclass(frozen=True)
-class HardwareConfig:
-    """What a hardware run adds beside its scenario: the marker source and the stimulator.
-
-    The command line builds it (``fesdiagram run --markers ... --port ...``,
-    :func:`hardware_config`); the scenario file itself is not edited.
-    """
-
-    markers: MarkerSource
-    stimulator: RehaMove3 | RecordingStimulator
-
-
-def hardware_config(
+def hardware_station(
     scenario: Scenario, *, port: str, markers: str | None = None, c3d_loop: bool = False
-) -> HardwareConfig:
-    """The hardware config of the command-line flags: ``--markers`` (a spec; None = the
-    scenario's own ``!LiveMarkers`` source, else an error naming ``--markers``), ``--port`` (the
-    RehaMove3's serial port), ``--c3d-loop``."""
-    from fesdiagram.builders.marker_sources import parse_marker_spec
+) -> LiveMarkers:
+    """The ``!LiveMarkers`` station of the command-line flags: ``--markers`` (a spec; None =
+    the scenario's own ``!LiveMarkers`` source, else an error naming ``--markers``), ``--port``
+    (the RehaMove3's serial port), ``--c3d-loop``. The scenario is not changed."""
+    from fesdiagram.scenario.marker_specs import parse_marker_spec
 
     if markers is None:
         station = scenario.station
@@ -56,35 +41,10 @@ def hardware_config(
         source = parse_marker_spec(markers, loop=c3d_loop)
     if not port:
         raise UserInputError("--port: missing; name the stimulator's serial port")
-    return HardwareConfig(markers=source, stimulator=RehaMove3(port=port))
+    return LiveMarkers(markers=source, stimulator=RehaMove3(port=port))
 
 
-def run_scenario(scenario: Scenario, hardware: HardwareConfig) -> Scenario:
-    """The scenario a hardware run executes and logs: a copy of ``scenario`` with the station
-    ``!LiveMarkers`` of ``hardware``, ``runner: hardware``, staged (:func:`staged_for_hardware`).
-    Its parts are valid already (the loaded scenario and the config), so nothing is re-read."""
-    station = LiveMarkers(
-        markers=copy.deepcopy(hardware.markers), stimulator=copy.deepcopy(hardware.stimulator)
-    )
-    return staged_for_hardware(with_changes(scenario, station=station, runner="hardware"))
-
-
-def hardware_scenario(
-    scenario_path: str | Path | None,
-    *,
-    port: str,
-    markers: str | None = None,
-    participant: str | None = None,
-    c3d_loop: bool = False,
-) -> Scenario:
-    """Load ``scenario_path`` (default: the built-in scenario) and return the scenario of a
-    hardware run with these flags (:func:`hardware_config`, :func:`run_scenario`)."""
-    scenario = load_scenario(scenario_path, participant=participant)
-    config = hardware_config(scenario, port=port, markers=markers, c3d_loop=c3d_loop)
-    return run_scenario(scenario, config)
-
-
-def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
+def c3d_session(client: Any) -> tuple[SessionGeometry, dict[str, str]]:
     """Session geometry and static log keys for a C3D stream client (markers ``c3d:FILE``).
 
     Public recordings carry no shoe scan, so the clearance needs the recording's own session
@@ -102,14 +62,14 @@ def c3d_session(client: Any) -> tuple[Any, dict[str, str]]:
     return geometry, static
 
 
-def banner(scenario: Scenario, *, duration_s: float, on_fault: str) -> str:
-    """The confirmation text printed before a hardware run: port, markers, channels, limits."""
-    from fesdiagram.builders.marker_sources import describe
+def banner(scenario: Scenario, station: LiveMarkers, *, duration_s: float, on_fault: str) -> str:
+    """The confirmation text printed before a hardware run on ``station``: port, markers,
+    channels, limits."""
+    from fesdiagram.scenario.marker_specs import describe
     from fesdiagram.scenario.plan import make_plan
 
-    plan = make_plan(scenario)
+    plan = make_plan(scenario, setup=realtime_setup(scenario, station))
     sup = plan.supervisor
-    station = scenario.station
     lines = [
         "=" * 72,
         "HARDWARE RUN: a real stimulator will deliver current.",

@@ -1,0 +1,270 @@
+"""One recording on the hardware: pre-flight, confirmation, the real-time run, its log.
+
+:func:`record` is the lab procedure behind ``fesdiagram run --hardware`` and each recording of
+``fesdiagram session``: it loads the scenario once (with the session file's identified muscles,
+if any), makes the station the flags name (``!LiveMarkers``: the marker stream and the
+stimulator's port, beside the scenario, never written into it), makes the marker client and the
+stimulator backend once, runs the pre-flight checks on them (``fesdiagram/lab/preflight.py``),
+shows the banner and asks for the operator's confirmation, then runs the recording on the same
+two devices (``fesdiagram/runs/realtime/``) and returns a :class:`RecordingResult`.
+
+What the clearance measures from (logged as ``run/ground_plane``): for a ``c3d:`` stream the
+recording's own session calibration; for live markers the session file's shoe (``calibrate
+shoe``, else the participant's) over its belt plane for the scenario's slope (``calibrate
+ground``) when that check passes, else the ideal slope plane through the origin.
+
+Refusals (a pre-flight FAIL without ``force_start``, no confirmation, bad input) raise
+:class:`~fesdiagram.errors.UserInputError` before anything is stimulated. The operator is met
+through a :class:`~fesdiagram.lab.operator.Console`: the pre-flight list, the banner and notes
+go to its ``note``, and its ``ask`` (None: ``--yes``) asks to type ``start``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fesdiagram.builders.geometry import SessionGeometry
+from fesdiagram.errors import UserInputError
+from fesdiagram.lab.operator import Console
+from fesdiagram.lab.preflight import Check, PreflightLimits, report, run_preflight
+from fesdiagram.runs.realtime.runner import RealtimeResult
+from fesdiagram.scenario.schema import C3dStream, LiveMarkers, Scenario
+
+DEFAULT_OUT = Path("fesdiagram-out")
+"""Where a recording's log goes by default (``<out>/<scenario>_<date-time>.npz``)."""
+
+
+@dataclass(frozen=True)
+class RecordingRequest:
+    """One recording's inputs (the flags of ``fesdiagram run``).
+
+    scenario: the scenario file (None: the built-in default). port: the stimulator's serial
+    port. markers: the marker stream spec (``lsl:NAME``, ``vicon:HOST[/SUBJECT]``,
+    ``c3d:FILE``; None: the scenario's own ``!LiveMarkers`` source); ``c3d_loop`` plays a
+    ``c3d:`` stream again at its end. out: the log's folder. participant: replaces the
+    scenario's. duration_s: the run's length [s] (None: the scenario's). on_fault: ``stop`` or
+    ``continue`` at a latched fault. pacing: ``frames`` or ``wall``. session: the participant's
+    session file (its calibrations). force_start: start despite failed pre-flight checks.
+    preflight_s: the pre-flight marker window [s]. realtime_priority: ask for SCHED_FIFO.
+    """
+
+    scenario: Path | None
+    port: str
+    markers: str | None = None
+    c3d_loop: bool = False
+    out: Path = DEFAULT_OUT
+    participant: str | None = None
+    duration_s: float | None = None
+    on_fault: str = "stop"
+    pacing: str = "frames"
+    session: Path | None = None
+    force_start: bool = False
+    preflight_s: float = 2.0
+    realtime_priority: bool = True
+
+
+@dataclass(frozen=True)
+class RecordingResult:
+    """What one recording produced: the real-time run's result (log, end, faults, timing), the
+    pre-flight checks and the ground plane and shoe the clearance used."""
+
+    run: RealtimeResult
+    checks: list[Check] = field(default_factory=list)
+    ground: str = ""
+
+    @property
+    def completed(self) -> bool:
+        """The run reached its end or the operator stopped it (not a fault, not an error)."""
+        reason = self.run.end_reason
+        return reason == "completed" or reason.startswith("stopped")
+
+    @property
+    def exit_code(self) -> int:
+        """0 for a completed or stopped run, 1 for a fault or an error."""
+        return 0 if self.completed else 1
+
+
+@dataclass(frozen=True)
+class _Devices:
+    """The recording's marker client and stimulator backend, made once from its station."""
+
+    client: Any
+    backend: Any
+
+
+START_QUESTION = "Type 'start' to begin (anything else aborts): "
+
+
+def record(request: RecordingRequest, console: Console) -> RecordingResult:
+    """Run one recording (module docstring); ``UserInputError`` for a refusal."""
+    from fesdiagram.builders.marker_sources import make_marker_client
+    from fesdiagram.builders.stations.hardware import make_backend
+    from fesdiagram.runs.realtime import banner, c3d_session, hardware_station, run_realtime
+
+    say = console.note
+    scenario = _load(request, say)
+    station = hardware_station(
+        scenario, port=request.port, markers=request.markers, c3d_loop=request.c3d_loop
+    )
+    devices = _Devices(make_marker_client(station.markers), make_backend(scenario, station))
+    geometry, static = (None, {})
+    if isinstance(station.markers, C3dStream):
+        geometry, static = c3d_session(devices.client)
+    geometry, checks, ground = _preflight(request, scenario, station, devices, geometry, say)
+    static["run/preflight"] = report(checks)
+    static["run/ground_plane"] = ground
+    duration = float(request.duration_s if request.duration_s is not None
+                     else scenario.duration_s)
+    say(banner(scenario, station, duration_s=duration, on_fault=request.on_fault))
+    if console.ask is not None:
+        answer = console.ask(START_QUESTION) or ""
+        if answer.strip().lower() != "start":
+            raise UserInputError("not started (no confirmation; --yes skips the question)")
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    result = run_realtime(
+        scenario,
+        Path(request.out) / f"{scenario.name}_{stamp}.npz",
+        station=station,
+        client=devices.client,
+        backend=devices.backend,
+        geometry=geometry,
+        on_fault=request.on_fault,
+        duration_s=duration,
+        static=static,
+        pacing=request.pacing,
+        realtime_priority=request.realtime_priority,
+    )
+    return RecordingResult(result, checks, ground)
+
+
+def _load(request: RecordingRequest, say: Callable[[str], None]) -> Scenario:
+    """The recording's scenario, loaded once: the participant the request names, with the
+    session file's identified muscles (``identify --hardware``) when it has them."""
+    from fesdiagram.lab.session_file import read_session, session_muscles
+    from fesdiagram.scenario.loading import load_scenario
+
+    muscles = None
+    if request.session:
+        muscles = session_muscles(read_session(request.session), where=str(request.session))
+    scenario = load_scenario(request.scenario, participant=request.participant, muscles=muscles)
+    if muscles is not None:
+        say(f"muscles: u_thr/u_max from {request.session} (identified {muscles.identified_utc})")
+    return scenario
+
+
+def _preflight(
+    request: RecordingRequest,
+    scenario: Scenario,
+    station: LiveMarkers,
+    devices: _Devices,
+    geometry: SessionGeometry | None,
+    say: Callable[[str], None],
+) -> tuple[SessionGeometry | None, list[Check], str]:
+    """Run the pre-flight checks on the recording's devices and report them;
+    ``UserInputError`` on a FAIL without ``force_start``. Returns the run's clearance geometry
+    (the session's belt plane for live markers, when calibrated), the checks, and which ground
+    plane and shoe the clearance uses."""
+    from fesdiagram.lab.session_file import read_session
+
+    c3d = isinstance(station.markers, C3dStream)
+    session = read_session(request.session) if request.session else None
+    shoes, shoe_text, calibrated = _shoes(request, scenario, session, geometry)
+    try:
+        limits = PreflightLimits(window_s=request.preflight_s)
+    except ValueError as exc:
+        raise UserInputError(f"--preflight-s: {exc}") from None
+    checks = run_preflight(
+        devices.client,
+        devices.backend,
+        shoes=shoes,
+        slope_deg=scenario.slope_deg,
+        session=session,
+        session_name=str(request.session),
+        c3d=c3d,
+        port=str(getattr(station.stimulator, "port", "")),
+        limits=limits,
+        not_recorded=_not_recorded(devices.client) if c3d else (),
+    )
+    say(report(checks))
+    failed = [c.name for c in checks if not c.passed]
+    if failed:
+        if not request.force_start:
+            raise UserInputError(
+                f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
+                "--force-start to start anyway"
+            )
+        say(f"starting despite FAILED checks ({', '.join(failed)}): --force-start")
+    geometry, ground = _ground(request, scenario, session, checks, shoes, calibrated, geometry,
+                               c3d)
+    return geometry, checks, f"{ground}; shoe: {shoe_text}"
+
+
+def _shoes(
+    request: RecordingRequest,
+    scenario: Scenario,
+    session: dict[str, Any] | None,
+    geometry: SessionGeometry | None,
+) -> tuple[dict[str, Any], str, bool]:
+    """The shoes the recording's clearance uses, where they come from (a ``c3d:`` stream's
+    session calibration, else the session file's calibrated shoe, else the participant's), and
+    whether the session file has a calibrated shoe."""
+    from fesdiagram.lab.session_file import session_shoes
+    from fesdiagram.scenario.schema import resolved_participant
+    from systems.shoe import participant_shoes
+
+    calibrated = session_shoes(session, where=str(request.session)) if session else None
+    has_shoe = calibrated is not None
+    if geometry is not None:
+        return dict(geometry.shoes), "the recording's session calibration (c3d:)", has_shoe
+    if calibrated is not None:
+        assert session is not None
+        return calibrated, f"{request.session}: {session['shoe']['mesh']}", has_shoe
+    person = resolved_participant(scenario)
+    shoes = participant_shoes(person.shoe_mesh, person.shoe_markers)
+    return shoes, shoes["right"].source, has_shoe
+
+
+def _not_recorded(client: Any) -> tuple[str, ...]:
+    """Layout markers a ``c3d:`` recording never carries: named by the pre-flight, not failed
+    (no labelling can fix a file)."""
+    import numpy as np
+
+    from systems.markers import MARKER_LABELS
+
+    seen = np.isfinite(client.recording.markers.reshape(-1, len(MARKER_LABELS), 3))
+    return tuple(
+        m for m, s in zip(MARKER_LABELS, seen.all(axis=2).any(axis=0), strict=True) if not s
+    )
+
+
+def _ground(
+    request: RecordingRequest,
+    scenario: Scenario,
+    session: dict[str, Any] | None,
+    checks: list[Check],
+    shoes: dict[str, Any],
+    calibrated_shoe: bool,
+    geometry: SessionGeometry | None,
+    c3d: bool,
+) -> tuple[SessionGeometry | None, str]:
+    """The clearance geometry of the run and its description (module docstring)."""
+    from fesdiagram.lab.session_file import ground_plane
+    from systems.ground_plane import GroundPlane
+
+    slope = scenario.slope_deg
+    if c3d:
+        return geometry, "the recording's session calibration (c3d:)"
+    if session is not None and all(c.passed for c in checks if c.name == "ground plane"):
+        plane = ground_plane(session, slope, where=str(request.session))
+        return SessionGeometry(shoes, plane), (
+            f"{request.session} at {slope:+g} deg: point {plane.point.tolist()} m, normal "
+            f"{plane.normal.tolist()}"
+        )
+    ground = f"uncalibrated: the ideal {slope:+g} deg plane through the origin"
+    if calibrated_shoe:  # a calibrated shoe over the ideal plane (--force-start)
+        return SessionGeometry(shoes, GroundPlane.from_slope(slope)), ground
+    return geometry, ground
