@@ -115,6 +115,9 @@ def horn_fit(
     a column of the adjugate of ``K - lambda I`` (``= c q q^T``), the one with the largest
     diagonal entry (its ``|q_i| >= 1/2``, so it is never a roundoff-level column); the summed
     squared residual is ``|a|^2 + |b|^2 - 2 lambda``. Equal to the SVD (Kabsch) fit.
+
+    Long: one compiled kernel, called once per frame: the centring, the 4x4 Horn matrix, its
+    eigen-solve and the rotation inline, with no Python call between them.
     """
     inv = 1.0 / k
     yx = yy = yz = 0.0

@@ -231,7 +231,11 @@ def _learn_stance(x: np.ndarray, config: np.ndarray) -> None:
 @njit(cache=True)
 def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
              heel_z: float, config: np.ndarray) -> None:
-    """The step after the events were cleared and the phase counter advanced."""
+    """The step after the events were cleared and the phase counter advanced.
+
+    Long: the adaptive method's phase machine in one compiled function: every transition reads the
+    same few state entries, in the gait cycle's order, and a step stays one call.
+    """
     sign = config[C_SIGN]
     period = config[C_PERIOD]
     max_gap = config[C_MAX_GAP]

@@ -179,6 +179,8 @@ class GaitPhaseParams:
     toe_off_min_stance_fraction: float = 0.7
 
     def __post_init__(self) -> None:
+        """Long: one range check per parameter, in field order, each naming the field, its
+        value and the allowed range."""
         if self.method not in METHODS:
             raise ValueError(f"method: got {self.method!r}, must be one of {METHODS}")
         if self.method != "pp2_velocity" and self.velocity_reference == "lab":

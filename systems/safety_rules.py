@@ -96,6 +96,9 @@ def apply_rules(
     ``stim`` (8): the commands; ``health`` (4): marker age [s], clearance validity left and
     right (0/1), stimulator DeviceStatus (0 = OK); ``reset``: the operator input (a rising
     edge through 0.5 clears the latch). NaN anywhere fails its test (a fault, never a pass).
+
+    Long: the supervisor's rules are one compiled step by design (module docstring): one place,
+    one call per control step.
     """
     n = limits.shape[0]
     pw_fault, ma_fault = fault_bits[_B_PW], fault_bits[_B_MA]

@@ -379,6 +379,9 @@ def calibrate_shoe(
     ``floor``: from :func:`estimate_floor` (estimated here when None). Raises ``ValueError``
     saying why when the recording cannot give one (fewer than 3 shoe markers, no HEEL, too
     few frames, an implausible foot length).
+
+    Long: the module docstring's steps in their order, each refusing with its own reason; split,
+    the checks would lose the frames and markers they share.
     """
     check_leg(leg)
     floor = estimate_floor(recording, params) if floor is None else floor

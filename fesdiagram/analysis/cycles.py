@@ -309,6 +309,14 @@ def charge_per_sample_mc(
     return pw * cur * 1e-6 * freq_hz * dt
 
 
+CYCLE_COLUMNS: tuple[str, ...] = (
+    "run_index", "path", "participant", "run_condition", "group", "leg", "speed_m_s",
+    "slope_deg", "stimulated", "start_s", "duration_s", "toe_off_pct", "ta_charge_mc",
+    "gs_charge_mc", "toe_contact",
+)
+"""The per-cycle columns :func:`segment_run` returns, in order."""
+
+
 def segment_run(
     run: Run, options: CycleOptions = CycleOptions(), *, run_index: int = 0
 ) -> tuple[dict[str, np.ndarray], dict[str, list], dict[tuple[str, str], dict[str, int]]]:
@@ -316,27 +324,16 @@ def segment_run(
     log = run.log
     t = np.asarray(log.t, dtype=float)
     n_samples = t.shape[0]
-    dt = float(np.median(np.diff(t))) if n_samples > 1 else 0.01
     fault = np.asarray(log.get("supervisor/fault", np.zeros(n_samples)))
     fault_cum = np.concatenate(([0], np.cumsum(fault != 0)))
     curves_out: dict[str, list[np.ndarray]] = {k: [] for k in SIGNALS}
-    cols: dict[str, list] = {
-        k: []
-        for k in (
-            "run_index", "path", "participant", "run_condition", "group", "leg", "speed_m_s",
-            "slope_deg", "stimulated", "start_s", "duration_s", "toe_off_pct", "ta_charge_mc",
-            "gs_charge_mc", "toe_contact",
-        )
-    }
+    cols: dict[str, list] = {k: [] for k in CYCLE_COLUMNS}
     dropped: dict[tuple[str, str], dict[str, int]] = {}
-    lo_pct, hi_pct = options.toe_off_pct_range
     for leg in logs.LEGS:
         counts: Counter[str] = Counter()
         view = log.leg(leg)
         hs_idx, to_flag = _events(log, leg, options.events)
-        to_cum = np.concatenate(([0], np.cumsum(to_flag)))
         valid = (np.asarray(view.clearance_valid) > 0.5) & np.isfinite(view.clearance_m)
-        invalid_cum = np.concatenate(([0], np.cumsum(~valid)))
         # leading and trailing partial cycles
         if hs_idx.size == 0:
             counts["incomplete"] += 1 if n_samples else 0
@@ -344,92 +341,133 @@ def segment_run(
             continue
         counts["incomplete"] += int(hs_idx[0] > 0) + int(hs_idx[-1] < n_samples - 1)
         starts, stops = hs_idx[:-1], hs_idx[1:]
-        durations = t[stops] - t[starts]
-        median = float(np.median(durations)) if durations.size else 0.0
-        keep = np.zeros(starts.shape[0], dtype=bool)
-        toe_pct = np.full(starts.shape[0], np.nan)
-        for k, (i0, i1) in enumerate(zip(starts, stops, strict=True)):
-            dur = durations[k]
-            n_to = to_cum[i1] - to_cum[i0 + 1]  # toe-offs strictly inside (i0, i1)
-            if dur < options.min_duration_s:
-                counts["too_short"] += 1
-            elif dur > options.max_duration_s:
-                counts["too_long"] += 1
-            elif abs(dur - median) > options.max_duration_deviation * median:
-                counts["irregular"] += 1
-            elif n_to != 1:
-                counts["toe_off"] += 1
-            else:
-                i_to = i0 + 1 + int(np.flatnonzero(to_flag[i0 + 1 : i1])[0])
-                pct = 100.0 * (i_to - i0) / (i1 - i0)
-                if not lo_pct <= pct <= hi_pct:
-                    counts["toe_off"] += 1
-                elif (invalid_cum[i1] - invalid_cum[i0]) > options.max_invalid_fraction * (i1 - i0):
-                    counts["invalid_clearance"] += 1
-                elif options.drop_fault_cycles and fault_cum[i1] - fault_cum[i0] > 0:
-                    counts["fault"] += 1
-                else:
-                    keep[k] = True
-                    toe_pct[k] = pct
+        keep, toe_pct = _kept_cycles(t, starts, stops, to_flag, valid, fault_cum, options,
+                                     counts)
         dropped[(str(run.path), leg)] = {r: int(counts.get(r, 0)) for r in DROP_REASONS}
         if not keep.any():
             continue
         s0, s1 = starts[keep], stops[keep]
-        ta, gs = log.channel(f"ta_{leg}"), log.channel(f"gs_{leg}")
-        clearance = np.where(valid, view.clearance_m, np.nan)
-        u_max = run.meta.u_max(f"ta_{leg}")
-        ta_pw = np.asarray(ta.pulse_width_us, dtype=float)
-        signals = np.vstack(
-            [
-                _fill_gaps(np.asarray(clearance, dtype=float)),
-                _fill_gaps(np.asarray(view.clearance_true_m, dtype=float)),
-                _fill_gaps(np.asarray(view.hip_deg, dtype=float)),
-                _fill_gaps(np.asarray(view.knee_deg, dtype=float)),
-                _fill_gaps(np.asarray(view.ankle_deg, dtype=float)),
-                ta_pw,
-                ta_pw / u_max,
-                np.asarray(gs.pulse_width_us, dtype=float),
-            ]
-        )
-        frac = np.linspace(0.0, 1.0, options.num_points)
-        pos = s0[:, None] + (s1 - s0)[:, None] * frac[None, :]
-        lo = np.minimum(np.floor(pos).astype(np.int64), n_samples - 2)
-        w = pos - lo
-        resampled = signals[:, lo] * (1.0 - w) + signals[:, lo + 1] * w  # (S, K, P)
-        for name, values in zip(SIGNALS, resampled, strict=True):
+        for name, values in zip(SIGNALS, _cycle_curves(run, leg, valid, s0, s1, options),
+                                strict=True):
             curves_out[name].append(values)
-        stim_flag = np.asarray(view.stimulated_cycle)[(s0 + s1) // 2] > 0.5
-        q_ta = np.concatenate(
-            ([0.0], np.cumsum(charge_per_sample_mc(ta.pulse_width_us, ta.current_ma,
-                                                    run.meta.frequency_hz, dt)))
-        )
-        q_gs = np.concatenate(
-            ([0.0], np.cumsum(charge_per_sample_mc(gs.pulse_width_us, gs.current_ma,
-                                                    run.meta.frequency_hz, dt)))
-        )
-        k_kept = int(keep.sum())
-        cols["run_index"] += [run_index] * k_kept
-        cols["path"] += [str(run.path)] * k_kept
-        cols["participant"] += [run.meta.participant] * k_kept
-        cols["run_condition"] += [run.meta.condition] * k_kept
-        cols["group"] += [leg_group(run.meta.condition, leg, bool(s)) for s in stim_flag]
-        cols["leg"] += [leg] * k_kept
-        cols["speed_m_s"] += [run.meta.speed_m_s] * k_kept
-        cols["slope_deg"] += [run.meta.slope_deg] * k_kept
-        cols["stimulated"] += stim_flag.tolist()
-        cols["start_s"] += t[s0].tolist()
-        cols["duration_s"] += (t[s1] - t[s0]).tolist()
-        cols["toe_off_pct"] += toe_pct[keep].tolist()
-        cols["ta_charge_mc"] += (q_ta[s1] - q_ta[s0]).tolist()
-        cols["gs_charge_mc"] += (q_gs[s1] - q_gs[s0]).tolist()
-        contact = np.asarray(log.get(f"{leg}/toe_contact", np.zeros(n_samples))) > 0
-        contact_cum = np.concatenate(([0], np.cumsum(contact)))
-        cols["toe_contact"] += (contact_cum[s1] - contact_cum[s0] > 0).tolist()
+        _add_columns(cols, run, leg, s0, s1, toe_pct[keep], run_index)
     curves = {
         k: (np.concatenate(v, axis=0) if v else np.zeros((0, options.num_points)))
         for k, v in curves_out.items()
     }
     return curves, cols, dropped
+
+
+def _kept_cycles(
+    t: np.ndarray,
+    starts: np.ndarray,
+    stops: np.ndarray,
+    to_flag: np.ndarray,
+    valid: np.ndarray,
+    fault_cum: np.ndarray,
+    options: CycleOptions,
+    counts: Counter[str],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which heel-strike-to-heel-strike cycles are kept (bool per cycle) and each kept one's
+    toe-off [% of the cycle]; every dropped cycle is counted in ``counts`` by its reason."""
+    lo_pct, hi_pct = options.toe_off_pct_range
+    to_cum = np.concatenate(([0], np.cumsum(to_flag)))
+    invalid_cum = np.concatenate(([0], np.cumsum(~valid)))
+    durations = t[stops] - t[starts]
+    median = float(np.median(durations)) if durations.size else 0.0
+    keep = np.zeros(starts.shape[0], dtype=bool)
+    toe_pct = np.full(starts.shape[0], np.nan)
+    for k, (i0, i1) in enumerate(zip(starts, stops, strict=True)):
+        dur = durations[k]
+        n_to = to_cum[i1] - to_cum[i0 + 1]  # toe-offs strictly inside (i0, i1)
+        if dur < options.min_duration_s:
+            counts["too_short"] += 1
+        elif dur > options.max_duration_s:
+            counts["too_long"] += 1
+        elif abs(dur - median) > options.max_duration_deviation * median:
+            counts["irregular"] += 1
+        elif n_to != 1:
+            counts["toe_off"] += 1
+        else:
+            i_to = i0 + 1 + int(np.flatnonzero(to_flag[i0 + 1 : i1])[0])
+            pct = 100.0 * (i_to - i0) / (i1 - i0)
+            if not lo_pct <= pct <= hi_pct:
+                counts["toe_off"] += 1
+            elif (invalid_cum[i1] - invalid_cum[i0]) > options.max_invalid_fraction * (i1 - i0):
+                counts["invalid_clearance"] += 1
+            elif options.drop_fault_cycles and fault_cum[i1] - fault_cum[i0] > 0:
+                counts["fault"] += 1
+            else:
+                keep[k] = True
+                toe_pct[k] = pct
+    return keep, toe_pct
+
+
+def _cycle_curves(run: Run, leg: str, valid: np.ndarray, s0: np.ndarray, s1: np.ndarray,
+                  options: CycleOptions) -> np.ndarray:
+    """The kept cycles' :data:`SIGNALS` resampled to ``options.num_points`` (S, K, P)."""
+    log = run.log
+    view = log.leg(leg)
+    n_samples = log.t.shape[0]
+    ta, gs = log.channel(f"ta_{leg}"), log.channel(f"gs_{leg}")
+    clearance = np.where(valid, view.clearance_m, np.nan)
+    u_max = run.meta.u_max(f"ta_{leg}")
+    ta_pw = np.asarray(ta.pulse_width_us, dtype=float)
+    signals = np.vstack(
+        [
+            _fill_gaps(np.asarray(clearance, dtype=float)),
+            _fill_gaps(np.asarray(view.clearance_true_m, dtype=float)),
+            _fill_gaps(np.asarray(view.hip_deg, dtype=float)),
+            _fill_gaps(np.asarray(view.knee_deg, dtype=float)),
+            _fill_gaps(np.asarray(view.ankle_deg, dtype=float)),
+            ta_pw,
+            ta_pw / u_max,
+            np.asarray(gs.pulse_width_us, dtype=float),
+        ]
+    )
+    frac = np.linspace(0.0, 1.0, options.num_points)
+    pos = s0[:, None] + (s1 - s0)[:, None] * frac[None, :]
+    lo = np.minimum(np.floor(pos).astype(np.int64), n_samples - 2)
+    w = pos - lo
+    return signals[:, lo] * (1.0 - w) + signals[:, lo + 1] * w
+
+
+def _add_columns(cols: dict[str, list], run: Run, leg: str, s0: np.ndarray, s1: np.ndarray,
+                 toe_pct: np.ndarray, run_index: int) -> None:
+    """Append the kept cycles' per-cycle columns (:data:`CYCLE_COLUMNS`)."""
+    log = run.log
+    t = np.asarray(log.t, dtype=float)
+    n_samples = t.shape[0]
+    dt = float(np.median(np.diff(t))) if n_samples > 1 else 0.01
+    view = log.leg(leg)
+    ta, gs = log.channel(f"ta_{leg}"), log.channel(f"gs_{leg}")
+    stim_flag = np.asarray(view.stimulated_cycle)[(s0 + s1) // 2] > 0.5
+    q_ta = np.concatenate(
+        ([0.0], np.cumsum(charge_per_sample_mc(ta.pulse_width_us, ta.current_ma,
+                                                run.meta.frequency_hz, dt)))
+    )
+    q_gs = np.concatenate(
+        ([0.0], np.cumsum(charge_per_sample_mc(gs.pulse_width_us, gs.current_ma,
+                                                run.meta.frequency_hz, dt)))
+    )
+    k_kept = len(s0)
+    cols["run_index"] += [run_index] * k_kept
+    cols["path"] += [str(run.path)] * k_kept
+    cols["participant"] += [run.meta.participant] * k_kept
+    cols["run_condition"] += [run.meta.condition] * k_kept
+    cols["group"] += [leg_group(run.meta.condition, leg, bool(s)) for s in stim_flag]
+    cols["leg"] += [leg] * k_kept
+    cols["speed_m_s"] += [run.meta.speed_m_s] * k_kept
+    cols["slope_deg"] += [run.meta.slope_deg] * k_kept
+    cols["stimulated"] += stim_flag.tolist()
+    cols["start_s"] += t[s0].tolist()
+    cols["duration_s"] += (t[s1] - t[s0]).tolist()
+    cols["toe_off_pct"] += toe_pct.tolist()
+    cols["ta_charge_mc"] += (q_ta[s1] - q_ta[s0]).tolist()
+    cols["gs_charge_mc"] += (q_gs[s1] - q_gs[s0]).tolist()
+    contact = np.asarray(log.get(f"{leg}/toe_contact", np.zeros(n_samples))) > 0
+    contact_cum = np.concatenate(([0], np.cumsum(contact)))
+    cols["toe_contact"] += (contact_cum[s1] - contact_cum[s0] > 0).tolist()
 
 
 _DTYPES = {

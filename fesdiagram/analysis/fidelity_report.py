@@ -115,12 +115,19 @@ def _walker_lines(result: Any) -> list[str]:
 
 
 def _figures(result: Any, out: Path) -> list[str]:
+    """The report's figures, written into ``out``; their file names."""
     import matplotlib
 
     matplotlib.use("Agg")
+    return [_clearance_profile_figure(result, out), _joint_angles_figure(result, out),
+            _event_timing_figure(result, out)]
+
+
+def _clearance_profile_figure(result: Any, out: Path) -> str:
+    """Toe clearance over swing at both speeds (level, FES OFF): the walker's band and mean
+    against each recording's swings."""
     import matplotlib.pyplot as plt
 
-    names = []
     s = np.linspace(0.0, 100.0, SWING_POINTS)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for ax, v in zip(axes, SPEEDS, strict=True):
@@ -148,7 +155,13 @@ def _figures(result: Any, out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "clearance_profile.png", dpi=110)
     plt.close(fig)
-    names.append("clearance_profile.png")
+    return "clearance_profile.png"
+
+
+def _joint_angles_figure(result: Any, out: Path) -> str:
+    """Hip, knee and ankle over swing at both speeds: the walker (and with FD) against the
+    normative bands."""
+    import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 3, figsize=(12, 6))
     pct = np.linspace(0.0, 100.0, SWING_POINTS)
@@ -174,7 +187,12 @@ def _figures(result: Any, out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "joint_angles.png", dpi=110)
     plt.close(fig)
-    names.append("joint_angles.png")
+    return "joint_angles.png"
+
+
+def _event_timing_figure(result: Any, out: Path) -> str:
+    """Toe-off timing of each participant's walk and of the recordings against the bands."""
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     bands = {b.speeds[0]: (b.low, b.high) for b in BANDS if b.key.startswith("toe_off_")}
@@ -194,8 +212,7 @@ def _figures(result: Any, out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "event_timing.png", dpi=110)
     plt.close(fig)
-    names.append("event_timing.png")
-    return names
+    return "event_timing.png"
 
 
 def write_report(result: Any, out: str | Path) -> Path:

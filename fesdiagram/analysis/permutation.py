@@ -35,7 +35,7 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -253,27 +253,7 @@ def permutation_test_unpaired(
     observed_labels[0, :n1] = 1.0
     observed = stat(observed_labels)[0]
     tally = _Tally(observed)
-    n_distinct = math.comb(n, n1)
-    exact = n_distinct <= int(n_permutations)
-    if exact:
-        combos = itertools.combinations(range(n), n1)
-        rows = _block_rows(n, data.shape[1], n_distinct)
-        while True:
-            chunk = list(itertools.islice(combos, rows))
-            if not chunk:
-                break
-            labels = np.zeros((len(chunk), n))
-            labels[np.arange(len(chunk))[:, None], np.asarray(chunk)] = 1.0
-            tally.add(stat(labels))
-    else:
-        rng = np.random.default_rng(seed)
-        total = int(n_permutations)
-        rows = _block_rows(n, data.shape[1], total)
-        done = 0
-        while done < total:
-            k = min(rows, total - done)
-            tally.add(stat(random_group_labels(rng, k, n, n1)))
-            done += k
+    exact = _tally_relabellings(tally, stat, n, n1, data.shape[1], n_permutations, seed)
     p, p_fwer = tally.p_values(exact)
     return PermutationResult(
         statistic=observed,
@@ -288,6 +268,43 @@ def permutation_test_unpaired(
         alpha=alpha,
         names=names,
     )
+
+
+def _tally_relabellings(
+    tally: _Tally,
+    stat: Callable[[np.ndarray], np.ndarray],
+    n: int,
+    n1: int,
+    width: int,
+    n_permutations: int,
+    seed: int,
+) -> bool:
+    """Add the statistic of every relabelling of ``n`` cycles into groups of ``n1`` and
+    ``n - n1`` to ``tally`` (exact, when there are at most ``n_permutations``), else of
+    ``n_permutations`` random ones from ``numpy.random.default_rng(seed)``; in blocks of rows
+    (``width``: columns of the data). Returns whether the test is exact."""
+    n_distinct = math.comb(n, n1)
+    exact = n_distinct <= int(n_permutations)
+    if exact:
+        combos = itertools.combinations(range(n), n1)
+        rows = _block_rows(n, width, n_distinct)
+        while True:
+            chunk = list(itertools.islice(combos, rows))
+            if not chunk:
+                break
+            labels = np.zeros((len(chunk), n))
+            labels[np.arange(len(chunk))[:, None], np.asarray(chunk)] = 1.0
+            tally.add(stat(labels))
+    else:
+        rng = np.random.default_rng(seed)
+        total = int(n_permutations)
+        rows = _block_rows(n, width, total)
+        done = 0
+        while done < total:
+            k = min(rows, total - done)
+            tally.add(stat(random_group_labels(rng, k, n, n1)))
+            done += k
+    return exact
 
 
 def _all_sign_flips(n: int, start: int, stop: int) -> np.ndarray:

@@ -303,10 +303,9 @@ def _key_numbers(result: AnalysisResult) -> list[str]:
 
 
 def build_summary(result: AnalysisResult) -> _Doc:
-    """The key numbers as a document (rendered to summary.md and into index.html)."""
+    """The key numbers as a document (rendered to summary.md and into index.html): the
+    sections in order, each written by its own function below."""
     doc = _Doc()
-    c = result.cycles
-    opts = result.options
     doc.h(1, "fesdiagram analysis: toe clearance and stimulation")
     doc.p(
         "Did the closed loop keep the toe clear with less stimulation, at every speed and "
@@ -316,6 +315,15 @@ def build_summary(result: AnalysisResult) -> _Doc:
     )
     doc.h(2, "Key numbers")
     doc.bullets(_key_numbers(result))
+    for section in (_input_section, _cycles_section, _charge_section, _mtc_section,
+                    _toe_contact_section, _tests_section, _settings_section):
+        section(doc, result)
+    return doc
+
+
+def _input_section(doc: _Doc, result: AnalysisResult) -> None:
+    """The logs analysed: per condition, participants, scenarios, skipped."""
+    c = result.cycles
     by_cond: dict[str, int] = {}
     for run in result.runs:
         by_cond[run.meta.condition] = by_cond.get(run.meta.condition, 0) + 1
@@ -334,6 +342,10 @@ def build_summary(result: AnalysisResult) -> _Doc:
         )
     doc.bullets(items)
 
+
+def _cycles_section(doc: _Doc, result: AnalysisResult) -> None:
+    """Kept cycles per group and why the others were dropped."""
+    c = result.cycles
     doc.h(2, "Cycles")
     counts = c.counts()
     dropped = c.dropped_total()
@@ -348,6 +360,9 @@ def build_summary(result: AnalysisResult) -> _Doc:
         "strike of each log."
     )
 
+
+def _charge_section(doc: _Doc, result: AnalysisResult) -> None:
+    """Delivered TA charge, closed against open loop, per scenario."""
     doc.h(2, "Delivered charge (closed vs open loop)")
     q = _charge_numbers(result)
     doc.bullets(
@@ -370,8 +385,13 @@ def build_summary(result: AnalysisResult) -> _Doc:
     if rows:
         doc.table(["speed [m/s]", "slope [°]", "OL [mC]", "CL [mC]", "reduction [%]"], rows)
 
-    doc.h(2, "Minimum toe clearance (MTC) per condition")
+
+def _mtc_section(doc: _Doc, result: AnalysisResult) -> None:
+    """Minimum toe clearance per condition and scenario."""
+    c = result.cycles
+    opts = result.options
     window = opts.metrics.mtc_window
+    doc.h(2, "Minimum toe clearance (MTC) per condition")
     doc.p(
         f"MTC: smallest local minimum of the swing clearance within {window[0]:.0%}–"
         f"{window[1]:.0%} of swing, mean ± SD [mm] (cycles; cycles without an MTC)."
@@ -389,40 +409,51 @@ def build_summary(result: AnalysisResult) -> _Doc:
                        f"{_pm(s.mtc_mean_mm, s.mtc_sd_mm)} ({s.n_cycles}; {s.n_no_mtc})")
         rows.append(row)
     doc.table(["speed [m/s]", "slope [°]", *CONDITIONS], rows)
-    if result.has_true_clearance:
-        doc.h(2, "Toe contacts in swing (trip risk)")
-        doc.p("Cycles whose swing touched the belt with the toe (a scuff: the walker's foot "
-              "meets the belt instead of passing through it), of the cycles kept (simulation).")
-        rows = []
-        for speed, slope in c.scenarios():
-            row = [f"{speed:.1f}", f"{slope:+.0f}"]
-            for g in CONDITIONS:
-                s = next(
-                    (x for x in result.conditions
-                     if x.group == g and x.speed_m_s == speed and x.slope_deg == slope),
-                    None,
-                )
-                row.append("–" if s is None else f"{s.n_toe_contact} of {s.n_cycles}")
-            rows.append(row)
-        doc.table(["speed [m/s]", "slope [°]", *CONDITIONS], rows)
-        rows = []
-        for g in CONDITIONS:
-            sel = [x for x in result.conditions if x.group == g]
-            if not sel:
-                continue
-            m = c.mask(group=g)
-            est, true = result.cycle_metrics.mtc_m[m], result.cycle_metrics.mtc_true_m[m]
-            both = np.isfinite(est) & np.isfinite(true)
-            err = (est - true)[both] * 1e3
-            rows.append([g, _pm(float(np.nanmean(true * 1e3)) if np.isfinite(true).any()
-                                else math.nan, float(np.nanstd(true * 1e3, ddof=1))
-                                if np.isfinite(true).sum() > 1 else math.nan),
-                         _pm(float(err.mean()) if err.size else math.nan,
-                             float(err.std(ddof=1)) if err.size > 1 else math.nan, 2)])
-        doc.p("Estimator check (simulation): MTC of the true clearance and the error of the "
-              "estimated MTC (estimated − true), all scenarios pooled.")
-        doc.table(["condition", "true MTC [mm]", "estimated − true [mm]"], rows)
 
+
+def _toe_contact_section(doc: _Doc, result: AnalysisResult) -> None:
+    """Simulation only: toe contacts in swing, and the estimator's MTC against the truth."""
+    if not result.has_true_clearance:
+        return
+    c = result.cycles
+    doc.h(2, "Toe contacts in swing (trip risk)")
+    doc.p("Cycles whose swing touched the belt with the toe (a scuff: the walker's foot "
+          "meets the belt instead of passing through it), of the cycles kept (simulation).")
+    rows = []
+    for speed, slope in c.scenarios():
+        row = [f"{speed:.1f}", f"{slope:+.0f}"]
+        for g in CONDITIONS:
+            s = next(
+                (x for x in result.conditions
+                 if x.group == g and x.speed_m_s == speed and x.slope_deg == slope),
+                None,
+            )
+            row.append("–" if s is None else f"{s.n_toe_contact} of {s.n_cycles}")
+        rows.append(row)
+    doc.table(["speed [m/s]", "slope [°]", *CONDITIONS], rows)
+    rows = []
+    for g in CONDITIONS:
+        sel = [x for x in result.conditions if x.group == g]
+        if not sel:
+            continue
+        m = c.mask(group=g)
+        est, true = result.cycle_metrics.mtc_m[m], result.cycle_metrics.mtc_true_m[m]
+        both = np.isfinite(est) & np.isfinite(true)
+        err = (est - true)[both] * 1e3
+        rows.append([g, _pm(float(np.nanmean(true * 1e3)) if np.isfinite(true).any()
+                            else math.nan, float(np.nanstd(true * 1e3, ddof=1))
+                            if np.isfinite(true).sum() > 1 else math.nan),
+                     _pm(float(err.mean()) if err.size else math.nan,
+                         float(err.std(ddof=1)) if err.size > 1 else math.nan, 2)])
+    doc.p("Estimator check (simulation): MTC of the true clearance and the error of the "
+          "estimated MTC (estimated − true), all scenarios pooled.")
+    doc.table(["condition", "true MTC [mm]", "estimated − true [mm]"], rows)
+
+
+def _tests_section(doc: _Doc, result: AnalysisResult) -> None:
+    """Where the toe clearance differs: the permutation tests' regions."""
+    c = result.cycles
+    opts = result.options
     doc.h(2, "Where the toe clearance differs (permutation tests)")
     pct = c.percent
     for test, sig in result.clearance_tests.items():
@@ -445,6 +476,11 @@ def build_summary(result: AnalysisResult) -> _Doc:
         else:
             doc.p("No pair had enough cycles (or participants) for this test.")
 
+
+def _settings_section(doc: _Doc, result: AnalysisResult) -> None:
+    """The analysis settings and the version."""
+    opts = result.options
+    window = opts.metrics.mtc_window
     doc.h(2, "Settings")
     doc.bullets(
         [
@@ -457,7 +493,6 @@ def build_summary(result: AnalysisResult) -> _Doc:
             f"fesdiagram {__version__}",
         ]
     )
-    return doc
 
 
 # ---------------------------------------------------------------------------------------------
@@ -531,9 +566,21 @@ def write_report(
     written: dict[str, list[Path]] = {}
     for name, fig in make_figures(result).items():
         written[name] = figures.save_figure(fig, fig_dir, name, formats=formats)
-
-    tables: dict[str, Path] = {}
     header, numeric, display = variability_rows(result)
+    tables = _write_tables(result, folder, header, numeric, display)
+    doc = build_summary(result)
+    summary = folder / "summary.md"
+    summary.write_text(doc.markdown(), encoding="utf-8")
+    index = folder / "index.html"
+    index.write_text(_index_html(doc, folder, written, tables, display), encoding="utf-8")
+    return ReportFiles(folder=folder, figures=written, tables=tables, summary=summary,
+                       index=index)
+
+
+def _write_tables(result: AnalysisResult, folder: Path, header: list[str],
+                  numeric: list[list[Any]], display: list[list[Any]]) -> dict[str, Path]:
+    """Every table of the report (CSV, and the variability table as Markdown); by name."""
+    tables: dict[str, Path] = {}
     tables["variability_csv"] = write_csv(folder / "variability.csv", header, numeric)
     var_md = (
         "# Within-cycle variability of swing toe clearance\n\n"
@@ -574,11 +621,13 @@ def write_report(
         [[Path(p).name, leg, *[d[r] for r in DROP_REASONS]]
          for (p, leg), d in sorted(result.cycles.dropped.items())],
     )
+    return tables
 
-    doc = build_summary(result)
-    summary = folder / "summary.md"
-    summary.write_text(doc.markdown(), encoding="utf-8")
 
+def _index_html(doc: _Doc, folder: Path, written: dict[str, list[Path]],
+                tables: dict[str, Path], display: list[list[Any]]) -> str:
+    """The report's ``index.html``: the summary, the figures, the variability table, the
+    files."""
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -608,7 +657,4 @@ def write_report(
         parts.append(f'<li><a href="{rel}">{rel}</a></li>')
     parts.append('<li><a href="summary.md">summary.md</a></li></ul>')
     parts.append("</body></html>")
-    index = folder / "index.html"
-    index.write_text("\n".join(parts), encoding="utf-8")
-    return ReportFiles(folder=folder, figures=written, tables=tables, summary=summary,
-                       index=index)
+    return "\n".join(parts)

@@ -152,6 +152,10 @@ def walk_features(
     of the walker skipped at the start (its feed-forward starts at rest); recordings skip none.
     ``only_stimulated``: keep only the swings of cycles the gate drew for stimulation
     (``<leg>/stimulated_cycle``; the FD condition, without its catch cycles).
+
+    Long: one pass per leg over the clean swings fills every feature of :class:`WalkFeatures`
+    together (clearance, toe marker, joint angles, strides), so a swing counts once for all of
+    them.
     """
     if kind not in ("walker", "recording"):
         raise ValueError(f"kind: got {kind!r}, must be 'walker' or 'recording'")

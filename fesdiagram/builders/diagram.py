@@ -22,6 +22,7 @@ import numpy as np
 
 from fesdiagram.builders.controller import make_controller
 from fesdiagram.builders.station import make_station
+from fesdiagram.builders.stations.simulated import SIMULATION_OUTPUTS
 from fesdiagram.logs.keys import LEG_JOINTS, LEG_SIGNALS
 from fesdiagram.scenario.plan import make_plan
 from fesdiagram.scenario.run_setup import RunSetup
@@ -83,7 +84,6 @@ def make_diagram(
     (``fesdiagram.builders.station.make_station``). meshcat: a ``pydrake.geometry.Meshcat`` to
     draw the walk into while it runs (``fesdiagram/view/live.py``, ``meshcat_view``)."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
     setup = setup if setup is not None else RunSetup()
     builder = DiagramBuilder()
@@ -106,7 +106,19 @@ def make_diagram(
 
         add_live_view(builder, meshcat, scenario, station, controller)
 
-    # What to log: (port, key, size, dtype, matrix).
+    sources, sim_outputs = _log_sources(scenario, station, controller)
+    logger, columns = _add_logger(builder, sources)
+
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs, setup)
+
+
+def _log_sources(
+    scenario: Scenario, station: Any, controller: Any
+) -> tuple[list[tuple[Any, str, int, Any, bool]], tuple[str, ...]]:
+    """What to log, in logger order: ``(port, key, size, dtype, matrix)`` per signal of
+    ``docs/logs.md``, and which simulation outputs are among them."""
     sources: list[tuple[Any, str, int, Any, bool]] = [
         (station.GetOutputPort("markers"), "markers", 30, np.float64, True),
         (station.GetOutputPort("marker_age"), "marker_age_s", 1, np.float64, False),
@@ -118,16 +130,11 @@ def make_diagram(
     sources.append((controller.GetOutputPort("stimulation"), "stimulation", 8, np.float64, True))
     sources.append((station.GetOutputPort("charge_mc"), "charge_mc", 4, np.float64, True))
     sources.append((controller.GetOutputPort("fault"), "supervisor/fault", 1, np.int32, False))
+    # the ground truths only a simulated station has: the true events logged with
+    # ``log.true_events``, the muscles' activation and fatigue with ``log.plant``
     sim_outputs = tuple(
         port
-        for port in (
-            "true_clearance_m",
-            "joint_angles_deg",
-            "true_events",
-            "toe_contact",
-            "muscle_activation",
-            "fatigue",
-        )
+        for port in SIMULATION_OUTPUTS
         if station.HasOutputPort(port)
         and (
             port in ("true_clearance_m", "joint_angles_deg", "toe_contact")
@@ -138,6 +145,15 @@ def make_diagram(
     for port in sim_outputs:
         p = station.GetOutputPort(port)
         sources.append((p, port, p.size(), np.float64, True))
+    return sources, sim_outputs
+
+
+def _add_logger(
+    builder: Any, sources: list[tuple[Any, str, int, Any, bool]]
+) -> tuple[Any, list[Column]]:
+    """One C++ Multiplexer (``log_mux``) of every source into one VectorLogSink (``logger``)
+    at the control period; returns the logger and which rows hold which key."""
+    from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
     sizes = [size for _, _, size, _, _ in sources]
     mux = builder.AddNamedSystem("log_mux", Multiplexer(sizes))
@@ -149,10 +165,7 @@ def make_diagram(
         start += size
     logger = builder.AddNamedSystem("logger", VectorLogSink(start, CONTROL_PERIOD_S))
     builder.Connect(mux.get_output_port(0), logger.get_input_port())
-
-    diagram = builder.Build()
-    diagram.set_name(name)
-    return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs, setup)
+    return logger, columns
 
 
 def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict[str, np.ndarray]:

@@ -1,6 +1,6 @@
 """``fesdiagram recover DIR``: turn the 1 s chunks of a run cut short into its log.
 
-A real-time run writes its log as chunks into ``<run>.partial/`` (``fesdiagram/logs/__init__.py``,
+A real-time run writes its log as chunks into ``<run>.partial/`` (``fesdiagram/logs/write.py``,
 ``LogWriter``) and merges them at its end. A crash, a kill or a power cut leaves the chunks; this
 command merges them into ``<run>.npz`` with ``complete=False`` (so ``fesdiagram analyze`` skips
 it unless ``--include-incomplete``), losing at most the last second.

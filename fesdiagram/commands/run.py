@@ -21,6 +21,7 @@ DEFAULT_OUT = Path("fesdiagram-out")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    """Long: one ``add_argument`` per flag of the command, in the order ``--help`` lists them."""
     parser = subparsers.add_parser(
         "run",
         help="run a scenario in real time with live markers and a stimulator (hardware)",

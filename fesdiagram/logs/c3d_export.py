@@ -18,11 +18,13 @@ What goes where:
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.logs import CHANNELS, LEGS, load
+from fesdiagram.logs.keys import CHANNELS, LEGS
+from fesdiagram.logs.read import RunLog, load
 
 EVENT_SOURCES: tuple[str, ...] = ("detected", "true")
 EVENT_NAMES: dict[str, str] = {"heel_strike": "Foot Strike", "toe_off": "Foot Off"}
@@ -49,13 +51,24 @@ def export_c3d(log_path: str | Path, out: str | Path, *, events: str = "detected
     if events not in EVENT_SOURCES:
         raise UserInputError(f"--events: got {events!r}, allowed: {', '.join(EVENT_SOURCES)}")
     log = load(log_path)
-    t = log.t
-    rate = _rate(t, log.path)
-    n = t.shape[0]
+    rate = _rate(log.t, log.path)
+    c3d = ezc3d.c3d()
+    _add_points(c3d, log, rate)
+    _add_analogs(c3d, log, rate)
+    _add_events(c3d, log, events)
+    out_path = Path(out)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(out_path.stem + ".tmp.c3d")  # ezc3d wants the .c3d suffix
+    c3d.write(str(tmp))
+    tmp.replace(out_path)
+    return out_path
+
+
+def _add_points(c3d: Any, log: RunLog, rate: float) -> None:
+    """The markers as labelled points [mm]."""
+    n = log.t.shape[0]
     labels = list(log.marker_labels)
     markers_mm = log.markers.reshape(n, len(labels), 3) * 1000.0  # (N, M, 3)
-
-    c3d = ezc3d.c3d()
     points = np.ones((4, len(labels), n))
     points[:3] = markers_mm.transpose(2, 1, 0)
     c3d["parameters"]["POINT"]["RATE"]["value"] = [rate]
@@ -64,6 +77,10 @@ def export_c3d(log_path: str | Path, out: str | Path, *, events: str = "detected
     c3d.add_parameter("POINT", "UNITS", ["mm"])
     c3d["data"]["points"] = points
 
+
+def _add_analogs(c3d: Any, log: RunLog, rate: float) -> None:
+    """Pulse widths [us], clearance [mm] (and its validity, and the truth in a simulation),
+    charge [mC] as analog channels (NaN written as 0)."""
     analog_labels: list[str] = []
     analog_units: list[str] = []
     rows: list[np.ndarray] = []
@@ -90,6 +107,11 @@ def export_c3d(log_path: str | Path, out: str | Path, *, events: str = "detected
     c3d["parameters"]["ANALOG"]["UNITS"]["value"] = analog_units
     c3d["data"]["analogs"] = analogs[np.newaxis, :, :]
 
+
+def _add_events(c3d: Any, log: RunLog, events: str) -> None:
+    """The gait events (``events``: detected, true or recording) as ``Foot Strike`` /
+    ``Foot Off`` with context ``Left`` / ``Right``, in time order."""
+    t = log.t
     times: list[float] = []
     contexts: list[str] = []
     names: list[str] = []
@@ -107,24 +129,18 @@ def export_c3d(log_path: str | Path, out: str | Path, *, events: str = "detected
                 times.append(float(t[i] - t[0]))
                 contexts.append(leg.capitalize())
                 names.append(name)
-    if times:
-        order = np.argsort(times, kind="stable")
-        times = [times[i] for i in order]
-        contexts = [contexts[i] for i in order]
-        names = [names[i] for i in order]
-        count = len(times)
-        c3d.add_parameter("EVENT", "USED", count)
-        c3d.add_parameter("EVENT", "TIMES", np.array([[0.0] * count, times]))
-        c3d.add_parameter("EVENT", "CONTEXTS", contexts)
-        c3d.add_parameter("EVENT", "LABELS", names)
-        c3d.add_parameter("EVENT", "DESCRIPTIONS", [f"{events} gait event"] * count)
-        c3d.add_parameter("EVENT", "SUBJECTS", [""] * count)
-        c3d.add_parameter("EVENT", "ICON_IDS", [1 if nm == "Foot Strike" else 2 for nm in names])
-        c3d.add_parameter("EVENT", "GENERIC_FLAGS", [0] * count)
-
-    out_path = Path(out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out_path.with_name(out_path.stem + ".tmp.c3d")  # ezc3d wants the .c3d suffix
-    c3d.write(str(tmp))
-    tmp.replace(out_path)
-    return out_path
+    if not times:
+        return
+    order = np.argsort(times, kind="stable")
+    times = [times[i] for i in order]
+    contexts = [contexts[i] for i in order]
+    names = [names[i] for i in order]
+    count = len(times)
+    c3d.add_parameter("EVENT", "USED", count)
+    c3d.add_parameter("EVENT", "TIMES", np.array([[0.0] * count, times]))
+    c3d.add_parameter("EVENT", "CONTEXTS", contexts)
+    c3d.add_parameter("EVENT", "LABELS", names)
+    c3d.add_parameter("EVENT", "DESCRIPTIONS", [f"{events} gait event"] * count)
+    c3d.add_parameter("EVENT", "SUBJECTS", [""] * count)
+    c3d.add_parameter("EVENT", "ICON_IDS", [1 if nm == "Foot Strike" else 2 for nm in names])
+    c3d.add_parameter("EVENT", "GENERIC_FLAGS", [0] * count)

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from fesdiagram.logs import RunLog, load
+from fesdiagram.logs.read import RunLog, load
 
 COLORS = {"ta": "tab:blue", "gs": "tab:red", "true": "0.35", "est": "tab:green"}
 SUBPLOT_MARGINS = {

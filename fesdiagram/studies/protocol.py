@@ -1,11 +1,11 @@
 """The whole protocol: participants x the 18 protocol scenarios, in parallel processes.
 
 Each run is one scenario file of ``scenarios/protocol/`` with ``--participant`` applied and
-``duration_s`` scaled; it writes ``<out>/<participant>/<scenario>.npz``. Runs go to a process
-pool (``forkserver`` context where available, else ``spawn``; each worker builds its own diagram,
-nothing Drake crosses a process boundary). Resumable: a run whose log
-:func:`fesdiagram.logs.is_complete` is skipped. One failed run does not stop the others: its
-error is collected and reported at the end.
+``duration_s`` scaled; it writes ``<out>/<participant>/<scenario>.npz``. Runs go to the process
+pool of ``fesdiagram/runs/pool.py`` (``forkserver`` context where available, else ``spawn``;
+each worker builds its own diagram, nothing Drake crosses a process boundary). Resumable: a run
+whose log :func:`fesdiagram.logs.is_complete` is skipped. One failed run does not stop the
+others: its error is collected and reported at the end.
 
 Every scenario is loaded and validated for every participant first, so a bad file stops the
 protocol before anything runs (exit code 2), not half-way through. Validating a simulated walker
@@ -22,24 +22,20 @@ reported in protocol order.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import sys
 import time
 import traceback
-from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.runs.pool import drain, worker_pool
 from fesdiagram.scenario.loading import load_scenario
 from fesdiagram.scenario.participants import participant_names
 from fesdiagram.scenario.schema import protocol_files
-
-T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -208,70 +204,6 @@ def run_one(spec: RunSpec, fits: dict[tuple, object] | None = None) -> RunOutcom
         if not isinstance(exc, UserInputError):
             detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
         return RunOutcome(spec, "failed", time.perf_counter() - start, error=detail)
-
-
-WORKER_THREAD_ENV: dict[str, str] = {
-    "OPENBLAS_NUM_THREADS": "1",
-    "OMP_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-}
-"""One BLAS thread per protocol worker: the pool already runs one process per core, and the
-small matrix products of a diagram build (the muscle model's matrix exponentials) spun up to 4x
-slower with two BLAS threads per worker on a loaded 2-core machine (issue 15). Set in the
-environment the workers start with (OpenBLAS reads it when it loads); the parent's own
-environment is restored after the pool."""
-
-
-def _restore_env(saved: dict[str, str | None]) -> None:
-    for name, value in saved.items():
-        if value is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = value
-
-
-def _context() -> multiprocessing.context.BaseContext:
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-
-
-@contextmanager
-def worker_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    """The process pool of the protocol and the sweep: ``workers`` processes from the
-    :func:`_context` start method, each starting with :data:`WORKER_THREAD_ENV` (the parent's
-    environment is restored when the pool closes). On any exception (bad input, Ctrl-C) queued
-    tasks are dropped and the pool is not waited for; finished logs are complete, running ones
-    never leave a file that looks complete (atomic save), so a rerun resumes."""
-    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=_context())
-    saved_env = {name: os.environ.get(name) for name in WORKER_THREAD_ENV}
-    os.environ.update(WORKER_THREAD_ENV)  # read by the workers' BLAS when they start
-    try:
-        yield pool
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    else:
-        pool.shutdown(wait=True)
-    finally:
-        _restore_env(saved_env)
-
-
-def drain(futures: dict[Future, T], bar: Any = None) -> Iterator[tuple[T, Any, str]]:
-    """``(key, result, died)`` of every future as it completes (``result`` None and ``died``
-    the exception's repr when the worker died, else ""), advancing the progress ``bar`` (tqdm
-    or None) with the key's label and the result's status."""
-    for future in as_completed(futures):
-        key = futures[future]
-        died = ""
-        try:
-            result = future.result()
-        except Exception as exc:  # noqa: BLE001 (a worker died: its key is reported as failed)
-            result, died = None, repr(exc)
-        if bar is not None:
-            status = getattr(result, "status", "failed")
-            bar.set_postfix_str(f"{getattr(key, 'label', key)} {status}")
-            bar.update(1)
-        yield key, result, died
 
 
 def run_protocol(

@@ -117,7 +117,7 @@ Sink = Callable[[PointResult], None]
 
 def _run_local(todo: Sequence[SweepPoint], keep_logs: bool, jobs: int, sink: Sink,
                bar: Any) -> None:
-    from fesdiagram.studies.protocol import drain, worker_pool
+    from fesdiagram.runs.pool import drain, worker_pool
 
     with worker_pool(min(jobs, len(todo))) as pool:
         futures = {pool.submit(run_point, point, keep_logs): point for point in todo}
@@ -134,7 +134,7 @@ def _ray_init(address: str, jobs: int) -> Any:
             "--ray: Ray is not installed; install the cluster extra: "
             "pip install 'fesdiagram[cluster]'"
         ) from None
-    from fesdiagram.studies.protocol import WORKER_THREAD_ENV
+    from fesdiagram.runs.pool import WORKER_THREAD_ENV
 
     runtime_env = {"env_vars": dict(WORKER_THREAD_ENV)}
     if ray.is_initialized():

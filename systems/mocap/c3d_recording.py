@@ -283,6 +283,9 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
 
     Raises ``ValueError`` with the file name when the recording cannot be mapped safely (no
     layout marker, unknown units, Z not up, left/right inconsistent).
+
+    Long: the reading steps of the module docstring in their order (points, units, labels, layout,
+    progression, stand-ins, events), each a few lines on the arrays the next one needs.
     """
     import ezc3d  # heavy import kept local
 

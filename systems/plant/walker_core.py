@@ -477,7 +477,12 @@ class WalkerCore:
     def _build_fast_tables(self) -> None:
         """Pack everything the compiled tick reads into the few contiguous arrays of
         :attr:`kernel_args` (layout in ``walker_kernel.py``): every array argument of a numba
-        call costs dispatch time, so scalars and small matrices share one float vector."""
+        call costs dispatch time, so scalars and small matrices share one float vector.
+
+        Long: every array the compiled tick reads is packed here, in the layout order
+        ``systems/plant/walker_kernel.py`` documents; one place keeps the layout and its packing
+        together.
+        """
         support, toe, toe_counts = shoe_tables(self.shoe_pts)
         self.support = np.array(support)  # own, writeable copies: the kernel's argument types
         self.toe_cells = np.array(toe)

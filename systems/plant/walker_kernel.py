@@ -841,7 +841,12 @@ def step(
     occ: np.ndarray,
 ) -> None:
     """Advance the state vector ``x`` (``STATE_SIZE``) in place by one tick with stimulation
-    ``stim`` (8: pulse widths [us], then currents [mA], ``CHANNELS`` order)."""
+    ``stim`` (8: pulse widths [us], then currents [mA], ``CHANNELS`` order).
+
+    Long: one compiled tick of the walker, called once per 10 ms step: the muscles, the swing and
+    stance legs and the outputs in the order the tick computes them, with no Python call between
+    them.
+    """
     h = fp[F_H]
     fo = fp[F_FO]
     tick = int(x[I_TICK])
