@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 from collections.abc import Sequence
 
@@ -35,7 +34,8 @@ COMMANDS: tuple[str, ...] = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser with every subcommand that is installed."""
+    """The top-level parser with every subcommand (each module imports only argparse at the
+    top, so ``--help`` stays fast)."""
     parser = argparse.ArgumentParser(
         prog="fesdiagram",
         description=(
@@ -47,10 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"fesdiagram {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        module_name = f"fesdiagram.commands.{name}"
-        if importlib.util.find_spec(module_name) is None:
-            continue
-        importlib.import_module(module_name).register(sub)
+        importlib.import_module(f"fesdiagram.commands.{name}").register(sub)
     return parser
 
 
