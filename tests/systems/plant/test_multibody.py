@@ -9,7 +9,7 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from systems.plant import Treadmill, load_participant, make_walker_core
+from systems.plant import Treadmill, load_participant, make_walker_core, walker_kernel
 from systems.plant.multibody import leg_sdf
 from systems.plant.walker_core import O_MARKERS, RIGHT, STATE_SIZE
 
@@ -65,4 +65,5 @@ def test_support_vertex_tables_match_brute_force(setup):
                 brute = np.min(-math.sin(gamma) * hull[:, 0] + math.cos(gamma) * hull[:, 1])
                 # The tick's table lookup of the lowest hull point equals the brute-force
                 # minimum over the hull (to 1 um: well below the 0.5 mm marker noise).
-                assert core._lowest(leg, which, gamma, 0.0, 0.0) == pytest.approx(brute, abs=1e-6)
+                lowest = walker_kernel.lowest(core.support, leg, which, gamma, 0.0)
+                assert lowest == pytest.approx(brute, abs=1e-6)

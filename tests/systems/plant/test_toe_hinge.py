@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from systems.plant import Treadmill, load_participant, make_walker_core
+from systems.plant import Treadmill, load_participant, make_walker_core, walker_kernel
 from systems.plant.walker_core import LEFT, RIGHT
 from tests.systems.plant.walk_helpers import mtc_both, walk
 
@@ -30,7 +30,8 @@ def test_split_hull_tables_match_brute_force(core):
             for gamma in rng.uniform(-math.pi, math.pi, 300):
                 brute = np.min(-math.sin(gamma) * hull[:, 0] + math.cos(gamma) * hull[:, 1])
                 # Table lookup of the lowest point == brute-force minimum (to 1 um).
-                assert core._lowest(leg, which, gamma, 0.0, 0.0) == pytest.approx(brute, abs=1e-6)
+                lowest = walker_kernel.lowest(core.support, leg, which, gamma, 0.0)
+                assert lowest == pytest.approx(brute, abs=1e-6)
 
 
 def test_toe_hinge_is_the_smallest_bend_that_keeps_the_toe_on_the_belt(core):
@@ -44,7 +45,8 @@ def test_toe_hinge_is_the_smallest_bend_that_keeps_the_toe_on_the_belt(core):
             k, cg, sg = _frame(core, gamma)
             # Ankle height with the rear sole on the belt, lifted by 0-30 mm (a stance foot
             # the pelvis keeps on or above the belt).
-            ankle_h = -core._lowest(leg, 0, gamma, 0.0, 0.0) + rng.uniform(0.0, 0.03)
+            rear_sole = walker_kernel.lowest(core.support, leg, 0, gamma, 0.0)
+            ankle_h = -rear_sole + rng.uniform(0.0, 0.03)
             got = core._stance_clearance(leg, k, cg, sg, gamma, ankle_h)
             # Brute force: turn the toe up in 0.005 deg steps until no toe point is below.
             h_hinge = ankle_h + cg * hinge[1] - sg * hinge[0]
