@@ -213,10 +213,55 @@ def cost_per_step(steps: int = 20000) -> dict[str, float]:
     return out
 
 
+def _cv_cell(a: Accuracy) -> str:
+    return (f"{a.count:>2} {a.within[1]:4.0%} {a.bias_s * 1e3:+6.1f} {a.worst_s * 1e3:5.1f} "
+            f"{a.missed}/{a.extra}")
+
+
+def print_cross_validation() -> None:
+    """The leave-one-recording-out table: per recording and event kind, the accuracy with the
+    fitted parameters chosen on every recording ("all-in") and chosen without it ("held out"),
+    the gap, and whether the held-out figure meets the target."""
+    from fesdiagram.analysis.event_validation import (
+        FITTED,
+        cross_validate,
+        walk_accuracy,
+    )
+    from fesdiagram.analysis.event_validation import KINDS as CV_KINDS
+
+    start = time.perf_counter()
+    all_in, validations = cross_validate(DATA)
+    names = ", ".join(p.name for p in FITTED)
+    shipped = GaitPhaseParams()
+    print(f"leave-one-recording-out cross-validation of the fitted parameters ({names})")
+    print(f"shipped defaults {tuple(getattr(shipped, p.name) for p in FITTED)}, all-in fit "
+          f"{all_in}; per event kind: n, share within the window, bias and worst [ms], "
+          "missed/extra")
+    print(f"  {'recording':<38} {'event':<11} {'shipped defaults':<26} {'all-in':<26} "
+          f"{'held out':<26} gap   target  held-out fit")
+    for v in validations:
+        w = v.walk
+        label = f"{w.spec.name} ({w.rate_hz:g} Hz{'' if w.heel else ', no heel'})"
+        default = walk_accuracy(w, shipped)
+        for kind, _ in CV_KINDS:
+            a, b = v.all_in_accuracy[kind], v.held_out_accuracy[kind]
+            gap = (b.within[1] - a.within[1]) * 100
+            ok = "ok" if v.meets_target()[kind] else "MISSED"
+            print(f"  {label:<38} {kind:<11} {_cv_cell(default[kind]):<26} {_cv_cell(a):<26} "
+                  f"{_cv_cell(b):<26} {gap:+4.0f}%  {ok:<7} {v.held_out}")
+    print(f"  (windows: 20 ms, 1.5 frames below 75 Hz; target share {0.95:.0%} with a heel "
+          f"marker, {0.90:.0%} without; {time.perf_counter() - start:.0f} s)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0, help="walker seconds (40)")
+    parser.add_argument("--cross-validate", action="store_true",
+                        help="leave-one-recording-out table of the fitted parameters only")
     args = parser.parse_args()
+    if args.cross_validate:
+        print_cross_validation()
+        return
     print("share within 10 / 20* / 30 ms (*: 1.5 frames below 75 Hz), bias and worst [ms], "
           "missed / extra")
     for label, method in METHODS.items():

@@ -376,3 +376,18 @@ def events_step(
     if x[MID_STANCE] != old4:
         mask |= 16
     return mask
+
+
+@njit("void(float64[::1], float64[:, ::1], float64[::1], int64[::1], float64[:, ::1])", cache=True)
+def events_run(
+    x: np.ndarray, frames: np.ndarray, config: np.ndarray, layout: np.ndarray, rows: np.ndarray
+) -> None:
+    """:func:`events_step` over ``frames`` ((N, 30), one per period) from state ``x`` (advanced
+    in place); row ``k`` of ``rows`` ((N, :data:`NUM_OUTPUTS`)) gets the outputs after step ``k``.
+
+    The offline run of the same kernel, in one compiled loop (the estimator's ``detect``, the
+    event benchmarks and the cross-validation's parameter sweeps)."""
+    for k in range(frames.shape[0]):
+        events_step(x, frames[k], config, layout)
+        for i in range(NUM_OUTPUTS):
+            rows[k, i] = x[i]

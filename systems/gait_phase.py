@@ -379,6 +379,9 @@ class GaitPhaseEstimator(LeafSystem):
         x = np.array(self.CreateDefaultContext().get_discrete_state(self._xd).value())
         frames = np.ascontiguousarray(frames, dtype=np.float64)
         rows = np.empty((len(frames), len(_OUTPUTS)))
+        if self._gait_step is gait_events_step.events_step:  # one compiled loop
+            gait_events_step.events_run(x, frames, self._config, self._layout, rows)
+            return rows
         for k in range(len(frames)):
             self._gait_step(x, frames[k], self._config, self._layout)
             rows[k] = x[: len(_OUTPUTS)]

@@ -45,6 +45,7 @@ from systems.mocap.label_map import (
     derived_pp2_entry,
     label_map_from,
     legs_needing_pp2,
+    never_seen_entry,
 )
 from systems.mocap.progression import (
     DIRECTIONS,
@@ -313,6 +314,9 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
         i = labels.index(m.raw)
         raw[:, marker_index(canonical)] = points[:, i, :].T * scale
     raw = mark_gaps(raw)
+    for canonical, m in mapping.items():  # a labelled trajectory that is empty is missing
+        if np.isnan(raw[:, marker_index(canonical)]).all():
+            label_map[canonical] = never_seen_entry(m.raw)
     notes = [f"POINT:UNITS {units_str} -> m" if units_str else "POINT:UNITS missing: assumed mm"]
 
     if options.pp2_stand_in == "shoe_geometry":

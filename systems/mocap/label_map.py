@@ -6,7 +6,8 @@ layout markers, ``kind`` one of :data:`KINDS`:
 - ``recorded``: the layout's own marker (exact name or a same-place alias such as ``LHEE``);
 - ``substitute``: the nearest recorded marker stands in (e.g. the 2nd metatarsal head for PP2);
 - ``derived``: placed from other markers (PP2 from MTP1, MTP5 and HEEL, see ``stand_ins``);
-- ``missing``: no counterpart; NaN throughout.
+- ``missing``: no counterpart, or a recorded label that is never seen (``raw`` then names it);
+  NaN throughout.
 """
 
 from __future__ import annotations
@@ -31,6 +32,16 @@ def label_map_from(mapping: Mapping[str, LabelMapping], where: str) -> dict[str,
             kind = "substitute" if m.substitute else "recorded"
             out[label] = {"raw": m.raw, "kind": kind, "note": m.substitute}
     return out
+
+
+def never_seen_entry(raw: str) -> dict[str, str]:
+    """Label-map entry for a layout marker whose recorded label has no valid sample at all (a
+    labelled but empty trajectory, e.g. ``Matt:LHEE`` NaN in every frame): treated as missing."""
+    return {
+        "raw": raw,
+        "kind": "missing",
+        "note": f"recorded label {raw!r} has no valid sample (NaN or (0, 0, 0) throughout)",
+    }
 
 
 def legs_needing_pp2(label_map: Mapping[str, Mapping[str, str]]) -> tuple[str, ...]:

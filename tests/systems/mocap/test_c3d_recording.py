@@ -38,6 +38,41 @@ EXPECTED = {
              "LASI": "L_ASIS", "RASI": "R_ASIS"},
         events=[],
     ),
+    # c3d-c3dorg-gait-more: subject-prefixed labels whose heel trajectories are empty
+    # (sub_labels), lower-case event labels (Vicon_analysis), no heel marker (the other three)
+    "c3d-c3dorg-gait-more/sub_labels.c3d": dict(
+        rate=60.0, frames=333, t0=0.0, direction="-X", clearance=(False, False),
+        raw={"LPP2": "Matt:LTOE", "LHEEL": "Matt:LHEE", "RPP2": "Matt:RTOE",
+             "RHEEL": "Matt:RHEE", "LASI": "Matt:LASI", "RASI": "Matt:RASI"},
+        missing=("LHEEL", "RHEEL"),
+        events=[(1.041, "left", HS), (1.433, "right", TO), (1.883, "right", HS),
+                (2.067, "left", TO), (2.467, "left", HS), (2.733, "right", TO),
+                (3.200, "right", HS), (3.267, "left", TO)],
+    ),
+    "c3d-c3dorg-gait-more/Vicon_analysis.c3d": dict(
+        rate=120.0, frames=694, t0=0.0, direction="+X", clearance=(False, False),
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        events=[(1.625, "right", HS), (1.758, "left", TO), (2.150, "left", HS),
+                (2.275, "right", TO), (2.668, "right", HS), (2.775, "left", TO),
+                (3.196, "left", HS), (3.296, "right", TO), (3.708, "right", HS),
+                (3.830, "left", TO), (4.225, "left", HS), (4.325, "right", TO),
+                (4.742, "right", HS), (4.850, "left", TO), (5.250, "left", HS),
+                (5.375, "right", TO), (5.600, "right", HS)],
+    ),
+    "c3d-c3dorg-gait-more/2198928.c3d": dict(
+        rate=60.0, frames=189, t0=0.0, direction="+X", clearance=(False, False),
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        events=[(0.288, "left", HS), (0.333, "right", TO), (0.675, "right", HS),
+                (0.732, "left", TO), (1.083, "left", HS), (1.133, "right", TO),
+                (1.450, "right", HS), (1.517, "left", TO)],
+    ),
+    "c3d-c3dorg-gait-more/gait-pig-nz.c3d": dict(
+        rate=120.0, frames=301, t0=299 / 120, direction="-X", clearance=(False, False),
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        events=[(3.133, "right", HS), (3.258, "left", TO), (3.633, "left", HS),
+                (3.808, "right", TO), (4.225, "right", HS), (4.342, "left", TO),
+                (4.721, "left", HS)],
+    ),
     "c3d-gaitalytics-pig/test_small.c3d": dict(
         rate=100.0, frames=337, t0=2.48, direction="+X", clearance=(False, False),
         raw={"LPP2": "LTOE", "LHEEL": "LHEE", "RPP2": "RTOE", "RHEEL": "RHEE",
@@ -101,9 +136,12 @@ def test_rate_frames_labels_and_clearance(recordings, name: str) -> None:
     got = {k: ("*" if v["kind"] == "derived" else v["raw"]) for k, v in rec.label_map.items()}
     expected = {label: exp["raw"].get(label, "") for label in MARKER_LABELS}
     assert got == expected
-    # a layout marker with no counterpart is NaN in every frame
-    for label, raw in expected.items():
-        if not raw:
+    # a layout marker with no counterpart, or whose recorded label is never seen, is NaN in
+    # every frame and "missing" in the label map (what replay prints and logs)
+    missing = {label for label, raw in expected.items() if not raw} | set(exp.get("missing", ()))
+    for label in MARKER_LABELS:
+        assert (rec.label_map[label]["kind"] == "missing") == (label in missing), label
+        if label in missing:
             assert np.isnan(rec.markers[:, marker_slice(label)]).all(), label
     assert (rec.clearance_possible("left"), rec.clearance_possible("right")) == exp["clearance"]
 
@@ -123,8 +161,9 @@ def test_units_axes_and_sides(recordings, name: str) -> None:
     # ... with the left ASIS to the left (+Y) of the right one, by about a pelvis width
     dy = np.nanmedian(m[:, marker_slice("LASI")][:, 1] - m[:, marker_slice("RASI")][:, 1])
     assert 0.15 < dy < 0.35
-    # mm -> m: ASIS about 0.8-1.05 m above the floor, shoe markers within 0.3 m of it
-    assert 0.75 < np.nanmedian(pelvis[:, 2]) < 1.1
+    # mm -> m: ASIS about 0.8-1.05 m above the floor (0.53 m in 2198928.c3d: a child, the
+    # force plates read about 220 N), shoe markers within 0.3 m of it
+    assert 0.45 < np.nanmedian(pelvis[:, 2]) < 1.1
     heel_or_toe = m[:, marker_slice("RPP2")][:, 2]
     assert np.nanmedian(heel_or_toe) < 0.3
 

@@ -1,0 +1,323 @@
+"""The gait-event detector against every recording with annotated events, honestly: its accuracy
+with the fitted parameters chosen on all the recordings ("all-in") beside the accuracy with them
+chosen *without* the recording evaluated (leave-one-recording-out cross-validation). The gap is
+what the fit learnt of that recording rather than of gait.
+
+Used by ``benchmarks/events.py --cross-validate`` (the table of docs/blocks/gait_phase.md) and by
+``tests/systems/test_gait_events.py`` (the target on every recording, with its cross-validated
+parameters). Needs the recordings' folder (``tests/data`` in the repository).
+
+Conventions (the same as ``fesdiagram replay``'s event table): detected time = the sample at
+which the estimator's port shows the event; error = detected - annotated, + = late; a
+recorded event is matched to the nearest detection within :data:`EVENT_MATCH_S`. Left out of
+every figure: lock-on (annotations in the first :data:`LOCK_ON_S` or before the leg's first
+detected heel strike, when no stimulation window can open yet), annotations inside a marker gap
+(not observable), and the annotations of :attr:`AnnotatedRecording.wrong` (each shown wrong by
+a force plate or the kinematics; docs/blocks/gait_phase.md gives the evidence, the tests assert
+it).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fesdiagram.analysis.events import (
+    EVENT_MATCH_S,
+    Accuracy,
+    EventMatch,
+    accuracy,
+    evaluated,
+    match_times,
+)
+from systems.channels import CONTROL_PERIOD_S
+from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
+from systems.markers import LEGS, leg_prefix, marker_slice
+
+KINDS: tuple[tuple[str, int], ...] = (("heel_strike", 3), ("toe_off", 2))
+"""Event kinds and their column in :meth:`GaitPhaseEstimator.detect`'s rows."""
+LOCK_ON_S = 0.3
+"""Annotations before this time [s] from the first frame, or before the leg's first detected
+heel strike (minus the match window), are lock-on: the detector emits nothing before it."""
+SHARE_WITH_HEEL = 0.95
+"""The target's share of events within the window on a recording with heel markers."""
+SHARE_WITHOUT_HEEL = 0.90
+"""The same on a recording with only toe (and ankle) markers."""
+BIAS_BOUND_S = 0.010
+"""The target's bound on the mean error per event kind [s]."""
+
+
+@dataclass(frozen=True)
+class AnnotatedRecording:
+    """A recording with annotated gait events: ``folder/file`` under the data folder, and the
+    annotations left out as wrong (``{"<leg>/<kind>": (time [s] from the first frame, ...)}``),
+    each with its evidence in ``why``."""
+
+    folder: str
+    file: str
+    wrong: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    why: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.file
+
+    def path(self, data_dir: Path) -> Path:
+        return Path(data_dir) / self.folder / self.file
+
+
+ANNOTATED_RECORDINGS: tuple[AnnotatedRecording, ...] = (
+    AnnotatedRecording("c3d-qualisys-fm1fm5", "Qualisys.c3d"),
+    AnnotatedRecording("c3d-gaitalytics-pig", "test_small.c3d"),
+    AnnotatedRecording("c3d-ktk-cgm21-walk", "walk.c3d"),
+    AnnotatedRecording(
+        "c3d-c3dorg-gait",
+        "PlugInC3D.c3d",
+        {"right/toe_off": (1.9167,)},
+        "R foot off 1.917 s: force plate 1 unloads 21 ms before it (1.896 s), and the toe marker "
+        "is 38 mm above its stance minimum there, against 13-27 mm at the file's other marked "
+        "foot offs",
+    ),
+    AnnotatedRecording("c3d-c3dorg-gait", "gait-pig.c3d"),
+    AnnotatedRecording("c3d-c3dorg-gait-more", "sub_labels.c3d"),
+    AnnotatedRecording("c3d-c3dorg-gait-more", "Vicon_analysis.c3d"),
+    AnnotatedRecording("c3d-c3dorg-gait-more", "2198928.c3d"),
+    AnnotatedRecording("c3d-c3dorg-gait-more", "gait-pig-nz.c3d"),
+)
+"""Every recording in ``tests/data`` with annotated events (their PROVENANCE.md files)."""
+
+
+@lru_cache(maxsize=16)
+def _read(path: str) -> Any:
+    from systems.mocap import read_c3d
+
+    return read_c3d(path)
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One annotated recording, read and resampled to the control period (cached per process)."""
+
+    spec: AnnotatedRecording
+    rate_hz: float
+    markers: np.ndarray  # (N, 30) at CONTROL_PERIOD_S
+    events: Mapping[str, Any]  # leg -> LegEvents
+    heel: bool  # a heel marker seen on both legs
+
+    @property
+    def window_s(self) -> float:
+        return tolerance_s(self.rate_hz)
+
+    @property
+    def target_share(self) -> float:
+        return SHARE_WITH_HEEL if self.heel else SHARE_WITHOUT_HEEL
+
+
+def load_walk(spec: AnnotatedRecording, data_dir: Path) -> Walk:
+    """The recording of ``spec`` in ``data_dir``, resampled to the control period."""
+    raw = _read(str(spec.path(data_dir)))
+    rec = raw.resampled(CONTROL_PERIOD_S)
+    heel = all(raw.label_map[leg_prefix(leg) + "HEEL"]["kind"] != "missing" for leg in LEGS)
+    return Walk(spec, float(raw.rate_hz), rec.markers, rec.events, heel)
+
+
+def tolerance_s(rate_hz: float) -> float:
+    """The target's window: 20 ms, or 1.5 frame periods where the capture rate is below 75 Hz."""
+    return 0.020 if rate_hz >= 75.0 else 1.5 / rate_hz
+
+
+def detected_times(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> dict[str, np.ndarray]:
+    """Times [s] at which the estimator's ports show each event, for frames at k * period."""
+    rows = GaitPhaseEstimator(leg, params).detect(markers)
+    shown = (np.arange(len(markers)) + 1) * params.period_s
+    return {kind: shown[rows[:, col] > 0] for kind, col in KINDS}
+
+
+def in_marker_gap(markers: np.ndarray, leg: str, times: Iterable[float]) -> tuple[float, ...]:
+    """The ``times`` [s] at which the leg's PP2 or an ASIS marker is missing (NaN at the nearest
+    sample or either neighbour): such an event cannot be observed, and the detector holds its
+    phase through a gap by design."""
+    cols = [marker_slice(n).start for n in (leg_prefix(leg) + "PP2", "LASI", "RASI")]
+    missing = np.isnan(markers[:, cols]).any(axis=1)
+    out = []
+    for time_s in times:
+        k = int(round(time_s / CONTROL_PERIOD_S))
+        if 0 <= k < len(missing) and missing[max(k - 1, 0) : k + 2].any():
+            out.append(float(time_s))
+    return tuple(out)
+
+
+def lock_on_s(detected_heel_strikes: np.ndarray) -> float:
+    """Annotations before this time [s] are lock-on (see :data:`LOCK_ON_S`)."""
+    if len(detected_heel_strikes) == 0:
+        return LOCK_ON_S
+    return max(LOCK_ON_S, float(detected_heel_strikes[0]) - EVENT_MATCH_S)
+
+
+def walk_matches(walk: Walk, params: GaitPhaseParams) -> dict[str, EventMatch]:
+    """``{"<leg>/<kind>": EventMatch}`` of the detector on ``walk``, lock-on, marker gaps and
+    the annotations shown wrong left out."""
+    out = {}
+    for leg in LEGS:
+        det = detected_times(walk.markers, leg, params)
+        start = lock_on_s(det["heel_strike"])
+        for kind, _ in KINDS:
+            times = getattr(walk.events[leg], kind)
+            skip = in_marker_gap(walk.markers, leg, times)
+            skip += tuple(walk.spec.wrong.get(f"{leg}/{kind}", ()))
+            m = match_times(det[kind], np.array(times))
+            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=start, excluded_s=skip)
+    return out
+
+
+def walk_accuracy(walk: Walk, params: GaitPhaseParams) -> dict[str, Accuracy]:
+    """Per event kind, the accuracy on ``walk`` (both legs pooled, its window)."""
+    matches = walk_matches(walk, params)
+    return {
+        kind: accuracy([m for k, m in matches.items() if k.endswith(kind)], walk.window_s)
+        for kind, _ in KINDS
+    }
+
+
+def meets_target(a: Accuracy, share: float) -> bool:
+    """The issue's target on one kind: ``share`` within the window, bias within
+    :data:`BIAS_BOUND_S` (1 us slack: C3D event times are float32), nothing missed or extra."""
+    return (
+        a.count > 0
+        and a.within[1] >= share - 1e-9
+        and abs(a.bias_s) <= BIAS_BOUND_S + 1e-6
+        and a.missed == 0
+        and a.extra == 0
+    )
+
+
+# ------------------------------------------------------------------------------ the fit
+
+
+@dataclass(frozen=True)
+class FittedParameter:
+    """A detector parameter chosen from data, and the values the fit may choose from."""
+
+    name: str
+    grid: tuple[float, ...]
+
+
+FITTED: tuple[FittedParameter, ...] = (
+    FittedParameter("heel_strike_fraction", (-0.5, -0.4, -0.3, -0.2, -0.1, 0.0)),
+    FittedParameter("toe_off_fraction", (-0.7, -0.6, -0.5, -0.4, -0.3, -0.25, -0.2, -0.1)),
+    FittedParameter("push_off_peak_gain", (0.0, 0.5, 1.0, 1.5, 2.0)),
+)
+"""What the detector fits on the recordings: everything else is set from physics or sources
+(docs/blocks/gait_phase.md, Parameters)."""
+
+
+def loss(a: Accuracy, window_s: float) -> float:
+    """How far one kind on one recording is from the target, for the fit: the share of events
+    outside the window, plus the bias beyond :data:`BIAS_BOUND_S` in units of that bound, plus
+    one per missed or extra event, plus a tenth of the mean |error| in windows (so among equal
+    shares the tighter fit wins)."""
+    if a.count == 0:
+        return float(a.missed + a.extra) + 1.0
+    outside = 1.0 - a.within[1]
+    over = max(0.0, abs(a.bias_s) - BIAS_BOUND_S) / BIAS_BOUND_S
+    spread = (abs(a.bias_s) + a.worst_s) / window_s
+    return outside + over + a.missed + a.extra + 0.1 * spread
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The losses of every combination of the fitted parameters' grids on every walk."""
+
+    combos: tuple[tuple[float, ...], ...]
+    walks: tuple[str, ...]
+    losses: np.ndarray  # (len(combos), len(walks))
+
+    def best(self, keep: Sequence[bool], prior: Sequence[float]) -> tuple[float, ...]:
+        """The combination with the least total loss over the walks where ``keep`` is true;
+        ties go to the one nearest ``prior`` (in grid steps)."""
+        total = self.losses[:, np.asarray(keep, dtype=bool)].sum(axis=1)
+        best = float(np.min(total))
+        tied = [i for i in range(len(self.combos)) if total[i] <= best + 1e-9]
+        steps = [
+            sum(abs(p.grid.index(c) - _nearest(p.grid, q)) for p, c, q in
+                zip(FITTED, self.combos[i], prior, strict=True))
+            for i in tied
+        ]
+        return self.combos[tied[int(np.argmin(steps))]]
+
+
+def _nearest(grid: tuple[float, ...], value: float) -> int:
+    return int(np.argmin([abs(g - value) for g in grid]))
+
+
+def with_fitted(base: GaitPhaseParams, values: Sequence[float]) -> GaitPhaseParams:
+    """``base`` with the fitted parameters set to ``values`` (in :data:`FITTED` order)."""
+    kwargs = {p.name: v for p, v in zip(FITTED, values, strict=True)}
+    if "toe_off_fraction" in kwargs:  # keep the floor below the threshold (its own check)
+        kwargs.setdefault(
+            "toe_off_min_fraction", min(base.toe_off_min_fraction, kwargs["toe_off_fraction"])
+        )
+    return replace(base, **kwargs)
+
+
+def sweep(walks: Sequence[Walk], base: GaitPhaseParams = GaitPhaseParams()) -> Sweep:  # noqa: B008
+    """Every combination of the :data:`FITTED` grids run on every walk."""
+    combos = tuple(itertools.product(*(p.grid for p in FITTED)))
+    losses = np.empty((len(combos), len(walks)))
+    for i, combo in enumerate(combos):
+        params = with_fitted(base, combo)
+        for j, walk in enumerate(walks):
+            acc = walk_accuracy(walk, params)
+            losses[i, j] = sum(loss(a, walk.window_s) for a in acc.values())
+    return Sweep(combos, tuple(w.spec.name for w in walks), losses)
+
+
+@dataclass(frozen=True)
+class Validation:
+    """One recording: its fitted values chosen on all recordings and without it, and the
+    accuracy per event kind with each."""
+
+    walk: Walk
+    all_in: tuple[float, ...]
+    held_out: tuple[float, ...]
+    all_in_accuracy: dict[str, Accuracy]
+    held_out_accuracy: dict[str, Accuracy]
+
+    def meets_target(self) -> dict[str, bool]:
+        """Per kind: the cross-validated accuracy meets the target."""
+        share = self.walk.target_share
+        return {k: meets_target(a, share) for k, a in self.held_out_accuracy.items()}
+
+
+def cross_validate(
+    data_dir: Path,
+    recordings: Sequence[AnnotatedRecording] = ANNOTATED_RECORDINGS,
+    base: GaitPhaseParams = GaitPhaseParams(),  # noqa: B008
+) -> tuple[tuple[float, ...], list[Validation]]:
+    """``(all-in fitted values, per recording Validation)``: leave-one-recording-out over
+    ``recordings`` of the :data:`FITTED` parameters, everything else as in ``base``."""
+    walks = [load_walk(spec, data_dir) for spec in recordings]
+    table = sweep(walks, base)
+    prior = tuple(getattr(base, p.name) for p in FITTED)
+    everything = [True] * len(walks)
+    all_in = table.best(everything, prior)
+    out = []
+    for j, walk in enumerate(walks):
+        keep = [i != j for i in range(len(walks))]
+        held_out = table.best(keep, prior)
+        out.append(
+            Validation(
+                walk,
+                all_in,
+                held_out,
+                walk_accuracy(walk, with_fitted(base, all_in)),
+                walk_accuracy(walk, with_fitted(base, held_out)),
+            )
+        )
+    return all_in, out
