@@ -222,12 +222,12 @@ def print_cross_validation() -> None:
     """The leave-one-recording-out table: per recording and event kind, the accuracy with the
     fitted parameters chosen on every recording ("all-in") and chosen without it ("held out"),
     the gap, and whether the held-out figure meets the target."""
-    from fesdiagram.analysis.event_validation import (
+    from fesdiagram.event_validation import (
         FITTED,
         cross_validate,
         walk_accuracy,
     )
-    from fesdiagram.analysis.event_validation import KINDS as CV_KINDS
+    from fesdiagram.event_validation import KINDS as CV_KINDS
 
     start = time.perf_counter()
     all_in, validations = cross_validate(DATA)
