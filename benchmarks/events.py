@@ -234,8 +234,11 @@ def print_cross_validation() -> None:
     names = ", ".join(p.name for p in FITTED)
     shipped = GaitPhaseParams()
     print(f"leave-one-recording-out cross-validation of the fitted parameters ({names})")
-    print(f"shipped defaults {tuple(getattr(shipped, p.name) for p in FITTED)}, all-in fit "
-          f"{all_in}; per event kind: n, share within the window, bias and worst [ms], "
+    def fmt(values: dict) -> str:
+        return "(" + ", ".join(f"{values[p.name]:g}" for p in FITTED) + ")"
+
+    print(f"shipped defaults {fmt({p.name: getattr(shipped, p.name) for p in FITTED})}, all-in "
+          f"fit {fmt(all_in)}; per event kind: n, share within the window, bias and worst [ms], "
           "missed/extra")
     print(f"  {'recording':<38} {'event':<11} {'shipped defaults':<26} {'all-in':<26} "
           f"{'held out':<26} gap   target  held-out fit")
@@ -248,7 +251,7 @@ def print_cross_validation() -> None:
             gap = (b.within[1] - a.within[1]) * 100
             ok = "ok" if v.meets_target()[kind] else "MISSED"
             print(f"  {label:<38} {kind:<11} {_cv_cell(default[kind]):<26} {_cv_cell(a):<26} "
-                  f"{_cv_cell(b):<26} {gap:+4.0f}%  {ok:<7} {v.held_out}")
+                  f"{_cv_cell(b):<26} {gap:+4.0f}%  {ok:<7} {fmt(v.held_out)}")
     print(f"  (windows: 20 ms, 1.5 frames below 75 Hz; target share {0.95:.0%} with a heel "
           f"marker, {0.90:.0%} without; {time.perf_counter() - start:.0f} s)")
 

@@ -37,7 +37,7 @@ from fesdiagram.analysis.events import (
     match_times,
 )
 from systems.channels import CONTROL_PERIOD_S
-from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
+from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams, detect_adaptive
 from systems.markers import LEGS, leg_prefix, marker_slice
 
 KINDS: tuple[tuple[str, int], ...] = (("heel_strike", 3), ("toe_off", 2))
@@ -85,8 +85,22 @@ ANNOTATED_RECORDINGS: tuple[AnnotatedRecording, ...] = (
         "foot offs",
     ),
     AnnotatedRecording("c3d-c3dorg-gait", "gait-pig.c3d"),
-    AnnotatedRecording("c3d-c3dorg-gait-more", "sub_labels.c3d"),
-    AnnotatedRecording("c3d-c3dorg-gait-more", "Vicon_analysis.c3d"),
+    AnnotatedRecording(
+        "c3d-c3dorg-gait-more",
+        "sub_labels.c3d",
+        {"left/heel_strike": (1.0408,)},
+        "L foot strike 1.041 s: the left toe moves forward at +0.7 v relative to the pelvis there "
+        "(1.3 m/s in the lab; 0.3-1.4 v backward at every other marked strike of the nine "
+        "files): the foot is still swinging. The mark sits on force plate 2's loading, and this "
+        "file's plates lead its markers by 40-60 ms at all four plate events",
+    ),
+    AnnotatedRecording(
+        "c3d-c3dorg-gait-more",
+        "Vicon_analysis.c3d",
+        {"right/heel_strike": (5.6,)},
+        "R foot strike 5.600 s: the right toe moves forward at +2.6 v relative to the pelvis "
+        "(mid-swing) and the right-leg markers end 40 ms later: the strike is not in the data",
+    ),
     AnnotatedRecording("c3d-c3dorg-gait-more", "2198928.c3d"),
     AnnotatedRecording("c3d-c3dorg-gait-more", "gait-pig-nz.c3d"),
 )
@@ -109,6 +123,7 @@ class Walk:
     markers: np.ndarray  # (N, 30) at CONTROL_PERIOD_S
     events: Mapping[str, Any]  # leg -> LegEvents
     heel: bool  # a heel marker seen on both legs
+    references: Mapping[str, tuple[np.ndarray, tuple[float, ...]]]  # see reference()
 
     @property
     def window_s(self) -> float:
@@ -118,13 +133,25 @@ class Walk:
     def target_share(self) -> float:
         return SHARE_WITH_HEEL if self.heel else SHARE_WITHOUT_HEEL
 
+    def reference(self, leg: str, kind: str) -> tuple[np.ndarray, tuple[float, ...]]:
+        """The annotated times [s] of one leg and kind, and those of them left out (inside a
+        marker gap, or shown wrong)."""
+        return self.references[f"{leg}/{kind}"]
+
 
 def load_walk(spec: AnnotatedRecording, data_dir: Path) -> Walk:
     """The recording of ``spec`` in ``data_dir``, resampled to the control period."""
     raw = _read(str(spec.path(data_dir)))
     rec = raw.resampled(CONTROL_PERIOD_S)
     heel = all(raw.label_map[leg_prefix(leg) + "HEEL"]["kind"] != "missing" for leg in LEGS)
-    return Walk(spec, float(raw.rate_hz), rec.markers, rec.events, heel)
+    references = {}
+    for leg in LEGS:
+        for kind, _ in KINDS:
+            times = tuple(getattr(rec.events[leg], kind))
+            wrong = tuple(spec.wrong.get(f"{leg}/{kind}", ()))
+            skip = in_marker_gap(rec.markers, leg, times) + wrong
+            references[f"{leg}/{kind}"] = (np.array(times), skip)
+    return Walk(spec, float(raw.rate_hz), rec.markers, rec.events, heel, references)
 
 
 def tolerance_s(rate_hz: float) -> float:
@@ -134,7 +161,10 @@ def tolerance_s(rate_hz: float) -> float:
 
 def detected_times(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> dict[str, np.ndarray]:
     """Times [s] at which the estimator's ports show each event, for frames at k * period."""
-    rows = GaitPhaseEstimator(leg, params).detect(markers)
+    if params.method == "adaptive_velocity":  # the same kernel, without building the block
+        rows = detect_adaptive(params, leg, markers)
+    else:
+        rows = GaitPhaseEstimator(leg, params).detect(markers)
     shown = (np.arange(len(markers)) + 1) * params.period_s
     return {kind: shown[rows[:, col] > 0] for kind, col in KINDS}
 
@@ -160,28 +190,32 @@ def lock_on_s(detected_heel_strikes: np.ndarray) -> float:
     return max(LOCK_ON_S, float(detected_heel_strikes[0]) - EVENT_MATCH_S)
 
 
-def walk_matches(walk: Walk, params: GaitPhaseParams) -> dict[str, EventMatch]:
-    """``{"<leg>/<kind>": EventMatch}`` of the detector on ``walk``, lock-on, marker gaps and
-    the annotations shown wrong left out."""
+def walk_matches(
+    walk: Walk, params: GaitPhaseParams, kinds: Iterable[str] = ("heel_strike", "toe_off")
+) -> dict[str, EventMatch]:
+    """``{"<leg>/<kind>": EventMatch}`` of the detector on ``walk`` for ``kinds``, lock-on,
+    marker gaps and the annotations shown wrong left out."""
     out = {}
+    kinds = tuple(kinds)
     for leg in LEGS:
         det = detected_times(walk.markers, leg, params)
         start = lock_on_s(det["heel_strike"])
-        for kind, _ in KINDS:
-            times = getattr(walk.events[leg], kind)
-            skip = in_marker_gap(walk.markers, leg, times)
-            skip += tuple(walk.spec.wrong.get(f"{leg}/{kind}", ()))
-            m = match_times(det[kind], np.array(times))
+        for kind in kinds:
+            times, skip = walk.reference(leg, kind)
+            m = match_times(det[kind], times)
             out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=start, excluded_s=skip)
     return out
 
 
-def walk_accuracy(walk: Walk, params: GaitPhaseParams) -> dict[str, Accuracy]:
-    """Per event kind, the accuracy on ``walk`` (both legs pooled, its window)."""
-    matches = walk_matches(walk, params)
+def walk_accuracy(
+    walk: Walk, params: GaitPhaseParams, kinds: Iterable[str] = ("heel_strike", "toe_off")
+) -> dict[str, Accuracy]:
+    """Per event kind of ``kinds``, the accuracy on ``walk`` (both legs pooled, its window)."""
+    kinds = tuple(kinds)
+    matches = walk_matches(walk, params, kinds)
     return {
         kind: accuracy([m for k, m in matches.items() if k.endswith(kind)], walk.window_s)
-        for kind, _ in KINDS
+        for kind in kinds
     }
 
 
@@ -202,26 +236,35 @@ def meets_target(a: Accuracy, share: float) -> bool:
 
 @dataclass(frozen=True)
 class FittedParameter:
-    """A detector parameter chosen from data, and the values the fit may choose from."""
+    """A detector parameter chosen from data, the event kind whose accuracy decides it, and the
+    values the fit may choose from."""
 
     name: str
+    kind: str
     grid: tuple[float, ...]
 
 
 FITTED: tuple[FittedParameter, ...] = (
-    FittedParameter("heel_strike_fraction", (-0.5, -0.4, -0.3, -0.2, -0.1, 0.0)),
-    FittedParameter("toe_off_fraction", (-0.7, -0.6, -0.5, -0.4, -0.3, -0.25, -0.2, -0.1)),
-    FittedParameter("push_off_peak_gain", (0.0, 0.5, 1.0, 1.5, 2.0)),
+    FittedParameter("heel_strike_fraction", "heel_strike", (-0.5, -0.4, -0.3, -0.2, -0.1, 0.0)),
+    FittedParameter(
+        "heel_strike_fraction_pp2", "heel_strike", (-0.5, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1)
+    ),
+    FittedParameter(
+        "toe_off_fraction", "toe_off", (-0.7, -0.6, -0.5, -0.4, -0.3, -0.25, -0.2, -0.1, 0.0)
+    ),
+    FittedParameter("push_off_peak_gain", "toe_off", (0.0, 0.5, 1.0, 1.5, 2.0)),
+    FittedParameter("toe_off_lift_fraction", "toe_off", (0.0, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)),
 )
-"""What the detector fits on the recordings: everything else is set from physics or sources
+"""What the detector fits on the recordings, per event kind (each kind's parameters are chosen
+on that kind's accuracy, heel strikes first): everything else is set from physics or sources
 (docs/blocks/gait_phase.md, Parameters)."""
 
 
 def loss(a: Accuracy, window_s: float) -> float:
     """How far one kind on one recording is from the target, for the fit: the share of events
     outside the window, plus the bias beyond :data:`BIAS_BOUND_S` in units of that bound, plus
-    one per missed or extra event, plus a tenth of the mean |error| in windows (so among equal
-    shares the tighter fit wins)."""
+    one per missed or extra event, plus a tenth of (|bias| + worst error) in windows (so among
+    equal shares the tighter fit wins)."""
     if a.count == 0:
         return float(a.missed + a.extra) + 1.0
     outside = 1.0 - a.within[1]
@@ -230,52 +273,67 @@ def loss(a: Accuracy, window_s: float) -> float:
     return outside + over + a.missed + a.extra + 0.1 * spread
 
 
-@dataclass(frozen=True)
-class Sweep:
-    """The losses of every combination of the fitted parameters' grids on every walk."""
+def with_fitted(base: GaitPhaseParams, values: Mapping[str, float]) -> GaitPhaseParams:
+    """``base`` with the fitted parameters of ``values`` ({name: value}) set."""
+    kwargs = dict(values)
+    if "toe_off_fraction" in kwargs:  # keep the floor below the threshold (its own check)
+        kwargs["toe_off_min_fraction"] = min(base.toe_off_min_fraction, kwargs["toe_off_fraction"])
+    return replace(base, **kwargs)
 
-    combos: tuple[tuple[float, ...], ...]
-    walks: tuple[str, ...]
-    losses: np.ndarray  # (len(combos), len(walks))
 
-    def best(self, keep: Sequence[bool], prior: Sequence[float]) -> tuple[float, ...]:
-        """The combination with the least total loss over the walks where ``keep`` is true;
-        ties go to the one nearest ``prior`` (in grid steps)."""
-        total = self.losses[:, np.asarray(keep, dtype=bool)].sum(axis=1)
-        best = float(np.min(total))
-        tied = [i for i in range(len(self.combos)) if total[i] <= best + 1e-9]
-        steps = [
-            sum(abs(p.grid.index(c) - _nearest(p.grid, q)) for p, c, q in
-                zip(FITTED, self.combos[i], prior, strict=True))
-            for i in tied
-        ]
-        return self.combos[tied[int(np.argmin(steps))]]
+def _group(kind: str) -> tuple[FittedParameter, ...]:
+    return tuple(p for p in FITTED if p.kind == kind)
+
+
+@dataclass
+class _Fitter:
+    """Losses of each kind's grid on every walk, computed on demand and kept (the folds share
+    them): heel-strike combinations with the toe-off parameters of ``base``, toe-off
+    combinations given a heel-strike choice."""
+
+    walks: Sequence[Walk]
+    base: GaitPhaseParams
+    _cache: dict[tuple[str, tuple[tuple[str, float], ...]], np.ndarray] = field(
+        default_factory=dict
+    )
+
+    def losses(self, kind: str, given: Mapping[str, float]) -> tuple[list[dict], np.ndarray]:
+        group = _group(kind)
+        combos = [dict(zip((p.name for p in group), c, strict=True))
+                  for c in itertools.product(*(p.grid for p in group))]
+        key = (kind, tuple(sorted(given.items())))
+        if key not in self._cache:
+            table = np.empty((len(combos), len(self.walks)))
+            for i, combo in enumerate(combos):
+                params = with_fitted(self.base, {**given, **combo})
+                for j, walk in enumerate(self.walks):
+                    table[i, j] = loss(walk_accuracy(walk, params, (kind,))[kind], walk.window_s)
+            self._cache[key] = table
+        return combos, self._cache[key]
+
+    def best(self, keep: Sequence[bool]) -> dict[str, float]:
+        """The fitted values with the least total loss over the walks where ``keep`` is true,
+        heel strikes first; ties go to the combination nearest ``base`` (in grid steps)."""
+        chosen: dict[str, float] = {}
+        for kind, _ in KINDS:
+            combos, table = self.losses(kind, chosen)
+            total = table[:, np.asarray(keep, dtype=bool)].sum(axis=1)
+            tied = np.flatnonzero(total <= total.min() + 1e-9)
+            steps = [self._steps(combos[i]) for i in tied]
+            chosen.update(combos[int(tied[int(np.argmin(steps))])])
+        return chosen
+
+    def _steps(self, combo: Mapping[str, float]) -> int:
+        out = 0
+        for p in FITTED:
+            if p.name in combo:
+                prior = getattr(self.base, p.name)
+                out += abs(p.grid.index(combo[p.name]) - _nearest(p.grid, prior))
+        return out
 
 
 def _nearest(grid: tuple[float, ...], value: float) -> int:
     return int(np.argmin([abs(g - value) for g in grid]))
-
-
-def with_fitted(base: GaitPhaseParams, values: Sequence[float]) -> GaitPhaseParams:
-    """``base`` with the fitted parameters set to ``values`` (in :data:`FITTED` order)."""
-    kwargs = {p.name: v for p, v in zip(FITTED, values, strict=True)}
-    if "toe_off_fraction" in kwargs:  # keep the floor below the threshold (its own check)
-        kwargs.setdefault(
-            "toe_off_min_fraction", min(base.toe_off_min_fraction, kwargs["toe_off_fraction"])
-        )
-    return replace(base, **kwargs)
-
-
-def sweep(walks: Sequence[Walk], base: GaitPhaseParams = GaitPhaseParams()) -> Sweep:  # noqa: B008
-    """Every combination of the :data:`FITTED` grids run on every walk."""
-    combos = tuple(itertools.product(*(p.grid for p in FITTED)))
-    losses = np.empty((len(combos), len(walks)))
-    for i, combo in enumerate(combos):
-        params = with_fitted(base, combo)
-        for j, walk in enumerate(walks):
-            acc = walk_accuracy(walk, params)
-            losses[i, j] = sum(loss(a, walk.window_s) for a in acc.values())
-    return Sweep(combos, tuple(w.spec.name for w in walks), losses)
 
 
 @dataclass(frozen=True)
@@ -284,8 +342,8 @@ class Validation:
     accuracy per event kind with each."""
 
     walk: Walk
-    all_in: tuple[float, ...]
-    held_out: tuple[float, ...]
+    all_in: dict[str, float]
+    held_out: dict[str, float]
     all_in_accuracy: dict[str, Accuracy]
     held_out_accuracy: dict[str, Accuracy]
 
@@ -299,18 +357,15 @@ def cross_validate(
     data_dir: Path,
     recordings: Sequence[AnnotatedRecording] = ANNOTATED_RECORDINGS,
     base: GaitPhaseParams = GaitPhaseParams(),  # noqa: B008
-) -> tuple[tuple[float, ...], list[Validation]]:
+) -> tuple[dict[str, float], list[Validation]]:
     """``(all-in fitted values, per recording Validation)``: leave-one-recording-out over
     ``recordings`` of the :data:`FITTED` parameters, everything else as in ``base``."""
     walks = [load_walk(spec, data_dir) for spec in recordings]
-    table = sweep(walks, base)
-    prior = tuple(getattr(base, p.name) for p in FITTED)
-    everything = [True] * len(walks)
-    all_in = table.best(everything, prior)
+    fitter = _Fitter(walks, base)
+    all_in = fitter.best([True] * len(walks))
     out = []
     for j, walk in enumerate(walks):
-        keep = [i != j for i in range(len(walks))]
-        held_out = table.best(keep, prior)
+        held_out = fitter.best([i != j for i in range(len(walks))])
         out.append(
             Validation(
                 walk,

@@ -5,19 +5,21 @@
 and why. In short, per leg, from the walking-direction coordinates of PP2 (toe), HEEL and the
 ASIS midpoint (pelvis), all relative to the pelvis:
 
-* **heel strike** when the heel's pelvis-relative velocity (PP2's where the heel marker is
-  missing) falls below ``hs_fraction * v_walk`` while the heel is ahead of the pelvis, on
-  ``confirm`` consecutive samples;
+* **heel strike** when the heel's pelvis-relative velocity falls below ``hs_fraction * v_walk``
+  (PP2's below ``hs_fraction_pp2 * v_walk`` where the heel marker is missing) while the heel
+  (PP2) is ahead of the pelvis, on ``confirm`` consecutive samples;
 * **toe-off** when PP2's pelvis-relative velocity rises above
-  ``max(to_fraction * v_walk - peak_gain * max(0, peak - v_walk), to_min * v_walk)`` while PP2
-  is behind the pelvis and the heel has left the floor (its pelvis-relative velocity is above
-  -PLATEAU_FRACTION of the walking speed, or it has no marker), on ``confirm`` consecutive
-  samples; ``peak`` is this stance's peak low-passed backward toe speed (the push-off: a PP2
-  rigid with the rear foot keeps moving back as the heel rises, so its toe-off comes at a lower
-  velocity). With a toe-off lead: also when the stance has lasted the predicted stance duration
-  minus the lead, PP2 is behind the pelvis and the heel has risen (heel-off: the HEEL marker
-  ``heel_rise`` above its lowest height of this stance, or no heel marker); and never before
-  ``min_stance_fraction`` of the learnt stance duration (once one stance is learnt);
+  ``max(to_fraction * v_walk - peak_gain * max(0, peak - v_walk), to_min * v_walk)``, or PP2
+  rises faster than ``to_lift * v_walk`` while no longer moving back faster than the floor
+  (``to_min * v_walk``), while PP2 is behind the pelvis and the heel has left the floor (its
+  pelvis-relative velocity is above -PLATEAU_FRACTION of the walking speed, or it has no
+  marker), on ``confirm`` consecutive samples; ``peak`` is this stance's peak low-passed
+  backward toe speed (the push-off: a PP2 rigid with the rear foot keeps moving back as the heel
+  rises, so its toe-off comes at a lower velocity). With a toe-off lead: also when the stance
+  has lasted the predicted stance duration minus the lead, PP2 is behind the pelvis and the heel
+  has risen (heel-off: the HEEL marker ``heel_rise`` above its lowest height of this stance, or
+  no heel marker); and never before ``min_stance_fraction`` of the learnt stance duration (once
+  one stance is learnt);
 * **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
 * ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
   to the pelvis over each stance's plateau, averaged over the last strides (before the first
@@ -40,7 +42,9 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   transition threshold, walking speed [m/s] (NaN until learnt), low-passed backward toe speed
   [m/s], sum and count of the current stance's plateau speeds, completed stances, predicted
   stance duration [steps] (NaN until one stance), toe-off declared early in this stance (0/1),
-  this stance's peak low-passed backward toe speed [m/s] (0 from each heel strike);
+  this stance's peak low-passed backward toe speed [m/s] (0 from each heel strike), lowest heel
+  height of this stance [m], last valid PP2 height [m] (NaN until the first), steps since it,
+  PP2 vertical velocity [m/s] (NaN until two valid frames);
 * ``markers`` (30,) float64 [m], NaN = occluded;
 * ``config`` (:data:`CONFIG_SIZE`,) float64: walking-direction sign, period [s], longest bridged
   gap [steps], heel-strike and toe-off fractions of the walking speed, confirmation count,
@@ -50,10 +54,11 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   stance duration, low-pass coefficient of the bootstrap toe speed, gain of the push-off peak's
   excess over the walking speed in the toe-off threshold, lowest toe-off threshold [fraction of
   the walking speed], heel rise that counts as heel-off [m], shortest stance before a toe-off
-  [fraction of the learnt stance duration];
+  [fraction of the learnt stance duration], PP2 rise speed that counts as a toe-off [fraction of
+  the walking speed; 0 = off], heel-strike fraction where PP2 decides;
 * ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the 30-vector of the walking-direction
-  coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL vertical (Z)
-  coordinate.
+  coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL and PP2 vertical (Z)
+  coordinates.
 
 The return value is the bit mask of the outputs that changed (bit ``i``: ``x[i]``).
 """
@@ -92,7 +97,10 @@ STANCE_PRED = 20  # predicted stance duration [steps]; NaN until one stance
 DECLARED = 21  # 1 when this stance's toe-off was declared early (toe-off lead)
 PUSH_PEAK = 22  # this stance's peak low-passed backward toe speed [m/s]
 HEEL_LOW = 23  # lowest heel height of this stance [m]; NaN from each heel strike until seen
-STATE_SIZE = 24
+TOE_Z_PREV = 24  # last valid PP2 height [m]
+TOE_Z_GAP = 25  # steps since it
+TOE_Z_VEL = 26  # PP2 vertical velocity [m/s]; NaN until two valid frames
+STATE_SIZE = 27
 NUM_OUTPUTS = 5
 
 # Config layout (float64).
@@ -114,7 +122,9 @@ C_PEAK_GAIN = 16  # toe-off threshold lowered by this times the push-off peak's 
 C_TO_MIN = 17  # lowest toe-off threshold, as a fraction of the walking speed
 C_HEEL_RISE = 18  # heel rise above its lowest stance height that counts as heel-off [m]
 C_TO_MIN_STANCE = 19  # no toe-off before this fraction of the learnt stance duration
-CONFIG_SIZE = 20
+C_TO_LIFT = 20  # toe-off also when PP2 rises faster than this fraction of the speed; 0 = off
+C_HS_FRACTION_PP2 = 21  # heel-strike fraction where PP2 decides (no heel marker in the frame)
+CONFIG_SIZE = 22
 
 # Layout (int64).
 L_PP2 = 0
@@ -122,7 +132,8 @@ L_HEEL = 1
 L_LASI = 2
 L_RASI = 3
 L_HEEL_Z = 4
-LAYOUT_SIZE = 5
+L_PP2_Z = 5
+LAYOUT_SIZE = 6
 
 PLATEAU_FRACTION = 0.5
 """A stance sample counts towards the learnt walking speed when the toe moves backwards at more
@@ -155,11 +166,14 @@ def pack_events_config(
     to_min: float,
     heel_rise: float,
     min_stance_fraction: float,
+    to_lift: float,
+    hs_fraction_pp2: float,
     i_pp2: int,
     i_heel: int,
     i_lasi: int,
     i_rasi: int,
     i_heel_z: int,
+    i_pp2_z: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(config, layout)`` arrays of the module docstring (step counts are whole numbers)."""
     min_frames = [0.0] * 3
@@ -172,9 +186,10 @@ def pack_events_config(
             float(confirm_frames), *min_frames, float(_EARLY), float(_LATE), float(_SWING),
             float(lead), float(v_min), float(stride_weight), float(boot_alpha),
             float(peak_gain), float(to_min), float(heel_rise), float(min_stance_fraction),
+            float(to_lift), float(hs_fraction_pp2),
         ]
     )
-    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z], dtype=np.int64)
+    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z, i_pp2_z], dtype=np.int64)
     return config, layout
 
 
@@ -183,7 +198,8 @@ def initial_state() -> list[float]:
     x = [0.0] * STATE_SIZE
     x[PHASE] = x[INTERNAL] = float(_EARLY)
     x[FRAMES_IN_PHASE] = START_FRAMES  # no transition yet
-    for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED, HEEL_LOW):
+    for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED, HEEL_LOW,
+              TOE_Z_PREV, TOE_Z_VEL):
         x[i] = math.nan
     return x
 
@@ -230,7 +246,7 @@ def _learn_stance(x: np.ndarray, config: np.ndarray) -> None:
 
 @njit(cache=True)
 def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
-             heel_z: float, config: np.ndarray) -> None:
+             heel_z: float, toe_z: float, config: np.ndarray) -> None:
     """The step after the events were cleared and the phase counter advanced."""
     sign = config[C_SIGN]
     period = config[C_PERIOD]
@@ -241,9 +257,11 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
     if math.isnan(toe_rel):  # hold: no velocity, no transition, no event
         x[TOE_GAP] += 1.0
         x[HEEL_GAP] += 1.0
+        x[TOE_Z_GAP] += 1.0
         return
     _velocity(x, toe_rel, TOE_PREV, TOE_GAP, TOE_VEL, max_gap, period)
     _velocity(x, heel_rel, HEEL_PREV, HEEL_GAP, HEEL_VEL, max_gap, period)
+    _velocity(x, toe_z, TOE_Z_PREV, TOE_Z_GAP, TOE_Z_VEL, max_gap, period)
     v_toe = x[TOE_VEL]
     if math.isnan(v_toe):
         return  # first frame after a long gap: hold until the velocity restarts
@@ -279,10 +297,10 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
     if in_swing:
         # heel strike: the heel (PP2 without a heel marker) decelerates to the floor's speed
         # relative to the pelvis, ahead of the pelvis
-        v_hs, rel_hs = x[HEEL_VEL], heel_rel
-        if math.isnan(v_hs):
-            v_hs, rel_hs = v_toe, toe_rel
-        beyond = v_hs < config[C_HS_FRACTION] * scale and rel_hs > 0.0
+        v_hs, rel_hs, fraction = x[HEEL_VEL], heel_rel, config[C_HS_FRACTION]
+        if math.isnan(v_hs):  # (the toe slows down a few ms after the heel: its own fraction)
+            v_hs, rel_hs, fraction = v_toe, toe_rel, config[C_HS_FRACTION_PP2]
+        beyond = v_hs < fraction * scale and rel_hs > 0.0
     else:
         # toe-off: the toe leaves the floor's speed, behind the pelvis (before the first
         # transition the start may be mid-swing, toe ahead: the velocity alone decides)
@@ -291,8 +309,13 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
         thr = config[C_TO_FRACTION] * scale - config[C_PEAK_GAIN] * excess
         floor = config[C_TO_MIN] * scale
         thr = thr if thr > floor else floor
+        # (or the toe lifts off the floor faster than the set share of the walking speed, once
+        # it no longer moves back faster than the floor: a PP2 rigid with the rear foot rises
+        # with the heel while the foot still rolls over the toes)
+        lift = config[C_TO_LIFT]
+        lifting = lift > 0.0 and x[TOE_Z_VEL] > lift * scale and v_toe > floor
         beyond = (
-            v_toe > thr
+            (v_toe > thr or lifting)
             and (toe_rel < 0.0 or x[FRAMES_IN_PHASE] >= START_FRAMES)
             # the heel has left the floor (no longer moving back with it), or has no marker; so
             # a slow-down of the stance foot in mid-stance is not a toe-off
@@ -363,7 +386,8 @@ def events_step(
     x[MID_STANCE] = 0.0
     x[FRAMES_IN_PHASE] += 1.0
     _advance(x, markers[layout[L_PP2]], markers[layout[L_HEEL]], markers[layout[L_LASI]],
-             markers[layout[L_RASI]], markers[layout[L_HEEL_Z]], config)
+             markers[layout[L_RASI]], markers[layout[L_HEEL_Z]], markers[layout[L_PP2_Z]],
+             config)
     mask = 0
     if x[PHASE] != old0:
         mask |= 1

@@ -104,15 +104,21 @@ class GaitPhaseParams:
         taken over the gap); after a longer gap the velocity restarts from the next two frames.
     heel_strike_fraction: (adaptive) heel strike when the heel's velocity relative to the pelvis
         falls below this fraction of the learnt walking speed (negative: already moving back).
-        Default -0.2: measured on tests/data (recorded foot strikes: heel velocity at the
-        recorded strike -0.2 to -0.9 of walking speed; -0.2 with 2 confirmation frames puts the
-        event on the port within 20 ms of it on every recording, docs/blocks/gait_phase.md).
+        Default -0.1: fitted on the nine recordings of tests/data with annotated events
+        (``fesdiagram/event_validation.py``; cross-validated by ``benchmarks/events.py
+        --cross-validate``, docs/blocks/gait_phase.md): the foot at the marked strike moves back
+        at 0.2-1.4 v relative to the pelvis, and the crossing pays for the two confirmation frames
+        and the step until the port shows it.
+    heel_strike_fraction_pp2: (adaptive) the same where PP2 decides the heel strike (no heel
+        marker in the frame: toe-only marker sets, an occluded heel). Default 0.0 (fitted as
+        above): PP2 on the forefoot slows down a few milliseconds after the heel (measured on the
+        recordings with both markers: 3-5 ms at the same fraction), and toe-only recordings are
+        fitted on their own.
     toe_off_fraction: (adaptive) toe-off when PP2's velocity relative to the pelvis rises above
         this fraction of the learnt walking speed ``v``, lowered by the push-off term below.
-        Default -0.25: the recorded foot-offs of toe-box markers sit near the toe's
+        Default -0.2 (fitted as above): the marked foot-offs of toe-box markers sit near the toe's
         pelvis-relative velocity zero crossing (Zeni 2008: toe most posterior) give or take
-        30 ms; crossing -0.25 v pays for the two confirmation frames and the one step until the
-        port shows it (measured on tests/data, docs/blocks/gait_phase.md).
+        40 ms (the marker's place on the forefoot).
     push_off_peak_gain: (adaptive) the toe-off threshold is lowered by this times the excess of
         the current stance's peak backward toe speed (low-passed, ``bootstrap_tau_s``) over
         ``v``. A PP2 that is rigid with the rear foot (a virtual PP2 placed from FM1/FM5/heel,
@@ -122,8 +128,16 @@ class GaitPhaseParams:
         60-170 ms before the toe-off, so it costs no look-ahead). Default 1.5 (measured, as
         above); 0 = a fixed fraction of ``v``.
     toe_off_min_fraction: (adaptive) the toe-off threshold never goes below this fraction of
-        ``v`` (default -1.0: a toe moving back faster than the floor is still pushing off;
-        measured on the walker at 0.7 m/s, whose push-off peak reaches 2 v).
+        ``v`` (default -1.0: a toe moving back faster than the floor is still pushing off: it
+        rolls over the toes; the floor moves back at -v relative to the pelvis).
+    toe_off_lift_fraction: (adaptive) toe-off also when PP2 rises faster than this fraction of
+        ``v`` while it no longer moves back faster than the floor (``toe_off_min_fraction``):
+        the toe leaving the floor upwards. Default 0.25 (fitted as above): where the toe marker
+        sits decides whether it first moves forward or up at foot-off (a marker near the toe
+        tip rises at 0.4-0.7 v at the marked foot off while still moving back at -0.2 v); a PP2
+        rigid with the rear foot (the walker's, Qualisys' placed one) rises with the heel while
+        it still moves back faster than the floor, which the second condition leaves out. 0 =
+        off (the velocity alone, as before issue 25).
     toe_off_lead_s: (adaptive) declare swing this long before the predicted toe-off [s]: when
         the stance has lasted the last strides' stance duration minus the lead, PP2 is behind the
         pelvis and the heel has risen (``heel_rise_m``; so the lead is capped by heel-off). Default
@@ -161,7 +175,7 @@ class GaitPhaseParams:
     smoothing_tau_s: float = 0.0
     max_gap_s: float = 0.1
     heel_strike_fraction: float = -0.2
-    toe_off_fraction: float = -0.25
+    toe_off_fraction: float = -0.2
     toe_off_lead_s: float = 0.0
     min_walking_speed_m_s: float = 0.1
     stride_weight: float = 0.5
@@ -170,6 +184,8 @@ class GaitPhaseParams:
     toe_off_min_fraction: float = -1.0
     heel_rise_m: float = 0.01
     toe_off_min_stance_fraction: float = 0.7
+    toe_off_lift_fraction: float = 0.25
+    heel_strike_fraction_pp2: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -179,7 +195,7 @@ class GaitPhaseParams:
                 f"velocity_reference: got {self.velocity_reference!r} with method "
                 f"{self.method!r}; 'lab' needs method 'pp2_velocity'"
             )
-        for name in ("heel_strike_fraction", "toe_off_fraction"):
+        for name in ("heel_strike_fraction", "heel_strike_fraction_pp2", "toe_off_fraction"):
             value = getattr(self, name)
             if not (math.isfinite(value) and -1.0 < value < 1.0):
                 raise ValueError(f"{name}: got {value}, must be in (-1, 1) (of walking speed)")
@@ -202,6 +218,12 @@ class GaitPhaseParams:
             raise ValueError(
                 f"toe_off_min_stance_fraction: got {self.toe_off_min_stance_fraction}, must be in "
                 "[0, 0.9] (of the learnt stance duration)"
+            )
+        if not (math.isfinite(self.toe_off_lift_fraction)
+                and 0.0 <= self.toe_off_lift_fraction <= 2.0):
+            raise ValueError(
+                f"toe_off_lift_fraction: got {self.toe_off_lift_fraction}, must be in [0, 2] "
+                "(of walking speed; 0 = off)"
             )
         if not (math.isfinite(self.heel_rise_m) and 0.0 < self.heel_rise_m <= 0.1):
             raise ValueError(f"heel_rise_m: got {self.heel_rise_m}, must be in (0, 0.1] m")
@@ -258,6 +280,55 @@ class GaitPhaseParams:
         return int(round(seconds / self.period_s))
 
 
+def adaptive_arrays(params: GaitPhaseParams, leg: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(config, layout)`` of the adaptive kernel (:mod:`systems.gait_events_step`) for one
+    leg: what :class:`GaitPhaseEstimator` steps with (``method="adaptive_velocity"``)."""
+    prefix = "L" if check_leg(leg) == "left" else "R"
+    a = params.axis
+    return gait_events_step.pack_events_config(
+        sign=float(params.sign),
+        period=params.period_s,
+        max_gap=params.frames(params.max_gap_s),
+        hs_fraction=params.heel_strike_fraction,
+        to_fraction=params.toe_off_fraction,
+        confirm_frames=params.confirm_frames,
+        min_stance=params.frames(params.min_stance_s),
+        min_swing=params.frames(params.min_swing_s),
+        lead=params.frames(params.toe_off_lead_s),
+        v_min=params.min_walking_speed_m_s,
+        stride_weight=params.stride_weight,
+        boot_alpha=params.period_s / (params.bootstrap_tau_s + params.period_s),
+        peak_gain=params.push_off_peak_gain,
+        to_min=params.toe_off_min_fraction,
+        heel_rise=params.heel_rise_m,
+        min_stance_fraction=params.toe_off_min_stance_fraction,
+        to_lift=params.toe_off_lift_fraction,
+        hs_fraction_pp2=params.heel_strike_fraction_pp2,
+        i_pp2=3 * marker_index(prefix + "PP2") + a,
+        i_heel=3 * marker_index(prefix + "HEEL") + a,
+        i_lasi=3 * marker_index("LASI") + a,
+        i_rasi=3 * marker_index("RASI") + a,
+        i_heel_z=3 * marker_index(prefix + "HEEL") + 2,
+        i_pp2_z=3 * marker_index(prefix + "PP2") + 2,
+    )
+
+
+def detect_adaptive(params: GaitPhaseParams, leg: str, frames: np.ndarray) -> np.ndarray:
+    """:meth:`GaitPhaseEstimator.detect` of the adaptive method without building the block:
+    rows (N, 5) of ``phase, cycle_index, toe_off, heel_strike, mid_stance`` as the ports show
+    them from ``t_k + period_s``, for ``frames`` (N, 30), one per period. For parameter sweeps
+    (the detector's cross-validation)."""
+    if params.method != "adaptive_velocity":
+        raise ValueError(f"method: got {params.method!r}, detect_adaptive needs "
+                         "'adaptive_velocity'")
+    config, layout = adaptive_arrays(params, leg)
+    x = np.array(gait_events_step.initial_state())
+    frames = np.ascontiguousarray(frames, dtype=np.float64)
+    rows = np.empty((len(frames), len(_OUTPUTS)))
+    gait_events_step.events_run(x, frames, config, layout, rows)
+    return rows
+
+
 class GaitPhaseEstimator(LeafSystem):
     """Gait phase, cycle count and one-step gait events of one leg.
 
@@ -303,30 +374,7 @@ class GaitPhaseEstimator(LeafSystem):
 
     def _adaptive(self, prefix: str, a: int) -> list[float]:
         """Config of the adaptive kernel (systems.gait_events_step); its initial state."""
-        params = self.params
-        self._config, self._layout = gait_events_step.pack_events_config(
-            sign=float(params.sign),
-            period=params.period_s,
-            max_gap=params.frames(params.max_gap_s),
-            hs_fraction=params.heel_strike_fraction,
-            to_fraction=params.toe_off_fraction,
-            confirm_frames=params.confirm_frames,
-            min_stance=params.frames(params.min_stance_s),
-            min_swing=params.frames(params.min_swing_s),
-            lead=params.frames(params.toe_off_lead_s),
-            v_min=params.min_walking_speed_m_s,
-            stride_weight=params.stride_weight,
-            boot_alpha=params.period_s / (params.bootstrap_tau_s + params.period_s),
-            peak_gain=params.push_off_peak_gain,
-            to_min=params.toe_off_min_fraction,
-            heel_rise=params.heel_rise_m,
-            min_stance_fraction=params.toe_off_min_stance_fraction,
-            i_pp2=3 * marker_index(prefix + "PP2") + a,
-            i_heel=3 * marker_index(prefix + "HEEL") + a,
-            i_lasi=3 * marker_index("LASI") + a,
-            i_rasi=3 * marker_index("RASI") + a,
-            i_heel_z=3 * marker_index(prefix + "HEEL") + 2,
-        )
+        self._config, self._layout = adaptive_arrays(self.params, self.leg)
         self._gait_step = gait_events_step.events_step
         return gait_events_step.initial_state()
 
