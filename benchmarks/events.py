@@ -1,17 +1,22 @@
 """Gait-event accuracy of the phase estimator: real recordings and the simulated walker.
 
 Run: ``.venv/bin/python benchmarks/events.py [--seconds 40]``. Prints, per recording in
-tests/data that carries annotated events and per walker condition (0.7 and 1.2 m/s, slopes
--5, 0, +5 deg, against the walker's ``true_events``), for each method (``pp2_velocity``, the
-paper's, the "before" column; ``adaptive_velocity``, the default, "after"): the share of heel
-strikes and toe-offs within 10 / 20 / 30 ms (20 ms replaced by 1.5 source frames below 75 Hz),
-bias (mean error, + = detected late), worst error, missed and extra events; then the detector's
-cost per step (one compiled kernel call, the block's update minus its Drake overhead).
+tests/data that carries annotated events (``fesdiagram/event_validation.py`` lists them) and per
+walker condition (0.7 and 1.2 m/s, slopes -5, 0, +5 deg, against the walker's ``true_events``),
+for each method (``pp2_velocity``, the paper's, the "before" column; ``adaptive_velocity``, the
+default, "after"): the share of heel strikes and toe-offs within 10 / 20 / 30 ms (20 ms replaced
+by 1.5 source frames below 75 Hz), bias (mean error, + = detected late), worst error, missed and
+extra events; then the detector's cost per step (one compiled kernel call, the block's update
+minus its Drake overhead).
+
+``--cross-validate`` prints instead the leave-one-recording-out table of the parameters the
+detector fits: per recording, the accuracy with them chosen on all recordings beside the accuracy
+with them chosen without that recording (docs/blocks/gait_phase.md, "Cross-validated accuracy").
 
 Detected time = the sample at which the port shows the event (one period after the frame that
 decided it), the convention of ``fesdiagram replay``'s event table. Reference events in the
-first :data:`LOCK_ON_S` or before the leg's first detected heel strike are left out (lock-on), as
-are the annotations of :data:`WRONG_ANNOTATIONS` and the walker's dragged toe-offs
+first 0.3 s or before the leg's first detected heel strike are left out (lock-on), as are the
+annotations shown wrong (``AnnotatedRecording.wrong``) and the walker's dragged toe-offs
 (:func:`walker_dragged_toe_offs`); docs/blocks/gait_phase.md gives the evidence.
 """
 
@@ -28,7 +33,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fesdiagram.analysis.events import (  # noqa: E402
-    EVENT_MATCH_S,
     Accuracy,
     EventMatch,
     accuracy,
@@ -36,28 +40,21 @@ from fesdiagram.analysis.events import (  # noqa: E402
     match_times,
     moving_forward_before,
 )
+from fesdiagram.event_validation import (  # noqa: E402
+    ANNOTATED_RECORDINGS,
+    FITTED,
+    KINDS,
+    cross_validate,
+    detected_times,
+    load_walk,
+    lock_on_s,
+    walk_accuracy,
+)
 from systems.channels import CONTROL_PERIOD_S  # noqa: E402
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams  # noqa: E402
 from systems.markers import LEGS  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
-RECORDINGS: tuple[str, ...] = (
-    "c3d-qualisys-fm1fm5/Qualisys.c3d",
-    "c3d-gaitalytics-pig/test_small.c3d",
-    "c3d-ktk-cgm21-walk/walk.c3d",
-    "c3d-c3dorg-gait/PlugInC3D.c3d",
-    "c3d-c3dorg-gait/gait-pig.c3d",
-)
-LOCK_ON_S = 0.3
-"""Recorded events before this time [s] from the first frame, or before the leg's first
-detected heel strike (minus the match window: nothing is emitted before it), are lock-on."""
-WRONG_ANNOTATIONS: dict[str, dict[str, tuple[float, ...]]] = {
-    # R foot off 1.917 s: force plate 1 unloads 21 ms before it (1.896 s), and the toe marker is
-    # 38 mm above its stance minimum there, against 13-27 mm at the file's other three marked
-    # foot offs (tests/systems/test_gait_events.py shows both)
-    "c3d-c3dorg-gait/PlugInC3D.c3d": {"right/toe_off": (1.9167,)},
-}
-"""Annotations left out as wrong, with the evidence (docs/blocks/gait_phase.md)."""
 WALKER_DRAGGED_FRAMES = 3
 """A walker true toe-off preceded by this many samples of PP2 moving forward relative to the
 pelvis is left out: the walker kept its toe part "on the belt" while the shoe already swung
@@ -66,59 +63,6 @@ METHODS = {
     "before (pp2_velocity)": "pp2_velocity",
     "after (adaptive_velocity)": "adaptive_velocity",
 }
-KINDS = (("heel_strike", 3), ("toe_off", 2))
-
-
-def tolerance_s(rate_hz: float) -> float:
-    """The issue's window: 20 ms, or 1.5 frame periods where the capture rate is below 75 Hz."""
-    return 0.020 if rate_hz >= 75.0 else 1.5 / rate_hz
-
-
-def detect(markers: np.ndarray, leg: str, params: GaitPhaseParams) -> dict[str, np.ndarray]:
-    """Times [s] at which the estimator's ports show each event, for frames at k * period."""
-    rows = GaitPhaseEstimator(leg, params).detect(markers)
-    shown = (np.arange(len(markers)) + 1) * params.period_s
-    return {kind: shown[rows[:, col] > 0] for kind, col in KINDS}
-
-
-def in_marker_gap(recording, leg: str, times: tuple[float, ...]) -> tuple[float, ...]:
-    """The ``times`` at which the leg's PP2 or an ASIS marker is missing (NaN in the resampled
-    recording at the nearest sample): such an event cannot be observed, and the detector
-    holds its phase through a gap by design."""
-    from systems.markers import marker_slice
-
-    prefix = "L" if leg == "left" else "R"
-    cols = [marker_slice(prefix + "PP2").start, marker_slice("LASI").start,
-            marker_slice("RASI").start]
-    missing = np.isnan(recording.markers[:, cols]).any(axis=1)
-    out = []
-    for time_s in times:
-        k = int(round(time_s / CONTROL_PERIOD_S))
-        if 0 <= k < len(missing) and missing[max(k - 1, 0) : k + 2].any():
-            out.append(time_s)
-    return tuple(out)
-
-
-def recording_matches(
-    path: Path, params: GaitPhaseParams, excluded: dict[str, tuple[float, ...]] | None = None
-) -> tuple[dict[str, EventMatch], float]:
-    """``({"<leg>/<kind>": evaluated EventMatch}, source rate [Hz])`` of one recording:
-    lock-on, events in marker gaps and ``excluded["<leg>/<kind>"]`` times left out."""
-    from systems.mocap import read_c3d
-
-    raw = read_c3d(path)
-    rec = raw.resampled(params.period_s)
-    out = {}
-    for leg in LEGS:
-        det = detect(rec.markers, leg, params)
-        lock_on = max(LOCK_ON_S, det["heel_strike"][0] - EVENT_MATCH_S) if len(
-            det["heel_strike"]) else LOCK_ON_S
-        for kind, _ in KINDS:
-            times = getattr(rec.events[leg], kind)
-            m = match_times(det[kind], np.array(times))
-            skip = in_marker_gap(rec, leg, times) + (excluded or {}).get(f"{leg}/{kind}", ())
-            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=lock_on, excluded_s=skip)
-    return out, raw.rate_hz
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
@@ -153,9 +97,8 @@ def walker_matches(
     t = np.arange(len(markers)) * CONTROL_PERIOD_S
     out = {}
     for j, leg in enumerate(LEGS):
-        det = detect(markers, leg, params)
-        lock_on = max(LOCK_ON_S, det["heel_strike"][0] - EVENT_MATCH_S) if len(
-            det["heel_strike"]) else LOCK_ON_S
+        det = detected_times(markers, leg, params)
+        lock_on = lock_on_s(det["heel_strike"])
         for kind, offset in (("heel_strike", 0), ("toe_off", 1)):
             true = t[events[:, 3 * j + offset] > 0.5]
             m = match_times(det[kind], true)
@@ -222,13 +165,6 @@ def print_cross_validation() -> None:
     """The leave-one-recording-out table: per recording and event kind, the accuracy with the
     fitted parameters chosen on every recording ("all-in") and chosen without it ("held out"),
     the gap, and whether the held-out figure meets the target."""
-    from fesdiagram.event_validation import (
-        FITTED,
-        cross_validate,
-        walk_accuracy,
-    )
-    from fesdiagram.event_validation import KINDS as CV_KINDS
-
     start = time.perf_counter()
     all_in, validations = cross_validate(DATA)
     names = ", ".join(p.name for p in FITTED)
@@ -246,7 +182,7 @@ def print_cross_validation() -> None:
         w = v.walk
         label = f"{w.spec.name} ({w.rate_hz:g} Hz{'' if w.heel else ', no heel'})"
         default = walk_accuracy(w, shipped)
-        for kind, _ in CV_KINDS:
+        for kind, _ in KINDS:
             a, b = v.all_in_accuracy[kind], v.held_out_accuracy[kind]
             gap = (b.within[1] - a.within[1]) * 100
             ok = "ok" if v.meets_target()[kind] else "MISSED"
@@ -271,12 +207,10 @@ def main() -> None:
         params = GaitPhaseParams(method=method)
         print(f"\n{label}")
         print(_header())
-        for rel in RECORDINGS:
-            matches, rate = recording_matches(DATA / rel, params, WRONG_ANNOTATIONS.get(rel))
-            tol = tolerance_s(rate)
-            for kind, _ in KINDS:
-                a = accuracy([m for k, m in matches.items() if k.endswith(kind)], tol)
-                print(_row(f"{Path(rel).name} ({rate:g} Hz)", kind, a, tol))
+        for spec in ANNOTATED_RECORDINGS:
+            walk = load_walk(spec, DATA)
+            for kind, a in walk_accuracy(walk, params).items():
+                print(_row(f"{spec.file} ({walk.rate_hz:g} Hz)", kind, a, walk.window_s))
         for speed in (0.7, 1.2):
             for slope in (-5.0, 0.0, 5.0):
                 markers, events = walker_run(speed, slope, args.seconds)

@@ -260,17 +260,24 @@ on that kind's accuracy, heel strikes first): everything else is set from physic
 (docs/blocks/gait_phase.md, Parameters)."""
 
 
-def loss(a: Accuracy, window_s: float) -> float:
-    """How far one kind on one recording is from the target, for the fit: the share of events
-    outside the window, plus the bias beyond :data:`BIAS_BOUND_S` in units of that bound, plus
-    one per missed or extra event, plus a tenth of (|bias| + worst error) in windows (so among
-    equal shares the tighter fit wins)."""
+PRECISION_WEIGHT = 0.5
+"""Weight of the RMS error (in windows) in :func:`loss`."""
+
+
+def loss(matches: Sequence[EventMatch], window_s: float) -> float:
+    """How far one kind on one recording (``matches``: both legs) is from the target, for the
+    fit: the share of events outside the window, plus the bias beyond :data:`BIAS_BOUND_S` in
+    units of that bound, plus one per missed or extra event (the target's terms), plus
+    :data:`PRECISION_WEIGHT` times the RMS error in windows (so that, among fits that meet the
+    target equally, the tighter one wins and the choice does not flip on a near-tie)."""
+    a = accuracy(matches, window_s)
     if a.count == 0:
-        return float(a.missed + a.extra) + 1.0
+        return 1.0 + a.missed + a.extra
     outside = 1.0 - a.within[1]
     over = max(0.0, abs(a.bias_s) - BIAS_BOUND_S) / BIAS_BOUND_S
-    spread = (abs(a.bias_s) + a.worst_s) / window_s
-    return outside + over + a.missed + a.extra + 0.1 * spread
+    errors = np.array([e for m in matches for e in m.errors_s])
+    rms = float(np.sqrt(np.mean(errors**2)))
+    return outside + over + a.missed + a.extra + PRECISION_WEIGHT * rms / window_s
 
 
 def with_fitted(base: GaitPhaseParams, values: Mapping[str, float]) -> GaitPhaseParams:
@@ -286,10 +293,10 @@ def _group(kind: str) -> tuple[FittedParameter, ...]:
 
 
 @dataclass
-class _Fitter:
-    """Losses of each kind's grid on every walk, computed on demand and kept (the folds share
-    them): heel-strike combinations with the toe-off parameters of ``base``, toe-off
-    combinations given a heel-strike choice."""
+class EventFit:
+    """The fit of :data:`FITTED` on ``walks``: the losses of each kind's grid on every walk,
+    computed on demand and kept (the folds share them): heel-strike combinations with the
+    toe-off parameters of ``base``, toe-off combinations given a heel-strike choice."""
 
     walks: Sequence[Walk]
     base: GaitPhaseParams
@@ -307,7 +314,8 @@ class _Fitter:
             for i, combo in enumerate(combos):
                 params = with_fitted(self.base, {**given, **combo})
                 for j, walk in enumerate(self.walks):
-                    table[i, j] = loss(walk_accuracy(walk, params, (kind,))[kind], walk.window_s)
+                    matches = walk_matches(walk, params, (kind,))
+                    table[i, j] = loss(list(matches.values()), walk.window_s)
             self._cache[key] = table
         return combos, self._cache[key]
 
@@ -330,6 +338,12 @@ class _Fitter:
                 prior = getattr(self.base, p.name)
                 out += abs(p.grid.index(combo[p.name]) - _nearest(p.grid, prior))
         return out
+
+
+def event_fit(walks: Sequence[Walk], base: GaitPhaseParams = GaitPhaseParams()) -> EventFit:  # noqa: B008
+    """The fit of the :data:`FITTED` parameters on ``walks`` (everything else as in ``base``);
+    ``.best(keep)`` chooses on the walks where ``keep`` is true."""
+    return EventFit(walks, base)
 
 
 def _nearest(grid: tuple[float, ...], value: float) -> int:
@@ -361,7 +375,7 @@ def cross_validate(
     """``(all-in fitted values, per recording Validation)``: leave-one-recording-out over
     ``recordings`` of the :data:`FITTED` parameters, everything else as in ``base``."""
     walks = [load_walk(spec, data_dir) for spec in recordings]
-    fitter = _Fitter(walks, base)
+    fitter = event_fit(walks, base)
     all_in = fitter.best([True] * len(walks))
     out = []
     for j, walk in enumerate(walks):
