@@ -196,6 +196,22 @@ def test_pig_clearance_is_invalid_and_the_closed_loop_never_stimulates(pig_run) 
     assert "RPP2   <- RTOE" in out
 
 
+def test_replay_states_an_empty_labelled_heel_as_missing(real_data: Path, tmp_path: Path) -> None:
+    # sub_labels.c3d labels every marker "Matt:..." and carries Matt:LHEE/RHEE trajectories that
+    # are NaN in every frame: the label map strips the prefix and says the heel is missing (the
+    # detector then decides heel strikes from PP2), and replay prints it and logs it
+    code, out = _replay(tmp_path, real_data / "c3d-c3dorg-gait-more" / "sub_labels.c3d")
+    assert code == 0
+    assert "LPP2   <- Matt:LTOE  [substitute]" in out
+    assert "LHEEL  <- Matt:LHEE  [missing] recorded label 'Matt:LHEE' has no valid sample" in out
+    assert "RHEEL  <- Matt:RHEE  [missing]" in out
+    log = load(tmp_path / "fesdiagram-out" / "default_sub_labels.npz")
+    assert "kind: missing" in str(log["recording/label_map"])
+    # and its "Foot Strike" / "Foot Off" events (Left / Right contexts) are read for both legs
+    assert log["recording/left/heel_strike"].sum() == 2
+    assert log["recording/right/toe_off"].sum() == 2
+
+
 def test_missing_c3d_is_a_user_error(tmp_path: Path, capsys) -> None:
     # a file that does not exist: exit code 2 and a message naming it, no traceback
     assert main(["replay", str(tmp_path / "nope.c3d"), "--out", str(tmp_path)]) == 2
