@@ -90,9 +90,9 @@ ANNOTATED_RECORDINGS: tuple[AnnotatedRecording, ...] = (
         "sub_labels.c3d",
         {"left/heel_strike": (1.0408,)},
         "L foot strike 1.041 s: the left toe moves forward at +0.7 v relative to the pelvis there "
-        "(1.3 m/s in the lab; 0.3-1.4 v backward at every other marked strike of the nine "
-        "files): the foot is still swinging. The mark sits on force plate 2's loading, and this "
-        "file's plates lead its markers by 40-60 ms at all four plate events",
+        "(1.3 m/s in the lab; 0.07-1.4 v backward at every other observable marked strike of the "
+        "nine files): the foot is still swinging. The mark sits on force plate 2's loading, and "
+        "this file's plates lead its markers by 40-60 ms at all four plate events",
     ),
     AnnotatedRecording(
         "c3d-c3dorg-gait-more",
@@ -321,7 +321,9 @@ class EventFit:
 
     def best(self, keep: Sequence[bool]) -> dict[str, float]:
         """The fitted values with the least total loss over the walks where ``keep`` is true,
-        heel strikes first; ties go to the combination nearest ``base`` (in grid steps)."""
+        heel strikes first; exact ties go to the combination nearest the grids' middles (in grid
+        steps: a rule that knows nothing of any walk, so a fold cannot inherit a choice made
+        with its held-out walk)."""
         chosen: dict[str, float] = {}
         for kind, _ in KINDS:
             combos, table = self.losses(kind, chosen)
@@ -332,22 +334,14 @@ class EventFit:
         return chosen
 
     def _steps(self, combo: Mapping[str, float]) -> int:
-        out = 0
-        for p in FITTED:
-            if p.name in combo:
-                prior = getattr(self.base, p.name)
-                out += abs(p.grid.index(combo[p.name]) - _nearest(p.grid, prior))
-        return out
+        return sum(abs(2 * p.grid.index(combo[p.name]) - (len(p.grid) - 1))
+                   for p in FITTED if p.name in combo)
 
 
 def event_fit(walks: Sequence[Walk], base: GaitPhaseParams = GaitPhaseParams()) -> EventFit:  # noqa: B008
     """The fit of the :data:`FITTED` parameters on ``walks`` (everything else as in ``base``);
     ``.best(keep)`` chooses on the walks where ``keep`` is true."""
     return EventFit(walks, base)
-
-
-def _nearest(grid: tuple[float, ...], value: float) -> int:
-    return int(np.argmin([abs(g - value) for g in grid]))
 
 
 @dataclass(frozen=True)

@@ -104,11 +104,11 @@ class GaitPhaseParams:
         taken over the gap); after a longer gap the velocity restarts from the next two frames.
     heel_strike_fraction: (adaptive) heel strike when the heel's velocity relative to the pelvis
         falls below this fraction of the learnt walking speed (negative: already moving back).
-        Default -0.1: fitted on the nine recordings of tests/data with annotated events
+        Default -0.2: fitted on the nine recordings of tests/data with annotated events
         (``fesdiagram/event_validation.py``; cross-validated by ``benchmarks/events.py
-        --cross-validate``, docs/blocks/gait_phase.md): the foot at the marked strike moves back
-        at 0.2-1.4 v relative to the pelvis, and the crossing pays for the two confirmation frames
-        and the step until the port shows it.
+        --cross-validate``, docs/blocks/gait_phase.md): the heel at the marked strike moves back
+        at 0.3-1.2 v relative to the pelvis, and crossing -0.2 v 20-30 ms earlier pays for the
+        two confirmation frames and the step until the port shows it.
     heel_strike_fraction_pp2: (adaptive) the same where PP2 decides the heel strike (no heel
         marker in the frame: toe-only marker sets, an occluded heel). Default 0.0 (fitted as
         above): PP2 on the forefoot slows down a few milliseconds after the heel (measured on the
@@ -125,7 +125,7 @@ class GaitPhaseParams:
         the walker's) picks up the foot's rotation about the toes as the heel rises: it moves
         back at 1.3-2 v in push-off and still at 0.5-1 v when the toes leave; a marker on the
         toe box stops with the toes (peak about 1.1 v). Learnt in each stance (the peak comes
-        60-170 ms before the toe-off, so it costs no look-ahead). Default 1.5 (measured, as
+        60-170 ms before the toe-off, so it costs no look-ahead). Default 1.5 (fitted, as
         above); 0 = a fixed fraction of ``v``.
     toe_off_min_fraction: (adaptive) the toe-off threshold never goes below this fraction of
         ``v`` (default -1.0: a toe moving back faster than the floor is still pushing off: it
@@ -133,8 +133,8 @@ class GaitPhaseParams:
     toe_off_lift_fraction: (adaptive) toe-off also when PP2 rises faster than this fraction of
         ``v`` while it no longer moves back faster than the floor (``toe_off_min_fraction``):
         the toe leaving the floor upwards. Default 0.25 (fitted as above): where the toe marker
-        sits decides whether it first moves forward or up at foot-off (a marker near the toe
-        tip rises at 0.4-0.7 v at the marked foot off while still moving back at -0.2 v); a PP2
+        sits decides whether it first moves forward or up at foot-off (at the marked foot offs of
+        two toe-only recordings the toe rises at 0.5-0.7 v while still moving back); a PP2
         rigid with the rear foot (the walker's, Qualisys' placed one) rises with the heel while
         it still moves back faster than the floor, which the second condition leaves out. 0 =
         off (the velocity alone, as before issue 25).
