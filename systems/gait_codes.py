@@ -50,6 +50,16 @@ class Fault(IntFlag):
     MARKERS_STALE = 1 << 8
     """The marker stream was older than the stale time (it stopped or lags): both legs were
     zeroed, whatever each foot's clearance."""
+    GROUND_MISMATCH = 1 << 9
+    """The belt under the feet does not match the ground plane the clearance is measured from
+    (``systems/ground_monitor.py``: the feet's foot-flat path along the belt): every channel
+    zeroed, latched. Added in issue 26 (earlier logs never set it)."""
+    MARKER_SWAP = 1 << 10
+    """Shoe marker labels exchanged (toe and heel, a marker with the other shoe's, or the two
+    shoes; ``systems/marker_monitor.py``): every channel zeroed, latched (issue 26)."""
+    MARKER_SLIP = 1 << 11
+    """A shoe marker slipped on its shoe (three markers fit the shoe, the fourth does not;
+    ``systems/marker_monitor.py``): every channel zeroed, latched (issue 26)."""
 
 
 FAULT_LAYOUT: int = 2

@@ -17,8 +17,10 @@ Array layouts (built once per supervisor from its parameters):
   latch stale markers (0/1), latch invalid clearance (0/1);
 * ``legs`` (2, 3) int64: per leg (left, right) its TA and GS channel indices and its
   ``CLEARANCE_INVALID_*`` Fault bit (columns ``LEG_TA``, ``LEG_GS``, ``LEG_BIT``);
-* ``fault_bits`` (6,) int64: :data:`FAULT_BITS`, the Fault bits of the pulse-width, current,
-  charge-per-pulse, total-charge, stimulator and stale-stream faults.
+* ``fault_bits`` (9,) int64: :data:`FAULT_BITS`, the Fault bits of the pulse-width, current,
+  charge-per-pulse, total-charge, stimulator and stale-stream faults, then of the set-up
+  checks' faults (ground mismatch, marker swap, marker slip), in the order of their ``health``
+  entries 4-6.
 
 The channel count is that of ``limits`` (4). Nothing from another module is compiled in, so
 the cached machine code cannot go stale when another module changes.
@@ -40,13 +42,19 @@ FAULT_BITS = np.array(
         int(Fault.TOTAL_CHARGE_LIMIT),
         int(Fault.STIMULATOR),
         int(Fault.MARKERS_STALE),
+        int(Fault.GROUND_MISMATCH),
+        int(Fault.MARKER_SWAP),
+        int(Fault.MARKER_SLIP),
     ],
     dtype=np.int64,
 )
 """The ``fault_bits`` argument of :func:`apply_rules`. The Fault codes are passed in, not
 compiled in: numba's on-disk cache is keyed on this file only, so a constant taken from
 :mod:`systems.gait_codes` would survive a change there in stale machine code."""
-_B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR, _B_STALE = range(6)
+_B_PW, _B_MA, _B_Q, _B_TOTAL, _B_STIMULATOR, _B_STALE, _B_SET_UP = range(7)
+NUM_SET_UP = 3  # the set-up checks: health entries 4-6, fault bits _B_SET_UP.. in that order
+SET_UP_FAULTS = int(np.bitwise_or.reduce(FAULT_BITS[_B_SET_UP:]))
+"""The set-up checks' Fault bits (ground mismatch, marker swap, marker slip): always latched."""
 LIMIT_FAULTS = int(np.bitwise_or.reduce(FAULT_BITS[:_B_STIMULATOR]))
 """The four hard-limit Fault bits (pulse width, current, charge per pulse, total charge)."""
 STIMULATOR_FAULT = int(FAULT_BITS[_B_STIMULATOR])
@@ -93,9 +101,11 @@ def apply_rules(
     currents [mA]), advance ``state`` (12, in place) to the state after this step, and return
     ``(fault flags acting now, latched flags after this step)``.
 
-    ``stim`` (8): the commands; ``health`` (4): marker age [s], clearance validity left and
-    right (0/1), stimulator DeviceStatus (0 = OK); ``reset``: the operator input (a rising
-    edge through 0.5 clears the latch). NaN anywhere fails its test (a fault, never a pass).
+    ``stim`` (8): the commands; ``health`` (7): marker age [s], clearance validity left and
+    right (0/1), stimulator DeviceStatus (0 = OK), then the set-up checks: ground mismatch,
+    marker swap, marker slip (0/1 each; any other value, NaN included, is the fault: latched,
+    every channel 0); ``reset``: the operator input (a rising edge through 0.5 clears the
+    latch). NaN anywhere fails its test (a fault, never a pass).
 
     Long: the supervisor's rules are one compiled step by design (module docstring): one place,
     one call per control step.
@@ -138,6 +148,11 @@ def apply_rules(
     if not device == 0.0:
         faults |= stimulator_fault
         latching |= latch_mask & stimulator_fault
+    # the set-up checks (ground, markers): a set-up that does not match stays wrong: latched
+    for i in range(NUM_SET_UP):
+        if not health[4 + i] == 0.0:
+            faults |= fault_bits[_B_SET_UP + i]
+            latching |= fault_bits[_B_SET_UP + i]
     # marker watchdog: stream age (both legs) and per-leg clearance validity duration
     if not age <= stale_time:
         faults |= stale_fault

@@ -11,9 +11,12 @@ cycle with probability 0.25). Then, in C++ primitives: ``pulse_split_<leg>`` (De
 splits each leg's gated TA and GS pulse widths, ``stimulation_mux`` (Multiplexer) gathers them
 in the ``stimulation`` layout of ``systems/channels.py`` (``CHANNELS`` order) with the constant
 currents (``currents``, ConstantVectorSource), ``supervisor_health`` (Multiplexer) gathers
-marker age, both legs' clearance validity and the device status into the supervisor's
-``health`` input, and ``supervisor`` (SafetySupervisor) limits or zeroes them before the
-exported ``stimulation`` output.
+marker age, both legs' clearance validity, the device status and the set-up checks into the
+supervisor's ``health`` input, and ``supervisor`` (SafetySupervisor) limits or zeroes them
+before the exported ``stimulation`` output. The set-up checks read the same markers:
+``ground_check`` (GroundMonitor, with ``ground_check_gait`` gathering both legs' phase and cycle
+count: the belt against the ground plane) and ``marker_check`` (MarkerMonitor: a slipped or
+swapped shoe marker).
 
 Exported ports (the controller's contract with the top builder, ``fesdiagram/builders/diagram.py``):
 
@@ -33,6 +36,9 @@ port                        dir   size   unit / meaning
 ``<leg>.heel_strike``       out   1      0/1 one-step flag
 ``<leg>.mid_stance``        out   1      0/1 one-step flag
 ``<leg>.stimulated_cycle``  out   1      0/1, the gate's draw for this cycle
+``ground_slope_error_deg``  out   2      deg, per foot: the belt's foot-flat slope vs plane
+``marker_check``            out   2      per shoe: the marker monitor's code (0 = fine)
+``shoe_fit_residual_m``     out   2      m, per shoe: the labelled fit's RMS residual
 ==========================  ====  =====  ====================================================
 
 The Diagram is built from the plan of blocks (``fesdiagram/scenario/plan.py``: the scenario's
@@ -48,7 +54,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from fesdiagram.builders.geometry import SessionGeometry
-from fesdiagram.logs.keys import LEG_SIGNALS
+from fesdiagram.logs.keys import CHECK_SIGNALS, LEG_SIGNALS
 from fesdiagram.scenario.plan import (
     AssistAsNeededPlan,
     ChannelPlan,
@@ -212,9 +218,36 @@ def _add_leg(
 # --------------------------------------------------------------------------------------------
 
 
-def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg]) -> Any:
+def _add_checks(
+    builder: Any, plan: ControllerPlan, legs: dict[str, _Leg], geometry: SessionGeometry
+) -> tuple[Any, Any]:
+    """The set-up checks on the markers: the ground monitor (fed both legs' phase and cycle
+    count, gathered in C++) and the marker monitor; returns both (markers not yet wired)."""
+    from pydrake.systems.primitives import Multiplexer
+
+    from systems.ground_monitor import GroundMonitor
+    from systems.marker_monitor import MarkerMonitor
+
+    ground = builder.AddNamedSystem(
+        "ground_check",
+        GroundMonitor(geometry.shoes, geometry.floor, plan.ground_check, name="ground_check"),
+    )
+    gait = builder.AddNamedSystem("ground_check_gait", Multiplexer([1] * 4))
+    for i, leg in enumerate(LEGS):
+        builder.Connect(legs[leg].signals["phase"], gait.get_input_port(i))
+        builder.Connect(legs[leg].signals["cycle_index"], gait.get_input_port(2 + i))
+    builder.Connect(gait.get_output_port(0), ground.GetInputPort("gait"))
+    markers = builder.AddNamedSystem(
+        "marker_check", MarkerMonitor(geometry.shoes, plan.marker_check, name="marker_check")
+    )
+    return ground, markers
+
+
+def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg],
+                    checks: tuple[Any, Any]) -> Any:
     """The stimulation gathered in ``CHANNELS`` order with the currents, into the supervisor
-    with its health inputs and a reset that never fires; returns the supervisor."""
+    with its health inputs (the set-up ``checks``' flags among them) and a reset that never
+    fires; returns the supervisor."""
     from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
 
     from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
@@ -243,6 +276,12 @@ def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg]) -
             legs[leg].signals["clearance_valid"],
             health.get_input_port(HEALTH_FIELDS.index(f"clearance_valid_{leg}")),
         )
+    ground, markers = checks
+    for field, system, port in (("ground_mismatch", ground, "ground_mismatch"),
+                                ("marker_swap", markers, "marker_swap"),
+                                ("marker_slip", markers, "marker_slip")):
+        builder.Connect(system.GetOutputPort(port),
+                        health.get_input_port(HEALTH_FIELDS.index(field)))
     builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
     reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
     builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
@@ -270,18 +309,26 @@ def build_controller(
         )
     builder = DiagramBuilder()
     legs = {leg: _add_leg(builder, scenario, plan, leg, geometry) for leg in LEGS}
-    # One exported ``markers`` input fans out to both legs' estimators and phase detectors.
+    checks = _add_checks(builder, plan, legs, geometry)
+    # One exported ``markers`` input fans out to both legs' estimators and phase detectors
+    # and to the set-up checks.
     builder.ExportInput(legs["left"].clearance.GetInputPort("markers"), "markers")
-    for leg in LEGS:
-        for system in (legs[leg].clearance, legs[leg].phase):
-            if system is not legs["left"].clearance:
-                builder.ConnectInput("markers", system.GetInputPort("markers"))
-    supervisor = _add_supervisor(builder, plan, legs)
+    for system in (*(s for leg in LEGS for s in (legs[leg].clearance, legs[leg].phase)),
+                   *checks):
+        if system is not legs["left"].clearance:
+            builder.ConnectInput("markers", system.GetInputPort("markers"))
+    supervisor = _add_supervisor(builder, plan, legs, checks)
     builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")
     builder.ExportOutput(supervisor.GetOutputPort("fault"), "fault")
     for leg in LEGS:
         for signal in LEG_SIGNALS:
             builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
+    ground, markers = checks
+    outputs = {"ground_slope_error_deg": ground.GetOutputPort("slope_error_deg"),
+               "marker_check": markers.GetOutputPort("marker_check"),
+               "shoe_fit_residual_m": markers.GetOutputPort("fit_residual_m")}
+    for check in CHECK_SIGNALS:
+        builder.ExportOutput(outputs[check.port], check.port)
     diagram = builder.Build()
     diagram.set_name(name)
     return diagram

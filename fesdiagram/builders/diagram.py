@@ -23,7 +23,7 @@ import numpy as np
 from fesdiagram.builders.controller import make_controller
 from fesdiagram.builders.station import make_station
 from fesdiagram.builders.stations.simulated import SIMULATION_OUTPUTS
-from fesdiagram.logs.keys import LEG_JOINTS, LEG_SIGNALS
+from fesdiagram.logs.keys import CHECK_SIGNALS, LEG_JOINTS, LEG_SIGNALS
 from fesdiagram.scenario.plan import make_plan
 from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario
@@ -127,6 +127,8 @@ def _log_sources(
         for signal in LEG_SIGNALS:
             port = controller.GetOutputPort(f"{leg}.{signal.port}")
             sources.append((port, f"{leg}/{signal.key}", 1, signal.dtype, False))
+    for check in CHECK_SIGNALS:
+        sources.append((controller.GetOutputPort(check.port), check.port, 2, check.dtype, True))
     sources.append((controller.GetOutputPort("stimulation"), "stimulation", 8, np.float64, True))
     sources.append((station.GetOutputPort("charge_mc"), "charge_mc", 4, np.float64, True))
     sources.append((controller.GetOutputPort("fault"), "supervisor/fault", 1, np.int32, False))
@@ -189,6 +191,13 @@ def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict
             out[col.key] = value
     out["markers"] = raw["markers"]
     out["marker_labels"] = np.asarray(MARKER_LABELS)
+    for check in CHECK_SIGNALS:
+        values = raw[check.port]
+        for i, leg in enumerate(LEGS):
+            column = values[:, i].copy()
+            if check.dtype is not np.float64:
+                column = np.nan_to_num(column, nan=0.0).round().astype(check.dtype)
+            out[f"{leg}/{check.key}"] = column
     stimulation = raw["stimulation"]
     charge = raw["charge_mc"]
     for i, ch in enumerate(CHANNELS):

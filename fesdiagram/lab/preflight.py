@@ -11,9 +11,17 @@ station config, started and stopped here), so the run itself starts as it always
 3. **shoe fit** per leg: the run's shoe model registered to every frame of the window with at
    least 3 shoe markers; the 95th percentile of its RMS residual below the clearance
    estimator's ``residual_threshold_m`` (5 mm), and at least 3 markers in 95 % of the frames;
-4. **ground plane**: a belt plane for the scenario's slope (the session file's ground
+4. **marker labels**: the run's marker monitor (``systems/marker_monitor.py``) over the window:
+   no marker slipped on its shoe, no labels exchanged (toe and heel, across the shoes, the two
+   shoes); a finding names the markers;
+5. **ground plane**: a belt plane for the scenario's slope (the session file's ground
    calibration, or for a ``c3d:`` stream the recording's own session calibration);
-5. **stimulator**: the device answers Ml_init on its port (opened, stopped, closed again).
+6. **ground slope**: that plane checked against the walk, by the run's ground monitor
+   (``systems/ground_monitor.py``: the slope of the feet's foot-flat path along the belt, each
+   stance of the window) or, for a participant standing still, the soles' tilt against it; the
+   message names the measured and the expected slope. A window with neither (too short, an
+   overground walk) says so and passes: the run's monitor checks every stance;
+7. **stimulator**: the device answers Ml_init on its port (opened, stopped, closed again).
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ import numpy as np
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.lab.static_pose import collect_window
+from systems.channels import CONTROL_PERIOD_S
 from systems.markers import LEGS, MARKER_LABELS, NUM_MARKERS, foot_marker_indices
 
 FIRST_FRAME_TIMEOUT_S = 5.0
@@ -45,6 +54,9 @@ class PreflightLimits:
     min_rate_hz: float = 90.0
     shoe_residual_m: float = 0.005
     fit_fraction: float = 0.95
+    still_m: float = 0.003
+    """Standing still: every shoe marker within this of its mean over the window [m] (the
+    ground calibration's limit for a still pose, ``GroundCalibrationLimits``)."""
 
     def __post_init__(self) -> None:
         if not (0.2 <= self.window_s <= 30.0):
@@ -126,6 +138,107 @@ def marker_checks(
     return checks
 
 
+def at_control_rate(frames: np.ndarray, span_s: float) -> np.ndarray:
+    """The window's frames at the control period (the rate the run's monitors step at): the
+    newest frame at each 10 ms over ``span_s`` (a faster stream thinned, a slower one
+    repeated, as the run's steps see them)."""
+    n = len(frames)
+    steps = max(1, int(round(span_s / CONTROL_PERIOD_S)))
+    if n == 0:
+        return frames
+    index = np.minimum(n - 1, (np.arange(steps) * n) // steps)
+    return np.ascontiguousarray(frames[index], dtype=float)
+
+
+def marker_label_check(frames: np.ndarray, span_s: float, shoes: dict[str, Any],
+                       params: Any) -> Check:
+    """Check 4: the marker monitor (its :class:`~systems.marker_monitor.MarkerMonitorParams`
+    ``params``) over the window at the control rate."""
+    from systems.marker_monitor import MarkerMonitor
+
+    found = MarkerMonitor(shoes, params).run(at_control_rate(frames, span_s))
+    residual = ", ".join(
+        f"{leg} {v * 1e3:.1f} mm" if np.isfinite(v) else f"{leg} -"
+        for leg, v in found.median_residual_m.items()
+    )
+    texts = found.texts()
+    if texts:
+        return Check("marker labels", False,
+                     f"{'; '.join(texts)} (median shoe fit residual {residual})")
+    return Check("marker labels", True,
+                 f"no slipped or exchanged marker (median shoe fit residual {residual})")
+
+
+def ground_walk_check(frames: np.ndarray, span_s: float, shoes: dict[str, Any], plane: Any,
+                      where: str, *, gait: Any, params: Any,
+                      limits: PreflightLimits = PreflightLimits()) -> Check:  # noqa: B008
+    """Check 6: the run's ``plane`` (a :class:`~systems.ground_plane.GroundPlane`, from
+    ``where``) against the walk in the window: the ground monitor (its
+    :class:`~systems.ground_monitor.GroundMonitorParams` ``params``) over the window with the
+    gait phase of the run's detector (:class:`~systems.gait_phase.GaitPhaseParams` ``gait``),
+    else, for shoes standing still, their soles' tilt."""
+    from systems.gait_phase import GaitPhaseEstimator
+    from systems.ground_monitor import GroundMonitor
+
+    steps = at_control_rate(frames, span_s)
+    if not len(steps):
+        return Check("ground slope", False, "no marker frame to check the belt with")
+    phases = [GaitPhaseEstimator(leg, gait).detect(steps) for leg in LEGS]
+    columns = [phases[0][:, 0], phases[1][:, 0], phases[0][:, 1], phases[1][:, 1]]
+    found = GroundMonitor(shoes, plane, params).run(steps, np.column_stack(columns))
+    expected = f"{where}'s plane at {plane.slope_deg():+.1f} deg"
+    tolerance = params.max_slope_error_deg
+    if found.decided:
+        error = found.median_error_deg()
+        n = len(found.decided)
+        detail = (f"the feet in foot flat ({n} stance{'s' if n != 1 else ''}) show the belt at "
+                  f"{found.belt_slope_deg():+.1f} deg, {expected} (need within "
+                  f"{tolerance:g} deg)")
+        ok = abs(error) <= tolerance and not found.mismatch
+        return Check("ground slope", ok, detail + ("" if ok else "; set the treadmill to the "
+                                                   "scenario's slope, or calibrate the ground"))
+    standing = _standing_slope(frames, shoes, limits)
+    if standing is not None:
+        error = standing - plane.slope_deg()
+        ok = abs(error) <= tolerance
+        return Check("ground slope", ok, (
+            f"the shoes standing still show the belt at {standing:+.1f} deg, {expected} (need "
+            f"within {tolerance:g} deg)" + ("" if ok else "; set the treadmill to the "
+                                            "scenario's slope, or calibrate the ground")))
+    return Check("ground slope", True, (
+        f"not measured: no foot-flat stance on a moving belt and no still pose in the window "
+        f"({span_s:.1f} s); the run checks every stance against {expected}"))
+
+
+def _standing_slope(frames: np.ndarray, shoes: dict[str, Any],
+                    limits: PreflightLimits) -> float | None:
+    """The belt's slope [deg] the shoes' soles show when both stand still through the window
+    (every marker within ``limits.still_m`` of its mean, seen in 90 % of the frames), as the
+    ground calibration measures a pose (the registered shoes' up axes); None otherwise."""
+    import math
+
+    if len(frames) < 10:
+        return None
+    pts = frames.reshape(len(frames), NUM_MARKERS, 3)
+    slopes = []
+    for leg in LEGS:
+        foot = pts[:, list(foot_marker_indices(leg)), :]
+        seen = np.isfinite(foot).all(axis=2)
+        if (seen.mean(axis=0) < 0.9).any():
+            return None
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(foot, axis=0)
+            motion = np.nanmax(np.linalg.norm(foot - mean, axis=2))
+        if not motion <= limits.still_m:
+            return None
+        try:
+            up = shoes[leg].register(mean).rotation[:, 2]
+        except ValueError:
+            return None
+        slopes.append(math.degrees(math.atan2(-up[0], up[2])))
+    return float(np.mean(slopes))
+
+
 def ground_check(slope_deg: float, session: dict[str, Any] | None, *, c3d: bool,
                  where: str) -> Check:
     """Check 4: a ground plane for ``slope_deg`` (see the module docstring)."""
@@ -159,6 +272,19 @@ def stimulator_check(backend: Any, port: str) -> Check:
     return Check("stimulator", True, f"answered Ml_init on {port}")
 
 
+@dataclass(frozen=True)
+class GroundSetUp:
+    """What the pre-flight checks the walk against: the run's ground ``plane``
+    (:class:`~systems.ground_plane.GroundPlane`) and where it comes from (``source``, for the
+    messages), and the run's gait-phase, ground-monitor and marker-monitor parameters."""
+
+    plane: Any
+    source: str
+    gait: Any
+    ground: Any
+    markers: Any
+
+
 def run_preflight(
     client: Any,
     backend: Any,
@@ -169,6 +295,7 @@ def run_preflight(
     session_name: str,
     c3d: bool,
     port: str,
+    set_up: GroundSetUp,
     limits: PreflightLimits = PreflightLimits(),  # noqa: B008 (frozen)
     not_recorded: tuple[str, ...] = (),
 ) -> list[Check]:
@@ -193,7 +320,10 @@ def run_preflight(
         checks = marker_checks(frames, span, shoes, limits, not_recorded=not_recorded)
     else:
         checks += marker_checks(frames, 1.0, shoes, limits, not_recorded=not_recorded)[1:]
+    checks.append(marker_label_check(frames, span, shoes, set_up.markers))
     checks.append(ground_check(slope_deg, session, c3d=c3d, where=session_name))
+    checks.append(ground_walk_check(frames, span, shoes, set_up.plane, set_up.source,
+                                    gait=set_up.gait, params=set_up.ground, limits=limits))
     checks.append(stimulator_check(backend, port))
     return checks
 

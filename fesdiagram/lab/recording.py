@@ -30,7 +30,7 @@ from typing import Any
 from fesdiagram.builders.geometry import SessionGeometry
 from fesdiagram.errors import UserInputError
 from fesdiagram.lab.operator import Console
-from fesdiagram.lab.preflight import Check, PreflightLimits, report, run_preflight
+from fesdiagram.lab.preflight import Check, GroundSetUp, PreflightLimits, report, run_preflight
 from fesdiagram.runs.realtime.runner import RealtimeResult
 from fesdiagram.scenario.schema import C3dStream, LiveMarkers, Scenario
 
@@ -177,6 +177,7 @@ def _preflight(
         limits = PreflightLimits(window_s=request.preflight_s)
     except ValueError as exc:
         raise UserInputError(f"--preflight-s: {exc}") from None
+    plane, plane_text, from_session = _run_plane(request, scenario, session, geometry)
     checks = run_preflight(
         devices.client,
         devices.backend,
@@ -186,6 +187,7 @@ def _preflight(
         session_name=str(request.session),
         c3d=c3d,
         port=str(getattr(station.stimulator, "port", "")),
+        set_up=_ground_set_up(scenario, plane, plane_text),
         limits=limits,
         not_recorded=_not_recorded(devices.client) if c3d else (),
     )
@@ -193,14 +195,69 @@ def _preflight(
     failed = [c.name for c in checks if not c.passed]
     if failed:
         if not request.force_start:
-            raise UserInputError(
+            raise PreflightRefused(
                 f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
-                "--force-start to start anyway"
+                "--force-start to start anyway",
+                [c for c in checks if not c.passed],
             )
         say(f"starting despite FAILED checks ({', '.join(failed)}): --force-start")
-    geometry, ground = _ground(request, scenario, session, checks, shoes, calibrated, geometry,
-                               c3d)
+    if c3d:
+        ground = "the recording's session calibration (c3d:)"
+    elif from_session:
+        geometry, ground = SessionGeometry(shoes, plane), plane_text
+    else:
+        ground = f"uncalibrated: the ideal {scenario.slope_deg:+g} deg plane through the origin"
+        if calibrated:  # a calibrated shoe over the ideal plane (--force-start)
+            geometry = SessionGeometry(shoes, plane)
     return geometry, checks, f"{ground}; shoe: {shoe_text}"
+
+
+class PreflightRefused(UserInputError):
+    """A pre-flight FAIL refused the recording (not ``--force-start``); ``failed``: the checks
+    that failed."""
+
+    def __init__(self, message: str, failed: list[Check]) -> None:
+        super().__init__(message)
+        self.failed = failed
+
+
+def _run_plane(
+    request: RecordingRequest,
+    scenario: Scenario,
+    session: dict[str, Any] | None,
+    geometry: SessionGeometry | None,
+) -> tuple[Any, str, bool]:
+    """The ground plane the run's clearance will use, its description, and whether it is the
+    session's calibrated one: a ``c3d:`` stream's own floor; the session file's belt plane for
+    the scenario's slope; else the ideal slope plane through the origin."""
+    from fesdiagram.lab.session_file import ground_plane
+    from systems.ground_plane import GroundPlane
+
+    slope = scenario.slope_deg
+    if geometry is not None:
+        return geometry.floor, "the recording's session calibration", False
+    if session is not None:
+        try:
+            plane = ground_plane(session, slope, where=str(request.session))
+        except UserInputError:
+            pass
+        else:
+            return plane, (f"{request.session} at {slope:+g} deg: point {plane.point.tolist()} "
+                           f"m, normal {plane.normal.tolist()}"), True
+    return GroundPlane.from_slope(slope), f"the ideal {slope:+g} deg plane (uncalibrated)", False
+
+
+def _ground_set_up(scenario: Scenario, plane: Any, text: str) -> GroundSetUp:
+    """The ground the pre-flight checks the walk against, with the run's own parameters (the
+    gait phase, the ground and marker monitors of the scenario's plan)."""
+    from fesdiagram.scenario.plan import make_plan
+    from systems.gait_phase import GaitPhaseParams
+
+    plan = make_plan(scenario)
+    gait = GaitPhaseParams(method=scenario.gait_phase.method,
+                           toe_off_lead_s=scenario.gait_phase.toe_off_lead_s)
+    return GroundSetUp(plane, text.split(": point")[0], gait, plan.ground_check,
+                       plan.marker_check)
 
 
 def _shoes(
@@ -239,32 +296,3 @@ def _not_recorded(client: Any) -> tuple[str, ...]:
     return tuple(
         m for m, s in zip(MARKER_LABELS, seen.all(axis=2).any(axis=0), strict=True) if not s
     )
-
-
-def _ground(
-    request: RecordingRequest,
-    scenario: Scenario,
-    session: dict[str, Any] | None,
-    checks: list[Check],
-    shoes: dict[str, Any],
-    calibrated_shoe: bool,
-    geometry: SessionGeometry | None,
-    c3d: bool,
-) -> tuple[SessionGeometry | None, str]:
-    """The clearance geometry of the run and its description (module docstring)."""
-    from fesdiagram.lab.session_file import ground_plane
-    from systems.ground_plane import GroundPlane
-
-    slope = scenario.slope_deg
-    if c3d:
-        return geometry, "the recording's session calibration (c3d:)"
-    if session is not None and all(c.passed for c in checks if c.name == "ground plane"):
-        plane = ground_plane(session, slope, where=str(request.session))
-        return SessionGeometry(shoes, plane), (
-            f"{request.session} at {slope:+g} deg: point {plane.point.tolist()} m, normal "
-            f"{plane.normal.tolist()}"
-        )
-    ground = f"uncalibrated: the ideal {slope:+g} deg plane through the origin"
-    if calibrated_shoe:  # a calibrated shoe over the ideal plane (--force-start)
-        return SessionGeometry(shoes, GroundPlane.from_slope(slope)), ground
-    return geometry, ground

@@ -67,6 +67,13 @@ LEG_SIGNALS: tuple[LegSignal, ...] = (
 """The one list of per-leg signals: the controller exports each as ``<leg>.<port>``
 (``fesdiagram/builders/controller.py``), the top diagram logs it (``builders/diagram.py``) and
 :class:`~fesdiagram.logs.read.RunLog` reads it back."""
+CHECK_SIGNALS: tuple[LegSignal, ...] = (
+    LegSignal("ground_slope_error_deg", "ground_slope_error_deg", np.float64),
+    LegSignal("marker_check", "marker_check", np.int16),
+    LegSignal("shoe_fit_residual_m", "shoe_fit_residual_m", np.float64),
+)
+"""The set-up checks' signals: the controller's output ``<port>`` (2: left, right) is logged as
+``<leg>/<key>`` (``docs/logs.md``; logs before issue 26 lack them)."""
 LEG_JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 """Per-leg joint angle keys, in the order of the station's ``joint_angles_deg`` per leg."""
 LEG_SIMULATION_FIELDS: frozenset[str] = frozenset({"clearance_true_m", *LEG_JOINTS})

@@ -17,8 +17,11 @@ from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario, condition_controllers, resolved_participant
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
 from systems.channels import CHANNELS, MUSCLES, channel_name
+from systems.clearance_estimator import ClearanceParams
 from systems.control_stages import ControlStages
+from systems.ground_monitor import GroundMonitorParams
 from systems.ilc import IterativeLearningConfig
+from systems.marker_monitor import MarkerMonitorParams
 from systems.markers import LEGS
 from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorParams
@@ -64,6 +67,8 @@ class ControllerPlan:
     gates: dict[str, StimulationGateParams]
     supervisor: SafetySupervisorParams
     stages: ControlStages = field(default_factory=ControlStages)
+    ground_check: GroundMonitorParams = field(default_factory=GroundMonitorParams)
+    marker_check: MarkerMonitorParams = field(default_factory=MarkerMonitorParams)
 
 
 def _calibration(participant: Participant, channel: str) -> tuple[float, float]:
@@ -139,4 +144,19 @@ def make_plan(
         )
     except ValueError as exc:
         raise ValueError(f"supervisor: {exc}") from None
-    return ControllerPlan(channels, gates, supervisor, stages)
+    # the set-up checks read the markers of the step the phase stage latched; a frame whose
+    # shoe fit the clearance estimator would refuse is not theirs either
+    residual = ClearanceParams().residual_threshold_m
+    try:
+        ground_check = scenario.ground_check.params(
+            offset_s=stages.offset_s("phase"), max_residual_m=residual
+        )
+    except ValueError as exc:
+        raise ValueError(f"ground_check: {exc}") from None
+    try:
+        marker_check = scenario.marker_check.params(
+            offset_s=stages.offset_s("phase"), bad_residual_m=residual
+        )
+    except ValueError as exc:
+        raise ValueError(f"marker_check: {exc}") from None
+    return ControllerPlan(channels, gates, supervisor, stages, ground_check, marker_check)

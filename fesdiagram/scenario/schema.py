@@ -33,7 +33,9 @@ from fesdiagram.errors import UserInputError
 from systems.assist_as_needed import AssistAsNeededConfig
 from systems.channels import DEFAULT_CURRENT_MA, DEFAULT_FREQUENCY_HZ
 from systems.gait_phase_config import GaitPhaseConfig
+from systems.ground_monitor import GroundMonitorConfig
 from systems.ilc import IterativeLearningConfig
+from systems.marker_monitor import MarkerMonitorConfig
 from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorConfig
 from systems.stimulation_gate import StimulationGateParams
@@ -256,6 +258,8 @@ class Scenario:
     assist_as_needed: AssistAsNeededConfig = field(default_factory=AssistAsNeededConfig)
     ilc: IterativeLearningConfig = field(default_factory=IterativeLearningConfig)
     supervisor: SafetySupervisorConfig = field(default_factory=SafetySupervisorConfig)
+    ground_check: GroundMonitorConfig = field(default_factory=GroundMonitorConfig)
+    marker_check: MarkerMonitorConfig = field(default_factory=MarkerMonitorConfig)
     gait_phase: GaitPhaseConfig = field(default_factory=GaitPhaseConfig)
     stimulation: StimulationConfig = field(default_factory=StimulationConfig)
     station: Station = field(default_factory=SimulatedWalker)
@@ -342,7 +346,8 @@ RANGES: dict[str, Range | Choice] = {
 """Allowed value of every checked scenario field, by dotted path (``docs/scenarios.md``)."""
 
 BLOCK_SECTIONS: tuple[str, ...] = (
-    "trapezoid", "assist_as_needed", "ilc", "supervisor", "gait_phase"
+    "trapezoid", "assist_as_needed", "ilc", "supervisor", "ground_check", "marker_check",
+    "gait_phase",
 )
 """Scenario sections that are a block's own config (checked by its ``validate()``)."""
 

@@ -15,7 +15,9 @@ from fesdiagram.lab.preflight import (
     PreflightLimits,
     collect_window,
     ground_check,
+    ground_walk_check,
     marker_checks,
+    marker_label_check,
     stimulator_check,
 )
 from fesdiagram.lab.session_file import FORMAT_KEY, write_section
@@ -113,6 +115,72 @@ def test_each_marker_fail_names_what_and_by_how_much(window) -> None:
     assert not slow.passed and "(need >= 90 Hz)" in slow.detail
 
 
+def _exchanged(frames: np.ndarray, a: str, b: str) -> np.ndarray:
+    f = frames.copy().reshape(len(frames), 10, 3)
+    i, j = MARKER_LABELS.index(a), MARKER_LABELS.index(b)
+    f[:, [i, j]] = f[:, [j, i]]
+    return f.reshape(len(f), 30)
+
+
+def test_marker_labels_name_a_swap_and_a_slip(window) -> None:
+    from systems.marker_monitor import MarkerMonitorParams
+
+    frames, span, shoes = window
+    params = MarkerMonitorParams()
+    ok = marker_label_check(frames, span, shoes, params)
+    assert ok.passed and ok.detail.startswith("no slipped or exchanged marker"), ok.detail
+    # the toe and heel markers of the left shoe exchanged, one marker across the shoes, the
+    # two shoes' labels exchanged: each named, with the layout's labels
+    for a, b, text in (("LPP2", "LHEEL", "LPP2 and LHEEL exchanged"),
+                       ("RMTP1", "LMTP1", "LMTP1 and RMTP1 exchanged")):
+        check = marker_label_check(_exchanged(frames, a, b), span, shoes, params)
+        assert not check.passed and check.detail.startswith(text), check.detail
+    sides = frames.copy()
+    for m in ("MTP1", "MTP5", "PP2", "HEEL"):
+        sides = _exchanged(sides, "L" + m, "R" + m)
+    check = marker_label_check(sides, span, shoes, params)
+    assert not check.passed and "left and right shoes' markers exchanged" in check.detail
+    # LHEEL moved 12 mm back along the shoe: the residual is 5 mm (the shoe fit alone barely
+    # notices), the three others still fit: named
+    slipped = frames.copy().reshape(len(frames), 10, 3)
+    slipped[:, MARKER_LABELS.index("LHEEL"), 0] -= 0.012
+    check = marker_label_check(slipped.reshape(len(frames), 30), span, shoes, params)
+    assert not check.passed and check.detail.startswith("LHEEL slipped on the left shoe")
+
+
+def test_ground_slope_checks_the_plane_against_the_walk(window) -> None:
+    from systems.gait_phase import GaitPhaseParams
+    from systems.ground_monitor import GroundMonitorParams
+    from systems.ground_plane import GroundPlane
+
+    frames, span, shoes = window  # the simulated walk on a level belt, its session floor
+    kwargs = {"gait": GaitPhaseParams(), "params": GroundMonitorParams()}
+    level = ground_walk_check(frames, span, shoes, GroundPlane.from_slope(0.0), "s.yaml",
+                              **kwargs)
+    assert level.passed and "the feet in foot flat (" in level.detail, level.detail
+    # the same walk against a +5 deg plane: the treadmill left level under a +5 deg scenario
+    wrong = ground_walk_check(frames, span, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                              **kwargs)
+    assert not wrong.passed, wrong.detail
+    measured = float(wrong.detail.split("show the belt at ")[1].split(" deg")[0])
+    assert abs(measured) < 2.0  # the belt is level: within the walker's foot-flat noise
+    assert "s.yaml's plane at +5.0 deg" in wrong.detail
+    # a participant standing still on a +5 deg belt against the level plane: the soles' tilt
+    from fesdiagram.lab.sim_lab import standing_frame
+
+    rng = np.random.default_rng(1)
+    still = np.array([standing_frame(shoes, 1.75, 5.0, rng, 0.0003) for _ in range(200)])
+    stand = ground_walk_check(still, 2.0, shoes, GroundPlane.from_slope(0.0), "s.yaml",
+                              **kwargs)
+    assert not stand.passed and "standing still show the belt at +5.0 deg" in stand.detail
+    assert ground_walk_check(still, 2.0, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                             **kwargs).passed
+    # a window too short for a stance: said so, and left to the run's monitor
+    short = ground_walk_check(frames[:20], 0.2, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                              **kwargs)
+    assert short.passed and short.detail.startswith("not measured")
+
+
 def test_ground_check_needs_a_plane_for_the_scenario_slope() -> None:
     session = {FORMAT_KEY: 1, "ground": {"planes": [
         {"slope_deg": 0.0, "point_m": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}]}}
@@ -146,8 +214,10 @@ def test_run_prints_the_list_and_starts_when_all_pass(
         assert main(_cli(fake.device_path, sim_c3d, tmp_path)) == 0
         inits = [c for c in fake.commands if c.command == Command.ML_INIT]
     err = capsys.readouterr().err
-    lines = err[err.index("pre-flight checks:"):].splitlines()[1:7]
-    assert [ln.split()[0] for ln in lines] == ["PASS"] * 6, lines
+    lines = err[err.index("pre-flight checks:"):].splitlines()[1:9]
+    assert [ln.split()[0] for ln in lines] == ["PASS"] * 8, lines
+    assert [ln.split("  ")[2].strip() for ln in lines][4:7] == [
+        "marker labels", "ground plane", "ground slope"]
     # the stimulator answered the pre-flight Ml_init, then the run's own
     assert len(inits) == 2
     (log_path,) = tmp_path.glob("*.npz")
@@ -229,7 +299,7 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
             assert main(["calibrate", "shoe", str(scan), "--session", str(raised), "--yes"]) == 0
             assert main([*base, "--session", str(raised), "--out", str(tmp_path / "b")]) == 0
             err = capsys.readouterr().err
-            assert err.count("  PASS  ") == 6, err
+            assert err.count("  PASS  ") == 8, err
     finally:
         stop.set()
         pusher.join(2.0)

@@ -1,7 +1,7 @@
-"""The compiled per-step kernels (clearance fit, safety rules) compute exactly what their source
-computes as plain Python: the same frames and step sequences run once compiled (in this
-process) and once with ``NUMBA_DISABLE_JIT=1`` (in a subprocess), and the results must be
-bit-identical. A compiler that reordered or fused the floating-point operations would show here.
+"""The compiled per-step kernels (clearance fit, safety rules, the set-up checks) compute exactly
+what their source computes as plain Python: the same frames and step sequences run once compiled
+(in this process) and once with ``NUMBA_DISABLE_JIT=1`` (in a subprocess), and the results must
+be bit-identical. A compiler that reordered or fused the floating-point operations would show here.
 """
 
 from __future__ import annotations
@@ -57,7 +57,8 @@ def supervisor_results() -> dict[str, np.ndarray]:
         stim[wild] = rng.choice([-10.0, 900.0, np.nan], size=int(wild.sum()))
         health = np.array(
             [rng.choice([0.0, 0.01, 0.06], p=[0.6, 0.37, 0.03]), rng.random() < 0.9,
-             rng.random() < 0.9, rng.random() < 0.01],
+             rng.random() < 0.9, rng.random() < 0.01, rng.random() < 0.003,
+             rng.random() < 0.003, rng.random() < 0.003],
             dtype=float,
         )
         sup.GetInputPort("stimulation").FixValue(ctx, stim)
@@ -71,9 +72,35 @@ def supervisor_results() -> dict[str, np.ndarray]:
     return {"outputs": np.array(outs), "states": np.array(states), "flags": np.array(flags)}
 
 
+def set_up_check_results() -> dict[str, np.ndarray]:
+    """The ground and marker monitors' states over a synthetic walk on a belt the plane does
+    not match, with noise, exchanged labels and lost frames (every branch of both kernels)."""
+    from systems.ground_monitor import GroundMonitor
+    from systems.marker_monitor import MarkerMonitor
+    from tests.systems.treadmill_walk import exchange, treadmill_walk
+
+    shoes = {leg: ShoeModel.default(leg) for leg in ("left", "right")}
+    walk = treadmill_walk(2.0, noise_m=0.0005, seconds=5.0, seed=8)
+    frames = walk.frames.copy()
+    frames[::11, :12] = np.nan
+    frames[300:] = exchange(frames[300:], "RPP2", "RHEEL")
+    frames[150:, 3 * 3] += 0.009  # LHEEL slipped 9 mm
+    ground = GroundMonitor(shoes, GroundPlane.from_slope(-3.0))
+    markers = MarkerMonitor(shoes)
+    gx = np.array(ground.CreateDefaultContext().get_discrete_state(0).value())
+    mx = np.array(markers.CreateDefaultContext().get_discrete_state(0).value())
+    ground_states, marker_states = [], []
+    for k in range(len(frames)):
+        ground.step(gx, frames[k], walk.gait[k])
+        markers.step(mx, frames[k])
+        ground_states.append(gx.copy())
+        marker_states.append(mx.copy())
+    return {"ground": np.array(ground_states), "markers": np.array(marker_states)}
+
+
 def all_results() -> dict[str, np.ndarray]:
-    """Everything this test compares: clearance frames and supervisor steps."""
-    return {"clearance": clearance_results(), **supervisor_results()}
+    """Everything this test compares: clearance frames, supervisor steps, set-up checks."""
+    return {"clearance": clearance_results(), **supervisor_results(), **set_up_check_results()}
 
 
 def test_compiled_equals_interpreted(tmp_path: Path) -> None:
@@ -89,3 +116,9 @@ def test_compiled_equals_interpreted(tmp_path: Path) -> None:
     assert np.count_nonzero(flags[:, 0] == 0) > 10
     for key in ("outputs", "states", "flags"):
         np.testing.assert_array_equal(compiled[key], interpreted[key], err_msg=key)
+    checks = set_up_check_results()
+    # the belt is 5 deg off the plane (latched), the left heel slipped, the right toe and heel
+    # exchanged: every outcome of both kernels happened
+    assert checks["ground"][-1, 0] == 1.0 and checks["markers"][-1, :2].tolist() == [1.0, 1.0]
+    for key in ("ground", "markers"):
+        np.testing.assert_array_equal(checks[key], interpreted[key], err_msg=key)

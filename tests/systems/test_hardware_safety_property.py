@@ -70,13 +70,16 @@ def _bench(device_fault: FakeFault | None) -> tuple:
     builder.Connect(sink.GetOutputPort("device_fault"), health.get_input_port(3))
     builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
     builder.ExportInput(supervisor.GetInputPort("stimulation"), "stimulation")
-    for i in range(3):
-        builder.ExportInput(health.get_input_port(i), HEALTH_FIELDS[i])
+    for i, name in enumerate(HEALTH_FIELDS):
+        if name != "device_fault":
+            builder.ExportInput(health.get_input_port(i), name)
     builder.ExportInput(supervisor.GetInputPort("reset"), "reset")
     diagram = builder.Build()
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     diagram.GetInputPort("reset").FixValue(root, [0.0])
+    for name in ("ground_mismatch", "marker_swap", "marker_slip"):
+        diagram.GetInputPort(name).FixValue(root, [0.0])  # the set-up checks pass
     return clock, link, backend, diagram, supervisor, simulator, root
 
 

@@ -21,6 +21,7 @@ from systems.channels import CHANNELS, channel_index
 from systems.gait_codes import DeviceStatus, Fault
 from systems.safety_supervisor import (
     HEALTH_FIELDS,
+    HEALTHY,
     SafetySupervisor,
     SafetySupervisorParams,
     SupervisorRules,
@@ -44,7 +45,7 @@ class Bench:
     def __init__(self, params: SafetySupervisorParams | None = None) -> None:
         self.sup = SafetySupervisor(params or no_rise_params())
         self.ctx = self.sup.CreateDefaultContext()
-        self.health = [0.0, 1.0, 1.0, 0.0]  # HEALTH_FIELDS: age, valid left/right, device
+        self.health = list(HEALTHY)  # HEALTH_FIELDS, nothing wrong
         self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
 
     def set(self, **inputs: object) -> None:
@@ -53,10 +54,8 @@ class Bench:
                 left, right = value  # type: ignore[misc]
                 self.health[HEALTH_FIELDS.index("clearance_valid_left")] = left
                 self.health[HEALTH_FIELDS.index("clearance_valid_right")] = right
-            elif key == "age":
-                self.health[HEALTH_FIELDS.index("marker_age_s")] = value  # type: ignore[assignment]
-            elif key == "device":
-                self.health[HEALTH_FIELDS.index("device_fault")] = value  # type: ignore[assignment]
+            elif key in HEALTH_KEYS:
+                self.health[HEALTH_FIELDS.index(HEALTH_KEYS[key])] = value  # type: ignore
             else:
                 v = value if isinstance(value, list) else [value]
                 self.sup.GetInputPort({"stim": "stimulation", "reset": "reset"}[key]).FixValue(
@@ -79,6 +78,11 @@ class Bench:
         return out, fault
 
 
+HEALTH_KEYS = {"age": "marker_age_s", "device": "device_fault", "ground": "ground_mismatch",
+               "swap": "marker_swap", "slip": "marker_slip"}
+"""The benches' keyword for each scalar health field."""
+
+
 class RulesBench(Bench):
     """The same bench on :class:`SupervisorRules` stepped alone, as ``identify --hardware``
     steps them outside a diagram: one copy of the rules, held to the same properties."""
@@ -86,7 +90,7 @@ class RulesBench(Bench):
     def __init__(self, params: SafetySupervisorParams | None = None) -> None:
         self.rules = SupervisorRules(params or no_rise_params())
         self.stim, self.reset = [0.0] * 8, 0.0
-        self.health = [0.0, 1.0, 1.0, 0.0]
+        self.health = list(HEALTHY)
         self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
         self.sup = self  # is_latched and delivered_charge_mc below, with a context argument
         self.ctx = None
@@ -101,7 +105,7 @@ class RulesBench(Bench):
                 left, right = value  # type: ignore[misc]
                 self.health[1], self.health[2] = left, right
             else:
-                self.health[{"age": 0, "device": 3}[key]] = value  # type: ignore[assignment]
+                self.health[HEALTH_FIELDS.index(HEALTH_KEYS[key])] = value  # type: ignore
 
     def step(self) -> tuple[list[float], int]:
         out, faults, _ = self.rules.step(self.stim, self.health, self.reset)
@@ -194,6 +198,28 @@ def test_reset_does_not_clear_a_fault_that_persists() -> None:
     b.set(reset=1.0)
     # the device is still failing: re-latched in the very step of the reset
     assert b.step() == ([0.0] * 8, int(Fault.STIMULATOR))
+
+
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
+@pytest.mark.parametrize(
+    "key, bit",
+    [("ground", Fault.GROUND_MISMATCH), ("swap", Fault.MARKER_SWAP), ("slip", Fault.MARKER_SLIP)],
+)
+def test_a_failed_set_up_check_zeroes_everything_in_its_step_and_latches(
+    bench_type: type, key: str, bit: Fault
+) -> None:
+    b = bench_type(no_rise_params(latch_limits=False, latch_stimulator=False))
+    b.set(stim=OK_CMD)
+    assert b.step() == (OK_CMD, 0)
+    b.set(**{key: 1.0})
+    # the monitor's flag zeroes all four channels in the step it arrives, whatever the other
+    # latches are set to: a set-up that does not match stays wrong
+    assert b.step() == ([0.0] * 8, int(bit))
+    assert b.sup.is_latched(b.ctx)
+    b.set(**{key: 1.0}, reset=1.0)  # a reset while the monitor still says so: latched again
+    assert b.step() == ([0.0] * 8, int(bit))
+    b.set(**{key: math.nan}, reset=0.0)  # NaN is no pass either
+    assert b.step()[0] == [0.0] * 8
 
 
 def test_unlatched_limits_zero_only_the_offending_channel() -> None:
@@ -385,11 +411,9 @@ def test_in_a_closed_loop_diagram_a_device_fault_stops_stimulation_next_step() -
     # the health port gathered as the controller does: age 0, both legs valid, the device
     health = builder.AddSystem(Multiplexer([1] * len(HEALTH_FIELDS)))
     builder.Connect(health.get_output_port(0), sup.GetInputPort("health"))
-    for name, value in (
-        ("marker_age_s", 0.0),
-        ("clearance_valid_left", 1.0),
-        ("clearance_valid_right", 1.0),
-    ):
+    for name, value in zip(HEALTH_FIELDS, HEALTHY, strict=True):
+        if name == "device_fault":
+            continue
         src = builder.AddSystem(ConstantVectorSource([value]))
         builder.Connect(src.get_output_port(), health.get_input_port(HEALTH_FIELDS.index(name)))
     reset = builder.AddSystem(ConstantVectorSource([0.0]))
@@ -437,6 +461,8 @@ _step = st.fixed_dictionaries(
         "age": st.sampled_from([0.0] * 8 + [0.01, 0.05, 0.06, 1.0, math.nan]),
         "valid": st.tuples(st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0, 1.0])),
         "device": st.sampled_from([0.0] * 12 + [1.0, 4.0, 7.0, math.nan]),
+        "set_up": st.sampled_from([(0.0, 0.0, 0.0)] * 20 + [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                             (0.0, 0.0, 1.0), (math.nan, 0, 0)]),
         "reset": st.sampled_from([0.0, 0.0, 1.0]),
     }
 )
@@ -466,7 +492,9 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
     prev_pw = [0.0] * 4  # the supervisor starts from 0 us on every channel
     for s in steps:
         latched_before = b.sup.is_latched(b.ctx)
-        b.set(stim=s["pw"] + s["ma"], age=s["age"], valid=s["valid"], device=s["device"])
+        ground, swap, slip = s["set_up"]
+        b.set(stim=s["pw"] + s["ma"], age=s["age"], valid=s["valid"], device=s["device"],
+              ground=ground, swap=swap, slip=slip)
         b.set(reset=s["reset"])
         out, fault = b.step()
         rising = s["reset"] > 0.5 and prev_reset <= 0.5
@@ -486,6 +514,7 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
         if (latched_before and not rising) or b.sup.is_latched(b.ctx):
             assert out == [0.0] * 8
             assert fault != 0  # and the reason is on the fault port
-        # a device fault or a stale stream always zeroes everything in its own step
-        if not s["device"] == 0.0 or not s["age"] <= 0.05:
+        # a device fault, a stale stream or a failed set-up check always zeroes everything in
+        # its own step
+        if not s["device"] == 0.0 or not s["age"] <= 0.05 or s["set_up"] != (0.0, 0.0, 0.0):
             assert out == [0.0] * 8
