@@ -141,12 +141,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_result(result: RealtimeResult) -> None:
-    """The run's outcome on stdout: log, scheduling, end, latency percentiles, deadlines."""
+    """The run's outcome on stdout: log, scheduling, end (with what a set-up check found), the
+    supervisor's interventions that did not end it, latency percentiles, deadlines."""
     import numpy as np
 
     print(f"log:  {result.log_path}")
     print(f"scheduling: {result.scheduling}")
     print(f"end:  {result.end_reason}; device {result.device_status} {result.device_error}")
+    for text in result.interventions:
+        print(f"supervisor: {text}")
     for key, what in (
         ("timing/frame_to_write_s", "frame-to-bytes"),
         ("timing/step_to_write_s", "step-to-bytes"),

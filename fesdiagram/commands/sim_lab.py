@@ -29,7 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "'stand', 'walk' (the scenario's walker at the console's speed and slope, in real "
             "time; 'walk sync': restarted at every Ml_init), 'stats' (frames, stalls), "
             "'dyno CHANNEL' (that muscle on a dynamometer; torque on LSL stream "
-            "'<name>-force'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab'."
+            "'<name>-force'), 'fault ...' (what goes wrong in a lab: 'fault slope DEG', "
+            "'fault swap left|right|sides', 'fault slip MARKER MM', 'fault dropout MARKER S', "
+            "'fault stall MS', 'fault unplug', 'fault ack-late MS', 'fault garble', 'fault "
+            "clear'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab' and 'The "
+            "fault campaign'."
         ),
     )
     p.add_argument("scenario", nargs="?",

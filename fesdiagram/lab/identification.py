@@ -149,8 +149,9 @@ class LslForce:
     (``tests/lab/test_lab_rehearsal.py``)."""
 
     def __init__(self, name: str, *, resolve_timeout_s: float = 5.0) -> None:
-        import pylsl
+        from systems.mocap.lsl_library import pylsl as lsl_module
 
+        pylsl = lsl_module()  # liblsl's log kept off the terminal
         found = pylsl.resolve_byprop("name", name, 1, resolve_timeout_s)
         if not found:
             raise LookupError(f"no LSL stream named {name!r} found within {resolve_timeout_s} s")

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from fesdiagram.lab.sim_lab_faults import LabFaults, belt_rotation, fault_command
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS
 from systems.markers import LEGS, NUM_MARKERS, foot_marker_indices, marker_index
 from systems.plant.identification import IdentificationProtocol
@@ -90,14 +91,6 @@ class SimLabParams:
     dyno_noise_nm: float = IdentificationProtocol.torque_noise_nm
 
 
-def _belt(slope_deg: float) -> np.ndarray:
-    """Rotation of the level belt to the belt at ``slope_deg`` (uphill along +X: turned by
-    -slope about +Y through the origin)."""
-    a = math.radians(-slope_deg)
-    return np.array([[math.cos(a), 0.0, math.sin(a)], [0.0, 1.0, 0.0],
-                     [-math.sin(a), 0.0, math.cos(a)]])
-
-
 def _flat_shoes(shoes: dict[str, Any], places: dict[str, tuple[float, float, float]],
                 frame: np.ndarray) -> None:
     for leg in LEGS:
@@ -114,7 +107,7 @@ def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generato
     NaN (nobody on the treadmill)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, SHOE_PLACES, frame)
-    frame = frame @ _belt(slope_deg).T
+    frame = frame @ belt_rotation(slope_deg).T
     frame[:8] += rng.normal(0.0, noise_m, size=(8, 3))
     return frame.reshape(3 * NUM_MARKERS)
 
@@ -128,7 +121,7 @@ def standing_frame(shoes: dict[str, Any], height_m: float, slope_deg: float,
     z = ASIS_HEIGHT_PER_HEIGHT * height_m
     frame[marker_index("LASI")] = (ASIS_FORWARD_M, ASIS_HALF_WIDTH_M, z)
     frame[marker_index("RASI")] = (ASIS_FORWARD_M, -ASIS_HALF_WIDTH_M, z)
-    frame = frame @ _belt(slope_deg).T
+    frame = frame @ belt_rotation(slope_deg).T
     frame += rng.normal(0.0, noise_m, size=frame.shape)
     return frame.reshape(3 * NUM_MARKERS)
 
@@ -193,15 +186,17 @@ class SimLab:
 
     ``device``: returns what the stimulator executes now, an object with ``state`` and
     ``channels`` (the fake RehaMove3's output record, a new object at every change); decoded
-    into the muscles' stimulation each frame.
+    into the muscles' stimulation each frame. ``stimulator``: the fake RehaMove3 itself, for
+    the console's device faults (``fesdiagram/lab/sim_lab_faults.py``; None: none).
     """
 
     def __init__(self, shoes: dict[str, Any], lsl_name: str, params: SimLabParams, *,
                  walker: WalkerSpec | None = None,
-                 device: Callable[[], Any] | None = None) -> None:
-        import pylsl
-
+                 device: Callable[[], Any] | None = None, stimulator: Any = None) -> None:
         from systems.mocap.lsl_client import layout_channel_labels
+        from systems.mocap.lsl_library import pylsl as lsl_module
+
+        pylsl = lsl_module()  # liblsl's log kept off the terminal
 
         self.shoes = shoes
         self.params = params
@@ -210,6 +205,8 @@ class SimLab:
         self.speed_m_s = 0.0
         self.mode = "shoes"
         self._device = device or (lambda: _IDLE)
+        self._stimulator = stimulator
+        self.faults = LabFaults()
         self._walker: TreadmillWalker | None = None
         self._sync = False
         self._last_output: Any = None
@@ -255,6 +252,15 @@ class SimLab:
         return stimulation_vector(out.state, out.channels)
 
     def tick(self) -> np.ndarray:
+        """One frame of the current mode (30,) [m] as the capture delivers it, the console's
+        faults on; steps the walker or the dynamometer."""
+        frame = self._frame()
+        with self._lock:
+            slope = self._walker.slope_deg if self.mode == "walk" and self._walker else \
+                self.slope_deg
+        return self.faults.apply(frame, self.shoes, slope, time.monotonic())
+
+    def _frame(self) -> np.ndarray:
         """One frame of the current mode (30,) [m]; steps the walker or the dynamometer."""
         with self._lock:
             mode = self.mode
@@ -279,6 +285,12 @@ class SimLab:
         k = 0
         last = None
         while not self._stop.is_set():
+            if self.faults.stalled(time.monotonic()):
+                # fault stall: the capture publishes nothing (not counted as a late gap) and
+                # resumes on a fresh schedule (no burst of frames to catch up)
+                self._stop.wait(period)
+                last, start, k = None, time.monotonic(), 0
+                continue
             frame = self.tick()
             self._outlet.push_sample(frame.astype(np.float32).tolist())
             now = time.monotonic()
@@ -338,6 +350,7 @@ class SimLab:
             with self._lock:
                 if verb == "slope":
                     self.slope_deg = value
+                    self.faults.belt_deg = None  # the treadmill set: no belt fault any more
                 else:
                     self.speed_m_s = value
                 walking = self.mode == "walk"
@@ -349,6 +362,14 @@ class SimLab:
                     return answer + " (now standing)", True
                 return f"ok {verb} {value:g}; {answer[3:]}", True
             return f"ok {verb} {value:g}", True
+        if verb == "fault":
+            if self._stimulator is None and args[:1] in (["unplug"], ["ack-late"], ["garble"]):
+                return "error: fault: this lab has no stimulator", True
+            with self._lock:
+                slope = self._walker.slope_deg if self.mode == "walk" and self._walker else \
+                    self.slope_deg
+            return fault_command(self.faults, args, slope_deg=slope,
+                                 stimulator=self._stimulator), True
         if verb == "stats":
             with self._lock:
                 text = (f"ok stats frames {self.frames} max_gap_ms {1e3 * self._max_gap_s:.1f} "
@@ -378,7 +399,7 @@ class SimLab:
                 self.mode, self._walker, self._dyno = "dyno", None, muscle
             return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
-                "shoes, dyno CHANNEL, stats, quit"), True
+                "shoes, dyno CHANNEL, fault ..., stats, quit"), True
 
 
 def sim_lab_of_scenario(scenario: Any, lsl_name: str, seed: int) -> tuple[SimLab, Any]:
@@ -398,6 +419,7 @@ def sim_lab_of_scenario(scenario: Any, lsl_name: str, seed: int) -> tuple[SimLab
     spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
     fake = FakeRehaMove3(FakeRehaMove3Params())
     lab = SimLab(participant_shoes(person.shoe_mesh, person.shoe_markers), lsl_name,
-                 SimLabParams(seed=seed), walker=spec, device=lambda: fake.core.output)
+                 SimLabParams(seed=seed), walker=spec, device=lambda: fake.core.output,
+                 stimulator=fake)
     lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
     return lab, fake

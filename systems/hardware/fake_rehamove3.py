@@ -208,6 +208,20 @@ class FakeRehaMove3Core:
         self._stimulation: list[StimulationRecord] = [StimulationRecord(self.start_s, "idle")]
         self.disconnected_at_s: float | None = None
         self.garbage_frames = 0
+        self._faults: list[FakeFault] = list(params.faults)
+
+    # -- faults injected while it runs (sim-lab's console) ---------------------------------
+    def inject(self, fault: FakeFault) -> None:
+        """Add ``fault`` now (its ``at_s`` counts from the device's start, like the
+        parameters' faults; None: from now on)."""
+        with self._lock:
+            self._faults.append(fault)
+
+    def clear_faults(self) -> None:
+        """Remove every fault (the parameters' too); a cut link stays cut (a new pty is a new
+        device: :meth:`FakeRehaMove3.replug`)."""
+        with self._lock:
+            self._faults.clear()
 
     # -- public views ----------------------------------------------------------------------
     @property
@@ -248,7 +262,7 @@ class FakeRehaMove3Core:
             due = [p.due_s for p in self._outbox]
             if self._state == "running":
                 due.append(self._last_alive_s + self.params.watchdog_s)
-            for f in self.params.faults:
+            for f in self._faults:
                 if f.at_s is not None and not self._fault_on(f):
                     due.append(self.start_s + f.at_s)
             return min(due, default=float("inf"))
@@ -273,7 +287,7 @@ class FakeRehaMove3Core:
             self._check_watchdog(now)
             if self.disconnected_at_s is None and any(
                 f.kind == "disconnect" and f.after_commands is None and self._fault_on(f, now)
-                for f in self.params.faults
+                for f in self._faults
             ):  # time-triggered unplug; count-triggered ones cut the link on the next command
                 self._disconnect(now)
             return self._take_due(now)
@@ -404,7 +418,7 @@ class FakeRehaMove3Core:
         return f.kind != "none"
 
     def _active(self, kind: str, command: int | None, now: float) -> FakeFault | None:
-        for f in self.params.faults:
+        for f in self._faults:
             if f.kind != kind or (f.command is not None and command != f.command):
                 continue
             if self._fault_on(f, now):
@@ -540,6 +554,13 @@ class FakeRehaMove3:
             if fd >= 0:
                 os.close(fd)
         self._wake_r, self._wake_w = -1, -1
+
+    def replug(self) -> str:
+        """The cable back in after an unplug: the device served again, on a new pseudo-terminal
+        (its path, also ``device_path``); its records start anew."""
+        self.stop()
+        self.start()
+        return self.device_path
 
     def __enter__(self) -> FakeRehaMove3:
         return self.start()

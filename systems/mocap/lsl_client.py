@@ -132,8 +132,9 @@ class LslMarkerClient(BackgroundMarkerClient):
         self._table: np.ndarray | None = None
 
     def _connect(self) -> None:
-        import pylsl  # local: liblsl loads a shared library
+        from systems.mocap.lsl_library import pylsl as lsl_module
 
+        pylsl = lsl_module()  # liblsl's log kept off the terminal (lsl_library.py)
         found = pylsl.resolve_byprop("name", self.stream_name, 1, self._resolve_timeout)
         if not found:
             raise TimeoutError(

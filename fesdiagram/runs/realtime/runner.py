@@ -35,10 +35,11 @@ Scheduling (``scheduling.py``): the heap is frozen for the run and the control t
 
 Order: the marker client is started and must deliver a first frame; the backend is opened
 (Ml_init); the live source is primed with the newest frame (so step 0 does not see an infinite
-marker age); only then does the Simulator start. Whatever happens next — the end of the run, a
-latched fault, Ctrl-C (SIGINT), SIGTERM or an exception — the ``finally`` block stops the
-stimulator (all channels off, then Ml_stop), closes it, stops the client and finalises the log
-(or, if even that fails, merges its chunks with ``fesdiagram.logs.recover``).
+marker age); then the log is opened (a run that never got this far leaves no log at all) and
+the Simulator starts. Whatever happens next — the end of the run, a latched fault, Ctrl-C
+(SIGINT), SIGTERM or an exception — the ``finally`` block stops the stimulator (all channels
+off, then Ml_stop), closes it, stops the client and finalises the log (or, if even that fails,
+merges its chunks with ``fesdiagram.logs.recover``).
 
 Faults: the runner looks at the safety supervisor's latch after every control step (frame
 pacing: after each step's ``AdvanceTo``; wall pacing: a Simulator monitor). With
@@ -98,8 +99,12 @@ class RealtimeResult:
     """What one real-time run produced.
 
     end_reason: ``completed``, ``fault: ...``, ``stopped by SIGINT`` / ``SIGTERM``, or
-    ``error: ...``. ``timing``: the per-step timing arrays of the whole run (the log's
-    ``timing/*`` keys, without the NaN rows of steps that wrote nothing where relevant).
+    ``error: ...``; a fault of a set-up check says what it found (``fault: GROUND_MISMATCH (the
+    feet in foot flat show the belt at ...)``). ``timing``: the per-step timing arrays of the
+    whole run (the log's ``timing/*`` keys, without the NaN rows of steps that wrote nothing
+    where relevant). ``interventions``: what the supervisor did that did not end the run (a
+    foot's clearance invalid, with how long), one text each. ``start_monotonic_s``: the
+    ``time.monotonic()`` of step 0 (run time t = 0), to place outside events on the log's time.
     """
 
     log_path: Path
@@ -111,6 +116,8 @@ class RealtimeResult:
     device_error: str
     timing: dict[str, np.ndarray] = field(default_factory=dict)
     scheduling: str = ""
+    interventions: list[str] = field(default_factory=list)
+    start_monotonic_s: float = math.nan
 
     @property
     def missed_deadlines(self) -> int:
@@ -195,13 +202,19 @@ class RealtimeRun:
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
         self.supervisor = self.built.controller.GetSubsystemByName("supervisor")
-        self.writer = logs.LogWriter(
-            out,
+        self.out = logs.log_path(out)
+        if logs.partial_dir_for(self.out).exists():  # refused before any device starts
+            raise UserInputError(
+                f"{logs.partial_dir_for(self.out)}: chunks of an earlier run are still there; "
+                "recover them with 'fesdiagram recover DIR' or delete the folder"
+            )
+        self._log_kwargs = {
             **log_metadata(scenario, self.setup),
-            chunk_s=CHUNK_S,
-            static={"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
-        )
-        self.log_thread = LogThread(self.writer)
+            "chunk_s": CHUNK_S,
+            "static": {"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
+        }
+        self.writer: Any = None  # opened once the run starts (start): no log before that
+        self.log_thread: Any = None
         self.status = StatusLine(status)
         self.simulator = make_simulator(scenario, self.diagram, self.setup)
         self.root = self.simulator.get_mutable_context()
@@ -260,9 +273,6 @@ class RealtimeRun:
         if self.realtime_priority:
             # before the client starts: its thread (the frames' arrival stamps) inherits it
             self.grant = request_realtime_priority()
-            if self.grant.granted and not lift_helper_thread(self.log_thread.native_id):
-                self.grant.note += "; log writer left at normal scheduling"
-        self.status.note(f"scheduling: {self.grant.note}")
         try:
             self.client.start()
         except (OSError, RuntimeError, ValueError) as exc:
@@ -286,11 +296,23 @@ class RealtimeRun:
         self.source.ExecuteForcedEvents(
             self.source.GetMyMutableContextFromRoot(self.root), publish=False
         )
+        self._open_log()
+        self.status.note(f"scheduling: {self.grant.note}")
         if self.pacing == "wall":
             self.simulator.set_target_realtime_rate(1.0)
             self.simulator.set_monitor(self._monitor)
         self.simulator.Initialize()
         self._wall_start = time.perf_counter()
+
+    def _open_log(self) -> None:
+        """The log and its writer thread (at the helper priority when the run got SCHED_FIFO):
+        the run has started; from here on it always leaves a log."""
+        from fesdiagram import logs
+
+        self.writer = logs.LogWriter(self.out, **self._log_kwargs)
+        self.log_thread = LogThread(self.writer)
+        if self.grant.granted and not lift_helper_thread(self.log_thread.native_id):
+            self.grant.note += "; log writer left at normal scheduling"
 
     def loop(self) -> None:
         """The steps, slice by slice, until the duration, a latched fault or a signal."""
@@ -335,10 +357,21 @@ class RealtimeRun:
                 else:
                     latched = self.supervisor.latched_faults(self.sup_ctx)
                     names = "|".join(f.name or "" for f in Fault if f and latched & f)
-                    self.end_reason = f"fault: {names}"
+                    found = set_up_findings(self.built, self.root, latched)
+                    if latched & Fault.STIMULATOR:
+                        found = "; ".join(filter(None, (found, self._device_text())))
+                    self.end_reason = f"fault: {names}" + (f" ({found})" if found else "")
                 break
             if self.log_thread.error is not None:
                 raise RuntimeError(f"log writer failed: {self.log_thread.error!r}")
+
+    def _device_text(self) -> str:
+        """The stimulator's fault as the backend saw it: its status and last error."""
+        from systems.gait_codes import DeviceStatus
+
+        name = device_name(self.backend.status, DeviceStatus)
+        error = self.backend.last_error
+        return f"device {name}" + (f": {error}" if error else "")
 
     def hand_over(self, final: bool) -> None:
         """Move the logger's new samples (and their steps' timing) to the log thread."""
@@ -390,9 +423,10 @@ class RealtimeRun:
         device = device_name(self.backend.status, DeviceStatus)
         self.status.show(status_line(t_now, self.duration, self._latest, fault_now, device))
 
-    def clean_up(self) -> Path:
+    def clean_up(self) -> Path | None:
         """Stimulator off and closed, client stopped, signals restored, log finalised (the
-        runner's OPERATOR_STOP on its last sample; the chunks recovered if even that fails)."""
+        runner's OPERATOR_STOP on its last sample; the chunks recovered if even that fails).
+        None when the run never started (no log was opened)."""
         from fesdiagram import logs
 
         # 1. the stimulator: all channels off and Ml_stop (best effort), then release it
@@ -408,6 +442,8 @@ class RealtimeRun:
         thaw_heap()
         self.wall = time.perf_counter() - self._wall_start
         self.status.end()
+        if self.writer is None:  # never started: nothing was stimulated, nothing to log
+            return None
         # 2. the log: the last samples, the end reason, then merge (recover if that fails)
         try:
             self.hand_over(final=True)
@@ -451,6 +487,8 @@ class RealtimeRun:
             [math.inf],
             self.latch_lead_s,
         )
+        if path is None:  # interrupted before the run started: nothing was stimulated
+            raise UserInputError(f"not started ({self.end_reason}); no log was written")
         return RealtimeResult(
             log_path=path,
             simulated_s=self.simulated,
@@ -461,7 +499,52 @@ class RealtimeRun:
             device_error=self.backend.last_error,
             timing=timing,
             scheduling=self.grant.note,
+            interventions=interventions(path),
+            start_monotonic_s=(float(self.triggers.view()[0, 0]) if len(self.triggers.view())
+                               else math.nan),
         )
+
+
+def set_up_findings(built: Any, root: Any, latched: int) -> str:
+    """What the set-up checks found, for a fault of theirs in ``latched``: the ground monitor's
+    measured and expected slope, the marker monitor's named markers ("" for other faults)."""
+    from systems.gait_codes import Fault
+    from systems.marker_monitor import describe_marker_check
+
+    controller = built.controller
+    texts: list[str] = []
+    if latched & Fault.GROUND_MISMATCH:
+        ground = controller.GetSubsystemByName("ground_check")
+        texts.append(ground.mismatch(ground.GetMyContextFromRoot(root)).text())
+    if latched & (Fault.MARKER_SWAP | Fault.MARKER_SLIP):
+        markers = controller.GetSubsystemByName("marker_check")
+        codes = markers.findings(markers.GetMyContextFromRoot(root))
+        for leg, code in codes.items():
+            text = describe_marker_check(leg, code)
+            if text and text not in texts:
+                texts.append(text)
+    return "; ".join(texts)
+
+
+def interventions(path: Path) -> list[str]:
+    """The supervisor's interventions of a finished log that did not latch (a foot's clearance
+    invalid, TA and GS of that leg held at 0): one text each, with when and for how long."""
+    from fesdiagram import logs
+    from systems.gait_codes import Fault
+
+    try:
+        log = logs.load(path)
+        t, fault = log["t"], log.fault.astype(np.int64)
+    except (UserInputError, OSError, ValueError, KeyError) as exc:
+        return [f"the log could not be read back: {exc}"]
+    texts = []
+    for bit in (Fault.CLEARANCE_INVALID_LEFT, Fault.CLEARANCE_INVALID_RIGHT):
+        on = (fault & int(bit)) != 0
+        if on.any():
+            first = int(np.argmax(on))
+            texts.append(f"{bit.name} for {on.sum() * CONTROL_PERIOD_S:.2f} s (first at "
+                         f"{t[first]:.2f} s): that leg's TA and GS held at 0")
+    return texts
 
 
 def run_realtime(
