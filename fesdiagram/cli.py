@@ -29,6 +29,7 @@ COMMANDS: tuple[str, ...] = (
     "identify",
     "calibrate",
     "sim_lab",
+    "fault_campaign",
     "cache",
 )
 

@@ -16,14 +16,17 @@ from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource
 
 def make_marker_client(source: MarkerSource) -> Any:
     """An unstarted client for ``source`` (a ``BackgroundMarkerClient``); ``UserInputError`` for
-    a missing C3D file or an empty stream name."""
+    a missing, unreadable or cut-short C3D file or an empty stream name."""
     from systems.mocap import C3dStreamClient, LslMarkerClient, ViconMarkerClient
 
     if isinstance(source, C3dStream):
         path = Path(source.path).expanduser()
         if not path.is_file():
             raise UserInputError(f"markers: got !C3dStream {{path: {source.path}}}, no such file")
-        return C3dStreamClient(path, loop=source.loop)
+        try:
+            return C3dStreamClient(path, loop=source.loop)
+        except (OSError, RuntimeError, ValueError) as exc:  # not a C3D, cut short, unmappable
+            raise UserInputError(f"markers: c3d:{source.path}: {exc}") from None
     if isinstance(source, Lsl):
         if not source.name:
             raise UserInputError("markers: !Lsl needs the stream's name")

@@ -19,7 +19,7 @@ from pathlib import Path
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "calibrate",
-        help="per-participant calibration on the lab set-up (ground)",
+        help="per-participant calibration on the lab set-up: ground (belt planes), shoe (3D scan)",
         description="Calibrate a participant on the real set-up; see docs/hardware.md, "
         "'Running a session'.",
     )

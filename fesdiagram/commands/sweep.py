@@ -24,13 +24,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("sweep", type=Path, help="sweep file (e.g. scenarios/sweeps/cl_gains.yaml)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    where = parser.add_mutually_exclusive_group()
-    where.add_argument("--jobs", type=int, default=None,
-                       help="parallel processes on this machine (default: all cores)")
-    where.add_argument("--ray", metavar="ADDRESS", default=None,
-                       help="run on Ray: 'auto' (the running cluster), HOST:PORT of its head, or "
-                            "'local' (a private instance on this machine); needs the extra "
-                            "fesdiagram[cluster]")
+    parser.add_argument("--jobs", type=int, default=None,
+                        help="parallel processes on this machine (default: all cores); with "
+                             "--ray local, the private Ray instance's CPUs")
+    parser.add_argument("--ray", metavar="ADDRESS", default=None,
+                        help="run on Ray: 'auto' (the running cluster), HOST:PORT of its head, "
+                             "or 'local' (a private instance on this machine, --jobs CPUs); "
+                             "needs the extra fesdiagram[cluster]")
     parser.add_argument("--duration-scale", type=float, default=1.0,
                         help="multiply every run's duration (e.g. 0.1 for a quick look)")
     parser.add_argument("--keep-logs", action="store_true",
@@ -42,10 +42,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from fesdiagram.errors import UserInputError
     from fesdiagram.studies.sweep import load_sweep, plan_sweep
     from fesdiagram.studies.sweep_report import write_report
     from fesdiagram.studies.sweep_run import run_points
 
+    if args.jobs is not None and args.ray not in (None, "local"):
+        raise UserInputError(
+            f"--jobs: got {args.jobs} with --ray {args.ray}; a cluster's CPUs are its own "
+            "(--jobs goes with the processes of this machine or with --ray local)"
+        )
     start = time.perf_counter()
     spec = load_sweep(args.sweep)
     points = plan_sweep(spec, duration_scale=args.duration_scale)

@@ -205,9 +205,10 @@ class SimLabProcess:
         self.proc.wait(10)
 
 
-def _calibrate(lab: SimLabProcess, session: Path, participant: str | None,
-               console: Console) -> None:
-    """The ground calibration on the simulated belt, the operator at its prompts."""
+def calibrate_on(lab: SimLabProcess, session: Path, participant: str | None,
+                 console: Console) -> None:
+    """The ground calibration on the simulated belt (planes at the protocol's slopes into
+    ``session``), the operator setting the treadmill at its prompts; the belt left at 0 deg."""
     from fesdiagram.lab.ground_calibration import GroundRequest, record_ground
 
     if lab.say("shoes") != "ok shoes":
@@ -221,6 +222,7 @@ def _calibrate(lab: SimLabProcess, session: Path, participant: str | None,
 
     record_ground(GroundRequest((f"lsl:{lab.name}",), session, participant, pose_s=1.0),
                   Console(say=lambda _: None, note=lambda _: None, ask=operator))
+    lab.say("slope 0")
     console.say(f"ground calibrated on sim-lab's belt: {session}")
 
 
@@ -326,9 +328,13 @@ def _record_one(lab: SimLabProcess, request: CampaignRequest, base: Any, fault: 
 
 
 def run_campaign(request: CampaignRequest, console: Console,
-                 on_outcome: Callable[[FaultOutcome], None] | None = None) -> CampaignResult:
+                 on_outcome: Callable[[FaultOutcome], None] | None = None, *,
+                 lab: SimLabProcess | None = None,
+                 session: Path | None = None) -> CampaignResult:
     """Run the campaign (module docstring); ``on_outcome`` sees each fault's outcome as it
-    comes. ``UserInputError`` for an unknown fault name or a lab that does not start."""
+    comes. ``lab``: a running sim-lab of the scenario's participant to use (left running;
+    None: one of the campaign's own), with ``session`` its calibrated ground (None: calibrated
+    here). ``UserInputError`` for an unknown fault name or a lab that does not start."""
     from fesdiagram.lab.recording import RecordingRequest
     from fesdiagram.scenario.loading import load_scenario
     from fesdiagram.scenario.schema import protocol_files
@@ -351,12 +357,15 @@ def run_campaign(request: CampaignRequest, console: Console,
     if unknown:
         raise UserInputError(f"--only: got {unknown}, allowed: {[f.name for f in faults]}")
     chosen = [f for f in faults if not request.only or f.name in request.only]
-    session = out / "session.yaml"
-    lab = SimLabProcess(scenario_path, request.participant, "fesdiagram-campaign-"
-                        + uuid.uuid4().hex[:8])
+    own = lab is None
+    if lab is None:
+        lab = SimLabProcess(scenario_path, request.participant, "fesdiagram-campaign-"
+                            + uuid.uuid4().hex[:8])
     outcomes: list[FaultOutcome] = []
     try:
-        _calibrate(lab, session, scenario.participant, console)
+        if session is None:
+            session = out / "session.yaml"
+            calibrate_on(lab, session, scenario.participant, console)
         for line in (f"slope {scenario.slope_deg:g}", f"speed {scenario.speed_m_s:g}",
                      "walk sync"):
             if not lab.say(line).startswith("ok"):
@@ -380,5 +389,6 @@ def run_campaign(request: CampaignRequest, console: Console,
                 on_outcome(outcome)
             time.sleep(0.5)  # the walker walks on clean frames again before the next
     finally:
-        lab.close()
+        if own:
+            lab.close()
     return CampaignResult(outcomes)

@@ -368,7 +368,7 @@ def calibration_shoes(participant: str | None, session: Path | None = None
         if shoes is not None:
             return shoes, f"session shoe {doc['shoe']['mesh']}"
     if participant:
-        person = load_participant(participant)
+        person = load_participant(participant, field="--participant")
         if person.shoe_mesh:
             try:
                 shoes = participant_shoes(person.shoe_mesh, person.shoe_markers)

@@ -506,7 +506,7 @@ def identify_session(
     from fesdiagram.scenario.participants import load_participant
     from systems.hardware.rehamove3_backend import RehaMove3Backend, RehaMove3Error
 
-    person = load_participant(request.participant)
+    person = load_participant(request.participant, field="PARTICIPANT")
     for ch in request.channels:
         if ch not in CHANNELS:
             raise UserInputError(f"--muscle: got {ch!r}, allowed channels are {CHANNELS}")

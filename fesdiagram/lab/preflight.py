@@ -186,13 +186,13 @@ def ground_walk_check(frames: np.ndarray, span_s: float, shoes: dict[str, Any], 
     phases = [GaitPhaseEstimator(leg, gait).detect(steps) for leg in LEGS]
     columns = [phases[0][:, 0], phases[1][:, 0], phases[0][:, 1], phases[1][:, 1]]
     found = GroundMonitor(shoes, plane, params).run(steps, np.column_stack(columns))
-    expected = f"{where}'s plane at {plane.slope_deg():+.1f} deg"
+    expected = f"the run's ground plane ({where}) is at {plane.slope_deg():+.1f} deg"
     tolerance = params.max_slope_error_deg
     if found.decided:
         error = found.median_error_deg()
         n = len(found.decided)
         detail = (f"the feet in foot flat ({n} stance{'s' if n != 1 else ''}) show the belt at "
-                  f"{found.belt_slope_deg():+.1f} deg, {expected} (need within "
+                  f"{found.belt_slope_deg():+.1f} deg; {expected} (need within "
                   f"{tolerance:g} deg)")
         ok = abs(error) <= tolerance and not found.mismatch
         return Check("ground slope", ok, detail + ("" if ok else "; set the treadmill to the "
@@ -202,12 +202,12 @@ def ground_walk_check(frames: np.ndarray, span_s: float, shoes: dict[str, Any], 
         error = standing - plane.slope_deg()
         ok = abs(error) <= tolerance
         return Check("ground slope", ok, (
-            f"the shoes standing still show the belt at {standing:+.1f} deg, {expected} (need "
+            f"the shoes standing still show the belt at {standing:+.1f} deg; {expected} (need "
             f"within {tolerance:g} deg)" + ("" if ok else "; set the treadmill to the "
                                             "scenario's slope, or calibrate the ground")))
     return Check("ground slope", True, (
         f"not measured: no foot-flat stance on a moving belt and no still pose in the window "
-        f"({span_s:.1f} s); the run checks every stance against {expected}"))
+        f"({span_s:.1f} s); the run checks every stance ({expected})"))
 
 
 def _standing_slope(frames: np.ndarray, shoes: dict[str, Any],

@@ -13,10 +13,12 @@ recording's own session calibration; for live markers the session file's shoe (`
 shoe``, else the participant's) over its belt plane for the scenario's slope (``calibrate
 ground``) when that check passes, else the ideal slope plane through the origin.
 
-Refusals (a pre-flight FAIL without ``force_start``, no confirmation, bad input) raise
-:class:`~fesdiagram.errors.UserInputError` before anything is stimulated. The operator is met
-through a :class:`~fesdiagram.lab.operator.Console`: the pre-flight list, the banner and notes
-go to its ``note``, and its ``ask`` (None: ``--yes``) asks to type ``start``.
+Refusals (a pre-flight FAIL without ``force_start``, no confirmation: :class:`RecordingRefused`)
+and bad input (a corrupt C3D file, a device that does not initialise) raise
+:class:`~fesdiagram.errors.UserInputError` before anything is stimulated, and leave no log.
+The operator is met through a :class:`~fesdiagram.lab.operator.Console`: the pre-flight list,
+the banner and notes go to its ``note``, and its ``ask`` (None: ``--yes``) asks to type
+``start``.
 """
 
 from __future__ import annotations
@@ -123,7 +125,7 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
     if console.ask is not None:
         answer = console.ask(START_QUESTION) or ""
         if answer.strip().lower() != "start":
-            raise UserInputError("not started (no confirmation; --yes skips the question)")
+            raise RecordingRefused("not started (no confirmation; --yes skips the question)", [])
     stamp = time.strftime("%Y%m%d-%H%M%S")
     result = run_realtime(
         scenario,
@@ -178,6 +180,8 @@ def _preflight(
     except ValueError as exc:
         raise UserInputError(f"--preflight-s: {exc}") from None
     plane, plane_text, from_session = _run_plane(request, scenario, session, geometry)
+    source = (f"{request.session}, calibrated for {scenario.slope_deg:+g} deg" if from_session
+              else plane_text)
     checks = run_preflight(
         devices.client,
         devices.backend,
@@ -187,7 +191,7 @@ def _preflight(
         session_name=str(request.session),
         c3d=c3d,
         port=str(getattr(station.stimulator, "port", "")),
-        set_up=_ground_set_up(scenario, plane, plane_text),
+        set_up=_ground_set_up(scenario, plane, source),
         limits=limits,
         not_recorded=_not_recorded(devices.client) if c3d else (),
     )
@@ -195,7 +199,7 @@ def _preflight(
     failed = [c.name for c in checks if not c.passed]
     if failed:
         if not request.force_start:
-            raise PreflightRefused(
+            raise RecordingRefused(
                 f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
                 "--force-start to start anyway",
                 [c for c in checks if not c.passed],
@@ -212,9 +216,9 @@ def _preflight(
     return geometry, checks, f"{ground}; shoe: {shoe_text}"
 
 
-class PreflightRefused(UserInputError):
-    """A pre-flight FAIL refused the recording (not ``--force-start``); ``failed``: the checks
-    that failed."""
+class RecordingRefused(UserInputError):
+    """The recording was refused before anything was stimulated: a pre-flight FAIL (not
+    ``--force-start``; ``failed``: the checks that failed) or no confirmation (none)."""
 
     def __init__(self, message: str, failed: list[Check]) -> None:
         super().__init__(message)
@@ -235,7 +239,7 @@ def _run_plane(
 
     slope = scenario.slope_deg
     if geometry is not None:
-        return geometry.floor, "the recording's session calibration", False
+        return geometry.floor, "the recording's own session calibration", False
     if session is not None:
         try:
             plane = ground_plane(session, slope, where=str(request.session))
@@ -244,7 +248,7 @@ def _run_plane(
         else:
             return plane, (f"{request.session} at {slope:+g} deg: point {plane.point.tolist()} "
                            f"m, normal {plane.normal.tolist()}"), True
-    return GroundPlane.from_slope(slope), f"the ideal {slope:+g} deg plane (uncalibrated)", False
+    return GroundPlane.from_slope(slope), f"uncalibrated: the ideal {slope:+g} deg plane", False
 
 
 def _ground_set_up(scenario: Scenario, plane: Any, text: str) -> GroundSetUp:
@@ -256,8 +260,7 @@ def _ground_set_up(scenario: Scenario, plane: Any, text: str) -> GroundSetUp:
     plan = make_plan(scenario)
     gait = GaitPhaseParams(method=scenario.gait_phase.method,
                            toe_off_lead_s=scenario.gait_phase.toe_off_lead_s)
-    return GroundSetUp(plane, text.split(": point")[0], gait, plan.ground_check,
-                       plan.marker_check)
+    return GroundSetUp(plane, text, gait, plan.ground_check, plan.marker_check)
 
 
 def _shoes(

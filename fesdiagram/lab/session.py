@@ -28,10 +28,13 @@ or a crash leaves it as it was at the last recording)::
       - {name: ..., status: done, started_utc: ..., ended_utc: ..., log: off_...npz,
          end_reason: completed, faults: none, missed_deadlines: 0, notes: [...]}
 
-``status``: ``pending``, ``running`` (started; a crash leaves it so, with its chunks),
-``done`` (the run completed or the operator stopped it), ``fault`` (ended on a fault),
-``refused`` (pre-flight or input error), ``skipped``. Resuming runs every recording that is not
-``done`` or ``skipped``, in the stored order.
+``status``: ``pending``, ``running`` (started; a crash or a kill leaves it so, with its
+chunks), ``done`` (the run completed or the operator stopped it), ``fault`` (ended on a fault),
+``refused`` (a pre-flight check failed, or the start was not confirmed), ``failed`` (it never
+started: a bad input such as a corrupt or cut-short C3D file, a stimulator that does not
+initialise, no marker frame; or an error out of the run; the reason says which),
+``error`` (the run ended on an error of its own), ``skipped``. Resuming runs every recording
+that is not ``done`` or ``skipped``, in the stored order.
 """
 
 from __future__ import annotations
@@ -309,7 +312,7 @@ def _open(request: SessionRequest, files: list[Path], out: Path, console: Consol
     from fesdiagram.scenario.loading import load_scenario
     from fesdiagram.scenario.participants import dump_participant, load_participant
 
-    person = load_participant(request.participant)
+    person = load_participant(request.participant, field="--participant")
     scenarios = {f: load_scenario(f, participant=request.participant) for f in files}
     calibration_file = request.recording.session
     calibration = read_session(calibration_file) if calibration_file else None
@@ -370,7 +373,7 @@ def _record(request: SessionRequest, rec: RecordingEntry, session: LabSession, o
             console: Console) -> int:
     """Record one entry (status and outcome kept in the folder); the session's exit code if
     it must stop here (2 refused, 1 a fault or an error), else 0."""
-    from fesdiagram.lab.recording import record
+    from fesdiagram.lab.recording import RecordingRefused, record
 
     rec.status, rec.started_utc = "running", utc_now()
     write_lab_session(out, session)
@@ -378,11 +381,20 @@ def _record(request: SessionRequest, rec: RecordingEntry, session: LabSession, o
         result = record(dataclasses.replace(request.recording, scenario=Path(rec.scenario)),
                         console.without_questions())
     except UserInputError as exc:
-        rec.status, rec.ended_utc, rec.end_reason = "refused", utc_now(), str(exc)
+        status = "refused" if isinstance(exc, RecordingRefused) else "failed"
+        rec.status, rec.ended_utc, rec.end_reason = status, utc_now(), str(exc)
         write_lab_session(out, session)
-        console.note(f"recording {rec.name} refused: {exc}\nfix it, then run the same command "
-                     "to resume")
+        console.note(f"recording {rec.name} {rec.status}: {exc}\nfix it, then run the same "
+                     "command to resume")
         return 2
+    except Exception as exc:
+        # an error out of the run itself (a bug, a failed client): said in the folder, then
+        # raised as it came (the run's own clean-up has stopped the stimulator)
+        rec.status, rec.ended_utc = "failed", utc_now()
+        rec.end_reason = f"error: {type(exc).__name__}: {exc}"
+        write_lab_session(out, session)
+        console.note(f"recording {rec.name} failed: {rec.end_reason}")
+        raise
     _outcome(rec, result, out)
     write_lab_session(out, session)
     console.say(f"recording {rec.name}: {rec.status} ({rec.end_reason}, faults {rec.faults}, "

@@ -94,9 +94,11 @@ def load_scenario(
     raise_all(source, errors)
 
     participant_name = participant if participant is not None else raw.get("participant", "P01")
+    # who named the participant: the flag (--participant) replaces the file's field
+    where = "--participant" if participant is not None else f"{source}: field 'participant'"
     if not isinstance(participant_name, str) or participant_name in NULLS:
         raise UserInputError(
-            f"{source}: field 'participant': got {participant_name!r}, must be a participant "
+            f"{where}: got {participant_name!r}, must be a participant "
             f"name ({', '.join(participant_names())}) or a path to a YAML file"
         )
     file_missing = not participant_path(participant_name, relative_to=base_dir).is_file()
@@ -106,9 +108,15 @@ def load_scenario(
         base_participant = Participant()
     else:
         try:
-            base_participant = load_participant(participant_name, relative_to=base_dir)
+            base_participant = load_participant(
+                participant_name, relative_to=base_dir,
+                field="--participant" if participant is not None else "field 'participant'",
+            )
         except UserInputError as exc:
-            raise UserInputError(f"{source}: {exc}") from None
+            # a missing file is the flag's (or the field's); an error inside the file is that
+            # file's own message, which names it
+            raise UserInputError(str(exc) if participant is not None else f"{source}: {exc}"
+                                 ) from None
 
     scenario: Scenario = typed_load(
         Scenario, text, source, defaults=Scenario(participant_overrides=base_participant)

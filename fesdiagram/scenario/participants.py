@@ -36,13 +36,16 @@ def participant_path(name_or_path: str, *, relative_to: Path | None = None) -> P
     return PARTICIPANTS_DIR / f"{name_or_path}.yaml"
 
 
-def load_participant(name_or_path: str, *, relative_to: Path | None = None) -> Participant:
-    """Load a participant file with ``yaml_load_typed`` (errors as :class:`UserInputError`)."""
+def load_participant(name_or_path: str, *, relative_to: Path | None = None,
+                     field: str = "field 'participant'") -> Participant:
+    """Load a participant file with ``yaml_load_typed`` (errors as :class:`UserInputError`).
+    ``field``: what gave the name, for the message (a scenario's field, or a flag such as
+    ``--participant``)."""
     path = participant_path(name_or_path, relative_to=relative_to)
     if not path.is_file():
         known = ", ".join(participant_names()) or "none installed"
         raise UserInputError(
-            f"field 'participant': got {name_or_path!r}, no such participant file ({path}); "
+            f"{field}: got {name_or_path!r}, no such participant file ({path}); "
             f"allowed: a name in scenarios/participants/ ({known}) or a path to a YAML file"
         )
     # A copy of the file's parse: a protocol worker loads each participant for every one of

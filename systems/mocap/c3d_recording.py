@@ -282,7 +282,9 @@ def parse_events(params: dict, start_time_s: float) -> tuple[dict[str, LegEvents
 def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> MarkerRecording:
     """Read a C3D file into a :class:`MarkerRecording` at its own rate (see the module doc).
 
-    Raises ``ValueError`` with the file name when the recording cannot be mapped safely (no
+    Raises ``ValueError`` with the file name when the file is not a readable C3D file, when it
+    holds fewer frames than its header announces (cut short: expected and present frames
+    named, :mod:`systems.mocap.c3d_header`), or when the recording cannot be mapped safely (no
     layout marker, unknown units, Z not up, left/right inconsistent).
 
     Long: the reading steps of the module docstring in their order (points, units, labels, layout,
@@ -291,10 +293,14 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
     import ezc3d  # heavy import kept local
 
     path = Path(path)
-    c3d = ezc3d.c3d(str(path))
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except (OSError, RuntimeError, ValueError) as exc:  # ezc3d: "The format is not standard"
+        raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
     params = c3d["parameters"]
     labels = point_labels(params)
     points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, P, N)
+    _check_complete(path, points.shape[2], float(c3d["header"]["points"]["frame_rate"]))
     if len(labels) < points.shape[1]:
         raise ValueError(
             f"{path.name}: {points.shape[1]} points but only {len(labels)} POINT labels"
@@ -382,6 +388,21 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
             f"({', '.join(have) or 'none'}); it needs {MIN_CLEARANCE_MARKERS}"
         )
     return replace(recording, notes=tuple(notes))
+
+
+def _check_complete(path: Path, present: int, rate_hz: float) -> None:
+    """``ValueError`` when the file holds fewer frames than its header announces."""
+    from systems.mocap.c3d_header import announced_frames
+
+    expected = announced_frames(path)
+    if expected is not None and present < expected:
+        rate = rate_hz if rate_hz > 0 else math.nan
+        raise ValueError(
+            f"{path.name}: cut short: its header announces {expected} frames "
+            f"({expected / rate:.2f} s at {rate:g} Hz), the data part holds {present} "
+            f"({present / rate:.2f} s); an interrupted copy or export? (not read as a "
+            "shorter recording)"
+        )
 
 
 def _pelvis_above_feet(raw: np.ndarray) -> float | None:

@@ -265,7 +265,9 @@ def test_session_refuses_resumes_and_analyzes(lab: Lab, tmp_path: Path, monkeypa
     assert doc.calibration["ground"]["planes"][0]["slope_deg"] == 0.0
     assert "name: P01" in doc.participant_yaml
     # resumed: only the refused recording runs again (knowingly without its plane), then the
-    # folder is analysed
+    # folder is analysed; the operator sets the treadmill to the +5 deg the session asks for
+    # (on a level belt the run's ground monitor would stop it: GROUND_MISMATCH, issue 26)
+    lab.say("slope 5")
     assert _session(lab, [*base, "--force-start"], out) == 0
     out_text = capsys.readouterr().out
     assert "resuming, 1 of 2 recordings done" in out_text

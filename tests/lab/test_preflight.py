@@ -164,7 +164,7 @@ def test_ground_slope_checks_the_plane_against_the_walk(window) -> None:
     assert not wrong.passed, wrong.detail
     measured = float(wrong.detail.split("show the belt at ")[1].split(" deg")[0])
     assert abs(measured) < 2.0  # the belt is level: within the walker's foot-flat noise
-    assert "s.yaml's plane at +5.0 deg" in wrong.detail
+    assert "the run's ground plane (s.yaml) is at +5.0 deg" in wrong.detail
     # a participant standing still on a +5 deg belt against the level plane: the soles' tilt
     from fesdiagram.lab.sim_lab import standing_frame
 

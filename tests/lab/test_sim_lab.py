@@ -63,6 +63,11 @@ def test_prints_port_and_lsl_and_answers_the_console(sim_lab) -> None:
     # the belt tilted under the walker: a new walker at the new slope
     assert _say(proc, "slope 5").startswith("ok slope 5; walk 1.2 m/s +5 deg (walker seed ")
     assert _say(proc, "stats").startswith("ok stats frames ")
+    # what goes wrong in a lab, typed in (fesdiagram/lab/sim_lab_faults.py)
+    assert _say(proc, "fault swap left") == "ok fault swap LPP2<->LHEEL"
+    assert _say(proc, "fault ack-late 300") == "ok fault ack-late 300 ms"
+    assert _say(proc, "fault") == "ok faults: LPP2<->LHEEL, answers 300 ms late"
+    assert _say(proc, "fault clear") == "ok fault clear"
     assert _say(proc, "jump").startswith("error: unknown command 'jump'")
     assert _say(proc, "quit") == "ok quit"
     assert proc.wait(10) == 0

@@ -159,6 +159,38 @@ def test_disconnect_at_a_time() -> None:
     assert c.state == "paused" and c.stimulation[-1].t_s == T0 + 2.5
 
 
+def test_faults_injected_while_it_runs_and_cleared() -> None:
+    c = core()
+    c.receive(encode(MlInit(), 0), T0)
+    assert answers(c.receive(encode(UPDATE, 1), T0 + 0.1)) != []
+    c.inject(FakeFault("slow_ack", delay_s=0.3))  # sim-lab's 'fault ack-late 300'
+    assert c.receive(encode(UPDATE, 2), T0 + 0.2) == b""
+    assert answers(c.poll(T0 + 0.5)) == [(2, ResultAck(Command.ML_UPDATE_ACK))]
+    c.clear_faults()  # 'fault clear': answered at once again
+    assert answers(c.receive(encode(UPDATE, 3), T0 + 0.6)) != []
+    c.inject(FakeFault("disconnect"))  # 'fault unplug': the next poll cuts the link
+    c.poll(T0 + 0.7)
+    assert c.disconnected_at_s == T0 + 0.7
+    c.clear_faults()
+    assert c.disconnected_at_s is not None  # a cut link stays cut (replug: a new device)
+
+
+def test_replug_serves_a_new_port() -> None:
+    from systems.hardware.fake_rehamove3 import FakeRehaMove3
+
+    with FakeRehaMove3(FakeRehaMove3Params()) as fake:
+        fake.core.inject(FakeFault("disconnect"))
+        deadline = time.monotonic() + 2.0
+        while fake.core.disconnected_at_s is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert fake.core.disconnected_at_s is not None
+        first = fake.device_path
+        second = fake.replug()
+        assert second == fake.device_path and os.path.exists(second)
+        assert fake.core.disconnected_at_s is None and fake.commands == []  # a new core
+        assert first  # the unplugged one had a path too
+
+
 @pytest.mark.parametrize(
     ("spec", "fault"),
     [
