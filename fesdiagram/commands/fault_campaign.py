@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Start a simulated lab (fesdiagram sim-lab), calibrate its ground, and record one "
             "real-time run per fault as 'fesdiagram run --hardware' does (pre-flight, the real "
             "driver on the fake RehaMove3, the real LSL client), typing the fault into "
-            "sim-lab's console one second into the run: the belt moved, toe and heel or the "
+            "sim-lab's console 1.5 s into the run: the belt moved, toe and heel or the "
             "two shoes' labels exchanged, a marker slipped or hidden, the capture stalled, "
             "the stimulator unplugged, late or corrupt answers. Each run is judged: caught "
             "(its fault in the log), stimulation stopped within one control step, the log "
@@ -36,8 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="run only this fault (repeatable): none, slope, swap left, swap right, "
                         "swap sides, slip, dropout, stall, unplug, ack-late, garble")
     p.add_argument("--run-s", type=float, default=5.0, help="each run's length [s] (5)")
-    p.add_argument("--inject-s", type=float, default=1.0,
-                   help="when the fault is typed in after the run starts [s] (1)")
+    p.add_argument("--inject-s", type=float, default=1.5,
+                   help="when the fault is typed in after the run starts [s] (1.5)")
     p.set_defaults(func=run)
 
 

@@ -6,7 +6,8 @@ the fault injector's: ``fesdiagram/lab/sim_lab_faults.py``), calibrates the grou
 (``calibrate ground``'s procedure, the operator setting 0 and 10 deg at its prompts), sets the
 walker walking (``walk sync``) and records once per fault, as ``fesdiagram run --hardware``
 does (``fesdiagram/lab/recording.py``): pre-flight, the real driver on the fake RehaMove3, the
-real LSL client. One second after the run starts the fault is typed into sim-lab's console;
+real LSL client. 1.5 s after the run starts (the gait phase synchronised, every controller
+under way) the fault is typed into sim-lab's console;
 the run ends as it must (a latched fault stops it, a held leg lets it go on), and its log is
 judged (:class:`FaultOutcome`): the fault **caught** (its fault bit, or the device status, in
 the log after the injection), stimulation **stopped within one control step** of the detection
@@ -46,8 +47,8 @@ START_TIMEOUT_S = 60.0
 
 @dataclass(frozen=True)
 class CampaignFault:
-    """One fault of the campaign: ``command``, typed into sim-lab's console one second into the
-    run ("" for none); the Fault bit that must catch it (``expect``, 0: none may act), the
+    """One fault of the campaign: ``command``, typed into sim-lab's console into the run (""
+    for none); the Fault bit that must catch it (``expect``, 0: none may act), the
     device status the backend must report for it (``device``), and whether it ends the run
     (``latched``; else the run completes with the intervention said)."""
 
@@ -97,7 +98,7 @@ class CampaignRequest:
     out: Path = Path("fesdiagram-campaign")
     only: tuple[str, ...] = ()
     run_s: float = 5.0
-    inject_s: float = 1.0
+    inject_s: float = 1.5
     preflight_s: float = 0.5
 
 

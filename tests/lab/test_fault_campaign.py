@@ -48,8 +48,10 @@ def lab(tmp_path_factory: pytest.TempPathFactory):
 def campaign(lab, tmp_path_factory: pytest.TempPathFactory):
     sim_lab, session = lab
     out = tmp_path_factory.mktemp("campaign")
-    return run_campaign(CampaignRequest(out=out, run_s=4.0), QUIET, lab=sim_lab,
-                        session=session)
+    # the fault 1.5 s into each run: the gait phase synchronised and every channel's
+    # controller under way, so each fault has stimulation to stop
+    return run_campaign(CampaignRequest(out=out, run_s=3.5, inject_s=1.5), QUIET,
+                        lab=sim_lab, session=session)
 
 
 def test_every_fault_is_caught_and_stimulation_stops_within_one_step(campaign, capsys) -> None:
@@ -152,7 +154,7 @@ def test_a_treadmill_left_level_under_the_incline_is_refused_then_stopped(
     assert float(log["t"][-1]) < 6.0  # stopped well before its 8 s
     # the treadmill set as the session asks: every pre-flight check passes, the run completes
     assert sim_lab.say("slope 5").startswith("ok slope 5; walk 1.2 m/s +5 deg")
-    assert main(_run(sim_lab, session, tmp_path / "right", "--duration-s", "3")) == 0
+    assert main(_run(sim_lab, session, tmp_path / "right", "--duration-s", "2")) == 0
     captured = capsys.readouterr()
     checks = captured.err[captured.err.index("pre-flight checks:"):].splitlines()[1:9]
     assert [ln.split()[0] for ln in checks] == ["PASS"] * 8, checks
