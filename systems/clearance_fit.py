@@ -544,10 +544,12 @@ def ground_step(
 # exchanged, or one marker exchanged with the other shoe's marker of the same name (both shoes
 # then fit), at most good, for swap_frames consecutive frames. The sides: the left shoe's
 # markers right of the pelvis midline and the right shoe's left of it (by at least side_min)
-# for swap_frames frames. The first confirmed finding of a leg latches its code.
+# for swap_frames frames. The first confirmed finding of a leg latches its code. Each step also
+# says whether each leg's gait markers are there (its PP2, LASI and RASI: what the gait phase
+# needs; without them the phase holds, a swing held for seconds while the foot stands).
 #
-# config (MC_SIZE,) float64; pelvis (2,) int64: first coordinates of LASI and RASI in the
-# 30-vector; bases (2, 4) int64 and model (2, 16, 6, 3) float64 as for the ground monitor.
+# config (MC_SIZE,) float64; layout (4,) int64: first coordinates of LASI, RASI, LPP2, RPP2 in
+# the 30-vector; bases (2, 4) int64 and model (2, 16, 6, 3) float64 as for the ground monitor.
 # State x: the MS_* entries, then per leg ML_SIZE entries.
 
 MC_SLIP_MIN = 0  # least labelled residual of a slip frame [m]
@@ -565,7 +567,9 @@ CODE_SIDES = 128  # the left and right shoes' markers exchanged
 MS_SWAP, MS_SLIP, MS_SIDES_COUNT = 0, 1, 2  # latched swap and slip flags (0/1), sides count
 MS_LEG = 3  # the per-leg blocks start here
 ML_CODE, ML_RESIDUAL, ML_SLIP_MARKER, ML_SLIP_COUNT, ML_SWAP_CODE, ML_SWAP_COUNT = range(6)
-ML_SIZE = 6
+ML_GAIT = 6  # 1 when the leg's gait markers (its PP2, LASI, RASI) are all seen this step
+ML_SIZE = 7
+ML_LASI, ML_RASI, ML_PP2 = 0, 1, 2  # layout: LASI, RASI, then PP2 of the left, right leg
 
 
 def marker_state() -> np.ndarray:
@@ -575,6 +579,7 @@ def marker_state() -> np.ndarray:
         o = MS_LEG + leg * ML_SIZE
         x[o + ML_RESIDUAL] = np.nan
         x[o + ML_SLIP_MARKER] = -1.0
+        x[o + ML_GAIT] = 1.0  # until a step says otherwise
     return x
 
 
@@ -624,10 +629,11 @@ def _swap_hypothesis(meas: np.ndarray, r: np.ndarray, model: np.ndarray, config:
 
 @njit("int64(float64[::1], float64[::1], float64[::1], int64[::1], int64[:, ::1], "
       "float64[:, :, :, ::1])", cache=True)
-def marker_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, pelvis: np.ndarray,
+def marker_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray,
                 bases: np.ndarray, model: np.ndarray) -> int:
     """One step of the marker monitor (the layout above): ``x`` advanced in place; returns 1
-    when a flag or a leg's code changed, else 0 (the residuals change every step).
+    when a flag, a leg's code or its gait markers' presence changed, else 0 (the residuals
+    change every step).
 
     Long: the slip, swap and sides tests of both legs are one compiled step by design (one
     call per control step, the state in the Drake context).
@@ -636,13 +642,23 @@ def marker_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, pelvis: 
     pose = np.empty((4, 3))
     r = np.empty(2)
     seen = np.zeros(2, dtype=np.int64)
+    changed = 0
+    pelvis_seen = True
+    for i in (layout[ML_LASI], layout[ML_RASI]):
+        pelvis_seen &= markers[i] == markers[i] and markers[i + 2] == markers[i + 2]
     for leg in range(2):
         gather_shoe(markers, bases[leg], meas[leg])
         for j in range(NUM_SHOE_MARKERS):
             seen[leg] += meas[leg, j, 0] == meas[leg, j, 0]
         r[leg] = fit_pose(meas[leg], model[leg], pose)
-        x[MS_LEG + leg * ML_SIZE + ML_RESIDUAL] = r[leg]
-    changed = 0
+        o = MS_LEG + leg * ML_SIZE
+        x[o + ML_RESIDUAL] = r[leg]
+        i = layout[ML_PP2 + leg]
+        gait = 1.0 if pelvis_seen and markers[i] == markers[i] and markers[i + 2] == markers[
+            i + 2] else 0.0
+        if gait != x[o + ML_GAIT]:
+            x[o + ML_GAIT] = gait
+            changed = 1
     for leg in range(2):
         o = MS_LEG + leg * ML_SIZE
         swap = 0
@@ -686,7 +702,7 @@ def marker_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, pelvis: 
             x[MS_SLIP] = 1.0
             changed = 1
     # the sides: each shoe's markers on the other side of the pelvis midline
-    ia, ib = pelvis[0], pelvis[1]
+    ia, ib = layout[ML_LASI], layout[ML_RASI]
     ux, uy, uz = markers[ia] - markers[ib], markers[ia + 1] - markers[ib + 1], \
         markers[ia + 2] - markers[ib + 2]
     norm = math.sqrt(ux * ux + uy * uy + uz * uz)

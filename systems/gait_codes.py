@@ -37,11 +37,12 @@ class Fault(IntFlag):
     TOTAL_CHARGE_LIMIT = 1 << 3
     """The run's cumulative charge on a channel reached its limit."""
     CLEARANCE_INVALID_LEFT = 1 << 4
-    """The left foot's clearance was invalid (too few shoe markers seen) for longer than the
-    stale time: the left TA and GS were held at 0 (the right leg was not affected)."""
+    """The left foot's clearance was invalid (too few shoe markers seen, a fit too poor), or the
+    markers its gait phase needs (LPP2, LASI, RASI) were missing, for longer than the stale
+    time: the left TA and GS were held at 0 (the right leg was not affected)."""
     CLEARANCE_INVALID_RIGHT = 1 << 5
-    """The right foot's clearance was invalid for longer than the stale time: the right TA and
-    GS were held at 0."""
+    """The same for the right foot (its clearance, or RPP2 and the pelvis markers): the right
+    TA and GS were held at 0."""
     STIMULATOR = 1 << 6
     """The stimulator reported a fault (no ack, error ack, corrupt reply, disconnect)."""
     OPERATOR_STOP = 1 << 7

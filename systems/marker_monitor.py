@@ -25,6 +25,13 @@ gives 4.3 mm RMS: valid, and the clearance biased). This block looks at the fit 
   shoe's left of it, each by at least ``side_min_m``, for ``swap_time_s``: the two shoes' labels
   exchanged (a mirrored shoe fits the other foot within 6 mm, so the fit alone cannot tell).
 
+- **gait markers.** Each leg's PP2 and the two ASIS markers, which the gait phase needs
+  (``systems/gait_phase.py``): without them it holds its phase, and a swing held through a
+  2 s pelvis dropout kept the right TA at its u_max for the 2 s (sim-lab, issue 26).
+  ``gait_markers_seen`` goes into the supervisor's validity of that leg (the controller
+  multiplies it with the clearance's): held at 0 after ``stale_time_s``, not latched, like a
+  hidden shoe.
+
 The first confirmed finding of a shoe latches its code (``marker_check``); ``marker_swap`` /
 ``marker_slip`` go to the safety supervisor (``MARKER_SWAP`` / ``MARKER_SLIP``: every channel 0,
 latched). The per-step math is :func:`systems.clearance_fit.marker_step` (compiled; its state
@@ -57,6 +64,7 @@ from systems.clearance_fit import (
     MC_SLIP_RATIO,
     MC_SWAP_FRAMES,
     ML_CODE,
+    ML_GAIT,
     ML_RESIDUAL,
     ML_SIZE,
     MS_LEG,
@@ -186,8 +194,11 @@ class MarkerMonitor(LeafSystem):
     Input ``markers`` (30, m; NaN = occluded). Outputs, state-backed (updated every
     ``params.period_s`` at ``params.offset_s``): ``marker_swap`` and ``marker_slip`` (1 each,
     0/1, latched), ``marker_check`` (2: the left and right shoe's code,
-    :func:`describe_marker_check`; 0 = nothing found) and ``fit_residual_m`` (2: each shoe's
-    labelled fit RMS residual this step [m], NaN with fewer than 3 markers).
+    :func:`describe_marker_check`; 0 = nothing found), ``gait_markers_seen`` (2: 1 when the
+    leg's PP2, LASI and RASI are all seen this step, the markers its gait phase needs; the
+    controller holds the leg like an invalid clearance when they are not) and
+    ``fit_residual_m`` (2: each shoe's labelled fit RMS residual this step [m], NaN with fewer
+    than 3 markers).
     """
 
     def __init__(self, shoes: Mapping[str, Any],
@@ -198,17 +209,18 @@ class MarkerMonitor(LeafSystem):
         self.params = params
         self._config = params.config_array()
         self._bases, self._model = shoe_arrays(shoes)
-        self._pelvis = np.array([3 * marker_index("LASI"), 3 * marker_index("RASI")],
+        self._layout = np.array([3 * marker_index(m) for m in ("LASI", "RASI", "LPP2", "RPP2")],
                                 dtype=np.int64)
         self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
         x0 = marker_state()
-        # Group 0: the whole monitor state; groups 1-4 mirror its outputs (served in C++).
+        # Group 0: the whole monitor state; groups 1-5 mirror its outputs (served in C++).
         self._xd = int(self.DeclareDiscreteState(x0))  # int: faster lookups
         self._groups: list[tuple[int, list[int]]] = []
         for port, entries in (
             ("marker_swap", [MS_SWAP]),
             ("marker_slip", [MS_SLIP]),
             ("marker_check", [MS_LEG + leg * ML_SIZE + ML_CODE for leg in (0, 1)]),
+            ("gait_markers_seen", [MS_LEG + leg * ML_SIZE + ML_GAIT for leg in (0, 1)]),
             ("fit_residual_m", [MS_LEG + leg * ML_SIZE + ML_RESIDUAL for leg in (0, 1)]),
         ):
             group = self.DeclareDiscreteState(x0[entries])
@@ -219,13 +231,13 @@ class MarkerMonitor(LeafSystem):
     def step(self, x: np.ndarray, markers: np.ndarray) -> int:
         """One step of the kernel on the state ``x`` (in place); 1 when a flag or code changed."""
         return int(marker_step(x, np.ascontiguousarray(markers, dtype=float), self._config,
-                               self._pelvis, self._bases, self._model))
+                               self._layout, self._bases, self._model))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         state = discrete_state.get_mutable_value(self._xd)
-        changed = marker_step(state, self._markers.Eval(context), self._config, self._pelvis,
+        changed = marker_step(state, self._markers.Eval(context), self._config, self._layout,
                               self._bases, self._model)
-        groups = self._groups if changed else self._groups[3:]  # the residuals: every step
+        groups = self._groups if changed else self._groups[4:]  # the residuals: every step
         for group, entries in groups:
             discrete_state.get_mutable_value(group)[:] = state[entries]
 

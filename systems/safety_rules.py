@@ -101,11 +101,13 @@ def apply_rules(
     currents [mA]), advance ``state`` (12, in place) to the state after this step, and return
     ``(fault flags acting now, latched flags after this step)``.
 
-    ``stim`` (8): the commands; ``health`` (7): marker age [s], clearance validity left and
+    ``stim`` (8): the commands; ``health`` (9): marker age [s], clearance validity left and
     right (0/1), stimulator DeviceStatus (0 = OK), then the set-up checks: ground mismatch,
     marker swap, marker slip (0/1 each; any other value, NaN included, is the fault: latched,
-    every channel 0); ``reset``: the operator input (a rising edge through 0.5 clears the
-    latch). NaN anywhere fails its test (a fault, never a pass).
+    every channel 0), then each leg's gait markers seen (0/1: its PP2 and the pelvis, without
+    which its gait phase holds; a leg is valid when both its clearance and its gait markers
+    are); ``reset``: the operator input (a rising edge through 0.5 clears the latch). NaN
+    anywhere fails its test (a fault, never a pass).
 
     Long: the supervisor's rules are one compiled step by design (module docstring): one place,
     one call per control step.
@@ -159,7 +161,8 @@ def apply_rules(
         if config[CFG_LATCH_STALE] != 0.0:
             latching |= stale_fault
     for leg in range(2):
-        steps = 0.0 if health[1 + leg] > 0.5 else state[INVALID_STEPS + leg] + 1.0
+        valid = health[1 + leg] > 0.5 and health[4 + NUM_SET_UP + leg] > 0.5
+        steps = 0.0 if valid else state[INVALID_STEPS + leg] + 1.0
         state[INVALID_STEPS + leg] = steps
         bit = legs[leg, LEG_BIT]
         if steps > stale_steps:

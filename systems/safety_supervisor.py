@@ -3,9 +3,10 @@
 Every command to the stimulator passes through here, in simulation, replay and on hardware.
 Per channel it enforces a maximum pulse width, current, charge per pulse and total charge per
 run; it zeroes both legs when the marker stream is older than ``stale_time_s`` (MARKERS_STALE)
-and one leg's TA and GS when that foot's clearance is invalid for longer than ``stale_time_s``
-(CLEARANCE_INVALID_LEFT / _RIGHT); it zeroes everything on a stimulator fault and when a set-up
-check fails (GROUND_MISMATCH, MARKER_SWAP, MARKER_SLIP: always latched). Each
+and one leg's TA and GS when that foot's clearance is invalid, or the markers its gait phase
+needs are missing, for longer than ``stale_time_s`` (CLEARANCE_INVALID_LEFT / _RIGHT); it
+zeroes everything on a stimulator fault and when a set-up check fails (GROUND_MISMATCH,
+MARKER_SWAP, MARKER_SLIP: always latched). Each
 intervention sets a :class:`systems.gait_codes.Fault` bit on the ``fault`` port (logged as
 ``supervisor/fault``).
 Latching faults (all kinds by default except a brief clearance dropout) hold every channel at
@@ -87,11 +88,15 @@ HEALTH_FIELDS: tuple[str, ...] = (
     "ground_mismatch",
     "marker_swap",
     "marker_slip",
+    "gait_markers_left",
+    "gait_markers_right",
 )
 """Layout of the ``health`` input: marker age [s], each leg's clearance validity (0/1), the
-stimulator's DeviceStatus code (0 = OK), and the set-up checks' flags (0/1): the ground monitor's
+stimulator's DeviceStatus code (0 = OK), the set-up checks' flags (0/1): the ground monitor's
 mismatch (``systems/ground_monitor.py``) and the marker monitor's swap and slip
-(``systems/marker_monitor.py``)."""
+(``systems/marker_monitor.py``), and each leg's gait markers seen (0/1, the marker monitor's:
+the leg's PP2 and the two ASIS markers its gait phase needs; a leg is valid when both its
+clearance and its gait markers are)."""
 HEALTH_PORT_SIZE = len(HEALTH_FIELDS)
 
 def _per_channel(name: str, value: float | Sequence[float]) -> tuple[float, ...]:
@@ -273,7 +278,7 @@ class SafetySupervisorParams:
         return mask
 
 
-HEALTHY: tuple[float, ...] = (0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+HEALTHY: tuple[float, ...] = (0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)
 """A ``health`` input with nothing wrong (:data:`HEALTH_FIELDS`: fresh markers, both legs'
 clearance valid, the stimulator OK, no set-up check failed)."""
 
@@ -350,9 +355,9 @@ class SafetySupervisor(LeafSystem):
     """Limits, watchdog and fault latch on the 8-vector ``stimulation``.
 
     Inputs: ``stimulation`` (8: pulse width us, then current mA, in :data:`CHANNELS` order),
-    ``health`` (7, :data:`HEALTH_FIELDS`: marker age [s], clearance validity left and right
-    (0/1), stimulator DeviceStatus (0 = OK), the set-up checks' flags; gathered into one port so
-    a step costs one Eval),
+    ``health`` (9, :data:`HEALTH_FIELDS`: marker age [s], clearance validity left and right
+    (0/1), stimulator DeviceStatus (0 = OK), the set-up checks' flags, each leg's gait markers
+    seen; gathered into one port so a step costs one Eval),
     ``reset`` (1; a rising edge through 0.5 clears the latch; connect a ConstantVectorSource(0)
     when there is no operator).
     Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, zeroed on a

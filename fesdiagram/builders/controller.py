@@ -248,7 +248,7 @@ def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg],
     """The stimulation gathered in ``CHANNELS`` order with the currents, into the supervisor
     with its health inputs (the set-up ``checks``' flags among them) and a reset that never
     fires; returns the supervisor."""
-    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+    from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
 
     from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
 
@@ -282,6 +282,12 @@ def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg],
                                 ("marker_slip", markers, "marker_slip")):
         builder.Connect(system.GetOutputPort(port),
                         health.get_input_port(HEALTH_FIELDS.index(field)))
+    # each leg's gait markers (its PP2 and the pelvis): without them its gait phase holds
+    gait = builder.AddNamedSystem("gait_markers_split", Demultiplexer([1, 1]))
+    builder.Connect(markers.GetOutputPort("gait_markers_seen"), gait.get_input_port(0))
+    for i, leg in enumerate(LEGS):
+        builder.Connect(gait.get_output_port(i),
+                        health.get_input_port(HEALTH_FIELDS.index(f"gait_markers_{leg}")))
     builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
     reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
     builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))

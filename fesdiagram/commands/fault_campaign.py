@@ -18,7 +18,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "real-time run per fault as 'fesdiagram run --hardware' does (pre-flight, the real "
             "driver on the fake RehaMove3, the real LSL client), typing the fault into "
             "sim-lab's console 1.5 s into the run: the belt moved, toe and heel or the "
-            "two shoes' labels exchanged, a marker slipped or hidden, the capture stalled, "
+            "two shoes' labels exchanged, a marker slipped, a shoe or a pelvis marker hidden, the "
+            "capture stalled, "
             "the stimulator unplugged, late or corrupt answers. Each run is judged: caught "
             "(its fault in the log), stimulation stopped within one control step, the log "
             "intact, the exit code and message. Prints the table and one line: faults "
@@ -34,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="folder for the runs' logs and the ground calibration")
     p.add_argument("--only", action="append", default=[], metavar="FAULT",
                    help="run only this fault (repeatable): none, slope, swap left, swap right, "
-                        "swap sides, slip, dropout, stall, unplug, ack-late, garble")
+                        "swap sides, slip, dropout, pelvis, stall, unplug, ack-late, garble")
     p.add_argument("--run-s", type=float, default=5.0, help="each run's length [s] (5)")
     p.add_argument("--inject-s", type=float, default=1.5,
                    help="when the fault is typed in after the run starts [s] (1.5)")

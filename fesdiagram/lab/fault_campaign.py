@@ -72,6 +72,9 @@ def campaign_faults(slope_deg: float) -> tuple[CampaignFault, ...]:
         CampaignFault("slip", "fault slip LHEEL 12", int(Fault.MARKER_SLIP)),
         CampaignFault("dropout", "fault dropout left 0.5", int(Fault.CLEARANCE_INVALID_LEFT),
                       latched=False),
+        CampaignFault("pelvis", "fault dropout LASI 0.5",
+                      int(Fault.CLEARANCE_INVALID_LEFT | Fault.CLEARANCE_INVALID_RIGHT),
+                      latched=False),
         CampaignFault("stall", "fault stall 200", int(Fault.MARKERS_STALE)),
         CampaignFault("unplug", "fault unplug", int(Fault.STIMULATOR),
                       int(DeviceStatus.DISCONNECTED)),
@@ -247,6 +250,19 @@ def _inject_when_started(lab: SimLabProcess, folder: Path, fault: CampaignFault,
     record["answer"] = lab.say(fault.command)
 
 
+def _held_channels(fault: CampaignFault) -> list[tuple[str, int]]:
+    """The channels ``fault`` stops and the bit that holds each (0: all, to the end, a latched
+    fault); for a leg's invalid clearance, that leg's TA and GS while its bit is set."""
+    if fault.latched:
+        return [(ch, 0) for ch in CHANNELS]
+    out = []
+    for leg, bit in (("left", Fault.CLEARANCE_INVALID_LEFT),
+                     ("right", Fault.CLEARANCE_INVALID_RIGHT)):
+        if fault.expect & bit:
+            out += [(f"ta_{leg}", int(bit)), (f"gs_{leg}", int(bit))]
+    return out
+
+
 def judge(fault: CampaignFault, result: Any, injected_mono: float, folder: Path) -> FaultOutcome:
     """A recording's outcome against what ``fault`` must cause (module docstring).
 
@@ -275,16 +291,13 @@ def judge(fault: CampaignFault, result: Any, injected_mono: float, folder: Path)
     if not caught:
         problems.append("not caught" if fault.command else f"faults without one: {names}")
     # stopped: from the step after the detection, the channels the fault concerns at 0 (all
-    # of them to the end for a latched fault; the held leg's while its bit lasts otherwise)
+    # of them to the end for a latched fault; a held leg's while its bit lasts otherwise)
     stopped, stimulating = bool(evidence.any()) or not fault.command, False
     if evidence.any():
         k = int(np.argmax(evidence))
-        held = np.zeros(len(t), bool)
-        held[k + 1:] = True
-        if not fault.latched:
-            held &= (fault_bits & fault.expect) != 0
-        channels = CHANNELS if fault.latched else ("ta_left", "gs_left")
-        for ch in channels:
+        after_k = np.arange(len(t)) > k
+        for ch, bit in _held_channels(fault):
+            held = after_k & (((fault_bits & bit) != 0) if bit else True)
             pw = np.asarray(log[f"{ch}/pulse_width_us"])
             stimulating |= bool(np.any(pw[max(0, k - 50):k + 1] > 0.0))
             if np.any(pw[held] != 0.0):
@@ -303,8 +316,9 @@ def judge(fault: CampaignFault, result: Any, injected_mono: float, folder: Path)
     wanted_exit = 1 if fault.latched else 0
     if result.exit_code != wanted_exit:
         problems.append(f"exit {result.exit_code}, wanted {wanted_exit}")
-    if fault.expect and Fault(fault.expect).name not in message:
-        problems.append(f"the message does not name {Fault(fault.expect).name}")
+    for bit in Fault:
+        if bit and fault.expect & bit and bit.name not in message:
+            problems.append(f"the message does not name {bit.name}")
     return FaultOutcome(fault, injected, detected, caught, stopped, stimulating, intact,
                         result.exit_code, message, names, run.log_path, tuple(problems))
 

@@ -60,15 +60,15 @@ def test_every_fault_is_caught_and_stimulation_stops_within_one_step(campaign, c
     names = [o.fault.name for o in campaign.outcomes]
     # the issue's faults, both swaps and the two shoes exchanged, after a run with none
     assert names == ["none", "slope", "swap left", "swap right", "swap sides", "slip", "dropout",
-                     "stall", "unplug", "ack-late", "garble"]
+                     "pelvis", "stall", "unplug", "ack-late", "garble"]
     for o in campaign.outcomes:
         assert o.passed, (o.fault.name, o.problems, o.message)
     faults = [o for o in campaign.outcomes if o.fault.command]
     # each fault came while a channel it stops was on (every cycle is stimulated), so each
     # stop was a real one: its channels at 0 from the step after the first sample showing it
     assert all(o.caught and o.stopped_in_one_step and o.stimulating for o in faults)
-    assert campaign.figure() == ("faults injected 10 / caught 10 / stimulation stopped within "
-                                 "one step 10 / logs intact 10")
+    assert campaign.figure() == ("faults injected 11 / caught 11 / stimulation stopped within "
+                                 "one step 11 / logs intact 11")
 
 
 def test_the_run_says_what_happened(campaign) -> None:
@@ -96,6 +96,11 @@ def test_the_run_says_what_happened(campaign) -> None:
     dropout = by["dropout"]
     assert dropout.exit_code == 0
     assert dropout.message.startswith("end: completed; CLEARANCE_INVALID_LEFT for 0.")
+    # a pelvis marker hidden: both legs' gait phase would hold (a held swing kept the right
+    # TA at its u_max for 2 s): both legs held while it lasts, then the run goes on
+    pelvis = by["pelvis"]
+    assert pelvis.exit_code == 0 and "CLEARANCE_INVALID_LEFT for 0." in pelvis.message
+    assert "CLEARANCE_INVALID_RIGHT for 0." in pelvis.message
     # every log holds the fault and is complete: nothing to recover
     for o in campaign.outcomes:
         log = load(o.log)
@@ -105,7 +110,7 @@ def test_the_run_says_what_happened(campaign) -> None:
 def test_detection_delays_are_those_of_each_check(campaign) -> None:
     delay = {o.fault.name: o.delay_ms for o in campaign.outcomes if o.fault.command}
     # 50 ms stale time and one step: a stalled capture and a hidden shoe
-    assert delay["stall"] <= 100 and delay["dropout"] <= 100
+    assert delay["stall"] <= 100 and delay["dropout"] <= 100 and delay["pelvis"] <= 100
     # 0.1 s of exchanged labels confirm a swap; 0.5 s of slip frames a slip
     assert all(90 <= delay[n] <= 200 for n in ("swap left", "swap right", "swap sides"))
     assert 450 <= delay["slip"] <= 900

@@ -58,7 +58,8 @@ def supervisor_results() -> dict[str, np.ndarray]:
         health = np.array(
             [rng.choice([0.0, 0.01, 0.06], p=[0.6, 0.37, 0.03]), rng.random() < 0.9,
              rng.random() < 0.9, rng.random() < 0.01, rng.random() < 0.003,
-             rng.random() < 0.003, rng.random() < 0.003],
+             rng.random() < 0.003, rng.random() < 0.003, rng.random() < 0.97,
+             rng.random() < 0.97],
             dtype=float,
         )
         sup.GetInputPort("stimulation").FixValue(ctx, stim)

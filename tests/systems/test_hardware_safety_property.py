@@ -80,6 +80,8 @@ def _bench(device_fault: FakeFault | None) -> tuple:
     diagram.GetInputPort("reset").FixValue(root, [0.0])
     for name in ("ground_mismatch", "marker_swap", "marker_slip"):
         diagram.GetInputPort(name).FixValue(root, [0.0])  # the set-up checks pass
+    for name in ("gait_markers_left", "gait_markers_right"):
+        diagram.GetInputPort(name).FixValue(root, [1.0])  # the gait markers are there
     return clock, link, backend, diagram, supervisor, simulator, root
 
 

@@ -7,7 +7,15 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from systems.clearance_fit import CODE_CROSS, CODE_PAIR, CODE_SIDES, CODE_SLIP
+from systems.clearance_fit import (
+    CODE_CROSS,
+    CODE_PAIR,
+    CODE_SIDES,
+    CODE_SLIP,
+    ML_GAIT,
+    ML_SIZE,
+    MS_LEG,
+)
 from systems.marker_monitor import (
     MarkerMonitor,
     MarkerMonitorConfig,
@@ -116,6 +124,22 @@ def test_in_a_diagram_the_outputs_follow_the_kernel(walk) -> None:
     assert list(mm.GetOutputPort("marker_check").Eval(ctx)) == [CODE_PAIR + 4 * 2 + 3, 0.0]
     assert residuals[-1][0] > 0.05 and residuals[-1][1] < 0.002  # the swapped shoe's fit
     assert mm.findings(ctx) == {"left": CODE_PAIR + 11, "right": 0}
+
+
+def test_the_gait_markers_each_leg_needs_are_reported(walk) -> None:
+    mm = MarkerMonitor(SHOES)
+    x = np.array(mm.CreateDefaultContext().get_discrete_state(0).value())
+    gait = [MS_LEG + leg * ML_SIZE + ML_GAIT for leg in (0, 1)]
+    frame = walk.frames[100].copy()
+    mm.step(x, frame)
+    assert x[gait].tolist() == [1.0, 1.0]
+    no_pelvis = frame.copy()
+    no_pelvis[3 * marker_index("LASI"):3 * marker_index("LASI") + 3] = np.nan
+    assert mm.step(x, no_pelvis) == 1 and x[gait].tolist() == [0.0, 0.0]  # both legs
+    no_toe = frame.copy()
+    no_toe[3 * marker_index("RPP2"):3 * marker_index("RPP2") + 3] = np.nan
+    mm.step(x, no_toe)
+    assert x[gait].tolist() == [1.0, 0.0]  # the right leg only (its clearance: 3 markers)
 
 
 def test_codes_read_and_config_checks_name_the_field() -> None:

@@ -79,7 +79,8 @@ class Bench:
 
 
 HEALTH_KEYS = {"age": "marker_age_s", "device": "device_fault", "ground": "ground_mismatch",
-               "swap": "marker_swap", "slip": "marker_slip"}
+               "swap": "marker_swap", "slip": "marker_slip", "gait_left": "gait_markers_left",
+               "gait_right": "gait_markers_right"}
 """The benches' keyword for each scalar health field."""
 
 
@@ -220,6 +221,22 @@ def test_a_failed_set_up_check_zeroes_everything_in_its_step_and_latches(
     assert b.step() == ([0.0] * 8, int(bit))
     b.set(**{key: math.nan}, reset=0.0)  # NaN is no pass either
     assert b.step()[0] == [0.0] * 8
+
+
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
+def test_missing_gait_markers_hold_that_leg_like_an_invalid_clearance(bench_type: type) -> None:
+    b = bench_type()
+    b.set(stim=OK_CMD)
+    b.step()
+    b.set(gait_right=0.0)  # RPP2 or the pelvis gone: the right leg's gait phase holds
+    for _ in range(5):  # tolerated for stale_time_s (5 steps)
+        assert b.step()[0][TA_R] == OK_CMD[TA_R]
+    out, fault = b.step()
+    # from the 6th step the right TA and GS are 0, the left goes on; nothing latched
+    assert out[TA_R] == out[GS_R] == 0.0 and out[TA_L] == OK_CMD[TA_L]
+    assert fault == Fault.CLEARANCE_INVALID_RIGHT and not b.sup.is_latched(b.ctx)
+    b.set(gait_right=1.0)
+    assert b.step()[0][TA_R] > 0.0  # back (ramping at the rise limit)
 
 
 def test_unlatched_limits_zero_only_the_offending_channel() -> None:
