@@ -269,8 +269,9 @@ def test_device_fault_stops_everything_within_one_step(
 ) -> None:
     with FakeRehaMove3(FakeRehaMove3Params(faults=(FakeFault(kind, at_s=FAULT_AT_S),))) as fake:
         result, backend, log = _run(fake, c3d, tmp_path / "run.npz", duration_s=8.0)
-        # the run ended on the latched fault, long before its 8 s
-        assert result.end_reason == "fault: STIMULATOR"
+        # the run ended on the latched fault, long before its 8 s, and says what the device did
+        assert result.end_reason == (f"fault: STIMULATOR (device {status.name}: "
+                                     f"{backend.last_error})")
         assert result.simulated_s < 7.0
         assert backend.status == status
         # the fault is in the log: the step's device status, then the supervisor's latch
