@@ -93,31 +93,7 @@ def load_scenario(
     check_raw(raw, Scenario, "", errors)
     raise_all(source, errors)
 
-    participant_name = participant if participant is not None else raw.get("participant", "P01")
-    # who named the participant: the flag (--participant) replaces the file's field
-    where = "--participant" if participant is not None else f"{source}: field 'participant'"
-    if not isinstance(participant_name, str) or participant_name in NULLS:
-        raise UserInputError(
-            f"{where}: got {participant_name!r}, must be a participant "
-            f"name ({', '.join(participant_names())}) or a path to a YAML file"
-        )
-    file_missing = not participant_path(participant_name, relative_to=base_dir).is_file()
-    if file_missing and participant is None and raw.get("participant_overrides"):
-        # A resolved scenario (a log's scenario_yaml) carries the whole participant in
-        # participant_overrides, so it runs even where the participant file does not exist.
-        base_participant = Participant()
-    else:
-        try:
-            base_participant = load_participant(
-                participant_name, relative_to=base_dir,
-                field="--participant" if participant is not None else "field 'participant'",
-            )
-        except UserInputError as exc:
-            # a missing file is the flag's (or the field's); an error inside the file is that
-            # file's own message, which names it
-            raise UserInputError(str(exc) if participant is not None else f"{source}: {exc}"
-                                 ) from None
-
+    participant_name, base_participant = _base_participant(participant, raw, source, base_dir)
     scenario: Scenario = typed_load(
         Scenario, text, source, defaults=Scenario(participant_overrides=base_participant)
     )
@@ -143,6 +119,35 @@ def load_scenario(
     validate(scenario, source)
     _validate_walker(scenario, participant_path(participant_name, relative_to=base_dir))
     return scenario
+
+
+def _base_participant(participant: str | None, raw: dict[str, Any], source: str,
+                      base_dir: Path | None) -> tuple[str, Participant]:
+    """The participant's name and file (the flag's, else the scenario's field), loaded; a
+    missing name or file is blamed on whoever gave it (``--participant`` or the field)."""
+    name = participant if participant is not None else raw.get("participant", "P01")
+    # who named the participant: the flag (--participant) replaces the file's field
+    where = "--participant" if participant is not None else f"{source}: field 'participant'"
+    if not isinstance(name, str) or name in NULLS:
+        raise UserInputError(
+            f"{where}: got {name!r}, must be a participant "
+            f"name ({', '.join(participant_names())}) or a path to a YAML file"
+        )
+    file_missing = not participant_path(name, relative_to=base_dir).is_file()
+    if file_missing and participant is None and raw.get("participant_overrides"):
+        # A resolved scenario (a log's scenario_yaml) carries the whole participant in
+        # participant_overrides, so it runs even where the participant file does not exist.
+        return name, Participant()
+    try:
+        return name, load_participant(
+            name, relative_to=base_dir,
+            field="--participant" if participant is not None else "field 'participant'",
+        )
+    except UserInputError as exc:
+        # a missing file is the flag's (or the field's); an error inside the file is that
+        # file's own message, which names it
+        raise UserInputError(str(exc) if participant is not None else f"{source}: {exc}"
+                             ) from None
 
 
 def _validate_walker(scenario: Scenario, participant_file: Path) -> None:

@@ -168,11 +168,9 @@ class RealtimeRun:
         pacing: str,
         realtime_priority: bool = True,
     ) -> None:
-        from fesdiagram import logs
         from fesdiagram.builders.diagram import make_diagram
         from fesdiagram.builders.stations.hardware import HardwareDevices, Rows
         from fesdiagram.scenario.plan import control_stages
-        from systems.markers import MARKER_LABELS
 
         if on_fault not in ON_FAULT_CHOICES:
             raise UserInputError(f"--on-fault: got {on_fault!r}, allowed {ON_FAULT_CHOICES}")
@@ -202,17 +200,7 @@ class RealtimeRun:
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
         self.supervisor = self.built.controller.GetSubsystemByName("supervisor")
-        self.out = logs.log_path(out)
-        if logs.partial_dir_for(self.out).exists():  # refused before any device starts
-            raise UserInputError(
-                f"{logs.partial_dir_for(self.out)}: chunks of an earlier run are still there; "
-                "recover them with 'fesdiagram recover DIR' or delete the folder"
-            )
-        self._log_kwargs = {
-            **log_metadata(scenario, self.setup),
-            "chunk_s": CHUNK_S,
-            "static": {"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
-        }
+        self.out, self._log_kwargs = _log_settings(out, scenario, self.setup, static)
         self.writer: Any = None  # opened once the run starts (start): no log before that
         self.log_thread: Any = None
         self.status = StatusLine(status)
@@ -503,6 +491,27 @@ class RealtimeRun:
             start_monotonic_s=(float(self.triggers.view()[0, 0]) if len(self.triggers.view())
                                else math.nan),
         )
+
+
+def _log_settings(out: str | Path, scenario: Scenario, setup: RunSetup,
+                  static: dict[str, str] | None) -> tuple[Path, dict[str, Any]]:
+    """The log's path and the LogWriter's arguments, the log not opened yet (``RealtimeRun.
+    start``); chunks an earlier run left at that path are refused now, before any device
+    starts."""
+    from fesdiagram import logs
+    from systems.markers import MARKER_LABELS
+
+    path = logs.log_path(out)
+    if logs.partial_dir_for(path).exists():
+        raise UserInputError(
+            f"{logs.partial_dir_for(path)}: chunks of an earlier run are still there; recover "
+            "them with 'fesdiagram recover DIR' or delete the folder"
+        )
+    return path, {
+        **log_metadata(scenario, setup),
+        "chunk_s": CHUNK_S,
+        "static": {"marker_labels": np.asarray(MARKER_LABELS), **(static or {})},
+    }
 
 
 def set_up_findings(built: Any, root: Any, latched: int) -> str:
