@@ -274,6 +274,120 @@ class SwingParams:
 
 
 @dataclass
+class StanceParams:
+    """The stance foot on the treadmill belt (``docs/plant.md``, "Stance on the belt")."""
+
+    belt_contact: float = 1.0
+    """Fraction of the stance thigh correction that holds the stance foot's contact point fixed
+    to the belt from heel strike to the opposite heel strike, with the stride time matched to
+    the belt's travel (1: the contact moves with the belt; 0: the reference's stance is
+    replayed, its foot moving relative to the belt by -0.15 to +0.40 m/s, and the cadence law's
+    stride time: the walker before issue 23)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        _check(prefix + "belt_contact", self.belt_contact, 0.0, 1.0)
+
+
+@dataclass
+class ResponseParams:
+    """How the participant answers assistance and perturbation (``docs/plant.md``, "Response to
+    assistance"): every amount 0 is the walker before issue 23 (an ablation).
+
+    * **Regulation of clearance in both directions** (Emken et al. 2007): per stride the
+      participant's own contribution to clearance ``x`` [m of MTC] is updated by
+      ``x <- (1 - regulation_forgetting) x + regulation_gain (MTC_pref + margin - MTC)``;
+      ``x < 0`` is slacking (less voluntary TA drive, less hip and knee flexion), ``x > 0``
+      extra effort. It moves only once the participant has felt stimulation.
+    * **Anticipation**: a memory of the evoked ankle torque the last swings brought
+      (``perturbation_memory``) raises the ankle's impedance (co-contraction) and the
+      preferred MTC a little (a safety margin).
+    * **FES on top of voluntary muscle**: stimulation recruits the voluntarily active motor
+      units again, so its torque is ``T_FES mu a_s (1 - overlap a_v)``.
+    """
+
+    overlap: float = 1.0
+    """Fraction of the voluntarily active share of a muscle that stimulation recruits again
+    (1: stimulated and voluntary units are independent samples of the pool, so the evoked
+    increment falls linearly with voluntary activation, Langzam et al. 2007; Kooistra et al.
+    2007; 0: evoked and voluntary torques add)."""
+    regulation_gain: float = 0.04
+    """Emken 2007's ``g``: fraction of a stride's MTC error (preferred minus measured) the
+    participant's own contribution takes up on the next stride (with ``regulation_forgetting``
+    a time constant of 1 / (g + forgetting) = 10-100 strides, Noel et al. 2009)."""
+    regulation_forgetting: float = 0.015
+    """``1 - f`` of Emken 2007: fraction of the own-contribution change given up per stride
+    (the effort term: without error the contribution relaxes back to the participant's own
+    swing)."""
+    ankle_share: float = 0.3
+    """Share of a change of the own contribution taken by the voluntary ankle (TA drive) first;
+    the rest goes to hip and knee flexion, and either takes over what the other cannot
+    (Kao & Ferris 2009: the swing TA burst stayed under a dorsiflexion assist, so a small
+    share)."""
+    ta_drive_floor: float = 0.75
+    """Lowest voluntary TA drive kept under assistance, as a fraction of the participant's own
+    (Kao & Ferris 2009: heel-strike TA burst -28 % with a TA exoskeleton; Geboers et al. 2002:
+    TA EMG -20 % with an AFO)."""
+    ta_drive_boost: float = 0.5
+    """Largest extra voluntary TA drive of anticipation, as a fraction of the own (design)."""
+    hip_knee_slack_deg: float = 4.0
+    """Largest hip flexion given up below the participant's own swing [deg] (knee
+    ``swing.knee_per_hip`` times it; design: compensations of a few degrees)."""
+    hip_knee_boost_deg: float = 4.0
+    """Largest extra hip flexion of the regulation [deg] (design; the whole strategy stays
+    under ``swing.max_flexion_deg``)."""
+    perturbation_memory: float = 0.5
+    """Weight of the last swing's experienced evoked ankle torque in the participant's estimate
+    of the perturbation (0.5: mostly the last one or two strides; Scheidt, Dingwell &
+    Mussa-Ivaldi 2001; Takahashi, Scheidt & Reinkensmeyer 2001)."""
+    impedance_gain_per_rad: float = 10.0
+    """Rise of the swing ankle's voluntary stiffness and damping per radian of expected
+    perturbation (the expected torque over the passive plus voluntary stiffness): a
+    co-contraction that scales with what was experienced (design; Takahashi 2001: impedance
+    rises under unpredictable perturbations)."""
+    max_impedance_scale: float = 2.0
+    """Largest factor on the voluntary ankle stiffness and damping (design)."""
+    margin_fraction: float = 0.25
+    """Fraction of the expected MTC loss (expected perturbation times the MTC's sensitivity to
+    the ankle) added to the preferred MTC as a safety margin (design; 'slightly larger
+    clearance' under unpredictable perturbations, issue 23's sources)."""
+    max_margin_m: float = 0.003
+    """Largest safety margin [m] (design)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @classmethod
+    def none(cls) -> "ResponseParams":
+        """Every amount 0: evoked and voluntary torques add, the own contribution, the
+        memories and the impedance never move (the walker before issue 23)."""
+        return cls(
+            overlap=0.0, regulation_gain=0.0, regulation_forgetting=0.0, ta_drive_floor=1.0,
+            ta_drive_boost=0.0, hip_knee_slack_deg=0.0, hip_knee_boost_deg=0.0,
+            perturbation_memory=0.0, impedance_gain_per_rad=0.0, max_impedance_scale=1.0,
+            margin_fraction=0.0, max_margin_m=0.0,
+        )
+
+    def validate(self, prefix: str = "") -> None:
+        p = prefix
+        _check(p + "overlap", self.overlap, 0.0, 1.0)
+        _check(p + "regulation_gain", self.regulation_gain, 0.0, 0.5)
+        _check(p + "regulation_forgetting", self.regulation_forgetting, 0.0, 0.5)
+        _check(p + "ankle_share", self.ankle_share, 0.0, 1.0)
+        _check(p + "ta_drive_floor", self.ta_drive_floor, 0.0, 1.0)
+        _check(p + "ta_drive_boost", self.ta_drive_boost, 0.0, 2.0)
+        _check(p + "hip_knee_slack_deg", self.hip_knee_slack_deg, 0.0, 10.0)
+        _check(p + "hip_knee_boost_deg", self.hip_knee_boost_deg, 0.0, 10.0)
+        _check(p + "perturbation_memory", self.perturbation_memory, 0.0, 1.0)
+        _check(p + "impedance_gain_per_rad", self.impedance_gain_per_rad, 0.0, 100.0)
+        _check(p + "max_impedance_scale", self.max_impedance_scale, 1.0, 3.0)
+        _check(p + "margin_fraction", self.margin_fraction, 0.0, 1.0)
+        _check(p + "max_margin_m", self.max_margin_m, 0.0, 0.01)
+
+
+@dataclass
 class Participant:
     """One virtual participant of the simulated protocol."""
 
@@ -301,6 +415,8 @@ class Participant:
     ankle: AnkleControlParams = field(default_factory=AnkleControlParams)
     variability: GaitVariabilityParams = field(default_factory=GaitVariabilityParams)
     swing: SwingParams = field(default_factory=SwingParams)
+    stance: StanceParams = field(default_factory=StanceParams)
+    response: ResponseParams = field(default_factory=ResponseParams)
     seed: int = 0
     """Seed of this participant's stride-to-stride variability (combined with the run's seed)."""
 
@@ -329,6 +445,20 @@ class Participant:
         self.ankle.validate(prefix="ankle.")
         self.variability.validate(prefix="variability.")
         self.swing.validate(prefix="swing.")
+        self.stance.validate(prefix="stance.")
+        self.response.validate(prefix="response.")
+        for muscle, limit, field_name in (
+            ("ta", self.ankle.max_dorsiflexion_torque_nm, "max_dorsiflexion_torque_nm"),
+            ("gs", self.ankle.max_plantarflexion_torque_nm, "max_plantarflexion_torque_nm"),
+        ):
+            for side in ("left", "right"):
+                evoked = self.muscle(f"{muscle}_{side}").max_torque_nm
+                if not evoked <= limit:
+                    raise ValueError(
+                        f"{muscle}_{side}.max_torque_nm: got {evoked!r}, must be <= "
+                        f"ankle.{field_name} ({limit!r}): stimulation recruits part of the "
+                        "muscle group, never more than all of it"
+                    )
         if not self.swing.target_mx1_m >= self.target_mtc_m + 0.005:
             raise ValueError(
                 f"swing.target_mx1_m: got {self.swing.target_mx1_m!r}, must be at least "

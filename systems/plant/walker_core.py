@@ -61,6 +61,9 @@ from systems.plant.muscle import (
 )
 from systems.plant.participant import Participant
 from systems.plant.reference_gait import (
+    ANKLE,
+    KNEE,
+    THIGH,
     TILT,
     ReferenceGait,
     fourier_basis,
@@ -158,6 +161,12 @@ __all__ = [
     "slope_mtc_factor",
 ]
 
+IMPEDANCE_PER_ACTIVATION_NM_PER_RAD = 500.0
+"""Ankle stiffness added per unit of co-contraction (voluntary activation of both TA and GS)
+[N m/rad]: intrinsic ankle stiffness rises about linearly with activation, by the order of
+5 N m/rad per % of maximal contraction (Weiss, Hunter & Kearney 1988; Mirbagheri et al. 2000;
+recalled). Sets how much of each muscle the anticipation's impedance occupies (and so how
+much less its stimulation adds, ``walker_kernel.fes_share``)."""
 LANDING_TIME_CONSTANT_S = 0.03
 """Time constant with which the ground brings a foot that lands off its reference angle back
 onto it (foot slap; design value)."""
@@ -267,6 +276,8 @@ class WalkerCore:
             speed_m_s, slope_deg, self.body.leg_length_m, self.swing.adjust
         )
         self.strategy_mtc_per_rad = self.strategy_sensitivity()
+        self.ankle_mtc_per_rad = self.ankle_sensitivity()
+        self.stride_time_s = self.belt_stride_time()
         self.bank: MuscleBank = make_muscle_bank(participant, period_s)
         self._build_ankle_matrices()
         self._build_tables(seed, marker_noise_m, occlusion_rate_hz, occlusion_burst_s)
@@ -286,13 +297,25 @@ class WalkerCore:
         self.tau_hi = a.dorsiflexor_strength * a.max_dorsiflexion_torque_nm
         self.k_push = self.k_p + self.k_v
         h = self.h
+        # Impedance levels of the voluntary feedback (anticipation's co-contraction): scale 1
+        # (the participant's own) to max_impedance_scale, evenly spaced; the co-contraction
+        # activation that stiffens the ankle by that much (IMPEDANCE_PER_ACTIVATION).
+        nl = kernel.NUM_LEVELS
+        s_max = self.participant.response.max_impedance_scale
+        self.impedance_scales = 1.0 + (s_max - 1.0) * np.arange(nl) / (nl - 1)
+        self.cocontraction = (
+            (self.impedance_scales - 1.0) * self.k_v / IMPEDANCE_PER_ACTIVATION_NM_PER_RAD
+        )
         # Per leg and mode: Phi (2x2), first-order-hold input gains G0, G1 (2,), and the exact
         # response H (2x4) of [e, e'] to one channel's [a, a', r_old, r_new] per unit torque.
-        self.ankle_phi = np.zeros((2, 2, 2, 2))
-        self.ankle_g0 = np.zeros((2, 2, 2))
-        self.ankle_g1 = np.zeros((2, 2, 2))
-        self.ankle_h = np.zeros((2, 2, 4, 2, 4))
-        modes = ((self.k_p + self.k_v, self.b_p + self.b_v), (self.k_p, self.b_p))
+        # Modes: the impedance levels, then the saturated voluntary torque (feedback off).
+        nm = kernel.NUM_MODES
+        self.ankle_phi = np.zeros((2, nm, 2, 2))
+        self.ankle_g0 = np.zeros((2, nm, 2))
+        self.ankle_g1 = np.zeros((2, nm, 2))
+        self.ankle_h = np.zeros((2, nm, 4, 2, 4))
+        modes = [(self.k_p + self.k_v * sc, self.b_p + self.b_v * sc)
+                 for sc in self.impedance_scales] + [(self.k_p, self.b_p)]
         for leg in (LEFT, RIGHT):
             inertia = self.foot[leg].inertia_about_ankle_kgm2
             for mode, (k, b) in enumerate(modes):
@@ -325,7 +348,7 @@ class WalkerCore:
     def _build_tables(self, seed: int, noise_m: float, occ_rate: float, occ_burst: float) -> None:
         rng = np.random.default_rng([int(seed), int(self.participant.seed), 0x57A1C])
         var = self.participant.variability
-        t0 = self.ref.stride_time_s
+        t0 = self.stride_time_s
         # Each step (half cycle: right heel strike to left, left to right) has its own
         # duration, so the strides of *both* legs vary by stride_time_cv (a stride is two
         # steps: the step CV is sqrt(2) times the stride CV). Column 0: the step from right
@@ -473,6 +496,70 @@ class WalkerCore:
         )
         return (up - down) / (2.0 * du)
 
+    def stance_travel_m(self) -> float:
+        """How far back relative to the hip [m, lab x] the unperturbed reference's stance
+        carries a foot that rolls on its rear sole without slipping, from heel strike to the
+        opposite heel strike (``walker_kernel.HOLD_END``, while the walker holds the contact
+        to the belt): the sum of the backward motion of the rear-sole vertex it rolls on."""
+        v = self.ref.evaluate(np.linspace(0.0, kernel.HOLD_END, 801))[0]
+        thigh, knee = v[THIGH], v[KNEE]
+        pitch = thigh - knee + v[ANKLE]
+        hull = self.shoe_pts[RIGHT].sole_hull_xz
+        gamma = self.slope - pitch
+        pivot = np.argmin(
+            np.cos(gamma)[:, None] * hull[None, :, 1] - np.sin(gamma)[:, None] * hull[None, :, 0],
+            axis=1,
+        )
+        q = hull[pivot[:-1]]  # each step's contact vertex, at both ends of the step
+
+        def x_of(i: slice) -> np.ndarray:
+            return (self.body.thigh_m * np.sin(thigh[i])
+                    + self.body.shank_m * np.sin(thigh[i] - knee[i])
+                    + q[:, 0] * np.cos(pitch[i]) - q[:, 1] * np.sin(pitch[i]))
+
+        return float(np.sum(x_of(slice(0, -1)) - x_of(slice(1, None))))
+
+    def belt_stride_time(self) -> float:
+        """The walk's nominal stride time [s]: the reference's cadence law (Grieve 1968 / Kuo
+        2001) when the stance is replayed, and with the stance held to the belt
+        (``stance.belt_contact``) the time in which the belt carries the contact as far as the
+        held stance does (:meth:`stance_travel_m`), so the step is the body's own and the hip
+        stays over the belt: ``T = travel / (v cos(slope) HOLD_END)``, blended by
+        ``belt_contact``."""
+        law = self.ref.stride_time_s
+        share = self.participant.stance.belt_contact
+        if share == 0.0:
+            return law
+        belt = self.stance_travel_m() / (
+            self.ref.speed_m_s * math.cos(self.slope) * kernel.HOLD_END
+        )
+        return law + share * (belt - law)
+
+    def ta_drive_sensitivity(self) -> float:
+        """MTC change [m] per unit change of the voluntary TA drive (a fraction of the own):
+        the ankle deviation it causes against the passive and voluntary stiffness, from the
+        unperturbed reference's dorsiflexing feed-forward torque over the MTC window, times
+        the MTC's sensitivity to the ankle (central difference of :meth:`nominal_mtc`)."""
+        fo = self.ref.foot_off
+        zero = np.zeros_like(self.strides)
+        zero[:, 0] = self.stride_time_s
+        kin = np.zeros(15)
+        torques = []
+        for sw in np.linspace(MTC_WINDOW[0], MTC_WINDOW[1], 21):
+            kernel.lookup(kin, 0, self.table, zero, RIGHT, fo + sw * (1.0 - fo), 0,
+                          self.stride_time_s, True)
+            torques.append(kernel.swing_inputs(kin, 0, 0.0, self.fparams, RIGHT)[1])
+        drive = float(np.mean(np.maximum(torques, 0.0)))
+        return self.ankle_mtc_per_rad * drive / (self.k_p + self.k_v)
+
+    def ankle_sensitivity(self) -> float:
+        """Nominal MTC change per radian of swing ankle dorsiflexion [m/rad] (central
+        difference of :meth:`nominal_mtc`; Moosabhoy & Gard 2006: 0.171 m/rad)."""
+        da = math.radians(1.0)
+        up = self.nominal_mtc(self.ref, self.normal, right_ankle_offset_rad=da)
+        down = self.nominal_mtc(self.ref, self.normal, right_ankle_offset_rad=-da)
+        return (up - down) / (2.0 * da)
+
     # ----------------------------------------------------------------------------- hot-path data
     def _build_fast_tables(self) -> None:
         """Pack everything the compiled tick reads into the few contiguous arrays of
@@ -501,7 +588,9 @@ class WalkerCore:
         )
         assert chan.shape == (4, kernel.CHAN_SIZE)
         strategy = self.participant.swing
-        scalars = [0.0] * kernel.F_FOOT
+        response = self.participant.response
+        ankle = self.participant.ankle
+        scalars = [0.0] * kernel.F_KV_LEV
         for index, value in (
             (kernel.F_H, self.h),
             (kernel.F_FO, self.ref.foot_off),
@@ -531,14 +620,43 @@ class WalkerCore:
             (kernel.F_ADAPT_TARGET, self.target_mtc_m - strategy.adaptation_deadband_m),
             (kernel.F_ADAPT_INV_SENS, 1.0 / max(self.strategy_mtc_per_rad, 1e-3)),
             (kernel.F_MAX_FLEX, math.radians(strategy.max_flexion_deg)),
+            (kernel.F_OVERLAP, response.overlap),
+            (kernel.F_INV_TDF, 1.0 / max(ankle.max_dorsiflexion_torque_nm, 1e-9)),
+            (kernel.F_INV_TPF, 1.0 / max(ankle.max_plantarflexion_torque_nm, 1e-9)),
+            (kernel.F_TDF_PER_TPF, ankle.max_dorsiflexion_torque_nm
+             / max(ankle.max_plantarflexion_torque_nm, 1e-9)),
+            (kernel.F_REG_GAIN, response.regulation_gain),
+            (kernel.F_REG_KEEP, 1.0 - response.regulation_forgetting),
+            (kernel.F_REG_TARGET, self.target_mtc_m),
+            (kernel.F_ANK_SHARE, response.ankle_share),
+            (kernel.F_ANK_SENS, 0.0),  # below: needs the packed parameters
+            (kernel.F_SIG_MIN, response.ta_drive_floor - 1.0),
+            (kernel.F_SIG_MAX, response.ta_drive_boost),
+            (kernel.F_HK_MIN, -math.radians(response.hip_knee_slack_deg)),
+            (kernel.F_HK_MAX, math.radians(response.hip_knee_boost_deg)),
+            (kernel.F_HK_SENS, max(self.strategy_mtc_per_rad, 1e-3)),
+            (kernel.F_MEM, response.perturbation_memory),
+            (kernel.F_P_NORM, 1.0 / (self.k_p + self.k_v)),
+            (kernel.F_IMP_GAIN, response.impedance_gain_per_rad),
+            (kernel.F_IMP_MAX, response.max_impedance_scale),
+            (kernel.F_MARGIN_GAIN, response.margin_fraction * self.ankle_mtc_per_rad),
+            (kernel.F_MARGIN_MAX, response.max_margin_m),
+            (kernel.F_BELT, self.participant.stance.belt_contact),
+            (kernel.F_BELT_DX, self.ref.speed_m_s * self.h * math.cos(self.slope)),
         ):
             scalars[index] = float(value)
+        levels = [
+            self.k_v * self.impedance_scales,
+            self.b_v * self.impedance_scales,
+            self.cocontraction,
+        ]
         foot = [
             (f.mass_kg * f.com_radius_m, f.com_angle_rad, f.inertia_about_ankle_kgm2)
             for f in self.foot
         ]
         parts = [
             np.array(scalars),
+            np.concatenate(levels),
             np.array(foot, dtype=float).ravel(),
             np.concatenate([self.shoe_pts[leg].markers_xz.ravel() for leg in (LEFT, RIGHT)]),
             np.concatenate([np.ravel(self.shoe_pts[leg].mtp_xz) for leg in (LEFT, RIGHT)]),
@@ -550,7 +668,8 @@ class WalkerCore:
             self.ankle_h.ravel(),
         ]
         offsets = np.cumsum([0] + [len(p) for p in parts])
-        expected = [0, kernel.F_FOOT, kernel.F_MARKER, kernel.F_MTP, kernel.F_TEMPLATE]
+        expected = [0, kernel.F_KV_LEV, kernel.F_FOOT, kernel.F_MARKER, kernel.F_MTP]
+        expected += [kernel.F_TEMPLATE]
         expected += [kernel.F_CHAN, kernel.F_PHI, kernel.F_G0, kernel.F_G1, kernel.F_HM]
         assert offsets.tolist() == [*expected, kernel.F_SIZE], offsets
         self.fparams = np.ascontiguousarray(np.concatenate(parts), dtype=np.float64)
@@ -568,6 +687,8 @@ class WalkerCore:
         strides[:, 1:7] = self.stride_z[LEFT].reshape(NUM_STRIDES_TABLE, 6)
         strides[:, 7:13] = self.stride_z[RIGHT].reshape(NUM_STRIDES_TABLE, 6)
         self.strides = strides
+        self.ta_drive_mtc_m = self.ta_drive_sensitivity()
+        self.fparams[kernel.F_ANK_SENS] = self.ta_drive_mtc_m
         self.kernel_args: tuple[np.ndarray, ...] = tuple(
             np.ascontiguousarray(a)
             for a in (

@@ -106,7 +106,49 @@ MAX_REFLEX_TICKS = 24
 """Length of the reflex drive ring buffers [ticks] (latency up to 0.2 s at 100 Hz)."""
 I_DRIVE = I_RFX + 2
 """Per leg a ring buffer of ``MAX_REFLEX_TICKS`` reflex drives [rad] (slot = tick mod length)."""
-STATE_SIZE = I_DRIVE + 2 * MAX_REFLEX_TICKS
+I_REG = I_DRIVE + 2 * MAX_REFLEX_TICKS
+"""Per leg the participant's own contribution to clearance ``x`` [m of MTC] (regulation of
+clearance in both directions, :func:`_regulate`; < 0 slacking, > 0 extra effort)."""
+I_PHAT = I_REG + 2
+"""Per leg the expected perturbation: the memory of the evoked plantarflexing ankle torque the
+last swings brought [N m] (anticipation; dorsiflexing < 0)."""
+I_SURP = I_PHAT + 2
+"""Per leg the expected surprise: the memory of how far the felt torque was from the expected
+[N m] (what the participant's impedance and safety margin answer)."""
+I_SIG = I_SURP + 2
+"""Per leg the change of the voluntary TA drive from the regulation (fraction of the own)."""
+I_HSLK = I_SIG + 2
+"""Per leg the change of the hip flexion command from the regulation [rad]."""
+I_LEVEL = I_HSLK + 2
+"""Per leg the index of the swing ankle's impedance level (0 = the participant's own)."""
+I_FELT = I_LEVEL + 2
+"""Per leg 1 once stimulation recruited one of the leg's muscles in the current cycle."""
+I_PSUM = I_FELT + 2
+"""Per leg the sum over the current swing's ticks of the felt evoked plantarflexing ankle
+torque (GS minus TA) [N m]."""
+I_PCNT = I_PSUM + 2
+"""Per leg the number of those ticks."""
+I_VOL = I_PCNT + 2
+"""Per channel the voluntary activation of the muscle in the last tick (0..1 of its maximal
+voluntary torque; 0 in stance, where the model has no voluntary ankle torque)."""
+I_ANCHOR = I_VOL + 4
+"""Per leg the lab x of the stance foot's contact point, carried by the belt [m]."""
+I_PIVOT = I_ANCHOR + 2
+"""Per leg the contact point (x, z) relative to the ankle in the foot frame [m]: the rear
+sole's vertex the foot rolls on."""
+I_DELTA = I_PIVOT + 4
+"""Per leg the stance thigh correction and its rate [rad, rad/s] that hold the contact."""
+I_BLEND = I_DELTA + 4
+"""Per leg the correction at the end of the hold (opposite heel strike) and its slope per
+unit fraction of pre-swing [rad], faded out by foot off."""
+STATE_SIZE = I_BLEND + 4
+NUM_LEVELS = 5
+"""Impedance levels of the swing ankle's voluntary feedback (scale 1 .. max_impedance_scale,
+evenly spaced); one more mode is the saturated voluntary torque (feedback off)."""
+NUM_MODES = NUM_LEVELS + 1
+HOLD_END = 0.5
+"""Leg phase until which the stance foot's contact is held to the belt: the opposite heel
+strike (then pre-swing, where the model's trailing foot rolls on its bent toe)."""
 MTC_SEARCH = (0.2, 0.8)
 """Fractions of swing in which the strategy looks for the swing's MTC (as ``analyze``)."""
 
@@ -140,8 +182,36 @@ MTC_SEARCH = (0.2, 0.8)
     F_ADAPT_TARGET,  # MTC below which the shortfall counts: target - deadband [m]
     F_ADAPT_INV_SENS,  # flexion command per metre of MTC [rad/m]
     F_MAX_FLEX,  # cap of the flexion command [rad]
-) = range(28)
-F_FOOT = 28
+    F_OVERLAP,  # share of the voluntarily active units stimulation recruits again
+    F_INV_TDF,  # 1 / maximal voluntary dorsiflexion torque [1/(N m)]
+    F_INV_TPF,  # 1 / maximal voluntary plantarflexion torque [1/(N m)]
+    F_TDF_PER_TPF,  # maximal voluntary dorsiflexion / plantarflexion torque
+    F_REG_GAIN,  # Emken g: own contribution per m of MTC error, per stride
+    F_REG_KEEP,  # Emken f = 1 - forgetting
+    F_REG_TARGET,  # preferred MTC [m]
+    F_ANK_SHARE,  # share of a contribution change the TA drive takes first
+    F_ANK_SENS,  # MTC per unit of TA drive change [m]
+    F_SIG_MIN,  # TA drive change bounds (fractions of the own drive)
+    F_SIG_MAX,
+    F_HK_MIN,  # hip flexion change bounds [rad]
+    F_HK_MAX,
+    F_HK_SENS,  # MTC per rad of hip flexion command [m/rad]
+    F_MEM,  # weight of the last swing in the perturbation memory
+    F_P_NORM,  # 1 / (passive + voluntary stiffness) [rad/(N m)]
+    F_IMP_GAIN,  # impedance scale per rad of expected perturbation
+    F_IMP_MAX,  # largest impedance scale
+    F_MARGIN_GAIN,  # safety margin per rad of expected perturbation [m/rad]
+    F_MARGIN_MAX,  # largest safety margin [m]
+    F_BELT,  # share of the stance thigh correction that holds the contact on the belt
+    F_BELT_DX,  # lab x the belt carries a point per tick [m]
+) = range(50)
+F_KV_LEV = 50
+"""Per impedance level the voluntary ankle stiffness [N m/rad]."""
+F_BV_LEV = F_KV_LEV + NUM_LEVELS
+"""... the voluntary ankle damping [N m s/rad]."""
+F_CC_LEV = F_BV_LEV + NUM_LEVELS
+"""... the co-contraction: voluntary activation of TA (and the GS's that balances it) [0..1]."""
+F_FOOT = F_CC_LEV + NUM_LEVELS
 """Per leg (m * rho [kg m], CoM angle [rad], inertia about the ankle [kg m^2]) of the foot."""
 F_MARKER = F_FOOT + 6
 """Per leg the 4 shoe markers (x, z) relative to the ankle in the foot frame [m]."""
@@ -165,15 +235,17 @@ C_MEAN = 13
 C_MU_MIN, C_INV_TF, C_INV_TR, C_REST = 17, 18, 19, 20  # fatigue: min, 1/T_fat, 1/T_rec, decay
 CHAN_SIZE = 21
 F_PHI = F_CHAN + 4 * CHAN_SIZE
-"""Ankle deviation transition Phi per (leg, mode): 2 x 2, row-major."""
-F_G0 = F_PHI + 16
+"""Ankle deviation transition Phi per (leg, mode): 2 x 2, row-major. Modes 0 ..
+``NUM_LEVELS - 1`` are the impedance levels, mode ``NUM_LEVELS`` the saturated voluntary
+torque."""
+F_G0 = F_PHI + 2 * NUM_MODES * 4
 """First-order-hold input gains per (leg, mode): G0 (2) on u at the tick start."""
-F_G1 = F_G0 + 8
+F_G1 = F_G0 + 2 * NUM_MODES * 2
 """... and G1 (2) on u at the tick end."""
-F_HM = F_G1 + 8
+F_HM = F_G1 + 2 * NUM_MODES * 2
 """Exact response per (leg, mode, channel) of [e, e'] (2 rows) to [a, a', r_old, r_new] (4)
 per unit torque."""
-F_SIZE = F_HM + 2 * 2 * 4 * 8
+F_SIZE = F_HM + 2 * NUM_MODES * 4 * 8
 
 # Int parameter vector ``ip``.
 P_NOISE_ON, P_OCC_ON = 0, 1  # 0/1
@@ -362,6 +434,30 @@ def _add_fes(e1: float, ed1: float, fp: np.ndarray, hb: int, ch: tuple, scale: f
 
 
 @njit(cache=True)
+def fes_share(overlap: float, voluntary_activation: float) -> float:
+    """Share of a stimulated muscle's evoked torque that adds to its voluntary torque:
+    ``1 - overlap a_v``. Stimulation recruits motor units whatever the voluntary drive, so the
+    units already active voluntarily (the share ``a_v`` of the muscle, independent of which
+    ones the electrodes reach) give no extra torque: the whole muscle's activation is
+    ``a_v + a_s' - a_v a_s'`` with ``a_s'`` the evoked share, and the superimposed torque falls
+    linearly with voluntary effort (Langzam et al. 2007; Kooistra et al. 2007). Never above the
+    muscle's maximum: ``T_vol a_v + T_FES a_s (1 - a_v) <= T_vol`` when ``T_FES <= T_vol``."""
+    return 1.0 - overlap * voluntary_activation
+
+
+@njit(cache=True)
+def voluntary_activations(fp: np.ndarray, tau_vol: float, level: int) -> tuple:
+    """Voluntary activation (0..1) of the dorsiflexors (TA) and plantarflexors (GS) for the net
+    voluntary ankle torque ``tau_vol`` [N m] (dorsiflexion > 0) and the co-contraction of
+    impedance ``level``: the torque's own muscle plus the co-contraction, whose TA and GS
+    torques cancel."""
+    cc = fp[F_CC_LEV + level]
+    a_ta = cc + (tau_vol * fp[F_INV_TDF] if tau_vol > 0.0 else 0.0)
+    a_gs = cc * fp[F_TDF_PER_TPF] + (-tau_vol * fp[F_INV_TPF] if tau_vol < 0.0 else 0.0)
+    return (1.0 if a_ta > 1.0 else a_ta), (1.0 if a_gs > 1.0 else a_gs)
+
+
+@njit(cache=True)
 def _swing_update(
     x: np.ndarray,
     fp: np.ndarray,
@@ -375,18 +471,41 @@ def _swing_update(
 ) -> tuple:
     """Exact one-tick update of a swing ankle's deviation ``(e, e')`` [rad, rad/s] (module
     docstring of ``walker_core``); ``u0, tff0`` = :func:`swing_inputs` at the tick start, the
-    tick end's kinematics are in ``x``; ``ta, gs`` = the leg's channels (:func:`_channel`)."""
+    tick end's kinematics are in ``x``; ``ta, gs`` = the leg's channels (:func:`_channel`).
+
+    The voluntary torque is the feedback of the leg's impedance level plus the regulation's
+    change of the TA drive (``sigma`` times its dorsiflexing part), with the deviation frozen
+    at the tick start as for the gravity term, clipped to the participant's strength (decided
+    at the tick start); each channel's evoked torque is scaled by the mean of
+    :func:`fes_share` of that muscle's voluntary activation at the tick's two ends. The felt
+    evoked torque is added to the swing's sum."""
     u1, tff1 = swing_inputs(x, I_KIN + 15 * leg, e0, fp, leg)
-    tau_v0 = tff0 - fp[F_KV] * e0 - fp[F_BV] * ed0
+    lev = int(x[I_LEVEL + leg])
+    fb = fp[F_KV_LEV + lev] * e0 + fp[F_BV_LEV + lev] * ed0
+    tau_v0 = tff0 - fb
+    tau_v1 = tff1 - fb
+    sig = x[I_SIG + leg]
+    d0 = d1 = 0.0
+    if sig != 0.0:
+        if tau_v0 > 0.0:
+            d0 = sig * tau_v0
+        if tau_v1 > 0.0:
+            d1 = sig * tau_v1
+        tau_v0 += d0
+        tau_v1 += d1
     tau_lo, tau_hi = fp[F_TAU_LO], fp[F_TAU_HI]
     if tau_lo <= tau_v0 <= tau_hi:
-        mode = 0
+        mode = lev
+        if sig != 0.0:
+            u0 += d0
+            u1 += d1
     else:
-        mode = 1
+        mode = NUM_LEVELS
         tau_sat = tau_hi if tau_v0 > tau_hi else tau_lo
         u0 += tau_sat - tff0
         u1 += tau_sat - tff1
-    lm = 2 * leg + mode
+        tau_v0 = tau_v1 = tau_sat
+    lm = NUM_MODES * leg + mode
     ph = F_PHI + 4 * lm
     g0 = F_G0 + 2 * lm
     g1 = F_G1 + 2 * lm
@@ -394,8 +513,26 @@ def _swing_update(
     ed1 = fp[ph + 2] * e0 + fp[ph + 3] * ed0 + fp[g0 + 1] * u0 + fp[g1 + 1] * u1
     hm = F_HM + 32 * lm
     c_ta, c_gs = (TA_L, GS_L) if leg == LEFT else (TA_R, GS_R)
-    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_ta, ta, ta[4])
-    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_gs, gs, -gs[4])
+    a_ta, a_gs = voluntary_activations(fp, tau_v1, lev)
+    x[I_VOL + c_ta] = a_ta
+    x[I_VOL + c_gs] = a_gs
+    s_ta, s_gs = ta[4], gs[4]
+    t_ta, t_gs = ta[5], gs[5]
+    ov = fp[F_OVERLAP]
+    if ov != 0.0:
+        # each muscle's share over the tick: the mean of its tick-start and tick-end shares
+        # (the deviation frozen at the tick start, as the gravity term)
+        a_ta0, a_gs0 = voluntary_activations(fp, tau_v0, lev)
+        f_ta = 0.5 * (fes_share(ov, a_ta0) + fes_share(ov, a_ta))
+        f_gs = 0.5 * (fes_share(ov, a_gs0) + fes_share(ov, a_gs))
+        s_ta *= f_ta
+        s_gs *= f_gs
+        t_ta *= f_ta
+        t_gs *= f_gs
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_ta, ta, s_ta)
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_gs, gs, -s_gs)
+    x[I_PSUM + leg] += t_gs - t_ta
+    x[I_PCNT + leg] += 1.0
     return e1, ed1
 
 
@@ -420,6 +557,8 @@ def _ankle(
         e1, ed1 = _swing_update(x, fp, leg, e0, ed0, u0, tff0, ta, gs)
     else:
         e1, ed1 = e0, ed0
+        x[I_VOL + leg] = 0.0  # TA of the leg (channels TA_L, TA_R = 0, 1)
+        x[I_VOL + 2 + leg] = 0.0  # GS of the leg (GS_L, GS_R = 2, 3)
     fo = fp[F_FO]
     land = x[I_LAND + leg]
     if heel_strike:
@@ -659,7 +798,7 @@ def _strategy(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, leg: int, phase: fl
     fo = fp[F_FO]
     if phase < fo:
         return
-    amp = x[I_FF + leg]
+    amp = x[I_FF + leg] + x[I_HSLK + leg]
     if amp == 0.0 and r1 == 0.0 and rd == 0.0:
         return
     sw = (phase - fo) / (1.0 - fo)
@@ -693,6 +832,182 @@ def _adapt(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
         amp = 0.0 if amp < 0.0 else amp
         x[I_FF + leg] = fp[F_MAX_FLEX] if amp > fp[F_MAX_FLEX] else amp
     x[I_MTC_RUN + leg] = 1.0
+
+
+@njit(cache=True)
+def _split_contribution(fp: np.ndarray, reg: float) -> tuple:
+    """The own contribution ``reg`` [m of MTC] as (change of the TA drive [fraction], change
+    of the hip flexion command [rad]): the ankle takes ``ankle_share`` of it first, hip and
+    knee the rest, and each takes over what the other cannot within its bounds."""
+    sa, sh = fp[F_ANK_SENS], fp[F_HK_SENS]
+    if reg < 0.0:
+        s_lim, h_lim = fp[F_SIG_MIN], fp[F_HK_MIN]
+    else:
+        s_lim, h_lim = fp[F_SIG_MAX], fp[F_HK_MAX]
+    sig = 0.0
+    if sa > 0.0:
+        sig = fp[F_ANK_SHARE] * reg / sa
+        sig = (s_lim if sig < s_lim else sig) if reg < 0.0 else (s_lim if sig > s_lim else sig)
+    rest = reg - sig * sa
+    hk = rest / sh
+    hk = (h_lim if hk < h_lim else hk) if reg < 0.0 else (h_lim if hk > h_lim else hk)
+    rest -= hk * sh
+    if sa > 0.0 and rest != 0.0:
+        sig += rest / sa
+        sig = (s_lim if sig < s_lim else sig) if reg < 0.0 else (s_lim if sig > s_lim else sig)
+    return sig, hk
+
+
+@njit(cache=True)
+def _regulate(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
+    """The participant's answer to assistance and perturbation, at heel strike (before the
+    swing's MTC is cleared): once the leg has felt stimulation (and from then on),
+
+    * the memories of the perturbation and of its surprise, each weighting the last swing by
+      ``memory`` (Scheidt et al. 2001: the last one or two strides): with ``f`` the swing's
+      mean evoked plantarflexing torque, ``S <- S + memory (|f - P| - S)``, then
+      ``P <- P + memory (f - P)``;
+    * the own contribution ``x <- f x + g (MTC_pref + margin - MTC)`` (Emken et al. 2007),
+      bounded by what ankle and hip can give or add, then split by :func:`_split_contribution`;
+      ``margin = min(margin_max, margin_gain S / k)``;
+    * the impedance level from ``1 + gain S / k`` (capped), ``k`` the passive plus voluntary
+      ankle stiffness (``S / k`` is the deviation the unexpected part would cause): people
+      stiffen against what they cannot predict and learn the rest (Takahashi et al. 2001).
+    A leg never stimulated keeps every state at rest, so FES OFF is the walker without them."""
+    reg, ph, su = x[I_REG + leg], x[I_PHAT + leg], x[I_SURP + leg]
+    if x[I_FELT + leg] != 0.0 or reg != 0.0 or ph != 0.0 or su != 0.0:
+        n = x[I_PCNT + leg]
+        felt = x[I_PSUM + leg] / n if n > 0.0 else 0.0
+        su += fp[F_MEM] * (abs(felt - ph) - su)
+        ph += fp[F_MEM] * (felt - ph)
+        unexpected = su * fp[F_P_NORM]
+        margin = fp[F_MARGIN_GAIN] * unexpected
+        margin = fp[F_MARGIN_MAX] if margin > fp[F_MARGIN_MAX] else margin
+        reg *= fp[F_REG_KEEP]
+        mtc = x[I_MTC_RUN + leg]
+        if mtc < 1.0:
+            reg += fp[F_REG_GAIN] * (fp[F_REG_TARGET] + margin - mtc)
+        lo = fp[F_SIG_MIN] * fp[F_ANK_SENS] + fp[F_HK_MIN] * fp[F_HK_SENS]
+        hi = fp[F_SIG_MAX] * fp[F_ANK_SENS] + fp[F_HK_MAX] * fp[F_HK_SENS]
+        reg = lo if reg < lo else (hi if reg > hi else reg)
+        sig, hk = _split_contribution(fp, reg)
+        level = 0
+        if fp[F_IMP_MAX] > 1.0:
+            scale = 1.0 + fp[F_IMP_GAIN] * unexpected
+            scale = fp[F_IMP_MAX] if scale > fp[F_IMP_MAX] else scale
+            level = int((scale - 1.0) / (fp[F_IMP_MAX] - 1.0) * (NUM_LEVELS - 1) + 0.5)
+        x[I_REG + leg] = reg
+        x[I_PHAT + leg] = ph
+        x[I_SURP + leg] = su
+        x[I_SIG + leg] = sig
+        x[I_HSLK + leg] = hk
+        x[I_LEVEL + leg] = float(level)
+    x[I_FELT + leg] = 0.0
+    x[I_PSUM + leg] = 0.0
+    x[I_PCNT + leg] = 0.0
+
+
+@njit(cache=True)
+def _rear_pivot(support: np.ndarray, leg: int, pitch: float, slope: float) -> tuple:
+    """(x, z) relative to the ankle (foot frame) [m] of the rear sole's vertex lowest along the
+    belt normal at foot ``pitch`` [rad]: the point the stance foot rolls on."""
+    gamma = slope - pitch
+    k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    q = support[leg, 0, k]
+    best, bx, bz = 1e9, 0.0, 0.0
+    for j in range(3):
+        hgt = cg * q[j, 1] - sg * q[j, 0]
+        if hgt < best:
+            best, bx, bz = hgt, q[j, 0], q[j, 1]
+    return bx, bz
+
+
+@njit(cache=True)
+def _hip_to_ankle_x(fp: np.ndarray, thigh: float, knee: float) -> float:
+    """Lab x of the ankle relative to the hip [m] with the thigh and knee angles given [rad]."""
+    return fp[F_LT] * math.sin(thigh) + fp[F_LS] * math.sin(thigh - knee)
+
+
+@njit(cache=True)
+def _foot_x(pitch: float, qx: float, qz: float) -> float:
+    """Lab x relative to the ankle [m] of the foot point (qx, qz) (foot frame) at ``pitch``."""
+    return qx * math.cos(pitch) - qz * math.sin(pitch)
+
+
+@njit(cache=True)
+def _thigh_for(fp: np.ndarray, target: float, knee: float, near: float) -> float:
+    """The thigh angle [rad] nearest ``near`` that puts the ankle at lab x ``target``
+    relative to the hip with the knee held: :func:`_hip_to_ankle_x` is
+    ``A sin(theta) + B cos(theta) = R sin(theta + beta)``."""
+    a = fp[F_LT] + fp[F_LS] * math.cos(knee)
+    b = -fp[F_LS] * math.sin(knee)
+    r = math.hypot(a, b)
+    beta = math.atan2(b, a)
+    v = target / r
+    v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+    t1 = math.asin(v) - beta
+    t2 = math.pi - math.asin(v) - beta
+    d1 = (t1 - near + math.pi) % (2.0 * math.pi) - math.pi
+    d2 = (t2 - near + math.pi) % (2.0 * math.pi) - math.pi
+    return near + d1 if abs(d1) <= abs(d2) else near + d2
+
+
+@njit(cache=True)
+def _belt_stance(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int, start: bool,
+                 p0: float, p1: float) -> None:
+    """Stance on the belt, at the tick end (``docs/plant.md``, "Stance on the belt").
+
+    From heel strike to the opposite heel strike (phase :data:`HOLD_END`) the foot keeps the
+    pitch its course gives (reference and ankle deviation), its contact point stays where the
+    belt has carried it, the hip stays at X = 0 and the knee on its course: the thigh angle
+    that satisfies this is solved, and the ankle angle changes by the opposite amount (the
+    shank turns over the planted foot). The contact point is the rear sole's lowest vertex at
+    that pitch; when the foot rolls onto another vertex, that one is held from where it
+    touches. ``start``: the stance begins (heel strike), the contact is taken where the
+    reference puts it. In pre-swing the correction fades to 0 at foot off (a cubic from its
+    value and rate), so the swing starts on its own course."""
+    ko = I_KIN + 15 * leg
+    th_ref, knee = x[ko], x[ko + 1]
+    pitch = th_ref - knee + x[ko + 2] + x[I_E + 2 * leg]
+    iq = I_PIVOT + 2 * leg
+    idl = I_DELTA + 2 * leg
+    ib = I_BLEND + 2 * leg
+    if start:
+        qx, qz = _rear_pivot(support, leg, pitch, fp[F_SLOPE])
+        x[iq], x[iq + 1] = qx, qz
+        x[I_ANCHOR + leg] = _hip_to_ankle_x(fp, th_ref, knee) + _foot_x(pitch, qx, qz)
+        x[idl], x[idl + 1] = 0.0, 0.0
+        x[ib], x[ib + 1] = 0.0, 0.0
+        return
+    if p1 >= HOLD_END:  # pre-swing: fade the correction out by foot off
+        fo = fp[F_FO]
+        span = fo - HOLD_END
+        if p0 < HOLD_END:  # the first pre-swing tick: its value and slope per unit fraction
+            x[ib] = x[idl]
+            x[ib + 1] = x[idl + 1] * x[I_T] * span
+        u = (p1 - HOLD_END) / span
+        u2 = u * u  # products, not powers: the same roundings compiled and interpreted
+        u3 = u2 * u
+        delta = (2.0 * u3 - 3.0 * u2 + 1.0) * x[ib] + (u3 - 2.0 * u2 + u) * x[ib + 1]
+        x[idl + 1] = (delta - x[idl]) / fp[F_H]
+        x[idl] = delta
+        x[ko] = th_ref + delta
+        x[ko + 2] -= delta
+        return
+    anchor = x[I_ANCHOR + leg] - fp[F_BELT_DX]
+    qx, qz = x[iq], x[iq + 1]
+    th = _thigh_for(fp, anchor - _foot_x(pitch, qx, qz), knee, th_ref + x[idl])
+    nx, nz = _rear_pivot(support, leg, pitch, fp[F_SLOPE])
+    if nx != qx or nz != qz:  # rolled onto the next vertex: hold it from where it touches
+        x[iq], x[iq + 1] = nx, nz
+        anchor = _hip_to_ankle_x(fp, th, knee) + _foot_x(pitch, nx, nz)
+    x[I_ANCHOR + leg] = anchor
+    delta = fp[F_BELT] * (th - th_ref)
+    x[idl + 1] = (delta - x[idl]) / fp[F_H]
+    x[idl] = delta
+    x[ko] = th_ref + delta
+    x[ko + 2] -= delta
 
 
 @njit(cache=True)
@@ -823,6 +1138,9 @@ def initial_state(
     x[I_MTC_RUN + 1] = 1.0
     lookup(x, I_KIN, table, strides, LEFT, 0.5, 0, x[I_T], True)
     lookup(x, I_KIN + 15, table, strides, RIGHT, 0.0, 0, x[I_T], True)
+    if fp[F_BELT] > 0.0:
+        _belt_stance(x, fp, support, LEFT, True, 0.5, 0.5)
+        _belt_stance(x, fp, support, RIGHT, True, 0.0, 0.0)
     write_outputs(x, fp, ip, support, toe, 0.5, 0.0)
     measure_markers(x, ip, noise, occ)
 
@@ -881,15 +1199,23 @@ def step(
     # Derivatives are needed only where the next tick may integrate a swing ankle.
     lookup(x, I_KIN, table, strides, LEFT, p1_l, stride_l1, t1, p1_l + 1.5 * h / t1 >= fo)
     lookup(x, I_KIN + 15, table, strides, RIGHT, p1_r, stride_r1, t1, p1_r + 1.5 * h / t1 >= fo)
-    # --- clearance strategy: feed-forward update at heel strike, then the flexion command.
+    # --- clearance strategy: the per-stride updates at heel strike, then the flexion command.
     if hs_l:
+        _regulate(x, fp, LEFT)
         _adapt(x, fp, LEFT)
         x[I_LIFT + LEFT] = 0.0
     if hs_r:
+        _regulate(x, fp, RIGHT)
         _adapt(x, fp, RIGHT)
         x[I_LIFT + RIGHT] = 0.0
     _strategy(x, fp, ip, LEFT, p1_l, t1, tick)
     _strategy(x, fp, ip, RIGHT, p1_r, t1, tick)
+    belt = fp[F_BELT] > 0.0
+    # stimulation felt by each leg in this cycle (recruitment reaching one of its muscles)
+    if ch0[3] > 0.0 or ch2[3] > 0.0:
+        x[I_FELT + LEFT] = 1.0
+    if ch1[3] > 0.0 or ch3[3] > 0.0:
+        x[I_FELT + RIGHT] = 1.0
     x[I_PHI] = phi_new
     x[I_T] = t1
     x[I_STRIDE_R] = float(stride_r1)
@@ -899,6 +1225,10 @@ def step(
     # --- ankles.
     _ankle(x, fp, LEFT, sw_l, u0_l, tff0_l, hs_l, p1_l, ch0, ch2)
     _ankle(x, fp, RIGHT, sw_r, u0_r, tff0_r, hs_r, p1_r, ch1, ch3)
+    if belt and p1_l < fo:
+        _belt_stance(x, fp, support, LEFT, hs_l, p0_l, p1_l)
+    if belt and p1_r < fo:
+        _belt_stance(x, fp, support, RIGHT, hs_r, p0_r, p1_r)
     hn, cr_l, cr_r = write_outputs(x, fp, ip, support, toe, p1_l, p1_r)
     x[O_CONTACT] = 0.0
     x[O_CONTACT + 1] = 0.0

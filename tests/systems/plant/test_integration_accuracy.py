@@ -149,7 +149,15 @@ def test_swing_ankle_matches_solve_ivp(ta_us, gs_us, strength):
         for j, (a, ad) in enumerate(((a1, a1d), (a2, a2d))):
             u = r[chans[j]] if t >= delays[j] else 0.0
             acts.append((ad, (u - a - 2 * taus[j] * ad) / taus[j] ** 2))
-        torque = tmax[TA_R] * mu1 * max(a1, 0.0) - tmax[GS_R] * mu2 * max(a2, 0.0)
+        # Stimulation on top of voluntary muscle: each evoked torque times 1 - overlap a_v,
+        # with the voluntary activations of the clipped voluntary torque (continuous here; the
+        # plant holds them over each tick).
+        a_ta = max(clipped, 0.0) / ankle.max_dorsiflexion_torque_nm
+        a_gs = max(-clipped, 0.0) / ankle.max_plantarflexion_torque_nm
+        share_ta = 1.0 - p.response.overlap * min(a_ta, 1.0)
+        share_gs = 1.0 - p.response.overlap * min(a_gs, 1.0)
+        torque = (tmax[TA_R] * mu1 * max(a1, 0.0) * share_ta
+                  - tmax[GS_R] * mu2 * max(a2, 0.0) * share_gs)
         out[1] = (-k_tot * e - b_tot * ed + torque + dtau + (clipped - tau_v)) / inertia
         dmu = []
         for j, (mu, a) in enumerate(((mu1, a1), (mu2, a2))):

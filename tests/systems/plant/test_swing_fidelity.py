@@ -16,7 +16,7 @@ import pytest
 from fesdiagram.analysis.walk_fidelity import WalkFeatures, mean_profile, walk_features
 from systems.clearance_profile import swing_profile_features
 from systems.plant import default_participant_names, load_participant
-from systems.plant.participant import SwingParams
+from systems.plant.participant import ResponseParams, SwingParams
 from systems.plant.walker_core import I_E, I_FF, I_PHI, RIGHT
 from tests.systems.plant.walk_helpers import NO_STIM, walk
 
@@ -133,21 +133,30 @@ def test_induced_foot_drop_is_met_with_more_hip_and_knee_flexion(walks, name, sp
         # (issue 11; Moosabhoy & Gard 2006 sensitivities make it a partial compensation).
         assert 0.2 <= delta <= 10.0, (joint, delta)
     # The compensation is partial: FD still lowers the MTC (the paper's induced foot drop).
-    assert np.nanmean(fd.mtc_m) < np.nanmean(off.mtc_m) - 0.002
+    # These walks stimulate GS on every stride, a perturbation the regulation of issue 23
+    # learns (Emken 2007: the residual is forgetting / (gain + forgetting) of it): measured
+    # 1.5-6.7 mm below FES OFF (20 s walks, the default cohort).
+    assert np.nanmean(fd.mtc_m) < np.nanmean(off.mtc_m) - 0.001
 
 
 def test_strategy_off_is_todays_walker_and_clears_less():
-    person = load_participant("P01")
+    # issue 11's strategy alone: the response to assistance (issue 23, which also moves hip
+    # and knee) off in all three walks
+    person = load_participant("P01").replace(response=ResponseParams.none())
     bare = person.replace(swing=NO_STRATEGY)
     gs = fd_gs(person)
     off = walk(bare, 1.2, 20.0)
     fd = walk(bare, 1.2, 20.0, gs_us=gs)
     fd_on = walk(person, 1.2, 20.0, gs_us=gs)
-    # With every strategy amount 0 the hip and knee do not answer the stimulation at all
-    # (the ablation: only the ankle changes), sample for sample (same seed) ...
-    hip_knee = [0, 1, 3, 4]
-    np.testing.assert_array_equal(fd.angles[:, hip_knee], off.angles[:, hip_knee])
-    assert not np.array_equal(fd_on.angles[:, hip_knee], off.angles[:, hip_knee])
+    # With every strategy amount 0 the swing hip and knee do not answer the stimulation at
+    # all (the ablation: only the ankle changes), sample for sample (same seed) ... (In stance
+    # the stimulated ankle turns the shank over the foot held on the belt, issue 23, so the
+    # stance hip follows the ankle whatever the strategy.)
+    for leg in (0, 1):
+        swing = (fd.events[:, 3 * leg + 2] > 0.5) & (off.events[:, 3 * leg + 2] > 0.5)
+        hip_knee = [3 * leg, 3 * leg + 1]
+        np.testing.assert_array_equal(fd.angles[swing][:, hip_knee], off.angles[swing][:, hip_knee])
+        assert not np.array_equal(fd_on.angles[swing][:, hip_knee], off.angles[swing][:, hip_knee])
     # ... and the toe clears the belt by less than with the strategy on.
     assert np.nanmean(features(fd).mtc_m) < np.nanmean(features(fd_on).mtc_m) - 0.001
 
@@ -190,7 +199,9 @@ def test_reflex_flexes_the_hip_only_after_its_latency():
 
 
 def test_feed_forward_adapts_over_strides_and_relaxes_after():
-    person = load_participant("P01")
+    # issue 11's feed-forward alone (the slower regulation of issue 23 off: it would take
+    # over part of the compensation and keep the MTC up after the foot drop ends)
+    person = load_participant("P01").replace(response=ResponseParams.none())
     ff_only = dataclasses.replace(person.swing, reflex_gain_deg_per_deg=0.0, scuff_flexion_deg=0.0)
     person = person.replace(swing=ff_only)
     from systems.plant import Treadmill, make_walker_core
@@ -201,9 +212,9 @@ def test_feed_forward_adapts_over_strides_and_relaxes_after():
     amp = []
     gs = NO_STIM.copy()
     gs[3] = person.gs_right.u_thr_us + 25.0
-    for k in range(3000):
+    for k in range(3200):  # 16 s with the foot drop (13-14 strides), then 16 s without
         phase = x[I_PHI]
-        stim = gs if (k < 1500 and phase >= 0.3) else NO_STIM
+        stim = gs if (k < 1600 and phase >= 0.3) else NO_STIM
         core.step(x, stim)
         if x[O_EVENTS + 3] > 0:  # right heel strike: the feed-forward was just updated
             amp.append(math.degrees(x[I_FF + RIGHT]))
