@@ -17,6 +17,7 @@ COMMANDS: tuple[str, ...] = (
     "protocol",
     "sweep",
     "validate",
+    "conditions",
     "diagram",
     "plot",
     "view",
