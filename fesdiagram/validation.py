@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -68,6 +69,8 @@ class ValidationResult:
     )
     """Per speed the Schwartz 2008 mean and SD (51 points) of hip, knee, ankle [deg], for the
     joint-angle figure (the cohort's mean leg length)."""
+    assistance: Any = None
+    """The "Response to assistance" section (``analysis.response_to_assistance``), or None."""
 
     @property
     def passed(self) -> bool:
@@ -252,6 +255,14 @@ def run_validation(
     )
     real = replay_recordings(folder, out_dir / "replays") if folder.is_dir() else []
     rows = evaluate(walks, real)
-    result = ValidationResult(rows, walks, real, failed, normative_bands(participants))
+    from fesdiagram.analysis.response_to_assistance import assistance_section
+
+    section, section_failed = assistance_section(
+        out_dir, participants, jobs=jobs, duration_scale=duration_scale, progress=progress
+    )
+    rows += [Row(c.metric, c.group, c.band, c.source, c.value, c.passed, c.unit)
+             for c in section.checks]
+    result = ValidationResult(rows, walks, real, failed + section_failed,
+                              normative_bands(participants), section)
     write_report(result, out_dir)
     return result

@@ -78,6 +78,21 @@ def worst_true_mm(walks: Sequence[WalkFeatures]) -> float:
     return 1000.0 * min(vals) if vals else float("nan")
 
 
+def flat_heel_speed_percentile(q: float) -> Callable[[Sequence[WalkFeatures]], float]:
+    """The ``q``-th percentile of the pooled foot-flat heel speeds relative to the belt."""
+    def f(walks: Sequence[WalkFeatures]) -> float:
+        v = np.asarray(_pooled(walks, "flat_heel_speed_m_s"), dtype=float)
+        return float(np.percentile(v, q)) if v.size else float("nan")
+
+    return f
+
+
+def dragged_share_pct(walks: Sequence[WalkFeatures]) -> float:
+    """Dragged toe-offs [% of toe-offs]."""
+    n = sum(w.toe_offs for w in walks)
+    return 100.0 * sum(w.dragged_toe_offs for w in walks) / n if n else float("nan")
+
+
 def toe_contact_share_pct(walks: Sequence[WalkFeatures]) -> float:
     """Swings with a toe contact [% of swings]."""
     swings = sum(w.swings for w in walks)
@@ -110,6 +125,13 @@ class Band:
 
 
 INF = float("inf")
+PELVIS_EXCURSION_MAX_MM = 40.0
+"""Largest pelvis fore-aft excursion per stride on a treadmill [mm]."""
+PELVIS_EXCURSION_SOURCE = (
+    "the body's forward speed varies by about +-0.1 m/s within each step (inverted-pendulum "
+    "walking: Cavagna, Thys & Zamboni 1976, J Physiol 262:639, recalled), about 10-20 mm "
+    "fore-aft at the pelvis on a treadmill at 1.8 steps/s"
+)
 
 BANDS: tuple[Band, ...] = (
     Band("mtc_share", "swings with a distinct MTC", "%", 97.0, 100.0,
@@ -144,5 +166,19 @@ BANDS: tuple[Band, ...] = (
     Band("off_contacts", "swings with a toe contact, FES OFF", "%", 0.0, 1.0,
          "healthy walking rarely scuffs: MTC 11.1 +- 5.7 mm (Schulz 2011) puts < 3 % of swings "
          "below 0 even if Gaussian", toe_contact_share_pct, slopes=(-5.0, 0.0, 5.0), real=False),
+    Band("flat_heel_p5", "stance heel speed relative to the belt in foot-flat, 5th percentile",
+         "m/s", -0.05, INF, "issue 23: a foot on a treadmill belt moves with it",
+         flat_heel_speed_percentile(5.0), conditions=("fes_off", "fd"),
+         slopes=(-5.0, 0.0, 5.0), real=False),
+    Band("flat_heel_p95", "stance heel speed relative to the belt in foot-flat, 95th percentile",
+         "m/s", -INF, 0.05, "issue 23: a foot on a treadmill belt moves with it",
+         flat_heel_speed_percentile(95.0), conditions=("fes_off", "fd"),
+         slopes=(-5.0, 0.0, 5.0), real=False),
+    Band("dragged", "dragged toe-offs (toe moving forward relative to the pelvis before the "
+         "toe-off)", "%", 0.0, 0.0, "issue 23: a toe still on the belt moves back with it",
+         dragged_share_pct, conditions=("fes_off", "fd"), slopes=(-5.0, 0.0, 5.0), real=False),
+    Band("pelvis_excursion", "pelvis fore-aft excursion per stride (mid-ASIS along the belt)",
+         "mm", 0.0, PELVIS_EXCURSION_MAX_MM, PELVIS_EXCURSION_SOURCE,
+         mean_of("pelvis_excursion_m", 1000.0), slopes=(-5.0, 0.0, 5.0), real=False),
 )
 """The bands of issue 11 (items 1-3), in report order."""

@@ -86,6 +86,13 @@ class WalkFeatures:
     toe_contacts: int = 0
     """Swings with at least one toe contact (after lift-off)."""
     swings: int = 0
+    flat_heel_speed_m_s: list[float] = field(default_factory=list)
+    """Walker: the heel's speed relative to the belt at every foot-flat sample
+    (``stance_on_belt.py``), and below its dragged toe-offs, toe-offs and per-stride pelvis
+    fore-aft excursions [m]."""
+    dragged_toe_offs: int = 0
+    toe_offs: int = 0
+    pelvis_excursion_m: list[float] = field(default_factory=list)
 
     @property
     def share_with_mtc(self) -> float:
@@ -222,6 +229,8 @@ def walk_features(
                 if len(offs) == 1 and not np.isfinite(c[int(offs[0]) : b + 1]).any():
                     _toe_marker(out, toe, a, int(offs[0]), b)
                     out.toe_off_pct.append(100.0 * (int(offs[0]) - a) / (b - a))
+        if kind == "walker":
+            _stance_on_belt(out, markers, LEGS.index(leg), hs[skip:], to, t[1] - t[0])
         if len(leg_mtc) >= 5:
             out.mtc_sd_per_leg_m.append(float(np.std(leg_mtc, ddof=1)))
         if len(strides) >= 5:
@@ -229,6 +238,23 @@ def walk_features(
         out.stride_s.extend(strides)
     out.worst_true_clearance_m = float(min(worst)) if worst else float("nan")
     return out
+
+
+def _stance_on_belt(out: WalkFeatures, markers: np.ndarray, leg: int, hs: np.ndarray,
+                    to: np.ndarray, dt: float) -> None:
+    """The walker's stance on the belt (``stance_on_belt.py``), after the skipped cycles."""
+    from fesdiagram.analysis import stance_on_belt as belt
+
+    if len(hs) == 0:
+        return
+    later = to[to > hs[0]]
+    out.flat_heel_speed_m_s.extend(belt.foot_flat_heel_speeds(
+        markers, leg, hs, to, belt_speed_m_s=out.speed_m_s, slope_deg=out.slope_deg, dt=dt
+    ).tolist())
+    out.dragged_toe_offs += belt.dragged_toe_offs(markers, leg, later, dt)
+    out.toe_offs += len(later)
+    if leg == 1:
+        out.pelvis_excursion_m.extend(belt.pelvis_excursions(markers, hs, out.slope_deg))
 
 
 def _toe_marker(out: WalkFeatures, toe: np.ndarray, a: int, o: int, b: int) -> None:

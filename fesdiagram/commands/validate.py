@@ -17,10 +17,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="check the simulated walker against real recordings and the literature",
         description=(
             "Simulate FES OFF and induced foot drop for the cohort at 0.7 and 1.2 m/s on -5, 0 "
-            "and +5 deg (resumable, like protocol), replay the real recordings (FES OFF), and "
+            "and +5 deg (resumable, like protocol), replay the real recordings (FES OFF), run "
+            "the response-to-assistance experiments and the protocol's FD+OL+CL walks, and "
             "write <out>/validation.md and <out>/index.html: one table of metric, band, source, "
-            "walker value, each recording's value and pass/fail, with figures. Exit code 1 "
-            "when a band fails."
+            "walker value, each recording's value and pass/fail, with figures, and the four "
+            "conditions side by side. Exit code 1 when a band fails."
         ),
     )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,

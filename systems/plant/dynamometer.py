@@ -4,7 +4,10 @@ dynamometer and ``fesdiagram sim-lab``'s ``dyno CHANNEL``.
 The muscle is the walker's own model (``muscle.py``: recruitment, electromechanical delay,
 critically damped activation lag, Riener fatigue and recovery), with the ankle held at neutral:
 ``torque = max_torque_nm * mu * max(0, a)`` [N*m]. A reading adds seeded Gaussian noise of
-``noise_nm`` (the dynamometer's resolution).
+``noise_nm`` (the dynamometer's resolution). With the participant also contracting (a share
+``a_v`` of the muscle group's maximal voluntary torque ``T_vol``), the stimulation adds only
+what it recruits beyond the voluntary units: ``T_vol a_v + torque (1 - overlap a_v)``
+(``walker_kernel.fes_share``, the walker's own combination).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.plant.muscle import MAX_DELAY_TICKS, make_muscle_bank
 from systems.plant.participant import Participant
+from systems.plant.walker_kernel import fes_share
 
 
 class IsometricMuscle:
@@ -39,6 +43,14 @@ class IsometricMuscle:
         self._inv_tf, self._inv_tr = 1.0 / bank.fatigue_time_s[c], 1.0 / bank.recovery_time_s[c]
         self._mu_min, self._tmax = float(bank.fatigue_min[c]), float(bank.max_torque_nm[c])
         self._noise = noise_nm
+        self._overlap = participant.response.overlap
+        ankle = participant.ankle
+        self.voluntary_max_nm = (
+            ankle.max_dorsiflexion_torque_nm if channel.startswith("ta")
+            else ankle.max_plantarflexion_torque_nm
+        )
+        """The muscle group's maximal voluntary torque [N*m] (dorsiflexors for a TA channel,
+        plantarflexors for GS)."""
         self._rng = np.random.default_rng([seed, participant.seed, c])
         self._a, self._ad, self._mu = 0.0, 0.0, 1.0
         self._hist = [0.0] * MAX_DELAY_TICKS
@@ -63,10 +75,19 @@ class IsometricMuscle:
         self._mu = target + (self._mu - target) * math.exp(-rate * self.period_s)
         self._tick = tick + 1
 
-    def torque_nm(self) -> float:
-        """The noise-free isometric torque [N*m] now."""
-        return self._tmax * self._mu * max(0.0, self._a)
+    def torque_nm(self, voluntary_activation: float = 0.0) -> float:
+        """The noise-free isometric torque [N*m] now, with the participant contracting the
+        muscle group at ``voluntary_activation`` (0..1 of its maximal voluntary torque)."""
+        evoked = self._tmax * self._mu * max(0.0, self._a)
+        if voluntary_activation == 0.0:
+            return evoked
+        if not 0.0 <= voluntary_activation <= 1.0:
+            raise ValueError(
+                f"voluntary_activation: got {voluntary_activation!r}, must be in [0, 1]"
+            )
+        return (self.voluntary_max_nm * voluntary_activation
+                + evoked * fes_share(self._overlap, voluntary_activation))
 
-    def reading(self) -> float:
+    def reading(self, voluntary_activation: float = 0.0) -> float:
         """The dynamometer's reading [N*m] now: the torque plus one draw of its noise."""
-        return self.torque_nm() + self._noise * self._rng.standard_normal()
+        return self.torque_nm(voluntary_activation) + self._noise * self._rng.standard_normal()

@@ -141,7 +141,10 @@ I_DELTA = I_PIVOT + 4
 I_BLEND = I_DELTA + 4
 """Per leg the correction at the end of the hold (opposite heel strike) and its slope per
 unit fraction of pre-swing [rad], faded out by foot off."""
-STATE_SIZE = I_BLEND + 4
+I_TOE_X = I_BLEND + 4
+"""Per leg the lab x of the MTP hinge at the last tick its toe waited on the belt after foot
+off [m], and whether it is set (1) (the toe leaves the belt when it would slide on it)."""
+STATE_SIZE = I_TOE_X + 4
 NUM_LEVELS = 5
 """Impedance levels of the swing ankle's voluntary feedback (scale 1 .. max_impedance_scale,
 evenly spaced); one more mode is the saturated voluntary torque (feedback off)."""
@@ -1030,6 +1033,23 @@ def _dorsiflex_to_belt(support: np.ndarray, leg: int, gamma: float, ankle_h: flo
 
 
 @njit(cache=True)
+def _toe_slides(x: np.ndarray, fp: np.ndarray, leg: int) -> bool:
+    """Whether the MTP hinge of a toe waiting on the belt after foot off moved forward
+    relative to the belt since the last tick (the belt carries a point back by ``F_BELT_DX``
+    per tick); records the hinge's lab x for the next tick."""
+    ko = I_KIN + 15 * leg
+    th, kn = x[ko], x[ko + 1]
+    pitch = th - kn + x[ko + 2] + x[I_E + 2 * leg]
+    hx = _hip_to_ankle_x(fp, th, kn) + _foot_x(pitch, fp[F_MTP + 2 * leg],
+                                               fp[F_MTP + 2 * leg + 1])
+    it = I_TOE_X + 2 * leg
+    slides = x[it + 1] != 0.0 and hx - x[it] + fp[F_BELT_DX] > 0.0
+    x[it] = hx
+    x[it + 1] = 1.0
+    return slides
+
+
+@njit(cache=True)
 def _contact(
     x: np.ndarray,
     fp: np.ndarray,
@@ -1043,9 +1063,12 @@ def _contact(
 ) -> bool:
     """Foot and belt after foot off, at the tick end. Until the rigid toe clears the belt the
     toe stays on it (bent about the hinge, the leg still in stance): the first tick it clears
-    is the toe-off. After lift-off a rigid toe that would pass through the belt touches it
-    instead (a scuff): the belt turns the foot up about the ankle just enough (the ankle's
-    deviation and its plantarflexing velocity change), and the tick is a toe contact. Returns
+    is the toe-off; with the stance held to the belt also the first tick the toe would slide
+    forward on the belt (:func:`_toe_slides`: a toe that moves forward on the belt has left
+    it), the rigid toe then turned up onto the belt. After lift-off a rigid toe that would pass
+    through the belt touches it instead (a scuff): the belt turns the foot up about the ankle
+    just enough (the ankle's deviation and its plantarflexing velocity change), and the tick
+    is a toe contact. Returns
     whether the toe lifted off in this tick."""
     if phase < fp[F_FO]:
         return False
@@ -1055,8 +1078,14 @@ def _contact(
         if c_rigid >= 0.0:
             x[I_LIFT + leg] = 1.0
             lift_now = True
-        elif x[O_CLEAR + leg] >= 0.0:
-            return False  # the toe part, bent, is still on the belt
+        else:
+            if fp[F_BELT] > 0.0 and _toe_slides(x, fp, leg):
+                # The toe would slide forward on the belt: it has left it. The rigid toe is
+                # turned up onto the belt (below), no contact: the toe-off (stance on the belt)
+                x[I_LIFT + leg] = 1.0
+                lift_now = True
+            elif x[O_CLEAR + leg] >= 0.0:
+                return False  # the toe part, bent, is still on the belt
     elif c_rigid >= 0.0:
         return False
     # A rigid part of the shoe is below the belt: the belt turns the foot up.
@@ -1067,7 +1096,7 @@ def _contact(
     if x[ie + 1] < 0.0:
         x[ie + 1] = 0.0
     pose = _leg_pose(x, fp, support, leg)
-    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted, hn)
+    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted and not lift_now, hn)
     if lifted:
         x[O_CONTACT + leg] = 1.0
     return lift_now
@@ -1204,10 +1233,12 @@ def step(
         _regulate(x, fp, LEFT)
         _adapt(x, fp, LEFT)
         x[I_LIFT + LEFT] = 0.0
+        x[I_TOE_X + 1] = 0.0
     if hs_r:
         _regulate(x, fp, RIGHT)
         _adapt(x, fp, RIGHT)
         x[I_LIFT + RIGHT] = 0.0
+        x[I_TOE_X + 3] = 0.0
     _strategy(x, fp, ip, LEFT, p1_l, t1, tick)
     _strategy(x, fp, ip, RIGHT, p1_r, t1, tick)
     belt = fp[F_BELT] > 0.0
