@@ -41,4 +41,16 @@ swing:
   reflex_gain_deg_per_deg: 0.5
   knee_per_hip: 1.3
   adaptation_rate: 0.3
+# How this participant answers assistance and perturbation (docs/plant.md, "Response to
+# assistance"): regulation of clearance both ways (Emken 2007; time constant
+# 1 / (gain + forgetting) = 14 strides, Noel 2009), what is given up first (ankle share),
+# how far the TA drive falls (Kao & Ferris 2009, Geboers 2002), the perturbation memory
+# (Scheidt 2001).
+response:
+  regulation_gain: 0.05
+  regulation_forgetting: 0.02
+  ankle_share: 0.2
+  ta_drive_floor: 0.72
+  hip_knee_slack_deg: 5.0
+  perturbation_memory: 0.6
 seed: 102

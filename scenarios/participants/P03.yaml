@@ -41,4 +41,16 @@ swing:
   reflex_gain_deg_per_deg: 0.7
   knee_per_hip: 1.7
   adaptation_rate: 0.4
+# How this participant answers assistance and perturbation (docs/plant.md, "Response to
+# assistance"): regulation of clearance both ways (Emken 2007; time constant
+# 1 / (gain + forgetting) = 21 strides, Noel 2009), what is given up first (ankle share),
+# how far the TA drive falls (Kao & Ferris 2009, Geboers 2002), the perturbation memory
+# (Scheidt 2001).
+response:
+  regulation_gain: 0.035
+  regulation_forgetting: 0.012
+  ankle_share: 0.4
+  ta_drive_floor: 0.8
+  hip_knee_slack_deg: 3.0
+  perturbation_memory: 0.45
 seed: 103

@@ -41,4 +41,16 @@ swing:
   reflex_gain_deg_per_deg: 0.8
   knee_per_hip: 1.4
   adaptation_rate: 0.45
+# How this participant answers assistance and perturbation (docs/plant.md, "Response to
+# assistance"): regulation of clearance both ways (Emken 2007; time constant
+# 1 / (gain + forgetting) = 25 strides, Noel 2009), what is given up first (ankle share),
+# how far the TA drive falls (Kao & Ferris 2009, Geboers 2002), the perturbation memory
+# (Scheidt 2001).
+response:
+  regulation_gain: 0.03
+  regulation_forgetting: 0.01
+  ankle_share: 0.35
+  ta_drive_floor: 0.72
+  hip_knee_slack_deg: 3.5
+  perturbation_memory: 0.55
 seed: 105

@@ -183,12 +183,15 @@ class GaitVariabilityParams:
     stride_time_cv: float = 0.02
     """Coefficient of variation of stride time (healthy adults 1-3 %, Hausdorff 2005; fes-models
     §6 suggests 2.5 %)."""
-    hip_sd_deg: float = 1.2
-    """SD of the per-stride hip-angle perturbation [deg] (tuned so MTC SD is about 4 mm, S27)."""
+    hip_sd_deg: float = 0.6
+    """SD of the per-stride hip-angle perturbation [deg] (tuned so MTC SD is about 4 mm, S27:
+    1.2 deg before issue 23; with the stance held to the belt the step's own timing moves the
+    pelvis height too, and 1.2 deg gave a per-leg MTC SD of 5.0 mm at 1.2 m/s)."""
     knee_sd_deg: float = 1.5
     """SD of the per-stride knee-angle perturbation [deg]."""
-    ankle_sd_deg: float = 0.8
-    """SD of the per-stride reference ankle-angle perturbation [deg]."""
+    ankle_sd_deg: float = 0.6
+    """SD of the per-stride reference ankle-angle perturbation [deg] (0.8 deg before issue 23;
+    with ``hip_sd_deg`` retuned to MTC SD about 4 mm at 1.2 m/s with the stance on the belt)."""
 
     def __post_init__(self) -> None:
         self.validate()

@@ -143,7 +143,9 @@ I_BLEND = I_DELTA + 4
 unit fraction of pre-swing [rad], faded out by foot off."""
 I_TOE_X = I_BLEND + 4
 """Per leg the lab x of the MTP hinge at the last tick its toe waited on the belt after foot
-off [m], and whether it is set (1) (the toe leaves the belt when it would slide on it)."""
+off [m], and whether it is set (1) or the toe is leaving the belt (:data:`LEAVING`: it would
+have slid on it; until the rigid toe clears, a touch is not a scuff)."""
+LEAVING = 2.0
 STATE_SIZE = I_TOE_X + 4
 NUM_LEVELS = 5
 """Impedance levels of the swing ankle's voluntary feedback (scale 1 .. max_impedance_scale,
@@ -600,6 +602,46 @@ def _hull_min(support: np.ndarray, leg: int, which: int, k: int, cg: float, sg: 
 
 
 @njit(cache=True)
+def _toe_bend(
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    leg: int,
+    k: int,
+    cg: float,
+    sg: float,
+    gamma: float,
+    ankle_h: float,
+) -> tuple:
+    """The toe hinge of a stance foot (:func:`stance_clearance`): ``(rear, toe_h, beta,
+    h_hinge)``, the rear anterior sole's and the toe part's heights above the belt [m], the
+    bend [rad] (0 unbent) and the hinge's height [m]."""
+    rear = ankle_h + _hull_min(support, leg, 2, k, cg, sg)
+    hx, hzz = fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1]
+    h_hinge = ankle_h + cg * hzz - sg * hx
+    toe_h = h_hinge + _hull_min(support, leg, 3, k, cg, sg)
+    beta = 0.0
+    if toe_h < 0.0:
+        hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
+        i = int(hh * (1.0 / TOE_HINGE_STEP_M))
+        need = -math.pi
+        if i < ip[P_TOE_CELLS + leg]:
+            for j in range(2):
+                r, a = toe[leg, i, j, 0], toe[leg, i, j, 1]
+                v = hh / r
+                if v < 1.0:  # else the point cannot reach the belt
+                    v = -a - math.asin(v)
+                    if v > need:
+                        need = v
+        b = need + gamma
+        if b > 0.0:
+            beta = b
+            toe_h = lowest(support, leg, 3, gamma - beta, h_hinge)
+    return rear, toe_h, beta, h_hinge
+
+
+@njit(cache=True)
 def stance_clearance(
     fp: np.ndarray,
     ip: np.ndarray,
@@ -619,26 +661,8 @@ def stance_clearance(
     The toe part turns up about the hinge by the smallest angle ``beta >= 0`` that keeps every
     toe point ``q = r (cos a, sin a)`` (about the hinge) on or above the belt:
     ``h_H + r sin(psi + beta + a) >= 0`` with ``psi = -gamma``, i.e.
-    ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)``."""
-    rear = ankle_h + _hull_min(support, leg, 2, k, cg, sg)
-    hx, hzz = fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1]
-    h_hinge = ankle_h + cg * hzz - sg * hx
-    toe_h = h_hinge + _hull_min(support, leg, 3, k, cg, sg)
-    if toe_h < 0.0:
-        hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
-        i = int(hh * (1.0 / TOE_HINGE_STEP_M))
-        need = -math.pi
-        if i < ip[P_TOE_CELLS + leg]:
-            for j in range(2):
-                r, a = toe[leg, i, j, 0], toe[leg, i, j, 1]
-                v = hh / r
-                if v < 1.0:  # else the point cannot reach the belt
-                    v = -a - math.asin(v)
-                    if v > need:
-                        need = v
-        beta = need + gamma
-        if beta > 0.0:
-            toe_h = lowest(support, leg, 3, gamma - beta, h_hinge)
+    ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)`` (:func:`_toe_bend`)."""
+    rear, toe_h, _, _ = _toe_bend(fp, ip, support, toe, leg, k, cg, sg, gamma, ankle_h)
     return rear if rear < toe_h else toe_h
 
 
@@ -741,8 +765,8 @@ def write_outputs(
         hn = low_l if low_l > low_r else low_r
     else:
         hn = low_l if st_l else low_r
-    hinge_l = st_l or x[I_LIFT + LEFT] == 0.0
-    hinge_r = st_r or x[I_LIFT + RIGHT] == 0.0
+    hinge_l = st_l or x[I_LIFT + LEFT] == 0.0 or x[I_TOE_X + 1] == LEAVING
+    hinge_r = st_r or x[I_LIFT + RIGHT] == 0.0 or x[I_TOE_X + 3] == LEAVING
     cr_l = _leg_finish(x, fp, ip, support, toe, LEFT, pose_l, hinge_l, hn)
     cr_r = _leg_finish(x, fp, ip, support, toe, RIGHT, pose_r, hinge_r, hn)
     hz = hn / fp[F_NZ]
@@ -1033,18 +1057,32 @@ def _dorsiflex_to_belt(support: np.ndarray, leg: int, gamma: float, ankle_h: flo
 
 
 @njit(cache=True)
-def _toe_slides(x: np.ndarray, fp: np.ndarray, leg: int) -> bool:
-    """Whether the MTP hinge of a toe waiting on the belt after foot off moved forward
-    relative to the belt since the last tick (the belt carries a point back by ``F_BELT_DX``
-    per tick); records the hinge's lab x for the next tick."""
+def _toe_slides(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, support: np.ndarray,
+                toe: np.ndarray, leg: int, hn: float) -> bool:
+    """Whether the toe of a foot waiting on the belt after foot off moved forward relative to
+    the belt since the last tick (the belt carries a point back by ``F_BELT_DX`` per tick):
+    its contact point, the bent toe part's lowest vertex (:func:`_toe_bend`); records its lab
+    x for the next tick."""
+    pose = _leg_pose(x, fp, support, leg)
+    k, cg, sg, gamma = pose[0], pose[1], pose[2], pose[3]
+    beta = _toe_bend(fp, ip, support, toe, leg, k, cg, sg, gamma, pose[4] + hn)[2]
     ko = I_KIN + 15 * leg
     th, kn = x[ko], x[ko + 1]
-    pitch = th - kn + x[ko + 2] + x[I_E + 2 * leg]
-    hx = _hip_to_ankle_x(fp, th, kn) + _foot_x(pitch, fp[F_MTP + 2 * leg],
-                                               fp[F_MTP + 2 * leg + 1])
+    pitch = fp[F_SLOPE] - gamma
+    g2 = gamma - beta
+    kk = int((g2 + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
+    c2, s2 = math.cos(g2), math.sin(g2)
+    q = support[leg, 3, kk]
+    best, qx, qz = 1e9, 0.0, 0.0
+    for j in range(3):
+        hgt = c2 * q[j, 1] - s2 * q[j, 0]
+        if hgt < best:
+            best, qx, qz = hgt, q[j, 0], q[j, 1]
+    hinge = _foot_x(pitch, fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1])
+    tip = _hip_to_ankle_x(fp, th, kn) + hinge + _foot_x(pitch + beta, qx, qz)
     it = I_TOE_X + 2 * leg
-    slides = x[it + 1] != 0.0 and hx - x[it] + fp[F_BELT_DX] > 0.0
-    x[it] = hx
+    slides = x[it + 1] != 0.0 and tip - x[it] > 0.0
+    x[it] = tip
     x[it + 1] = 1.0
     return slides
 
@@ -1063,9 +1101,10 @@ def _contact(
 ) -> bool:
     """Foot and belt after foot off, at the tick end. Until the rigid toe clears the belt the
     toe stays on it (bent about the hinge, the leg still in stance): the first tick it clears
-    is the toe-off; with the stance held to the belt also the first tick the toe would slide
-    forward on the belt (:func:`_toe_slides`: a toe that moves forward on the belt has left
-    it), the rigid toe then turned up onto the belt. After lift-off a rigid toe that would pass
+    is the toe-off; with the stance held to the belt also the first tick the toe is pulled
+    forward (:func:`_toe_slides`: its contact moves forward relative to the hip while the belt
+    carries it back, so it has left the belt), the toe part then still bending until the rigid
+    toe clears (leaving, no contact). After lift-off a rigid toe that would pass
     through the belt touches it instead (a scuff): the belt turns the foot up about the ankle
     just enough (the ankle's deviation and its plantarflexing velocity change), and the tick
     is a toe contact. Returns
@@ -1074,20 +1113,27 @@ def _contact(
         return False
     lifted = x[I_LIFT + leg] != 0.0
     lift_now = False
+    leaving = x[I_TOE_X + 2 * leg + 1] == LEAVING
     if not lifted:
         if c_rigid >= 0.0:
             x[I_LIFT + leg] = 1.0
             lift_now = True
         else:
-            if fp[F_BELT] > 0.0 and _toe_slides(x, fp, leg):
-                # The toe would slide forward on the belt: it has left it. The rigid toe is
-                # turned up onto the belt (below), no contact: the toe-off (stance on the belt)
+            if fp[F_BELT] > 0.0 and _toe_slides(x, fp, ip, support, toe, leg, hn):
+                # The toe is pulled forward (relative to the hip, while the belt carries it
+                # back): it has left the belt, the toe-off. Until the rigid toe clears the belt
+                # by itself the toe part still bends (no contact: the toe leaving, not a scuff).
                 x[I_LIFT + leg] = 1.0
+                x[I_TOE_X + 2 * leg + 1] = LEAVING
                 lift_now = True
-            elif x[O_CLEAR + leg] >= 0.0:
-                return False  # the toe part, bent, is still on the belt
+            if x[O_CLEAR + leg] >= 0.0:
+                return lift_now  # the toe part, bent, is still on (or just off) the belt
     elif c_rigid >= 0.0:
+        if leaving:
+            x[I_TOE_X + 2 * leg + 1] = 0.0  # clear of the belt: from now on a touch is a scuff
         return False
+    elif leaving and x[O_CLEAR + leg] >= 0.0:
+        return False  # leaving: the bent toe part is on the belt
     # A rigid part of the shoe is below the belt: the belt turns the foot up.
     ie = I_E + 2 * leg
     pose = _leg_pose(x, fp, support, leg)
@@ -1096,8 +1142,8 @@ def _contact(
     if x[ie + 1] < 0.0:
         x[ie + 1] = 0.0
     pose = _leg_pose(x, fp, support, leg)
-    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted and not lift_now, hn)
-    if lifted:
+    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted or leaving, hn)
+    if lifted and not leaving:
         x[O_CONTACT + leg] = 1.0
     return lift_now
 

@@ -10,6 +10,7 @@ within 1e-9 on other stacks, whose last bits differ (``docs/logs.md``).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 from pathlib import Path
@@ -31,9 +32,13 @@ def _maker():
 
 
 def ablated(name: str) -> Participant:
-    """The participant with every amount of issue 23 at 0."""
-    return load_participant(name).replace(
-        response=ResponseParams.none(), stance=StanceParams(belt_contact=0.0)
+    """The participant with every amount of issue 23 at 0, and the per-stride hip and ankle
+    perturbation SDs it retuned (1.2 -> 0.6 and 0.8 -> 0.6 deg, docs/plant.md) at their old
+    values."""
+    person = load_participant(name)
+    return person.replace(
+        response=ResponseParams.none(), stance=StanceParams(belt_contact=0.0),
+        variability=dataclasses.replace(person.variability, hip_sd_deg=1.2, ankle_sd_deg=0.8),
     )
 
 
