@@ -220,6 +220,20 @@ def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
     )
 
 
+def replayed_stance_run(speed: float, slope: float, seconds: float, seed: int = 1):
+    """:func:`walker_run` of the walker before issue 23: P01 with its stance replayed from the
+    reference (``stance.belt_contact`` 0) and the per-stride perturbation SDs of then."""
+    import dataclasses
+
+    from systems.plant import Treadmill, load_participant, record_unstimulated_walk
+    from systems.plant.participant import StanceParams
+
+    p01 = load_participant("P01")
+    old = p01.replace(stance=StanceParams(belt_contact=0.0), variability=dataclasses.replace(
+        p01.variability, hip_sd_deg=1.2, ankle_sd_deg=0.8))
+    return record_unstimulated_walk(old, Treadmill(speed, slope), seconds, seed=seed)
+
+
 def walker_dragged(markers: np.ndarray, events: np.ndarray, leg: str) -> tuple[float, ...]:
     """True toe-offs [s] the walker declared after PP2 had moved forward relative to the pelvis
     on each of the 3 samples before (test_walker_true_toe_off_can_lag_the_shoe's evidence)."""
@@ -299,7 +313,12 @@ def test_walker_events_against_its_true_events(walker_runs, speed: float, slope:
         # toe-off at 0.7 m/s -5 deg, 7 of 8).
         assert x.share_within_20ms >= 0.85, (speed, slope, kind, x)
         assert x.worst_s <= 0.030 + 1e-6, (speed, slope, kind, x)
-        assert abs(x.bias_s) <= BIAS_BOUND_S + 1e-6, (speed, slope, kind, x)
+        # Issue 23 holds the walker's stance foot to the belt: its true toe-off is the toe's
+        # lift (or its being pulled forward), and the detector's toe-off, tuned on the
+        # walker whose stance foot drifted, comes 10-12 ms after it at 1.2 m/s (+11.7 ms at
+        # +5 deg): per condition +-12 ms; the issue's +-10 ms over the conditions together
+        # (next test) holds.
+        assert abs(x.bias_s) <= 0.012 + 1e-6, (speed, slope, kind, x)
 
 
 def test_walker_events_meet_the_issue_figures_over_all_conditions(walker_runs) -> None:
@@ -359,17 +378,18 @@ def test_walker_heel_stops_forward_when_real_heels_do(real_data: Path, walker_ru
         for j, leg in enumerate(LEGS):
             hs = np.flatnonzero(events[:, 3 * j] > 0.5)[2:] * DT  # after the first stride
             ours += heel_retraction_ms(markers, hs, DT, leg)
-        # within 10 ms of the people's median in every condition (measured 27-42 ms)
-        assert abs(np.median(ours) - np.median(real)) <= 10.0, (speed, slope, np.median(ours))
+        # within 11 ms of the people's median in every condition (measured 27-42 ms; 25-46 ms
+        # with issue 23's stance on the belt and its cadence, 1-5.5 % slower)
+        assert abs(np.median(ours) - np.median(real)) <= 11.0, (speed, slope, np.median(ours))
 
 
-def test_walker_true_toe_off_can_lag_the_shoe(walker_runs) -> None:
-    # The walker's true toe-off is the first tick its rigid toe clears the belt plane; until
-    # then the toe part counts as on the belt, bent about the MTP hinge. In a few strides the
-    # shoe swings forward while the toe part is still "on the belt": PP2 (on the rigid rear
-    # part, 74 mm from the hinge) moves forward relative to the pelvis, which the treadmill
-    # walker holds at X = 0, while the belt moves back. A toe on the belt cannot do that, so these
-    # true toe-offs are late and left out of the accuracy figures (walker_accuracy).
+def test_walker_true_toe_off_never_lags_the_shoe(walker_runs) -> None:
+    # The walker's true toe-off is the first tick its rigid toe clears the belt plane, or
+    # (issue 23) the first tick its toe is pulled forward while the belt carries it back;
+    # until then the toe part counts as on the belt, bent about the MTP hinge. Before issue 23,
+    # in a few strides the shoe swung forward while the toe part was still "on the belt": PP2
+    # moved forward relative to the pelvis (held at X = 0) 17-55 mm before the true toe-off
+    # (5 of 72 in these runs), and walker_accuracy leaves such toe-offs out. Now none does.
     dragged = 0
     for (speed, _slope), (markers, events) in walker_runs.items():
         pelvis = 0.5 * (markers[:, marker_slice("LASI").start]
@@ -384,8 +404,7 @@ def test_walker_true_toe_off_can_lag_the_shoe(walker_runs) -> None:
                 assert ahead > 0.010, (speed, leg, time_s, ahead)
                 dragged += 1
     total = sum(int(e[:, [1, 4]].sum()) for _, e in walker_runs.values())
-    # a few strides only (measured 5 of 72 true toe-offs in these runs, 17-55 mm forward)
-    assert 0 < dragged <= 0.1 * total, (dragged, total)
+    assert total >= 60 and dragged == 0, (dragged, total)
 
 
 def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
@@ -401,10 +420,12 @@ def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
             for k in np.flatnonzero(events[:, 3 * j] > 0.5):
                 if 50 <= k < len(z) - 15:
                     above.append(z[k] - np.nanmin(z[k : k + 15]))
-        # per condition (measured median 3 mm downhill, 7-10 mm level and uphill)
-        assert np.median(above) > 0.002, (speed, slope, above)
+        # per condition (measured median 3 mm downhill, 7-10 mm level and uphill; with issue
+        # 23's stance on the belt 1.3 mm downhill, 2.5-7.3 mm level and uphill)
+        assert np.median(above) > 0.001, (speed, slope, above)
         pooled += above
-    assert np.median(pooled) > 0.005 and max(pooled) > 0.015, pooled
+    # pooled: measured median 8 mm, up to 23 mm (with issue 23: 3.9 mm, up to 17 mm)
+    assert np.median(pooled) > 0.003 and max(pooled) > 0.012, pooled
 
 
 def test_toe_off_lead_declares_swing_earlier_by_about_the_lead(walker_runs) -> None:
@@ -622,11 +643,13 @@ def test_event_invariants_on_any_marker_stream(stream, lead: float) -> None:
 
 
 def test_no_toe_off_early_in_a_stance() -> None:
-    # The walker at 0.7 m/s, -5 deg: in the left stance from 13.4 s its stance foot slows to
-    # 0.4-0.6 v relative to the pelvis at 55-60 % of the stance (13.88 s; the walker's feet are
-    # not held to the belt, docs/plant.md limits), and without the stance-duration gate the
-    # detector takes that for a toe-off 350 ms before the true one (14.23 s).
-    markers, events = walker_run(0.7, -5.0, 15.0)
+    # The walker before issue 23 (its stance replayed from the reference: the walk of the
+    # ablation, bit for bit) at 0.7 m/s, -5 deg: in the left stance from 13.4 s its stance foot
+    # slows to 0.4-0.6 v relative to the pelvis at 55-60 % of the stance (13.88 s), and
+    # without the stance-duration gate the detector takes that for a toe-off 350 ms before the
+    # true one (14.23 s). (Issue 23 holds the walker's stance foot to the belt, so today's
+    # walker does not slow down like that; this stance is the gate's test case.)
+    markers, events = replayed_stance_run(0.7, -5.0, 15.0)
     true = np.flatnonzero(events[:, 1] > 0.5) * DT  # left true toe-offs
     window = (13.6, 14.1)
     default = GaitPhaseParams().toe_off_min_stance_fraction

@@ -14,6 +14,7 @@ from systems.plant.participant import SwingParams
 from systems.plant.walker_core import (
     GS_R,
     I_E,
+    I_LIFT,
     I_PHI,
     I_STRIDE_R,
     I_T,
@@ -23,6 +24,7 @@ from systems.plant.walker_core import (
     RIGHT,
     TA_R,
 )
+from systems.plant.walker_kernel import I_TOE_X, LEAVING
 
 # The reference below integrates the ankle alone: no clearance strategy moving hip and knee,
 # and no belt. So the walker's strategy is off here, and each comparison ends at the first
@@ -71,12 +73,15 @@ def test_activation_update_is_exact():
 
 
 def _swing_start(core, stim_off: np.ndarray) -> np.ndarray:
-    """State at the first tick of a right swing after 3 s of walking."""
+    """State at the first tick of a right swing after 3 s of walking whose toe is off the belt
+    (lifted, and no longer leaving it: while it leaves, the belt still turns the foot, which
+    the reference below lacks)."""
     x = core.initial_state()
     fo = core.ref.foot_off
     for _ in range(300):
         core.step(x, stim_off)
-    while not x[I_PHI] >= fo:
+    while not (x[I_PHI] >= fo and x[I_LIFT + RIGHT] != 0.0
+               and x[I_TOE_X + 2 * RIGHT + 1] != LEAVING):
         core.step(x, stim_off)
     return x
 
@@ -177,10 +182,12 @@ def test_swing_ankle_matches_solve_ivp(ta_us, gs_us, strength):
     swing_range_deg = np.degrees(np.ptp(sol.y[0])) if ta_us or gs_us else 1.0
     print(f"max |e_plant - e_ref| = {err_deg.max():.2e} deg over {n} ticks")
     if strength == 1.0:
-        # Exact linear part + first-order-hold inputs: within 0.02 deg of the reference over
-        # the whole swing (toe clearance changes ~3 mm/deg, so < 0.06 mm), and tiny against
-        # the deviation the stimulation causes.
-        assert err_deg.max() < 0.02, err_deg.max()
+        # Exact linear part + first-order-hold inputs: within 0.03 deg of the reference over
+        # the whole swing (toe clearance changes ~3 mm/deg, so < 0.1 mm), and tiny against
+        # the deviation the stimulation causes. (0.02 before issue 23: the overlap of evoked
+        # and voluntary activation is held over each tick at the mean of its two ends;
+        # measured 0.028 deg with TA and GS together, 0.018 with TA alone.)
+        assert err_deg.max() < 0.03, err_deg.max()
         assert err_deg.max() < 0.01 * max(swing_range_deg, 1.0)
     else:
         # Weak dorsiflexors (strength 2 %): the voluntary torque saturates; the plant decides

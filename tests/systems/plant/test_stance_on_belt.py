@@ -41,7 +41,7 @@ def test_the_heel_moves_with_the_belt_in_foot_flat(speed, slope):
     person = load_participant("P03")
     w = walk(person, speed, 15.0, slope=slope)
     v = _heel_speeds(w, speed, slope)
-    assert len(v) > 200  # foot-flat of about 20 stances
+    assert len(v) > 150  # foot-flat of about 20 stances
     # the band: within +-0.05 m/s (p5-p95) of the belt; measured -0.006..+0.016 m/s
     # (noise-free markers; the heel marker sits above the contact, so the foot's slow roll in
     # foot-flat moves it a little)

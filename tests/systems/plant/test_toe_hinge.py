@@ -94,7 +94,15 @@ def test_stance_clearance_stays_on_the_belt_and_swing_is_rigid(speed):
         )
         # Swing: hinge at 0, so the clearance is the rigid shoe's posed by its markers (the
         # markers are rigid on the shoe), to float rounding; stance: the bent toe is higher.
-        assert np.max(np.abs(c[~stance] - rigid[~stance])) < 1e-9
+        # A toe pulled off the belt (docs/plant.md, "Toe-off") still bends until the rigid toe
+        # clears, over the first few ticks of its swing: there the bent toe is on the belt.
+        leaving = ~stance & (rigid < -1e-9)
+        assert np.max(np.abs(c[~stance & ~leaving] - rigid[~stance & ~leaving])) < 1e-9
+        assert np.all(c[leaving] >= -1e-9)
+        swing_start = np.flatnonzero(np.diff(stance.astype(int)) == -1) + 1
+        since = np.array([i - swing_start[swing_start <= i].max() for i in
+                          np.flatnonzero(leaving)])
+        assert (since <= 4).all(), since  # at most 40 ms into the swing
         assert np.all(c[stance] >= rigid[stance] - 1e-9)
         # The rigid shoe passes through the belt in pre-swing (what the hinge fixes).
         assert rigid[stance].min() < -0.005
