@@ -79,10 +79,11 @@ def worst_true_mm(walks: Sequence[WalkFeatures]) -> float:
 
 
 def flat_heel_speed_percentile(q: float) -> Callable[[Sequence[WalkFeatures]], float]:
-    """The ``q``-th percentile of the pooled foot-flat heel speeds relative to the belt."""
+    """The ``q``-th percentile of the pooled foot-flat heel speeds relative to the belt
+    [mm/s]."""
     def f(walks: Sequence[WalkFeatures]) -> float:
         v = np.asarray(_pooled(walks, "flat_heel_speed_m_s"), dtype=float)
-        return float(np.percentile(v, q)) if v.size else float("nan")
+        return 1000.0 * float(np.percentile(v, q)) if v.size else float("nan")
 
     return f
 
@@ -167,11 +168,11 @@ BANDS: tuple[Band, ...] = (
          "healthy walking rarely scuffs: MTC 11.1 +- 5.7 mm (Schulz 2011) puts < 3 % of swings "
          "below 0 even if Gaussian", toe_contact_share_pct, slopes=(-5.0, 0.0, 5.0), real=False),
     Band("flat_heel_p5", "stance heel speed relative to the belt in foot-flat, 5th percentile",
-         "m/s", -0.05, INF, "issue 23: a foot on a treadmill belt moves with it",
+         "mm/s", -50.0, INF, "issue 23: a foot on a treadmill belt moves with it",
          flat_heel_speed_percentile(5.0), conditions=("fes_off", "fd"),
          slopes=(-5.0, 0.0, 5.0), real=False),
     Band("flat_heel_p95", "stance heel speed relative to the belt in foot-flat, 95th percentile",
-         "m/s", -INF, 0.05, "issue 23: a foot on a treadmill belt moves with it",
+         "mm/s", -INF, 50.0, "issue 23: a foot on a treadmill belt moves with it",
          flat_heel_speed_percentile(95.0), conditions=("fes_off", "fd"),
          slopes=(-5.0, 0.0, 5.0), real=False),
     Band("dragged", "dragged toe-offs (toe moving forward relative to the pelvis before the "
