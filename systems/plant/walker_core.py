@@ -17,7 +17,12 @@ Model (``docs/plant.md`` gives the equations with sources):
   out of phase.
 * Hip and knee (and the stance ankle) follow the participant's reference, whose swing is
   fitted to a real toe-clearance shape (``swing_calibration.py``); in swing the voluntary
-  clearance strategy adds hip and knee flexion (reflex-like and stride-to-stride). The pelvis
+  clearance strategy adds hip and knee flexion (reflex-like and stride-to-stride), shifted by
+  the response to assistance (``ResponseParams``: regulation of clearance both ways,
+  anticipation, impedance). In stance the foot's contact is held to the belt from heel strike
+  to the opposite heel strike: the thigh is solved so that it stays where the belt carried it,
+  the ankle takes the opposite (the stride time matches the belt's travel, see
+  :meth:`WalkerCore.belt_stride_time`). The pelvis
   height puts the lowest rear-sole point of the stance foot that needs the highest hip on the
   (sloped) belt, so no stance foot passes through it. In stance, and after foot off until the
   rigid toe clears the belt (the true toe-off), the toe part of the shoe turns up about the MTP
@@ -26,11 +31,13 @@ Model (``docs/plant.md`` gives the equations with sources):
 * Swing ankle deviation ``e = theta - theta_ref``:
   ``I e'' = -(k + kp) e - (b + kd) e' + tau_fes + [tau_gi(theta_ref + e) - tau_gi(theta_ref)]``
   (the voluntary feed-forward cancels the known dynamics; ``tau_gi`` = gravity plus the inertial
-  coupling of the accelerating ankle). Integrated exactly over the tick: the FES torque through
-  the exact joint response of activation and ankle, the small gravity/inertial difference with
-  ``e`` frozen at the tick start and linear in time between the tick's ends (first-order hold).
-  When the voluntary torque would exceed the participant's strength it is clipped and the
-  feedback gains drop out (``mode 1``).
+  coupling of the accelerating ankle; ``kp, kd`` scaled by the impedance level; ``tau_fes``
+  each channel's evoked torque times ``1 - overlap a_v``, ``walker_kernel.fes_share``).
+  Integrated exactly over the tick: the FES torque through the exact joint response of
+  activation and ankle, the small gravity/inertial difference with ``e`` frozen at the tick
+  start and linear in time between the tick's ends (first-order hold). When the voluntary
+  torque would exceed the participant's strength it is clipped and the feedback gains drop
+  out (the saturated mode, ``walker_kernel.NUM_LEVELS``).
 """
 
 from __future__ import annotations

@@ -142,9 +142,10 @@ I_BLEND = I_DELTA + 4
 """Per leg the correction at the end of the hold (opposite heel strike) and its slope per
 unit fraction of pre-swing [rad], faded out by foot off."""
 I_TOE_X = I_BLEND + 4
-"""Per leg the lab x of the MTP hinge at the last tick its toe waited on the belt after foot
-off [m], and whether it is set (1) or the toe is leaving the belt (:data:`LEAVING`: it would
-have slid on it; until the rigid toe clears, a touch is not a scuff)."""
+"""Per leg the x relative to the hip of the toe's contact point (the bent toe part's lowest
+vertex) at the last tick its toe waited on the belt after foot off [m], and whether it is set
+(1) or the toe is leaving the belt (:data:`LEAVING`: it was pulled forward; until the rigid
+toe clears, the toe part still bends and a touch is not a scuff)."""
 LEAVING = 2.0
 STATE_SIZE = I_TOE_X + 4
 NUM_LEVELS = 5
