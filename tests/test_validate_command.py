@@ -15,7 +15,8 @@ from fesdiagram.scenario import PARTICIPANTS_DIR, PROTOCOL_DIR
 from fesdiagram.scenario_loading import load_scenario
 
 
-def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, real_data) -> None:
+def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, real_data,
+                                                              capsys) -> None:
     recordings = tmp_path / "recordings"
     recordings.mkdir()
     # One real recording with three shoe markers (Qualisys: FM1, FM5, FCC) keeps this short.
@@ -25,18 +26,40 @@ def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, re
         "validate", "--participants", "P01", "--duration-scale", "0.2", "--jobs", "2",
         "--recordings", str(recordings), "--out", str(out), "--quiet",
     ])
-    # 36 s walks of P01 in all 12 conditions: every band of items 1-3 holds (exit 0).
+    # 36 s walks of P01 in all 18 conditions, and the response-to-assistance experiments:
+    # every band holds (exit 0).
     assert code == 0
     md = (out / "validation.md").read_text()
     assert md.startswith("# How close is the simulated walker to real walking?")
     assert "**PASS**" in md and "**FAIL**" not in md
     # The table has the recording's column and its toe-marker row.
     assert "| Qualisys |" in md and "Qualisys" in md.split("## Checks")[1].splitlines()[2]
-    for name in ("index.html", "clearance_profile.png", "joint_angles.png", "event_timing.png"):
+    for name in ("index.html", "clearance_profile.png", "joint_angles.png", "event_timing.png",
+                 "assist_adaptation.png", "random_perturbations.png"):
         assert (out / name).stat().st_size > 1000, name
-    # 12 logs (6 FES OFF, 6 FD) and one replay; a rerun resumes from them.
-    assert len(list((out / "logs" / "P01").glob("*.npz"))) == 12
+    # The response to assistance (issue 23): its checks, each with its source, and the four
+    # conditions side by side.
+    section = md.split("## Response to assistance")[1]
+    assert "Noel, Fortin & Bouyer 2009" in section and "Langzam et al. 2007" in section
+    assert "### The protocol's four conditions" in section
+    assert all(f"| {c} |" in section for c in ("OFF", "FD", "OL", "CL"))
+    # 18 logs (6 FES OFF, 6 FD, 6 FD + OL + CL) and one replay; a rerun resumes from them.
+    assert len(list((out / "logs" / "P01").glob("*.npz"))) == 18
     assert (out / "replays" / "Qualisys.npz").is_file()
+    # fesdiagram conditions on the same protocol logs: per speed and slope the four
+    # conditions, then their means over the scenarios
+    capsys.readouterr()
+    assert main(["conditions", str(out / "logs")]) == 0
+    rows = [[c.strip() for c in line.split("|")[1:-1]]
+            for line in capsys.readouterr().out.splitlines()[2:]]
+    assert len(rows) == 6 * 4 + 4
+    means = {r[2]: r for r in rows if r[0] == "all"}
+    assert set(means) == {"OFF", "FD", "OL", "CL"}
+    # TA charge only where a TA is driven (OL, CL); the GS foot drop lowers the toe (FD < OFF)
+    assert float(means["OFF"][9]) == 0.0 and float(means["FD"][9]) == 0.0
+    assert float(means["OL"][9]) > 0.0 and float(means["CL"][9]) > 0.0
+    assert float(means["FD"][4]) < float(means["OFF"][4])
+    assert main(["conditions", str(tmp_path / "nothing")]) == 2  # no such folder
 
 
 def unreachable_participant(tmp_path: Path) -> Path:

@@ -936,19 +936,26 @@ def _regulate(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
 
 
 @njit(cache=True)
-def _rear_pivot(support: np.ndarray, leg: int, pitch: float, slope: float) -> tuple:
-    """(x, z) relative to the ankle (foot frame) [m] of the rear sole's vertex lowest along the
-    belt normal at foot ``pitch`` [rad]: the point the stance foot rolls on."""
-    gamma = slope - pitch
+def _lowest_vertex(support: np.ndarray, leg: int, which: int, gamma: float) -> tuple:
+    """(x, z) [m] of hull ``which``'s vertex lowest along the belt normal, the hull turned by
+    ``gamma`` = belt slope - its pitch [rad] (its own frame: relative to the ankle, or to the
+    MTP hinge for the toe part)."""
     k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
     cg, sg = math.cos(gamma), math.sin(gamma)
-    q = support[leg, 0, k]
+    q = support[leg, which, k]
     best, bx, bz = 1e9, 0.0, 0.0
     for j in range(3):
         hgt = cg * q[j, 1] - sg * q[j, 0]
         if hgt < best:
             best, bx, bz = hgt, q[j, 0], q[j, 1]
     return bx, bz
+
+
+@njit(cache=True)
+def _rear_pivot(support: np.ndarray, leg: int, pitch: float, slope: float) -> tuple:
+    """(x, z) relative to the ankle (foot frame) [m] of the rear sole's vertex lowest along the
+    belt normal at foot ``pitch`` [rad]: the point the stance foot rolls on."""
+    return _lowest_vertex(support, leg, 0, slope - pitch)
 
 
 @njit(cache=True)
@@ -1070,15 +1077,7 @@ def _toe_slides(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, support: np.ndarr
     ko = I_KIN + 15 * leg
     th, kn = x[ko], x[ko + 1]
     pitch = fp[F_SLOPE] - gamma
-    g2 = gamma - beta
-    kk = int((g2 + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
-    c2, s2 = math.cos(g2), math.sin(g2)
-    q = support[leg, 3, kk]
-    best, qx, qz = 1e9, 0.0, 0.0
-    for j in range(3):
-        hgt = c2 * q[j, 1] - s2 * q[j, 0]
-        if hgt < best:
-            best, qx, qz = hgt, q[j, 0], q[j, 1]
+    qx, qz = _lowest_vertex(support, leg, 3, gamma - beta)
     hinge = _foot_x(pitch, fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1])
     tip = _hip_to_ankle_x(fp, th, kn) + hinge + _foot_x(pitch + beta, qx, qz)
     it = I_TOE_X + 2 * leg
