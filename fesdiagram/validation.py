@@ -70,7 +70,9 @@ class ValidationResult:
     """Per speed the Schwartz 2008 mean and SD (51 points) of hip, knee, ankle [deg], for the
     joint-angle figure (the cohort's mean leg length)."""
     assistance: Any = None
-    """The "Response to assistance" section (``analysis.response_to_assistance``), or None."""
+    """The "Response to assistance" section (``fesdiagram.response_to_assistance``), or None."""
+    assistance_lines: list[str] = field(default_factory=list)
+    """Its part of the report (markdown lines; its figures are written already)."""
 
     @property
     def passed(self) -> bool:
@@ -255,14 +257,16 @@ def run_validation(
     )
     real = replay_recordings(folder, out_dir / "replays") if folder.is_dir() else []
     rows = evaluate(walks, real)
-    from fesdiagram.analysis.response_to_assistance import assistance_section
+    from fesdiagram import response_to_assistance as assistance
 
-    section, section_failed = assistance_section(
+    section, section_failed = assistance.assistance_section(
         out_dir, participants, jobs=jobs, duration_scale=duration_scale, progress=progress
     )
     rows += [Row(c.metric, c.group, c.band, c.source, c.value, c.passed, c.unit)
              for c in section.checks]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = assistance.report_lines(section, assistance.write_figures(section, out_dir))
     result = ValidationResult(rows, walks, real, failed + section_failed,
-                              normative_bands(participants), section)
+                              normative_bands(participants), section, lines)
     write_report(result, out_dir)
     return result

@@ -20,6 +20,7 @@ participant_overrides:
   ta_right: {max_torque_nm: 8.0, fatigue_time_s: 100000.0}
   gs_left: {fatigue_time_s: 100000.0}
   gs_right: {fatigue_time_s: 100000.0}
+  response: {regulation_gain: 0.0, regulation_forgetting: 0.0, perturbation_memory: 0.0}
 condition: ol_cl
 controllers: {right: {ta: ilc}}
 speed_m_s: 1.2
@@ -53,7 +54,10 @@ def _walk(tmp_path, gain: float) -> tuple[np.ndarray, list[np.ndarray], tuple[fl
 
 def test_ilc_raises_the_low_strides_mtc_stride_by_stride_within_limits(tmp_path) -> None:
     """45 s at 1.2 m/s (38 strides), every stride stimulated, fatigue switched off so that
-    learning is the only thing that changes the TA's effect from stride to stride.
+    learning is the only thing that changes the TA's effect from stride to stride; so is the
+    person's regulation and anticipation (issue 23), which would give up part of what the
+    learnt assist adds and learn the every-stride foot drop itself (measured with them on:
+    p10 6.4 mm learnt against 6.3 mm unlearnt; docs/studies.md, the fatigue study).
 
     The simulated walker's own stride-to-stride variability and its slow drift (the unlearnt
     walk's MTC p5 falls from 5.4 to 2.2 mm over its three thirds) move a few strides' MTC 5th
@@ -67,15 +71,16 @@ def test_ilc_raises_the_low_strides_mtc_stride_by_stride_within_limits(tmp_path)
     gain = mtc - fixed
     # nothing learnt before the first stride: the same stride, to the marker noise's effect
     assert abs(gain[0]) < 0.1, gain[:3]
-    # the gain builds up stride by stride: the first 4 strides' mean (measured 1.1 mm) is well
-    # below the rest's (measured 3.7 mm)
-    assert gain[:4].mean() + 1.5 < gain[4:].mean(), gain
+    # the gain builds up stride by stride: the first 4 strides' mean (measured 1.1 mm; 0.2 mm
+    # with issue 23's walker) is well below the rest's (measured 3.7 mm; 3.0 mm)
+    assert gain[:4].mean() + 1.5 < np.nanmean(gain[4:]), gain  # (a stride may have no MTC)
     # and it lifts the low strides once learnt. Over strides 5-38 (34 strides) the 5th
     # percentile is about the second-lowest stride, a single stride the TA may not help: on the
     # tested stack (Drake 1.51.1) it rises from 3.3 to 6.5 mm, on Drake 1.58 / numpy 2.5 (whose
     # walk differs in its last bits) it stays at 2.3 -> 2.2 mm. The 10th percentile (the 3rd-4th
     # lowest strides) is the robust figure: measured 3.8 -> 7.1 mm (1.51.1) and 5.3 -> 7.1 mm
-    # (1.58); the median 10.5 -> 13.6 and 10.8 -> 13.6 mm.
+    # (1.58); the median 10.5 -> 13.6 and 10.8 -> 13.6 mm. (With issue 23's walker on 1.51.1:
+    # p10 5.6 -> 7.7 mm, median 10.5 -> 13.2 mm.)
     p10, p10_fixed = np.nanpercentile(mtc[4:], 10), np.nanpercentile(fixed[4:], 10)
     assert p10 > p10_fixed + 1.5, (p10, p10_fixed)
     median, median_fixed = np.nanmedian(mtc[4:]), np.nanmedian(fixed[4:])

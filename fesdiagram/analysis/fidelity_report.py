@@ -234,11 +234,7 @@ def write_report(result: Any, out: str | Path) -> Path:
         "markers or not, and the walker gives it from its PP2 marker.",
         "",
     ] + _toe_marker_lines(result) + [""]
-    if getattr(result, "assistance", None) is not None:
-        from fesdiagram.analysis import response_to_assistance as assistance
-
-        section = result.assistance
-        lines += assistance.report_lines(section, assistance.write_figures(section, out_dir))
+    lines += list(getattr(result, "assistance_lines", []))  # "Response to assistance"
     lines += ["## Figures", ""] + [f"![{n}]({n})" for n in figures] + [""]
     md = "\n".join(lines)
     (out_dir / "validation.md").write_text(md)

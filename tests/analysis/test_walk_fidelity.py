@@ -117,6 +117,11 @@ def walker(condition: str, speed: float, slope: float, mtc: float, **kw) -> Walk
     w.estimate_cycles = [np.full(101, -0.01)]  # a rigid-shoe dip of 10 mm at push-off
     w.swings = n
     w.swing_mean_deg = {"hip": [25.0 + kw.get("flex", 0.0)], "knee": [35.0 + kw.get("flex", 0.0)]}
+    # the stance on the belt (issue 23): the heel within 10 mm/s of the belt in foot-flat, no
+    # dragged toe-off, the pelvis moving 4 mm per stride
+    w.flat_heel_speed_m_s = list(kw.get("heel", np.linspace(-0.01, 0.01, 200)))
+    w.toe_offs, w.dragged_toe_offs = n, kw.get("dragged", 0)
+    w.pelvis_excursion_m = [0.004] * n
     return w
 
 
@@ -134,6 +139,18 @@ def test_evaluate_passes_a_walker_inside_every_band():
     assert rows and all(r.passed for r in rows), [r for r in rows if not r.passed]
     # One row per band and group it applies to, plus the cross-group checks.
     assert {r.metric for r in rows} >= {b.metric for b in BANDS}
+
+
+def test_evaluate_fails_a_stance_foot_off_the_belt_or_a_dragged_toe_off():
+    # the walker before issue 23: its stance heel moved relative to the belt by -0.15 to
+    # +0.40 m/s in foot-flat, and 3-5 % of its toe-offs dragged
+    slipping = [walker(w.condition, w.speed_m_s, w.slope_deg, w.mtc_m[0],
+                       flex=2.0 if w.condition == "fd" else 0.0,
+                       heel=np.linspace(-0.15, 0.40, 200), dragged=2) for w in cohort()]
+    failed = {r.metric.split(",")[0] for r in evaluate(slipping, []) if not r.passed}
+    assert failed == {"stance heel speed relative to the belt in foot-flat",
+                      "dragged toe-offs (toe moving forward relative to the pelvis before the "
+                      "toe-off)"}
 
 
 def test_evaluate_fails_a_foot_through_the_belt():
