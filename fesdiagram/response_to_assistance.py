@@ -85,7 +85,7 @@ class AssistanceSection:
 
 
 def run_experiments(participants: Sequence[str]) -> AssistanceSection:
-    """The three experiments for every participant (serial: about 6 s per participant)."""
+    """The three experiments for every participant (serial: about 10 s per participant)."""
     from fesdiagram.participants import load_participant
 
     section = AssistanceSection(list(participants), {}, {}, {})

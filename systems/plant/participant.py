@@ -304,9 +304,9 @@ class ResponseParams:
       ``x <- (1 - regulation_forgetting) x + regulation_gain (MTC_pref + margin - MTC)``;
       ``x < 0`` is slacking (less voluntary TA drive, less hip and knee flexion), ``x > 0``
       extra effort. It moves only once the participant has felt stimulation.
-    * **Anticipation**: a memory of the evoked ankle torque the last swings brought
-      (``perturbation_memory``) raises the ankle's impedance (co-contraction) and the
-      preferred MTC a little (a safety margin).
+    * **Anticipation**: memories of the evoked ankle torque the last swings brought and of how
+      far it was from the expected (``perturbation_memory``); the unexpected part raises the
+      ankle's impedance (co-contraction) and the preferred MTC a little (a safety margin).
     * **FES on top of voluntary muscle**: stimulation recruits the voluntarily active motor
       units again, so its torque is ``T_FES mu a_s (1 - overlap a_v)``.
     """
@@ -347,15 +347,17 @@ class ResponseParams:
     Mussa-Ivaldi 2001; Takahashi, Scheidt & Reinkensmeyer 2001)."""
     impedance_gain_per_rad: float = 10.0
     """Rise of the swing ankle's voluntary stiffness and damping per radian of expected
-    perturbation (the expected torque over the passive plus voluntary stiffness): a
-    co-contraction that scales with what was experienced (design; Takahashi 2001: impedance
-    rises under unpredictable perturbations)."""
+    surprise (the memory of the felt torque's distance from the expected, over the passive
+    plus voluntary stiffness): a co-contraction that scales with what was experienced and
+    could not be predicted (design; Takahashi 2001: impedance rises under unpredictable
+    perturbations)."""
     max_impedance_scale: float = 2.0
     """Largest factor on the voluntary ankle stiffness and damping (design)."""
     margin_fraction: float = 0.25
-    """Fraction of the expected MTC loss (expected perturbation times the MTC's sensitivity to
-    the ankle) added to the preferred MTC as a safety margin (design; 'slightly larger
-    clearance' under unpredictable perturbations, issue 23's sources)."""
+    """Fraction of the MTC loss the expected surprise would cause (its deviation times the
+    MTC's sensitivity to the ankle) added to the preferred MTC as a safety margin (design;
+    'slightly larger clearance' under unpredictable perturbations: Bucklin et al. 2022,
+    Lawrence et al. 2015)."""
     max_margin_m: float = 0.003
     """Largest safety margin [m] (design)."""
 

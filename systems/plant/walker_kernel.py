@@ -204,9 +204,9 @@ MTC_SEARCH = (0.2, 0.8)
     F_HK_SENS,  # MTC per rad of hip flexion command [m/rad]
     F_MEM,  # weight of the last swing in the perturbation memory
     F_P_NORM,  # 1 / (passive + voluntary stiffness) [rad/(N m)]
-    F_IMP_GAIN,  # impedance scale per rad of expected perturbation
+    F_IMP_GAIN,  # impedance scale per rad of expected surprise
     F_IMP_MAX,  # largest impedance scale
-    F_MARGIN_GAIN,  # safety margin per rad of expected perturbation [m/rad]
+    F_MARGIN_GAIN,  # safety margin per rad of expected surprise [m/rad]
     F_MARGIN_MAX,  # largest safety margin [m]
     F_BELT,  # share of the stance thigh correction that holds the contact on the belt
     F_BELT_DX,  # lab x the belt carries a point per tick [m]
