@@ -16,6 +16,7 @@ COMMANDS: tuple[str, ...] = (
     "protocol",
     "sweep",
     "validate",
+    "conditions",
     "diagram",
     "plot",
     "view",

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -68,6 +69,10 @@ class ValidationResult:
     )
     """Per speed the Schwartz 2008 mean and SD (51 points) of hip, knee, ankle [deg], for the
     joint-angle figure (the cohort's mean leg length)."""
+    assistance: Any = None
+    """The "Response to assistance" section (``studies.response_to_assistance``), or None."""
+    assistance_lines: list[str] = field(default_factory=list)
+    """Its part of the report (markdown lines; its figures are written already)."""
 
     @property
     def passed(self) -> bool:
@@ -253,6 +258,16 @@ def run_validation(
     )
     real = replay_recordings(folder, out_dir / "replays") if folder.is_dir() else []
     rows = evaluate(walks, real)
-    result = ValidationResult(rows, walks, real, failed, normative_bands(participants))
+    from fesdiagram.studies import response_to_assistance as assistance
+
+    section, section_failed = assistance.assistance_section(
+        out_dir, participants, jobs=jobs, duration_scale=duration_scale, progress=progress
+    )
+    rows += [Row(c.metric, c.group, c.band, c.source, c.value, c.passed, c.unit)
+             for c in section.checks]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = assistance.report_lines(section, assistance.write_figures(section, out_dir))
+    result = ValidationResult(rows, walks, real, failed + section_failed,
+                              normative_bands(participants), section, lines)
     write_report(result, out_dir)
     return result
