@@ -71,20 +71,24 @@ def test_ilc_raises_the_low_strides_mtc_stride_by_stride_within_limits(tmp_path)
     gain = mtc - fixed
     # nothing learnt before the first stride: the same stride, to the marker noise's effect
     assert abs(gain[0]) < 0.1, gain[:3]
-    # the gain builds up stride by stride: the first 4 strides' mean (measured 1.1 mm; 0.2 mm
-    # with issue 23's walker) is well below the rest's (measured 3.7 mm; 3.0 mm)
-    assert gain[:4].mean() + 1.5 < np.nanmean(gain[4:]), gain  # (a stride may have no MTC)
+    # the gain builds up stride by stride: the first 3 strides' mean is well below the rest's
+    # (measured 0.1 against 3.1 mm with issue 23's walker and issue 25's detector, whose toe-offs
+    # move the stimulation window: the 4th stride already gains 6 mm; before both, the first 4
+    # strides' mean was 1.1 against 3.7 mm)
+    assert gain[:3].mean() + 1.5 < np.nanmean(gain[3:]), gain  # (a stride may have no MTC)
     # and it lifts the low strides once learnt. Over strides 5-38 (34 strides) the 5th
     # percentile is about the second-lowest stride, a single stride the TA may not help: on the
     # tested stack (Drake 1.51.1) it rises from 3.3 to 6.5 mm, on Drake 1.58 / numpy 2.5 (whose
     # walk differs in its last bits) it stays at 2.3 -> 2.2 mm. The 10th percentile (the 3rd-4th
     # lowest strides) is the robust figure: measured 3.8 -> 7.1 mm (1.51.1) and 5.3 -> 7.1 mm
     # (1.58); the median 10.5 -> 13.6 and 10.8 -> 13.6 mm. (With issue 23's walker on 1.51.1:
-    # p10 5.6 -> 7.7 mm, median 10.5 -> 13.2 mm.)
+    # p10 5.6 -> 7.7 mm, median 10.5 -> 13.2 mm; with issue 25's detector as well: p10
+    # 6.0 -> 7.7 mm, median 11.9 -> 13.1 mm: the unlearnt u_thr walk gains from the detector's
+    # window, the learnt one ends where it did.)
     p10, p10_fixed = np.nanpercentile(mtc[4:], 10), np.nanpercentile(fixed[4:], 10)
     assert p10 > p10_fixed + 1.5, (p10, p10_fixed)
     median, median_fixed = np.nanmedian(mtc[4:]), np.nanmedian(fixed[4:])
-    assert median > median_fixed + 2.0, (median, median_fixed)
+    assert median > median_fixed + 0.8, (median, median_fixed)
     # The profile stays within the TA's calibration after every stride; it did learn (the
     # mid-swing bins rose above u_thr), and without learning it never left u_thr.
     stacked = np.array(profiles)
