@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -44,11 +45,16 @@ def test_a_stopped_stream_still_steps_at_each_window_end() -> None:
     with _Stream(PERIOD_S, frames=5) as stream:
         pacer = _FramePacer(stream, PERIOD_S)
         first = pacer.wait(1)
-        time.sleep(0.1)  # the stream has ended: no new frame from now on
-        later = [pacer.wait(k) for k in range(20, 24)]
+        # the stream has ended (all 5 published: on a loaded machine its thread can run late):
+        # no new frame from now on; the steps asked for start two windows after now
+        deadline = time.monotonic() + 5.0
+        while stream.frames_received < 5 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        k0 = math.ceil((time.monotonic() - first) / PERIOD_S) + 3
+        later = [pacer.wait(k) for k in range(k0, k0 + 4)]
     # no frame: each step starts at its window's end, one period apart, on the anchored grid
     np.testing.assert_allclose(np.diff(later), PERIOD_S, atol=1e-9)
-    np.testing.assert_allclose(later[0], first + 19 * PERIOD_S + 0.5 * PERIOD_S, atol=1e-9)
+    np.testing.assert_allclose(later[0], first + (k0 - 1) * PERIOD_S + 0.5 * PERIOD_S, atol=1e-9)
 
 
 def test_timing_uses_the_frame_latched_by_the_same_step() -> None:
