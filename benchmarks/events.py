@@ -52,7 +52,7 @@ from fesdiagram.studies.event_validation import (  # noqa: E402
 )
 from systems.channels import CONTROL_PERIOD_S  # noqa: E402
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams  # noqa: E402
-from systems.markers import LEGS  # noqa: E402
+from systems.markers import LEGS, MARKER_PORT_SIZE  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
 WALKER_DRAGGED_FRAMES = 3
@@ -66,7 +66,8 @@ METHODS = {
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
-    """(markers (N, 30), true_events (N, 6)) of P01 unstimulated, one row per period."""
+    """(markers (N, MARKER_PORT_SIZE), true_events (N, 6)) of P01 unstimulated, one row per
+    period."""
     from systems.plant import Treadmill, load_participant, record_unstimulated_walk
 
     return record_unstimulated_walk(
@@ -130,7 +131,7 @@ def cost_per_step(steps: int = 20000) -> dict[str, float]:
         est = GaitPhaseEstimator("right", GaitPhaseParams(method=method))
         x = np.array(est.CreateDefaultContext().get_discrete_state(0).value())
         step, config, layout = est._gait_step, est._config, est._layout
-        frames = np.ascontiguousarray(np.resize(markers, (steps, 30)))
+        frames = np.ascontiguousarray(np.resize(markers, (steps, MARKER_PORT_SIZE)))
         step(x, frames[0], config, layout)  # compiled already; warm the caches
         start = time.perf_counter()
         for k in range(steps):

@@ -91,7 +91,7 @@ class ClearanceEstimator(LeafSystem):
     """Toe clearance [m] of one leg's shoe over the ground plane, from the shoe markers.
 
     Ports:
-        in ``markers`` (30, m): the marker layout of :mod:`systems.markers`, NaN = occluded.
+        in ``markers`` (3M, m): the marker layout of :mod:`systems.markers`, NaN = occluded.
         out ``estimate`` (2): ``[clearance, clearance_valid]``:
 
         - ``[0]`` clearance (m): shortest signed distance of the registered anterior sole
@@ -156,7 +156,7 @@ class ClearanceEstimator(LeafSystem):
         return len(self._sole)
 
     def estimate(self, markers: np.ndarray) -> tuple[float, float]:
-        """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,): the per-frame math
+        """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (3M,): the per-frame math
         of :func:`systems.clearance_fit.clearance_from_markers`."""
         out = np.empty(OUT_SIZE)
         clearance_from_markers(

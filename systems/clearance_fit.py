@@ -10,7 +10,7 @@ runs the very same source as plain Python; the tests compare the two bit for bit
 
 Array layouts (built once per estimator by :func:`pack_model`):
 
-* ``bases`` (4,) int64: first coordinate in the 30-vector of each of the leg's four shoe
+* ``bases`` (4,) int64: first coordinate in the marker vector of each of the leg's four shoe
   markers, -1 where the shoe model does not know that marker;
 * ``model`` (16, 6, 3) float64, one block per set of visible markers (bit ``j`` = marker ``j``):
   rows 0-3 the model points of the visible markers (in marker order) minus their centroid,
@@ -50,7 +50,7 @@ def pack_model(
     """``(bases, model)`` arrays of the module docstring, from the shoe's marker model.
 
     ``model_points`` (4, 3) [m], NaN rows for markers the shoe model does not know;
-    ``coordinate_bases``: first coordinate of each shoe marker in the 30-vector; sets with
+    ``coordinate_bases``: first coordinate of each shoe marker in the marker vector; sets with
     fewer than ``min_markers`` known, visible markers are left unusable (invalid clearance).
     """
     known = ~np.isnan(model_points).any(axis=1)
@@ -236,7 +236,7 @@ def clearance_from_markers(
 ) -> None:
     """Write ``[clearance (m) or NaN, valid (0/1)]`` of one frame into ``out`` (2,).
 
-    ``markers`` (30,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
+    ``markers`` (3M,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
     b_mean``, the clearance is ``min_i p_i . m + n . b_mean - m . a_mean - d`` with
     ``m = R^T n`` (the estimator's equation, :mod:`systems.clearance_estimator`). Invalid
     (NaN, 0) when fewer than ``min_markers`` markers are visible, the geometry is degenerate

@@ -55,7 +55,7 @@ from systems.gait_phase_step import (
     gait_step,
     pack_config,
 )
-from systems.markers import check_leg, marker_index
+from systems.markers import MARKER_PORT_SIZE, check_leg, marker_index
 
 _VELOCITY_REFERENCES = ("pelvis", "lab")
 METHODS: tuple[str, ...] = ("adaptive_velocity", "pp2_velocity")
@@ -325,7 +325,7 @@ def adaptive_arrays(params: GaitPhaseParams, leg: str) -> tuple[np.ndarray, np.n
 def detect_adaptive(params: GaitPhaseParams, leg: str, frames: np.ndarray) -> np.ndarray:
     """:meth:`GaitPhaseEstimator.detect` of the adaptive method without building the block:
     rows (N, 5) of ``phase, cycle_index, toe_off, heel_strike, mid_stance`` as the ports show
-    them from ``t_k + period_s``, for ``frames`` (N, 30), one per period. For parameter sweeps
+    them from ``t_k + period_s``, for ``frames`` (N, 3M), one per period. For parameter sweeps
     (the detector's cross-validation)."""
     if params.method != "adaptive_velocity":
         raise ValueError(f"method: got {params.method!r}, detect_adaptive needs "
@@ -341,7 +341,7 @@ def detect_adaptive(params: GaitPhaseParams, leg: str, frames: np.ndarray) -> np
 class GaitPhaseEstimator(LeafSystem):
     """Gait phase, cycle count and one-step gait events of one leg.
 
-    Input ``markers`` (30, m; NaN = occluded). Outputs, all state-backed (discrete, updated
+    Input ``markers`` (3M, m; NaN = occluded). Outputs, all state-backed (discrete, updated
     every ``params.period_s``; each output is its own discrete-state group served by
     ``DeclareStateOutputPort``, so reading one runs no Python), each of size 1:
 
@@ -364,7 +364,7 @@ class GaitPhaseEstimator(LeafSystem):
         self.set_name(name or f"gait_phase_{leg}")
         prefix = "L" if leg == "left" else "R"
         a = params.axis
-        self._markers = self.DeclareVectorInputPort("markers", 30)
+        self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
         if params.method == "pp2_velocity":
             x0 = self._pp2_velocity(prefix, a)
         else:
@@ -426,7 +426,7 @@ class GaitPhaseEstimator(LeafSystem):
                     discrete_state.get_mutable_value(group)[0] = state[index]
 
     def detect(self, frames: np.ndarray) -> np.ndarray:
-        """Step a fresh copy of this estimator's initial state over ``frames`` ((N, 30) marker
+        """Step a fresh copy of this estimator's initial state over ``frames`` ((N, 3M) marker
         frames, one per ``period_s``, NaN = occluded) with the same compiled kernel as the block;
         row ``k`` of the result (N, 5) holds the outputs ``phase, cycle_index, toe_off,
         heel_strike, mid_stance`` as the ports show them from ``t_k + period_s``.

@@ -18,7 +18,7 @@ Array layouts (built once per estimator by :func:`pack_config`):
   last valid walking-direction coordinate [m] (NaN until the first), steps since it, filtered
   velocity [m/s] (NaN until two valid frames), consecutive samples beyond the transition
   threshold, synchronised (0/1);
-* ``markers`` (30,) float64: the marker vector [m], NaN = occluded;
+* ``markers`` (3M,) float64: the marker vector [m], NaN = occluded;
 * ``config`` (:data:`CONFIG_SIZE`,) float64: walking-direction sign (+1/-1), velocity
   low-pass coefficient ``a``, longest bridged gap [steps], period [s], swing-enter and
   stance-enter thresholds [m/s], confirmation count [samples], then the minimum duration
@@ -26,7 +26,7 @@ Array layouts (built once per estimator by :func:`pack_config`):
   swing), then those three ``Phase`` codes themselves (passed in, not compiled in: numba's
   on-disk cache is keyed on this file only, so a code taken from :mod:`systems.gait_codes`
   would survive a change there in stale machine code);
-* ``layout`` (:data:`LAYOUT_SIZE`,) int64: index in the 30-vector of the walking-direction
+* ``layout`` (:data:`LAYOUT_SIZE`,) int64: index in the marker vector of the walking-direction
   coordinate of the leg's PP2, of LASI and of RASI, and 1 for the pelvis velocity reference
   (0 for the lab reference).
 

@@ -10,7 +10,11 @@ NaN in all three coordinates.
 
 Per leg the shoe carries MTP1 (above the first metatarsophalangeal joint), MTP5 (above the
 fifth), PP2 (above the second proximal phalanx) and HEEL; the pelvis carries LASI and RASI
-(anterior superior iliac spines). See ``docs/method.md`` ("Markers").
+(anterior superior iliac spines). See ``docs/method.md`` ("Markers"). Per leg the shank carries
+ANK, on the lateral malleolus (Plug-in Gait / CGM ``LANK``/``RANK``; issue 25): optional like
+every marker (NaN when the marker set has none), read by the gait-event detector, not by the
+clearance (it is not on the shoe). The ankle markers come after the first layout's ten
+(:data:`FIRST_LAYOUT_LABELS`), so every index of those is unchanged (``docs/markers.md``).
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import numpy as np
 LEGS: tuple[str, str] = ("left", "right")
 FOOT_MARKERS: tuple[str, ...] = ("MTP1", "MTP5", "PP2", "HEEL")
 PELVIS_MARKERS: tuple[str, str] = ("LASI", "RASI")
+SHANK_MARKERS: tuple[str, ...] = ("ANK",)
+"""Per leg the shank's markers: ANK, the lateral malleolus (not on the shoe: no clearance)."""
 
 MARKER_LABELS: tuple[str, ...] = (
     "LMTP1",
@@ -36,9 +42,15 @@ MARKER_LABELS: tuple[str, ...] = (
     "RHEEL",
     "LASI",
     "RASI",
+    "LANK",
+    "RANK",
 )
 NUM_MARKERS: int = len(MARKER_LABELS)
 MARKER_PORT_SIZE: int = 3 * NUM_MARKERS
+FIRST_LAYOUT_LABELS: tuple[str, ...] = MARKER_LABELS[:10]
+"""The layout before the ankle markers (issue 2 to issue 25): logs written with it hold
+``3 * len(FIRST_LAYOUT_LABELS)`` marker values per sample (``fesdiagram/logs/layouts.py`` reads
+them into this layout)."""
 
 _INDEX = {label: i for i, label in enumerate(MARKER_LABELS)}
 
@@ -82,6 +94,17 @@ def foot_marker_indices(leg: str) -> tuple[int, ...]:
     return tuple(marker_index(label) for label in foot_marker_labels(leg))
 
 
+def ankle_marker_label(leg: str) -> str:
+    """The canonical label of one leg's lateral-malleolus marker (``"LANK"`` / ``"RANK"``)."""
+    return leg_prefix(leg) + "ANK"
+
+
+ANKLE_MARKER_LABELS: tuple[str, ...] = tuple(ankle_marker_label(leg) for leg in LEGS)
+"""Both legs' lateral-malleolus markers: optional (a marker set without them loses nothing but
+the detector's ankle cue, ``docs/blocks/gait_phase.md``), so a check that every layout marker is
+seen leaves them out."""
+
+
 def as_matrix(markers: np.ndarray | Sequence[float]) -> np.ndarray:
     """View a ``markers`` vector (3M,) or a log array (N, 3M) as (M, 3) or (N, M, 3)."""
     a = np.asarray(markers, dtype=float)
@@ -109,9 +132,11 @@ class LabelMapping:
 
 
 # Per-side aliases: recorded name (without side, upper case) -> (layout name, substitution note).
-# Plug-in Gait / CGM (LTOE, LHEE, LFMH, LVMH), OpenSim FULLBODY (LMT1, LMT2, LCAL),
-# Qualisys/CAST (L_FM1, L_FM5, L_FCC, L_IAS), c3d.org Qualisys (L_MT_1, L_MT_5, L_HEEL, L_ASIS).
-_FOOT_ALIASES: dict[str, tuple[str, str]] = {
+# Plug-in Gait / CGM (LTOE, LHEE, LFMH, LVMH, LANK), OpenSim FULLBODY (LMT1, LMT2, LCAL, LLMAL),
+# Qualisys/CAST (L_FM1, L_FM5, L_FCC, L_FAL, L_IAS), c3d.org Qualisys (L_MT_1, L_MT_5, L_HEEL,
+# L_ASIS), IOR / Leardini (LLM). Medial malleolus markers (OpenSim LMMAL, CAST L_TAM, the KAD
+# protocol's LMAL) are not the lateral one and are not mapped.
+_LEG_ALIASES: dict[str, tuple[str, str]] = {
     "MTP1": ("MTP1", ""),
     "MTP5": ("MTP5", ""),
     "PP2": ("PP2", ""),
@@ -130,19 +155,27 @@ _FOOT_ALIASES: dict[str, tuple[str, str]] = {
     "MT2": ("PP2", "2nd metatarsal head marker stands in for PP2 (2nd proximal phalanx)"),
     "FM2": ("PP2", "2nd metatarsal head marker stands in for PP2 (2nd proximal phalanx)"),
     "TOE": ("PP2", "toe marker (2nd metatarsal head) stands in for PP2 (2nd proximal phalanx)"),
+    "ANK": ("ANK", ""),
+    "ANKLE": ("ANK", ""),
+    "LMAL": ("ANK", ""),
+    "LM": ("ANK", ""),
+    "FAL": ("ANK", ""),
+    "LAT_MALLEOLUS": ("ANK", ""),
+    "LATERAL_MALLEOLUS": ("ANK", ""),
+    "MALLEOLUS_LATERALIS": ("ANK", ""),
 }
 _PELVIS_ALIASES = {"ASI", "ASIS", "IAS"}
 
-_SIDE_RE = re.compile(r"^(?P<side>[LR])_?(?P<name>.+)$")
+_SIDE_RE = re.compile(r"^(?P<side>[LR])[_.]?(?P<name>.+)$")
 
 
 def canonical_label(raw: str) -> LabelMapping:
     """Map a recorded marker label onto the layout.
 
     Accepts the layout's own labels and Plug-in-Gait / Vicon / Qualisys style names in any case,
-    with an optional subject prefix (``"A22:LTOE"``) and an optional underscore after the side
-    letter (``"L_FM1"``). Raises ``ValueError`` naming the label and the accepted forms when the
-    label is not a marker of the layout.
+    with an optional subject prefix (``"A22:LTOE"``) and an optional underscore or dot after the
+    side letter (``"L_FM1"``, ``"L.Ankle"``). Raises ``ValueError`` naming the label and the
+    accepted forms when the label is not a marker of the layout.
     """
     name = raw.split(":")[-1].strip().upper()
     if name in _INDEX:
@@ -152,12 +185,12 @@ def canonical_label(raw: str) -> LabelMapping:
         side, rest = m.group("side"), m.group("name")
         if rest in _PELVIS_ALIASES:
             return LabelMapping(raw, side + "ASI")
-        if rest in _FOOT_ALIASES:
-            foot, note = _FOOT_ALIASES[rest]
+        if rest in _LEG_ALIASES:
+            foot, note = _LEG_ALIASES[rest]
             return LabelMapping(raw, side + foot, note)
     raise ValueError(
         f"marker label: got {raw!r}; allowed are the layout labels {MARKER_LABELS} or "
-        f"side-prefixed aliases L/R + one of {sorted(set(_FOOT_ALIASES) | _PELVIS_ALIASES)}"
+        f"side-prefixed aliases L/R + one of {sorted(set(_LEG_ALIASES) | _PELVIS_ALIASES)}"
     )
 
 

@@ -20,7 +20,7 @@ Exported ports (the controller's contract with the top builder, ``fesdiagram/bui
 ==========================  ====  =====  ====================================================
 port                        dir   size   unit / meaning
 ==========================  ====  =====  ====================================================
-``markers``                 in    30     m, the layout of ``systems/markers.py``
+``markers``                 in    3M     m, the layout of ``systems/markers.py`` (M markers)
 ``marker_age``              in    1      s
 ``device_fault``            in    1      ``DeviceStatus`` of the stimulator
 ``stimulation``             out   8      us then mA, after gate and supervisor

@@ -28,7 +28,7 @@ from fesdiagram.scenario.plan import make_plan
 from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
-from systems.markers import LEGS
+from systems.markers import LEGS, MARKER_PORT_SIZE
 
 if TYPE_CHECKING:
     from fesdiagram.builders.geometry import SessionGeometry
@@ -120,7 +120,7 @@ def _log_sources(
     """What to log, in logger order: ``(port, key, size, dtype, matrix)`` per signal of
     ``docs/logs.md``, and which simulation outputs are among them."""
     sources: list[tuple[Any, str, int, Any, bool]] = [
-        (station.GetOutputPort("markers"), "markers", 30, np.float64, True),
+        (station.GetOutputPort("markers"), "markers", MARKER_PORT_SIZE, np.float64, True),
         (station.GetOutputPort("marker_age"), "marker_age_s", 1, np.float64, False),
     ]
     for leg in LEGS:

@@ -32,7 +32,13 @@ import numpy as np
 from fesdiagram.errors import UserInputError
 from fesdiagram.lab.operator import Console
 from systems.ground_plane import GroundPlane
-from systems.markers import LEGS, foot_marker_indices, foot_marker_labels
+from systems.markers import (
+    LEGS,
+    MARKER_PORT_SIZE,
+    as_matrix,
+    foot_marker_indices,
+    foot_marker_labels,
+)
 from systems.shoe import ShoeModel
 
 PROTOCOL_SLOPES_DEG: tuple[float, ...] = (-5.0, 0.0, 5.0)
@@ -79,7 +85,7 @@ class GroundCalibrationLimits:
 
 @dataclass(frozen=True)
 class StaticPose:
-    """One static recording: ``frames`` (N, 30) [m] in the marker layout (lab frame, NaN where
+    """One static recording: ``frames`` (N, 3M) [m] in the marker layout (lab frame, NaN where
     occluded), the treadmill angle it was taken at [deg], and where it came from (a spec)."""
 
     frames: np.ndarray
@@ -124,14 +130,16 @@ def _pose_markers(pose: StaticPose, where: str, limits: GroundCalibrationLimits)
 ]:
     """Per leg the (frames, 4, 3) shoe markers of a pose, after the missing and moved checks."""
     frames = np.asarray(pose.frames, dtype=float)
-    if frames.ndim != 2 or frames.shape[1] != 3 * 10 or len(frames) == 0:
-        raise UserInputError(f"{where}: got {frames.shape} marker frames, need (N >= 1, 30)")
+    if frames.ndim != 2 or frames.shape[1] != MARKER_PORT_SIZE or len(frames) == 0:
+        raise UserInputError(
+            f"{where}: got {frames.shape} marker frames, need (N >= 1, {MARKER_PORT_SIZE})"
+        )
     n = len(frames)
     per_leg: dict[str, np.ndarray] = {}
     worst = 0.0
     for leg in LEGS:
         idx = list(foot_marker_indices(leg))
-        a = frames.reshape(n, 10, 3)[:, idx, :]
+        a = as_matrix(frames)[:, idx, :]
         for k, label in enumerate(foot_marker_labels(leg)):
             seen = ~np.isnan(a[:, k, :]).any(axis=1)
             if seen.sum() < limits.min_visible_fraction * n:

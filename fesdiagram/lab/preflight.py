@@ -25,7 +25,13 @@ import numpy as np
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.lab.static_pose import collect_window
-from systems.markers import LEGS, MARKER_LABELS, NUM_MARKERS, foot_marker_indices
+from systems.markers import (
+    ANKLE_MARKER_LABELS,
+    LEGS,
+    MARKER_LABELS,
+    NUM_MARKERS,
+    foot_marker_indices,
+)
 
 FIRST_FRAME_TIMEOUT_S = 5.0
 
@@ -94,14 +100,19 @@ def marker_checks(
         np.zeros(NUM_MARKERS, dtype=bool)
     )
     missing = [MARKER_LABELS[i] for i in range(NUM_MARKERS) if not seen[i]]
-    failing = [m for m in missing if m not in not_recorded]
+    failing = [m for m in missing if m not in not_recorded and m not in ANKLE_MARKER_LABELS]
     if not missing:
         detail = f"all {NUM_MARKERS} mapped"
     elif failing:
         detail = f"never seen: {', '.join(failing)}"
     else:
-        detail = (f"{NUM_MARKERS - len(missing)} of {NUM_MARKERS} mapped; not in the recording: "
-                  f"{', '.join(missing)}")
+        absent = [m for m in missing if m in not_recorded]
+        optional = [m for m in missing if m not in not_recorded]  # the ankle markers
+        detail = f"{NUM_MARKERS - len(missing)} of {NUM_MARKERS} mapped" + "".join(
+            f"; {what}: {', '.join(labels)}"
+            for what, labels in (("not in the recording", absent),
+                                 ("optional, not seen", optional)) if labels
+        )
     checks.append(Check("layout markers", not failing, detail))
     for leg in LEGS:
         shoe = shoes[leg]

@@ -218,14 +218,14 @@ def _pose_check(request: ShoeRequest, shoe: Any, console: Console) -> dict[str, 
     pose, refused above :data:`MAX_POSE_RESIDUAL_M`."""
     from fesdiagram.lab.static_pose import record_pose
     from fesdiagram.scenario.marker_specs import describe, parse_marker_spec
-    from systems.markers import foot_marker_indices
+    from systems.markers import as_matrix, foot_marker_indices
 
     assert request.markers is not None
     source = parse_marker_spec(request.markers)
     frames = record_pose(source, request.pose_s)
     idx = list(foot_marker_indices(request.side))
     with np.errstate(all="ignore"):
-        mean = np.nanmean(frames.reshape(len(frames), 10, 3)[:, idx, :], axis=0)
+        mean = np.nanmean(as_matrix(frames)[:, idx, :], axis=0)
     try:
         residual = shoe.register(mean).residual_m
     except ValueError as exc:

@@ -110,7 +110,7 @@ def _flat_shoes(shoes: dict[str, Any], places: dict[str, tuple[float, float, flo
 
 def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generator,
                 noise_m: float) -> np.ndarray:
-    """One marker frame (30,) [m]: the unloaded shoes flat on the belt at ``slope_deg``; pelvis
+    """One marker frame (3M,) [m]: the unloaded shoes flat on the belt at ``slope_deg``; pelvis
     NaN (nobody on the treadmill)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, SHOE_PLACES, frame)
@@ -121,7 +121,7 @@ def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generato
 
 def standing_frame(shoes: dict[str, Any], height_m: float, slope_deg: float,
                    rng: np.random.Generator, noise_m: float) -> np.ndarray:
-    """One marker frame (30,) [m]: the participant standing still on the belt at ``slope_deg``
+    """One marker frame (3M,) [m]: the participant standing still on the belt at ``slope_deg``
     (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, STAND_PLACES, frame)
@@ -168,7 +168,7 @@ class TreadmillWalker:
         self._ticks = 0
 
     def step(self, stimulation: np.ndarray) -> np.ndarray:
-        """One tick with ``stimulation`` (8: us then mA); returns the markers (30) after it."""
+        """One tick with ``stimulation`` (8: us then mA); returns the markers (3M) after it."""
         self._stim.FixValue(self._context, stimulation)
         self._ticks += 1
         self._sim.AdvanceTo(self._ticks * CONTROL_PERIOD_S)
@@ -255,7 +255,7 @@ class SimLab:
         return stimulation_vector(out.state, out.channels)
 
     def tick(self) -> np.ndarray:
-        """One frame of the current mode (30,) [m]; steps the walker or the dynamometer."""
+        """One frame of the current mode (3M,) [m]; steps the walker or the dynamometer."""
         with self._lock:
             mode = self.mode
             if mode == "walk" and self._walker is not None:

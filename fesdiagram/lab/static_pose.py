@@ -24,7 +24,7 @@ FIRST_FRAME_TIMEOUT_S = 5.0
 
 
 def record_pose(source: Any, duration_s: float, *, client: Any | None = None) -> np.ndarray:
-    """The frames (N, 30) [m] of one static pose from ``source`` (a marker source config)."""
+    """The frames (N, 3M) [m] of one static pose from ``source`` (a marker source config)."""
     if isinstance(source, C3dStream):
         from systems.mocap.c3d_recording import C3dReadOptions, read_c3d
 
@@ -54,7 +54,7 @@ def record_pose(source: Any, duration_s: float, *, client: Any | None = None) ->
 
 
 def collect_window(client: Any, window_s: float) -> tuple[np.ndarray, float]:
-    """``(frames (N, 30), span_s)``: the frames a started client delivers in ``window_s``
+    """``(frames (N, 3M), span_s)``: the frames a started client delivers in ``window_s``
     (after its first frame); ``span_s`` is the window actually waited [s]."""
     frames: list[np.ndarray] = []
     last = -np.inf

@@ -14,6 +14,16 @@ LEGS: tuple[str, str] = ("left", "right")
 """Leg names as they appear in log keys (same as ``systems.markers.LEGS``)."""
 CHANNELS: tuple[str, ...] = ("ta_left", "ta_right", "gs_left", "gs_right")
 """Channel names as they appear in log keys (same as ``systems.channels.CHANNELS``)."""
+MARKER_LABELS: tuple[str, ...] = (
+    "LMTP1", "LMTP5", "LPP2", "LHEEL", "RMTP1", "RMTP5", "RPP2", "RHEEL", "LASI", "RASI",
+    "LANK", "RANK",
+)
+"""The marker layout a log's ``markers`` columns are read into (same as
+``systems.markers.MARKER_LABELS``; tests/logs/test_logs.py checks it)."""
+FIRST_LAYOUT_MARKER_LABELS: tuple[str, ...] = MARKER_LABELS[:10]
+"""The layout logs were written in before issue 25 (``systems.markers.FIRST_LAYOUT_LABELS``)."""
+MARKERS_KEY = "markers"
+MARKER_LABELS_KEY = "marker_labels"
 
 META_KEYS: tuple[str, ...] = ("scenario_yaml", "participant_yaml", "fesdiagram_version", "complete")
 """Scalar keys every log carries (``docs/logs.md``)."""

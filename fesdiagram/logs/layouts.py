@@ -1,7 +1,8 @@
-"""Old logs in today's layouts: a fault layout 1 log mapped on reading (``docs/logs.md``).
+"""Old logs in today's layouts: a fault layout 1 log, and markers written in an older marker
+layout (the ten markers before the ankle markers), mapped on reading (``docs/logs.md``).
 
 :func:`upgrade` runs on every log :func:`fesdiagram.logs.load` reads; a log written in the
-current layout passes unchanged.
+current layouts passes unchanged.
 """
 
 from __future__ import annotations
@@ -16,7 +17,11 @@ from fesdiagram.logs.keys import (
     FAULT_KEY,
     FAULT_LAYOUT,
     FAULT_LAYOUT_KEY,
+    FIRST_LAYOUT_MARKER_LABELS,
     LAYOUT_1_LEG_BITS,
+    MARKER_LABELS,
+    MARKER_LABELS_KEY,
+    MARKERS_KEY,
     MARKERS_STALE_BIT,
 )
 from fesdiagram.yaml_reading import parse_yaml
@@ -79,9 +84,56 @@ def stale_time_s(scenario_yaml: str, *, where: str = "log") -> float:
         return DEFAULT_STALE_TIME_S
 
 
+def markers_in_layout(
+    markers: np.ndarray, labels: tuple[str, ...] | None, *, where: str = "log"
+) -> np.ndarray:
+    """``markers`` (N, 3 len(labels)), columns in the order of ``labels``, in today's layout
+    (N, 3 x today's marker count): each labelled marker in its column, the markers the old
+    layout did not have NaN (absent, as a marker set without them gives). ``labels`` None (a
+    log without ``marker_labels``): today's layout or the first one
+    (``FIRST_LAYOUT_MARKER_LABELS``), whichever has the width of ``markers``. Raises
+    ``UserInputError`` naming ``where`` for a label the layout does not have or a width that
+    does not match the labels."""
+    markers = np.asarray(markers, dtype=float)
+    if labels is None:
+        width = markers.shape[-1] if markers.ndim else 0
+        first = FIRST_LAYOUT_MARKER_LABELS
+        labels = first if width == 3 * len(first) else MARKER_LABELS
+    if markers.ndim != 2 or markers.shape[1] != 3 * len(labels):
+        raise UserInputError(
+            f"{where}: {MARKERS_KEY}: got shape {markers.shape}, need (N, {3 * len(labels)}) "
+            f"for the {len(labels)} labels of {MARKER_LABELS_KEY}"
+        )
+    unknown = [label for label in labels if label not in MARKER_LABELS]
+    if unknown:
+        raise UserInputError(
+            f"{where}: {MARKER_LABELS_KEY}: {unknown} are not markers of the layout "
+            f"{MARKER_LABELS}"
+        )
+    out = np.full((len(markers), 3 * len(MARKER_LABELS)), np.nan)
+    for i, label in enumerate(labels):
+        j = 3 * MARKER_LABELS.index(label)
+        out[:, j : j + 3] = markers[:, 3 * i : 3 * i + 3]
+    return out
+
+
+def _upgrade_markers(arrays: dict[str, np.ndarray], where: str) -> None:
+    """Markers of an older marker layout in today's, in place (see :func:`markers_in_layout`)."""
+    if MARKERS_KEY not in arrays:
+        return
+    labels = arrays.get(MARKER_LABELS_KEY)
+    old = None if labels is None else tuple(str(s) for s in np.asarray(labels).ravel())
+    if old == MARKER_LABELS:
+        return
+    arrays[MARKERS_KEY] = markers_in_layout(arrays[MARKERS_KEY], old, where=where)
+    arrays[MARKER_LABELS_KEY] = np.asarray(MARKER_LABELS)
+
+
 def upgrade(arrays: dict[str, np.ndarray], *, where: str = "log") -> int | None:
-    """Bring an old log's arrays to the current layouts in place; the layout it had, or None
-    (``where``: the file, for messages)."""
+    """Bring an old log's arrays to the current layouts in place; the fault layout it had, or
+    None when it was written in the current one (``where``: the file, for messages). Markers
+    of an older marker layout are mapped into today's (:func:`markers_in_layout`)."""
+    _upgrade_markers(arrays, where)
     if FAULT_KEY not in arrays or FAULT_LAYOUT_KEY in arrays:
         return None
     scenario_yaml = str(arrays["scenario_yaml"]) if "scenario_yaml" in arrays else ""

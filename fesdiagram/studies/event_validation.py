@@ -120,7 +120,7 @@ class Walk:
 
     spec: AnnotatedRecording
     rate_hz: float
-    markers: np.ndarray  # (N, 30) at CONTROL_PERIOD_S
+    markers: np.ndarray  # (N, 3M) at CONTROL_PERIOD_S
     events: Mapping[str, Any]  # leg -> LegEvents
     heel: bool  # a heel marker seen on both legs
     references: Mapping[str, tuple[np.ndarray, tuple[float, ...]]]  # see reference()

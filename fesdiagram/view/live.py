@@ -28,7 +28,7 @@ _JOINTS = 3  # hip, knee, ankle per leg in ``joint_angles_deg``
 class MeshcatWalkView(LeafSystem):
     """Draws the walk into a ``pydrake.geometry.Meshcat`` every ``period_s`` of simulated time.
 
-    Inputs: ``markers`` (30) [m], ``stimulation`` (8: pulse widths [us] then currents, in
+    Inputs: ``markers`` (3M) [m], ``stimulation`` (8: pulse widths [us] then currents, in
     ``systems.channels.CHANNELS`` order) and, when ``with_angles``, ``joint_angles_deg`` (6:
     hip, knee, ankle of the left then the right leg) [deg]. No state, no output: a publish
     event only, so the diagram runs the same with or without it.

@@ -6,9 +6,11 @@ replayed or hardware).
   (>= 3; fewer: the shoe is not drawn in that sample).
 - **Ankle**: the shoe's ankle point (its sidecar's ``ankle``) carried by that fit. Where the
   shoe cannot be fitted (fewer than 3 shoe markers, e.g. a recording with only the heel and
-  toe markers) but HEEL and PP2 are seen, an approximation keeps the leg drawn: the default
-  shoe's ankle offset from its HEEL marker (``HEEL_TO_ANKLE_M``: along the heel-to-toe line
-  and up); the shoe, its lowest point and clearance are then not drawn.
+  toe markers) the leg is still drawn: from the lateral-malleolus marker (ANK) where it is
+  seen, the ankle joint centre ``ANKLE_MARKER_LATERAL_M`` medial of it (Plug-in Gait's rule,
+  ``systems/plant/leg_geometry.py``), else, where HEEL and PP2 are seen, the default shoe's
+  ankle offset from its HEEL marker (``HEEL_TO_ANKLE_M``: along the heel-to-toe line and up);
+  the shoe, its lowest point and clearance are then not drawn.
 - **Hip**: Bell's hip joint centre from the two ASIS markers (0.19 IAD posterior, 0.30 IAD
   inferior, 0.14 IAD medial of each ASIS, IAD the measured inter-ASIS distance; Bell,
   Pedersen & Brand 1990, as the walker places its pelvis markers,
@@ -33,8 +35,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from fesdiagram.view.setup import ViewSetup
-from systems.markers import FOOT_MARKERS, LEGS, foot_marker_indices, marker_index
-from systems.plant.leg_geometry import BELL_INFERIOR, BELL_MEDIAL, BELL_POSTERIOR
+from systems.markers import (
+    FOOT_MARKERS,
+    LEGS,
+    ankle_marker_label,
+    foot_marker_indices,
+    marker_index,
+    marker_slice,
+)
+from systems.plant.leg_geometry import (
+    ANKLE_MARKER_LATERAL_M,
+    BELL_INFERIOR,
+    BELL_MEDIAL,
+    BELL_POSTERIOR,
+)
 from systems.rigid_fit import rigid_fit_batch
 from systems.shoe import ShoeModel
 
@@ -126,6 +140,16 @@ def ankle_from_heel(foot: np.ndarray) -> np.ndarray:
     return heel + HEEL_TO_ANKLE_M[0] * fwd + HEEL_TO_ANKLE_M[1] * up
 
 
+def ankle_from_malleolus(markers: np.ndarray, leg: str) -> np.ndarray:
+    """The ankle joint centre (N, 3) from the leg's lateral-malleolus marker in ``markers``
+    (N, 3M): ``ANKLE_MARKER_LATERAL_M`` medially of it along the lab's Y (left), NaN where the
+    marker is not seen."""
+    medial = -1.0 if leg == "left" else 1.0  # Y points to the participant's left
+    return markers[:, marker_slice(ankle_marker_label(leg))] + [
+        0.0, medial * ANKLE_MARKER_LATERAL_M, 0.0
+    ]
+
+
 def hip_centres(markers: np.ndarray) -> dict[str, np.ndarray]:
     """Bell's hip joint centres (N, 3) per leg from LASI and RASI (NaN where either is missing)."""
     lasi = markers[:, 3 * marker_index("LASI") : 3 * marker_index("LASI") + 3]
@@ -210,7 +234,7 @@ def walk_poses(
     setup: ViewSetup,
     angles_deg: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> dict[str, LegPoses]:
-    """Both legs' :class:`LegPoses` from (N, 30) logged markers [m]; ``angles_deg``: per leg the
+    """Both legs' :class:`LegPoses` from (N, 3M) logged markers [m]; ``angles_deg``: per leg the
     walker's (knee, ankle) angles [deg] (N,) where the log has them (NaN samples use the
     inverse kinematics)."""
     m = np.asarray(markers, dtype=float)
@@ -224,7 +248,10 @@ def walk_poses(
         foot = m.reshape(len(m), -1, 3)[:, idx, :]
         rot, trans, ok = fit_shoe(shoe, foot)
         ankle = np.einsum("nij,j->ni", rot, ankle_in_shoe(shoe)) + trans
-        ankle = np.where(ok[:, None], ankle, ankle_from_heel(foot))
+        marked = ankle_from_malleolus(m, leg)
+        fallback = np.where(np.isfinite(marked).all(axis=1, keepdims=True), marked,
+                            ankle_from_heel(foot))
+        ankle = np.where(ok[:, None], ankle, fallback)
         hip = hips[leg]
         forward = np.where(ok[:, None], rot[:, :, 0], foot_forward(foot))
         knee = knee_centres(hip, ankle, setup.thigh_m, setup.shank_m, forward)

@@ -189,7 +189,7 @@ class WalkScene:
         time_s: float | None = None,
     ) -> None:
         """Draw sample ``i`` of ``poses`` (from :func:`fesdiagram.view.poses.walk_poses`) with
-        that sample's ``markers`` (30,) [m] and per-channel ``pulse_width_us``; ``time_s``:
+        that sample's ``markers`` (3M,) [m] and per-channel ``pulse_width_us``; ``time_s``:
         the time in the recording (None: live only)."""
         for leg in LEGS:
             p, base = poses[leg], f"{ROOT}/{leg}"

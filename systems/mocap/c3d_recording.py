@@ -115,9 +115,9 @@ class LegEvents:
 class MarkerRecording:
     """A marker recording in the layout (lab frame: X walking, Y left, Z up; metres).
 
-    t: (N,) sample times [s] from the first frame. markers: (N, 30) marker-major xyz, NaN gaps.
+    t: (N,) sample times [s] from the first frame. markers: (N, 3M) marker-major xyz, NaN gaps.
     rate_hz: sample rate of ``t``. label_map: layout label -> ``{"raw", "kind", "note"}`` for
-    all 10 layout markers (see :mod:`systems.mocap.label_map`). events: ``{"left": LegEvents,
+    every layout marker (see :mod:`systems.mocap.label_map`). events: ``{"left": LegEvents,
     "right": LegEvents}``. source: the file read. progression: the lab walking direction and
     how it was found. start_time_s: capture-clock time of the first frame (C3D first_frame /
     rate). notes: general remarks for the log (units, stand-ins, clearance validity).

@@ -26,7 +26,7 @@ _PP2_STAND_INS = ("shoe_geometry", "none")
 
 
 class FrameMapper:
-    """Maps frames of ``raw_names`` (K markers) to the 30-vector layout.
+    """Maps frames of ``raw_names`` (K markers) to the marker layout.
 
     scale: metres per stream unit (Vicon DataStream: mm -> 0.001). progression: the lab's
     walking direction (``"+X"`` for a lab whose X already points along the walkway or belt).
@@ -69,7 +69,7 @@ class FrameMapper:
                 self.label_map[p + "PP2"] = derived_pp2_entry(self.label_map, leg)
 
     def to_layout(self, raw_xyz: np.ndarray) -> np.ndarray:
-        """(30,) layout vector [m] from a (K, 3) frame in stream units and lab axes."""
+        """(3M,) layout vector [m] from a (K, 3) frame in stream units and lab axes."""
         raw = np.asarray(raw_xyz, dtype=float).reshape(len(self.raw_names), 3)
         out = np.full((NUM_MARKERS, 3), np.nan)
         out[self._dst] = raw[self._src] @ self._rotation.T

@@ -1,7 +1,7 @@
 """The label map a marker source records in its log: where each layout marker came from.
 
-``{layout label: {"raw": recorded label(s) or "", "kind": ..., "note": ...}}`` for all 10
-layout markers, ``kind`` one of :data:`KINDS`:
+``{layout label: {"raw": recorded label(s) or "", "kind": ..., "note": ...}}`` for every
+layout marker, ``kind`` one of :data:`KINDS`:
 
 - ``recorded``: the layout's own marker (exact name or a same-place alias such as ``LHEE``);
 - ``substitute``: the nearest recorded marker stands in (e.g. the 2nd metatarsal head for PP2);

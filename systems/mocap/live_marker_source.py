@@ -39,7 +39,7 @@ from systems.markers import MARKER_PORT_SIZE
 class MarkerClient(Protocol):
     """What a live source needs from a client: the newest frame, never blocking.
 
-    ``latest()`` returns ``(markers (30,) layout frame metres NaN = occluded, arrival)`` with
+    ``latest()`` returns ``(markers (3M,) layout frame metres NaN = occluded, arrival)`` with
     ``arrival`` the ``time.monotonic()`` at which the frame arrived, or None before the first
     frame. Calling it must not consume the frame.
     """
@@ -64,7 +64,7 @@ class LiveMarkerSourceParams:
 class LiveMarkerSource(LeafSystem):
     """Samples a live marker client each period.
 
-    Outputs (state-backed): ``markers`` (30, m), ``marker_age`` (1, s: wall time since the
+    Outputs (state-backed): ``markers`` (3M, m), ``marker_age`` (1, s: wall time since the
     frame arrived, at the last update; inf before the first frame), ``frame_arrival_s`` (1, s:
     ``time.monotonic()`` of that frame's arrival, NaN before the first frame; for latency logs).
     ``clock`` is the wall clock (tests inject a fake one).

@@ -5,8 +5,9 @@ mapped onto the layout from the stream description when it has one
 (``desc/channels/channel/label``: ``"<marker>_X"``, ``"<marker>_Y"``, ``"<marker>_Z"`` as the
 Qualisys LSL app writes them, or ``<marker>`` + ``<type>PositionX</type>``; ``<unit>`` meters,
 millimeters or centimetres), from an explicit ``channel_labels`` list, or, without either,
-the 30 channels are taken to be the layout itself in metres. The thread pulls chunks and keeps
-only the newest sample.
+a stream of ``MARKER_PORT_SIZE`` channels is taken to be the layout itself in metres (one of
+``3 * len(FIRST_LAYOUT_LABELS)`` channels: the layout before the ankle markers). The thread
+pulls chunks and keeps only the newest sample.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_LABELS, MARKER_PORT_SIZE
 from systems.mocap.frame_mapping import FrameMapper
 from systems.mocap.marker_client import BackgroundMarkerClient
 
@@ -38,9 +39,10 @@ _UNITS = {
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 
 
-def layout_channel_labels() -> list[str]:
-    """Channel labels of a stream that carries the layout itself: ``LMTP1_X ... RASI_Z``."""
-    return [f"{label}_{axis}" for label in MARKER_LABELS for axis in "XYZ"]
+def layout_channel_labels(labels: Sequence[str] = MARKER_LABELS) -> list[str]:
+    """Channel labels of a stream that carries the layout itself (``labels``, default today's:
+    ``LMTP1_X ... RANK_Z``)."""
+    return [f"{label}_{axis}" for label in labels for axis in "XYZ"]
 
 
 def parse_channel_labels(labels: Sequence[str]) -> tuple[list[str], np.ndarray]:
@@ -151,12 +153,14 @@ class LslMarkerClient(BackgroundMarkerClient):
             if len(labels) != n:
                 raise ValueError(f"channel_labels: got {len(labels)} labels for {n} channels")
             names, table = parse_channel_labels(labels)
-        elif n == MARKER_PORT_SIZE:
-            names, table = parse_channel_labels(layout_channel_labels())
+        elif n in (MARKER_PORT_SIZE, 3 * len(FIRST_LAYOUT_LABELS)):
+            layout = MARKER_LABELS if n == MARKER_PORT_SIZE else FIRST_LAYOUT_LABELS
+            names, table = parse_channel_labels(layout_channel_labels(layout))
         else:
             raise ValueError(
                 f"LSL stream {self.stream_name!r}: {n} channels and no channel labels; give "
-                f"channel_labels or publish the {MARKER_PORT_SIZE}-channel layout"
+                f"channel_labels or publish the {MARKER_PORT_SIZE}-channel layout (or the "
+                f"{3 * len(FIRST_LAYOUT_LABELS)}-channel one without the ankle markers)"
             )
         scale = self._units_m if self._units_m is not None else (desc_scale or 1.0)
         self.mapper = FrameMapper(

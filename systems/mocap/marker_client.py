@@ -1,7 +1,7 @@
 """Base of the live marker clients: a background thread that keeps only the newest frame.
 
 Subclasses implement :meth:`BackgroundMarkerClient._run`, which loops until ``stop_event`` is
-set and hands each received frame (30,) in the layout frame to :meth:`_publish`. ``latest()``
+set and hands each received frame (3M,) in the layout frame to :meth:`_publish`. ``latest()``
 returns the newest frame and its ``time.monotonic()`` arrival time under a lock and never
 blocks on the network. Use as a context manager (``with client:``) or call ``start()`` and
 ``stop()``; ``stop()`` joins the thread. An exception in the thread stops it and is kept in
@@ -35,7 +35,7 @@ class BackgroundMarkerClient:
 
     # -- used by the block ---------------------------------------------------------------
     def latest(self) -> tuple[np.ndarray, float] | None:
-        """Newest ``(markers (30,), arrival monotonic s)`` or None before the first frame."""
+        """Newest ``(markers (3M,), arrival monotonic s)`` or None before the first frame."""
         with self._lock:
             return self._newest
 
@@ -127,7 +127,7 @@ class BackgroundMarkerClient:
 
     # -- for subclasses ------------------------------------------------------------------
     def _publish(self, frame: np.ndarray, arrival: float | None = None) -> None:
-        """Store ``frame`` (30,) as the newest, stamped with ``arrival`` (default: now)."""
+        """Store ``frame`` (3M,) as the newest, stamped with ``arrival`` (default: now)."""
         stamp = time.monotonic() if arrival is None else arrival
         frame = np.array(frame, dtype=float, copy=True).reshape(MARKER_PORT_SIZE)
         with self._arrived:

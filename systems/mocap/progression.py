@@ -83,7 +83,7 @@ def _direction(axis: int, sign: float) -> str:
 def pelvis_travel(markers: np.ndarray) -> np.ndarray | None:
     """Net horizontal travel (2,) [m] of the pelvis between its first and last valid frame.
 
-    ``markers`` (N, 30) in the lab frame of the recording. The pelvis is the LASI/RASI midpoint
+    ``markers`` (N, 3M) in the lab frame of the recording. The pelvis is the LASI/RASI midpoint
     where both are valid, else whichever ASIS is valid (only frames of the same kind are
     compared, so a one-sided frame never mixes with a midpoint). None without two valid frames.
     """
@@ -125,7 +125,7 @@ def foot_swing_direction(markers: np.ndarray, rate_hz: float) -> str | None:
 def detect_progression(
     markers: np.ndarray, rate_hz: float, *, given: str | None = None, min_travel_m: float = 0.5
 ) -> Progression:
-    """Progression of a recording (``markers`` (N, 30), lab frame of the file, metres).
+    """Progression of a recording (``markers`` (N, 3M), lab frame of the file, metres).
 
     ``given`` wins. Otherwise the pelvis's net horizontal travel decides when it exceeds
     ``min_travel_m`` (overground), else the foot swing direction (treadmill). Raises

@@ -50,7 +50,7 @@ class RecordingMarkerSourceParams:
 class RecordingMarkerSource(LeafSystem):
     """Markers from a :class:`MarkerRecording`, one resampled frame per period.
 
-    Outputs (state-backed): ``markers`` (30, m, layout frame, NaN = gap or after the end),
+    Outputs (state-backed): ``markers`` (3M, m, layout frame, NaN = gap or after the end),
     ``marker_age`` (1, s: 0 while the recording plays, time since its last sample after it).
     Attribute ``recording``: the resampled recording the block plays (t, label map, events).
     """

@@ -18,7 +18,13 @@ Anthropometric sources (fractions of body height H and mass M):
   0.257 foot length (de Leva 1996 male, via the BMClab table S31), foot length 0.152 H (S32);
 * inter-ASIS distance 0.14 H (design: 0.245 m at 1.75 m, adult pelvis), hip joint centre
   0.19 IAD posterior, 0.30 IAD inferior and 0.14 IAD medial of each ASIS (Bell, Pedersen &
-  Brand 1990, J Biomech 23:617; *recalled*).
+  Brand 1990, J Biomech 23:617; *recalled*);
+* the lateral-malleolus marker (``ANK``): on the shank's distal end, which Dempster's segment
+  definitions (via Winter, the BMClab table S31: the foot runs from the lateral malleolus to
+  the 2nd metatarsal head) put at the ankle, so in the sagittal plane at the ankle joint
+  centre; laterally half the malleolar width plus the marker's radius out from it, the offset
+  by which Plug-in Gait places the ankle joint centre medially of ``ANK`` (Davis et al. 1991,
+  Hum Mov Sci 10:575; *recalled*).
 """
 
 from __future__ import annotations
@@ -42,6 +48,11 @@ FOOT_COM_FRACTION = 0.4415
 FOOT_GYRATION_FRACTION = 0.257
 IAD_FRACTION = 0.14
 BELL_POSTERIOR, BELL_INFERIOR, BELL_MEDIAL = 0.19, 0.30, 0.14
+ANKLE_MARKER_LATERAL_M = 0.040
+"""Lateral offset of the lateral-malleolus marker from the ankle joint centre [m]: half the
+malleolar width plus the marker's radius, (66 + 14) / 2 mm: ankle widths 63-69 mm in the two
+Plug-in Gait sessions of tests/data that store them (test_small.c3d, walk.c3d, PROCESSING
+``L/RAnkleWidth``), the 14 mm marker of Plug-in Gait."""
 MTP_SLICE_M = 0.005
 """Half-width [m] of the slice of mesh vertices about the MTP line whose lowest point is the
 toe hinge (the outsole bends about its underside)."""

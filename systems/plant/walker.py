@@ -6,7 +6,7 @@ with the ports of ``docs/ports.md``:
 * input ``stimulation`` (8): pulse width [us] of ``ta_left ta_right gs_left gs_right``, then the
   currents [mA] of the same channels; read at each 10 ms update.
 * outputs (all discrete state, updated every ``options.period_s``):
-  ``markers`` (30, m, lab frame, NaN when occluded), ``true_clearance_m`` (2: left, right),
+  ``markers`` (3M, m, lab frame, NaN when occluded), ``true_clearance_m`` (2: left, right),
   ``joint_angles_deg`` (6: hip, knee, ankle of left then right; hip and knee flexion and ankle
   dorsiflexion positive; hip is relative to the pelvis as in Plug-in Gait),
   ``true_events`` (6: heel_strike, toe_off, swing of left then right; the first two are 1 for
@@ -223,7 +223,7 @@ def record_unstimulated_walk(
     participant: Participant, treadmill: Treadmill, seconds: float, *, seed: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """The walker Diagram with no stimulation (25 mA, 0 us on every channel), sampled once per
-    10 ms: ``(markers (N, 30) [m], true_events (N, 6))`` at t = 0, 0.01, ... (N = seconds /
+    10 ms: ``(markers (N, 3M) [m], true_events (N, 6))`` at t = 0, 0.01, ... (N = seconds /
     0.01). The recording the gait-event tests and ``benchmarks/events.py`` evaluate the
     detector on."""
     from pydrake.systems.analysis import Simulator

@@ -47,9 +47,10 @@ import math
 import numpy as np
 
 from systems.content_key import Memo
-from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, marker_index
 from systems.plant import walker_kernel as kernel
 from systems.plant.leg_geometry import (
+    ANKLE_MARKER_LATERAL_M,
     BodyGeometry,
     FootInertia,
     G,
@@ -389,21 +390,28 @@ class WalkerCore:
         tab[:, :, 1, 6] = (w * c1 - w * c2) / 1.3
         tab[:, :, 2, 6] = (-w * w * s1 + 2.0 * w * w * s2) / 1.3
         self.table = tab
-        # Marker noise tables.
+        # Marker noise and occlusion tables: the first layout's markers from ``rng`` as before
+        # the ankle markers were added, those added since from a stream of their own, so every
+        # marker the layout had keeps its noise and occlusions bit for bit (docs/plant.md).
+        added = np.random.default_rng([int(seed), int(self.participant.seed), 0x57A1C, 1])
+        first, more = len(FIRST_LAYOUT_LABELS), NUM_MARKERS - len(FIRST_LAYOUT_LABELS)
         scale = noise_m / math.sqrt(2.0)
-        noise_a = rng.standard_normal((NOISE_PERIODS[0], MARKER_PORT_SIZE)) * scale
-        noise_b = rng.standard_normal((NOISE_PERIODS[1], MARKER_PORT_SIZE)) * scale
+        noise_a = rng.standard_normal((NOISE_PERIODS[0], 3 * first)) * scale
+        noise_b = rng.standard_normal((NOISE_PERIODS[1], 3 * first)) * scale
+        self.occ_on = occ_rate > 0.0
+        u = rng.random((OCCLUSION_PERIOD, first)) if self.occ_on else None
+        noise_a = np.hstack([noise_a, added.standard_normal((NOISE_PERIODS[0], 3 * more)) * scale])
+        noise_b = np.hstack([noise_b, added.standard_normal((NOISE_PERIODS[1], 3 * more)) * scale])
         self.noise = np.ascontiguousarray(np.vstack([noise_a, noise_b]))  # the kernel's table
         self.noise_a = self.noise[: NOISE_PERIODS[0]]
         self.noise_b = self.noise[NOISE_PERIODS[0] :]
         self.noise_on = noise_m > 0.0
         # Occlusions: per marker a two-state Markov chain; a burst starts with probability
         # rate * h per tick and ends with probability h / burst (mean length = burst).
-        self.occ_on = occ_rate > 0.0
-        if self.occ_on:
+        if u is not None:
+            u = np.hstack([u, added.random((OCCLUSION_PERIOD, more))])
             p_start = min(1.0, occ_rate * self.h)
             p_end = min(1.0, self.h / max(occ_burst, self.h))
-            u = rng.random((OCCLUSION_PERIOD, NUM_MARKERS))
             mask = np.zeros((OCCLUSION_PERIOD, NUM_MARKERS), dtype=bool)
             state = np.zeros(NUM_MARKERS, dtype=bool)
             for t in range(OCCLUSION_PERIOD):
@@ -443,7 +451,9 @@ class WalkerCore:
         template[0:4, 1] = hw + self.shoe_pts[LEFT].markers_y
         template[4:8, 1] = -hw + self.shoe_pts[RIGHT].markers_y
         lat = hw + b.asis_lateral_from_hip_m
-        template[8, 1], template[9, 1] = lat, -lat
+        template[marker_index("LASI"), 1], template[marker_index("RASI"), 1] = lat, -lat
+        ank = hw + ANKLE_MARKER_LATERAL_M  # the ankle joint centre is under the hip centre
+        template[marker_index("LANK"), 1], template[marker_index("RANK"), 1] = ank, -ank
         self.marker_template = template
 
     # ----------------------------------------------------------------------------- calibration

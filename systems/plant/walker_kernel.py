@@ -30,12 +30,15 @@ Arguments of the kernels (built by ``WalkerCore._build_fast_tables``):
 * ``toe`` (2 legs, cells, 2 points, (r [m], angle [rad])): per hinge-height cell of
   ``TOE_HINGE_STEP_M`` the toe points (polar about the MTP hinge) that can bind; cells with one
   point repeat it (a repeated point changes no maximum).
-* ``noise`` (``NOISE_PERIODS[0] + NOISE_PERIODS[1]``, 30) [m]: the two marker noise tables.
-* ``occ`` (bool, rows, 30): occlusion pattern per marker coordinate (one row when off).
+* ``noise`` (``NOISE_PERIODS[0] + NOISE_PERIODS[1]``, ``MARKER_PORT_SIZE``) [m]: the two
+  marker noise tables.
+* ``occ`` (bool, rows, ``MARKER_PORT_SIZE``): occlusion pattern per marker coordinate (one row
+  when off).
 
 Compiled-in constants: numba freezes module globals at compile time, and its cache is keyed on
-this file only. The layout constants taken from other modules (``MARKER_PORT_SIZE``,
-``MAX_DELAY_TICKS``) are checked against the cached code by :func:`check_compiled_layout`.
+this file only. The layout constants taken from other modules (``MARKER_PORT_SIZE``, the
+pelvis and ankle markers' offsets, ``MAX_DELAY_TICKS``) are checked against the cached code by
+:func:`check_compiled_layout`.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ import numpy as np
 from numba import njit
 
 from systems.channels import CHANNELS
-from systems.markers import MARKER_PORT_SIZE
+from systems.markers import MARKER_PORT_SIZE, marker_index
 from systems.plant.muscle import MAX_DELAY_TICKS
 
 LEFT, RIGHT = 0, 1
@@ -67,6 +70,15 @@ OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
 O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_CONTACT, O_ACT, O_FAT = (
     int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
 )  # plain ints: numba compiles them in as constants
+
+O_LASI = O_MARKERS + 3 * marker_index("LASI")
+O_RASI = O_MARKERS + 3 * marker_index("RASI")
+O_ANKLE = O_MARKERS + 3 * marker_index("LANK")
+"""The left lateral-malleolus marker's x; the right one's is ``ANKLE_STRIDE`` further."""
+ANKLE_STRIDE = 3 * (marker_index("RANK") - marker_index("LANK"))
+SHOE_STRIDE = 3 * (marker_index("RMTP1") - marker_index("LMTP1"))
+"""Offset between the two legs' shoe markers (each leg's four are consecutive, MTP1 first)."""
+assert SHOE_STRIDE == 12 and marker_index("LMTP1") == 0, "_leg_pose writes 4 shoe markers per leg"
 
 NUM_STRIDES_TABLE = 2048
 """Per-stride variability table length; the pattern repeats after this many strides."""
@@ -224,7 +236,8 @@ F_MARKER = F_FOOT + 6
 F_MTP = F_MARKER + 16
 """Per leg the toe hinge (MTP line) point (x, z) relative to the ankle [m]."""
 F_TEMPLATE = F_MTP + 4
-"""Marker port template (30): the constant lateral (y) coordinates; x and z are 0."""
+"""Marker port template (``MARKER_PORT_SIZE``): the constant lateral (y) coordinates; x and z
+are 0."""
 F_CHAN = F_TEMPLATE + MARKER_PORT_SIZE
 """Per channel ``CHAN_SIZE`` muscle constants, offsets ``C_*``."""
 (
@@ -265,17 +278,17 @@ P_SIZE = 9
 
 
 @njit(cache=True)
-def compiled_layout() -> tuple[int, int, int, int]:
-    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE) as compiled into the cached
-    code."""
-    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE
+def compiled_layout() -> tuple[int, int, int, int, int, int, int]:
+    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE) as
+    compiled into the cached code."""
+    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE
 
 
 def check_compiled_layout() -> None:
     """Raise if the cached machine code was compiled with another state layout (a constant of
     another module changed since: numba's cache only watches this file)."""
     got = compiled_layout()
-    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE)
+    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE)
     if tuple(got) != want:
         raise RuntimeError(
             f"walker_kernel: the numba cache was compiled for layout {tuple(got)}, the code "
@@ -669,10 +682,10 @@ def stance_clearance(
 
 @njit(cache=True)
 def _leg_pose(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int) -> tuple:
-    """First pass of :func:`write_outputs` for one leg: its joint angles [deg] and shoe marker
-    x [m] into ``x``. Returns (support cell, cos, sin of gamma = belt slope - foot pitch,
-    gamma, ankle height along the belt normal, ankle z, cos and sin of the pitch, the hip
-    height above the belt its rear sole needs) for the second pass."""
+    """First pass of :func:`write_outputs` for one leg: its joint angles [deg], shoe marker x
+    and lateral-malleolus marker x [m] into ``x``. Returns (support cell, cos, sin of gamma =
+    belt slope - foot pitch, gamma, ankle height along the belt normal, ankle z, cos and sin of
+    the pitch, the hip height above the belt its rear sole needs) for the second pass."""
     lt, ls = fp[F_LT], fp[F_LS]
     ko = I_KIN + 15 * leg
     th_t, th_k = x[ko], x[ko + 1]
@@ -690,11 +703,14 @@ def _leg_pose(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int) -> t
     c, s = math.cos(pitch), math.sin(pitch)
     # Shoe marker x now; z once the pelvis height is known (second pass).
     mo = F_MARKER + 8 * leg
-    j = O_MARKERS + 12 * leg
+    j = O_MARKERS + SHOE_STRIDE * leg
     x[j] = axp + c * fp[mo] - s * fp[mo + 1]
     x[j + 3] = axp + c * fp[mo + 2] - s * fp[mo + 3]
     x[j + 6] = axp + c * fp[mo + 4] - s * fp[mo + 5]
     x[j + 9] = axp + c * fp[mo + 6] - s * fp[mo + 7]
+    # The lateral malleolus: on the shank's distal end, the ankle joint centre in the sagittal
+    # plane (docs/plant.md, "Markers"; its lateral offset is in the template).
+    x[O_ANKLE + ANKLE_STRIDE * leg] = axp
     deg = 180.0 / math.pi
     io = O_ANGLES + 3 * leg
     x[io] = (th_t + x[ko + 3]) * deg
@@ -715,9 +731,10 @@ def _leg_finish(
     hinge: bool,
     hn: float,
 ) -> float:
-    """Second pass of :func:`write_outputs` for one leg: clearance [m] and shoe marker z [m]
-    with the hip at height ``hn`` above the belt along its normal [m]. ``hinge``: the toe is
-    on the belt (stance, or after foot off until it lifts), so the toe part may bend. Returns
+    """Second pass of :func:`write_outputs` for one leg: clearance [m], shoe marker and
+    lateral-malleolus marker z [m] with the hip at height ``hn`` above the belt along its
+    normal [m]. ``hinge``: the toe is on the belt (stance, or after foot off until it lifts),
+    so the toe part may bend. Returns
     the rigid shoe's anterior-sole clearance [m] (toe hinge at 0)."""
     k, cg, sg, gamma, base, azp, c, s, _ = pose
     # The rigid anterior sole (toe hinge at 0): the clearance in swing, and with the toe on
@@ -730,11 +747,12 @@ def _leg_finish(
     # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
     hz = hn / fp[F_NZ]
     mo = F_MARKER + 8 * leg
-    j = O_MARKERS + 12 * leg + 2
+    j = O_MARKERS + SHOE_STRIDE * leg + 2
     x[j] = azp + s * fp[mo] + c * fp[mo + 1] + hz
     x[j + 3] = azp + s * fp[mo + 2] + c * fp[mo + 3] + hz
     x[j + 6] = azp + s * fp[mo + 4] + c * fp[mo + 5] + hz
     x[j + 9] = azp + s * fp[mo + 6] + c * fp[mo + 7] + hz
+    x[O_ANKLE + ANKLE_STRIDE * leg + 2] = azp + hz
     return c_rigid
 
 
@@ -777,10 +795,10 @@ def write_outputs(
     # Anterior tilt turns the pelvis forward-down (clockwise seen from the left).
     ax = ct * fx + st * fz
     az = hz - st * fx + ct * fz
-    x[O_MARKERS + 24] = ax
-    x[O_MARKERS + 27] = ax
-    x[O_MARKERS + 26] = az
-    x[O_MARKERS + 29] = az
+    x[O_LASI] = ax
+    x[O_RASI] = ax
+    x[O_LASI + 2] = az
+    x[O_RASI + 2] = az
     return hn, cr_l, cr_r
 
 

@@ -9,6 +9,7 @@ from fesdiagram.analysis.fidelity_bands import BANDS
 from fesdiagram.analysis.walk_fidelity import WalkFeatures, walk_features
 from fesdiagram.studies.validation import Row, ValidationResult, evaluate
 from systems.clearance_profile import MIN_PROMINENCE_M, swing_profile_features
+from systems.markers import MARKER_PORT_SIZE
 
 S = np.linspace(0.0, 1.0, 41)
 
@@ -52,7 +53,7 @@ def synthetic_log(cycles: int = 8, n_cycle: int = 110, to: int = 66) -> dict[str
     ``to``; the swing clearance is :func:`bumpy`, stance 0."""
     n = cycles * n_cycle + 1
     t = np.arange(n) * 0.01
-    out: dict[str, np.ndarray] = {"t": t, "markers": np.zeros((n, 30))}
+    out: dict[str, np.ndarray] = {"t": t, "markers": np.zeros((n, MARKER_PORT_SIZE))}
     for leg in ("left", "right"):
         c = np.zeros(n)
         hs = np.zeros(n)

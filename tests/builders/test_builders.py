@@ -15,6 +15,7 @@ from fesdiagram.runs.simulate import simulate_arrays
 from fesdiagram.scenario.loading import load_scenario
 from fesdiagram.scenario.participants import load_participant
 from systems.gait_codes import Phase
+from systems.markers import MARKER_PORT_SIZE
 
 SWING = int(Phase.SWING)
 
@@ -99,7 +100,7 @@ def test_builders_export_the_contract_ports(tmp_path: Path) -> None:
         assert station.HasOutputPort(port), port
     # docs/ports.md sizes.
     assert station.GetInputPort("stimulation").size() == 8
-    assert station.GetOutputPort("markers").size() == 30
+    assert station.GetOutputPort("markers").size() == MARKER_PORT_SIZE
     assert station.GetOutputPort("charge_mc").size() == 4
     controller = make_controller(s)
     assert controller.GetOutputPort("stimulation").size() == 8
@@ -174,7 +175,7 @@ def test_log_has_every_docs_logs_key(runs: dict) -> None:
     for ch in CHANNELS:
         for name in CHANNEL_FIELDS:
             assert log[f"{ch}/{name}"].shape == (n,)
-    assert log["markers"].shape == (n, 30)
+    assert log["markers"].shape == (n, MARKER_PORT_SIZE)
     # Simulation: the true clearance and angles are there, finite.
     assert np.isfinite(log["right/clearance_true_m"]).all()
     assert np.isfinite(log["left/knee_deg"]).all()

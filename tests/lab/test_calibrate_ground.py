@@ -21,7 +21,7 @@ from fesdiagram.cli import main
 from fesdiagram.errors import UserInputError
 from fesdiagram.lab.ground_calibration import StaticPose, calibrate_ground
 from fesdiagram.lab.session_file import ground_plane, read_session
-from systems.markers import MARKER_LABELS, foot_marker_indices
+from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, foot_marker_indices
 from systems.shoe import ShoeModel
 from tests.systems.mocap.c3d_helpers import write_c3d
 
@@ -58,7 +58,8 @@ def pose_frames(
     slope_deg: float, *, n: int = 150, noise_m: float = 0.0003, seed: int = 0,
     slide_m: float = 0.0,
 ) -> np.ndarray:
-    """(n, 30) frames of the unloaded shoes standing on the belt at ``slope_deg``; the left
+    """(n, MARKER_PORT_SIZE) frames of the unloaded shoes standing on the belt at
+    ``slope_deg``; the left
     shoe slides ``slide_m`` along +X over the pose (a moved shoe); pelvis markers NaN."""
     rng = np.random.default_rng(seed)
     r_belt, pivot = _belt_turn(slope_deg)
@@ -69,14 +70,14 @@ def pose_frames(
         slide = np.linspace(0.0, slide_m, n)[:, None, None] * (r_belt @ [1.0, 0.0, 0.0])
         frames[:, list(foot_marker_indices(leg)), :] = on_belt[None] + slide
     frames[:, :8] += rng.normal(0.0, noise_m, size=(n, 8, 3))
-    return frames.reshape(n, 30)
+    return frames.reshape(n, MARKER_PORT_SIZE)
 
 
 def write_pose(path: Path, frames: np.ndarray, *, drop: str | None = None) -> Path:
     """A static-pose C3D (mm, 100 Hz) of the 8 shoe markers; ``drop`` leaves one label out."""
     labels = [lab for lab in MARKER_LABELS[:8] if lab != drop]
     idx = [MARKER_LABELS.index(lab) for lab in labels]
-    pts = frames.reshape(len(frames), 10, 3)[:, idx, :].transpose(2, 1, 0) * 1e3
+    pts = frames.reshape(len(frames), NUM_MARKERS, 3)[:, idx, :].transpose(2, 1, 0) * 1e3
     return write_c3d(path, labels, pts, 100.0)
 
 
@@ -185,10 +186,10 @@ def test_refused_pose_writes_nothing(poses, tmp_path: Path, capsys, tilted, mess
 def test_markers_that_do_not_fit_the_shoe_are_refused() -> None:
     # RMTP1 and RMTP5 labels swapped in the capture software: the markers sit where the shoe
     # model has none, a 19 mm RMS rigid-fit residual (4 times the 5 mm the estimator allows)
-    frames = pose_frames(0.0, seed=8).reshape(-1, 10, 3)
+    frames = pose_frames(0.0, seed=8).reshape(-1, NUM_MARKERS, 3)
     i, j = MARKER_LABELS.index("RMTP1"), MARKER_LABELS.index("RMTP5")
     frames[:, [i, j]] = frames[:, [j, i]]
-    frames = frames.reshape(-1, 30)
+    frames = frames.reshape(-1, MARKER_PORT_SIZE)
     with pytest.raises(UserInputError, match=r"pose at 0 deg \(level\): the right shoe's markers "
                        r"do not fit the shoe model: rigid-fit residual 19\.\d mm \(allowed <= "
                        r"5\.0 mm\)"):
@@ -212,4 +213,4 @@ def test_live_pose_is_the_frames_of_the_stream(poses) -> None:
     frames = record_pose(Lsl(name="unused"), 0.3, client=client)
     # about 0.3 s x 400 frames/s = 120 frames (some slack for a loaded machine)
     assert 40 <= len(frames) <= 125
-    assert frames.shape[1] == 30 and np.isfinite(frames[:, :24]).all()
+    assert frames.shape[1] == MARKER_PORT_SIZE and np.isfinite(frames[:, :24]).all()

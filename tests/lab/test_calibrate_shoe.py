@@ -17,7 +17,7 @@ import yaml
 
 from fesdiagram.cli import main
 from fesdiagram.lab.session_file import read_session, session_shoes
-from systems.markers import FOOT_MARKERS, MARKER_LABELS
+from systems.markers import FOOT_MARKERS, MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS
 from systems.shoe import ShoeModel
 from tests.lab.test_calibrate_ground import pose_frames, write_pose
 
@@ -92,10 +92,10 @@ def test_checked_against_a_static_pose_and_used_by_the_ground_calibration(
 
 def test_a_pose_that_does_not_fit_the_scan_is_refused(scan: Path, tmp_path: Path,
                                                       capsys) -> None:
-    frames = pose_frames(0.0, seed=3).reshape(-1, 10, 3)
+    frames = pose_frames(0.0, seed=3).reshape(-1, NUM_MARKERS, 3)
     i, j = MARKER_LABELS.index("RMTP1"), MARKER_LABELS.index("RMTP5")
     frames[:, [i, j]] = frames[:, [j, i]]  # swapped labels on the live right shoe
-    pose = write_pose(tmp_path / "swapped.c3d", frames.reshape(-1, 30))
+    pose = write_pose(tmp_path / "swapped.c3d", frames.reshape(-1, MARKER_PORT_SIZE))
     session = tmp_path / "s.yaml"
     sidecar = scan.with_name(scan.name + ".markers.yaml")
     sidecar.unlink(missing_ok=True)

@@ -24,7 +24,7 @@ from fesdiagram.runs.replay import session_geometry
 from systems.channels import CONTROL_PERIOD_S
 from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
 from systems.hardware.sciencemode_codec import Command
-from systems.markers import MARKER_LABELS
+from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from systems.mocap import C3dStreamClient
 from systems.mocap.c3d_recording import read_c3d
 from tests.systems.mocap.c3d_helpers import write_c3d
@@ -73,7 +73,8 @@ def test_a_healthy_window_passes_every_marker_check(window) -> None:
     # window is exact to a frame or two, hence 90-110 Hz)
     rate = float(checks["marker rate"].detail.split()[0])
     assert checks["marker rate"].passed and 90.0 <= rate <= 110.0
-    assert checks["layout markers"].passed and checks["layout markers"].detail == "all 10 mapped"
+    assert checks["layout markers"].passed
+    assert checks["layout markers"].detail == f"all {NUM_MARKERS} mapped"
     # the walker's markers on the default shoes fit to about a millimetre (capture noise)
     for leg in ("left", "right"):
         assert checks[f"shoe fit {leg}"].passed, checks[f"shoe fit {leg}"].detail
@@ -88,7 +89,7 @@ def test_an_overground_recording_fails_the_shoe_fit(real_data: Path) -> None:
     # MTP5 is named as not in the file, not failed (no labelling in the lab can fix a file)
     assert checks["layout markers"].passed
     assert checks["layout markers"].detail == (
-        "8 of 10 mapped; not in the recording: LMTP5, RMTP5")
+        "10 of 12 mapped; not in the recording: LMTP5, RMTP5")  # (its ankles are LLMAL, RLMAL)
     # ... while a live stream without them fails: every layout marker must be labelled
     live = _by_name(marker_checks(frames, span, shoes, PreflightLimits()))["layout markers"]
     assert not live.passed and live.detail == "never seen: LMTP5, RMTP5"
@@ -96,13 +97,25 @@ def test_an_overground_recording_fails_the_shoe_fit(real_data: Path) -> None:
     assert not left.passed and "(need >= 95%)" in left.detail
 
 
+def test_a_stream_without_ankle_markers_passes(window) -> None:
+    # the lateral-malleolus markers are optional (the paper's marker set has none): a live
+    # stream without them passes the layout check, and says they are not seen
+    frames, span, shoes = window
+    f = frames.copy()
+    for label in ("LANK", "RANK"):
+        f[:, marker_slice(label)] = np.nan
+    check = _by_name(marker_checks(f, span, shoes, PreflightLimits()))["layout markers"]
+    assert check.passed and check.detail == "10 of 12 mapped; optional, not seen: LANK, RANK"
+
+
 def test_each_marker_fail_names_what_and_by_how_much(window) -> None:
     frames, span, shoes = window
-    f = frames.copy().reshape(len(frames), 10, 3)
+    f = frames.copy().reshape(len(frames), NUM_MARKERS, 3)
     f[:, MARKER_LABELS.index("LASI")] = np.nan  # the stream does not carry LASI
     i, j = MARKER_LABELS.index("RMTP1"), MARKER_LABELS.index("RMTP5")
     f[:, [i, j]] = f[:, [j, i]]  # RMTP1/RMTP5 labels swapped: the right shoe does not fit
-    checks = _by_name(marker_checks(f.reshape(len(f), 30), span, shoes, PreflightLimits()))
+    f = f.reshape(len(f), MARKER_PORT_SIZE)
+    checks = _by_name(marker_checks(f, span, shoes, PreflightLimits()))
     assert not checks["layout markers"].passed
     assert checks["layout markers"].detail == "never seen: LASI"
     assert not checks["shoe fit right"].passed
@@ -159,7 +172,7 @@ def test_a_fail_refuses_to_start_unless_force_start(
 ) -> None:
     # the same walk at 50 Hz: a marker rate the 100 Hz loop cannot use fully
     rec = read_c3d(sim_c3d).resampled(0.02)
-    pts = rec.markers.reshape(-1, 10, 3).transpose(2, 1, 0) * 1e3
+    pts = rec.markers.reshape(-1, NUM_MARKERS, 3).transpose(2, 1, 0) * 1e3
     slow = write_c3d(tmp_path / "slow.c3d", list(MARKER_LABELS), pts, 50.0)
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
         assert main(_cli(fake.device_path, slow, tmp_path / "refused")) == 2
@@ -196,7 +209,8 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
 
     name = "fesdiagram-test-" + uuid.uuid4().hex[:8]
     frames = read_c3d(sim_c3d).markers
-    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Mocap", 30, 100.0, pylsl.cf_float32, name))
+    info = pylsl.StreamInfo(name, "Mocap", MARKER_PORT_SIZE, 100.0, pylsl.cf_float32, name)
+    outlet = pylsl.StreamOutlet(info)
     stop = threading.Event()
 
     def push() -> None:

@@ -11,7 +11,7 @@ import pytest
 from fesdiagram import logs
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs.c3d_export import export_c3d
-from systems.markers import MARKER_LABELS
+from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 
 N = 250  # 2.5 s at 100 Hz
 HEEL_STRIKES = {"left": [20, 130], "right": [75, 185]}
@@ -21,7 +21,7 @@ TOE_OFFS = {"left": [90, 200], "right": [35, 145]}
 def _log(tmp_path: Path, *, with_truth: bool = True) -> Path:
     rng = np.random.default_rng(0)
     t = np.arange(N) * 0.01
-    markers = rng.uniform(-1.0, 1.0, (N, 30))
+    markers = rng.uniform(-1.0, 1.0, (N, MARKER_PORT_SIZE))
     markers[40:50, 0:3] = np.nan  # LMTP1 occluded for 0.1 s
     a: dict[str, np.ndarray] = {
         "t": t,
@@ -61,10 +61,12 @@ def test_points_are_labelled_markers_in_mm(tmp_path: Path) -> None:
     assert c3d["parameters"]["POINT"]["UNITS"]["value"] == ["mm"]
     assert c3d["parameters"]["POINT"]["RATE"]["value"][0] == pytest.approx(100.0)
     points = c3d["data"]["points"]
-    assert points.shape == (4, 10, N)
-    # metres -> millimetres, marker-major xyz (RASI is the last marker, columns 27..29).
-    expected = source.markers[:, 27:30].T * 1000.0
-    assert np.allclose(points[:3, 9, :], expected, atol=1e-3)
+    assert points.shape == (4, NUM_MARKERS, N)
+    # metres -> millimetres, marker-major xyz (RASI is the 10th marker, columns 27..29; RANK,
+    # the right lateral malleolus, the last one, columns 33..35).
+    for label in ("RASI", "RANK"):
+        expected = source.markers[:, marker_slice(label)].T * 1000.0
+        assert np.allclose(points[:3, MARKER_LABELS.index(label), :], expected, atol=1e-3)
     # An occluded sample stays a gap.
     assert np.isnan(points[0, 0, 45]) and not np.isnan(points[0, 0, 39])
 

@@ -12,6 +12,7 @@ import fesdiagram
 from fesdiagram import logs
 from fesdiagram.errors import UserInputError
 from fesdiagram.logs import write
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_LABELS, MARKER_PORT_SIZE, marker_slice
 
 SCENARIO = "condition: ol_cl\nspeed_m_s: 1.2\nslope_deg: 0.0\nparticipant: p01\n"
 PARTICIPANT = "name: p01\nseed: 3\n"
@@ -22,8 +23,8 @@ def full_arrays(n: int = 50, seed: int = 0) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     a: dict[str, np.ndarray] = {
         "t": np.arange(n) * 0.01,
-        "marker_labels": np.array(["LMTP1", "LMTP5", "LPP2", "LHEEL", "RMTP1"]),
-        "markers": rng.normal(size=(n, 15)),
+        "marker_labels": np.array(MARKER_LABELS),
+        "markers": rng.normal(size=(n, MARKER_PORT_SIZE)),
         "marker_age_s": np.zeros(n),
         "supervisor/fault": np.zeros(n, dtype=np.int32),
     }
@@ -342,6 +343,15 @@ def test_the_log_modules_fault_bits_are_the_enums() -> None:
     assert logs.LAYOUT_1_LEG_BITS == Fault.CLEARANCE_INVALID_LEFT | Fault.CLEARANCE_INVALID_RIGHT
 
 
+def test_the_log_modules_marker_layouts_are_the_systems() -> None:
+    # ... and the marker layouts it reads logs into, as plain tuples
+    from fesdiagram.logs.keys import FIRST_LAYOUT_MARKER_LABELS
+    from fesdiagram.logs.keys import MARKER_LABELS as LOG_LABELS
+
+    assert LOG_LABELS == MARKER_LABELS
+    assert FIRST_LAYOUT_MARKER_LABELS == FIRST_LAYOUT_LABELS
+
+
 def test_save_writes_the_layout_and_the_operator_stop_on_the_last_sample(tmp_path: Path) -> None:
     arrays = full_arrays(10)
     arrays["supervisor/fault"][4] = 16  # a left-foot dropout somewhere in the run
@@ -382,6 +392,40 @@ def test_an_old_log_loads_with_its_fault_bits_mapped(real_data: Path) -> None:
     assert len(both_early) and (age[both_early] <= 0.05).all()
     # every sample kept (4 s at 100 Hz, both ends included)
     assert log.num_samples == 401 and len(fault) == 401
+
+
+def test_an_old_log_with_thirty_marker_values_reads_into_todays_layout(real_data: Path) -> None:
+    # The same old log holds the ten markers of the layout before the ankle markers (30 values
+    # per sample): read, every marker in its slot of today's layout, the ankle markers it never
+    # had NaN, as a marker set without them gives (docs/logs.md, "Old logs")
+    path = real_data / "old-logs" / "realtime_fault_layout_1.npz"
+    with np.load(path) as f:
+        raw, labels = f["markers"].copy(), tuple(str(s) for s in f["marker_labels"])
+    assert raw.shape == (401, 30) and labels == FIRST_LAYOUT_LABELS
+    log = logs.load(path)
+    assert log.marker_labels == MARKER_LABELS and log.markers.shape == (401, MARKER_PORT_SIZE)
+    for i, label in enumerate(labels):
+        got = log.markers[:, marker_slice(label)]
+        np.testing.assert_array_equal(got, raw[:, 3 * i : 3 * i + 3])
+    assert np.isnan(log.markers[:, marker_slice("LANK")]).all()
+    assert np.isnan(log.markers[:, marker_slice("RANK")]).all()
+
+
+def test_logged_markers_of_another_order_or_an_unknown_label(tmp_path: Path) -> None:
+    arrays = full_arrays(n=5)
+    arrays["marker_labels"] = np.array(["RASI", "LASI"])  # a log of two markers only
+    arrays["markers"] = np.arange(30.0).reshape(5, 6)
+    log = logs.load(logs.save(tmp_path / "two.npz", arrays, scenario_yaml=SCENARIO,
+                              participant_yaml=PARTICIPANT))
+    np.testing.assert_array_equal(log.markers[:, marker_slice("RASI")], arrays["markers"][:, :3])
+    np.testing.assert_array_equal(log.markers[:, marker_slice("LASI")], arrays["markers"][:, 3:])
+    assert np.isnan(np.delete(log.markers, np.r_[marker_slice("LASI"), marker_slice("RASI")],
+                              axis=1)).all()
+    arrays["marker_labels"] = np.array(["RASI", "LKNE"])
+    path = logs.save(tmp_path / "knee.npz", arrays, scenario_yaml=SCENARIO,
+                     participant_yaml=PARTICIPANT)
+    with pytest.raises(UserInputError, match=r"knee\.npz: marker_labels: \['LKNE'\] are not"):
+        logs.load(path)
 
 
 def _layout_1_log(tmp_path: Path, scenario_yaml: str) -> Path:

@@ -14,7 +14,7 @@ from scipy.spatial.transform import Rotation
 
 from systems.clearance_estimator import ClearanceEstimator, ClearanceParams
 from systems.ground_plane import GroundPlane
-from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, foot_marker_indices
+from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, foot_marker_indices, marker_slice
 from systems.shoe import ShoeModel
 
 SLOPE_DEG = 5.0
@@ -43,7 +43,7 @@ def _pose(pitch_deg: float, roll_deg: float, yaw_deg: float, x: float) -> np.nda
 
 
 def _markers(shoe: ShoeModel, rot: np.ndarray, t: np.ndarray, leg: str = "right") -> np.ndarray:
-    """The 30-vector with this leg's shoe markers at the pose; every other marker NaN."""
+    """The marker vector with this leg's shoe markers at the pose; every other marker NaN."""
     m = np.full((NUM_MARKERS, 3), np.nan)
     m[list(foot_marker_indices(leg))] = shoe.markers_in_lab(rot, t)
     return m.ravel()
@@ -186,6 +186,20 @@ def test_validity_and_nan_agree(estimator: ClearanceEstimator, values: list[floa
     assert (ok == 1.0) == math.isfinite(c)
 
 
+def test_ankle_markers_do_not_change_the_clearance(
+    estimator: ClearanceEstimator, shoe: ShoeModel
+) -> None:
+    # the lateral malleolus is on the shank, not the shoe: never registered, whatever it reads
+    # (NaN, or 3 cm below the sole, where a rigid fit using it would tilt the shoe)
+    rot, t = _pose(10.0, 2.0, 3.0, 0.0), np.array([0.3, -0.1, 0.05])
+    markers = _markers(shoe, rot, t)
+    base = _eval(estimator, markers)
+    for value in ([0.3, -0.1, -0.03], [np.nan] * 3):
+        for label in ("LANK", "RANK"):
+            markers[marker_slice(label)] = value
+        assert _eval(estimator, markers) == base
+
+
 def test_left_leg_reads_the_left_markers(ground: GroundPlane) -> None:
     left = ShoeModel.default("left")
     est = ClearanceEstimator(left, ground, "left")
@@ -217,7 +231,7 @@ def test_drake_diagram_and_feedthrough(shoe: ShoeModel, ground: GroundPlane) -> 
     assert est.num_discrete_state_groups() == 0 and est.num_continuous_states() == 0
     assert est.num_abstract_states() == 0
     assert est.get_name() == "clearance_r"
-    assert est.GetInputPort("markers").size() == 30
+    assert est.GetInputPort("markers").size() == MARKER_PORT_SIZE
     assert est.GetOutputPort("estimate").size() == 2
 
 

@@ -35,7 +35,7 @@ from systems.channels import CONTROL_PERIOD_S
 from systems.gait_codes import Phase
 from systems.gait_events_step import NUM_OUTPUTS, STATE_SIZE, V_WALK, events_step
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams, detect_adaptive
-from systems.markers import LEGS, marker_slice
+from systems.markers import LEGS, MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from systems.mocap import read_c3d
 from tests.interpreted import interpreted_results
 from tests.systems.test_gait_phase import kernel_frames
@@ -267,11 +267,15 @@ def test_walking_direction_does_not_matter() -> None:
     # the same walk along -X (sign -1) and along lab Y (axis 1) gives the same rows as along +X
     frames = events_kernel_frames(7, 1500)
     base = GaitPhaseEstimator("right").detect(frames)
-    mirrored = frames.reshape(-1, 10, 3) * [-1.0, -1.0, 1.0]  # a half turn about Z
-    got = GaitPhaseEstimator("right", GaitPhaseParams(sign=-1)).detect(mirrored.reshape(-1, 30))
+    mirrored = frames.reshape(-1, NUM_MARKERS, 3) * [-1.0, -1.0, 1.0]  # a half turn about Z
+    got = GaitPhaseEstimator("right", GaitPhaseParams(sign=-1)).detect(
+        mirrored.reshape(-1, MARKER_PORT_SIZE)
+    )
     np.testing.assert_array_equal(got, base)
-    turned = frames.reshape(-1, 10, 3)[:, :, [1, 0, 2]]  # walking along +Y
-    got = GaitPhaseEstimator("right", GaitPhaseParams(axis=1)).detect(turned.reshape(-1, 30))
+    turned = frames.reshape(-1, NUM_MARKERS, 3)[:, :, [1, 0, 2]]  # walking along +Y
+    got = GaitPhaseEstimator("right", GaitPhaseParams(axis=1)).detect(
+        turned.reshape(-1, MARKER_PORT_SIZE)
+    )
     np.testing.assert_array_equal(got, base)
 
 
@@ -319,7 +323,8 @@ def test_appending_future_frames_never_changes_an_emitted_event(gaitalytics: np.
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
-    """(markers (N, 30), true_events (N, 6)) of P01 unstimulated, one row per period."""
+    """(markers (N, MARKER_PORT_SIZE), true_events (N, 6)) of P01 unstimulated, one row per
+    period."""
     from systems.plant import Treadmill, load_participant, record_unstimulated_walk
 
     return record_unstimulated_walk(
@@ -511,6 +516,68 @@ def test_walker_true_toe_off_never_lags_the_shoe(walker_runs) -> None:
                 dragged += 1
     total = sum(int(e[:, [1, 4]].sum()) for _, e in walker_runs.values())
     assert total >= 60 and dragged == 0, (dragged, total)
+
+
+def walker_hinge_velocity(speed: float, slope: float, seconds: float):
+    """(per leg the MTP hinge's velocity relative to the hip [m/s], per leg the true toe-off
+    ticks) of P01 unstimulated, stepped by the walker's core: the hinge (the toe part's joint
+    with the rear of the shoe, on the belt until the true toe-off) from the state's joint
+    angles, as the tick places it (walker_kernel._toe_slides)."""
+    from systems.plant import Treadmill, load_participant, make_walker_core
+    from systems.plant import walker_kernel as kernel
+
+    core = make_walker_core(load_participant("P01"), Treadmill(speed, slope), seed=1)
+    fp = core.kernel_args[0]
+    x = core.initial_state()
+    stim = np.zeros(8)
+    stim[4:] = 25.0
+    states = []
+    for _ in range(round(seconds / DT)):  # row k: the state at t = k * DT (row 0 the initial)
+        states.append(np.array(x))
+        core.step(x, stim)
+    s = np.array(states)
+    velocity, toe_offs = [], []
+    for leg in (0, 1):
+        ko = kernel.I_KIN + 15 * leg
+        thigh, knee = s[:, ko], s[:, ko + 1]
+        pitch = thigh - knee + s[:, ko + 2] + s[:, kernel.I_E + 2 * leg]
+        mx, mz = fp[kernel.F_MTP + 2 * leg], fp[kernel.F_MTP + 2 * leg + 1]
+        hinge = (fp[kernel.F_LT] * np.sin(thigh) + fp[kernel.F_LS] * np.sin(thigh - knee)
+                 + mx * np.cos(pitch) - mz * np.sin(pitch))
+        velocity.append(np.r_[np.nan, np.diff(hinge)] / DT)  # backward, as the detector's
+        toe_offs.append(np.flatnonzero(s[:, kernel.O_EVENTS + 3 * leg + 1] > 0.5))
+    return velocity, toe_offs
+
+
+@pytest.mark.parametrize("speed", [0.7, 1.2])
+def test_walker_toe_slides_back_over_the_belt_before_it_leaves(speed: float) -> None:
+    # Why the detector's toe-off comes about 10 ms after the walker's true one at 1.2 m/s
+    # (test_walker_events_against_its_true_events: +-12 ms per condition): the toe-off
+    # threshold never goes below -v (toe_off_min_fraction: a toe moving back relative to the
+    # pelvis faster than the floor is still on it, rolling over the toes), and the walker's toe
+    # does move back faster than its belt while on it. After the stance hold ends (the
+    # opposite heel strike) the reference's joint angles drive the trailing foot, and its MTP
+    # hinge, on the belt until the true toe-off, slides back over the belt: relative to the
+    # hip (the pelvis is held at X = 0) at up to 1.7-2.3 v, for 100-130 ms of the last 150 ms
+    # before the lift-off (40 s per condition, benchmarks/events.py's walks), until 20-30 ms
+    # before it (median). The detector's two confirmation samples and the step until the port
+    # shows the event then put it at the lift or 10-20 ms after it. A toe on a belt cannot
+    # move back faster than the belt: this is the walker's pre-swing, reported to its owners
+    # (docs/plant.md), not the detector's threshold, which is not fitted on it.
+    velocity, toe_offs = walker_hinge_velocity(speed, 0.0, 8.0)
+    sliding, last_below = [], []
+    for v, ticks in zip(velocity, toe_offs, strict=True):
+        for k in ticks[1:]:
+            before = v[k - 15 : k] / speed  # the 150 ms before the lift, in units of v
+            sliding.append(int((before < -1.05).sum()))
+            last_below.append(int(np.flatnonzero(before < -1.0)[-1]) - 15)
+    assert len(sliding) >= 8
+    # faster back than the belt on 10-13 of those 15 samples, in every stride (measured)
+    assert min(sliding) >= 10, sliding
+    # its last sample below -v 10-60 ms before the lift, median 25-30 ms (8 s runs): the
+    # first sample above it, the confirming one and the step until the port shows it put the
+    # earliest possible toe-off of a detector floored at -v at about the lift or after it
+    assert np.median(last_below) >= -3, last_below
 
 
 def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
@@ -762,7 +829,7 @@ def marker_streams(draw) -> tuple[np.ndarray, np.ndarray]:
         + speed * cycle / 2 * (1 - np.cos(np.pi * ((t % cycle) - stance) / swing)),
     )
     pelvis = speed * t if overground else np.zeros(n)
-    frames = np.zeros((n, 30))
+    frames = np.zeros((n, MARKER_PORT_SIZE))
     frames[:, marker_slice("RPP2").start] = rel + pelvis
     frames[:, marker_slice("RHEEL").start] = np.roll(rel, -4) - 0.18 + pelvis
     for name in ("LASI", "RASI"):

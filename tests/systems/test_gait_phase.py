@@ -13,7 +13,7 @@ import pytest
 from systems.gait_codes import Phase
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
 from systems.gait_phase_step import GAP, NUM_OUTPUTS, STATE_SIZE, VEL, gait_step
-from systems.markers import marker_slice
+from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from tests.interpreted import interpreted_results
 
 DT = 0.01
@@ -47,7 +47,7 @@ def pp2_v(tau: float) -> float:
 
 
 def frame(t: float, *, pelvis_x: float = 0.0, noise: np.ndarray | None = None) -> np.ndarray:
-    m = np.zeros(30)
+    m = np.zeros(MARKER_PORT_SIZE)
     m[marker_slice("RPP2")] = [pp2_x(t + OFFSET) + pelvis_x, -0.1, 0.05]
     m[marker_slice("LPP2")] = [pelvis_x, 0.1, 0.05]
     m[marker_slice("LASI")] = [pelvis_x, 0.12, 1.0]
@@ -155,7 +155,7 @@ def test_one_dropped_frame_changes_nothing_by_more_than_one_frame(clean_rows: np
     )
     for k in targets + [150, 250, 420]:
         frames = list(CLEAN)
-        frames[k] = np.full(30, np.nan)
+        frames[k] = np.full(MARKER_PORT_SIZE, np.nan)
         rows = run(frames)
         # the NaN frame holds the phase, and the phase differs from the undropped run on at
         # most one step (the one event the drop delays)
@@ -181,7 +181,7 @@ def test_one_noisy_frame_does_not_flip_the_phase(clean_rows: np.ndarray) -> None
 
 def test_marker_noise_gives_one_event_of_each_kind_per_cycle() -> None:
     rng = np.random.default_rng(7)
-    frames = [frame(k * DT, noise=rng.normal(0, 0.0005, 30)) for k in range(N)]
+    frames = [frame(k * DT, noise=rng.normal(0, 0.0005, MARKER_PORT_SIZE)) for k in range(N)]
     rows = run(frames)
     # 0.5 mm noise (the walker's default) -> velocity noise ~0.09 m/s, far from the thresholds
     clean = run(CLEAN)
@@ -218,9 +218,9 @@ def test_starting_in_swing_emits_no_stance_or_swing_window_before_heel_strike() 
 def test_walking_direction_sign_and_axis() -> None:
     # walking towards -Y: mirror the x trajectory onto -y; sign -1, axis 1 must reproduce it
     def swap(m: np.ndarray) -> np.ndarray:
-        out = m.copy().reshape(10, 3)
+        out = m.copy().reshape(NUM_MARKERS, 3)
         out[:, [0, 1]] = np.stack([out[:, 1], -out[:, 0]], axis=1)
-        return out.reshape(30)
+        return out.reshape(MARKER_PORT_SIZE)
 
     rows = run([swap(m) for m in CLEAN], GaitPhaseParams(method="pp2_velocity", axis=1, sign=-1))
     assert np.array_equal(rows, run(CLEAN))
@@ -281,12 +281,12 @@ def kernel_frames(seed: int, count: int) -> np.ndarray:
     frames, ASIS-only occlusions, PP2 gaps longer than ``max_gap_s``, marker jumps and a
     belt-speed change (the trajectory's time runs slower for a while)."""
     rng = np.random.default_rng(seed)
-    frames = np.empty((count, 30))
+    frames = np.empty((count, MARKER_PORT_SIZE))
     tau = 0.0
     for k in range(count):
         tau += DT * (0.7 if count // 3 <= k < count // 2 else 1.0)
         pelvis = BELT * DT * max(0, k - count // 2)  # overground in the second half
-        frames[k] = frame(tau, pelvis_x=pelvis, noise=rng.normal(0, 0.0005, 30))
+        frames[k] = frame(tau, pelvis_x=pelvis, noise=rng.normal(0, 0.0005, MARKER_PORT_SIZE))
     pp2 = marker_slice("RPP2")
     frames[rng.random(count) < 0.03] = np.nan  # dropped frames
     frames[rng.random(count) < 0.02, marker_slice("LASI")] = np.nan  # one ASIS occluded

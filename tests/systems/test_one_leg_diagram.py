@@ -57,7 +57,8 @@ def foot_x_z(t: float, offset_s: float) -> tuple[float, float]:
 
 
 def marker_array(times: np.ndarray) -> np.ndarray:
-    """(N, 30) markers: both shoes flat (pure translation), left half a cycle out of phase."""
+    """(N, MARKER_PORT_SIZE) markers: both shoes flat (pure translation), left half a cycle
+    out of phase."""
     out = np.zeros((len(times), MARKER_PORT_SIZE))
     for leg, y, offset in (("right", -0.1, 0.0), ("left", 0.1, CYCLE_S / 2)):
         shoe = ShoeModel.default(leg)

@@ -12,7 +12,7 @@ from fesdiagram.logs import load
 from fesdiagram.view.poses import knee_centres, walk_poses
 from fesdiagram.view.recording import leg_angles
 from fesdiagram.view.setup import setup_from_log
-from systems.markers import LEGS, foot_marker_indices
+from systems.markers import LEGS, foot_marker_indices, marker_slice
 from systems.plant.leg_geometry import BELL_MEDIAL, IAD_FRACTION
 
 
@@ -89,6 +89,20 @@ def test_occluded_shoe_markers(sloped_log: Path) -> None:
     fit2 = walk_poses(two, setup)["right"]
     assert not fit2.shoe_ok.any()
     assert np.isnan(fit2.clearance_m).all()
-    # The leg is still drawn: the ankle from the heel marker, within 3 cm of the fitted one.
+    # The leg is still drawn: the ankle from the lateral-malleolus marker (the walker's sits on
+    # the ankle joint centre in the sagittal plane, 4 cm lateral), as the fitted one to the
+    # markers' noise (0.5 mm per coordinate)
     assert fit2.leg_ok.all()
-    assert np.max(np.linalg.norm(fit2.ankle - full.ankle, axis=1)) < 0.03
+    assert np.max(np.linalg.norm(fit2.ankle - full.ankle, axis=1)) < 0.003
+    # without it, from the heel marker (the default shoe's offset), within 3 cm of the fitted
+    three = two.copy()
+    three[:, marker_slice("RANK")] = np.nan
+    fit1 = walk_poses(three, setup)["right"]
+    assert fit1.leg_ok.all()
+    assert np.max(np.linalg.norm(fit1.ankle - full.ankle, axis=1)) < 0.03
+    # a toe-and-ankle marker set (no heel): the leg is drawn from the ankle marker
+    toe_ankle = two.copy()
+    toe_ankle[:, 3 * idx[3] : 3 * idx[3] + 3] = np.nan  # HEEL
+    fit_ta = walk_poses(toe_ankle, setup)["right"]
+    assert fit_ta.leg_ok.all() and not fit_ta.shoe_ok.any()
+    np.testing.assert_array_equal(fit_ta.ankle, fit2.ankle)

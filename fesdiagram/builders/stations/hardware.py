@@ -9,7 +9,7 @@ call with ``time.monotonic()`` so the real-time runner (``fesdiagram/runs/realti
 frame-to-bytes latency and the deadline of each control step without any extra port.
 
 Exported ports (``docs/ports.md``, "Station"): in ``stimulation`` (8, us then mA); out
-``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1,
+``markers`` (3M, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1,
 DeviceStatus).
 
 The run's station is ``!LiveMarkers {markers: !Vicon {...} | !Lsl {...} | !C3dStream {...},

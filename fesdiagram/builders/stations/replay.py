@@ -8,7 +8,7 @@ markers: a recording cannot respond to stimulation, so a replay answers "what wo
 controller have commanded on this walk", not "what would the walk have become".
 
 Exported ports are those of ``docs/ports.md`` ("Station") without the simulation-only ones:
-in ``stimulation`` (8, us then mA); out ``markers`` (30, m), ``marker_age`` (1, s),
+in ``stimulation`` (8, us then mA); out ``markers`` (3M, m), ``marker_age`` (1, s),
 ``charge_mc`` (4, mC), ``device_fault`` (1, DeviceStatus).
 
 The scenario's ``station`` is ``!C3dReplay {path: FILE}``; a relative ``path`` is taken from the

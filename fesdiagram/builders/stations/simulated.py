@@ -6,7 +6,7 @@ charge, never fails) and ``marker_age`` (ConstantVectorSource 0: simulated marke
 late). The exported ``stimulation`` input feeds both the walker (its muscles) and the sink.
 
 Exported ports are those of ``docs/ports.md`` ("Station"): in ``stimulation`` (8, us then mA);
-out ``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1),
+out ``markers`` (3M, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1),
 ``true_clearance_m`` (2, m), ``joint_angles_deg`` (6, deg), ``true_events`` (6, 0/1),
 ``toe_contact`` (2, 0/1),
 ``muscle_activation`` (4, 0..1), ``fatigue`` (4, 0..1).

@@ -7,13 +7,15 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.c3d_recording import LegEvents, MarkerRecording
 from systems.mocap.progression import Progression
 
 
 def synthetic_recording(n: int = 5, rate: float = 100.0) -> MarkerRecording:
-    """``n`` frames at ``rate``; every value distinct (frame k, value j: (30 k + j) / 100 m)."""
-    markers = np.arange(n * 30, dtype=float).reshape(n, 30) / 100.0
+    """``n`` frames at ``rate``; every value distinct (frame k, value j: (M k + j) / 100 m, M
+    the layout's ``MARKER_PORT_SIZE``)."""
+    markers = np.arange(n * MARKER_PORT_SIZE, dtype=float).reshape(n, MARKER_PORT_SIZE) / 100.0
     return MarkerRecording(
         t=np.arange(n) / rate,
         markers=markers,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from systems.markers import MARKER_LABELS, marker_slice
+from systems.markers import MARKER_LABELS, NUM_MARKERS, marker_slice
 from systems.mocap.c3d_recording import C3dReadOptions, read_c3d, unit_scale
 from tests.systems.mocap.c3d_helpers import raw_points, write_c3d
 
@@ -19,14 +19,15 @@ EXPECTED = {
     "c3d-c3dorg-gait/PlugInC3D.c3d": dict(
         rate=60.0, frames=281, t0=0.0, direction="+X", clearance=(False, False),
         raw={"LPP2": "LTOE", "LHEEL": "LHEE", "RPP2": "RTOE", "RHEEL": "RHEE",
-             "LASI": "LASI", "RASI": "RASI"},
+             "LASI": "LASI", "RASI": "RASI", "LANK": "LANK", "RANK": "RANK"},
         events=[(1.117, "right", HS), (1.300, "left", TO), (1.800, "left", HS),
                 (1.917, "right", TO), (2.317, "right", HS), (2.467, "left", TO),
                 (3.017, "left", HS), (3.100, "right", TO)],
     ),
     "c3d-c3dorg-gait/gait-pig.c3d": dict(
         rate=50.0, frames=142, t0=0.0, direction="+X", clearance=(False, False),
-        raw={"LPP2": "A22:LTOE", "RPP2": "A22:RTOE", "LASI": "A22:LASI", "RASI": "A22:RASI"},
+        raw={"LPP2": "A22:LTOE", "RPP2": "A22:RTOE", "LASI": "A22:LASI", "RASI": "A22:RASI",
+             "LANK": "A22:LANK", "RANK": "A22:RANK"},
         events=[(0.570, "left", HS), (1.036, "right", HS), (1.153, "left", TO),
                 (1.520, "left", HS), (1.611, "right", TO), (2.000, "right", HS),
                 (2.120, "left", TO), (2.480, "left", HS), (2.600, "right", TO)],
@@ -43,7 +44,8 @@ EXPECTED = {
     "c3d-c3dorg-gait-more/sub_labels.c3d": dict(
         rate=60.0, frames=333, t0=0.0, direction="-X", clearance=(False, False),
         raw={"LPP2": "Matt:LTOE", "LHEEL": "Matt:LHEE", "RPP2": "Matt:RTOE",
-             "RHEEL": "Matt:RHEE", "LASI": "Matt:LASI", "RASI": "Matt:RASI"},
+             "RHEEL": "Matt:RHEE", "LASI": "Matt:LASI", "RASI": "Matt:RASI",
+             "LANK": "Matt:LANK", "RANK": "Matt:RANK"},
         missing=("LHEEL", "RHEEL"),
         events=[(1.041, "left", HS), (1.433, "right", TO), (1.883, "right", HS),
                 (2.067, "left", TO), (2.467, "left", HS), (2.733, "right", TO),
@@ -51,7 +53,8 @@ EXPECTED = {
     ),
     "c3d-c3dorg-gait-more/Vicon_analysis.c3d": dict(
         rate=120.0, frames=694, t0=0.0, direction="+X", clearance=(False, False),
-        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI",
+             "LANK": "LANK", "RANK": "RANK"},
         events=[(1.625, "right", HS), (1.758, "left", TO), (2.150, "left", HS),
                 (2.275, "right", TO), (2.668, "right", HS), (2.775, "left", TO),
                 (3.196, "left", HS), (3.296, "right", TO), (3.708, "right", HS),
@@ -61,14 +64,16 @@ EXPECTED = {
     ),
     "c3d-c3dorg-gait-more/2198928.c3d": dict(
         rate=60.0, frames=189, t0=0.0, direction="+X", clearance=(False, False),
-        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI",
+             "LANK": "LANK", "RANK": "RANK"},
         events=[(0.288, "left", HS), (0.333, "right", TO), (0.675, "right", HS),
                 (0.732, "left", TO), (1.083, "left", HS), (1.133, "right", TO),
                 (1.450, "right", HS), (1.517, "left", TO)],
     ),
     "c3d-c3dorg-gait-more/gait-pig-nz.c3d": dict(
         rate=120.0, frames=301, t0=299 / 120, direction="-X", clearance=(False, False),
-        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI"},
+        raw={"LPP2": "LTOE", "RPP2": "RTOE", "LASI": "LASI", "RASI": "RASI",
+             "LANK": "LANK", "RANK": "RANK"},
         events=[(3.133, "right", HS), (3.258, "left", TO), (3.633, "left", HS),
                 (3.808, "right", TO), (4.225, "right", HS), (4.342, "left", TO),
                 (4.721, "left", HS)],
@@ -76,7 +81,7 @@ EXPECTED = {
     "c3d-gaitalytics-pig/test_small.c3d": dict(
         rate=100.0, frames=337, t0=2.48, direction="+X", clearance=(False, False),
         raw={"LPP2": "LTOE", "LHEEL": "LHEE", "RPP2": "RTOE", "RHEEL": "RHEE",
-             "LASI": "LASI", "RASI": "RASI"},
+             "LASI": "LASI", "RASI": "RASI", "LANK": "LANK", "RANK": "RANK"},
         events=[(2.500, "right", TO), (2.890, "right", HS), (3.030, "left", TO),
                 (3.420, "left", HS), (3.540, "right", TO), (3.980, "right", HS),
                 (4.090, "left", TO), (4.480, "left", HS), (4.600, "right", TO),
@@ -86,7 +91,7 @@ EXPECTED = {
     "c3d-ktk-cgm21-walk/walk.c3d": dict(
         rate=100.0, frames=221, t0=1.52, direction="+Y", clearance=(False, False),
         raw={"LPP2": "LTOE", "LHEEL": "LHEE", "RPP2": "RTOE", "RHEEL": "RHEE",
-             "LASI": "LASI", "RASI": "RASI"},
+             "LASI": "LASI", "RASI": "RASI", "LANK": "LANK", "RANK": "RANK"},
         events=[(1.661, "right", HS), (1.810, "left", TO), (2.224, "left", HS),
                 (2.364, "right", TO), (2.740, "right", HS), (2.892, "left", TO),
                 (3.330, "left", HS), (3.500, "right", TO)],
@@ -94,20 +99,22 @@ EXPECTED = {
     "c3d-opensim-walking/walking2.c3d": dict(
         rate=250.0, frames=1249, t0=0.0, direction="+X", clearance=(True, True),
         raw={"LMTP1": "LMT1", "LPP2": "LMT2", "LHEEL": "LCAL", "RMTP1": "RMT1",
-             "RPP2": "RMT2", "RHEEL": "RCAL", "LASI": "LASI", "RASI": "RASI"},
+             "RPP2": "RMT2", "RHEEL": "RCAL", "LASI": "LASI", "RASI": "RASI",
+             "LANK": "LLMAL", "RANK": "RLMAL"},
         events=[],
     ),
     "c3d-opensim-walking/walking5.c3d": dict(
         rate=250.0, frames=1103, t0=0.0, direction="-X", clearance=(True, True),
         raw={"LMTP1": "LMT1", "LPP2": "LMT2", "LHEEL": "LCAL", "RMTP1": "RMT1",
-             "RPP2": "RMT2", "RHEEL": "RCAL", "LASI": "LASI", "RASI": "RASI"},
+             "RPP2": "RMT2", "RHEEL": "RCAL", "LASI": "LASI", "RASI": "RASI",
+             "LANK": "LLMAL", "RANK": "RLMAL"},
         events=[],
     ),
     "c3d-qualisys-fm1fm5/Qualisys.c3d": dict(
         rate=200.0, frames=340, t0=3.52, direction="+X", clearance=(True, True),
         raw={"LMTP1": "L_FM1", "LMTP5": "L_FM5", "LPP2": "*", "LHEEL": "L_FCC",
              "RMTP1": "R_FM1", "RMTP5": "R_FM5", "RPP2": "*", "RHEEL": "R_FCC",
-             "LASI": "L_IAS", "RASI": "R_IAS"},
+             "LASI": "L_IAS", "RASI": "R_IAS", "LANK": "L_FAL", "RANK": "R_FAL"},
         events=[(3.590, "left", HS), (3.685, "right", TO), (4.050, "right", HS),
                 (4.160, "left", TO), (4.535, "left", HS), (4.650, "right", TO),
                 (5.030, "right", HS)],
@@ -208,7 +215,7 @@ def test_zero_samples_are_gaps(real_data, recordings) -> None:
         assert zero.sum() >= 88  # PROVENANCE: 8-346 zero frames per marker
         # exactly the (0, 0, 0) frames became NaN, and no zero triple is left
         assert np.array_equal(np.isnan(got).all(axis=1), zero)
-    assert not (rec.markers.reshape(-1, 10, 3) == 0.0).all(axis=2).any()
+    assert not (rec.markers.reshape(-1, NUM_MARKERS, 3) == 0.0).all(axis=2).any()
 
 
 def test_nan_gaps_stay_nan_and_resampling_never_bridges_them(recordings) -> None:

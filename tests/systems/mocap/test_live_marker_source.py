@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.c3d_stream_client import C3dStreamClient
 from systems.mocap.live_marker_source import LiveMarkerSource, LiveMarkerSourceParams
 from tests.systems.mocap.c3d_helpers import synthetic_recording as _recording
@@ -53,7 +54,7 @@ def test_new_frame_then_no_frame_keeps_the_frame_and_ages_it() -> None:
     client, clock = FakeClient(), FakeClock(100.0)
     src = LiveMarkerSource(client, clock=clock)
     ctx = src.CreateDefaultContext()
-    frame = np.linspace(0.0, 2.9, 30)
+    frame = np.linspace(0.0, 2.9, MARKER_PORT_SIZE)
     client.newest = (frame, 99.996)
     _step(src, ctx)
     assert np.array_equal(_out(src, ctx, "markers"), frame)
@@ -83,7 +84,7 @@ def test_age_is_always_the_time_since_the_newest_frame(events) -> None:
     last_frame, last_arrival = None, None
     for k, (arrives, wait) in enumerate(events):
         if arrives:
-            last_frame, last_arrival = np.full(30, float(k)), clock.now
+            last_frame, last_arrival = np.full(MARKER_PORT_SIZE, float(k)), clock.now
             client.newest = (last_frame, last_arrival)
         clock.now += wait
         _step(src, ctx)

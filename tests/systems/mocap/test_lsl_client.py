@@ -9,7 +9,7 @@ import numpy as np
 import pylsl
 import pytest
 
-from systems.markers import marker_slice
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_PORT_SIZE, marker_slice
 from systems.mocap.lsl_client import LslMarkerClient, layout_channel_labels, parse_channel_labels
 
 
@@ -50,13 +50,27 @@ def _name() -> str:
 
 def test_layout_stream_without_desc_is_taken_as_the_layout_in_metres() -> None:
     name = _name()
-    outlet = _outlet(name, None, 30)
-    sample = np.linspace(-1.0, 1.0, 30)
+    outlet = _outlet(name, None, MARKER_PORT_SIZE)
+    sample = np.linspace(-1.0, 1.0, MARKER_PORT_SIZE)
     with LslMarkerClient(name, resolve_timeout_s=5.0) as client:
         frame, arrival = _feed_until(client, outlet, sample)
     assert np.allclose(frame, sample, atol=1e-6)  # float32 channels
     assert arrival <= time.monotonic()
     assert not client.running
+
+
+def test_a_stream_of_the_layout_before_the_ankle_markers_is_still_read() -> None:
+    # 30 channels without a description: the ten markers of the first layout, in metres; the
+    # ankle markers it does not carry are NaN (missing, as for any marker set without them)
+    name = _name()
+    n = 3 * len(FIRST_LAYOUT_LABELS)
+    outlet = _outlet(name, None, n)
+    sample = np.linspace(-1.0, 1.0, n)
+    with LslMarkerClient(name, resolve_timeout_s=5.0) as client:
+        frame, _ = _feed_until(client, outlet, sample)
+    assert np.allclose(frame[:n], sample, atol=1e-6)
+    for label in ("LANK", "RANK"):
+        assert np.isnan(frame[marker_slice(label)]).all()
 
 
 def test_qualisys_style_desc_in_millimetres_maps_labels() -> None:
@@ -102,8 +116,9 @@ def test_missing_stream_times_out() -> None:
 
 def test_channel_label_parsing() -> None:
     names, table = parse_channel_labels(layout_channel_labels())
-    assert names[0] == "LMTP1" and names[-1] == "RASI"
+    assert names[0] == "LMTP1" and names[-1] == "RANK"
     assert table[9].tolist() == [27, 28, 29]  # RASI is the 10th marker
+    assert table[11].tolist() == [33, 34, 35]  # RANK the 12th
     names, table = parse_channel_labels(["A22:LTOE.z", "A22:LTOE.x", "A22:LTOE.y"])
     assert names == ["A22:LTOE"] and table[0].tolist() == [1, 2, 0]
     with pytest.raises(ValueError, match="without all of X, Y, Z"):

@@ -10,6 +10,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.c3d_recording import read_c3d
 from systems.mocap.recording_marker_source import (
     RecordingMarkerSource,
@@ -44,7 +45,7 @@ def test_logged_markers_equal_the_recording_then_nan_with_growing_age() -> None:
     sim.AdvanceTo(0.08)
     m = mlog.FindLog(sim.get_context()).data().T
     age = alog.FindLog(sim.get_context()).data()[0]
-    assert m.shape == (9, 30)  # t = 0 ... 0.08
+    assert m.shape == (9, MARKER_PORT_SIZE)  # t = 0 ... 0.08
     # the log at t = k * 10 ms holds recording sample k (no one-step delay) ...
     assert np.array_equal(m[:5], rec.markers)
     assert np.all(age[:5] == 0.0)

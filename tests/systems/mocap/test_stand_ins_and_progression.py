@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from systems.markers import marker_slice
+from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from systems.mocap.progression import (
     DIRECTIONS,
     detect_progression,
@@ -58,9 +58,9 @@ def test_rotations_are_proper_and_map_walking_to_plus_x(direction: str) -> None:
 
 
 def _walker(n: int, rate: float, speed: float, belt: bool) -> np.ndarray:
-    """Toy gait (N, 30) along +X: feet alternate swing (fast forward) and stance."""
+    """Toy gait (N, MARKER_PORT_SIZE) along +X: feet alternate swing (fast forward) and stance."""
     t = np.arange(n) / rate
-    m = np.full((n, 30), np.nan)
+    m = np.full((n, MARKER_PORT_SIZE), np.nan)
     pelvis = 0.0 if belt else speed * t
     for label, y in (("LASI", 0.12), ("RASI", -0.12)):
         m[:, marker_slice(label)] = np.stack([pelvis + 0 * t, y + 0 * t, 0.9 + 0 * t], axis=1)
@@ -81,11 +81,11 @@ def test_detection_by_pelvis_then_by_foot_swing() -> None:
     p = detect_progression(belt, 100.0)
     assert (p.direction, p.method) == ("+X", "foot_swing")
     # the same treadmill walk mirrored to -X is detected as such
-    flipped = (belt.reshape(400, 10, 3) * [-1.0, -1.0, 1.0]).reshape(400, 30)
+    flipped = (belt.reshape(400, NUM_MARKERS, 3) * [-1.0, -1.0, 1.0]).reshape(400, MARKER_PORT_SIZE)
     assert foot_swing_direction(flipped, 100.0) == "-X"
     assert detect_progression(belt, 100.0, given="-Y").method == "given"
 
 
 def test_undetectable_progression_asks_for_the_option() -> None:
     with pytest.raises(ValueError, match="give it as an option"):
-        detect_progression(np.full((5, 30), np.nan), 100.0)
+        detect_progression(np.full((5, MARKER_PORT_SIZE), np.nan), 100.0)

@@ -7,6 +7,7 @@ import time
 
 import numpy as np
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 
@@ -14,7 +15,7 @@ class _Manual(BackgroundMarkerClient):
     """A client whose frames the test publishes by hand (no thread)."""
 
     def publish(self, arrival: float) -> None:
-        self._publish(np.zeros(30), arrival)
+        self._publish(np.zeros(MARKER_PORT_SIZE), arrival)
 
 
 def test_returns_none_at_the_deadline_when_no_frame_comes() -> None:

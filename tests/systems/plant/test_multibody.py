@@ -9,7 +9,9 @@ import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
+from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, marker_index
 from systems.plant import Treadmill, load_participant, make_walker_core, walker_kernel
+from systems.plant.leg_geometry import ANKLE_MARKER_LATERAL_M
 from systems.plant.multibody import leg_sdf
 from systems.plant.walker_core import O_MARKERS, RIGHT, STATE_SIZE
 
@@ -42,8 +44,8 @@ def test_markers_match_multibody_plant(setup, thigh_deg, knee_deg, ankle_deg):
     kin_r = [[th, kn, an, 0.0, 0.0], [0.0] * 5, [0.0] * 5]
     kin_l = [[0.0, 5.0 * math.pi / 180, 0.0, 0.0, 0.0], [0.0] * 5, [0.0] * 5]
     core._write_outputs(xs, [kin_l, kin_r], (0.3, 0.8), (0.0, 0.0))
-    markers = np.array(xs[O_MARKERS : O_MARKERS + 30]).reshape(10, 3)
-    hz = markers[9, 2] - core.body.asis_from_hip_xz_m[1]  # RASI z - its offset at tilt 0
+    markers = np.array(xs[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE]).reshape(NUM_MARKERS, 3)
+    hz = markers[marker_index("RASI"), 2] - core.body.asis_from_hip_xz_m[1]  # its tilt-0 offset
     ankle_shoe = np.asarray(core.shoe_pts[RIGHT].markers_xz)
     for j in range(4):
         p_foot = np.array([ankle_shoe[j, 0], 0.0, ankle_shoe[j, 1]])
@@ -52,6 +54,12 @@ def test_markers_match_multibody_plant(setup, thigh_deg, knee_deg, ankle_deg):
         # Closed form == multibody kinematics (to float rounding), x and z; hip at (0, hz).
         assert got[0] == pytest.approx(expected[0], abs=1e-12)
         assert got[2] - hz == pytest.approx(expected[2], abs=1e-12)
+    # The lateral malleolus sits on the shank's distal end, the ankle joint (the foot body's
+    # origin) in the sagittal plane, half the malleolar width plus the marker radius lateral.
+    ankle = markers[marker_index("RANK")]
+    assert ankle[0] == pytest.approx(x_wf.translation()[0], abs=1e-12)
+    assert ankle[2] - hz == pytest.approx(x_wf.translation()[2], abs=1e-12)
+    assert ankle[1] == pytest.approx(-(core.body.hip_half_width_m + ANKLE_MARKER_LATERAL_M))
 
 
 def test_support_vertex_tables_match_brute_force(setup):

@@ -5,7 +5,9 @@ of commit 9b87adb (before issue 23; ``make_walker_base.py`` in the same folder w
 that commit's environment): FES OFF, TA and GS stimulated, GS on an incline. With every new
 amount at 0 (``ResponseParams.none()`` and ``stance.belt_contact = 0``) the walker must write
 the same outputs: bit for bit on the tested stack (Drake 1.51.1 / numpy 2.4, Python 3.11),
-within 1e-9 on other stacks, whose last bits differ (``docs/logs.md``).
+within 1e-9 on other stacks, whose last bits differ (``docs/logs.md``). The markers the layout
+gained since (the ankle markers, issue 25) are left out of the comparison: every output the
+walker had then must stay as it was.
 """
 
 from __future__ import annotations
@@ -18,8 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_PORT_SIZE
 from systems.plant import load_participant
 from systems.plant.participant import Participant, ResponseParams, StanceParams
+from systems.plant.walker_core import O_MARKERS
 
 BASE = Path(__file__).resolve().parents[2] / "data" / "walker-base"
 
@@ -42,6 +46,12 @@ def ablated(name: str) -> Participant:
     )
 
 
+def first_layout(outputs: np.ndarray) -> np.ndarray:
+    """The walker's output rows without the marker slots added after the first layout."""
+    added = np.arange(O_MARKERS + 3 * len(FIRST_LAYOUT_LABELS), O_MARKERS + MARKER_PORT_SIZE)
+    return np.ascontiguousarray(np.delete(outputs, added, axis=1))
+
+
 def _tested_stack() -> bool:
     from importlib.metadata import version
 
@@ -54,7 +64,7 @@ def test_all_new_amounts_zero_is_the_walker_before_issue_23(case, monkeypatch):
     maker = _maker()
     monkeypatch.setattr(maker, "load_participant", ablated)
     base = np.load(BASE / "walker_base.npz")
-    outputs = maker.walk_outputs(*maker.CASES[case])
+    outputs = first_layout(maker.walk_outputs(*maker.CASES[case]))
     if _tested_stack():
         # every tick's whole output vector, bit for bit
         assert hashlib.sha256(outputs.tobytes()).hexdigest() == str(base[f"{case}/sha256"])
@@ -69,7 +79,7 @@ def test_the_new_walker_differs_from_the_old():
     # belt (another thigh in stance, another cadence) and the walks differ
     maker = _maker()
     base = np.load(BASE / "walker_base.npz")
-    outputs = maker.walk_outputs(*maker.CASES["off_p01_1.2_level"])
+    outputs = first_layout(maker.walk_outputs(*maker.CASES["off_p01_1.2_level"]))
     every = outputs[maker.EVERY - 1 :: maker.EVERY]
     assert np.nanmax(np.abs(every - base[f"off_p01_1.2_level/every_{maker.EVERY}"])) > 0.01
 

@@ -13,6 +13,7 @@ from fesdiagram.analysis.stance_on_belt import (
     foot_flat_heel_speeds,
     pelvis_excursions,
 )
+from systems.markers import NUM_MARKERS
 from systems.plant import load_participant
 from systems.plant import walker_kernel as kernel
 from systems.plant.participant import StanceParams
@@ -27,7 +28,7 @@ def _events(w, leg: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _heel_speeds(w, speed: float, slope: float) -> np.ndarray:
-    markers = w.markers.reshape(len(w.markers), 10, 3)
+    markers = w.markers.reshape(len(w.markers), NUM_MARKERS, 3)
     out = []
     for leg in (0, 1):
         hs, to = _events(w, leg)
@@ -57,7 +58,7 @@ def test_the_heel_moves_with_the_belt_in_foot_flat(speed, slope):
 @pytest.mark.parametrize(("speed", "slope"), CONDITIONS)
 def test_no_toe_off_drags_and_the_pelvis_stays_put(speed, slope):
     w = walk(load_participant("P01"), speed, 20.0, slope=slope)
-    markers = w.markers.reshape(len(w.markers), 10, 3)
+    markers = w.markers.reshape(len(w.markers), NUM_MARKERS, 3)
     toe_offs = 0
     for leg in (0, 1):
         hs, to = _events(w, leg)

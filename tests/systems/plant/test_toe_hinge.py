@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from systems.markers import NUM_MARKERS
 from systems.plant import Treadmill, load_participant, make_walker_core, walker_kernel
 from systems.plant.walker_core import LEFT, RIGHT
 from tests.systems.plant.walk_helpers import mtc_both, walk
@@ -66,7 +67,7 @@ def _rigid_clearance_from_markers(core, markers: np.ndarray, leg: int) -> float:
     """Clearance of the rigid shoe (toe hinge at 0) posed by its HEEL and MTP1 markers
     (noise-free, level belt): the lowest anterior-sole point's height."""
     q = core.shoe_pts[leg].markers_xz
-    m = markers.reshape(10, 3)[4 * leg : 4 * leg + 4][:, [0, 2]]
+    m = markers.reshape(NUM_MARKERS, 3)[4 * leg : 4 * leg + 4][:, [0, 2]]
     d_shoe, d_lab = q[0] - q[3], m[0] - m[3]
     pitch = math.atan2(d_lab[1], d_lab[0]) - math.atan2(d_shoe[1], d_shoe[0])
     c, s = math.cos(pitch), math.sin(pitch)

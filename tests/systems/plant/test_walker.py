@@ -18,7 +18,7 @@ from systems.plant.walker_core import OUTPUT_SIZE, STATE_SIZE
 from tests.systems.plant.walk_helpers import NO_STIM, walk
 
 PORTS = {
-    "markers": 30,
+    "markers": MARKER_PORT_SIZE,
     "true_clearance_m": 2,
     "joint_angles_deg": 6,
     "true_events": 6,

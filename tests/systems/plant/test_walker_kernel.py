@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.plant import Treadmill, WalkerOptions, load_participant, make_simulated_walker
 from systems.plant import walker_kernel as kernel
 from systems.plant.walker import WalkerPlant, make_walker_core
@@ -94,7 +95,7 @@ def test_compiled_tick_equals_its_python_source(index, interpreted):
     events = compiled[1:, O_EVENTS : O_EVENTS + 6]
     assert events[:, 2].any() and events[:, 5].any()
     assert events[:, 0].any() and events[:, 3].any()
-    markers = compiled[:, O_MARKERS : O_MARKERS + 30]
+    markers = compiled[:, O_MARKERS : O_MARKERS + MARKER_PORT_SIZE]
     assert np.isnan(markers).any() and not np.isnan(markers).all()
     # Bit for bit, NaNs in the same places (compare the bit patterns).
     python = interpreted[f"case{index}"]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from systems.markers import MARKER_PORT_SIZE
 from systems.plant import Participant, Treadmill, WalkerOptions, make_walker_core
 from systems.plant.walker_core import (
     I_PHI,
@@ -36,7 +37,7 @@ class Walk:
     angles: np.ndarray  # (n, 6)
     activation: np.ndarray  # (n, 4)
     fatigue: np.ndarray  # (n, 4)
-    markers: np.ndarray  # (n, 30)
+    markers: np.ndarray  # (n, MARKER_PORT_SIZE)
     stimulation: np.ndarray  # (n, 8)
     contact: np.ndarray  # (n, 2) toe contact flags
 
@@ -111,7 +112,7 @@ def walk(
         out["angles"].append(x[O_ANGLES : O_ANGLES + 6].copy())
         out["activation"].append(x[O_ACT : O_ACT + 4].copy())
         out["fatigue"].append(x[O_FAT : O_FAT + 4].copy())
-        out["markers"].append(x[O_MARKERS : O_MARKERS + 30].copy())
+        out["markers"].append(x[O_MARKERS : O_MARKERS + MARKER_PORT_SIZE].copy())
         out["stimulation"].append(stim)
         out["contact"].append(x[O_CONTACT : O_CONTACT + 2].copy())
     return Walk(core, **{k: np.array(v) for k, v in out.items()})
