@@ -19,7 +19,9 @@ ASIS midpoint (pelvis), all relative to the pelvis:
   has lasted the predicted stance duration minus the lead, PP2 is behind the pelvis and the heel
   has risen (heel-off: the HEEL marker ``heel_rise`` above its lowest height of this stance, or
   no heel marker); and never before ``min_stance_fraction`` of the learnt stance duration (once
-  one stance is learnt);
+  one stance is learnt). Where the heel marker is missing, the lateral-malleolus marker (ANK)
+  stands in for it in both heel-off tests: on the shank's distal end it stays with the flat
+  foot, moving back with the floor, and rises and moves forward from heel-off on;
 * **mid-stance onset** as in the paper (PP2 passes the ASIS midpoint going backwards);
 * ``v_walk``, the walking speed, is learnt: the mean backward speed of the stance toe relative
   to the pelvis over each stance's plateau, averaged over the last strides (before the first
@@ -44,8 +46,10 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   stance duration [steps] (NaN until one stance), toe-off declared early in this stance (0/1),
   this stance's peak low-passed backward toe speed [m/s] (0 from each heel strike), lowest heel
   height of this stance [m], last valid PP2 height [m] (NaN until the first), steps since it,
-  PP2 vertical velocity [m/s] (NaN until two valid frames);
-* ``markers`` (30,) float64 [m], NaN = occluded;
+  PP2 vertical velocity [m/s] (NaN until two valid frames), last valid pelvis-relative ANK
+  coordinate [m] (NaN until the first), steps since it, ANK velocity [m/s] (NaN until two valid
+  frames), lowest ANK height of this stance [m] (NaN from each heel strike until seen);
+* ``markers`` (``MARKER_PORT_SIZE``,) float64 [m], NaN = occluded;
 * ``config`` (:data:`CONFIG_SIZE`,) float64: walking-direction sign, period [s], longest bridged
   gap [steps], heel-strike and toe-off fractions of the walking speed, confirmation count,
   minimum steps in each internal phase (indexed by ``Phase`` code), those three ``Phase`` codes
@@ -56,9 +60,9 @@ Array layouts (built once per estimator by :func:`pack_events_config`):
   the walking speed], heel rise that counts as heel-off [m], shortest stance before a toe-off
   [fraction of the learnt stance duration], PP2 rise speed that counts as a toe-off [fraction of
   the walking speed; 0 = off], heel-strike fraction where PP2 decides;
-* ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the 30-vector of the walking-direction
-  coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL and PP2 vertical (Z)
-  coordinates.
+* ``layout`` (:data:`LAYOUT_SIZE`,) int64: indices in the marker vector of the
+  walking-direction coordinate of the leg's PP2, HEEL, LASI and RASI, then of the leg's HEEL and
+  PP2 vertical (Z) coordinates, then the walking-direction and vertical coordinates of its ANK.
 
 The return value is the bit mask of the outputs that changed (bit ``i``: ``x[i]``).
 """
@@ -100,7 +104,11 @@ HEEL_LOW = 23  # lowest heel height of this stance [m]; NaN from each heel strik
 TOE_Z_PREV = 24  # last valid PP2 height [m]
 TOE_Z_GAP = 25  # steps since it
 TOE_Z_VEL = 26  # PP2 vertical velocity [m/s]; NaN until two valid frames
-STATE_SIZE = 27
+ANK_PREV = 27  # last valid pelvis-relative lateral-malleolus (ANK) coordinate [m]
+ANK_GAP = 28  # steps since it
+ANK_VEL = 29  # ANK velocity relative to the pelvis [m/s]; NaN until two valid frames
+ANK_LOW = 30  # lowest ANK height of this stance [m]; NaN from each heel strike until seen
+STATE_SIZE = 31
 NUM_OUTPUTS = 5
 
 # Config layout (float64).
@@ -133,7 +141,9 @@ L_LASI = 2
 L_RASI = 3
 L_HEEL_Z = 4
 L_PP2_Z = 5
-LAYOUT_SIZE = 6
+L_ANK = 6
+L_ANK_Z = 7
+LAYOUT_SIZE = 8
 
 PLATEAU_FRACTION = 0.5
 """A stance sample counts towards the learnt walking speed when the toe moves backwards at more
@@ -174,6 +184,8 @@ def pack_events_config(
     i_rasi: int,
     i_heel_z: int,
     i_pp2_z: int,
+    i_ank: int,
+    i_ank_z: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(config, layout)`` arrays of the module docstring (step counts are whole numbers)."""
     min_frames = [0.0] * 3
@@ -189,7 +201,8 @@ def pack_events_config(
             float(to_lift), float(hs_fraction_pp2),
         ]
     )
-    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z, i_pp2_z], dtype=np.int64)
+    layout = np.array([i_pp2, i_heel, i_lasi, i_rasi, i_heel_z, i_pp2_z, i_ank, i_ank_z],
+                      dtype=np.int64)
     return config, layout
 
 
@@ -199,7 +212,7 @@ def initial_state() -> list[float]:
     x[PHASE] = x[INTERNAL] = float(_EARLY)
     x[FRAMES_IN_PHASE] = START_FRAMES  # no transition yet
     for i in (TOE_PREV, TOE_VEL, HEEL_PREV, HEEL_VEL, V_WALK, V_BOOT, STANCE_PRED, HEEL_LOW,
-              TOE_Z_PREV, TOE_Z_VEL):
+              TOE_Z_PREV, TOE_Z_VEL, ANK_PREV, ANK_VEL, ANK_LOW):
         x[i] = math.nan
     return x
 
@@ -246,7 +259,7 @@ def _learn_stance(x: np.ndarray, config: np.ndarray) -> None:
 
 @njit(cache=True)
 def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
-             heel_z: float, toe_z: float, config: np.ndarray) -> None:
+             heel_z: float, toe_z: float, ank: float, ank_z: float, config: np.ndarray) -> None:
     """The step after the events were cleared and the phase counter advanced.
 
     Long: the adaptive method's phase machine in one compiled function: every transition reads the
@@ -262,10 +275,12 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
         x[TOE_GAP] += 1.0
         x[HEEL_GAP] += 1.0
         x[TOE_Z_GAP] += 1.0
+        x[ANK_GAP] += 1.0
         return
     _velocity(x, toe_rel, TOE_PREV, TOE_GAP, TOE_VEL, max_gap, period)
     _velocity(x, heel_rel, HEEL_PREV, HEEL_GAP, HEEL_VEL, max_gap, period)
     _velocity(x, toe_z, TOE_Z_PREV, TOE_Z_GAP, TOE_Z_VEL, max_gap, period)
+    _velocity(x, sign * (ank - pelvis), ANK_PREV, ANK_GAP, ANK_VEL, max_gap, period)
     v_toe = x[TOE_VEL]
     if math.isnan(v_toe):
         return  # first frame after a long gap: hold until the velocity restarts
@@ -290,6 +305,13 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
         x[PUSH_PEAK] = boot
     if not in_swing and not (heel_z >= x[HEEL_LOW]) and not math.isnan(heel_z):
         x[HEEL_LOW] = heel_z
+    if not in_swing and not (ank_z >= x[ANK_LOW]) and not math.isnan(ank_z):
+        x[ANK_LOW] = ank_z
+    # Heel-off, for the toe-off's heel gate and the lead: the heel marker's velocity and rise,
+    # or where it is missing the ankle marker's (NaN where neither is seen: the gates open).
+    off_vel, rise = x[HEEL_VEL], heel_z - x[HEEL_LOW]
+    if math.isnan(off_vel) and math.isnan(heel_z):
+        off_vel, rise = x[ANK_VEL], ank_z - x[ANK_LOW]
     if not in_swing and not math.isnan(v_walk) and back > PLATEAU_FRACTION * v_walk:
         x[STANCE_SUM] += back
         x[STANCE_COUNT] += 1.0
@@ -321,9 +343,10 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
         beyond = (
             (v_toe > thr or lifting)
             and (toe_rel < 0.0 or x[FRAMES_IN_PHASE] >= START_FRAMES)
-            # the heel has left the floor (no longer moving back with it), or has no marker; so
-            # a slow-down of the stance foot in mid-stance is not a toe-off
-            and not (x[HEEL_VEL] <= -PLATEAU_FRACTION * scale)
+            # the heel has left the floor (no longer moving back with it; without a heel marker
+            # the ankle marker tells, without either the gate is open); so a slow-down of the
+            # stance foot in mid-stance is not a toe-off
+            and not (off_vel <= -PLATEAU_FRACTION * scale)
             # and the stance has lasted the learnt share of the last strides' stances (no
             # toe-off in the first half of a stance, whatever the foot does)
             and not (x[FRAMES_IN_PHASE] < config[C_TO_MIN_STANCE] * x[STANCE_PRED])
@@ -341,6 +364,7 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
             x[DECLARED] = 0.0
             x[PUSH_PEAK] = 0.0
             x[HEEL_LOW] = math.nan
+            x[ANK_LOW] = math.nan
             x[STANCE_SUM] = 0.0
             x[STANCE_COUNT] = 0.0
         else:  # toe-off (from late stance, or early stance if mid-stance was missed)
@@ -362,9 +386,9 @@ def _advance(x: np.ndarray, toe: float, heel: float, lasi: float, rasi: float,
             not mid  # one event per step: an anticipated toe-off waits for the next one
             and lead > 0.0 and synced and x[DECLARED] < 0.5 and not math.isnan(pred)
             and x[FRAMES_IN_PHASE] >= pred - lead and toe_rel < 0.0
-            # heel-off: the heel has risen above its lowest height of this stance (or it has no
-            # marker)
-            and not (heel_z - x[HEEL_LOW] < config[C_HEEL_RISE])
+            # heel-off: the heel (without a heel marker, the ankle) has risen above its lowest
+            # height of this stance (or neither has a marker)
+            and not (rise < config[C_HEEL_RISE])
         ):
             x[DECLARED] = 1.0  # toe-off anticipated: swing declared before the foot leaves
             x[TOE_OFF] = 1.0
@@ -391,7 +415,7 @@ def events_step(
     x[FRAMES_IN_PHASE] += 1.0
     _advance(x, markers[layout[L_PP2]], markers[layout[L_HEEL]], markers[layout[L_LASI]],
              markers[layout[L_RASI]], markers[layout[L_HEEL_Z]], markers[layout[L_PP2_Z]],
-             config)
+             markers[layout[L_ANK]], markers[layout[L_ANK_Z]], config)
     mask = 0
     if x[PHASE] != old0:
         mask |= 1
@@ -410,8 +434,9 @@ def events_step(
 def events_run(
     x: np.ndarray, frames: np.ndarray, config: np.ndarray, layout: np.ndarray, rows: np.ndarray
 ) -> None:
-    """:func:`events_step` over ``frames`` ((N, 30), one per period) from state ``x`` (advanced
-    in place); row ``k`` of ``rows`` ((N, :data:`NUM_OUTPUTS`)) gets the outputs after step ``k``.
+    """:func:`events_step` over ``frames`` ((N, ``MARKER_PORT_SIZE``), one per period) from state
+    ``x`` (advanced in place); row ``k`` of ``rows`` ((N, :data:`NUM_OUTPUTS`)) gets the outputs
+    after step ``k``.
 
     The offline run of the same kernel, in one compiled loop (the estimator's ``detect``, the
     event benchmarks and the cross-validation's parameter sweeps)."""

@@ -319,6 +319,8 @@ def adaptive_arrays(params: GaitPhaseParams, leg: str) -> tuple[np.ndarray, np.n
         i_rasi=3 * marker_index("RASI") + a,
         i_heel_z=3 * marker_index(prefix + "HEEL") + 2,
         i_pp2_z=3 * marker_index(prefix + "PP2") + 2,
+        i_ank=3 * marker_index(prefix + "ANK") + a,
+        i_ank_z=3 * marker_index(prefix + "ANK") + 2,
     )
 
 

@@ -203,6 +203,51 @@ def strike_foot_speeds(raw, leg: str) -> list[tuple[float, float]]:
     return out
 
 
+def test_the_ankle_marker_times_no_strike_the_toe_does_not(real_data: Path) -> None:
+    # Why the heel-strike rule does not read the lateral-malleolus marker where the heel is
+    # missing (docs/blocks/gait_phase.md, "What the ankle markers tell"):
+    # (a) at the marked strikes of the nine recordings (and 10 and 20 ms before each), the
+    # ankle moves relative to the pelvis as PP2 does: the two forward velocities differ by
+    # 0.04 v (median), 0.11 v (90 %), at most 0.26 v (PlugInC3D, 60 Hz), about one grid step
+    # of the fitted fractions (0.1 v, 4 ms): a threshold on the ankle fires when PP2's does
+    # (tried: the ankle in PP2's place, fitted the same way, meets the target in the same 2 of
+    # the 5 toe-only strike cases)
+    diffs = []
+    for spec in ANNOTATED_RECORDINGS:
+        raw = read_c3d(spec.path(real_data))
+        m, dt = raw.markers, 1.0 / raw.rate_hz
+        pelvis = 0.5 * (m[:, marker_slice("LASI").start] + m[:, marker_slice("RASI").start])
+        for leg in LEGS:
+            p = "L" if leg == "left" else "R"
+            vel = {n: np.gradient(m[:, marker_slice(p + n).start] - pelvis, dt)
+                   for n in ("PP2", "ANK")}
+            back = -vel["PP2"][np.isfinite(vel["PP2"])]
+            v = np.mean(back[back > 0.5 * np.median(back[back > 0])])
+            wrong = spec.wrong.get(f"{leg}/heel_strike", ())
+            for time_s in raw.events[leg].heel_strike:
+                if time_s < LOCK_ON_S or any(abs(time_s - w) < 1e-3 for w in wrong):
+                    continue
+                for before in (0.0, 0.01, 0.02):
+                    a, b = (np.interp(time_s - before, raw.t, vel[n]) for n in ("ANK", "PP2"))
+                    if np.isfinite(a) and np.isfinite(b):
+                        diffs.append(abs(a - b) / v)
+    assert len(diffs) >= 100
+    assert np.median(diffs) < 0.06 and np.percentile(diffs, 90) < 0.15 and max(diffs) < 0.3
+    # (b) nor does the foot's rotation about the ankle time the contact: a child lands on its
+    # forefoot (2198928, left strike 1.083 s, plate-checked): the ankle-to-PP2 line is pitched
+    # 15 deg toe down (25-40 deg in the 50 ms before) and still turns toe up at over 200 deg/s
+    # when the plate loads (the other strikes of the file land toe up, 3-11 deg), so a
+    # rule waiting for the toe-down turn of a heel contact (tried, fitted as above: the fit
+    # turns it off, held out it shows this walk's strikes up to 117 ms late) cannot place it
+    rec = read_c3d(RECORDINGS["2198928.c3d"].path(real_data)).resampled(DT)
+    k = int(round(1.083 / DT))
+    d = rec.markers[:, marker_slice("LPP2")] - rec.markers[:, marker_slice("LANK")]
+    pitch = np.degrees(np.arctan2(d[:, 2], d[:, 0]))
+    assert -20.0 < pitch[k] < -10.0 and pitch[k - 5] < -25.0, pitch[k - 5 : k + 1]
+    rate = np.diff(pitch[k - 2 : k + 3]) / DT
+    assert (rate > 200.0).all(), rate
+
+
 def test_wrong_annotation_is_shown_from_the_kinematics(real_data: Path) -> None:
     # PlugInC3D R foot off 1.917 s, left out of the figures above. At the marked time the toe
     # marker is already 38 mm above its lowest point of the stance before (the toe has risen),
@@ -697,6 +742,34 @@ def test_a_toe_rolling_back_with_the_foot_is_not_lifting(walker_runs) -> None:
     assert rises >= 10  # the test is not vacuous: PP2 does rise that fast before toe-off
 
 
+def test_without_a_heel_marker_the_ankle_tells_heel_off() -> None:
+    # The walker at 0.7 m/s, +5 deg, its heel markers removed (a toe-and-ankle marker set): in
+    # the right stance from 24.18 s its PP2 slows to 0.3-0.5 v relative to the pelvis at 25.0 s,
+    # 250 ms before the true toe-off (25.26 s), while its foot is still flat on the belt: the
+    # heel, and the lateral malleolus above it, still move back with the belt at 0.6-0.8 v.
+    # Without a heel marker the heel-off gate reads the ankle marker, so that slow-down is not
+    # a toe-off; with neither marker the gate is open and it is taken for one.
+    markers, events = walker_run(0.7, 5.0, 25.6)
+    true = np.flatnonzero(events[:, 4] > 0.5) * DT  # right true toe-offs
+    assert true[-1] == pytest.approx(25.26)
+    no_heel = markers.copy()
+    for label in ("LHEEL", "RHEEL"):
+        no_heel[:, marker_slice(label)] = np.nan
+    neither = no_heel.copy()
+    for label in ("LANK", "RANK"):
+        neither[:, marker_slice(label)] = np.nan
+    stance = (24.3, 25.2)  # the right stance before that toe-off, after its loading
+    for frames, early_expected in ((markers, False), (no_heel, False), (neither, True)):
+        got = detected_times(frames, "right", GaitPhaseParams())["toe_off"]
+        early = got[(got >= stance[0]) & (got <= stance[1])]
+        assert bool(len(early)) == early_expected, early
+        if early_expected:
+            assert early[0] == pytest.approx(25.03)  # 230 ms before the foot leaves the belt
+        else:  # the true toe-off is found instead, within 20 ms
+            m = match_times(got, true[-1:])
+            assert len(m.errors_s) == 1 and abs(m.errors_s[0]) <= 0.020 + 1e-9, m
+
+
 def test_offline_detection_is_the_blocks() -> None:
     # detect_adaptive (the fit's sweeps) and the block's detect run the same kernel; the block's
     # detect is the per-step kernel looped in compiled code: the same rows as stepping it
@@ -749,7 +822,9 @@ KERNEL_STEPS = 3000
 def events_kernel_frames(seed: int, count: int) -> np.ndarray:
     """The pp2_velocity test's noisy, gappy synthetic walk (treadmill then overground, a speed
     change, dropped frames, marker jumps), with a heel marker 0.18 m behind PP2 that lands 50 ms
-    before it and is missing in bursts of its own, and a PP2 that rises while it moves forward
+    before it and is missing in bursts of its own, an ankle marker 0.12 m behind PP2 that moves
+    with it 3 frames later and rises with its forward motion, missing in other bursts (so the
+    heel-off tests read it where the heel is gone), and a PP2 that rises while it moves forward
     relative to the pelvis (so the toe-off's lift test is exercised)."""
     frames = kernel_frames(seed, count)
     rng = np.random.default_rng(seed + 100)
@@ -760,8 +835,14 @@ def events_kernel_frames(seed: int, count: int) -> np.ndarray:
     frames[:, heel.start] = np.roll(frames[:, pp2.start], -5) - 0.18  # PP2 5 frames later
     frames[:, heel.start + 1] = -0.1
     frames[:, heel.start + 2] = 0.02
+    ankle = marker_slice("RANK")
+    frames[:, ankle.start] = np.roll(frames[:, pp2.start], -3) - 0.12
+    frames[:, ankle.start + 1] = -0.14
+    frames[:, ankle.start + 2] = 0.08 + 0.03 * np.nan_to_num(np.roll(forward, -3))
     for start in rng.integers(0, count - 30, 10):
         frames[start : start + rng.integers(1, 20), heel] = np.nan
+    for start in rng.integers(0, count - 30, 6):
+        frames[start : start + rng.integers(1, 20), ankle] = np.nan
     return frames
 
 
