@@ -315,8 +315,9 @@ def clearance_from_markers(
 
 @njit("void(float64[::1], int64[::1], float64[:, ::1])", cache=True)
 def gather_shoe(markers: np.ndarray, bases: np.ndarray, meas: np.ndarray) -> None:
-    """The leg's four shoe markers from the marker vector ``markers`` (3M) into ``meas`` (4, 3) [m], in
-    marker order; a marker the shoe model does not know (``bases`` -1) is a NaN row."""
+    """The leg's four shoe markers from the marker vector ``markers`` (3M) into ``meas``
+    (4, 3) [m], in marker order; a marker the shoe model does not know (``bases`` -1) is a
+    NaN row."""
     for j in range(NUM_SHOE_MARKERS):
         base = bases[j]
         for a in range(3):

@@ -202,7 +202,8 @@ def shoe_arrays(shoes: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 class GroundMonitor(LeafSystem):
     """The ground plane checked against the walk (module docstring), both legs.
 
-    Inputs: ``markers`` (3M, m; the layout of `systems/markers.py`; NaN = occluded), ``gait`` (4: the left and right gait phase,
+    Inputs: ``markers`` (3M, m; the layout of `systems/markers.py`; NaN = occluded),
+    ``gait`` (4: the left and right gait phase,
     :class:`systems.gait_codes.Phase` codes, then their cycle counts: a leg counts once its
     phase is synchronised, ``cycle_index`` > 0). Outputs, state-backed (updated every
     ``params.period_s`` at ``params.offset_s``): ``ground_mismatch`` (1: 0/1, latched) and

@@ -191,7 +191,8 @@ def describe_marker_check(leg: str, code: int) -> str:
 class MarkerMonitor(LeafSystem):
     """The shoe markers checked every step (module docstring), both shoes.
 
-    Input ``markers`` (3M, m; the layout of `systems/markers.py`; NaN = occluded). Outputs, state-backed (updated every
+    Input ``markers`` (3M, m; the layout of `systems/markers.py`; NaN = occluded). Outputs,
+    state-backed (updated every
     ``params.period_s`` at ``params.offset_s``): ``marker_swap`` and ``marker_slip`` (1 each,
     0/1, latched), ``marker_check`` (2: the left and right shoe's code,
     :func:`describe_marker_check`; 0 = nothing found), ``gait_markers_seen`` (2: 1 when the
