@@ -115,7 +115,8 @@ def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generato
 def standing_frame(shoes: dict[str, Any], height_m: float, slope_deg: float,
                    rng: np.random.Generator, noise_m: float) -> np.ndarray:
     """One marker frame (3M,) [m]: the participant standing still on the belt at ``slope_deg``
-    (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height)."""
+    (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height;
+    no ankle markers: they are optional, and only the walking walker places them)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, STAND_PLACES, frame)
     z = ASIS_HEIGHT_PER_HEIGHT * height_m

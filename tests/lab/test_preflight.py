@@ -129,10 +129,10 @@ def test_each_marker_fail_names_what_and_by_how_much(window) -> None:
 
 
 def _exchanged(frames: np.ndarray, a: str, b: str) -> np.ndarray:
-    f = frames.copy().reshape(len(frames), 10, 3)
+    f = frames.copy().reshape(len(frames), NUM_MARKERS, 3)
     i, j = MARKER_LABELS.index(a), MARKER_LABELS.index(b)
     f[:, [i, j]] = f[:, [j, i]]
-    return f.reshape(len(f), 30)
+    return f.reshape(len(f), MARKER_PORT_SIZE)
 
 
 def test_marker_labels_name_a_swap_and_a_slip(window) -> None:
@@ -155,9 +155,9 @@ def test_marker_labels_name_a_swap_and_a_slip(window) -> None:
     assert not check.passed and "left and right shoes' markers exchanged" in check.detail
     # LHEEL moved 12 mm back along the shoe: the residual is 5 mm (the shoe fit alone barely
     # notices), the three others still fit: named
-    slipped = frames.copy().reshape(len(frames), 10, 3)
+    slipped = frames.copy().reshape(len(frames), NUM_MARKERS, 3)
     slipped[:, MARKER_LABELS.index("LHEEL"), 0] -= 0.012
-    check = marker_label_check(slipped.reshape(len(frames), 30), span, shoes, params)
+    check = marker_label_check(slipped.reshape(len(frames), MARKER_PORT_SIZE), span, shoes, params)
     assert not check.passed and check.detail.startswith("LHEEL slipped on the left shoe")
 
 

@@ -13,7 +13,7 @@ import pytest
 from fesdiagram.lab.sim_lab import standing_frame
 from fesdiagram.lab.sim_lab_faults import LabFaults, belt_rotation, fault_command
 from systems.hardware.fake_rehamove3 import FakeRehaMove3Core, FakeRehaMove3Params
-from systems.markers import MARKER_LABELS
+from systems.markers import FIRST_LAYOUT_LABELS, MARKER_LABELS, NUM_MARKERS
 from systems.shoe import ShoeModel
 
 SHOES = {leg: ShoeModel.default(leg) for leg in ("left", "right")}
@@ -42,7 +42,7 @@ def _say(faults: LabFaults, line: str, stimulator=None) -> str:
 
 
 def _pts(frame: np.ndarray) -> np.ndarray:
-    return frame.reshape(10, 3)
+    return frame.reshape(NUM_MARKERS, 3)
 
 
 def test_the_belt_turned_under_the_walk(frame) -> None:
@@ -78,8 +78,10 @@ def test_a_dropout_hides_markers_for_its_time_and_a_stall_publishes_nothing(fram
     now = time.monotonic()
     assert _say(faults, "dropout left 0.2") == "ok fault dropout LMTP1,LMTP5,LPP2,LHEEL for 0.2 s"
     out = _pts(faults.apply(frame, SHOES, 0.0, now))
-    assert np.isnan(out[:4]).all() and np.isfinite(out[4:]).all()
-    assert np.isfinite(faults.apply(frame, SHOES, 0.0, now + 0.3)).all()  # over
+    # the standing frame has no ankle markers (optional; sim-lab's walker writes them)
+    assert np.isnan(out[:4]).all() and np.isfinite(out[4:len(FIRST_LAYOUT_LABELS)]).all()
+    over = faults.apply(frame, SHOES, 0.0, now + 0.3).reshape(NUM_MARKERS, 3)
+    assert np.isfinite(over[:len(FIRST_LAYOUT_LABELS)]).all()  # over
     assert _say(faults, "stall 150") == "ok fault stall 150 ms"
     assert faults.stalled(time.monotonic()) and not faults.stalled(time.monotonic() + 0.2)
 

@@ -19,8 +19,9 @@ PERIOD_S = 0.01
 
 @dataclass(frozen=True)
 class Walk:
-    """``frames`` (N, 30) [m]; ``gait`` (N, 4): each leg's Phase code, then its cycle count
-    (1 from the start: synchronised), as the ground monitor's ``gait`` input."""
+    """``frames`` (N, 3M) [m] (the layout of ``systems/markers.py``); ``gait`` (N, 4): each
+    leg's Phase code, then its cycle count (1 from the start: synchronised), as the ground
+    monitor's ``gait`` input."""
 
     frames: np.ndarray
     gait: np.ndarray
