@@ -21,7 +21,7 @@ runs the very same source as plain Python; the tests compare the two bit for bit
 
 Array layouts of the fit (built once per shoe by :func:`pack_model`):
 
-* ``bases`` (4,) int64: first coordinate in the 30-vector of each of the leg's four shoe
+* ``bases`` (4,) int64: first coordinate in the marker vector of each of the leg's four shoe
   markers, -1 where the shoe model does not know that marker;
 * ``model`` (16, 6, 3) float64, one block per set of visible markers (bit ``j`` = marker ``j``):
   rows 0-3 the model points of the visible markers (in marker order) minus their centroid,
@@ -63,7 +63,7 @@ def pack_model(
     """``(bases, model)`` arrays of the module docstring, from the shoe's marker model.
 
     ``model_points`` (4, 3) [m], NaN rows for markers the shoe model does not know;
-    ``coordinate_bases``: first coordinate of each shoe marker in the 30-vector; sets with
+    ``coordinate_bases``: first coordinate of each shoe marker in the marker vector; sets with
     fewer than ``min_markers`` known, visible markers are left unusable (invalid clearance).
     """
     known = ~np.isnan(model_points).any(axis=1)
@@ -249,7 +249,7 @@ def clearance_from_markers(
 ) -> None:
     """Write ``[clearance (m) or NaN, valid (0/1)]`` of one frame into ``out`` (2,).
 
-    ``markers`` (30,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
+    ``markers`` (3M,) [m], NaN = occluded. With the fit ``p_measured ~ R (p_model - a_mean) +
     b_mean``, the clearance is ``min_i p_i . m + n . b_mean - m . a_mean - d`` with
     ``m = R^T n`` (the estimator's equation, :mod:`systems.clearance_estimator`). Invalid
     (NaN, 0) when fewer than ``min_markers`` markers are visible, the geometry is degenerate
@@ -315,8 +315,9 @@ def clearance_from_markers(
 
 @njit("void(float64[::1], int64[::1], float64[:, ::1])", cache=True)
 def gather_shoe(markers: np.ndarray, bases: np.ndarray, meas: np.ndarray) -> None:
-    """The leg's four shoe markers from the 30-vector ``markers`` into ``meas`` (4, 3) [m], in
-    marker order; a marker the shoe model does not know (``bases`` -1) is a NaN row."""
+    """The leg's four shoe markers from the marker vector ``markers`` (3M) into ``meas``
+    (4, 3) [m], in marker order; a marker the shoe model does not know (``bases`` -1) is a
+    NaN row."""
     for j in range(NUM_SHOE_MARKERS):
         base = bases[j]
         for a in range(3):
@@ -549,7 +550,7 @@ def ground_step(
 # needs; without them the phase holds, a swing held for seconds while the foot stands).
 #
 # config (MC_SIZE,) float64; layout (4,) int64: first coordinates of LASI, RASI, LPP2, RPP2 in
-# the 30-vector; bases (2, 4) int64 and model (2, 16, 6, 3) float64 as for the ground monitor.
+# the marker vector; bases (2, 4) int64 and model (2, 16, 6, 3) float64 as for the ground monitor.
 # State x: the MS_* entries, then per leg ML_SIZE entries.
 
 MC_SLIP_MIN = 0  # least labelled residual of a slip frame [m]

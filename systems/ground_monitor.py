@@ -202,7 +202,8 @@ def shoe_arrays(shoes: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
 class GroundMonitor(LeafSystem):
     """The ground plane checked against the walk (module docstring), both legs.
 
-    Inputs: ``markers`` (30, m; NaN = occluded), ``gait`` (4: the left and right gait phase,
+    Inputs: ``markers`` (3M, m; the layout of `systems/markers.py`; NaN = occluded),
+    ``gait`` (4: the left and right gait phase,
     :class:`systems.gait_codes.Phase` codes, then their cycle counts: a leg counts once its
     phase is synchronised, ``cycle_index`` > 0). Outputs, state-backed (updated every
     ``params.period_s`` at ``params.offset_s``): ``ground_mismatch`` (1: 0/1, latched) and
@@ -251,7 +252,7 @@ class GroundMonitor(LeafSystem):
             discrete_state.get_mutable_value(self._error)[:] = state[GS_ERROR : GS_ERROR + 2]
 
     def run(self, frames: np.ndarray, gait: np.ndarray) -> "GroundFindings":
-        """The same kernel stepped over ``frames`` (N, 30) and ``gait`` (N, 4: the legs' phase
+        """The same kernel stepped over ``frames`` (N, 3M) and ``gait`` (N, 4: the legs' phase
         codes, then their cycle counts) from the initial state (offline: the pre-flight check,
         tests): every decided stance and the final verdict."""
         x = ground_state(self.params.window_frames)

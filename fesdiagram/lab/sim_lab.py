@@ -103,7 +103,7 @@ def _flat_shoes(shoes: dict[str, Any], places: dict[str, tuple[float, float, flo
 
 def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generator,
                 noise_m: float) -> np.ndarray:
-    """One marker frame (30,) [m]: the unloaded shoes flat on the belt at ``slope_deg``; pelvis
+    """One marker frame (3M,) [m]: the unloaded shoes flat on the belt at ``slope_deg``; pelvis
     NaN (nobody on the treadmill)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, SHOE_PLACES, frame)
@@ -114,8 +114,9 @@ def shoes_frame(shoes: dict[str, Any], slope_deg: float, rng: np.random.Generato
 
 def standing_frame(shoes: dict[str, Any], height_m: float, slope_deg: float,
                    rng: np.random.Generator, noise_m: float) -> np.ndarray:
-    """One marker frame (30,) [m]: the participant standing still on the belt at ``slope_deg``
-    (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height)."""
+    """One marker frame (3M,) [m]: the participant standing still on the belt at ``slope_deg``
+    (shoes flat side by side, LASI/RASI at :data:`ASIS_HEIGHT_PER_HEIGHT` of the body height;
+    no ankle markers: they are optional, and only the walking walker places them)."""
     frame = np.full((NUM_MARKERS, 3), np.nan)
     _flat_shoes(shoes, STAND_PLACES, frame)
     z = ASIS_HEIGHT_PER_HEIGHT * height_m
@@ -161,7 +162,7 @@ class TreadmillWalker:
         self._ticks = 0
 
     def step(self, stimulation: np.ndarray) -> np.ndarray:
-        """One tick with ``stimulation`` (8: us then mA); returns the markers (30) after it."""
+        """One tick with ``stimulation`` (8: us then mA); returns the markers (3M) after it."""
         self._stim.FixValue(self._context, stimulation)
         self._ticks += 1
         self._sim.AdvanceTo(self._ticks * CONTROL_PERIOD_S)
@@ -252,7 +253,7 @@ class SimLab:
         return stimulation_vector(out.state, out.channels)
 
     def tick(self) -> np.ndarray:
-        """One frame of the current mode (30,) [m] as the capture delivers it, the console's
+        """One frame of the current mode (3M,) [m] as the capture delivers it, the console's
         faults on; steps the walker or the dynamometer."""
         frame = self._frame()
         with self._lock:
@@ -261,7 +262,7 @@ class SimLab:
         return self.faults.apply(frame, self.shoes, slope, time.monotonic())
 
     def _frame(self) -> np.ndarray:
-        """One frame of the current mode (30,) [m]; steps the walker or the dynamometer."""
+        """One frame of the current mode (3M,) [m]; steps the walker or the dynamometer."""
         with self._lock:
             mode = self.mode
             if mode == "walk" and self._walker is not None:

@@ -71,7 +71,7 @@ class LabFaults:
 
     def apply(self, frame: np.ndarray, shoes: dict[str, Any], slope_deg: float,
               now: float) -> np.ndarray:
-        """``frame`` (30,) [m] as the capture delivers it with the faults on: the belt turned
+        """``frame`` (3M,) [m] as the capture delivers it with the faults on: the belt turned
         from ``slope_deg`` (the walk's own) to the fault's, the slipped markers moved along
         their shoes, the labels exchanged, the hidden markers NaN."""
         with self._lock:
