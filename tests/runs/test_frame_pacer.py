@@ -10,6 +10,7 @@ import numpy as np
 
 from fesdiagram.runs.realtime.pacer import FramePacer as _FramePacer
 from fesdiagram.runs.realtime.timing import timing_for_steps as _timing_for_steps
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 PERIOD_S = 0.01
@@ -28,7 +29,7 @@ class _Stream(BackgroundMarkerClient):
             due = start + k * self.interval_s
             if stop_event.wait(max(0.0, due - time.monotonic())):
                 return
-            self._publish(np.zeros(30))
+            self._publish(np.zeros(MARKER_PORT_SIZE))
 
 
 def test_each_step_is_triggered_by_its_own_new_frame() -> None:
