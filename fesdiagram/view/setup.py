@@ -150,6 +150,7 @@ def setup_from_texts(
     participant = _yaml(participant_yaml, "participant_yaml", where)
     slope = float(scenario.get("slope_deg", 0.0) or 0.0)
     height = float(participant.get("height_m", DEFAULT_HEIGHT_M) or DEFAULT_HEIGHT_M)
+    segments = participant.get("segments") or {}  # logs before the cohort: the defaults
     aan = scenario.get("assist_as_needed") or {}
     c_min = 1e-3 * float(aan.get("c_min_mm", 10.0))
     shoes = _participant_shoes(participant, where)
@@ -172,8 +173,8 @@ def setup_from_texts(
         shoes=shoes,
         plane=plane,
         slope_deg=slope,
-        thigh_m=THIGH_FRACTION * height,
-        shank_m=SHANK_FRACTION * height,
+        thigh_m=float(segments.get("thigh_fraction", THIGH_FRACTION)) * height,
+        shank_m=float(segments.get("shank_fraction", SHANK_FRACTION)) * height,
         hip_width_m=2.0 * (0.5 - BELL_MEDIAL) * IAD_FRACTION * height,
         u_max_us=u_max,
         c_min_m=c_min,

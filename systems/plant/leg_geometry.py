@@ -213,12 +213,18 @@ class BodyGeometry:
         return self.thigh_m + self.shank_m + self.ankle_height_m
 
 
-def body_geometry(height_m: float, shoe: ShoeLike) -> BodyGeometry:
-    """Winter/Drillis-Contini segment lengths and Bell's hip centre for a height [m]."""
+def body_geometry(
+    height_m: float,
+    shoe: ShoeLike,
+    thigh_fraction: float = THIGH_FRACTION,
+    shank_fraction: float = SHANK_FRACTION,
+) -> BodyGeometry:
+    """Segment lengths (fractions of the height [m]: Winter/Drillis-Contini by default, the
+    participant's ``segments``) and Bell's hip centre."""
     iad = IAD_FRACTION * height_m
     return BodyGeometry(
-        thigh_m=THIGH_FRACTION * height_m,
-        shank_m=SHANK_FRACTION * height_m,
+        thigh_m=thigh_fraction * height_m,
+        shank_m=shank_fraction * height_m,
         ankle_height_m=float(shoe.ankle_position[2]),
         hip_half_width_m=(0.5 - BELL_MEDIAL) * iad,
         asis_from_hip_xz_m=(BELL_POSTERIOR * iad, BELL_INFERIOR * iad),

@@ -18,6 +18,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from systems.channels import CHANNELS
+from systems.plant.leg_geometry import (
+    SHANK_FRACTION,
+    THIGH_FRACTION,
+    BodyGeometry,
+    ShoeLike,
+    body_geometry,
+)
 
 PARTICIPANTS_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "participants"
 """Where the default participant files live."""
@@ -175,6 +182,26 @@ class AnkleControlParams:
             raise ValueError(
                 "passive_damping_nms_per_rad + voluntary_damping_nms_per_rad: got 0, must be > 0"
             )
+
+
+@dataclass
+class SegmentParams:
+    """Leg segment lengths as fractions of body height (``docs/plant.md``, "Participants"): the
+    thigh from the hip joint centre to the knee joint centre, the shank from the knee to the
+    ankle joint centre. The defaults are the Drillis & Contini 1966 fractions (via Winter 2009,
+    Fig. 4.1, recalled); people's vary by a few per cent (``fesdiagram cohort`` samples them)."""
+
+    thigh_fraction: float = THIGH_FRACTION
+    """Thigh length over body height (Drillis & Contini: 0.245)."""
+    shank_fraction: float = SHANK_FRACTION
+    """Shank length over body height (Drillis & Contini: 0.246)."""
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, prefix: str = "") -> None:
+        _check(prefix + "thigh_fraction", self.thigh_fraction, 0.2, 0.3)
+        _check(prefix + "shank_fraction", self.shank_fraction, 0.2, 0.3)
 
 
 @dataclass
@@ -403,6 +430,8 @@ class Participant:
     age_years: float = 29.0
     height_m: float = 1.78
     mass_kg: float = 75.0
+    segments: SegmentParams = field(default_factory=SegmentParams)
+    """Thigh and shank length as fractions of ``height_m``."""
     shoe_mesh: str = ""
     """Shoe scan (mesh file) for ``ShoeModel.load``; empty = the packaged default shoe."""
     shoe_markers: str = ""
@@ -432,6 +461,13 @@ class Participant:
             raise ValueError(f"channel: got {channel!r}, allowed channels are {CHANNELS}")
         return getattr(self, channel)
 
+    def body_geometry(self, shoe: ShoeLike) -> BodyGeometry:
+        """This participant's segment lengths and pelvis landmarks on ``shoe`` (the right one:
+        its ankle height is the leg's last segment)."""
+        return body_geometry(
+            self.height_m, shoe, self.segments.thigh_fraction, self.segments.shank_fraction
+        )
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first out-of-range parameter (with its path)."""
         if self.sex not in ("male", "female"):
@@ -439,6 +475,7 @@ class Participant:
         _check("age_years", self.age_years, 0.0, 120.0)
         _check("height_m", self.height_m, 1.2, 2.2)
         _check("mass_kg", self.mass_kg, 30.0, 200.0)
+        self.segments.validate(prefix="segments.")
         _check("shoe_mass_kg", self.shoe_mass_kg, 0.0, 2.0)
         _check("target_mtc_m", self.target_mtc_m, 0.005, 0.03)
         if bool(self.shoe_mesh) != bool(self.shoe_markers):

@@ -144,12 +144,12 @@ def check_swing_targets(
     """Raise ``ValueError`` (field, value, allowed) when the participant's swing targets cannot
     be met at this speed and slope with their body and shoes: the check a loader runs before
     anything is simulated (the fit is cached, so the walker does not fit again)."""
-    from systems.plant.leg_geometry import body_geometry, shoe_points
+    from systems.plant.leg_geometry import shoe_points
     from systems.plant.swing_calibration import participant_swing
 
     participant.validate()
     shoes = _shoes(participant, shoe)
-    body = body_geometry(participant.height_m, shoes[1])
+    body = participant.body_geometry(shoes[1])
     points = (shoe_points(shoes[0]), shoe_points(shoes[1]))
     participant_swing(participant, body, points, speed_m_s, slope_deg)
 

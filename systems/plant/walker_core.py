@@ -55,7 +55,6 @@ from systems.plant.leg_geometry import (
     G,
     ShoeLike,
     ShoePoints,
-    body_geometry,
     foot_inertia,
     shoe_points,
 )
@@ -262,7 +261,7 @@ class WalkerCore:
         self.h = period_s
         self.slope = math.radians(slope_deg)
         self.normal = np.array([-math.sin(self.slope), math.cos(self.slope)])
-        self.body: BodyGeometry = body_geometry(participant.height_m, shoes[RIGHT])
+        self.body: BodyGeometry = participant.body_geometry(shoes[RIGHT])
         self.shoe_pts: tuple[ShoePoints, ShoePoints] = (
             shoe_points(shoes[LEFT]),
             shoe_points(shoes[RIGHT]),

@@ -91,3 +91,23 @@ def test_file_errors(tmp_path):
     with pytest.raises(ValueError, match="ta_left.u_max_us"):
         load_participant(f)
     assert participant_path("P01").name == "P01.yaml"
+
+
+def test_segment_fractions_set_the_legs_and_are_checked():
+    from systems.shoe import ShoeModel
+
+    shoe = ShoeModel.default("right")
+    p = Participant(height_m=1.80)
+    # Defaults: Drillis & Contini's 0.245 H and 0.246 H, the walker before the fractions.
+    assert p.body_geometry(shoe).thigh_m == 0.245 * 1.80
+    assert p.body_geometry(shoe).shank_m == 0.246 * 1.80
+    p.segments.thigh_fraction = 0.26
+    longer = p.body_geometry(shoe)
+    assert longer.thigh_m == pytest.approx(0.468)
+    # The hip-to-floor leg length (the gait's dimensionless speed) grows by the thigh's 27 mm.
+    assert longer.leg_length_m - Participant(height_m=1.80).body_geometry(shoe).leg_length_m == (
+        pytest.approx(0.015 * 1.80))
+    p.segments.shank_fraction = 0.35
+    with pytest.raises(ValueError, match=r"segments.shank_fraction: got 0.35, must be in \[0.2, "
+                                         r"0.3\]"):
+        p.validate()
