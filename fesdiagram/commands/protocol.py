@@ -18,8 +18,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "(exit code 1)."
         ),
     )
-    parser.add_argument("--participants", nargs="+", metavar="NAME",
-                        help="participants (default: every file in scenarios/participants/)")
+    parser.add_argument("--participants", nargs="+", metavar="NAME|FILE|DIR",
+                        help="participants: names in scenarios/participants/, participant files, "
+                             "or folders of them, e.g. one 'fesdiagram cohort' wrote (default: "
+                             "every file in scenarios/participants/)")
     parser.add_argument("--jobs", type=int, default=None,
                         help="parallel processes (default: all cores)")
     parser.add_argument("--duration-scale", type=float, default=1.0,

@@ -1,7 +1,10 @@
-"""Participant files: find them by name or path, load them with located errors, dump them.
+"""Participant files: find them by name, path or folder, load them with located errors, dump
+them.
 
 A participant (``systems/plant/participant.py``) is a file in ``scenarios/participants/`` or any
-YAML file; a scenario names it in ``participant`` and may override fields of it.
+YAML file; a scenario names it in ``participant`` and may override fields of it. A cohort (the
+protocol's ``--participants``, a sweep's ``participants``) is a list of names, files and folders
+of participant files (``fesdiagram cohort`` writes one): :func:`resolve_participants`.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +37,65 @@ def participant_path(name_or_path: str, *, relative_to: Path | None = None) -> P
             path = relative_to / path
         return path
     return PARTICIPANTS_DIR / f"{name_or_path}.yaml"
+
+
+COHORT_SUMMARY = "cohort.yaml"
+"""The summary ``fesdiagram cohort`` writes beside its participant files: in a folder of
+participants, the one YAML file that is not a participant."""
+
+
+def resolve_participants(
+    values: Sequence[str] | None, *, relative_to: Path | None = None, what: str = "--participants"
+) -> list[str]:
+    """The participants ``values`` name, in order, each as :func:`load_participant` takes it: a
+    packaged name (``P01``) as is, a participant file as its path, a folder as the paths of its
+    participant files (every ``*.yaml`` but :data:`COHORT_SUMMARY`, sorted by name). None or an
+    empty list: the packaged participants. A relative path is looked up next to
+    ``relative_to`` first (a sweep file's folder), then from the working directory.
+
+    Raises :class:`UserInputError` naming ``what`` (the flag or the field) for a value that is no
+    participant, file or folder, a folder without participant files, and two participants of
+    the same name (each participant's recordings go to a folder of its name)."""
+    packaged = participant_names()
+    if not values:
+        if not packaged:
+            raise UserInputError(f"{what}: no participants given and none installed")
+        return packaged
+    people: list[str] = []
+    for value in values:
+        if value in packaged:
+            people.append(value)
+            continue
+        path = Path(value).expanduser()
+        if not path.is_absolute() and relative_to is not None and (relative_to / path).exists():
+            path = relative_to / path
+        if path.is_dir():
+            files = sorted(p for p in path.iterdir() if p.is_file()
+                           and p.suffix in (".yaml", ".yml") and p.name != COHORT_SUMMARY)
+            if not files:
+                raise UserInputError(
+                    f"{what}: folder {str(path)!r} holds no participant files (*.yaml); make "
+                    "one with 'fesdiagram cohort N --seed S --out FOLDER'"
+                )
+            people.extend(str(p) for p in files)
+        elif path.is_file():
+            people.append(str(path))
+        else:
+            raise UserInputError(
+                f"{what}: got {value!r}: no such participant, file or folder; allowed: a name "
+                f"in scenarios/participants/ ({', '.join(packaged) or 'none installed'}), a "
+                "participant YAML file, or a folder of them"
+            )
+    seen: dict[str, str] = {}
+    for person in people:
+        stem = Path(person).stem
+        if stem in seen:
+            raise UserInputError(
+                f"{what}: two participants named {stem!r} ({seen[stem]} and {person}); each "
+                "participant's recordings go to a folder of its name: rename one of the files"
+            )
+        seen[stem] = person
+    return people
 
 
 def load_participant(name_or_path: str, *, relative_to: Path | None = None) -> Participant:

@@ -34,7 +34,7 @@ from typing import Any
 from fesdiagram.errors import UserInputError
 from fesdiagram.runs.pool import drain, worker_pool
 from fesdiagram.scenario.loading import load_scenario
-from fesdiagram.scenario.participants import participant_names
+from fesdiagram.scenario.participants import resolve_participants
 from fesdiagram.scenario.schema import protocol_files
 
 
@@ -49,7 +49,7 @@ class RunSpec:
 
     @property
     def label(self) -> str:
-        return f"{self.participant}/{self.scenario_path.stem}"
+        return f"{Path(self.participant).stem}/{self.scenario_path.stem}"
 
 
 @dataclass(frozen=True)
@@ -79,10 +79,8 @@ class ProtocolResult:
 
 
 def _people(participants: Sequence[str] | None) -> list[str]:
-    people = list(participants) if participants else participant_names()
-    if not people:
-        raise UserInputError("--participants: no participants given and none installed")
-    return people
+    """Names, files and folders of participants (``--participants``) -> one entry each."""
+    return resolve_participants(participants)
 
 
 def plan_runs(

@@ -5,7 +5,7 @@ the fields to vary::
 
     name: cl_gains
     scenario: ../protocol/ol_cl_1.2ms_level.yaml   # relative to this file, or to scenarios/
-    participants: all                              # or a list: [P01, P02]
+    participants: all                              # or a list: [P01, P02], or a folder
     leg: right                                     # the leg whose TA the results report
     set: {duration_s: 120}                         # fixed changes of every run
     grid:                                          # every combination of these values
@@ -47,7 +47,7 @@ from fesdiagram.errors import UserInputError
 from fesdiagram.scenario.loading import dump_scenario, load_scenario, validate
 from fesdiagram.scenario.participants import (
     participant_names,
-    participant_path,
+    resolve_participants,
     validate_participant,
 )
 from fesdiagram.scenario.schema import SCENARIOS_DIR, Scenario, condition_controllers
@@ -165,16 +165,14 @@ def load_sweep(path: str | Path) -> SweepSpec:
     people = raw.get("participants", "all")
     if people == "all":
         people = participant_names()
+    elif isinstance(people, str):
+        people = [people]  # one folder of participant files (or one participant)
     if not (isinstance(people, list) and people and all(isinstance(p, str) for p in people)):
-        raise _fail(path, "participants", f"got {people!r}, must be 'all' or a list of "
-                    f"participant names ({', '.join(participant_names())}) or files")
-    resolved_people = []
-    for person in people:
-        file = participant_path(person, relative_to=path.parent)
-        if not file.is_file():
-            raise _fail(path, "participants", f"got {person!r}: no such participant (installed: "
-                        f"{', '.join(participant_names())})")
-        resolved_people.append(person if person in participant_names() else str(file))
+        raise _fail(path, "participants", f"got {people!r}, must be 'all', a folder of "
+                    "participant files (fesdiagram cohort), or a list of participant names "
+                    f"({', '.join(participant_names())}), files or folders")
+    resolved_people = resolve_participants(people, relative_to=path.parent,
+                                           what=f"{path}: field 'participants'")
     leg = raw.get("leg", "right")
     if leg not in LEGS:
         raise _fail(path, "leg", f"got {leg!r}, allowed {', '.join(LEGS)}")
