@@ -14,6 +14,7 @@ from fesdiagram.errors import UserInputError
 COMMANDS: tuple[str, ...] = (
     "simulate",
     "protocol",
+    "cohort",
     "sweep",
     "validate",
     "conditions",
