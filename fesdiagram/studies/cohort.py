@@ -58,7 +58,7 @@ MAX_SEED = 2**32 - 1
 MAX_DRAWS = 100
 """Draws of one participant before the cohort gives up (the population or the validation set
 is then wrong: no person of it passes)."""
-REFERENCE_DRAWS = 20_000
+REFERENCE_DRAWS = 10_000
 """Unvalidated draws of the population that ``cohort.yaml`` compares the cohort with."""
 REFERENCE_SEED = 20_240_527
 
@@ -110,7 +110,12 @@ class CohortResult:
         return [r for p in self.participants for r in p.redraws]
 
     def redraws_by_reason(self) -> dict[str, int]:
-        return dict(Counter(r.reason for r in self.redraws).most_common())
+        return by_reason(self.redraws)
+
+
+def by_reason(redraws: Sequence[Redraw]) -> dict[str, int]:
+    """How many redraws each reason caused, most frequent first."""
+    return dict(Counter(r.reason for r in redraws).most_common())
 
 
 def participant_name(index: int, n: int) -> str:
@@ -136,7 +141,8 @@ def check_arguments(n: Any, seed: Any, out: Path, jobs: Any) -> None:
         )
 
 
-def _stream(seed: int, index: int) -> np.random.Generator:
+def participant_stream(seed: int, index: int) -> np.random.Generator:
+    """The random stream of participant ``index`` of the cohort of ``seed``."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
@@ -208,7 +214,7 @@ def draw_participant(
     from fesdiagram.studies.protocol import validate_files
 
     name = participant_name(index, n)
-    rng = _stream(seed, index)
+    rng = participant_stream(seed, index)
     redraws: list[Redraw] = []
     with tempfile.TemporaryDirectory(prefix="fesdiagram-cohort-") as tmp:
         for draw in range(1, max_draws + 1):
@@ -260,7 +266,7 @@ def make_cohort(
     check_arguments(n, seed, out, jobs)
     files = [Path(f) for f in scenarios] if scenarios is not None else protocol_files()
     start = time.perf_counter()
-    workers = min(n, jobs if jobs is not None else (os.cpu_count() or 1))
+    workers = min(n, jobs if jobs is not None else (os.cpu_count() or 1))  # 1: no pool
     drawn: dict[int, Drawn] = {}
     bar = None
     if progress:
@@ -268,14 +274,21 @@ def make_cohort(
 
         bar = tqdm(total=n, desc="cohort", unit="participant", file=sys.stderr)
     try:
-        with worker_pool(workers) as pool:
-            futures = {pool.submit(draw_participant, population, seed, i, n, files,
-                                   max_draws): participant_name(i, n) for i in range(n)}
-            for name, result, died in drain(futures, bar):
-                i = int(name[1:]) - 1
-                if result is None:
-                    result = Drawn(i, name, "", {}, error=f"{name}: worker died: {died}")
-                drawn[i] = result
+        if workers == 1:  # in this process: no pool to start
+            for i in range(n):
+                drawn[i] = draw_participant(population, seed, i, n, files, max_draws)
+                if bar is not None:
+                    bar.set_postfix_str(f"{drawn[i].name} {drawn[i].status}")
+                    bar.update(1)
+        else:
+            with worker_pool(workers) as pool:
+                futures = {pool.submit(draw_participant, population, seed, i, n, files,
+                                       max_draws): participant_name(i, n) for i in range(n)}
+                for name, result, died in drain(futures, bar):
+                    i = int(name[1:]) - 1
+                    if result is None:
+                        result = Drawn(i, name, "", {}, error=f"{name}: worker died: {died}")
+                    drawn[i] = result
     finally:
         if bar is not None:
             bar.close()
@@ -288,10 +301,8 @@ def make_cohort(
     written = []
     for person in people:
         written.append(_write(out / f"{person.name}.yaml", person.text))
-    wall = time.perf_counter() - start
-    result = CohortResult(out, written, people, wall)
-    summary = _write(out / COHORT_SUMMARY, summary_text(result, seed, files, population))
-    return CohortResult(out, written, people, wall, summary)
+    summary = _write(out / COHORT_SUMMARY, summary_text(people, seed, files, population))
+    return CohortResult(out, written, people, time.perf_counter() - start, summary)
 
 
 def _write(path: Path, text: str) -> Path:
@@ -351,51 +362,59 @@ def describe_values(values: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return stats
 
 
-def reference_values(population: Population) -> list[dict[str, Any]]:
-    """:data:`REFERENCE_DRAWS` unvalidated draws of ``population`` (a fixed stream): the
-    population's own (truncated) distributions, against which ``cohort.yaml`` puts the cohort."""
-    rng = np.random.default_rng(REFERENCE_SEED)
-    return [draw_values(population, rng) for _ in range(REFERENCE_DRAWS)]
+_REFERENCE: dict[str, dict[str, Any]] = {}
 
 
-def summary_text(result: CohortResult, seed: int, files: Sequence[Path],
+def reference_statistics(population: Population) -> dict[str, Any]:
+    """:func:`describe_values` of :data:`REFERENCE_DRAWS` unvalidated draws of ``population``
+    (a fixed stream): the population's own (truncated) distributions, against which
+    ``cohort.yaml`` puts the cohort (kept per population in this process: 2-3 s to make)."""
+    key = repr(population)
+    if key not in _REFERENCE:
+        rng = np.random.default_rng(REFERENCE_SEED)
+        _REFERENCE[key] = describe_values([draw_values(population, rng)
+                                           for _ in range(REFERENCE_DRAWS)])
+    return _REFERENCE[key]
+
+
+def summary_text(people: Sequence[Drawn], seed: int, files: Sequence[Path],
                  population: Population) -> str:
     """``cohort.yaml``: the cohort's seed, versions, the checks, every redraw by reason (with
     the first message of each), and the cohort's statistics next to the population's; nothing
     of where or how fast it ran, so the same N and seed give the same file."""
     import yaml
 
+    redraws = [r for p in people for r in p.redraws]
     first: dict[str, str] = {}
-    for r in result.redraws:
+    for r in redraws:
         first.setdefault(r.reason, r.message)
-    cohort = describe_values([p.values for p in result.participants])
-    reference = describe_values(reference_values(population))
+    cohort = describe_values([p.values for p in people])
+    reference = reference_statistics(population)
     data = {
         "generator": "fesdiagram cohort",
         "generator_version": GENERATOR_VERSION,
         "fesdiagram_version": __version__,
         "numpy_version": np.__version__,
-        "command": f"fesdiagram cohort {len(result.participants)} --seed {seed} --out DIR",
-        "n": len(result.participants),
+        "command": f"fesdiagram cohort {len(people)} --seed {seed} --out DIR",
+        "n": len(people),
         "seed": seed,
-        "participants": [p.name for p in result.participants],
+        "participants": [p.name for p in people],
         "checks": ["participant ranges (Participant.validate)",
                    "simulated identification finds u_thr_us/u_max_us as drawn",
                    "validates for " + ("the 18 protocol recordings (scenarios/protocol/)"
                                        if _is_protocol(files) else
                                        ", ".join(_relative(f) for f in files))],
-        "draws": len(result.participants) + len(result.redraws),
-        "redraws": len(result.redraws),
-        "redraws_by_reason": result.redraws_by_reason(),
+        "draws": len(people) + len(redraws),
+        "redraws": len(redraws),
+        "redraws_by_reason": by_reason(redraws),
         "redraw_examples": first,
-        "redrawn_participants": {p.name: len(p.redraws) for p in result.participants
-                                 if p.redraws},
+        "redrawn_participants": {p.name: len(p.redraws) for p in people if p.redraws},
         "statistics": {"note": "cohort: the accepted participants; population: "
                                f"{REFERENCE_DRAWS} unvalidated draws of the documented "
                                "(truncated) distributions (docs/plant.md, 'A virtual cohort')",
                        "cohort": cohort, "population": reference},
     }
-    head = (f"# Virtual cohort of {len(result.participants)} participants, seed {seed} "
+    head = (f"# Virtual cohort of {len(people)} participants, seed {seed} "
             f"(fesdiagram cohort, generator {GENERATOR_VERSION}). Same N and seed: the same "
             "files, byte for byte.\n")
     return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100)

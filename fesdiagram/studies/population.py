@@ -40,7 +40,11 @@ from scipy.special import ndtr, ndtri
 
 from systems.channels import CHANNELS
 from systems.plant.leg_geometry import SHANK_FRACTION, THIGH_FRACTION
-from systems.plant.participant import IDENTIFICATION_STEP_US, Participant
+from systems.plant.participant import (
+    IDENTIFICATION_STEP_US,
+    GaitVariabilityParams,
+    Participant,
+)
 
 GENERATOR_VERSION = 1
 """Version of the cohort generator: raised whenever a distribution, its order of draws or its
@@ -261,7 +265,7 @@ def draw_values(population: Population, rng: np.random.Generator) -> dict[str, A
     _stimulation(pop, d, v)
     v["variability.stride_time_cv"] = d.normal(pop.stride_time_cv)
     scale = d.normal(pop.joint_sd_scale)
-    defaults = Participant().variability
+    defaults = GaitVariabilityParams()
     for joint in ("hip", "knee", "ankle"):
         v[f"variability.{joint}_sd_deg"] = scale * getattr(defaults, f"{joint}_sd_deg")
     for name, dist in pop.uniform_fields.items():
