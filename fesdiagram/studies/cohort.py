@@ -48,6 +48,7 @@ from fesdiagram.studies.population import (
     GENERATOR_VERSION,
     POPULATION,
     Population,
+    documented,
     draw_values,
     to_participant,
 )
@@ -341,9 +342,9 @@ def _corr(values: Sequence[dict[str, Any]], a: str, b: str) -> float:
 
 
 def describe_values(values: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Summary statistics of drawn values: the fraction of women, each quantity's n, mean,
-    SD, min and max (per sex for :data:`BY_SEX`), the height-mass correlation per sex, and how
-    often each identified ``u_thr_us`` occurs."""
+    """Summary statistics of drawn values: the fraction of women, the height-mass correlation
+    per sex, how often each identified ``u_thr_us`` occurs (all channels), and each quantity's
+    n, mean, SD, min and max (per sex for :data:`BY_SEX`)."""
     groups = {s: [v for v in values if v["sex"] == s] for s in ("male", "female")}
     stats: dict[str, Any] = {
         "female_fraction": _num(len(groups["female"]) / len(values)),
@@ -360,6 +361,20 @@ def describe_values(values: Sequence[dict[str, Any]]) -> dict[str, Any]:
         else:
             stats[key] = _stats([v[key] for v in values])
     return stats
+
+
+def compared(cohort: dict[str, Any], population: dict[str, Any],
+             words: dict[str, str]) -> dict[str, Any]:
+    """Each quantity's cohort statistics next to the population's and its distribution in
+    words (:func:`population.documented`; a channel's key by its muscle or field name)."""
+    table: dict[str, Any] = {}
+    for key, got in cohort.items():
+        channel, _, rest = key.partition(".")
+        word = words.get(key) or words.get(f"{channel[:2]}.{rest}") or words.get(rest)
+        table[key] = {"cohort": got, "population": population.get(key)}
+        if word:
+            table[key]["distribution"] = word
+    return table
 
 
 _REFERENCE: dict[str, dict[str, Any]] = {}
@@ -409,15 +424,18 @@ def summary_text(people: Sequence[Drawn], seed: int, files: Sequence[Path],
         "redraws_by_reason": by_reason(redraws),
         "redraw_examples": first,
         "redrawn_participants": {p.name: len(p.redraws) for p in people if p.redraws},
-        "statistics": {"note": "cohort: the accepted participants; population: "
-                               f"{REFERENCE_DRAWS} unvalidated draws of the documented "
-                               "(truncated) distributions (docs/plant.md, 'A virtual cohort')",
-                       "cohort": cohort, "population": reference},
+        "statistics_note": (
+            f"cohort: the {len(people)} accepted participants; population: {REFERENCE_DRAWS} "
+            "unvalidated draws of the documented distributions, truncated to their ranges "
+            "(docs/plant.md, 'A virtual cohort', has each one's source); a redraw that depends "
+            "on a quantity shows as a difference between the two"),
+        "statistics": compared(cohort, reference, documented(population)),
     }
     head = (f"# Virtual cohort of {len(people)} participants, seed {seed} "
             f"(fesdiagram cohort, generator {GENERATOR_VERSION}). Same N and seed: the same "
             "files, byte for byte.\n")
-    return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100)
+    return head + yaml.safe_dump(data, sort_keys=False, allow_unicode=True, width=100,
+                                 default_flow_style=None)
 
 
 def _relative(file: Path) -> str:

@@ -345,3 +345,58 @@ def to_participant(values: dict[str, Any], name: str, seed: int) -> Participant:
             raise KeyError(f"{dotted}: not a participant field")
         setattr(obj, last, value)
     return person
+
+
+def documented(pop: Population) -> dict[str, str]:
+    """Each drawn value's distribution in words (``cohort.yaml``'s ``distribution``), by the
+    key of :func:`draw_values`; a channel's key stands for all four."""
+    sexes = lambda m, f: f"men {m.describe()}; women {f.describe()}"  # noqa: E731
+    men, women = pop.median_mass_kg("male"), pop.median_mass_kg("female")
+    strength = (f"log-normal, men's median {{:g}} N*m at {men:.1f} kg, x (mass / {men:.1f} kg)^"
+                f"{pop.strength_mass_exponent:.3g} x {pop.female_strength_factor:.3g} for women "
+                f"(women's median {pop.female_strength_ratio:g} of men's at {women:.1f} kg), "
+                f"log-SD {pop.strength_sigma:g} ({pop.strength_correlation:g} of its variance "
+                "the person's, shared by dorsiflexion and plantarflexion)")
+    evoked = ("the muscle group's voluntary maximum x a fraction, {} ({:g} of its variance the "
+              "person's, shared by TA and GS), x a leg's log-normal factor (log-SD {:g}), in "
+              "[{:g}, {:g}] N*m and at most 0.95 of the voluntary maximum")
+    return {
+        "sex": f"female with probability {pop.female_fraction:g}",
+        "age_years": pop.age_years.describe(),
+        "height_m": sexes(pop.height_male_m, pop.height_female_m),
+        "bmi": sexes(pop.bmi_male, pop.bmi_female),
+        "mass_kg": "bmi x height_m^2",
+        "segments.thigh_fraction": f"(thigh + shank) x (1 - shank share); thigh + shank "
+                                   f"{pop.leg_fraction.describe()}",
+        "segments.shank_fraction": f"(thigh + shank) x shank share; shank share "
+                                   f"{pop.shank_share.describe()}",
+        "target_mtc_m": pop.target_mtc_m.describe(),
+        "swing.target_mx1_m": f"target_mtc_m + {pop.mx1_above_mtc_m.describe()}, in "
+                              f"[{pop.target_mx1_m.low:g}, {pop.target_mx1_m.high:g}]",
+        "ankle.max_dorsiflexion_torque_nm": strength.format(pop.max_dorsiflexion_male_nm)
+        + f", in {_bounds(pop.max_dorsiflexion_range_nm)}",
+        "ankle.max_plantarflexion_torque_nm": strength.format(pop.max_plantarflexion_male_nm)
+        + f", in {_bounds(pop.max_plantarflexion_range_nm)}",
+        "ta.max_torque_nm": evoked.format(pop.ta_evoked_fraction.describe(),
+                                          pop.evoked_person_correlation, pop.evoked_side_sigma,
+                                          pop.ta_max_torque_nm.low, pop.ta_max_torque_nm.high),
+        "gs.max_torque_nm": evoked.format(pop.gs_evoked_fraction.describe(),
+                                          pop.evoked_person_correlation, pop.evoked_side_sigma,
+                                          pop.gs_max_torque_nm.low, pop.gs_max_torque_nm.high),
+        "u_thr_us": f"the first 50 us step at or above a threshold, "
+                    f"{pop.threshold_us.describe()} ({pop.threshold_person_correlation:g} of "
+                    "its variance the person's, shared by the four channels)",
+        "u_max_us": f"u_thr_us + the last 50 us step at or below recruitment_tau_us x "
+                    f"{pop.span_per_tau.describe()}, at most {pop.max_u_max_us:g} us",
+        "recruitment_tau_us": pop.recruitment_tau_us.describe(),
+        "threshold_torque_nm": f"TA {pop.ta_threshold_torque_nm:g} N*m; GS "
+                               f"{pop.gs_threshold_torque_nm.describe()}",
+        "variability.stride_time_cv": pop.stride_time_cv.describe(),
+        "variability.hip_sd_deg": f"the default x a person's factor, "
+                                  f"{pop.joint_sd_scale.describe()} (knee, ankle alike)",
+        **{name: d.describe() for name, d in pop.uniform_fields.items()},
+    }
+
+
+def _bounds(d: Uniform) -> str:
+    return f"[{d.low:g}, {d.high:g}]"
