@@ -57,9 +57,12 @@ def test_files_load_validate_and_say_where_they_came_from(cohort: Path) -> None:
     assert "validates for the 18 protocol recordings" in summary["checks"][2]
     # The cohort's statistics stand next to the population's (10 000 unvalidated draws).
     stats = summary["statistics"]
-    assert stats["cohort"]["height_m"].keys() <= {"male", "female"}
-    assert stats["population"]["female_fraction"] == pytest.approx(0.5, abs=0.02)
-    assert stats["population"]["target_mtc_m"]["mean"] == pytest.approx(0.012, abs=0.0005)
+    assert stats["height_m"]["cohort"].keys() <= {"male", "female"}
+    assert stats["height_m"]["population"]["male"]["mean"] == pytest.approx(1.756, abs=0.003)
+    assert stats["height_m"]["distribution"].startswith("men normal 1.756 ± 0.069")
+    assert stats["female_fraction"]["population"] == pytest.approx(0.5, abs=0.02)
+    assert stats["target_mtc_m"]["population"]["mean"] == pytest.approx(0.012, abs=0.0005)
+    assert stats["target_mtc_m"]["cohort"]["n"] == 2
 
 
 def test_same_n_and_seed_same_files_byte_for_byte(cohort: Path, tmp_path: Path) -> None:
