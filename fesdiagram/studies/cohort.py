@@ -209,9 +209,7 @@ def draw_participant(
     max_draws: int = MAX_DRAWS,
 ) -> Drawn:
     """Participant ``index`` of the cohort of ``seed``: its stream's draws until one passes
-    (module docstring); never raises for a failed draw (it is a :class:`Redraw`).
-
-    Long: the three checks in order, each turning its failure into a redraw reason."""
+    (module docstring); never raises for a failed draw (it is a :class:`Redraw`)."""
     from fesdiagram.studies.protocol import validate_files
 
     name = participant_name(index, n)
