@@ -31,6 +31,7 @@ COMMANDS: tuple[str, ...] = (
     "identify",
     "calibrate",
     "sim_lab",
+    "fault_campaign",
     "cache",
 )
 

@@ -37,11 +37,12 @@ class Fault(IntFlag):
     TOTAL_CHARGE_LIMIT = 1 << 3
     """The run's cumulative charge on a channel reached its limit."""
     CLEARANCE_INVALID_LEFT = 1 << 4
-    """The left foot's clearance was invalid (too few shoe markers seen) for longer than the
-    stale time: the left TA and GS were held at 0 (the right leg was not affected)."""
+    """The left foot's clearance was invalid (too few shoe markers seen, a fit too poor), or the
+    markers its gait phase needs (LPP2, LASI, RASI) were missing, for longer than the stale
+    time: the left TA and GS were held at 0 (the right leg was not affected)."""
     CLEARANCE_INVALID_RIGHT = 1 << 5
-    """The right foot's clearance was invalid for longer than the stale time: the right TA and
-    GS were held at 0."""
+    """The same for the right foot (its clearance, or RPP2 and the pelvis markers): the right
+    TA and GS were held at 0."""
     STIMULATOR = 1 << 6
     """The stimulator reported a fault (no ack, error ack, corrupt reply, disconnect)."""
     OPERATOR_STOP = 1 << 7
@@ -50,6 +51,16 @@ class Fault(IntFlag):
     MARKERS_STALE = 1 << 8
     """The marker stream was older than the stale time (it stopped or lags): both legs were
     zeroed, whatever each foot's clearance."""
+    GROUND_MISMATCH = 1 << 9
+    """The belt under the feet does not match the ground plane the clearance is measured from
+    (``systems/ground_monitor.py``: the feet's foot-flat path along the belt): every channel
+    zeroed, latched. Added in issue 26 (earlier logs never set it)."""
+    MARKER_SWAP = 1 << 10
+    """Shoe marker labels exchanged (toe and heel, a marker with the other shoe's, or the two
+    shoes; ``systems/marker_monitor.py``): every channel zeroed, latched (issue 26)."""
+    MARKER_SLIP = 1 << 11
+    """A shoe marker slipped on its shoe (three markers fit the shoe, the fourth does not;
+    ``systems/marker_monitor.py``): every channel zeroed, latched (issue 26)."""
 
 
 FAULT_LAYOUT: int = 2

@@ -14,6 +14,16 @@ LEGS: tuple[str, str] = ("left", "right")
 """Leg names as they appear in log keys (same as ``systems.markers.LEGS``)."""
 CHANNELS: tuple[str, ...] = ("ta_left", "ta_right", "gs_left", "gs_right")
 """Channel names as they appear in log keys (same as ``systems.channels.CHANNELS``)."""
+MARKER_LABELS: tuple[str, ...] = (
+    "LMTP1", "LMTP5", "LPP2", "LHEEL", "RMTP1", "RMTP5", "RPP2", "RHEEL", "LASI", "RASI",
+    "LANK", "RANK",
+)
+"""The marker layout a log's ``markers`` columns are read into (same as
+``systems.markers.MARKER_LABELS``; tests/logs/test_logs.py checks it)."""
+FIRST_LAYOUT_MARKER_LABELS: tuple[str, ...] = MARKER_LABELS[:10]
+"""The layout logs were written in before issue 25 (``systems.markers.FIRST_LAYOUT_LABELS``)."""
+MARKERS_KEY = "markers"
+MARKER_LABELS_KEY = "marker_labels"
 
 META_KEYS: tuple[str, ...] = ("scenario_yaml", "participant_yaml", "fesdiagram_version", "complete")
 """Scalar keys every log carries (``docs/logs.md``)."""
@@ -67,6 +77,13 @@ LEG_SIGNALS: tuple[LegSignal, ...] = (
 """The one list of per-leg signals: the controller exports each as ``<leg>.<port>``
 (``fesdiagram/builders/controller.py``), the top diagram logs it (``builders/diagram.py``) and
 :class:`~fesdiagram.logs.read.RunLog` reads it back."""
+CHECK_SIGNALS: tuple[LegSignal, ...] = (
+    LegSignal("ground_slope_error_deg", "ground_slope_error_deg", np.float64),
+    LegSignal("marker_check", "marker_check", np.int16),
+    LegSignal("shoe_fit_residual_m", "shoe_fit_residual_m", np.float64),
+)
+"""The set-up checks' signals: the controller's output ``<port>`` (2: left, right) is logged as
+``<leg>/<key>`` (``docs/logs.md``; logs before issue 26 lack them)."""
 LEG_JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 """Per-leg joint angle keys, in the order of the station's ``joint_angles_deg`` per leg."""
 LEG_SIMULATION_FIELDS: frozenset[str] = frozenset({"clearance_true_m", *LEG_JOINTS})

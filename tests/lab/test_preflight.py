@@ -15,7 +15,9 @@ from fesdiagram.lab.preflight import (
     PreflightLimits,
     collect_window,
     ground_check,
+    ground_walk_check,
     marker_checks,
+    marker_label_check,
     stimulator_check,
 )
 from fesdiagram.lab.session_file import FORMAT_KEY, write_section
@@ -24,7 +26,7 @@ from fesdiagram.runs.replay import session_geometry
 from systems.channels import CONTROL_PERIOD_S
 from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
 from systems.hardware.sciencemode_codec import Command
-from systems.markers import MARKER_LABELS
+from systems.markers import MARKER_LABELS, MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from systems.mocap import C3dStreamClient
 from systems.mocap.c3d_recording import read_c3d
 from tests.systems.mocap.c3d_helpers import write_c3d
@@ -73,7 +75,8 @@ def test_a_healthy_window_passes_every_marker_check(window) -> None:
     # window is exact to a frame or two, hence 90-110 Hz)
     rate = float(checks["marker rate"].detail.split()[0])
     assert checks["marker rate"].passed and 90.0 <= rate <= 110.0
-    assert checks["layout markers"].passed and checks["layout markers"].detail == "all 10 mapped"
+    assert checks["layout markers"].passed
+    assert checks["layout markers"].detail == f"all {NUM_MARKERS} mapped"
     # the walker's markers on the default shoes fit to about a millimetre (capture noise)
     for leg in ("left", "right"):
         assert checks[f"shoe fit {leg}"].passed, checks[f"shoe fit {leg}"].detail
@@ -88,7 +91,7 @@ def test_an_overground_recording_fails_the_shoe_fit(real_data: Path) -> None:
     # MTP5 is named as not in the file, not failed (no labelling in the lab can fix a file)
     assert checks["layout markers"].passed
     assert checks["layout markers"].detail == (
-        "8 of 10 mapped; not in the recording: LMTP5, RMTP5")
+        "10 of 12 mapped; not in the recording: LMTP5, RMTP5")  # (its ankles are LLMAL, RLMAL)
     # ... while a live stream without them fails: every layout marker must be labelled
     live = _by_name(marker_checks(frames, span, shoes, PreflightLimits()))["layout markers"]
     assert not live.passed and live.detail == "never seen: LMTP5, RMTP5"
@@ -96,13 +99,25 @@ def test_an_overground_recording_fails_the_shoe_fit(real_data: Path) -> None:
     assert not left.passed and "(need >= 95%)" in left.detail
 
 
+def test_a_stream_without_ankle_markers_passes(window) -> None:
+    # the lateral-malleolus markers are optional (the paper's marker set has none): a live
+    # stream without them passes the layout check, and says they are not seen
+    frames, span, shoes = window
+    f = frames.copy()
+    for label in ("LANK", "RANK"):
+        f[:, marker_slice(label)] = np.nan
+    check = _by_name(marker_checks(f, span, shoes, PreflightLimits()))["layout markers"]
+    assert check.passed and check.detail == "10 of 12 mapped; optional, not seen: LANK, RANK"
+
+
 def test_each_marker_fail_names_what_and_by_how_much(window) -> None:
     frames, span, shoes = window
-    f = frames.copy().reshape(len(frames), 10, 3)
+    f = frames.copy().reshape(len(frames), NUM_MARKERS, 3)
     f[:, MARKER_LABELS.index("LASI")] = np.nan  # the stream does not carry LASI
     i, j = MARKER_LABELS.index("RMTP1"), MARKER_LABELS.index("RMTP5")
     f[:, [i, j]] = f[:, [j, i]]  # RMTP1/RMTP5 labels swapped: the right shoe does not fit
-    checks = _by_name(marker_checks(f.reshape(len(f), 30), span, shoes, PreflightLimits()))
+    f = f.reshape(len(f), MARKER_PORT_SIZE)
+    checks = _by_name(marker_checks(f, span, shoes, PreflightLimits()))
     assert not checks["layout markers"].passed
     assert checks["layout markers"].detail == "never seen: LASI"
     assert not checks["shoe fit right"].passed
@@ -111,6 +126,72 @@ def test_each_marker_fail_names_what_and_by_how_much(window) -> None:
     # half the frames in the same span: a 100 Hz stream seen at ~50 Hz, below 90 Hz
     slow = _by_name(marker_checks(frames[::2], span, shoes, PreflightLimits()))["marker rate"]
     assert not slow.passed and "(need >= 90 Hz)" in slow.detail
+
+
+def _exchanged(frames: np.ndarray, a: str, b: str) -> np.ndarray:
+    f = frames.copy().reshape(len(frames), 10, 3)
+    i, j = MARKER_LABELS.index(a), MARKER_LABELS.index(b)
+    f[:, [i, j]] = f[:, [j, i]]
+    return f.reshape(len(f), 30)
+
+
+def test_marker_labels_name_a_swap_and_a_slip(window) -> None:
+    from systems.marker_monitor import MarkerMonitorParams
+
+    frames, span, shoes = window
+    params = MarkerMonitorParams()
+    ok = marker_label_check(frames, span, shoes, params)
+    assert ok.passed and ok.detail.startswith("no slipped or exchanged marker"), ok.detail
+    # the toe and heel markers of the left shoe exchanged, one marker across the shoes, the
+    # two shoes' labels exchanged: each named, with the layout's labels
+    for a, b, text in (("LPP2", "LHEEL", "LPP2 and LHEEL exchanged"),
+                       ("RMTP1", "LMTP1", "LMTP1 and RMTP1 exchanged")):
+        check = marker_label_check(_exchanged(frames, a, b), span, shoes, params)
+        assert not check.passed and check.detail.startswith(text), check.detail
+    sides = frames.copy()
+    for m in ("MTP1", "MTP5", "PP2", "HEEL"):
+        sides = _exchanged(sides, "L" + m, "R" + m)
+    check = marker_label_check(sides, span, shoes, params)
+    assert not check.passed and "left and right shoes' markers exchanged" in check.detail
+    # LHEEL moved 12 mm back along the shoe: the residual is 5 mm (the shoe fit alone barely
+    # notices), the three others still fit: named
+    slipped = frames.copy().reshape(len(frames), 10, 3)
+    slipped[:, MARKER_LABELS.index("LHEEL"), 0] -= 0.012
+    check = marker_label_check(slipped.reshape(len(frames), 30), span, shoes, params)
+    assert not check.passed and check.detail.startswith("LHEEL slipped on the left shoe")
+
+
+def test_ground_slope_checks_the_plane_against_the_walk(window) -> None:
+    from systems.gait_phase import GaitPhaseParams
+    from systems.ground_monitor import GroundMonitorParams
+    from systems.ground_plane import GroundPlane
+
+    frames, span, shoes = window  # the simulated walk on a level belt, its session floor
+    kwargs = {"gait": GaitPhaseParams(), "params": GroundMonitorParams()}
+    level = ground_walk_check(frames, span, shoes, GroundPlane.from_slope(0.0), "s.yaml",
+                              **kwargs)
+    assert level.passed and "the feet in foot flat (" in level.detail, level.detail
+    # the same walk against a +5 deg plane: the treadmill left level under a +5 deg scenario
+    wrong = ground_walk_check(frames, span, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                              **kwargs)
+    assert not wrong.passed, wrong.detail
+    measured = float(wrong.detail.split("show the belt at ")[1].split(" deg")[0])
+    assert abs(measured) < 2.0  # the belt is level: within the walker's foot-flat noise
+    assert "the run's ground plane (s.yaml) is at +5.0 deg" in wrong.detail
+    # a participant standing still on a +5 deg belt against the level plane: the soles' tilt
+    from fesdiagram.lab.sim_lab import standing_frame
+
+    rng = np.random.default_rng(1)
+    still = np.array([standing_frame(shoes, 1.75, 5.0, rng, 0.0003) for _ in range(200)])
+    stand = ground_walk_check(still, 2.0, shoes, GroundPlane.from_slope(0.0), "s.yaml",
+                              **kwargs)
+    assert not stand.passed and "standing still show the belt at +5.0 deg" in stand.detail
+    assert ground_walk_check(still, 2.0, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                             **kwargs).passed
+    # a window too short for a stance: said so, and left to the run's monitor
+    short = ground_walk_check(frames[:20], 0.2, shoes, GroundPlane.from_slope(5.0), "s.yaml",
+                              **kwargs)
+    assert short.passed and short.detail.startswith("not measured")
 
 
 def test_ground_check_needs_a_plane_for_the_scenario_slope() -> None:
@@ -146,8 +227,10 @@ def test_run_prints_the_list_and_starts_when_all_pass(
         assert main(_cli(fake.device_path, sim_c3d, tmp_path)) == 0
         inits = [c for c in fake.commands if c.command == Command.ML_INIT]
     err = capsys.readouterr().err
-    lines = err[err.index("pre-flight checks:"):].splitlines()[1:7]
-    assert [ln.split()[0] for ln in lines] == ["PASS"] * 6, lines
+    lines = err[err.index("pre-flight checks:"):].splitlines()[1:9]
+    assert [ln.split()[0] for ln in lines] == ["PASS"] * 8, lines
+    assert [ln.split("  ")[2].strip() for ln in lines][4:7] == [
+        "marker labels", "ground plane", "ground slope"]
     # the stimulator answered the pre-flight Ml_init, then the run's own
     assert len(inits) == 2
     (log_path,) = tmp_path.glob("*.npz")
@@ -159,7 +242,7 @@ def test_a_fail_refuses_to_start_unless_force_start(
 ) -> None:
     # the same walk at 50 Hz: a marker rate the 100 Hz loop cannot use fully
     rec = read_c3d(sim_c3d).resampled(0.02)
-    pts = rec.markers.reshape(-1, 10, 3).transpose(2, 1, 0) * 1e3
+    pts = rec.markers.reshape(-1, NUM_MARKERS, 3).transpose(2, 1, 0) * 1e3
     slow = write_c3d(tmp_path / "slow.c3d", list(MARKER_LABELS), pts, 50.0)
     with FakeRehaMove3(FakeRehaMove3Params()) as fake:
         assert main(_cli(fake.device_path, slow, tmp_path / "refused")) == 2
@@ -196,7 +279,8 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
 
     name = "fesdiagram-test-" + uuid.uuid4().hex[:8]
     frames = read_c3d(sim_c3d).markers
-    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Mocap", 30, 100.0, pylsl.cf_float32, name))
+    info = pylsl.StreamInfo(name, "Mocap", MARKER_PORT_SIZE, 100.0, pylsl.cf_float32, name)
+    outlet = pylsl.StreamOutlet(info)
     stop = threading.Event()
 
     def push() -> None:
@@ -229,7 +313,7 @@ def test_live_stream_uses_the_session_plane_and_needs_one_for_the_slope(
             assert main(["calibrate", "shoe", str(scan), "--session", str(raised), "--yes"]) == 0
             assert main([*base, "--session", str(raised), "--out", str(tmp_path / "b")]) == 0
             err = capsys.readouterr().err
-            assert err.count("  PASS  ") == 6, err
+            assert err.count("  PASS  ") == 8, err
     finally:
         stop.set()
         pusher.join(2.0)

@@ -35,7 +35,7 @@ from systems.channels import CONTROL_PERIOD_S
 from systems.gait_codes import Phase
 from systems.gait_events_step import NUM_OUTPUTS, STATE_SIZE, V_WALK, events_step
 from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams, detect_adaptive
-from systems.markers import LEGS, marker_slice
+from systems.markers import LEGS, MARKER_PORT_SIZE, NUM_MARKERS, marker_slice
 from systems.mocap import read_c3d
 from tests.interpreted import interpreted_results
 from tests.systems.test_gait_phase import kernel_frames
@@ -203,6 +203,51 @@ def strike_foot_speeds(raw, leg: str) -> list[tuple[float, float]]:
     return out
 
 
+def test_the_ankle_marker_times_no_strike_the_toe_does_not(real_data: Path) -> None:
+    # Why the heel-strike rule does not read the lateral-malleolus marker where the heel is
+    # missing (docs/blocks/gait_phase.md, "What the ankle markers tell"):
+    # (a) at the marked strikes of the nine recordings (and 10 and 20 ms before each), the
+    # ankle moves relative to the pelvis as PP2 does: the two forward velocities differ by
+    # 0.04 v (median), 0.11 v (90 %), at most 0.26 v (PlugInC3D, 60 Hz), about one grid step
+    # of the fitted fractions (0.1 v, 4 ms): a threshold on the ankle fires when PP2's does
+    # (tried: the ankle in PP2's place, fitted the same way, meets the target in the same 2 of
+    # the 5 toe-only strike cases)
+    diffs = []
+    for spec in ANNOTATED_RECORDINGS:
+        raw = read_c3d(spec.path(real_data))
+        m, dt = raw.markers, 1.0 / raw.rate_hz
+        pelvis = 0.5 * (m[:, marker_slice("LASI").start] + m[:, marker_slice("RASI").start])
+        for leg in LEGS:
+            p = "L" if leg == "left" else "R"
+            vel = {n: np.gradient(m[:, marker_slice(p + n).start] - pelvis, dt)
+                   for n in ("PP2", "ANK")}
+            back = -vel["PP2"][np.isfinite(vel["PP2"])]
+            v = np.mean(back[back > 0.5 * np.median(back[back > 0])])
+            wrong = spec.wrong.get(f"{leg}/heel_strike", ())
+            for time_s in raw.events[leg].heel_strike:
+                if time_s < LOCK_ON_S or any(abs(time_s - w) < 1e-3 for w in wrong):
+                    continue
+                for before in (0.0, 0.01, 0.02):
+                    a, b = (np.interp(time_s - before, raw.t, vel[n]) for n in ("ANK", "PP2"))
+                    if np.isfinite(a) and np.isfinite(b):
+                        diffs.append(abs(a - b) / v)
+    assert len(diffs) >= 100
+    assert np.median(diffs) < 0.06 and np.percentile(diffs, 90) < 0.15 and max(diffs) < 0.3
+    # (b) nor does the foot's rotation about the ankle time the contact: a child lands on its
+    # forefoot (2198928, left strike 1.083 s, plate-checked): the ankle-to-PP2 line is pitched
+    # 15 deg toe down (25-40 deg in the 50 ms before) and still turns toe up at over 200 deg/s
+    # when the plate loads (the other strikes of the file land toe up, 3-11 deg), so a
+    # rule waiting for the toe-down turn of a heel contact (tried, fitted as above: the fit
+    # turns it off, held out it shows this walk's strikes up to 117 ms late) cannot place it
+    rec = read_c3d(RECORDINGS["2198928.c3d"].path(real_data)).resampled(DT)
+    k = int(round(1.083 / DT))
+    d = rec.markers[:, marker_slice("LPP2")] - rec.markers[:, marker_slice("LANK")]
+    pitch = np.degrees(np.arctan2(d[:, 2], d[:, 0]))
+    assert -20.0 < pitch[k] < -10.0 and pitch[k - 5] < -25.0, pitch[k - 5 : k + 1]
+    rate = np.diff(pitch[k - 2 : k + 3]) / DT
+    assert (rate > 200.0).all(), rate
+
+
 def test_wrong_annotation_is_shown_from_the_kinematics(real_data: Path) -> None:
     # PlugInC3D R foot off 1.917 s, left out of the figures above. At the marked time the toe
     # marker is already 38 mm above its lowest point of the stance before (the toe has risen),
@@ -267,11 +312,15 @@ def test_walking_direction_does_not_matter() -> None:
     # the same walk along -X (sign -1) and along lab Y (axis 1) gives the same rows as along +X
     frames = events_kernel_frames(7, 1500)
     base = GaitPhaseEstimator("right").detect(frames)
-    mirrored = frames.reshape(-1, 10, 3) * [-1.0, -1.0, 1.0]  # a half turn about Z
-    got = GaitPhaseEstimator("right", GaitPhaseParams(sign=-1)).detect(mirrored.reshape(-1, 30))
+    mirrored = frames.reshape(-1, NUM_MARKERS, 3) * [-1.0, -1.0, 1.0]  # a half turn about Z
+    got = GaitPhaseEstimator("right", GaitPhaseParams(sign=-1)).detect(
+        mirrored.reshape(-1, MARKER_PORT_SIZE)
+    )
     np.testing.assert_array_equal(got, base)
-    turned = frames.reshape(-1, 10, 3)[:, :, [1, 0, 2]]  # walking along +Y
-    got = GaitPhaseEstimator("right", GaitPhaseParams(axis=1)).detect(turned.reshape(-1, 30))
+    turned = frames.reshape(-1, NUM_MARKERS, 3)[:, :, [1, 0, 2]]  # walking along +Y
+    got = GaitPhaseEstimator("right", GaitPhaseParams(axis=1)).detect(
+        turned.reshape(-1, MARKER_PORT_SIZE)
+    )
     np.testing.assert_array_equal(got, base)
 
 
@@ -319,7 +368,8 @@ def test_appending_future_frames_never_changes_an_emitted_event(gaitalytics: np.
 
 
 def walker_run(speed: float, slope: float, seconds: float, seed: int = 1):
-    """(markers (N, 30), true_events (N, 6)) of P01 unstimulated, one row per period."""
+    """(markers (N, MARKER_PORT_SIZE), true_events (N, 6)) of P01 unstimulated, one row per
+    period."""
     from systems.plant import Treadmill, load_participant, record_unstimulated_walk
 
     return record_unstimulated_walk(
@@ -513,6 +563,68 @@ def test_walker_true_toe_off_never_lags_the_shoe(walker_runs) -> None:
     assert total >= 60 and dragged == 0, (dragged, total)
 
 
+def walker_hinge_velocity(speed: float, slope: float, seconds: float):
+    """(per leg the MTP hinge's velocity relative to the hip [m/s], per leg the true toe-off
+    ticks) of P01 unstimulated, stepped by the walker's core: the hinge (the toe part's joint
+    with the rear of the shoe, on the belt until the true toe-off) from the state's joint
+    angles, as the tick places it (walker_kernel._toe_slides)."""
+    from systems.plant import Treadmill, load_participant, make_walker_core
+    from systems.plant import walker_kernel as kernel
+
+    core = make_walker_core(load_participant("P01"), Treadmill(speed, slope), seed=1)
+    fp = core.kernel_args[0]
+    x = core.initial_state()
+    stim = np.zeros(8)
+    stim[4:] = 25.0
+    states = []
+    for _ in range(round(seconds / DT)):  # row k: the state at t = k * DT (row 0 the initial)
+        states.append(np.array(x))
+        core.step(x, stim)
+    s = np.array(states)
+    velocity, toe_offs = [], []
+    for leg in (0, 1):
+        ko = kernel.I_KIN + 15 * leg
+        thigh, knee = s[:, ko], s[:, ko + 1]
+        pitch = thigh - knee + s[:, ko + 2] + s[:, kernel.I_E + 2 * leg]
+        mx, mz = fp[kernel.F_MTP + 2 * leg], fp[kernel.F_MTP + 2 * leg + 1]
+        hinge = (fp[kernel.F_LT] * np.sin(thigh) + fp[kernel.F_LS] * np.sin(thigh - knee)
+                 + mx * np.cos(pitch) - mz * np.sin(pitch))
+        velocity.append(np.r_[np.nan, np.diff(hinge)] / DT)  # backward, as the detector's
+        toe_offs.append(np.flatnonzero(s[:, kernel.O_EVENTS + 3 * leg + 1] > 0.5))
+    return velocity, toe_offs
+
+
+@pytest.mark.parametrize("speed", [0.7, 1.2])
+def test_walker_toe_slides_back_over_the_belt_before_it_leaves(speed: float) -> None:
+    # Why the detector's toe-off comes about 10 ms after the walker's true one at 1.2 m/s
+    # (test_walker_events_against_its_true_events: +-12 ms per condition): the toe-off
+    # threshold never goes below -v (toe_off_min_fraction: a toe moving back relative to the
+    # pelvis faster than the floor is still on it, rolling over the toes), and the walker's toe
+    # does move back faster than its belt while on it. After the stance hold ends (the
+    # opposite heel strike) the reference's joint angles drive the trailing foot, and its MTP
+    # hinge, on the belt until the true toe-off, slides back over the belt: relative to the
+    # hip (the pelvis is held at X = 0) at up to 1.7-2.3 v, for 100-130 ms of the last 150 ms
+    # before the lift-off (40 s per condition, benchmarks/events.py's walks), until 20-30 ms
+    # before it (median). The detector's two confirmation samples and the step until the port
+    # shows the event then put it at the lift or 10-20 ms after it. A toe on a belt cannot
+    # move back faster than the belt: this is the walker's pre-swing, reported to its owners
+    # (docs/plant.md), not the detector's threshold, which is not fitted on it.
+    velocity, toe_offs = walker_hinge_velocity(speed, 0.0, 8.0)
+    sliding, last_below = [], []
+    for v, ticks in zip(velocity, toe_offs, strict=True):
+        for k in ticks[1:]:
+            before = v[k - 15 : k] / speed  # the 150 ms before the lift, in units of v
+            sliding.append(int((before < -1.05).sum()))
+            last_below.append(int(np.flatnonzero(before < -1.0)[-1]) - 15)
+    assert len(sliding) >= 8
+    # faster back than the belt on 10-13 of those 15 samples, in every stride (measured)
+    assert min(sliding) >= 10, sliding
+    # its last sample below -v 10-60 ms before the lift, median 25-30 ms (8 s runs): the
+    # first sample above it, the confirming one and the step until the port shows it put the
+    # earliest possible toe-off of a detector floored at -v at about the lift or after it
+    assert np.median(last_below) >= -3, last_below
+
+
 def test_walker_true_heel_strike_is_above_the_belt(walker_runs) -> None:
     # The walker's true heel strike is its gait clock's phase 0, not a contact: the pelvis
     # height is set by the stance foot needing the highest hip, so the new stance heel may still
@@ -630,6 +742,34 @@ def test_a_toe_rolling_back_with_the_foot_is_not_lifting(walker_runs) -> None:
     assert rises >= 10  # the test is not vacuous: PP2 does rise that fast before toe-off
 
 
+def test_without_a_heel_marker_the_ankle_tells_heel_off() -> None:
+    # The walker at 0.7 m/s, +5 deg, its heel markers removed (a toe-and-ankle marker set): in
+    # the right stance from 24.18 s its PP2 slows to 0.3-0.5 v relative to the pelvis at 25.0 s,
+    # 250 ms before the true toe-off (25.26 s), while its foot is still flat on the belt: the
+    # heel, and the lateral malleolus above it, still move back with the belt at 0.6-0.8 v.
+    # Without a heel marker the heel-off gate reads the ankle marker, so that slow-down is not
+    # a toe-off; with neither marker the gate is open and it is taken for one.
+    markers, events = walker_run(0.7, 5.0, 25.6)
+    true = np.flatnonzero(events[:, 4] > 0.5) * DT  # right true toe-offs
+    assert true[-1] == pytest.approx(25.26)
+    no_heel = markers.copy()
+    for label in ("LHEEL", "RHEEL"):
+        no_heel[:, marker_slice(label)] = np.nan
+    neither = no_heel.copy()
+    for label in ("LANK", "RANK"):
+        neither[:, marker_slice(label)] = np.nan
+    stance = (24.3, 25.2)  # the right stance before that toe-off, after its loading
+    for frames, early_expected in ((markers, False), (no_heel, False), (neither, True)):
+        got = detected_times(frames, "right", GaitPhaseParams())["toe_off"]
+        early = got[(got >= stance[0]) & (got <= stance[1])]
+        assert bool(len(early)) == early_expected, early
+        if early_expected:
+            assert early[0] == pytest.approx(25.03)  # 230 ms before the foot leaves the belt
+        else:  # the true toe-off is found instead, within 20 ms
+            m = match_times(got, true[-1:])
+            assert len(m.errors_s) == 1 and abs(m.errors_s[0]) <= 0.020 + 1e-9, m
+
+
 def test_offline_detection_is_the_blocks() -> None:
     # detect_adaptive (the fit's sweeps) and the block's detect run the same kernel; the block's
     # detect is the per-step kernel looped in compiled code: the same rows as stepping it
@@ -682,7 +822,9 @@ KERNEL_STEPS = 3000
 def events_kernel_frames(seed: int, count: int) -> np.ndarray:
     """The pp2_velocity test's noisy, gappy synthetic walk (treadmill then overground, a speed
     change, dropped frames, marker jumps), with a heel marker 0.18 m behind PP2 that lands 50 ms
-    before it and is missing in bursts of its own, and a PP2 that rises while it moves forward
+    before it and is missing in bursts of its own, an ankle marker 0.12 m behind PP2 that moves
+    with it 3 frames later and rises with its forward motion, missing in other bursts (so the
+    heel-off tests read it where the heel is gone), and a PP2 that rises while it moves forward
     relative to the pelvis (so the toe-off's lift test is exercised)."""
     frames = kernel_frames(seed, count)
     rng = np.random.default_rng(seed + 100)
@@ -693,8 +835,14 @@ def events_kernel_frames(seed: int, count: int) -> np.ndarray:
     frames[:, heel.start] = np.roll(frames[:, pp2.start], -5) - 0.18  # PP2 5 frames later
     frames[:, heel.start + 1] = -0.1
     frames[:, heel.start + 2] = 0.02
+    ankle = marker_slice("RANK")
+    frames[:, ankle.start] = np.roll(frames[:, pp2.start], -3) - 0.12
+    frames[:, ankle.start + 1] = -0.14
+    frames[:, ankle.start + 2] = 0.08 + 0.03 * np.nan_to_num(np.roll(forward, -3))
     for start in rng.integers(0, count - 30, 10):
         frames[start : start + rng.integers(1, 20), heel] = np.nan
+    for start in rng.integers(0, count - 30, 6):
+        frames[start : start + rng.integers(1, 20), ankle] = np.nan
     return frames
 
 
@@ -762,7 +910,7 @@ def marker_streams(draw) -> tuple[np.ndarray, np.ndarray]:
         + speed * cycle / 2 * (1 - np.cos(np.pi * ((t % cycle) - stance) / swing)),
     )
     pelvis = speed * t if overground else np.zeros(n)
-    frames = np.zeros((n, 30))
+    frames = np.zeros((n, MARKER_PORT_SIZE))
     frames[:, marker_slice("RPP2").start] = rel + pelvis
     frames[:, marker_slice("RHEEL").start] = np.roll(rel, -4) - 0.18 + pelvis
     for name in ("LASI", "RASI"):
