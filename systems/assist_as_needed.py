@@ -1,6 +1,7 @@
 """The paper's closed-loop (assist-as-needed) tibialis anterior controller, as a Drake LeafSystem.
 
-The law is written once, in :meth:`AssistAsNeededController._law`; parameters the paper leaves
+The law is written once, in :func:`systems.assist_as_needed_step.law` (compiled with the
+controller's step); parameters the paper leaves
 open (integral reset, derivative filter, invalid clearance, boundary cases) are named fields of
 :class:`AssistAsNeededConfig`. User documentation: ``docs/blocks/assist_as_needed.md``.
 """
@@ -10,20 +11,42 @@ open (integral reset, derivative filter, invalid clearance, boundary cases) are 
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems.assist_as_needed_step import (
+    M_OUTPUT,
+    MEMORY_SIZE,
+    P_ALPHA,
+    P_C_MIN,
+    P_C_THR,
+    P_DT,
+    P_HOLD_WHEN_INVALID,
+    P_KD,
+    P_KI,
+    P_KP,
+    P_RESET_AT_TOE_OFF,
+    P_RESET_OUTSIDE_C_MIN,
+    P_SLEW,
+    P_SWING_CODE,
+    P_U_MAX,
+    P_U_THR,
+    PARAMS_SIZE,
+    aan_step,
+)
+from systems.batch import per_instance, per_instance_float
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
-from systems.slew import check_slew_step, slew_limit
+from systems.slew import check_slew_step
 
 INTEGRAL_RESETS: tuple[str, ...] = ("toe_off", "leave_c_min", "never")
 INVALID_CLEARANCE_POLICIES: tuple[str, ...] = ("hold", "zero")
 
 _SWING = float(Phase.SWING)
-_MAX_CLEARANCE_M = 10.0
 
 MEMORY_FIELDS: tuple[str, ...] = (
     "output_us",
@@ -34,8 +57,8 @@ MEMORY_FIELDS: tuple[str, ...] = (
     "prev_valid",
     "prev_swing",
 )
-"""Layout of the controller's memory (discrete state group 1), in order."""
-_MEMORY_SIZE = len(MEMORY_FIELDS)
+"""Layout of the controller's memory (discrete state group 1, per instance), in order."""
+assert len(MEMORY_FIELDS) == MEMORY_SIZE
 
 
 def _check_finite(name: str, value: float) -> None:
@@ -153,59 +176,78 @@ class AssistAsNeededController(LeafSystem):
       [u_thr, u_max], or on a slew ramp between 0 and u_thr (moving by exactly one slew step
       per control step since the previous output).
 
-    Ports: in ``clearance`` (1, m; NaN when invalid), ``clearance_valid`` (1, 0/1), ``phase``
-    (1, :class:`systems.gait_codes.Phase` code); out ``pulse_width_us`` (1, us), read from state
+    Ports: in ``clearance`` (N, m; NaN when invalid), ``clearance_valid`` (N, 0/1), ``phase``
+    (N, :class:`systems.gait_codes.Phase` code); out ``pulse_width_us`` (N, us), read from state
     only (no direct feedthrough). One periodic discrete update at ``period_s``. State: group 0
-    is the output [us] (for the port); group 1 is the memory ``[output_us, target_us,
-    integral_mm_s, prev_clearance_mm, derivative_mm_per_s, prev_valid, prev_swing]`` (flags
-    0/1; the output is repeated there so one state read per step suffices).
+    is the outputs [us] (for the port); group 1 is the memory, per instance ``[output_us,
+    target_us, integral_mm_s, prev_clearance_mm, derivative_mm_per_s, prev_valid, prev_swing]``
+    (flags 0/1; the output is repeated there so one state read per step suffices).
+
+    The law is :func:`systems.assist_as_needed_step.law` and the whole step
+    :func:`~systems.assist_as_needed_step.aan_step` (compiled, the one copy of these rules).
+    ``batch`` = N controllers in one block (``systems/batch.py``): ``config``, ``u_thr_us`` and
+    ``u_max_us`` are one value for all or one per instance; they share ``period_s`` and
+    ``offset_s`` (one periodic event).
     """
 
     def __init__(
         self,
-        config: AssistAsNeededConfig | None = None,
+        config: AssistAsNeededConfig | Sequence[AssistAsNeededConfig] | None = None,
         *,
-        u_thr_us: float,
-        u_max_us: float,
+        u_thr_us: float | Sequence[float],
+        u_max_us: float | Sequence[float],
         period_s: float = CONTROL_PERIOD_S,
         offset_s: float = 0.0,
+        batch: int = 1,
         name: str = "assist_as_needed",
     ) -> None:
         """config: the law's settings (None: the defaults; the controller keeps a copy).
         u_thr_us, u_max_us: this TA's calibration [us] (``0 <= u_thr_us < u_max_us``).
         period_s: control period [s] (paper: 10 ms). offset_s: when in each period the update
         runs [s], in [0, period_s) (the control stage, ``systems/control_stages.py``).
+        batch: instances in this block; config and calibration per instance or shared.
         Raises ``ValueError`` naming the field on a bad value."""
         super().__init__()
         self.set_name(name)
-        config = AssistAsNeededConfig() if config is None else dataclasses.replace(config)
-        config.validate()
-        check_calibration(u_thr_us, u_max_us)
+        configs = [
+            AssistAsNeededConfig() if c is None else dataclasses.replace(c)
+            for c in per_instance("config", config, batch, (AssistAsNeededConfig, type(None)))
+        ]
+        thresholds = per_instance_float("u_thr_us", u_thr_us, batch)
+        maxima = per_instance_float("u_max_us", u_max_us, batch)
+        for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True):
+            c.validate()
+            check_calibration(u_thr, u_max)
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s: got {period_s!r}, must be a finite number > 0")
         check_offset("offset_s", offset_s, period_s)
-        self._config = config
-        p = config
-        self._c_min = p.c_min_mm
-        self._c_thr = p.c_thr_mm
-        self._kp = p.kp_us_per_mm
-        self._kd = p.kd_us_s_per_mm
-        self._ki = p.ki_us_per_mm_s
-        self._dt = period_s
-        self._alpha = period_s / (p.derivative_tau_s + period_s)
-        self._u_thr = float(u_thr_us)
-        self._u_max = float(u_max_us)
-        self._slew = p.slew_us_per_step
-        self._reset_at_toe_off = p.integral_reset == "toe_off"
-        self._reset_outside_c_min = p.integral_reset == "leave_c_min"
-        self._hold_when_invalid = p.invalid_clearance == "hold"
+        self.batch = batch
+        self._configs = tuple(configs)
+        self._calibrations = tuple(zip(thresholds, maxima, strict=True))
+        table = np.zeros((batch, PARAMS_SIZE))
+        for i, (p, u_thr, u_max) in enumerate(zip(configs, thresholds, maxima, strict=True)):
+            table[i, P_C_MIN] = p.c_min_mm
+            table[i, P_C_THR] = p.c_thr_mm
+            table[i, P_KP] = p.kp_us_per_mm
+            table[i, P_KD] = p.kd_us_s_per_mm
+            table[i, P_KI] = p.ki_us_per_mm_s
+            table[i, P_DT] = period_s
+            table[i, P_ALPHA] = period_s / (p.derivative_tau_s + period_s)
+            table[i, P_U_THR] = u_thr
+            table[i, P_U_MAX] = u_max
+            table[i, P_SLEW] = p.slew_us_per_step
+            table[i, P_RESET_AT_TOE_OFF] = float(p.integral_reset == "toe_off")
+            table[i, P_RESET_OUTSIDE_C_MIN] = float(p.integral_reset == "leave_c_min")
+            table[i, P_HOLD_WHEN_INVALID] = float(p.invalid_clearance == "hold")
+            table[i, P_SWING_CODE] = _SWING
+        self._table = table
 
-        self._clearance = self.DeclareVectorInputPort("clearance", 1)
-        self._valid = self.DeclareVectorInputPort("clearance_valid", 1)
-        self._phase = self.DeclareVectorInputPort("phase", 1)
-        self._out_group = self.DeclareDiscreteState(1)
+        self._clearance = self.DeclareVectorInputPort("clearance", batch)
+        self._valid = self.DeclareVectorInputPort("clearance_valid", batch)
+        self._phase = self.DeclareVectorInputPort("phase", batch)
+        self._out_group = self.DeclareDiscreteState(batch)
         # All zero: not in swing before the first step, so a first swing sample is a toe-off.
-        self._mem_group = self.DeclareDiscreteState(_MEMORY_SIZE)
+        self._mem_group = self.DeclareDiscreteState(batch * MEMORY_SIZE)
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
         self._out = int(self._out_group)  # plain ints index faster on the hot path
         self._mem = int(self._mem_group)
@@ -213,68 +255,18 @@ class AssistAsNeededController(LeafSystem):
 
     @property
     def config(self) -> AssistAsNeededConfig:
-        """A copy of the configuration this controller was built with."""
-        return dataclasses.replace(self._config)
+        """A copy of the configuration this controller was built with (instance 0's)."""
+        return dataclasses.replace(self._configs[0])
 
     @property
     def calibration(self) -> tuple[float, float]:
-        """(u_thr_us, u_max_us) this controller was built with."""
-        return self._u_thr, self._u_max
-
-    def _law(self, c_mm: float, derivative: float, integral: float) -> float:
-        """The paper's piecewise law [us] (see the class docstring); ``derivative`` = de/dt."""
-        if c_mm < self._c_min:
-            return self._kp * (self._c_min - c_mm) + self._kd * derivative + self._ki * integral
-        if c_mm <= self._c_thr:
-            return self._kd * derivative if derivative > 0.0 else 0.0
-        return 0.0
+        """(u_thr_us, u_max_us) this controller was built with (instance 0's)."""
+        return self._calibrations[0]
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        c_m = self._clearance.Eval(context)[0]
-        valid_in = self._valid.Eval(context)[0]
-        phase = self._phase.Eval(context)[0]
-        # ``discrete_state`` starts as a copy of the current state: read it there, write in place.
+        # ``discrete_state`` starts as a copy of the current state: the compiled step advances
+        # the memory in place; the outputs are written only when one changed.
         memory = discrete_state.get_mutable_value(self._mem)
-        previous, target, integral, prev_c, deriv, prev_valid, prev_swing = memory.tolist()
-
-        swing = phase == _SWING  # NaN phase -> not swing
-        if swing and prev_swing < 0.5 and self._reset_at_toe_off:
-            integral = 0.0
-        # NaN fails the comparison; |c| >= 10 m is no toe clearance (and would overflow in mm).
-        valid = valid_in > 0.5 and -_MAX_CLEARANCE_M < c_m < _MAX_CLEARANCE_M
-        if valid:
-            c_mm = 1000.0 * c_m
-            if prev_valid > 0.5:
-                # de/dt = -(dc/dt): backward difference, optionally low-pass filtered.
-                deriv += self._alpha * ((prev_c - c_mm) / self._dt - deriv)
-            else:
-                deriv = 0.0
-            if c_mm < self._c_min:
-                if swing:
-                    integral += (self._c_min - c_mm) * self._dt
-            elif self._reset_outside_c_min:
-                integral = 0.0
-            if swing:
-                u = self._law(c_mm, deriv, integral)
-                target = self._u_thr if u < self._u_thr else min(u, self._u_max)
-            else:
-                target = 0.0
-            prev_c = c_mm
-        elif swing and self._hold_when_invalid:
-            target = min(max(target, self._u_thr), self._u_max)
-        else:
-            target = 0.0
-
-        output = slew_limit(previous, target, self._slew)
-        # In-place writes into the update's buffers (cheaper than SetFromVector).
-        if output != previous:
-            discrete_state.get_mutable_value(self._out)[0] = output
-        memory[:] = (
-            output,
-            target,
-            integral,
-            prev_c,
-            deriv,
-            1.0 if valid else 0.0,
-            1.0 if swing else 0.0,
-        )
+        if aan_step(self._clearance.Eval(context), self._valid.Eval(context),
+                    self._phase.Eval(context), memory, self._table):
+            discrete_state.get_mutable_value(self._out)[:] = memory[M_OUTPUT::MEMORY_SIZE]

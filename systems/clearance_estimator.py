@@ -16,12 +16,14 @@ in stance, as in the paper).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from systems.batch import per_instance
 from systems.clearance_fit import (
     OUT_CLEARANCE,
     OUT_SIZE,
@@ -32,6 +34,7 @@ from systems.clearance_fit import (
     PLANE_NY,
     PLANE_NZ,
     PLANE_SIZE,
+    clearance_batch,
     clearance_from_markers,
     pack_model,
 )
@@ -102,71 +105,86 @@ class ClearanceEstimator(LeafSystem):
     The output is direct feedthrough from ``markers`` (no state). One port rather than two so
     that a frame costs one Python callback: the controller splits it into its ``clearance``
     and ``clearance_valid`` signals with a C++ ``Demultiplexer``.
+
+    ``batch`` = N estimators of this leg in one block (``systems/batch.py``; ports N x 30 and
+    N x 2, instance-major): ``shoe``, ``ground`` and ``params`` are one value for all or one per
+    instance (:func:`systems.clearance_fit.clearance_batch`).
     """
 
     def __init__(
         self,
-        shoe: ShoeModel,
-        ground: GroundPlane,
+        shoe: ShoeModel | Sequence[ShoeModel],
+        ground: GroundPlane | Sequence[GroundPlane],
         leg: str,
-        params: ClearanceParams = ClearanceParams(),  # noqa: B008 (frozen dataclass)
+        params: ClearanceParams | Sequence[ClearanceParams] = ClearanceParams(),  # noqa: B008
         *,
+        batch: int = 1,
         name: str | None = None,
     ) -> None:
         super().__init__()
         check_leg(leg)
-        if not isinstance(shoe, ShoeModel):
-            raise ValueError(f"shoe: got {type(shoe).__name__}, must be a ShoeModel")
-        if not isinstance(ground, GroundPlane):
-            raise ValueError(f"ground: got {type(ground).__name__}, must be a GroundPlane")
-        if shoe.leg != leg:
-            raise ValueError(
-                f"shoe: got a {shoe.leg} shoe for leg {leg!r}; use shoe.mirrored() or "
-                f"ShoeModel.default({leg!r})"
-            )
+        shoes = per_instance("shoe", shoe, batch, ShoeModel)
+        grounds = per_instance("ground", ground, batch, GroundPlane)
+        instances = per_instance("params", params, batch, ClearanceParams)
+        for i, s in enumerate(shoes):
+            if s.leg != leg:
+                where = "" if batch == 1 else f"instance {i}: "
+                raise ValueError(
+                    f"shoe: {where}got a {s.leg} shoe for leg {leg!r}; use shoe.mirrored() or "
+                    f"ShoeModel.default({leg!r})"
+                )
         self.set_name(name or f"clearance_{leg}")
         self.leg = leg
-        self.params = params
-        self.shoe = shoe
-        self.ground = ground
-        self._sole = np.array(anterior_sole_hull(shoe.anterior_sole_points))  # own, writeable
-        self._model = shoe.marker_positions.copy()
+        self.batch = batch
+        self.params = instances[0]
+        self.shoe = shoes[0]
+        self.ground = grounds[0]
+        self.instances = tuple(zip(shoes, grounds, instances, strict=True))
+        """(shoe, ground, params) of each instance."""
         # The per-frame math is the compiled kernel of systems.clearance_fit; its constant
-        # arrays (which markers, the model side of every visible-marker set, the plane) are
-        # built once here and never change during a simulation (no memory: the output depends
-        # on the input only).
+        # arrays (which markers, the model side of every visible-marker set, the plane, the
+        # sole hull) are built once here, stacked per instance, and never change during a
+        # simulation (no memory: the output depends on the input only).
+        soles = [anterior_sole_hull(s.anterior_sole_points) for s in shoes]
+        self._sole = np.ascontiguousarray(np.concatenate(soles), dtype=float)
+        self._sole_start = np.cumsum([0] + [len(h) for h in soles]).astype(np.int64)
         bases = [3 * int(i) for i in foot_marker_indices(leg)]
-        self._bases, self._fits = pack_model(self._model, bases, params.min_markers)
-        plane = np.empty(PLANE_SIZE)
-        plane[PLANE_NX], plane[PLANE_NY], plane[PLANE_NZ] = ground.normal.tolist()
-        plane[PLANE_D] = ground.offset_m
-        plane[PLANE_MAX_RMS] = params.residual_threshold_m
+        packed = [pack_model(s.marker_positions.copy(), bases, p.min_markers)
+                  for s, p in zip(shoes, instances, strict=True)]
+        self._bases = np.ascontiguousarray(np.array([b for b, _ in packed]), dtype=np.int64)
+        self._fits = np.ascontiguousarray(np.array([m for _, m in packed]), dtype=float)
+        plane = np.empty((batch, PLANE_SIZE))
+        for i, (g, p) in enumerate(zip(grounds, instances, strict=True)):
+            plane[i, PLANE_NX], plane[i, PLANE_NY], plane[i, PLANE_NZ] = g.normal.tolist()
+            plane[i, PLANE_D] = g.offset_m
+            plane[i, PLANE_MAX_RMS] = p.residual_threshold_m
         self._plane = plane
 
-        self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
+        self._markers = self.DeclareVectorInputPort("markers", batch * MARKER_PORT_SIZE)
         self.DeclareVectorOutputPort(
             "estimate",
-            OUT_SIZE,
+            batch * OUT_SIZE,
             self._calc_estimate,
             prerequisites_of_calc={self._markers.ticket()},
         )
 
-    def num_sole_points(self) -> int:
-        """Points used per frame (hull vertices of the anterior sole)."""
-        return len(self._sole)
+    def num_sole_points(self, instance: int = 0) -> int:
+        """Points used per frame (hull vertices of the anterior sole) by ``instance``."""
+        return int(self._sole_start[instance + 1] - self._sole_start[instance])
 
-    def estimate(self, markers: np.ndarray) -> tuple[float, float]:
-        """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,): the per-frame math
-        of :func:`systems.clearance_fit.clearance_from_markers`."""
+    def estimate(self, markers: np.ndarray, instance: int = 0) -> tuple[float, float]:
+        """(clearance [m] or NaN, valid 0/1) for a ``markers`` vector (30,) of ``instance``:
+        the per-frame math of :func:`systems.clearance_fit.clearance_from_markers`."""
         out = np.empty(OUT_SIZE)
+        i = instance
         clearance_from_markers(
-            np.ascontiguousarray(markers, dtype=float), self._bases, self._fits, self._plane,
-            self._sole, out,
+            np.ascontiguousarray(markers, dtype=float), self._bases[i], self._fits[i],
+            self._plane[i], self._sole[self._sole_start[i] : self._sole_start[i + 1]], out,
         )
         return float(out[OUT_CLEARANCE]), float(out[OUT_VALID])
 
     def _calc_estimate(self, context: Context, output: BasicVector) -> None:
-        clearance_from_markers(
+        clearance_batch(
             self._markers.Eval(context), self._bases, self._fits, self._plane, self._sole,
-            output.get_mutable_value(),
+            self._sole_start, output.get_mutable_value(),
         )

@@ -293,3 +293,31 @@ def clearance_from_markers(
     offset = nx * bx + ny * by + nz * bz - (dx * c[0] + dy * c[1] + dz * c[2]) - plane[PLANE_D]
     out[OUT_CLEARANCE] = low + offset
     out[OUT_VALID] = 1.0
+
+
+@njit(
+    "void(float64[::1], int64[:, ::1], float64[:, :, :, ::1], float64[:, ::1], float64[:, ::1], "
+    "int64[::1], float64[::1])",
+    cache=True,
+)
+def clearance_batch(
+    markers: np.ndarray,
+    bases: np.ndarray,
+    model: np.ndarray,
+    plane: np.ndarray,
+    sole: np.ndarray,
+    sole_start: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`clearance_from_markers` for each of N estimators: instance ``i`` reads its 30
+    markers from ``markers[30 i:]`` (the marker layout's size, ``markers.shape[0] // N``) with
+    its ``bases[i]``, ``model[i]``, ``plane[i]`` and sole points ``sole[sole_start[i]:
+    sole_start[i + 1]]`` (each instance's hull, stacked), and writes its ``[clearance,
+    valid]`` to ``out[2 i:2 i + 2]``."""
+    batch = bases.shape[0]
+    k = markers.shape[0] // batch
+    for i in range(batch):
+        clearance_from_markers(
+            markers[k * i : k * i + k], bases[i], model[i], plane[i],
+            sole[sole_start[i] : sole_start[i + 1]], out[OUT_SIZE * i : OUT_SIZE * i + OUT_SIZE],
+        )

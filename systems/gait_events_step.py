@@ -419,3 +419,22 @@ def events_run(
         events_step(x, frames[k], config, layout)
         for i in range(NUM_OUTPUTS):
             rows[k, i] = x[i]
+
+
+@njit("int64(float64[::1], float64[::1], float64[:, ::1], int64[:, ::1])", cache=True)
+def events_step_batch(
+    x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray
+) -> int:
+    """:func:`events_step` for each of N detectors (one leg each): instance ``i`` advances its state
+    ``x[STATE_SIZE i:STATE_SIZE (i + 1)]`` from its markers (``markers[k i:k i + k]``, ``k``
+    the marker layout's size, ``markers.shape[0] // N``) with its ``config[i]`` and
+    ``layout[i]``; returns the bit mask of the outputs that changed in any instance."""
+    batch = config.shape[0]
+    k = markers.shape[0] // batch
+    mask = 0
+    for i in range(batch):
+        mask |= events_step(
+            x[STATE_SIZE * i : STATE_SIZE * i + STATE_SIZE], markers[k * i : k * i + k],
+            config[i], layout[i],
+        )
+    return mask

@@ -32,12 +32,14 @@ source as plain Python); this module holds the parameters and the Drake block.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems import gait_events_step
+from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
@@ -53,9 +55,10 @@ from systems.gait_phase_step import (
     TOE_OFF,
     VEL,
     gait_step,
+    gait_step_batch,
     pack_config,
 )
-from systems.markers import check_leg, marker_index
+from systems.markers import MARKER_PORT_SIZE, check_leg, leg_prefix, marker_index
 
 _VELOCITY_REFERENCES = ("pelvis", "lab")
 METHODS: tuple[str, ...] = ("adaptive_velocity", "pp2_velocity")
@@ -292,7 +295,7 @@ class GaitPhaseParams:
 def adaptive_arrays(params: GaitPhaseParams, leg: str) -> tuple[np.ndarray, np.ndarray]:
     """``(config, layout)`` of the adaptive kernel (:mod:`systems.gait_events_step`) for one
     leg: what :class:`GaitPhaseEstimator` steps with (``method="adaptive_velocity"``)."""
-    prefix = "L" if check_leg(leg) == "left" else "R"
+    prefix = leg_prefix(leg)
     a = params.axis
     return gait_events_step.pack_events_config(
         sign=float(params.sign),
@@ -353,93 +356,128 @@ class GaitPhaseEstimator(LeafSystem):
     A frame where a needed marker is NaN holds the state (no transition, no event); the next
     valid frame differences over the gap. Detection is velocity based, so events come some frames
     after the kinematic event (see ``docs/blocks/gait_phase.md`` for the measured lag).
+
+    ``batch`` = N detectors of this leg in one block (``systems/batch.py``; ports N x 30 and
+    N each, instance-major): ``params`` is one :class:`GaitPhaseParams` for all or one per
+    instance; they share ``method``, ``period_s`` and ``offset_s`` (one kernel, one periodic
+    event).
     """
 
     def __init__(
-        self, leg: str, params: GaitPhaseParams = GaitPhaseParams(), *, name: str = ""
+        self,
+        leg: str,
+        params: GaitPhaseParams | Sequence[GaitPhaseParams] = GaitPhaseParams(),
+        *,
+        batch: int = 1,
+        name: str = "",
     ) -> None:
         super().__init__()
         self.leg = check_leg(leg)
-        self.params = params
+        instances = per_instance("params", params, batch, GaitPhaseParams)
+        method = shared("method", [p.method for p in instances])
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
+        self.params = instances[0]
+        self.instance_params = tuple(instances)
+        self.batch = batch
         self.set_name(name or f"gait_phase_{leg}")
-        prefix = "L" if leg == "left" else "R"
-        a = params.axis
-        self._markers = self.DeclareVectorInputPort("markers", 30)
-        if params.method == "pp2_velocity":
-            x0 = self._pp2_velocity(prefix, a)
+        self._markers = self.DeclareVectorInputPort("markers", batch * MARKER_PORT_SIZE)
+        packed = [
+            _pp2_velocity(p, leg) if method == "pp2_velocity" else _adaptive(p, leg)
+            for p in instances
+        ]
+        # per instance, stacked (the batch kernel's); instance 0's alone (the one-step kernel's)
+        self._configs = np.ascontiguousarray(np.array([c for c, _, _ in packed]))
+        self._layouts = np.ascontiguousarray(np.array([lay for _, lay, _ in packed]))
+        self._config, self._layout = self._configs[0], self._layouts[0]
+        x0 = np.concatenate([x for _, _, x in packed])
+        self._size = len(packed[0][2])  # the kernel's state size
+        if method == "pp2_velocity":
+            self._gait_step, self._gait_step_batch = gait_step, gait_step_batch
         else:
-            x0 = self._adaptive(prefix, a)
-        # Group 0: the whole estimator state, stepped in place by the compiled kernel. Groups
-        # 1-5: one per output, mirroring entries PHASE..MID_STANCE of group 0 (the same in both
-        # kernels), so Drake serves the outputs in C++ (DeclareStateOutputPort, no Python
-        # callback); they are written only on the steps where they change.
-        self._xd = int(self.DeclareDiscreteState(np.array(x0)))  # int: faster lookups
+            self._gait_step = gait_events_step.events_step
+            self._gait_step_batch = gait_events_step.events_step_batch
+        # Group 0: the whole estimator state of every instance, stepped in place by the compiled
+        # kernel. Groups 1-5: one per output, mirroring entries PHASE..MID_STANCE of group 0 (the
+        # same in both kernels) of every instance, so Drake serves the outputs in C++
+        # (DeclareStateOutputPort, no Python callback); they are written only on the steps where
+        # one of them changes.
+        self._xd = int(self.DeclareDiscreteState(x0))  # int: faster lookups
         self._outputs: list[tuple[int, int]] = []
         for port_name, index in _OUTPUTS:
-            group = self.DeclareDiscreteState(np.array([x0[index]]))
+            group = self.DeclareDiscreteState(np.array(x0[index :: self._size]))
             self.DeclareStateOutputPort(port_name, group)
             self._outputs.append((index, int(group)))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
-
-    def _adaptive(self, prefix: str, a: int) -> list[float]:
-        """Config of the adaptive kernel (systems.gait_events_step); its initial state."""
-        self._config, self._layout = adaptive_arrays(self.params, self.leg)
-        self._gait_step = gait_events_step.events_step
-        return gait_events_step.initial_state()
-
-    def _pp2_velocity(self, prefix: str, a: int) -> list[float]:
-        """Config of the paper's kernel (systems.gait_phase_step); its initial state."""
-        params = self.params
-        # The step's constants as the arrays of systems.gait_phase_step (fixed for the run).
-        self._config, self._layout = pack_config(
-            sign=float(params.sign),
-            alpha=params.period_s / (params.smoothing_tau_s + params.period_s),
-            max_gap=params.frames(params.max_gap_s),
-            period=params.period_s,
-            swing_enter=params.swing_enter_m_s,
-            stance_enter=params.stance_enter_m_s,
-            confirm_frames=params.confirm_frames,
-            min_stance=params.frames(params.min_stance_s),
-            min_swing=params.frames(params.min_swing_s),
-            i_pp2=3 * marker_index(prefix + "PP2") + a,
-            i_lasi=3 * marker_index("LASI") + a,
-            i_rasi=3 * marker_index("RASI") + a,
-            use_pelvis=params.velocity_reference == "pelvis",
-        )
-        self._gait_step = gait_step
-        x0 = [0.0] * STATE_SIZE
-        x0[PHASE] = x0[INTERNAL] = float(Phase.EARLY_STANCE)
-        x0[FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
-        x0[PREV_POS] = math.nan
-        x0[VEL] = math.nan
-        return x0
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         # ``discrete_state`` starts as a copy of the current state: step group 0 in place with
         # the compiled kernel (pydrake gives a writeable contiguous float64 view of it and a
         # float64 array for the input), then write only the output groups that changed.
         state = discrete_state.get_mutable_value(self._xd)
-        changed = self._gait_step(state, self._markers.Eval(context), self._config, self._layout)
+        changed = self._gait_step_batch(state, self._markers.Eval(context), self._configs,
+                                        self._layouts)
         if changed:
+            size = self._size
             for bit, (index, group) in enumerate(self._outputs):
                 if changed >> bit & 1:
-                    discrete_state.get_mutable_value(group)[0] = state[index]
+                    discrete_state.get_mutable_value(group)[:] = state[index::size]
 
-    def detect(self, frames: np.ndarray) -> np.ndarray:
-        """Step a fresh copy of this estimator's initial state over ``frames`` ((N, 30) marker
-        frames, one per ``period_s``, NaN = occluded) with the same compiled kernel as the block;
-        row ``k`` of the result (N, 5) holds the outputs ``phase, cycle_index, toe_off,
-        heel_strike, mid_stance`` as the ports show them from ``t_k + period_s``.
+    def detect(self, frames: np.ndarray, instance: int = 0) -> np.ndarray:
+        """Step a fresh copy of this estimator's initial state (of ``instance``) over ``frames``
+        ((N, 30) marker frames, one per ``period_s``, NaN = occluded) with the same compiled
+        kernel as the block; row ``k`` of the result (N, 5) holds the outputs ``phase,
+        cycle_index, toe_off, heel_strike, mid_stance`` as the ports show them from
+        ``t_k + period_s``.
 
         For offline evaluation (benchmarks, tests, event reports): the same numbers as stepping
         the block in a diagram, without one."""
-        x = np.array(self.CreateDefaultContext().get_discrete_state(self._xd).value())
+        size = self._size
+        x0 = self.CreateDefaultContext().get_discrete_state(self._xd).value()
+        x = np.array(x0[size * instance : size * (instance + 1)])
+        config, layout = self._configs[instance], self._layouts[instance]
         frames = np.ascontiguousarray(frames, dtype=np.float64)
         rows = np.empty((len(frames), len(_OUTPUTS)))
         if self._gait_step is gait_events_step.events_step:  # one compiled loop
-            gait_events_step.events_run(x, frames, self._config, self._layout, rows)
+            gait_events_step.events_run(x, frames, config, layout, rows)
             return rows
         for k in range(len(frames)):
-            self._gait_step(x, frames[k], self._config, self._layout)
+            self._gait_step(x, frames[k], config, layout)
             rows[k] = x[: len(_OUTPUTS)]
         return rows
+
+
+def _adaptive(params: GaitPhaseParams, leg: str) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """Config, layout and initial state of the adaptive kernel (systems.gait_events_step)."""
+    config, layout = adaptive_arrays(params, leg)
+    return config, layout, gait_events_step.initial_state()
+
+
+def _pp2_velocity(
+    params: GaitPhaseParams, leg: str
+) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """Config, layout and initial state of the paper's kernel (systems.gait_phase_step)."""
+    prefix = leg_prefix(leg)
+    a = params.axis
+    # The step's constants as the arrays of systems.gait_phase_step (fixed for the run).
+    config, layout = pack_config(
+        sign=float(params.sign),
+        alpha=params.period_s / (params.smoothing_tau_s + params.period_s),
+        max_gap=params.frames(params.max_gap_s),
+        period=params.period_s,
+        swing_enter=params.swing_enter_m_s,
+        stance_enter=params.stance_enter_m_s,
+        confirm_frames=params.confirm_frames,
+        min_stance=params.frames(params.min_stance_s),
+        min_swing=params.frames(params.min_swing_s),
+        i_pp2=3 * marker_index(prefix + "PP2") + a,
+        i_lasi=3 * marker_index("LASI") + a,
+        i_rasi=3 * marker_index("RASI") + a,
+        use_pelvis=params.velocity_reference == "pelvis",
+    )
+    x0 = [0.0] * STATE_SIZE
+    x0[PHASE] = x0[INTERNAL] = float(Phase.EARLY_STANCE)
+    x0[FRAMES_IN_PHASE] = 1e6  # no minimum-duration lockout at start
+    x0[PREV_POS] = math.nan
+    x0[VEL] = math.nan
+    return config, layout, x0

@@ -199,3 +199,22 @@ def gait_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np
     if x[MID_STANCE] != old4:
         mask |= 16
     return mask
+
+
+@njit("int64(float64[::1], float64[::1], float64[:, ::1], int64[:, ::1])", cache=True)
+def gait_step_batch(
+    x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: np.ndarray
+) -> int:
+    """:func:`gait_step` for each of N detectors (one leg each): instance ``i`` advances its state
+    ``x[STATE_SIZE i:STATE_SIZE (i + 1)]`` from its markers (``markers[k i:k i + k]``, ``k``
+    the marker layout's size, ``markers.shape[0] // N``) with its ``config[i]`` and
+    ``layout[i]``; returns the bit mask of the outputs that changed in any instance."""
+    batch = config.shape[0]
+    k = markers.shape[0] // batch
+    mask = 0
+    for i in range(batch):
+        mask |= gait_step(
+            x[STATE_SIZE * i : STATE_SIZE * i + STATE_SIZE], markers[k * i : k * i + k],
+            config[i], layout[i],
+        )
+    return mask

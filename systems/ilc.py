@@ -13,19 +13,41 @@ documentation: ``docs/blocks/ilc.md``.
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from systems.assist_as_needed import check_calibration
+from systems.batch import per_instance, per_instance_float, shared
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
-from systems.slew import check_slew_step, slew_limit
+from systems.ilc_step import (
+    HEAD,
+    M_OUTPUT,
+    M_PREDICTED,
+    P_C_REF,
+    P_CLIP,
+    P_FORGETTING,
+    P_GAIN,
+    P_LEAD,
+    P_MAX_TICKS,
+    P_MIN_TICKS,
+    P_MIN_VALID,
+    P_Q_WIDTH,
+    P_SLEW,
+    P_SWING_CODE,
+    P_U_MAX,
+    P_U_THR,
+    PARAMS_SIZE,
+    ilc_step,
+    learn,
+)
+from systems.slew import check_slew_step
 
 _SWING = float(Phase.SWING)
-_MAX_CLEARANCE_M = 10.0
 
 MEMORY_FIELDS: tuple[str, ...] = (
     "output_us",
@@ -37,7 +59,7 @@ MEMORY_FIELDS: tuple[str, ...] = (
 )
 """Layout of the head of the controller's memory (discrete state group 2); the per-bin lowest
 clearance of the current swing [mm] (``num_bins`` values, +inf where no valid sample) follows."""
-_HEAD = len(MEMORY_FIELDS)
+assert len(MEMORY_FIELDS) == HEAD
 
 
 def _check(name: str, value: float, ok: bool, what: str) -> None:
@@ -128,7 +150,8 @@ def learn_profile(
     u_thr_us: float,
     u_max_us: float,
 ) -> np.ndarray:
-    """One stride's learning update of the profile [us] (the law, stated once).
+    """One stride's learning update of the profile [us] (the law, stated once; computed by the
+    compiled :func:`systems.ilc_step.learn`, which the block's step calls).
 
     With ``e_j = clip(c_ref - c_j, -clip, clip)`` [mm] the stride's error in bin j (``c_j`` its
     lowest valid clearance; 0 where the bin saw none) and ``s`` = ``lead_bins``::
@@ -138,19 +161,31 @@ def learn_profile(
 
     ``Q``: a centred moving average of ``q_width_bins`` (edges use the bins that exist).
     """
-    e = np.where(np.isfinite(lowest_mm), config.c_ref_mm - lowest_mm, 0.0)
-    e = np.clip(e, -config.error_clip_mm, config.error_clip_mm)
-    n = profile_us.shape[0]
-    shifted = e[np.minimum(np.arange(n) + config.lead_bins, n - 1)]
-    v = u_thr_us + (1.0 - config.forgetting) * (profile_us - u_thr_us)
-    v = v + config.learning_gain_us_per_mm * shifted
-    half = config.q_width_bins // 2
-    if half:
-        c = np.concatenate(([0.0], np.cumsum(v)))
-        lo = np.maximum(np.arange(n) - half, 0)
-        hi = np.minimum(np.arange(n) + half + 1, n)
-        v = (c[hi] - c[lo]) / (hi - lo)
-    return np.clip(v, u_thr_us, u_max_us)
+    out = np.empty(len(profile_us))
+    learn(np.ascontiguousarray(profile_us, dtype=float), np.ascontiguousarray(lowest_mm,
+          dtype=float), _instance_params(config, u_thr_us, u_max_us, CONTROL_PERIOD_S), out)
+    return out
+
+
+def _instance_params(
+    config: IterativeLearningConfig, u_thr_us: float, u_max_us: float, period_s: float
+) -> np.ndarray:
+    """One instance's row of the compiled step's ``params`` (``systems/ilc_step.py``)."""
+    row = np.zeros(PARAMS_SIZE)
+    row[P_U_THR] = u_thr_us
+    row[P_U_MAX] = u_max_us
+    row[P_SLEW] = config.slew_us_per_step
+    row[P_MIN_TICKS] = config.min_swing_s / period_s
+    row[P_MAX_TICKS] = config.max_swing_s / period_s
+    row[P_MIN_VALID] = config.min_valid_fraction
+    row[P_C_REF] = config.c_ref_mm
+    row[P_GAIN] = config.learning_gain_us_per_mm
+    row[P_CLIP] = config.error_clip_mm
+    row[P_LEAD] = config.lead_bins
+    row[P_Q_WIDTH] = config.q_width_bins
+    row[P_FORGETTING] = config.forgetting
+    row[P_SWING_CODE] = _SWING
+    return row
 
 
 class IterativeLearningController(LeafSystem):
@@ -170,107 +205,95 @@ class IterativeLearningController(LeafSystem):
     never changes by more than ``slew_us_per_step`` per step, and either 0, in [u_thr, u_max]
     or on a slew ramp between 0 and u_thr. The profile is always in [u_thr, u_max].
 
-    Ports: in ``clearance`` (1, m; NaN when invalid), ``clearance_valid`` (1, 0/1), ``phase``
-    (1, :class:`systems.gait_codes.Phase` code), ``stimulated_cycle`` (1, 0/1, the gate's draw);
-    out ``pulse_width_us`` (1, us) and ``profile_us`` (N, us), both from state (no direct
-    feedthrough, so the loop through the gate has no algebraic loop). One periodic discrete
-    update at ``period_s``. State: group 0 the output [us]; group 1 the profile [us]; group 2
-    the memory (:data:`MEMORY_FIELDS`, then the N per-bin lowest clearances [mm]).
+    Ports (B instances): in ``clearance`` (B, m; NaN when invalid), ``clearance_valid`` (B,
+    0/1), ``phase`` (B, :class:`systems.gait_codes.Phase` code), ``stimulated_cycle`` (B, 0/1,
+    the gate's draw); out ``pulse_width_us`` (B, us) and ``profile_us`` (B x N, us), both from
+    state (no direct feedthrough, so the loop through the gate has no algebraic loop). One
+    periodic discrete update at ``period_s``. State: group 0 the outputs [us]; group 1 the
+    profiles [us]; group 2 the memory, per instance (:data:`MEMORY_FIELDS`, then the N per-bin
+    lowest clearances [mm]).
+
+    The step is compiled (``systems/ilc_step.py``, the one copy of these rules). ``batch`` = B
+    controllers in one block (``systems/batch.py``): ``config``, ``u_thr_us`` and ``u_max_us``
+    are one value for all or one per instance; they share ``num_bins``, ``period_s`` and
+    ``offset_s`` (port sizes, one periodic event).
     """
 
     def __init__(
         self,
-        config: IterativeLearningConfig | None = None,
+        config: IterativeLearningConfig | Sequence[IterativeLearningConfig] | None = None,
         *,
-        u_thr_us: float,
-        u_max_us: float,
+        u_thr_us: float | Sequence[float],
+        u_max_us: float | Sequence[float],
         period_s: float = CONTROL_PERIOD_S,
         offset_s: float = 0.0,
+        batch: int = 1,
         name: str = "ilc",
     ) -> None:
         """config: the learning settings (None: the defaults; the block keeps a copy).
         u_thr_us, u_max_us: this TA's calibration [us] (``0 <= u_thr_us < u_max_us``).
         period_s: control period [s]. offset_s: when in each period the update runs [s].
+        batch: instances in this block; config and calibration per instance or shared.
         Raises ``ValueError`` naming the field on a bad value."""
         super().__init__()
         self.set_name(name)
-        config = IterativeLearningConfig() if config is None else dataclasses.replace(config)
-        config.validate()
-        check_calibration(u_thr_us, u_max_us)  # the AAN's rule: 0 <= u_thr < u_max
+        configs = [
+            IterativeLearningConfig() if c is None else dataclasses.replace(c)
+            for c in per_instance("config", config, batch, (IterativeLearningConfig, type(None)))
+        ]
+        thresholds = per_instance_float("u_thr_us", u_thr_us, batch)
+        maxima = per_instance_float("u_max_us", u_max_us, batch)
+        for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True):
+            c.validate()
+            check_calibration(u_thr, u_max)  # the AAN's rule: 0 <= u_thr < u_max
         _check("period_s", period_s, period_s > 0.0, "> 0")
         check_offset("offset_s", offset_s, period_s)
-        self._config = config
-        self._n = config.num_bins
-        self._u_thr = float(u_thr_us)
-        self._u_max = float(u_max_us)
-        self._slew = config.slew_us_per_step
-        self._min_ticks = config.min_swing_s / period_s
-        self._max_ticks = config.max_swing_s / period_s
-        self._min_valid = config.min_valid_fraction
+        n = shared("num_bins", configs, key=lambda c: c.num_bins).num_bins
+        self.batch = batch
+        self._n = n
+        self._configs = tuple(configs)
+        self._calibrations = tuple(zip(thresholds, maxima, strict=True))
+        self._table = np.array([
+            _instance_params(c, u_thr, u_max, period_s)
+            for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True)
+        ])
 
-        self._clearance = self.DeclareVectorInputPort("clearance", 1)
-        self._valid = self.DeclareVectorInputPort("clearance_valid", 1)
-        self._phase = self.DeclareVectorInputPort("phase", 1)
-        self._stim = self.DeclareVectorInputPort("stimulated_cycle", 1)
-        out = self.DeclareDiscreteState(1)
-        initial = self._u_thr + config.initial_fraction * (self._u_max - self._u_thr)
-        profile = self.DeclareDiscreteState(np.full(self._n, initial))
-        memory = np.zeros(_HEAD + self._n)
-        memory[MEMORY_FIELDS.index("predicted_swing_ticks")] = config.default_swing_s / period_s
-        memory[_HEAD:] = np.inf
+        self._clearance = self.DeclareVectorInputPort("clearance", batch)
+        self._valid = self.DeclareVectorInputPort("clearance_valid", batch)
+        self._phase = self.DeclareVectorInputPort("phase", batch)
+        self._stim = self.DeclareVectorInputPort("stimulated_cycle", batch)
+        out = self.DeclareDiscreteState(batch)
+        profile = np.concatenate([
+            np.full(n, u_thr + c.initial_fraction * (u_max - u_thr))
+            for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True)
+        ])
+        memory = np.zeros(batch * (HEAD + n))
+        for i, c in enumerate(configs):
+            m = i * (HEAD + n)
+            memory[m + M_PREDICTED] = c.default_swing_s / period_s
+            memory[m + HEAD : m + HEAD + n] = np.inf
+        profile_group = self.DeclareDiscreteState(profile)
         mem = self.DeclareDiscreteState(memory)
         self.DeclareStateOutputPort("pulse_width_us", out)
-        self.DeclareStateOutputPort("profile_us", profile)
-        self._out, self._profile, self._mem = int(out), int(profile), int(mem)
+        self.DeclareStateOutputPort("profile_us", profile_group)
+        self._out, self._profile, self._mem = int(out), int(profile_group), int(mem)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 
     @property
     def config(self) -> IterativeLearningConfig:
-        """A copy of the configuration this controller was built with."""
-        return dataclasses.replace(self._config)
+        """A copy of the configuration this controller was built with (instance 0's)."""
+        return dataclasses.replace(self._configs[0])
 
     @property
     def calibration(self) -> tuple[float, float]:
-        """(u_thr_us, u_max_us) this controller was built with."""
-        return self._u_thr, self._u_max
+        """(u_thr_us, u_max_us) this controller was built with (instance 0's)."""
+        return self._calibrations[0]
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        c_m = self._clearance.Eval(context)[0]
-        valid = self._valid.Eval(context)[0] > 0.5 and -_MAX_CLEARANCE_M < c_m < _MAX_CLEARANCE_M
-        swing = self._phase.Eval(context)[0] == _SWING  # NaN phase -> not swing
+        # ``discrete_state`` starts as a copy of the current state: the compiled step advances
+        # the memory and the profiles in place; the outputs are written only when one changed.
         memory = discrete_state.get_mutable_value(self._mem)
-        previous, ticks, predicted, prev_swing, stimulated, learned = memory[:_HEAD].tolist()
-        lowest = memory[_HEAD:]
-        profile = discrete_state.get_mutable_value(self._profile)
-
-        if swing:
-            if prev_swing < 0.5:  # toe-off: a new swing
-                ticks, stimulated = 0.0, 0.0
-                lowest[:] = np.inf
-            j = min(int(self._n * ticks / predicted), self._n - 1)
-            target = float(profile[j])
-            if valid:
-                c_mm = 1000.0 * c_m
-                if c_mm < lowest[j]:
-                    lowest[j] = c_mm
-            if self._stim.Eval(context)[0] >= 0.5:
-                stimulated = 1.0
-            ticks += 1.0
-        else:
-            target = 0.0
-            if prev_swing > 0.5:  # heel strike: the swing just ended; learn from it
-                plausible = self._min_ticks <= ticks <= self._max_ticks
-                seen = float(np.isfinite(lowest).mean())
-                if plausible:
-                    predicted = ticks
-                if plausible and stimulated > 0.5 and seen >= self._min_valid:
-                    profile[:] = learn_profile(
-                        np.asarray(profile), np.asarray(lowest), self._config,
-                        self._u_thr, self._u_max,
-                    )
-                    learned += 1.0
-
-        output = slew_limit(previous, target, self._slew)
-        if output != previous:
-            discrete_state.get_mutable_value(self._out)[0] = output
-        memory[:_HEAD] = (output, ticks, predicted, 1.0 if swing else 0.0, stimulated, learned)
+        if ilc_step(self._clearance.Eval(context), self._valid.Eval(context),
+                    self._phase.Eval(context), self._stim.Eval(context), memory,
+                    discrete_state.get_mutable_value(self._profile), self._table):
+            discrete_state.get_mutable_value(self._out)[:] = memory[M_OUTPUT :: HEAD + self._n]

@@ -173,3 +173,36 @@ def apply_rules(
     state[LATCHED] = float(latched)
     state[PREV_RESET] = reset
     return faults | latched, latched
+
+
+@njit(
+    "void(float64[::1], float64[::1], float64[::1], float64[::1], float64[:, :, ::1], "
+    "float64[:, ::1], int64[:, ::1], int64[::1], float64[::1], float64[::1])",
+    cache=True,
+)
+def apply_rules_batch(
+    state: np.ndarray,
+    stim: np.ndarray,
+    health: np.ndarray,
+    reset: np.ndarray,
+    limits: np.ndarray,
+    config: np.ndarray,
+    legs: np.ndarray,
+    fault_bits: np.ndarray,
+    out: np.ndarray,
+    fault: np.ndarray,
+) -> None:
+    """:func:`apply_rules` for each of N supervisors: instance ``i`` steps its own ``state``
+    (entries ``[STATE_SIZE i, STATE_SIZE (i + 1))``) with its ``stim`` (8 from ``8 i``),
+    ``health`` (4 from ``4 i``), ``reset[i]``, ``limits[i]`` and ``config[i]``, writes its
+    ``out`` (8 from ``8 i``) and its flags acting now into ``fault[i]``. One instance's fault
+    never touches another's stimulation."""
+    n2 = 2 * limits.shape[1]
+    h = health.shape[0] // reset.shape[0]
+    s = state.shape[0] // reset.shape[0]
+    for i in range(reset.shape[0]):
+        faults, _ = apply_rules(
+            state[s * i : s * i + s], stim[n2 * i : n2 * i + n2], health[h * i : h * i + h],
+            reset[i], limits[i], config[i], legs, fault_bits, out[n2 * i : n2 * i + n2],
+        )
+        fault[i] = float(faults)

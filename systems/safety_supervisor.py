@@ -38,6 +38,7 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
+from systems.batch import per_instance, shared
 from systems.channels import (
     CHANNELS,
     CONTROL_PERIOD_S,
@@ -69,6 +70,7 @@ from systems.safety_rules import (
     STATE_SIZE,
     STIMULATOR_FAULT,
     apply_rules,
+    apply_rules_batch,
 )
 
 # Device ceilings (RehaMove3, ScienceMode: 0-130 mA; point duration up to 4095 us), used as the
@@ -351,26 +353,46 @@ class SafetySupervisor(LeafSystem):
     Outputs (direct feedthrough from all inputs and the state): ``stimulation`` (8, zeroed on a
     fault, pulse widths rising by at most ``max_rise_us_per_step`` per step) and ``fault`` (1,
     Fault flags: latched ones plus those acting this step).
+
+    ``batch`` = N supervisors in one block (``systems/batch.py``): every port N times its size,
+    instance-major; each instance has its own state (latch, timers, delivered charge), its own
+    reset and its own :class:`SafetySupervisorParams` (one for all or one per instance; they
+    share ``period_s`` and ``offset_s``), so one instance's fault never touches another's
+    stimulation (:func:`systems.safety_rules.apply_rules_batch`).
     """
 
     def __init__(
-        self, params: SafetySupervisorParams = SafetySupervisorParams(), *, name: str = "supervisor"
+        self,
+        params: SafetySupervisorParams | Sequence[SafetySupervisorParams] = (
+            SafetySupervisorParams()
+        ),
+        *,
+        batch: int = 1,
+        name: str = "supervisor",
     ) -> None:
         super().__init__()
-        self.params = params
+        instances = per_instance("params", params, batch, SafetySupervisorParams)
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
+        self.params = instances[0]
+        self.instance_params = tuple(instances)
+        self.batch = batch
         self.set_name(name)
-        p = params
         # The rules' constants as the arrays of systems.safety_rules (fixed for the run).
-        rules = SupervisorRules(params)
-        self._limits, self._config, self._legs = rules.limits, rules.config, rules.legs
+        rules = [SupervisorRules(p) for p in instances]
+        # per instance, stacked (the batch kernel's); instance 0's alone
+        self._all_limits = np.ascontiguousarray(np.array([r.limits for r in rules]))
+        self._all_config = np.ascontiguousarray(np.array([r.config for r in rules]))
+        self._limits, self._config = self._all_limits[0], self._all_config[0]
+        self._legs = shared("legs", [r.legs for r in rules], key=lambda legs: legs.tolist())
 
-        self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
+        self._stim = self.DeclareVectorInputPort("stimulation", batch * STIMULATION_PORT_SIZE)
         # The four scalar health signals in one port (one Eval per step instead of four);
         # the builder gathers them with a C++ Multiplexer. Layout: HEALTH_FIELDS.
-        self._health = self.DeclareVectorInputPort("health", HEALTH_PORT_SIZE)
-        self._reset = self.DeclareVectorInputPort("reset", 1)
-        self._xd = int(self.DeclareDiscreteState(np.zeros(STATE_SIZE)))  # int: faster lookups
-        self.DeclarePeriodicDiscreteUpdateEvent(p.period_s, p.offset_s, self._update)
+        self._health = self.DeclareVectorInputPort("health", batch * HEALTH_PORT_SIZE)
+        self._reset = self.DeclareVectorInputPort("reset", batch)
+        self._xd = int(self.DeclareDiscreteState(np.zeros(batch * STATE_SIZE)))  # int: faster
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         prereqs = {self.all_input_ports_ticket(), self.xd_ticket()}
         # The rules run once per step: both outputs and the update read this cache entry.
         self._result = self.DeclareCacheEntry(
@@ -381,29 +403,31 @@ class SafetySupervisor(LeafSystem):
         prereqs = {self._result.ticket()}
         self.DeclareVectorOutputPort(
             "stimulation",
-            STIMULATION_PORT_SIZE,
+            batch * STIMULATION_PORT_SIZE,
             self._calc_stimulation,
             prerequisites_of_calc=prereqs,
         )
-        self.DeclareVectorOutputPort("fault", 1, self._calc_fault, prerequisites_of_calc=prereqs)
+        self.DeclareVectorOutputPort(
+            "fault", batch, self._calc_fault, prerequisites_of_calc=prereqs
+        )
 
     # -- the rules (systems.safety_rules) on this step's inputs --------------------------------
 
-    def _evaluate(self, context: Context) -> tuple[np.ndarray, int, int, np.ndarray, float]:
+    def _evaluate(self, context: Context) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Apply the rules to this step's inputs.
 
-        Returns (stimulation to send, fault flags acting now, latched flags after this step,
-        state after this step, reset input). Shared by both outputs and the update so that what
-        is sent, what is flagged and what is integrated can never disagree.
+        Returns (stimulation to send, fault flags acting now per instance, state after this
+        step). Shared by both outputs and the update so that what is sent, what is flagged and
+        what is integrated can never disagree.
         """
         x = context.get_discrete_state(self._xd).CopyToVector()  # a copy: the next state
-        reset = self._reset.Eval(context)[0]
-        out = np.empty(STIMULATION_PORT_SIZE)
-        faults, latched = apply_rules(
-            x, self._stim.Eval(context), self._health.Eval(context), reset, self._limits,
-            self._config, self._legs, FAULT_BITS, out,
+        out = np.empty(self.batch * STIMULATION_PORT_SIZE)
+        fault = np.empty(self.batch)
+        apply_rules_batch(
+            x, self._stim.Eval(context), self._health.Eval(context), self._reset.Eval(context),
+            self._all_limits, self._all_config, self._legs, FAULT_BITS, out, fault,
         )
-        return out, faults, latched, x, reset
+        return out, fault, x
 
     # -- ports and events ----------------------------------------------------------------------
 
@@ -414,26 +438,30 @@ class SafetySupervisor(LeafSystem):
         output.get_mutable_value()[:] = self._result.Eval(context)[0][0]
 
     def _calc_fault(self, context: Context, output: BasicVector) -> None:
-        output.SetAtIndex(0, float(self._result.Eval(context)[0][1]))
+        output.get_mutable_value()[:] = self._result.Eval(context)[0][1]
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        discrete_state.get_mutable_value(self._xd)[:] = self._result.Eval(context)[0][3]
+        discrete_state.get_mutable_value(self._xd)[:] = self._result.Eval(context)[0][2]
 
     # -- queries for the runner ----------------------------------------------------------------
 
-    def latched_faults(self, context: Context) -> Fault:
-        """Fault flags latched in ``context`` (the supervisor's own context), Fault.NONE if none.
+    def latched_faults(self, context: Context, instance: int = 0) -> Fault:
+        """Fault flags latched in ``context`` (the supervisor's own context) for ``instance``,
+        Fault.NONE if none.
 
         Reflects the state after the last update; a fault that appears at a step shows in the
         ``fault`` output at once and here after that step's update.
         """
-        return Fault(int(context.get_discrete_state(self._xd).GetAtIndex(LATCHED)))
+        x = context.get_discrete_state(self._xd)
+        return Fault(int(x.GetAtIndex(STATE_SIZE * instance + LATCHED)))
 
-    def is_latched(self, context: Context) -> bool:
-        """True while any fault is latched (stimulation is held at zero until reset)."""
-        return self.latched_faults(context) != Fault.NONE
+    def is_latched(self, context: Context, instance: int = 0) -> bool:
+        """True while any fault of ``instance`` is latched (stimulation held at zero until
+        reset)."""
+        return self.latched_faults(context, instance) != Fault.NONE
 
-    def delivered_charge_mc(self, context: Context) -> np.ndarray:
-        """Charge let through so far per channel [mC], :data:`CHANNELS` order."""
+    def delivered_charge_mc(self, context: Context, instance: int = 0) -> np.ndarray:
+        """Charge let through so far per channel [mC], :data:`CHANNELS` order (``instance``)."""
         value = context.get_discrete_state(self._xd).value()
-        return np.array(value[CHARGE : CHARGE + NUM_CHANNELS])
+        start = STATE_SIZE * instance + CHARGE
+        return np.array(value[start : start + NUM_CHANNELS])

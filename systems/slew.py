@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
 
+
+@njit("float64(float64, float64, float64)", cache=True)
 def slew_limit(previous: float, target: float, max_step: float) -> float:
     """Move from ``previous`` towards ``target`` by at most ``max_step`` (same unit, e.g. us).
 
@@ -17,6 +20,9 @@ def slew_limit(previous: float, target: float, max_step: float) -> float:
     ``previous +/- max_step``) and the result never overshoots ``target``. A NaN ``target``
     holds ``previous`` (a corrupt command never moves the output), and a negative or NaN
     ``max_step`` is treated as 0 (no change): the limit can only make a command gentler.
+
+    Compiled (numba, declared types: loaded when this module is imported): the controllers'
+    compiled steps call it per instance; ``NUMBA_DISABLE_JIT=1`` runs the same source.
     """
     if not max_step > 0.0:  # also catches NaN
         return previous

@@ -20,40 +20,24 @@ reproducible from its seed alone. The builder gives each leg its own seed.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
+from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
+from systems.stimulation_gate_step import gate_pass, gate_update, is_stimulated, splitmix64, uniform
 
-_MASK64 = (1 << 64) - 1
-_GOLDEN = 0x9E3779B97F4A7C15
-
-
-def splitmix64(seed: int, counter: int) -> int:
-    """64-bit hash of ``(seed, counter)``: the splitmix64 output for state ``seed + (counter + 1)
-    * golden`` (Steele, Lea & Flood 2014). Pure: equal arguments give equal results."""
-    z = (seed + (counter + 1) * _GOLDEN) & _MASK64
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
-    return z ^ (z >> 31)
-
-
-def uniform(seed: int, counter: int) -> float:
-    """A uniform number in [0, 1) from ``(seed, counter)`` (53 random bits).
-
-    The seed is hashed first, so nearby seeds (one per leg: 42 and 43) give unrelated streams
-    rather than streams shifted by a multiple of the splitmix increment."""
-    return (splitmix64(splitmix64(seed, 0), counter) >> 11) * (1.0 / (1 << 53))
-
-
-def is_stimulated(seed: int, counter: int, probability: float) -> bool:
-    """Whether gait cycle ``counter`` (0 = the partial cycle before the first heel strike) is
-    stimulated."""
-    return uniform(seed, counter) < probability
-
+__all__ = [
+    "StimulationGate",
+    "StimulationGateParams",
+    "is_stimulated",
+    "splitmix64",
+    "uniform",
+]
 
 @dataclass(frozen=True)
 class StimulationGateParams:
@@ -88,37 +72,56 @@ class StimulationGateParams:
 class StimulationGate(LeafSystem):
     """Passes or zeroes ``num_channels`` pulse widths for a whole gait cycle.
 
-    Inputs: ``heel_strike`` (1, 0/1 one-step flag from the GaitPhaseEstimator),
-    ``pulse_width_us`` (num_channels, us). Outputs: ``pulse_width_us`` (num_channels, us; the
-    input in a stimulated cycle, 0 otherwise: feedthrough from the input, gated by state) and
-    ``stimulated_cycle`` (1, 0/1; state-backed: the *applied* decision). The update seeing
-    ``heel_strike = 1`` at ``t`` draws the new cycle's decision, which becomes pending; the first
-    update (that one or a later one) seeing every ``pulse_width_us`` input at 0 applies it, from
-    the next step on. Stimulation windows open at mid-stance or toe-off, >= 0.2 s after heel
-    strike, and the previous cycle's ramp-down lasts a few steps, so the delay never matters.
-    A heel strike arriving while a decision is still pending replaces it with the new draw.
+    Inputs: ``heel_strike`` (N, 0/1 one-step flag from the GaitPhaseEstimator),
+    ``pulse_width_us`` (N x num_channels, us). Outputs: ``pulse_width_us`` (N x num_channels,
+    us; the input in a stimulated cycle, 0 otherwise: feedthrough from the input, gated by
+    state) and ``stimulated_cycle`` (N, 0/1; state-backed: the *applied* decision). The update
+    seeing ``heel_strike = 1`` at ``t`` draws the new cycle's decision, which becomes pending;
+    the first update (that one or a later one) seeing every ``pulse_width_us`` input at 0
+    applies it, from the next step on. Stimulation windows open at mid-stance or toe-off,
+    >= 0.2 s after heel strike, and the previous cycle's ramp-down lasts a few steps, so the
+    delay never matters. A heel strike arriving while a decision is still pending replaces it
+    with the new draw.
+
+    The draw and the step are compiled (``systems/stimulation_gate_step.py``). ``batch`` = N
+    gates in one block (``systems/batch.py``), each drawing from its own seed: ``params`` is
+    one :class:`StimulationGateParams` for all or one per instance; they share
+    ``num_channels``, ``period_s`` and ``offset_s``.
     """
 
     def __init__(
-        self, params: StimulationGateParams = StimulationGateParams(), *, name: str = "gate"
+        self,
+        params: StimulationGateParams | Sequence[StimulationGateParams] = StimulationGateParams(),
+        *,
+        batch: int = 1,
+        name: str = "gate",
     ) -> None:
         super().__init__()
-        self.params = params
+        instances = per_instance("params", params, batch, StimulationGateParams)
+        n = shared("num_channels", [p.num_channels for p in instances])
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
+        self.params = instances[0]
+        self.instance_params = tuple(instances)
+        self.batch = batch
         self.set_name(name)
-        n = params.num_channels
-        self._heel_strike = self.DeclareVectorInputPort("heel_strike", 1)
-        self._pw = self.DeclareVectorInputPort("pulse_width_us", n)
-        # Group 0: [draw counter (heel strikes seen), pending decision 0/1]; group 1: the
-        # applied decision (1 if the current cycle is stimulated), served by Drake in C++ as
-        # ``stimulated_cycle`` (no Python callback). Cycle 0's draw is applied from the start.
-        first = float(is_stimulated(params.seed, 0, params.probability))
-        self._count = self.DeclareDiscreteState(np.array([0.0, first]))
-        self._stimulated = self.DeclareDiscreteState(np.array([first]))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
-        self._zeros = np.zeros(n)
+        self._seeds = np.array([p.seed for p in instances], dtype=np.uint64)
+        self._probability = np.array([float(p.probability) for p in instances])
+        self._heel_strike = self.DeclareVectorInputPort("heel_strike", batch)
+        self._pw = self.DeclareVectorInputPort("pulse_width_us", batch * n)
+        # Group 0: per instance [draw counter (heel strikes seen), pending decision 0/1]; group
+        # 1: the applied decisions (1 if the current cycle is stimulated), served by Drake in
+        # C++ as ``stimulated_cycle`` (no Python callback). Cycle 0's draw is applied from the
+        # start.
+        first = np.array([float(is_stimulated(p.seed, 0, p.probability)) for p in instances])
+        counter = np.zeros(2 * batch)
+        counter[1::2] = first
+        self._count = self.DeclareDiscreteState(counter)
+        self._stimulated = self.DeclareDiscreteState(first)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
         self.DeclareVectorOutputPort(
             "pulse_width_us",
-            n,
+            batch * n,
             self._calc_pw,
             prerequisites_of_calc={
                 self.input_port_ticket(self._pw.get_index()),
@@ -130,35 +133,23 @@ class StimulationGate(LeafSystem):
         self._stimulated_i = int(self._stimulated)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        # ``discrete_state`` starts as a copy of the current state (read there: cheaper than the
-        # context): between heel strikes, with no decision pending, nothing is written and
-        # ``pulse_width_us`` is not even evaluated.
-        counter = discrete_state.get_mutable_value(self._count_i)
-        if self._heel_strike.Eval(context)[0] > 0.5:
-            count = int(counter[0]) + 1
-            p = self.params
-            pending = float(is_stimulated(p.seed, count, p.probability))
-            counter[0] = float(count)
-            counter[1] = pending
-        else:
-            pending = counter[1]
-        stimulated = discrete_state.get_mutable_value(self._stimulated_i)
-        if pending != stimulated[0]:
-            # apply only once the previous cycle's stimulation has ramped down to 0 on every
-            # channel (NaN or negative inputs count as not 0: keep waiting)
-            if not self._pw.Eval(context).any():
-                stimulated[0] = pending
+        # ``discrete_state`` starts as a copy of the current state: the compiled step draws at
+        # heel strikes and applies pending decisions in place.
+        gate_update(
+            self._heel_strike.Eval(context), self._pw.Eval(context),
+            discrete_state.get_mutable_value(self._count_i),
+            discrete_state.get_mutable_value(self._stimulated_i), self._seeds,
+            self._probability,
+        )
 
     def _calc_pw(self, context: Context, output: BasicVector) -> None:
-        if context.get_discrete_state(self._stimulated_i).GetAtIndex(0) > 0.5:
-            output.SetFromVector(self._pw.Eval(context))
-        else:
-            output.SetFromVector(self._zeros)
+        gate_pass(self._pw.Eval(context), context.get_discrete_state(self._stimulated_i).value(),
+                  output.get_mutable_value())
 
-    def cycle_count(self, context: Context) -> int:
-        """Heel strikes the gate has seen (its draw counter)."""
-        return int(context.get_discrete_state(self._count).GetAtIndex(0))
+    def cycle_count(self, context: Context, instance: int = 0) -> int:
+        """Heel strikes the gate (its ``instance``) has seen (its draw counter)."""
+        return int(context.get_discrete_state(self._count).GetAtIndex(2 * instance))
 
-    def pending_decision(self, context: Context) -> bool:
-        """The latest draw (applied, or waiting for every input to reach 0)."""
-        return context.get_discrete_state(self._count).GetAtIndex(1) > 0.5
+    def pending_decision(self, context: Context, instance: int = 0) -> bool:
+        """The latest draw of ``instance`` (applied, or waiting for every input to reach 0)."""
+        return context.get_discrete_state(self._count).GetAtIndex(2 * instance + 1) > 0.5

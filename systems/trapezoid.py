@@ -11,14 +11,34 @@ documentation: ``docs/blocks/trapezoid.md``.
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
-from systems.slew import check_slew_step, slew_limit
+from systems.slew import check_slew_step
+from systems.trapezoid_step import (
+    M_OUTPUT,
+    M_PREDICTED,
+    MEMORY_SIZE,
+    P_DT,
+    P_FROM_LATE,
+    P_LATE_CODE,
+    P_MAX_WINDOW,
+    P_MIN_WINDOW,
+    P_PEAK,
+    P_RAMP_DOWN,
+    P_RAMP_UP,
+    P_SLEW,
+    P_SWING_CODE,
+    PARAMS_SIZE,
+    trapezoid_step,
+)
 
 WINDOWS: tuple[str, ...] = ("swing", "late_stance_and_swing")
 
@@ -31,7 +51,8 @@ _LATE_STANCE = float(Phase.LATE_STANCE)
 _SWING = float(Phase.SWING)
 
 MEMORY_FIELDS: tuple[str, ...] = ("output_us", "ticks_in_window", "predicted_window_s", "in_window")
-"""Layout of the generator's memory (discrete state group 1), in order."""
+"""Layout of the generator's memory (discrete state group 1, per instance), in order."""
+assert len(MEMORY_FIELDS) == MEMORY_SIZE
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -217,72 +238,73 @@ class TrapezoidGenerator(LeafSystem):
     the first one, ``initial_window_s``). If the window ends early, the output goes to 0
     through the slew limit; if it outlasts the prediction, the output stays 0 until it ends (no
     stimulation past the predicted heel strike). The output is always in [0, P] (P <= u_max)
-    and changes by at most ``slew_us_per_step`` per step.
+    and changes by at most ``slew_us_per_step`` per step. The step is compiled
+    (``systems/trapezoid_step.py``, the one copy of this law).
 
     Window (from the ``phase`` input, :class:`systems.gait_codes.Phase`): ``"swing"`` = phase
     SWING; ``"late_stance_and_swing"`` = LATE_STANCE or SWING. A NaN phase is outside.
 
-    Ports: in ``phase`` (1); out ``pulse_width_us`` (1, us) read from state only. One periodic
-    discrete update at ``period_s``. State: group 0 the output [us] (for the port); group 1
-    ``[output_us, ticks_in_window, predicted_window_s, in_window]``.
+    Ports: in ``phase`` (N); out ``pulse_width_us`` (N, us) read from state only. One periodic
+    discrete update at ``period_s``. State: group 0 the outputs [us] (for the port); group 1
+    per instance ``[output_us, ticks_in_window, predicted_window_s, in_window]``.
+
+    ``batch`` = N generators in one block (``systems/batch.py``): ``params`` is one
+    :class:`TrapezoidParams` for all or one per instance; they share ``period_s`` and
+    ``offset_s`` (one periodic event).
     """
 
-    def __init__(self, params: TrapezoidParams, *, name: str = "trapezoid") -> None:
+    def __init__(
+        self,
+        params: TrapezoidParams | Sequence[TrapezoidParams],
+        *,
+        batch: int = 1,
+        name: str = "trapezoid",
+    ) -> None:
         super().__init__()
         self.set_name(name)
-        self._params = params
-        self._peak = params.effective_peak_us
-        self._dt = params.period_s
-        self._ramp_up = params.ramp_up_s
-        self._ramp_down = params.ramp_down_s
-        self._slew = params.slew_us_per_step
-        self._min_window = params.min_window_s
-        self._max_window = params.max_window_s
-        self._from_late_stance = params.window == "late_stance_and_swing"
+        instances = per_instance("params", params, batch, TrapezoidParams)
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
+        self.batch = batch
+        self._instances = tuple(instances)
+        table = np.zeros((batch, PARAMS_SIZE))
+        for i, p in enumerate(instances):
+            table[i, P_PEAK] = p.effective_peak_us
+            table[i, P_DT] = p.period_s
+            table[i, P_RAMP_UP] = p.ramp_up_s
+            table[i, P_RAMP_DOWN] = p.ramp_down_s
+            table[i, P_SLEW] = p.slew_us_per_step
+            table[i, P_MIN_WINDOW] = p.min_window_s
+            table[i, P_MAX_WINDOW] = p.max_window_s
+            table[i, P_FROM_LATE] = 1.0 if p.window == "late_stance_and_swing" else 0.0
+            table[i, P_LATE_CODE] = _LATE_STANCE
+            table[i, P_SWING_CODE] = _SWING
+        self._table = table
+        memory = np.zeros(batch * MEMORY_SIZE)
+        memory[M_PREDICTED::MEMORY_SIZE] = [p.effective_initial_window_s for p in instances]
 
-        self._phase = self.DeclareVectorInputPort("phase", 1)
-        self._out_group = self.DeclareDiscreteState(1)
-        self._mem_group = self.DeclareDiscreteState(
-            [0.0, 0.0, params.effective_initial_window_s, 0.0]
-        )
+        self._phase = self.DeclareVectorInputPort("phase", batch)
+        self._out_group = self.DeclareDiscreteState(batch)
+        self._mem_group = self.DeclareDiscreteState(memory)
         self.DeclareStateOutputPort("pulse_width_us", self._out_group)
         self._out = int(self._out_group)  # plain ints index faster on the hot path
         self._mem = int(self._mem_group)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
 
     @property
     def params(self) -> TrapezoidParams:
-        """The parameters this generator was built with."""
-        return self._params
+        """The parameters this generator was built with (instance 0's when batched:
+        :attr:`instance_params` has every instance's)."""
+        return self._instances[0]
 
-    def _profile(self, tau: float, duration: float) -> float:
-        """The trapezoid's target [us] at ``tau`` s into a window predicted to last ``duration``."""
-        fraction = min(tau / self._ramp_up, (duration - tau) / self._ramp_down, 1.0)
-        return self._peak * fraction if fraction > 0.0 else 0.0
+    @property
+    def instance_params(self) -> tuple[TrapezoidParams, ...]:
+        """Each instance's parameters, in instance order."""
+        return self._instances
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        # ``discrete_state`` starts as a copy of the current state: only changes are written.
-        phase = self._phase.Eval(context)[0]
+        # ``discrete_state`` starts as a copy of the current state: the compiled step advances
+        # the memory in place; the outputs are written only when one changed.
         memory = discrete_state.get_mutable_value(self._mem)
-        previous, ticks, predicted, was_in = memory.tolist()
-
-        inside = phase == _SWING or (self._from_late_stance and phase == _LATE_STANCE)
-        if inside:
-            if was_in < 0.5:
-                ticks = 0.0
-            ticks += 1.0
-            target = self._profile(ticks * self._dt, predicted)
-        else:
-            if was_in > 0.5:
-                observed = ticks * self._dt
-                if self._min_window <= observed <= self._max_window:
-                    predicted = observed
-            ticks = 0.0
-            target = 0.0
-
-        output = slew_limit(previous, target, self._slew)
-        if not inside and was_in < 0.5 and output == previous:
-            return  # nothing changed (outside the window at rest): the state is already current
-        if output != previous:
-            discrete_state.get_mutable_value(self._out)[0] = output
-        memory[:] = (output, ticks, predicted, 1.0 if inside else 0.0)
+        if trapezoid_step(self._phase.Eval(context), memory, self._table):
+            discrete_state.get_mutable_value(self._out)[:] = memory[M_OUTPUT::MEMORY_SIZE]

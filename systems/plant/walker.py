@@ -20,12 +20,13 @@ truth for analysis only. See ``docs/plant.md`` for the model.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer
 
+from systems.batch import add_split, per_instance, shared
 from systems.channels import (
     CONTROL_PERIOD_S,
     DEFAULT_FREQUENCY_HZ,
@@ -101,23 +102,45 @@ class WalkerPlant(LeafSystem):
     deviations, activation, recruitment history). Output port ``state`` is that vector; the
     walker Diagram splits it with a C++ ``Demultiplexer`` so no Python runs when outputs are
     read. The periodic update calls the compiled tick ``walker_kernel.step`` once.
+
+    ``batch`` = N walkers in one block (``systems/batch.py``), one :class:`WalkerCore` each
+    (participant, speed, slope, seed, measurement model): the input is N x 8 and the state
+    N x ``STATE_SIZE``, instance-major; the update calls ``walker_kernel.step_batch``, which
+    ticks each instance with its own tables (stacked here once).
     """
 
-    def __init__(self, core: WalkerCore, *, name: str = "walker_plant") -> None:
+    def __init__(
+        self, core: WalkerCore | Sequence[WalkerCore], *, batch: int = 1,
+        name: str = "walker_plant",
+    ) -> None:
         super().__init__()
         self.set_name(name)
-        self._core = core
-        self._stim = self.DeclareVectorInputPort("stimulation", STIMULATION_PORT_SIZE)
-        self._state = self.DeclareDiscreteState(core.initial_state())
+        cores = per_instance("core", core, batch, WalkerCore)
+        self.batch = batch
+        self._cores = tuple(cores)
+        self._core = cores[0]
+        shared("period_s", [c.h for c in cores])
+        self._stim = self.DeclareVectorInputPort("stimulation", batch * STIMULATION_PORT_SIZE)
+        self._state = self.DeclareDiscreteState(np.concatenate([c.initial_state() for c in cores]))
         self.DeclareStateOutputPort("state", self._state)
-        self.DeclarePeriodicDiscreteUpdateEvent(core.h, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(cores[0].h, 0.0, self._update)
         # The update's whole Python work: the compiled tick and its constant arguments.
-        self._kernel_step = walker_kernel.step
-        self._kernel_args = core.kernel_args
+        if batch == 1:
+            self._kernel_step = walker_kernel.step
+            self._kernel_args = cores[0].kernel_args
+        else:
+            self._kernel_step = walker_kernel.step_batch
+            self._kernel_args = stacked_kernel_args(cores)
 
     @property
     def core(self) -> WalkerCore:
+        """The walker's core (instance 0's when batched: :attr:`cores` has every instance's)."""
         return self._core
+
+    @property
+    def cores(self) -> tuple[WalkerCore, ...]:
+        """Each instance's core, in instance order."""
+        return self._cores
 
     def _update(self, context, discrete_state) -> None:  # noqa: ANN001 (pydrake types)
         # The DiscreteValues passed in holds the current state: step it in place with the
@@ -125,6 +148,22 @@ class WalkerPlant(LeafSystem):
         # float64 array for the input, the types the kernel is compiled for).
         x = discrete_state.get_mutable_vector(self._state).get_mutable_value()
         self._kernel_step(x, self._stim.Eval(context), *self._kernel_args)
+
+
+def stacked_kernel_args(cores: Sequence[WalkerCore]) -> tuple[np.ndarray, ...]:
+    """The arguments after ``(x, stim)`` of ``walker_kernel.step_batch``: each of the cores'
+    :attr:`~WalkerCore.kernel_args` stacked on a leading instance axis, the arrays whose length
+    differs between walkers (toe-hinge cells, occlusion rows) zero-padded to the longest (the
+    tick never reads past its own: ``walker_kernel._BATCH_TABLE_TYPES``)."""
+    stacked = []
+    for j in range(len(cores[0].kernel_args)):
+        arrays = [c.kernel_args[j] for c in cores]
+        shape = np.max([a.shape for a in arrays], axis=0)
+        out = np.zeros((len(arrays), *shape), dtype=arrays[0].dtype)
+        for i, a in enumerate(arrays):
+            out[(i, *(slice(0, n) for n in a.shape))] = a
+        stacked.append(out)
+    return tuple(stacked)
 
 
 def default_shoes(participant: Participant) -> tuple[ShoeLike, ShoeLike]:
@@ -193,27 +232,48 @@ def make_walker_core(
 
 
 def make_simulated_walker(
-    participant: Participant,
-    treadmill: Treadmill,
+    participant: Participant | Sequence[Participant],
+    treadmill: Treadmill | Sequence[Treadmill],
     *,
-    seed: int,
-    options: WalkerOptions = WalkerOptions(),  # noqa: B008 (frozen dataclass)
-    shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | None = None,
+    seed: int | Sequence[int],
+    options: WalkerOptions | Sequence[WalkerOptions] = WalkerOptions(),  # noqa: B008 (frozen)
+    shoe: ShoeLike | tuple[ShoeLike, ShoeLike] | Sequence[object] | None = None,
+    batch: int = 1,
 ) -> Diagram:
     """The walker Diagram (named ``"walker"``); ports in the module docstring.
 
     ``shoe``: ``None`` = the participant's shoes (``default_shoes``); one ``ShoeModel`` (the
     right shoe; the left is its mirror image); or a ``(left, right)`` pair.
+
+    ``batch`` = N walkers in one Diagram (one :class:`WalkerPlant` of N instances; every port N
+    times its size, instance-major, ``systems/batch.py``): ``participant``, ``treadmill``,
+    ``seed`` and ``options`` are one value for all or one per instance; ``shoe`` is None or one
+    of the forms above per instance. The outputs are split from the state in C++ (a
+    ``Demultiplexer`` alone, a ``Selector`` batched).
     """
-    core = make_walker_core(participant, treadmill, seed=seed, options=options, shoe=shoe)
+    participants = per_instance("participant", participant, batch, Participant)
+    treadmills = per_instance("treadmill", treadmill, batch, Treadmill)
+    seeds = per_instance("seed", seed, batch, int)
+    all_options = per_instance("options", options, batch, WalkerOptions)
+    if batch == 1 or shoe is None:
+        shoes = [shoe] * batch
+    elif isinstance(shoe, Sequence) and len(shoe) == batch:
+        shoes = list(shoe)
+    else:
+        raise ValueError(f"shoe: got {shoe!r}; must be None or one per instance ({batch})")
+    cores = [
+        make_walker_core(p, t, seed=sd, options=o, shoe=sh)  # type: ignore[arg-type]
+        for p, t, sd, o, sh in zip(participants, treadmills, seeds, all_options, shoes,
+                                   strict=True)
+    ]
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("walker_plant", WalkerPlant(core))
+    plant = builder.AddNamedSystem("walker_plant", WalkerPlant(cores, batch=batch))
     sizes = [n for _, n in OUTPUT_SIZES] + [STATE_SIZE - OUTPUT_SIZE]
-    demux = builder.AddNamedSystem("walker_outputs", Demultiplexer(sizes))
-    builder.Connect(plant.GetOutputPort("state"), demux.get_input_port(0))
+    state, outputs = add_split(builder, "walker_outputs", sizes, batch)
+    builder.Connect(plant.GetOutputPort("state"), state)
     builder.ExportInput(plant.get_input_port(0), "stimulation")
     for i, (port, _) in enumerate(OUTPUT_SIZES):
-        builder.ExportOutput(demux.get_output_port(i), port)
+        builder.ExportOutput(outputs[i], port)
     diagram = builder.Build()
     diagram.set_name("walker")
     return diagram

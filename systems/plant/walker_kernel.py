@@ -1326,3 +1326,37 @@ def step(
     _after_tick(x, fp, LEFT, p1_l, tick)
     _after_tick(x, fp, RIGHT, p1_r, tick)
     measure_markers(x, ip, noise, occ)
+
+
+# The batch entry point's tables: each of :data:`_TABLE_TYPES` stacked over the instances (a
+# leading axis; the toe cells and occlusion rows zero-padded to the longest instance's, which
+# the tick never reads: it stops at its own ``ip[P_TOE_CELLS]`` and reads occlusions only when
+# ``ip[P_OCC_ON]``).
+_BATCH_TABLE_TYPES = (
+    "float64[:, ::1], int64[:, ::1], float64[:, :, :, :, ::1], float64[:, :, ::1], "
+    "float64[:, :, :, :, :, ::1], float64[:, :, :, :, ::1], float64[:, :, ::1], "
+    "boolean[:, :, ::1]"
+)
+
+
+@njit("void(float64[::1], float64[::1], " + _BATCH_TABLE_TYPES + ")", cache=True)
+def step_batch(
+    x: np.ndarray,
+    stim: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    table: np.ndarray,
+    strides: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    noise: np.ndarray,
+    occ: np.ndarray,
+) -> None:
+    """:func:`step` for each of N walkers: instance ``i`` advances its state
+    ``x[STATE_SIZE i:STATE_SIZE (i + 1)]`` with its stimulation (``stim[8 i:8 i + 8]``) and
+    its own tables (row ``i`` of each stacked table): exactly the tick of a walker alone."""
+    batch = fp.shape[0]
+    k = stim.shape[0] // batch
+    for i in range(batch):
+        step(x[STATE_SIZE * i : STATE_SIZE * i + STATE_SIZE], stim[k * i : k * i + k], fp[i],
+             ip[i], table[i], strides[i], support[i], toe[i], noise[i], occ[i])

@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from systems.clearance_estimator import ClearanceEstimator
 from systems.ground_plane import GroundPlane
 from systems.markers import NUM_MARKERS, foot_marker_indices
+from systems.safety_rules import LATCHED
 from systems.safety_supervisor import SafetySupervisor, SafetySupervisorParams
 from systems.shoe import ShoeModel
 from tests.interpreted import interpreted_results
@@ -63,10 +64,10 @@ def supervisor_results() -> dict[str, np.ndarray]:
         sup.GetInputPort("stimulation").FixValue(ctx, stim)
         sup.GetInputPort("health").FixValue(ctx, health)
         sup.GetInputPort("reset").FixValue(ctx, [float(rng.random() < 0.2)])
-        out, faults, latched, x, _reset = sup._evaluate(ctx)
+        out, fault, x = sup._evaluate(ctx)
         outs.append(out)
         states.append(x)
-        flags.append((faults, latched))
+        flags.append((fault[0], x[LATCHED]))
         ctx.SetDiscreteState(0, x)
     return {"outputs": np.array(outs), "states": np.array(states), "flags": np.array(flags)}
 
