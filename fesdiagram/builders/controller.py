@@ -43,7 +43,7 @@ geometry (``fesdiagram/builders/geometry.py``); this module only wires. The per-
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,10 +57,42 @@ from fesdiagram.scenario.plan import (
     make_plan,
 )
 from fesdiagram.scenario.schema import Scenario, resolved_participant
+from systems.batch import add_gather, add_split, shared
 from systems.channels import CHANNELS, MUSCLES, NUM_CHANNELS, channel_index, channel_name
 from systems.markers import LEGS
 
-__all__ = ["ChannelPlan", "ControllerPlan", "build_controller", "make_controller"]
+__all__ = [
+    "ChannelPlan",
+    "ControllerPlan",
+    "build_batch_controller",
+    "build_controller",
+    "make_controller",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# The instances of a batch
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Instances:
+    """What one controller is built from: per instance (one recording each; ``batch`` of them,
+    one for an ordinary run) its scenario, plan of blocks and clearance geometry."""
+
+    scenarios: tuple[Scenario, ...]
+    plans: tuple[ControllerPlan, ...]
+    geometries: tuple[SessionGeometry, ...]
+
+    @property
+    def batch(self) -> int:
+        return len(self.scenarios)
+
+    def channel(self, channel: str) -> list[ChannelPlan]:
+        """Each instance's plan of ``channel``; they share its kind (the condition's shape)."""
+        plans = [plan.channels[channel] for plan in self.plans]
+        shared(f"controllers ({channel})", plans, key=lambda ch: ch.kind)
+        return plans
 
 
 # --------------------------------------------------------------------------------------------
@@ -75,67 +107,75 @@ class _Leg:
     clearance: Any  # ClearanceEstimator
     phase: Any  # GaitPhaseEstimator
     signals: dict[str, Any]  # LEG_SIGNALS port name -> output port
-    pulse_width_us: dict[str, Any]  # muscle -> its gated pulse width [us], one scalar port
+    pulse_width_us: dict[str, Any]  # muscle -> its gated pulse width [us], one port (batch)
 
 
 def _add_estimators(
-    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, shoe: Any, floor: Any
+    builder: Any, inst: _Instances, leg: str
 ) -> tuple[Any, Any, dict[str, Any]]:
     """The leg's clearance estimator (its ``estimate`` split in C++) and gait-phase estimator;
     returns both systems and their output ports by signal name."""
-    from pydrake.systems.primitives import Demultiplexer
-
     from systems.clearance_estimator import ClearanceEstimator
     from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
 
+    n = inst.batch
     clearance = builder.AddNamedSystem(
-        f"clearance_{leg}", ClearanceEstimator(shoe, floor, leg, name=f"clearance_{leg}")
+        f"clearance_{leg}",
+        ClearanceEstimator([g.shoes[leg] for g in inst.geometries],
+                           [g.floor for g in inst.geometries], leg, batch=n,
+                           name=f"clearance_{leg}"),
     )
     # The estimator's one ``estimate`` port [clearance, clearance_valid], split in C++.
-    split = builder.AddNamedSystem(f"clearance_split_{leg}", Demultiplexer([1, 1]))
-    builder.Connect(clearance.GetOutputPort("estimate"), split.get_input_port(0))
+    estimate, (c_port, valid_port) = add_split(builder, f"clearance_split_{leg}", [1, 1], n)
+    builder.Connect(clearance.GetOutputPort("estimate"), estimate)
+    params = [
+        GaitPhaseParams(
+            offset_s=plan.stages.offset_s("phase"),
+            method=scenario.gait_phase.method,
+            toe_off_lead_s=scenario.gait_phase.toe_off_lead_s,
+        )
+        for scenario, plan in zip(inst.scenarios, inst.plans, strict=True)
+    ]
     phase = builder.AddNamedSystem(
-        f"gait_phase_{leg}",
-        GaitPhaseEstimator(
-            leg,
-            GaitPhaseParams(
-                offset_s=plan.stages.offset_s("phase"),
-                method=scenario.gait_phase.method,
-                toe_off_lead_s=scenario.gait_phase.toe_off_lead_s,
-            ),
-            name=f"gait_phase_{leg}",
-        ),
+        f"gait_phase_{leg}", GaitPhaseEstimator(leg, params, batch=n, name=f"gait_phase_{leg}")
     )
     ports = {
-        "clearance": split.get_output_port(0),
-        "clearance_valid": split.get_output_port(1),
+        "clearance": c_port,
+        "clearance_valid": valid_port,
         **{p: phase.GetOutputPort(p) for p in ("phase", "cycle_index", "toe_off",
                                                 "heel_strike", "mid_stance")},
     }
     return clearance, phase, ports
 
 
-def _add_channel(builder: Any, ch: ChannelPlan, name: str, ports: dict[str, Any]) -> Any:
+def _add_channel(
+    builder: Any, channels: list[ChannelPlan], name: str, ports: dict[str, Any]
+) -> Any:
     """The controller of one channel (None for ``none``), its inputs wired from the leg's
-    ``ports``."""
+    ``ports``; ``channels``: the channel's plan in each instance (one kind)."""
     from systems.assist_as_needed import AssistAsNeededController
     from systems.ilc import IterativeLearningController
     from systems.trapezoid import TrapezoidGenerator
 
-    if ch.kind == "trapezoid":
-        system = builder.AddNamedSystem(name, TrapezoidGenerator(ch.params, name=name))
+    kind, n = channels[0].kind, len(channels)
+    if kind == "trapezoid":
+        system = builder.AddNamedSystem(
+            name, TrapezoidGenerator([ch.params for ch in channels], batch=n, name=name)
+        )
         builder.Connect(ports["phase"], system.GetInputPort("phase"))
         return system
-    if ch.kind not in ("assist_as_needed", "ilc"):
+    if kind not in ("assist_as_needed", "ilc"):
         return None
     # the two clearance-driven laws: the same calibration, stage offset and inputs
-    law: AssistAsNeededPlan | IterativeLearningPlan = ch.params
-    block = AssistAsNeededController if ch.kind == "assist_as_needed" else (
+    laws: list[AssistAsNeededPlan | IterativeLearningPlan] = [ch.params for ch in channels]
+    block = AssistAsNeededController if kind == "assist_as_needed" else (
         IterativeLearningController
     )
     system = builder.AddNamedSystem(
         name,
-        block(law.config, u_thr_us=law.u_thr_us, u_max_us=law.u_max_us, offset_s=law.offset_s,
+        block([law.config for law in laws],  # type: ignore[arg-type]
+              u_thr_us=[law.u_thr_us for law in laws], u_max_us=[law.u_max_us for law in laws],
+              offset_s=shared(f"{name} offset_s", [law.offset_s for law in laws]), batch=n,
               name=name),
     )
     for port in ("clearance", "clearance_valid", "phase"):
@@ -145,7 +185,7 @@ def _add_channel(builder: Any, ch: ChannelPlan, name: str, ports: dict[str, Any]
 
 def _add_gate(
     builder: Any,
-    plan: ControllerPlan,
+    inst: _Instances,
     leg: str,
     channels: dict[str, Any],
     ports: dict[str, Any],
@@ -153,58 +193,59 @@ def _add_gate(
 ) -> tuple[Any, Any]:
     """The leg's gate over its TA and GS controllers (a channel without one sends 0), or, when
     the leg stimulates nothing, constant zeros and no drawn cycle; returns the leg's gated
-    pulse widths (2: TA, GS) and its ``stimulated_cycle``. ``learners``: the leg's ILC blocks,
-    whose ``stimulated_cycle`` input is the gate's draw (catch cycles teach them nothing)."""
-    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+    pulse widths (2 per instance: TA, GS) and its ``stimulated_cycle``. ``learners``: the leg's
+    ILC blocks, whose ``stimulated_cycle`` input is the gate's draw (catch cycles teach them
+    nothing)."""
+    from pydrake.systems.primitives import ConstantVectorSource
 
     from systems.stimulation_gate import StimulationGate
 
+    n = inst.batch
     if all(system is None for system in channels.values()):
         # Nothing to stimulate on this leg: no gate; both pulse widths are 0 and no cycle is
         # drawn (stimulated_cycle = 0), so the log does not claim stimulation that never was.
-        zeros = builder.AddNamedSystem(f"no_stimulation_{leg}", ConstantVectorSource([0.0] * 2))
-        never = builder.AddNamedSystem(f"not_stimulated_{leg}", ConstantVectorSource([0.0]))
+        zeros = builder.AddNamedSystem(
+            f"no_stimulation_{leg}", ConstantVectorSource([0.0] * (len(MUSCLES) * n))
+        )
+        never = builder.AddNamedSystem(f"not_stimulated_{leg}", ConstantVectorSource([0.0] * n))
         return zeros.get_output_port(), never.get_output_port()
-    mux = builder.AddNamedSystem(f"pulse_mux_{leg}", Multiplexer([1, 1]))
+    inputs, gathered = add_gather(builder, f"pulse_mux_{leg}", [1] * len(MUSCLES), n)
     for i, muscle in enumerate(MUSCLES):
         system = channels[muscle]
         if system is None:
-            zero = builder.AddNamedSystem(f"{muscle}_{leg}_off", ConstantVectorSource([0.0]))
+            zero = builder.AddNamedSystem(f"{muscle}_{leg}_off", ConstantVectorSource([0.0] * n))
             port = zero.get_output_port()
         else:
             port = system.GetOutputPort("pulse_width_us")
-        builder.Connect(port, mux.get_input_port(i))
+        builder.Connect(port, inputs[i])
     gate_name = f"gate_{leg}"
-    gate = builder.AddNamedSystem(gate_name, StimulationGate(plan.gates[leg], name=gate_name))
+    gate = builder.AddNamedSystem(
+        gate_name,
+        StimulationGate([plan.gates[leg] for plan in inst.plans], batch=n, name=gate_name),
+    )
     builder.Connect(ports["heel_strike"], gate.GetInputPort("heel_strike"))
-    builder.Connect(mux.get_output_port(0), gate.GetInputPort("pulse_width_us"))
+    builder.Connect(gathered, gate.GetInputPort("pulse_width_us"))
     for system in learners:  # state-backed on both ends: no algebraic loop
         builder.Connect(gate.GetOutputPort("stimulated_cycle"),
                         system.GetInputPort("stimulated_cycle"))
     return gate.GetOutputPort("pulse_width_us"), gate.GetOutputPort("stimulated_cycle")
 
 
-def _add_leg(
-    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, geometry: SessionGeometry
-) -> _Leg:
+def _add_leg(builder: Any, inst: _Instances, leg: str) -> _Leg:
     """One leg's estimator, phase, channel controllers and gate."""
-    from pydrake.systems.primitives import Demultiplexer
-
-    clearance, phase, ports = _add_estimators(
-        builder, scenario, plan, leg, geometry.shoes[leg], geometry.floor
-    )
+    clearance, phase, ports = _add_estimators(builder, inst, leg)
     channels = {
-        muscle: _add_channel(builder, plan.channels[channel_name(muscle, leg)],
+        muscle: _add_channel(builder, inst.channel(channel_name(muscle, leg)),
                              f"{muscle}_{leg}", ports)
         for muscle in MUSCLES
     }
-    learners = [channels[m] for m in MUSCLES if plan.channels[channel_name(m, leg)].kind == "ilc"]
-    gated, ports["stimulated_cycle"] = _add_gate(builder, plan, leg, channels, ports, learners)
+    learners = [channels[m] for m in MUSCLES
+                if inst.plans[0].channels[channel_name(m, leg)].kind == "ilc"]
+    gated, ports["stimulated_cycle"] = _add_gate(builder, inst, leg, channels, ports, learners)
     # the gated pair [TA, GS] split, so the channels can be gathered in CHANNELS order
-    split = builder.AddNamedSystem(f"pulse_split_{leg}", Demultiplexer([1] * len(MUSCLES)))
-    builder.Connect(gated, split.get_input_port(0))
-    pulses = {muscle: split.get_output_port(i) for i, muscle in enumerate(MUSCLES)}
-    return _Leg(clearance, phase, ports, pulses)
+    pair, pulses = add_split(builder, f"pulse_split_{leg}", [1] * len(MUSCLES), inst.batch)
+    builder.Connect(gated, pair)
+    return _Leg(clearance, phase, ports, dict(zip(MUSCLES, pulses, strict=True)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -212,41 +253,68 @@ def _add_leg(
 # --------------------------------------------------------------------------------------------
 
 
-def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg]) -> Any:
+def _add_supervisor(builder: Any, inst: _Instances, legs: dict[str, _Leg]) -> Any:
     """The stimulation gathered in ``CHANNELS`` order with the currents, into the supervisor
     with its health inputs and a reset that never fires; returns the supervisor."""
-    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+    from pydrake.systems.primitives import ConstantVectorSource
 
     from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
 
+    n = inst.batch
     currents = builder.AddNamedSystem(
-        "currents", ConstantVectorSource([plan.channels[ch].current_ma for ch in CHANNELS])
+        "currents",
+        ConstantVectorSource([plan.channels[ch].current_ma for plan in inst.plans
+                              for ch in CHANNELS]),
     )
-    gather = builder.AddNamedSystem(
-        "stimulation_mux", Multiplexer([1] * NUM_CHANNELS + [NUM_CHANNELS])
+    inputs, gathered = add_gather(
+        builder, "stimulation_mux", [1] * NUM_CHANNELS + [NUM_CHANNELS], n
     )
     for leg in LEGS:
         for muscle in MUSCLES:
             index = channel_index(channel_name(muscle, leg))
-            builder.Connect(legs[leg].pulse_width_us[muscle], gather.get_input_port(index))
-    builder.Connect(currents.get_output_port(), gather.get_input_port(NUM_CHANNELS))
+            builder.Connect(legs[leg].pulse_width_us[muscle], inputs[index])
+    builder.Connect(currents.get_output_port(), inputs[NUM_CHANNELS])
     supervisor = builder.AddNamedSystem(
-        "supervisor", SafetySupervisor(plan.supervisor, name="supervisor")
+        "supervisor",
+        SafetySupervisor([plan.supervisor for plan in inst.plans], batch=n, name="supervisor"),
     )
-    builder.Connect(gather.get_output_port(0), supervisor.GetInputPort("stimulation"))
+    builder.Connect(gathered, supervisor.GetInputPort("stimulation"))
     # The supervisor's ``health`` input (HEALTH_FIELDS), gathered in C++.
-    health = builder.AddNamedSystem("supervisor_health", Multiplexer([1] * len(HEALTH_FIELDS)))
-    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("marker_age_s")), "marker_age")
-    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("device_fault")), "device_fault")
+    health, health_out = add_gather(builder, "supervisor_health", [1] * len(HEALTH_FIELDS), n)
+    builder.ExportInput(health[HEALTH_FIELDS.index("marker_age_s")], "marker_age")
+    builder.ExportInput(health[HEALTH_FIELDS.index("device_fault")], "device_fault")
     for leg in LEGS:
         builder.Connect(
             legs[leg].signals["clearance_valid"],
-            health.get_input_port(HEALTH_FIELDS.index(f"clearance_valid_{leg}")),
+            health[HEALTH_FIELDS.index(f"clearance_valid_{leg}")],
         )
-    builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
-    reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
+    builder.Connect(health_out, supervisor.GetInputPort("health"))
+    reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0] * n))
     builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
     return supervisor
+
+
+def _build(inst: _Instances, name: str) -> Any:
+    """The controller Diagram of ``inst`` (one instance, or a batch of them)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    legs = {leg: _add_leg(builder, inst, leg) for leg in LEGS}
+    # One exported ``markers`` input fans out to both legs' estimators and phase detectors.
+    builder.ExportInput(legs["left"].clearance.GetInputPort("markers"), "markers")
+    for leg in LEGS:
+        for system in (legs[leg].clearance, legs[leg].phase):
+            if system is not legs["left"].clearance:
+                builder.ConnectInput("markers", system.GetInputPort("markers"))
+    supervisor = _add_supervisor(builder, inst, legs)
+    builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")
+    builder.ExportOutput(supervisor.GetOutputPort("fault"), "fault")
+    for leg in LEGS:
+        for signal in LEG_SIGNALS:
+            builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
 
 
 def build_controller(
@@ -261,30 +329,35 @@ def build_controller(
 
     plan: the plan of blocks (default: :func:`make_plan` of the scenario). geometry: a session's
     shoes and floor (default: the participant's shoes over the scenario's slope plane)."""
-    from pydrake.systems.framework import DiagramBuilder
-
     plan = plan if plan is not None else make_plan(scenario)
     if geometry is None:
-        geometry = SessionGeometry.of_participant(
-            resolved_participant(scenario), scenario.slope_deg
-        )
-    builder = DiagramBuilder()
-    legs = {leg: _add_leg(builder, scenario, plan, leg, geometry) for leg in LEGS}
-    # One exported ``markers`` input fans out to both legs' estimators and phase detectors.
-    builder.ExportInput(legs["left"].clearance.GetInputPort("markers"), "markers")
-    for leg in LEGS:
-        for system in (legs[leg].clearance, legs[leg].phase):
-            if system is not legs["left"].clearance:
-                builder.ConnectInput("markers", system.GetInputPort("markers"))
-    supervisor = _add_supervisor(builder, plan, legs)
-    builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")
-    builder.ExportOutput(supervisor.GetOutputPort("fault"), "fault")
-    for leg in LEGS:
-        for signal in LEG_SIGNALS:
-            builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
-    diagram = builder.Build()
-    diagram.set_name(name)
-    return diagram
+        geometry = _participant_geometry(scenario)
+    return _build(_Instances((scenario,), (plan,), (geometry,)), name)
+
+
+def build_batch_controller(
+    scenarios: Sequence[Scenario],
+    *,
+    name: str = "controller",
+    plans: Sequence[ControllerPlan] | None = None,
+) -> Any:
+    """The controller Diagram of ``len(scenarios)`` recordings of one condition shape
+    (``fesdiagram/builders/batch_shape.py``) in one batch: every block built with ``batch =
+    N`` and each instance's parameters (calibration, seeds, shoes over its slope plane), every
+    port N times its one-recording size, instance-major (``docs/ports.md``, "Batches").
+
+    plans: each recording's plan of blocks (default: :func:`make_plan` of each scenario).
+    Raises ``ValueError`` naming what differs when two recordings do not share a shape."""
+    if plans is None:
+        plans = [make_plan(s) for s in scenarios]
+    inst = _Instances(tuple(scenarios), tuple(plans),
+                      tuple(_participant_geometry(s) for s in scenarios))
+    return _build(inst, name)
+
+
+def _participant_geometry(scenario: Scenario) -> SessionGeometry:
+    """The participant's shoes over the scenario's slope plane."""
+    return SessionGeometry.of_participant(resolved_participant(scenario), scenario.slope_deg)
 
 
 def build_off_controller(scenario: Scenario, **kwargs: Any) -> Any:

@@ -15,6 +15,7 @@ wide one is the cheapest way to keep every signal.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -27,8 +28,9 @@ from fesdiagram.logs.keys import LEG_JOINTS, LEG_SIGNALS
 from fesdiagram.scenario.plan import make_plan
 from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario
-from systems.channels import CHANNELS, CONTROL_PERIOD_S
-from systems.markers import LEGS
+from systems.batch import shared
+from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS, STIMULATION_PORT_SIZE
+from systems.markers import LEGS, MARKER_PORT_SIZE
 
 if TYPE_CHECKING:
     from fesdiagram.builders.geometry import SessionGeometry
@@ -37,13 +39,20 @@ TRUE_EVENTS: tuple[str, ...] = ("heel_strike", "toe_off", "swing")
 
 @dataclass(frozen=True)
 class Column:
-    """Logger rows ``[start, start + size)`` hold log key ``key`` (``size`` > 1: a 2-D key)."""
+    """Logger rows ``[start, start + size)`` hold log key ``key`` (``size`` > 1: a 2-D key); in
+    a batch of N the key's block is ``N * size`` rows, instance ``i``'s at ``start + size * i``
+    (:meth:`rows`)."""
 
     key: str
     start: int
     size: int
     dtype: Any = np.float64
     matrix: bool = False
+
+    def rows(self, instance: int = 0) -> slice:
+        """The logger rows of ``instance``'s values of this key."""
+        first = self.start + self.size * instance
+        return slice(first, first + self.size)
 
 
 @dataclass
@@ -56,6 +65,17 @@ class BuiltDiagram:
     scenario: Scenario
     simulation_outputs: tuple[str, ...] = field(default=())
     setup: RunSetup = field(default_factory=RunSetup)
+    scenarios: tuple[Scenario, ...] = ()
+    """Each instance's scenario (a batch; ``(scenario,)`` for one recording)."""
+
+    def __post_init__(self) -> None:
+        if not self.scenarios:
+            self.scenarios = (self.scenario,)
+
+    @property
+    def batch(self) -> int:
+        """Recordings this diagram simulates at once."""
+        return len(self.scenarios)
 
     @property
     def station(self) -> Any:
@@ -114,21 +134,60 @@ def make_diagram(
     return BuiltDiagram(diagram, logger, columns, scenario, sim_outputs, setup)
 
 
+def make_batch_diagram(scenarios: Sequence[Scenario], *, name: str = "fesdiagram") -> BuiltDiagram:
+    """Station, controller and logger of ``len(scenarios)`` simulated recordings of one shape
+    (:func:`~fesdiagram.builders.batch_shape.batch_shape`) in one diagram: every block built with
+    ``batch = N``, every port N times its one-recording size (instance-major), one logger row
+    block per key holding the N instances (:meth:`Column.rows`). Each instance computes exactly
+    what its recording computes alone (``make_diagram``); :func:`log_arrays` with ``instance``
+    gives its log. Raises ``ValueError`` naming what differs when two recordings do not share
+    a shape, and when a recording's station is not a simulated walker."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from fesdiagram.builders.batch_shape import batch_shape
+    from fesdiagram.builders.controller import build_batch_controller
+    from fesdiagram.builders.stations.simulated import make_batch_simulated_station
+
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise ValueError("scenarios: got none, a batch needs at least one recording")
+    for i, s in enumerate(scenarios):
+        if batch_shape(s) is None:
+            raise ValueError(f"station: recording {i} ({s.name}) is not a simulated walker: "
+                             "replays and hardware runs are not batched")
+    shared("batch shape", scenarios, key=batch_shape)
+    builder = DiagramBuilder()
+    station = builder.AddSystem(make_batch_simulated_station(scenarios, name="station"))
+    controller = builder.AddSystem(build_batch_controller(scenarios, name="controller"))
+    for port in ("markers", "marker_age", "device_fault"):
+        builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
+    builder.Connect(controller.GetOutputPort("stimulation"), station.GetInputPort("stimulation"))
+    sources, sim_outputs = _log_sources(scenarios[0], station, controller, batch=len(scenarios))
+    logger, columns = _add_logger(builder, sources)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return BuiltDiagram(diagram, logger, columns, scenarios[0], sim_outputs,
+                        scenarios=tuple(scenarios))
+
+
 def _log_sources(
-    scenario: Scenario, station: Any, controller: Any
+    scenario: Scenario, station: Any, controller: Any, batch: int = 1
 ) -> tuple[list[tuple[Any, str, int, Any, bool]], tuple[str, ...]]:
     """What to log, in logger order: ``(port, key, size, dtype, matrix)`` per signal of
-    ``docs/logs.md``, and which simulation outputs are among them."""
+    ``docs/logs.md`` (``size`` per instance: each port carries ``batch`` of them), and which
+    simulation outputs are among them."""
     sources: list[tuple[Any, str, int, Any, bool]] = [
-        (station.GetOutputPort("markers"), "markers", 30, np.float64, True),
+        (station.GetOutputPort("markers"), "markers", MARKER_PORT_SIZE, np.float64, True),
         (station.GetOutputPort("marker_age"), "marker_age_s", 1, np.float64, False),
     ]
     for leg in LEGS:
         for signal in LEG_SIGNALS:
             port = controller.GetOutputPort(f"{leg}.{signal.port}")
             sources.append((port, f"{leg}/{signal.key}", 1, signal.dtype, False))
-    sources.append((controller.GetOutputPort("stimulation"), "stimulation", 8, np.float64, True))
-    sources.append((station.GetOutputPort("charge_mc"), "charge_mc", 4, np.float64, True))
+    sources.append((controller.GetOutputPort("stimulation"), "stimulation",
+                    STIMULATION_PORT_SIZE, np.float64, True))
+    sources.append((station.GetOutputPort("charge_mc"), "charge_mc", NUM_CHANNELS, np.float64,
+                    True))
     sources.append((controller.GetOutputPort("fault"), "supervisor/fault", 1, np.int32, False))
     # the ground truths only a simulated station has: the true events logged with
     # ``log.true_events``, the muscles' activation and fatigue with ``log.plant``
@@ -144,7 +203,10 @@ def _log_sources(
     )
     for port in sim_outputs:
         p = station.GetOutputPort(port)
-        sources.append((p, port, p.size(), np.float64, True))
+        sources.append((p, port, p.size() // batch, np.float64, True))
+    for p, key, size, _, _ in sources:
+        if p.size() != size * batch:
+            raise RuntimeError(f"{key}: port of size {p.size()}, expected {batch} x {size}")
     return sources, sim_outputs
 
 
@@ -155,21 +217,24 @@ def _add_logger(
     at the control period; returns the logger and which rows hold which key."""
     from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
-    sizes = [size for _, _, size, _, _ in sources]
+    sizes = [port.size() for port, _, _, _, _ in sources]  # each: batch x the key's size
     mux = builder.AddNamedSystem("log_mux", Multiplexer(sizes))
     columns: list[Column] = []
     start = 0
     for i, (port, key, size, dtype, matrix) in enumerate(sources):
         builder.Connect(port, mux.get_input_port(i))
         columns.append(Column(key, start, size, dtype, matrix))
-        start += size
+        start += port.size()
     logger = builder.AddNamedSystem("logger", VectorLogSink(start, CONTROL_PERIOD_S))
     builder.Connect(mux.get_output_port(0), logger.get_input_port())
     return logger, columns
 
 
-def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict[str, np.ndarray]:
-    """The docs/logs.md time-series keys from the logger's ``sample_times()`` and ``data()``.
+def log_arrays(
+    built: BuiltDiagram, times: np.ndarray, data: np.ndarray, instance: int = 0
+) -> dict[str, np.ndarray]:
+    """The docs/logs.md time-series keys from the logger's ``sample_times()`` and ``data()``
+    (of ``instance``, in a batch).
 
     ``data`` has one row per logged scalar (Drake's layout) and one column per sample.
     """
@@ -179,7 +244,7 @@ def log_arrays(built: BuiltDiagram, times: np.ndarray, data: np.ndarray) -> dict
     out: dict[str, np.ndarray] = {"t": np.asarray(times, dtype=np.float64)}
     raw: dict[str, np.ndarray] = {}
     for col in built.columns:
-        block = data[col.start : col.start + col.size, :]
+        block = data[col.rows(instance), :]
         if col.matrix:
             raw[col.key] = np.ascontiguousarray(block.T)
         else:

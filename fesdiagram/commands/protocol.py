@@ -21,12 +21,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--participants", nargs="+", metavar="NAME",
                         help="participants (default: every file in scenarios/participants/)")
     parser.add_argument("--jobs", type=int, default=None,
-                        help="parallel processes (default: all cores)")
+                        help="parallel processes (default: all cores; with --ray local: its CPUs)")
+    add_batch_option(parser, "recordings")
+    parser.add_argument("--ray", metavar="ADDRESS", default=None,
+                        help="run on Ray: 'auto' (the running cluster), HOST:PORT of its head, "
+                             "or 'local' (a private instance here); the workers write the logs, "
+                             "so --out must be a folder every node sees")
     parser.add_argument("--duration-scale", type=float, default=1.0,
                         help="multiply every run's duration (e.g. 0.05 for a quick look)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
+
+
+def add_batch_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--batch N``: ``what`` simulated together in one batched diagram (protocol, sweep)."""
+    from fesdiagram.runs.batch_size import DEFAULT_BATCH  # plain values: --help stays fast
+
+    parser.add_argument("--batch", type=int, default=None, metavar="N",
+                        help=f"{what} simulated together in one diagram (default "
+                             f"{DEFAULT_BATCH}; 1: each alone); the logs are the same either "
+                             "way (docs/performance.md, 'Batches')")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             duration_scale=args.duration_scale,
             progress=not args.quiet,
+            batch=args.batch,
+            ray_address=args.ray,
         )
     except KeyboardInterrupt:
         print(f"protocol: interrupted; complete logs in {args.out} are kept, run the same "

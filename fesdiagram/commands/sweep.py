@@ -8,6 +8,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from fesdiagram.commands.protocol import add_batch_option
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -33,6 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                             "fesdiagram[cluster]")
     parser.add_argument("--duration-scale", type=float, default=1.0,
                         help="multiply every run's duration (e.g. 0.1 for a quick look)")
+    add_batch_option(parser, "runs")
     parser.add_argument("--keep-logs", action="store_true",
                         help="keep every run's log (compressed .npz) in OUT/logs/")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -52,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     command = "fesdiagram " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     try:
         result = run_points(points, args.out, jobs=args.jobs, ray_address=args.ray,
-                            keep_logs=args.keep_logs, progress=not args.quiet)
+                            keep_logs=args.keep_logs, progress=not args.quiet,
+                            batch=args.batch)
     except KeyboardInterrupt:
         print(f"sweep: interrupted; finished runs in {args.out} are kept, run the same command "
               "again to resume", file=sys.stderr)

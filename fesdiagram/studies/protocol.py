@@ -26,13 +26,12 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.runs.pool import drain, worker_pool
 from fesdiagram.scenario.loading import load_scenario
 from fesdiagram.scenario.participants import participant_names
 from fesdiagram.scenario.schema import protocol_files
@@ -119,23 +118,29 @@ def validate_participant_runs(
 
     Bad input comes back as its message (the :class:`UserInputError` text, naming file, field,
     value and range), so the parent raises it as the same error, in protocol order."""
-    _, error, fits = validate_files(participant, files, duration_scale)
+    _, error, fits, _ = validate_files(participant, files, duration_scale)
     return error, fits
 
 
 def validate_files(
     participant: str, files: Sequence[Path], duration_scale: float
-) -> tuple[int | None, str | None, dict[tuple, object]]:
-    """:func:`validate_participant_runs` that also says where: ``(index in files of the first
-    bad one or None, its message or None, the swing fits this process holds)``."""
+) -> tuple[int | None, str | None, dict[tuple, object], list[Hashable]]:
+    """:func:`validate_participant_runs` that also says where and what: ``(index in files of
+    the first bad one or None, its message or None, the swing fits this process holds, each
+    file's batch shape)`` (``fesdiagram/builders/batch_shape.py``: which recordings can share a
+    batched diagram; None for one that cannot)."""
+    from fesdiagram.runs.batch import batch_shape
     from systems.plant.swing_calibration import fit_cache
 
+    shapes: list[Hashable] = []
     for index, file in enumerate(files):
         try:
-            load_scenario(file, participant=participant, duration_scale=duration_scale)
+            scenario = load_scenario(file, participant=participant,
+                                     duration_scale=duration_scale)
         except UserInputError as exc:
-            return index, str(exc), {}
-    return None, None, fit_cache()
+            return index, str(exc), {}, []
+        shapes.append(batch_shape(scenario))
+    return None, None, fit_cache(), shapes
 
 
 def _scenario_fields(file: Path) -> dict[str, Any]:
@@ -200,10 +205,55 @@ def run_one(spec: RunSpec, fits: dict[tuple, object] | None = None) -> RunOutcom
         result = run_simulation(scenario, spec.out_path, progress=False)
         return RunOutcome(spec, "done", time.perf_counter() - start, result.simulated_s)
     except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
-        detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-        if not isinstance(exc, UserInputError):
-            detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
-        return RunOutcome(spec, "failed", time.perf_counter() - start, error=detail)
+        return _failed(spec, exc, time.perf_counter() - start)
+
+
+def _failed(spec: RunSpec, exc: BaseException, wall_s: float) -> RunOutcome:
+    """The outcome of a run that raised ``exc``: its message (with where, unless bad input)."""
+    detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+    if not isinstance(exc, UserInputError):
+        detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
+    return RunOutcome(spec, "failed", wall_s, error=detail)
+
+
+def run_batch(
+    specs: Sequence[RunSpec], fits: dict[tuple, object] | None = None
+) -> list[RunOutcome]:
+    """Run recordings of one batch shape in one batched diagram (in a worker process or a Ray
+    task; ``fesdiagram/runs/batch.py``); never raises. Each log is the one the recording gives
+    alone (:func:`run_one`). A recording whose scenario does not load fails alone; if the batch
+    itself fails, each recording is run alone, so one bad recording never takes others with it.
+    ``fits``: swing fits made while validating, added to this process's cache first."""
+    if len(specs) == 1:
+        return [run_one(specs[0], fits)]
+    from fesdiagram.runs.batch import simulate_batch
+    from fesdiagram.runs.core import save_run
+    from systems.plant.swing_calibration import seed_fit_cache
+
+    start = time.perf_counter()
+    if fits:
+        seed_fit_cache(fits)  # type: ignore[arg-type]
+    outcomes: dict[RunSpec, RunOutcome] = {}
+    loaded: list[tuple[RunSpec, Any]] = []
+    for spec in specs:
+        try:
+            loaded.append((spec, load_scenario(spec.scenario_path, participant=spec.participant,
+                                               duration_scale=spec.duration_scale)))
+        except Exception as exc:  # noqa: BLE001 (this recording fails, the others go on)
+            outcomes[spec] = _failed(spec, exc, time.perf_counter() - start)
+    try:
+        batch = simulate_batch([scenario for _, scenario in loaded]) if loaded else None
+    except Exception:  # noqa: BLE001 (run them one at a time: a bad one fails alone)
+        return [outcomes.get(spec) or run_one(spec, fits) for spec in specs]
+    for i, (spec, scenario) in enumerate(loaded):
+        try:
+            spec.out_path.parent.mkdir(parents=True, exist_ok=True)
+            save_run(spec.out_path, scenario, batch.arrays(i))  # type: ignore[union-attr]
+            outcomes[spec] = RunOutcome(spec, "done", batch.walls[i],  # type: ignore[union-attr]
+                                        float(scenario.duration_s))
+        except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
+            outcomes[spec] = _failed(spec, exc, time.perf_counter() - start)
+    return [outcomes[spec] for spec in specs]
 
 
 def run_protocol(
@@ -214,15 +264,30 @@ def run_protocol(
     duration_scale: float = 1.0,
     scenarios: Sequence[Path] | None = None,
     progress: bool = True,
+    batch: int | None = None,
+    ray_address: str | None = None,
 ) -> ProtocolResult:
-    """Run the protocol into ``out``; skip complete logs; collect failures."""
+    """Run the protocol into ``out``; skip complete logs; collect failures.
+
+    batch: recordings per batched diagram (None: :data:`~fesdiagram.runs.batch.DEFAULT_BATCH`;
+    1: each recording alone). ray_address: run the tasks on Ray (``auto``, ``HOST:PORT`` or
+    ``local``; the output folder must be one every node writes to) instead of the process pool.
+
+    Long: the protocol's schedule in one place: validation tasks first (the first bad input in
+    protocol order stops it), then the batches of each shape, longest first, as tasks.
+    """
     from fesdiagram.logs import is_complete
+    from fesdiagram.runs.batch import DEFAULT_BATCH, batch_groups
+    from fesdiagram.runs.tasks import task_runner
 
     out_dir = Path(out)
     start = time.perf_counter()
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise UserInputError(f"--jobs: got {workers}, must be >= 1")
+    per_batch = DEFAULT_BATCH if batch is None else batch
+    if per_batch < 1:
+        raise UserInputError(f"--batch: got {per_batch}, must be >= 1")
     people = _people(participants)
     files = list(scenarios) if scenarios is not None else protocol_files()
     specs = plan_runs(out_dir, people, duration_scale=duration_scale, scenarios=files,
@@ -237,23 +302,30 @@ def run_protocol(
 
     bar = None
     groups = validation_groups(files)
-    with worker_pool(min(workers, max(len(todo), len(people) * len(groups)))) as pool:
+    with task_runner(min(workers, max(len(todo), len(people) * len(groups))),
+                     ray_address) as runner:
         # Validate every participant's runs in the pool before anything runs, one task per
         # participant and speed; the first bad input in protocol order stops the protocol
-        # (exit code 2), as when validated here.
-        checks = [
-            (person, group, pool.submit(validate_files, person, [files[i] for i in group],
-                                        duration_scale))
+        # (exit code 2), as when validated here. The tasks also say each recording's shape.
+        checks = {
+            runner.submit(validate_files, person, [files[i] for i in group], duration_scale):
+            (person, tuple(group))
             for person in people for group in groups
-        ]
+        }
         fits: dict[str, dict[tuple, object]] = {person: {} for person in people}
+        shapes: dict[tuple[str, Path], Hashable] = {}
         first_bad: tuple[int, int, str] | None = None  # (participant, file index, message)
-        for person, group, check in checks:
-            bad, error, made = check.result()
+        for (person, group), result, died in runner.results(checks):
+            if result is None:
+                raise RuntimeError(f"protocol: a validation task died: {died}")
+            bad, error, made, found = result
             if bad is not None and error is not None:
                 where = (people.index(person), group[bad], error)
                 first_bad = where if first_bad is None else min(first_bad, where)
             fits[person].update(made)
+            # (a bad file's task stops at it and reports no shapes: the protocol stops anyway)
+            shapes.update({(person, Path(files[i])): shape
+                           for i, shape in zip(group, found, strict=False)})
         if first_bad is not None:
             raise UserInputError(first_bad[2])
         if progress:
@@ -263,17 +335,32 @@ def run_protocol(
                        unit="run", file=sys.stderr)
         try:
             cost = {Path(f): expected_cost(Path(f), 1.0) for f in files}  # each file read once
-            longest_first = sorted(
-                todo, key=lambda spec: -cost[spec.scenario_path] * spec.duration_scale
-            )  # stable: equal costs stay in protocol order
-            futures = {pool.submit(run_one, spec, fits[spec.participant]): spec
-                       for spec in longest_first}
-            for spec, outcome, died in drain(futures, bar):
-                if outcome is None:
-                    outcome = RunOutcome(spec, "failed", error=f"worker died: {died}")
-                outcomes[spec] = outcome
+            batches = batch_groups(
+                todo, lambda spec: shapes.get((spec.participant, spec.scenario_path)), per_batch
+            )
+            batches.sort(key=lambda b: -sum(cost[s.scenario_path] * s.duration_scale for s in b))
+            handles = {
+                runner.submit(run_batch, b, _fits_of(fits, b)): tuple(b) for b in batches
+            }  # longest first (stable: equal costs stay in protocol order)
+            for done, result, died in runner.results(handles):
+                for i, spec in enumerate(done):
+                    outcomes[spec] = (result[i] if result is not None else
+                                      RunOutcome(spec, "failed", error=f"worker died: {died}"))
+                if bar is not None:
+                    failed = sum(outcomes[spec].status == "failed" for spec in done)
+                    bar.set_postfix_str(f"{done[-1].label}" + (f" {failed} failed" if failed
+                                                               else " done"))
+                    bar.update(len(done))
         finally:
             if bar is not None:
                 bar.close()
     ordered = [outcomes[spec] for spec in specs]
     return ProtocolResult(ordered, time.perf_counter() - start)
+
+
+def _fits_of(fits: dict[str, dict[tuple, object]], specs: Sequence[RunSpec]) -> dict:
+    """The swing fits of the participants of ``specs``, in one dict (keys are the fits' own)."""
+    merged: dict[tuple, object] = {}
+    for person in dict.fromkeys(spec.participant for spec in specs):
+        merged.update(fits[person])
+    return merged

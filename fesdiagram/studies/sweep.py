@@ -37,6 +37,7 @@ import math
 import re
 import types
 import typing
+from collections.abc import Hashable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from fesdiagram.errors import UserInputError
+from fesdiagram.runs.batch import batch_shape
 from fesdiagram.scenario.loading import dump_scenario, load_scenario, validate
 from fesdiagram.scenario.participants import (
     participant_names,
@@ -79,6 +81,9 @@ class SweepPoint:
     leg: str
     c_min_mm: float
     stimulated_only: bool
+    shape: Hashable = None
+    """The run's batch shape (``fesdiagram/builders/batch_shape.py``): points of equal shapes
+    (one controller variant) are simulated together in one batched diagram."""
 
     @property
     def label(self) -> str:
@@ -353,6 +358,7 @@ def plan_sweep(spec: SweepSpec, *, duration_scale: float = 1.0) -> list[SweepPoi
                 leg=spec.leg,
                 c_min_mm=float(scenario.assist_as_needed.c_min_mm),
                 stimulated_only=kinds[spec.leg]["ta"] != "none",
+                shape=batch_shape(scenario),
             ))
     return points
 

@@ -1,9 +1,12 @@
 """Running a sweep's points: in the protocol's process pool, or on a Ray cluster.
 
-Each point (``fesdiagram/studies/sweep.py``) is one simulated recording, run by :func:`run_point`
-in a worker (a local process, or a Ray task on any node): it loads the point's resolved scenario,
-simulates it, reduces the log to the point's results (``analysis/run_outcomes.py``) and returns
-them, with the log's bytes (compressed ``.npz``) when the driver keeps logs. The driver writes
+Each point (``fesdiagram/studies/sweep.py``) is one simulated recording. The points of one batch
+shape (one controller variant) go in batches of at most ``batch`` to one task each
+(:func:`run_points_batch`, in a local worker process or a Ray task on any node:
+``fesdiagram/runs/tasks.py``), which simulates them together in one batched diagram
+(``fesdiagram/runs/batch.py``; each log is the one the point gives alone, :func:`run_point`),
+reduces each log to the point's results (``analysis/run_outcomes.py``) and returns them, with
+the log's bytes (compressed ``.npz``) when the driver keeps logs. The driver writes
 everything (``<out>/runs/<run_id>.json``, ``<out>/logs/<run_id>.npz``), so logs land where the
 driver asks whatever node ran them. Resumable: a point whose ``runs/<run_id>.json`` exists (and,
 with ``keep_logs``, whose log is complete) is skipped. One failed run does not stop the others.
@@ -44,28 +47,72 @@ def run_point(point: SweepPoint, keep_log: bool) -> PointResult:
     """Simulate one point and reduce its log (in a worker); never raises."""
     start = time.perf_counter()
     try:
-        from fesdiagram.analysis.run_outcomes import run_outcomes
-        from fesdiagram.logs import save
-        from fesdiagram.runs.core import log_metadata
         from fesdiagram.runs.simulate import simulate_arrays
         from fesdiagram.scenario.loading import load_scenario
 
         scenario = load_scenario(text=point.scenario_yaml, path=f"<sweep run {point.run_id}>")
         arrays, _ = simulate_arrays(scenario)
-        with tempfile.TemporaryDirectory(prefix="fesdiagram-sweep-") as tmp:
-            path = save(Path(tmp) / f"{point.run_id}.npz", arrays, operator_stop=True,
-                        compress=keep_log, **log_metadata(scenario))
-            outcomes = run_outcomes(path, leg=point.leg, c_min_mm=point.c_min_mm,
-                                    stimulated_only=point.stimulated_only)
-            data = path.read_bytes() if keep_log else None
-        return PointResult(point, "done", outcomes.values, outcomes.timeline,
-                           time.perf_counter() - start, float(scenario.duration_s),
-                           log_bytes=data)
+        return _reduce(point, scenario, arrays, keep_log, time.perf_counter() - start)
     except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
-        detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-        if not isinstance(exc, UserInputError):
-            detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
-        return PointResult(point, "failed", wall_s=time.perf_counter() - start, error=detail)
+        return _failed(point, exc, time.perf_counter() - start)
+
+
+def run_points_batch(points: Sequence[SweepPoint], keep_log: bool) -> list[PointResult]:
+    """Simulate points of one batch shape in one batched diagram (``fesdiagram/runs/batch.py``)
+    and reduce each log (in a worker or a Ray task); never raises. Each point's log and results
+    are those it gives alone (:func:`run_point`); a point whose scenario does not load fails
+    alone, and if the batch itself fails each point is run alone."""
+    if len(points) == 1:
+        return [run_point(points[0], keep_log)]
+    from fesdiagram.runs.batch import simulate_batch
+    from fesdiagram.scenario.loading import load_scenario
+
+    start = time.perf_counter()
+    results: dict[str, PointResult] = {}
+    loaded = []
+    for point in points:
+        try:
+            loaded.append((point, load_scenario(text=point.scenario_yaml,
+                                                path=f"<sweep run {point.run_id}>")))
+        except Exception as exc:  # noqa: BLE001 (this point fails, the others go on)
+            results[point.run_id] = _failed(point, exc, time.perf_counter() - start)
+    try:
+        batch = simulate_batch([scenario for _, scenario in loaded]) if loaded else None
+    except Exception:  # noqa: BLE001 (run them one at a time: a bad one fails alone)
+        return [results.get(p.run_id) or run_point(p, keep_log) for p in points]
+    for i, (point, scenario) in enumerate(loaded):
+        try:
+            results[point.run_id] = _reduce(point, scenario, batch.arrays(i),  # type: ignore
+                                            keep_log, batch.walls[i])  # type: ignore[union-attr]
+        except Exception as exc:  # noqa: BLE001 (report every failure, keep the others going)
+            results[point.run_id] = _failed(point, exc, time.perf_counter() - start)
+    return [results[p.run_id] for p in points]
+
+
+def _reduce(point: SweepPoint, scenario: Any, arrays: dict, keep_log: bool,
+            wall_s: float) -> PointResult:
+    """A simulated point's results (``analysis/run_outcomes.py``) from its log, with the log's
+    bytes (compressed ``.npz``) when the driver keeps logs."""
+    from fesdiagram.analysis.run_outcomes import run_outcomes
+    from fesdiagram.logs import save
+    from fesdiagram.runs.core import log_metadata
+
+    with tempfile.TemporaryDirectory(prefix="fesdiagram-sweep-") as tmp:
+        path = save(Path(tmp) / f"{point.run_id}.npz", arrays, operator_stop=True,
+                    compress=keep_log, **log_metadata(scenario))
+        outcomes = run_outcomes(path, leg=point.leg, c_min_mm=point.c_min_mm,
+                                stimulated_only=point.stimulated_only)
+        data = path.read_bytes() if keep_log else None
+    return PointResult(point, "done", outcomes.values, outcomes.timeline, wall_s,
+                       float(scenario.duration_s), log_bytes=data)
+
+
+def _failed(point: SweepPoint, exc: BaseException, wall_s: float) -> PointResult:
+    """The result of a point that raised ``exc``: its message (with where, unless bad input)."""
+    detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+    if not isinstance(exc, UserInputError):
+        detail += "\n" + "".join(traceback.format_tb(exc.__traceback__)[-3:])
+    return PointResult(point, "failed", wall_s=wall_s, error=detail)
 
 
 def result_path(out: Path, point: SweepPoint) -> Path:
@@ -115,64 +162,25 @@ def is_done(out: Path, point: SweepPoint, keep_logs: bool) -> bool:
 Sink = Callable[[PointResult], None]
 
 
-def _run_local(todo: Sequence[SweepPoint], keep_logs: bool, jobs: int, sink: Sink,
-               bar: Any) -> None:
-    from fesdiagram.runs.pool import drain, worker_pool
+def _run_tasks(todo: Sequence[SweepPoint], keep_logs: bool, jobs: int, ray_address: str | None,
+               batch: int, sink: Sink, bar: Any) -> None:
+    """Every point of ``todo`` in batches of one shape (at most ``batch`` points each), one task
+    per batch, on the process pool or on Ray; each result to ``sink`` as its batch completes."""
+    from fesdiagram.runs.batch import batch_groups
+    from fesdiagram.runs.tasks import task_runner
 
-    with worker_pool(min(jobs, len(todo))) as pool:
-        futures = {pool.submit(run_point, point, keep_logs): point for point in todo}
-        for point, result, died in drain(futures, bar):
-            sink(result if result is not None
-                 else PointResult(point, "failed", error=f"worker died: {died}"))
-
-
-def _ray_init(address: str, jobs: int) -> Any:
-    try:
-        import ray
-    except ImportError:
-        raise UserInputError(
-            "--ray: Ray is not installed; install the cluster extra: "
-            "pip install 'fesdiagram[cluster]'"
-        ) from None
-    from fesdiagram.runs.pool import WORKER_THREAD_ENV
-
-    runtime_env = {"env_vars": dict(WORKER_THREAD_ENV)}
-    if ray.is_initialized():
-        return ray
-    try:
-        if address == "local":  # a private instance on this machine (tests, one workstation)
-            ray.init(num_cpus=jobs, include_dashboard=False, runtime_env=runtime_env,
-                     log_to_driver=False, configure_logging=False)
-        else:
-            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
-    except (ConnectionError, RuntimeError, ValueError) as exc:
-        raise UserInputError(f"--ray: got {address!r}, cannot connect: {exc} (allowed: auto, "
-                             "HOST:PORT of a running cluster's head, or local)") from None
-    return ray
-
-
-def _run_ray(todo: Sequence[SweepPoint], keep_logs: bool, address: str, jobs: int, sink: Sink,
-             bar: Any) -> None:
-    ray = _ray_init(address, jobs)
-    started_here = address == "local"
-    try:
-        task = ray.remote(num_cpus=1, max_retries=1)(run_point)
-        pending = {task.remote(point, keep_logs): point for point in todo}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            ref = ready[0]
-            point = pending.pop(ref)
-            try:
-                result = ray.get(ref)
-            except Exception as exc:  # noqa: BLE001 (a worker or node died)
-                result = PointResult(point, "failed", error=f"ray task died: {exc!r}")
-            sink(result)
+    batches = batch_groups(todo, lambda point: point.shape, batch)
+    with task_runner(min(jobs, len(batches)), ray_address) as runner:
+        handles = {runner.submit(run_points_batch, b, keep_logs): tuple(b) for b in batches}
+        for points, results, died in runner.results(handles):
+            for i, point in enumerate(points):
+                sink(results[i] if results is not None else
+                     PointResult(point, "failed", error=f"task died: {died}"))
             if bar is not None:
-                bar.set_postfix_str(f"{point.label} {result.status}")
-                bar.update(1)
-    finally:
-        if started_here:
-            ray.shutdown()
+                failed = sum(results is None or r.status == "failed" for r in results or points)
+                bar.set_postfix_str(f"{points[-1].label}" + (f" {failed} failed" if failed
+                                                             else " done"))
+                bar.update(len(points))
 
 
 @dataclass(frozen=True)
@@ -196,9 +204,16 @@ def run_points(
     ray_address: str | None = None,
     keep_logs: bool = False,
     progress: bool = True,
+    batch: int | None = None,
 ) -> SweepRunResult:
     """Run every point not yet done into ``out`` (process pool, or Ray with ``ray_address``
-    ``auto``, ``HOST:PORT`` or ``local``); results in plan order."""
+    ``auto``, ``HOST:PORT`` or ``local``); results in plan order. ``batch``: points per batched
+    diagram (None: :data:`~fesdiagram.runs.batch_size.DEFAULT_BATCH`; 1: each point alone)."""
+    from fesdiagram.runs.batch_size import DEFAULT_BATCH
+
+    per_batch = DEFAULT_BATCH if batch is None else batch
+    if per_batch < 1:
+        raise UserInputError(f"--batch: got {per_batch}, must be >= 1")
     out_dir = Path(out)
     start = time.perf_counter()
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
@@ -227,10 +242,7 @@ def run_points(
                    unit="run", file=sys.stderr)
     try:
         if todo:
-            if ray_address is not None:
-                _run_ray(todo, keep_logs, ray_address, workers, sink, bar)
-            else:
-                _run_local(todo, keep_logs, workers, sink, bar)
+            _run_tasks(todo, keep_logs, workers, ray_address, per_batch, sink, bar)
     finally:
         if bar is not None:
             bar.close()

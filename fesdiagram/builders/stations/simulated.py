@@ -14,6 +14,7 @@ out ``markers`` (30, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from fesdiagram.scenario.run_setup import RunSetup
@@ -35,39 +36,57 @@ def make_simulated_station(
 ) -> Any:
     """The station Diagram of a run whose station is ``!SimulatedWalker`` (``setup``'s, else
     the scenario's)."""
+    config = (setup or RunSetup()).station_of(scenario)
+    return _build([(scenario, config)], name)
+
+
+def make_batch_simulated_station(scenarios: Sequence[Scenario], *, name: str = "station") -> Any:
+    """The station Diagram of ``len(scenarios)`` simulated recordings in one batch (each its own
+    walker: participant, speed, slope, seed, measurement model; one sink of N instances); every
+    port N times its one-recording size, instance-major (``docs/ports.md``, "Batches")."""
+    return _build([(s, s.station) for s in scenarios], name)
+
+
+def _build(instances: list[tuple[Scenario, Any]], name: str) -> Any:
+    """The station Diagram of ``(scenario, station config)`` per instance."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
     from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
     from systems.stimulator_sink import RecordingBackend, StimulatorSink, StimulatorSinkParams
 
-    config = (setup or RunSetup()).station_of(scenario)
-    if not isinstance(config, SimulatedWalker):
-        raise TypeError(f"station: got {type(config).__name__}, expected SimulatedWalker")
-    participant = resolved_participant(scenario)
-    options = WalkerOptions(
-        marker_noise_m=config.marker_noise_m,
-        occlusion_rate_hz=config.occlusion_rate_hz,
-        occlusion_burst_s=config.occlusion_burst_s,
-        stimulation_frequency_hz=scenario.stimulation.frequency_hz,
-    )
-    treadmill = Treadmill(speed_m_s=scenario.speed_m_s, slope_deg=scenario.slope_deg)
-
+    for _, config in instances:
+        if not isinstance(config, SimulatedWalker):
+            raise TypeError(f"station: got {type(config).__name__}, expected SimulatedWalker")
+    scenarios = [scenario for scenario, _ in instances]
+    n = len(instances)
+    options = [
+        WalkerOptions(
+            marker_noise_m=config.marker_noise_m,
+            occlusion_rate_hz=config.occlusion_rate_hz,
+            occlusion_burst_s=config.occlusion_burst_s,
+            stimulation_frequency_hz=scenario.stimulation.frequency_hz,
+        )
+        for scenario, config in instances
+    ]
     builder = DiagramBuilder()
     walker = make_simulated_walker(
-        participant, treadmill, seed=int(scenario.seeds.walker), options=options
+        [resolved_participant(s) for s in scenarios],
+        [Treadmill(speed_m_s=s.speed_m_s, slope_deg=s.slope_deg) for s in scenarios],
+        seed=[int(s.seeds.walker) for s in scenarios], options=options, batch=n,
     )
     walker.set_name("walker")
     builder.AddSystem(walker)
     sink = builder.AddNamedSystem(
         "stimulator_sink",
         StimulatorSink(
-            RecordingBackend(),
-            StimulatorSinkParams(frequency_hz=scenario.stimulation.frequency_hz),
+            RecordingBackend(batch=n),
+            [StimulatorSinkParams(frequency_hz=s.stimulation.frequency_hz) for s in scenarios],
+            batch=n,
             name="stimulator_sink",
         ),
     )
-    age = builder.AddNamedSystem("marker_age", ConstantVectorSource([0.0]))
+    age = builder.AddNamedSystem("marker_age", ConstantVectorSource([0.0] * n))
 
     builder.ExportInput(walker.GetInputPort("stimulation"), "stimulation")
     builder.ConnectInput("stimulation", sink.GetInputPort("stimulation"))

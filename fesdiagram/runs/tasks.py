@@ -1,0 +1,106 @@
+"""Where a study's tasks run: the local process pool, or a Ray cluster (one interface).
+
+The protocol (``fesdiagram/studies/protocol.py``) and the sweeps (``studies/sweep_run.py``) hand
+their work out as tasks (one task = one batch of recordings, ``fesdiagram/runs/batch.py``) to
+:func:`task_runner`: the process pool of ``fesdiagram/runs/pool.py`` (one worker per core,
+one BLAS thread each), or, with a Ray address, Ray tasks of one CPU each on any node of a
+cluster (``auto``, ``HOST:PORT``, or ``local``: a private instance on this machine with
+``jobs`` CPUs). Either way :meth:`TaskRunner.submit` queues a call and :meth:`TaskRunner.results`
+yields every result as it completes, a task that died reported rather than raised.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any, Protocol, TypeVar
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.runs.pool import WORKER_THREAD_ENV, drain, worker_pool
+
+K = TypeVar("K")
+
+
+class TaskRunner(Protocol):
+    """Queues calls and yields their results as they complete."""
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Queue ``fn(*args)`` (in a worker process or a Ray task); a handle of the call."""
+
+    def results(self, handles: dict[Any, K]) -> Iterator[tuple[K, Any, str]]:
+        """``(key, result, died)`` of every handle as it completes (``result`` None and
+        ``died`` the error's repr when the task died, else "")."""
+
+
+class _Pool:
+    def __init__(self, pool: Any) -> None:
+        self.pool = pool
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self.pool.submit(fn, *args)
+
+    def results(self, handles: dict[Any, K]) -> Iterator[tuple[K, Any, str]]:
+        yield from drain(handles)
+
+
+class _Ray:
+    def __init__(self, ray: Any) -> None:
+        self.ray = ray
+        self._remote: dict[Callable[..., Any], Any] = {}
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        if fn not in self._remote:
+            self._remote[fn] = self.ray.remote(num_cpus=1, max_retries=1)(fn)
+        return self._remote[fn].remote(*args)
+
+    def results(self, handles: dict[Any, K]) -> Iterator[tuple[K, Any, str]]:
+        pending = dict(handles)
+        while pending:
+            ready, _ = self.ray.wait(list(pending), num_returns=1)
+            key = pending.pop(ready[0])
+            try:
+                yield key, self.ray.get(ready[0]), ""
+            except Exception as exc:  # noqa: BLE001 (a worker or node died)
+                yield key, None, f"ray task died: {exc!r}"
+
+
+def ray_init(address: str, jobs: int) -> Any:
+    """The ``ray`` module connected to ``address`` (``auto``, ``HOST:PORT`` of a running
+    cluster's head, or ``local``: a private instance of ``jobs`` CPUs), its workers with
+    :data:`WORKER_THREAD_ENV`; :class:`UserInputError` when Ray is missing or unreachable."""
+    try:
+        import ray
+    except ImportError:
+        raise UserInputError(
+            "--ray: Ray is not installed; install the cluster extra: "
+            "pip install 'fesdiagram[cluster]'"
+        ) from None
+    runtime_env = {"env_vars": dict(WORKER_THREAD_ENV)}
+    if ray.is_initialized():
+        return ray
+    try:
+        if address == "local":  # a private instance on this machine (tests, one workstation)
+            ray.init(num_cpus=jobs, include_dashboard=False, runtime_env=runtime_env,
+                     log_to_driver=False, configure_logging=False)
+        else:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        raise UserInputError(f"--ray: got {address!r}, cannot connect: {exc} (allowed: auto, "
+                             "HOST:PORT of a running cluster's head, or local)") from None
+    return ray
+
+
+@contextmanager
+def task_runner(jobs: int, ray_address: str | None = None) -> Iterator[TaskRunner]:
+    """A :class:`TaskRunner` on the process pool of ``jobs`` workers, or on Ray at
+    ``ray_address`` (a ``local`` instance is started here and shut down afterwards)."""
+    if ray_address is None:
+        with worker_pool(jobs) as pool:
+            yield _Pool(pool)
+        return
+    ray = ray_init(ray_address, jobs)
+    try:
+        yield _Ray(ray)
+    finally:
+        if ray_address == "local":
+            ray.shutdown()
