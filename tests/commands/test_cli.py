@@ -76,6 +76,26 @@ def test_protocol_two_participants_resumes(tmp_path: Path, capsys) -> None:
     assert is_complete(tmp_path / "P02" / "off_1.2ms_level.npz")
 
 
+def test_protocol_batch_gives_the_logs_of_batch_1(tmp_path: Path, capsys) -> None:
+    # --batch 1 runs each recording alone (the unbatched protocol); --batch 4 simulates the
+    # 6 recordings of each condition in 2 diagrams of 3: every log must be identical
+    common = ["protocol", "--participants", "P01", "--duration-scale", "0.01", "--jobs", "2",
+              "--quiet"]
+    assert main([*common, "--batch", "1", "--out", str(tmp_path / "alone")]) == 0
+    assert main([*common, "--batch", "4", "--out", str(tmp_path / "batched")]) == 0
+    assert "18 run, 0 skipped" in capsys.readouterr().out
+    names = sorted(p.name for p in (tmp_path / "alone" / "P01").glob("*.npz"))
+    assert len(names) == 18
+    for name in names:
+        a, b = (np.load(tmp_path / kind / "P01" / name) for kind in ("alone", "batched"))
+        assert set(a.files) == set(b.files)
+        for key in a.files:
+            if key != "software_versions":
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{name} {key}")
+    assert main([*common, "--batch", "0", "--out", str(tmp_path / "none")]) == 2
+    assert "--batch: got 0" in capsys.readouterr().err
+
+
 def test_protocol_reports_a_failed_run_and_keeps_the_others(tmp_path: Path) -> None:
     from fesdiagram.studies.protocol import RunSpec, run_one
 

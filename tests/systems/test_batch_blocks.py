@@ -10,6 +10,7 @@ tested in ``tests/runs/test_batch.py``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,6 +31,7 @@ from systems.shoe import ShoeModel, ShoeParams
 from systems.stimulation_gate import StimulationGate, StimulationGateParams
 from systems.stimulator_sink import RecordingBackend, StimulatorSink, StimulatorSinkParams
 from systems.trapezoid import TrapezoidGenerator, TrapezoidParams
+from tests.interpreted import interpreted_results
 from tests.systems.test_compiled_kernels import _frames
 from tests.systems.test_gait_phase import kernel_frames
 
@@ -85,7 +87,11 @@ def _phase_walk(rng: np.random.Generator, count: int) -> np.ndarray:
     return phase
 
 
-def test_trapezoid_batch() -> None:
+Case = tuple[Callable[[object, int], object], list, list]
+"""``(make, params, steps)`` of :func:`assert_batch_is_solo`."""
+
+
+def trapezoid_case() -> Case:
     params = [
         TrapezoidParams(u_thr_us=100.0, u_max_us=300.0),
         TrapezoidParams(u_thr_us=150.0, u_max_us=400.0, window="late_stance_and_swing",
@@ -95,7 +101,7 @@ def test_trapezoid_batch() -> None:
     ]
     rng = np.random.default_rng(1)
     steps = [[{"phase": np.array([p])} for p in _phase_walk(rng, 1500)] for _ in params]
-    assert_batch_is_solo(lambda p, n: TrapezoidGenerator(p, batch=n), params, steps)
+    return (lambda p, n: TrapezoidGenerator(p, batch=n)), params, steps
 
 
 def _clearance_inputs(rng: np.random.Generator, count: int, extra: bool = False) -> list[Inputs]:
@@ -112,7 +118,7 @@ def _clearance_inputs(rng: np.random.Generator, count: int, extra: bool = False)
     return steps
 
 
-def test_assist_as_needed_batch() -> None:
+def assist_as_needed_case() -> Case:
     configs = [AssistAsNeededConfig(), AssistAsNeededConfig(kp_us_per_mm=40.0, integral_reset=
                "leave_c_min", invalid_clearance="zero", derivative_tau_s=0.03),
                AssistAsNeededConfig(c_min_mm=5.0, c_thr_mm=30.0, integral_reset="never")]
@@ -125,10 +131,10 @@ def test_assist_as_needed_batch() -> None:
         return AssistAsNeededController(p, u_thr_us=[u for u, _ in cal],
                                         u_max_us=[u for _, u in cal], batch=n)
 
-    assert_batch_is_solo(make, configs, steps)
+    return make, configs, steps
 
 
-def test_ilc_batch() -> None:
+def ilc_case() -> Case:
     configs = [IterativeLearningConfig(), IterativeLearningConfig(lead_bins=0, q_width_bins=5,
                forgetting=0.1, learning_gain_us_per_mm=5.0, min_valid_fraction=0.2),
                IterativeLearningConfig(q_width_bins=1, initial_fraction=0.5, c_ref_mm=15.0)]
@@ -141,10 +147,11 @@ def test_ilc_batch() -> None:
         return IterativeLearningController(p, u_thr_us=[u for u, _ in cal],
                                            u_max_us=[u for _, u in cal], batch=n)
 
-    assert_batch_is_solo(make, configs, steps)
+    return make, configs, steps
 
 
-def test_gate_batch_each_instance_draws_from_its_own_seed() -> None:
+def gate_case() -> Case:
+    """Gates of other seeds and probabilities (one draws from 2**64 - 1, each its own)."""
     params = [StimulationGateParams(seed=s, probability=p)
               for s, p in ((1, 0.25), (2, 0.25), (2**64 - 1, 0.5), (42, 1.0), (43, 0.0))]
     rng = np.random.default_rng(4)
@@ -155,7 +162,7 @@ def test_gate_batch_each_instance_draws_from_its_own_seed() -> None:
         pw[rng.random((2000, 2)) < 0.005] = np.nan
         steps.append([{"heel_strike": np.array([hs[k]]), "pulse_width_us": pw[k]}
                       for k in range(2000)])
-    assert_batch_is_solo(lambda p, n: StimulationGate(p, batch=n), params, steps)
+    return (lambda p, n: StimulationGate(p, batch=n)), params, steps
 
 
 def _supervisor_steps(rng: np.random.Generator, count: int) -> list[Inputs]:
@@ -171,7 +178,7 @@ def _supervisor_steps(rng: np.random.Generator, count: int) -> list[Inputs]:
     return steps
 
 
-def test_supervisor_batch() -> None:
+def supervisor_case() -> Case:
     params = [SafetySupervisorParams(),
               SafetySupervisorParams(latch_limits=False, max_total_charge_mc=5.0,
                                      stale_time_s=0.03),
@@ -179,7 +186,7 @@ def test_supervisor_batch() -> None:
                                      latch_invalid_clearance=True)]
     rng = np.random.default_rng(5)
     steps = [_supervisor_steps(rng, 800) for _ in params]
-    assert_batch_is_solo(lambda p, n: SafetySupervisor(p, batch=n), params, steps)
+    return (lambda p, n: SafetySupervisor(p, batch=n)), params, steps
 
 
 @settings(max_examples=25, deadline=None)
@@ -212,7 +219,7 @@ def test_a_fault_in_one_supervisor_never_touches_another(seeds: list[int], hit: 
                 assert with_fault[k]["fault"][i] == without[k]["fault"][i] == 0.0
 
 
-def test_sink_batch_counts_each_instance_and_records_every_command() -> None:
+def sink_case() -> Case:
     params = [StimulatorSinkParams(), StimulatorSinkParams(frequency_hz=40.0),
               StimulatorSinkParams(frequency_hz=20.0)]
     rng = np.random.default_rng(6)
@@ -222,9 +229,11 @@ def test_sink_batch_counts_each_instance_and_records_every_command() -> None:
         stim[rng.random((600, 8)) < 0.02] = np.nan
         stim[rng.random((600, 8)) < 0.01] = np.inf
         steps.append([{"stimulation": stim[k]} for k in range(600)])
-    assert_batch_is_solo(
-        lambda p, n: StimulatorSink(RecordingBackend(batch=n), p, batch=n), params, steps
-    )
+    return (lambda p, n: StimulatorSink(RecordingBackend(batch=n), p, batch=n)), params, steps
+
+
+def test_sink_batch_records_every_instance_in_one_backend() -> None:
+    _, params, steps = sink_case()
     backend = RecordingBackend(batch=3)
     sink = StimulatorSink(backend, params, batch=3)
     _run(sink, [{"stimulation": np.concatenate([s[k]["stimulation"] for s in steps])}
@@ -236,7 +245,8 @@ def test_sink_batch_counts_each_instance_and_records_every_command() -> None:
         StimulatorSink(RecordingBackend(), params, batch=3)
 
 
-def test_clearance_estimator_batch_over_other_slopes_shoes_and_thresholds() -> None:
+def clearance_case() -> Case:
+    """Estimators over other slopes, shoes and thresholds."""
     # three soles of different hull sizes (the kernel stacks them)
     shoes = [ShoeModel.default("right"), ShoeModel.default("right", ShoeParams(anterior_fraction=
              0.3)), ShoeModel.default("right", ShoeParams(sole_height_m=0.004))]
@@ -254,15 +264,14 @@ def test_clearance_estimator_batch_over_other_slopes_shoes_and_thresholds() -> N
         return ClearanceEstimator([s for s, _, _ in chosen], [g for _, g, _ in chosen], "right",
                                   [q for _, _, q in chosen], batch=n)
 
-    assert_batch_is_solo(make, instances, steps)
+    return make, instances, steps
 
 
-@pytest.mark.parametrize("method", ["adaptive_velocity", "pp2_velocity"])
-def test_gait_phase_batch(method: str) -> None:
+def gait_phase_case(method: str) -> Case:
     params = [GaitPhaseParams(method=method), GaitPhaseParams(method=method, confirm_frames=3),
               GaitPhaseParams(method=method, min_swing_s=0.2, max_gap_s=0.05)]
     steps = [[{"markers": f} for f in kernel_frames(30 + i, 1500)] for i in range(3)]
-    assert_batch_is_solo(lambda p, n: GaitPhaseEstimator("right", p, batch=n), params, steps)
+    return (lambda p, n: GaitPhaseEstimator("right", p, batch=n)), params, steps
 
 
 def test_a_batch_shares_its_shape_and_names_what_differs() -> None:
@@ -304,7 +313,8 @@ def test_split_and_gather_are_exact_copies_with_nan() -> None:
     assert np.array_equal(whole, values, equal_nan=True)
 
 
-def test_walker_batch_of_participants_speeds_slopes_and_measurement_models() -> None:
+def walker_case() -> Case:
+    """Walkers of other participants, speeds, slopes, seeds and measurement models."""
     from systems.plant import Treadmill, WalkerOptions, load_participant, make_simulated_walker
 
     people = [load_participant(name) for name in ("P01", "P02", "P03")]
@@ -325,4 +335,47 @@ def test_walker_batch_of_participants_speeds_slopes_and_measurement_models() -> 
                                      seed=[c[2] for c in chosen], options=[c[3] for c in chosen],
                                      batch=n)
 
-    assert_batch_is_solo(make, instances, steps)
+    return make, instances, steps
+
+
+CASES: dict[str, Callable[[], Case]] = {
+    "trapezoid": trapezoid_case,
+    "assist_as_needed": assist_as_needed_case,
+    "ilc": ilc_case,
+    "gate": gate_case,
+    "supervisor": supervisor_case,
+    "sink": sink_case,
+    "clearance": clearance_case,
+    "adaptive_velocity": lambda: gait_phase_case("adaptive_velocity"),
+    "pp2_velocity": lambda: gait_phase_case("pp2_velocity"),
+    "walker": walker_case,
+}
+
+
+@pytest.mark.parametrize("block", sorted(CASES))
+def test_batch_equals_solo(block: str) -> None:
+    assert_batch_is_solo(*CASES[block]())
+
+
+def batched_results() -> dict[str, np.ndarray]:
+    """Every case's batched outputs over its first 200 steps (the compiled-vs-interpreted
+    reference of the batch kernels)."""
+    results = {}
+    for block, case in CASES.items():
+        make, params, steps = case()
+        n = len(params)
+        stacked = [{name: np.concatenate([steps[i][k][name] for i in range(n)])
+                    for name in steps[0][k]} for k in range(200)]
+        for outputs in _run(make(list(params), n), stacked):
+            for name, value in outputs.items():
+                results.setdefault(f"{block}/{name}", []).append(value)
+    return {key: np.array(values) for key, values in results.items()}
+
+
+def test_batch_kernels_compiled_equal_interpreted(tmp_path: Path) -> None:
+    # the same source with numba's JIT off, in a subprocess: every output bit for bit
+    interpreted = interpreted_results(f"{__name__}:batched_results", tmp_path)
+    compiled = batched_results()
+    assert compiled.keys() == interpreted.keys()
+    for key, value in compiled.items():
+        assert np.array_equal(_bits(value), _bits(interpreted[key])), key
