@@ -1,8 +1,10 @@
-"""Wall time of the whole protocol, and its per-recording overhead, against a base checkout.
+"""Wall time of the whole protocol, batched and unbatched, and its per-recording overhead.
 
-For each code version (``--base DIR``, a checkout of the code before a change, then this
-checkout) in this one run, from the command line exactly as a user runs it
-(``python -m fesdiagram.cli protocol --jobs J --quiet``, start-up included):
+For each variant in this one run, from the command line exactly as a user runs it
+(``python -m fesdiagram.cli protocol --jobs J --quiet``, start-up included): this checkout with
+``--batch 1`` (each recording alone, the unbatched protocol), this checkout batched (its default
+``--batch``, or each of ``--batch N ...``), and with ``--base DIR`` a checkout of the code
+before a change (its own default):
 
 1. **per-recording overhead**: the protocol at ``--overhead-scale`` of its length (default
    0.001: 0.06-0.18 s simulated per recording, so the simulation itself is negligible): its wall
@@ -11,15 +13,16 @@ checkout) in this one run, from the command line exactly as a user runs it
 2. **the full protocol** (``--duration-scale``, default 1: the default cohort's 6 participants x
    18 recordings = 15 120 simulated seconds): its wall time and simulated seconds per wall
    second;
-3. the ratio base / this checkout of each figure, and whether every log of the two versions is
-   identical (every key, bit for bit; NaN equal to NaN).
+3. the ratio of each figure to ``--batch 1``'s, and whether every log of each variant is
+   identical to ``--batch 1``'s (every key, bit for bit; NaN equal to NaN).
 
-Usage: ``git worktree add /tmp/base <commit>`` then
-``python benchmarks/protocol.py --base /tmp/base [--jobs 2] [--participants P01 P02]
-[--duration-scale 1] [--overhead-scale 0.001] [--no-full]``. Without ``--base`` only this
-checkout is measured. Each version first runs one short simulation so that its compiled kernels
-are in numba's cache (the first import after a checkout compiles them, about 20 s). The target
-(issue 15) is the full protocol in <= 120 s wall with ``--jobs 2``.
+Usage: ``python benchmarks/protocol.py [--batch 18 36] [--base /tmp/base] [--jobs 2]
+[--participants P01 P02 | --participants DIR/*.yaml] [--duration-scale 1]
+[--overhead-scale 0.001] [--no-full] [--no-unbatched] [--ray local]``
+(a base: ``git worktree add /tmp/base <commit>``). Each version first runs one short
+simulation so that its compiled kernels are in numba's cache (the first import after a checkout
+compiles them, about 20 s). The target (issue 27) is the full protocol in <= 30 s wall with
+``--jobs 2``.
 """
 
 from __future__ import annotations
@@ -51,10 +54,17 @@ def _cli(code: Path, args: list[str], cwd: Path) -> float:
     return time.perf_counter() - start
 
 
-def _protocol(code: Path, out: Path, scale: float, args: argparse.Namespace) -> tuple[float, int]:
-    """(wall s, recordings) of one protocol run of ``code`` into ``out``."""
+def _protocol(
+    code: Path, out: Path, scale: float, batch: int | None, args: argparse.Namespace
+) -> tuple[float, int]:
+    """(wall s, recordings) of one protocol run of ``code`` into ``out`` (``batch`` None: the
+    code's default; a base older than ``--batch`` has no such flag)."""
     command = ["protocol", "--jobs", str(args.jobs), "--duration-scale", repr(scale),
                "--out", str(out), "--quiet"]
+    if batch is not None:
+        command += ["--batch", str(batch)]
+    if args.ray:
+        command += ["--ray", args.ray]
     if args.participants:
         command += ["--participants", *args.participants]
     wall = _cli(code, command, out.parent)
@@ -93,33 +103,39 @@ def _same_logs(a: Path, b: Path) -> tuple[int, int, list[str]]:
     return same, len(names), notes
 
 
-def measure(code: Path, tmp: Path, label: str, args: argparse.Namespace) -> dict[str, float]:
-    """The figures of one code version; its full protocol's logs are left in ``tmp/label``."""
+def measure(code: Path, tmp: Path, label: str, batch: int | None,
+            args: argparse.Namespace) -> dict[str, float]:
+    """The figures of one variant; its logs are left in ``tmp/label/{overhead,full}``."""
     work = tmp / label
     work.mkdir()
     _cli(code, ["simulate", "--duration-scale", "0.01", "--out", str(work / "warm")], work)
     (work / "fit_cache").mkdir(exist_ok=True)
     for entry in (work / "fit_cache").rglob("*.npz"):  # the warm-up's one fit: start empty
         entry.unlink()
-    wall0, runs = _protocol(code, work / "overhead", args.overhead_scale, args)
+    wall0, runs = _protocol(code, work / "overhead", args.overhead_scale, batch, args)
     figures = {"overhead_wall_s": wall0, "runs": runs,
                "overhead_per_run_s": wall0 * args.jobs / max(runs, 1)}
     print(f"{label}: {runs} recordings at {args.overhead_scale:g} of their length in "
-          f"{wall0:.1f} s wall = {figures['overhead_per_run_s']:.2f} core-s per recording",
-          flush=True)
+          f"{wall0:.1f} s wall = {figures['overhead_per_run_s']:.2f} core-s per recording "
+          f"(load {os.getloadavg()[0]:.1f})", flush=True)
     if not args.no_full:
-        wall, runs = _protocol(code, work / "full", args.duration_scale, args)
+        wall, runs = _protocol(code, work / "full", args.duration_scale, batch, args)
         figures["full_wall_s"] = wall
         print(f"{label}: full protocol, {runs} recordings x {args.duration_scale:g} of their "
               f"length in {wall:.1f} s wall with --jobs {args.jobs} (swing fits stored by the "
-              "overhead run, where the code has a store)", flush=True)
+              f"overhead run; load {os.getloadavg()[0]:.1f})", flush=True)
     return figures
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", type=Path, help="a checkout of the code before the change")
+    parser.add_argument("--batch", type=int, nargs="+", default=[None],
+                        help="batched variants of this checkout (default: its default --batch)")
+    parser.add_argument("--no-unbatched", action="store_true",
+                        help="leave out this checkout's --batch 1 (the reference otherwise)")
     parser.add_argument("--jobs", type=int, default=2, help="protocol processes (default 2)")
+    parser.add_argument("--ray", help="run the protocol on Ray (e.g. local) instead of the pool")
     parser.add_argument("--participants", nargs="+", help="default: the whole cohort")
     parser.add_argument("--duration-scale", type=float, default=1.0,
                         help="the full run's length (default 1: full length)")
@@ -128,28 +144,34 @@ def main() -> None:
     parser.add_argument("--no-full", action="store_true", help="only the overhead run")
     args = parser.parse_args()
 
-    versions = ([("base", args.base.resolve())] if args.base else []) + [("this", HERE)]
+    variants: list[tuple[str, Path, int | None]] = []
+    if not args.no_unbatched:
+        variants.append(("batch_1", HERE, 1))
+    variants += [(f"batch_{b or 'default'}", HERE, b) for b in args.batch]
+    if args.base:
+        variants.append(("base", args.base.resolve(), None))
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
-        figures = {label: measure(code, tmp, label, args) for label, code in versions}
-        if args.base is None:
-            return
-        base, this = figures["base"], figures["this"]
-        print(f"per-recording overhead: {base['overhead_per_run_s']:.2f} -> "
-              f"{this['overhead_per_run_s']:.2f} core-s (base / this = "
-              f"{base['overhead_per_run_s'] / this['overhead_per_run_s']:.2f})")
-        if not args.no_full:
-            simulated = 15120.0 * args.duration_scale if not args.participants else float("nan")
-            print(f"full protocol wall: {base['full_wall_s']:.1f} -> {this['full_wall_s']:.1f} s "
-                  f"(base / this = {base['full_wall_s'] / this['full_wall_s']:.2f}); "
-                  f"{simulated / this['full_wall_s']:.0f} simulated s per wall s")
-            kind = "full"
-        else:
-            kind = "overhead"
-        same, total, notes = _same_logs(tmp / "this" / kind, tmp / "base" / kind)
-        print(f"logs identical to the base's: {same} of {total}")
-        for note in notes[:10]:
-            print(f"  differs: {note}")
+        figures = {label: measure(code, tmp, label, batch, args)
+                   for label, code, batch in variants}
+        reference = variants[0][0]
+        kind = "overhead" if args.no_full else "full"
+        for label, _, _ in variants[1:]:
+            ref, this = figures[reference], figures[label]
+            print(f"{label}: per-recording overhead {this['overhead_per_run_s']:.2f} core-s "
+                  f"({reference} / this = "
+                  f"{ref['overhead_per_run_s'] / this['overhead_per_run_s']:.2f})")
+            if not args.no_full:
+                simulated = (15120.0 * args.duration_scale if not args.participants
+                             else float("nan"))
+                print(f"{label}: full protocol wall {this['full_wall_s']:.1f} s ({reference} "
+                      f"{ref['full_wall_s']:.1f} s: {reference} / this = "
+                      f"{ref['full_wall_s'] / this['full_wall_s']:.2f}); "
+                      f"{simulated / this['full_wall_s']:.0f} simulated s per wall s")
+            same, total, notes = _same_logs(tmp / label / kind, tmp / reference / kind)
+            print(f"{label}: logs identical to {reference}'s: {same} of {total}")
+            for note in notes[:10]:
+                print(f"  differs: {note}")
 
 
 if __name__ == "__main__":
