@@ -36,13 +36,14 @@ block's discrete state, so a context clones and batches with it).
 # GroundMonitorConfig at run time.
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S
 from systems.clearance_fit import (
     GC_CONFIRM,
@@ -64,6 +65,7 @@ from systems.clearance_fit import (
     GS_MISMATCH_LEG,
     ground_state,
     ground_step,
+    ground_step_batch,
     pack_model,
 )
 from systems.control_stages import check_offset
@@ -210,71 +212,111 @@ class GroundMonitor(LeafSystem):
     ``slope_error_deg`` (2: the left and right foot's last decided slope error of the belt
     against the plane [deg], > 0 when the belt rises along the walk more than the plane; NaN
     until a stance of that foot is decided).
+
+    ``batch`` = N monitors in one block (``systems/batch.py``; ports N x 3M, N x 4, N and
+    N x 2, instance-major): ``shoes``, ``ground`` and ``params`` are one value for all or one
+    per instance (they share ``period_s`` and ``offset_s``); each instance has its own state
+    and latch (:func:`systems.clearance_fit.ground_step_batch`).
     """
 
-    def __init__(self, shoes: Mapping[str, Any], ground: GroundPlane,
-                 params: GroundMonitorParams = GroundMonitorParams(),  # noqa: B008 (frozen)
-                 *, name: str = "ground_check") -> None:
+    def __init__(self, shoes: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+                 ground: GroundPlane | Sequence[GroundPlane],
+                 params: GroundMonitorParams | Sequence[GroundMonitorParams] = (
+                     GroundMonitorParams()  # noqa: B008 (frozen)
+                 ),
+                 *, batch: int = 1, name: str = "ground_check") -> None:
         super().__init__()
+        all_shoes = per_instance("shoes", shoes, batch, Mapping)
+        grounds = per_instance("ground", ground, batch, GroundPlane)
+        instances = per_instance("params", params, batch, GroundMonitorParams)
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
         self.set_name(name)
-        self.params = params
-        self.ground = ground
-        self._config = params.config_array()
-        self._bases, self._model = shoe_arrays(shoes)
-        self._plane = plane_array(ground)
-        self._pref = np.ascontiguousarray(
-            [[params.reference_fraction * shoes[leg].length_m, 0.0, 0.0] for leg in LEGS]
+        self.batch = batch
+        self.params = instances[0]
+        self.ground = grounds[0]
+        self.instances = tuple(zip(grounds, instances, strict=True))
+        """(ground, params) of each instance."""
+        # per instance, stacked (the batch kernel's); instance 0's alone (step, run)
+        self._configs = np.ascontiguousarray([p.config_array() for p in instances])
+        arrays = [shoe_arrays(s) for s in all_shoes]
+        self._all_bases = np.ascontiguousarray([b for b, _ in arrays])
+        self._all_models = np.ascontiguousarray([m for _, m in arrays])
+        self._planes = np.ascontiguousarray([plane_array(g) for g in grounds])
+        self._prefs = np.ascontiguousarray(
+            [[[p.reference_fraction * s[leg].length_m, 0.0, 0.0] for leg in LEGS]
+             for s, p in zip(all_shoes, instances, strict=True)]
         )
-        self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
-        self._gait = self.DeclareVectorInputPort("gait", 4)
-        x0 = ground_state(params.window_frames)
-        # Group 0: the whole monitor state, stepped in place by the compiled kernel; groups 1
-        # and 2 mirror its outputs, so Drake serves them in C++ (DeclareStateOutputPort).
+        self._config, self._bases, self._model = (
+            self._configs[0], self._all_bases[0], self._all_models[0]
+        )
+        self._plane, self._pref = self._planes[0], self._prefs[0]
+        self._markers = self.DeclareVectorInputPort("markers", batch * MARKER_PORT_SIZE)
+        self._gait = self.DeclareVectorInputPort("gait", batch * 4)
+        states = [ground_state(p.window_frames) for p in instances]
+        self._starts = np.cumsum([0] + [len(x) for x in states]).astype(np.int64)
+        x0 = np.concatenate(states)
+        first = self._starts[:-1]
+        self._mismatch_at = first + GS_MISMATCH
+        self._error_at = (first[:, None] + GS_ERROR + np.arange(2)).ravel()
+        # Group 0: every instance's monitor state, stepped in place by the compiled kernel;
+        # groups 1 and 2 mirror its outputs, so Drake serves them in C++
+        # (DeclareStateOutputPort).
         self._xd = int(self.DeclareDiscreteState(x0))  # int: faster lookups
-        mismatch = self.DeclareDiscreteState(x0[GS_MISMATCH : GS_MISMATCH + 1])
-        error = self.DeclareDiscreteState(x0[GS_ERROR : GS_ERROR + 2])
+        mismatch = self.DeclareDiscreteState(x0[self._mismatch_at])
+        error = self.DeclareDiscreteState(x0[self._error_at])
         self.DeclareStateOutputPort("ground_mismatch", mismatch)
         self.DeclareStateOutputPort("slope_error_deg", error)
         self._mismatch, self._error = int(mismatch), int(error)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
 
-    def step(self, x: np.ndarray, markers: np.ndarray, gait: np.ndarray) -> int:
-        """One step of the kernel on the state ``x`` (in place); 1 when an output changed."""
+    def step(self, x: np.ndarray, markers: np.ndarray, gait: np.ndarray,
+             instance: int = 0) -> int:
+        """One step of the kernel (``instance``'s parameters) on the state ``x`` (in place); 1
+        when an output changed."""
+        i = instance
         return int(ground_step(x, np.ascontiguousarray(markers, dtype=float),
-                               np.ascontiguousarray(gait, dtype=float), self._config,
-                               self._bases, self._model, self._plane, self._pref))
+                               np.ascontiguousarray(gait, dtype=float), self._configs[i],
+                               self._all_bases[i], self._all_models[i], self._planes[i],
+                               self._prefs[i]))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         state = discrete_state.get_mutable_value(self._xd)
-        if ground_step(state, self._markers.Eval(context), self._gait.Eval(context),
-                       self._config, self._bases, self._model, self._plane, self._pref):
-            discrete_state.get_mutable_value(self._mismatch)[0] = state[GS_MISMATCH]
-            discrete_state.get_mutable_value(self._error)[:] = state[GS_ERROR : GS_ERROR + 2]
+        if ground_step_batch(state, self._starts, self._markers.Eval(context),
+                             self._gait.Eval(context), self._configs, self._all_bases,
+                             self._all_models, self._planes, self._prefs):
+            discrete_state.get_mutable_value(self._mismatch)[:] = state[self._mismatch_at]
+            discrete_state.get_mutable_value(self._error)[:] = state[self._error_at]
 
-    def run(self, frames: np.ndarray, gait: np.ndarray) -> "GroundFindings":
+    def run(self, frames: np.ndarray, gait: np.ndarray, instance: int = 0) -> "GroundFindings":
         """The same kernel stepped over ``frames`` (N, 3M) and ``gait`` (N, 4: the legs' phase
-        codes, then their cycle counts) from the initial state (offline: the pre-flight check,
-        tests): every decided stance and the final verdict."""
-        x = ground_state(self.params.window_frames)
+        codes, then their cycle counts) from the initial state of ``instance`` (offline: the
+        pre-flight check, tests): every decided stance and the final verdict."""
+        ground, params = self.instances[instance]
+        x = ground_state(params.window_frames)
         decided: list[tuple[int, str, float]] = []
         for k in range(len(frames)):
             count = x[GS_DECIDED]
-            self.step(x, frames[k], gait[k])
+            self.step(x, frames[k], gait[k], instance)
             if x[GS_DECIDED] > count:
                 leg = int(x[GS_LAST_LEG])
                 decided.append((k, LEGS[leg], float(x[GS_ERROR + leg])))
         leg = int(x[GS_MISMATCH_LEG])
         return GroundFindings(decided, bool(x[GS_MISMATCH]), LEGS[leg] if leg >= 0 else "",
-                              self.ground.slope_deg(), self.params.max_slope_error_deg)
+                              ground.slope_deg(), params.max_slope_error_deg)
 
-    def mismatch(self, context: Context) -> "GroundFindings":
-        """The verdict in ``context`` (the block's own): the last decided error of each foot."""
-        x = context.get_discrete_state(self._xd).value()
+    def mismatch(self, context: Context, instance: int = 0) -> "GroundFindings":
+        """The verdict of ``instance`` in ``context`` (the block's own): the last decided error
+        of each foot."""
+        ground, params = self.instances[instance]
+        x = context.get_discrete_state(self._xd).value()[
+            self._starts[instance] : self._starts[instance + 1]
+        ]
         leg = int(x[GS_MISMATCH_LEG])
         decided = [(-1, LEGS[i], float(x[GS_ERROR + i])) for i in (0, 1)
                    if math.isfinite(x[GS_ERROR + i])]
         return GroundFindings(decided, bool(x[GS_MISMATCH]), LEGS[leg] if leg >= 0 else "",
-                              self.ground.slope_deg(), self.params.max_slope_error_deg)
+                              ground.slope_deg(), params.max_slope_error_deg)
 
 
 @dataclass(frozen=True)

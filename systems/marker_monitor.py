@@ -42,13 +42,14 @@ is the block's discrete state). :func:`describe_marker_check` names a code.
 # MarkerMonitorConfig at run time.
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S
 from systems.clearance_fit import (
     CODE_CROSS,
@@ -72,6 +73,7 @@ from systems.clearance_fit import (
     MS_SWAP,
     marker_state,
     marker_step,
+    marker_step_batch,
 )
 from systems.control_stages import check_offset
 from systems.ground_monitor import shoe_arrays
@@ -200,23 +202,45 @@ class MarkerMonitor(LeafSystem):
     controller holds the leg like an invalid clearance when they are not) and
     ``fit_residual_m`` (2: each shoe's labelled fit RMS residual this step [m], NaN with fewer
     than 3 markers).
+
+    ``batch`` = N monitors in one block (``systems/batch.py``; every port N times its size,
+    instance-major): ``shoes`` and ``params`` are one value for all or one per instance (they
+    share ``period_s`` and ``offset_s``); each instance has its own state and latches
+    (:func:`systems.clearance_fit.marker_step_batch`).
     """
 
-    def __init__(self, shoes: Mapping[str, Any],
-                 params: MarkerMonitorParams = MarkerMonitorParams(),  # noqa: B008 (frozen)
-                 *, name: str = "marker_check") -> None:
+    def __init__(self, shoes: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+                 params: MarkerMonitorParams | Sequence[MarkerMonitorParams] = (
+                     MarkerMonitorParams()  # noqa: B008 (frozen)
+                 ),
+                 *, batch: int = 1, name: str = "marker_check") -> None:
         super().__init__()
+        all_shoes = per_instance("shoes", shoes, batch, Mapping)
+        instances = per_instance("params", params, batch, MarkerMonitorParams)
+        period = shared("period_s", [p.period_s for p in instances])
+        offset = shared("offset_s", [p.offset_s for p in instances])
         self.set_name(name)
-        self.params = params
-        self._config = params.config_array()
-        self._bases, self._model = shoe_arrays(shoes)
+        self.batch = batch
+        self.params = instances[0]
+        self.instance_params = tuple(instances)
+        # per instance, stacked (the batch kernel's); instance 0's alone (step, run)
+        self._configs = np.ascontiguousarray([p.config_array() for p in instances])
+        arrays = [shoe_arrays(s) for s in all_shoes]
+        self._all_bases = np.ascontiguousarray([b for b, _ in arrays])
+        self._all_models = np.ascontiguousarray([m for _, m in arrays])
+        self._config, self._bases, self._model = (
+            self._configs[0], self._all_bases[0], self._all_models[0]
+        )
         self._layout = np.array([3 * marker_index(m) for m in ("LASI", "RASI", "LPP2", "RPP2")],
                                 dtype=np.int64)
-        self._markers = self.DeclareVectorInputPort("markers", MARKER_PORT_SIZE)
-        x0 = marker_state()
-        # Group 0: the whole monitor state; groups 1-5 mirror its outputs (served in C++).
+        self._markers = self.DeclareVectorInputPort("markers", batch * MARKER_PORT_SIZE)
+        one = marker_state()
+        self._size = len(one)  # one instance's state
+        x0 = np.tile(one, batch)
+        # Group 0: every instance's monitor state; groups 1-5 mirror its outputs (served in
+        # C++), each instance's entries in turn.
         self._xd = int(self.DeclareDiscreteState(x0))  # int: faster lookups
-        self._groups: list[tuple[int, list[int]]] = []
+        self._groups: list[tuple[int, np.ndarray]] = []
         for port, entries in (
             ("marker_swap", [MS_SWAP]),
             ("marker_slip", [MS_SLIP]),
@@ -224,33 +248,36 @@ class MarkerMonitor(LeafSystem):
             ("gait_markers_seen", [MS_LEG + leg * ML_SIZE + ML_GAIT for leg in (0, 1)]),
             ("fit_residual_m", [MS_LEG + leg * ML_SIZE + ML_RESIDUAL for leg in (0, 1)]),
         ):
-            group = self.DeclareDiscreteState(x0[entries])
+            at = (self._size * np.arange(batch)[:, None] + np.array(entries)).ravel()
+            group = self.DeclareDiscreteState(x0[at])
             self.DeclareStateOutputPort(port, group)
-            self._groups.append((int(group), entries))
-        self.DeclarePeriodicDiscreteUpdateEvent(params.period_s, params.offset_s, self._update)
+            self._groups.append((int(group), at))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._update)
 
-    def step(self, x: np.ndarray, markers: np.ndarray) -> int:
-        """One step of the kernel on the state ``x`` (in place); 1 when a flag or code changed."""
-        return int(marker_step(x, np.ascontiguousarray(markers, dtype=float), self._config,
-                               self._layout, self._bases, self._model))
+    def step(self, x: np.ndarray, markers: np.ndarray, instance: int = 0) -> int:
+        """One step of the kernel (``instance``'s parameters) on the state ``x`` (in place); 1
+        when a flag or code changed."""
+        i = instance
+        return int(marker_step(x, np.ascontiguousarray(markers, dtype=float), self._configs[i],
+                               self._layout, self._all_bases[i], self._all_models[i]))
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         state = discrete_state.get_mutable_value(self._xd)
-        changed = marker_step(state, self._markers.Eval(context), self._config, self._layout,
-                              self._bases, self._model)
+        changed = marker_step_batch(state, self._markers.Eval(context), self._configs,
+                                    self._layout, self._all_bases, self._all_models)
         groups = self._groups if changed else self._groups[4:]  # the residuals: every step
-        for group, entries in groups:
-            discrete_state.get_mutable_value(group)[:] = state[entries]
+        for group, at in groups:
+            discrete_state.get_mutable_value(group)[:] = state[at]
 
-    def run(self, frames: np.ndarray) -> "MarkerFindings":
-        """The same kernel stepped over ``frames`` (N, 3M) from the initial state (offline:
-        the pre-flight check, tests): per shoe its code, the sample it latched, and the median
-        residual."""
+    def run(self, frames: np.ndarray, instance: int = 0) -> "MarkerFindings":
+        """The same kernel stepped over ``frames`` (N, 3M) from the initial state of
+        ``instance`` (offline: the pre-flight check, tests): per shoe its code, the sample it
+        latched, and the median residual."""
         x = marker_state()
         first = {leg: -1 for leg in LEGS}
         residuals: dict[str, list[float]] = {leg: [] for leg in LEGS}
         for k in range(len(frames)):
-            self.step(x, frames[k])
+            self.step(x, frames[k], instance)
             for i, leg in enumerate(LEGS):
                 o = MS_LEG + i * ML_SIZE
                 if x[o + ML_CODE] != 0 and first[leg] < 0:
@@ -261,9 +288,10 @@ class MarkerMonitor(LeafSystem):
         median = {leg: float(np.median(v)) if v else math.nan for leg, v in residuals.items()}
         return MarkerFindings(codes, first, median)
 
-    def findings(self, context: Context) -> dict[str, int]:
-        """Each shoe's latched code in ``context`` (the block's own)."""
-        x = context.get_discrete_state(self._xd).value()
+    def findings(self, context: Context, instance: int = 0) -> dict[str, int]:
+        """Each shoe's latched code of ``instance`` in ``context`` (the block's own)."""
+        start = self._size * instance
+        x = context.get_discrete_state(self._xd).value()[start : start + self._size]
         return {leg: int(x[MS_LEG + i * ML_SIZE + ML_CODE]) for i, leg in enumerate(LEGS)}
 
 

@@ -233,7 +233,7 @@ def draw_participant(
             text = _header(name, seed, index, draw, files) + dump_participant(person)
             path = Path(tmp) / f"{name}.yaml"
             path.write_text(text)
-            bad, message, _ = validate_files(str(path), files, 1.0)
+            bad, message, _, _ = validate_files(str(path), files, 1.0)
             if bad is not None and message is not None:
                 where = _scenario_condition(Path(files[bad]))
                 message = message.replace(f"{tmp}{os.sep}", "")

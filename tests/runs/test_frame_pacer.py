@@ -9,6 +9,7 @@ import numpy as np
 
 from fesdiagram.runs.realtime.pacer import FramePacer as _FramePacer
 from fesdiagram.runs.realtime.timing import timing_for_steps as _timing_for_steps
+from systems.markers import MARKER_PORT_SIZE
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 PERIOD_S = 0.01
@@ -27,13 +28,14 @@ class _Stream(BackgroundMarkerClient):
             due = start + k * self.interval_s
             if stop_event.wait(max(0.0, due - time.monotonic())):
                 return
-            self._publish(np.zeros(30))
+            self._publish(np.zeros(MARKER_PORT_SIZE))
 
 
 def test_each_step_is_triggered_by_its_own_new_frame() -> None:
     with _Stream(PERIOD_S, frames=40) as stream:
         pacer = _FramePacer(stream, PERIOD_S)
         triggers = [pacer.wait(k) for k in range(1, 31)]
+    assert stream.error is None  # the stream published every frame (the layout's size)
     # one distinct frame per step, in order: no frame triggers two steps
     assert all(b > a for a, b in zip(triggers, triggers[1:], strict=False))
     # paced by the stream: 30 steps of a 100 Hz stream span about 29 periods of wall time
@@ -46,6 +48,7 @@ def test_a_stopped_stream_still_steps_at_each_window_end() -> None:
         first = pacer.wait(1)
         time.sleep(0.1)  # the stream has ended: no new frame from now on
         later = [pacer.wait(k) for k in range(20, 24)]
+    assert stream.error is None
     # no frame: each step starts at its window's end, one period apart, on the anchored grid
     np.testing.assert_allclose(np.diff(later), PERIOD_S, atol=1e-9)
     np.testing.assert_allclose(later[0], first + 19 * PERIOD_S + 0.5 * PERIOD_S, atol=1e-9)

@@ -19,7 +19,7 @@ PERIOD_S = 0.01
 
 @dataclass(frozen=True)
 class Walk:
-    """``frames`` (N, 30) [m]; ``gait`` (N, 4): each leg's Phase code, then its cycle count
+    """``frames`` (N, 3M) [m]; ``gait`` (N, 4): each leg's Phase code, then its cycle count
     (1 from the start: synchronised), as the ground monitor's ``gait`` input."""
 
     frames: np.ndarray
