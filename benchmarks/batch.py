@@ -8,7 +8,9 @@ after a 0.5 s warm-up (``AdvanceTo``, the logger drained as the protocol's runne
 Prints per N: microseconds per 10 ms tick, per recording and tick (the figure the protocol's
 wall time follows), the build per recording, and the process's resident memory added per
 instance (the diagram with its tables and a 180 s log's rows, ``--log-s``). Each (condition,
-N) is measured ``--repeat`` times; the median is printed.
+N) is measured ``--repeat`` times in a fresh process of its own (a finished diagram's memory
+is never freed: ``fesdiagram/runs/batch_size.py``, ``RECORDINGS_PER_WORKER``; one process for
+every size would hold them all); the median is printed.
 
 Usage: ``python benchmarks/batch.py [--sizes 1 2 4 8 12 18 24 36 54 72 108] [--seconds 5]
 [--repeat 3] [--conditions off fd ol_cl]``.
@@ -18,9 +20,11 @@ from __future__ import annotations
 
 import argparse
 import gc
+import multiprocessing
 import os
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -85,6 +89,15 @@ def measure(condition: str, n: int, seconds: float, log_s: float) -> dict[str, f
             "us_per_recording_tick": wall / ticks / n * 1e6, "mb_per_instance": memory / n}
 
 
+def measure_repeated(condition: str, n: int, args: argparse.Namespace, cpu: int) -> dict:
+    """The medians of ``args.repeat`` measurements of (``condition``, ``n``), in this process
+    (pinned to ``cpu``) after a short warm-up."""
+    os.sched_setaffinity(0, {cpu})
+    measure(condition, 2, 1.0, 1.0)  # warm: imports, kernels, swing fits of the cohort
+    runs = [measure(condition, n, args.seconds, args.log_s) for _ in range(args.repeat)]
+    return {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+",
@@ -100,13 +113,13 @@ def main() -> None:
     cpu = args.cpu if args.cpu is not None else max(os.sched_getaffinity(0))
     os.sched_setaffinity(0, {cpu})
     print(f"one core (CPU {cpu}); load average {os.getloadavg()[0]:.2f} at start", flush=True)
+    context = multiprocessing.get_context("forkserver")
     for condition in args.conditions:
-        measure(condition, 2, 1.0, 1.0)  # warm: imports, kernels, swing fits of the cohort
         print(f"\n{condition}: N, us per tick, us per recording-tick, build ms per recording, "
               "MB per instance (medians of %d)" % args.repeat)
         for n in args.sizes:
-            runs = [measure(condition, n, args.seconds, args.log_s) for _ in range(args.repeat)]
-            med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+            with ProcessPoolExecutor(1, mp_context=context) as pool:  # a fresh process
+                med = pool.submit(measure_repeated, condition, n, args, cpu).result()
             print(f"  N={n:4d}: {med['us_per_tick']:8.0f} us/tick  "
                   f"{med['us_per_recording_tick']:6.1f} us/recording-tick  "
                   f"build {1e3 * med['build_per_recording_s']:5.0f} ms  "

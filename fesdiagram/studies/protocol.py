@@ -276,6 +276,7 @@ def run_protocol(
     """
     from fesdiagram.logs import is_complete
     from fesdiagram.runs.batch import DEFAULT_BATCH, batch_groups
+    from fesdiagram.runs.batch_size import rounds
     from fesdiagram.runs.tasks import task_runner
 
     out_dir = Path(out)
@@ -298,10 +299,9 @@ def run_protocol(
         else:
             todo.append(spec)
 
-    bar = None
     groups = validation_groups(files)
-    with task_runner(min(workers, max(len(todo), len(people) * len(groups))),
-                     ray_address) as runner:
+    runner_jobs = min(workers, max(len(todo), len(people) * len(groups)))
+    with task_runner(runner_jobs, ray_address) as runner:
         # Validate every participant's runs in the pool before anything runs, one task per
         # participant and speed; the first bad input in protocol order stops the protocol
         # (exit code 2), as when validated here. The tasks also say each recording's shape.
@@ -326,34 +326,60 @@ def run_protocol(
                            for i, shape in zip(group, found, strict=False)})
         if first_bad is not None:
             raise UserInputError(first_bad[2])
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol",
-                       unit="run", file=sys.stderr)
+        cost = {Path(f): expected_cost(Path(f), 1.0) for f in files}  # each file read once
+        batches = batch_groups(
+            todo, lambda spec: shapes.get((spec.participant, spec.scenario_path)), per_batch
+        )
+        batches.sort(key=lambda b: -sum(cost[s.scenario_path] * s.duration_scale for s in b))
+        # longest first (stable: equal costs stay in protocol order); many of them run in
+        # rounds, each on fresh workers (a finished diagram's memory is never freed)
+        parts = rounds(batches, runner_jobs, per_batch)
+        bar = _progress(progress, specs, todo)
+        if len(parts) == 1:
+            try:
+                _run_batches(runner, parts[0], fits, outcomes, bar)
+            finally:
+                _close(bar)
+    if len(parts) > 1:
         try:
-            cost = {Path(f): expected_cost(Path(f), 1.0) for f in files}  # each file read once
-            batches = batch_groups(
-                todo, lambda spec: shapes.get((spec.participant, spec.scenario_path)), per_batch
-            )
-            batches.sort(key=lambda b: -sum(cost[s.scenario_path] * s.duration_scale for s in b))
-            handles = {
-                runner.submit(run_batch, b, _fits_of(fits, b)): tuple(b) for b in batches
-            }  # longest first (stable: equal costs stay in protocol order)
-            for done, result, died in runner.results(handles):
-                for i, spec in enumerate(done):
-                    outcomes[spec] = (result[i] if result is not None else
-                                      RunOutcome(spec, "failed", error=f"worker died: {died}"))
-                if bar is not None:
-                    failed = sum(outcomes[spec].status == "failed" for spec in done)
-                    bar.set_postfix_str(f"{done[-1].label}" + (f" {failed} failed" if failed
-                                                               else " done"))
-                    bar.update(len(done))
+            for part in parts:
+                with task_runner(min(workers, len(part)), ray_address) as runner:
+                    _run_batches(runner, part, fits, outcomes, bar)
         finally:
-            if bar is not None:
-                bar.close()
+            _close(bar)
     ordered = [outcomes[spec] for spec in specs]
     return ProtocolResult(ordered, time.perf_counter() - start)
+
+
+def _progress(progress: bool, specs: Sequence[RunSpec], todo: Sequence[RunSpec]) -> Any:
+    """The protocol's progress bar (tqdm, counting recordings), or None."""
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=len(specs), initial=len(specs) - len(todo), desc="protocol", unit="run",
+                file=sys.stderr)
+
+
+def _close(bar: Any) -> None:
+    if bar is not None:
+        bar.close()
+
+
+def _run_batches(runner: Any, batches: list[list[RunSpec]], fits: dict[str, dict[tuple, object]],
+                 outcomes: dict[RunSpec, RunOutcome], bar: Any) -> None:
+    """Every batch as one task of ``runner``; each recording's outcome into ``outcomes`` as its
+    batch completes, the progress ``bar`` (or None) counting recordings."""
+    handles = {runner.submit(run_batch, b, _fits_of(fits, b)): tuple(b) for b in batches}
+    for done, result, died in runner.results(handles):
+        for i, spec in enumerate(done):
+            outcomes[spec] = (result[i] if result is not None else
+                              RunOutcome(spec, "failed", error=f"worker died: {died}"))
+        if bar is not None:
+            failed = sum(outcomes[spec].status == "failed" for spec in done)
+            bar.set_postfix_str(f"{done[-1].label}" + (f" {failed} failed" if failed
+                                                       else " done"))
+            bar.update(len(done))
 
 
 def _fits_of(fits: dict[str, dict[tuple, object]], specs: Sequence[RunSpec]) -> dict:

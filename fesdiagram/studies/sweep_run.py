@@ -167,20 +167,25 @@ def _run_tasks(todo: Sequence[SweepPoint], keep_logs: bool, jobs: int, ray_addre
     """Every point of ``todo`` in batches of one shape (at most ``batch`` points each), one task
     per batch, on the process pool or on Ray; each result to ``sink`` as its batch completes."""
     from fesdiagram.runs.batch import batch_groups
+    from fesdiagram.runs.batch_size import rounds
     from fesdiagram.runs.tasks import task_runner
 
     batches = batch_groups(todo, lambda point: point.shape, batch)
-    with task_runner(min(jobs, len(batches)), ray_address) as runner:
-        handles = {runner.submit(run_points_batch, b, keep_logs): tuple(b) for b in batches}
-        for points, results, died in runner.results(handles):
-            for i, point in enumerate(points):
-                sink(results[i] if results is not None else
-                     PointResult(point, "failed", error=f"task died: {died}"))
-            if bar is not None:
-                failed = sum(results is None or r.status == "failed" for r in results or points)
-                bar.set_postfix_str(f"{points[-1].label}" + (f" {failed} failed" if failed
-                                                             else " done"))
-                bar.update(len(points))
+    # many batches run in rounds, each on fresh workers (a finished diagram's memory is never
+    # freed: fesdiagram/runs/batch_size.py)
+    for part in rounds(batches, min(jobs, len(batches)), batch):
+        with task_runner(min(jobs, len(part)), ray_address) as runner:
+            handles = {runner.submit(run_points_batch, b, keep_logs): tuple(b) for b in part}
+            for points, results, died in runner.results(handles):
+                for i, point in enumerate(points):
+                    sink(results[i] if results is not None else
+                         PointResult(point, "failed", error=f"task died: {died}"))
+                if bar is not None:
+                    failed = sum(results is None or r.status == "failed"
+                                 for r in results or points)
+                    bar.set_postfix_str(f"{points[-1].label}" + (f" {failed} failed" if failed
+                                                                 else " done"))
+                    bar.update(len(points))
 
 
 @dataclass(frozen=True)

@@ -76,12 +76,19 @@ def test_protocol_two_participants_resumes(tmp_path: Path, capsys) -> None:
     assert is_complete(tmp_path / "P02" / "off_1.2ms_level.npz")
 
 
-def test_protocol_batch_gives_the_logs_of_batch_1(tmp_path: Path, capsys) -> None:
+def test_protocol_batch_gives_the_logs_of_batch_1(tmp_path: Path, capsys, monkeypatch) -> None:
     # --batch 1 runs each recording alone (the unbatched protocol); --batch 4 simulates the
-    # 6 recordings of each condition in 2 diagrams of 3: every log must be identical
+    # 6 recordings of each condition in 2 diagrams of 3: every log must be identical. The
+    # batched run allows 3 recordings per worker, so its 6 batches go in 3 rounds of fresh
+    # workers (the path a long study takes)
+    import fesdiagram.runs.batch_size
+
     common = ["protocol", "--participants", "P01", "--duration-scale", "0.01", "--jobs", "2",
               "--quiet"]
     assert main([*common, "--batch", "1", "--out", str(tmp_path / "alone")]) == 0
+    monkeypatch.setattr(fesdiagram.runs.batch_size, "RECORDINGS_PER_WORKER", 3)
+    assert fesdiagram.runs.batch_size.tasks_per_worker(4) == 1
+    assert [len(r) for r in fesdiagram.runs.batch_size.rounds(list(range(6)), 2, 4)] == [2, 2, 2]
     assert main([*common, "--batch", "4", "--out", str(tmp_path / "batched")]) == 0
     assert "18 run, 0 skipped" in capsys.readouterr().out
     names = sorted(p.name for p in (tmp_path / "alone" / "P01").glob("*.npz"))
