@@ -36,6 +36,7 @@ def test_each_step_is_triggered_by_its_own_new_frame() -> None:
     with _Stream(PERIOD_S, frames=40) as stream:
         pacer = _FramePacer(stream, PERIOD_S)
         triggers = [pacer.wait(k) for k in range(1, 31)]
+    assert stream.error is None  # the stream published every frame (the layout's size)
     # one distinct frame per step, in order: no frame triggers two steps
     assert all(b > a for a, b in zip(triggers, triggers[1:], strict=False))
     # paced by the stream: 30 steps of a 100 Hz stream span about 29 periods of wall time
@@ -53,6 +54,7 @@ def test_a_stopped_stream_still_steps_at_each_window_end() -> None:
             time.sleep(0.005)
         k0 = math.ceil((time.monotonic() - first) / PERIOD_S) + 3
         later = [pacer.wait(k) for k in range(k0, k0 + 4)]
+    assert stream.error is None
     # no frame: each step starts at its window's end, one period apart, on the anchored grid
     np.testing.assert_allclose(np.diff(later), PERIOD_S, atol=1e-9)
     np.testing.assert_allclose(later[0], first + (k0 - 1) * PERIOD_S + 0.5 * PERIOD_S, atol=1e-9)

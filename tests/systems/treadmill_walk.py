@@ -19,9 +19,8 @@ PERIOD_S = 0.01
 
 @dataclass(frozen=True)
 class Walk:
-    """``frames`` (N, 3M) [m] (the layout of ``systems/markers.py``); ``gait`` (N, 4): each
-    leg's Phase code, then its cycle count (1 from the start: synchronised), as the ground
-    monitor's ``gait`` input."""
+    """``frames`` (N, 3M) [m]; ``gait`` (N, 4): each leg's Phase code, then its cycle count
+    (1 from the start: synchronised), as the ground monitor's ``gait`` input."""
 
     frames: np.ndarray
     gait: np.ndarray
