@@ -1,0 +1,1 @@
+"""Foot-worn IMU: the sensor model and toe clearance from it (``docs/imu.md``)."""
