@@ -514,7 +514,9 @@ def _flat_at_rest(x: np.ndarray, p: np.ndarray, fbar: np.ndarray) -> bool:
     """Whether a still foot can be flat, judged from the accelerometer alone (before an
     anchoring, when the filter's prediction is not trusted): the angle between the shoe's z
     axis (the mount's, in the sensor frame) and the measured up direction must match the
-    ground's slope (the angle between its normal and the vertical) within ``flat_tilt_max``."""
+    ground's slope (the angle between its normal and the vertical) within ``flat_tilt_max``
+    plus three standard deviations of the accelerometer bias (as an angle, ``b / G``) and of
+    the mount's tilt."""
     mount = np.empty((3, 3))
     rs = np.empty((3, 3))
     shoe = np.empty((3, 3))
@@ -526,7 +528,13 @@ def _flat_at_rest(x: np.ndarray, p: np.ndarray, fbar: np.ndarray) -> bool:
     cos_foot = (mount[2, 0] * u0 + mount[2, 1] * u1 + mount[2, 2] * u2) / un
     foot = math.acos(max(-1.0, min(1.0, cos_foot)))
     slope = math.acos(max(-1.0, min(1.0, p[EP_N + 2])))
-    return abs(foot - slope) <= p[EP_FLAT_TILT_MAX]
+    # what the filter does not know yet widens the tolerance: an accelerometer bias across
+    # gravity reads as a tilt (b / G), so does a mount error (3 sigma of each)
+    cov = _cov(x)
+    var_b = max(cov[9, 9], cov[10, 10], cov[11, 11])
+    var_e = max(cov[15, 15], cov[16, 16])
+    tol = p[EP_FLAT_TILT_MAX] + 3.0 * (math.sqrt(var_b) / p[EP_GRAVITY] + math.sqrt(var_e))
+    return abs(foot - slope) <= tol
 
 
 @njit(cache=True)
@@ -710,14 +718,8 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int) -> None:
     stance = known and _stationary(x, p, fbar)
     if x[ES_INIT] == 0.0:
         x[ES_STANCE] = 0.0
-        if not (stance and _flat_at_rest(x, p, fbar)):
+        if not stance:
             return
-        win = int(p[EP_WINDOW])
-        for a in range(3):  # the gyroscope's bias: what it reads at rest
-            acc = 0.0
-            for k in range(win):
-                acc += x[ES_WIN + 6 * ((int(x[ES_WIN_POS]) - 1 - k) % WINDOW_MAX) + 3 + a]
-            x[ES_BG + a] = acc / win
         cov = _cov(x)
         cov[:, :] = 0.0
         for a in range(3):
@@ -725,6 +727,14 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int) -> None:
             cov[12 + a, 12 + a] = p[EP_P0_BG]
         cov[15, 15] = p[EP_P0_EPS]
         cov[16, 16] = p[EP_P0_EPS]
+        if not _flat_at_rest(x, p, fbar):
+            return
+        win = int(p[EP_WINDOW])
+        for a in range(3):  # the gyroscope's bias: what it reads at rest
+            acc = 0.0
+            for k in range(win):
+                acc += x[ES_WIN + 6 * ((int(x[ES_WIN_POS]) - 1 - k) % WINDOW_MAX) + 3 + a]
+            x[ES_BG + a] = acc / win
         _anchor(x, p, fbar, True)
         _restart_history(x, p, f, w)
         x[ES_INIT] = 1.0

@@ -190,10 +190,11 @@ class ImuSensor(LeafSystem):
         x0 = np.concatenate([x for _, x in packed])
         k = self.samples_per_tick
         self._kin = self.DeclareVectorInputPort("shoe_kinematics", batch * k * KINEMATICS_SIZE)
-        self._xd = int(self.DeclareDiscreteState(x0))
+        group = self.DeclareDiscreteState(x0)
+        self._xd = int(group)
         self.DeclareVectorOutputPort(
             "imu", batch * k * IMU_SIZE, self._calc_imu,
-            prerequisites_of_calc={self._kin.ticket(), self.discrete_state_ticket(self._xd)},
+            prerequisites_of_calc={self._kin.ticket(), self.discrete_state_ticket(group)},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 

@@ -1,0 +1,247 @@
+"""The IMU clearance estimator: accuracy on synthetic walks, causality, validity on injected
+faults, a batch equal to solo runs bit for bit, and the block equal to its offline run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import VectorLogSink
+
+from systems.ground_plane import GroundPlane
+from systems.imu.agreement import agreement
+from systems.imu.analytic_walk import AnalyticWalkParams
+from systems.imu.clearance_estimator import ImuClearanceEstimator, ImuClearanceParams
+from systems.imu.estimator_kernel import (
+    FLAG_DROPOUT,
+    FLAG_NOT_INITIALISED,
+    FLAG_SATURATED,
+    FLAG_ZUPT_MISSED,
+)
+from systems.imu.kinematics import KINEMATICS_SIZE
+from systems.imu.sensor import ImuSensor
+from systems.imu.spec import BMI270, MTW_AWINDA, SensorMount
+from tests.systems.imu.stepping import step_block
+from tests.systems.imu.synthetic import shoe, synthetic_walk
+
+SLOW = {"speed_m_s": 0.7, "stride_s": 1.55, "foot_flat_s": 0.35}
+WARM_UP_S = 3.0
+"""The first strides are left out: the filter learns the biases and the mount there (a
+session's calibration walk)."""
+
+
+@pytest.mark.parametrize(
+    ("spec", "walk", "max_bias_m"),
+    [
+        # the issue's simulation target, |bias| < 1 mm and limits within +-5 mm, with the
+        # research IMU (individually calibrated: small scale and alignment errors)
+        (MTW_AWINDA, AnalyticWalkParams(), 0.001),
+        (MTW_AWINDA, AnalyticWalkParams(slope_deg=5.0, treadmill=True), 0.001),
+        (MTW_AWINDA, AnalyticWalkParams(slope_deg=-5.0, treadmill=True, **SLOW), 0.001),
+        # the consumer IMU uncalibrated: its 0.4 % scale errors leave up to about 1.5 mm of
+        # bias (docs/imu.md, "Accuracy"); the limits still within +-5 mm
+        (BMI270, AnalyticWalkParams(), 0.002),
+        (BMI270, AnalyticWalkParams(**SLOW), 0.002),
+    ],
+    ids=["mtw-level", "mtw-treadmill-up5", "mtw-treadmill-down5-slow", "bmi-level",
+         "bmi-slow"],
+)
+def test_mtc_agrees_with_the_true_clearance_on_synthetic_walks(spec, walk, max_bias_m) -> None:
+    sw = synthetic_walk(spec, walk, strides=20, seed=3)
+    estimate, status = sw.estimator().run(sw.imu)
+    a = agreement(sw.tick_t, estimate[:, 0], sw.true_clearance_m, sw.swings,
+                  window=(WARM_UP_S, np.inf))
+    assert a.swings >= 14 and a.swings_without_mtc == 0
+    assert abs(a.bias_m) < max_bias_m
+    low, high = a.limits_m
+    assert -0.005 < low and high < 0.005
+    # every swing after the warm-up is valid, and the swing clearance is within a few mm
+    assert a.valid_share > 0.97
+    assert a.swing_rmse_m < 0.004
+
+
+def test_emitted_values_never_change_when_samples_are_appended() -> None:
+    # causal: the estimate of tick k depends on the samples up to tick k only
+    sw = synthetic_walk(BMI270, strides=6, seed=4)
+    est = sw.estimator()
+    full_e, full_s = est.run(sw.imu)
+    cut = len(sw.imu) // 2
+    part_e, part_s = est.run(sw.imu[:cut])
+    np.testing.assert_array_equal(part_e, full_e[:cut])
+    np.testing.assert_array_equal(part_s, full_s[:cut])
+    # and a different future leaves the past alone
+    other = sw.imu.copy()
+    other[cut:] = other[cut:][::-1]
+    np.testing.assert_array_equal(est.run(other)[0][:cut], full_e[:cut])
+
+
+def test_block_shows_what_the_offline_run_computes() -> None:
+    sw = synthetic_walk(MTW_AWINDA.with_rate(200.0), strides=4, seed=5)
+    est = sw.estimator()
+    ticks = len(sw.imu) // 2
+    out = step_block(est, {"imu": sw.imu.reshape(ticks, 12)}, ["estimate", "status"])
+    estimate, status = est.run(sw.imu)
+    np.testing.assert_array_equal(out["estimate"], estimate)
+    np.testing.assert_array_equal(out["status"], status)
+
+
+def test_invalid_until_the_first_stance_then_valid() -> None:
+    sw = synthetic_walk(BMI270, strides=4, seed=6)
+    estimate, status = sw.estimator().run(sw.imu)
+    first = int(np.flatnonzero(status[:, 0] > 0)[0])
+    # the walk starts in a 0.2 s foot flat: the 3-sample window sees it by the third tick
+    assert first <= 3
+    assert np.all(status[:first, 3].astype(int) & FLAG_NOT_INITIALISED)
+    assert np.isnan(estimate[:first, 0]).all() and not estimate[:first, 1].any()
+    # the initialising sample sets the priors (position 1 cm: above the 5 mm drift bound);
+    # the next foot-flat sample tightens them and the clearance is valid, about 0
+    assert estimate[first, 1] == 0.0
+    assert estimate[first + 1, 1] == 1.0 and abs(estimate[first + 1, 0]) < 0.002
+
+
+def _swing_ticks(sw, index: int) -> tuple[int, int]:
+    to, hs = sw.swings[index]
+    return int(np.ceil(to / 0.01)), int(np.floor(hs / 0.01))
+
+
+def test_saturation_invalidates_the_stride_until_the_next_stance() -> None:
+    sw = synthetic_walk(BMI270, strides=8, seed=7)
+    imu = sw.imu.copy()
+    start, end = _swing_ticks(sw, 4)
+    hit = start + 5
+    imu[hit, 0] = BMI270.accel_range_m_s2 - BMI270.accel_lsb_m_s2  # the top output word
+    estimate, status = sw.estimator().run(imu)
+    flags = status[:, 3].astype(int)
+    assert np.all(flags[hit:end] & FLAG_SATURATED)
+    assert not estimate[hit:end, 1].any()
+    clean, _ = sw.estimator().run(sw.imu)
+    assert clean[hit:end, 1].all()
+    # the next foot flat re-anchors the strapdown: valid again, and accurate
+    after = int(np.flatnonzero(status[end:, 0] > 0)[0]) + end
+    assert estimate[after, 1] == 1.0 and not flags[after] & FLAG_SATURATED
+    nxt_start, nxt_end = _swing_ticks(sw, 5)
+    err = estimate[nxt_start:nxt_end, 0] - sw.true_clearance_m[nxt_start:nxt_end]
+    assert np.nanmax(np.abs(err)) < 0.005
+
+
+def test_a_dropout_longer_than_the_bridge_invalidates_until_the_next_stance() -> None:
+    sw = synthetic_walk(BMI270, strides=8, seed=8)
+    start, end = _swing_ticks(sw, 4)
+    imu = sw.imu.copy()
+    imu[start + 5:start + 15] = np.nan  # 0.1 s lost in mid-swing
+    estimate, status = sw.estimator().run(imu)
+    flags = status[:, 3].astype(int)
+    assert np.all(flags[start + 8:end] & FLAG_DROPOUT)
+    assert not estimate[start + 8:end, 1].any()
+    # the next foot flat re-anchors the strapdown with fresh priors: the swing after it is
+    # partly invalid (drift bound) while the filter relearns the attitude's correlations,
+    # the one after that valid throughout, and accurate
+    nxt_start, nxt_end = _swing_ticks(sw, 6)
+    assert estimate[nxt_start:nxt_end, 1].all()
+    err = estimate[nxt_start:nxt_end, 0] - sw.true_clearance_m[nxt_start:nxt_end]
+    assert np.nanmax(np.abs(err)) < 0.005
+    # one lost sample (10 ms, within the 20 ms bridge) keeps the clearance valid and close
+    one = sw.imu.copy()
+    one[start + 5] = np.nan
+    estimate, status = sw.estimator().run(one)
+    assert estimate[start:end, 1].all()
+    err = estimate[start:end, 0] - sw.true_clearance_m[start:end]
+    assert np.abs(err).max() < 0.005
+
+
+def test_no_stance_for_too_long_is_a_missed_zero_velocity_update() -> None:
+    # after the first foot flat the foot never rests again (it keeps turning): invalid once
+    # max_unaided_s has passed
+    sw = synthetic_walk(BMI270, strides=3, seed=9)
+    imu = sw.imu.copy()
+    turning = np.zeros(6)
+    turning[2] = 9.81
+    turning[4] = 1.0  # 1 rad/s about the sensor's y axis
+    imu[30:] = turning
+    params = ImuClearanceParams(max_unaided_s=1.0)
+    estimate, status = sw.estimator(params).run(imu)
+    flags = status[:, 3].astype(int)
+    last = int(np.flatnonzero(status[:, 0] > 0)[-1])
+    assert last < 30
+    assert not np.any(flags[:last + 100] & FLAG_ZUPT_MISSED)  # 1.0 s after the last stance
+    assert np.all(flags[last + 101:] & FLAG_ZUPT_MISSED) and not estimate[last + 101:, 1].any()
+
+
+def test_batch_of_three_equals_three_solo_estimators_bit_for_bit() -> None:
+    walks = [
+        synthetic_walk(MTW_AWINDA, strides=4, seed=10),
+        synthetic_walk(BMI270, AnalyticWalkParams(slope_deg=5.0, treadmill=True), strides=4,
+                       seed=11),
+        synthetic_walk(BMI270.scaled_errors(2.0), AnalyticWalkParams(**SLOW), strides=3,
+                       seed=12),
+    ]
+    ticks = min(len(w.imu) for w in walks)
+    shoes = [shoe("right"), shoe("left"), shoe("right")]
+    legs = ["right", "left", "right"]
+    mounts = [w.mount for w in walks]
+    mounts[1] = SensorMount.on_instep(shoes[1])
+    batch = ImuClearanceEstimator(
+        shoes, [w.ground for w in walks], legs, mounts, [w.spec for w in walks], batch=3,
+        ground_velocity_m_s=[w.walk.ground_velocity_m_s() for w in walks],
+    )
+    stacked = np.concatenate([w.imu[:ticks] for w in walks], axis=1)
+    out = step_block(batch, {"imu": stacked}, ["estimate", "status"])
+    for i, w in enumerate(walks):
+        solo = ImuClearanceEstimator(shoes[i], w.ground, legs[i], mounts[i], w.spec,
+                                     ground_velocity_m_s=w.walk.ground_velocity_m_s())
+        alone = step_block(solo, {"imu": w.imu[:ticks]}, ["estimate", "status"])
+        np.testing.assert_array_equal(out["estimate"][:, 2 * i:2 * i + 2], alone["estimate"])
+        np.testing.assert_array_equal(out["status"][:, 4 * i:4 * i + 4], alone["status"])
+        # and the instance saw a walk: valid clearance for most ticks (not in the first
+        # stride's swing, before the filter has learnt the biases)
+        assert alone["estimate"][:, 1].mean() > 0.75
+    np.testing.assert_array_equal(
+        batch.run(np.stack([w.imu[:ticks] for w in walks]))[0][:, 1], out["estimate"][:, 2:4])
+
+
+def test_sensor_and_estimator_run_wired_in_a_diagram() -> None:
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    sw = synthetic_walk(MTW_AWINDA, strides=5, seed=13)
+    rows = sw.trajectory.port_rows()  # one sample per tick at 100 Hz
+    ticks = len(rows)
+    times = np.arange(ticks + 1) * 0.01
+    values = np.vstack([rows, rows[-1:]]).T
+    builder = DiagramBuilder()
+    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, values)))
+    sensor = builder.AddSystem(ImuSensor(MTW_AWINDA, sw.mount, seed=13))
+    est = builder.AddSystem(sw.estimator())
+    log = builder.AddSystem(VectorLogSink(2, 0.01))
+    builder.Connect(source.get_output_port(), sensor.GetInputPort("shoe_kinematics"))
+    builder.Connect(sensor.GetOutputPort("imu"), est.GetInputPort("imu"))
+    builder.Connect(est.GetOutputPort("estimate"), log.get_input_port())
+    diagram = builder.Build()
+    assert sensor.get_input_port().size() == KINEMATICS_SIZE
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo((ticks - 1) * 0.01)
+    data = log.FindLog(simulator.get_context()).data().T
+    valid = data[:, 1] > 0
+    assert valid[120:].mean() > 0.95  # after the first stride (the filter's warm-up)
+    truth = sw.true_clearance_m[: len(data)]
+    # the diagram's pipeline delays the estimate by a tick or two: compare loosely
+    lag = np.nanmin([np.nanmean(np.abs(data[k:, 0][valid[k:]] - truth[: len(data) - k][
+        valid[k:]])) for k in range(3)])
+    assert lag < 0.004
+
+
+def test_bad_arguments_name_the_field() -> None:
+    s = shoe()
+    g = GroundPlane.from_slope(0.0)
+    m = SensorMount.on_instep(s)
+    with pytest.raises(ValueError, match="left shoe"):
+        ImuClearanceEstimator(shoe("left"), g, "right", m, BMI270)
+    with pytest.raises(ValueError, match="zupt_window_s"):
+        ImuClearanceParams(zupt_window_s=1.0)
+    with pytest.raises(ValueError, match="ground_velocity_m_s"):
+        ImuClearanceEstimator(s, g, "right", m, BMI270, ground_velocity_m_s=(0.0, 0.0, 1.0))
+    with pytest.raises(ValueError, match="batch"):
+        ImuClearanceEstimator([s, s], g, "right", m, BMI270, batch=3)
+    with pytest.raises(ValueError, match="imu"):
+        ImuClearanceEstimator(s, g, "right", m, BMI270).run(np.zeros((7, 5)))
