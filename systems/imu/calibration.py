@@ -19,7 +19,9 @@ flat (``docs/imu.md`` quantifies what is left in swing); the foot's swing axis i
 the shoe's y axis (the ankle and MTP axes are oblique), which turns the mount in yaw by a few
 degrees, a second-order effect on clearance.
 
-With markers (the lab): :func:`mount_from_angular_velocity` fits the rotation between the
+Without steps (or for a sensor whose orientation on the shoe is known from its housing),
+:func:`level_mount` applies step 1 alone to a given mount. With markers (the lab):
+:func:`mount_from_angular_velocity` fits the rotation between the
 sensor's and the shoe's angular velocities (the rigid fit of ``systems/rigid_fit.py`` on the
 two sets of vectors), which needs no assumption about the gait.
 """
@@ -119,6 +121,32 @@ def calibrate_mount(
         SensorMount(tuple(position_m), tuple(rotation.ravel())), bias, tilt_sd, planarity,
         len(votes),
     )
+
+
+def level_mount(static_imu: np.ndarray, mount: SensorMount) -> SensorMount:
+    """``mount`` turned by the smallest rotation that puts its shoe z axis along the static
+    pose's mean specific force (step 1 alone; the heading stays the given mount's): for a
+    sensor whose orientation on the shoe is known from its housing, or when there are no steps
+    to calibrate from. NaN rows are skipped."""
+    static = np.asarray(static_imu, dtype=float)
+    static = static[np.isfinite(static).all(axis=1)]
+    if not len(static):
+        raise ValueError("static_imu: no samples")
+    up = static[:, :3].mean(axis=0)
+    up /= np.linalg.norm(up)
+    rotation = mount.rotation_matrix  # rows: shoe axes in sensor coordinates
+    z = rotation[2]
+    axis = np.cross(z, up)
+    s, c = np.linalg.norm(axis), float(z @ up)
+    if s < 1e-12:
+        return mount
+    k = axis / s
+    angle = np.arctan2(s, c)
+    turn = np.cos(angle) * np.eye(3) + np.sin(angle) * np.array(
+        [[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]]) + (1 - np.cos(angle)) * np.outer(
+        k, k)
+    # the shoe axes, seen in the sensor frame, turned together: z onto up
+    return SensorMount(mount.position_m, tuple((rotation @ turn.T).ravel()))
 
 
 def mount_from_angular_velocity(

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from systems.imu.analytic_walk import AnalyticWalk, AnalyticWalkParams
-from systems.imu.calibration import calibrate_mount, mount_from_angular_velocity
+from systems.imu.calibration import calibrate_mount, level_mount, mount_from_angular_velocity
 from systems.imu.kinematics import ShoeTrajectory
 from systems.imu.sensor import simulate_imu
 from systems.imu.spec import BMI270, MTW_AWINDA, SensorMount
@@ -79,3 +79,14 @@ def test_angular_velocities_from_markers_give_the_mount() -> None:
     mount, rms = mount_from_angular_velocity(noisy, shoe_rate, TRUE.position_m)
     assert _angle_deg(mount.rotation_matrix, TRUE.rotation_matrix) < 0.05
     assert rms < 0.03
+
+
+def test_the_static_pose_alone_levels_a_known_mount() -> None:
+    # a mount known up to a tilt (the housing's markings): the static pose turns it so that
+    # its z axis is up, by the smallest rotation, and leaves the heading alone
+    static, _ = _session(MTW_AWINDA.scaled_errors(0.0), 4)
+    guess = TRUE.rotated(roll_deg=-4.0, pitch_deg=3.0)
+    levelled = level_mount(static, guess).rotation_matrix
+    assert _angle_deg(levelled, TRUE.rotation_matrix) < 0.5
+    # (the 16-bit output words quantise the static reading: its direction to 1e-3)
+    np.testing.assert_allclose(levelled[2], TRUE.rotation_matrix[2], atol=1e-3)
