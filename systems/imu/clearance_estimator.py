@@ -145,29 +145,37 @@ class ImuClearanceParams:
     max_clearance_sd_m: float = 0.005
 
     def __post_init__(self) -> None:
-        _check("period_s", self.period_s, 1e-3, 0.1, "s")
+        for name, low, high, unit in _PARAM_RANGES:
+            _check(name, getattr(self, name), low, high, unit)
         check_offset("offset_s", self.offset_s, self.period_s)
-        _check("zupt_window_s", self.zupt_window_s, 0.005, 0.1, "s")
-        _check("zupt_accel_tol_m_s2", self.zupt_accel_tol_m_s2, 1e-3, 10.0, "m/s^2")
-        _check("zupt_gyro_tol_rad_s", self.zupt_gyro_tol_rad_s, 1e-3, 5.0, "rad/s")
-        _check("zupt_velocity_sd_m_s", self.zupt_velocity_sd_m_s, 1e-4, 1.0, "m/s")
-        _check("zupt_lever_m", self.zupt_lever_m, 0.0, 0.5, "m")
-        _check("ground_speed_sd_m_s", self.ground_speed_sd_m_s, 0.0, 1.0, "m/s")
-        _check("zupt_gate", self.zupt_gate, 1.0, 1e6, "")
-        _check("zupt_gate_floor_m_s", self.zupt_gate_floor_m_s, 0.0, 1.0, "m/s")
-        _check("flat_tilt_max_deg", self.flat_tilt_max_deg, 0.1, 90.0, "deg")
-        _check("flat_height_max_m", self.flat_height_max_m, 1e-4, 1.0, "m")
-        _check("zaru_sd_rad_s", self.zaru_sd_rad_s, 1e-4, 1.0, "rad/s")
-        _check("tilt_sd_deg", self.tilt_sd_deg, 0.01, 20.0, "deg")
-        _check("height_sd_m", self.height_sd_m, 1e-5, 0.05, "m")
-        _check("mount_tilt_sd_deg", self.mount_tilt_sd_deg, 0.01, 20.0, "deg")
-        _check("initial_position_sd_m", self.initial_position_sd_m, 1e-4, 1.0, "m")
-        _check("initial_velocity_sd_m_s", self.initial_velocity_sd_m_s, 1e-4, 1.0, "m/s")
-        _check("initial_tilt_sd_deg", self.initial_tilt_sd_deg, 0.01, 30.0, "deg")
-        _check("initial_yaw_sd_deg", self.initial_yaw_sd_deg, 0.01, 90.0, "deg")
-        _check("max_unaided_s", self.max_unaided_s, 0.2, 10.0, "s")
-        _check("max_gap_s", self.max_gap_s, 0.0, 0.5, "s")
-        _check("max_clearance_sd_m", self.max_clearance_sd_m, 1e-4, 0.1, "m")
+
+
+_PARAM_RANGES: tuple[tuple[str, float, float, str], ...] = (
+    ("period_s", 1e-3, 0.1, "s"),
+    ("zupt_window_s", 0.005, 0.1, "s"),
+    ("zupt_accel_tol_m_s2", 1e-3, 10.0, "m/s^2"),
+    ("zupt_gyro_tol_rad_s", 1e-3, 5.0, "rad/s"),
+    ("zupt_velocity_sd_m_s", 1e-4, 1.0, "m/s"),
+    ("zupt_lever_m", 0.0, 0.5, "m"),
+    ("ground_speed_sd_m_s", 0.0, 1.0, "m/s"),
+    ("zupt_gate", 1.0, 1e6, ""),
+    ("zupt_gate_floor_m_s", 0.0, 1.0, "m/s"),
+    ("flat_tilt_max_deg", 0.1, 90.0, "deg"),
+    ("flat_height_max_m", 1e-4, 1.0, "m"),
+    ("zaru_sd_rad_s", 1e-4, 1.0, "rad/s"),
+    ("tilt_sd_deg", 0.01, 20.0, "deg"),
+    ("height_sd_m", 1e-5, 0.05, "m"),
+    ("mount_tilt_sd_deg", 0.01, 20.0, "deg"),
+    ("initial_position_sd_m", 1e-4, 1.0, "m"),
+    ("initial_velocity_sd_m_s", 1e-4, 1.0, "m/s"),
+    ("initial_tilt_sd_deg", 0.01, 30.0, "deg"),
+    ("initial_yaw_sd_deg", 0.01, 90.0, "deg"),
+    ("max_unaided_s", 0.2, 10.0, "s"),
+    ("max_gap_s", 0.0, 0.5, "s"),
+    ("max_clearance_sd_m", 1e-4, 0.1, "m"),
+)
+"""The allowed range of each parameter of :class:`ImuClearanceParams` (name, low, high,
+unit)."""
 
 
 def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -510,6 +510,17 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
 
 
 @njit(cache=True)
+def _up(x: np.ndarray, fbar: np.ndarray) -> tuple[float, float, float]:
+    """The measured up direction in the sensor frame: the bias-corrected mean specific force
+    of a still window, as a unit vector (NaN when it is zero)."""
+    u0, u1, u2 = fbar[0] - x[ES_BA], fbar[1] - x[ES_BA + 1], fbar[2] - x[ES_BA + 2]
+    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    if not (un > 0.0):
+        return np.nan, np.nan, np.nan
+    return u0 / un, u1 / un, u2 / un
+
+
+@njit(cache=True)
 def _flat_at_rest(x: np.ndarray, p: np.ndarray, fbar: np.ndarray) -> bool:
     """Whether a still foot can be flat, judged from the accelerometer alone (before an
     anchoring, when the filter's prediction is not trusted): the angle between the shoe's z
@@ -517,15 +528,14 @@ def _flat_at_rest(x: np.ndarray, p: np.ndarray, fbar: np.ndarray) -> bool:
     ground's slope (the angle between its normal and the vertical) within ``flat_tilt_max``
     plus three standard deviations of the accelerometer bias (as an angle, ``b / G``) and of
     the mount's tilt."""
-    mount = np.empty((3, 3))
     rs = np.empty((3, 3))
+    mount = np.empty((3, 3))
     shoe = np.empty((3, 3))
     _frames(x, p, rs, mount, shoe)
-    u0, u1, u2 = fbar[0] - x[ES_BA], fbar[1] - x[ES_BA + 1], fbar[2] - x[ES_BA + 2]
-    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    if not (un > 0.0):
+    u0, u1, u2 = _up(x, fbar)
+    if not (u0 == u0):
         return False
-    cos_foot = (mount[2, 0] * u0 + mount[2, 1] * u1 + mount[2, 2] * u2) / un
+    cos_foot = mount[2, 0] * u0 + mount[2, 1] * u1 + mount[2, 2] * u2
     foot = math.acos(max(-1.0, min(1.0, cos_foot)))
     slope = math.acos(max(-1.0, min(1.0, p[EP_N + 2])))
     # what the filter does not know yet widens the tolerance: an accelerometer bias across
@@ -547,10 +557,7 @@ def _anchor(x: np.ndarray, p: np.ndarray, fbar: np.ndarray, first: bool) -> None
     mount = np.empty((3, 3))
     shoe = np.empty((3, 3))
     _frames(x, p, rs, mount, shoe)
-    # up in the sensor frame
-    u0, u1, u2 = fbar[0] - x[ES_BA], fbar[1] - x[ES_BA + 1], fbar[2] - x[ES_BA + 2]
-    un = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    u0, u1, u2 = u0 / un, u1 / un, u2 / un
+    u0, u1, u2 = _up(x, fbar)
     # heading: the shoe's x axis, in the sensor frame (mount row 0) and in the lab
     hx, hy = p[EP_HEADING], p[EP_HEADING + 1]
     if not first:
@@ -655,13 +662,7 @@ def _clearance(x: np.ndarray, p: np.ndarray, sole: np.ndarray, cov: np.ndarray
     h[0], h[1], h[2] = nx, ny, nz
     _shoe_jacobian(shoe, sole[best, 0] - sx, sole[best, 1] - sy, sole[best, 2] - sz,
                    nx, ny, nz, h)
-    var = 0.0
-    for i in range(NX):
-        acc = 0.0
-        for j in range(NX):
-            acc += cov[i, j] * h[j]
-        var += h[i] * acc
-    return c, math.sqrt(max(var, 0.0))
+    return c, math.sqrt(max(_quadratic(cov, h), 0.0))
 
 
 @njit(cache=True)
