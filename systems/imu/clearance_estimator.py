@@ -4,20 +4,18 @@ estimator's output (``estimate`` = ``[clearance (m), clearance_valid (0/1)]``).
 Causal, per sample (``docs/imu.md``, "The estimator"; compiled in
 ``systems/imu/estimator_kernel.py``):
 
-1. **Strapdown** of the bias-corrected readings (trapezoidal)::
-
-       q_k = q_{k-1} (x) Exp((w_{k-1} + w_k) / 2 - b_g) dt)
-       a   = R f + g,        v_k = v_{k-1} + (a_{k-1} + a_k) dt / 2
-       p_k = p_{k-1} + v_{k-1} dt + (2 a_{k-1} + a_k) dt^2 / 6
-
-   with an error-state Kalman filter (17 errors: position, velocity, attitude, both biases,
-   and the mount's roll and pitch) carrying their covariance.
+1. **Strapdown** of the bias-corrected readings, third order in the last three samples (the
+   trapezoid until there are three; the equations in ``_propagate`` and docs/imu.md), with an
+   error-state Kalman filter (17 errors: position, velocity, attitude, both biases, and the
+   mount's roll and pitch) carrying their covariance.
 2. **Stance detection** over the trailing ``zupt_window_s`` (no look-ahead): mean of
    ``|f - G f_mean/|f_mean||^2 / tol_a^2 + |w - b_g|^2 / tol_w^2`` below 1 (the SHOE detector
    of Skog et al. 2010 with interpretable tolerances).
 3. **Foot-flat constraints** on each stance sample: velocity = the ground's (0 overground, the
    belt's on a treadmill), angular rate = 0, the shoe's z axis along the ground normal, the sole
-   under the sensor on the ground plane.
+   under the sensor on the ground plane; used only when the foot is where a foot flat puts it
+   (gates on the velocity, tilt and height innovations). The first stance, and the first after
+   a fault, re-anchors the strapdown, if the accelerometer says the foot can be flat.
 4. **Clearance** from the shoe model and the sensor's pose on it (the same anterior sole hull
    as the marker estimator, ``systems/clearance_estimator.anterior_sole_hull``)::
 

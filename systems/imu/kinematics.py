@@ -48,10 +48,6 @@ IMU_SIZE = 6
 frame."""
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.cross(a, b)
-
-
 @dataclass(frozen=True)
 class ShoeTrajectory:
     """The shoe frame's motion at times ``t`` (module docstring); NaN rows where unknown.
@@ -118,7 +114,7 @@ def ideal_imu(
     The numpy reference of the compiled sensor kernel."""
     r = trajectory.rotation @ mount.position  # (N, 3) lab lever from the origin
     w, al = trajectory.omega, trajectory.alpha
-    a_s = trajectory.acceleration + _cross(al, r) + _cross(w, _cross(w, r))
+    a_s = trajectory.acceleration + np.cross(al, r) + np.cross(w, np.cross(w, r))
     a_s = a_s + np.array([0.0, 0.0, gravity_m_s2])  # a - g, g = (0, 0, -G)
     sensor_to_lab = trajectory.rotation @ mount.rotation_matrix
     f = np.einsum("nji,nj->ni", sensor_to_lab, a_s)
