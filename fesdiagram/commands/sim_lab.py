@@ -29,7 +29,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "'stand', 'walk' (the scenario's walker at the console's speed and slope, in real "
             "time; 'walk sync': restarted at every Ml_init), 'stats' (frames, stalls), "
             "'dyno CHANNEL' (that muscle on a dynamometer; torque on LSL stream "
-            "'<name>-force'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab'."
+            "'<name>-force'), 'fault ...' (what goes wrong in a lab: 'fault slope DEG', "
+            "'fault swap left|right|sides', 'fault slip MARKER MM', 'fault dropout MARKER S', "
+            "'fault stall MS', 'fault unplug', 'fault ack-late MS', 'fault garble', 'fault "
+            "clear'), 'quit'. See docs/hardware.md, 'Rehearsing: fesdiagram sim-lab' and 'The "
+            "fault campaign'."
         ),
     )
     p.add_argument("scenario", nargs="?",
@@ -49,26 +53,11 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.controller import participant_shoe
-    from fesdiagram.scenario import SimulatedWalker, resolved_participant
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.seeds import resolve_seeds
-    from fesdiagram.sim_lab import SimLab, SimLabParams, WalkerSpec
-    from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
-    from systems.markers import LEGS
+    from fesdiagram.lab.sim_lab import sim_lab_of_scenario
+    from fesdiagram.scenario.loading import load_scenario
 
-    scenario = resolve_seeds(load_scenario(args.scenario, participant=args.participant))
-    person = resolved_participant(scenario)
-    shoes = {leg: participant_shoe(person, leg) for leg in LEGS}
-    station = scenario.station
-    noise = station.marker_noise_m if isinstance(station, SimulatedWalker) else \
-        SimulatedWalker().marker_noise_m
-    spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
-    fake = FakeRehaMove3(FakeRehaMove3Params())
-
-    lab = SimLab(shoes, args.lsl, SimLabParams(seed=args.seed), walker=spec,
-                 device=lambda: fake.core.output)
-    lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
+    scenario = load_scenario(args.scenario, participant=args.participant)
+    lab, fake = sim_lab_of_scenario(scenario, args.lsl, args.seed)
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         fake.start()
@@ -76,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"port: {fake.device_path}", flush=True)
         print(f"lsl: {args.lsl}", flush=True)
         print(f"sim-lab: scenario {scenario.name}, participant {scenario.participant}, walker "
-              f"seed {spec.seed}, noise seed {args.seed}; treadmill {lab.speed_m_s:g} m/s "
+              f"seed {lab.walker_spec.seed}, noise seed {args.seed}; treadmill "
+              f"{lab.speed_m_s:g} m/s "
               f"{lab.slope_deg:+g} deg; shoes on the belt", file=sys.stderr, flush=True)
         try:
             for line in sys.stdin:

@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fesdiagram.compile_report import compile_note, compile_timer
+    from fesdiagram.runs.compile_report import compile_note, compile_timer
 
     # Timed from before the blocks are imported: the control kernels compile at import.
     with compile_timer() as compiled:
@@ -46,19 +46,21 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from fesdiagram.scenario_loading import load_scenario
-    from fesdiagram.simulate import run_simulation
+    from fesdiagram.runs.simulate import run_simulation
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.schema import C3dReplay, SimulatedWalker
 
     scenario = load_scenario(
         args.scenario, participant=args.participant, duration_scale=args.duration_scale
     )
-    if scenario.runner != "simulate":
+    station = scenario.station
+    if not isinstance(station, SimulatedWalker):
         from fesdiagram.errors import UserInputError
 
-        other = {"replay": "fesdiagram replay", "hardware": "fesdiagram run"}[scenario.runner]
+        other = "fesdiagram replay" if isinstance(station, C3dReplay) else "fesdiagram run"
         raise UserInputError(
-            f"{args.scenario}: field 'runner': got {scenario.runner!r}, this command runs "
-            f"'simulate' scenarios; use {other}"
+            f"{args.scenario}: field 'station': got !{type(station).__name__}, this command "
+            f"simulates !SimulatedWalker scenarios; use {other}"
         )
     name = scenario.name
     if args.participant:
@@ -72,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
         return 130
     print(f"log:  {result.log_path}")
     if not args.no_plot:
-        from fesdiagram.plot import plot_log
+        from fesdiagram.logs.plot import plot_log
 
         png = plot_log(result.log_path, log_path.with_suffix(".png"))
         print(f"plot: {png}")

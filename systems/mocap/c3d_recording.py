@@ -45,6 +45,7 @@ from systems.mocap.label_map import (
     derived_pp2_entry,
     label_map_from,
     legs_needing_pp2,
+    never_seen_entry,
 )
 from systems.mocap.progression import (
     DIRECTIONS,
@@ -114,9 +115,9 @@ class LegEvents:
 class MarkerRecording:
     """A marker recording in the layout (lab frame: X walking, Y left, Z up; metres).
 
-    t: (N,) sample times [s] from the first frame. markers: (N, 30) marker-major xyz, NaN gaps.
+    t: (N,) sample times [s] from the first frame. markers: (N, 3M) marker-major xyz, NaN gaps.
     rate_hz: sample rate of ``t``. label_map: layout label -> ``{"raw", "kind", "note"}`` for
-    all 10 layout markers (see :mod:`systems.mocap.label_map`). events: ``{"left": LegEvents,
+    every layout marker (see :mod:`systems.mocap.label_map`). events: ``{"left": LegEvents,
     "right": LegEvents}``. source: the file read. progression: the lab walking direction and
     how it was found. start_time_s: capture-clock time of the first frame (C3D first_frame /
     rate). notes: general remarks for the log (units, stand-ins, clearance validity).
@@ -281,16 +282,25 @@ def parse_events(params: dict, start_time_s: float) -> tuple[dict[str, LegEvents
 def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> MarkerRecording:
     """Read a C3D file into a :class:`MarkerRecording` at its own rate (see the module doc).
 
-    Raises ``ValueError`` with the file name when the recording cannot be mapped safely (no
+    Raises ``ValueError`` with the file name when the file is not a readable C3D file, when it
+    holds fewer frames than its header announces (cut short: expected and present frames
+    named, :mod:`systems.mocap.c3d_header`), or when the recording cannot be mapped safely (no
     layout marker, unknown units, Z not up, left/right inconsistent).
+
+    Long: the reading steps of the module docstring in their order (points, units, labels, layout,
+    progression, stand-ins, events), each a few lines on the arrays the next one needs.
     """
     import ezc3d  # heavy import kept local
 
     path = Path(path)
-    c3d = ezc3d.c3d(str(path))
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except (OSError, RuntimeError, ValueError) as exc:  # ezc3d: "The format is not standard"
+        raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
     params = c3d["parameters"]
     labels = point_labels(params)
     points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, P, N)
+    _check_complete(path, points.shape[2], float(c3d["header"]["points"]["frame_rate"]))
     if len(labels) < points.shape[1]:
         raise ValueError(
             f"{path.name}: {points.shape[1]} points but only {len(labels)} POINT labels"
@@ -313,6 +323,9 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
         i = labels.index(m.raw)
         raw[:, marker_index(canonical)] = points[:, i, :].T * scale
     raw = mark_gaps(raw)
+    for canonical, m in mapping.items():  # a labelled trajectory that is empty is missing
+        if np.isnan(raw[:, marker_index(canonical)]).all():
+            label_map[canonical] = never_seen_entry(m.raw)
     notes = [f"POINT:UNITS {units_str} -> m" if units_str else "POINT:UNITS missing: assumed mm"]
 
     if options.pp2_stand_in == "shoe_geometry":
@@ -375,6 +388,21 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
             f"({', '.join(have) or 'none'}); it needs {MIN_CLEARANCE_MARKERS}"
         )
     return replace(recording, notes=tuple(notes))
+
+
+def _check_complete(path: Path, present: int, rate_hz: float) -> None:
+    """``ValueError`` when the file holds fewer frames than its header announces."""
+    from systems.mocap.c3d_header import announced_frames
+
+    expected = announced_frames(path)
+    if expected is not None and present < expected:
+        rate = rate_hz if rate_hz > 0 else math.nan
+        raise ValueError(
+            f"{path.name}: cut short: its header announces {expected} frames "
+            f"({expected / rate:.2f} s at {rate:g} Hz), the data part holds {present} "
+            f"({present / rate:.2f} s); an interrupted copy or export? (not read as a "
+            "shorter recording)"
+        )
 
 
 def _pelvis_above_feet(raw: np.ndarray) -> float | None:

@@ -30,12 +30,15 @@ Arguments of the kernels (built by ``WalkerCore._build_fast_tables``):
 * ``toe`` (2 legs, cells, 2 points, (r [m], angle [rad])): per hinge-height cell of
   ``TOE_HINGE_STEP_M`` the toe points (polar about the MTP hinge) that can bind; cells with one
   point repeat it (a repeated point changes no maximum).
-* ``noise`` (``NOISE_PERIODS[0] + NOISE_PERIODS[1]``, 30) [m]: the two marker noise tables.
-* ``occ`` (bool, rows, 30): occlusion pattern per marker coordinate (one row when off).
+* ``noise`` (``NOISE_PERIODS[0] + NOISE_PERIODS[1]``, ``MARKER_PORT_SIZE``) [m]: the two
+  marker noise tables.
+* ``occ`` (bool, rows, ``MARKER_PORT_SIZE``): occlusion pattern per marker coordinate (one row
+  when off).
 
 Compiled-in constants: numba freezes module globals at compile time, and its cache is keyed on
-this file only. The layout constants taken from other modules (``MARKER_PORT_SIZE``,
-``MAX_DELAY_TICKS``) are checked against the cached code by :func:`check_compiled_layout`.
+this file only. The layout constants taken from other modules (``MARKER_PORT_SIZE``, the
+pelvis and ankle markers' offsets, ``MAX_DELAY_TICKS``) are checked against the cached code by
+:func:`check_compiled_layout`.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ import numpy as np
 from numba import njit
 
 from systems.channels import CHANNELS
-from systems.markers import MARKER_PORT_SIZE
+from systems.markers import MARKER_PORT_SIZE, marker_index
 from systems.plant.muscle import MAX_DELAY_TICKS
 
 LEFT, RIGHT = 0, 1
@@ -67,6 +70,15 @@ OUTPUT_SIZE = sum(n for _, n in OUTPUT_LAYOUT)
 O_MARKERS, O_CLEAR, O_ANGLES, O_EVENTS, O_CONTACT, O_ACT, O_FAT = (
     int(i) for i in np.cumsum([0] + [n for _, n in OUTPUT_LAYOUT])[:-1]
 )  # plain ints: numba compiles them in as constants
+
+O_LASI = O_MARKERS + 3 * marker_index("LASI")
+O_RASI = O_MARKERS + 3 * marker_index("RASI")
+O_ANKLE = O_MARKERS + 3 * marker_index("LANK")
+"""The left lateral-malleolus marker's x; the right one's is ``ANKLE_STRIDE`` further."""
+ANKLE_STRIDE = 3 * (marker_index("RANK") - marker_index("LANK"))
+SHOE_STRIDE = 3 * (marker_index("RMTP1") - marker_index("LMTP1"))
+"""Offset between the two legs' shoe markers (each leg's four are consecutive, MTP1 first)."""
+assert SHOE_STRIDE == 12 and marker_index("LMTP1") == 0, "_leg_pose writes 4 shoe markers per leg"
 
 NUM_STRIDES_TABLE = 2048
 """Per-stride variability table length; the pattern repeats after this many strides."""
@@ -106,7 +118,55 @@ MAX_REFLEX_TICKS = 24
 """Length of the reflex drive ring buffers [ticks] (latency up to 0.2 s at 100 Hz)."""
 I_DRIVE = I_RFX + 2
 """Per leg a ring buffer of ``MAX_REFLEX_TICKS`` reflex drives [rad] (slot = tick mod length)."""
-STATE_SIZE = I_DRIVE + 2 * MAX_REFLEX_TICKS
+I_REG = I_DRIVE + 2 * MAX_REFLEX_TICKS
+"""Per leg the participant's own contribution to clearance ``x`` [m of MTC] (regulation of
+clearance in both directions, :func:`_regulate`; < 0 slacking, > 0 extra effort)."""
+I_PHAT = I_REG + 2
+"""Per leg the expected perturbation: the memory of the evoked plantarflexing ankle torque the
+last swings brought [N m] (anticipation; dorsiflexing < 0)."""
+I_SURP = I_PHAT + 2
+"""Per leg the expected surprise: the memory of how far the felt torque was from the expected
+[N m] (what the participant's impedance and safety margin answer)."""
+I_SIG = I_SURP + 2
+"""Per leg the change of the voluntary TA drive from the regulation (fraction of the own)."""
+I_HSLK = I_SIG + 2
+"""Per leg the change of the hip flexion command from the regulation [rad]."""
+I_LEVEL = I_HSLK + 2
+"""Per leg the index of the swing ankle's impedance level (0 = the participant's own)."""
+I_FELT = I_LEVEL + 2
+"""Per leg 1 once stimulation recruited one of the leg's muscles in the current cycle."""
+I_PSUM = I_FELT + 2
+"""Per leg the sum over the current swing's ticks of the felt evoked plantarflexing ankle
+torque (GS minus TA) [N m]."""
+I_PCNT = I_PSUM + 2
+"""Per leg the number of those ticks."""
+I_VOL = I_PCNT + 2
+"""Per channel the voluntary activation of the muscle in the last tick (0..1 of its maximal
+voluntary torque; 0 in stance, where the model has no voluntary ankle torque)."""
+I_ANCHOR = I_VOL + 4
+"""Per leg the lab x of the stance foot's contact point, carried by the belt [m]."""
+I_PIVOT = I_ANCHOR + 2
+"""Per leg the contact point (x, z) relative to the ankle in the foot frame [m]: the rear
+sole's vertex the foot rolls on."""
+I_DELTA = I_PIVOT + 4
+"""Per leg the stance thigh correction and its rate [rad, rad/s] that hold the contact."""
+I_BLEND = I_DELTA + 4
+"""Per leg the correction at the end of the hold (opposite heel strike) and its slope per
+unit fraction of pre-swing [rad], faded out by foot off."""
+I_TOE_X = I_BLEND + 4
+"""Per leg the x relative to the hip of the toe's contact point (the bent toe part's lowest
+vertex) at the last tick its toe waited on the belt after foot off [m], and whether it is set
+(1) or the toe is leaving the belt (:data:`LEAVING`: it was pulled forward; until the rigid
+toe clears, the toe part still bends and a touch is not a scuff)."""
+LEAVING = 2.0
+STATE_SIZE = I_TOE_X + 4
+NUM_LEVELS = 5
+"""Impedance levels of the swing ankle's voluntary feedback (scale 1 .. max_impedance_scale,
+evenly spaced); one more mode is the saturated voluntary torque (feedback off)."""
+NUM_MODES = NUM_LEVELS + 1
+HOLD_END = 0.5
+"""Leg phase until which the stance foot's contact is held to the belt: the opposite heel
+strike (then pre-swing, where the model's trailing foot rolls on its bent toe)."""
 MTC_SEARCH = (0.2, 0.8)
 """Fractions of swing in which the strategy looks for the swing's MTC (as ``analyze``)."""
 
@@ -140,15 +200,44 @@ MTC_SEARCH = (0.2, 0.8)
     F_ADAPT_TARGET,  # MTC below which the shortfall counts: target - deadband [m]
     F_ADAPT_INV_SENS,  # flexion command per metre of MTC [rad/m]
     F_MAX_FLEX,  # cap of the flexion command [rad]
-) = range(28)
-F_FOOT = 28
+    F_OVERLAP,  # share of the voluntarily active units stimulation recruits again
+    F_INV_TDF,  # 1 / maximal voluntary dorsiflexion torque [1/(N m)]
+    F_INV_TPF,  # 1 / maximal voluntary plantarflexion torque [1/(N m)]
+    F_TDF_PER_TPF,  # maximal voluntary dorsiflexion / plantarflexion torque
+    F_REG_GAIN,  # Emken g: own contribution per m of MTC error, per stride
+    F_REG_KEEP,  # Emken f = 1 - forgetting
+    F_REG_TARGET,  # preferred MTC [m]
+    F_ANK_SHARE,  # share of a contribution change the TA drive takes first
+    F_ANK_SENS,  # MTC per unit of TA drive change [m]
+    F_SIG_MIN,  # TA drive change bounds (fractions of the own drive)
+    F_SIG_MAX,
+    F_HK_MIN,  # hip flexion change bounds [rad]
+    F_HK_MAX,
+    F_HK_SENS,  # MTC per rad of hip flexion command [m/rad]
+    F_MEM,  # weight of the last swing in the perturbation memory
+    F_P_NORM,  # 1 / (passive + voluntary stiffness) [rad/(N m)]
+    F_IMP_GAIN,  # impedance scale per rad of expected surprise
+    F_IMP_MAX,  # largest impedance scale
+    F_MARGIN_GAIN,  # safety margin per rad of expected surprise [m/rad]
+    F_MARGIN_MAX,  # largest safety margin [m]
+    F_BELT,  # share of the stance thigh correction that holds the contact on the belt
+    F_BELT_DX,  # lab x the belt carries a point per tick [m]
+) = range(50)
+F_KV_LEV = 50
+"""Per impedance level the voluntary ankle stiffness [N m/rad]."""
+F_BV_LEV = F_KV_LEV + NUM_LEVELS
+"""... the voluntary ankle damping [N m s/rad]."""
+F_CC_LEV = F_BV_LEV + NUM_LEVELS
+"""... the co-contraction: voluntary activation of TA (and the GS's that balances it) [0..1]."""
+F_FOOT = F_CC_LEV + NUM_LEVELS
 """Per leg (m * rho [kg m], CoM angle [rad], inertia about the ankle [kg m^2]) of the foot."""
 F_MARKER = F_FOOT + 6
 """Per leg the 4 shoe markers (x, z) relative to the ankle in the foot frame [m]."""
 F_MTP = F_MARKER + 16
 """Per leg the toe hinge (MTP line) point (x, z) relative to the ankle [m]."""
 F_TEMPLATE = F_MTP + 4
-"""Marker port template (30): the constant lateral (y) coordinates; x and z are 0."""
+"""Marker port template (``MARKER_PORT_SIZE``): the constant lateral (y) coordinates; x and z
+are 0."""
 F_CHAN = F_TEMPLATE + MARKER_PORT_SIZE
 """Per channel ``CHAN_SIZE`` muscle constants, offsets ``C_*``."""
 (
@@ -165,15 +254,17 @@ C_MEAN = 13
 C_MU_MIN, C_INV_TF, C_INV_TR, C_REST = 17, 18, 19, 20  # fatigue: min, 1/T_fat, 1/T_rec, decay
 CHAN_SIZE = 21
 F_PHI = F_CHAN + 4 * CHAN_SIZE
-"""Ankle deviation transition Phi per (leg, mode): 2 x 2, row-major."""
-F_G0 = F_PHI + 16
+"""Ankle deviation transition Phi per (leg, mode): 2 x 2, row-major. Modes 0 ..
+``NUM_LEVELS - 1`` are the impedance levels, mode ``NUM_LEVELS`` the saturated voluntary
+torque."""
+F_G0 = F_PHI + 2 * NUM_MODES * 4
 """First-order-hold input gains per (leg, mode): G0 (2) on u at the tick start."""
-F_G1 = F_G0 + 8
+F_G1 = F_G0 + 2 * NUM_MODES * 2
 """... and G1 (2) on u at the tick end."""
-F_HM = F_G1 + 8
+F_HM = F_G1 + 2 * NUM_MODES * 2
 """Exact response per (leg, mode, channel) of [e, e'] (2 rows) to [a, a', r_old, r_new] (4)
 per unit torque."""
-F_SIZE = F_HM + 2 * 2 * 4 * 8
+F_SIZE = F_HM + 2 * NUM_MODES * 4 * 8
 
 # Int parameter vector ``ip``.
 P_NOISE_ON, P_OCC_ON = 0, 1  # 0/1
@@ -187,17 +278,17 @@ P_SIZE = 9
 
 
 @njit(cache=True)
-def compiled_layout() -> tuple[int, int, int, int]:
-    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE) as compiled into the cached
-    code."""
-    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE
+def compiled_layout() -> tuple[int, int, int, int, int, int, int]:
+    """(STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE) as
+    compiled into the cached code."""
+    return STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE
 
 
 def check_compiled_layout() -> None:
     """Raise if the cached machine code was compiled with another state layout (a constant of
     another module changed since: numba's cache only watches this file)."""
     got = compiled_layout()
-    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE)
+    want = (STATE_SIZE, MARKER_PORT_SIZE, MAX_DELAY_TICKS, F_SIZE, O_LASI, O_RASI, O_ANKLE)
     if tuple(got) != want:
         raise RuntimeError(
             f"walker_kernel: the numba cache was compiled for layout {tuple(got)}, the code "
@@ -362,6 +453,30 @@ def _add_fes(e1: float, ed1: float, fp: np.ndarray, hb: int, ch: tuple, scale: f
 
 
 @njit(cache=True)
+def fes_share(overlap: float, voluntary_activation: float) -> float:
+    """Share of a stimulated muscle's evoked torque that adds to its voluntary torque:
+    ``1 - overlap a_v``. Stimulation recruits motor units whatever the voluntary drive, so the
+    units already active voluntarily (the share ``a_v`` of the muscle, independent of which
+    ones the electrodes reach) give no extra torque: the whole muscle's activation is
+    ``a_v + a_s' - a_v a_s'`` with ``a_s'`` the evoked share, and the superimposed torque falls
+    linearly with voluntary effort (Langzam et al. 2007; Kooistra et al. 2007). Never above the
+    muscle's maximum: ``T_vol a_v + T_FES a_s (1 - a_v) <= T_vol`` when ``T_FES <= T_vol``."""
+    return 1.0 - overlap * voluntary_activation
+
+
+@njit(cache=True)
+def voluntary_activations(fp: np.ndarray, tau_vol: float, level: int) -> tuple:
+    """Voluntary activation (0..1) of the dorsiflexors (TA) and plantarflexors (GS) for the net
+    voluntary ankle torque ``tau_vol`` [N m] (dorsiflexion > 0) and the co-contraction of
+    impedance ``level``: the torque's own muscle plus the co-contraction, whose TA and GS
+    torques cancel."""
+    cc = fp[F_CC_LEV + level]
+    a_ta = cc + (tau_vol * fp[F_INV_TDF] if tau_vol > 0.0 else 0.0)
+    a_gs = cc * fp[F_TDF_PER_TPF] + (-tau_vol * fp[F_INV_TPF] if tau_vol < 0.0 else 0.0)
+    return (1.0 if a_ta > 1.0 else a_ta), (1.0 if a_gs > 1.0 else a_gs)
+
+
+@njit(cache=True)
 def _swing_update(
     x: np.ndarray,
     fp: np.ndarray,
@@ -375,18 +490,41 @@ def _swing_update(
 ) -> tuple:
     """Exact one-tick update of a swing ankle's deviation ``(e, e')`` [rad, rad/s] (module
     docstring of ``walker_core``); ``u0, tff0`` = :func:`swing_inputs` at the tick start, the
-    tick end's kinematics are in ``x``; ``ta, gs`` = the leg's channels (:func:`_channel`)."""
+    tick end's kinematics are in ``x``; ``ta, gs`` = the leg's channels (:func:`_channel`).
+
+    The voluntary torque is the feedback of the leg's impedance level plus the regulation's
+    change of the TA drive (``sigma`` times its dorsiflexing part), with the deviation frozen
+    at the tick start as for the gravity term, clipped to the participant's strength (decided
+    at the tick start); each channel's evoked torque is scaled by the mean of
+    :func:`fes_share` of that muscle's voluntary activation at the tick's two ends. The felt
+    evoked torque is added to the swing's sum."""
     u1, tff1 = swing_inputs(x, I_KIN + 15 * leg, e0, fp, leg)
-    tau_v0 = tff0 - fp[F_KV] * e0 - fp[F_BV] * ed0
+    lev = int(x[I_LEVEL + leg])
+    fb = fp[F_KV_LEV + lev] * e0 + fp[F_BV_LEV + lev] * ed0
+    tau_v0 = tff0 - fb
+    tau_v1 = tff1 - fb
+    sig = x[I_SIG + leg]
+    d0 = d1 = 0.0
+    if sig != 0.0:
+        if tau_v0 > 0.0:
+            d0 = sig * tau_v0
+        if tau_v1 > 0.0:
+            d1 = sig * tau_v1
+        tau_v0 += d0
+        tau_v1 += d1
     tau_lo, tau_hi = fp[F_TAU_LO], fp[F_TAU_HI]
     if tau_lo <= tau_v0 <= tau_hi:
-        mode = 0
+        mode = lev
+        if sig != 0.0:
+            u0 += d0
+            u1 += d1
     else:
-        mode = 1
+        mode = NUM_LEVELS
         tau_sat = tau_hi if tau_v0 > tau_hi else tau_lo
         u0 += tau_sat - tff0
         u1 += tau_sat - tff1
-    lm = 2 * leg + mode
+        tau_v0 = tau_v1 = tau_sat
+    lm = NUM_MODES * leg + mode
     ph = F_PHI + 4 * lm
     g0 = F_G0 + 2 * lm
     g1 = F_G1 + 2 * lm
@@ -394,8 +532,26 @@ def _swing_update(
     ed1 = fp[ph + 2] * e0 + fp[ph + 3] * ed0 + fp[g0 + 1] * u0 + fp[g1 + 1] * u1
     hm = F_HM + 32 * lm
     c_ta, c_gs = (TA_L, GS_L) if leg == LEFT else (TA_R, GS_R)
-    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_ta, ta, ta[4])
-    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_gs, gs, -gs[4])
+    a_ta, a_gs = voluntary_activations(fp, tau_v1, lev)
+    x[I_VOL + c_ta] = a_ta
+    x[I_VOL + c_gs] = a_gs
+    s_ta, s_gs = ta[4], gs[4]
+    t_ta, t_gs = ta[5], gs[5]
+    ov = fp[F_OVERLAP]
+    if ov != 0.0:
+        # each muscle's share over the tick: the mean of its tick-start and tick-end shares
+        # (the deviation frozen at the tick start, as the gravity term)
+        a_ta0, a_gs0 = voluntary_activations(fp, tau_v0, lev)
+        f_ta = 0.5 * (fes_share(ov, a_ta0) + fes_share(ov, a_ta))
+        f_gs = 0.5 * (fes_share(ov, a_gs0) + fes_share(ov, a_gs))
+        s_ta *= f_ta
+        s_gs *= f_gs
+        t_ta *= f_ta
+        t_gs *= f_gs
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_ta, ta, s_ta)
+    e1, ed1 = _add_fes(e1, ed1, fp, hm + 8 * c_gs, gs, -s_gs)
+    x[I_PSUM + leg] += t_gs - t_ta
+    x[I_PCNT + leg] += 1.0
     return e1, ed1
 
 
@@ -420,6 +576,8 @@ def _ankle(
         e1, ed1 = _swing_update(x, fp, leg, e0, ed0, u0, tff0, ta, gs)
     else:
         e1, ed1 = e0, ed0
+        x[I_VOL + leg] = 0.0  # TA of the leg (channels TA_L, TA_R = 0, 1)
+        x[I_VOL + 2 + leg] = 0.0  # GS of the leg (GS_L, GS_R = 2, 3)
     fo = fp[F_FO]
     land = x[I_LAND + leg]
     if heel_strike:
@@ -458,6 +616,46 @@ def _hull_min(support: np.ndarray, leg: int, which: int, k: int, cg: float, sg: 
 
 
 @njit(cache=True)
+def _toe_bend(
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    leg: int,
+    k: int,
+    cg: float,
+    sg: float,
+    gamma: float,
+    ankle_h: float,
+) -> tuple:
+    """The toe hinge of a stance foot (:func:`stance_clearance`): ``(rear, toe_h, beta,
+    h_hinge)``, the rear anterior sole's and the toe part's heights above the belt [m], the
+    bend [rad] (0 unbent) and the hinge's height [m]."""
+    rear = ankle_h + _hull_min(support, leg, 2, k, cg, sg)
+    hx, hzz = fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1]
+    h_hinge = ankle_h + cg * hzz - sg * hx
+    toe_h = h_hinge + _hull_min(support, leg, 3, k, cg, sg)
+    beta = 0.0
+    if toe_h < 0.0:
+        hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
+        i = int(hh * (1.0 / TOE_HINGE_STEP_M))
+        need = -math.pi
+        if i < ip[P_TOE_CELLS + leg]:
+            for j in range(2):
+                r, a = toe[leg, i, j, 0], toe[leg, i, j, 1]
+                v = hh / r
+                if v < 1.0:  # else the point cannot reach the belt
+                    v = -a - math.asin(v)
+                    if v > need:
+                        need = v
+        b = need + gamma
+        if b > 0.0:
+            beta = b
+            toe_h = lowest(support, leg, 3, gamma - beta, h_hinge)
+    return rear, toe_h, beta, h_hinge
+
+
+@njit(cache=True)
 def stance_clearance(
     fp: np.ndarray,
     ip: np.ndarray,
@@ -477,35 +675,17 @@ def stance_clearance(
     The toe part turns up about the hinge by the smallest angle ``beta >= 0`` that keeps every
     toe point ``q = r (cos a, sin a)`` (about the hinge) on or above the belt:
     ``h_H + r sin(psi + beta + a) >= 0`` with ``psi = -gamma``, i.e.
-    ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)``."""
-    rear = ankle_h + _hull_min(support, leg, 2, k, cg, sg)
-    hx, hzz = fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1]
-    h_hinge = ankle_h + cg * hzz - sg * hx
-    toe_h = h_hinge + _hull_min(support, leg, 3, k, cg, sg)
-    if toe_h < 0.0:
-        hh = h_hinge if h_hinge > 0.0 else 0.0  # hinge below the belt: toe lies flat
-        i = int(hh * (1.0 / TOE_HINGE_STEP_M))
-        need = -math.pi
-        if i < ip[P_TOE_CELLS + leg]:
-            for j in range(2):
-                r, a = toe[leg, i, j, 0], toe[leg, i, j, 1]
-                v = hh / r
-                if v < 1.0:  # else the point cannot reach the belt
-                    v = -a - math.asin(v)
-                    if v > need:
-                        need = v
-        beta = need + gamma
-        if beta > 0.0:
-            toe_h = lowest(support, leg, 3, gamma - beta, h_hinge)
+    ``beta = max(0, max_q(-a - asin(h_H / r)) - psi)`` (:func:`_toe_bend`)."""
+    rear, toe_h, _, _ = _toe_bend(fp, ip, support, toe, leg, k, cg, sg, gamma, ankle_h)
     return rear if rear < toe_h else toe_h
 
 
 @njit(cache=True)
 def _leg_pose(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int) -> tuple:
-    """First pass of :func:`write_outputs` for one leg: its joint angles [deg] and shoe marker
-    x [m] into ``x``. Returns (support cell, cos, sin of gamma = belt slope - foot pitch,
-    gamma, ankle height along the belt normal, ankle z, cos and sin of the pitch, the hip
-    height above the belt its rear sole needs) for the second pass."""
+    """First pass of :func:`write_outputs` for one leg: its joint angles [deg], shoe marker x
+    and lateral-malleolus marker x [m] into ``x``. Returns (support cell, cos, sin of gamma =
+    belt slope - foot pitch, gamma, ankle height along the belt normal, ankle z, cos and sin of
+    the pitch, the hip height above the belt its rear sole needs) for the second pass."""
     lt, ls = fp[F_LT], fp[F_LS]
     ko = I_KIN + 15 * leg
     th_t, th_k = x[ko], x[ko + 1]
@@ -523,11 +703,14 @@ def _leg_pose(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int) -> t
     c, s = math.cos(pitch), math.sin(pitch)
     # Shoe marker x now; z once the pelvis height is known (second pass).
     mo = F_MARKER + 8 * leg
-    j = O_MARKERS + 12 * leg
+    j = O_MARKERS + SHOE_STRIDE * leg
     x[j] = axp + c * fp[mo] - s * fp[mo + 1]
     x[j + 3] = axp + c * fp[mo + 2] - s * fp[mo + 3]
     x[j + 6] = axp + c * fp[mo + 4] - s * fp[mo + 5]
     x[j + 9] = axp + c * fp[mo + 6] - s * fp[mo + 7]
+    # The lateral malleolus: on the shank's distal end, the ankle joint centre in the sagittal
+    # plane (docs/plant.md, "Markers"; its lateral offset is in the template).
+    x[O_ANKLE + ANKLE_STRIDE * leg] = axp
     deg = 180.0 / math.pi
     io = O_ANGLES + 3 * leg
     x[io] = (th_t + x[ko + 3]) * deg
@@ -548,9 +731,10 @@ def _leg_finish(
     hinge: bool,
     hn: float,
 ) -> float:
-    """Second pass of :func:`write_outputs` for one leg: clearance [m] and shoe marker z [m]
-    with the hip at height ``hn`` above the belt along its normal [m]. ``hinge``: the toe is
-    on the belt (stance, or after foot off until it lifts), so the toe part may bend. Returns
+    """Second pass of :func:`write_outputs` for one leg: clearance [m], shoe marker and
+    lateral-malleolus marker z [m] with the hip at height ``hn`` above the belt along its
+    normal [m]. ``hinge``: the toe is on the belt (stance, or after foot off until it lifts),
+    so the toe part may bend. Returns
     the rigid shoe's anterior-sole clearance [m] (toe hinge at 0)."""
     k, cg, sg, gamma, base, azp, c, s, _ = pose
     # The rigid anterior sole (toe hinge at 0): the clearance in swing, and with the toe on
@@ -563,11 +747,12 @@ def _leg_finish(
     # Shoe marker z: (ankle z + rotated point) + pelvis height, in that order.
     hz = hn / fp[F_NZ]
     mo = F_MARKER + 8 * leg
-    j = O_MARKERS + 12 * leg + 2
+    j = O_MARKERS + SHOE_STRIDE * leg + 2
     x[j] = azp + s * fp[mo] + c * fp[mo + 1] + hz
     x[j + 3] = azp + s * fp[mo + 2] + c * fp[mo + 3] + hz
     x[j + 6] = azp + s * fp[mo + 4] + c * fp[mo + 5] + hz
     x[j + 9] = azp + s * fp[mo + 6] + c * fp[mo + 7] + hz
+    x[O_ANKLE + ANKLE_STRIDE * leg + 2] = azp + hz
     return c_rigid
 
 
@@ -599,8 +784,8 @@ def write_outputs(
         hn = low_l if low_l > low_r else low_r
     else:
         hn = low_l if st_l else low_r
-    hinge_l = st_l or x[I_LIFT + LEFT] == 0.0
-    hinge_r = st_r or x[I_LIFT + RIGHT] == 0.0
+    hinge_l = st_l or x[I_LIFT + LEFT] == 0.0 or x[I_TOE_X + 1] == LEAVING
+    hinge_r = st_r or x[I_LIFT + RIGHT] == 0.0 or x[I_TOE_X + 3] == LEAVING
     cr_l = _leg_finish(x, fp, ip, support, toe, LEFT, pose_l, hinge_l, hn)
     cr_r = _leg_finish(x, fp, ip, support, toe, RIGHT, pose_r, hinge_r, hn)
     hz = hn / fp[F_NZ]
@@ -610,10 +795,10 @@ def write_outputs(
     # Anterior tilt turns the pelvis forward-down (clockwise seen from the left).
     ax = ct * fx + st * fz
     az = hz - st * fx + ct * fz
-    x[O_MARKERS + 24] = ax
-    x[O_MARKERS + 27] = ax
-    x[O_MARKERS + 26] = az
-    x[O_MARKERS + 29] = az
+    x[O_LASI] = ax
+    x[O_RASI] = ax
+    x[O_LASI + 2] = az
+    x[O_RASI + 2] = az
     return hn, cr_l, cr_r
 
 
@@ -659,7 +844,7 @@ def _strategy(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, leg: int, phase: fl
     fo = fp[F_FO]
     if phase < fo:
         return
-    amp = x[I_FF + leg]
+    amp = x[I_FF + leg] + x[I_HSLK + leg]
     if amp == 0.0 and r1 == 0.0 and rd == 0.0:
         return
     sw = (phase - fo) / (1.0 - fo)
@@ -696,6 +881,189 @@ def _adapt(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
 
 
 @njit(cache=True)
+def _split_contribution(fp: np.ndarray, reg: float) -> tuple:
+    """The own contribution ``reg`` [m of MTC] as (change of the TA drive [fraction], change
+    of the hip flexion command [rad]): the ankle takes ``ankle_share`` of it first, hip and
+    knee the rest, and each takes over what the other cannot within its bounds."""
+    sa, sh = fp[F_ANK_SENS], fp[F_HK_SENS]
+    if reg < 0.0:
+        s_lim, h_lim = fp[F_SIG_MIN], fp[F_HK_MIN]
+    else:
+        s_lim, h_lim = fp[F_SIG_MAX], fp[F_HK_MAX]
+    sig = 0.0
+    if sa > 0.0:
+        sig = fp[F_ANK_SHARE] * reg / sa
+        sig = (s_lim if sig < s_lim else sig) if reg < 0.0 else (s_lim if sig > s_lim else sig)
+    rest = reg - sig * sa
+    hk = rest / sh
+    hk = (h_lim if hk < h_lim else hk) if reg < 0.0 else (h_lim if hk > h_lim else hk)
+    rest -= hk * sh
+    if sa > 0.0 and rest != 0.0:
+        sig += rest / sa
+        sig = (s_lim if sig < s_lim else sig) if reg < 0.0 else (s_lim if sig > s_lim else sig)
+    return sig, hk
+
+
+@njit(cache=True)
+def _regulate(x: np.ndarray, fp: np.ndarray, leg: int) -> None:
+    """The participant's answer to assistance and perturbation, at heel strike (before the
+    swing's MTC is cleared): once the leg has felt stimulation (and from then on),
+
+    * the memories of the perturbation and of its surprise, each weighting the last swing by
+      ``memory`` (Scheidt et al. 2001: the last one or two strides): with ``f`` the swing's
+      mean evoked plantarflexing torque, ``S <- S + memory (|f - P| - S)``, then
+      ``P <- P + memory (f - P)``;
+    * the own contribution ``x <- f x + g (MTC_pref + margin - MTC)`` (Emken et al. 2007),
+      bounded by what ankle and hip can give or add, then split by :func:`_split_contribution`;
+      ``margin = min(margin_max, margin_gain S / k)``;
+    * the impedance level from ``1 + gain S / k`` (capped), ``k`` the passive plus voluntary
+      ankle stiffness (``S / k`` is the deviation the unexpected part would cause): people
+      stiffen against what they cannot predict and learn the rest (Takahashi et al. 2001).
+    A leg never stimulated keeps every state at rest, so FES OFF is the walker without them."""
+    reg, ph, su = x[I_REG + leg], x[I_PHAT + leg], x[I_SURP + leg]
+    if x[I_FELT + leg] != 0.0 or reg != 0.0 or ph != 0.0 or su != 0.0:
+        n = x[I_PCNT + leg]
+        felt = x[I_PSUM + leg] / n if n > 0.0 else 0.0
+        su += fp[F_MEM] * (abs(felt - ph) - su)
+        ph += fp[F_MEM] * (felt - ph)
+        unexpected = su * fp[F_P_NORM]
+        margin = fp[F_MARGIN_GAIN] * unexpected
+        margin = fp[F_MARGIN_MAX] if margin > fp[F_MARGIN_MAX] else margin
+        reg *= fp[F_REG_KEEP]
+        mtc = x[I_MTC_RUN + leg]
+        if mtc < 1.0:
+            reg += fp[F_REG_GAIN] * (fp[F_REG_TARGET] + margin - mtc)
+        lo = fp[F_SIG_MIN] * fp[F_ANK_SENS] + fp[F_HK_MIN] * fp[F_HK_SENS]
+        hi = fp[F_SIG_MAX] * fp[F_ANK_SENS] + fp[F_HK_MAX] * fp[F_HK_SENS]
+        reg = lo if reg < lo else (hi if reg > hi else reg)
+        sig, hk = _split_contribution(fp, reg)
+        level = 0
+        if fp[F_IMP_MAX] > 1.0:
+            scale = 1.0 + fp[F_IMP_GAIN] * unexpected
+            scale = fp[F_IMP_MAX] if scale > fp[F_IMP_MAX] else scale
+            level = int((scale - 1.0) / (fp[F_IMP_MAX] - 1.0) * (NUM_LEVELS - 1) + 0.5)
+        x[I_REG + leg] = reg
+        x[I_PHAT + leg] = ph
+        x[I_SURP + leg] = su
+        x[I_SIG + leg] = sig
+        x[I_HSLK + leg] = hk
+        x[I_LEVEL + leg] = float(level)
+    x[I_FELT + leg] = 0.0
+    x[I_PSUM + leg] = 0.0
+    x[I_PCNT + leg] = 0.0
+
+
+@njit(cache=True)
+def _lowest_vertex(support: np.ndarray, leg: int, which: int, gamma: float) -> tuple:
+    """(x, z) [m] of hull ``which``'s vertex lowest along the belt normal, the hull turned by
+    ``gamma`` = belt slope - its pitch [rad] (its own frame: relative to the ankle, or to the
+    MTP hinge for the toe part)."""
+    k = int((gamma + math.pi) * (SUPPORT_STEPS / (2.0 * math.pi))) % SUPPORT_STEPS
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    q = support[leg, which, k]
+    best, bx, bz = 1e9, 0.0, 0.0
+    for j in range(3):
+        hgt = cg * q[j, 1] - sg * q[j, 0]
+        if hgt < best:
+            best, bx, bz = hgt, q[j, 0], q[j, 1]
+    return bx, bz
+
+
+@njit(cache=True)
+def _rear_pivot(support: np.ndarray, leg: int, pitch: float, slope: float) -> tuple:
+    """(x, z) relative to the ankle (foot frame) [m] of the rear sole's vertex lowest along the
+    belt normal at foot ``pitch`` [rad]: the point the stance foot rolls on."""
+    return _lowest_vertex(support, leg, 0, slope - pitch)
+
+
+@njit(cache=True)
+def _hip_to_ankle_x(fp: np.ndarray, thigh: float, knee: float) -> float:
+    """Lab x of the ankle relative to the hip [m] with the thigh and knee angles given [rad]."""
+    return fp[F_LT] * math.sin(thigh) + fp[F_LS] * math.sin(thigh - knee)
+
+
+@njit(cache=True)
+def _foot_x(pitch: float, qx: float, qz: float) -> float:
+    """Lab x relative to the ankle [m] of the foot point (qx, qz) (foot frame) at ``pitch``."""
+    return qx * math.cos(pitch) - qz * math.sin(pitch)
+
+
+@njit(cache=True)
+def _thigh_for(fp: np.ndarray, target: float, knee: float, near: float) -> float:
+    """The thigh angle [rad] nearest ``near`` that puts the ankle at lab x ``target``
+    relative to the hip with the knee held: :func:`_hip_to_ankle_x` is
+    ``A sin(theta) + B cos(theta) = R sin(theta + beta)``."""
+    a = fp[F_LT] + fp[F_LS] * math.cos(knee)
+    b = -fp[F_LS] * math.sin(knee)
+    r = math.hypot(a, b)
+    beta = math.atan2(b, a)
+    v = target / r
+    v = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+    t1 = math.asin(v) - beta
+    t2 = math.pi - math.asin(v) - beta
+    d1 = (t1 - near + math.pi) % (2.0 * math.pi) - math.pi
+    d2 = (t2 - near + math.pi) % (2.0 * math.pi) - math.pi
+    return near + d1 if abs(d1) <= abs(d2) else near + d2
+
+
+@njit(cache=True)
+def _belt_stance(x: np.ndarray, fp: np.ndarray, support: np.ndarray, leg: int, start: bool,
+                 p0: float, p1: float) -> None:
+    """Stance on the belt, at the tick end (``docs/plant.md``, "Stance on the belt").
+
+    From heel strike to the opposite heel strike (phase :data:`HOLD_END`) the foot keeps the
+    pitch its course gives (reference and ankle deviation), its contact point stays where the
+    belt has carried it, the hip stays at X = 0 and the knee on its course: the thigh angle
+    that satisfies this is solved, and the ankle angle changes by the opposite amount (the
+    shank turns over the planted foot). The contact point is the rear sole's lowest vertex at
+    that pitch; when the foot rolls onto another vertex, that one is held from where it
+    touches. ``start``: the stance begins (heel strike), the contact is taken where the
+    reference puts it. In pre-swing the correction fades to 0 at foot off (a cubic from its
+    value and rate), so the swing starts on its own course."""
+    ko = I_KIN + 15 * leg
+    th_ref, knee = x[ko], x[ko + 1]
+    pitch = th_ref - knee + x[ko + 2] + x[I_E + 2 * leg]
+    iq = I_PIVOT + 2 * leg
+    idl = I_DELTA + 2 * leg
+    ib = I_BLEND + 2 * leg
+    if start:
+        qx, qz = _rear_pivot(support, leg, pitch, fp[F_SLOPE])
+        x[iq], x[iq + 1] = qx, qz
+        x[I_ANCHOR + leg] = _hip_to_ankle_x(fp, th_ref, knee) + _foot_x(pitch, qx, qz)
+        x[idl], x[idl + 1] = 0.0, 0.0
+        x[ib], x[ib + 1] = 0.0, 0.0
+        return
+    if p1 >= HOLD_END:  # pre-swing: fade the correction out by foot off
+        fo = fp[F_FO]
+        span = fo - HOLD_END
+        if p0 < HOLD_END:  # the first pre-swing tick: its value and slope per unit fraction
+            x[ib] = x[idl]
+            x[ib + 1] = x[idl + 1] * x[I_T] * span
+        u = (p1 - HOLD_END) / span
+        u2 = u * u  # products, not powers: the same roundings compiled and interpreted
+        u3 = u2 * u
+        delta = (2.0 * u3 - 3.0 * u2 + 1.0) * x[ib] + (u3 - 2.0 * u2 + u) * x[ib + 1]
+        x[idl + 1] = (delta - x[idl]) / fp[F_H]
+        x[idl] = delta
+        x[ko] = th_ref + delta
+        x[ko + 2] -= delta
+        return
+    anchor = x[I_ANCHOR + leg] - fp[F_BELT_DX]
+    qx, qz = x[iq], x[iq + 1]
+    th = _thigh_for(fp, anchor - _foot_x(pitch, qx, qz), knee, th_ref + x[idl])
+    nx, nz = _rear_pivot(support, leg, pitch, fp[F_SLOPE])
+    if nx != qx or nz != qz:  # rolled onto the next vertex: hold it from where it touches
+        x[iq], x[iq + 1] = nx, nz
+        anchor = _hip_to_ankle_x(fp, th, knee) + _foot_x(pitch, nx, nz)
+    x[I_ANCHOR + leg] = anchor
+    delta = fp[F_BELT] * (th - th_ref)
+    x[idl + 1] = (delta - x[idl]) / fp[F_H]
+    x[idl] = delta
+    x[ko] = th_ref + delta
+    x[ko + 2] -= delta
+
+
+@njit(cache=True)
 def _dorsiflex_to_belt(support: np.ndarray, leg: int, gamma: float, ankle_h: float) -> float:
     """Smallest dorsiflexion ``d >= 0`` [rad] that lifts the rigid anterior sole onto the belt:
     ``ankle_h + lowest(gamma - d) >= 0`` (bisection; turning the foot up raises every
@@ -715,6 +1083,29 @@ def _dorsiflex_to_belt(support: np.ndarray, leg: int, gamma: float, ankle_h: flo
 
 
 @njit(cache=True)
+def _toe_slides(x: np.ndarray, fp: np.ndarray, ip: np.ndarray, support: np.ndarray,
+                toe: np.ndarray, leg: int, hn: float) -> bool:
+    """Whether the toe of a foot waiting on the belt after foot off moved forward relative to
+    the belt since the last tick (the belt carries a point back by ``F_BELT_DX`` per tick):
+    its contact point, the bent toe part's lowest vertex (:func:`_toe_bend`); records its lab
+    x for the next tick."""
+    pose = _leg_pose(x, fp, support, leg)
+    k, cg, sg, gamma = pose[0], pose[1], pose[2], pose[3]
+    beta = _toe_bend(fp, ip, support, toe, leg, k, cg, sg, gamma, pose[4] + hn)[2]
+    ko = I_KIN + 15 * leg
+    th, kn = x[ko], x[ko + 1]
+    pitch = fp[F_SLOPE] - gamma
+    qx, qz = _lowest_vertex(support, leg, 3, gamma - beta)
+    hinge = _foot_x(pitch, fp[F_MTP + 2 * leg], fp[F_MTP + 2 * leg + 1])
+    tip = _hip_to_ankle_x(fp, th, kn) + hinge + _foot_x(pitch + beta, qx, qz)
+    it = I_TOE_X + 2 * leg
+    slides = x[it + 1] != 0.0 and tip - x[it] > 0.0
+    x[it] = tip
+    x[it + 1] = 1.0
+    return slides
+
+
+@njit(cache=True)
 def _contact(
     x: np.ndarray,
     fp: np.ndarray,
@@ -728,22 +1119,39 @@ def _contact(
 ) -> bool:
     """Foot and belt after foot off, at the tick end. Until the rigid toe clears the belt the
     toe stays on it (bent about the hinge, the leg still in stance): the first tick it clears
-    is the toe-off. After lift-off a rigid toe that would pass through the belt touches it
-    instead (a scuff): the belt turns the foot up about the ankle just enough (the ankle's
-    deviation and its plantarflexing velocity change), and the tick is a toe contact. Returns
+    is the toe-off; with the stance held to the belt also the first tick the toe is pulled
+    forward (:func:`_toe_slides`: its contact moves forward relative to the hip while the belt
+    carries it back, so it has left the belt), the toe part then still bending until the rigid
+    toe clears (leaving, no contact). After lift-off a rigid toe that would pass
+    through the belt touches it instead (a scuff): the belt turns the foot up about the ankle
+    just enough (the ankle's deviation and its plantarflexing velocity change), and the tick
+    is a toe contact. Returns
     whether the toe lifted off in this tick."""
     if phase < fp[F_FO]:
         return False
     lifted = x[I_LIFT + leg] != 0.0
     lift_now = False
+    leaving = x[I_TOE_X + 2 * leg + 1] == LEAVING
     if not lifted:
         if c_rigid >= 0.0:
             x[I_LIFT + leg] = 1.0
             lift_now = True
-        elif x[O_CLEAR + leg] >= 0.0:
-            return False  # the toe part, bent, is still on the belt
+        else:
+            if fp[F_BELT] > 0.0 and _toe_slides(x, fp, ip, support, toe, leg, hn):
+                # The toe is pulled forward (relative to the hip, while the belt carries it
+                # back): it has left the belt, the toe-off. Until the rigid toe clears the belt
+                # by itself the toe part still bends (no contact: the toe leaving, not a scuff).
+                x[I_LIFT + leg] = 1.0
+                x[I_TOE_X + 2 * leg + 1] = LEAVING
+                lift_now = True
+            if x[O_CLEAR + leg] >= 0.0:
+                return lift_now  # the toe part, bent, is still on (or just off) the belt
     elif c_rigid >= 0.0:
+        if leaving:
+            x[I_TOE_X + 2 * leg + 1] = 0.0  # clear of the belt: from now on a touch is a scuff
         return False
+    elif leaving and x[O_CLEAR + leg] >= 0.0:
+        return False  # leaving: the bent toe part is on the belt
     # A rigid part of the shoe is below the belt: the belt turns the foot up.
     ie = I_E + 2 * leg
     pose = _leg_pose(x, fp, support, leg)
@@ -752,8 +1160,8 @@ def _contact(
     if x[ie + 1] < 0.0:
         x[ie + 1] = 0.0
     pose = _leg_pose(x, fp, support, leg)
-    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted, hn)
-    if lifted:
+    _leg_finish(x, fp, ip, support, toe, leg, pose, not lifted or leaving, hn)
+    if lifted and not leaving:
         x[O_CONTACT + leg] = 1.0
     return lift_now
 
@@ -823,6 +1231,9 @@ def initial_state(
     x[I_MTC_RUN + 1] = 1.0
     lookup(x, I_KIN, table, strides, LEFT, 0.5, 0, x[I_T], True)
     lookup(x, I_KIN + 15, table, strides, RIGHT, 0.0, 0, x[I_T], True)
+    if fp[F_BELT] > 0.0:
+        _belt_stance(x, fp, support, LEFT, True, 0.5, 0.5)
+        _belt_stance(x, fp, support, RIGHT, True, 0.0, 0.0)
     write_outputs(x, fp, ip, support, toe, 0.5, 0.0)
     measure_markers(x, ip, noise, occ)
 
@@ -841,7 +1252,12 @@ def step(
     occ: np.ndarray,
 ) -> None:
     """Advance the state vector ``x`` (``STATE_SIZE``) in place by one tick with stimulation
-    ``stim`` (8: pulse widths [us], then currents [mA], ``CHANNELS`` order)."""
+    ``stim`` (8: pulse widths [us], then currents [mA], ``CHANNELS`` order).
+
+    Long: one compiled tick of the walker, called once per 10 ms step: the muscles, the swing and
+    stance legs and the outputs in the order the tick computes them, with no Python call between
+    them.
+    """
     h = fp[F_H]
     fo = fp[F_FO]
     tick = int(x[I_TICK])
@@ -881,15 +1297,25 @@ def step(
     # Derivatives are needed only where the next tick may integrate a swing ankle.
     lookup(x, I_KIN, table, strides, LEFT, p1_l, stride_l1, t1, p1_l + 1.5 * h / t1 >= fo)
     lookup(x, I_KIN + 15, table, strides, RIGHT, p1_r, stride_r1, t1, p1_r + 1.5 * h / t1 >= fo)
-    # --- clearance strategy: feed-forward update at heel strike, then the flexion command.
+    # --- clearance strategy: the per-stride updates at heel strike, then the flexion command.
     if hs_l:
+        _regulate(x, fp, LEFT)
         _adapt(x, fp, LEFT)
         x[I_LIFT + LEFT] = 0.0
+        x[I_TOE_X + 1] = 0.0
     if hs_r:
+        _regulate(x, fp, RIGHT)
         _adapt(x, fp, RIGHT)
         x[I_LIFT + RIGHT] = 0.0
+        x[I_TOE_X + 3] = 0.0
     _strategy(x, fp, ip, LEFT, p1_l, t1, tick)
     _strategy(x, fp, ip, RIGHT, p1_r, t1, tick)
+    belt = fp[F_BELT] > 0.0
+    # stimulation felt by each leg in this cycle (recruitment reaching one of its muscles)
+    if ch0[3] > 0.0 or ch2[3] > 0.0:
+        x[I_FELT + LEFT] = 1.0
+    if ch1[3] > 0.0 or ch3[3] > 0.0:
+        x[I_FELT + RIGHT] = 1.0
     x[I_PHI] = phi_new
     x[I_T] = t1
     x[I_STRIDE_R] = float(stride_r1)
@@ -899,6 +1325,10 @@ def step(
     # --- ankles.
     _ankle(x, fp, LEFT, sw_l, u0_l, tff0_l, hs_l, p1_l, ch0, ch2)
     _ankle(x, fp, RIGHT, sw_r, u0_r, tff0_r, hs_r, p1_r, ch1, ch3)
+    if belt and p1_l < fo:
+        _belt_stance(x, fp, support, LEFT, hs_l, p0_l, p1_l)
+    if belt and p1_r < fo:
+        _belt_stance(x, fp, support, RIGHT, hs_r, p0_r, p1_r)
     hn, cr_l, cr_r = write_outputs(x, fp, ip, support, toe, p1_l, p1_r)
     x[O_CONTACT] = 0.0
     x[O_CONTACT + 1] = 0.0

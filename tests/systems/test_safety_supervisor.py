@@ -19,7 +19,13 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Mu
 
 from systems.channels import CHANNELS, channel_index
 from systems.gait_codes import DeviceStatus, Fault
-from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor, SafetySupervisorParams
+from systems.safety_supervisor import (
+    HEALTH_FIELDS,
+    HEALTHY,
+    SafetySupervisor,
+    SafetySupervisorParams,
+    SupervisorRules,
+)
 
 TA_L, TA_R, GS_L, GS_R = (channel_index(c) for c in CHANNELS)
 OK_CMD = [300.0, 250.0, 200.0, 150.0, 25.0, 25.0, 25.0, 25.0]  # within every default limit
@@ -39,7 +45,7 @@ class Bench:
     def __init__(self, params: SafetySupervisorParams | None = None) -> None:
         self.sup = SafetySupervisor(params or no_rise_params())
         self.ctx = self.sup.CreateDefaultContext()
-        self.health = [0.0, 1.0, 1.0, 0.0]  # HEALTH_FIELDS: age, valid left/right, device
+        self.health = list(HEALTHY)  # HEALTH_FIELDS, nothing wrong
         self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
 
     def set(self, **inputs: object) -> None:
@@ -48,10 +54,8 @@ class Bench:
                 left, right = value  # type: ignore[misc]
                 self.health[HEALTH_FIELDS.index("clearance_valid_left")] = left
                 self.health[HEALTH_FIELDS.index("clearance_valid_right")] = right
-            elif key == "age":
-                self.health[HEALTH_FIELDS.index("marker_age_s")] = value  # type: ignore[assignment]
-            elif key == "device":
-                self.health[HEALTH_FIELDS.index("device_fault")] = value  # type: ignore[assignment]
+            elif key in HEALTH_KEYS:
+                self.health[HEALTH_FIELDS.index(HEALTH_KEYS[key])] = value  # type: ignore
             else:
                 v = value if isinstance(value, list) else [value]
                 self.sup.GetInputPort({"stim": "stimulation", "reset": "reset"}[key]).FixValue(
@@ -72,6 +76,63 @@ class Bench:
         self.ctx.SetDiscreteState(xd)
         self.ctx.SetTime(self.ctx.get_time() + 0.01)
         return out, fault
+
+
+HEALTH_KEYS = {"age": "marker_age_s", "device": "device_fault", "ground": "ground_mismatch",
+               "swap": "marker_swap", "slip": "marker_slip", "gait_left": "gait_markers_left",
+               "gait_right": "gait_markers_right"}
+"""The benches' keyword for each scalar health field."""
+
+
+class RulesBench(Bench):
+    """The same bench on :class:`SupervisorRules` stepped alone, as ``identify --hardware``
+    steps them outside a diagram: one copy of the rules, held to the same properties."""
+
+    def __init__(self, params: SafetySupervisorParams | None = None) -> None:
+        self.rules = SupervisorRules(params or no_rise_params())
+        self.stim, self.reset = [0.0] * 8, 0.0
+        self.health = list(HEALTHY)
+        self.set(stim=[0.0] * 8, age=0.0, valid=(1.0, 1.0), device=0.0, reset=0.0)
+        self.sup = self  # is_latched and delivered_charge_mc below, with a context argument
+        self.ctx = None
+
+    def set(self, **inputs: object) -> None:
+        for key, value in inputs.items():
+            if key == "stim":
+                self.stim = list(value)  # type: ignore[call-overload]
+            elif key == "reset":
+                self.reset = float(value)  # type: ignore[arg-type]
+            elif key == "valid":
+                left, right = value  # type: ignore[misc]
+                self.health[1], self.health[2] = left, right
+            else:
+                self.health[HEALTH_FIELDS.index(HEALTH_KEYS[key])] = value  # type: ignore
+
+    def step(self) -> tuple[list[float], int]:
+        out, faults, _ = self.rules.step(self.stim, self.health, self.reset)
+        return list(out), faults
+
+    def is_latched(self, _ctx: object) -> bool:
+        return self.rules.latched_faults() != Fault.NONE
+
+    def delivered_charge_mc(self, _ctx: object) -> np.ndarray:
+        return self.rules.delivered_charge_mc()
+
+
+def test_the_rules_alone_are_the_supervisors_rules() -> None:
+    # the block takes its rule arrays from SupervisorRules: the same arrays, and the same
+    # step-by-step outputs for the same inputs (here: a ramp, a fault, the latch)
+    p = SafetySupervisorParams(max_total_charge_mc=0.002, max_rise_us_per_step=NO_RISE_LIMIT)
+    block, alone = Bench(p), RulesBench(p)
+    rules = SupervisorRules(p)
+    for a, b in ((block.sup._limits, rules.limits), (block.sup._config, rules.config),
+                 (block.sup._legs, rules.legs)):
+        assert np.array_equal(a, b)
+    for pw in (100.0, 200.0, 300.0, 300.0, 300.0, 0.0, 100.0):
+        for bench in (block, alone):
+            bench.set(stim=with_channel([0.0] * 8, TA_L, pw, 25.0))
+        assert block.step() == alone.step()
+    assert alone.sup.is_latched(None)  # the total charge limit latched both alike
 
 
 def with_channel(cmd: list[float], channel: int, pw: float, ma: float) -> list[float]:
@@ -138,6 +199,44 @@ def test_reset_does_not_clear_a_fault_that_persists() -> None:
     b.set(reset=1.0)
     # the device is still failing: re-latched in the very step of the reset
     assert b.step() == ([0.0] * 8, int(Fault.STIMULATOR))
+
+
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
+@pytest.mark.parametrize(
+    "key, bit",
+    [("ground", Fault.GROUND_MISMATCH), ("swap", Fault.MARKER_SWAP), ("slip", Fault.MARKER_SLIP)],
+)
+def test_a_failed_set_up_check_zeroes_everything_in_its_step_and_latches(
+    bench_type: type, key: str, bit: Fault
+) -> None:
+    b = bench_type(no_rise_params(latch_limits=False, latch_stimulator=False))
+    b.set(stim=OK_CMD)
+    assert b.step() == (OK_CMD, 0)
+    b.set(**{key: 1.0})
+    # the monitor's flag zeroes all four channels in the step it arrives, whatever the other
+    # latches are set to: a set-up that does not match stays wrong
+    assert b.step() == ([0.0] * 8, int(bit))
+    assert b.sup.is_latched(b.ctx)
+    b.set(**{key: 1.0}, reset=1.0)  # a reset while the monitor still says so: latched again
+    assert b.step() == ([0.0] * 8, int(bit))
+    b.set(**{key: math.nan}, reset=0.0)  # NaN is no pass either
+    assert b.step()[0] == [0.0] * 8
+
+
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
+def test_missing_gait_markers_hold_that_leg_like_an_invalid_clearance(bench_type: type) -> None:
+    b = bench_type()
+    b.set(stim=OK_CMD)
+    b.step()
+    b.set(gait_right=0.0)  # RPP2 or the pelvis gone: the right leg's gait phase holds
+    for _ in range(5):  # tolerated for stale_time_s (5 steps)
+        assert b.step()[0][TA_R] == OK_CMD[TA_R]
+    out, fault = b.step()
+    # from the 6th step the right TA and GS are 0, the left goes on; nothing latched
+    assert out[TA_R] == out[GS_R] == 0.0 and out[TA_L] == OK_CMD[TA_L]
+    assert fault == Fault.CLEARANCE_INVALID_RIGHT and not b.sup.is_latched(b.ctx)
+    b.set(gait_right=1.0)
+    assert b.step()[0][TA_R] > 0.0  # back (ramping at the rise limit)
 
 
 def test_unlatched_limits_zero_only_the_offending_channel() -> None:
@@ -329,11 +428,9 @@ def test_in_a_closed_loop_diagram_a_device_fault_stops_stimulation_next_step() -
     # the health port gathered as the controller does: age 0, both legs valid, the device
     health = builder.AddSystem(Multiplexer([1] * len(HEALTH_FIELDS)))
     builder.Connect(health.get_output_port(0), sup.GetInputPort("health"))
-    for name, value in (
-        ("marker_age_s", 0.0),
-        ("clearance_valid_left", 1.0),
-        ("clearance_valid_right", 1.0),
-    ):
+    for name, value in zip(HEALTH_FIELDS, HEALTHY, strict=True):
+        if name == "device_fault":
+            continue
         src = builder.AddSystem(ConstantVectorSource([value]))
         builder.Connect(src.get_output_port(), health.get_input_port(HEALTH_FIELDS.index(name)))
     reset = builder.AddSystem(ConstantVectorSource([0.0]))
@@ -381,6 +478,8 @@ _step = st.fixed_dictionaries(
         "age": st.sampled_from([0.0] * 8 + [0.01, 0.05, 0.06, 1.0, math.nan]),
         "valid": st.tuples(st.sampled_from([0.0, 1.0]), st.sampled_from([0.0, 1.0, 1.0])),
         "device": st.sampled_from([0.0] * 12 + [1.0, 4.0, 7.0, math.nan]),
+        "set_up": st.sampled_from([(0.0, 0.0, 0.0)] * 20 + [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                                                             (0.0, 0.0, 1.0), (math.nan, 0, 0)]),
         "reset": st.sampled_from([0.0, 0.0, 1.0]),
     }
 )
@@ -388,6 +487,7 @@ _step = st.fixed_dictionaries(
 _PROP_PARAMS = SafetySupervisorParams(max_total_charge_mc=0.01, max_current_ma=60.0)
 
 
+@pytest.mark.parametrize("bench_type", [Bench, RulesBench], ids=["block", "rules_alone"])
 @given(
     steps=st.lists(_step, min_size=1, max_size=40),
     latch_limits=st.booleans(),
@@ -395,7 +495,7 @@ _PROP_PARAMS = SafetySupervisorParams(max_total_charge_mc=0.01, max_current_ma=6
     max_rise=st.sampled_from([50.0, 50.0, 10.0, 200.0]),
 )
 def test_property_limits_hold_and_nothing_is_sent_while_latched(
-    steps: list[dict], latch_limits: bool, latch_invalid: bool, max_rise: float
+    bench_type: type, steps: list[dict], latch_limits: bool, latch_invalid: bool, max_rise: float
 ) -> None:
     p = SafetySupervisorParams(
         max_total_charge_mc=_PROP_PARAMS.max_total_charge_mc,
@@ -404,12 +504,14 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
         latch_limits=latch_limits,
         latch_invalid_clearance=latch_invalid,
     )
-    b = Bench(p)
+    b = bench_type(p)
     prev_reset = 0.0
     prev_pw = [0.0] * 4  # the supervisor starts from 0 us on every channel
     for s in steps:
         latched_before = b.sup.is_latched(b.ctx)
-        b.set(stim=s["pw"] + s["ma"], age=s["age"], valid=s["valid"], device=s["device"])
+        ground, swap, slip = s["set_up"]
+        b.set(stim=s["pw"] + s["ma"], age=s["age"], valid=s["valid"], device=s["device"],
+              ground=ground, swap=swap, slip=slip)
         b.set(reset=s["reset"])
         out, fault = b.step()
         rising = s["reset"] > 0.5 and prev_reset <= 0.5
@@ -429,6 +531,7 @@ def test_property_limits_hold_and_nothing_is_sent_while_latched(
         if (latched_before and not rising) or b.sup.is_latched(b.ctx):
             assert out == [0.0] * 8
             assert fault != 0  # and the reason is on the fault port
-        # a device fault or a stale stream always zeroes everything in its own step
-        if not s["device"] == 0.0 or not s["age"] <= 0.05:
+        # a device fault, a stale stream or a failed set-up check always zeroes everything in
+        # its own step
+        if not s["device"] == 0.0 or not s["age"] <= 0.05 or s["set_up"] != (0.0, 0.0, 0.0):
             assert out == [0.0] * 8

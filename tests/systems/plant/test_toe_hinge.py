@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from systems.plant import Treadmill, load_participant, make_walker_core
+from systems.markers import NUM_MARKERS
+from systems.plant import Treadmill, load_participant, make_walker_core, walker_kernel
 from systems.plant.walker_core import LEFT, RIGHT
 from tests.systems.plant.walk_helpers import mtc_both, walk
 
@@ -30,7 +31,8 @@ def test_split_hull_tables_match_brute_force(core):
             for gamma in rng.uniform(-math.pi, math.pi, 300):
                 brute = np.min(-math.sin(gamma) * hull[:, 0] + math.cos(gamma) * hull[:, 1])
                 # Table lookup of the lowest point == brute-force minimum (to 1 um).
-                assert core._lowest(leg, which, gamma, 0.0, 0.0) == pytest.approx(brute, abs=1e-6)
+                lowest = walker_kernel.lowest(core.support, leg, which, gamma, 0.0)
+                assert lowest == pytest.approx(brute, abs=1e-6)
 
 
 def test_toe_hinge_is_the_smallest_bend_that_keeps_the_toe_on_the_belt(core):
@@ -44,7 +46,8 @@ def test_toe_hinge_is_the_smallest_bend_that_keeps_the_toe_on_the_belt(core):
             k, cg, sg = _frame(core, gamma)
             # Ankle height with the rear sole on the belt, lifted by 0-30 mm (a stance foot
             # the pelvis keeps on or above the belt).
-            ankle_h = -core._lowest(leg, 0, gamma, 0.0, 0.0) + rng.uniform(0.0, 0.03)
+            rear_sole = walker_kernel.lowest(core.support, leg, 0, gamma, 0.0)
+            ankle_h = -rear_sole + rng.uniform(0.0, 0.03)
             got = core._stance_clearance(leg, k, cg, sg, gamma, ankle_h)
             # Brute force: turn the toe up in 0.005 deg steps until no toe point is below.
             h_hinge = ankle_h + cg * hinge[1] - sg * hinge[0]
@@ -64,7 +67,7 @@ def _rigid_clearance_from_markers(core, markers: np.ndarray, leg: int) -> float:
     """Clearance of the rigid shoe (toe hinge at 0) posed by its HEEL and MTP1 markers
     (noise-free, level belt): the lowest anterior-sole point's height."""
     q = core.shoe_pts[leg].markers_xz
-    m = markers.reshape(10, 3)[4 * leg : 4 * leg + 4][:, [0, 2]]
+    m = markers.reshape(NUM_MARKERS, 3)[4 * leg : 4 * leg + 4][:, [0, 2]]
     d_shoe, d_lab = q[0] - q[3], m[0] - m[3]
     pitch = math.atan2(d_lab[1], d_lab[0]) - math.atan2(d_shoe[1], d_shoe[0])
     c, s = math.cos(pitch), math.sin(pitch)
@@ -94,7 +97,15 @@ def test_stance_clearance_stays_on_the_belt_and_swing_is_rigid(speed):
         )
         # Swing: hinge at 0, so the clearance is the rigid shoe's posed by its markers (the
         # markers are rigid on the shoe), to float rounding; stance: the bent toe is higher.
-        assert np.max(np.abs(c[~stance] - rigid[~stance])) < 1e-9
+        # A toe pulled off the belt (docs/plant.md, "Toe-off") still bends until the rigid toe
+        # clears, over the first few ticks of its swing: there the bent toe is on the belt.
+        leaving = ~stance & (rigid < -1e-9)
+        assert np.max(np.abs(c[~stance & ~leaving] - rigid[~stance & ~leaving])) < 1e-9
+        assert np.all(c[leaving] >= -1e-9)
+        swing_start = np.flatnonzero(np.diff(stance.astype(int)) == -1) + 1
+        since = np.array([i - swing_start[swing_start <= i].max() for i in
+                          np.flatnonzero(leaving)])
+        assert (since <= 4).all(), since  # at most 40 ms into the swing
         assert np.all(c[stance] >= rigid[stance] - 1e-9)
         # The rigid shoe passes through the belt in pre-swing (what the hinge fixes).
         assert rigid[stance].min() < -0.005

@@ -1,0 +1,391 @@
+"""Controller builders: one per condition, each a Drake Diagram that knows nothing of the station.
+
+Per leg: ``clearance_<leg>`` (ClearanceEstimator, its ``estimate`` port split into clearance
+and validity by the C++ Demultiplexer ``clearance_split_<leg>``) and ``gait_phase_<leg>``
+(GaitPhaseEstimator) read the station's markers; ``ta_<leg>`` and ``gs_<leg>`` are the channel
+controllers the scenario names (TrapezoidGenerator, AssistAsNeededController,
+IterativeLearningController, whose ``stimulated_cycle`` input is the leg's gate's draw so that
+catch cycles teach it nothing, or nothing); ``gate_<leg>`` (StimulationGate, 2 channels: the
+leg's TA and GS share one draw per cycle, as the paper stimulates "the targeted muscles" of a
+cycle with probability 0.25). Then, in C++ primitives: ``pulse_split_<leg>`` (Demultiplexer)
+splits each leg's gated TA and GS pulse widths, ``stimulation_mux`` (Multiplexer) gathers them
+in the ``stimulation`` layout of ``systems/channels.py`` (``CHANNELS`` order) with the constant
+currents (``currents``, ConstantVectorSource), ``supervisor_health`` (Multiplexer) gathers
+marker age, both legs' clearance validity, the device status and the set-up checks into the
+supervisor's ``health`` input, and ``supervisor`` (SafetySupervisor) limits or zeroes them
+before the exported ``stimulation`` output. The set-up checks read the same markers:
+``ground_check`` (GroundMonitor, with ``ground_check_gait`` gathering both legs' phase and cycle
+count: the belt against the ground plane) and ``marker_check`` (MarkerMonitor: a slipped or
+swapped shoe marker).
+
+Exported ports (the controller's contract with the top builder, ``fesdiagram/builders/diagram.py``):
+
+==========================  ====  =====  ====================================================
+port                        dir   size   unit / meaning
+==========================  ====  =====  ====================================================
+``markers``                 in    3M     m, the layout of ``systems/markers.py`` (M markers)
+``marker_age``              in    1      s
+``device_fault``            in    1      ``DeviceStatus`` of the stimulator
+``stimulation``             out   8      us then mA, after gate and supervisor
+``fault``                   out   1      ``Fault`` flags (latched)
+``<leg>.clearance``         out   1      m, estimated (NaN invalid)
+``<leg>.clearance_valid``   out   1      0/1
+``<leg>.phase``             out   1      ``Phase`` code
+``<leg>.cycle_index``       out   1      heel strikes counted
+``<leg>.toe_off``           out   1      0/1 one-step flag
+``<leg>.heel_strike``       out   1      0/1 one-step flag
+``<leg>.mid_stance``        out   1      0/1 one-step flag
+``<leg>.stimulated_cycle``  out   1      0/1, the gate's draw for this cycle
+``ground_slope_error_deg``  out   2      deg, per foot: the belt's foot-flat slope vs plane
+``marker_check``            out   2      per shoe: the marker monitor's code (0 = fine)
+``shoe_fit_residual_m``     out   2      m, per shoe: the labelled fit's RMS residual
+==========================  ====  =====  ====================================================
+
+The Diagram is built from the plan of blocks (``fesdiagram/scenario/plan.py``: the scenario's
+block sections with the participant's calibration and the stage offsets) and the clearance
+geometry (``fesdiagram/builders/geometry.py``); this module only wires. The per-leg signals are
+``fesdiagram.logs.LEG_SIGNALS``, the one list the top diagram logs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from fesdiagram.builders.geometry import SessionGeometry
+from fesdiagram.logs.keys import CHECK_SIGNALS, LEG_SIGNALS
+from fesdiagram.scenario.plan import (
+    AssistAsNeededPlan,
+    ChannelPlan,
+    ControllerPlan,
+    IterativeLearningPlan,
+    make_plan,
+)
+from fesdiagram.scenario.schema import Scenario, resolved_participant
+from systems.channels import CHANNELS, MUSCLES, NUM_CHANNELS, channel_index, channel_name
+from systems.markers import LEGS
+
+__all__ = ["ChannelPlan", "ControllerPlan", "build_controller", "make_controller"]
+
+
+# --------------------------------------------------------------------------------------------
+# One leg
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Leg:
+    """One leg's systems and the ports the rest of the controller wires."""
+
+    clearance: Any  # ClearanceEstimator
+    phase: Any  # GaitPhaseEstimator
+    signals: dict[str, Any]  # LEG_SIGNALS port name -> output port
+    pulse_width_us: dict[str, Any]  # muscle -> its gated pulse width [us], one scalar port
+
+
+def _add_estimators(
+    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, shoe: Any, floor: Any
+) -> tuple[Any, Any, dict[str, Any]]:
+    """The leg's clearance estimator (its ``estimate`` split in C++) and gait-phase estimator;
+    returns both systems and their output ports by signal name."""
+    from pydrake.systems.primitives import Demultiplexer
+
+    from systems.clearance_estimator import ClearanceEstimator
+    from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
+
+    clearance = builder.AddNamedSystem(
+        f"clearance_{leg}", ClearanceEstimator(shoe, floor, leg, name=f"clearance_{leg}")
+    )
+    # The estimator's one ``estimate`` port [clearance, clearance_valid], split in C++.
+    split = builder.AddNamedSystem(f"clearance_split_{leg}", Demultiplexer([1, 1]))
+    builder.Connect(clearance.GetOutputPort("estimate"), split.get_input_port(0))
+    phase = builder.AddNamedSystem(
+        f"gait_phase_{leg}",
+        GaitPhaseEstimator(
+            leg,
+            GaitPhaseParams(
+                offset_s=plan.stages.offset_s("phase"),
+                method=scenario.gait_phase.method,
+                toe_off_lead_s=scenario.gait_phase.toe_off_lead_s,
+            ),
+            name=f"gait_phase_{leg}",
+        ),
+    )
+    ports = {
+        "clearance": split.get_output_port(0),
+        "clearance_valid": split.get_output_port(1),
+        **{p: phase.GetOutputPort(p) for p in ("phase", "cycle_index", "toe_off",
+                                                "heel_strike", "mid_stance")},
+    }
+    return clearance, phase, ports
+
+
+def _add_channel(builder: Any, ch: ChannelPlan, name: str, ports: dict[str, Any]) -> Any:
+    """The controller of one channel (None for ``none``), its inputs wired from the leg's
+    ``ports``."""
+    from systems.assist_as_needed import AssistAsNeededController
+    from systems.ilc import IterativeLearningController
+    from systems.trapezoid import TrapezoidGenerator
+
+    if ch.kind == "trapezoid":
+        system = builder.AddNamedSystem(name, TrapezoidGenerator(ch.params, name=name))
+        builder.Connect(ports["phase"], system.GetInputPort("phase"))
+        return system
+    if ch.kind not in ("assist_as_needed", "ilc"):
+        return None
+    # the two clearance-driven laws: the same calibration, stage offset and inputs
+    law: AssistAsNeededPlan | IterativeLearningPlan = ch.params
+    block = AssistAsNeededController if ch.kind == "assist_as_needed" else (
+        IterativeLearningController
+    )
+    system = builder.AddNamedSystem(
+        name,
+        block(law.config, u_thr_us=law.u_thr_us, u_max_us=law.u_max_us, offset_s=law.offset_s,
+              name=name),
+    )
+    for port in ("clearance", "clearance_valid", "phase"):
+        builder.Connect(ports[port], system.GetInputPort(port))
+    return system
+
+
+def _add_gate(
+    builder: Any,
+    plan: ControllerPlan,
+    leg: str,
+    channels: dict[str, Any],
+    ports: dict[str, Any],
+    learners: list[Any],
+) -> tuple[Any, Any]:
+    """The leg's gate over its TA and GS controllers (a channel without one sends 0), or, when
+    the leg stimulates nothing, constant zeros and no drawn cycle; returns the leg's gated
+    pulse widths (2: TA, GS) and its ``stimulated_cycle``. ``learners``: the leg's ILC blocks,
+    whose ``stimulated_cycle`` input is the gate's draw (catch cycles teach them nothing)."""
+    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+    from systems.stimulation_gate import StimulationGate
+
+    if all(system is None for system in channels.values()):
+        # Nothing to stimulate on this leg: no gate; both pulse widths are 0 and no cycle is
+        # drawn (stimulated_cycle = 0), so the log does not claim stimulation that never was.
+        zeros = builder.AddNamedSystem(f"no_stimulation_{leg}", ConstantVectorSource([0.0] * 2))
+        never = builder.AddNamedSystem(f"not_stimulated_{leg}", ConstantVectorSource([0.0]))
+        return zeros.get_output_port(), never.get_output_port()
+    mux = builder.AddNamedSystem(f"pulse_mux_{leg}", Multiplexer([1, 1]))
+    for i, muscle in enumerate(MUSCLES):
+        system = channels[muscle]
+        if system is None:
+            zero = builder.AddNamedSystem(f"{muscle}_{leg}_off", ConstantVectorSource([0.0]))
+            port = zero.get_output_port()
+        else:
+            port = system.GetOutputPort("pulse_width_us")
+        builder.Connect(port, mux.get_input_port(i))
+    gate_name = f"gate_{leg}"
+    gate = builder.AddNamedSystem(gate_name, StimulationGate(plan.gates[leg], name=gate_name))
+    builder.Connect(ports["heel_strike"], gate.GetInputPort("heel_strike"))
+    builder.Connect(mux.get_output_port(0), gate.GetInputPort("pulse_width_us"))
+    for system in learners:  # state-backed on both ends: no algebraic loop
+        builder.Connect(gate.GetOutputPort("stimulated_cycle"),
+                        system.GetInputPort("stimulated_cycle"))
+    return gate.GetOutputPort("pulse_width_us"), gate.GetOutputPort("stimulated_cycle")
+
+
+def _add_leg(
+    builder: Any, scenario: Scenario, plan: ControllerPlan, leg: str, geometry: SessionGeometry
+) -> _Leg:
+    """One leg's estimator, phase, channel controllers and gate."""
+    from pydrake.systems.primitives import Demultiplexer
+
+    clearance, phase, ports = _add_estimators(
+        builder, scenario, plan, leg, geometry.shoes[leg], geometry.floor
+    )
+    channels = {
+        muscle: _add_channel(builder, plan.channels[channel_name(muscle, leg)],
+                             f"{muscle}_{leg}", ports)
+        for muscle in MUSCLES
+    }
+    learners = [channels[m] for m in MUSCLES if plan.channels[channel_name(m, leg)].kind == "ilc"]
+    gated, ports["stimulated_cycle"] = _add_gate(builder, plan, leg, channels, ports, learners)
+    # the gated pair [TA, GS] split, so the channels can be gathered in CHANNELS order
+    split = builder.AddNamedSystem(f"pulse_split_{leg}", Demultiplexer([1] * len(MUSCLES)))
+    builder.Connect(gated, split.get_input_port(0))
+    pulses = {muscle: split.get_output_port(i) for i, muscle in enumerate(MUSCLES)}
+    return _Leg(clearance, phase, ports, pulses)
+
+
+# --------------------------------------------------------------------------------------------
+# The controller
+# --------------------------------------------------------------------------------------------
+
+
+def _add_checks(
+    builder: Any, plan: ControllerPlan, legs: dict[str, _Leg], geometry: SessionGeometry
+) -> tuple[Any, Any]:
+    """The set-up checks on the markers: the ground monitor (fed both legs' phase and cycle
+    count, gathered in C++) and the marker monitor; returns both (markers not yet wired)."""
+    from pydrake.systems.primitives import Multiplexer
+
+    from systems.ground_monitor import GroundMonitor
+    from systems.marker_monitor import MarkerMonitor
+
+    ground = builder.AddNamedSystem(
+        "ground_check",
+        GroundMonitor(geometry.shoes, geometry.floor, plan.ground_check, name="ground_check"),
+    )
+    gait = builder.AddNamedSystem("ground_check_gait", Multiplexer([1] * 4))
+    for i, leg in enumerate(LEGS):
+        builder.Connect(legs[leg].signals["phase"], gait.get_input_port(i))
+        builder.Connect(legs[leg].signals["cycle_index"], gait.get_input_port(2 + i))
+    builder.Connect(gait.get_output_port(0), ground.GetInputPort("gait"))
+    markers = builder.AddNamedSystem(
+        "marker_check", MarkerMonitor(geometry.shoes, plan.marker_check, name="marker_check")
+    )
+    return ground, markers
+
+
+def _add_supervisor(builder: Any, plan: ControllerPlan, legs: dict[str, _Leg],
+                    checks: tuple[Any, Any]) -> Any:
+    """The stimulation gathered in ``CHANNELS`` order with the currents, into the supervisor
+    with its health inputs (the set-up ``checks``' flags among them) and a reset that never
+    fires; returns the supervisor."""
+    from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, Multiplexer
+
+    from systems.safety_supervisor import HEALTH_FIELDS, SafetySupervisor
+
+    currents = builder.AddNamedSystem(
+        "currents", ConstantVectorSource([plan.channels[ch].current_ma for ch in CHANNELS])
+    )
+    gather = builder.AddNamedSystem(
+        "stimulation_mux", Multiplexer([1] * NUM_CHANNELS + [NUM_CHANNELS])
+    )
+    for leg in LEGS:
+        for muscle in MUSCLES:
+            index = channel_index(channel_name(muscle, leg))
+            builder.Connect(legs[leg].pulse_width_us[muscle], gather.get_input_port(index))
+    builder.Connect(currents.get_output_port(), gather.get_input_port(NUM_CHANNELS))
+    supervisor = builder.AddNamedSystem(
+        "supervisor", SafetySupervisor(plan.supervisor, name="supervisor")
+    )
+    builder.Connect(gather.get_output_port(0), supervisor.GetInputPort("stimulation"))
+    # The supervisor's ``health`` input (HEALTH_FIELDS), gathered in C++.
+    health = builder.AddNamedSystem("supervisor_health", Multiplexer([1] * len(HEALTH_FIELDS)))
+    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("marker_age_s")), "marker_age")
+    builder.ExportInput(health.get_input_port(HEALTH_FIELDS.index("device_fault")), "device_fault")
+    for leg in LEGS:
+        builder.Connect(
+            legs[leg].signals["clearance_valid"],
+            health.get_input_port(HEALTH_FIELDS.index(f"clearance_valid_{leg}")),
+        )
+    ground, markers = checks
+    for field, system, port in (("ground_mismatch", ground, "ground_mismatch"),
+                                ("marker_swap", markers, "marker_swap"),
+                                ("marker_slip", markers, "marker_slip")):
+        builder.Connect(system.GetOutputPort(port),
+                        health.get_input_port(HEALTH_FIELDS.index(field)))
+    # each leg's gait markers (its PP2 and the pelvis): without them its gait phase holds
+    gait = builder.AddNamedSystem("gait_markers_split", Demultiplexer([1, 1]))
+    builder.Connect(markers.GetOutputPort("gait_markers_seen"), gait.get_input_port(0))
+    for i, leg in enumerate(LEGS):
+        builder.Connect(gait.get_output_port(i),
+                        health.get_input_port(HEALTH_FIELDS.index(f"gait_markers_{leg}")))
+    builder.Connect(health.get_output_port(0), supervisor.GetInputPort("health"))
+    reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0]))
+    builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
+    return supervisor
+
+
+def build_controller(
+    scenario: Scenario,
+    *,
+    name: str = "controller",
+    plan: ControllerPlan | None = None,
+    geometry: SessionGeometry | None = None,
+) -> Any:
+    """The controller Diagram for any per-channel combination (the per-condition builders call
+    this with the condition's defaults already folded into ``scenario.controllers``).
+
+    plan: the plan of blocks (default: :func:`make_plan` of the scenario). geometry: a session's
+    shoes and floor (default: the participant's shoes over the scenario's slope plane)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    plan = plan if plan is not None else make_plan(scenario)
+    if geometry is None:
+        geometry = SessionGeometry.of_participant(
+            resolved_participant(scenario), scenario.slope_deg
+        )
+    builder = DiagramBuilder()
+    legs = {leg: _add_leg(builder, scenario, plan, leg, geometry) for leg in LEGS}
+    checks = _add_checks(builder, plan, legs, geometry)
+    # One exported ``markers`` input fans out to both legs' estimators and phase detectors
+    # and to the set-up checks.
+    builder.ExportInput(legs["left"].clearance.GetInputPort("markers"), "markers")
+    for system in (*(s for leg in LEGS for s in (legs[leg].clearance, legs[leg].phase)),
+                   *checks):
+        if system is not legs["left"].clearance:
+            builder.ConnectInput("markers", system.GetInputPort("markers"))
+    supervisor = _add_supervisor(builder, plan, legs, checks)
+    builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")
+    builder.ExportOutput(supervisor.GetOutputPort("fault"), "fault")
+    for leg in LEGS:
+        for signal in LEG_SIGNALS:
+            builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
+    ground, markers = checks
+    outputs = {"ground_slope_error_deg": ground.GetOutputPort("slope_error_deg"),
+               "marker_check": markers.GetOutputPort("marker_check"),
+               "shoe_fit_residual_m": markers.GetOutputPort("fit_residual_m")}
+    for check in CHECK_SIGNALS:
+        builder.ExportOutput(outputs[check.port], check.port)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+def build_off_controller(scenario: Scenario, **kwargs: Any) -> Any:
+    """FES OFF: estimators and phase only; every channel ``none`` unless the file says otherwise.
+    ``kwargs``: those of :func:`build_controller`."""
+    _expect(scenario, "fes_off")
+    return build_controller(scenario, **kwargs)
+
+
+def build_fd_controller(scenario: Scenario, **kwargs: Any) -> Any:
+    """FES FD: GS of both legs by a trapezoid from mid-stance to heel strike, peak
+    ``u_thr + trapezoid.gs_peak_above_thr_us``, gated per leg with ``delivery_probability``."""
+    _expect(scenario, "fd")
+    return build_controller(scenario, **kwargs)
+
+
+def build_ol_cl_controller(scenario: Scenario, **kwargs: Any) -> Any:
+    """FES FD + OL + CL: the fd GS trapezoids, plus left TA by a swing trapezoid (peak
+    ``u_thr + (u_max - u_thr)/2``) and right TA by the assist-as-needed controller; each leg's
+    TA shares its GS gate (one draw per leg and cycle)."""
+    _expect(scenario, "ol_cl")
+    return build_controller(scenario, **kwargs)
+
+
+def _expect(scenario: Scenario, condition: str) -> None:
+    if scenario.condition != condition:
+        raise ValueError(
+            f"condition: got {scenario.condition!r}, this builder builds {condition!r}"
+        )
+
+
+CONTROLLER_BUILDERS: dict[str, Callable[..., Any]] = {
+    "fes_off": build_off_controller,
+    "fd": build_fd_controller,
+    "ol_cl": build_ol_cl_controller,
+}
+"""The controller builder of each condition."""
+
+
+def make_controller(
+    scenario: Scenario,
+    *,
+    name: str = "controller",
+    plan: ControllerPlan | None = None,
+    geometry: SessionGeometry | None = None,
+) -> Any:
+    """The controller Diagram of the scenario's condition (``plan``, ``geometry``: see
+    :func:`build_controller`)."""
+    return CONTROLLER_BUILDERS[scenario.condition](
+        scenario, name=name, plan=plan, geometry=geometry
+    )
