@@ -52,6 +52,7 @@ from fesdiagram.scenario.schema import (
 from fesdiagram.scenario.seeds import resolve_seeds
 from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
 from fesdiagram.yaml_reading import read_raw
+from systems.imu.config import ImuConfig, LslImu
 from systems.plant.participant import Participant
 
 
@@ -99,6 +100,7 @@ def load_scenario(
     )
     scenario.participant = participant_name
     scenario.condition = LEGACY_CONDITIONS.get(scenario.condition, scenario.condition)
+    _resolve_imu(scenario)
     station = scenario.station
     if isinstance(station, LiveMarkers) and station.host is not None:
         # the old spelling: a marker spec text, read into the tagged source config
@@ -148,6 +150,41 @@ def _base_participant(participant: str | None, raw: dict[str, Any], source: str,
         # file's own message, which names it
         raise UserInputError(str(exc) if participant is not None else f"{source}: {exc}"
                              ) from None
+
+
+def _resolve_imu(scenario: Scenario) -> None:
+    """``clearance_source: markers`` is the default (null), so a scenario that does not use the
+    IMU dumps, and logs, exactly as before; ``imu`` without an ``imu`` section gets its
+    defaults."""
+    if scenario.clearance_source == "markers":
+        scenario.clearance_source = None
+    if scenario.clearance_source == "imu" and scenario.imu is None:
+        scenario.imu = ImuConfig()
+
+
+def _imu_errors(scenario: Scenario) -> list[str]:
+    """The ``imu`` section's own checks and what it must agree with: its source and the
+    station (a simulated walker moves once per 10 ms tick: 100 Hz only), and
+    ``clearance_source: imu`` needs an IMU."""
+    imu = scenario.imu
+    if imu is None:
+        return []
+    try:
+        imu.validate()
+    except ValueError as exc:
+        return [_block_error("imu", exc)]
+    station = scenario.station
+    live = isinstance(station, LiveMarkers)
+    if live and not isinstance(imu.source, LslImu):
+        return ["field 'imu.source': got !StationImu, a live station (!LiveMarkers) needs "
+                "!LslImu {name: STREAM} (or 'fesdiagram run --imu lsl:NAME')"]
+    if not live and isinstance(imu.source, LslImu):
+        return [f"field 'imu.source': got !LslImu, the station !{type(station).__name__} "
+                "makes its own IMU (allowed: !StationImu)"]
+    if isinstance(station, SimulatedWalker) and imu.rate_hz != 100.0:
+        return [f"field 'imu.rate_hz': got {imu.rate_hz!r}, the simulated walker moves once "
+                "per 10 ms tick, allowed 100 Hz"]
+    return []
 
 
 def _validate_walker(scenario: Scenario, participant_file: Path) -> None:
@@ -232,6 +269,7 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
         )
     if isinstance(scenario.station, C3dReplay) and not scenario.station.path:
         errors.append("field 'station.path': missing, !C3dReplay needs the C3D file to replay")
+    errors += _imu_errors(scenario)
     if scenario.stimulation.current_ma > scenario.supervisor.max_current_ma:
         errors.append(
             f"field 'stimulation.current_ma': got {scenario.stimulation.current_ma!r}, must be "

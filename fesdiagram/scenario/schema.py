@@ -35,6 +35,7 @@ from systems.channels import DEFAULT_CURRENT_MA, DEFAULT_FREQUENCY_HZ
 from systems.gait_phase_config import GaitPhaseConfig
 from systems.ground_monitor import GroundMonitorConfig
 from systems.ilc import IterativeLearningConfig
+from systems.imu.config import ImuConfig
 from systems.marker_monitor import MarkerMonitorConfig
 from systems.plant.participant import Participant
 from systems.safety_supervisor import SafetySupervisorConfig
@@ -64,6 +65,9 @@ CONDITIONS: tuple[str, ...] = ("fes_off", "fd", "ol_cl")
 ``fes_off`` rather than ``off``: YAML reads an unquoted ``off`` as the boolean false."""
 LEGACY_CONDITIONS: dict[str, str] = {"off": "fes_off"}
 """Old spellings still accepted on loading (files and logs written before ``fes_off``)."""
+CLEARANCE_SOURCES: tuple[str, ...] = ("markers", "imu")
+"""Where the controller's clearance comes from: the shoe markers (the method's) or the foot-worn
+IMU of the ``imu`` section (``docs/imu.md``). Gait phase always comes from the markers."""
 CONTROLLER_KINDS: tuple[str, ...] = ("none", "trapezoid", "assist_as_needed", "ilc")
 """The controller zoo: a channel is driven by nothing, the open-loop trapezoid, the paper's
 assist-as-needed law or the stride-to-stride iterative learning controller (TA only)."""
@@ -266,6 +270,8 @@ class Scenario:
     log: LogOptions = field(default_factory=LogOptions)
     stage_spacing_s: float = 0.0
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
+    clearance_source: str | None = None
+    imu: ImuConfig | None = None
 
 
 
@@ -305,13 +311,14 @@ class Choice:
 
     options: tuple[str, ...]
     nullable: bool = False
+    null_means: str = "the condition's default"
 
     def contains(self, value: object) -> bool:
         return (value is None and self.nullable) or value in self.options
 
     def __str__(self) -> str:
         text = ", ".join(self.options)
-        return f"one of {text}" + (" or null (the condition's default)" if self.nullable else "")
+        return f"one of {text}" + (f" or null ({self.null_means})" if self.nullable else "")
 
 
 def _fmt(x: float) -> str:
@@ -342,6 +349,7 @@ RANGES: dict[str, Range | Choice] = {
     "simulator.max_step_size": Range(0.0, 1.0, lo_open=True),
     "simulator.accuracy": Range(0.0, 1.0, lo_open=True),
     "simulator.target_realtime_rate": Range(0.0, 100.0),
+    "clearance_source": Choice(CLEARANCE_SOURCES, nullable=True, null_means="markers"),
 }
 """Allowed value of every checked scenario field, by dotted path (``docs/scenarios.md``)."""
 
@@ -400,6 +408,12 @@ def condition_controllers(scenario: Scenario) -> dict[str, dict[str, str]]:
 
 
 # --------------------------------------------------------------------------------------------
+
+
+def clearance_source(scenario: Scenario) -> str:
+    """``"markers"`` or ``"imu"``: where the scenario's controller takes its clearance from
+    (``clearance_source``; null, the default, is the markers)."""
+    return scenario.clearance_source or "markers"
 
 
 def resolved_participant(scenario: Scenario) -> Participant:
