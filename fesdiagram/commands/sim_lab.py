@@ -22,7 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a simulated lab to rehearse against (treadmill, walker, dynamometer)",
         description=(
             "Serve a simulated lab: an LSL marker stream (--lsl, default "
-            f"{DEFAULT_LSL}, 100 Hz) of what is on the treadmill belt, and a fake RehaMove3 on "
+            f"{DEFAULT_LSL}, 100 Hz) of what is on the treadmill belt, the shoes' IMUs on "
+            "stream '<name>-imu' (12 channels, 100 Hz), and a fake RehaMove3 on "
             "a pseudo-terminal whose decoded stimulation drives the simulated participant's "
             "muscles. Prints 'port: <pty>' and 'lsl: <name>' first, then reads console "
             "commands on stdin: 'speed V', 'slope DEG', 'shoes' (unloaded shoes on the belt), "
@@ -54,6 +55,7 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from fesdiagram.lab.sim_lab import sim_lab_of_scenario
+    from fesdiagram.lab.sim_lab_imu import imu_stream_name
     from fesdiagram.scenario.loading import load_scenario
 
     scenario = load_scenario(args.scenario, participant=args.participant)
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"sim-lab: scenario {scenario.name}, participant {scenario.participant}, walker "
               f"seed {lab.walker_spec.seed}, noise seed {args.seed}; treadmill "
               f"{lab.speed_m_s:g} m/s "
-              f"{lab.slope_deg:+g} deg; shoes on the belt", file=sys.stderr, flush=True)
+              f"{lab.slope_deg:+g} deg; shoes on the belt; IMUs on LSL stream "
+              f"{imu_stream_name(args.lsl)}", file=sys.stderr, flush=True)
         try:
             for line in sys.stdin:
                 answer, keep = lab.command(line)

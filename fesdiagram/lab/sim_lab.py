@@ -1,7 +1,8 @@
 """A simulated lab to rehearse a session against: a treadmill, a participant, a dynamometer.
 
 ``fesdiagram sim-lab`` serves a fake RehaMove3 on a pseudo-terminal and publishes one LSL marker
-stream (100 Hz, metres, channel labels ``LMTP1_X`` ...) of what stands on the simulated belt, one
+stream (100 Hz, metres, channel labels ``LMTP1_X`` ...) of what stands on the simulated belt, and
+beside it the shoes' IMUs (stream ``<name>-imu``, ``fesdiagram/lab/sim_lab_imu.py``), in one
 of four modes set from the treadmill console:
 
 - ``shoes``: the unloaded shoes lying flat on the belt (for ``fesdiagram calibrate ground``);
@@ -137,19 +138,34 @@ class TreadmillWalker:
     def __init__(self, participant: Any, speed_m_s: float, slope_deg: float, *, seed: int,
                  marker_noise_m: float) -> None:
         from pydrake.systems.analysis import Simulator
+        from pydrake.systems.framework import DiagramBuilder
 
         from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
+        from systems.plant.foot_kinematics import FootKinematics
+        from systems.plant.walker import default_shoes
 
         self.speed_m_s, self.slope_deg, self.seed = speed_m_s, slope_deg, seed
-        self.diagram = make_simulated_walker(
+        builder = DiagramBuilder()
+        walker = builder.AddSystem(make_simulated_walker(
             participant, Treadmill(speed_m_s=speed_m_s, slope_deg=slope_deg), seed=seed,
             options=WalkerOptions(marker_noise_m=marker_noise_m),
-        )
+        ))
+        # the shoes' motion, for the simulated IMU stream (systems/plant/foot_kinematics.py)
+        feet = builder.AddSystem(FootKinematics(
+            walker.GetSubsystemByName("walker_plant").core, default_shoes(participant)))
+        builder.Connect(walker.GetOutputPort("walker_state"), feet.GetInputPort("walker_state"))
+        builder.ExportInput(walker.GetInputPort("stimulation"), "stimulation")
+        for port in ("markers", "true_clearance_m"):
+            builder.ExportOutput(walker.GetOutputPort(port), port)
+        builder.ExportOutput(feet.GetOutputPort("foot_kinematics"), "foot_kinematics")
+        self.diagram = builder.Build()
+        self.diagram.set_name("sim_lab_walker")
         self._sim = Simulator(self.diagram)
         self._context = self._sim.get_mutable_context()
         self._stim = self.diagram.GetInputPort("stimulation")
         self._markers = self.diagram.GetOutputPort("markers")
         self._clearance = self.diagram.GetOutputPort("true_clearance_m")
+        self._feet = self.diagram.GetOutputPort("foot_kinematics")
         self._stim.FixValue(self._context, np.zeros(2 * NUM_CHANNELS))
         self._ticks = 0
 
@@ -166,6 +182,11 @@ class TreadmillWalker:
         self._ticks += 1
         self._sim.AdvanceTo(self._ticks * CONTROL_PERIOD_S)
         return np.array(self._markers.Eval(self._context))
+
+    def foot_kinematics(self) -> np.ndarray:
+        """The shoes' motion (2, 18) one tick before the markers of the last step
+        (``systems/plant/foot_kinematics.py``; NaN after the first step)."""
+        return np.array(self._feet.Eval(self._context)).reshape(2, -1)
 
     def true_clearance_m(self) -> np.ndarray:
         """Ground truth (left, right) [m], for checks only (the stream carries markers)."""
@@ -188,11 +209,14 @@ class SimLab:
     ``channels`` (the fake RehaMove3's output record, a new object at every change); decoded
     into the muscles' stimulation each frame. ``stimulator``: the fake RehaMove3 itself, for
     the console's device faults (``fesdiagram/lab/sim_lab_faults.py``; None: none).
+    ``imu``: the shoes' IMUs and their stream (``fesdiagram/lab/sim_lab_imu.py``; None: none),
+    one sample published with every marker frame.
     """
 
     def __init__(self, shoes: dict[str, Any], lsl_name: str, params: SimLabParams, *,
                  walker: WalkerSpec | None = None,
-                 device: Callable[[], Any] | None = None, stimulator: Any = None) -> None:
+                 device: Callable[[], Any] | None = None, stimulator: Any = None,
+                 imu: Any = None) -> None:
         from systems.mocap.lsl_client import layout_channel_labels
         from systems.mocap.lsl_library import pylsl as lsl_module
 
@@ -206,6 +230,8 @@ class SimLab:
         self.mode = "shoes"
         self._device = device or (lambda: _IDLE)
         self._stimulator = stimulator
+        self.imu = imu
+        self._rows: np.ndarray | None = None  # the walker's shoe motion of the last frame
         self.faults = LabFaults()
         self._walker: TreadmillWalker | None = None
         self._sync = False
@@ -256,8 +282,11 @@ class SimLab:
         faults on; steps the walker or the dynamometer."""
         frame = self._frame()
         with self._lock:
-            slope = self._walker.slope_deg if self.mode == "walk" and self._walker else \
-                self.slope_deg
+            walking = self.mode == "walk" and self._walker is not None
+            slope = self._walker.slope_deg if walking else self.slope_deg
+            rows, self._rows = (self._rows if walking else None), None
+        if self.imu is not None:
+            self.imu.publish(rows, slope)
         return self.faults.apply(frame, self.shoes, slope, time.monotonic())
 
     def _frame(self) -> np.ndarray:
@@ -265,7 +294,9 @@ class SimLab:
         with self._lock:
             mode = self.mode
             if mode == "walk" and self._walker is not None:
-                return self._walker.step(self.stimulation())
+                frame = self._walker.step(self.stimulation())
+                self._rows = self._walker.foot_kinematics()
+                return frame
             if mode == "dyno" and self._dyno is not None:
                 c = CHANNELS.index(self._dyno.channel)
                 stim = self.stimulation()
@@ -406,10 +437,14 @@ def sim_lab_of_scenario(scenario: Any, lsl_name: str, seed: int) -> tuple[SimLab
     """The simulated lab of a loaded scenario (``fesdiagram sim-lab``): its participant's
     shoes on the belt, its walker (the scenario's seed and marker noise, the default noise for
     a station that is not ``!SimulatedWalker``) at its speed and slope, and a fake RehaMove3
-    (unstarted) whose executed output drives the walker's muscles. ``seed``: the static poses'
-    capture noise and the dynamometer's."""
+    (unstarted) whose executed output drives the walker's muscles, and the shoes' IMUs
+    (the scenario's ``imu`` section or its defaults; ``fesdiagram/lab/sim_lab_imu.py``).
+    ``seed``: the static poses' capture noise, the dynamometer's and, without an ``imu``
+    section, the IMUs'."""
+    from fesdiagram.lab.sim_lab_imu import LabImu
     from fesdiagram.scenario.schema import SimulatedWalker, resolved_participant
     from systems.hardware.fake_rehamove3 import FakeRehaMove3, FakeRehaMove3Params
+    from systems.imu.config import ImuConfig
     from systems.shoe import participant_shoes
 
     person = resolved_participant(scenario)
@@ -418,8 +453,9 @@ def sim_lab_of_scenario(scenario: Any, lsl_name: str, seed: int) -> tuple[SimLab
         SimulatedWalker().marker_noise_m
     spec = WalkerSpec(person, int(scenario.seeds.walker), float(noise))
     fake = FakeRehaMove3(FakeRehaMove3Params())
-    lab = SimLab(participant_shoes(person.shoe_mesh, person.shoe_markers), lsl_name,
-                 SimLabParams(seed=seed), walker=spec, device=lambda: fake.core.output,
-                 stimulator=fake)
+    shoes = participant_shoes(person.shoe_mesh, person.shoe_markers)
+    imu = LabImu(shoes, scenario.imu or ImuConfig(), lsl_name, seed)
+    lab = SimLab(shoes, lsl_name, SimLabParams(seed=seed), walker=spec,
+                 device=lambda: fake.core.output, stimulator=fake, imu=imu)
     lab.speed_m_s, lab.slope_deg = scenario.speed_m_s, scenario.slope_deg
     return lab, fake

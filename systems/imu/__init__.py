@@ -34,9 +34,10 @@ from systems.imu.kinematics import (
     KINEMATICS_SIZE,
     ShoeTrajectory,
     ideal_imu,
+    standing_prelude,
     trajectory_from_poses,
 )
-from systems.imu.sensor import ImuSensor, simulate_imu
+from systems.imu.sensor import ImuSensor, SensorStream, simulate_imu
 from systems.imu.spec import (
     BMI270,
     GRAVITY_M_S2,
@@ -63,6 +64,7 @@ __all__ = [
     "MarkerImu",
     "MountCalibration",
     "SensorMount",
+    "SensorStream",
     "ShoeTrajectory",
     "calibrate_mount",
     "ideal_imu",
@@ -72,5 +74,6 @@ __all__ = [
     "mount_from_angular_velocity",
     "shoe_poses",
     "simulate_imu",
+    "standing_prelude",
     "trajectory_from_poses",
 ]

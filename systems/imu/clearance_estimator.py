@@ -290,6 +290,9 @@ class ImuClearanceEstimator(LeafSystem):
 
     Both outputs are state (updated every ``params.period_s`` at ``params.offset_s``): the
     clearance of the samples up to a tick is on the port from that tick's update on.
+    ``prelude_imu`` (N, S, 6): samples before t = 0 (a session's static pose; the sensor's
+    ``prelude_imu``), stepped over at construction: the block starts from the filter they
+    leave (:meth:`run` too).
     """
 
     def __init__(
@@ -303,6 +306,7 @@ class ImuClearanceEstimator(LeafSystem):
         *,
         batch: int = 1,
         ground_velocity_m_s: Sequence[float] | Sequence[Sequence[float]] = (0.0, 0.0, 0.0),
+        prelude_imu: np.ndarray | None = None,
         name: str | None = None,
     ) -> None:
         super().__init__()
@@ -344,6 +348,9 @@ class ImuClearanceEstimator(LeafSystem):
             x[ek.ES_OUT_SD] = np.nan
             x[ek.ES_OUT_FLAGS] = float(ek.FLAG_NOT_INITIALISED)
         self._x0 = x0
+        if prelude_imu is not None:  # the block starts where the prelude leaves the filter
+            x0 = self._step_over(x0.copy(), prelude_imu)[0]
+            self._x0 = x0
         self._imu = self.DeclareVectorInputPort("imu", batch * self.samples_per_tick * IMU_SIZE)
         self._xd = int(self.DeclareDiscreteState(x0))
         estimate_group = self.DeclareDiscreteState(self._outputs(x0)[0])
@@ -368,12 +375,10 @@ class ImuClearanceEstimator(LeafSystem):
         discrete_state.get_mutable_value(self._estimate)[:] = estimate
         discrete_state.get_mutable_value(self._status)[:] = status
 
-    def run(self, imu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step a fresh copy of the initial state over recorded samples: ``imu`` (N, S, 6)
-        (or (S, 6) when ``batch`` is 1), S a multiple of the samples per tick. Returns
-        ``(estimate (T, N, 2), status (T, N, 4))`` (without the N axis when ``batch`` is 1),
-        row ``k`` what the ports show from tick ``k``'s update on: the same compiled kernel as
-        the block, for offline evaluation (benchmarks, tests)."""
+    def _step_over(self, x: np.ndarray, imu: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """Step state ``x`` in place over samples ``imu`` ((N, S, 6) or (S, 6) when
+        ``batch`` is 1); returns ``(x, estimate (T, N, 2), status (T, N, 4), solo)``."""
         samples = np.asarray(imu, dtype=float)
         solo = samples.ndim == 2
         if solo:
@@ -388,7 +393,6 @@ class ImuClearanceEstimator(LeafSystem):
         ticks = samples.shape[1] // k
         per_tick = np.ascontiguousarray(
             samples.reshape(self.batch, ticks, k * IMU_SIZE).transpose(1, 0, 2))
-        x = self._x0.copy()
         estimate = np.empty((ticks, self.batch, 2))
         status = np.empty((ticks, self.batch, 4))
         for t in range(ticks):
@@ -396,4 +400,13 @@ class ImuClearanceEstimator(LeafSystem):
             e, s = self._outputs(x)
             estimate[t] = e.reshape(self.batch, 2)
             status[t] = s.reshape(self.batch, 4)
+        return x, estimate, status, solo
+
+    def run(self, imu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step a fresh copy of the initial state over recorded samples: ``imu`` (N, S, 6)
+        (or (S, 6) when ``batch`` is 1), S a multiple of the samples per tick. Returns
+        ``(estimate (T, N, 2), status (T, N, 4))`` (without the N axis when ``batch`` is 1),
+        row ``k`` what the ports show from tick ``k``'s update on: the same compiled kernel as
+        the block, for offline evaluation (benchmarks, tests)."""
+        _, estimate, status, solo = self._step_over(self._x0.copy(), imu)
         return (estimate[:, 0], status[:, 0]) if solo else (estimate, status)

@@ -100,6 +100,17 @@ class ImuConfig:
             except ValueError as exc:
                 raise ValueError(f"mount.{exc}") from None
 
+    def foot_seeds(self) -> tuple[int, int]:
+        """The seeds of the left and the right sensor, from ``seed`` (resolved on loading):
+        ``SeedSequence([seed, k])``, k = 0 left, 1 right (two independent sensors)."""
+        import numpy as np
+
+        if self.seed is None:
+            raise ValueError("seed: null; load the scenario (load_scenario resolves it)")
+        return tuple(  # type: ignore[return-value]
+            int(np.random.SeedSequence([int(self.seed), k]).generate_state(1, np.uint32)[0])
+            for k in (0, 1))
+
     def spec(self) -> ImuSpec:
         """The sensor's figures: the preset at ``rate_hz``, errors times ``noise_scale``."""
         return IMU_PRESETS[self.preset].with_rate(self.rate_hz).scaled_errors(self.noise_scale)

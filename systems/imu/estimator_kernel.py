@@ -679,7 +679,11 @@ def _restart_history(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray)
 
 @njit(cache=True)
 def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int) -> None:
-    """One IMU sample ``imu[o:o + 6]`` (NaN = lost) through detector, strapdown and updates."""
+    """One IMU sample ``imu[o:o + 6]`` (NaN = lost) through detector, strapdown and updates.
+
+    Long: one compiled sample of the filter, the detector, the strapdown and the foot-flat
+    updates in the order they apply, with no call between them that numba would not inline.
+    """
     f = np.empty(3)
     w = np.empty(3)
     known = True

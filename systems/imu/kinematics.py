@@ -158,6 +158,9 @@ def trajectory_from_poses(
     ``trim_s``: what is cut at both ends of each run, where the filter and the spline are least
     accurate (default one cutoff period, 0 without a filter). Output samples at ``k / rate_hz``
     within ``[t[0], t[-1]]``; NaN outside the kept runs.
+
+    Long: the documented filter's steps (bridge, split, low-pass, splines, trim) in the order
+    the module docstring gives them, each a few lines.
     """
     t = np.asarray(t, dtype=float)
     rotation = np.asarray(rotation, dtype=float)
@@ -221,3 +224,31 @@ def trajectory_from_poses(
         out["w"][keep] = np.einsum("nij,nj->ni", rk, rspline(tk, 1))
         out["al"][keep] = np.einsum("nij,nj->ni", rk, rspline(tk, 2))
     return ShoeTrajectory(t_out, rot_out, out["p"], out["v"], out["a"], out["w"], out["al"])
+
+
+STANDING_S: float = 3.0
+"""A session's static pose before walking [s] (``docs/imu.md``, "Calibration": 2-5 s)."""
+UNSEEN_S: float = 0.1
+"""The step from the static pose into walking that the prelude does not show [s]: lost
+samples, longer than the estimator bridges, so its first walking stance re-anchors."""
+
+
+def standing_prelude(slope_deg: float, rate_hz: float, seconds: float = STANDING_S,
+                     unseen_s: float = UNSEEN_S) -> np.ndarray:
+    """Kinematics rows (S, 18) of a shoe standing flat on a belt at ``slope_deg`` [deg]
+    (rising along +X, ``GroundPlane.from_slope``) for ``seconds``, carried by it at constant
+    velocity (no acceleration, no rotation), then ``unseen_s`` of unknown motion (NaN):
+    the static pose a simulated session starts with before its walker walks
+    (``systems/plant/foot_kinematics.py``). Where the shoe stands does not matter: the
+    first walking stance re-anchors the position and attitude, keeping the biases the
+    filter learnt standing."""
+    if not (math.isfinite(seconds) and 0.5 <= seconds <= 60.0):
+        raise ValueError(f"seconds: got {seconds!r}, must be in [0.5, 60] s")
+    a = math.radians(slope_deg)
+    c, s = math.cos(a), math.sin(a)
+    still = int(round(seconds * rate_hz))
+    unseen = int(round(unseen_s * rate_hz))
+    rows = np.zeros((still + unseen, KINEMATICS_SIZE))
+    rows[:, KIN_R:KIN_R + 9] = (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)  # toe up by the slope
+    rows[still:] = np.nan
+    return rows

@@ -157,7 +157,10 @@ class ImuSensor(LeafSystem):
 
     ``spec``, ``mount`` and ``seed`` are one value for all instances or a sequence of N.
     State: per instance the sample counter and the drifting biases (discrete, stepped every
-    ``period_s`` at ``offset_s``).
+    ``period_s`` at ``offset_s``). ``prelude``: kinematics rows (N, S, 18) of the motion
+    before t = 0 (a session's static pose), read at construction: the block starts where
+    they end, and :attr:`prelude_imu` (N, S, 6) holds what the sensors read (the estimator's
+    ``prelude_imu``).
     """
 
     def __init__(
@@ -170,6 +173,7 @@ class ImuSensor(LeafSystem):
         period_s: float = CONTROL_PERIOD_S,
         offset_s: float = 0.0,
         gravity_m_s2: float = GRAVITY_M_S2,
+        prelude: np.ndarray | None = None,
         name: str = "imu",
     ) -> None:
         super().__init__()
@@ -188,6 +192,7 @@ class ImuSensor(LeafSystem):
                   for s, m, seed in zip(specs, mounts, seeds, strict=True)]
         self._params = np.ascontiguousarray(np.array([p for p, _ in packed]))
         x0 = np.concatenate([x for _, x in packed])
+        self.prelude_imu = self._run_prelude(prelude, x0)
         k = self.samples_per_tick
         self._kin = self.DeclareVectorInputPort("shoe_kinematics", batch * k * KINEMATICS_SIZE)
         group = self.DeclareDiscreteState(x0)
@@ -198,6 +203,24 @@ class ImuSensor(LeafSystem):
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset_s, self._update)
 
+    def _run_prelude(self, prelude: np.ndarray | None, x0: np.ndarray) -> np.ndarray:
+        """What the sensors read over ``prelude`` (N, S, 18) (or (S, 18) for one sensor):
+        the motion before t = 0 (a session's static pose), through the same kernel; ``x0``
+        is stepped past it in place (the block starts where the prelude ends). Returns the
+        readings (N, S, 6) (S = 0 without a prelude)."""
+        if prelude is None:
+            return np.empty((self.batch, 0, IMU_SIZE))
+        rows = np.asarray(prelude, dtype=float)
+        if rows.ndim == 2:
+            rows = rows[None]
+        if rows.ndim != 3 or rows.shape[0] != self.batch or rows.shape[2] != KINEMATICS_SIZE:
+            raise ValueError(f"prelude: got shape {np.shape(prelude)}, must be ({self.batch}, "
+                             f"S, {KINEMATICS_SIZE})")
+        out = np.empty((self.batch, rows.shape[1], IMU_SIZE))
+        sensor_tick(x0, np.ascontiguousarray(rows).ravel(), self._params, out.ravel(),
+                    rows.shape[1], True)
+        return out
+
     def _calc_imu(self, context: Context, output: BasicVector) -> None:
         state = np.array(context.get_discrete_state(self._xd).value())  # not stepped here
         sensor_tick(state, self._kin.Eval(context), self._params, output.get_mutable_value(),
@@ -207,3 +230,25 @@ class ImuSensor(LeafSystem):
         scratch = np.empty(self.batch * self.samples_per_tick * IMU_SIZE)
         sensor_tick(discrete_state.get_mutable_value(self._xd), self._kin.Eval(context),
                     self._params, scratch, self.samples_per_tick, True)
+
+
+class SensorStream:
+    """Sensors read one sample at a time, outside a Diagram (a simulated lab's live stream:
+    ``fesdiagram/lab/sim_lab.py``): the same kernel and numbers as :class:`ImuSensor` and
+    :func:`simulate_imu` for the same rows and seeds. ``spec``, ``mount``, ``seed``: one per
+    sensor (N)."""
+
+    def __init__(self, spec: Sequence[ImuSpec], mount: Sequence[SensorMount],
+                 seed: Sequence[int], gravity_m_s2: float = GRAVITY_M_S2) -> None:
+        packed = [pack_sensor(s, m, sd, gravity_m_s2)
+                  for s, m, sd in zip(spec, mount, seed, strict=True)]
+        self._params = np.ascontiguousarray(np.array([p for p, _ in packed]))
+        self._state = np.concatenate([x for _, x in packed])
+        self.count = len(packed)
+
+    def read(self, rows: np.ndarray) -> np.ndarray:
+        """One sample (N, 6) of each sensor for kinematics rows (N, 18) (NaN: unknown)."""
+        kin = np.ascontiguousarray(rows, dtype=float).reshape(self.count * KINEMATICS_SIZE)
+        out = np.empty(self.count * IMU_SIZE)
+        sensor_tick(self._state, kin, self._params, out, 1, True)
+        return out.reshape(self.count, IMU_SIZE)

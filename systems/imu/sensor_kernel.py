@@ -127,7 +127,11 @@ def sensor_tick(
 ) -> None:
     """Write one tick's K IMU samples of every instance into ``out``; with ``commit`` also step
     ``state`` past them (the block's update), without it leave ``state`` as it is (the block's
-    output, a pure function of state and input)."""
+    output, a pure function of state and input).
+
+    Long: one compiled tick of every sensor instance: the rigid-body reading, the error
+    model's draws and the output word in one loop, as the block calls it once per tick.
+    """
     n_inst = params.shape[0]
     k = samples_per_tick
     ideal = np.empty(6)

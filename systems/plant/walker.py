@@ -11,7 +11,8 @@ with the ports of ``docs/ports.md``:
   dorsiflexion positive; hip is relative to the pelvis as in Plug-in Gait),
   ``true_events`` (6: heel_strike, toe_off, swing of left then right; the first two are 1 for
   the one sample after the event), ``muscle_activation`` (4, 0..1 per channel) and ``fatigue``
-  (4, Riener fitness per channel, 1 = fresh).
+  (4, Riener fitness per channel, 1 = fresh); ``walker_state`` (the whole state vector, for
+  ``systems/plant/foot_kinematics.py``).
 
 Everything a controller may not read (clearance, angles, events, activation, fatigue) is ground
 truth for analysis only. See ``docs/plant.md`` for the model.
@@ -214,6 +215,9 @@ def make_simulated_walker(
     builder.ExportInput(plant.get_input_port(0), "stimulation")
     for i, (port, _) in enumerate(OUTPUT_SIZES):
         builder.ExportOutput(demux.get_output_port(i), port)
+    # the whole state, for blocks that read the walker's pose beyond its outputs
+    # (systems/plant/foot_kinematics.py: the shoes' motion for a simulated IMU)
+    builder.ExportOutput(plant.GetOutputPort("state"), "walker_state")
     diagram = builder.Build()
     diagram.set_name("walker")
     return diagram

@@ -802,6 +802,37 @@ def write_outputs(
     return hn, cr_l, cr_r
 
 
+FOOT_POSE_SIZE = 6
+"""Per leg (left, right) the ankle joint centre's lab x, z [m] and the shoe's pitch [rad]
+(toe up positive): :func:`foot_pose`."""
+
+
+@njit("void(float64[::1], float64[::1], int64[::1], float64[:, :, :, :, ::1], "
+      "float64[:, :, :, ::1], float64[::1], float64[::1])", cache=True)
+def foot_pose(
+    x: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    support: np.ndarray,
+    toe: np.ndarray,
+    scratch: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The noise-free pose of both shoes in the walker state ``x`` (after a tick) into ``out``
+    (:data:`FOOT_POSE_SIZE`): :func:`write_outputs` on a copy (``scratch``, ``STATE_SIZE``)
+    at the state's own phases, so the pose is the one its markers were made from, before
+    their measurement noise (``systems/plant/foot_kinematics.py`` differentiates it)."""
+    for j in range(x.shape[0]):
+        scratch[j] = x[j]
+    phi = x[I_PHI]
+    write_outputs(scratch, fp, ip, support, toe, (phi + 0.5) % 1.0, phi)
+    for leg in range(2):
+        ko = I_KIN + 15 * leg
+        out[3 * leg] = scratch[O_ANKLE + ANKLE_STRIDE * leg]
+        out[3 * leg + 1] = scratch[O_ANKLE + ANKLE_STRIDE * leg + 2]
+        out[3 * leg + 2] = x[ko] - x[ko + 1] + x[ko + 2] + x[I_E + 2 * leg]
+
+
 @njit(cache=True)
 def _strategy_shapes(sw: float) -> tuple:
     """Shapes of the clearance strategy over the swing fraction ``sw`` and their first two

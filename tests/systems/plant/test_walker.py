@@ -25,6 +25,7 @@ PORTS = {
     "toe_contact": 2,
     "muscle_activation": 4,
     "fatigue": 4,
+    "walker_state": STATE_SIZE,  # the whole state, for systems/plant/foot_kinematics.py
 }
 
 

@@ -1,0 +1,157 @@
+"""FootKinematics: the walker's shoes as rigid bodies in motion, for a simulated foot-worn IMU.
+
+The walker (``systems/plant/walker_kernel.py``) is a sagittal chain evaluated once per 10 ms
+tick: each tick it puts each shoe at the ankle joint centre ``A = (a_x, y_0, a_z)`` pitched by
+``phi`` (toe up positive; ``systems/plant/leg_geometry.py``: a shoe point ``s`` is at
+``A + R(phi) (s - s_ankle)``). :func:`~systems.plant.walker_kernel.foot_pose` gives that pose
+without the markers' measurement noise. This block turns the poses into the
+``shoe_kinematics`` rows :class:`~systems.imu.sensor.ImuSensor` reads (``docs/imu.md``)::
+
+    R     = R_y(-phi)                                     shoe -> lab (pitch up = about -y)
+    o     = A + R (-s_ankle)                              the shoe frame's origin [m]
+    w     = (0, -phi', 0),  alpha = (0, -phi'', 0)        [rad/s], [rad/s^2]
+    a_o   = o''                                           [m/s^2]
+
+The walker's motion exists at its ticks only, so the derivatives are central differences of
+the tick poses (``f' = (f_{k+1} - f_{k-1}) / 2h``, ``f'' = (f_{k+1} - 2 f_k + f_{k-1}) / h^2``:
+exact for a cubic; integrated twice by a strapdown they give the poses back to second order):
+the row on the port while the walker shows pose ``k + 1`` is the motion at pose ``k``, **one
+tick (10 ms) older than the markers** (a wireless IMU's own latency is 10-30 ms). Before two
+poses are known the row is NaN (motion unknown). One sample per tick: a 100 Hz IMU.
+
+**Batch.** ``batch = N`` walkers (``walker_state`` N x ``STATE_SIZE``, instance-major, as the
+batched walker's ``WalkerPlant``); out ``foot_kinematics`` N x 2 legs x 18.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from systems.imu.kinematics import KINEMATICS_SIZE
+from systems.plant import walker_kernel as wk
+from systems.plant.walker_core import STATE_SIZE, WalkerCore
+
+LEGS_PER_WALKER = 2
+_HISTORY = 2 * wk.FOOT_POSE_SIZE + 1
+"""Per instance: the last two poses (the newer first) and how many poses were seen (0-2)."""
+
+
+def _origin(pose: np.ndarray, leg: int, ankle_xz: np.ndarray) -> tuple[float, float]:
+    """The lab (x, z) [m] of ``leg``'s shoe-frame origin in ``pose`` (6): ``A + R (-s_ankle)``."""
+    ax, az, phi = pose[3 * leg:3 * leg + 3]
+    c, s = math.cos(phi), math.sin(phi)
+    rx, rz = -ankle_xz[leg, 0], -ankle_xz[leg, 1]
+    return ax + c * rx - s * rz, az + s * rx + c * rz
+
+
+def _rotation(phi: float) -> tuple[float, ...]:
+    """``R_y(-phi)`` row-major: the shoe (pitched toe-up by ``phi``) -> lab."""
+    c, s = math.cos(phi), math.sin(phi)
+    return (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+
+
+def kinematics_rows(newest: np.ndarray, middle: np.ndarray, oldest: np.ndarray, h: float,
+                    ankle_xz: np.ndarray) -> np.ndarray:
+    """Kinematics rows (2, 18) at ``middle`` from three consecutive poses (6 each) ``h`` [s]
+    apart (module docstring); ``ankle_xz`` (2, 2): the ankle in each shoe's frame [m]."""
+    out = np.empty((LEGS_PER_WALKER, KINEMATICS_SIZE))
+    for leg in range(LEGS_PER_WALKER):
+        (nx, nz), (mx, mz), (ox, oz) = (_origin(p, leg, ankle_xz)
+                                        for p in (newest, middle, oldest))
+        j = 3 * leg + 2
+        rate = (newest[j] - oldest[j]) / (2.0 * h)
+        accel = (newest[j] - 2.0 * middle[j] + oldest[j]) / (h * h)
+        out[leg, 0:9] = _rotation(middle[j])
+        out[leg, 9:12] = (0.0, -rate, 0.0)
+        out[leg, 12:15] = (0.0, -accel, 0.0)
+        # the lateral position is constant: no acceleration along y
+        out[leg, 15:18] = ((nx - 2.0 * mx + ox) / (h * h), 0.0, (nz - 2.0 * mz + oz) / (h * h))
+    return out
+
+
+class FootKinematics(LeafSystem):
+    """The shoes' rigid-body motion of ``batch`` walkers (module docstring).
+
+    ``cores``: each walker's :class:`WalkerCore` (``WalkerPlant.cores``); ``shoes``: each
+    walker's ``(left, right)`` shoes (what it was built with: ``default_shoes``), one pair or
+    one per instance. In ``walker_state`` (N x STATE_SIZE); out ``foot_kinematics`` (N x 2 x
+    18, rows ``[R (9), w (3), alpha (3), a_o (3)]``) and ``shoe_pose`` (N x 2 x 12: the
+    middle pose's ``[R (9), o (3)]``, for tests and views).
+    """
+
+    def __init__(self, cores: WalkerCore | Sequence[WalkerCore],
+                 shoes: Sequence[object], *, batch: int = 1,
+                 name: str = "foot_kinematics") -> None:
+        super().__init__()
+        from systems.imu.sensor import per_instance
+
+        core_list = per_instance("cores", cores, batch, WalkerCore)
+        pairs = [tuple(shoes)] * batch if len(shoes) == 2 and not isinstance(
+            shoes[0], tuple) else [tuple(p) for p in shoes]
+        if len(pairs) != batch or any(len(p) != 2 for p in pairs):
+            raise ValueError(f"shoes: got {len(pairs)} pairs, must be one (left, right) pair "
+                             f"or batch ({batch}) of them")
+        periods = {c.h for c in core_list}
+        if len(periods) != 1:
+            raise ValueError(f"cores: got periods {sorted(periods)} s; a batch shares one")
+        self.set_name(name)
+        self.batch = batch
+        self.h = periods.pop()
+        self._args = [(c.kernel_args[0], c.kernel_args[1], c.kernel_args[4], c.kernel_args[5])
+                      for c in core_list]
+        self._ankle = []
+        self._y0 = []
+        for core, pair in zip(core_list, pairs, strict=True):
+            ankle = np.array([np.asarray(s.ankle_position, dtype=float) for s in pair])
+            self._ankle.append(ankle[:, [0, 2]])
+            marker_y = np.array([np.asarray(s.marker_positions, dtype=float)[0, 1]
+                                 for s in pair])
+            template_y = core.marker_template[[0, 4], 1]  # each shoe's first marker
+            self._y0.append(template_y - marker_y)
+        self._scratch = np.empty(STATE_SIZE)
+        self._state_in = self.DeclareVectorInputPort("walker_state", batch * STATE_SIZE)
+        self._hist = int(self.DeclareDiscreteState(np.zeros(batch * _HISTORY)))
+        self.DeclareVectorOutputPort("foot_kinematics",
+                                     batch * LEGS_PER_WALKER * KINEMATICS_SIZE, self._calc)
+        self.DeclareVectorOutputPort("shoe_pose", batch * LEGS_PER_WALKER * 12, self._calc_pose)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.h, 0.0, self._update)
+
+    def _pose(self, x: np.ndarray, i: int) -> np.ndarray:
+        out = np.empty(wk.FOOT_POSE_SIZE)
+        state = np.ascontiguousarray(x[i * STATE_SIZE:(i + 1) * STATE_SIZE])
+        wk.foot_pose(state, *self._args[i], self._scratch, out)
+        return out
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        x = self._state_in.Eval(context)
+        hist = context.get_discrete_state(self._hist).value()
+        out = output.get_mutable_value().reshape(self.batch, LEGS_PER_WALKER, KINEMATICS_SIZE)
+        for i in range(self.batch):
+            h = hist[i * _HISTORY:(i + 1) * _HISTORY]
+            if h[-1] < 2:
+                out[i] = np.nan  # motion unknown until two poses are known
+                continue
+            out[i] = kinematics_rows(self._pose(x, i), h[:6], h[6:12], self.h, self._ankle[i])
+
+    def _calc_pose(self, context: Context, output: BasicVector) -> None:
+        hist = context.get_discrete_state(self._hist).value()
+        out = output.get_mutable_value().reshape(self.batch, LEGS_PER_WALKER, 12)
+        for i in range(self.batch):
+            middle = hist[i * _HISTORY:i * _HISTORY + 6]
+            for leg in range(LEGS_PER_WALKER):
+                ox, oz = _origin(middle, leg, self._ankle[i])
+                out[i, leg, :9] = _rotation(middle[3 * leg + 2])
+                out[i, leg, 9:] = (ox, self._y0[i][leg], oz)
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        x = self._state_in.Eval(context)
+        hist = discrete_state.get_mutable_value(self._hist)
+        for i in range(self.batch):
+            h = hist[i * _HISTORY:(i + 1) * _HISTORY]
+            h[6:12] = h[:6]
+            h[:6] = self._pose(x, i)
+            h[-1] = min(2.0, h[-1] + 1.0)
