@@ -84,6 +84,21 @@ CHECK_SIGNALS: tuple[LegSignal, ...] = (
 )
 """The set-up checks' signals: the controller's output ``<port>`` (2: left, right) is logged as
 ``<leg>/<key>`` (``docs/logs.md``; logs before issue 26 lack them)."""
+IMU_SIGNALS: tuple[LegSignal, ...] = (
+    LegSignal("imu_clearance", "imu_clearance_m", np.float64),
+    LegSignal("imu_clearance_valid", "imu_clearance_valid", np.int8),
+    LegSignal("imu_stance", "imu_stance", np.int8),
+    LegSignal("imu_clearance_sd_m", "imu_clearance_sd_m", np.float64),
+    LegSignal("imu_unaided_s", "imu_unaided_s", np.float64),
+    LegSignal("imu_flags", "imu_flags", np.int8),
+    LegSignal("marker_clearance", "marker_clearance_m", np.float64),
+    LegSignal("marker_clearance_valid", "marker_clearance_valid", np.int8),
+)
+"""The foot-worn IMU's per-leg signals, exported by a controller whose scenario has an ``imu``
+section as ``<leg>.<port>`` and logged as ``<leg>/<key>`` (``docs/logs.md``): the IMU
+estimator's clearance, validity and status (``systems.imu.STATUS_FIELDS``) and, beside them,
+the marker estimator's clearance (``<leg>/clearance_m`` is whichever ``clearance_source``
+the controller used). Logs of scenarios without an ``imu`` section lack them."""
 LEG_JOINTS: tuple[str, ...] = ("hip_deg", "knee_deg", "ankle_deg")
 """Per-leg joint angle keys, in the order of the station's ``joint_angles_deg`` per leg."""
 LEG_SIMULATION_FIELDS: frozenset[str] = frozenset({"clearance_true_m", *LEG_JOINTS})

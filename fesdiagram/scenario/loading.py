@@ -52,7 +52,7 @@ from fesdiagram.scenario.schema import (
 from fesdiagram.scenario.seeds import resolve_seeds
 from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
 from fesdiagram.yaml_reading import read_raw
-from systems.imu.config import ImuConfig, LslImu
+from systems.imu.config import ImuConfig
 from systems.plant.participant import Participant
 
 
@@ -163,27 +163,14 @@ def _resolve_imu(scenario: Scenario) -> None:
 
 
 def _imu_errors(scenario: Scenario) -> list[str]:
-    """The ``imu`` section's own checks and what it must agree with: its source and the
-    station (a simulated walker moves once per 10 ms tick: 100 Hz only), and
-    ``clearance_source: imu`` needs an IMU."""
-    imu = scenario.imu
-    if imu is None:
+    """The ``imu`` section's own checks (what it must agree with in the station the run
+    uses is checked with the plan: ``fesdiagram/scenario/plan.py``, :func:`imu_plan`)."""
+    if scenario.imu is None:
         return []
     try:
-        imu.validate()
+        scenario.imu.validate()
     except ValueError as exc:
         return [_block_error("imu", exc)]
-    station = scenario.station
-    live = isinstance(station, LiveMarkers)
-    if live and not isinstance(imu.source, LslImu):
-        return ["field 'imu.source': got !StationImu, a live station (!LiveMarkers) needs "
-                "!LslImu {name: STREAM} (or 'fesdiagram run --imu lsl:NAME')"]
-    if not live and isinstance(imu.source, LslImu):
-        return [f"field 'imu.source': got !LslImu, the station !{type(station).__name__} "
-                "makes its own IMU (allowed: !StationImu)"]
-    if isinstance(station, SimulatedWalker) and imu.rate_hz != 100.0:
-        return [f"field 'imu.rate_hz': got {imu.rate_hz!r}, the simulated walker moves once "
-                "per 10 ms tick, allowed 100 Hz"]
     return []
 
 

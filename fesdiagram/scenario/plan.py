@@ -11,16 +11,27 @@ The controller builder (``fesdiagram/builders/controller.py``) builds the Diagra
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from fesdiagram.scenario.run_setup import RunSetup
-from fesdiagram.scenario.schema import Scenario, condition_controllers, resolved_participant
+from fesdiagram.scenario.schema import (
+    C3dReplay,
+    LiveMarkers,
+    Scenario,
+    SimulatedWalker,
+    clearance_source,
+    condition_controllers,
+    resolved_participant,
+)
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
 from systems.channels import CHANNELS, MUSCLES, channel_name
 from systems.clearance_estimator import ClearanceParams
 from systems.control_stages import ControlStages
 from systems.ground_monitor import GroundMonitorParams
 from systems.ilc import IterativeLearningConfig
+from systems.imu.clearance_estimator import ImuClearanceParams
+from systems.imu.config import ImuConfig, LslImu
 from systems.marker_monitor import MarkerMonitorParams
 from systems.markers import LEGS
 from systems.plant.participant import Participant
@@ -60,6 +71,48 @@ class ChannelPlan:
 
 
 @dataclass(frozen=True)
+class ImuPlan:
+    """The foot-worn IMU's estimators (a scenario with an ``imu`` section): the section, the
+    estimator's settings (the phase stage, so the clearance is on the port for the same
+    step's controllers, as the marker estimator's), the ground's velocity under the feet
+    [m/s] and whether the controller takes its clearance from it (``clearance_source``)."""
+
+    config: ImuConfig
+    estimator: ImuClearanceParams
+    ground_velocity_m_s: tuple[float, float, float]
+    controls: bool
+
+
+def belt_velocity(scenario: Scenario, station: object) -> tuple[float, float, float]:
+    """The ground's velocity under the feet [m/s]: a treadmill belt's,
+    ``-v (cos a, 0, sin a)`` for the simulated walker and a live session (on the lab's
+    treadmill at the scenario's speed and slope); 0 for a replay (the shipped recordings are
+    overground)."""
+    if isinstance(station, C3dReplay):
+        return (0.0, 0.0, 0.0)
+    a = math.radians(scenario.slope_deg)
+    v = scenario.speed_m_s
+    return (-v * math.cos(a), 0.0, -v * math.sin(a))
+
+
+def imu_plan(scenario: Scenario, stages: ControlStages, station: object) -> ImuPlan | None:
+    """The IMU plan of a scenario run against ``station`` (None: no ``imu`` section).
+    ``ValueError`` naming the field when the section does not fit the station: a live one
+    needs ``source: !LslImu``; the simulated walker moves once per tick (100 Hz). The other
+    stations make their own IMU whatever the ``source`` (a file that runs live simulates)."""
+    if scenario.imu is None:
+        return None
+    if isinstance(station, LiveMarkers) and not isinstance(scenario.imu.source, LslImu):
+        raise ValueError("field 'imu.source': got !StationImu, a live station (!LiveMarkers) "
+                         "needs !LslImu {name: STREAM} (or 'fesdiagram run --imu lsl:NAME')")
+    if isinstance(station, SimulatedWalker) and scenario.imu.rate_hz != 100.0:
+        raise ValueError(f"field 'imu.rate_hz': got {scenario.imu.rate_hz!r}, the simulated "
+                         "walker moves once per 10 ms tick, allowed 100 Hz")
+    return ImuPlan(scenario.imu, ImuClearanceParams(offset_s=stages.offset_s("phase")),
+                   belt_velocity(scenario, station), clearance_source(scenario) == "imu")
+
+
+@dataclass(frozen=True)
 class ControllerPlan:
     """Everything the controller diagram is built from (pure data, built before any system)."""
 
@@ -69,6 +122,7 @@ class ControllerPlan:
     stages: ControlStages = field(default_factory=ControlStages)
     ground_check: GroundMonitorParams = field(default_factory=GroundMonitorParams)
     marker_check: MarkerMonitorParams = field(default_factory=MarkerMonitorParams)
+    imu: ImuPlan | None = None
 
 
 def _calibration(participant: Participant, channel: str) -> tuple[float, float]:
@@ -159,4 +213,6 @@ def make_plan(
         )
     except ValueError as exc:
         raise ValueError(f"marker_check: {exc}") from None
-    return ControllerPlan(channels, gates, supervisor, stages, ground_check, marker_check)
+    station = (setup or RunSetup()).station_of(scenario)
+    return ControllerPlan(channels, gates, supervisor, stages, ground_check, marker_check,
+                          imu_plan(scenario, stages, station))

@@ -57,6 +57,19 @@ def test_live_source_preset_rate_and_mount() -> None:
     assert again.imu == s.imu
 
 
+def test_a_live_source_still_simulates_and_a_live_station_needs_one() -> None:
+    from fesdiagram.scenario.plan import make_plan
+    from fesdiagram.scenario.run_setup import RunSetup
+    from fesdiagram.scenario.schema import LiveMarkers
+
+    lab_file = load_scenario(text="imu: {source: !LslImu {name: Feet}}\n")
+    # the simulated station makes its own IMU whatever the source says
+    assert make_plan(lab_file).imu.ground_velocity_m_s == pytest.approx((-1.2, 0.0, 0.0))
+    plain = load_scenario(text="imu: {}\n")
+    with pytest.raises(ValueError, match="field 'imu.source': got !StationImu, a live station"):
+        make_plan(plain, setup=RunSetup(station=LiveMarkers()))
+
+
 def test_default_mount_is_on_the_instep() -> None:
     s = load_scenario(text="imu: {}\n")
     shoe = ShoeModel.default("right")
@@ -74,8 +87,6 @@ def test_default_mount_is_on_the_instep() -> None:
     ("imu: {noise_scale: 11}\n", "field 'imu.noise_scale': got 11.0, allowed [0, 10]"),
     ("imu: {mount: {rpy_deg: [0, 200, 0]}}\n", "field 'imu.mount.rpy_deg': got [0.0, 200.0"),
     ("imu: {mount: {position_m: [0.1, 0.0]}}\n", "field 'imu.mount.position_m': got (0.1, 0.0)"),
-    ("imu: {source: !LslImu {name: F}}\n",
-     "field 'imu.source': got !LslImu, the station !SimulatedWalker makes its own IMU"),
     (LIVE + "imu: {}\n", "field 'imu.source': got !StationImu, a live station"),
     (LIVE + "imu: {source: !LslImu {name: ''}}\n", "field 'imu.source': got !LslImu with an "
      "empty name"),
