@@ -41,6 +41,16 @@ def imu_config(scenario: Scenario) -> ImuConfig:
     return scenario.imu
 
 
+def station_shoes(scenario: Scenario) -> dict[str, Any]:
+    """The shoes the IMUs sit on (the participant's, the walker's): where the sensors are and
+    what they measure; the estimators' shoe model may be a session's."""
+    from fesdiagram.scenario.schema import resolved_participant
+    from systems.shoe import participant_shoes
+
+    person = resolved_participant(scenario)
+    return participant_shoes(person.shoe_mesh, person.shoe_markers)
+
+
 def mounts(config: ImuConfig, shoes: dict[str, Any]) -> list[SensorMount]:
     """The sensor's mount on each shoe (left, right)."""
     return [config.sensor_mount(shoes[leg]) for leg in LEGS]
@@ -116,17 +126,18 @@ def replay_imu(scenario: Scenario, recording: Any, shoes: dict[str, Any],
     then the sensor model over the prelude (the shoe at rest in its still flat frame, then
     the unseen step into walking) and the recording, one sensor run per foot."""
     config = imu_config(scenario)
-    key = (id(recording), repr(config), id(shoes["left"]), id(shoes["right"]), period_s)
+    left, right = shoes["left"], shoes["right"]
+    key = (id(recording), repr(config), left.source, left.leg, right.source, right.leg,
+           period_s)
     if key not in _REPLAY_CACHE:
         if len(_REPLAY_CACHE) >= 4:
             _REPLAY_CACHE.pop(next(iter(_REPLAY_CACHE)))
-        # the objects are kept with the result, so their ids are not reused meanwhile
-        refs = (recording, shoes["left"], shoes["right"])
-        _REPLAY_CACHE[key] = (refs, _replay_imu(config, recording, *refs[1:], period_s))
+        # the recording is kept with the result, so its id is not reused meanwhile
+        _REPLAY_CACHE[key] = (recording, _replay_imu(config, recording, left, right, period_s))
     return _REPLAY_CACHE[key][1]
 
 
-_REPLAY_CACHE: dict[tuple, tuple[tuple, ReplayImu]] = {}
+_REPLAY_CACHE: dict[tuple, tuple[Any, ReplayImu]] = {}
 """The last few recordings' synthetic IMU: the station and the controller of a replay share
 one synthesis (the recording is read once, ``fesdiagram/builders/stations/replay.py``)."""
 

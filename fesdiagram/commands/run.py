@@ -49,6 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "c3d:FILE (default: the scenario's !LiveMarkers host)",
     )
     parser.add_argument(
+        "--imu",
+        metavar="lsl:NAME",
+        help="a foot-worn IMU on each shoe, live over LSL (12 channels, docs/imu.md): the "
+        "controller takes its clearance from it, the markers' logged beside as the reference; "
+        "the run starts with a 2 s static pose (stand still)",
+    )
+    parser.add_argument(
         "--c3d-loop",
         action="store_true",
         help="with --markers c3d:FILE, start the recording again at its end",
@@ -113,6 +120,7 @@ def request_of(args: argparse.Namespace) -> RecordingRequest:
         scenario=Path(args.scenario) if args.scenario else None,
         port=args.port,
         markers=args.markers,
+        imu=args.imu,
         c3d_loop=args.c3d_loop,
         out=Path(args.out),
         participant=args.participant,

@@ -46,7 +46,9 @@ class RecordingRequest:
 
     scenario: the scenario file (None: the built-in default). port: the stimulator's serial
     port. markers: the marker stream spec (``lsl:NAME``, ``vicon:HOST[/SUBJECT]``,
-    ``c3d:FILE``; None: the scenario's own ``!LiveMarkers`` source); ``c3d_loop`` plays a
+    ``c3d:FILE``; None: the scenario's own ``!LiveMarkers`` source); imu: a live foot-worn IMU
+    stream (``lsl:NAME``; the controller then takes its clearance from it, the markers'
+    logged beside, ``docs/imu.md``; None: the scenario's); ``c3d_loop`` plays a
     ``c3d:`` stream again at its end. out: the log's folder. participant: replaces the
     scenario's. duration_s: the run's length [s] (None: the scenario's). on_fault: ``stop`` or
     ``continue`` at a latched fault. pacing: ``frames`` or ``wall``. session: the participant's
@@ -57,6 +59,7 @@ class RecordingRequest:
     scenario: Path | None
     port: str
     markers: str | None = None
+    imu: str | None = None
     c3d_loop: bool = False
     out: Path = DEFAULT_OUT
     participant: str | None = None
@@ -104,7 +107,7 @@ START_QUESTION = "Type 'start' to begin (anything else aborts): "
 def record(request: RecordingRequest, console: Console) -> RecordingResult:
     """Run one recording (module docstring); ``UserInputError`` for a refusal."""
     from fesdiagram.builders.marker_sources import make_marker_client
-    from fesdiagram.builders.stations.hardware import make_backend
+    from fesdiagram.builders.stations.hardware import make_backend, make_imu_client
     from fesdiagram.runs.realtime import banner, c3d_session, hardware_station, run_realtime
 
     say = console.note
@@ -139,6 +142,7 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
         static=static,
         pacing=request.pacing,
         realtime_priority=request.realtime_priority,
+        imu_client=make_imu_client(scenario),
     )
     return RecordingResult(result, checks, ground)
 
@@ -152,7 +156,13 @@ def _load(request: RecordingRequest, say: Callable[[str], None]) -> Scenario:
     muscles = None
     if request.session:
         muscles = session_muscles(read_session(request.session), where=str(request.session))
-    scenario = load_scenario(request.scenario, participant=request.participant, muscles=muscles)
+    imu = None
+    if request.imu is not None:
+        from fesdiagram.scenario.marker_specs import parse_imu_spec
+
+        imu = parse_imu_spec(request.imu)
+    scenario = load_scenario(request.scenario, participant=request.participant, muscles=muscles,
+                             imu=imu)
     if muscles is not None:
         say(f"muscles: u_thr/u_max from {request.session} (identified {muscles.identified_utc})")
     return scenario

@@ -52,7 +52,7 @@ from fesdiagram.scenario.schema import (
 from fesdiagram.scenario.seeds import resolve_seeds
 from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
 from fesdiagram.yaml_reading import read_raw
-from systems.imu.config import ImuConfig
+from systems.imu.config import ImuConfig, LslImu
 from systems.plant.participant import Participant
 
 
@@ -63,6 +63,7 @@ def load_scenario(
     participant: str | None = None,
     duration_scale: float = 1.0,
     muscles: SessionMuscles | None = None,
+    imu: LslImu | None = None,
 ) -> Scenario:
     """Load, validate and resolve a scenario.
 
@@ -72,6 +73,8 @@ def load_scenario(
     duration_scale: multiplies ``duration_s`` (``--duration-scale``, for quick looks).
     muscles: a session's identified muscle calibration (``fesdiagram identify --hardware``),
     applied over the participant (its file and the scenario's overrides) before validation.
+    imu: a live IMU stream (``--imu lsl:NAME``): the scenario's ``imu`` section (or its
+    defaults) with this source, and ``clearance_source: imu``.
 
     Raises :class:`UserInputError` (file, field, value, allowed range) on any problem.
     """
@@ -100,6 +103,10 @@ def load_scenario(
     )
     scenario.participant = participant_name
     scenario.condition = LEGACY_CONDITIONS.get(scenario.condition, scenario.condition)
+    if imu is not None:
+        scenario.imu = scenario.imu if scenario.imu is not None else ImuConfig()
+        scenario.imu.source = imu
+        scenario.clearance_source = "imu"
     _resolve_imu(scenario)
     station = scenario.station
     if isinstance(station, LiveMarkers) and station.host is not None:

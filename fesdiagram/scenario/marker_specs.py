@@ -14,6 +14,7 @@ import re
 
 from fesdiagram.errors import UserInputError
 from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource, Vicon
+from systems.imu.config import LslImu
 
 SPEC_FORMS: tuple[str, ...] = ("vicon:HOST[/SUBJECT]", "lsl:NAME", "c3d:FILE")
 """The spec forms of ``--markers`` (a bare host name is a Vicon server)."""
@@ -46,6 +47,18 @@ def parse_marker_spec(
     if bare_host and _BARE_HOST.fullmatch(text):
         return Vicon(host=text)  # a bare host (``localhost:801``): a Vicon DataStream server
     raise UserInputError(f"{where}: got {spec!r}, allowed forms {', '.join(SPEC_FORMS)}")
+
+
+IMU_SPEC_FORM = "lsl:NAME"
+"""The spec form of ``--imu`` (a live IMU stream, ``systems/mocap/lsl_imu.py``)."""
+
+
+def parse_imu_spec(spec: str, *, where: str = "--imu") -> LslImu:
+    """The live IMU source of ``spec`` (``lsl:NAME``); ``UserInputError`` naming ``where``."""
+    kind, sep, arg = spec.strip().partition(":")
+    if not (sep and kind.strip().lower() == "lsl" and arg.strip()):
+        raise UserInputError(f"{where}: got {spec!r}, allowed form {IMU_SPEC_FORM}")
+    return LslImu(name=arg.strip())
 
 
 def describe(source: MarkerSource) -> str:

@@ -402,6 +402,16 @@ class ImuClearanceEstimator(LeafSystem):
             status[t] = s.reshape(self.batch, 4)
         return x, estimate, status, solo
 
+    def set_prelude(self, context: Context, prelude_imu: np.ndarray) -> None:
+        """Start this block in ``context`` from the filter that ``prelude_imu`` (N, S, 6)
+        leaves (a live session's static pose, recorded before the run starts): the
+        construction argument's effect, set in a context."""
+        x, _, _, _ = self._step_over(self._x0.copy(), prelude_imu)
+        estimate, status = self._outputs(x)
+        context.SetDiscreteState(self._xd, x)
+        context.SetDiscreteState(self._estimate, estimate)
+        context.SetDiscreteState(self._status, status)
+
     def run(self, imu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step a fresh copy of the initial state over recorded samples: ``imu`` (N, S, 6)
         (or (S, 6) when ``batch`` is 1), S a multiple of the samples per tick. Returns

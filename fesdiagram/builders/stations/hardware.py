@@ -3,7 +3,10 @@
 Inside: ``live_marker_source`` (:class:`systems.mocap.LiveMarkerSource`: the newest frame of a
 live client each 10 ms step, its age and arrival time) and ``stimulator_sink``
 (:class:`systems.stimulator_sink.StimulatorSink` whose backend is a :class:`RehaMove3Backend`,
-or a :class:`RecordingBackend` for ``stimulator: !RecordingStimulator`` dry runs). Both
+or a :class:`RecordingBackend` for ``stimulator: !RecordingStimulator`` dry runs); with a live
+foot-worn IMU (``imu.source: !LslImu``, ``fesdiagram run --imu lsl:NAME``) also
+``live_imu_source`` (:class:`systems.imu.live_source.LiveImuSource`: the tick's samples of both
+feet and their age, exported as ``imu`` and ``imu_age``). Both
 devices are wrapped by :class:`TimedMarkerClient` / :class:`TimedBackend`, which stamp every
 call with ``time.monotonic()`` so the real-time runner (``fesdiagram/runs/realtime/``) can log the
 frame-to-bytes latency and the deadline of each control step without any extra port.
@@ -141,11 +144,13 @@ class HardwareDevices:
 
     client: TimedMarkerClient
     backend: TimedBackend
+    imu: Any = None
 
     @staticmethod
-    def wrap(client: Any, backend: Any) -> HardwareDevices:
-        """Devices from a bare client and backend (wrapped for timing here)."""
-        return HardwareDevices(TimedMarkerClient(client), TimedBackend(backend))
+    def wrap(client: Any, backend: Any, imu: Any = None) -> HardwareDevices:
+        """Devices from a bare client and backend (wrapped for timing here) and, with a
+        foot-worn IMU, its client (``systems/mocap/lsl_imu.py``)."""
+        return HardwareDevices(TimedMarkerClient(client), TimedBackend(backend), imu)
 
 
 def _live_markers(config: Any) -> LiveMarkers:
@@ -181,7 +186,21 @@ def make_devices(scenario: Scenario, station: LiveMarkers) -> HardwareDevices:
     from fesdiagram.builders.marker_sources import make_marker_client
 
     client = make_marker_client(_live_markers(station).markers)
-    return HardwareDevices.wrap(client, make_backend(scenario, station))
+    return HardwareDevices.wrap(client, make_backend(scenario, station),
+                                make_imu_client(scenario))
+
+
+def make_imu_client(scenario: Scenario) -> Any:
+    """The unstarted client of the scenario's live IMU stream (``imu.source: !LslImu``), or
+    None without one."""
+    from systems.imu.config import LslImu
+
+    imu = scenario.imu
+    if imu is None or not isinstance(imu.source, LslImu):
+        return None
+    from systems.mocap.lsl_imu import LslImuClient
+
+    return LslImuClient(imu.source.name, rate_hz=imu.rate_hz)
 
 
 def make_hardware_station(
@@ -203,10 +222,18 @@ def make_hardware_station(
         devices = make_devices(scenario, _live_markers(setup.station_of(scenario)))
     client, backend = devices.client, devices.backend
     offset_s = control_stages(scenario, setup).offset_s("markers")
+    imu = None
+    if devices.imu is not None:
+        from systems.imu.live_source import LiveImuSource
+
+        assert scenario.imu is not None
+        imu = LiveImuSource(devices.imu, scenario.imu.spec().samples_per_tick(),
+                            offset_s=offset_s, name="live_imu_source")
     return build_marker_station(
         scenario,
         LiveMarkerSource(client, LiveMarkerSourceParams(offset_s=offset_s),
                          name="live_marker_source"),
         backend,
         name=name,
+        imu_source=imu,
     )

@@ -9,7 +9,9 @@ controller have commanded on this walk", not "what would the walk have become".
 
 Exported ports are those of ``docs/ports.md`` ("Station") without the simulation-only ones:
 in ``stimulation`` (8, us then mA); out ``markers`` (3M, m), ``marker_age`` (1, s),
-``charge_mc`` (4, mC), ``device_fault`` (1, DeviceStatus).
+``charge_mc`` (4, mC), ``device_fault`` (1, DeviceStatus); with an ``imu`` section also
+``imu`` (2 x K x 6: the feet's IMU synthesised from the recording's shoe markers,
+``fesdiagram/builders/imu.py``).
 
 The scenario's ``station`` is ``!C3dReplay {path: FILE}``; a relative ``path`` is taken from the
 current folder. Only ``stimulator: !RecordingStimulator`` is accepted: sending a recording's
@@ -90,12 +92,20 @@ def make_replay_station(
             "in real time use 'fesdiagram run --markers c3d:FILE'"
         )
     recording = load_recording(path)
+    source = RecordingMarkerSource(recording, name="marker_source")
+    imu = None
+    if scenario.imu is not None:  # the feet's IMU, synthesised from the shoe markers
+        from fesdiagram.builders.imu import replay_imu, station_shoes
+        from systems.imu.recording_source import RecordingImuSource
 
+        synth = replay_imu(scenario, source.recording, station_shoes(scenario))
+        imu = RecordingImuSource(synth.samples, name="imu")
     return build_marker_station(
         scenario,
         # At offset 0 (the delivery instant) in every stage timing: it preloads the next
         # step's sample, so each step's phase stage sees that step's sample.
-        RecordingMarkerSource(recording, name="marker_source"),
+        source,
         RecordingBackend(),
         name=name,
+        imu_source=imu,
     )

@@ -167,6 +167,7 @@ class RealtimeRun:
         verify_sides: bool,
         pacing: str,
         realtime_priority: bool = True,
+        imu_client: Any = None,
     ) -> None:
         from fesdiagram.builders.diagram import make_diagram
         from fesdiagram.builders.stations.hardware import HardwareDevices, Rows
@@ -193,9 +194,10 @@ class RealtimeRun:
         self.verify_sides = verify_sides
         self.realtime_priority = realtime_priority
         self.grant = SchedulingGrant(False, "normal scheduling (not asked: --normal-priority)")
-        devices = HardwareDevices.wrap(client, backend)
+        devices = HardwareDevices.wrap(client, backend, imu_client)
         self.client = devices.client
         self.backend = devices.backend
+        self.imu_client = imu_client
         self.built = make_diagram(scenario, setup=self.setup, geometry=geometry, devices=devices)
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
@@ -269,6 +271,8 @@ class RealtimeRun:
             raise UserInputError(
                 f"markers: no frame within {FIRST_FRAME_TIMEOUT_S:g} s; is the stream running?"
             )
+        if self.imu_client is not None:
+            self._start_imu()
         if self.verify_sides:
             try:
                 side_m = self.client.verify_sides(timeout_s=2.0)
@@ -284,6 +288,9 @@ class RealtimeRun:
         self.source.ExecuteForcedEvents(
             self.source.GetMyMutableContextFromRoot(self.root), publish=False
         )
+        if self.imu_client is not None:  # its first tick's samples and a fresh age
+            imu = self.built.station.GetSubsystemByName("live_imu_source")
+            imu.ExecuteForcedEvents(imu.GetMyMutableContextFromRoot(self.root), publish=False)
         self._open_log()
         self.status.note(f"scheduling: {self.grant.note}")
         if self.pacing == "wall":
@@ -291,6 +298,25 @@ class RealtimeRun:
             self.simulator.set_monitor(self._monitor)
         self.simulator.Initialize()
         self._wall_start = time.perf_counter()
+
+    def _start_imu(self) -> None:
+        """The IMU client, its first sample and the static pose the estimators start from
+        (``fesdiagram/runs/realtime/imu_start.py``)."""
+        from fesdiagram.runs.realtime.imu_start import (
+            STATIC_POSE_S,
+            apply_prelude,
+            record_static_pose,
+            start_imu,
+            static_prelude,
+        )
+
+        start_imu(self.imu_client)
+        rate = float(self.imu_client.rate_hz)
+        self.status.note(f"imu: stand still: static pose of {STATIC_POSE_S:g} s")
+        prelude, note = static_prelude(record_static_pose(self.imu_client, rate), rate)
+        if prelude is not None:
+            apply_prelude(self.built.controller, self.root, prelude)
+        self.status.note(note)
 
     def _open_log(self) -> None:
         """The log and its writer thread (at the helper priority when the run got SCHED_FIFO):
@@ -423,6 +449,11 @@ class RealtimeRun:
             self.client.stop()
         except Exception as exc:  # noqa: BLE001
             print(f"marker client cleanup: {exc!r}", file=sys.stderr)
+        if self.imu_client is not None:
+            try:
+                self.imu_client.stop()
+            except Exception as exc:  # noqa: BLE001
+                print(f"IMU client cleanup: {exc!r}", file=sys.stderr)
         for sig, handler in self._previous_handlers.items():
             signal.signal(sig, handler)
         sys.setswitchinterval(self._previous_switch_interval)
@@ -572,6 +603,7 @@ def run_realtime(
     verify_sides: bool = True,
     pacing: str = "frames",
     realtime_priority: bool = True,
+    imu_client: Any = None,
 ) -> RealtimeResult:
     """Run ``scenario`` in real time against ``station``; write its log to ``out``.
 
@@ -600,6 +632,10 @@ def run_realtime(
     realtime_priority: ask for ``SCHED_FIFO`` for the control thread during the run
     (``fesdiagram/runs/realtime/scheduling.py``); a refusal is noted (``run/scheduling``), not
     raised.
+    imu_client: the unstarted client of the live IMU stream (the scenario's ``imu.source:
+    !LslImu``; ``fesdiagram.builders.stations.hardware.make_imu_client``), or None; started
+    after the marker client, with a static pose before the run
+    (``fesdiagram/runs/realtime/imu_start.py``), stopped with it.
     """
     return RealtimeRun(
         scenario,
@@ -616,4 +652,5 @@ def run_realtime(
         verify_sides=verify_sides,
         pacing=pacing,
         realtime_priority=realtime_priority,
+        imu_client=imu_client,
     ).run()

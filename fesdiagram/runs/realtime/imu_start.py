@@ -1,0 +1,85 @@
+"""A live run's foot-worn IMU at start: its stream's first sample and the static pose.
+
+With ``fesdiagram run --imu lsl:NAME`` the runner starts the IMU client after the marker client
+(``fesdiagram/runs/realtime/runner.py``) and, before the Simulator starts, records
+:data:`STATIC_POSE_S` of samples while the participant stands still (the session's static pose,
+``docs/imu.md``, "Calibration"): the IMU clearance estimators start from the filter those
+samples leave (the gyroscope's bias learnt at rest; then an unseen step into walking, so the
+first walking stance re-anchors). A pose that was not still (the feet turned faster than
+:data:`STILL_GYRO_RAD_S` on average, or the accelerometer's norm spread more than
+:data:`STILL_ACCEL_SD_M_S2`) is not used: the estimators then start at the first stance, which
+is noted in the run's status (the first strides' clearance is then less accurate).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from fesdiagram.errors import UserInputError
+from systems.imu.kinematics import UNSEEN_S
+from systems.markers import LEGS
+
+STATIC_POSE_S = 2.0
+"""The static pose recorded before a live run [s] (2-5 s, ``docs/imu.md``)."""
+STILL_GYRO_RAD_S = 0.1
+"""Largest mean angular speed of a still foot [rad/s] (a swinging foot turns at 2-10)."""
+STILL_ACCEL_SD_M_S2 = 0.3
+"""Largest SD of a still foot's specific-force norm [m/s^2] (sensor noise is 0.02)."""
+FIRST_SAMPLE_TIMEOUT_S = 5.0
+
+
+def start_imu(client: Any) -> None:
+    """Start the IMU client and wait for its first sample (``UserInputError`` otherwise)."""
+    try:
+        client.start()
+    except (OSError, RuntimeError, ValueError, TimeoutError) as exc:
+        raise UserInputError(f"imu: cannot start the IMU client: {exc}") from None
+    if not client.wait_for_frame(FIRST_SAMPLE_TIMEOUT_S):
+        raise UserInputError(
+            f"imu: no sample within {FIRST_SAMPLE_TIMEOUT_S:g} s; is the IMU stream running?")
+
+
+def record_static_pose(client: Any, rate_hz: float, seconds: float = STATIC_POSE_S
+                       ) -> np.ndarray:
+    """``seconds`` of the stream's samples (S, 12), taken as they arrive."""
+    wanted = int(round(seconds * rate_hz))
+    chunks: list[np.ndarray] = []
+    got = 0
+    end = time.monotonic() + seconds + FIRST_SAMPLE_TIMEOUT_S
+    while got < wanted and time.monotonic() < end:
+        time.sleep(0.01)
+        samples, _ = client.take(wanted - got)
+        samples = samples[np.isfinite(samples).all(axis=1)]
+        chunks.append(samples)
+        got += len(samples)
+    if got < wanted:
+        raise UserInputError(f"imu: only {got} of {wanted} samples in the static pose")
+    return np.vstack(chunks)
+
+
+def static_prelude(samples: np.ndarray, rate_hz: float) -> tuple[np.ndarray | None, str]:
+    """The estimators' prelude (2, S', 6) from a static pose's samples (S, 12) (the pose,
+    then the unseen step into walking), or None when the feet were not still; and a note."""
+    feet = samples.reshape(len(samples), len(LEGS), 6)
+    gyro = float(np.linalg.norm(feet[:, :, 3:], axis=2).mean())
+    spread = float(np.linalg.norm(feet[:, :, :3], axis=2).std(axis=0).max())
+    if gyro > STILL_GYRO_RAD_S or spread > STILL_ACCEL_SD_M_S2:
+        return None, (f"imu: static pose not still (mean angular speed {gyro:.2f} rad/s, "
+                      f"force spread {spread:.2f} m/s^2): the estimators start at the first "
+                      "stance")
+    per_tick = max(1, int(round(rate_hz * 0.01)))
+    feet = feet[len(feet) % per_tick:]  # whole ticks only
+    unseen = np.full((len(LEGS), per_tick * int(round(UNSEEN_S * 100.0)), 6), np.nan)
+    prelude = np.concatenate([feet.transpose(1, 0, 2), unseen], axis=1)
+    return prelude, (f"imu: static pose of {len(samples) / rate_hz:.1f} s (mean angular speed "
+                     f"{gyro:.3f} rad/s): the estimators start from it")
+
+
+def apply_prelude(controller: Any, root: Any, prelude: np.ndarray) -> None:
+    """Start each leg's IMU estimator in the run's context ``root`` from ``prelude``."""
+    for i, leg in enumerate(LEGS):
+        estimator = controller.GetSubsystemByName(f"imu_clearance_{leg}")
+        estimator.set_prelude(estimator.GetMyMutableContextFromRoot(root), prelude[i][None])
