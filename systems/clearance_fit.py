@@ -533,6 +533,38 @@ def ground_step(
     return changed
 
 
+@njit(
+    "int64(float64[::1], int64[::1], float64[::1], float64[::1], float64[:, ::1], "
+    "int64[:, :, ::1], float64[:, :, :, :, ::1], float64[:, ::1], float64[:, :, ::1])",
+    cache=True,
+)
+def ground_step_batch(
+    x: np.ndarray,
+    starts: np.ndarray,
+    markers: np.ndarray,
+    gait: np.ndarray,
+    config: np.ndarray,
+    bases: np.ndarray,
+    model: np.ndarray,
+    plane: np.ndarray,
+    pref: np.ndarray,
+) -> int:
+    """:func:`ground_step` for each of N ground monitors: instance ``i`` advances its state
+    ``x[starts[i]:starts[i + 1]]`` (each instance's window sets its size) from its markers
+    (``markers[k i:k i + k]``, ``k`` the marker layout's size, ``markers.shape[0] // N``) and
+    its ``gait[4 i:4 i + 4]`` with its ``config[i]``, ``bases[i]``, ``model[i]``, ``plane[i]``
+    and ``pref[i]``; returns 1 when an output of any instance changed."""
+    batch = config.shape[0]
+    k = markers.shape[0] // batch
+    changed = 0
+    for i in range(batch):
+        changed |= ground_step(
+            x[starts[i] : starts[i + 1]], markers[k * i : k * i + k], gait[4 * i : 4 * i + 4],
+            config[i], bases[i], model[i], plane[i], pref[i],
+        )
+    return changed
+
+
 # --------------------------------------------------------------------------------------------
 # The marker monitor's step (systems/marker_monitor.py)
 # --------------------------------------------------------------------------------------------
@@ -727,3 +759,53 @@ def marker_step(x: np.ndarray, markers: np.ndarray, config: np.ndarray, layout: 
             x[MS_SWAP] = 1.0
             changed = 1
     return changed
+
+
+@njit(
+    "int64(float64[::1], float64[::1], float64[:, ::1], int64[::1], int64[:, :, ::1], "
+    "float64[:, :, :, :, ::1])",
+    cache=True,
+)
+def marker_step_batch(x: np.ndarray, markers: np.ndarray, config: np.ndarray,
+                      layout: np.ndarray, bases: np.ndarray, model: np.ndarray) -> int:
+    """:func:`marker_step` for each of N marker monitors: instance ``i`` advances its state
+    ``x[s i:s i + s]`` (``s`` the state size of :func:`marker_state`) from its markers
+    (``markers[k i:k i + k]``, ``k`` the marker layout's size) with its ``config[i]``,
+    ``bases[i]`` and ``model[i]`` (the ``layout`` is the marker layout's, one for all);
+    returns 1 when a flag, a code or a gait-marker presence of any instance changed."""
+    batch = config.shape[0]
+    k = markers.shape[0] // batch
+    s = x.shape[0] // batch
+    changed = 0
+    for i in range(batch):
+        changed |= marker_step(
+            x[s * i : s * i + s], markers[k * i : k * i + k], config[i], layout, bases[i],
+            model[i],
+        )
+    return changed
+@njit(
+    "void(float64[::1], int64[:, ::1], float64[:, :, :, ::1], float64[:, ::1], float64[:, ::1], "
+    "int64[::1], float64[::1])",
+    cache=True,
+)
+def clearance_batch(
+    markers: np.ndarray,
+    bases: np.ndarray,
+    model: np.ndarray,
+    plane: np.ndarray,
+    sole: np.ndarray,
+    sole_start: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`clearance_from_markers` for each of N estimators: instance ``i`` reads its
+    marker vector from ``markers[3M i:]`` (3M the marker layout's size, ``markers.shape[0] //
+    N``) with its ``bases[i]``, ``model[i]``, ``plane[i]`` and sole points ``sole[sole_start[i]:
+    sole_start[i + 1]]`` (each instance's hull, stacked), and writes its ``[clearance,
+    valid]`` to ``out[2 i:2 i + 2]``."""
+    batch = bases.shape[0]
+    k = markers.shape[0] // batch
+    for i in range(batch):
+        clearance_from_markers(
+            markers[k * i : k * i + k], bases[i], model[i], plane[i],
+            sole[sole_start[i] : sole_start[i + 1]], out[OUT_SIZE * i : OUT_SIZE * i + OUT_SIZE],
+        )
