@@ -37,4 +37,6 @@ def batch_shape(scenario: Scenario) -> tuple[Hashable, ...] | None:
         ("stage_spacing_s", float(scenario.stage_spacing_s)),
         ("log", tuple(dataclasses.astuple(scenario.log))),
         ("simulator", tuple(dataclasses.astuple(scenario.simulator))),
+        ("imu", None if scenario.imu is None else
+         (scenario.imu.rate_hz, scenario.clearance_source or "markers")),
     )

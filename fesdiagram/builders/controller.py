@@ -54,7 +54,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from fesdiagram.builders.geometry import SessionGeometry
-from fesdiagram.logs.keys import CHECK_SIGNALS, LEG_SIGNALS
+from fesdiagram.logs.keys import CHECK_SIGNALS, IMU_SIGNALS, LEG_SIGNALS
 from fesdiagram.scenario.plan import (
     AssistAsNeededPlan,
     ChannelPlan,
@@ -66,6 +66,11 @@ from fesdiagram.scenario.schema import Scenario, resolved_participant
 from systems.batch import add_gather, add_split, shared
 from systems.channels import CHANNELS, MUSCLES, NUM_CHANNELS, channel_index, channel_name
 from systems.markers import LEGS
+
+CLEARANCE_DRIVEN: tuple[str, ...] = ("assist_as_needed", "ilc")
+"""The channel controllers that read the clearance; with ``clearance_source: imu`` the
+supervisor guards their leg with the IMU clearance's validity, the other legs (a trapezoid
+needs only the markers' gait phase) with the markers'."""
 
 __all__ = [
     "ChannelPlan",
@@ -89,6 +94,9 @@ class _Instances:
     scenarios: tuple[Scenario, ...]
     plans: tuple[ControllerPlan, ...]
     geometries: tuple[SessionGeometry, ...]
+    imu_preludes: tuple[Any, ...] = ()
+    """Per instance what its foot-worn IMUs read before t = 0 (2, S, 6), or None (a live
+    session's); only with an ``imu`` section (``fesdiagram/builders/imu.py``)."""
 
     @property
     def batch(self) -> int:
@@ -237,9 +245,23 @@ def _add_gate(
     return gate.GetOutputPort("pulse_width_us"), gate.GetOutputPort("stimulated_cycle")
 
 
-def _add_leg(builder: Any, inst: _Instances, leg: str) -> _Leg:
-    """One leg's estimator, phase, channel controllers and gate."""
+def _add_leg(builder: Any, inst: _Instances, leg: str, imu: dict[str, Any] | None) -> _Leg:
+    """One leg's estimator, phase, channel controllers and gate; ``imu``: the leg's IMU
+    estimator's ports (a scenario with an ``imu`` section), whose clearance the controllers
+    take with ``clearance_source: imu`` (the markers' is then logged beside)."""
     clearance, phase, ports = _add_estimators(builder, inst, leg)
+    # the validity the supervisor guards the leg with: the clearance its controllers use
+    ports["health_clearance_valid"] = ports["clearance_valid"]
+    if imu is not None:
+        ports["marker_clearance"] = ports["clearance"]
+        ports["marker_clearance_valid"] = ports["clearance_valid"]
+        ports.update(imu)
+        if shared("clearance_source", [plan.imu.controls for plan in inst.plans]):
+            ports["clearance"] = imu["imu_clearance"]
+            ports["clearance_valid"] = imu["imu_clearance_valid"]
+            ta = inst.plans[0].channels[channel_name("ta", leg)].kind
+            if ta in CLEARANCE_DRIVEN:  # a trapezoid needs the markers' gait phase only
+                ports["health_clearance_valid"] = imu["imu_clearance_valid"]
     channels = {
         muscle: _add_channel(builder, inst.channel(channel_name(muscle, leg)),
                              f"{muscle}_{leg}", ports)
@@ -319,7 +341,7 @@ def _add_supervisor(builder: Any, inst: _Instances, legs: dict[str, _Leg],
     builder.ExportInput(health[HEALTH_FIELDS.index("device_fault")], "device_fault")
     for leg in LEGS:
         builder.Connect(
-            legs[leg].signals["clearance_valid"],
+            legs[leg].signals["health_clearance_valid"],
             health[HEALTH_FIELDS.index(f"clearance_valid_{leg}")],
         )
     ground, markers = checks
@@ -343,7 +365,14 @@ def _build(inst: _Instances, name: str) -> Any:
     from pydrake.systems.framework import DiagramBuilder
 
     builder = DiagramBuilder()
-    legs = {leg: _add_leg(builder, inst, leg) for leg in LEGS}
+    imu_legs: dict[str, Any] = {leg: None for leg in LEGS}
+    if shared("imu section", [plan.imu is not None for plan in inst.plans]):
+        from fesdiagram.builders.imu import add_imu_estimators
+
+        imu_in, imu_legs = add_imu_estimators(builder, inst.scenarios, inst.plans,
+                                              inst.geometries, inst.imu_preludes)
+        builder.ExportInput(imu_in, "imu")
+    legs = {leg: _add_leg(builder, inst, leg, imu_legs[leg]) for leg in LEGS}
     checks = _add_checks(builder, inst, legs)
     # One exported ``markers`` input fans out to both legs' estimators and phase detectors
     # and to the set-up checks.
@@ -358,6 +387,9 @@ def _build(inst: _Instances, name: str) -> Any:
     for leg in LEGS:
         for signal in LEG_SIGNALS:
             builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
+        if imu_legs[leg] is not None:
+            for signal in IMU_SIGNALS:
+                builder.ExportOutput(legs[leg].signals[signal.port], f"{leg}.{signal.port}")
     ground, markers = checks
     outputs = {"ground_slope_error_deg": ground.GetOutputPort("slope_error_deg"),
                "marker_check": markers.GetOutputPort("marker_check"),
@@ -375,16 +407,33 @@ def build_controller(
     name: str = "controller",
     plan: ControllerPlan | None = None,
     geometry: SessionGeometry | None = None,
+    imu_prelude: Any = None,
 ) -> Any:
     """The controller Diagram for any per-channel combination (the per-condition builders call
     this with the condition's defaults already folded into ``scenario.controllers``).
 
     plan: the plan of blocks (default: :func:`make_plan` of the scenario). geometry: a session's
-    shoes and floor (default: the participant's shoes over the scenario's slope plane)."""
+    shoes and floor (default: the participant's shoes over the scenario's slope plane).
+    imu_prelude: with an ``imu`` section, what the station's IMUs read before t = 0 (2, S, 6;
+    ``fesdiagram.builders.imu.estimator_prelude``, which ``make_diagram`` passes); None: the
+    scenario's own simulated walker's, or none (a live session)."""
     plan = plan if plan is not None else make_plan(scenario)
     if geometry is None:
         geometry = _participant_geometry(scenario)
-    return _build(_Instances((scenario,), (plan,), (geometry,)), name)
+    if plan.imu is not None and imu_prelude is None:
+        imu_prelude = _simulated_prelude(scenario)
+    return _build(_Instances((scenario,), (plan,), (geometry,), (imu_prelude,)), name)
+
+
+def _simulated_prelude(scenario: Scenario) -> Any:
+    """The prelude of the scenario's own station's IMUs when it is the simulated walker
+    (None otherwise)."""
+    from fesdiagram.builders.imu import estimator_prelude, station_shoes
+    from fesdiagram.scenario.schema import SimulatedWalker
+
+    if not isinstance(scenario.station, SimulatedWalker):
+        return None
+    return estimator_prelude(scenario, scenario.station, station_shoes(scenario))
 
 
 def build_batch_controller(
@@ -403,7 +452,9 @@ def build_batch_controller(
     if plans is None:
         plans = [make_plan(s) for s in scenarios]
     inst = _Instances(tuple(scenarios), tuple(plans),
-                      tuple(_participant_geometry(s) for s in scenarios))
+                      tuple(_participant_geometry(s) for s in scenarios),
+                      tuple(_simulated_prelude(s) if p.imu is not None else None
+                            for s, p in zip(scenarios, plans, strict=True)))
     return _build(inst, name)
 
 
@@ -455,9 +506,10 @@ def make_controller(
     name: str = "controller",
     plan: ControllerPlan | None = None,
     geometry: SessionGeometry | None = None,
+    imu_prelude: Any = None,
 ) -> Any:
-    """The controller Diagram of the scenario's condition (``plan``, ``geometry``: see
-    :func:`build_controller`)."""
+    """The controller Diagram of the scenario's condition (``plan``, ``geometry``,
+    ``imu_prelude``: see :func:`build_controller`)."""
     return CONTROLLER_BUILDERS[scenario.condition](
-        scenario, name=name, plan=plan, geometry=geometry
+        scenario, name=name, plan=plan, geometry=geometry, imu_prelude=imu_prelude
     )

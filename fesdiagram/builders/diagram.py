@@ -24,7 +24,7 @@ import numpy as np
 from fesdiagram.builders.controller import make_controller
 from fesdiagram.builders.station import make_station
 from fesdiagram.builders.stations.simulated import SIMULATION_OUTPUTS
-from fesdiagram.logs.keys import CHECK_SIGNALS, LEG_JOINTS, LEG_SIGNALS
+from fesdiagram.logs.keys import CHECK_SIGNALS, IMU_SIGNALS, LEG_JOINTS, LEG_SIGNALS
 from fesdiagram.scenario.plan import make_plan
 from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario
@@ -108,12 +108,15 @@ def make_diagram(
     setup = setup if setup is not None else RunSetup()
     builder = DiagramBuilder()
     station = builder.AddSystem(
-        make_station(scenario, setup=setup, name="station", devices=devices)
+        make_station(scenario, setup=setup, name="station", devices=devices, geometry=geometry)
     )
     controller = builder.AddSystem(
         make_controller(scenario, name="controller", plan=make_plan(scenario, setup=setup),
-                        geometry=geometry)
+                        geometry=geometry,
+                        imu_prelude=_imu_prelude(scenario, setup, station, geometry))
     )
+    if station.HasOutputPort("imu"):
+        builder.Connect(station.GetOutputPort("imu"), controller.GetInputPort("imu"))
 
     builder.Connect(station.GetOutputPort("markers"), controller.GetInputPort("markers"))
     builder.Connect(station.GetOutputPort("marker_age"), controller.GetInputPort("marker_age"))
@@ -159,8 +162,9 @@ def make_batch_diagram(scenarios: Sequence[Scenario], *, name: str = "fesdiagram
     builder = DiagramBuilder()
     station = builder.AddSystem(make_batch_simulated_station(scenarios, name="station"))
     controller = builder.AddSystem(build_batch_controller(scenarios, name="controller"))
-    for port in ("markers", "marker_age", "device_fault"):
-        builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
+    for port in ("markers", "marker_age", "device_fault", "imu"):
+        if station.HasOutputPort(port):
+            builder.Connect(station.GetOutputPort(port), controller.GetInputPort(port))
     builder.Connect(controller.GetOutputPort("stimulation"), station.GetInputPort("stimulation"))
     sources, sim_outputs = _log_sources(scenarios[0], station, controller, batch=len(scenarios))
     logger, columns = _add_logger(builder, sources)
@@ -168,6 +172,21 @@ def make_batch_diagram(scenarios: Sequence[Scenario], *, name: str = "fesdiagram
     diagram.set_name(name)
     return BuiltDiagram(diagram, logger, columns, scenarios[0], sim_outputs,
                         scenarios=tuple(scenarios))
+
+
+def _imu_prelude(scenario: Scenario, setup: RunSetup, station: Any, geometry: Any) -> Any:
+    """What the station's IMUs read before t = 0 (2, S, 6), the estimators' start
+    (``fesdiagram/builders/imu.py``); None without an ``imu`` section or live."""
+    if scenario.imu is None:
+        return None
+    from fesdiagram.builders.imu import estimator_prelude, sensor_shoes, station_shoes
+
+    config = setup.station_of(scenario)
+    recording, shoes = None, station_shoes(scenario)
+    if station.HasSubsystemNamed("marker_source"):  # a replay: its resampled recording
+        recording = station.GetSubsystemByName("marker_source").recording
+        shoes = sensor_shoes(scenario, geometry)
+    return estimator_prelude(scenario, config, shoes, recording)
 
 
 def _log_sources(
@@ -184,6 +203,14 @@ def _log_sources(
         for signal in LEG_SIGNALS:
             port = controller.GetOutputPort(f"{leg}.{signal.port}")
             sources.append((port, f"{leg}/{signal.key}", 1, signal.dtype, False))
+    if controller.HasOutputPort("left.imu_clearance"):  # an imu section: its signals beside
+        for leg in LEGS:
+            for signal in IMU_SIGNALS:
+                port = controller.GetOutputPort(f"{leg}.{signal.port}")
+                sources.append((port, f"{leg}/{signal.key}", 1, signal.dtype, False))
+        if station.HasOutputPort("imu_age"):
+            sources.append((station.GetOutputPort("imu_age"), "imu_age_s", 1, np.float64,
+                            False))
     for check in CHECK_SIGNALS:
         sources.append((controller.GetOutputPort(check.port), check.port, 2, check.dtype, True))
     sources.append((controller.GetOutputPort("stimulation"), "stimulation",

@@ -19,6 +19,7 @@ sensor read (:func:`estimator_prelude`: the same numbers, computed once more off
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,13 @@ def station_shoes(scenario: Scenario) -> dict[str, Any]:
 
     person = resolved_participant(scenario)
     return participant_shoes(person.shoe_mesh, person.shoe_markers)
+
+
+def sensor_shoes(scenario: Scenario, geometry: Any = None) -> dict[str, Any]:
+    """The shoes a replay's synthetic IMUs sit on: a session's (``geometry``: fitted to the
+    recording's markers, so the rigid fit of the shoe markers holds), else the
+    participant's."""
+    return dict(geometry.shoes) if geometry is not None else station_shoes(scenario)
 
 
 def mounts(config: ImuConfig, shoes: dict[str, Any]) -> list[SensorMount]:
@@ -196,3 +204,44 @@ def estimator_prelude(scenario: Scenario, station: Any, shoes: dict[str, Any],
     if isinstance(station, LiveMarkers):
         return None
     raise ValueError(f"station: got !{type(station).__name__}, no IMU for it")
+
+
+def add_imu_estimators(builder: Any, scenarios: Sequence[Scenario], plans: Sequence[Any],
+                       geometries: Sequence[Any], preludes: Sequence[np.ndarray | None]
+                       ) -> tuple[Any, dict[str, dict[str, Any]]]:
+    """One :class:`ImuClearanceEstimator` per leg (``imu_clearance_<leg>``, batch N) on that
+    leg's half of the controller's ``imu`` input (split in C++: ``imu_split``); each
+    instance's shoe model and floor (``geometries``), its sensor's mount on the station's
+    shoe, spec, the ground's velocity and the prelude its sensor read (``preludes``: (2, S, 6)
+    each, or None: a live session's, started at the first stance or from its static pose by
+    the runner). Returns the ``imu`` input to export and, per leg, its ports by signal name
+    (``fesdiagram.logs.keys.IMU_SIGNALS``: estimate, validity, status)."""
+    from systems.batch import add_split, shared
+    from systems.imu.clearance_estimator import ImuClearanceEstimator
+
+    n = len(scenarios)
+    imu_plans = [p.imu for p in plans]
+    estimator = shared("imu estimator settings", [p.estimator for p in imu_plans])
+    specs = [p.config.spec() for p in imu_plans]
+    k = shared("imu rate", [s.samples_per_tick(estimator.period_s) for s in specs])
+    imu_in, halves = add_split(builder, "imu_split", [k * IMU_SIZE] * len(LEGS), n)
+    known = all(p is not None for p in preludes)
+    legs: dict[str, dict[str, Any]] = {}
+    for i, leg in enumerate(LEGS):
+        station = [mounts(p.config, sensor_shoes(s, g) if p.replay else station_shoes(s))[i]
+                   for p, s, g in zip(imu_plans, scenarios, geometries, strict=True)]
+        system = builder.AddNamedSystem(f"imu_clearance_{leg}", ImuClearanceEstimator(
+            [g.shoes[leg] for g in geometries], [g.floor for g in geometries], leg, station,
+            specs, estimator, batch=n,
+            ground_velocity_m_s=[p.ground_velocity_m_s for p in imu_plans],
+            prelude_imu=np.array([p[i] for p in preludes]) if known else None,
+            name=f"imu_clearance_{leg}"))
+        builder.Connect(halves[i], system.GetInputPort("imu"))
+        estimate, (c, valid) = add_split(builder, f"imu_clearance_split_{leg}", [1, 1], n)
+        builder.Connect(system.GetOutputPort("estimate"), estimate)
+        status, parts = add_split(builder, f"imu_status_split_{leg}", [1, 1, 1, 1], n)
+        builder.Connect(system.GetOutputPort("status"), status)
+        stance, sd, unaided, flags = parts
+        legs[leg] = {"imu_clearance": c, "imu_clearance_valid": valid, "imu_stance": stance,
+                     "imu_clearance_sd_m": sd, "imu_unaided_s": unaided, "imu_flags": flags}
+    return imu_in, legs

@@ -43,12 +43,15 @@ def make_station(
     setup: RunSetup | None = None,
     name: str = "station",
     devices: Any = None,
+    geometry: Any = None,
 ) -> Any:
     """The station Diagram of the run's station config (``setup``; None: ``scenario.station``).
 
     devices: the runner's :class:`fesdiagram.builders.stations.hardware.HardwareDevices`
     (marker client and stimulator backend) for a ``!LiveMarkers`` station; None = made from
-    its config. Other stations take none (an error names the mismatch)."""
+    its config. Other stations take none (an error names the mismatch). geometry: a session's
+    shoes and floor (``fesdiagram/builders/geometry.py``): a replay's synthetic IMU sits on
+    its shoes (fitted to the recording's markers)."""
     setup = setup if setup is not None else RunSetup()
     kind = type(setup.station_of(scenario))
     if devices is not None and kind is not LiveMarkers:
@@ -67,4 +70,6 @@ def make_station(
     )
     if devices is not None:
         return factory(scenario, setup, name=name, devices=devices)
+    if geometry is not None and kind is C3dReplay:
+        return factory(scenario, setup, name=name, geometry=geometry)
     return factory(scenario, setup, name=name)

@@ -81,6 +81,8 @@ class ImuPlan:
     estimator: ImuClearanceParams
     ground_velocity_m_s: tuple[float, float, float]
     controls: bool
+    replay: bool = False
+    """The run replays a recording: its IMU is synthesised on the session's shoes."""
 
 
 def belt_velocity(scenario: Scenario, station: object) -> tuple[float, float, float]:
@@ -109,7 +111,8 @@ def imu_plan(scenario: Scenario, stages: ControlStages, station: object) -> ImuP
         raise ValueError(f"field 'imu.rate_hz': got {scenario.imu.rate_hz!r}, the simulated "
                          "walker moves once per 10 ms tick, allowed 100 Hz")
     return ImuPlan(scenario.imu, ImuClearanceParams(offset_s=stages.offset_s("phase")),
-                   belt_velocity(scenario, station), clearance_source(scenario) == "imu")
+                   belt_velocity(scenario, station), clearance_source(scenario) == "imu",
+                   isinstance(station, C3dReplay))
 
 
 @dataclass(frozen=True)

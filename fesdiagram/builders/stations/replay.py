@@ -75,10 +75,11 @@ def _load(path: str, size: int, mtime_ns: int) -> Any:
 
 
 def make_replay_station(
-    scenario: Scenario, setup: RunSetup | None = None, *, name: str = "station"
+    scenario: Scenario, setup: RunSetup | None = None, *, name: str = "station",
+    geometry: Any = None,
 ) -> Any:
     """The station Diagram of a run whose station is ``!C3dReplay`` (``setup``'s, else the
-    scenario's)."""
+    scenario's); ``geometry``: the session's shoes, which a synthetic IMU sits on."""
     from systems.mocap import RecordingMarkerSource
     from systems.stimulator_sink import RecordingBackend
 
@@ -95,10 +96,10 @@ def make_replay_station(
     source = RecordingMarkerSource(recording, name="marker_source")
     imu = None
     if scenario.imu is not None:  # the feet's IMU, synthesised from the shoe markers
-        from fesdiagram.builders.imu import replay_imu, station_shoes
+        from fesdiagram.builders.imu import replay_imu, sensor_shoes
         from systems.imu.recording_source import RecordingImuSource
 
-        synth = replay_imu(scenario, source.recording, station_shoes(scenario))
+        synth = replay_imu(scenario, source.recording, sensor_shoes(scenario, geometry))
         imu = RecordingImuSource(synth.samples, name="imu")
     return build_marker_station(
         scenario,

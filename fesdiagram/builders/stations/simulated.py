@@ -9,7 +9,8 @@ Exported ports are those of ``docs/ports.md`` ("Station"): in ``stimulation`` (8
 out ``markers`` (3M, m), ``marker_age`` (1, s), ``charge_mc`` (4, mC), ``device_fault`` (1),
 ``true_clearance_m`` (2, m), ``joint_angles_deg`` (6, deg), ``true_events`` (6, 0/1),
 ``toe_contact`` (2, 0/1),
-``muscle_activation`` (4, 0..1), ``fatigue`` (4, 0..1).
+``muscle_activation`` (4, 0..1), ``fatigue`` (4, 0..1); with an ``imu`` section also ``imu``
+(2 x 1 x 6: the feet's IMUs, ``foot_kinematics`` into ``imu``, ``fesdiagram/builders/imu.py``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Any
 
 from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import Scenario, SimulatedWalker, resolved_participant
+from systems.batch import shared
 
 SIMULATION_OUTPUTS: tuple[str, ...] = (
     "true_clearance_m",
@@ -96,6 +98,12 @@ def _build(instances: list[tuple[Scenario, Any]], name: str) -> Any:
     builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
     for port in SIMULATION_OUTPUTS:
         builder.ExportOutput(walker.GetOutputPort(port), port)
+    if shared("imu section", [s.imu is not None for s in scenarios]):
+        # the feet's IMUs on the walker's shoes in motion (fesdiagram/builders/imu.py)
+        from fesdiagram.builders.imu import add_walker_imu, station_shoes
+
+        imu = add_walker_imu(builder, walker, scenarios, [station_shoes(s) for s in scenarios])
+        builder.ExportOutput(imu, "imu")
     diagram = builder.Build()
     diagram.set_name(name)
     return diagram
