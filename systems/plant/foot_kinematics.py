@@ -12,12 +12,20 @@ without the markers' measurement noise. This block turns the poses into the
     w     = (0, -phi', 0),  alpha = (0, -phi'', 0)        [rad/s], [rad/s^2]
     a_o   = o''                                           [m/s^2]
 
-The walker's motion exists at its ticks only, so the derivatives are central differences of
-the tick poses (``f' = (f_{k+1} - f_{k-1}) / 2h``, ``f'' = (f_{k+1} - 2 f_k + f_{k-1}) / h^2``:
-exact for a cubic; integrated twice by a strapdown they give the poses back to second order):
-the row on the port while the walker shows pose ``k + 1`` is the motion at pose ``k``, **one
-tick (10 ms) older than the markers** (a wireless IMU's own latency is 10-30 ms). Before two
-poses are known the row is NaN (motion unknown). One sample per tick: a 100 Hz IMU.
+The walker's motion exists at its ticks only, so the derivatives come from the tick poses by
+the 5-point quadratic Savitzky-Golay stencil (Savitzky & Golay 1964, Anal Chem 36:1627)
+centred on pose ``k``::
+
+    f'  = (-2 f_{k-2} - f_{k-1} + f_{k+1} + 2 f_{k+2}) / (10 h)
+    f'' = (2 f_{k-2} - f_{k-1} - 2 f_k - f_{k+1} + 2 f_{k+2}) / (7 h^2)
+
+exact for a quadratic, and a least-squares smoothing over 40 ms: the walker's pose steps by up
+to 3 mm in one tick where its contact changes (the toe leaving the belt, a heel strike), which
+the three-point second difference made into 20-30 g spikes that saturate any foot IMU (real
+ones read 2-10 g there; ``docs/imu.md``); this stencil reads them as a few g. The row on the
+port while the walker shows pose ``k + 2`` is the motion at pose ``k``: **two ticks (20 ms)
+older than the markers** (a wireless IMU's own latency is 10-30 ms). Before four poses are
+known the row is NaN (motion unknown). One sample per tick: a 100 Hz IMU.
 
 **Batch.** ``batch = N`` walkers (``walker_state`` N x ``STATE_SIZE``, instance-major, as the
 batched walker's ``WalkerPlant``); out ``foot_kinematics`` N x 2 legs x 18.
@@ -36,8 +44,13 @@ from systems.plant import walker_kernel as wk
 from systems.plant.walker_core import STATE_SIZE, WalkerCore
 
 LEGS_PER_WALKER = 2
-_HISTORY = 2 * wk.FOOT_POSE_SIZE + 1
-"""Per instance: the last two poses (the newer first) and how many poses were seen (0-2)."""
+LAG_TICKS = 2
+"""Ticks between the pose the markers show and the one the kinematics row describes."""
+_KEPT = 2 * LAG_TICKS
+_HISTORY = _KEPT * wk.FOOT_POSE_SIZE + 1
+"""Per instance: the last four poses (the newest first) and how many were seen (0-4)."""
+_SG_RATE = np.array([2.0, 1.0, 0.0, -1.0, -2.0]) / 10.0  # newest first, times 1/h
+_SG_ACCEL = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0  # times 1/h^2
 
 
 def _origin(pose: np.ndarray, leg: int, ankle_xz: np.ndarray) -> tuple[float, float]:
@@ -54,22 +67,22 @@ def _rotation(phi: float) -> tuple[float, ...]:
     return (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 
 
-def kinematics_rows(newest: np.ndarray, middle: np.ndarray, oldest: np.ndarray, h: float,
-                    ankle_xz: np.ndarray) -> np.ndarray:
-    """Kinematics rows (2, 18) at ``middle`` from three consecutive poses (6 each) ``h`` [s]
-    apart (module docstring); ``ankle_xz`` (2, 2): the ankle in each shoe's frame [m]."""
+def kinematics_rows(poses: np.ndarray, h: float, ankle_xz: np.ndarray) -> np.ndarray:
+    """Kinematics rows (2, 18) at the middle of five consecutive poses (5, 6), the newest
+    first, ``h`` [s] apart (module docstring); ``ankle_xz`` (2, 2): the ankle in each shoe's
+    frame [m]."""
     out = np.empty((LEGS_PER_WALKER, KINEMATICS_SIZE))
     for leg in range(LEGS_PER_WALKER):
-        (nx, nz), (mx, mz), (ox, oz) = (_origin(p, leg, ankle_xz)
-                                        for p in (newest, middle, oldest))
-        j = 3 * leg + 2
-        rate = (newest[j] - oldest[j]) / (2.0 * h)
-        accel = (newest[j] - 2.0 * middle[j] + oldest[j]) / (h * h)
-        out[leg, 0:9] = _rotation(middle[j])
+        origins = np.array([_origin(p, leg, ankle_xz) for p in poses])  # (5, 2) x, z
+        pitch = poses[:, 3 * leg + 2]
+        rate = float(_SG_RATE @ pitch) / h
+        accel = float(_SG_ACCEL @ pitch) / (h * h)
+        a_xz = _SG_ACCEL @ origins / (h * h)
+        out[leg, 0:9] = _rotation(float(pitch[LAG_TICKS]))
         out[leg, 9:12] = (0.0, -rate, 0.0)
         out[leg, 12:15] = (0.0, -accel, 0.0)
         # the lateral position is constant: no acceleration along y
-        out[leg, 15:18] = ((nx - 2.0 * mx + ox) / (h * h), 0.0, (nz - 2.0 * mz + oz) / (h * h))
+        out[leg, 15:18] = (a_xz[0], 0.0, a_xz[1])
     return out
 
 
@@ -80,7 +93,7 @@ class FootKinematics(LeafSystem):
     walker's ``(left, right)`` shoes (what it was built with: ``default_shoes``), one pair or
     one per instance. In ``walker_state`` (N x STATE_SIZE); out ``foot_kinematics`` (N x 2 x
     18, rows ``[R (9), w (3), alpha (3), a_o (3)]``) and ``shoe_pose`` (N x 2 x 12: the
-    middle pose's ``[R (9), o (3)]``, for tests and views).
+    pose the rows describe, ``[R (9), o (3)]``, for tests and views).
     """
 
     def __init__(self, cores: WalkerCore | Sequence[WalkerCore],
@@ -132,16 +145,19 @@ class FootKinematics(LeafSystem):
         out = output.get_mutable_value().reshape(self.batch, LEGS_PER_WALKER, KINEMATICS_SIZE)
         for i in range(self.batch):
             h = hist[i * _HISTORY:(i + 1) * _HISTORY]
-            if h[-1] < 2:
-                out[i] = np.nan  # motion unknown until two poses are known
+            if h[-1] < _KEPT:
+                out[i] = np.nan  # motion unknown until four poses are known
                 continue
-            out[i] = kinematics_rows(self._pose(x, i), h[:6], h[6:12], self.h, self._ankle[i])
+            poses = np.vstack([self._pose(x, i)[None], h[:-1].reshape(_KEPT, -1)])
+            out[i] = kinematics_rows(poses, self.h, self._ankle[i])
 
     def _calc_pose(self, context: Context, output: BasicVector) -> None:
         hist = context.get_discrete_state(self._hist).value()
         out = output.get_mutable_value().reshape(self.batch, LEGS_PER_WALKER, 12)
         for i in range(self.batch):
-            middle = hist[i * _HISTORY:i * _HISTORY + 6]
+            # the pose the kinematics describe: the second newest kept (newest first)
+            start = i * _HISTORY + (LAG_TICKS - 1) * wk.FOOT_POSE_SIZE
+            middle = hist[start:start + wk.FOOT_POSE_SIZE]
             for leg in range(LEGS_PER_WALKER):
                 ox, oz = _origin(middle, leg, self._ankle[i])
                 out[i, leg, :9] = _rotation(middle[3 * leg + 2])
@@ -152,6 +168,7 @@ class FootKinematics(LeafSystem):
         hist = discrete_state.get_mutable_value(self._hist)
         for i in range(self.batch):
             h = hist[i * _HISTORY:(i + 1) * _HISTORY]
-            h[6:12] = h[:6]
-            h[:6] = self._pose(x, i)
-            h[-1] = min(2.0, h[-1] + 1.0)
+            size = wk.FOOT_POSE_SIZE
+            h[size:_KEPT * size] = h[:(_KEPT - 1) * size].copy()
+            h[:size] = self._pose(x, i)
+            h[-1] = min(float(_KEPT), h[-1] + 1.0)

@@ -57,11 +57,12 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
         assert lab.command("walk")[0].startswith("ok walk 1.2 m/s +0 deg")
         walking, truth = _ticks(lab, client, 2000)
     fake.stop()
-    # one NaN sample while the shoes' motion is unknown (foot_kinematics needs two poses
-    # before the one it differentiates: the walker's initial one and the first step's)
-    assert np.isnan(walking[0]).all() and np.isfinite(walking[1:]).all()
+    # NaN samples while the shoes' motion is unknown (foot_kinematics needs four poses and
+    # the one after them), then every sample known
+    unknown = int(np.isnan(walking).any(axis=1).sum())
+    assert 1 <= unknown <= 4 and np.isfinite(walking[unknown:]).all()
     # in swing the shoe turns about its pitch axis (sensor y) at several rad/s
-    assert np.abs(walking[1:, 4]).max() > 4.0 and np.abs(walking[1:, 10]).max() > 4.0
+    assert np.abs(walking[unknown:, 4]).max() > 4.0 and np.abs(walking[unknown:, 10]).max() > 4.0
     # the right shoe's estimator, started by the static pose (the samples as a prelude, then
     # the walk), follows the walker's true clearance one tick late (the foot motion's lag)
     shoe = lab.shoes["right"]
@@ -70,8 +71,8 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
         ground_velocity_m_s=(-1.2, 0.0, 0.0),
         prelude_imu=np.vstack([still[:, 6:], np.full((10, 6), np.nan)]))
     estimate, _ = estimator.run(walking[:, 6:])
-    late = estimate[1001:, 0]  # after 10 s; estimate k is the truth of frame k - 1
-    ref = truth[1000:-1, 1]
+    late = estimate[1002:, 0]  # after 10 s; estimate k is the truth of frame k - 2
+    ref = truth[1000:-2, 1]
     ok = np.isfinite(late) & np.isfinite(ref)
     assert ok.mean() > 0.85  # valid 90-95 % of the time on the walker (docs/imu.md)
     # within a few mm: the docs' walker rows give a 4-5 mm swing RMSE

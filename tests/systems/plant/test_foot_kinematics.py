@@ -1,5 +1,5 @@
 """The walker's shoes as rigid bodies in motion (FootKinematics): the pose is exactly the one
-its markers were made from, the derivatives are the central differences of the poses, a batch
+its markers were made from, the derivatives are the Savitzky-Golay stencil's, a batch
 equals solo walkers, and a sensor and estimator started by a static prelude follow the walk."""
 
 from __future__ import annotations
@@ -54,40 +54,41 @@ def _walk(seed: int, noise_m: float, ticks: int = TICKS) -> dict[str, np.ndarray
     return {n: np.array(v) for n, v in out.items()} | {"shoes": default_shoes(person)}
 
 
-def test_pose_is_the_one_the_markers_were_made_from_one_tick_earlier() -> None:
+def test_pose_is_the_one_the_markers_were_made_from_two_ticks_earlier() -> None:
     walk = _walk(seed=3, noise_m=0.0, ticks=400)
     worst = 0.0
-    for k in range(2, 400):
+    for k in range(4, 400):
         for i, leg in enumerate(LEGS):
             pose = walk["shoe_pose"][k, 12 * i:12 * i + 12]
             rot, origin = pose[:9].reshape(3, 3), pose[9:]
             made = walk["shoes"][i].markers_in_lab(rot, origin)
-            seen = walk["markers"][k - 1].reshape(-1, 3)[list(foot_marker_indices(leg))]
+            seen = walk["markers"][k - 2].reshape(-1, 3)[list(foot_marker_indices(leg))]
             worst = max(worst, float(np.abs(made - seen).max()))
     # the same arithmetic as the walker's own marker output (rounding only): the shoe is
-    # exactly where its noise-free markers are, one tick before the markers on the port
+    # exactly where its noise-free markers are, two ticks before the markers on the port
     assert worst < 1e-12
     rows = walk["foot_kinematics"]
-    # NaN until the walker has shown two poses and the one after them (rows 0 and 1)
-    assert np.isnan(rows[:2]).all() and np.isfinite(rows[2:]).all()
+    # NaN until the block has kept four poses and the walker shows the one after them
+    assert np.isnan(rows[:4]).all() and np.isfinite(rows[4:]).all()
 
 
-def test_derivatives_are_the_central_differences_of_the_poses() -> None:
+def test_derivatives_are_the_savitzky_golay_stencil_of_the_poses() -> None:
     walk = _walk(seed=3, noise_m=0.0005, ticks=300)  # marker noise changes nothing here
     pose, rows = walk["shoe_pose"], walk["foot_kinematics"]
+    accel = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0 / 1e-4  # 5-point quadratic SG
+    rate = np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) / 10.0 / 0.01
     for i in range(2):
         o = pose[:, 12 * i + 9:12 * i + 12]
-        a = rows[:, 18 * i + 15:18 * i + 18]
-        # a_o at pose k (row k) = (o_{k+1} - 2 o_k + o_{k-1}) / h^2 of the origins on the
-        # shoe_pose port, which shows pose k at row k
-        np.testing.assert_allclose(a[3:-1], (o[4:] - 2 * o[3:-1] + o[2:-2]) / 1e-4,
-                                   atol=1e-6)
         rot = pose[:, 12 * i:12 * i + 9].reshape(-1, 3, 3)
         pitch = np.arctan2(rot[:, 2, 0], rot[:, 0, 0])  # R = R_y(-phi): phi from its column
-        w = rows[:, 18 * i + 10]
-        np.testing.assert_allclose(w[3:-1], -(pitch[4:] - pitch[2:-2]) / 0.02, atol=1e-9)
-    # the swing foot turns at several rad/s and accelerates at tens of m/s^2
-    assert np.abs(rows[2:, 10]).max() > 4.0 and np.abs(rows[2:, 15]).max() > 10.0
+        for k in range(8, 290):  # row k describes the pose on shoe_pose's row k
+            np.testing.assert_allclose(rows[k, 18 * i + 15:18 * i + 18],
+                                       accel @ o[k - 2:k + 3], atol=1e-6)
+            assert abs(rows[k, 18 * i + 10] + rate @ pitch[k - 2:k + 3]) < 1e-9
+    # the swing foot turns at several rad/s and accelerates at tens of m/s^2, and no contact
+    # change of the walker reads as more than the MTw's 160 m/s^2 (the stencil's purpose)
+    assert np.abs(rows[4:, 10]).max() > 4.0 and np.abs(rows[4:, 15]).max() > 10.0
+    assert np.abs(rows[4:, [15, 17, 33, 35]]).max() < 150.0
 
 
 def test_a_batch_of_two_walkers_equals_each_alone() -> None:
@@ -155,7 +156,7 @@ def test_the_walk_through_sensor_and_estimator_meets_the_walker_band() -> None:
                                     ground_velocity_m_s=(-1.2, 0.0, 0.0),
                                     prelude_imu=imu[:len(prelude)])
         estimate, _ = est.run(imu[len(prelude):])
-        ref = np.r_[np.nan, walk["true_clearance_m"][:-1, i]]  # the IMU is one tick late
+        ref = np.r_[np.nan, np.nan, walk["true_clearance_m"][:-2, i]]  # two ticks late
         events = walk["true_events"]
         heel, toe_off = t[events[:, 3 * i] > 0], t[events[:, 3 * i + 1] > 0]
         result = agreement(t, estimate[:, 0], ref, swings(toe_off, heel), window=(10.0, 1e9))
