@@ -32,6 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--duration-scale", type=float, default=1.0,
                         help="multiply every run's duration (e.g. 0.05 for a quick look)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--scenarios", type=Path, default=None, metavar="DIR",
+                        help="the protocol's scenario folder (default: scenarios/protocol/; "
+                             "e.g. scenarios/protocol_imu/, the OL + CL recordings with the "
+                             "closed loop on a foot-worn IMU, docs/imu.md)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 
@@ -47,8 +51,15 @@ def add_batch_option(parser: argparse.ArgumentParser, what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from fesdiagram.errors import UserInputError
+    from fesdiagram.scenario.schema import protocol_files
     from fesdiagram.studies.protocol import run_protocol
 
+    scenarios = None
+    if args.scenarios is not None:
+        if not args.scenarios.is_dir():
+            raise UserInputError(f"--scenarios: got {str(args.scenarios)!r}, not a folder")
+        scenarios = protocol_files(args.scenarios)
     try:
         result = run_protocol(
             args.out,
@@ -58,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             batch=args.batch,
             ray_address=args.ray,
+            scenarios=scenarios,
         )
     except KeyboardInterrupt:
         print(f"protocol: interrupted; complete logs in {args.out} are kept, run the same "

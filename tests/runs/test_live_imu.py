@@ -1,0 +1,76 @@
+"""A live run's foot-worn IMU: ``--imu lsl:NAME`` into the scenario, the hardware station's live
+IMU source wired into the controller, and the static pose the estimators start from."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fesdiagram.errors import UserInputError
+from fesdiagram.runs.realtime.imu_start import static_prelude
+from fesdiagram.scenario.loading import load_scenario
+from fesdiagram.scenario.marker_specs import parse_imu_spec
+from systems.imu import GRAVITY_M_S2
+from systems.imu.config import LslImu
+
+
+def test_imu_spec_and_the_scenario_override() -> None:
+    assert parse_imu_spec("lsl:Feet") == LslImu(name="Feet")
+    for bad in ("Feet", "lsl:", "vicon:host"):
+        with pytest.raises(UserInputError, match="--imu: got .*, allowed form lsl:NAME"):
+            parse_imu_spec(bad)
+    s = load_scenario(text="imu: {preset: bmi270}\n", imu=LslImu(name="Feet"))
+    # the file's section kept (its sensor), the stream as its source, the loop on the IMU
+    assert s.imu.preset == "bmi270" and s.imu.source == LslImu(name="Feet")
+    assert s.clearance_source == "imu"
+    plain = load_scenario(imu=LslImu(name="Feet"))
+    assert plain.imu.preset == "mtw_awinda"  # the section's defaults
+
+
+def test_the_hardware_station_and_controller_carry_the_live_imu() -> None:
+    from fesdiagram.builders.diagram import make_diagram
+    from fesdiagram.builders.stations.hardware import HardwareDevices, make_imu_client
+    from fesdiagram.runs.realtime.runner import realtime_setup
+    from fesdiagram.runs.realtime.session import hardware_station
+    from systems.stimulator_sink import RecordingBackend
+
+    scenario = load_scenario(imu=LslImu(name="Feet"))
+    station = hardware_station(scenario, port="/dev/null", markers="lsl:Mocap")
+    client = make_imu_client(scenario)
+    assert client.stream_name == "Feet"  # unstarted: nothing is resolved here
+
+    class _Markers:
+        def latest(self):
+            return None
+
+    devices = HardwareDevices.wrap(_Markers(), RecordingBackend(), client)
+    built = make_diagram(scenario, setup=realtime_setup(scenario, station), devices=devices)
+    names = {s.get_name() for s in built.station.GetSystems()}
+    assert "live_imu_source" in names
+    assert built.controller.GetInputPort("imu").size() == 12
+    keys = {c.key for c in built.columns}
+    assert {"imu_age_s", "right/imu_clearance_m", "right/marker_clearance_m"} <= keys
+
+
+def _pose(rng: np.random.Generator, n: int, turn_rad_s: float) -> np.ndarray:
+    """(n, 12) samples of two feet at rest (gravity up, sensor noise), turning at
+    ``turn_rad_s`` about their y axes."""
+    feet = np.zeros((n, 2, 6))
+    feet[:, :, 2] = GRAVITY_M_S2
+    feet[:, :, 4] = turn_rad_s
+    return (feet + rng.normal(0.0, 0.02, feet.shape)).reshape(n, 12)
+
+
+def test_a_still_static_pose_starts_the_estimators_and_a_moving_one_does_not() -> None:
+    rng = np.random.default_rng(1)
+    prelude, note = static_prelude(_pose(rng, 200, 0.0), 100.0)
+    # 200 samples of each foot then the 0.1 s unseen step into walking (NaN): the estimator
+    # re-anchors at its first walking stance, keeping the bias learnt at rest
+    assert prelude.shape == (2, 210, 6)
+    assert np.isfinite(prelude[:, :200]).all() and np.isnan(prelude[:, 200:]).all()
+    assert note.startswith("imu: static pose of 2.0 s")
+    moving, note = static_prelude(_pose(rng, 200, 0.5), 100.0)  # a foot turning: not still
+    assert moving is None and "not still" in note
+    assert math.isfinite(float(note.split("speed ")[1].split(" ")[0]))
