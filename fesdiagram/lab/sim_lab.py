@@ -234,6 +234,7 @@ class SimLab:
         self._rows: np.ndarray | None = None  # the walker's shoe motion of the last frame
         self.faults = LabFaults()
         self._walker: TreadmillWalker | None = None
+        self._parked: TreadmillWalker | None = None
         self._sync = False
         self._last_output: Any = None
         self._dyno: Any = None
@@ -351,8 +352,15 @@ class SimLab:
         except ValueError as exc:
             return f"error: walk: the walker needs speed in [0.4, 1.6] m/s and slope in " \
                    f"[-10, 10] deg ({exc}); set 'speed V' first"
-        walker = TreadmillWalker(spec.participant, self.speed_m_s, self.slope_deg,
-                                 seed=spec.seed, marker_noise_m=spec.marker_noise_m)
+        parked = self._parked
+        if parked is not None and (parked.speed_m_s, parked.slope_deg) == (self.speed_m_s,
+                                                                           self.slope_deg):
+            walker = parked  # the participant stood still: the same walker, from its start
+            walker.restart()
+        else:
+            walker = TreadmillWalker(spec.participant, self.speed_m_s, self.slope_deg,
+                                     seed=spec.seed, marker_noise_m=spec.marker_noise_m)
+        self._parked = None
         with self._lock:
             self._walker, self.mode = walker, "walk"
             if sync is not None:
@@ -409,6 +417,9 @@ class SimLab:
             return text, True
         if verb in ("shoes", "stand"):
             with self._lock:
+                # a walker built is kept: 'walk' at the same belt setting restarts it at once
+                # instead of building it again (which can stall the streams for > 50 ms)
+                self._parked = self._walker or self._parked
                 self.mode, self._walker, self._dyno = verb, None, None
             return f"ok {verb}", True
         if verb == "walk":

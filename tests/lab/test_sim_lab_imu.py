@@ -56,6 +56,11 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
         assert np.abs(still[:, [3, 4, 5, 9, 10, 11]]).max() < math.radians(1.5)
         assert lab.command("walk")[0].startswith("ok walk 1.2 m/s +0 deg")
         walking, truth = _ticks(lab, client, 2000)
+        # standing parks the walker; walking again at the same belt restarts it, unbuilt
+        walker = lab._walker
+        assert lab.command("stand")[0] == "ok stand" and lab._walker is None
+        assert lab.command("walk")[0].startswith("ok walk") and lab._walker is walker
+        assert walker._ticks == 0  # from its initial state
     fake.stop()
     # NaN samples while the shoes' motion is unknown (foot_kinematics needs four poses and
     # the one after them), then every sample known
