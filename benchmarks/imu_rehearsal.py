@@ -1,0 +1,126 @@
+"""The closed loop on a foot-worn IMU rehearsed against ``fesdiagram sim-lab`` (issue 28's check).
+
+    python benchmarks/imu_rehearsal.py [--seconds 40] [--out DIR]
+
+Starts ``fesdiagram sim-lab`` (the protocol's OL + CL scenario, P01, 1.2 m/s level), builds its
+walker and parks it standing, then runs ``fesdiagram run --hardware --markers lsl:NAME --imu
+lsl:NAME-imu`` against it: the run records its 2 s static pose while the simulated participant
+stands, and the walker then walks (``walk sync``: it restarts at the run's Ml_init). Prints
+the issue's figures from the log: valid clearance per leg (the IMU's, which the controller
+used), TA charge per leg, missed 10 ms deadlines, and the IMU clearance against the markers'
+logged beside it (swing RMSE at the lag that fits best). ``--force-start``: the rehearsal has
+no ground calibration. A real-time script: run it on a quiet machine (the simulated lab shares
+the host with the system under test; its ``stats`` line says whether it stalled).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+STATIC_POSE_WAIT_S = 2.6  # the run's 2 s static pose and a margin
+
+
+class SimLab:
+    def __init__(self, name: str) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "fesdiagram.cli", "sim-lab", str(SCENARIO), "--lsl", name,
+             "--seed", "3"], cwd=REPO, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, text=True, env=ENV)
+        self.port = self.proc.stdout.readline().split()[1]
+        self.proc.stdout.readline()  # lsl: NAME
+        self._lock = threading.Lock()
+
+    def say(self, line: str) -> str:
+        with self._lock:
+            self.proc.stdin.write(line + "\n")
+            self.proc.stdin.flush()
+            return self.proc.stdout.readline().strip()
+
+
+def rehearse(seconds: float, out: Path) -> Path:
+    """One rehearsed recording; returns its log."""
+    name = "fesdiagram-imu-rehearsal-" + uuid.uuid4().hex[:6]
+    lab = SimLab(name)
+    try:
+        for line in ("speed 1.2", "walk", "stand"):  # the walker built, then parked standing
+            print("sim-lab:", lab.say(line))
+        run = subprocess.Popen(
+            [sys.executable, "-m", "fesdiagram.cli", "run", str(SCENARIO), "--hardware",
+             "--port", lab.port, "--markers", f"lsl:{name}", "--imu", f"lsl:{name}-imu",
+             "--participant", "P01", "--duration-s", f"{seconds:g}", "--yes", "--force-start",
+             "--preflight-s", "1", "--out", str(out)],
+            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+
+        def operator() -> None:
+            """Walk once the run asks for the static pose and it is over."""
+            for line in run.stderr:
+                if "imu: stand still" in line:
+                    time.sleep(STATIC_POSE_WAIT_S)
+                    print("sim-lab:", lab.say("walk sync"))
+            # the rest of stderr is drained by the loop
+
+        watcher = threading.Thread(target=operator, daemon=True)
+        watcher.start()
+        stdout = run.stdout.read()
+        run.wait(seconds + 120)
+        watcher.join(5)
+        print(stdout.strip())
+        print("sim-lab:", lab.say("stats"))
+    finally:
+        lab.say("quit")
+        lab.proc.wait(10)
+    return sorted(out.glob("*.npz"))[-1]
+
+
+def report(path: Path) -> None:
+    from fesdiagram.analysis.run_summary import summarize_run
+    from systems.imu.agreement import agreement, swings
+
+    summary = summarize_run(path)
+    log = np.load(path)
+    t = log["t"]
+    print(f"log: {path}")
+    print(f"valid clearance (the IMU's) left {summary.valid_share[0]:.1%}, right "
+          f"{summary.valid_share[1]:.1%} (target >= 95 %); TA charge left "
+          f"{summary.ta_charge_mc[0]:.3f} mC, right {summary.ta_charge_mc[1]:.3f} mC; missed "
+          f"deadlines {summary.missed_deadlines}")
+    for leg in ("left", "right"):
+        imu, markers = log[f"{leg}/imu_clearance_m"], log[f"{leg}/marker_clearance_m"]
+        heel = t[log[f"{leg}/heel_strike"] > 0]
+        toe_off = t[log[f"{leg}/toe_off"] > 0]
+        best = None
+        for lag in range(8):
+            ref = np.r_[np.full(lag, np.nan), markers[:len(markers) - lag]]
+            a = agreement(t, imu, ref, swings(toe_off, heel), window=(5.0, 1e9))
+            if best is None or a.swing_rmse_m < best[1].swing_rmse_m:
+                best = (lag, a)
+        lag, a = best
+        print(f"{leg}: IMU vs markers, lag {10 * lag} ms: MTC bias {1e3 * a.bias_m:+.1f} mm, "
+              f"95 % limits {1e3 * a.limits_m[0]:+.1f} .. {1e3 * a.limits_m[1]:+.1f} mm, swing "
+              f"RMSE {1e3 * a.swing_rmse_m:.1f} mm ({len(a.differences_m)} swings)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=40.0)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    out = args.out or Path(tempfile.mkdtemp(prefix="imu-rehearsal-"))
+    report(rehearse(args.seconds, out))
+
+
+if __name__ == "__main__":
+    main()
