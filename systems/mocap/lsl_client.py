@@ -134,16 +134,10 @@ class LslMarkerClient(BackgroundMarkerClient):
         self._table: np.ndarray | None = None
 
     def _connect(self) -> None:
-        from systems.mocap.lsl_library import pylsl as lsl_module
+        from systems.mocap.lsl_library import open_inlet
 
-        pylsl = lsl_module()  # liblsl's log kept off the terminal (lsl_library.py)
-        found = pylsl.resolve_byprop("name", self.stream_name, 1, self._resolve_timeout)
-        if not found:
-            raise TimeoutError(
-                f"LSL stream {self.stream_name!r} not found within {self._resolve_timeout} s"
-            )
-        self._inlet = pylsl.StreamInlet(found[0], max_buflen=1, recover=True)
-        info = self._inlet.info(timeout=self._resolve_timeout)
+        # liblsl's log kept off the terminal (lsl_library.py)
+        self._inlet, info = open_inlet(self.stream_name, self._resolve_timeout)
         n = info.channel_count()
         labels, desc_scale = _desc_channels(info)
         if self._labels_override is not None:

@@ -61,3 +61,15 @@ def pylsl() -> ModuleType:
                     pass  # an older liblsl without the call: it logs as it always did
             _configured = True
     return module
+
+
+def open_inlet(stream_name: str, timeout_s: float) -> tuple[object, object]:
+    """``(inlet, info)``: an inlet (1 s buffer, recovering after a network loss) on the LSL
+    stream named ``stream_name``, and its full description; ``TimeoutError`` when no such
+    stream is found within ``timeout_s`` (the marker and the IMU clients' one way in)."""
+    module = pylsl()
+    found = module.resolve_byprop("name", stream_name, 1, timeout_s)
+    if not found:
+        raise TimeoutError(f"LSL stream {stream_name!r} not found within {timeout_s} s")
+    inlet = module.StreamInlet(found[0], max_buflen=1, recover=True)
+    return inlet, inlet.info(timeout=timeout_s)
