@@ -41,6 +41,11 @@ port                        dir   size   unit / meaning
 ``shoe_fit_residual_m``     out   2      m, per shoe: the labelled fit's RMS residual
 ==========================  ====  =====  ====================================================
 
+With an ``imu`` section (``docs/imu.md``) the controller also has the input ``imu`` (the
+station's feet's IMU), split per foot into ``imu_clearance_<leg>`` (ImuClearanceEstimator,
+``fesdiagram/builders/imu.py``), and exports their signals (``fesdiagram.logs.keys.IMU_SIGNALS``);
+with ``clearance_source: imu`` the leg's ``clearance`` and ``clearance_valid`` are the IMU's.
+
 The Diagram is built from the plan of blocks (``fesdiagram/scenario/plan.py``: the scenario's
 block sections with the participant's calibration and the stage offsets) and the clearance
 geometry (``fesdiagram/builders/geometry.py``); this module only wires. The per-leg signals are
