@@ -52,6 +52,7 @@ from fesdiagram.scenario.schema import (
 from fesdiagram.scenario.seeds import resolve_seeds
 from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
 from fesdiagram.yaml_reading import read_raw
+from systems.imu.config import ImuConfig, LslImu
 from systems.plant.participant import Participant
 
 
@@ -62,6 +63,7 @@ def load_scenario(
     participant: str | None = None,
     duration_scale: float = 1.0,
     muscles: SessionMuscles | None = None,
+    imu: LslImu | None = None,
 ) -> Scenario:
     """Load, validate and resolve a scenario.
 
@@ -71,6 +73,8 @@ def load_scenario(
     duration_scale: multiplies ``duration_s`` (``--duration-scale``, for quick looks).
     muscles: a session's identified muscle calibration (``fesdiagram identify --hardware``),
     applied over the participant (its file and the scenario's overrides) before validation.
+    imu: a live IMU stream (``--imu lsl:NAME``): the scenario's ``imu`` section (or its
+    defaults) with this source, and ``clearance_source: imu``.
 
     Raises :class:`UserInputError` (file, field, value, allowed range) on any problem.
     """
@@ -99,6 +103,11 @@ def load_scenario(
     )
     scenario.participant = participant_name
     scenario.condition = LEGACY_CONDITIONS.get(scenario.condition, scenario.condition)
+    if imu is not None:
+        scenario.imu = scenario.imu if scenario.imu is not None else ImuConfig()
+        scenario.imu.source = imu
+        scenario.clearance_source = "imu"
+    _resolve_imu(scenario)
     station = scenario.station
     if isinstance(station, LiveMarkers) and station.host is not None:
         # the old spelling: a marker spec text, read into the tagged source config
@@ -148,6 +157,28 @@ def _base_participant(participant: str | None, raw: dict[str, Any], source: str,
         # file's own message, which names it
         raise UserInputError(str(exc) if participant is not None else f"{source}: {exc}"
                              ) from None
+
+
+def _resolve_imu(scenario: Scenario) -> None:
+    """``clearance_source: markers`` is the default (null), so a scenario that does not use the
+    IMU dumps, and logs, exactly as before; ``imu`` without an ``imu`` section gets its
+    defaults."""
+    if scenario.clearance_source == "markers":
+        scenario.clearance_source = None
+    if scenario.clearance_source == "imu" and scenario.imu is None:
+        scenario.imu = ImuConfig()
+
+
+def _imu_errors(scenario: Scenario) -> list[str]:
+    """The ``imu`` section's own checks (what it must agree with in the station the run
+    uses is checked with the plan: ``fesdiagram/scenario/plan.py``, :func:`imu_plan`)."""
+    if scenario.imu is None:
+        return []
+    try:
+        scenario.imu.validate()
+    except ValueError as exc:
+        return [_block_error("imu", exc)]
+    return []
 
 
 def _validate_walker(scenario: Scenario, participant_file: Path) -> None:
@@ -232,6 +263,7 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
         )
     if isinstance(scenario.station, C3dReplay) and not scenario.station.path:
         errors.append("field 'station.path': missing, !C3dReplay needs the C3D file to replay")
+    errors += _imu_errors(scenario)
     if scenario.stimulation.current_ma > scenario.supervisor.max_current_ma:
         errors.append(
             f"field 'stimulation.current_ma': got {scenario.stimulation.current_ma!r}, must be "
