@@ -21,7 +21,8 @@ leaves about 9-12 MB behind in its worker
 Replacing the workers after 144 recordings each holds that to about 1.7 GB per worker: a long
 study runs its batches in rounds (:func:`rounds`), each round on fresh workers; the default
 cohort's protocol (3 batches of 36) is one round. (Not the pool's ``max_tasks_per_child``: on
-Python 3.11 a pool whose workers reach it can stop replacing them and hang.)"""
+Python 3.11 a pool whose workers reach it can stop replacing them and hang.) Ray replaces its
+own workers after this many (``max_calls``, ``TaskRunner.recycle_after``): one round there."""
 
 
 def tasks_per_worker(batch: int) -> int:

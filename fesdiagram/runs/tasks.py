@@ -22,7 +22,17 @@ K = TypeVar("K")
 
 
 class TaskRunner(Protocol):
-    """Queues calls and yields their results as they complete."""
+    """Queues calls and yields their results as they complete.
+
+    ``recycles_workers``: whether the runner itself replaces a worker after
+    :meth:`recycle_after` calls (Ray's ``max_calls``); a runner that does not (the process
+    pool) is run in rounds of fresh workers instead (``fesdiagram/runs/batch_size.py``)."""
+
+    recycles_workers: bool
+
+    def recycle_after(self, calls: int) -> None:
+        """Replace each worker after ``calls`` calls of a function not yet submitted (a no-op
+        where :attr:`recycles_workers` is False)."""
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         """Queue ``fn(*args)`` (in a worker process or a Ray task); a handle of the call."""
@@ -33,8 +43,13 @@ class TaskRunner(Protocol):
 
 
 class _Pool:
+    recycles_workers = False
+
     def __init__(self, pool: Any) -> None:
         self.pool = pool
+
+    def recycle_after(self, calls: int) -> None:
+        """The pool is run in rounds instead (``max_tasks_per_child`` can hang on 3.11)."""
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         return self.pool.submit(fn, *args)
@@ -44,13 +59,23 @@ class _Pool:
 
 
 class _Ray:
+    recycles_workers = True
+
     def __init__(self, ray: Any) -> None:
         self.ray = ray
         self._remote: dict[Callable[..., Any], Any] = {}
+        self._max_calls = 0  # Ray's default: a worker is never replaced
+
+    def recycle_after(self, calls: int) -> None:
+        """Ray's ``max_calls``: a worker exits after ``calls`` calls of a function and Ray
+        starts a fresh one, on every node of a cluster alike (a finished diagram's memory is
+        never freed; ``fesdiagram/runs/batch_size.py``), without restarting the instance."""
+        self._max_calls = max(1, int(calls))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         if fn not in self._remote:
-            self._remote[fn] = self.ray.remote(num_cpus=1, max_retries=1)(fn)
+            self._remote[fn] = self.ray.remote(num_cpus=1, max_retries=1,
+                                               max_calls=self._max_calls)(fn)
         return self._remote[fn].remote(*args)
 
     def results(self, handles: dict[Any, K]) -> Iterator[tuple[K, Any, str]]:

@@ -276,7 +276,7 @@ def run_protocol(
     """
     from fesdiagram.logs import is_complete
     from fesdiagram.runs.batch import DEFAULT_BATCH, batch_groups
-    from fesdiagram.runs.batch_size import rounds
+    from fesdiagram.runs.batch_size import rounds, tasks_per_worker
     from fesdiagram.runs.tasks import task_runner
 
     out_dir = Path(out)
@@ -333,7 +333,9 @@ def run_protocol(
         batches.sort(key=lambda b: -sum(cost[s.scenario_path] * s.duration_scale for s in b))
         # longest first (stable: equal costs stay in protocol order); many of them run in
         # rounds, each on fresh workers (a finished diagram's memory is never freed)
-        parts = rounds(batches, runner_jobs, per_batch)
+        # (Ray replaces its own workers: one round on the one instance)
+        runner.recycle_after(tasks_per_worker(per_batch))
+        parts = [batches] if runner.recycles_workers else rounds(batches, runner_jobs, per_batch)
         bar = _progress(progress, specs, todo)
         if len(parts) == 1:
             try:

@@ -167,14 +167,17 @@ def _run_tasks(todo: Sequence[SweepPoint], keep_logs: bool, jobs: int, ray_addre
     """Every point of ``todo`` in batches of one shape (at most ``batch`` points each), one task
     per batch, on the process pool or on Ray; each result to ``sink`` as its batch completes."""
     from fesdiagram.runs.batch import batch_groups
-    from fesdiagram.runs.batch_size import rounds
+    from fesdiagram.runs.batch_size import rounds, tasks_per_worker
     from fesdiagram.runs.tasks import task_runner
 
     batches = batch_groups(todo, lambda point: point.shape, batch)
     # many batches run in rounds, each on fresh workers (a finished diagram's memory is never
-    # freed: fesdiagram/runs/batch_size.py)
-    for part in rounds(batches, min(jobs, len(batches)), batch):
+    # freed: fesdiagram/runs/batch_size.py); Ray replaces its own workers, so one round there
+    parts = ([batches] if ray_address is not None
+             else rounds(batches, min(jobs, len(batches)), batch))
+    for part in parts:
         with task_runner(min(jobs, len(part)), ray_address) as runner:
+            runner.recycle_after(tasks_per_worker(batch))
             handles = {runner.submit(run_points_batch, b, keep_logs): tuple(b) for b in part}
             for points, results, died in runner.results(handles):
                 for i, point in enumerate(points):
