@@ -13,6 +13,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
@@ -139,6 +140,26 @@ def check_calibration(u_thr_us: float, u_max_us: float) -> None:
         raise ValueError(f"u_max_us: got {u_max_us!r}, must be > u_thr_us ({u_thr_us!r})")
 
 
+def calibrated_instances(
+    config_type: type, config: Any, u_thr_us: float | Sequence[float],
+    u_max_us: float | Sequence[float], batch: int,
+) -> tuple[list[Any], list[float], list[float]]:
+    """A TA controller's per-instance settings (the assist-as-needed controller's and the
+    ILC's): ``batch`` configs (a copy each; None gives ``config_type()``), thresholds and
+    maxima [us], each config validated and each calibration checked
+    (:func:`check_calibration`); ``ValueError`` naming the field otherwise."""
+    configs = [
+        config_type() if c is None else dataclasses.replace(c)
+        for c in per_instance("config", config, batch, (config_type, type(None)))
+    ]
+    thresholds = per_instance_float("u_thr_us", u_thr_us, batch)
+    maxima = per_instance_float("u_max_us", u_max_us, batch)
+    for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True):
+        c.validate()
+        check_calibration(u_thr, u_max)
+    return configs, thresholds, maxima
+
+
 class AssistAsNeededController(LeafSystem):
     """Closed-loop TA pulse width from toe clearance (``docs/method.md``, "Controllers").
 
@@ -209,15 +230,9 @@ class AssistAsNeededController(LeafSystem):
         Raises ``ValueError`` naming the field on a bad value."""
         super().__init__()
         self.set_name(name)
-        configs = [
-            AssistAsNeededConfig() if c is None else dataclasses.replace(c)
-            for c in per_instance("config", config, batch, (AssistAsNeededConfig, type(None)))
-        ]
-        thresholds = per_instance_float("u_thr_us", u_thr_us, batch)
-        maxima = per_instance_float("u_max_us", u_max_us, batch)
-        for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True):
-            c.validate()
-            check_calibration(u_thr, u_max)
+        configs, thresholds, maxima = calibrated_instances(
+            AssistAsNeededConfig, config, u_thr_us, u_max_us, batch
+        )
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s: got {period_s!r}, must be a finite number > 0")
         check_offset("offset_s", offset_s, period_s)

@@ -69,6 +69,7 @@ from systems.clearance_fit import (
     pack_model,
 )
 from systems.control_stages import check_offset
+from systems.field_ranges import raise_first_out_of_range
 from systems.gait_codes import Phase
 from systems.ground_plane import GroundPlane
 from systems.markers import LEGS, MARKER_PORT_SIZE, foot_marker_indices
@@ -117,10 +118,7 @@ class GroundMonitorConfig:
             ("min_travel_m", 0.0 < self.min_travel_m <= 0.5, "(0, 0.5] m"),
             ("max_slope_error_deg", 0.0 < self.max_slope_error_deg < 45.0, "(0, 45) deg"),
         )
-        for name, ok, allowed in checks:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and ok):
-                raise ValueError(f"{name}: got {value!r}, must be in {allowed}")
+        raise_first_out_of_range(self, checks)
         if not (isinstance(self.confirm_stances, int) and 1 <= self.confirm_stances <= 20):
             raise ValueError(f"confirm_stances: got {self.confirm_stances!r}, must be an "
                              "integer in [1, 20]")

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-from systems.assist_as_needed import check_calibration
-from systems.batch import per_instance, per_instance_float, shared
+from systems.assist_as_needed import calibrated_instances
+from systems.batch import shared
 from systems.channels import CONTROL_PERIOD_S, DEFAULT_SLEW_US_PER_STEP
 from systems.control_stages import check_offset
 from systems.gait_codes import Phase
@@ -237,15 +237,10 @@ class IterativeLearningController(LeafSystem):
         Raises ``ValueError`` naming the field on a bad value."""
         super().__init__()
         self.set_name(name)
-        configs = [
-            IterativeLearningConfig() if c is None else dataclasses.replace(c)
-            for c in per_instance("config", config, batch, (IterativeLearningConfig, type(None)))
-        ]
-        thresholds = per_instance_float("u_thr_us", u_thr_us, batch)
-        maxima = per_instance_float("u_max_us", u_max_us, batch)
-        for c, u_thr, u_max in zip(configs, thresholds, maxima, strict=True):
-            c.validate()
-            check_calibration(u_thr, u_max)  # the AAN's rule: 0 <= u_thr < u_max
+        # the AAN's rules: each config validated, 0 <= u_thr < u_max
+        configs, thresholds, maxima = calibrated_instances(
+            IterativeLearningConfig, config, u_thr_us, u_max_us, batch
+        )
         _check("period_s", period_s, period_s > 0.0, "> 0")
         check_offset("offset_s", offset_s, period_s)
         n = shared("num_bins", configs, key=lambda c: c.num_bins).num_bins

@@ -76,6 +76,7 @@ from systems.clearance_fit import (
     marker_step_batch,
 )
 from systems.control_stages import check_offset
+from systems.field_ranges import raise_first_out_of_range
 from systems.ground_monitor import shoe_arrays
 from systems.markers import FOOT_MARKERS, LEGS, MARKER_PORT_SIZE, leg_prefix, marker_index
 
@@ -121,10 +122,7 @@ class MarkerMonitorConfig:
             ("swap_time_s", 0.02 <= self.swap_time_s <= 10.0, "[0.02, 10] s"),
             ("side_min_m", 0.0 < self.side_min_m <= 0.5, "(0, 0.5] m"),
         )
-        for name, ok, allowed in checks:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and ok):
-                raise ValueError(f"{name}: got {value!r}, must be in {allowed}")
+        raise_first_out_of_range(self, checks)
         return MarkerMonitorParams(
             slip_min_residual_m=self.slip_min_residual_mm * 1e-3,
             slip_ratio=float(self.slip_ratio),
