@@ -9,6 +9,7 @@ them) and per walker condition (0.7 and 1.2 m/s, slopes -5, 0, +5 deg, against t
 detected late), worst error, missed and extra events; then the detector's cost per step (one
 compiled kernel call, the block's update minus its Drake overhead).
 
+``--late-toe-offs`` prints the walker's toe-offs outside 20 ms with PP2's motion around them.
 ``--cross-validate`` prints instead the leave-one-recording-out table of the parameters the
 detector fits: per recording, the accuracy with them chosen on all recordings beside the accuracy
 with them chosen without that recording (docs/blocks/gait_phase.md, "Cross-validated accuracy").
@@ -193,12 +194,46 @@ def print_cross_validation() -> None:
           f"marker, {0.90:.0%} without; {time.perf_counter() - start:.0f} s)")
 
 
+def print_late_toe_offs(seconds: float, window_s: float = 0.020) -> None:
+    """Every walker toe-off detected more than ``window_s`` from the true one, with PP2's lab
+    x velocity [m/s] (the pelvis is held at X = 0) on the eight samples from three before the
+    true toe-off and its height [mm]: what the shoe does there (docs/blocks/gait_phase.md,
+    "Why, toe-off by toe-off")."""
+    from systems.markers import marker_slice
+
+    params = GaitPhaseParams()
+    for speed in (0.7, 1.2):
+        for slope in (-5.0, 0.0, 5.0):
+            markers, events = walker_run(speed, slope, seconds)
+            t = np.arange(len(markers)) * CONTROL_PERIOD_S
+            for j, leg in enumerate(LEGS):
+                det = detected_times(markers, leg, params)
+                skip = walker_dragged_toe_offs(markers, events, leg)
+                pp2 = markers[:, marker_slice(("L" if leg == "left" else "R") + "PP2")]
+                for true in t[events[:, 3 * j + 1] > 0.5]:
+                    if true < lock_on_s(det["heel_strike"]) or np.any(np.isclose(skip, true)):
+                        continue
+                    error = det["toe_off"][np.argmin(abs(det["toe_off"] - true))] - true
+                    if abs(error) <= window_s + 1e-9:
+                        continue
+                    i = int(round(true / CONTROL_PERIOD_S))
+                    vx = np.diff(pp2[i - 4:i + 5, 0]) / CONTROL_PERIOD_S
+                    print(f"  {speed} m/s {slope:+.0f} deg {leg:<5} true {true:6.2f} s "
+                          f"error {error * 1e3:+4.0f} ms  PP2 vx {np.round(vx, 2)}  "
+                          f"z {np.round(pp2[i - 3:i + 5, 2] * 1e3, 1)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0, help="walker seconds (40)")
     parser.add_argument("--cross-validate", action="store_true",
                         help="leave-one-recording-out table of the fitted parameters only")
+    parser.add_argument("--late-toe-offs", action="store_true",
+                        help="the walker's toe-offs detected > 20 ms late, with PP2's motion")
     args = parser.parse_args()
+    if args.late_toe_offs:
+        print_late_toe_offs(args.seconds)
+        return
     if args.cross_validate:
         print_cross_validation()
         return
