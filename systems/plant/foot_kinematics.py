@@ -37,6 +37,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from systems.imu.kinematics import KINEMATICS_SIZE
@@ -53,9 +54,10 @@ _SG_RATE = np.array([2.0, 1.0, 0.0, -1.0, -2.0]) / 10.0  # newest first, times 1
 _SG_ACCEL = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0  # times 1/h^2
 
 
+@njit(cache=True)
 def _origin(pose: np.ndarray, leg: int, ankle_xz: np.ndarray) -> tuple[float, float]:
     """The lab (x, z) [m] of ``leg``'s shoe-frame origin in ``pose`` (6): ``A + R (-s_ankle)``."""
-    ax, az, phi = pose[3 * leg:3 * leg + 3]
+    ax, az, phi = pose[3 * leg], pose[3 * leg + 1], pose[3 * leg + 2]
     c, s = math.cos(phi), math.sin(phi)
     rx, rz = -ankle_xz[leg, 0], -ankle_xz[leg, 1]
     return ax + c * rx - s * rz, az + s * rx + c * rz
@@ -67,22 +69,42 @@ def _rotation(phi: float) -> tuple[float, ...]:
     return (c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 
 
+@njit(cache=True)
+def _rows_into(poses: np.ndarray, h: float, ankle_xz: np.ndarray, out: np.ndarray) -> None:
+    """:func:`kinematics_rows` into ``out`` (2, 18), compiled (one call per walker and tick)."""
+    for leg in range(LEGS_PER_WALKER):
+        rate = 0.0
+        accel = 0.0
+        ax = 0.0
+        az = 0.0
+        for k in range(2 * LAG_TICKS + 1):
+            ox, oz = _origin(poses[k], leg, ankle_xz)
+            pitch = poses[k, 3 * leg + 2]
+            rate += _SG_RATE[k] * pitch
+            accel += _SG_ACCEL[k] * pitch
+            ax += _SG_ACCEL[k] * ox
+            az += _SG_ACCEL[k] * oz
+        rate /= h
+        accel /= h * h
+        phi = poses[LAG_TICKS, 3 * leg + 2]
+        c, s = math.cos(phi), math.sin(phi)
+        row = out[leg]
+        row[:] = 0.0
+        row[0], row[2], row[4], row[6], row[8] = c, -s, 1.0, s, c  # R_y(-phi), row-major
+        row[10] = -rate
+        row[13] = -accel
+        # the lateral position is constant: no acceleration along y
+        row[15] = ax / (h * h)
+        row[17] = az / (h * h)
+
+
 def kinematics_rows(poses: np.ndarray, h: float, ankle_xz: np.ndarray) -> np.ndarray:
     """Kinematics rows (2, 18) at the middle of five consecutive poses (5, 6), the newest
     first, ``h`` [s] apart (module docstring); ``ankle_xz`` (2, 2): the ankle in each shoe's
     frame [m]."""
     out = np.empty((LEGS_PER_WALKER, KINEMATICS_SIZE))
-    for leg in range(LEGS_PER_WALKER):
-        origins = np.array([_origin(p, leg, ankle_xz) for p in poses])  # (5, 2) x, z
-        pitch = poses[:, 3 * leg + 2]
-        rate = float(_SG_RATE @ pitch) / h
-        accel = float(_SG_ACCEL @ pitch) / (h * h)
-        a_xz = _SG_ACCEL @ origins / (h * h)
-        out[leg, 0:9] = _rotation(float(pitch[LAG_TICKS]))
-        out[leg, 9:12] = (0.0, -rate, 0.0)
-        out[leg, 12:15] = (0.0, -accel, 0.0)
-        # the lateral position is constant: no acceleration along y
-        out[leg, 15:18] = (a_xz[0], 0.0, a_xz[1])
+    _rows_into(np.ascontiguousarray(poses, dtype=float), float(h),
+               np.ascontiguousarray(ankle_xz, dtype=float), out)
     return out
 
 
@@ -120,12 +142,15 @@ class FootKinematics(LeafSystem):
         self._y0 = []
         for core, pair in zip(core_list, pairs, strict=True):
             ankle = np.array([np.asarray(s.ankle_position, dtype=float) for s in pair])
-            self._ankle.append(ankle[:, [0, 2]])
+            self._ankle.append(np.ascontiguousarray(ankle[:, [0, 2]]))
             marker_y = np.array([np.asarray(s.marker_positions, dtype=float)[0, 1]
                                  for s in pair])
             template_y = core.marker_template[[0, 4], 1]  # each shoe's first marker
             self._y0.append(template_y - marker_y)
         self._scratch = np.empty(STATE_SIZE)
+        # per-call work arrays (overwritten before every read: no state lives in them)
+        self._poses = np.empty((_KEPT + 1, wk.FOOT_POSE_SIZE))
+        self._rows = np.empty((LEGS_PER_WALKER, KINEMATICS_SIZE))
         self._state_in = self.DeclareVectorInputPort("walker_state", batch * STATE_SIZE)
         self._hist = int(self.DeclareDiscreteState(np.zeros(batch * _HISTORY)))
         self.DeclareVectorOutputPort("foot_kinematics",
@@ -148,8 +173,11 @@ class FootKinematics(LeafSystem):
             if h[-1] < _KEPT:
                 out[i] = np.nan  # motion unknown until four poses are known
                 continue
-            poses = np.vstack([self._pose(x, i)[None], h[:-1].reshape(_KEPT, -1)])
-            out[i] = kinematics_rows(poses, self.h, self._ankle[i])
+            poses = self._poses
+            poses[0] = self._pose(x, i)
+            poses[1:] = h[:-1].reshape(_KEPT, -1)
+            _rows_into(poses, self.h, self._ankle[i], self._rows)
+            out[i] = self._rows
 
     def _calc_pose(self, context: Context, output: BasicVector) -> None:
         hist = context.get_discrete_state(self._hist).value()
