@@ -252,6 +252,7 @@ def write_report(result: Any, out: str | Path) -> Path:
         "",
     ] + _toe_marker_lines(result) + [""]
     lines += list(getattr(result, "assistance_lines", []))  # "Response to assistance"
+    lines += list(getattr(result, "imu_lines", []))  # "IMU clearance"
     lines += ["## Figures", ""] + [f"![{n}]({n})" for n in figures] + [""]
     md = "\n".join(lines)
     (out_dir / "validation.md").write_text(md)

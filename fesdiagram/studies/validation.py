@@ -39,6 +39,8 @@ DEFAULT_DURATION_SCALE = 1.0 / 3.0
 FD_FLEXION_BAND = (0.2, 10.0)
 """FD minus FES OFF mean swing hip and knee flexion [deg]: more flexion (a compensation), of a
 few degrees ('typical compensations of a few degrees', issue 11)."""
+IMU_SEEDS = 2
+"""Noise seeds per real recording in the IMU section (the benchmark takes 5)."""
 SLOPE_RATIO = (0.5, 2.0)
 """MTC on a +-5 deg slope relative to level ground (issue 11, from the direction and size of
 Khandoker et al. 2010's treadmill changes: -25 % at +3 deg, +33 % at -3 deg)."""
@@ -73,6 +75,10 @@ class ValidationResult:
     """The "Response to assistance" section (``studies.response_to_assistance``), or None."""
     assistance_lines: list[str] = field(default_factory=list)
     """Its part of the report (markdown lines; its figures are written already)."""
+    imu: Any = None
+    """The "IMU clearance" section (``studies.imu_accuracy.ImuSection``), or None."""
+    imu_lines: list[str] = field(default_factory=list)
+    """Its part of the report (markdown lines)."""
 
     @property
     def passed(self) -> bool:
@@ -236,6 +242,17 @@ def normative_bands(
     return {v: reference_band_deg(v, leg) for v in SPEEDS}
 
 
+def imu_section(logs: Path, participants: Sequence[str] | None, recordings: Path) -> Any:
+    """The "IMU clearance" section (``studies.imu_accuracy``): the analytic walks, the first
+    participant's walker logs of every protocol scenario in ``logs`` (FES OFF, FD, OL + CL at
+    both speeds and three slopes) and the recordings (:data:`IMU_SEEDS` noise seeds each)."""
+    from fesdiagram.scenario.participants import participant_names
+    from fesdiagram.studies.imu_accuracy import imu_section as section
+
+    first = Path((list(participants) if participants else participant_names())[0]).stem
+    return section(sorted((logs / first).glob("*.npz")), recordings, seeds=IMU_SEEDS)
+
+
 def run_validation(
     out: str | Path,
     *,
@@ -265,9 +282,15 @@ def run_validation(
     )
     rows += [Row(c.metric, c.group, c.band, c.source, c.value, c.passed, c.unit)
              for c in section.checks]
+    imu = imu_section(out_dir / "logs", participants, folder)
+    rows += [Row(c.metric, c.group, c.band, c.source, c.value, c.passed, c.unit)
+             for c in imu.checks]
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = assistance.report_lines(section, assistance.write_figures(section, out_dir))
+    from fesdiagram.studies import imu_accuracy
+
     result = ValidationResult(rows, walks, real, failed + section_failed,
-                              normative_bands(participants), section, lines)
+                              normative_bands(participants), section, lines, imu,
+                              imu_accuracy.report_lines(imu))
     write_report(result, out_dir)
     return result
