@@ -11,10 +11,12 @@ Causal, per sample (``docs/imu.md``, "The estimator"; compiled in
 2. **Stance detection** over the trailing ``zupt_window_s`` (no look-ahead): mean of
    ``|f - G f_mean/|f_mean||^2 / tol_a^2 + |w - b_g|^2 / tol_w^2`` below 1 (the SHOE detector
    of Skog et al. 2010 with interpretable tolerances).
-3. **Foot-flat constraints** on each stance sample: velocity = the ground's (0 overground, the
-   belt's on a treadmill), angular rate = 0, the shoe's z axis along the ground normal, the sole
-   under the sensor on the ground plane; used only when the foot is where a foot flat puts it
-   (gates on the velocity, tilt and height innovations). The first stance, and the first after
+3. **Stance constraints** on each stance sample at the contact point, the whole sole's lowest
+   point (the foot rolls over heel, sole and forefoot): its velocity = the ground's (0
+   overground, the belt's on a treadmill; the sensor's velocity plus the rotation about it),
+   the contact on the ground plane, angular rate = 0, the shoe's z axis along the ground
+   normal; used only when the foot is where a stance puts it (gates on the velocity, tilt and
+   height innovations). The first stance, and the first after
    a fault, re-anchors the strapdown, if the accelerometer says the foot can be flat.
 4. **Clearance** from the shoe model and the sensor's pose on it (the same anterior sole hull
    as the marker estimator, ``systems/clearance_estimator.anterior_sole_hull``)::
@@ -41,7 +43,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
@@ -55,7 +57,7 @@ from systems.imu.kinematics import IMU_SIZE
 from systems.imu.sensor import per_instance
 from systems.imu.spec import DEG, GRAVITY_M_S2, ImuSpec, SensorMount
 from systems.markers import check_leg
-from systems.shoe import ShoeModel
+from systems.shoe import ShoeModel, select_anterior_sole
 
 STATUS_FIELDS: tuple[str, ...] = ("stance", "clearance_sd_m", "unaided_s", "flags")
 """Entries of the ``status`` port per instance: the last sample was a detected stance (0/1),
@@ -89,8 +91,8 @@ class ImuClearanceParams:
             (defaults 0.5 and 0.5: a foot flat on the floor turns at 0.1-0.3 rad/s, a foot in
             swing at 2-10 rad/s).
         zupt_velocity_sd_m_s: velocity noise of a stance sample at rest [m/s] (default 0.01).
-        zupt_lever_m: the velocity noise grows as ``lever * |w|`` [m] (default 0.1: a foot
-            rocking about its heel or toes moves the sensor about 0.1 m from the pivot).
+        zupt_lever_m: the velocity noise grows as ``lever * |w|`` [m] (default 0.1: where along
+            the rocker the foot really pivots, up to 0.1 m from the modelled lowest point).
         ground_speed_sd_m_s: the in-plane ground speed's uncertainty [m/s] (default 0.03: a
             treadmill belt's speed fluctuates by a few per cent; 0 is exact).
         zupt_gate: a detected stance sample is used only when its velocity against the
@@ -116,6 +118,9 @@ class ImuClearanceParams:
             (default 0.02).
         max_clearance_sd_m: drift bound: largest predicted clearance SD for a valid clearance
             [m] (default 0.005).
+        stance_contact: where the stance foot touches the ground: ``lowest`` (default: the
+            whole sole's lowest point, a rolling contact) or ``under_sensor`` (the sole under
+            the sensor, still; the estimator before the rolling contact).
     """
 
     period_s: float = CONTROL_PERIOD_S
@@ -141,10 +146,14 @@ class ImuClearanceParams:
     max_unaided_s: float = 1.5
     max_gap_s: float = 0.02
     max_clearance_sd_m: float = 0.005
+    stance_contact: str = "lowest"
 
     def __post_init__(self) -> None:
         for name, low, high, unit in _PARAM_RANGES:
             _check(name, getattr(self, name), low, high, unit)
+        if self.stance_contact not in STANCE_CONTACTS:
+            raise ValueError(f"stance_contact: got {self.stance_contact!r}, allowed values are "
+                             f"{STANCE_CONTACTS}")
         check_offset("offset_s", self.offset_s, self.period_s)
 
 
@@ -172,6 +181,8 @@ _PARAM_RANGES: tuple[tuple[str, float, float, str], ...] = (
     ("max_gap_s", 0.0, 0.5, "s"),
     ("max_clearance_sd_m", 1e-4, 0.1, "m"),
 )
+STANCE_CONTACTS: tuple[str, ...] = ("lowest", "under_sensor")
+"""Where a stance's foot touches the ground (``ImuClearanceParams.stance_contact``)."""
 """The allowed range of each parameter of :class:`ImuClearanceParams` (name, low, high,
 unit)."""
 
@@ -262,18 +273,32 @@ def pack_instance(
     p[ek.EP_GATE_FLOOR] = params.zupt_gate_floor_m_s**2
     p[ek.EP_FLAT_TILT_MAX] = params.flat_tilt_max_deg * DEG
     p[ek.EP_FLAT_HEIGHT_MAX] = params.flat_height_max_m
+    p[ek.EP_CONTACT] = 1.0 if params.stance_contact == "lowest" else 0.0
     return p
 
 
-def pack_soles(shoes: Sequence[ShoeModel]) -> np.ndarray:
-    """(N, P, 3) the anterior sole hull of each shoe, padded by repeating its first point."""
-    hulls = [anterior_sole_hull(s.anterior_sole_points) for s in shoes]
-    size = max(len(h) for h in hulls)
-    out = np.empty((len(hulls), size, 3))
-    for i, hull in enumerate(hulls):
-        out[i, : len(hull)] = hull
-        out[i, len(hull):] = hull[0]
-    return out
+def whole_sole_points(shoe: ShoeModel) -> np.ndarray:
+    """The sole's points from heel to toe (shoe frame [m]): the anterior sole's selection
+    (``systems/shoe.select_anterior_sole``) over the whole length."""
+    return select_anterior_sole(shoe.vertices, replace(shoe.params, anterior_fraction=1.0),
+                                shoe.length_m)
+
+
+def pack_soles(shoes: Sequence[ShoeModel]) -> tuple[np.ndarray, int]:
+    """``(sole (N, A + W, 3), A)``: per shoe its anterior sole hull (the clearance's points)
+    padded to ``A`` rows, then its whole sole's hull (the stance's contact candidates) padded to
+    ``W``, each padded by repeating its first point (a repeated point changes no minimum)."""
+    front = [anterior_sole_hull(s.anterior_sole_points) for s in shoes]
+    whole = [anterior_sole_hull(whole_sole_points(s)) for s in shoes]
+    size_a = max(len(h) for h in front)
+    size_w = max(len(h) for h in whole)
+    out = np.empty((len(shoes), size_a + size_w, 3))
+    for i, (a, w) in enumerate(zip(front, whole, strict=True)):
+        out[i, : len(a)] = a
+        out[i, len(a):size_a] = a[0]
+        out[i, size_a:size_a + len(w)] = w
+        out[i, size_a + len(w):] = w[0]
+    return out, size_a
 
 
 class ImuClearanceEstimator(LeafSystem):
@@ -340,7 +365,8 @@ class ImuClearanceEstimator(LeafSystem):
             pack_instance(s, g, m, sp, params, v)
             for s, g, m, sp, v in zip(shoes, grounds, mounts, specs, velocities, strict=True)
         ]))
-        self._sole = pack_soles(shoes)
+        self._sole, anterior = pack_soles(shoes)
+        self._params[:, ek.EP_SOLE_ANTERIOR] = float(anterior)
         x0 = np.zeros(batch * ek.STATE_SIZE)
         for i in range(batch):
             x = x0[i * ek.STATE_SIZE:(i + 1) * ek.STATE_SIZE]

@@ -16,8 +16,10 @@ Array layouts (built once per block by :func:`systems.imu.clearance_estimator.pa
 * ``imu`` (N * K * 6): per instance K samples ``[f (3) m/s^2, w (3) rad/s]``, sensor frame,
   oldest first; a NaN sample is a lost one.
 * ``params`` (N, :data:`PARAM_SIZE`) float64, offsets ``EP_*``.
-* ``sole`` (N, P, 3): the anterior sole's hull vertices in the shoe frame [m], per instance
-  (padded by repeating a point: a repeated point changes no minimum).
+* ``sole`` (N, P, 3): per instance the anterior sole's hull vertices in the shoe frame [m] (the
+  clearance's points: the first ``EP_SOLE_ANTERIOR`` rows), then the whole sole's (the stance
+  contact's candidates), each padded by repeating a point (a repeated point changes no
+  minimum).
 
 Error state (17): ``dp (0-2), dv (3-5), dtheta (6-8, lab frame: R_true = Exp(dtheta) R),
 db_a (9-11), db_g (12-14), deps (15-16, the mount's roll and pitch error in the shoe frame:
@@ -107,7 +109,9 @@ EP_ZUPT_GATE = 57  # the zero-velocity gate [Mahalanobis distance]
 EP_GATE_FLOOR = 58  # the gate's velocity tolerance^2 [(m/s)^2]
 EP_FLAT_TILT_MAX = 59  # a gated foot flat's largest predicted tilt [rad]
 EP_FLAT_HEIGHT_MAX = 60  # and sole height [m]
-PARAM_SIZE = 61
+EP_SOLE_ANTERIOR = 61  # rows of ``sole`` that are the anterior hull (the rest: the whole sole)
+EP_CONTACT = 62  # 1: the stance contact is the lowest sole point (rolling); 0: under the sensor
+PARAM_SIZE = 63
 
 
 # ------------------------------------------------------------------ small rotation helpers
@@ -388,12 +392,13 @@ def _quadratic(cov: np.ndarray, h: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _velocity_consistent(x: np.ndarray, p: np.ndarray, r_rest: float) -> bool:
+def _velocity_consistent(x: np.ndarray, p: np.ndarray, r_rest: float, vc: np.ndarray) -> bool:
     """The zero-velocity hypothesis's gate: the Mahalanobis distance of ``v_ground - v`` (in
     the basis n, a1, a2, innovation covariance ``B P_vv B^T + R + floor^2 I``) below
     ``zupt_gate``. A foot
     that is still in the IMU's eyes (no rotation, no acceleration) but moves against the
-    ground, e.g. gliding at constant velocity, fails it."""
+    ground, e.g. gliding at constant velocity, fails it. ``vc``: the predicted velocity of the
+    contact point (the sensor's plus the rotation about it)."""
     cov = _cov(x)
     basis = np.empty((3, 3))
     for a in range(3):
@@ -405,7 +410,7 @@ def _velocity_consistent(x: np.ndarray, p: np.ndarray, r_rest: float) -> bool:
     for i in range(3):
         acc = 0.0
         for a in range(3):
-            acc += basis[i, a] * (p[EP_VG + a] - x[ES_V + a])
+            acc += basis[i, a] * (p[EP_VG + a] - vc[a])
         y[i] = acc
         for j in range(3):
             acc = 0.0
@@ -433,27 +438,73 @@ def _velocity_consistent(x: np.ndarray, p: np.ndarray, r_rest: float) -> bool:
 
 
 @njit(cache=True)
+def _contact(p: np.ndarray, shoe: np.ndarray, sole: np.ndarray) -> tuple[float, float, float]:
+    """The stance's contact point in the shoe frame, relative to the sensor (``q - s``): the
+    whole sole's lowest point over the plane at the attitude ``shoe`` (a rolling foot's pivot:
+    the heel after heel strike, the sole in foot flat, the toes in heel rise), or the sole under
+    the sensor (``EP_CONTACT`` 0)."""
+    sx, sy, sz = p[EP_MOUNT_P], p[EP_MOUNT_P + 1], p[EP_MOUNT_P + 2]
+    if p[EP_CONTACT] == 0.0:
+        return 0.0, 0.0, -sz
+    nx, ny, nz = p[EP_N], p[EP_N + 1], p[EP_N + 2]
+    mx = shoe[0, 0] * nx + shoe[1, 0] * ny + shoe[2, 0] * nz  # R_shoe^T n
+    my = shoe[0, 1] * nx + shoe[1, 1] * ny + shoe[2, 1] * nz
+    mz = shoe[0, 2] * nx + shoe[1, 2] * ny + shoe[2, 2] * nz
+    low = np.inf
+    best = int(p[EP_SOLE_ANTERIOR])
+    for i in range(int(p[EP_SOLE_ANTERIOR]), sole.shape[0]):
+        v = sole[i, 0] * mx + sole[i, 1] * my + sole[i, 2] * mz
+        if v < low:
+            low = v
+            best = i
+    return sole[best, 0] - sx, sole[best, 1] - sy, sole[best, 2] - sz
+
+
+@njit(cache=True)
 def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
-                    gated: bool) -> bool:
-    """The foot-flat measurements of one stance sample: zero velocity relative to the ground,
-    zero angular rate, the shoe's z axis along the ground normal, its sole on the plane.
+                    sole: np.ndarray, gated: bool) -> bool:
+    """The stance measurements of one sample: the contact point (:func:`_contact`) still
+    against the ground and on the plane, zero angular rate, and the shoe's z axis along the
+    ground normal.
+
+    The contact point's velocity is the sensor's plus the foot's rotation about it,
+    ``v + (R (w - b_g)) x r`` with ``r = R_shoe (q - s)`` the lever from the sensor (its
+    attitude and bias partials are second order and left out): a foot rolling on its heel or
+    toes pivots about its lowest point, it is not a still sensor.
 
     With ``gated``, nothing is updated (False returned) unless the foot is where a foot flat
-    puts it: the velocity passes its gate (:func:`_velocity_consistent`), and so do the
-    predicted shoe's tilt and the height of its sole over the plane, each within ``zupt_gate``
-    standard deviations of its innovation (``h P h^T + r``, widened by a floor:
+    puts it: the contact's velocity passes its gate (:func:`_velocity_consistent`), and so do
+    the predicted shoe's tilt and the contact's height over the plane, each within
+    ``zupt_gate`` standard deviations of its innovation (``h P h^T + r``, widened by a floor:
     ``flat_tilt_max``, ``flat_height_max``). A foot that is still but on its toes, on an
     obstacle or hovering is not flat."""
     rate2 = 0.0
     for a in range(3):
         rate2 += (w[a] - x[ES_BG + a]) ** 2
     r_rest = p[EP_R_ZUPT] + p[EP_ZUPT_LEVER] * rate2
-    if gated and not _velocity_consistent(x, p, r_rest):
-        return False
     rs = np.empty((3, 3))
     mount = np.empty((3, 3))
     shoe = np.empty((3, 3))
     _frames(x, p, rs, mount, shoe)
+    cx, cy, cz = _contact(p, shoe, sole)
+    # the lever (lab) and the contact's predicted velocity
+    lx = shoe[0, 0] * cx + shoe[0, 1] * cy + shoe[0, 2] * cz
+    ly = shoe[1, 0] * cx + shoe[1, 1] * cy + shoe[1, 2] * cz
+    lz = shoe[2, 0] * cx + shoe[2, 1] * cy + shoe[2, 2] * cz
+    wl = np.empty(3)
+    for a in range(3):
+        wl[a] = (rs[a, 0] * (w[0] - x[ES_BG]) + rs[a, 1] * (w[1] - x[ES_BG + 1])
+                 + rs[a, 2] * (w[2] - x[ES_BG + 2]))
+    vc = np.empty(3)
+    if p[EP_CONTACT] == 0.0:  # the sensor's own velocity (the lever's rotation is noise)
+        for a in range(3):
+            vc[a] = x[ES_V + a]
+    else:
+        vc[0] = x[ES_V] + wl[1] * lz - wl[2] * ly
+        vc[1] = x[ES_V + 1] + wl[2] * lx - wl[0] * lz
+        vc[2] = x[ES_V + 2] + wl[0] * ly - wl[1] * lx
+    if gated and not _velocity_consistent(x, p, r_rest, vc):
+        return False
     # the shoe's z axis along n: a1 . u = a2 . u = 0 with u = R_shoe e_z (prior innovations)
     h_tilt = np.zeros((2, NX))
     y_tilt = np.empty(2)
@@ -462,11 +513,11 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
         ux, uy, uz = _shoe_jacobian(shoe, 0.0, 0.0, 1.0, p[o], p[o + 1], p[o + 2],
                                     h_tilt[basis])
         y_tilt[basis] = -(p[o] * ux + p[o + 1] * uy + p[o + 2] * uz)
-    # the sole under the sensor on the plane: n . (p + R_shoe (0, 0, -s_z)) = d
+    # the contact on the plane: n . (p + R_shoe (q - s)) = d
     h_height = np.zeros(NX)
     nx, ny, nz = p[EP_N], p[EP_N + 1], p[EP_N + 2]
     h_height[0], h_height[1], h_height[2] = nx, ny, nz
-    ox, oy, oz = _shoe_jacobian(shoe, 0.0, 0.0, -p[EP_MOUNT_P + 2], nx, ny, nz, h_height)
+    ox, oy, oz = _shoe_jacobian(shoe, cx, cy, cz, nx, ny, nz, h_height)
     height = nx * (x[ES_P] + ox) + ny * (x[ES_P + 1] + oy) + nz * (x[ES_P + 2] + oz) - p[EP_D]
     cov = _cov(x)
     if gated:
@@ -482,14 +533,14 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
             return False
     dx = np.zeros(NX)
     h = np.empty(NX)
-    # zero velocity along n, a1, a2
+    # the contact still against the ground along n, a1, a2
     for basis in range(3):
         o = EP_N if basis == 0 else (EP_A1 if basis == 1 else EP_A2)
         b0, b1, b2 = p[o], p[o + 1], p[o + 2]
         h[:] = 0.0
         h[3], h[4], h[5] = b0, b1, b2
-        y = (b0 * (p[EP_VG] - x[ES_V]) + b1 * (p[EP_VG + 1] - x[ES_V + 1])
-             + b2 * (p[EP_VG + 2] - x[ES_V + 2]))
+        y = (b0 * (p[EP_VG] - vc[0]) + b1 * (p[EP_VG + 1] - vc[1])
+             + b2 * (p[EP_VG + 2] - vc[2]))
         r = r_rest if basis == 0 else r_rest + p[EP_R_GROUND]
         _scalar_update(cov, dx, h, y, r)
     # zero angular rate: the gyroscope reads its bias
@@ -497,8 +548,11 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
         h[:] = 0.0
         h[12 + a] = 1.0
         _scalar_update(cov, dx, h, w[a] - x[ES_BG + a], p[EP_R_ZARU])
+    r_tilt = p[EP_R_TILT]
+    if p[EP_CONTACT] != 0.0:  # a foot seen pitched is less likely flat: the noise grows
+        r_tilt += y_tilt[0] * y_tilt[0] + y_tilt[1] * y_tilt[1]
     for basis in range(2):
-        _scalar_update(cov, dx, h_tilt[basis], y_tilt[basis], p[EP_R_TILT])
+        _scalar_update(cov, dx, h_tilt[basis], y_tilt[basis], r_tilt)
     _scalar_update(cov, dx, h_height, -height, p[EP_R_HEIGHT])
     _inject(x, dx)
     for i in range(NX):
@@ -650,7 +704,7 @@ def _clearance(x: np.ndarray, p: np.ndarray, sole: np.ndarray, cov: np.ndarray
     mz = shoe[0, 2] * nx + shoe[1, 2] * ny + shoe[2, 2] * nz
     low = np.inf
     best = 0
-    for i in range(sole.shape[0]):
+    for i in range(int(p[EP_SOLE_ANTERIOR])):
         v = sole[i, 0] * mx + sole[i, 1] * my + sole[i, 2] * mz
         if v < low:
             low = v
@@ -678,7 +732,8 @@ def _restart_history(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray)
 
 
 @njit(cache=True)
-def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int) -> None:
+def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int, sole: np.ndarray
+            ) -> None:
     """One IMU sample ``imu[o:o + 6]`` (NaN = lost) through detector, strapdown and updates.
 
     Long: one compiled sample of the filter, the detector, the strapdown and the foot-flat
@@ -765,7 +820,7 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int) -> None:
                 _restart_history(x, p, f, w)
                 x[ES_ANCHOR] = 0.0
         if stance:
-            stance = _stance_updates(x, p, f, w, not anchored)
+            stance = _stance_updates(x, p, f, w, sole, not anchored)
     if stance:
         x[ES_UNAIDED] = 0.0
         x[ES_SAT] = 0.0
@@ -792,7 +847,7 @@ def estimator_tick(
         x = state[i * STATE_SIZE:(i + 1) * STATE_SIZE]
         p = params[i]
         for j in range(k):
-            _sample(x, p, imu, (i * k + j) * 6)
+            _sample(x, p, imu, (i * k + j) * 6, sole[i])
         flags = 0
         c = np.nan
         sd = np.nan

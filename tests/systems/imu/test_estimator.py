@@ -245,3 +245,58 @@ def test_bad_arguments_name_the_field() -> None:
         ImuClearanceEstimator([s, s], g, "right", m, BMI270, batch=3)
     with pytest.raises(ValueError, match="imu"):
         ImuClearanceEstimator(s, g, "right", m, BMI270).run(np.zeros((7, 5)))
+
+
+def _rolling_on_the_heel(contact: str) -> tuple[np.ndarray, np.ndarray]:
+    """One stance update of a correct state: the shoe pitched toes-up by 5 deg, rolling down
+    onto its sole at 0.3 rad/s about its heel, which is on the (level, still) ground; the
+    filter's state is the truth; the flat foot's tilt constraint made weak (20 deg SD: this
+    foot is not flat, which the gate says in a walk) to see the contact alone. Returns (position, velocity) of the sensor before and after
+    minus before, (2, 3) each stacked as rows [change of p, change of v]."""
+    from scipy.spatial.transform import Rotation
+
+    from systems.imu import estimator_kernel as ek
+
+    s = shoe()
+    mount = SensorMount.on_instep(s)
+    est = ImuClearanceEstimator(s, GroundPlane.from_slope(0.0), "right", mount, MTW_AWINDA,
+                                ImuClearanceParams(stance_contact=contact, tilt_sd_deg=20.0))
+    params, sole = est._params[0], est._sole[0]
+    r_shoe = Rotation.from_euler("y", -5.0, degrees=True).as_matrix()  # toes up
+    m = np.asarray(mount.rotation).reshape(3, 3)  # sensor -> shoe
+    r_sensor = r_shoe @ m
+    heel = sole[int(params[ek.EP_SOLE_ANTERIOR]):]
+    low = heel[np.argmin((heel @ r_shoe.T)[:, 2])]  # the lowest sole point: the heel
+    origin = -(r_shoe @ low)  # the heel's lowest point on the plane z = 0
+    position = origin + r_shoe @ np.asarray(mount.position_m)
+    omega = np.array([0.0, 0.3, 0.0])  # toes coming down about the heel [rad/s]
+    velocity = np.cross(omega, position - (origin + r_shoe @ low))
+    x = est._x0.copy()
+    x[ek.ES_INIT] = 1.0
+    x[ek.ES_P:ek.ES_P + 3] = position
+    x[ek.ES_V:ek.ES_V + 3] = velocity
+    x[ek.ES_Q:ek.ES_Q + 4] = Rotation.from_matrix(r_sensor).as_quat(scalar_first=True)
+    cov = x[ek.ES_COV:ek.ES_COV + ek.NX * ek.NX].reshape(ek.NX, ek.NX)
+    cov[:] = np.diag([1e-4] * 3 + [1e-3] * 3 + [1e-4] * 3 + [1e-4] * 3 + [1e-6] * 3 + [1e-4] * 2)
+    f = r_sensor.T @ np.array([0.0, 0.0, 9.81])
+    w = r_sensor.T @ omega
+    before = x.copy()
+    accepted = ek._stance_updates(x, params, f, w, sole, False)
+    assert accepted
+    return np.stack([x[ek.ES_P:ek.ES_P + 3] - before[ek.ES_P:ek.ES_P + 3],
+                     x[ek.ES_V:ek.ES_V + 3] - before[ek.ES_V:ek.ES_V + 3]])
+
+
+def test_a_foot_rolling_on_its_heel_is_a_pivot_not_a_still_sensor() -> None:
+    # The stance contact is the sole's lowest point (the heel here), still against the ground,
+    # and the sensor moves about it: a correct state is left where it is (measured: 0.0 mm/s
+    # and 0.02 mm) ...
+    pivot = _rolling_on_the_heel("lowest")
+    assert np.abs(pivot[1]).max() < 1e-6
+    assert np.abs(pivot[0]).max() < 0.0005
+    # ... where the sole under the sensor as the contact (the estimator before the rolling
+    # contact) says the sensor is still and that sole on the ground, 10 mm below the truth
+    # for this pitch: it pulls the sensor down by 10.6 mm and slows it by 20 mm/s
+    still = _rolling_on_the_heel("under_sensor")
+    assert still[0, 2] < -0.005
+    assert np.linalg.norm(still[1]) > 0.015

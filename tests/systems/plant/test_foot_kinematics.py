@@ -160,9 +160,10 @@ def test_the_walk_through_sensor_and_estimator_meets_the_walker_band() -> None:
         events = walk["true_events"]
         heel, toe_off = t[events[:, 3 * i] > 0], t[events[:, 3 * i + 1] > 0]
         result = agreement(t, estimate[:, 0], ref, swings(toe_off, heel), window=(10.0, 1e9))
-        # measured (seed 3, the 15 s after the first 10): left bias 0.0 mm, limits -3.5 ..
-        # +3.4 mm, swing RMSE 2.4 mm, valid 100 %; right -2.5 mm, -8.0 .. +2.9 mm, 3.9 mm,
-        # 94 % (docs/imu.md, "In the loop"); the bounds leave room for other seeds
+        # measured (seed 3, the 15 s after the first 10, the rolling stance contact): left
+        # bias +2.8 mm, limits +0.1 .. +5.4 mm, swing RMSE 3.6 mm, valid 100 %; right +1.9
+        # mm, -0.4 .. +4.2 mm, 3.2 mm, 100 % (with the sole under the sensor as the contact:
+        # +0.8 and -1.1 mm, limits -3.4 .. +5.1 and -5.2 .. +3.0 mm; docs/imu.md, "Accuracy")
         assert result.valid_share > 0.85, leg
         assert abs(result.bias_m) < 0.003 and result.swing_rmse_m < 0.006, leg
         assert -0.012 < result.limits_m[0] and result.limits_m[1] < 0.012, leg
