@@ -39,8 +39,8 @@ DEFAULT_DURATION_SCALE = 1.0 / 3.0
 FD_FLEXION_BAND = (0.2, 10.0)
 """FD minus FES OFF mean swing hip and knee flexion [deg]: more flexion (a compensation), of a
 few degrees ('typical compensations of a few degrees', issue 11)."""
-IMU_SEEDS = 2
-"""Noise seeds per real recording in the IMU section (the benchmark takes 5)."""
+IMU_SEEDS = 5
+"""Noise seeds per real recording in the IMU section (the benchmark's: the same figures)."""
 SLOPE_RATIO = (0.5, 2.0)
 """MTC on a +-5 deg slope relative to level ground (issue 11, from the direction and size of
 Khandoker et al. 2010's treadmill changes: -25 % at +3 deg, +33 % at -3 deg)."""

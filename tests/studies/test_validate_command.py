@@ -43,6 +43,13 @@ def test_validate_writes_a_passing_report_with_the_recordings(tmp_path: Path, re
     assert "Noel, Fortin & Bouyer 2009" in section and "Langzam et al. 2007" in section
     assert "### The protocol's four conditions" in section
     assert all(f"| {c} |" in section for c in ("OFF", "FD", "OL", "CL"))
+    # The IMU clearance (issue 28): the analytic walks, P01's 18 walker logs and the
+    # recording, each preset's bands as checks in the table and the section's own tables.
+    imu = md.split("## IMU clearance")[1]
+    assert "| IMU MTC bias, absolute | analytic, Xsens MTw Awinda 1x" in md.split("## Checks")[1]
+    for source in ("analytic", "walker", "recordings"):
+        assert f"| IMU MTC 95 % limits, the larger absolute | {source}, Xsens MTw Awinda 1x" in imu
+    assert "| recordings/Qualisys.c3d | Bosch BMI270 | 2x |" in imu  # every preset reported
     # 18 logs (6 FES OFF, 6 FD, 6 FD + OL + CL) and one replay; a rerun resumes from them.
     assert len(list((out / "logs" / "P01").glob("*.npz"))) == 18
     assert (out / "replays" / "Qualisys.npz").is_file()

@@ -247,12 +247,12 @@ def test_bad_arguments_name_the_field() -> None:
         ImuClearanceEstimator(s, g, "right", m, BMI270).run(np.zeros((7, 5)))
 
 
-def _rolling_on_the_heel(contact: str) -> tuple[np.ndarray, np.ndarray]:
+def _rolling_on_the_heel(contact: str) -> np.ndarray:
     """One stance update of a correct state: the shoe pitched toes-up by 5 deg, rolling down
     onto its sole at 0.3 rad/s about its heel, which is on the (level, still) ground; the
     filter's state is the truth; the flat foot's tilt constraint made weak (20 deg SD: this
-    foot is not flat, which the gate says in a walk) to see the contact alone. Returns (position, velocity) of the sensor before and after
-    minus before, (2, 3) each stacked as rows [change of p, change of v]."""
+    foot is not flat, which the gate says in a walk) to see the contact alone. Returns the
+    update's change of the sensor's position and velocity, (2, 3): [dp, dv]."""
     from scipy.spatial.transform import Rotation
 
     from systems.imu import estimator_kernel as ek
