@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fesdiagram.studies.response_to_assistance import Check
 from systems.clearance_estimator import ClearanceEstimator, anterior_sole_hull
 from systems.gait_phase import GaitPhaseEstimator
 from systems.ground_plane import GroundPlane
@@ -319,20 +320,7 @@ MTC pairs, too few for limits), and the recordings' valid share (their first str
 invalid while the filter learns: 84-95 %)."""
 
 
-@dataclass(frozen=True)
-class ImuCheck:
-    """One check of the section (the validation table's row fields)."""
-
-    metric: str
-    group: str
-    band: str
-    source: str
-    value: float
-    passed: bool
-    unit: str = ""
-
-
-def _checks_of(band: ImuBand, row: Row) -> list[ImuCheck]:
+def _checks_of(band: ImuBand, row: Row) -> list[Check]:
     """The band's checks on a pooled row: bias, the larger 95 % limit, the valid share. With
     fewer than ``min_mtc`` MTC pairs the MTC checks fail (too few swings to read limits)."""
     a = row.result
@@ -343,23 +331,23 @@ def _checks_of(band: ImuBand, row: Row) -> list[ImuCheck]:
     widest = max(abs(low), abs(high)) * 1e3
     least = f" (>= {band.min_mtc} MTCs)"
     out = [
-        ImuCheck("IMU MTC bias, absolute", group, f"<= {band.bias_mm:g} mm{least}", band.reference,
+        Check("IMU MTC bias, absolute", group, f"<= {band.bias_mm:g} mm{least}", band.reference,
                  abs(a.bias_m) * 1e3, bool(enough and abs(a.bias_m) * 1e3 <= band.bias_mm),
                  "mm"),
-        ImuCheck("IMU MTC 95 % limits, the larger absolute", group,
+        Check("IMU MTC 95 % limits, the larger absolute", group,
                  f"<= {band.limits_mm:g} mm{least}", band.reference, widest,
                  bool(enough and widest <= band.limits_mm), "mm"),
     ]
     if band.valid_min is not None:
-        out.append(ImuCheck("IMU clearance valid share", group,
+        out.append(Check("IMU clearance valid share", group,
                             f">= {100 * band.valid_min:.0f} %", band.reference,
                             100 * a.valid_share, bool(a.valid_share >= band.valid_min), "%"))
     return out
 
 
-def imu_checks(rows: Sequence[Row]) -> list[ImuCheck]:
+def imu_checks(rows: Sequence[Row]) -> list[Check]:
     """Every band of :data:`BANDS` on the pooled rows it applies to."""
-    checks: list[ImuCheck] = []
+    checks: list[Check] = []
     for band in BANDS:
         for row in rows:
             if row.label == POOLED[band.source] and row.sensor in band.sensors \
@@ -388,7 +376,7 @@ class ImuSection:
     """The rows of every source, the checks and how long it took."""
 
     rows: list[Row]
-    checks: list[ImuCheck]
+    checks: list[Check]
     wall_s: float
     walker_logs: int
     seeds: int
