@@ -470,7 +470,10 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
     The contact point's velocity is the sensor's plus the foot's rotation about it,
     ``v + (R (w - b_g)) x r`` with ``r = R_shoe (q - s)`` the lever from the sensor (its
     attitude and bias partials are second order and left out): a foot rolling on its heel or
-    toes pivots about its lowest point, it is not a still sensor.
+    toes pivots about its lowest point, it is not a still sensor. The tilt's noise grows with
+    the predicted tilt (``tilt_sd^2 + theta^2``): a shoe seen pitched is flat only as far as a
+    rolling foot passes through flat. ``EP_CONTACT`` 0 is the estimator before the rolling
+    contact (the sole under the sensor, the sensor still, the tilt's noise fixed).
 
     With ``gated``, nothing is updated (False returned) unless the foot is where a foot flat
     puts it: the contact's velocity passes its gate (:func:`_velocity_consistent`), and so do
