@@ -18,7 +18,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Simulate FES OFF and induced foot drop for the cohort at 0.7 and 1.2 m/s on -5, 0 "
             "and +5 deg (resumable, like protocol), replay the real recordings (FES OFF), run "
-            "the response-to-assistance experiments and the protocol's FD+OL+CL walks, and "
+            "the response-to-assistance experiments and the protocol's FD+OL+CL walks, measure "
+            "the foot-worn IMU's clearance (analytic walks, the walker, the recordings), and "
             "write <out>/validation.md and <out>/index.html: one table of metric, band, source, "
             "walker value, each recording's value and pass/fail, with figures, and the four "
             "conditions side by side. Exit code 1 when a band fails."

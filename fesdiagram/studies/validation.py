@@ -4,7 +4,8 @@ It simulates FES OFF and induced foot drop (FD) for the default cohort at 0.7 an
 -5, 0 and +5 deg (the protocol's ``off_*`` and ``fd_*`` scenarios, through the same run path as
 ``fesdiagram protocol``, resumable), replays the real recordings given (FES OFF, session shoe
 calibration), reads every log with :mod:`fesdiagram.analysis.walk_fidelity` and checks the
-bands of :mod:`fesdiagram.analysis.fidelity_bands`. The report (``validation.md``,
+bands of :mod:`fesdiagram.analysis.fidelity_bands`, then the IMU clearance's bands
+(:mod:`fesdiagram.studies.imu_accuracy`). The report (``validation.md``,
 ``index.html``, figures) is written by :mod:`fesdiagram.analysis.fidelity_report`.
 """
 
