@@ -269,8 +269,7 @@ def pack_instance(
     p[ek.EP_MAX_UNAIDED] = params.max_unaided_s
     p[ek.EP_MAX_GAP] = float(int(round(params.max_gap_s * spec.rate_hz)))
     p[ek.EP_MAX_SD] = params.max_clearance_sd_m
-    p[ek.EP_ZUPT_GATE] = params.zupt_gate
-    p[ek.EP_GATE_FLOOR] = params.zupt_gate_floor_m_s**2
+    p[ek.EP_ZUPT_GATE], p[ek.EP_GATE_FLOOR] = params.zupt_gate, params.zupt_gate_floor_m_s**2
     p[ek.EP_FLAT_TILT_MAX] = params.flat_tilt_max_deg * DEG
     p[ek.EP_FLAT_HEIGHT_MAX] = params.flat_height_max_m
     p[ek.EP_CONTACT] = 1.0 if params.stance_contact == "lowest" else 0.0

@@ -461,6 +461,30 @@ def _contact(p: np.ndarray, shoe: np.ndarray, sole: np.ndarray) -> tuple[float, 
 
 
 @njit(cache=True)
+def _contact_velocity(x: np.ndarray, p: np.ndarray, w: np.ndarray, rs: np.ndarray,
+                      shoe: np.ndarray, cx: float, cy: float, cz: float) -> np.ndarray:
+    """The contact point's predicted velocity (lab) [m/s]: the sensor's plus the rotation
+    about it, ``v + (R (w - b_g)) x R_shoe (q - s)``; the sensor's own (``EP_CONTACT`` 0: the
+    lever's rotation is noise)."""
+    vc = np.empty(3)
+    if p[EP_CONTACT] == 0.0:
+        for a in range(3):
+            vc[a] = x[ES_V + a]
+        return vc
+    lx = shoe[0, 0] * cx + shoe[0, 1] * cy + shoe[0, 2] * cz  # the lever, lab
+    ly = shoe[1, 0] * cx + shoe[1, 1] * cy + shoe[1, 2] * cz
+    lz = shoe[2, 0] * cx + shoe[2, 1] * cy + shoe[2, 2] * cz
+    wl = np.empty(3)
+    for a in range(3):
+        wl[a] = (rs[a, 0] * (w[0] - x[ES_BG]) + rs[a, 1] * (w[1] - x[ES_BG + 1])
+                 + rs[a, 2] * (w[2] - x[ES_BG + 2]))
+    vc[0] = x[ES_V] + wl[1] * lz - wl[2] * ly
+    vc[1] = x[ES_V + 1] + wl[2] * lx - wl[0] * lz
+    vc[2] = x[ES_V + 2] + wl[0] * ly - wl[1] * lx
+    return vc
+
+
+@njit(cache=True)
 def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
                     sole: np.ndarray, gated: bool) -> bool:
     """The stance measurements of one sample: the contact point (:func:`_contact`) still
@@ -480,7 +504,11 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
     the predicted shoe's tilt and the contact's height over the plane, each within
     ``zupt_gate`` standard deviations of its innovation (``h P h^T + r``, widened by a floor:
     ``flat_tilt_max``, ``flat_height_max``). A foot that is still but on its toes, on an
-    obstacle or hovering is not flat."""
+    obstacle or hovering is not flat.
+
+    Long: one compiled stance sample, its gates and its seven scalar updates in the order they
+    apply, linearised about the same prior.
+    """
     rate2 = 0.0
     for a in range(3):
         rate2 += (w[a] - x[ES_BG + a]) ** 2
@@ -490,22 +518,7 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
     shoe = np.empty((3, 3))
     _frames(x, p, rs, mount, shoe)
     cx, cy, cz = _contact(p, shoe, sole)
-    # the lever (lab) and the contact's predicted velocity
-    lx = shoe[0, 0] * cx + shoe[0, 1] * cy + shoe[0, 2] * cz
-    ly = shoe[1, 0] * cx + shoe[1, 1] * cy + shoe[1, 2] * cz
-    lz = shoe[2, 0] * cx + shoe[2, 1] * cy + shoe[2, 2] * cz
-    wl = np.empty(3)
-    for a in range(3):
-        wl[a] = (rs[a, 0] * (w[0] - x[ES_BG]) + rs[a, 1] * (w[1] - x[ES_BG + 1])
-                 + rs[a, 2] * (w[2] - x[ES_BG + 2]))
-    vc = np.empty(3)
-    if p[EP_CONTACT] == 0.0:  # the sensor's own velocity (the lever's rotation is noise)
-        for a in range(3):
-            vc[a] = x[ES_V + a]
-    else:
-        vc[0] = x[ES_V] + wl[1] * lz - wl[2] * ly
-        vc[1] = x[ES_V + 1] + wl[2] * lx - wl[0] * lz
-        vc[2] = x[ES_V + 2] + wl[0] * ly - wl[1] * lx
+    vc = _contact_velocity(x, p, w, rs, shoe, cx, cy, cz)
     if gated and not _velocity_consistent(x, p, r_rest, vc):
         return False
     # the shoe's z axis along n: a1 . u = a2 . u = 0 with u = R_shoe e_z (prior innovations)
