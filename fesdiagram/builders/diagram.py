@@ -211,6 +211,9 @@ def _log_sources(
         if station.HasOutputPort("imu_age"):
             sources.append((station.GetOutputPort("imu_age"), "imu_age_s", 1, np.float64,
                             False))
+        if station.HasOutputPort("imu_timing"):  # the live grid's latency and counts
+            sources.append((station.GetOutputPort("imu_timing"), "imu_timing", 4, np.float64,
+                            True))
     for check in CHECK_SIGNALS:
         sources.append((controller.GetOutputPort(check.port), check.port, 2, check.dtype, True))
     sources.append((controller.GetOutputPort("stimulation"), "stimulation",

@@ -1,13 +1,30 @@
-"""LiveImuSource: the two feet's IMU samples of a live stream, latched each 10 ms tick.
+"""LiveImuSource: the two feet's IMU samples of a live stream, on the estimator's grid each tick.
 
 The live counterpart of the simulated :class:`~systems.imu.sensor.ImuSensor` (batch 2: left
-then right foot), with the same ``imu`` port: each tick the block takes the K oldest queued
-samples of its client (``systems/mocap/lsl_imu.py``: K = 1 at 100 Hz, 2 at 200 Hz), NaN where
-fewer arrived, and the age of the newest sample (wall clock), as
-:class:`~systems.mocap.live_marker_source.LiveMarkerSource` does for markers: the same
-unrestricted periodic latch (so a discrete update of the same instant sees the new samples),
-also a forced event (the runner primes it), and ``imu_age`` grows while nothing arrives
-(infinite before the first sample). Meant for real-time runs only: it reads the wall clock.
+then right foot), with the same ``imu`` port: each 10 ms tick the block asks its client
+(``systems/mocap/lsl_imu.py``) for the stream's values, resampled by their capture times, at
+the K times of the tick's window on a regular grid at the estimator's rate (K = 1 at 100 Hz,
+2 at 200 Hz; grid point ``n`` at ``n / rate`` s of ``time.monotonic()``).
+
+**Latency, bounded.** The tick at wall time ``now`` emits the K grid points after the last
+tick's, whose newest is due at ``now - latency_s`` (default: one period of the stream plus
+:data:`LATENCY_MARGIN_S`, so the sample after it has arrived: 25 ms for a 100 Hz stream,
+23 ms at 120 Hz, 35 ms at 50 Hz). When the window drifts from that by more than
+:data:`REGRID_S` (the loop fell behind, a stall, a first tick) it is put back (``regrids``
+counted): the points skipped or repeated are the only discontinuity, and the latency of the
+newest point stays within ``latency_s +- REGRID_S`` plus one grid step. Nothing is queued for
+the loop, so no backlog can build up: a burst of late samples serves only the points not yet
+emitted, a time whose samples have not arrived reads NaN (counted ``not_arrived`` by the
+client; the samples, once there, ``late``), and so does a time inside a gap (the client's
+``max_gap_s``). The estimator bridges up to its ``max_gap_s`` of NaN and flags longer runs.
+
+The staleness rule is the markers' (:class:`~systems.mocap.live_marker_source.
+LiveMarkerSource`): ``imu_age`` is the wall time since the newest sample arrived, growing while
+none arrives (infinite before the first). ``imu_timing`` logs the rest (:data:`TIMING_FIELDS`).
+The same unrestricted periodic latch as the markers' (so a discrete update of the same instant
+sees the new samples), also a forced event (the runner primes it; a second latch at the same
+simulated instant re-emits the same window). Meant for real-time runs only: it reads the wall
+clock.
 """
 
 from __future__ import annotations
@@ -15,7 +32,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from pydrake.systems.framework import Context, LeafSystem, State
@@ -25,26 +42,43 @@ from systems.control_stages import check_offset
 from systems.imu.kinematics import IMU_SIZE
 from systems.markers import LEGS
 
+LATENCY_MARGIN_S = 0.015
+"""Added to one stream period in the default latency [s]: transport and scheduling of the
+newest sample plus :data:`REGRID_S` of tick jitter (one host: under 1 ms; a wireless link's
+10-30 ms need a longer ``latency_s``)."""
+REGRID_S = 0.01
+"""The window is put back on ``now - latency_s`` when it drifts further than this [s]."""
+TIMING_FIELDS: tuple[str, ...] = ("latency_s", "missing_points", "late_samples", "regrids")
+"""``imu_timing``: the newest emitted point's age at the latch [s]; the counts since the start
+of the run of points given NaN (not arrived or in a gap), of samples that arrived after their
+time was emitted, and of windows put back."""
+
 
 class ImuClient(Protocol):
-    """What the source needs from a client: ``take(k)`` -> ``(samples (k, 12), newest
-    arrival)`` (``systems.mocap.lsl_imu.LslImuClient.take``), never blocking."""
+    """What the source needs from a client (``systems.mocap.lsl_imu.LslImuClient``), never
+    blocking: ``resample(times)`` -> ``(values (K, 12), newest arrival, stats)`` and
+    ``rate_hz`` (the stream's nominal rate)."""
 
-    def take(self, k: int) -> tuple[np.ndarray, float]: ...
+    rate_hz: float
+
+    def resample(self, times: np.ndarray) -> tuple[np.ndarray, float, Any]: ...
 
 
 class LiveImuSource(LeafSystem):
-    """Samples a live IMU client each period (module docstring).
+    """Samples a live IMU client each period on a regular grid (module docstring).
 
     Outputs (state-backed): ``imu`` (2 * K * 6: per foot, left then right, its K samples
-    ``[f (3) m/s^2, w (3) rad/s]`` oldest first; NaN = not arrived), ``imu_age`` (1, s: wall
-    time since the newest sample arrived, at the last latch; inf before the first).
-    ``batch`` must be 1 (one person: the hardware path is not batched); ``clock``: the wall
-    clock (tests inject a fake one).
+    ``[f (3) m/s^2, w (3) rad/s]`` oldest first; NaN = not known), ``imu_age`` (1, s: wall
+    time since the newest sample arrived, at the last latch; inf before the first),
+    ``imu_timing`` (4: :data:`TIMING_FIELDS`). ``samples_per_tick`` K: the estimator's rate
+    is ``K / period_s``. ``latency_s``: the newest point's age (None: the module default,
+    from the client's ``rate_hz``). ``batch`` must be 1 (one person: the hardware path is not
+    batched); ``clock``: the wall clock (tests inject a fake one).
     """
 
     def __init__(self, client: ImuClient, samples_per_tick: int, *, batch: int = 1,
                  period_s: float = CONTROL_PERIOD_S, offset_s: float = 0.0,
+                 latency_s: float | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  name: str = "live_imu_source") -> None:
         super().__init__()
@@ -52,30 +86,62 @@ class LiveImuSource(LeafSystem):
             raise ValueError(f"batch: got {batch!r}, a live source serves one person (1)")
         if not (isinstance(samples_per_tick, int) and 1 <= samples_per_tick <= 4):
             raise ValueError(f"samples_per_tick: got {samples_per_tick!r}, must be 1-4")
+        if latency_s is not None and not (math.isfinite(latency_s) and 0.0 < latency_s <= 0.5):
+            raise ValueError(f"latency_s: got {latency_s!r}, must be in (0, 0.5] s")
         check_offset("offset_s", offset_s, period_s)
         self.set_name(name)
         self.batch = batch
         self.samples_per_tick = samples_per_tick
+        self.period_s = float(period_s)
+        self.rate_hz = samples_per_tick / self.period_s
+        self._latency = latency_s
         self._client = client
         self._clock = clock
         size = len(LEGS) * samples_per_tick * IMU_SIZE
         self._imu = self.DeclareDiscreteState(np.full(size, np.nan))
         self._age = self.DeclareDiscreteState(np.array([math.inf]))
+        self._timing = self.DeclareDiscreteState(np.array([math.nan, 0.0, 0.0, 0.0]))
+        # [first grid index of the last window (NaN: none yet), simulated time of its latch]
+        self._grid = self.DeclareDiscreteState(np.array([math.nan, -math.inf]))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, offset_s, self._latch)
         self.DeclareForcedUnrestrictedUpdateEvent(self._latch)
         self.DeclareStateOutputPort("imu", self._imu)
         self.DeclareStateOutputPort("imu_age", self._age)
+        self.DeclareStateOutputPort("imu_timing", self._timing)
 
     @property
     def client(self) -> ImuClient:
         return self._client
 
+    def latency_s(self) -> float:
+        """The newest point's nominal age [s] (module docstring)."""
+        if self._latency is not None:
+            return self._latency
+        rate = float(getattr(self._client, "rate_hz", math.nan))
+        return (1.0 / rate if math.isfinite(rate) and rate > 0 else self.period_s) \
+            + LATENCY_MARGIN_S
+
     def _latch(self, context: Context, state: State) -> None:
-        samples, arrival = self._client.take(self.samples_per_tick)
         now = self._clock()
         k = self.samples_per_tick
-        per_leg = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)
         values = state.get_mutable_discrete_state()
+        first, last_t = context.get_discrete_state(self._grid).value()
+        regrids = context.get_discrete_state(self._timing).GetAtIndex(3)
+        if context.get_time() == last_t and first == first:
+            start = first  # latched again at the same instant (primed, then periodic): same
+        else:
+            due = math.floor((now - self.latency_s()) * self.rate_hz)  # newest point's index
+            start = due - k + 1 if first != first else first + k
+            if abs(start + k - 1 - due) / self.rate_hz > REGRID_S:
+                regrids += 1.0
+                start = due - k + 1
+        times = (start + np.arange(k)) / self.rate_hz
+        samples, arrival, stats = self._client.resample(times)
+        per_leg = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)
         values.get_mutable_vector(self._imu).SetFromVector(per_leg.transpose(1, 0, 2).ravel())
+        values.get_mutable_vector(self._grid).SetFromVector([start, context.get_time()])
+        missing = float(getattr(stats, "not_arrived", 0) + getattr(stats, "gap", 0))
+        values.get_mutable_vector(self._timing).SetFromVector(
+            [now - times[-1], missing, float(getattr(stats, "late", 0)), regrids])
         if arrival == arrival:  # not NaN: a sample has arrived
             values.get_mutable_vector(self._age).SetAtIndex(0, now - arrival)

@@ -20,8 +20,8 @@ from systems.mocap.lsl_imu import LslImuClient
 
 def _ticks(lab, client: LslImuClient, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``n`` frames of the lab, stepped here (no publisher thread), 50 at a time (the client
-    queues up to 1 s); the IMU samples (n, 12) as the client received them and the walker's
-    true clearance after each frame."""
+    keeps 2 s); the IMU samples (n, 12) as the client received them and the walker's true
+    clearance after each frame."""
     samples, truth = [], []
     for start in range(0, n, 50):
         before = client.frames_received
@@ -34,7 +34,7 @@ def _ticks(lab, client: LslImuClient, n: int) -> tuple[np.ndarray, np.ndarray]:
         while client.frames_received < before + count:
             assert time.monotonic() < end, "the IMU samples did not all arrive"
             time.sleep(0.005)
-        samples.append(client.take(count)[0])
+        samples.append(client.raw()[1][-count:])
     return np.vstack(samples), np.array(truth)
 
 
@@ -43,7 +43,7 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
     name = "fesdiagram-sim-lab-imu-test-" + uuid.uuid4().hex[:8]
     lab, fake = sim_lab_of_scenario(scenario, name, seed=3)
     fake.start()  # idle: the walker walks unstimulated
-    with LslImuClient(imu_stream_name(name), max_backlog_s=1.0) as client:
+    with LslImuClient(imu_stream_name(name)) as client:
         time.sleep(0.3)  # the inlet is open before the first sample
         assert lab.command("stand")[0] == "ok stand"
         still, _ = _ticks(lab, client, 300)

@@ -22,8 +22,8 @@ def build_marker_station(
 ) -> Any:
     """A named station Diagram wiring ``source`` (a marker-source LeafSystem named after its
     role) and a StimulatorSink on ``backend`` at the scenario's stimulation frequency;
-    ``imu_source`` (a LeafSystem with an ``imu`` output, and ``imu_age`` when live): the feet's
-    IMU, exported as ``imu`` (and ``imu_age``)."""
+    ``imu_source`` (a LeafSystem with an ``imu`` output, and ``imu_age`` and ``imu_timing``
+    when live): the feet's IMU, exported as ``imu`` (and ``imu_age``, ``imu_timing``)."""
     from pydrake.systems.framework import DiagramBuilder
 
     from systems.stimulator_sink import StimulatorSink, StimulatorSinkParams
@@ -45,7 +45,7 @@ def build_marker_station(
     builder.ExportOutput(sink.GetOutputPort("device_fault"), "device_fault")
     if imu_source is not None:
         imu = builder.AddNamedSystem(imu_source.get_name(), imu_source)
-        for port in ("imu", "imu_age"):
+        for port in ("imu", "imu_age", "imu_timing"):
             if imu.HasOutputPort(port):
                 builder.ExportOutput(imu.GetOutputPort(port), port)
     diagram = builder.Build()

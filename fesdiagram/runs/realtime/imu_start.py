@@ -13,6 +13,7 @@ is noted in the run's status (the first strides' clearance is then less accurate
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -29,6 +30,11 @@ STILL_GYRO_RAD_S = 0.1
 STILL_ACCEL_SD_M_S2 = 0.3
 """Largest SD of a still foot's specific-force norm [m/s^2] (sensor noise is 0.02)."""
 FIRST_SAMPLE_TIMEOUT_S = 5.0
+RECORD_LATENCY_S = 0.05
+"""How long a recorded grid point waits for the samples around it [s] (off the control loop:
+generous)."""
+MAX_MISSING_SHARE = 0.05
+"""The largest share of unknown points a static pose may have (lost samples)."""
 
 
 def start_imu(client: Any) -> None:
@@ -42,30 +48,46 @@ def start_imu(client: Any) -> None:
             f"imu: no sample within {FIRST_SAMPLE_TIMEOUT_S:g} s; is the IMU stream running?")
 
 
+def record_grid(client: Any, rate_hz: float, seconds: float, *,
+                latency_s: float = RECORD_LATENCY_S) -> np.ndarray:
+    """``seconds`` of the stream from now, on the grid of ``rate_hz`` (S, 12): each grid point
+    the client's value at its time (``LslImuClient.resample``: linear between the samples
+    around it by their LSL time stamps, NaN in a gap), asked for every 0.1 s once
+    ``latency_s`` has passed (the samples after it have arrived)."""
+    n = int(round(seconds * rate_hz))
+    first = math.floor(time.monotonic() * rate_hz) + 1
+    rows: list[np.ndarray] = []
+    done = 0
+    while done < n:
+        time.sleep(0.1)
+        due = min(n, math.floor((time.monotonic() - latency_s) * rate_hz) - first + 1)
+        if due > done:
+            times = (first + np.arange(done, due)) / rate_hz
+            rows.append(client.resample(times)[0])
+            done = due
+    return np.vstack(rows) if rows else np.empty((0, 12))
+
+
 def record_static_pose(client: Any, rate_hz: float, seconds: float = STATIC_POSE_S
                        ) -> np.ndarray:
-    """``seconds`` of the stream's samples (S, 12), taken as they arrive."""
-    wanted = int(round(seconds * rate_hz))
-    chunks: list[np.ndarray] = []
-    got = 0
-    end = time.monotonic() + seconds + FIRST_SAMPLE_TIMEOUT_S
-    while got < wanted and time.monotonic() < end:
-        time.sleep(0.01)
-        samples, _ = client.take(wanted - got)
-        samples = samples[np.isfinite(samples).all(axis=1)]
-        chunks.append(samples)
-        got += len(samples)
-    if got < wanted:
-        raise UserInputError(f"imu: only {got} of {wanted} samples in the static pose")
-    return np.vstack(chunks)
+    """``seconds`` of the stream on the estimator's grid at ``rate_hz`` (S, 12)
+    (:func:`record_grid`); ``UserInputError`` when more than :data:`MAX_MISSING_SHARE` of its
+    points are unknown."""
+    samples = record_grid(client, rate_hz, seconds)
+    known = int(np.isfinite(samples).all(axis=1).sum())
+    if known < (1.0 - MAX_MISSING_SHARE) * len(samples):
+        raise UserInputError(f"imu: only {known} of {len(samples)} samples in the static pose "
+                             f"({seconds:g} s at {rate_hz:g} Hz); is the IMU streaming?")
+    return samples
 
 
 def static_prelude(samples: np.ndarray, rate_hz: float) -> tuple[np.ndarray | None, str]:
-    """The estimators' prelude (2, S', 6) from a static pose's samples (S, 12) (the pose,
+    """The estimators' prelude (2, S', 6) from a static pose's samples (S, 12) on the
+    estimators' grid at ``rate_hz`` (the pose,
     then the unseen step into walking), or None when the feet were not still; and a note."""
     feet = samples.reshape(len(samples), len(LEGS), 6)
-    gyro = float(np.linalg.norm(feet[:, :, 3:], axis=2).mean())
-    spread = float(np.linalg.norm(feet[:, :, :3], axis=2).std(axis=0).max())
+    gyro = float(np.nanmean(np.linalg.norm(feet[:, :, 3:], axis=2)))
+    spread = float(np.nanstd(np.linalg.norm(feet[:, :, :3], axis=2), axis=0).max())
     if gyro > STILL_GYRO_RAD_S or spread > STILL_ACCEL_SD_M_S2:
         return None, (f"imu: static pose not still (mean angular speed {gyro:.2f} rad/s, "
                       f"force spread {spread:.2f} m/s^2): the estimators start at the first "
@@ -74,7 +96,8 @@ def static_prelude(samples: np.ndarray, rate_hz: float) -> tuple[np.ndarray | No
     feet = feet[len(feet) % per_tick:]  # whole ticks only
     unseen = np.full((len(LEGS), per_tick * int(round(UNSEEN_S * 100.0)), 6), np.nan)
     prelude = np.concatenate([feet.transpose(1, 0, 2), unseen], axis=1)
-    return prelude, (f"imu: static pose of {len(samples) / rate_hz:.1f} s (mean angular speed "
+    return prelude, (f"imu: static pose of {len(samples) / rate_hz:.1f} s at {rate_hz:g} Hz "
+                     f"(mean angular speed "
                      f"{gyro:.3f} rad/s): the estimators start from it")
 
 

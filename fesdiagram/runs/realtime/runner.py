@@ -311,7 +311,8 @@ class RealtimeRun:
         )
 
         start_imu(self.imu_client)
-        rate = float(self.imu_client.rate_hz)
+        # the pose on the estimators' grid (the stream's own rate may differ: lsl_imu.py)
+        rate = float(self.built.station.GetSubsystemByName("live_imu_source").rate_hz)
         self.status.note(f"imu: stand still: static pose of {STATIC_POSE_S:g} s")
         prelude, note = static_prelude(record_static_pose(self.imu_client, rate), rate)
         if prelude is not None:

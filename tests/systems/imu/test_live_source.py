@@ -1,9 +1,12 @@
-"""The live IMU path: LslImuClient against an in-process pylsl outlet (labels, units, queue,
-backlog) and LiveImuSource's latch (every sample in order, NaN for the missing, the age)."""
+"""The live IMU path: the resampler (exact on a linear signal at 120 and 128 Hz, NaN in a gap),
+LslImuClient against fake inlets (LSL time stamps and the clock offset, jittered arrival),
+an in-process pylsl outlet (labels, units), and LiveImuSource's grid (contiguous windows, the
+latency bound, a stall put back, NaN for what has not arrived, the age)."""
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 import uuid
 
@@ -11,31 +14,20 @@ import numpy as np
 import pylsl
 import pytest
 
-from systems.imu.live_source import LiveImuSource
-from systems.mocap.lsl_imu import IMU_CHANNEL_LABELS, LslImuClient, channel_map
+from systems.imu.live_source import LATENCY_MARGIN_S, REGRID_S, LiveImuSource
+from systems.mocap.lsl_imu import (
+    IMU_CHANNEL_LABELS,
+    ImuResampler,
+    LslImuClient,
+    ResampleStats,
+    channel_map,
+)
+
+SLOPES = np.linspace(-3.0, 3.0, 12)  # per channel [unit/s]: a signal linear in time
 
 
-def _name() -> str:
-    return "fesdiagram-imu-test-" + uuid.uuid4().hex[:8]
-
-
-def _outlet(name: str, labels: list[str] | None, units: list[str] | None = None):
-    info = pylsl.StreamInfo(name, "IMU", 12, 100.0, pylsl.cf_float32, f"test-{name}")
-    if labels is not None:
-        channels = info.desc().append_child("channels")
-        for i, label in enumerate(labels):
-            ch = channels.append_child("channel")
-            ch.append_child_value("label", label)
-            if units is not None:
-                ch.append_child_value("unit", units[i])
-    return pylsl.StreamOutlet(info)
-
-
-def _wait(client: LslImuClient, count: int, timeout_s: float = 10.0) -> None:
-    end = time.monotonic() + timeout_s
-    while client.frames_received < count:
-        assert time.monotonic() < end, f"only {client.frames_received} of {count} samples"
-        time.sleep(0.005)
+def _linear(t: np.ndarray) -> np.ndarray:
+    return 0.5 + np.outer(t - 1000.0, SLOPES)
 
 
 def test_channel_map_reads_labels_in_any_order_and_converts_units() -> None:
@@ -51,75 +43,251 @@ def test_channel_map_reads_labels_in_any_order_and_converts_units() -> None:
         channel_map(labels, ["furlong/s"] * 12)
 
 
-def test_every_sample_is_queued_in_order_and_taken_k_at_a_time() -> None:
-    name = _name()
-    outlet = _outlet(name, list(IMU_CHANNEL_LABELS),
-                     ["m/s^2" if "accel" in lab else "rad/s" for lab in IMU_CHANNEL_LABELS])
-    with LslImuClient(name, resolve_timeout_s=5.0, max_backlog_s=1.0) as client:
+@pytest.mark.parametrize("rate_in", [120.0, 128.0])
+@pytest.mark.parametrize("rate_out", [100.0, 200.0])
+def test_resampled_values_are_exact_for_a_linear_signal(rate_in: float, rate_out: float) -> None:
+    t_in = 1000.0 + np.arange(300) / rate_in
+    resampler = ImuResampler(rate_in)
+    for chunk in np.array_split(np.arange(300), 37):  # arrivals in chunks of 8-9
+        resampler.add(t_in[chunk], _linear(t_in[chunk]))
+    grid = 1000.01 + np.arange(int(2.0 * rate_out)) / rate_out  # inside the stream
+    values = resampler.at(grid)
+    # linear interpolation reproduces a linear signal to rounding
+    np.testing.assert_allclose(values, _linear(grid), rtol=0, atol=1e-9)
+    assert resampler.stats.gap == 0 and resampler.stats.not_arrived == 0
+
+
+def test_a_gap_gives_nan_never_an_invented_sample() -> None:
+    rate = 120.0
+    t_in = 1000.0 + np.arange(120) / rate
+    kept = np.ones(120, dtype=bool)
+    kept[60] = False  # one sample lost: its neighbours 16.7 ms apart > 1.5 periods (12.5 ms)
+    resampler = ImuResampler(rate)
+    resampler.add(t_in[kept], _linear(t_in[kept]))
+    grid = np.array([t_in[59] - 0.004, t_in[59] + 0.002, t_in[60], t_in[61] - 0.001,
+                     t_in[61] + 0.003, t_in[-1] + 0.004])
+    values = resampler.at(grid)
+    np.testing.assert_allclose(values[0], _linear(grid[:1])[0], atol=1e-9)
+    assert np.isnan(values[1:4]).all()  # between samples 59 and 61: the gap
+    np.testing.assert_allclose(values[4], _linear(grid[4:5])[0], atol=1e-9)
+    assert np.isnan(values[5]).all()  # after the newest: not arrived yet
+    assert resampler.stats.gap == 3 and resampler.stats.not_arrived == 1
+    # the sample after it arrives later: counted late, and serves the times after it only
+    resampler.add(np.array([t_in[-1] + 1 / rate]), _linear(np.array([t_in[-1] + 1 / rate])))
+    assert resampler.stats.late == 1
+    # stamps that go backwards are dropped
+    resampler.add(np.array([t_in[5]]), _linear(np.array([t_in[5]])))
+    assert resampler.stats.out_of_order == 1
+    with pytest.raises(ValueError, match="rate 30.0 Hz, allowed 50-400 Hz"):
+        ImuResampler(30.0)
+
+
+class _Info:
+    def __init__(self, rate: float) -> None:
+        self.rate = rate
+
+    def channel_count(self) -> int:
+        return 12
+
+    def nominal_srate(self) -> float:
+        return self.rate
+
+    def desc(self):  # no channel labels: the layout's order, SI
+        class _Empty:
+            def child(self, _name):
+                return self
+
+            def empty(self) -> bool:
+                return True
+
+        return _Empty()
+
+
+class _FakeInlet:
+    """Samples stamped on the sender's clock, released in bursts (jittered arrival)."""
+
+    def __init__(self, offset_s: float) -> None:
+        self.offset_s = offset_s
+        self.ready: list[tuple[list[float], float]] = []
+        self.lock = threading.Lock()
+
+    def time_correction(self, timeout: float) -> float:
+        return self.offset_s
+
+    def pull_sample(self, timeout: float):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                if self.ready:
+                    return self.ready.pop(0)
+            time.sleep(0.001)
+        return None, None
+
+    def pull_chunk(self, timeout: float):
+        with self.lock:
+            rows, self.ready = self.ready, []
+        return [r for r, _ in rows], [s for _, s in rows]
+
+    def close_stream(self) -> None:
+        pass
+
+
+def test_client_places_samples_by_their_lsl_stamps_and_the_clock_offset() -> None:
+    # LSL's clock runs 50 s ahead of time.monotonic(); the sender's 7 s behind LSL's here
+    lsl_ahead, offset = 50.0, 7.0
+    last = [0.0]
+
+    def clock() -> float:
+        last[0] = time.monotonic()
+        return last[0]
+
+    inlet = _FakeInlet(offset)
+    client = LslImuClient("fake", inlet=(inlet, _Info(128.0)), clock=clock,
+                          lsl_clock=lambda: last[0] + lsl_ahead)
+    rng = np.random.default_rng(3)
+    with client:
+        t0 = time.monotonic() + 0.05
+        captured = t0 + np.arange(64) / 128.0  # 0.5 s at 128 Hz
+        k = 0
+        while k < len(captured):  # bursts of 1-6 samples, 0-30 ms apart
+            burst = int(rng.integers(1, 7))
+            # released 0-30 ms after the burst's newest sample was captured
+            newest = captured[min(k + burst, len(captured)) - 1]
+            time.sleep(max(0.0, newest + float(rng.uniform(0.0, 0.03)) - time.monotonic()))
+            with inlet.lock:
+                for j in range(k, min(k + burst, len(captured))):
+                    stamp = captured[j] + lsl_ahead - offset  # the sender's clock
+                    inlet.ready.append((_linear(captured[j:j + 1] - t0 + 1000.0)[0].tolist(),
+                                        stamp))
+            k += burst
+        time.sleep(0.1)
+        grid = t0 + 0.003 + np.arange(45) / 100.0
+        values, arrival, stats = client.resample(grid)
+    assert client.rate_hz == 128.0 and stats.samples == 64
+    # at the capture times the stamps say, whatever the arrival: exact for a linear signal
+    np.testing.assert_allclose(values, _linear(grid - t0 + 1000.0), atol=1e-6)
+    assert arrival <= time.monotonic() and stats.gap == 0
+
+
+class _GridClient:
+    """A client whose samples (a linear signal at ``rate`` Hz) have arrived up to
+    ``now - transport_s`` of a fake clock."""
+
+    def __init__(self, rate: float, now: list[float], transport_s: float = 0.001) -> None:
+        self.rate_hz = rate
+        self.now = now
+        self.transport_s = transport_s
+        self.resampler = ImuResampler(rate)
+        self.next_n = int(math.ceil((now[0] - 1.0) * rate))  # streaming for 1 s already
+        self.asked: list[np.ndarray] = []
+        self.stalled = False
+
+    def resample(self, times: np.ndarray) -> tuple[np.ndarray, float, ResampleStats]:
+        while not self.stalled and self.next_n / self.rate_hz <= self.now[0] - self.transport_s:
+            t = np.array([self.next_n / self.rate_hz])
+            self.resampler.add(t, _linear(t))
+            self.next_n += 1
+        self.asked.append(np.array(times))
+        arrival = self.resampler.newest_t + self.transport_s
+        return self.resampler.at(times), arrival, self.resampler.stats
+
+
+@pytest.mark.parametrize(("rate_in", "k"), [(120.0, 1), (128.0, 2), (100.0, 2)])
+def test_live_source_windows_tile_the_grid_within_the_latency_bound(rate_in: float,
+                                                                    k: int) -> None:
+    now = [1000.0]
+    client = _GridClient(rate_in, now)
+    source = LiveImuSource(client, k, clock=lambda: now[0])
+    context = source.CreateDefaultContext()
+    latency = 1.0 / rate_in + LATENCY_MARGIN_S
+    assert source.latency_s() == pytest.approx(latency)
+    rng = np.random.default_rng(1)
+    imu, timing = source.GetOutputPort("imu"), source.GetOutputPort("imu_timing")
+    for tick in range(300):  # ticks 10 ms apart with +-3 ms of jitter
+        now[0] = 1000.0 + 0.01 * tick + float(rng.uniform(-0.003, 0.003))
+        context.SetTime(0.01 * tick)
+        source.ExecuteForcedEvents(context)
+        out = imu.Eval(context).reshape(2, k, 6)
+        times = client.asked[-1]
+        got = np.concatenate([out[0], out[1]], axis=1)  # (k, 12) in channel order
+        np.testing.assert_allclose(got, _linear(times), atol=1e-9)  # exact, none missing
+        lat, missing, late, regrids = timing.Eval(context)
+        # the newest point's age: latency_s +- REGRID_S, plus one grid step
+        assert latency - REGRID_S - 0.01 / k <= lat <= latency + REGRID_S + 0.01 / k + 1e-9
+    steps = np.diff(np.concatenate(client.asked))
+    np.testing.assert_allclose(steps, 0.01 / k, atol=1e-9)  # contiguous: nothing skipped
+    assert missing == 0 and late == 0 and regrids == 0
+
+
+def test_live_source_puts_a_stalled_window_back_and_says_so() -> None:
+    now = [1000.0]
+    client = _GridClient(100.0, now)
+    source = LiveImuSource(client, 1, clock=lambda: now[0])
+    context = source.CreateDefaultContext()
+    imu, age = source.GetOutputPort("imu"), source.GetOutputPort("imu_age")
+    timing = source.GetOutputPort("imu_timing")
+    assert np.isnan(imu.Eval(context)).all() and age.Eval(context)[0] == math.inf
+    for tick in range(10):
+        now[0] = 1000.0 + 0.01 * tick
+        context.SetTime(0.01 * tick)
+        source.ExecuteForcedEvents(context)
+    window = client.asked[-1].copy()
+    source.ExecuteForcedEvents(context)  # latched again at the same instant: the same window
+    np.testing.assert_array_equal(client.asked[-1], window)
+    client.stalled = True  # nothing arrives for 0.2 s: NaN, the age grows (markers' rule)
+    for tick in range(10, 30):
+        now[0] = 1000.0 + 0.01 * tick
+        context.SetTime(0.01 * tick)
+        source.ExecuteForcedEvents(context)
+    assert np.isnan(imu.Eval(context)).all()
+    assert age.Eval(context)[0] == pytest.approx(0.2 + 0.01 - 0.01 * 10 / 10, abs=0.011)
+    client.stalled = False
+    now[0] += 0.5  # the loop stalled for half a second: the window is put back, not queued
+    context.SetTime(0.3)
+    source.ExecuteForcedEvents(context)
+    lat, missing, _late, regrids = timing.Eval(context)
+    assert regrids == 1 and lat == pytest.approx(source.latency_s(), abs=0.011)
+    assert missing >= 15 and np.isfinite(imu.Eval(context)).all()
+    with pytest.raises(ValueError, match="batch: got 2"):
+        LiveImuSource(client, 1, batch=2)
+
+
+def _outlet(name: str, labels: list[str], units: list[str]):
+    info = pylsl.StreamInfo(name, "IMU", 12, 120.0, pylsl.cf_float32, f"test-{name}")
+    channels = info.desc().append_child("channels")
+    for label, unit in zip(labels, units, strict=True):
+        ch = channels.append_child("channel")
+        ch.append_child_value("label", label)
+        ch.append_child_value("unit", unit)
+    return pylsl.StreamOutlet(info)
+
+
+def test_a_real_lsl_stream_at_120_hz_is_read_by_its_labels_and_stamps() -> None:
+    name = "fesdiagram-imu-test-" + uuid.uuid4().hex[:8]
+    labels = list(reversed(IMU_CHANNEL_LABELS))
+    outlet = _outlet(name, labels, ["deg/s" if "gyro" in lab else "g" for lab in labels])
+    with LslImuClient(name, resolve_timeout_s=5.0) as client:
         time.sleep(0.2)  # the inlet is open before the first push
-        for k in range(6):
-            outlet.push_sample([float(k) + 0.01 * c for c in range(12)])
-        _wait(client, 6)
-        first, arrival = client.take(2)
-        rest, _ = client.take(5)
-    # the two oldest, then the four left and one NaN row (a sample not arrived)
-    np.testing.assert_allclose(first[:, 0], [0.0, 1.0], atol=1e-6)
-    np.testing.assert_allclose(first[1], 1.0 + 0.01 * np.arange(12), atol=1e-5)
-    np.testing.assert_allclose(rest[:4, 0], [2.0, 3.0, 4.0, 5.0], atol=1e-6)
-    assert np.isnan(rest[4]).all()
-    assert arrival <= time.monotonic()
-
-
-def test_a_backlog_longer_than_its_bound_drops_the_oldest() -> None:
-    name = _name()
-    outlet = _outlet(name, None)  # no labels: 12 channels in the layout's order, SI
-    with LslImuClient(name, resolve_timeout_s=5.0, max_backlog_s=0.03) as client:
-        time.sleep(0.2)
-        outlet.push_chunk([[float(k)] * 12 for k in range(10)])
-        _wait(client, 10)
-        samples, _ = client.take(4)
-    # 0.03 s at the stream's 100 Hz keeps 3 samples: the newest, 7, 8, 9; 7 dropped
-    np.testing.assert_allclose(samples[:3, 0], [7.0, 8.0, 9.0], atol=1e-6)
-    assert np.isnan(samples[3]).all() and client.dropped == 7
+        stamp0 = pylsl.local_clock() - 0.5  # measured over the last half second
+        for k in range(24):  # stamped 1/120 s apart, pushed at once
+            outlet.push_sample([float(k)] * 12, stamp0 + k / 120.0)
+        end = time.monotonic() + 5.0
+        while client.frames_received < 24:
+            assert time.monotonic() < end
+            time.sleep(0.005)
+        newest = client.newest_capture()
+        times = newest - np.array([10.0, 5.0, 0.0]) / 120.0
+        values, _, stats = client.resample(times)
+    assert client.rate_hz == 120.0 and stats.samples == 24
+    # channel 0 (left_accel_x) is the stream's last, in g; the value k at stamp k / 120 s
+    np.testing.assert_allclose(values[:, 0], np.array([13.0, 18.0, 23.0]) * 9.80665, rtol=1e-5)
+    np.testing.assert_allclose(values[:, 3], np.array([13.0, 18.0, 23.0]) * math.pi / 180,
+                               rtol=1e-5)
 
 
 def test_a_stream_of_the_wrong_width_without_labels_is_refused() -> None:
-    name = _name()
+    name = "fesdiagram-imu-test-" + uuid.uuid4().hex[:8]
     info = pylsl.StreamInfo(name, "IMU", 6, 100.0, pylsl.cf_float32, f"test-{name}")
     outlet = pylsl.StreamOutlet(info)  # noqa: F841 (kept open while resolving)
     with pytest.raises(ValueError, match="6 channels and no channel labels"):
         LslImuClient(name, resolve_timeout_s=5.0).start()
-
-
-class _FakeClient:
-    def __init__(self) -> None:
-        self.queue: list[np.ndarray] = []
-        self.arrival = float("nan")
-
-    def take(self, k: int) -> tuple[np.ndarray, float]:
-        out = np.full((k, 12), np.nan)
-        for j in range(min(k, len(self.queue))):
-            out[j] = self.queue.pop(0)
-        return out, self.arrival
-
-
-def test_live_source_latches_each_foot_samples_and_the_age() -> None:
-    client = _FakeClient()
-    now = [100.0]
-    source = LiveImuSource(client, 2, clock=lambda: now[0])
-    context = source.CreateDefaultContext()
-    imu, age = source.GetOutputPort("imu"), source.GetOutputPort("imu_age")
-    assert np.isnan(imu.Eval(context)).all() and age.Eval(context)[0] == math.inf
-    client.queue = [np.arange(12.0), np.arange(12.0) + 100.0]
-    client.arrival = 99.99
-    source.ExecuteForcedEvents(context)
-    out = imu.Eval(context).reshape(2, 2, 6)  # (leg, sample, value)
-    np.testing.assert_array_equal(out[0, 0], np.arange(6.0))  # left foot, oldest sample
-    np.testing.assert_array_equal(out[1, 1], np.arange(6.0, 12.0) + 100.0)  # right, newest
-    assert age.Eval(context)[0] == pytest.approx(0.01)
-    now[0] = 100.2  # nothing arrives: NaN samples, the age grows (the markers' rule)
-    source.ExecuteForcedEvents(context)
-    assert np.isnan(imu.Eval(context)).all()
-    assert age.Eval(context)[0] == pytest.approx(0.21)
-    with pytest.raises(ValueError, match="batch: got 2"):
-        LiveImuSource(client, 1, batch=2)
