@@ -5,7 +5,8 @@
 Starts ``fesdiagram sim-lab`` (the protocol's OL + CL scenario, P01, 1.2 m/s level), builds its
 walker and parks it standing, then runs ``fesdiagram run --hardware --markers lsl:NAME --imu
 lsl:NAME-imu`` against it: the run records its 2 s static pose while the simulated participant
-stands, and the walker then walks (``walk sync``: it restarts at the run's Ml_init). Prints
+stands, and the walker walks from the run's Ml_init on (``walk at-init``: from its initial
+state, once, before the run's first step). Prints
 the issue's figures from the log: valid clearance per leg (the IMU's, which the controller
 used), TA charge per leg, missed 10 ms deadlines, and the IMU clearance against the markers'
 logged beside it (swing RMSE at the lag that fits best). ``--force-start``: the rehearsal has
@@ -21,7 +22,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 import uuid
 from pathlib import Path
 
@@ -30,7 +30,6 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
-STATIC_POSE_WAIT_S = 2.6  # the run's 2 s static pose and a margin
 
 
 class SimLab:
@@ -55,7 +54,9 @@ def rehearse(seconds: float, out: Path) -> Path:
     name = "fesdiagram-imu-rehearsal-" + uuid.uuid4().hex[:6]
     lab = SimLab(name)
     try:
-        for line in ("speed 1.2", "walk", "stand"):  # the walker built, then parked standing
+        # the walker built, then the participant standing until the run's Ml_init, where the
+        # walker starts from its initial state (walk at-init): the static pose is standing
+        for line in ("speed 1.2", "walk", "walk at-init"):
             print("sim-lab:", lab.say(line))
         run = subprocess.Popen(
             [sys.executable, "-m", "fesdiagram.cli", "run", str(SCENARIO), "--hardware",
@@ -64,19 +65,12 @@ def rehearse(seconds: float, out: Path) -> Path:
              "--preflight-s", "1", "--out", str(out)],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
 
-        def operator() -> None:
-            """Walk once the run asks for the static pose and it is over."""
-            for line in run.stderr:
-                if "imu: stand still" in line:
-                    time.sleep(STATIC_POSE_WAIT_S)
-                    print("sim-lab:", lab.say("walk sync"))
-            # the rest of stderr is drained by the loop
-
-        watcher = threading.Thread(target=operator, daemon=True)
-        watcher.start()
+        stderr: list[str] = []
+        drain = threading.Thread(target=lambda: stderr.extend(run.stderr), daemon=True)
+        drain.start()
         stdout = run.stdout.read()
         run.wait(seconds + 120)
-        watcher.join(5)
+        drain.join(5)
         print(stdout.strip())
         print("sim-lab:", lab.say("stats"))
     finally:
@@ -93,10 +87,19 @@ def report(path: Path) -> None:
     log = np.load(path)
     t = log["t"]
     print(f"log: {path}")
+    # valid: the share of every logged tick (the run starts after its static pose) at which
+    # the controller's clearance (the IMU's) was valid
     print(f"valid clearance (the IMU's) left {summary.valid_share[0]:.1%}, right "
           f"{summary.valid_share[1]:.1%} (target >= 95 %); TA charge left "
           f"{summary.ta_charge_mc[0]:.3f} mC, right {summary.ta_charge_mc[1]:.3f} mC; missed "
           f"deadlines {summary.missed_deadlines}")
+    if "imu_latency_s" in log:  # the live grid (systems/imu/live_source.py)
+        lat = log["imu_latency_s"][np.isfinite(log["imu_latency_s"])]
+        print(f"IMU grid latency p50 {1e3 * np.median(lat):.1f} ms, max {1e3 * lat.max():.1f} ms;"
+              f" points missing {int(log['imu_missing_points'][-1])}, late samples "
+              f"{int(log['imu_late_samples'][-1])}, windows put back "
+              f"{int(log['imu_regrids'][-1])} (of {len(t)} ticks); imu_age p99 "
+              f"{1e3 * np.percentile(log['imu_age_s'], 99):.1f} ms")
     for leg in ("left", "right"):
         imu, markers = log[f"{leg}/imu_clearance_m"], log[f"{leg}/marker_clearance_m"]
         heel = t[log[f"{leg}/heel_strike"] > 0]

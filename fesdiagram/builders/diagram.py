@@ -262,6 +262,11 @@ def _add_logger(
     return logger, columns
 
 
+IMU_TIMING_KEYS: tuple[str, ...] = ("imu_latency_s", "imu_missing_points", "imu_late_samples",
+                                    "imu_regrids")
+"""The log keys of a live IMU's ``imu_timing`` (``systems.imu.live_source.TIMING_FIELDS``)."""
+
+
 def log_arrays(
     built: BuiltDiagram, times: np.ndarray, data: np.ndarray, instance: int = 0
 ) -> dict[str, np.ndarray]:
@@ -286,6 +291,9 @@ def log_arrays(
             out[col.key] = value
     out["markers"] = raw["markers"]
     out["marker_labels"] = np.asarray(MARKER_LABELS)
+    if "imu_timing" in raw:  # the live IMU's grid (systems/imu/live_source.py): one key each
+        for i, key in enumerate(IMU_TIMING_KEYS):
+            out[key] = raw["imu_timing"][:, i]
     for check in CHECK_SIGNALS:
         values = raw[check.port]
         for i, leg in enumerate(LEGS):

@@ -15,7 +15,11 @@ of four modes set from the treadmill console:
   marker client and the physics close one loop. ``walk sync`` (rehearsal only: no person
   does this) also restarts the walker from its initial state whenever the stimulator is
   initialised (Ml_init), so a recording starts where its offline simulation starts: same
-  strides, same seeded variability;
+  strides, same seeded variability; ``walk at-init`` (rehearsal only, for a run that starts
+  with a static pose, ``fesdiagram run --imu``) keeps the participant standing until the next
+  Ml_init and starts the walker from its initial state there (then as ``walk sync``): the
+  shoes go from rest to the walker's first stride once, before the run's first step, instead
+  of jumping from one stride to the walker's start in the middle of the run;
 - ``dyno CHANNEL``: the leg on an isometric dynamometer; the torque of that channel's muscle
   (``systems/plant/dynamometer.py``, the model the simulated identification uses) under the
   decoded pulse width and current is published as LSL stream ``<name>-force`` (1 channel,
@@ -237,6 +241,7 @@ class SimLab:
         self._walker: TreadmillWalker | None = None
         self._parked: TreadmillWalker | None = None
         self._sync = False
+        self._armed: TreadmillWalker | None = None  # walk at-init: the walker that will walk
         self._last_output: Any = None
         self._dyno: Any = None
         self._rng = np.random.default_rng(params.seed)
@@ -273,22 +278,28 @@ class SimLab:
         from systems.hardware.decoded_stimulation import stimulation_vector
 
         out = self._device()
-        if self._sync and out is not self._last_output and out.state == "initialized" \
-                and self._walker is not None:
+        initialised = out is not self._last_output and out.state == "initialized"
+        if initialised and self._armed is not None and self.mode == "stand":
+            # walk at-init: the participant stood until the stimulator was initialised
+            self._walker, self._armed, self.mode, self._sync = self._armed, None, "walk", True
+            self._walker.restart()
+        elif self._sync and initialised and self._walker is not None:
             self._walker.restart()  # walk sync: the stimulator was initialised (Ml_init)
         self._last_output = out
         return stimulation_vector(out.state, out.channels)
 
-    def tick(self) -> np.ndarray:
+    def tick(self, scheduled: float | None = None) -> np.ndarray:
         """One frame of the current mode (3M,) [m] as the capture delivers it, the console's
-        faults on; steps the walker or the dynamometer."""
+        faults on; steps the walker or the dynamometer. ``scheduled``: the frame's time on
+        the publisher's schedule (``time.monotonic()``; the IMU sample is stamped with it)."""
         frame = self._frame()
         with self._lock:
             walking = self.mode == "walk" and self._walker is not None
             slope = self._walker.slope_deg if walking else self.slope_deg
             rows, self._rows = (self._rows if walking else None), None
         if self.imu is not None:
-            self.imu.publish(rows, slope)
+            late = 0.0 if scheduled is None else time.monotonic() - scheduled
+            self.imu.publish(rows, slope, late)
         return self.faults.apply(frame, self.shoes, slope, time.monotonic())
 
     def _frame(self) -> np.ndarray:
@@ -306,6 +317,12 @@ class SimLab:
                 self._force_outlet.push_sample([float(self._dyno.reading())])
                 return np.full(3 * NUM_MARKERS, np.nan)
             if mode == "stand":
+                if self._armed is not None:
+                    self.stimulation()  # watches for the Ml_init that starts the walk
+                    if self.mode == "walk":
+                        frame = self._walker.step(self.stimulation())
+                        self._rows = self._walker.foot_kinematics()
+                        return frame
                 height = getattr(self.walker_spec.participant, "height_m", 1.75) \
                     if self.walker_spec else 1.75
                 return standing_frame(self.shoes, height, self.slope_deg, self._rng,
@@ -324,7 +341,7 @@ class SimLab:
                 self._stop.wait(period)
                 last, start, k = None, time.monotonic(), 0
                 continue
-            frame = self.tick()
+            frame = self.tick(start + k * period)
             self._outlet.push_sample(frame.astype(np.float32).tolist())
             now = time.monotonic()
             if last is not None:
@@ -340,7 +357,7 @@ class SimLab:
                 start, k = time.monotonic(), 0
             self._stop.wait(max(0.0, delay))
 
-    def _start_walker(self, sync: bool | None = None) -> str:
+    def _start_walker(self, sync: bool | None = None, at_init: bool = False) -> str:
         """Build the walker at the console's speed and slope (outside the lock: a first fit
         takes a while, frames of the old mode go on meanwhile), then switch to it."""
         from systems.plant import Treadmill
@@ -363,7 +380,13 @@ class SimLab:
                                      seed=spec.seed, marker_noise_m=spec.marker_noise_m)
         self._parked = None
         with self._lock:
-            self._walker, self.mode = walker, "walk"
+            if at_init:  # standing until the next Ml_init (its output record is new then)
+                self._armed, self._walker, self.mode, self._dyno = walker, None, "stand", None
+                self._last_output = self._device()
+                self._sync = True
+                return (f"ok walk {self.speed_m_s:g} m/s {self.slope_deg:+g} deg (walker seed "
+                        f"{spec.seed}; standing until Ml_init)")
+            self._walker, self.mode, self._armed = walker, "walk", None
             if sync is not None:
                 self._sync = sync
             synced = self._sync
@@ -388,6 +411,8 @@ class SimLab:
                 return f"error: {verb}: got {' '.join(args)!r}, must be one number in " \
                        f"[{low:g}, {high:g}]", True
             with self._lock:
+                if self._armed is not None:  # walk at-init: not at this belt; stand (re-arm)
+                    self._parked, self._armed = self._armed, None
                 if verb == "slope":
                     self.slope_deg = value
                     self.faults.belt_deg = None  # the treadmill set: no belt fault any more
@@ -420,13 +445,15 @@ class SimLab:
             with self._lock:
                 # a walker built is kept: 'walk' at the same belt setting restarts it at once
                 # instead of building it again (which can stall the streams for > 50 ms)
-                self._parked = self._walker or self._parked
-                self.mode, self._walker, self._dyno = verb, None, None
+                self._parked = self._walker or self._armed or self._parked
+                self.mode, self._walker, self._dyno, self._armed = verb, None, None, None
             return f"ok {verb}", True
         if verb == "walk":
-            if args not in ([], ["sync"]):
-                return f"error: walk: got {' '.join(args)!r}, must be 'walk' or 'walk sync'", \
-                    True
+            if args not in ([], ["sync"], ["at-init"]):
+                return f"error: walk: got {' '.join(args)!r}, must be 'walk', 'walk sync' or " \
+                    "'walk at-init'", True
+            if args == ["at-init"]:
+                return self._start_walker(at_init=True), True
             return self._start_walker(sync=bool(args)), True
         if verb == "dyno":
             if len(args) != 1 or args[0] not in CHANNELS:
@@ -439,7 +466,7 @@ class SimLab:
             muscle = IsometricMuscle(self.walker_spec.participant, args[0],
                                      noise_nm=self.params.dyno_noise_nm, seed=self.params.seed)
             with self._lock:
-                self.mode, self._walker, self._dyno = "dyno", None, muscle
+                self.mode, self._walker, self._dyno, self._armed = "dyno", None, muscle, None
             return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
                 "shoes, dyno CHANNEL, fault ..., stats, quit"), True

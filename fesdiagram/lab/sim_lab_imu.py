@@ -60,6 +60,7 @@ class LabImu:
             ch.append_child_value("label", label)
             ch.append_child_value("unit", "m/s^2" if "_accel_" in label else "rad/s")
         self._outlet = pylsl.StreamOutlet(info)
+        self._clock = pylsl.local_clock
         self.samples = 0
 
     def reading(self, rows: np.ndarray | None, slope_deg: float) -> np.ndarray:
@@ -70,9 +71,13 @@ class LabImu:
             rows = np.stack([rest, rest])
         return self.sensors.read(rows)
 
-    def publish(self, rows: np.ndarray | None, slope_deg: float) -> np.ndarray:
-        """Read one sample (:meth:`reading`) and push it; returns it (2, 6)."""
+    def publish(self, rows: np.ndarray | None, slope_deg: float, age_s: float = 0.0
+                ) -> np.ndarray:
+        """Read one sample (:meth:`reading`) and push it stamped ``age_s`` [s] before now on
+        LSL's clock (its frame's scheduled time: a sensor's samples are measured on its own
+        regular clock, however late the host sends them); returns it (2, 6)."""
         sample = self.reading(rows, slope_deg)
-        self._outlet.push_sample(sample.astype(np.float32).ravel().tolist())
+        self._outlet.push_sample(sample.astype(np.float32).ravel().tolist(),
+                                 self._clock() - max(0.0, age_s))
         self.samples += 1
         return sample

@@ -6,17 +6,20 @@ then right foot), with the same ``imu`` port: each 10 ms tick the block asks its
 the K times of the tick's window on a regular grid at the estimator's rate (K = 1 at 100 Hz,
 2 at 200 Hz; grid point ``n`` at ``n / rate`` s of ``time.monotonic()``).
 
-**Latency, bounded.** The tick at wall time ``now`` emits the K grid points after the last
-tick's, whose newest is due at ``now - latency_s`` (default: one period of the stream plus
-:data:`LATENCY_MARGIN_S`, so the sample after it has arrived: 25 ms for a 100 Hz stream,
-23 ms at 120 Hz, 35 ms at 50 Hz). When the window drifts from that by more than
-:data:`REGRID_S` (the loop fell behind, a stall, a first tick) it is put back (``regrids``
-counted): the points skipped or repeated are the only discontinuity, and the latency of the
-newest point stays within ``latency_s +- REGRID_S`` plus one grid step. Nothing is queued for
-the loop, so no backlog can build up: a burst of late samples serves only the points not yet
-emitted, a time whose samples have not arrived reads NaN (counted ``not_arrived`` by the
-client; the samples, once there, ``late``), and so does a time inside a gap (the client's
-``max_gap_s``). The estimator bridges up to its ``max_gap_s`` of NaN and flags longer runs.
+**Latency, bounded.** Each foot's window is the K grid points after its last one: the
+stream's samples reach the estimator contiguous, never skipped or repeated while the foot
+moves (the strapdown integrates them). The newest point is due at ``now - latency_s``
+(default: one period of the stream plus :data:`LATENCY_MARGIN_S`, so the sample after it has
+arrived: 25 ms for a 100 Hz stream, 23 ms at 120 Hz, 35 ms at 50 Hz). A window further than
+:data:`REGRID_S` from that (the ticks were late, a stall, bunched ticks after it) moves back one
+point per tick while its foot is still (a still foot's sample skipped or repeated: the strapdown
+of a foot at rest does not change), i.e. within a foot flat; one further behind than
+:data:`MAX_BEHIND_S` jumps (``regrids`` counted). So the newest point's age is within
+``latency_s +- REGRID_S`` once a foot flat has passed, and never more than ``latency_s +
+MAX_BEHIND_S``: nothing is queued, no backlog can build up and stay. A time whose samples
+have not arrived reads NaN (counted ``not_arrived`` by the client; the samples, once there,
+``late``), and so does a time inside a gap (the client's ``max_gap_s``). The estimator bridges
+up to its ``max_gap_s`` of NaN and flags longer runs.
 
 The staleness rule is the markers' (:class:`~systems.mocap.live_marker_source.
 LiveMarkerSource`): ``imu_age`` is the wall time since the newest sample arrived, growing while
@@ -47,11 +50,18 @@ LATENCY_MARGIN_S = 0.015
 newest sample plus :data:`REGRID_S` of tick jitter (one host: under 1 ms; a wireless link's
 10-30 ms need a longer ``latency_s``)."""
 REGRID_S = 0.01
-"""The window is put back on ``now - latency_s`` when it drifts further than this [s]."""
+"""A foot's window further than this from ``now - latency_s`` [s] moves back to it while the
+foot is still."""
+MAX_BEHIND_S = 0.2
+"""A window further behind than this [s] (the loop stalled) jumps to ``now - latency_s``
+(counted in ``regrids``)."""
+STILL_RAD_S = 0.5
+"""A foot is still when its angular speed is below this in the whole last window [rad/s] (the
+estimator's stance detector's tolerance)."""
 TIMING_FIELDS: tuple[str, ...] = ("latency_s", "missing_points", "late_samples", "regrids")
 """``imu_timing``: the newest emitted point's age at the latch [s]; the counts since the start
-of the run of points given NaN (not arrived or in a gap), of samples that arrived after their
-time was emitted, and of windows put back."""
+of the run of points given NaN (not arrived or in a gap; both feet's), of samples that arrived
+after their time was emitted, and of windows that jumped (:data:`MAX_BEHIND_S`)."""
 
 
 class ImuClient(Protocol):
@@ -70,8 +80,8 @@ class LiveImuSource(LeafSystem):
     Outputs (state-backed): ``imu`` (2 * K * 6: per foot, left then right, its K samples
     ``[f (3) m/s^2, w (3) rad/s]`` oldest first; NaN = not known), ``imu_age`` (1, s: wall
     time since the newest sample arrived, at the last latch; inf before the first),
-    ``imu_timing`` (4: :data:`TIMING_FIELDS`). ``samples_per_tick`` K: the estimator's rate
-    is ``K / period_s``. ``latency_s``: the newest point's age (None: the module default,
+    ``imu_timing`` (4: :data:`TIMING_FIELDS`). ``samples_per_tick`` K: the estimator's rate is
+    ``K / period_s``. ``latency_s``: the newest point's age (None: the module default,
     from the client's ``rate_hz``). ``batch`` must be 1 (one person: the hardware path is not
     batched); ``clock``: the wall clock (tests inject a fake one).
     """
@@ -101,8 +111,9 @@ class LiveImuSource(LeafSystem):
         self._imu = self.DeclareDiscreteState(np.full(size, np.nan))
         self._age = self.DeclareDiscreteState(np.array([math.inf]))
         self._timing = self.DeclareDiscreteState(np.array([math.nan, 0.0, 0.0, 0.0]))
-        # [first grid index of the last window (NaN: none yet), simulated time of its latch]
-        self._grid = self.DeclareDiscreteState(np.array([math.nan, -math.inf]))
+        # per foot the first grid index of its last window (NaN: none yet); then the simulated
+        # time of the last latch
+        self._grid = self.DeclareDiscreteState(np.array([math.nan] * len(LEGS) + [-math.inf]))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, offset_s, self._latch)
         self.DeclareForcedUnrestrictedUpdateEvent(self._latch)
         self.DeclareStateOutputPort("imu", self._imu)
@@ -124,24 +135,43 @@ class LiveImuSource(LeafSystem):
     def _latch(self, context: Context, state: State) -> None:
         now = self._clock()
         k = self.samples_per_tick
+        step = 1.0 / self.rate_hz
         values = state.get_mutable_discrete_state()
-        first, last_t = context.get_discrete_state(self._grid).value()
+        grid = context.get_discrete_state(self._grid).value().copy()
         regrids = context.get_discrete_state(self._timing).GetAtIndex(3)
-        if context.get_time() == last_t and first == first:
-            start = first  # latched again at the same instant (primed, then periodic): same
-        else:
-            due = math.floor((now - self.latency_s()) * self.rate_hz)  # newest point's index
-            start = due - k + 1 if first != first else first + k
-            if abs(start + k - 1 - due) / self.rate_hz > REGRID_S:
-                regrids += 1.0
+        previous = context.get_discrete_state(self._imu).value().reshape(len(LEGS), k, IMU_SIZE)
+        due = math.floor((now - self.latency_s()) * self.rate_hz)  # the newest point's index
+        again = context.get_time() == grid[-1]  # primed, then periodic: the same window
+        out = np.full((len(LEGS), k, IMU_SIZE), np.nan)
+        newest_t = -math.inf
+        arrival, stats = math.nan, None
+        for i in range(len(LEGS)):
+            first = grid[i]
+            if first != first:
                 start = due - k + 1
-        times = (start + np.arange(k)) / self.rate_hz
-        samples, arrival, stats = self._client.resample(times)
-        per_leg = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)
-        values.get_mutable_vector(self._imu).SetFromVector(per_leg.transpose(1, 0, 2).ravel())
-        values.get_mutable_vector(self._grid).SetFromVector([start, context.get_time()])
+            elif again:
+                start = first
+            else:
+                start = first + k
+                lag = (due - (start + k - 1)) * step  # > 0: the window is behind its time
+                still = bool(np.all(np.linalg.norm(previous[i, :, 3:], axis=1) < STILL_RAD_S))
+                if lag > MAX_BEHIND_S:
+                    regrids += 1.0
+                    start = due - k + 1
+                elif still and lag > REGRID_S:
+                    start += 1  # a still foot's sample skipped: catching up
+                elif still and lag < -REGRID_S:
+                    start -= 1  # a still foot's sample repeated: waiting
+            times = (start + np.arange(k)) * step
+            samples, arrival, stats = self._client.resample(times)
+            out[i] = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)[:, i]
+            grid[i] = start
+            newest_t = max(newest_t, times[-1])
+        grid[-1] = context.get_time()
+        values.get_mutable_vector(self._imu).SetFromVector(out.ravel())
+        values.get_mutable_vector(self._grid).SetFromVector(grid)
         missing = float(getattr(stats, "not_arrived", 0) + getattr(stats, "gap", 0))
         values.get_mutable_vector(self._timing).SetFromVector(
-            [now - times[-1], missing, float(getattr(stats, "late", 0)), regrids])
+            [now - newest_t, missing, float(getattr(stats, "late", 0)), regrids])
         if arrival == arrival:  # not NaN: a sample has arrived
             values.get_mutable_vector(self._age).SetAtIndex(0, now - arrival)

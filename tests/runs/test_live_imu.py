@@ -51,7 +51,8 @@ def test_the_hardware_station_and_controller_carry_the_live_imu() -> None:
     assert "live_imu_source" in names
     assert built.controller.GetInputPort("imu").size() == 12
     keys = {c.key for c in built.columns}
-    assert {"imu_age_s", "right/imu_clearance_m", "right/marker_clearance_m"} <= keys
+    assert {"imu_age_s", "imu_timing", "right/imu_clearance_m",
+            "right/marker_clearance_m"} <= keys
 
 
 def _pose(rng: np.random.Generator, n: int, turn_rad_s: float) -> np.ndarray:

@@ -24,10 +24,11 @@ from systems.mocap.lsl_imu import (
 )
 
 SLOPES = np.linspace(-3.0, 3.0, 12)  # per channel [unit/s]: a signal linear in time
+BASE = np.array([0.5, 0.5, 0.5, 4.0, 4.0, 4.0] * 2)  # the feet turning at about 7 rad/s
 
 
 def _linear(t: np.ndarray) -> np.ndarray:
-    return 0.5 + np.outer(t - 1000.0, SLOPES)
+    return BASE + np.outer(t - 1000.0, SLOPES)
 
 
 def test_channel_map_reads_labels_in_any_order_and_converts_units() -> None:
@@ -173,7 +174,9 @@ class _GridClient:
     """A client whose samples (a linear signal at ``rate`` Hz) have arrived up to
     ``now - transport_s`` of a fake clock."""
 
-    def __init__(self, rate: float, now: list[float], transport_s: float = 0.001) -> None:
+    def __init__(self, rate: float, now: list[float], transport_s: float = 0.001,
+                 still: bool = False) -> None:
+        self.still = still
         self.rate_hz = rate
         self.now = now
         self.transport_s = transport_s
@@ -185,7 +188,10 @@ class _GridClient:
     def resample(self, times: np.ndarray) -> tuple[np.ndarray, float, ResampleStats]:
         while not self.stalled and self.next_n / self.rate_hz <= self.now[0] - self.transport_s:
             t = np.array([self.next_n / self.rate_hz])
-            self.resampler.add(t, _linear(t))
+            values = _linear(t)
+            if self.still:  # the gyroscopes read 0
+                values[:, [3, 4, 5, 9, 10, 11]] = 0.0
+            self.resampler.add(t, values)
             self.next_n += 1
         self.asked.append(np.array(times))
         arrival = self.resampler.newest_t + self.transport_s
@@ -208,15 +214,42 @@ def test_live_source_windows_tile_the_grid_within_the_latency_bound(rate_in: flo
         context.SetTime(0.01 * tick)
         source.ExecuteForcedEvents(context)
         out = imu.Eval(context).reshape(2, k, 6)
-        times = client.asked[-1]
-        got = np.concatenate([out[0], out[1]], axis=1)  # (k, 12) in channel order
-        np.testing.assert_allclose(got, _linear(times), atol=1e-9)  # exact, none missing
+        for leg in (0, 1):  # each foot's window: exact, none missing
+            times = client.asked[leg - 2]
+            np.testing.assert_allclose(out[leg], _linear(times)[:, 6 * leg:6 * leg + 6],
+                                       atol=1e-9)
         lat, missing, late, regrids = timing.Eval(context)
         # the newest point's age: latency_s +- REGRID_S, plus one grid step
         assert latency - REGRID_S - 0.01 / k <= lat <= latency + REGRID_S + 0.01 / k + 1e-9
-    steps = np.diff(np.concatenate(client.asked))
-    np.testing.assert_allclose(steps, 0.01 / k, atol=1e-9)  # contiguous: nothing skipped
+    # a moving foot's windows are contiguous: nothing skipped or repeated
+    steps = np.diff(np.concatenate(client.asked[::2]))
+    np.testing.assert_allclose(steps, 0.01 / k, atol=1e-9)
     assert missing == 0 and late == 0 and regrids == 0
+
+
+@pytest.mark.parametrize("still", [False, True])
+def test_a_late_window_catches_up_only_while_its_foot_is_still(still: bool) -> None:
+    now = [1000.0]
+    client = _GridClient(100.0, now, still=still)
+    source = LiveImuSource(client, 1, clock=lambda: now[0])
+    context = source.CreateDefaultContext()
+    timing = source.GetOutputPort("imu_timing")
+    for tick in range(40):
+        # the ticks stall for 60 ms at tick 10 (then keep the late schedule)
+        now[0] = 1000.0 + 0.01 * tick + (0.06 if tick >= 10 else 0.0)
+        context.SetTime(0.01 * tick)
+        source.ExecuteForcedEvents(context)
+        if tick == 10:
+            assert timing.Eval(context)[0] > source.latency_s() + 0.05  # behind its time
+    steps = np.diff(np.concatenate(client.asked[::2]))
+    lat = timing.Eval(context)[0]
+    if still:  # one still sample skipped per tick until it is within REGRID_S again
+        assert lat <= source.latency_s() + REGRID_S + 0.01
+        assert 4 <= np.sum(steps > 0.015) <= 6
+    else:  # a moving foot's samples stay contiguous: the latency waits for a foot flat
+        np.testing.assert_allclose(steps, 0.01, atol=1e-9)
+        assert lat > source.latency_s() + 0.05
+    assert timing.Eval(context)[3] == 0  # no jump
 
 
 def test_live_source_puts_a_stalled_window_back_and_says_so() -> None:
@@ -246,7 +279,8 @@ def test_live_source_puts_a_stalled_window_back_and_says_so() -> None:
     context.SetTime(0.3)
     source.ExecuteForcedEvents(context)
     lat, missing, _late, regrids = timing.Eval(context)
-    assert regrids == 1 and lat == pytest.approx(source.latency_s(), abs=0.011)
+    # both feet's windows jumped (more than MAX_BEHIND_S behind)
+    assert regrids == 2 and lat == pytest.approx(source.latency_s(), abs=0.011)
     assert missing >= 15 and np.isfinite(imu.Eval(context)).all()
     with pytest.raises(ValueError, match="batch: got 2"):
         LiveImuSource(client, 1, batch=2)
@@ -280,7 +314,8 @@ def test_a_real_lsl_stream_at_120_hz_is_read_by_its_labels_and_stamps() -> None:
         values, _, stats = client.resample(times)
     assert client.rate_hz == 120.0 and stats.samples == 24
     # channel 0 (left_accel_x) is the stream's last, in g; the value k at stamp k / 120 s
-    np.testing.assert_allclose(values[:, 0], np.array([13.0, 18.0, 23.0]) * 9.80665, rtol=1e-5)
+    np.testing.assert_allclose(values[:, 0], np.array([13.0, 18.0, 23.0]) * 9.80665,
+                               rtol=1e-5)
     np.testing.assert_allclose(values[:, 3], np.array([13.0, 18.0, 23.0]) * math.pi / 180,
                                rtol=1e-5)
 
