@@ -21,15 +21,22 @@ from systems.markers import LEGS
 @dataclass(frozen=True)
 class SessionGeometry:
     """Each leg's shoe model (``{"left": ShoeModel, "right": ShoeModel}``) and the floor plane
-    the clearance is measured from (lab frame)."""
+    the clearance is measured from (lab frame); ``imu_mounts``: each leg's foot-worn IMU mount
+    as a session calibrated it (``{"left": SensorMount, "right": SensorMount}``, the session
+    file's ``imu_mount``), which the IMU clearance estimators then use instead of the
+    scenario's ``imu.mount`` (None: the scenario's)."""
 
     shoes: Mapping[str, Any]
     floor: GroundPlane
+    imu_mounts: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         missing = [leg for leg in LEGS if leg not in self.shoes]
         if missing:
             raise ValueError(f"shoes: got legs {sorted(self.shoes)}, missing {missing}")
+        if self.imu_mounts is not None and sorted(self.imu_mounts) != sorted(LEGS):
+            raise ValueError(f"imu_mounts: got legs {sorted(self.imu_mounts)}, must be "
+                             f"{sorted(LEGS)}")
 
     @classmethod
     def of_participant(cls, participant: Any, slope_deg: float) -> SessionGeometry:

@@ -211,10 +211,11 @@ def add_imu_estimators(builder: Any, scenarios: Sequence[Scenario], plans: Seque
                        ) -> tuple[Any, dict[str, dict[str, Any]]]:
     """One :class:`ImuClearanceEstimator` per leg (``imu_clearance_<leg>``, batch N) on that
     leg's half of the controller's ``imu`` input (split in C++: ``imu_split``); each
-    instance's shoe model and floor (``geometries``), its sensor's mount on the station's
-    shoe, spec, the ground's velocity and the prelude its sensor read (``preludes``: (2, S, 6)
-    each, or None: a live session's, started at the first stance or from its static pose by
-    the runner). Returns the ``imu`` input to export and, per leg, its ports by signal name
+    instance's shoe model and floor (``geometries``), its sensor's mount (the geometry's
+    calibrated ``imu_mounts``, else the scenario's on the station's shoe), spec, the ground's
+    velocity and the prelude its sensor read (``preludes``: (2, S, 6) each, or None: a live
+    session's, started at the first stance or from its static pose by the runner). Returns
+    the ``imu`` input to export and, per leg, its ports by signal name
     (``fesdiagram.logs.keys.IMU_SIGNALS``: estimate, validity, status)."""
     from systems.batch import add_split, shared
     from systems.imu.clearance_estimator import ImuClearanceEstimator
@@ -228,7 +229,10 @@ def add_imu_estimators(builder: Any, scenarios: Sequence[Scenario], plans: Seque
     known = all(p is not None for p in preludes)
     legs: dict[str, dict[str, Any]] = {}
     for i, leg in enumerate(LEGS):
-        station = [mounts(p.config, sensor_shoes(s, g) if p.replay else station_shoes(s))[i]
+        # the mount the session calibrated (a live session's imu_mount), else the scenario's
+        # on the station's shoe
+        station = [g.imu_mounts[leg] if getattr(g, "imu_mounts", None) else
+                   mounts(p.config, sensor_shoes(s, g) if p.replay else station_shoes(s))[i]
                    for p, s, g in zip(imu_plans, scenarios, geometries, strict=True)]
         system = builder.AddNamedSystem(f"imu_clearance_{leg}", ImuClearanceEstimator(
             [g.shoes[leg] for g in geometries], [g.floor for g in geometries], leg, station,

@@ -37,6 +37,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--port", help="the stimulator's serial port")
     p.add_argument("--markers", help="marker stream: lsl:NAME, vicon:HOST[/SUBJECT], c3d:FILE")
     p.add_argument("--c3d-loop", action="store_true", help="loop a c3d: stream")
+    p.add_argument("--imu", metavar="lsl:NAME",
+                   help="a foot-worn IMU on each shoe (as in 'fesdiagram run'); its mount on "
+                        "each shoe is calibrated first (a static pose and a few steps) into "
+                        "--session FILE unless the file has one (docs/imu.md)")
+    p.add_argument("--recalibrate-imu", action="store_true",
+                   help="with --imu: calibrate the IMU mount again")
     p.add_argument("--out", type=Path, required=True, help="the session folder")
     p.add_argument("--session", metavar="FILE",
                    help="the participant's calibration file (calibrate ground/shoe, identify "
@@ -82,7 +88,8 @@ def request_of(args: argparse.Namespace) -> SessionRequest:
     from fesdiagram.lab.session import SessionRequest
 
     recording = RecordingRequest(
-        scenario=None, port=args.port, markers=args.markers, c3d_loop=args.c3d_loop,
+        scenario=None, port=args.port, markers=args.markers, imu=args.imu,
+        c3d_loop=args.c3d_loop,
         out=Path(args.out), participant=args.participant, duration_s=args.duration_s,
         on_fault=args.on_fault, pacing="frames",
         session=Path(args.session) if args.session else None, force_start=args.force_start,
@@ -92,6 +99,7 @@ def request_of(args: argparse.Namespace) -> SessionRequest:
         participant=args.participant, recording=recording, out=Path(args.out),
         protocol=args.protocol, only=tuple(args.only or ()), order=args.order, seed=args.seed,
         analyze=not args.no_analyze, permutations=args.permutations,
+        recalibrate_imu=args.recalibrate_imu,
     )
 
 

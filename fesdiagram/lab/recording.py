@@ -122,6 +122,9 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
     geometry, checks, ground = _preflight(request, scenario, station, devices, geometry, say)
     static["run/preflight"] = report(checks)
     static["run/ground_plane"] = ground
+    if scenario.imu is not None:
+        geometry, static["run/imu_mount"] = _imu_mounts(request, scenario, geometry)
+        say(f"imu mount: {static['run/imu_mount']}")
     duration = float(request.duration_s if request.duration_s is not None
                      else scenario.duration_s)
     say(banner(scenario, station, duration_s=duration, on_fault=request.on_fault))
@@ -145,6 +148,31 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
         imu_client=make_imu_client(scenario),
     )
     return RecordingResult(result, checks, ground)
+
+
+def _imu_mounts(request: RecordingRequest, scenario: Scenario,
+                geometry: SessionGeometry | None) -> tuple[SessionGeometry | None, str]:
+    """The geometry with the session file's calibrated IMU mounts (``imu_mount``, written by
+    ``fesdiagram session --imu``) when it has them, and which mount the run uses (said on the
+    terminal, logged as ``run/imu_mount``); else the scenario's ``imu.mount``."""
+    import dataclasses
+
+    from fesdiagram.lab.session_file import read_session, session_imu_mounts
+    from fesdiagram.scenario.schema import resolved_participant
+
+    found = None
+    if request.session is not None:
+        found = session_imu_mounts(read_session(request.session), where=str(request.session))
+    if found is None:
+        mount = scenario.imu.mount
+        where = "on the instep" if mount.position_m is None else f"at {mount.position_m} m"
+        return geometry, (f"the scenario's imu.mount ({where}, rpy {mount.rpy_deg} deg; no "
+                          "calibrated imu_mount in a --session file)")
+    mounts, how = found
+    if geometry is None:
+        geometry = SessionGeometry.of_participant(resolved_participant(scenario),
+                                                  scenario.slope_deg)
+    return dataclasses.replace(geometry, imu_mounts=mounts), f"calibrated, {how}"
 
 
 def _load(request: RecordingRequest, say: Callable[[str], None]) -> Scenario:

@@ -224,7 +224,8 @@ class SessionRequest:
     each protocol file). out: the session folder. protocol: the folder of scenario files
     (None: the packaged 18). only: run only these recordings (scenario names). order: ``file``
     or ``random`` (seeded by ``seed``). analyze: analyse the folder at the end, with
-    ``permutations`` permutations per test.
+    ``permutations`` permutations per test. recalibrate_imu: with a foot-worn IMU
+    (``recording.imu``), calibrate its mount again even when the session file has one.
     """
 
     participant: str
@@ -236,6 +237,7 @@ class SessionRequest:
     seed: int = 0
     analyze: bool = True
     permutations: int = 10_000
+    recalibrate_imu: bool = False
 
 
 @dataclass(frozen=True)
@@ -257,6 +259,8 @@ def run_session(request: SessionRequest, console: Console) -> SessionResult:
     files = _protocol(request)
     session = _open(request, files, out, console)
     _warn_chunks(out, console)
+    if request.recording.imu is not None:
+        _imu_mount(request, files[0], session, console)
     for rec in session.recordings:
         if rec.status == "running":  # started, never finished: a crash or a kill
             rec.status = "interrupted"
@@ -337,6 +341,51 @@ def _open(request: SessionRequest, files: list[Path], out: Path, console: Consol
     console.say(f"session {out}: resuming, {done} of {len(session.recordings)} recordings done "
                 f"(order {session.order})")
     return session
+
+
+def _imu_mount(request: SessionRequest, first: Path, session: LabSession,
+               console: Console) -> None:
+    """The foot-worn IMU's mount for the session's recordings: the session file's
+    ``imu_mount``, or calibrated now into it (none yet, or ``recalibrate_imu``:
+    ``fesdiagram/lab/session_imu.py``); noted in the folder's session."""
+    from fesdiagram.lab.session_file import read_session, session_imu_mounts, session_shoes
+    from fesdiagram.lab.session_imu import calibrate_session_imu
+    from fesdiagram.runs.realtime.imu_start import start_imu
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.marker_specs import parse_imu_spec
+    from fesdiagram.scenario.schema import resolved_participant
+    from systems.mocap.lsl_imu import LslImuClient
+    from systems.shoe import participant_shoes
+
+    file = request.recording.session
+    if file is None:
+        console.say("imu mount: the scenario's (no --session file to calibrate it into)")
+        return
+    doc = read_session(file)
+    found = session_imu_mounts(doc, where=str(file))
+    if found is not None and not request.recalibrate_imu:
+        console.say(f"imu mount: {found[1]}")
+        return
+    source = parse_imu_spec(request.recording.imu)
+    scenario = load_scenario(first, participant=request.participant, imu=source)
+    assert scenario.imu is not None
+    shoes = session_shoes(doc, where=str(file))
+    if shoes is None:
+        person = resolved_participant(scenario)
+        shoes = participant_shoes(person.shoe_mesh, person.shoe_markers)
+    positions = {leg: scenario.imu.sensor_mount(shoes[leg]).position_m for leg in shoes}
+    client = LslImuClient(source.name, rate_hz=scenario.imu.rate_hz)
+    start_imu(client)
+    try:
+        section = calibrate_session_imu(
+            client, Path(file), source=f"lsl:{source.name}", positions=positions,
+            rate_hz=scenario.imu.rate_hz, say=console.say, ask=console.ask,
+            calibrated_utc=utc_now())
+    finally:
+        client.stop()
+    session.notes.append(f"{utc_now()}: imu mount calibrated into {file} ({section['how']})")
+    if session.calibration is not None:
+        session.calibration["imu_mount"] = section
 
 
 def _warn_chunks(folder: Path, console: Console) -> list[Path]:

@@ -25,6 +25,14 @@ Format (``docs/hardware.md``, "The session file")::
       centres_from: spheres (14 mm)   # or: csv FILE
       pose_check: {source: 'lsl:...', residual_mm: 0.4}   # or null
 
+    imu_mount:                     # written by 'fesdiagram session --imu lsl:NAME' (once)
+      calibrated_utc: '...'
+      source: 'lsl:...'
+      how: static pose 3 s + 15 s of walking at 100 Hz (calibrate_mount)
+      left:  {position_m: [x, y, z], rotation: [9 numbers: sensor -> shoe, row-major],
+              gyro_bias_rad_s: [...], static_tilt_sd_deg: 0.02, planarity: 0.95, steps: 12}
+      right: {...}
+
 Other top-level sections (the muscles, the recordings) are kept as they are when a
 calibration rewrites its own section; the file is written atomically (``.tmp`` + rename).
 """
@@ -177,3 +185,59 @@ def session_muscles(doc: dict[str, Any] | None, *, where: str = "session") -> Se
         except (TypeError, ValueError) as exc:
             raise UserInputError(f"{where}: muscles: {channel}: {exc}") from None
     return SessionMuscles(values, str(muscles.get("identified_utc", "an unknown date")), where)
+
+
+IMU_MOUNT_SECTION = "imu_mount"
+ROTATION_TOLERANCE = 1e-6
+"""How far a stored mount rotation may be from orthonormal (rounding of the YAML's digits)."""
+
+
+def session_imu_mounts(doc: dict[str, Any] | None, *, where: str = "session"
+                       ) -> tuple[dict[str, Any], str] | None:
+    """Each shoe's calibrated foot-worn IMU mount (``{"left": SensorMount, "right":
+    SensorMount}``, section ``imu_mount``, written by ``fesdiagram session --imu``) and a line
+    saying when and how it was taken; None when the session has none. ``UserInputError``
+    naming the file and the field for a bad entry (a missing shoe, a rotation that is not
+    nine numbers of a rotation, a position out of the shoe's range)."""
+    import math
+
+    import numpy as np
+
+    from systems.imu.spec import SensorMount
+    from systems.markers import LEGS
+
+    section = (doc or {}).get(IMU_MOUNT_SECTION)
+    if not section:
+        return None
+    if not isinstance(section, dict):
+        raise UserInputError(f"{where}: {IMU_MOUNT_SECTION}: got {section!r}, must be a mapping "
+                             "(written by 'fesdiagram session --imu')")
+    mounts: dict[str, Any] = {}
+    for leg in LEGS:
+        field = f"{IMU_MOUNT_SECTION}.{leg}"
+        entry = section.get(leg)
+        if not isinstance(entry, dict):
+            raise UserInputError(f"{where}: {field}: missing; calibrate again ('fesdiagram "
+                                 "session --imu ... --recalibrate-imu')")
+        try:
+            rotation = np.array([float(v) for v in entry["rotation"]], dtype=float)
+            position = tuple(float(v) for v in entry["position_m"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UserInputError(f"{where}: {field}: {exc!r}; must have position_m (3 numbers, "
+                                 "m) and rotation (9 numbers)") from None
+        if rotation.shape != (9,) or not np.isfinite(rotation).all():
+            raise UserInputError(f"{where}: {field}.rotation: got {len(rotation)} values, must be "
+                                 "9 finite numbers (sensor -> shoe, row-major)")
+        m = rotation.reshape(3, 3)
+        error = float(np.abs(m @ m.T - np.eye(3)).max())
+        if error > ROTATION_TOLERANCE or not math.isclose(np.linalg.det(m), 1.0, abs_tol=1e-6):
+            raise UserInputError(f"{where}: {field}.rotation: not a rotation (|M M^T - I| = "
+                                 f"{error:.2g}, det {np.linalg.det(m):.6f}); allowed: an "
+                                 "orthonormal matrix with det +1")
+        try:
+            mounts[leg] = SensorMount(position, tuple(rotation))
+        except ValueError as exc:
+            raise UserInputError(f"{where}: {field}.{exc}") from None
+    how = (f"{where} (calibrated {section.get('calibrated_utc', 'at an unknown date')}, "
+           f"{section.get('how', 'by an unknown method')})")
+    return mounts, how
