@@ -1,0 +1,115 @@
+"""The closed loop on a foot-worn IMU rehearsed against `fesdiagram sim-lab` (issue 28's check):
+`fesdiagram run --hardware --markers lsl:NAME --imu lsl:NAME-imu` through the real driver, the
+real LSL clients and the simulated walker's shoes; the run records its static pose while the
+simulated participant stands (`walk at-init`), then the walker walks from the run's Ml_init.
+
+What it checks (valid = the share of the logged ticks, every tick after the static pose, at
+which the controller's clearance, the IMU's, was valid): both TAs stimulated; the IMU valid in
+>= 95 % of the ticks per leg after the start-up (5 s: docs/imu.md, "In the loop", says why the
+first strides are not yet) and in >= 80 % over the whole 15 s run; the live grid's latency at
+its stated bound with no window jumped; 0 missed deadlines unless the simulated lab itself
+stalled (its `stats`), when the recording is tried again (at most 3 times), as
+`tests/lab/test_lab_rehearsal.py` does for markers.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fesdiagram.analysis.run_summary import summarize_run
+from systems.imu.live_source import LATENCY_MARGIN_S, REGRID_S
+
+REPO = Path(__file__).resolve().parents[2]
+SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+RECORDING_S = 15.0
+START_UP_S = 5.0
+ATTEMPTS = 3
+
+
+class _Lab:
+    def __init__(self) -> None:
+        self.name = "fesdiagram-imu-rehearsal-" + uuid.uuid4().hex[:8]
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "fesdiagram.cli", "sim-lab", str(SCENARIO), "--lsl",
+             self.name, "--seed", "3"], cwd=REPO, stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=ENV)
+        self.port = self.proc.stdout.readline().split()[1]
+        assert self.proc.stdout.readline().strip() == f"lsl: {self.name}"
+
+    def say(self, line: str) -> str:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return self.proc.stdout.readline().strip()
+
+    def stalled(self) -> bool:
+        words = self.say("stats").split()
+        stats = {words[i]: float(words[i + 1]) for i in range(2, len(words), 2)}
+        return stats["max_gap_ms"] > 50.0 or stats["late_gaps"] > 0
+
+
+@pytest.fixture(scope="module")
+def lab():
+    lab = _Lab()
+    try:
+        assert lab.say("speed 1.2").startswith("ok speed 1.2")
+        assert lab.say("walk").startswith("ok walk 1.2 m/s")  # the walker built once
+        yield lab
+        assert lab.say("quit") == "ok quit"
+        assert lab.proc.wait(10) == 0
+    finally:
+        if lab.proc.poll() is None:
+            lab.proc.kill()
+        lab.proc.wait(10)
+
+
+def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: Path) -> None:
+    for attempt in range(1, ATTEMPTS + 1):
+        # standing for the static pose; walking from the run's Ml_init
+        assert "standing until Ml_init" in lab.say("walk at-init")
+        lab.stalled()  # reset the counters
+        out = tmp_path / f"attempt{attempt}"
+        run = subprocess.run(
+            [sys.executable, "-m", "fesdiagram.cli", "run", str(SCENARIO), "--hardware",
+             "--port", lab.port, "--markers", f"lsl:{lab.name}", "--imu",
+             f"lsl:{lab.name}-imu", "--participant", "P01", "--duration-s", str(RECORDING_S),
+             "--yes", "--force-start", "--preflight-s", "1", "--out", str(out)],
+            cwd=REPO, capture_output=True, text=True, env=ENV, timeout=120)
+        stalled = lab.stalled()
+        logs = sorted(out.glob("*.npz"))
+        summary = summarize_run(logs[0]) if logs else None
+        if run.returncode == 0 and summary is not None and summary.missed_deadlines == 0:
+            break
+        assert stalled, f"the run failed with no stall of the simulated lab:\n{run.stdout}\n" \
+                        f"{run.stderr[-3000:]}"
+        time.sleep(5.0)
+    assert run.returncode == 0 and summary is not None, run.stderr[-3000:]
+    assert summary.missed_deadlines == 0, "the host stalled the simulated lab in every attempt"
+    assert "end:  completed" in run.stdout
+    # the run said which mount its estimators use (no session file: the scenario's)
+    assert "imu mount: the scenario's imu.mount" in run.stderr
+    log = np.load(logs[0])
+    t = log["t"]
+    # both TAs stimulated (the OL trapezoid left, the assist-as-needed loop on the IMU right)
+    assert min(summary.ta_charge_mc) > 0.0, summary
+    after = t >= START_UP_S
+    for leg in ("left", "right"):
+        valid = log[f"{leg}/clearance_valid"] > 0.5  # the controller's: the IMU's
+        assert np.array_equal(valid, log[f"{leg}/imu_clearance_valid"] > 0.5)
+        assert valid[after].mean() >= 0.95, (leg, valid[after].mean())
+        assert valid.mean() >= 0.80, (leg, valid.mean())
+    # the live grid: the newest sample's age within its bound (one 100 Hz period + the
+    # margin, +- REGRID_S and one grid step), no window jumped, nothing missing once walking
+    latency = 0.01 + LATENCY_MARGIN_S
+    lat = log["imu_latency_s"]
+    assert np.median(lat) == pytest.approx(latency, abs=REGRID_S + 0.01)
+    assert lat.max() <= latency + 0.2 and log["imu_regrids"][-1] == 0
+    assert log["imu_missing_points"][-1] <= 10
