@@ -38,5 +38,6 @@ def batch_shape(scenario: Scenario) -> tuple[Hashable, ...] | None:
         ("log", tuple(dataclasses.astuple(scenario.log))),
         ("simulator", tuple(dataclasses.astuple(scenario.simulator))),
         ("imu", None if scenario.imu is None else
-         (scenario.imu.rate_hz, scenario.clearance_source or "markers")),
+         (scenario.imu.rate_hz, scenario.clearance_source or "markers",
+          scenario.gait_phase_source or "markers")),
     )

@@ -72,6 +72,8 @@ from systems.batch import add_gather, add_split, shared
 from systems.channels import CHANNELS, MUSCLES, NUM_CHANNELS, channel_index, channel_name
 from systems.markers import LEGS
 
+PHASE_SIGNALS: tuple[str, ...] = ("phase", "cycle_index", "toe_off", "heel_strike", "mid_stance")
+"""The gait phase's outputs, the same from either detector (``gait_phase_source``)."""
 CLEARANCE_DRIVEN: tuple[str, ...] = ("assist_as_needed", "ilc")
 """The channel controllers that read the clearance; with ``clearance_source: imu`` the
 supervisor guards their leg with the IMU clearance's validity, the other legs (a trapezoid
@@ -124,15 +126,16 @@ class _Leg:
     """One leg's systems and the ports the rest of the controller wires."""
 
     clearance: Any  # ClearanceEstimator
-    phase: Any  # GaitPhaseEstimator
+    phase: Any  # GaitPhaseEstimator (None: the gait phase is the IMU's)
     signals: dict[str, Any]  # LEG_SIGNALS port name -> output port
     pulse_width_us: dict[str, Any]  # muscle -> its gated pulse width [us], one port (batch)
 
 
 def _add_estimators(
-    builder: Any, inst: _Instances, leg: str
+    builder: Any, inst: _Instances, leg: str, marker_phase: bool = True
 ) -> tuple[Any, Any, dict[str, Any]]:
-    """The leg's clearance estimator (its ``estimate`` split in C++) and gait-phase estimator;
+    """The leg's clearance estimator (its ``estimate`` split in C++) and, with
+    ``marker_phase``, its marker gait-phase estimator (else None: the IMU's gives the phase);
     returns both systems and their output ports by signal name."""
     from systems.clearance_estimator import ClearanceEstimator
     from systems.gait_phase import GaitPhaseEstimator, GaitPhaseParams
@@ -147,6 +150,9 @@ def _add_estimators(
     # The estimator's one ``estimate`` port [clearance, clearance_valid], split in C++.
     estimate, (c_port, valid_port) = add_split(builder, f"clearance_split_{leg}", [1, 1], n)
     builder.Connect(clearance.GetOutputPort("estimate"), estimate)
+    ports = {"clearance": c_port, "clearance_valid": valid_port}
+    if not marker_phase:
+        return clearance, None, ports
     params = [
         GaitPhaseParams(
             offset_s=plan.stages.offset_s("phase"),
@@ -158,12 +164,7 @@ def _add_estimators(
     phase = builder.AddNamedSystem(
         f"gait_phase_{leg}", GaitPhaseEstimator(leg, params, batch=n, name=f"gait_phase_{leg}")
     )
-    ports = {
-        "clearance": c_port,
-        "clearance_valid": valid_port,
-        **{p: phase.GetOutputPort(p) for p in ("phase", "cycle_index", "toe_off",
-                                                "heel_strike", "mid_stance")},
-    }
+    ports.update({p: phase.GetOutputPort(p) for p in PHASE_SIGNALS})
     return clearance, phase, ports
 
 
@@ -254,18 +255,24 @@ def _add_leg(builder: Any, inst: _Instances, leg: str, imu: dict[str, Any] | Non
     """One leg's estimator, phase, channel controllers and gate; ``imu``: the leg's IMU
     estimator's ports (a scenario with an ``imu`` section), whose clearance the controllers
     take with ``clearance_source: imu`` (the markers' is then logged beside)."""
-    clearance, phase, ports = _add_estimators(builder, inst, leg)
+    imu_phase = imu is not None and "imu_phase" in imu
+    clearance, phase, ports = _add_estimators(builder, inst, leg, marker_phase=not imu_phase)
     # the validity the supervisor guards the leg with: the clearance its controllers use
     ports["health_clearance_valid"] = ports["clearance_valid"]
     if imu is not None:
         ports["marker_clearance"] = ports["clearance"]
         ports["marker_clearance_valid"] = ports["clearance_valid"]
         ports.update(imu)
+        if imu_phase:  # the gait phase from the IMU; its gait validity the sensor's being there
+            ports.update({p: imu[f"imu_{p}"] for p in PHASE_SIGNALS})
+            ports["health_gait"] = imu["imu_seen"]
         if shared("clearance_source", [plan.imu.controls for plan in inst.plans]):
             ports["clearance"] = imu["imu_clearance"]
             ports["clearance_valid"] = imu["imu_clearance_valid"]
             ta = inst.plans[0].channels[channel_name("ta", leg)].kind
-            if ta in CLEARANCE_DRIVEN:  # a trapezoid needs the markers' gait phase only
+            # a trapezoid needs only the gait phase: with the markers' it is guarded by the
+            # markers' validity, with the IMU's (the leg on the IMU alone) by the IMU's
+            if ta in CLEARANCE_DRIVEN or imu_phase:
                 ports["health_clearance_valid"] = imu["imu_clearance_valid"]
     channels = {
         muscle: _add_channel(builder, inst.channel(channel_name(muscle, leg)),
@@ -358,7 +365,9 @@ def _add_supervisor(builder: Any, inst: _Instances, legs: dict[str, _Leg],
     seen, gait = add_split(builder, "gait_markers_split", [1, 1], n)
     builder.Connect(markers.GetOutputPort("gait_markers_seen"), seen)
     for i, leg in enumerate(LEGS):
-        builder.Connect(gait[i], health[HEALTH_FIELDS.index(f"gait_markers_{leg}")])
+        # (with the IMU's gait phase, its sensor being there: ``imu_seen``)
+        builder.Connect(legs[leg].signals.get("health_gait", gait[i]),
+                        health[HEALTH_FIELDS.index(f"gait_markers_{leg}")])
     builder.Connect(health_out, supervisor.GetInputPort("health"))
     reset = builder.AddNamedSystem("supervisor_reset", ConstantVectorSource([0.0] * n))
     builder.Connect(reset.get_output_port(), supervisor.GetInputPort("reset"))
@@ -384,7 +393,7 @@ def _build(inst: _Instances, name: str) -> Any:
     builder.ExportInput(legs["left"].clearance.GetInputPort("markers"), "markers")
     for system in (*(s for leg in LEGS for s in (legs[leg].clearance, legs[leg].phase)),
                    *checks):
-        if system is not legs["left"].clearance:
+        if system is not None and system is not legs["left"].clearance:
             builder.ConnectInput("markers", system.GetInputPort("markers"))
     supervisor = _add_supervisor(builder, inst, legs, checks)
     builder.ExportOutput(supervisor.GetOutputPort("stimulation"), "stimulation")

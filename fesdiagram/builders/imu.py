@@ -215,7 +215,9 @@ def add_imu_estimators(builder: Any, scenarios: Sequence[Scenario], plans: Seque
     shoe, spec, the ground's velocity and the prelude its sensor read (``preludes``: (2, S, 6)
     each, or None: a live session's, started at the first stance or from its static pose by
     the runner). Returns the ``imu`` input to export and, per leg, its ports by signal name
-    (``fesdiagram.logs.keys.IMU_SIGNALS``: estimate, validity, status)."""
+    (``fesdiagram.logs.keys.IMU_SIGNALS``: estimate, validity, status) and, with
+    ``gait_phase_source: imu``, the gait events' (:func:`add_imu_gait_events`: ``imu_<port>``
+    for each of :data:`systems.imu.gait_events.OUTPUTS`)."""
     from systems.batch import add_split, shared
     from systems.imu.clearance_estimator import ImuClearanceEstimator
 
@@ -244,4 +246,24 @@ def add_imu_estimators(builder: Any, scenarios: Sequence[Scenario], plans: Seque
         stance, sd, unaided, flags = parts
         legs[leg] = {"imu_clearance": c, "imu_clearance_valid": valid, "imu_stance": stance,
                      "imu_clearance_sd_m": sd, "imu_unaided_s": unaided, "imu_flags": flags}
+        if shared("gait_phase_source", [p.gait_phase for p in imu_plans]):
+            legs[leg].update(add_imu_gait_events(builder, leg, halves[i], station, specs,
+                                                 estimator))
     return imu_in, legs
+
+
+def add_imu_gait_events(builder: Any, leg: str, imu: Any, station_mounts: Sequence[SensorMount],
+                        specs: Sequence[Any], estimator: Any) -> dict[str, Any]:
+    """The leg's :class:`~systems.imu.gait_events.ImuGaitEvents` (``imu_gait_events_<leg>``,
+    batch N) on its half of the ``imu`` input (``imu``), each instance on its sensor's mount
+    and rate, in the estimator's stage; returns its ports as ``imu_<port>``."""
+    from systems.imu.gait_events import OUTPUTS, ImuGaitEventParams, ImuGaitEvents
+
+    params = [ImuGaitEventParams(rate_hz=s.rate_hz, period_s=estimator.period_s,
+                                 offset_s=estimator.offset_s) for s in specs]
+    name = f"imu_gait_events_{leg}"
+    system = builder.AddNamedSystem(name, ImuGaitEvents(
+        leg, list(station_mounts), params, batch=len(specs), name=name))
+    builder.Connect(imu, system.GetInputPort("imu"))
+    return {port if port.startswith("imu_") else f"imu_{port}": system.GetOutputPort(port)
+            for port in OUTPUTS}

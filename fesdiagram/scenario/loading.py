@@ -165,6 +165,8 @@ def _resolve_imu(scenario: Scenario) -> None:
     defaults."""
     if scenario.clearance_source == "markers":
         scenario.clearance_source = None
+    if scenario.gait_phase_source == "markers":
+        scenario.gait_phase_source = None
     if scenario.clearance_source == "imu" and scenario.imu is None:
         scenario.imu = ImuConfig()
 
@@ -173,6 +175,9 @@ def _imu_errors(scenario: Scenario) -> list[str]:
     """The ``imu`` section's own checks (what it must agree with in the station the run
     uses is checked with the plan: ``fesdiagram/scenario/plan.py``, :func:`imu_plan`)."""
     if scenario.imu is None:
+        if scenario.gait_phase_source == "imu":
+            return ["field 'gait_phase_source': got 'imu', which needs an imu section (the "
+                    "sensors the gait events are read from; 'imu: {}' for its defaults)"]
         return []
     try:
         scenario.imu.validate()

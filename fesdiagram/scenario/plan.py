@@ -22,6 +22,7 @@ from fesdiagram.scenario.schema import (
     SimulatedWalker,
     clearance_source,
     condition_controllers,
+    gait_phase_source,
     resolved_participant,
 )
 from systems.assist_as_needed import AssistAsNeededConfig, check_calibration
@@ -83,6 +84,9 @@ class ImuPlan:
     controls: bool
     replay: bool = False
     """The run replays a recording: its IMU is synthesised on the session's shoes."""
+    gait_phase: bool = False
+    """The gait phase comes from the IMU (``gait_phase_source: imu``,
+    ``systems/imu/gait_events.py``) instead of the markers."""
 
 
 def belt_velocity(scenario: Scenario, station: object) -> tuple[float, float, float]:
@@ -112,7 +116,7 @@ def imu_plan(scenario: Scenario, stages: ControlStages, station: object) -> ImuP
                          "walker moves once per 10 ms tick, allowed 100 Hz")
     return ImuPlan(scenario.imu, ImuClearanceParams(offset_s=stages.offset_s("phase")),
                    belt_velocity(scenario, station), clearance_source(scenario) == "imu",
-                   isinstance(station, C3dReplay))
+                   isinstance(station, C3dReplay), gait_phase_source(scenario) == "imu")
 
 
 @dataclass(frozen=True)

@@ -67,7 +67,12 @@ LEGACY_CONDITIONS: dict[str, str] = {"off": "fes_off"}
 """Old spellings still accepted on loading (files and logs written before ``fes_off``)."""
 CLEARANCE_SOURCES: tuple[str, ...] = ("markers", "imu")
 """Where the controller's clearance comes from: the shoe markers (the method's) or the foot-worn
-IMU of the ``imu`` section (``docs/imu.md``). Gait phase always comes from the markers."""
+IMU of the ``imu`` section (``docs/imu.md``). The gait phase has its own choice,
+:data:`GAIT_PHASE_SOURCES`."""
+GAIT_PHASE_SOURCES: tuple[str, ...] = ("markers", "imu")
+"""Where the gait phase (and so every stimulation window) comes from: the shoe and pelvis
+markers (``systems/gait_phase.py``) or the foot-worn IMU's gyroscope
+(``systems/imu/gait_events.py``; needs the ``imu`` section)."""
 CONTROLLER_KINDS: tuple[str, ...] = ("none", "trapezoid", "assist_as_needed", "ilc")
 """The controller zoo: a channel is driven by nothing, the open-loop trapezoid, the paper's
 assist-as-needed law or the stride-to-stride iterative learning controller (TA only)."""
@@ -272,6 +277,7 @@ class Scenario:
     simulator: SimulatorSettings = field(default_factory=SimulatorSettings)
     clearance_source: str | None = None
     imu: ImuConfig | None = None
+    gait_phase_source: str | None = None
 
 
 
@@ -350,6 +356,7 @@ RANGES: dict[str, Range | Choice] = {
     "simulator.accuracy": Range(0.0, 1.0, lo_open=True),
     "simulator.target_realtime_rate": Range(0.0, 100.0),
     "clearance_source": Choice(CLEARANCE_SOURCES, nullable=True, null_means="markers"),
+    "gait_phase_source": Choice(GAIT_PHASE_SOURCES, nullable=True, null_means="markers"),
 }
 """Allowed value of every checked scenario field, by dotted path (``docs/scenarios.md``)."""
 
@@ -414,6 +421,12 @@ def clearance_source(scenario: Scenario) -> str:
     """``"markers"`` or ``"imu"``: where the scenario's controller takes its clearance from
     (``clearance_source``; null, the default, is the markers)."""
     return scenario.clearance_source or "markers"
+
+
+def gait_phase_source(scenario: Scenario) -> str:
+    """``"markers"`` or ``"imu"``: where the scenario's gait phase comes from
+    (``gait_phase_source``; null, the default, is the markers)."""
+    return scenario.gait_phase_source or "markers"
 
 
 def resolved_participant(scenario: Scenario) -> Participant:

@@ -32,8 +32,12 @@ from systems.imu import gait_events_kernel as kernel
 from systems.imu.spec import SensorMount
 from systems.markers import check_leg
 
-OUTPUTS: tuple[str, ...] = ("phase", "cycle_index", "toe_off", "heel_strike", "mid_stance")
-"""The output ports, state entries 0..4 in order (bit ``i`` of the kernel's change mask)."""
+OUTPUTS: tuple[str, ...] = (
+    "phase", "cycle_index", "toe_off", "heel_strike", "mid_stance", "imu_seen",
+)
+"""The output ports, state entries 0..5 in order (bit ``i`` of the kernel's change mask): the
+marker detector's five, then whether the sensor is there (0/1: no more than ``max_gap_s`` of
+lost samples; the supervisor's gait validity of the leg)."""
 
 
 @dataclass(frozen=True)
@@ -128,8 +132,8 @@ class ImuGaitEvents(LeafSystem):
     Input ``imu`` (N x K x 6: per sample ``[f (3) m/s^2, w (3) rad/s]``, sensor frame, oldest
     first; NaN = a lost sample). Outputs (each N, state-backed: a discrete group per output
     served by ``DeclareStateOutputPort``, updated every ``period_s`` at ``offset_s``): those of
-    :class:`~systems.gait_phase.GaitPhaseEstimator` (:data:`OUTPUTS`). The samples up to tick
-    ``k`` decide what the ports show from ``t_k + period_s`` on.
+    :class:`~systems.gait_phase.GaitPhaseEstimator`, and ``imu_seen`` (:data:`OUTPUTS`). The
+    samples up to tick ``k`` decide what the ports show from ``t_k + period_s`` on.
 
     ``mount`` (the sensor's pose on the shoe: its rotation gives the sagittal axis) and
     ``params`` are one value or one per instance; the instances share the rate, period and
@@ -179,7 +183,7 @@ class ImuGaitEvents(LeafSystem):
 
     def run(self, imu: np.ndarray, instance: int = 0) -> np.ndarray:
         """The same kernel offline over ``imu`` ((S, 6) samples, S = K * ticks, of
-        ``instance``): rows (ticks, 5) of :data:`OUTPUTS` as the ports show them from
+        ``instance``): rows (ticks, 6) of :data:`OUTPUTS` as the ports show them from
         ``t_k + period_s``."""
         samples = np.ascontiguousarray(np.asarray(imu, dtype=np.float64).reshape(-1))
         k = self.samples_per_tick

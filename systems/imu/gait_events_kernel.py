@@ -19,9 +19,11 @@ are in ``docs/blocks/imu_gait_events.md`` and :mod:`systems.imu.gait_events`. In
 The phase machine is the marker detector's (``systems/gait_events_step.py``): entries 0..4 of
 the state are the same five outputs (phase code, heel strikes counted, toe-off / heel-strike /
 mid-stance flags); before the first heel strike the phase is EARLY_STANCE and no toe-off or
-mid-stance is emitted (lock-on). A lost sample (NaN) decides nothing; more than ``max_gap``
-lost samples in a row forget the push-off peak and the foot-flat count, so no event is made of
-a signal seen on both sides of a gap.
+mid-stance is emitted (lock-on). Entry 5, the sixth output, says whether the sensor is there:
+1 unless more than ``max_gap`` samples in a row are lost (the supervisor's gait validity of
+the leg, as the gait markers' for the marker detector). A lost sample (NaN) decides nothing;
+more than ``max_gap`` lost samples in a row forget the push-off peak and the foot-flat count,
+so no event is made of a signal seen on both sides of a gap.
 
 Array layouts:
 
@@ -51,16 +53,17 @@ CYCLE = 1
 TOE_OFF = 2
 HEEL_STRIKE = 3
 MID_STANCE = 4
-INTERNAL = 5  # kinematic phase code (tracked before lock-on too)
-SINCE = 6  # samples since the last heel strike or toe-off
-SYNCED = 7  # 1 after the first heel strike
-GAP = 8  # consecutive lost samples
-PEAK = 9  # this stance's push-off peak [rad/s]; 0 until w > push_rate
-SWING_PEAK = 10  # this swing's most negative rate [rad/s]; 0 until w < -swing_rate
-SLAP = 11  # 1 once w > flat_rate since the heel strike
-FLAT = 12  # consecutive samples with |w| < flat_rate
-STATE_SIZE = 13
-NUM_OUTPUTS = 5
+SEEN = 5  # 0/1: no more than max_gap lost samples at the tick's end (the sensor is there)
+INTERNAL = 6  # kinematic phase code (tracked before lock-on too)
+SINCE = 7  # samples since the last heel strike or toe-off
+SYNCED = 8  # 1 after the first heel strike
+GAP = 9  # consecutive lost samples
+PEAK = 10  # this stance's push-off peak [rad/s]; 0 until w > push_rate
+SWING_PEAK = 11  # this swing's most negative rate [rad/s]; 0 until w < -swing_rate
+SLAP = 12  # 1 once w > flat_rate since the heel strike
+FLAT = 13  # consecutive samples with |w| < flat_rate
+STATE_SIZE = 14
+NUM_OUTPUTS = 6
 
 # Config layout (float64).
 C_AXIS = 0  # 0..2: the shoe's y axis in the sensor frame
@@ -103,6 +106,7 @@ def initial_state() -> list[float]:
     x = [0.0] * STATE_SIZE
     x[PHASE] = x[INTERNAL] = float(Phase.EARLY_STANCE)
     x[SINCE] = START_SAMPLES
+    x[SEEN] = 1.0  # nothing lost yet
     return x
 
 
@@ -185,6 +189,7 @@ def events_tick(x: np.ndarray, imu: np.ndarray, config: np.ndarray) -> int:
                 base + 2]
             _sample(s, w, c)
         s[PHASE] = s[INTERNAL] if s[SYNCED] > 0.5 else c[C_EARLY]
+        s[SEEN] = 1.0 if s[GAP] <= c[C_MAX_GAP] else 0.0
         for b in range(NUM_OUTPUTS):
             if s[b] != old[b]:
                 mask |= 1 << b
