@@ -1,8 +1,8 @@
 """Gait events from a foot-worn IMU (``systems/imu/gait_events.py``) against the true events:
 the share within 10 / 20 / 30 ms, bias, worst error, missed and extra events, per event kind.
 
-Run: ``.venv/bin/python benchmarks/imu_events.py [--seconds 40] [--no-recordings]``. Three
-sources, each read by the Xsens MTw Awinda and the Bosch BMI270 presets at their datasheet
+Run: ``.venv/bin/python benchmarks/imu_events.py [--seconds 40] [--loop] [--no-recordings]``.
+Four sources, each read by the Xsens MTw Awinda and the Bosch BMI270 presets at their datasheet
 noise (1x), through the same detector with its default (not fitted) thresholds:
 
 1. **analytic walks** (``systems/imu/analytic_walk.py``: exact motion and derivatives; the
@@ -13,9 +13,15 @@ noise (1x), through the same detector with its default (not fitted) thresholds:
    0, +5 deg: the IMU synthesised from its markers (``imu_from_markers``: the rigid fit, the
    10 Hz zero-lag differentiating filter, the sensor model), as ``benchmarks/imu_clearance.py``
    does;
-3. **real recordings** with annotated events and three shoe markers on a leg (the legs of
+3. **in the loop** (``--loop``): the protocol's FES OFF scenarios with ``gait_phase_source:
+   imu`` simulated whole (``fesdiagram simulate``'s diagram: the walker's foot kinematics, whose
+   motion is 20 ms older than its markers, docs/imu.md "In the loop", into the sensors and the
+   detector), the log's phase events against its true events;
+4. **real recordings** with three shoe markers on a leg (the legs of
    ``benchmarks/imu_clearance.py``'s ``recorded_legs``): the synthetic IMU of the session shoe,
-   after 3 s of synthetic standing; the annotations as truth.
+   after 3 s of synthetic standing; the annotated events as truth where the recording has them
+   (Qualisys.c3d), else the marker detector's events (labelled so: an agreement, not an
+   accuracy).
 
 Detected time = the sample at which the port shows the event (one period after the tick that
 decided it), as ``benchmarks/events.py``. Events before each leg's first detected heel strike
@@ -43,7 +49,7 @@ from fesdiagram.analysis.events import (  # noqa: E402
     evaluated,
     match_times,
 )
-from fesdiagram.studies.event_validation import lock_on_s  # noqa: E402
+from fesdiagram.studies.event_validation import ANNOTATED_RECORDINGS, lock_on_s  # noqa: E402
 from systems.imu.analytic_walk import AnalyticWalk, AnalyticWalkParams  # noqa: E402
 from systems.imu.from_markers import imu_from_markers  # noqa: E402
 from systems.imu.gait_events import ImuGaitEventParams, ImuGaitEvents  # noqa: E402
@@ -54,6 +60,8 @@ from systems.shoe import ShoeModel  # noqa: E402
 
 PERIOD_S = 0.01
 PRESETS: tuple[ImuSpec, ...] = (MTW_AWINDA, BMI270)
+PRESET_NAMES = {MTW_AWINDA: "mtw_awinda", BMI270: "bmi270"}
+"""The scenario's ``imu.preset`` of each."""
 KINDS: tuple[tuple[str, int], ...] = (("heel_strike", 3), ("toe_off", 2))
 SLOW = {"speed_m_s": 0.7, "stride_s": 1.55, "foot_flat_s": 0.35}
 """The analytic walk at 0.7 m/s (``benchmarks/imu_clearance.py``'s)."""
@@ -127,20 +135,40 @@ def recordings(spec: ImuSpec, seed: int) -> list[tuple[str, dict[str, EventMatch
                             standing=(leg.frame, STANDING_S))
         truth = {"toe_off": np.array([a for a, _ in leg.swings]),
                  "heel_strike": np.array([b for _, b in leg.swings])}
-        out.append((f"{leg.source} {leg.leg}", matches(det, truth)))
+        annotated = Path(leg.source).name in {r.file for r in ANNOTATED_RECORDINGS}
+        what = "annotated" if annotated else "vs the marker detector"
+        out.append((f"{leg.source} {leg.leg} ({what})", matches(det, truth)))
     return out
+
+
+def in_the_loop(spec_name: str, speed: float, slope: float, seconds: float
+                ) -> list[dict[str, EventMatch]]:
+    """The protocol's FES OFF scenario at ``speed`` and ``slope`` with the gait phase from the
+    IMU (preset ``spec_name``), simulated: each leg's logged events against its true ones."""
+    from fesdiagram.runs.core import run_to_end
+    from fesdiagram.scenario.loading import load_scenario
+    from fesdiagram.scenario.schema import PROTOCOL_DIR
+
+    slopes = {-5.0: "decline5", 0.0: "level", 5.0: "incline5"}
+    text = (PROTOCOL_DIR / f"off_{speed}ms_{slopes[slope]}.yaml").read_text()
+    scenario = load_scenario(text=text + f"gait_phase_source: imu\nimu: {{preset: {spec_name}}}\n")
+    scenario.duration_s = seconds
+    log, _ = run_to_end(scenario)
+    t = log["t"]
+    return [matches({k: t[log[f"{leg}/{k}"] > 0] for k, _ in KINDS},
+                    {k: t[log[f"true/{leg}/{k}"] > 0] for k, _ in KINDS}) for leg in LEGS]
 
 
 def row(label: str, kind: str, a: Accuracy) -> str:
     within = " ".join(f"{w:5.0%}" if np.isfinite(w) else "    -" for w in a.within)
     bias = f"{a.bias_s * 1e3:+6.1f}" if a.count else "     -"
     worst = f"{a.worst_s * 1e3:6.1f}" if a.count else "     -"
-    return (f"  {label:<44} {kind:<11} {a.count:>3} {within}   {bias} {worst}  "
+    return (f"  {label:<62} {kind:<11} {a.count:>3} {within}   {bias} {worst}  "
             f"{a.missed:>2} {a.extra:>2}")
 
 
 def header() -> str:
-    return (f"  {'':<44} {'event':<11} {'n':>3} {'10ms':>5} {'20ms':>5} {'30ms':>5}   "
+    return (f"  {'':<62} {'event':<11} {'n':>3} {'10ms':>5} {'20ms':>5} {'30ms':>5}   "
             f"{'bias':>6} {'worst':>6}  mi ex")
 
 
@@ -152,6 +180,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0, help="walker seconds (40)")
     parser.add_argument("--no-recordings", action="store_true", help="skip the real recordings")
+    parser.add_argument("--loop", action="store_true",
+                        help="also the closed diagram (FES OFF, both speeds, three slopes)")
     args = parser.parse_args()
     print("share within 10 / 20 / 30 ms, bias and worst [ms], missed / extra; "
           "target: >= 95 % within 20 ms, |bias| <= 10 ms, 0 missed, 0 extra")
@@ -165,6 +195,9 @@ def main() -> None:
                           for i, (s, a) in enumerate(cases)]),
             ("walker", [(f"walker {s} m/s {a:+.0f} deg", walker(*walks[(s, a)], spec, 20 + i))
                         for i, (s, a) in enumerate(cases)]),
+            ("in the loop", [] if not args.loop else
+             [(f"loop {s} m/s {a:+.0f} deg", in_the_loop(PRESET_NAMES[spec], s, a, args.seconds))
+              for s, a in cases]),
             ("recordings", [] if args.no_recordings else
              [(label, [m]) for label, m in recordings(spec, 40)]),
         ):
