@@ -176,6 +176,37 @@ def pooled(parts: list[dict[str, EventMatch]], kind: str) -> Accuracy:
     return accuracy([p[kind] for p in parts], WINDOW_S)
 
 
+def cost(ticks: int = 20000) -> dict[str, float]:
+    """Median [us] over 5 runs of: the compiled kernel's call per tick (one foot, 100 Hz), and
+    the block's whole update through Drake (its discrete update event)."""
+    import time
+
+    from systems.imu import gait_events_kernel as kernel
+
+    walk = AnalyticWalk(AnalyticWalkParams(), strides=20, seed=1)
+    mount = SensorMount.on_instep(ShoeModel.default("right"))
+    t = np.arange(ticks) * PERIOD_S % walk.duration_s
+    imu = simulate_imu(walk.trajectory(t).port_rows(), MTW_AWINDA, mount, 1)
+    block = ImuGaitEvents("right", mount)
+    config = block._config
+    kernel_us, update_us = [], []
+    for _ in range(5):
+        x = np.array(kernel.initial_state())
+        start = time.perf_counter()
+        for j in range(ticks):
+            kernel.events_tick(x, imu[j], config)
+        kernel_us.append((time.perf_counter() - start) / ticks * 1e6)
+        context = block.CreateDefaultContext()
+        port = block.GetInputPort("imu")
+        start = time.perf_counter()
+        for j in range(2000):
+            port.FixValue(context, imu[j])
+            context.SetDiscreteState(block.EvalUniquePeriodicDiscreteUpdate(context))
+        update_us.append((time.perf_counter() - start) / 2000 * 1e6)
+    return {"kernel call per tick": float(np.median(kernel_us)),
+            "block update (FixValue + discrete update)": float(np.median(update_us))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=40.0, help="walker seconds (40)")
@@ -209,6 +240,9 @@ def main() -> None:
             if everything:
                 for kind, _ in KINDS:
                     print(row(f"pooled ({title})", kind, pooled(everything, kind)))
+    print("\ndetector cost per tick and foot [us] (median of 5):")
+    for label, us in cost().items():
+        print(f"  {label:<45} {us:.2f}")
 
 
 if __name__ == "__main__":

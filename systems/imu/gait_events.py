@@ -69,6 +69,9 @@ class ImuGaitEventParams:
     min_stance_s, min_swing_s: shortest stance and swing [s] (0.2, 0.15: the marker
         detector's).
     max_gap_s: lost samples longer than this forget the push-off peak [s] (0.05).
+    max_swing_s: a swing with no heel strike found by then ends, without an event, back in
+        early stance [s] (default 1.0: swing lasts 0.35-0.5 s in adults and under 0.8 s in slow
+        walking; a swing window must not stay open through a stance).
     """
 
     rate_hz: float = 100.0
@@ -84,6 +87,7 @@ class ImuGaitEventParams:
     min_stance_s: float = 0.2
     min_swing_s: float = 0.15
     max_gap_s: float = 0.05
+    max_swing_s: float = 1.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -93,6 +97,7 @@ class ImuGaitEventParams:
             ("flat_rate_rad_s", 0.01, 5.0, "rad/s"), ("flat_s", 0.0, 0.5, "s"),
             ("flat_wait_s", 0.0, 1.0, "s"), ("min_stance_s", 0.0, 2.0, "s"),
             ("min_swing_s", 0.0, 2.0, "s"), ("max_gap_s", 0.0, 1.0, "s"),
+            ("max_swing_s", 0.3, 5.0, "s"),
         )
         for name, lo, hi, unit in checks:
             value = getattr(self, name)
@@ -123,6 +128,7 @@ def pack_instance(params: ImuGaitEventParams, mount: SensorMount) -> np.ndarray:
         flat_wait=params.samples(params.flat_wait_s),
         min_stance=params.samples(params.min_stance_s),
         min_swing=params.samples(params.min_swing_s), max_gap=params.samples(params.max_gap_s),
+        max_swing=params.samples(params.max_swing_s),
     )
 
 

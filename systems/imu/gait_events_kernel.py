@@ -12,6 +12,9 @@ are in ``docs/blocks/imu_gait_events.md`` and :mod:`systems.imu.gait_events`. In
 * **heel strike** (in swing, once it has lasted ``min_swing`` and the swing's toe-up rotation
   ``w < -swing_rate`` has been seen, ``swing_peak`` its most negative value): the rate rises
   back through ``hs_fraction * |swing_peak|`` (the foot slap's toe-down rotation beginning);
+* a swing that has found no heel strike after ``max_swing`` samples (a toe-up rotation too
+  weak to see, lost samples) ends without an event: the phase goes back to early stance, so no
+  swing window stays open through a stance;
 * **foot flat** (the ``mid_stance`` event, in early stance): ``|w| < flat_rate`` on
   ``flat_samples`` consecutive samples, once the foot slap has been seen (``w > flat_rate``
   since the heel strike) or ``flat_wait`` samples have passed.
@@ -80,7 +83,8 @@ C_MAX_GAP = 12  # lost samples in a row beyond which the push-off and foot flat 
 C_EARLY = 13
 C_LATE = 14
 C_SWING = 15
-CONFIG_SIZE = 16
+C_MAX_SWING = 16  # samples: a swing with no heel strike by then ends, without an event
+CONFIG_SIZE = 17
 
 START_SAMPLES = 1e6
 """``SINCE`` before any transition: no minimum-duration lockout at the start."""
@@ -90,14 +94,14 @@ SAMPLE_SIZE = 6
 def pack_config(
     *, axis: np.ndarray, push_rate: float, to_drop: float, swing_rate: float,
     hs_fraction: float, flat_rate: float, flat_samples: int, flat_wait: int, min_stance: int,
-    min_swing: int, max_gap: int,
+    min_swing: int, max_gap: int, max_swing: int,
 ) -> np.ndarray:
     """One instance's ``config`` row (module docstring)."""
     return np.array([
         *(float(a) for a in axis), float(push_rate), float(to_drop), float(swing_rate),
         float(hs_fraction), float(flat_rate), float(flat_samples), float(flat_wait),
         float(min_stance), float(min_swing), float(max_gap), float(Phase.EARLY_STANCE),
-        float(Phase.LATE_STANCE), float(Phase.SWING),
+        float(Phase.LATE_STANCE), float(Phase.SWING), float(max_swing),
     ])
 
 
@@ -150,6 +154,12 @@ def _sample(x: np.ndarray, w: float, c: np.ndarray) -> None:
         if (x[SWING_PEAK] < 0.0 and x[SINCE] >= c[C_MIN_SWING]
                 and w >= -c[C_HS_FRACTION] * x[SWING_PEAK]):
             _heel_strike(x, early)
+        elif x[SINCE] >= c[C_MAX_SWING]:  # no heel strike seen: not a swing (no event)
+            x[INTERNAL] = early
+            x[SINCE] = 0.0
+            x[PEAK] = 0.0
+            x[SLAP] = 1.0
+            x[FLAT] = 0.0
         return
     if x[INTERNAL] == early:  # foot flat: the mid-stance event
         flat_rate = c[C_FLAT_RATE]

@@ -159,3 +159,23 @@ def test_compiled_equals_interpreted(tmp_path: Path) -> None:
     assert compiled["rows"][:, HEEL_STRIKE].sum() >= 2
     interpreted = interpreted_results(f"{__name__}:gait_event_results", tmp_path)
     np.testing.assert_array_equal(compiled["rows"], interpreted["rows"])
+
+
+def test_a_swing_with_no_heel_strike_does_not_stay_open() -> None:
+    sw = synthetic_walk(MTW_AWINDA, strides=6)
+    detector = _detector(sw)
+    weak = sw.imu.copy()
+    # after the fourth toe-off the foot swings with a tenth of its rotation (a dropped foot that
+    # barely turns): the swing's toe-up rate never reaches swing_rate_rad_s (1 rad/s)
+    start = int(round(sw.walk.toe_off_s[3] / PERIOD_S)) + 2
+    stop = int(round(sw.walk.heel_strike_s[3] / PERIOD_S)) + 30
+    weak[start:stop, 3:] *= 0.1
+    phase = detector.run(weak)[:, OUTPUTS.index("phase")]
+    swing = np.flatnonzero(phase[start:] == Phase.SWING)
+    # the swing ends, with no heel strike, within max_swing_s (1.0 s) of its toe-off ...
+    first_out = start + int(np.flatnonzero(phase[start:] != Phase.SWING)[0])
+    assert first_out - start <= 100
+    rows = detector.run(weak)
+    assert rows[start:first_out + 1, HEEL_STRIKE].sum() == 0
+    # ... and the next strides are found again
+    assert rows[first_out:, HEEL_STRIKE].sum() >= 1 and len(swing) > 0
