@@ -11,14 +11,22 @@ from pathlib import Path
 from typing import Any
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource
+from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource, NoMarkers
 
 
-def make_marker_client(source: MarkerSource) -> Any:
+def make_marker_client(source: MarkerSource, imu_client: Any = None) -> Any:
     """An unstarted client for ``source`` (a ``BackgroundMarkerClient``); ``UserInputError`` for
-    a missing, unreadable or cut-short C3D file or an empty stream name."""
+    a missing, unreadable or cut-short C3D file or an empty stream name. ``!NoMarkers`` needs
+    the run's IMU client (``imu_client``), whose samples' arrivals it follows."""
     from systems.mocap import C3dStreamClient, LslMarkerClient, ViconMarkerClient
 
+    if isinstance(source, NoMarkers):
+        from systems.mocap.no_markers import NoMarkersClient
+
+        if imu_client is None:
+            raise UserInputError("markers: !NoMarkers runs on the foot IMUs alone and needs "
+                                 "one (--imu lsl:NAME)")
+        return NoMarkersClient(imu_client)
     if isinstance(source, C3dStream):
         path = Path(source.path).expanduser()
         if not path.is_file():

@@ -53,7 +53,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="lsl:NAME",
         help="a foot-worn IMU on each shoe, live over LSL (12 channels, docs/imu.md): the "
         "controller takes its clearance from it, the markers' logged beside as the reference; "
-        "the run starts with a 2 s static pose (stand still)",
+        "without a marker stream (no --markers, no !LiveMarkers station) the run goes on the "
+        "IMUs alone, gait phase and clearance (docs/blocks/imu_gait_events.md); the run starts "
+        "with a 2 s static pose (stand still)",
     )
     parser.add_argument(
         "--c3d-loop",

@@ -34,7 +34,7 @@ from fesdiagram.errors import UserInputError
 from fesdiagram.lab.operator import Console
 from fesdiagram.lab.preflight import Check, GroundSetUp, PreflightLimits, report, run_preflight
 from fesdiagram.runs.realtime.runner import RealtimeResult
-from fesdiagram.scenario.schema import C3dStream, LiveMarkers, Scenario
+from fesdiagram.scenario.schema import C3dStream, LiveMarkers, NoMarkers, Scenario
 
 DEFAULT_OUT = Path("fesdiagram-out")
 """Where a recording's log goes by default (``<out>/<scenario>_<date-time>.npz``)."""
@@ -113,13 +113,24 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
     say = console.note
     scenario = _load(request, say)
     station = hardware_station(
-        scenario, port=request.port, markers=request.markers, c3d_loop=request.c3d_loop
+        scenario, port=request.port, markers=request.markers, c3d_loop=request.c3d_loop,
+        imu=request.imu is not None,
     )
-    devices = _Devices(make_marker_client(station.markers), make_backend(scenario, station))
+    markerless = isinstance(station.markers, NoMarkers)
+    if markerless:
+        _without_markers(scenario, say)
+    imu_client = make_imu_client(scenario)
+    devices = _Devices(make_marker_client(station.markers, imu_client),
+                       make_backend(scenario, station))
     geometry, static = (None, {})
     if isinstance(station.markers, C3dStream):
         geometry, static = c3d_session(devices.client)
-    geometry, checks, ground = _preflight(request, scenario, station, devices, geometry, say)
+    if markerless:
+        checks, ground = _preflight_without_markers(request, station, devices, say)
+        static["run/markerless"] = MARKERLESS_NOTE
+    else:
+        geometry, checks, ground = _preflight(request, scenario, station, devices, geometry,
+                                              say)
     static["run/preflight"] = report(checks)
     static["run/ground_plane"] = ground
     duration = float(request.duration_s if request.duration_s is not None
@@ -142,9 +153,61 @@ def record(request: RecordingRequest, console: Console) -> RecordingResult:
         static=static,
         pacing=request.pacing,
         realtime_priority=request.realtime_priority,
-        imu_client=make_imu_client(scenario),
+        imu_client=imu_client,
+        verify_sides=not markerless,
     )
     return RecordingResult(result, checks, ground)
+
+
+MARKERLESS_NOTE = (
+    "no markers (!NoMarkers): the gait phase and the clearance from the foot IMUs "
+    "(gait_phase_source: imu, clearance_source: imu); the marker clearance, the marker and "
+    "ground checks and the side check have no markers and hold; the stream age the "
+    "supervisor watches is the IMU's, and each leg is held while its IMU is lost or its "
+    "clearance invalid"
+)
+"""Said on the terminal and logged (``run/markerless``) when a run has no markers."""
+
+
+def _without_markers(scenario: Scenario, say: Callable[[str], None]) -> None:
+    """A run without markers takes its gait phase and clearance from the IMUs (``ValueError``
+    from the plan when the scenario has no live IMU stream: made by the caller)."""
+    if scenario.imu is None:
+        raise UserInputError("markers: none given (no --markers, no !LiveMarkers station): a "
+                             "run without markers needs the foot IMUs, --imu lsl:NAME")
+    scenario.gait_phase_source = "imu"
+    scenario.clearance_source = "imu"
+    say(MARKERLESS_NOTE)
+
+
+def _preflight_without_markers(
+    request: RecordingRequest, station: LiveMarkers, devices: _Devices,
+    say: Callable[[str], None],
+) -> tuple[list[Check], str]:
+    """The pre-flight of a run without markers: the stimulator (the IMU stream is checked at
+    the start: its first sample and the static pose, ``fesdiagram/runs/realtime/imu_start.py``);
+    ``UserInputError`` on a FAIL without ``force_start``."""
+    from fesdiagram.lab.preflight import stimulator_check
+
+    checks = [Check("markers", True, "none: the run goes on the foot IMUs alone"),
+              stimulator_check(devices.backend, str(getattr(station.stimulator, "port", "")))]
+    say(report(checks))
+    _refuse_failed(request, checks, say)
+    return checks, "none (no markers: the IMU clearance's own ground, the scenario's slope)"
+
+
+def _refuse_failed(request: RecordingRequest, checks: list[Check],
+                   say: Callable[[str], None]) -> None:
+    """``RecordingRefused`` when a check failed and ``force_start`` was not given."""
+    failed = [c.name for c in checks if not c.passed]
+    if failed:
+        if not request.force_start:
+            raise RecordingRefused(
+                f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
+                "--force-start to start anyway",
+                [c for c in checks if not c.passed],
+            )
+        say(f"starting despite FAILED checks ({', '.join(failed)}): --force-start")
 
 
 def _load(request: RecordingRequest, say: Callable[[str], None]) -> Scenario:
@@ -206,15 +269,7 @@ def _preflight(
         not_recorded=_not_recorded(devices.client) if c3d else (),
     )
     say(report(checks))
-    failed = [c.name for c in checks if not c.passed]
-    if failed:
-        if not request.force_start:
-            raise RecordingRefused(
-                f"pre-flight FAILED ({', '.join(failed)}): not started; fix them, or pass "
-                "--force-start to start anyway",
-                [c for c in checks if not c.passed],
-            )
-        say(f"starting despite FAILED checks ({', '.join(failed)}): --force-start")
+    _refuse_failed(request, checks, say)
     if c3d:
         ground = "the recording's session calibration (c3d:)"
     elif from_session:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 
 from fesdiagram.errors import UserInputError
-from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource, Vicon
+from fesdiagram.scenario.schema import C3dStream, Lsl, MarkerSource, NoMarkers, Vicon
 from systems.imu.config import LslImu
 
 SPEC_FORMS: tuple[str, ...] = ("vicon:HOST[/SUBJECT]", "lsl:NAME", "c3d:FILE")
@@ -67,4 +67,6 @@ def describe(source: MarkerSource) -> str:
         return f"c3d:{source.path}" + (" (looped)" if source.loop else "")
     if isinstance(source, Lsl):
         return f"lsl:{source.name}"
+    if isinstance(source, NoMarkers):
+        return "none (the foot IMUs alone)"
     return f"vicon:{source.host}" + (f"/{source.subject}" if source.subject else "")

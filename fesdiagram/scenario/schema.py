@@ -171,7 +171,15 @@ class C3dStream:
     loop: bool = False
 
 
-MarkerSource = Vicon | Lsl | C3dStream
+@dataclass
+class NoMarkers:
+    """Marker source: none; the run goes on the foot-worn IMUs alone (``fesdiagram run --imu
+    lsl:NAME`` without a marker stream: ``gait_phase_source`` and ``clearance_source`` are then
+    ``imu``). Its client publishes an empty (NaN) frame at each IMU sample's arrival, so the
+    steps follow the IMU stream and the supervisor's stream age is the IMU's."""
+
+
+MarkerSource = Vicon | Lsl | C3dStream | NoMarkers
 """A live marker source config; ``fesdiagram/builders/marker_sources.py`` makes its client."""
 
 
@@ -179,7 +187,8 @@ MarkerSource = Vicon | Lsl | C3dStream
 class LiveMarkers:
     """Station: markers from a live motion-capture stream, a stimulator (``docs/hardware.md``).
 
-    ``markers``: ``!Vicon {host, subject}``, ``!Lsl {name}`` or ``!C3dStream {path, loop}``.
+    ``markers``: ``!Vicon {host, subject}``, ``!Lsl {name}``, ``!C3dStream {path, loop}`` or
+    ``!NoMarkers {}`` (the IMUs alone).
     ``host``: the old spelling, a marker spec text (``vicon:HOST[/SUBJECT]``, ``lsl:NAME``,
     ``c3d:FILE``, a bare host = Vicon); read into ``markers`` on loading, then null.
     """

@@ -14,20 +14,24 @@ from typing import Any
 from fesdiagram.builders.geometry import SessionGeometry
 from fesdiagram.errors import UserInputError
 from fesdiagram.runs.realtime.runner import realtime_setup
-from fesdiagram.scenario.schema import C3dStream, LiveMarkers, RehaMove3, Scenario
+from fesdiagram.scenario.schema import C3dStream, LiveMarkers, NoMarkers, RehaMove3, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 
 
 def hardware_station(
-    scenario: Scenario, *, port: str, markers: str | None = None, c3d_loop: bool = False
+    scenario: Scenario, *, port: str, markers: str | None = None, c3d_loop: bool = False,
+    imu: bool = False,
 ) -> LiveMarkers:
     """The ``!LiveMarkers`` station of the command-line flags: ``--markers`` (a spec; None =
-    the scenario's own ``!LiveMarkers`` source, else an error naming ``--markers``), ``--port``
-    (the RehaMove3's serial port), ``--c3d-loop``. The scenario is not changed."""
+    the scenario's own ``!LiveMarkers`` source; with ``imu``, a live IMU stream given, and no
+    such source, ``!NoMarkers``: the IMUs alone; else an error naming ``--markers``),
+    ``--port`` (the RehaMove3's serial port), ``--c3d-loop``. The scenario is not changed."""
     from fesdiagram.scenario.marker_specs import parse_marker_spec
 
     if markers is None:
         station = scenario.station
+        if not isinstance(station, LiveMarkers) and imu:
+            station = LiveMarkers(markers=NoMarkers())
         if not isinstance(station, LiveMarkers):
             raise UserInputError(
                 f"--markers: missing; the scenario's station is !{type(station).__name__}, so "
