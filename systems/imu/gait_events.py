@@ -50,6 +50,9 @@ class ImuGaitEventParams:
     push_off_rate_rad_s: toe-down rate that arms the push-off peak (default 1.0: twice the
         clearance estimator's still-foot tolerance of 0.5 rad/s; a rolling stance foot turns at
         0.1-0.5 rad/s, the push-off peaks at 4-6 rad/s).
+    push_off_s: how long the rate must have been above it before a peak counts [s] (0.02: a
+        push-off stays above 1 rad/s for about 100 ms; one sample above it, such as a start-up
+        transient, is no push-off).
     toe_off_drop: toe-off when the toe-down rate has fallen to this fraction of its push-off
         peak (default 0.9: on the analytic walk's healthy template toe-off comes 37-50 ms after
         the peak, at 0.85 of it; 0.9 is crossed 6-9 ms before it, which the step until the port
@@ -78,6 +81,7 @@ class ImuGaitEventParams:
     period_s: float = CONTROL_PERIOD_S
     offset_s: float = 0.0
     push_off_rate_rad_s: float = 1.0
+    push_off_s: float = 0.02
     toe_off_drop: float = 0.9
     swing_rate_rad_s: float = 1.0
     heel_strike_fraction: float = 0.3
@@ -92,7 +96,8 @@ class ImuGaitEventParams:
     def __post_init__(self) -> None:
         checks = (
             ("rate_hz", 50.0, 1000.0, "Hz"), ("period_s", 1e-4, 0.1, "s"),
-            ("push_off_rate_rad_s", 0.1, 10.0, "rad/s"), ("toe_off_drop", 0.1, 1.0, ""),
+            ("push_off_rate_rad_s", 0.1, 10.0, "rad/s"), ("push_off_s", 0.0, 0.2, "s"),
+            ("toe_off_drop", 0.1, 1.0, ""),
             ("swing_rate_rad_s", 0.1, 10.0, "rad/s"), ("heel_strike_fraction", 0.0, 1.0, ""),
             ("flat_rate_rad_s", 0.01, 5.0, "rad/s"), ("flat_s", 0.0, 0.5, "s"),
             ("flat_wait_s", 0.0, 1.0, "s"), ("min_stance_s", 0.0, 2.0, "s"),
@@ -129,6 +134,7 @@ def pack_instance(params: ImuGaitEventParams, mount: SensorMount) -> np.ndarray:
         min_stance=params.samples(params.min_stance_s),
         min_swing=params.samples(params.min_swing_s), max_gap=params.samples(params.max_gap_s),
         max_swing=params.samples(params.max_swing_s),
+        push_samples=max(1, params.samples(params.push_off_s)),
     )
 
 

@@ -6,9 +6,10 @@ are in ``docs/blocks/imu_gait_events.md`` and :mod:`systems.imu.gait_events`. In
 ``w`` the shoe's sagittal angular velocity (about the shoe's y axis, ``> 0`` toe down) [rad/s]:
 
 * **toe-off** (in stance, once it has lasted ``min_stance``): the push-off's toe-down rotation
-  peaks (``w > push_rate`` arms it, ``peak`` its running maximum) and the rate falls to
-  ``to_drop * peak``; or, failing that (the peak hidden by lost samples, a start mid-swing),
-  at the first sample of the swing's toe-up rotation (``w < -swing_rate``);
+  peaks (``w > push_rate`` on ``push_samples`` samples, risen from ``w <= push_rate`` after the
+  lockout, arms it, ``peak`` its running maximum) and the rate falls to ``to_drop * peak``;
+  or, failing that (the peak hidden by lost samples, a start mid-swing), at the first sample
+  of the swing's toe-up rotation (``w < -swing_rate``);
 * **heel strike** (in swing, once it has lasted ``min_swing`` and the swing's toe-up rotation
   ``w < -swing_rate`` has been seen, ``swing_peak`` its most negative value): the rate rises
   back through ``hs_fraction * |swing_peak|`` (the foot slap's toe-down rotation beginning);
@@ -65,7 +66,9 @@ PEAK = 10  # this stance's push-off peak [rad/s]; 0 until w > push_rate
 SWING_PEAK = 11  # this swing's most negative rate [rad/s]; 0 until w < -swing_rate
 SLAP = 12  # 1 once w > flat_rate since the heel strike
 FLAT = 13  # consecutive samples with |w| < flat_rate
-STATE_SIZE = 14
+PUSH = 14  # samples of this stance with w > push_rate
+LOW = 15  # 1 once w <= push_rate was seen in this stance after its lockout (a push-off rises)
+STATE_SIZE = 16
 NUM_OUTPUTS = 6
 
 # Config layout (float64).
@@ -84,7 +87,8 @@ C_EARLY = 13
 C_LATE = 14
 C_SWING = 15
 C_MAX_SWING = 16  # samples: a swing with no heel strike by then ends, without an event
-CONFIG_SIZE = 17
+C_PUSH_SAMPLES = 17  # samples above push_rate before a push-off peak counts
+CONFIG_SIZE = 18
 
 START_SAMPLES = 1e6
 """``SINCE`` before any transition: no minimum-duration lockout at the start."""
@@ -94,14 +98,14 @@ SAMPLE_SIZE = 6
 def pack_config(
     *, axis: np.ndarray, push_rate: float, to_drop: float, swing_rate: float,
     hs_fraction: float, flat_rate: float, flat_samples: int, flat_wait: int, min_stance: int,
-    min_swing: int, max_gap: int, max_swing: int,
+    min_swing: int, max_gap: int, max_swing: int, push_samples: int,
 ) -> np.ndarray:
     """One instance's ``config`` row (module docstring)."""
     return np.array([
         *(float(a) for a in axis), float(push_rate), float(to_drop), float(swing_rate),
         float(hs_fraction), float(flat_rate), float(flat_samples), float(flat_wait),
         float(min_stance), float(min_swing), float(max_gap), float(Phase.EARLY_STANCE),
-        float(Phase.LATE_STANCE), float(Phase.SWING), float(max_swing),
+        float(Phase.LATE_STANCE), float(Phase.SWING), float(max_swing), float(push_samples),
     ])
 
 
@@ -122,6 +126,8 @@ def _heel_strike(x: np.ndarray, early: float) -> None:
     x[CYCLE] += 1.0
     x[HEEL_STRIKE] = 1.0
     x[PEAK] = 0.0
+    x[PUSH] = 0.0
+    x[LOW] = 0.0
     x[SLAP] = 0.0
     x[FLAT] = 0.0
 
@@ -132,6 +138,8 @@ def _toe_off(x: np.ndarray, swing: float, w: float, swing_rate: float) -> None:
     x[SINCE] = 0.0
     x[SWING_PEAK] = w if w < -swing_rate else 0.0
     x[PEAK] = 0.0
+    x[PUSH] = 0.0
+    x[LOW] = 0.0
     if x[SYNCED] > 0.5:
         x[TOE_OFF] = 1.0
 
@@ -144,6 +152,7 @@ def _sample(x: np.ndarray, w: float, c: np.ndarray) -> None:
         x[FLAT] = 0.0
         if x[GAP] > c[C_MAX_GAP]:
             x[PEAK] = 0.0
+            x[PUSH] = 0.0
         return
     x[GAP] = 0.0
     x[SINCE] += 1.0
@@ -158,6 +167,8 @@ def _sample(x: np.ndarray, w: float, c: np.ndarray) -> None:
             x[INTERNAL] = early
             x[SINCE] = 0.0
             x[PEAK] = 0.0
+            x[PUSH] = 0.0
+            x[LOW] = 0.0
             x[SLAP] = 1.0
             x[FLAT] = 0.0
         return
@@ -173,9 +184,14 @@ def _sample(x: np.ndarray, w: float, c: np.ndarray) -> None:
             return
     if x[SINCE] < c[C_MIN_STANCE]:
         return
-    if w > c[C_PUSH_RATE] and w > x[PEAK]:
-        x[PEAK] = w
-    if (x[PEAK] > 0.0 and w <= c[C_TO_DROP] * x[PEAK]) or w < -swing_rate:
+    if w <= c[C_PUSH_RATE]:
+        x[LOW] = 1.0
+    elif x[LOW] > 0.5:  # a push-off rises from a slower foot: not the tail of a foot slap
+        x[PUSH] += 1.0
+        if w > x[PEAK]:
+            x[PEAK] = w
+    pushed = x[PEAK] > 0.0 and x[PUSH] >= c[C_PUSH_SAMPLES]
+    if (pushed and w <= c[C_TO_DROP] * x[PEAK]) or w < -swing_rate:
         _toe_off(x, swing, w, swing_rate)
 
 

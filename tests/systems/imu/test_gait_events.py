@@ -179,3 +179,19 @@ def test_a_swing_with_no_heel_strike_does_not_stay_open() -> None:
     assert rows[start:first_out + 1, HEEL_STRIKE].sum() == 0
     # ... and the next strides are found again
     assert rows[first_out:, HEEL_STRIKE].sum() >= 1 and len(swing) > 0
+
+
+def test_a_start_up_transient_is_no_push_off() -> None:
+    # the sensor's first samples after switch-on: lost, then a rate decaying from 3 rad/s (the
+    # walker's foot kinematics start like this, in the loop). Taken for a push-off it made a
+    # toe-off, then a swing that timed out just before each heel strike, and the slap's tail
+    # the next "push-off": the leg never locked on. A push-off must rise from a slower foot.
+    sw = synthetic_walk(MTW_AWINDA, strides=6)
+    detector = _detector(sw)
+    start = sw.imu.copy()
+    start[:3] = np.nan
+    axis = np.asarray(sw.mount.rotation).reshape(3, 3)[1]
+    start[3:6, 3:] = np.outer([3.0, 2.2, 1.4], axis)  # toe-down, decaying
+    clean, rows = detector.run(sw.imu), detector.run(start)
+    np.testing.assert_array_equal(_shown(rows, HEEL_STRIKE), _shown(clean, HEEL_STRIKE))
+    np.testing.assert_array_equal(_shown(rows, TOE_OFF), _shown(clean, TOE_OFF))
