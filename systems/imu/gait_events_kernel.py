@@ -119,17 +119,24 @@ def initial_state() -> list[float]:
 
 
 @njit(cache=True)
-def _heel_strike(x: np.ndarray, early: float) -> None:
+def _to_stance(x: np.ndarray, early: float, slap: float) -> None:
+    """Back to early stance: a heel strike (``slap`` 0: the foot slap is to come) or a swing
+    that found none (``slap`` 1)."""
     x[INTERNAL] = early
     x[SINCE] = 0.0
-    x[SYNCED] = 1.0
-    x[CYCLE] += 1.0
-    x[HEEL_STRIKE] = 1.0
     x[PEAK] = 0.0
     x[PUSH] = 0.0
     x[LOW] = 0.0
-    x[SLAP] = 0.0
+    x[SLAP] = slap
     x[FLAT] = 0.0
+
+
+@njit(cache=True)
+def _heel_strike(x: np.ndarray, early: float) -> None:
+    _to_stance(x, early, 0.0)
+    x[SYNCED] = 1.0
+    x[CYCLE] += 1.0
+    x[HEEL_STRIKE] = 1.0
 
 
 @njit(cache=True)
@@ -164,13 +171,7 @@ def _sample(x: np.ndarray, w: float, c: np.ndarray) -> None:
                 and w >= -c[C_HS_FRACTION] * x[SWING_PEAK]):
             _heel_strike(x, early)
         elif x[SINCE] >= c[C_MAX_SWING]:  # no heel strike seen: not a swing (no event)
-            x[INTERNAL] = early
-            x[SINCE] = 0.0
-            x[PEAK] = 0.0
-            x[PUSH] = 0.0
-            x[LOW] = 0.0
-            x[SLAP] = 1.0
-            x[FLAT] = 0.0
+            _to_stance(x, early, 1.0)
         return
     if x[INTERNAL] == early:  # foot flat: the mid-stance event
         flat_rate = c[C_FLAT_RATE]

@@ -1,17 +1,14 @@
 """The gait phase from the foot-worn IMU, wired (``gait_phase_source: imu``): the controller
 takes its phase from ``imu_gait_events_<leg>`` (no marker gait-phase block), the trapezoid
 stimulates the TA in the IMU's swing, the walker's true events are where it says, and the
-scenario field's errors are located."""
+scenario field reads back (its errors: ``tests/scenario/test_imu_section.py``)."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from fesdiagram.builders.controller import build_controller
-from fesdiagram.errors import UserInputError
 from fesdiagram.runs.core import run_to_end
 from fesdiagram.scenario.loading import dump_scenario, load_scenario
 from fesdiagram.scenario.schema import PROTOCOL_DIR, gait_phase_source
@@ -73,17 +70,3 @@ def test_markers_is_the_default_and_leaves_the_dump_as_before() -> None:
     s = load_scenario(text=IMU_PHASE)
     again = load_scenario(text=dump_scenario(s))
     assert gait_phase_source(again) == "imu" and again.imu == s.imu
-
-
-@pytest.mark.parametrize(("text", "message"), [
-    ("gait_phase_source: gyro\nimu: {}\n",
-     "field 'gait_phase_source': got 'gyro', allowed one of markers, imu or null (markers)"),
-    ("gait_phase_source: imu\n", "field 'gait_phase_source': got 'imu', which needs an imu "
-     "section"),
-])
-def test_bad_values_name_the_file_and_field(tmp_path: Path, text: str, message: str) -> None:
-    path = tmp_path / "mine.yaml"
-    path.write_text(text)
-    with pytest.raises(UserInputError) as info:
-        load_scenario(path)
-    assert str(path) in str(info.value) and message in str(info.value)

@@ -91,6 +91,10 @@ def test_default_mount_is_on_the_instep() -> None:
     (LIVE + "imu: {source: !LslImu {name: ''}}\n", "field 'imu.source': got !LslImu with an "
      "empty name"),
     ("imu: {sensor: bmi270}\n", "field 'imu.sensor': unknown field; allowed fields: source"),
+    ("gait_phase_source: gyro\nimu: {}\n",
+     "field 'gait_phase_source': got 'gyro', allowed one of markers, imu or null (markers)"),
+    ("gait_phase_source: imu\n", "field 'gait_phase_source': got 'imu', which needs an imu "
+     "section"),
 ])
 def test_bad_values_name_the_file_and_field(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "mine.yaml"
