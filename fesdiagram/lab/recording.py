@@ -170,8 +170,8 @@ MARKERLESS_NOTE = (
 
 
 def _without_markers(scenario: Scenario, say: Callable[[str], None]) -> None:
-    """A run without markers takes its gait phase and clearance from the IMUs (``ValueError``
-    from the plan when the scenario has no live IMU stream: made by the caller)."""
+    """A run without markers takes its gait phase and clearance from the IMUs, and says so;
+    ``UserInputError`` when the scenario has no ``imu`` section (``--imu`` gives one)."""
     if scenario.imu is None:
         raise UserInputError("markers: none given (no --markers, no !LiveMarkers station): a "
                              "run without markers needs the foot IMUs, --imu lsl:NAME")
