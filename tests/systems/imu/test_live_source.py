@@ -301,7 +301,8 @@ def test_a_real_lsl_stream_at_120_hz_is_read_by_its_labels_and_stamps() -> None:
     labels = list(reversed(IMU_CHANNEL_LABELS))
     outlet = _outlet(name, labels, ["deg/s" if "gyro" in lab else "g" for lab in labels])
     with LslImuClient(name, resolve_timeout_s=5.0) as client:
-        time.sleep(0.2)  # the inlet is open before the first push
+        # the inlet is connected before the first push (samples pushed before it are lost)
+        assert outlet.wait_for_consumers(5.0)
         stamp0 = pylsl.local_clock() - 0.5  # measured over the last half second
         for k in range(24):  # stamped 1/120 s apart, pushed at once
             outlet.push_sample([float(k)] * 12, stamp0 + k / 120.0)
