@@ -30,20 +30,22 @@ from systems.imu.config import LslImu
 from systems.imu.kinematics import standing_prelude
 from systems.imu.sensor import simulate_imu
 from systems.markers import LEGS
+from systems.mocap.lsl_imu import ImuResampler, ResampleStats
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 STANDING_S = 3.0  # the runner records a 2 s static pose first
 
 
 class FakeImuStream(BackgroundMarkerClient):
-    """An IMU stream in real time: ``samples`` (S, 12) at 100 Hz from ``start()``, queued
-    like ``LslImuClient`` (``take``); it goes silent after ``stop_after_s`` (None: never)."""
+    """An IMU stream in real time: ``samples`` (S, 12) at 100 Hz from ``start()``, each stamped
+    with its arrival and read like ``LslImuClient`` (``resample`` by capture time, the same
+    ``ImuResampler``); it goes silent after ``stop_after_s`` (None: never)."""
 
     def __init__(self, samples: np.ndarray, stop_after_s: float | None = None) -> None:
         super().__init__()
         self.rate_hz = 100.0
         self._samples = samples
-        self._queue: list[np.ndarray] = []
+        self._resampler = ImuResampler(self.rate_hz)
         self._stop_after = stop_after_s
         self._newest_arrival = float("nan")
 
@@ -59,20 +61,24 @@ class FakeImuStream(BackgroundMarkerClient):
                 return
             now = time.monotonic()
             with self._arrived:
-                self._queue = (self._queue + [sample])[-5:]
+                self._resampler.add(np.array([now]), sample[None])
                 self._newest_arrival = now
                 self._newest = (sample, now)
                 self._frames += 1
                 self._arrived.notify_all()
             self._have_frame.set()
 
-    def take(self, k: int) -> tuple[np.ndarray, float]:
-        out = np.full((k, 12), np.nan)
+    def resample(self, times: np.ndarray) -> tuple[np.ndarray, float, ResampleStats]:
+        """``LslImuClient.resample``: the values at ``times`` [monotonic s], the newest
+        arrival, the counts."""
         with self._lock:
-            got, self._queue = self._queue[:k], self._queue[k:]
-            if got:
-                out[: len(got)] = np.array(got)
-            return out, self._newest_arrival
+            values = self._resampler.at(times)
+            return values, self._newest_arrival, ResampleStats(**self._resampler.stats.__dict__)
+
+    def newest_capture(self) -> float:
+        """The newest sample's capture time [monotonic s] (NaN before the first)."""
+        with self._lock:
+            return self._resampler.newest_t
 
 
 def _stream(scenario: Any, seconds: float) -> np.ndarray:
