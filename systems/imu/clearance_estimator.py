@@ -69,6 +69,7 @@ FLAG_NAMES: dict[int, str] = {
     ek.FLAG_DRIFT: "drift bound exceeded",
     ek.FLAG_SATURATED: "saturated",
     ek.FLAG_DROPOUT: "dropout",
+    ek.FLAG_REANCHORED: "re-anchored stride",
 }
 
 

@@ -54,7 +54,9 @@ ES_UNAIDED = ES_GAP + 1  # time since the last zero-velocity update [s]
 ES_STANCE = ES_UNAIDED + 1  # 1: the last sample was a detected stance
 ES_ANCHOR = ES_STANCE + 1  # 1: the next stance re-anchors (after a fault)
 ES_STANCES = ES_ANCHOR + 1  # stance samples seen (all time)
-ES_OUT_C = ES_STANCES + 1
+ES_COLD = ES_STANCES + 1  # 1: in the stance that re-anchored (until its foot moves again)
+ES_FRESH = ES_COLD + 1  # 1: from a re-anchoring until the next stance after it is accepted
+ES_OUT_C = ES_FRESH + 1
 ES_OUT_VALID = ES_OUT_C + 1
 ES_OUT_SD = ES_OUT_VALID + 1
 ES_OUT_FLAGS = ES_OUT_SD + 1
@@ -66,6 +68,14 @@ FLAG_ZUPT_MISSED = 2
 FLAG_DRIFT = 4
 FLAG_SATURATED = 8
 FLAG_DROPOUT = 16
+FLAG_REANCHORED = 32
+
+SWING_MIN_S = 0.3
+"""The shortest unaided interval that is a swing [s] (the walker's and the anchors' swings last
+0.35-0.5 s, the quiet gaps within one stance 10-50 ms): after a re-anchoring, the stance it
+happened in lasts until the foot has been unaided this long, and the next accepted stance after
+that, whose velocity shows the anchored tilt's error (``G T dtheta``), ends the re-anchored
+stride (``FLAG_REANCHORED``)."""
 
 # ------------------------------------------------------------------ parameter layout
 EP_DT = 0
@@ -567,8 +577,9 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
     r_tilt = p[EP_R_TILT]
     if p[EP_CONTACT] != 0.0:  # a foot seen pitched is less likely flat: the noise grows
         r_tilt += y_tilt[0] * y_tilt[0] + y_tilt[1] * y_tilt[1]
-    for basis in range(2):
-        _scalar_update(cov, dx, h_tilt[basis], y_tilt[basis], r_tilt)
+    if x[ES_COLD] == 0.0:  # the stance that re-anchored: its tilt is the accelerometer's
+        for basis in range(2):
+            _scalar_update(cov, dx, h_tilt[basis], y_tilt[basis], r_tilt)
     _scalar_update(cov, dx, h_height, -height, p[EP_R_HEIGHT])
     _inject(x, dx)
     for i in range(NX):
@@ -835,15 +846,22 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int, sole: np.ndar
                 _anchor(x, p, fbar, False)
                 _restart_history(x, p, f, w)
                 x[ES_ANCHOR] = 0.0
+                x[ES_COLD] = 1.0
+                x[ES_FRESH] = 1.0
         if stance:
             stance = _stance_updates(x, p, f, w, sole, not anchored)
     if stance:
+        if x[ES_COLD] == 0.0:  # a stance after the re-anchored one's swing: tilt learnt
+            x[ES_FRESH] = 0.0
         x[ES_UNAIDED] = 0.0
         x[ES_SAT] = 0.0
         x[ES_LOST] = 0.0
         x[ES_STANCES] += 1.0
-    elif known:
-        x[ES_UNAIDED] += dt
+    else:
+        if known:
+            x[ES_UNAIDED] += dt
+        if x[ES_UNAIDED] >= SWING_MIN_S:  # the re-anchored foot has left the floor
+            x[ES_COLD] = 0.0
     x[ES_STANCE] = 1.0 if stance else 0.0
 
 
@@ -880,6 +898,8 @@ def estimator_tick(
                 flags |= FLAG_SATURATED
             if x[ES_LOST] != 0.0:
                 flags |= FLAG_DROPOUT
+            if x[ES_FRESH] != 0.0:
+                flags |= FLAG_REANCHORED
         x[ES_OUT_FLAGS] = float(flags)
         x[ES_OUT_SD] = sd
         if flags == 0:

@@ -5,12 +5,18 @@ simulated participant stands (`walk at-init`), then the walker walks from the ru
 
 What it checks (valid = the share of the logged ticks, every tick after the static pose, at
 which the controller's clearance, the IMU's, was valid): both TAs stimulated; the IMU valid in
->= 95 % of the ticks per leg after the start-up (5 s: docs/imu.md, "In the loop", says why the
-first strides are not yet) and in >= 75 % over the whole 15 s run (the start-up, at most
-3.75 s of it; 2.6 s measured on the left, the leg swinging when the walker starts); the live
-grid's latency at its stated bound with no window jumped; 0 missed deadlines unless the
+>= 95 % of the ticks per leg outside its start-up and in >= 75 % over the whole 15 s run; the
+live grid's latency at its stated bound with no window jumped; 0 missed deadlines unless the
 simulated lab itself stalled (its `stats`), when the recording is tried again (at most 3
 times), as `tests/lab/test_lab_rehearsal.py` does for markers.
+
+The start-up, left out by its mechanism, not by a time cut (docs/imu.md, "In the loop"): the
+walker starts mid-stride after the static pose (a jump no foot makes), so the step into
+walking is unseen (flag 16, dropout) until each leg's first stance, which re-anchors the
+strapdown cold, and the stride from it to the next accepted stance is the re-anchored stride
+(flag 32): its tilt is one stance's accelerometer window, 0.7-2.7 deg off on the walker. Each
+leg must have exactly that one re-anchored stride, starting at its first stance; every other
+tick counts.
 """
 
 from __future__ import annotations
@@ -32,7 +38,6 @@ REPO = Path(__file__).resolve().parents[2]
 SCENARIO = REPO / "scenarios" / "protocol" / "ol_cl_1.2ms_level.yaml"
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 RECORDING_S = 15.0
-START_UP_S = 5.0
 ATTEMPTS = 3
 
 
@@ -72,6 +77,19 @@ def lab():
         lab.proc.wait(10)
 
 
+def _start_up(stance: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """The leg's start-up ticks (module docstring): before its first accepted stance, and its
+    one re-anchored stride (flag 32) from there; asserts there is exactly one, there."""
+    first = int(np.flatnonzero(stance)[0])
+    reanchored = (flags & 32) > 0
+    runs = np.flatnonzero(np.diff(np.r_[0, reanchored.astype(int)]) == 1)
+    assert list(runs) == [first], (first, list(runs))  # one re-anchoring: the start-up's
+    start_up = np.zeros(len(stance), bool)
+    start_up[:first] = True
+    start_up |= reanchored
+    return start_up
+
+
 def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: Path) -> None:
     for attempt in range(1, ATTEMPTS + 1):
         # standing for the static pose; walking from the run's Ml_init
@@ -98,14 +116,14 @@ def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: P
     # the run said which mount its estimators use (no session file: the scenario's)
     assert "imu mount: the scenario's imu.mount" in run.stderr
     log = np.load(logs[0])
-    t = log["t"]
     # both TAs stimulated (the OL trapezoid left, the assist-as-needed loop on the IMU right)
     assert min(summary.ta_charge_mc) > 0.0, summary
-    after = t >= START_UP_S
     for leg in ("left", "right"):
         valid = log[f"{leg}/clearance_valid"] > 0.5  # the controller's: the IMU's
         assert np.array_equal(valid, log[f"{leg}/imu_clearance_valid"] > 0.5)
-        assert valid[after].mean() >= 0.95, (leg, valid[after].mean())
+        start_up = _start_up(log[f"{leg}/imu_stance"] > 0.5,
+                             log[f"{leg}/imu_flags"].astype(int))
+        assert valid[~start_up].mean() >= 0.95, (leg, valid[~start_up].mean())
         assert valid.mean() >= 0.75, (leg, valid.mean())
     # the live grid: the newest sample's age within its bound (one 100 Hz period + the
     # margin, +- REGRID_S and one grid step), no window jumped, nothing missing once walking

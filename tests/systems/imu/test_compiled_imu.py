@@ -30,10 +30,11 @@ def imu_results() -> dict[str, np.ndarray]:
 
 def test_compiled_equals_interpreted(tmp_path: Path) -> None:
     compiled = imu_results()
-    # the run went through stances, valid swings and both injected faults
+    # the run went through stances, valid swings, both injected faults and the re-anchored
+    # stride after them (invalid: 28 % of the ticks are valid, the first stride's)
     flags = compiled["status"][:, 3].astype(int)
-    assert compiled["status"][:, 0].any() and compiled["estimate"][:, 1].mean() > 0.3
-    assert np.any(flags & 16) and np.any(flags & 8)
+    assert compiled["status"][:, 0].any() and compiled["estimate"][:, 1].mean() > 0.2
+    assert np.any(flags & 16) and np.any(flags & 8) and np.any(flags & 32)
     interpreted = interpreted_results(f"{__name__}:imu_results", tmp_path)
     for key, value in compiled.items():
         np.testing.assert_array_equal(value, interpreted[key], err_msg=key)

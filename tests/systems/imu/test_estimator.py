@@ -16,6 +16,7 @@ from systems.imu.clearance_estimator import ImuClearanceEstimator, ImuClearanceP
 from systems.imu.estimator_kernel import (
     FLAG_DROPOUT,
     FLAG_NOT_INITIALISED,
+    FLAG_REANCHORED,
     FLAG_SATURATED,
     FLAG_ZUPT_MISSED,
 )
@@ -117,11 +118,18 @@ def test_saturation_invalidates_the_stride_until_the_next_stance() -> None:
     assert not estimate[hit:end, 1].any()
     clean, _ = sw.estimator().run(sw.imu)
     assert clean[hit:end, 1].all()
-    # the next foot flat re-anchors the strapdown: valid again, and accurate
+    # the next foot flat re-anchors the strapdown: the saturation is over, but the stride
+    # from the re-anchoring stance to the next accepted one is invalid (its tilt is one
+    # stance's accelerometer window; docs/imu.md, "Anchoring"); valid again from the stance
+    # after it, and accurate
     after = int(np.flatnonzero(status[end:, 0] > 0)[0]) + end
-    assert estimate[after, 1] == 1.0 and not flags[after] & FLAG_SATURATED
+    assert not flags[after] & FLAG_SATURATED and flags[after] & FLAG_REANCHORED
     nxt_start, nxt_end = _swing_ticks(sw, 5)
-    err = estimate[nxt_start:nxt_end, 0] - sw.true_clearance_m[nxt_start:nxt_end]
+    assert np.all(flags[after:nxt_end] & FLAG_REANCHORED)
+    assert not estimate[after:nxt_end, 1].any()
+    then_start, then_end = _swing_ticks(sw, 6)
+    assert estimate[then_start:then_end, 1].all()
+    err = estimate[then_start:then_end, 0] - sw.true_clearance_m[then_start:then_end]
     assert np.nanmax(np.abs(err)) < 0.005
 
 
@@ -135,8 +143,10 @@ def test_a_dropout_longer_than_the_bridge_invalidates_until_the_next_stance() ->
     assert np.all(flags[start + 8:end] & FLAG_DROPOUT)
     assert not estimate[start + 8:end, 1].any()
     # the next foot flat re-anchors the strapdown with fresh priors: the swing after it is
-    # partly invalid (drift bound) while the filter relearns the attitude's correlations,
-    # the one after that valid throughout, and accurate
+    # invalid (the re-anchored stride: its tilt is one stance's accelerometer window), the
+    # one after that valid throughout, and accurate
+    re_start, re_end = _swing_ticks(sw, 5)
+    assert np.all(flags[re_start:re_end] & FLAG_REANCHORED)
     nxt_start, nxt_end = _swing_ticks(sw, 6)
     assert estimate[nxt_start:nxt_end, 1].all()
     err = estimate[nxt_start:nxt_end, 0] - sw.true_clearance_m[nxt_start:nxt_end]
