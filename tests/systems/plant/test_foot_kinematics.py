@@ -19,6 +19,7 @@ from systems.imu import (
     standing_prelude,
 )
 from systems.imu.agreement import agreement, swings
+from systems.imu.estimator_kernel import FLAG_REANCHORED, FLAG_ZUPT_MISSED
 from systems.markers import LEGS, foot_marker_indices
 from systems.plant import Treadmill, WalkerOptions, make_simulated_walker
 from systems.plant.foot_kinematics import FootKinematics
@@ -155,7 +156,20 @@ def test_the_walk_through_sensor_and_estimator_meets_the_walker_band() -> None:
         est = ImuClearanceEstimator(shoe, GroundPlane.from_slope(0.0), leg, mount, MTW_AWINDA,
                                     ground_velocity_m_s=(-1.2, 0.0, 0.0),
                                     prelude_imu=imu[:len(prelude)])
-        estimate, _ = est.run(imu[len(prelude):])
+        estimate, status = est.run(imu[len(prelude):])
+        # the start-up (docs/imu.md, "Anchoring"): the prelude's unseen step is a dropout
+        # until the leg's first stance, which re-anchors; the stride from it to the next
+        # accepted stance after its swing is the re-anchored one (flag 32: invalid, 1.2 s
+        # measured), the walk's only one, and no update is missed after it (before the rule,
+        # the first swing read 13-19 mm high while half valid, and on 1 of 16 walker legs
+        # its next stance was refused: a missed update, another anchoring)
+        flags = status[:, 3].astype(int)
+        first = int(np.flatnonzero(status[:, 0] > 0)[0])
+        reanchored = (flags & FLAG_REANCHORED) > 0
+        starts = np.flatnonzero(np.diff(np.r_[0, reanchored.astype(int)]) == 1)
+        assert list(starts) == [first], (leg, first, list(starts))
+        assert 0.3 <= reanchored.sum() * 0.01 <= 2.0, (leg, reanchored.sum())
+        assert not estimate[reanchored, 1].any() and not np.any(flags & FLAG_ZUPT_MISSED), leg
         ref = np.r_[np.nan, np.nan, walk["true_clearance_m"][:-2, i]]  # two ticks late
         events = walk["true_events"]
         heel, toe_off = t[events[:, 3 * i] > 0], t[events[:, 3 * i + 1] > 0]
@@ -163,7 +177,14 @@ def test_the_walk_through_sensor_and_estimator_meets_the_walker_band() -> None:
         # measured (seed 3, the 15 s after the first 10, the rolling stance contact): left
         # bias +2.8 mm, limits +0.1 .. +5.4 mm, swing RMSE 3.6 mm, valid 100 %; right +1.9
         # mm, -0.4 .. +4.2 mm, 3.2 mm, 100 % (with the sole under the sensor as the contact:
-        # +0.8 and -1.1 mm, limits -3.4 .. +5.1 and -5.2 .. +3.0 mm; docs/imu.md, "Accuracy")
+        # +0.8 and -1.1 mm, limits -3.4 .. +5.1 and -5.2 .. +3.0 mm; docs/imu.md, "Accuracy").
+        # Why higher than the benchmark's walker (+0.6 mm): not the truth's alignment (the MTC
+        # bias is the same at 0-3 ticks of lag) nor the sensor (a perfect one: +2.7 / +2.1
+        # mm), but this chain's motion: the same poses through the benchmark's filter
+        # (trajectory_from_poses, 10 Hz) give +1.1 / +0.6 mm; the stencil's rates, integrated
+        # over a swing, leave the poses by up to 0.8 deg of pitch (median), so the strapdown
+        # of the stencil's motion cannot follow the poses the truth is made from. The old
+        # contact's -2 mm (the sole under the sensor pinned to the belt) hid that.
         assert result.valid_share > 0.85, leg
         assert abs(result.bias_m) < 0.003 and result.swing_rmse_m < 0.006, leg
         assert -0.012 < result.limits_m[0] and result.limits_m[1] < 0.012, leg
