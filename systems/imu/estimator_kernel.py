@@ -54,7 +54,7 @@ ES_UNAIDED = ES_GAP + 1  # time since the last zero-velocity update [s]
 ES_STANCE = ES_UNAIDED + 1  # 1: the last sample was a detected stance
 ES_ANCHOR = ES_STANCE + 1  # 1: the next stance re-anchors (after a fault)
 ES_STANCES = ES_ANCHOR + 1  # stance samples seen (all time)
-ES_COLD = ES_STANCES + 1  # 1: in the stance that re-anchored (until its foot moves again)
+ES_COLD = ES_STANCES + 1  # 1: in the stance that re-anchored (until SWING_MIN_S unaided)
 ES_FRESH = ES_COLD + 1  # 1: from a re-anchoring until the next stance after it is accepted
 ES_OUT_C = ES_FRESH + 1
 ES_OUT_VALID = ES_OUT_C + 1
@@ -507,7 +507,11 @@ def _stance_updates(x: np.ndarray, p: np.ndarray, f: np.ndarray, w: np.ndarray,
     toes pivots about its lowest point, it is not a still sensor. The tilt's noise grows with
     the predicted tilt (``tilt_sd^2 + theta^2``): a shoe seen pitched is flat only as far as a
     rolling foot passes through flat. ``EP_CONTACT`` 0 is the estimator before the rolling
-    contact (the sole under the sensor, the sensor still, the tilt's noise fixed).
+    contact (the sole under the sensor, the sensor still, the tilt's noise fixed). In the
+    stance that re-anchored after a fault (``ES_COLD``) the tilt constraint is not taken: the
+    tilt is the anchoring window's accelerometer reading until a swing's velocity shows its
+    error, and a rolling foot's samples taken as independent measurements of "flat" made the
+    filter sure of a pitch 2-3 deg off (``docs/imu.md``, "Anchoring").
 
     With ``gated``, nothing is updated (False returned) unless the foot is where a foot flat
     puts it: the contact's velocity passes its gate (:func:`_velocity_consistent`), and so do
