@@ -12,20 +12,30 @@ without the markers' measurement noise. This block turns the poses into the
     w     = (0, -phi', 0),  alpha = (0, -phi'', 0)        [rad/s], [rad/s^2]
     a_o   = o''                                           [m/s^2]
 
-The walker's motion exists at its ticks only, so the derivatives come from the tick poses by
-the 5-point quadratic Savitzky-Golay stencil (Savitzky & Golay 1964, Anal Chem 36:1627)
-centred on pose ``k``::
+The walker's motion exists at its ticks only, so the derivatives come from the tick poses,
+centred on pose ``k`` (``h`` the tick): the pitch's by central differences, the origin's
+acceleration by the 5-point quadratic Savitzky-Golay stencil (Savitzky & Golay 1964, Anal
+Chem 36:1627)::
 
-    f'  = (-2 f_{k-2} - f_{k-1} + f_{k+1} + 2 f_{k+2}) / (10 h)
-    f'' = (2 f_{k-2} - f_{k-1} - 2 f_k - f_{k+1} + 2 f_{k+2}) / (7 h^2)
+    phi'  = (phi_{k+1} - phi_{k-1}) / (2 h)
+    phi'' = (phi_{k+2} - 2 phi_k + phi_{k-2}) / (4 h^2)          (the central difference of phi')
+    o''   = (2 o_{k-2} - o_{k-1} - 2 o_k - o_{k+1} + 2 o_{k+2}) / (7 h^2)
 
-exact for a quadratic, and a least-squares smoothing over 40 ms: the walker's pose steps by up
-to 3 mm in one tick where its contact changes (the toe leaving the belt, a heel strike), which
-the three-point second difference made into 20-30 g spikes that saturate any foot IMU (real
-ones read 2-10 g there; ``docs/imu.md``); this stencil reads them as a few g. The row on the
-port while the walker shows pose ``k + 2`` is the motion at pose ``k``: **two ticks (20 ms)
-older than the markers** (a wireless IMU's own latency is 10-30 ms). Before four poses are
-known the row is NaN (motion unknown). One sample per tick: a 100 Hz IMU.
+The rate summed over the ticks gives back the pitch the rotation ``R`` is made from, so the
+strapdown's attitude follows the poses the true clearance is made from (the stencil's rate,
+used before, smoothed the turn unlike ``R``: a perfect sensor then read the walker's MTC 2-3 mm
+high, ``tests/systems/plant/test_foot_kinematics.py``). The origin keeps the stencil, a
+least-squares smoothing over 40 ms whose double sum is the smoothed origin: the walker's pose
+steps by a few mm in one tick where its contact changes (the toe leaving the belt, a heel
+strike), which the three-point second difference reads as spikes (at 1.2 m/s, 9-11 ticks per
+leg in 25 s above 8 g, 99.9th percentile 10-14 g, hundreds of g on the walk's first ticks)
+that saturate the sensors' 16 g and re-anchor the estimator
+(in the protocol's IMU loop the valid share fell from 99.9 to 91 %); the stencil reads them as
+a few g (real foot IMUs read 2-10 g at heel strike, ``docs/imu.md``).
+
+The row on the port while the walker shows pose ``k + 2`` is the motion at pose ``k``: **two
+ticks (20 ms) older than the markers** (a wireless IMU's own latency is 10-30 ms). Before four
+poses are known the row is NaN (motion unknown). One sample per tick: a 100 Hz IMU.
 
 **Batch.** ``batch = N`` walkers (``walker_state`` N x ``STATE_SIZE``, instance-major, as the
 batched walker's ``WalkerPlant``); out ``foot_kinematics`` N x 2 legs x 18.
@@ -50,8 +60,9 @@ LAG_TICKS = 2
 _KEPT = 2 * LAG_TICKS
 _HISTORY = _KEPT * wk.FOOT_POSE_SIZE + 1
 """Per instance: the last four poses (the newest first) and how many were seen (0-4)."""
-_SG_RATE = np.array([2.0, 1.0, 0.0, -1.0, -2.0]) / 10.0  # newest first, times 1/h
-_SG_ACCEL = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0  # times 1/h^2
+_RATE = np.array([0.0, 1.0, 0.0, -1.0, 0.0]) / 2.0  # poses k+2 .. k-2 (newest first), x 1/h
+_PITCH_ACCEL = np.array([1.0, 0.0, -2.0, 0.0, 1.0]) / 4.0  # x 1/h^2
+_ACCEL = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0  # Savitzky-Golay, x 1/h^2
 
 
 @njit(cache=True)
@@ -80,10 +91,10 @@ def _rows_into(poses: np.ndarray, h: float, ankle_xz: np.ndarray, out: np.ndarra
         for k in range(2 * LAG_TICKS + 1):
             ox, oz = _origin(poses[k], leg, ankle_xz)
             pitch = poses[k, 3 * leg + 2]
-            rate += _SG_RATE[k] * pitch
-            accel += _SG_ACCEL[k] * pitch
-            ax += _SG_ACCEL[k] * ox
-            az += _SG_ACCEL[k] * oz
+            rate += _RATE[k] * pitch
+            accel += _PITCH_ACCEL[k] * pitch
+            ax += _ACCEL[k] * ox
+            az += _ACCEL[k] * oz
         rate /= h
         accel /= h * h
         phi = poses[LAG_TICKS, 3 * leg + 2]

@@ -1,5 +1,5 @@
 """The walker's shoes as rigid bodies in motion (FootKinematics): the pose is exactly the one
-its markers were made from, the derivatives are the Savitzky-Golay stencil's, a batch
+its markers were made from, the derivatives are the poses' central differences, a batch
 equals solo walkers, and a sensor and estimator started by a static prelude follow the walk."""
 
 from __future__ import annotations
@@ -73,11 +73,11 @@ def test_pose_is_the_one_the_markers_were_made_from_two_ticks_earlier() -> None:
     assert np.isnan(rows[:4]).all() and np.isfinite(rows[4:]).all()
 
 
-def test_derivatives_are_the_savitzky_golay_stencil_of_the_poses() -> None:
+def test_rate_is_the_central_difference_and_acceleration_the_stencil_of_the_poses() -> None:
     walk = _walk(seed=3, noise_m=0.0005, ticks=300)  # marker noise changes nothing here
     pose, rows = walk["shoe_pose"], walk["foot_kinematics"]
     accel = np.array([2.0, -1.0, -2.0, -1.0, 2.0]) / 7.0 / 1e-4  # 5-point quadratic SG
-    rate = np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) / 10.0 / 0.01
+    rate = np.array([-1.0, 0.0, 1.0]) / 0.02  # phi' = (phi_{k+1} - phi_{k-1}) / (2 h)
     for i in range(2):
         o = pose[:, 12 * i + 9:12 * i + 12]
         rot = pose[:, 12 * i:12 * i + 9].reshape(-1, 3, 3)
@@ -85,7 +85,9 @@ def test_derivatives_are_the_savitzky_golay_stencil_of_the_poses() -> None:
         for k in range(8, 290):  # row k describes the pose on shoe_pose's row k
             np.testing.assert_allclose(rows[k, 18 * i + 15:18 * i + 18],
                                        accel @ o[k - 2:k + 3], atol=1e-6)
-            assert abs(rows[k, 18 * i + 10] + rate @ pitch[k - 2:k + 3]) < 1e-9
+            # (summed over ticks, this rate gives back the pitch R is made from: the
+            # strapdown's attitude follows the poses the true clearance is made from)
+            assert abs(rows[k, 18 * i + 10] + rate @ pitch[k - 1:k + 2]) < 1e-9
     # the swing foot turns at several rad/s and accelerates at tens of m/s^2, and no contact
     # change of the walker reads as more than the MTw's 160 m/s^2 (the stencil's purpose)
     assert np.abs(rows[4:, 10]).max() > 4.0 and np.abs(rows[4:, 15]).max() > 10.0
@@ -174,17 +176,14 @@ def test_the_walk_through_sensor_and_estimator_meets_the_walker_band() -> None:
         events = walk["true_events"]
         heel, toe_off = t[events[:, 3 * i] > 0], t[events[:, 3 * i + 1] > 0]
         result = agreement(t, estimate[:, 0], ref, swings(toe_off, heel), window=(10.0, 1e9))
-        # measured (seed 3, the 15 s after the first 10, the rolling stance contact): left
-        # bias +2.8 mm, limits +0.1 .. +5.4 mm, swing RMSE 3.6 mm, valid 100 %; right +1.9
-        # mm, -0.4 .. +4.2 mm, 3.2 mm, 100 % (with the sole under the sensor as the contact:
-        # +0.8 and -1.1 mm, limits -3.4 .. +5.1 and -5.2 .. +3.0 mm; docs/imu.md, "Accuracy").
-        # Why higher than the benchmark's walker (+0.6 mm): not the truth's alignment (the MTC
-        # bias is the same at 0-3 ticks of lag) nor the sensor (a perfect one: +2.7 / +2.1
-        # mm), but this chain's motion: the same poses through the benchmark's filter
-        # (trajectory_from_poses, 10 Hz) give +1.1 / +0.6 mm; the stencil's rates, integrated
-        # over a swing, leave the poses by up to 0.8 deg of pitch (median), so the strapdown
-        # of the stencil's motion cannot follow the poses the truth is made from. The old
-        # contact's -2 mm (the sole under the sensor pinned to the belt) hid that.
+        # measured (seed 3, the 15 s after the first 10, the rolling stance contact, the
+        # central-difference rate): left bias +1.4 mm, limits -1.2 .. +4.0 mm, swing RMSE
+        # 2.1 mm, valid 100 %; right +0.8 mm, -1.3 .. +2.8 mm, 1.8 mm, 100 %. With the
+        # stencil's rate the same walk read +2.7 / +1.9 mm (limits +0.1 .. +5.4 / -0.4 ..
+        # +4.2 mm): that rate smoothed the turn unlike the pose R and the truth are made
+        # from, so the strapdown's attitude could not follow the poses (a perfect sensor read
+        # the same); the band is the issue's simulation target widened for one seed's 30
+        # swings (bias 2 mm, limits 6 mm), which the stencil's rate fails
         assert result.valid_share > 0.85, leg
-        assert abs(result.bias_m) < 0.003 and result.swing_rmse_m < 0.006, leg
-        assert -0.012 < result.limits_m[0] and result.limits_m[1] < 0.012, leg
+        assert abs(result.bias_m) < 0.002 and result.swing_rmse_m < 0.004, leg
+        assert -0.006 < result.limits_m[0] and result.limits_m[1] < 0.006, leg
