@@ -125,10 +125,10 @@ def walker(markers: np.ndarray, events: np.ndarray, spec: ImuSpec, seed: int
 
 def recordings(spec: ImuSpec, seed: int) -> list[tuple[str, dict[str, EventMatch]]]:
     """Every recorded leg with a session shoe and annotated events (``recorded_legs``)."""
-    from imu_clearance import recorded_legs
+    from fesdiagram.studies.imu_accuracy import recorded_legs
 
     out = []
-    for i, leg in enumerate(recorded_legs()):
+    for i, leg in enumerate(recorded_legs(ROOT / "tests" / "data")):
         if not leg.swings:
             continue
         det = synthetic_leg(leg.t, leg.markers, leg.shoe, leg.leg, spec, seed + i,
