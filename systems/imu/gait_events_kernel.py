@@ -50,13 +50,9 @@ import numpy as np
 from numba import njit
 
 from systems.gait_codes import Phase
+from systems.gait_events_step import CYCLE, HEEL_STRIKE, MID_STANCE, PHASE, TOE_OFF
 
-# State layout; entries 0..4 as in systems.gait_events_step (the block's outputs).
-PHASE = 0
-CYCLE = 1
-TOE_OFF = 2
-HEEL_STRIKE = 3
-MID_STANCE = 4
+# State layout: entries 0..4 the marker kernel's (the block's outputs), then
 SEEN = 5  # 0/1: no more than max_gap lost samples at the tick's end (the sensor is there)
 INTERNAL = 6  # kinematic phase code (tracked before lock-on too)
 SINCE = 7  # samples since the last heel strike or toe-off
