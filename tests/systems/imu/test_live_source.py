@@ -314,11 +314,16 @@ def test_a_real_lsl_stream_at_120_hz_is_read_by_its_labels_and_stamps() -> None:
         times = newest - np.array([10.0, 5.0, 0.0]) / 120.0
         values, _, stats = client.resample(times)
     assert client.rate_hz == 120.0 and stats.samples == 24
-    # channel 0 (left_accel_x) is the stream's last, in g; the value k at stamp k / 120 s
+    # channel 0 (left_accel_x) is the stream's last, in g; the value k at stamp k / 120 s.
+    # Samples pulled in different chunks are placed through separate reads of the two clocks,
+    # a few us apart: the tolerance is 100 us of placement (the signal rises one unit per
+    # 1/120 s), 1 % of a period; placing them by arrival (all pushed at once) would be off
+    # by whole periods
+    slope = 120.0 * 1e-4  # units per 100 us
     np.testing.assert_allclose(values[:, 0], np.array([13.0, 18.0, 23.0]) * 9.80665,
-                               rtol=1e-5)
+                               rtol=0, atol=slope * 9.80665)
     np.testing.assert_allclose(values[:, 3], np.array([13.0, 18.0, 23.0]) * math.pi / 180,
-                               rtol=1e-5)
+                               rtol=0, atol=slope * math.pi / 180)
 
 
 def test_a_stream_of_the_wrong_width_without_labels_is_refused() -> None:
