@@ -8,7 +8,9 @@ which the controller's clearance, the IMU's, was valid): both TAs stimulated; th
 >= 95 % of the ticks per leg outside its start-up and in >= 75 % over the whole 15 s run; the
 live grid's latency at its stated bound with no window jumped; 0 missed deadlines unless the
 simulated lab itself stalled (its `stats`), when the recording is tried again (at most 3
-times), as `tests/lab/test_lab_rehearsal.py` does for markers.
+times), as `tests/lab/test_lab_rehearsal.py` does for markers; likewise a second re-anchoring
+mid-run (seen once on a clean-CI machine, at 12.65 s of the left leg) is tried again only when
+the simulated lab stalled, and fails the test otherwise.
 
 The start-up, left out by its mechanism, not by a time cut (docs/imu.md, "In the loop"): the
 walker starts mid-stride after the static pose (a jump no foot makes), so the step into
@@ -77,17 +79,34 @@ def lab():
         lab.proc.wait(10)
 
 
+def _reanchorings(stance: np.ndarray, flags: np.ndarray) -> tuple[int, list[int]]:
+    """The leg's first accepted stance (tick) and the ticks its re-anchored strides (flag 32)
+    start at."""
+    first = int(np.flatnonzero(stance)[0]) if stance.any() else -1
+    reanchored = (flags & 32) > 0
+    return first, [int(i) for i in np.flatnonzero(np.diff(np.r_[0, reanchored.astype(int)]) == 1)]
+
+
 def _start_up(stance: np.ndarray, flags: np.ndarray) -> np.ndarray:
     """The leg's start-up ticks (module docstring): before its first accepted stance, and its
     one re-anchored stride (flag 32) from there; asserts there is exactly one, there."""
-    first = int(np.flatnonzero(stance)[0])
-    reanchored = (flags & 32) > 0
-    runs = np.flatnonzero(np.diff(np.r_[0, reanchored.astype(int)]) == 1)
-    assert list(runs) == [first], (first, list(runs))  # one re-anchoring: the start-up's
+    first, runs = _reanchorings(stance, flags)
+    assert runs == [first], (first, runs)  # one re-anchoring: the start-up's
     start_up = np.zeros(len(stance), bool)
     start_up[:first] = True
-    start_up |= reanchored
+    start_up |= (flags & 32) > 0
     return start_up
+
+
+def _one_reanchoring_per_leg(path: Path) -> bool:
+    """Whether each leg of the log re-anchored only at its start-up (:func:`_start_up`)."""
+    log = np.load(path)
+    for leg in ("left", "right"):
+        first, runs = _reanchorings(log[f"{leg}/imu_stance"] > 0.5,
+                                    log[f"{leg}/imu_flags"].astype(int))
+        if first < 0 or runs != [first]:
+            return False
+    return True
 
 
 def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: Path) -> None:
@@ -105,8 +124,11 @@ def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: P
         stalled = lab.stalled()
         logs = sorted(out.glob("*.npz"))
         summary = summarize_run(logs[0]) if logs else None
-        if run.returncode == 0 and summary is not None and summary.missed_deadlines == 0:
+        if (run.returncode == 0 and summary is not None and summary.missed_deadlines == 0
+                and _one_reanchoring_per_leg(logs[0])):
             break
+        # a missed deadline, or a second re-anchoring (a dropout or a refused stance mid-run),
+        # is tried again only when the simulated lab itself stalled (the host, not the code)
         assert stalled, f"the run failed with no stall of the simulated lab:\n{run.stdout}\n" \
                         f"{run.stderr[-3000:]}"
         time.sleep(5.0)
