@@ -72,6 +72,9 @@ def rehearse(seconds: float, out: Path) -> Path:
         run.wait(seconds + 120)
         drain.join(5)
         print(stdout.strip())
+        print("".join(line for line in stderr if line.startswith("imu")).strip())
+        if run.returncode != 0:
+            print("".join(stderr)[-3000:])
         print("sim-lab:", lab.say("stats"))
     finally:
         lab.say("quit")

@@ -429,13 +429,18 @@ def build_controller(
     plan: the plan of blocks (default: :func:`make_plan` of the scenario). geometry: a session's
     shoes and floor (default: the participant's shoes over the scenario's slope plane).
     imu_prelude: with an ``imu`` section, what the station's IMUs read before t = 0 (2, S, 6;
-    ``fesdiagram.builders.imu.estimator_prelude``, which ``make_diagram`` passes); None: the
-    scenario's own simulated walker's, or none (a live session)."""
+    ``fesdiagram.builders.imu.estimator_prelude``, which ``make_diagram`` passes);
+    ``NO_PRELUDE``: none (a live session: the estimators start at the first stance, or from the
+    static pose the runner records); None: the scenario's own simulated walker's, or none."""
+    from fesdiagram.builders.imu import NO_PRELUDE
+
     plan = plan if plan is not None else make_plan(scenario)
     if geometry is None:
         geometry = _participant_geometry(scenario)
     if plan.imu is not None and imu_prelude is None:
         imu_prelude = _simulated_prelude(scenario)
+    if isinstance(imu_prelude, str) and imu_prelude == NO_PRELUDE:
+        imu_prelude = None
     return _build(_Instances((scenario,), (plan,), (geometry,), (imu_prelude,)), name)
 
 

@@ -176,17 +176,23 @@ def make_batch_diagram(scenarios: Sequence[Scenario], *, name: str = "fesdiagram
 
 def _imu_prelude(scenario: Scenario, setup: RunSetup, station: Any, geometry: Any) -> Any:
     """What the station's IMUs read before t = 0 (2, S, 6), the estimators' start
-    (``fesdiagram/builders/imu.py``); None without an ``imu`` section or live."""
+    (``fesdiagram/builders/imu.py``); None without an ``imu`` section, ``NO_PRELUDE`` live."""
     if scenario.imu is None:
         return None
-    from fesdiagram.builders.imu import estimator_prelude, sensor_shoes, station_shoes
+    from fesdiagram.builders.imu import (
+        NO_PRELUDE,
+        estimator_prelude,
+        sensor_shoes,
+        station_shoes,
+    )
 
     config = setup.station_of(scenario)
     recording, shoes = None, station_shoes(scenario)
     if station.HasSubsystemNamed("marker_source"):  # a replay: its resampled recording
         recording = station.GetSubsystemByName("marker_source").recording
         shoes = sensor_shoes(scenario, geometry)
-    return estimator_prelude(scenario, config, shoes, recording)
+    prelude = estimator_prelude(scenario, config, shoes, recording)
+    return NO_PRELUDE if prelude is None else prelude
 
 
 def _log_sources(
@@ -212,8 +218,11 @@ def _log_sources(
             sources.append((station.GetOutputPort("imu_age"), "imu_age_s", 1, np.float64,
                             False))
         if station.HasOutputPort("imu_timing"):  # the live grid's latency and counts
-            sources.append((station.GetOutputPort("imu_timing"), "imu_timing", 4, np.float64,
-                            True))
+            sources.append((station.GetOutputPort("imu_timing"), "imu_timing",
+                            len(IMU_TIMING_KEYS), np.float64, True))
+        if station.HasOutputPort("imu"):  # what the estimators read: a run's IMU, re-runnable
+            imu = station.GetOutputPort("imu")
+            sources.append((imu, "imu_samples", imu.size() // batch, np.float64, True))
     for check in CHECK_SIGNALS:
         sources.append((controller.GetOutputPort(check.port), check.port, 2, check.dtype, True))
     sources.append((controller.GetOutputPort("stimulation"), "stimulation",
@@ -263,7 +272,7 @@ def _add_logger(
 
 
 IMU_TIMING_KEYS: tuple[str, ...] = ("imu_latency_s", "imu_missing_points", "imu_late_samples",
-                                    "imu_regrids")
+                                    "imu_regrids", "imu_window_moves")
 """The log keys of a live IMU's ``imu_timing`` (``systems.imu.live_source.TIMING_FIELDS``)."""
 
 
@@ -291,6 +300,8 @@ def log_arrays(
             out[col.key] = value
     out["markers"] = raw["markers"]
     out["marker_labels"] = np.asarray(MARKER_LABELS)
+    if "imu_samples" in raw:
+        out["imu_samples"] = raw["imu_samples"]
     if "imu_timing" in raw:  # the live IMU's grid (systems/imu/live_source.py): one key each
         for i, key in enumerate(IMU_TIMING_KEYS):
             out[key] = raw["imu_timing"][:, i]

@@ -187,6 +187,12 @@ def _replay_imu(config: ImuConfig, recording: Any, left: Any, right: Any,
 # --------------------------------------------------------------------------------------------
 
 
+NO_PRELUDE = "none"
+"""``imu_prelude`` of a live session's controller (``build_controller``): its IMUs read nothing
+known before t = 0, whatever station the scenario file names (a live run of a scenario written
+for the simulated walker must not start its estimators from that walker's prelude)."""
+
+
 def estimator_prelude(scenario: Scenario, station: Any, shoes: dict[str, Any],
                       recording: Any = None) -> np.ndarray | None:
     """What each foot's sensor read before t = 0 (2, S, 6), which its estimator starts from:

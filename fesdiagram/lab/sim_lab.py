@@ -16,10 +16,13 @@ of four modes set from the treadmill console:
   does this) also restarts the walker from its initial state whenever the stimulator is
   initialised (Ml_init), so a recording starts where its offline simulation starts: same
   strides, same seeded variability; ``walk at-init`` (rehearsal only, for a run that starts
-  with a static pose, ``fesdiagram run --imu``) keeps the participant standing until the next
-  Ml_init and starts the walker from its initial state there (then as ``walk sync``): the
-  shoes go from rest to the walker's first stride once, before the run's first step, instead
-  of jumping from one stride to the walker's start in the middle of the run;
+  with a static pose, ``fesdiagram run --imu``) keeps the participant standing while the
+  stimulator is not initialised and starts the walker from its initial state at each Ml_init,
+  standing again when the stimulator stops (Ml_stop): the pre-flight's stimulator check (Ml_init,
+  then Ml_stop) is a few steps, the run's static pose, recorded before its own Ml_init, is
+  standing, and the shoes go from rest to the walker's first stride once, before the run's
+  first step, instead of jumping from one stride to the walker's start in the middle of the
+  run;
 - ``dyno CHANNEL``: the leg on an isometric dynamometer; the torque of that channel's muscle
   (``systems/plant/dynamometer.py``, the model the simulated identification uses) under the
   decoded pulse width and current is published as LSL stream ``<name>-force`` (1 channel,
@@ -242,6 +245,7 @@ class SimLab:
         self._parked: TreadmillWalker | None = None
         self._sync = False
         self._armed: TreadmillWalker | None = None  # walk at-init: the walker that will walk
+        self._at_init = False  # walk at-init: standing whenever the stimulator is stopped
         self._last_output: Any = None
         self._dyno: Any = None
         self._rng = np.random.default_rng(params.seed)
@@ -278,11 +282,17 @@ class SimLab:
         from systems.hardware.decoded_stimulation import stimulation_vector
 
         out = self._device()
-        initialised = out is not self._last_output and out.state == "initialized"
+        fresh = out is not self._last_output
+        initialised = fresh and out.state == "initialized"
         if initialised and self._armed is not None and self.mode == "stand":
             # walk at-init: the participant stood until the stimulator was initialised
             self._walker, self._armed, self.mode, self._sync = self._armed, None, "walk", True
             self._walker.restart()
+        elif self._at_init and fresh and out.state == "idle" and self.mode == "walk" \
+                and self._walker is not None:
+            # walk at-init: the stimulator stopped (the pre-flight's check, a run's end): the
+            # participant stands until the next Ml_init
+            self._armed, self._walker, self.mode = self._walker, None, "stand"
         elif self._sync and initialised and self._walker is not None:
             self._walker.restart()  # walk sync: the stimulator was initialised (Ml_init)
         self._last_output = out
@@ -307,9 +317,12 @@ class SimLab:
         with self._lock:
             mode = self.mode
             if mode == "walk" and self._walker is not None:
-                frame = self._walker.step(self.stimulation())
-                self._rows = self._walker.foot_kinematics()
-                return frame
+                stimulation = self.stimulation()
+                if self.mode == "walk":
+                    frame = self._walker.step(stimulation)
+                    self._rows = self._walker.foot_kinematics()
+                    return frame
+                mode = self.mode  # walk at-init: the stimulator stopped, standing from here
             if mode == "dyno" and self._dyno is not None:
                 c = CHANNELS.index(self._dyno.channel)
                 stim = self.stimulation()
@@ -380,6 +393,7 @@ class SimLab:
                                      seed=spec.seed, marker_noise_m=spec.marker_noise_m)
         self._parked = None
         with self._lock:
+            self._at_init = at_init
             if at_init:  # standing until the next Ml_init (its output record is new then)
                 self._armed, self._walker, self.mode, self._dyno = walker, None, "stand", None
                 self._last_output = self._device()
@@ -447,6 +461,7 @@ class SimLab:
                 # instead of building it again (which can stall the streams for > 50 ms)
                 self._parked = self._walker or self._armed or self._parked
                 self.mode, self._walker, self._dyno, self._armed = verb, None, None, None
+                self._at_init = False
             return f"ok {verb}", True
         if verb == "walk":
             if args not in ([], ["sync"], ["at-init"]):
@@ -467,6 +482,7 @@ class SimLab:
                                      noise_nm=self.params.dyno_noise_nm, seed=self.params.seed)
             with self._lock:
                 self.mode, self._walker, self._dyno, self._armed = "dyno", None, muscle, None
+                self._at_init = False
             return f"ok dyno {args[0]}", True
         return (f"error: unknown command {verb!r}; allowed: speed V, slope DEG, walk, stand, "
                 "shoes, dyno CHANNEL, fault ..., stats, quit"), True

@@ -34,8 +34,11 @@ every log that has the fault series. Logs without it were written with layout 1.
 SOFTWARE_KEY = "software_versions"
 """() str: the interpreter and the numeric libraries that wrote the log (``docs/logs.md``);
 written with every log since issue 15, optional on reading (older logs lack it)."""
+IMU_PRELUDE_KEY = "run/imu_prelude"
+"""A live run's IMU estimators' start (2, S, 6): its static pose, then the unseen step."""
 STATIC_KEYS: frozenset[str] = frozenset(
-    {"marker_labels", "recording/label_map", FAULT_LAYOUT_KEY, SOFTWARE_KEY, *META_KEYS}
+    {"marker_labels", "recording/label_map", FAULT_LAYOUT_KEY, SOFTWARE_KEY, IMU_PRELUDE_KEY,
+     *META_KEYS}
 )
 """Keys that are not time series (no leading time axis)."""
 

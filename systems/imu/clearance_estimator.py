@@ -374,6 +374,7 @@ class ImuClearanceEstimator(LeafSystem):
             x[ek.ES_OUT_SD] = np.nan
             x[ek.ES_OUT_FLAGS] = float(ek.FLAG_NOT_INITIALISED)
         self._x0 = x0
+        self._x_fresh = x0.copy()  # the filter before any sample (set_prelude starts here)
         if prelude_imu is not None:  # the block starts where the prelude leaves the filter
             x0 = self._step_over(x0.copy(), prelude_imu)[0]
             self._x0 = x0
@@ -431,8 +432,9 @@ class ImuClearanceEstimator(LeafSystem):
     def set_prelude(self, context: Context, prelude_imu: np.ndarray) -> None:
         """Start this block in ``context`` from the filter that ``prelude_imu`` (N, S, 6)
         leaves (a live session's static pose, recorded before the run starts): the
-        construction argument's effect, set in a context."""
-        x, _, _, _ = self._step_over(self._x0.copy(), prelude_imu)
+        construction argument's effect, set in a context (from the filter before any sample,
+        whatever prelude the block was built with)."""
+        x, _, _, _ = self._step_over(self._x_fresh.copy(), prelude_imu)
         estimate, status = self._outputs(x)
         context.SetDiscreteState(self._xd, x)
         context.SetDiscreteState(self._estimate, estimate)

@@ -13,7 +13,12 @@ moves (the strapdown integrates them). The newest point is due at ``now - latenc
 arrived: 25 ms for a 100 Hz stream, 23 ms at 120 Hz, 35 ms at 50 Hz). A window further than
 :data:`REGRID_S` from that (the ticks were late, a stall, bunched ticks after it) moves back one
 point per tick while its foot is still (a still foot's sample skipped or repeated: the strapdown
-of a foot at rest does not change), i.e. within a foot flat; one further behind than
+of a foot at rest does not change), i.e. within a foot flat, counted in ``window_moves``. Still
+means every sample the move touches: the last window and, for a skip, the skipped sample itself
+(angular speed below :data:`STILL_RAD_S`, specific force within :data:`STILL_ACCEL_M_S2` of g):
+a foot still in one sample can be pushing off in the next, and a push-off sample skipped is
+lost to the strapdown (0.1-0.3 m/s of velocity: the next stance refused, a re-anchoring, as
+the rehearsal on a loaded host showed before this rule); one further behind than
 :data:`MAX_BEHIND_S` jumps (``regrids`` counted). So the newest point's age is within
 ``latency_s +- REGRID_S`` once a foot flat has passed, and never more than ``latency_s +
 MAX_BEHIND_S``: nothing is queued, no backlog can build up and stay. A time whose samples
@@ -43,6 +48,7 @@ from pydrake.systems.framework import Context, LeafSystem, State
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
 from systems.imu.kinematics import IMU_SIZE
+from systems.imu.spec import GRAVITY_M_S2
 from systems.markers import LEGS
 
 LATENCY_MARGIN_S = 0.015
@@ -56,12 +62,25 @@ MAX_BEHIND_S = 0.2
 """A window further behind than this [s] (the loop stalled) jumps to ``now - latency_s``
 (counted in ``regrids``)."""
 STILL_RAD_S = 0.5
-"""A foot is still when its angular speed is below this in the whole last window [rad/s] (the
-estimator's stance detector's tolerance)."""
-TIMING_FIELDS: tuple[str, ...] = ("latency_s", "missing_points", "late_samples", "regrids")
+"""A sample is still when its angular speed is below this [rad/s] (the estimator's stance
+detector's tolerance, ``zupt_gyro_tol_rad_s``: a foot flat turns at 0.1-0.3 rad/s)."""
+STILL_ACCEL_M_S2 = 0.5
+"""... and its specific force's norm within this of g [m/s^2] (the estimator's
+``zupt_accel_tol_m_s2``): a skipped still sample loses at most 5 mm/s at 100 Hz."""
+TIMING_FIELDS: tuple[str, ...] = ("latency_s", "missing_points", "late_samples", "regrids",
+                                  "window_moves")
 """``imu_timing``: the newest emitted point's age at the latch [s]; the counts since the start
 of the run of points given NaN (not arrived or in a gap; both feet's), of samples that arrived
-after their time was emitted, and of windows that jumped (:data:`MAX_BEHIND_S`)."""
+after their time was emitted, of windows that jumped (:data:`MAX_BEHIND_S`) and of windows
+moved back by one point within a foot flat (a still sample skipped or repeated; both feet's)."""
+
+
+def _still(samples: np.ndarray) -> bool:
+    """Whether every sample (K, 6) is still (:data:`STILL_RAD_S`, :data:`STILL_ACCEL_M_S2`);
+    a NaN sample is not."""
+    gyro = np.linalg.norm(samples[:, 3:], axis=1)
+    force = np.abs(np.linalg.norm(samples[:, :3], axis=1) - GRAVITY_M_S2)
+    return bool(np.all(gyro < STILL_RAD_S) and np.all(force < STILL_ACCEL_M_S2))
 
 
 class ImuClient(Protocol):
@@ -80,7 +99,7 @@ class LiveImuSource(LeafSystem):
     Outputs (state-backed): ``imu`` (2 * K * 6: per foot, left then right, its K samples
     ``[f (3) m/s^2, w (3) rad/s]`` oldest first; NaN = not known), ``imu_age`` (1, s: wall
     time since the newest sample arrived, at the last latch; inf before the first),
-    ``imu_timing`` (4: :data:`TIMING_FIELDS`). ``samples_per_tick`` K: the estimator's rate is
+    ``imu_timing`` (5: :data:`TIMING_FIELDS`). ``samples_per_tick`` K: the estimator's rate is
     ``K / period_s``. ``latency_s``: the newest point's age (None: the module default,
     from the client's ``rate_hz``). ``batch`` must be 1 (one person: the hardware path is not
     batched); ``clock``: the wall clock (tests inject a fake one).
@@ -110,7 +129,7 @@ class LiveImuSource(LeafSystem):
         size = len(LEGS) * samples_per_tick * IMU_SIZE
         self._imu = self.DeclareDiscreteState(np.full(size, np.nan))
         self._age = self.DeclareDiscreteState(np.array([math.inf]))
-        self._timing = self.DeclareDiscreteState(np.array([math.nan, 0.0, 0.0, 0.0]))
+        self._timing = self.DeclareDiscreteState(np.array([math.nan, 0.0, 0.0, 0.0, 0.0]))
         # per foot the first grid index of its last window (NaN: none yet); then the simulated
         # time of the last latch
         self._grid = self.DeclareDiscreteState(np.array([math.nan] * len(LEGS) + [-math.inf]))
@@ -139,6 +158,7 @@ class LiveImuSource(LeafSystem):
         values = state.get_mutable_discrete_state()
         grid = context.get_discrete_state(self._grid).value().copy()
         regrids = context.get_discrete_state(self._timing).GetAtIndex(3)
+        moves = context.get_discrete_state(self._timing).GetAtIndex(4)
         previous = context.get_discrete_state(self._imu).value().reshape(len(LEGS), k, IMU_SIZE)
         due = math.floor((now - self.latency_s()) * self.rate_hz)  # the newest point's index
         again = context.get_time() == grid[-1]  # primed, then periodic: the same window
@@ -154,14 +174,26 @@ class LiveImuSource(LeafSystem):
             else:
                 start = first + k
                 lag = (due - (start + k - 1)) * step  # > 0: the window is behind its time
-                still = bool(np.all(np.linalg.norm(previous[i, :, 3:], axis=1) < STILL_RAD_S))
+                still = _still(previous[i])
                 if lag > MAX_BEHIND_S:
                     regrids += 1.0
                     start = due - k + 1
                 elif still and lag > REGRID_S:
-                    start += 1  # a still foot's sample skipped: catching up
+                    # catching up: the window's first sample skipped if it is still too (it
+                    # has arrived: the window is behind its time)
+                    samples, arrival, stats = self._client.resample(
+                        (start + np.arange(k + 1)) * step)
+                    feet = np.asarray(samples, dtype=float).reshape(k + 1, len(LEGS), IMU_SIZE)
+                    skip = _still(feet[:1, i])
+                    out[i] = feet[1:, i] if skip else feet[:k, i]
+                    start += int(skip)
+                    moves += float(skip)
+                    grid[i] = start
+                    newest_t = max(newest_t, (start + k - 1) * step)
+                    continue
                 elif still and lag < -REGRID_S:
-                    start -= 1  # a still foot's sample repeated: waiting
+                    start -= 1  # a still foot's last sample repeated: waiting
+                    moves += 1.0
             times = (start + np.arange(k)) * step
             samples, arrival, stats = self._client.resample(times)
             out[i] = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)[:, i]
@@ -172,6 +204,6 @@ class LiveImuSource(LeafSystem):
         values.get_mutable_vector(self._grid).SetFromVector(grid)
         missing = float(getattr(stats, "not_arrived", 0) + getattr(stats, "gap", 0))
         values.get_mutable_vector(self._timing).SetFromVector(
-            [now - newest_t, missing, float(getattr(stats, "late", 0)), regrids])
+            [now - newest_t, missing, float(getattr(stats, "late", 0)), regrids, moves])
         if arrival == arrival:  # not NaN: a sample has arrived
             values.get_mutable_vector(self._age).SetAtIndex(0, now - arrival)

@@ -82,3 +82,42 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
     assert ok.mean() > 0.85  # valid 90-95 % of the time on the walker (docs/imu.md)
     # within a few mm: the docs' walker rows give a 4-5 mm swing RMSE
     assert np.sqrt(np.mean((late[ok] - ref[ok]) ** 2)) < 0.008
+
+
+def test_walk_at_init_walks_while_the_stimulator_is_initialised_and_stands_when_stopped(
+) -> None:
+    # a run with a static pose (fesdiagram run --imu): its pre-flight initialises and stops
+    # the stimulator (Ml_init, Ml_stop) before the run records the pose, so the participant
+    # must stand again at the stop, or the "static pose" is a walk (it was, before this rule:
+    # the estimators then started at the first stance)
+    from fesdiagram.lab.sim_lab import _Output
+
+    scenario = load_scenario(text="speed_m_s: 1.2\nimu: {preset: mtw_awinda}\n")
+    lab, _fake = sim_lab_of_scenario(scenario, "fesdiagram-sim-lab-at-init-" +
+                                     uuid.uuid4().hex[:8], seed=3)
+    device = [_Output("idle")]
+    lab._device = lambda: device[0]
+    assert "standing until Ml_init" in lab.command("walk at-init")[0]
+    for _ in range(5):
+        lab.tick()
+    assert lab.mode == "stand"  # idle: standing
+    device[0] = _Output("initialized")  # the pre-flight's check: Ml_init ...
+    for _ in range(20):
+        lab.tick()
+    walker = lab._walker
+    assert lab.mode == "walk" and walker is not None and walker._ticks == 20
+    device[0] = _Output("idle")  # ... then Ml_stop: standing again, the walker kept
+    lab.tick()
+    assert lab.mode == "stand" and lab._walker is None
+    rest = lab.imu.reading(None, 0.0)  # what a shoe at rest reads: g up
+    assert np.all(np.abs(np.linalg.norm(rest[:, :3], axis=1) - GRAVITY_M_S2) < 0.2)
+    for _ in range(5):
+        lab.tick()
+    assert lab.mode == "stand"
+    device[0] = _Output("initialized")  # the run's Ml_init: the walker from its start
+    lab.tick()
+    assert lab.mode == "walk" and lab._walker is walker and walker._ticks == 1
+    device[0] = _Output("running", ())  # stimulating: walking on
+    for _ in range(3):
+        lab.tick()
+    assert lab.mode == "walk" and walker._ticks == 4

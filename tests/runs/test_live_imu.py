@@ -51,8 +51,20 @@ def test_the_hardware_station_and_controller_carry_the_live_imu() -> None:
     assert "live_imu_source" in names
     assert built.controller.GetInputPort("imu").size() == 12
     keys = {c.key for c in built.columns}
-    assert {"imu_age_s", "imu_timing", "right/imu_clearance_m",
+    assert {"imu_age_s", "imu_timing", "imu_samples", "right/imu_clearance_m",
             "right/marker_clearance_m"} <= keys
+    # the scenario file's station is the simulated walker, the run's the lab: its estimators
+    # start from nothing known (the first stance, or the static pose the runner applies), not
+    # from the simulated walker's prelude (they did before 2026-12-24: a filter 3.7 m down
+    # the belt at its speed, and a static pose stepped on from there re-anchored)
+    from systems.imu import estimator_kernel as ek
+
+    for leg in ("left", "right"):
+        estimator = built.controller.GetSubsystemByName(f"imu_clearance_{leg}")
+        status = estimator.GetOutputPort("status").Eval(
+            estimator.GetMyContextFromRoot(built.diagram.CreateDefaultContext()))
+        assert status[3] == ek.FLAG_NOT_INITIALISED
+        assert np.array_equal(estimator._x0, estimator._x_fresh, equal_nan=True)
 
 
 def _pose(rng: np.random.Generator, n: int, turn_rad_s: float) -> np.ndarray:

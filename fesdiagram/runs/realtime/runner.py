@@ -302,6 +302,7 @@ class RealtimeRun:
     def _start_imu(self) -> None:
         """The IMU client, its first sample and the static pose the estimators start from
         (``fesdiagram/runs/realtime/imu_start.py``)."""
+        from fesdiagram.logs.keys import IMU_PRELUDE_KEY
         from fesdiagram.runs.realtime.imu_start import (
             STATIC_POSE_S,
             apply_prelude,
@@ -317,6 +318,8 @@ class RealtimeRun:
         prelude, note = static_prelude(record_static_pose(self.imu_client, rate), rate)
         if prelude is not None:
             apply_prelude(self.built.controller, self.root, prelude)
+            # what the estimators started from, so the log re-runs them (imu_samples)
+            self._log_kwargs["static"][IMU_PRELUDE_KEY] = prelude
         self.status.note(note)
 
     def _open_log(self) -> None:

@@ -15,6 +15,7 @@ import pylsl
 import pytest
 
 from systems.imu.live_source import LATENCY_MARGIN_S, REGRID_S, LiveImuSource
+from systems.imu.spec import GRAVITY_M_S2
 from systems.mocap.lsl_imu import (
     IMU_CHANNEL_LABELS,
     ImuResampler,
@@ -170,13 +171,18 @@ def test_client_places_samples_by_their_lsl_stamps_and_the_clock_offset() -> Non
     assert arrival <= time.monotonic() and stats.gap == 0
 
 
+_GRID = 3
+"""The source's discrete-state group holding each foot's window start (grid index)."""
+
+
 class _GridClient:
     """A client whose samples (a linear signal at ``rate`` Hz) have arrived up to
     ``now - transport_s`` of a fake clock."""
 
     def __init__(self, rate: float, now: list[float], transport_s: float = 0.001,
-                 still: bool = False) -> None:
+                 still: bool = False, moves_at: float = math.inf) -> None:
         self.still = still
+        self.moves_at = moves_at  # a still foot's first moving sample [fake clock s]
         self.rate_hz = rate
         self.now = now
         self.transport_s = transport_s
@@ -189,8 +195,9 @@ class _GridClient:
         while not self.stalled and self.next_n / self.rate_hz <= self.now[0] - self.transport_s:
             t = np.array([self.next_n / self.rate_hz])
             values = _linear(t)
-            if self.still:  # the gyroscopes read 0
-                values[:, [3, 4, 5, 9, 10, 11]] = 0.0
+            if self.still and t[0] < self.moves_at:  # at rest: g up, the gyroscopes 0
+                values[:, [0, 1, 3, 4, 5, 6, 7, 9, 10, 11]] = 0.0
+                values[:, [2, 8]] = GRAVITY_M_S2
             self.resampler.add(t, values)
             self.next_n += 1
         self.asked.append(np.array(times))
@@ -218,13 +225,13 @@ def test_live_source_windows_tile_the_grid_within_the_latency_bound(rate_in: flo
             times = client.asked[leg - 2]
             np.testing.assert_allclose(out[leg], _linear(times)[:, 6 * leg:6 * leg + 6],
                                        atol=1e-9)
-        lat, missing, late, regrids = timing.Eval(context)
+        lat, missing, late, regrids, moves = timing.Eval(context)
         # the newest point's age: latency_s +- REGRID_S, plus one grid step
         assert latency - REGRID_S - 0.01 / k <= lat <= latency + REGRID_S + 0.01 / k + 1e-9
     # a moving foot's windows are contiguous: nothing skipped or repeated
     steps = np.diff(np.concatenate(client.asked[::2]))
     np.testing.assert_allclose(steps, 0.01 / k, atol=1e-9)
-    assert missing == 0 and late == 0 and regrids == 0
+    assert missing == 0 and late == 0 and regrids == 0 and moves == 0
 
 
 @pytest.mark.parametrize("still", [False, True])
@@ -234,22 +241,51 @@ def test_a_late_window_catches_up_only_while_its_foot_is_still(still: bool) -> N
     source = LiveImuSource(client, 1, clock=lambda: now[0])
     context = source.CreateDefaultContext()
     timing = source.GetOutputPort("imu_timing")
+    emitted = []  # the left foot's window, its first grid index (the block's state)
     for tick in range(40):
         # the ticks stall for 60 ms at tick 10 (then keep the late schedule)
         now[0] = 1000.0 + 0.01 * tick + (0.06 if tick >= 10 else 0.0)
         context.SetTime(0.01 * tick)
         source.ExecuteForcedEvents(context)
+        emitted.append(context.get_discrete_state(_GRID).value()[0])
         if tick == 10:
             assert timing.Eval(context)[0] > source.latency_s() + 0.05  # behind its time
-    steps = np.diff(np.concatenate(client.asked[::2]))
+    steps = np.diff(emitted) * 0.01
     lat = timing.Eval(context)[0]
     if still:  # one still sample skipped per tick until it is within REGRID_S again
         assert lat <= source.latency_s() + REGRID_S + 0.01
         assert 4 <= np.sum(steps > 0.015) <= 6
+        assert timing.Eval(context)[4] == 2 * np.sum(steps > 0.015)  # both feet's skips
     else:  # a moving foot's samples stay contiguous: the latency waits for a foot flat
         np.testing.assert_allclose(steps, 0.01, atol=1e-9)
         assert lat > source.latency_s() + 0.05
+        assert timing.Eval(context)[4] == 0
     assert timing.Eval(context)[3] == 0  # no jump
+
+
+def test_a_late_window_never_skips_the_sample_a_foot_starts_moving_in() -> None:
+    # the foot is still up to the stall and pushes off in the very sample a catch-up would
+    # skip: still in the last window is not enough, the skipped sample must be still too
+    # (a push-off sample lost to the strapdown is 0.1-0.3 m/s of velocity)
+    now = [1000.0]
+    client = _GridClient(100.0, now, still=True)
+    source = LiveImuSource(client, 1, clock=lambda: now[0])
+    context = source.CreateDefaultContext()
+    timing = source.GetOutputPort("imu_timing")
+    emitted = []
+    for tick in range(40):
+        now[0] = 1000.0 + 0.01 * tick + (0.06 if tick >= 10 else 0.0)
+        context.SetTime(0.01 * tick)
+        source.ExecuteForcedEvents(context)
+        if tick == 5:  # the first sample after tick 9's window moves (not yet streamed)
+            client.moves_at = client.asked[-2][-1] + 0.05 - 1e-9
+            assert client.next_n / 100.0 < client.moves_at
+        emitted.append(context.get_discrete_state(_GRID).value()[0])
+    # the catch-up asked for the candidate (k + 1 points) and kept it: contiguous windows
+    assert len(client.asked[20]) == 2
+    np.testing.assert_array_equal(np.diff(emitted), 1.0)
+    assert timing.Eval(context)[4] == 0  # nothing skipped or repeated
+    assert timing.Eval(context)[0] > source.latency_s() + 0.05  # still behind: it waits
 
 
 def test_live_source_puts_a_stalled_window_back_and_says_so() -> None:
@@ -278,7 +314,7 @@ def test_live_source_puts_a_stalled_window_back_and_says_so() -> None:
     now[0] += 0.5  # the loop stalled for half a second: the window is put back, not queued
     context.SetTime(0.3)
     source.ExecuteForcedEvents(context)
-    lat, missing, _late, regrids = timing.Eval(context)
+    lat, missing, _late, regrids, _moves = timing.Eval(context)
     # both feet's windows jumped (more than MAX_BEHIND_S behind)
     assert regrids == 2 and lat == pytest.approx(source.latency_s(), abs=0.011)
     assert missing >= 15 and np.isfinite(imu.Eval(context)).all()
