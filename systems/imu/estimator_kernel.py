@@ -56,7 +56,8 @@ ES_ANCHOR = ES_STANCE + 1  # 1: the next stance re-anchors (after a fault)
 ES_STANCES = ES_ANCHOR + 1  # stance samples seen (all time)
 ES_COLD = ES_STANCES + 1  # 1: in the stance that re-anchored (until SWING_MIN_S unaided)
 ES_FRESH = ES_COLD + 1  # 1: from a re-anchoring until the next stance after it is accepted
-ES_OUT_C = ES_FRESH + 1
+ES_REFUSED = ES_FRESH + 1  # consecutive still, flat samples the stance gates refused
+ES_OUT_C = ES_REFUSED + 1
 ES_OUT_VALID = ES_OUT_C + 1
 ES_OUT_SD = ES_OUT_VALID + 1
 ES_OUT_FLAGS = ES_OUT_SD + 1
@@ -853,7 +854,22 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int, sole: np.ndar
                 x[ES_COLD] = 1.0
                 x[ES_FRESH] = 1.0
         if stance:
-            stance = _stance_updates(x, p, f, w, sole, not anchored)
+            accepted = _stance_updates(x, p, f, w, sole, not anchored)
+            if not accepted and _flat_at_rest(x, p, fbar):
+                # the foot is still and flat by its own readings, and the filter's velocity,
+                # tilt or height is not where a foot flat puts it: the filter is off, not the
+                # foot (a swing integrated wrong); after a detector window of them, the
+                # zero-velocity update counts as missed and the next such sample re-anchors
+                x[ES_REFUSED] += 1.0
+                if x[ES_REFUSED] >= p[EP_WINDOW]:
+                    x[ES_ANCHOR] = 1.0
+            else:
+                x[ES_REFUSED] = 0.0
+            stance = accepted
+        else:
+            x[ES_REFUSED] = 0.0
+    else:
+        x[ES_REFUSED] = 0.0
     if stance:
         if x[ES_COLD] == 0.0:  # a stance after the re-anchored one's swing: tilt learnt
             x[ES_FRESH] = 0.0
@@ -896,6 +912,8 @@ def estimator_tick(
             if x[ES_UNAIDED] > p[EP_MAX_UNAIDED]:
                 flags |= FLAG_ZUPT_MISSED
                 x[ES_ANCHOR] = 1.0
+            elif x[ES_ANCHOR] != 0.0 and x[ES_SAT] == 0.0 and x[ES_LOST] == 0.0:
+                flags |= FLAG_ZUPT_MISSED  # a still foot's stance refused (ES_REFUSED)
             if not (sd <= p[EP_MAX_SD]):
                 flags |= FLAG_DRIFT
             if x[ES_SAT] != 0.0:

@@ -57,8 +57,10 @@ def test_an_imu_beside_the_markers_changes_no_bit_of_the_marker_run(marker_run) 
     # every key of the marker run is the same bit for bit (the IMU only watches) ...
     assert set(marker_run) <= set(beside)
     assert _differing(marker_run, beside) == []
-    # ... and the IMU's keys are added, the markers' clearance beside equal to the used one
-    assert set(beside) - set(marker_run) == imu_keys
+    # ... and the IMU's keys are added (its signals and what its estimators read), the
+    # markers' clearance beside equal to the used one
+    assert set(beside) - set(marker_run) == imu_keys | {"imu_samples"}
+    assert beside["imu_samples"].shape == (len(beside["t"]), 12)  # 2 feet x 1 sample x 6
     for leg in LEGS:
         np.testing.assert_array_equal(beside[f"{leg}/marker_clearance_m"],
                                       beside[f"{leg}/clearance_m"])

@@ -178,6 +178,37 @@ def test_no_stance_for_too_long_is_a_missed_zero_velocity_update() -> None:
     assert np.all(flags[last + 101:] & FLAG_ZUPT_MISSED) and not estimate[last + 101:, 1].any()
 
 
+def test_a_still_foot_flat_the_gates_refuse_re_anchors_in_that_stance() -> None:
+    # one swing integrated wrong (2 m/s^2 too much along the sensor's x for the whole swing,
+    # as the walker's instantaneous toe scuffs give: 0.8 m/s off at the next foot flat): the
+    # foot then rests flat by its own readings but its velocity fails the gate. The filter is
+    # off, not the foot: after one detector window of such samples the zero-velocity update
+    # counts as missed and the next one re-anchors, in that same stance, instead of after
+    # max_unaided_s (1.5 s, the next stance but one)
+    sw = synthetic_walk(MTW_AWINDA, strides=8, seed=5)
+    start, end = _swing_ticks(sw, 4)
+    imu = sw.imu.copy()
+    imu[start:end, 0] += 2.0
+    estimate, status = sw.estimator().run(imu)
+    flags = status[:, 3].astype(int)
+    clean, clean_status = sw.estimator().run(sw.imu)
+    assert not np.any(clean_status[3 * 100:, 3].astype(int) & (FLAG_ZUPT_MISSED
+                                                               | FLAG_REANCHORED))
+    flat = int(np.flatnonzero(clean_status[end:, 0] > 0)[0]) + end  # the next foot flat
+    missed = np.flatnonzero(flags[end:] & FLAG_ZUPT_MISSED) + end
+    assert len(missed) and missed[0] - flat <= 5  # within the detector window or two
+    assert np.all(missed < flat + 10)  # shown until the re-anchoring, not for 1.5 s
+    anchored = int(np.flatnonzero(flags[end:] & FLAG_REANCHORED)[0]) + end
+    assert anchored == missed[-1] + 1  # the next still sample re-anchored the strapdown
+    assert status[anchored, 0] == 1.0  # an accepted stance sample, in that foot flat
+    # the re-anchored stride is invalid (its tilt one stance's window); the stride after
+    # the next accepted stance valid again, and accurate
+    then_start, then_end = _swing_ticks(sw, 6)
+    assert estimate[then_start:then_end, 1].all()
+    err = estimate[then_start:then_end, 0] - sw.true_clearance_m[then_start:then_end]
+    assert np.nanmax(np.abs(err)) < 0.005
+
+
 def test_batch_of_three_equals_three_solo_estimators_bit_for_bit() -> None:
     walks = [
         synthetic_walk(MTW_AWINDA, strides=4, seed=10),
