@@ -101,8 +101,15 @@ def report(path: Path) -> None:
         print(f"IMU grid latency p50 {1e3 * np.median(lat):.1f} ms, max {1e3 * lat.max():.1f} ms;"
               f" points missing {int(log['imu_missing_points'][-1])}, late samples "
               f"{int(log['imu_late_samples'][-1])}, windows put back "
-              f"{int(log['imu_regrids'][-1])} (of {len(t)} ticks); imu_age p99 "
+              f"{int(log['imu_regrids'][-1])}, still samples skipped or repeated "
+              f"{int(log['imu_window_moves'][-1]) if 'imu_window_moves' in log else 'n/a'} "
+              f"(of {len(t)} ticks); imu_age p99 "
               f"{1e3 * np.percentile(log['imu_age_s'], 99):.1f} ms")
+    for leg in ("left", "right"):  # each re-anchored stride (flag 32): where it starts
+        flags = log[f"{leg}/imu_flags"].astype(int)
+        starts = np.flatnonzero(np.diff(np.r_[0, (flags & 32) > 0].astype(int)) == 1)
+        print(f"{leg}: re-anchored strides start at {', '.join(f'{t[i]:.2f}' for i in starts)}"
+              f" s (the start-up's is the first)")
     for leg in ("left", "right"):
         imu, markers = log[f"{leg}/imu_clearance_m"], log[f"{leg}/marker_clearance_m"]
         heel = t[log[f"{leg}/heel_strike"] > 0]

@@ -193,8 +193,17 @@ class TreadmillWalker:
 
     def foot_kinematics(self) -> np.ndarray:
         """The shoes' motion (2, 18) one tick before the markers of the last step
-        (``systems/plant/foot_kinematics.py``; NaN after the first step)."""
-        return np.array(self._feet.Eval(self._context)).reshape(2, -1)
+        (``systems/plant/foot_kinematics.py``), NaN for the first :data:`~systems.imu.
+        kinematics.UNSEEN_S` after a (re)start: the walker starts mid-stride, a jump from
+        standing (or from another stride) that no foot makes, so its IMUs read nothing there,
+        as a sensor that lost its link would, and the estimators take it as a dropout (a
+        shorter gap they would bridge, integrating the jump as motion)."""
+        from systems.imu.kinematics import UNSEEN_S
+
+        rows = np.array(self._feet.Eval(self._context)).reshape(2, -1)
+        if self._ticks <= round(UNSEEN_S / CONTROL_PERIOD_S):
+            rows[:] = np.nan
+        return rows
 
     def true_clearance_m(self) -> np.ndarray:
         """Ground truth (left, right) [m], for checks only (the stream carries markers)."""

@@ -143,6 +143,12 @@ class LiveImuSource(LeafSystem):
     def client(self) -> ImuClient:
         return self._client
 
+    def window_start(self, context: Context) -> int | None:
+        """The grid index of the first point of the earliest foot's last window (None before
+        the first latch): where the estimators' samples from this source begin."""
+        grid = context.get_discrete_state(self._grid).value()[:len(LEGS)]
+        return None if np.isnan(grid).any() else int(grid.min())
+
     def latency_s(self) -> float:
         """The newest point's nominal age [s] (module docstring)."""
         if self._latency is not None:

@@ -62,10 +62,11 @@ def test_sim_lab_publishes_the_shoes_imus_and_the_estimator_follows_the_walk() -
         assert lab.command("walk")[0].startswith("ok walk") and lab._walker is walker
         assert walker._ticks == 0  # from its initial state
     fake.stop()
-    # NaN samples while the shoes' motion is unknown (foot_kinematics needs four poses and
-    # the one after them), then every sample known
+    # NaN samples for the unseen 0.1 s after the walker starts (mid-stride: a jump from
+    # standing no foot makes, a dropout for the estimators; foot_kinematics' own first
+    # unknown rows are within it), then every sample known
     unknown = int(np.isnan(walking).any(axis=1).sum())
-    assert 1 <= unknown <= 4 and np.isfinite(walking[unknown:]).all()
+    assert unknown == 10 and np.isnan(walking[:10]).all() and np.isfinite(walking[10:]).all()
     # in swing the shoe turns about its pitch axis (sensor y) at several rad/s
     assert np.abs(walking[unknown:, 4]).max() > 4.0 and np.abs(walking[unknown:, 10]).max() > 4.0
     # the right shoe's estimator, started by the static pose (the samples as a prelude, then

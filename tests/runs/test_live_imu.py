@@ -87,3 +87,49 @@ def test_a_still_static_pose_starts_the_estimators_and_a_moving_one_does_not() -
     moving, note = static_prelude(_pose(rng, 200, 0.5), 100.0)  # a foot turning: not still
     assert moving is None and "not still" in note
     assert math.isfinite(float(note.split("speed ")[1].split(" ")[0]))
+
+
+class _PoseClient:
+    """A client whose samples are ``values`` on the 100 Hz grid from index ``first`` on."""
+
+    def __init__(self, values: np.ndarray, first: int) -> None:
+        self.values, self.first = values, first
+
+    def resample(self, times: np.ndarray):
+        index = np.round(np.asarray(times) * 100.0).astype(int) - self.first
+        return self.values[index], 0.0, None
+
+
+def test_the_samples_after_the_pose_up_to_the_first_step_are_given_not_an_unseen_gap() -> None:
+    from fesdiagram.runs.realtime.imu_start import MAX_BRIDGE_S, StaticPose, bridge_samples
+    from systems.ground_plane import GroundPlane
+    from systems.imu.clearance_estimator import ImuClearanceEstimator
+    from systems.imu.config import ImuConfig
+    from systems.imu.estimator_kernel import FLAG_DROPOUT, FLAG_REANCHORED
+    from systems.imu.spec import MTW_AWINDA
+    from systems.shoe import ShoeModel
+
+    rng = np.random.default_rng(2)
+    stream = _pose(rng, 400, 0.0)  # standing for 4 s, from grid index 10_000 on
+    client = _PoseClient(stream, 10_000)
+    pose = StaticPose(stream[:200], 10_000, 100.0)  # the 2 s pose
+    # the run's first window starts 0.8 s after the pose (side check, Ml_init): those 80
+    # points are given to the estimators, exactly the stream's
+    bridge = bridge_samples(client, pose, 10_280)
+    np.testing.assert_array_equal(bridge, stream[200:280])
+    prelude, note = static_prelude(pose.samples, 100.0, bridge)
+    assert prelude.shape == (2, 280, 6) and np.isfinite(prelude).all()
+    assert "0.80 s up to the first step, seen" in note
+    # a participant standing until the run starts: never a dropout, never re-anchored (the
+    # unseen gap made the first stance re-anchor and its stride invalid)
+    shoe = ShoeModel.default("right")
+    for start, flagged in ((prelude, False), (static_prelude(pose.samples, 100.0)[0], True)):
+        estimator = ImuClearanceEstimator(shoe, GroundPlane.from_slope(0.0), "right",
+                                          ImuConfig().sensor_mount(shoe), MTW_AWINDA,
+                                          prelude_imu=start[1][None])
+        _, status = estimator.run(stream[280:, 6:])
+        flags = status[:, 3].astype(int)
+        assert bool(np.any(flags & (FLAG_DROPOUT | FLAG_REANCHORED))) == flagged
+    # none to give, or more than the client keeps: the unseen step
+    assert bridge_samples(client, pose, 10_200) is None
+    assert bridge_samples(client, pose, 10_200 + int(MAX_BRIDGE_S * 100) + 1) is None

@@ -198,6 +198,7 @@ class RealtimeRun:
         self.client = devices.client
         self.backend = devices.backend
         self.imu_client = imu_client
+        self._imu_pose: Any = None  # the static pose (_start_imu), then the estimators
         self.built = make_diagram(scenario, setup=self.setup, geometry=geometry, devices=devices)
         self.diagram = self.built.diagram
         self.source = self.built.station.GetSubsystemByName("live_marker_source")
@@ -291,6 +292,7 @@ class RealtimeRun:
         if self.imu_client is not None:  # its first tick's samples and a fresh age
             imu = self.built.station.GetSubsystemByName("live_imu_source")
             imu.ExecuteForcedEvents(imu.GetMyMutableContextFromRoot(self.root), publish=False)
+            self._start_imu_estimators(imu)
         self._open_log()
         self.status.note(f"scheduling: {self.grant.note}")
         if self.pacing == "wall":
@@ -302,20 +304,33 @@ class RealtimeRun:
     def _start_imu(self) -> None:
         """The IMU client, its first sample and the static pose the estimators start from
         (``fesdiagram/runs/realtime/imu_start.py``)."""
-        from fesdiagram.logs.keys import IMU_PRELUDE_KEY
         from fesdiagram.runs.realtime.imu_start import (
             STATIC_POSE_S,
-            apply_prelude,
             record_static_pose,
             start_imu,
-            static_prelude,
         )
 
         start_imu(self.imu_client)
         # the pose on the estimators' grid (the stream's own rate may differ: lsl_imu.py)
         rate = float(self.built.station.GetSubsystemByName("live_imu_source").rate_hz)
         self.status.note(f"imu: stand still: static pose of {STATIC_POSE_S:g} s")
-        prelude, note = static_prelude(record_static_pose(self.imu_client, rate), rate)
+        self._imu_pose = record_static_pose(self.imu_client, rate)
+
+    def _start_imu_estimators(self, source: Any) -> None:
+        """Start the IMU estimators from the static pose and the samples after it up to the
+        live source's first window (primed), or at their first stance when the pose was not
+        still (``fesdiagram/runs/realtime/imu_start.py``)."""
+        from fesdiagram.logs.keys import IMU_PRELUDE_KEY
+        from fesdiagram.runs.realtime.imu_start import (
+            apply_prelude,
+            bridge_samples,
+            static_prelude,
+        )
+
+        pose = self._imu_pose
+        first = source.window_start(source.GetMyContextFromRoot(self.root))
+        bridge = None if first is None else bridge_samples(self.imu_client, pose, first)
+        prelude, note = static_prelude(pose.samples, pose.rate_hz, bridge)
         if prelude is not None:
             apply_prelude(self.built.controller, self.root, prelude)
             # what the estimators started from, so the log re-runs them (imu_samples)
