@@ -9,17 +9,20 @@ which the controller's clearance, the IMU's, was valid): both TAs stimulated; th
 live grid's latency at its stated bound with no window jumped; 0 missed deadlines unless the
 simulated lab itself stalled (its `stats`), when the recording is tried again (at most 3
 times), as `tests/lab/test_lab_rehearsal.py` does for markers. A second re-anchoring mid-run
-(a leg invalid for 1-3 s after a refused stance: 2 of 9 runs on the shared VM and once on a
-clean-CI machine) is the estimator's known limit (docs/imu.md, "What is still missing"): such
-a run is tried again too, and the test fails when all attempts show it.
+(about 1 run in 4, always the left leg at the same stride, 10.8 s) is the walker's toe
+scuffing the belt 20-30 ms after lift-off, turned up about the ankle in one tick: an IMU signal
+no foot gives, a swing read 40-70 mm high, the next stance refused and re-anchored
+(docs/imu.md, "In the loop", diagnosed from the logged `imu_samples`): such a run is tried
+again too, and the test fails when all attempts show it.
 
 The start-up, left out by its mechanism, not by a time cut (docs/imu.md, "In the loop"): the
-walker starts mid-stride after the static pose (a jump no foot makes), so the step into
-walking is unseen (flag 16, dropout) until each leg's first stance, which re-anchors the
-strapdown cold, and the stride from it to the next accepted stance is the re-anchored stride
-(flag 32): its tilt is one stance's accelerometer window, 0.7-2.7 deg off on the walker. Each
-leg must have exactly that one re-anchored stride, starting at its first stance; every other
-tick counts.
+run records its static pose standing and its estimators see every sample from it on, but
+the walker starts mid-stride (a jump no foot makes: sim-lab's IMUs read NaN for its first
+0.1 s), so the step into walking is unseen (flag 16, dropout) until each leg's first stance,
+which re-anchors the strapdown, and the stride from it to the next accepted stance is the
+re-anchored stride (flag 32): its tilt is one stance's accelerometer window, 0.7-2.7 deg off
+on the walker. Each leg must have exactly that one re-anchored stride, starting at its first
+stance; every other tick counts.
 """
 
 from __future__ import annotations
@@ -129,9 +132,9 @@ def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: P
         if completed and summary.missed_deadlines == 0 and _one_reanchoring_per_leg(logs[0]):
             break
         # a missed deadline is tried again only when the simulated lab itself stalled (the
-        # host, not the code); a second re-anchoring mid-run is the estimator's known limit
-        # (about 1 run in 4 on the shared VM, docs/imu.md "What is still missing"): tried
-        # again too, and the test fails when every attempt shows it
+        # host, not the code); a second re-anchoring mid-run is the walker's instantaneous
+        # toe scuff (about 1 run in 4, docs/imu.md "In the loop"): tried again too, and the
+        # test fails when every attempt shows it
         second = completed and not _one_reanchoring_per_leg(logs[0])
         assert stalled or second, f"the run failed with no stall of the simulated lab:\n" \
                                   f"{run.stdout}\n{run.stderr[-3000:]}"
@@ -141,6 +144,9 @@ def test_closed_loop_on_the_imu_rehearsed_against_sim_lab(lab: _Lab, tmp_path: P
     assert "end:  completed" in run.stdout
     # the run said which mount its estimators use (no session file: the scenario's)
     assert "imu mount: the scenario's imu.mount" in run.stderr
+    # ... and started them from its static pose, standing (sim-lab stands until the run's
+    # Ml_init), with the samples after it up to the first step
+    assert "up to the first step, seen: the estimators start from it" in run.stderr
     log = np.load(logs[0])
     # both TAs stimulated (the OL trapezoid left, the assist-as-needed loop on the IMU right)
     assert min(summary.ta_charge_mc) > 0.0, summary
