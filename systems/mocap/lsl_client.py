@@ -19,6 +19,7 @@ import numpy as np
 
 from systems.markers import FIRST_LAYOUT_LABELS, MARKER_LABELS, MARKER_PORT_SIZE
 from systems.mocap.frame_mapping import FrameMapper
+from systems.mocap.lsl_library import check_inlet_args
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 _UNITS = {
@@ -118,10 +119,7 @@ class LslMarkerClient(BackgroundMarkerClient):
         poll_timeout_s: float = 0.02,
     ) -> None:
         super().__init__()
-        if not stream_name:
-            raise ValueError("stream_name: got an empty name")
-        if not resolve_timeout_s > 0.0:
-            raise ValueError(f"resolve_timeout_s: got {resolve_timeout_s}, must be > 0")
+        check_inlet_args(stream_name, resolve_timeout_s)
         self.stream_name = stream_name
         self._labels_override = list(channel_labels) if channel_labels is not None else None
         self._units_m = units_m

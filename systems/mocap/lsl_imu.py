@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from systems.markers import LEGS
+from systems.mocap.lsl_library import check_inlet_args
 from systems.mocap.marker_client import BackgroundMarkerClient
 
 IMU_CHANNEL_LABELS: tuple[str, ...] = tuple(
@@ -223,10 +224,7 @@ class LslImuClient(BackgroundMarkerClient):
                  lsl_clock: Callable[[], float] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__()
-        if not stream_name:
-            raise ValueError("stream_name: got an empty name")
-        if not resolve_timeout_s > 0.0:
-            raise ValueError(f"resolve_timeout_s: got {resolve_timeout_s}, must be > 0")
+        check_inlet_args(stream_name, resolve_timeout_s)
         self.stream_name = stream_name
         self.rate_hz = float("nan") if rate_hz is None else check_stream_rate(
             rate_hz, "rate_hz")

@@ -63,6 +63,15 @@ def pylsl() -> ModuleType:
     return module
 
 
+def check_inlet_args(stream_name: str, resolve_timeout_s: float) -> None:
+    """``ValueError`` naming the argument for an empty stream name or a resolve timeout that
+    is not positive (what :func:`open_inlet` needs; the clients check it when built)."""
+    if not stream_name:
+        raise ValueError("stream_name: got an empty name")
+    if not resolve_timeout_s > 0.0:
+        raise ValueError(f"resolve_timeout_s: got {resolve_timeout_s}, must be > 0")
+
+
 def open_inlet(stream_name: str, timeout_s: float) -> tuple[object, object]:
     """``(inlet, info)``: an inlet (1 s buffer, recovering after a network loss) on the LSL
     stream named ``stream_name``, and its full description; ``TimeoutError`` when no such
