@@ -10,8 +10,9 @@ live grid's latency at its stated bound with no window jumped; 0 missed deadline
 simulated lab itself stalled (its `stats`), when the recording is tried again (at most 3
 times), as `tests/lab/test_lab_rehearsal.py` does for markers. A second re-anchoring mid-run
 (about 1 run in 4, always the left leg at the same stride, 10.8 s) is the walker's toe
-scuffing the belt 20-30 ms after lift-off, turned up about the ankle in one tick: an IMU signal
-no foot gives, a swing read 40-70 mm high, the next stance refused and re-anchored
+scuffing the belt 20-30 ms after lift-off, turned up about the ankle in one tick: a turn and
+an impact within one 10 ms sample, which the strapdown cannot resolve, a swing read 40-70 mm
+high, the next stance refused and re-anchored
 (docs/imu.md, "In the loop", diagnosed from the logged `imu_samples`): such a run is tried
 again too, and the test fails when all attempts show it.
 
