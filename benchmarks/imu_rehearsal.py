@@ -1,6 +1,6 @@
 """The closed loop on a foot-worn IMU rehearsed against ``fesdiagram sim-lab`` (issue 28's check).
 
-    python benchmarks/imu_rehearsal.py [--seconds 40] [--out DIR]
+    python benchmarks/imu_rehearsal.py [--seconds 40] [--out DIR] [--markerless]
 
 Starts ``fesdiagram sim-lab`` (the protocol's OL + CL scenario, P01, 1.2 m/s level), builds its
 walker and parks it standing, then runs ``fesdiagram run --hardware --markers lsl:NAME --imu
@@ -49,8 +49,9 @@ class SimLab:
             return self.proc.stdout.readline().strip()
 
 
-def rehearse(seconds: float, out: Path) -> Path:
-    """One rehearsed recording; returns its log."""
+def rehearse(seconds: float, out: Path, markerless: bool = False) -> Path:
+    """One rehearsed recording (``markerless``: the run reads the IMU stream alone, gait
+    phase and clearance, ``docs/blocks/imu_gait_events.md``); returns its log."""
     name = "fesdiagram-imu-rehearsal-" + uuid.uuid4().hex[:6]
     lab = SimLab(name)
     try:
@@ -60,7 +61,8 @@ def rehearse(seconds: float, out: Path) -> Path:
             print("sim-lab:", lab.say(line))
         run = subprocess.Popen(
             [sys.executable, "-m", "fesdiagram.cli", "run", str(SCENARIO), "--hardware",
-             "--port", lab.port, "--markers", f"lsl:{name}", "--imu", f"lsl:{name}-imu",
+             "--port", lab.port, *([] if markerless else ["--markers", f"lsl:{name}"]),
+             "--imu", f"lsl:{name}-imu",
              "--participant", "P01", "--duration-s", f"{seconds:g}", "--yes", "--force-start",
              "--preflight-s", "1", "--out", str(out)],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
@@ -110,6 +112,13 @@ def report(path: Path) -> None:
         starts = np.flatnonzero(np.diff(np.r_[0, (flags & 32) > 0].astype(int)) == 1)
         print(f"{leg}: re-anchored strides start at {', '.join(f'{t[i]:.2f}' for i in starts)}"
               f" s (the start-up's is the first)")
+    if "run/markerless" in log:  # no reference: what the IMUs alone gave the controller
+        for leg in ("left", "right"):
+            drawn = np.diff(np.r_[0, log[f"{leg}/stimulated_cycle"] > 0].astype(int)) == 1
+            print(f"{leg}: {int(log[f'{leg}/toe_off'].sum())} toe-offs and "
+                  f"{int(log[f'{leg}/heel_strike'].sum())} heel strikes from the IMU; "
+                  f"{int(drawn.sum())} cycles drawn for stimulation")
+        return
     for leg in ("left", "right"):
         imu, markers = log[f"{leg}/imu_clearance_m"], log[f"{leg}/marker_clearance_m"]
         heel = t[log[f"{leg}/heel_strike"] > 0]
@@ -130,9 +139,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=40.0)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--markerless", action="store_true",
+                        help="the run without --markers: the foot IMUs alone")
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="imu-rehearsal-"))
-    report(rehearse(args.seconds, out))
+    report(rehearse(args.seconds, out, args.markerless))
 
 
 if __name__ == "__main__":
