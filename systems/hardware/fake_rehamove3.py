@@ -622,7 +622,7 @@ class FakeRehaMove3:
                     self._slave = None
                 continue
             if out and master >= 0:
-                _write_all(master, out)
+                _write_all(master, out, self._stop)
 
     def _serve_port(self) -> None:
         core = self.core
@@ -643,8 +643,10 @@ class FakeRehaMove3:
                 self._stop.wait(0.02)
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    while data:
+def _write_all(fd: int, data: bytes, stop: threading.Event) -> None:
+    """Write ``data`` to the non-blocking ``fd``, waiting while it is full, until written or
+    ``stop`` is set (a host that stopped reading never holds the serving thread past stop)."""
+    while data and not stop.is_set():
         try:
             n = os.write(fd, data)
         except BlockingIOError:
