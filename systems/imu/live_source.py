@@ -17,8 +17,8 @@ of a foot at rest does not change), i.e. within a foot flat, counted in ``window
 means every sample the move touches: the last window and, for a skip, the skipped sample itself
 (angular speed below :data:`STILL_RAD_S`, specific force within :data:`STILL_ACCEL_M_S2` of g):
 a foot still in one sample can be pushing off in the next, and a push-off sample skipped is
-lost to the strapdown (0.1-0.3 m/s of velocity: the next stance refused, a re-anchoring, as
-the rehearsal on a loaded host showed before this rule); one further behind than
+lost to the strapdown (10-30 m/s^2 for 10 ms: 0.1-0.3 m/s of velocity, enough for the next
+stance to be refused); one further behind than
 :data:`MAX_BEHIND_S` jumps (``regrids`` counted). So the newest point's age is within
 ``latency_s +- REGRID_S`` once a foot flat has passed, and never more than ``latency_s +
 MAX_BEHIND_S``: nothing is queued, no backlog can build up and stay. A time whose samples
