@@ -94,7 +94,10 @@ def run(args: argparse.Namespace) -> int:
     if not record_dir.is_dir():
         raise UserInputError(f"--record: folder {record_dir} does not exist")
 
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    # Ctrl-C and SIGTERM both end the serving, also when the shell that started it in the
+    # background left SIGINT ignored (a non-interactive shell's '&' does: Python then installs
+    # no handler of its own, and the fake would serve on through every Ctrl-C)
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     fake = FakeRehaMove3(params)
     try:
         fake.start()
@@ -116,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
             pass
     finally:
         fake.stop()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if fake._core is not None:
             path = fake.write_record(args.record)
             n = len(fake.commands)
