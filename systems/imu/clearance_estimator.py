@@ -41,7 +41,6 @@ computes (tested bit for bit).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -55,7 +54,7 @@ from systems.ground_plane import GroundPlane
 from systems.imu import estimator_kernel as ek
 from systems.imu.kinematics import IMU_SIZE
 from systems.imu.sensor import per_instance
-from systems.imu.spec import DEG, GRAVITY_M_S2, ImuSpec, SensorMount
+from systems.imu.spec import DEG, GRAVITY_M_S2, ImuSpec, SensorMount, check_ranges
 from systems.markers import check_leg
 from systems.shoe import ShoeModel, select_anterior_sole
 
@@ -71,11 +70,6 @@ FLAG_NAMES: dict[int, str] = {
     ek.FLAG_DROPOUT: "dropout",
     ek.FLAG_REANCHORED: "re-anchored stride",
 }
-
-
-def _check(name: str, value: float, low: float, high: float, unit: str) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and low <= value <= high):
-        raise ValueError(f"{name}: got {value!r}, must be in [{low:g}, {high:g}] {unit}")
 
 
 @dataclass(frozen=True)
@@ -150,8 +144,7 @@ class ImuClearanceParams:
     stance_contact: str = "lowest"
 
     def __post_init__(self) -> None:
-        for name, low, high, unit in _PARAM_RANGES:
-            _check(name, getattr(self, name), low, high, unit)
+        check_ranges(self, _PARAM_RANGES)
         if self.stance_contact not in STANCE_CONTACTS:
             raise ValueError(f"stance_contact: got {self.stance_contact!r}, allowed values are "
                              f"{STANCE_CONTACTS}")

@@ -18,7 +18,6 @@ et al. 2006; Mariani et al. 2013; Trojaniello et al. 2014 compare such rules).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,7 +28,7 @@ from systems.batch import per_instance, shared
 from systems.channels import CONTROL_PERIOD_S
 from systems.control_stages import check_offset
 from systems.imu import gait_events_kernel as kernel
-from systems.imu.spec import SensorMount
+from systems.imu.spec import SensorMount, check_ranges
 from systems.markers import check_leg
 
 OUTPUTS: tuple[str, ...] = (
@@ -104,10 +103,7 @@ class ImuGaitEventParams:
             ("min_swing_s", 0.0, 2.0, "s"), ("max_gap_s", 0.0, 1.0, "s"),
             ("max_swing_s", 0.3, 5.0, "s"),
         )
-        for name, lo, hi, unit in checks:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"{name}: got {value!r}, must be in [{lo:g}, {hi:g}] {unit}")
+        check_ranges(self, checks)
         k = self.rate_hz * self.period_s
         if abs(k - round(k)) > 1e-9 or round(k) < 1:
             raise ValueError(f"rate_hz: got {self.rate_hz}, must give a whole number of "

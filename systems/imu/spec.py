@@ -56,6 +56,15 @@ _ERROR_FIELDS: tuple[str, ...] = (
 )
 
 
+def check_ranges(obj: object, ranges: tuple[tuple[str, float, float, str], ...]) -> None:
+    """``ValueError`` naming the first field of ``obj`` (a parameters dataclass) that is not a
+    finite number within its ``(name, low, high, unit)`` range (the IMU blocks' parameters)."""
+    for name, low, high, unit in ranges:
+        value = getattr(obj, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and low <= value <= high):
+            raise ValueError(f"{name}: got {value!r}, must be in [{low:g}, {high:g}] {unit}")
+
+
 @dataclass(frozen=True)
 class ImuSpec:
     """Error figures of a 6-axis IMU, per axis, 1 sigma, SI units (module docstring).
