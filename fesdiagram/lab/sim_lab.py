@@ -46,6 +46,7 @@ import numpy as np
 
 from fesdiagram.lab.sim_lab_faults import LabFaults, belt_rotation, fault_command
 from systems.channels import CHANNELS, CONTROL_PERIOD_S, NUM_CHANNELS
+from systems.imu.kinematics import UNSEEN_S
 from systems.markers import LEGS, NUM_MARKERS, foot_marker_indices, marker_index
 from systems.plant.identification import IdentificationProtocol
 
@@ -72,6 +73,10 @@ LATE_GAP_S: float = 0.02
 """A gap between two published frames longer than this (two periods) counts as late: the host
 did not run the simulated lab on time (``stats`` reports them, so a rehearsal can tell a
 stalled simulated lab from a fault of the system under test)."""
+
+UNSEEN_TICKS = round(UNSEEN_S / CONTROL_PERIOD_S)
+"""Ticks after a walker (re)start whose IMU samples read NaN (``TreadmillWalker.
+foot_kinematics``): the jump to the walker's mid-stride start is no motion."""
 
 
 @dataclass(frozen=True)
@@ -198,10 +203,8 @@ class TreadmillWalker:
         standing (or from another stride) that no foot makes, so its IMUs read nothing there,
         as a sensor that lost its link would, and the estimators take it as a dropout (a
         shorter gap they would bridge, integrating the jump as motion)."""
-        from systems.imu.kinematics import UNSEEN_S
-
         rows = np.array(self._feet.Eval(self._context)).reshape(2, -1)
-        if self._ticks <= round(UNSEEN_S / CONTROL_PERIOD_S):
+        if self._ticks <= UNSEEN_TICKS:
             rows[:] = np.nan
         return rows
 

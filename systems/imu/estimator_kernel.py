@@ -843,6 +843,7 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int, sole: np.ndar
     for a in range(3):
         x[ES_PREV + a] = f[a]
         x[ES_PREV + 3 + a] = w[a]
+    refused = False
     if stance:
         anchored = x[ES_ANCHOR] != 0.0 or x[ES_UNAIDED] > p[EP_MAX_UNAIDED]
         if anchored:
@@ -855,21 +856,14 @@ def _sample(x: np.ndarray, p: np.ndarray, imu: np.ndarray, o: int, sole: np.ndar
                 x[ES_FRESH] = 1.0
         if stance:
             accepted = _stance_updates(x, p, f, w, sole, not anchored)
-            if not accepted and _flat_at_rest(x, p, fbar):
-                # the foot is still and flat by its own readings, and the filter's velocity,
-                # tilt or height is not where a foot flat puts it: the filter is off, not the
-                # foot (a swing integrated wrong); after a detector window of them, the
-                # zero-velocity update counts as missed and the next such sample re-anchors
-                x[ES_REFUSED] += 1.0
-                if x[ES_REFUSED] >= p[EP_WINDOW]:
-                    x[ES_ANCHOR] = 1.0
-            else:
-                x[ES_REFUSED] = 0.0
+            refused = not accepted and _flat_at_rest(x, p, fbar)
             stance = accepted
-        else:
-            x[ES_REFUSED] = 0.0
-    else:
-        x[ES_REFUSED] = 0.0
+    # a still foot, flat by its own readings, whose velocity, tilt or height the gates refuse:
+    # the filter is off, not the foot (a swing integrated wrong); after a detector window of
+    # them the zero-velocity update counts as missed and the next such sample re-anchors
+    x[ES_REFUSED] = x[ES_REFUSED] + 1.0 if refused else 0.0
+    if x[ES_REFUSED] >= p[EP_WINDOW]:
+        x[ES_ANCHOR] = 1.0
     if stance:
         if x[ES_COLD] == 0.0:  # a stance after the re-anchored one's swing: tilt learnt
             x[ES_FRESH] = 0.0

@@ -173,6 +173,7 @@ class LiveImuSource(LeafSystem):
         arrival, stats = math.nan, None
         for i in range(len(LEGS)):
             first = grid[i]
+            catch_up = False  # the window behind its time: its first sample may be skipped
             if first != first:
                 start = due - k + 1
             elif again:
@@ -184,27 +185,20 @@ class LiveImuSource(LeafSystem):
                 if lag > MAX_BEHIND_S:
                     regrids += 1.0
                     start = due - k + 1
-                elif still and lag > REGRID_S:
-                    # catching up: the window's first sample skipped if it is still too (it
-                    # has arrived: the window is behind its time)
-                    samples, arrival, stats = self._client.resample(
-                        (start + np.arange(k + 1)) * step)
-                    feet = np.asarray(samples, dtype=float).reshape(k + 1, len(LEGS), IMU_SIZE)
-                    skip = _still(feet[:1, i])
-                    out[i] = feet[1:, i] if skip else feet[:k, i]
-                    start += int(skip)
-                    moves += float(skip)
-                    grid[i] = start
-                    newest_t = max(newest_t, (start + k - 1) * step)
-                    continue
                 elif still and lag < -REGRID_S:
                     start -= 1  # a still foot's last sample repeated: waiting
                     moves += 1.0
-            times = (start + np.arange(k)) * step
-            samples, arrival, stats = self._client.resample(times)
-            out[i] = np.asarray(samples, dtype=float).reshape(k, len(LEGS), IMU_SIZE)[:, i]
+                else:
+                    catch_up = still and lag > REGRID_S
+            # catching up, one point more (it has arrived: the window is behind its time)
+            n = k + 1 if catch_up else k
+            samples, arrival, stats = self._client.resample((start + np.arange(n)) * step)
+            feet = np.asarray(samples, dtype=float).reshape(n, len(LEGS), IMU_SIZE)[:, i]
+            if catch_up and _still(feet[:1]):  # the skipped sample is still too
+                feet, start, moves = feet[1:], start + 1, moves + 1.0
+            out[i] = feet[:k]
             grid[i] = start
-            newest_t = max(newest_t, times[-1])
+            newest_t = max(newest_t, (start + k - 1) * step)
         grid[-1] = context.get_time()
         values.get_mutable_vector(self._imu).SetFromVector(out.ravel())
         values.get_mutable_vector(self._grid).SetFromVector(grid)
