@@ -49,6 +49,7 @@ from fesdiagram.studies.event_validation import (  # noqa: E402
     detected_times,
     load_walk,
     lock_on_s,
+    plate_checks,
     walk_accuracy,
 )
 from systems.channels import CONTROL_PERIOD_S  # noqa: E402
@@ -186,12 +187,43 @@ def print_cross_validation() -> None:
         default = walk_accuracy(w, shipped)
         for kind, _ in KINDS:
             a, b = v.all_in_accuracy[kind], v.held_out_accuracy[kind]
+            if not v.referenced()[kind]:
+                print(f"  {label:<38} {kind:<11} (no reference event: {_no_reference(w)})")
+                continue
             gap = (b.within[1] - a.within[1]) * 100
             ok = "ok" if v.meets_target()[kind] else "MISSED"
             print(f"  {label:<38} {kind:<11} {_cv_cell(default[kind]):<26} {_cv_cell(a):<26} "
                   f"{_cv_cell(b):<26} {gap:+4.0f}%  {ok:<7} {fmt(v.held_out)}")
     print(f"  (windows: 20 ms, 1.5 frames below 75 Hz; target share {0.95:.0%} with a heel "
           f"marker, {0.90:.0%} without; {time.perf_counter() - start:.0f} s)")
+    print_plate_checks(validations)
+
+
+def _no_reference(walk) -> str:
+    if walk.spec.events_from == "force_plates":
+        return "no plate's event of this kind made wholly on the plate; see the reader's notes"
+    return "none annotated"
+
+
+def print_plate_checks(validations) -> None:
+    """The same detector (each recording's held-out fit) scored against the force plates'
+    events where the file has plates, and how far each annotation is from its plate event."""
+    print("against the force plates (systems/mocap/force_plates.py: Fz through 20 N, one foot's "
+          "heel end on the plate at a strike, its toe end at a foot off), held-out fit; "
+          "annotated - plate [ms] per plate event")
+    for check in plate_checks(DATA, validations):
+        w = check.walk
+        label = f"{w.spec.name} ({w.rate_hz:g} Hz{'' if w.heel else ', no heel'})"
+        for kind, _ in KINDS:
+            a = check.accuracy[kind]
+            diffs = " ".join(
+                "-" if annotated is None else f"{(annotated - plate) * 1e3:+.0f}"
+                for leg, k, plate, annotated in check.agreement if k == kind
+            )
+            if a.count + a.missed == 0:
+                print(f"  {label:<38} {kind:<11} (no plate event)")
+                continue
+            print(f"  {label:<38} {kind:<11} {_cv_cell(a):<26} annotated - plate: {diffs or '-'}")
 
 
 def print_late_toe_offs(seconds: float, window_s: float = 0.020) -> None:

@@ -135,7 +135,8 @@ def recordings(spec: ImuSpec, seed: int) -> list[tuple[str, dict[str, EventMatch
                             standing=(leg.frame, STANDING_S))
         truth = {"toe_off": np.array([a for a, _ in leg.swings]),
                  "heel_strike": np.array([b for _, b in leg.swings])}
-        annotated = Path(leg.source).name in {r.file for r in ANNOTATED_RECORDINGS}
+        annotated = Path(leg.source).name in {r.file for r in ANNOTATED_RECORDINGS
+                                               if r.events_from == "annotations"}
         what = "annotated" if annotated else "vs the marker detector"
         out.append((f"{leg.source} {leg.leg} ({what})", matches(det, truth)))
     return out

@@ -114,7 +114,7 @@ class GaitPhaseParams:
         taken over the gap); after a longer gap the velocity restarts from the next two frames.
     heel_strike_fraction: (adaptive) heel strike when the heel's velocity relative to the pelvis
         falls below this fraction of the learnt walking speed (negative: already moving back).
-        Default -0.2: fitted on the nine recordings of tests/data with annotated events
+        Default -0.2: fitted on the twelve recordings of tests/data with reference events
         (``fesdiagram/studies/event_validation.py``; cross-validated by ``benchmarks/events.py
         --cross-validate``, docs/blocks/gait_phase.md): the heel at the marked strike moves back
         at 0.3-1.2 v relative to the pelvis, and crossing -0.2 v 20-30 ms earlier pays for the

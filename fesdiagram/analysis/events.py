@@ -128,7 +128,8 @@ def accuracy(matches: Iterable[EventMatch], tolerance_s: float | None = None) ->
 
 
 def evaluated(
-    match: EventMatch, *, lock_on_s: float = 0.0, excluded_s: Iterable[float] = ()
+    match: EventMatch, *, lock_on_s: float = 0.0, excluded_s: Iterable[float] = (),
+    sparse: bool = False,
 ) -> EventMatch:
     """``match`` restricted to what an accuracy figure may count:
 
@@ -136,7 +137,9 @@ def evaluated(
     - recorded events at ``excluded_s`` (within 1 ms; e.g. inside a marker gap, or an annotation
       shown wrong) are dropped;
     - an extra detection counts only inside the span of the remaining recorded events
-      (+- :data:`EVENT_MATCH_S`): recordings annotate part of the walk only.
+      (+- :data:`EVENT_MATCH_S`): recordings annotate part of the walk only; with ``sparse``
+      (references of some strides only, e.g. those made on a force plate) only within
+      :data:`EVENT_MATCH_S` of one of them.
     """
     excluded = np.asarray(list(excluded_s), dtype=float)
 
@@ -146,7 +149,10 @@ def evaluated(
     idx = [i for i, r in enumerate(match.matched_s) if keep(r)]
     unmatched = tuple(u for u in match.unmatched_s if keep(u))
     recorded = [match.matched_s[i] for i in idx] + list(unmatched)
-    if recorded:
+    if recorded and sparse:
+        near = np.asarray(recorded, dtype=float)
+        extra = tuple(d for d in match.extra_s if np.min(np.abs(near - d)) <= EVENT_MATCH_S)
+    elif recorded:
         lo, hi = min(recorded) - EVENT_MATCH_S, max(recorded) + EVENT_MATCH_S
         extra = tuple(d for d in match.extra_s if lo <= d <= hi)
     else:

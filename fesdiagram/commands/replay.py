@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_OUT = Path("fesdiagram-out")
+EVENTS_FROM = {"annotations": "annotations", "force-plates": "force_plates"}
+"""``--events-from`` choices and the ``!C3dReplay`` ``events`` value each sets."""
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -40,6 +42,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="clearance geometry: 'session' (default) calibrates the shoe and "
                         "floor from the recording; 'participant' uses the participant's shoe "
                         "scan and the scenario's slope plane")
+    parser.add_argument("--events-from", choices=EVENTS_FROM, default=None,
+                        help="where the recording's reference gait events come from: "
+                        "'annotations' (its EVENT group; the default, or the scenario's "
+                        "!C3dReplay events) or 'force-plates' (each plate's loading and "
+                        "unloading through 20 N where one foot's heel, or toe, end is on it; the "
+                        "report lists every plate contact and why it was used or not)")
     parser.add_argument("--events-csv", type=Path, metavar="FILE",
                         help="also write the detected vs recorded gait events, one row per "
                         "event (leg, event, recorded_s, detected_s, error_ms, status)")
@@ -74,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
     from fesdiagram.runs.replay import load_replay, run_replay
 
     c3d, scenario_path = recording_and_scenario(args)
-    scenario, setup = load_replay(c3d, scenario_path, participant=args.participant)
+    events = None if args.events_from is None else EVENTS_FROM[args.events_from]
+    scenario, setup = load_replay(c3d, scenario_path, participant=args.participant,
+                                  events=events)
     log_path = Path(args.out) / f"{setup.name_of(scenario)}.npz"
     result = run_replay(scenario, log_path, setup=setup, shoe=args.shoe,
                         events_csv=args.events_csv)
@@ -107,6 +117,7 @@ def report_lines(result: Any) -> list[str]:
         note = f"  [{entry['kind']}] {entry['note']}" if entry["kind"] != "recorded" else ""
         lines.append(f"  {label:<6} <- {raw}{note}")
 
+    lines += _event_source_lines(rec)
     calibration = result.calibration
     if calibration is not None:
         lines.append(
@@ -164,6 +175,15 @@ def report_lines(result: Any) -> list[str]:
         f"({result.realtime_factor:.0f}x real time)"
     )
     return lines
+
+
+def _event_source_lines(rec: Any) -> list[str]:
+    """Where the recording's reference events come from and, for force plates, every plate
+    contact and what was made of it (the reader's notes)."""
+    plates = [n for n in rec.notes if n.startswith(("events from", "force plate"))]
+    if not plates:
+        return ["reference events: the recording's annotations (its EVENT group)"]
+    return ["reference events: " + plates[0]] + [f"  {n}" for n in plates[1:]]
 
 
 def _clearance_text(leg: str, report: Any, calibration: Any) -> str:

@@ -38,6 +38,7 @@ from fesdiagram.analysis.events import (  # noqa: F401  (EVENT_MATCH_S, EventMat
     EVENT_MATCH_S,
     EventMatch,
     LegReport,
+    evaluated,
     event_log_arrays,
     match_events,
     minimum_swing_clearance,
@@ -52,6 +53,7 @@ from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import C3dReplay, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import FOOT_MARKERS, LEGS
+from systems.mocap.c3d_recording import EVENT_SOURCES
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
 
@@ -72,27 +74,31 @@ class ReplayResult(RunResult):
 # ------------------------------------------------------------------------------ scenario
 
 
-def replay_setup(scenario: Scenario, c3d: str | Path) -> RunSetup:
+def replay_setup(scenario: Scenario, c3d: str | Path, events: str | None = None) -> RunSetup:
     """What a replay of ``c3d`` sets beside ``scenario`` (which is not touched): the station
-    ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other fields kept), the duration
-    of the recording's length at the control period and the name ``<scenario name>_<c3d
-    stem>``."""
+    ``!C3dReplay {path: c3d}`` (an existing ``!C3dReplay``'s other fields kept; ``events``, if
+    given, where its reference events come from: ``annotations`` or ``force_plates``), the
+    duration of the recording's length at the control period and the name ``<scenario
+    name>_<c3d stem>``."""
     from fesdiagram.builders.stations.replay import load_recording
 
     path = Path(c3d).expanduser()
     if not path.is_file():
         raise UserInputError(f"{c3d}: no such C3D file")
-    recording = load_recording(path)
+    station = scenario.station
+    replayed = C3dReplay() if not isinstance(station, C3dReplay) else station
+    if events is not None:
+        if events not in EVENT_SOURCES:
+            raise UserInputError(f"events: got {events!r}, allowed {EVENT_SOURCES}")
+        replayed = dataclasses.replace(replayed, events=events)
+    recording = load_recording(path, replayed.events)
     steps = math.floor(recording.duration_s / CONTROL_PERIOD_S + 1e-9)
     if steps < 1:
         raise UserInputError(
             f"{c3d}: the recording lasts {recording.duration_s:.3f} s, shorter than one control "
             f"period ({CONTROL_PERIOD_S} s)"
         )
-    station = scenario.station
-    resolved = str(path.resolve())
-    replayed = (dataclasses.replace(station, path=resolved) if isinstance(station, C3dReplay)
-                else C3dReplay(path=resolved))
+    replayed = dataclasses.replace(replayed, path=str(path.resolve()))
     try:
         return RunSetup(station=replayed, duration_s=steps * CONTROL_PERIOD_S,
                         name=f"{scenario.name}_{path.stem}")
@@ -101,15 +107,17 @@ def replay_setup(scenario: Scenario, c3d: str | Path) -> RunSetup:
 
 
 def load_replay(
-    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None
+    c3d: str | Path, scenario_path: str | Path | None = None, *, participant: str | None = None,
+    events: str | None = None,
 ) -> tuple[Scenario, RunSetup]:
     """The scenario of a replay (``scenario_path``, default: the built-in default scenario,
-    loaded once) and what the replay of ``c3d`` sets beside it (:func:`replay_setup`)."""
+    loaded once) and what the replay of ``c3d`` sets beside it (:func:`replay_setup`;
+    ``events``: where the reference events come from, None = the scenario's station's)."""
     path = Path(c3d).expanduser()
     if not path.is_file():
         raise UserInputError(f"{c3d}: no such C3D file")
     scenario = load_scenario(scenario_path, participant=participant)
-    return scenario, replay_setup(scenario, path)
+    return scenario, replay_setup(scenario, path, events)
 
 
 # ------------------------------------------------------------------------------ running
@@ -155,7 +163,9 @@ def run_replay(
     if shoe not in SHOE_CHOICES:
         raise UserInputError(f"--shoe: got {shoe!r}, allowed values are {SHOE_CHOICES}")
     setup = setup if setup is not None else RunSetup()
-    recording = load_recording(recording_path(setup.station_of(scenario)))
+    station = setup.station_of(scenario)
+    assert isinstance(station, C3dReplay)
+    recording = load_recording(recording_path(station), station.events)
     resampled = recording.resampled(CONTROL_PERIOD_S)
     if shoe == "session":
         geometry, calibration = session_geometry(resampled, calibration_params)
@@ -174,12 +184,15 @@ def run_replay(
         for leg in LEGS
         for kind in ("heel_strike", "toe_off")
     }
+    if station.events == "force_plates":  # plate events of a few strides: extras near them only
+        matches = {key: evaluated(m, sparse=True) for key, m in matches.items()}
     extra.update(event_log_arrays(t, matches))
     if events_csv is not None:
         write_events_csv(events_csv, matches)
     path = save_run(out, scenario, arrays, setup=setup, extra=extra)
     legs = {
-        leg: _leg_report(leg, arrays, extra, recording, calibration, shoe) for leg in LEGS
+        leg: _leg_report(leg, arrays, extra, matches, recording, calibration, shoe)
+        for leg in LEGS
     }
     faults = int(np.bitwise_or.reduce(arrays["supervisor/fault"].astype(np.int64)))
     return ReplayResult(
@@ -231,11 +244,11 @@ def _leg_report(
     leg: str,
     arrays: dict[str, np.ndarray],
     extra: dict[str, Any],
+    matches: dict[str, EventMatch],
     recording: Any,
     calibration: Any,
     shoe: str,
 ) -> LegReport:
-    t = arrays["t"]
     valid = arrays[f"{leg}/clearance_valid"] > 0
     clearance = np.where(valid, arrays[f"{leg}/clearance_m"], np.nan)
     rec_hs = extra[f"recording/{leg}/heel_strike"]
@@ -265,8 +278,8 @@ def _leg_report(
         valid_fraction=float(np.mean(valid)) if len(valid) else 0.0,
         minimum_swing_clearance_mm=tuple(m * 1e3 for m in mtc),
         foot_flat_clearance_mm=flat_mm,
-        heel_strike=match_events(arrays[f"{leg}/heel_strike"], rec_hs, t),
-        toe_off=match_events(arrays[f"{leg}/toe_off"], rec_to, t),
+        heel_strike=matches[f"{leg}/heel_strike"],
+        toe_off=matches[f"{leg}/toe_off"],
         max_pulse_width_us={
             ch: float(np.max(arrays[f"{ch}/pulse_width_us"], initial=0.0)) for ch in channels
         },

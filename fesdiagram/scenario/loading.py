@@ -53,6 +53,7 @@ from fesdiagram.scenario.seeds import resolve_seeds
 from fesdiagram.scenario.typed_yaml import NULLS, check_raw, raise_all, typed_load
 from fesdiagram.yaml_reading import read_raw
 from systems.imu.config import ImuConfig, LslImu
+from systems.mocap.c3d_recording import EVENT_SOURCES
 from systems.plant.participant import Participant
 
 
@@ -268,6 +269,9 @@ def validate(scenario: Scenario, source: str = "<scenario>") -> None:
         )
     if isinstance(scenario.station, C3dReplay) and not scenario.station.path:
         errors.append("field 'station.path': missing, !C3dReplay needs the C3D file to replay")
+    if isinstance(scenario.station, C3dReplay) and scenario.station.events not in EVENT_SOURCES:
+        errors.append(f"field 'station.events': got {scenario.station.events!r}, allowed "
+                      f"{EVENT_SOURCES}")
     errors += _imu_errors(scenario)
     if scenario.stimulation.current_ma > scenario.supervisor.max_current_ma:
         errors.append(

@@ -144,6 +144,9 @@ class C3dReplay:
     path: str = ""
     realtime: bool = False
     stimulator: RecordingStimulator | RehaMove3 = field(default_factory=RecordingStimulator)
+    events: str = "annotations"
+    """Where the recording's reference gait events come from: ``annotations`` (its EVENT group)
+    or ``force_plates`` (its plates' loading and unloading, ``systems/mocap/force_plates.py``)."""
 
 
 @dataclass

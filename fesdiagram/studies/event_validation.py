@@ -55,14 +55,19 @@ BIAS_BOUND_S = 0.010
 
 @dataclass(frozen=True)
 class AnnotatedRecording:
-    """A recording with annotated gait events: ``folder/file`` under the data folder, and the
+    """A recording with reference gait events: ``folder/file`` under the data folder, and the
     annotations left out as wrong (``{"<leg>/<kind>": (time [s] from the first frame, ...)}``),
-    each with its evidence in ``why``."""
+    each with its evidence in ``why``. ``events_from``: ``"annotations"`` (its EVENT group) or
+    ``"force_plates"`` (a recording without annotations: its plates' events,
+    :mod:`systems.mocap.force_plates`). ``group``: recordings of one subject and session share
+    it and are held out together (default: the file alone)."""
 
     folder: str
     file: str
     wrong: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     why: str = ""
+    events_from: str = "annotations"
+    group: str = ""
 
     @property
     def name(self) -> str:
@@ -103,15 +108,22 @@ ANNOTATED_RECORDINGS: tuple[AnnotatedRecording, ...] = (
     ),
     AnnotatedRecording("c3d-c3dorg-gait-more", "2198928.c3d"),
     AnnotatedRecording("c3d-c3dorg-gait-more", "gait-pig-nz.c3d"),
+    AnnotatedRecording("c3d-c3dorg-gait", "Walking_Hybrid_1_1.c3d", events_from="force_plates"),
+    AnnotatedRecording("c3d-opensim-walking", "walking2.c3d", events_from="force_plates",
+                       group="opensim-walking"),
+    AnnotatedRecording("c3d-opensim-walking", "walking5.c3d", events_from="force_plates",
+                       group="opensim-walking"),
 )
-"""Every recording in ``tests/data`` with annotated events (their PROVENANCE.md files)."""
+"""Every recording in ``tests/data`` with reference events (their PROVENANCE.md files): the
+nine with annotated events, and the three without any, whose force plates give them (the two
+OpenSim trials are one subject's session: held out together)."""
 
 
 @lru_cache(maxsize=16)
-def _read(path: str) -> Any:
-    from systems.mocap import read_c3d
+def _read(path: str, events_from: str = "annotations") -> Any:
+    from systems.mocap import C3dReadOptions, read_c3d
 
-    return read_c3d(path)
+    return read_c3d(path, C3dReadOptions(events=events_from))
 
 
 @dataclass(frozen=True)
@@ -141,7 +153,7 @@ class Walk:
 
 def load_walk(spec: AnnotatedRecording, data_dir: Path) -> Walk:
     """The recording of ``spec`` in ``data_dir``, resampled to the control period."""
-    raw = _read(str(spec.path(data_dir)))
+    raw = _read(str(spec.path(data_dir)), spec.events_from)
     rec = raw.resampled(CONTROL_PERIOD_S)
     heel = all(raw.label_map[leg_prefix(leg) + "HEEL"]["kind"] != "missing" for leg in LEGS)
     references = {}
@@ -203,7 +215,8 @@ def walk_matches(
         for kind in kinds:
             times, skip = walk.reference(leg, kind)
             m = match_times(det[kind], times)
-            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=start, excluded_s=skip)
+            out[f"{leg}/{kind}"] = evaluated(m, lock_on_s=start, excluded_s=skip,
+                                             sparse=walk.spec.events_from == "force_plates")
     return out
 
 
@@ -360,6 +373,11 @@ class Validation:
         share = self.walk.target_share
         return {k: meets_target(a, share) for k, a in self.held_out_accuracy.items()}
 
+    def referenced(self) -> dict[str, bool]:
+        """Per kind: the recording has reference events of it to score (a force-plate recording
+        may have none of a kind: every plate's strike made off the plate)."""
+        return {k: a.count + a.missed > 0 for k, a in self.held_out_accuracy.items()}
+
 
 def cross_validate(
     data_dir: Path,
@@ -367,13 +385,15 @@ def cross_validate(
     base: GaitPhaseParams = GaitPhaseParams(),  # noqa: B008
 ) -> tuple[dict[str, float], list[Validation]]:
     """``(all-in fitted values, per recording Validation)``: leave-one-recording-out over
-    ``recordings`` of the :data:`FITTED` parameters, everything else as in ``base``."""
+    ``recordings`` of the :data:`FITTED` parameters (a recording's whole ``group`` left out
+    with it), everything else as in ``base``."""
     walks = [load_walk(spec, data_dir) for spec in recordings]
     fitter = event_fit(walks, base)
     all_in = fitter.best([True] * len(walks))
+    groups = [spec.group or spec.file for spec in recordings]
     out = []
     for j, walk in enumerate(walks):
-        held_out = fitter.best([i != j for i in range(len(walks))])
+        held_out = fitter.best([g != groups[j] for g in groups])
         out.append(
             Validation(
                 walk,
@@ -384,3 +404,47 @@ def cross_validate(
             )
         )
     return all_in, out
+
+
+# ------------------------------------------------------------------------ against the plates
+
+
+@dataclass(frozen=True)
+class PlateCheck:
+    """One recording against its force plates: the detector's accuracy per event kind with the
+    recording's held-out fit, scored on the plates' events instead of its annotations, and per
+    plate event the annotation nearest to it (``(leg, kind, plate time, annotated time or
+    None)`` [s]; None: no annotation within :data:`EVENT_MATCH_S`)."""
+
+    walk: Walk
+    accuracy: dict[str, Accuracy]
+    agreement: tuple[tuple[str, str, float, float | None], ...]
+
+
+def plate_checks(
+    data_dir: Path, validations: Sequence[Validation]
+) -> list[PlateCheck]:
+    """:class:`PlateCheck` of every cross-validated recording that has force-plate events."""
+    out = []
+    for v in validations:
+        spec = replace(v.walk.spec, events_from="force_plates", wrong={})
+        try:
+            walk = load_walk(spec, data_dir)
+        except ValueError:  # no force plate in the file
+            continue
+        if not any(len(walk.reference(leg, kind)[0]) for leg in LEGS for kind, _ in KINDS):
+            continue
+        agreement = []
+        annotations = _read(str(spec.path(data_dir)), "annotations").events
+        for leg in LEGS:
+            for kind, _ in KINDS:
+                annotated = np.asarray(getattr(annotations[leg], kind), dtype=float)
+                for t in walk.reference(leg, kind)[0]:
+                    near = (float(annotated[np.argmin(np.abs(annotated - t))])
+                            if len(annotated) else None)
+                    if near is not None and abs(near - t) > EVENT_MATCH_S:
+                        near = None
+                    agreement.append((leg, kind, float(t), near))
+        params = with_fitted(GaitPhaseParams(), v.held_out)
+        out.append(PlateCheck(walk, walk_accuracy(walk, params), tuple(agreement)))
+    return out

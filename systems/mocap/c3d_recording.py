@@ -16,7 +16,9 @@ What differs between real recordings, and what the reader does about it:
   rotated so walking is +X and the walker's left is +Y (checked with LASI/RASI).
 - **events**: Vicon ``EVENT:CONTEXTS`` Left/Right with ``LABELS`` "Foot Strike"/"Foot Off"
   (any case) and Qualisys label-coded ``LHS/RHS/LTO/RTO``; times are converted from the capture
-  clock (``EVENT:TIMES`` minutes and seconds) to seconds from the first frame.
+  clock (``EVENT:TIMES`` minutes and seconds) to seconds from the first frame; or, with
+  ``events="force_plates"``, the force plates' loading and unloading where one foot alone stands
+  on a plate (:mod:`systems.mocap.force_plates`).
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ from systems.mocap.stand_ins import default_shoe_markers, pp2_from_shoe
 
 UNIT_SCALES: dict[str, float] = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 PP2_STAND_INS: tuple[str, ...] = ("shoe_geometry", "none")
+EVENT_SOURCES: tuple[str, ...] = ("annotations", "force_plates")
 
 _QUALISYS_EVENTS = {"HS": "heel_strike", "FS": "heel_strike", "TO": "toe_off", "FO": "toe_off"}
 _VICON_EVENTS = {
@@ -79,14 +82,20 @@ class C3dReadOptions:
         default shoe's marker geometry; ``"none"`` leaves it NaN (no gait phase for that leg).
     require_left_of_right: raise if, after rotation, LASI is not to the left of RASI (swapped
         labels or a mirrored lab frame would stimulate the wrong leg). Default True.
+    events: where the recording's gait events come from: ``"annotations"`` (the EVENT group,
+        default) or ``"force_plates"`` (the plates' threshold crossings, one foot alone on a
+        plate: :mod:`systems.mocap.force_plates`; every contact is described in ``notes``).
     """
 
     progression: str | None = None
     min_travel_m: float = 0.5
     pp2_stand_in: str = "shoe_geometry"
     require_left_of_right: bool = True
+    events: str = "annotations"
 
     def __post_init__(self) -> None:
+        if self.events not in EVENT_SOURCES:
+            raise ValueError(f"events: got {self.events!r}, allowed values are {EVENT_SOURCES}")
         if self.progression is not None and self.progression not in DIRECTIONS:
             raise ValueError(
                 f"progression: got {self.progression!r}, allowed values are {DIRECTIONS} or None"
@@ -279,6 +288,28 @@ def parse_events(params: dict, start_time_s: float) -> tuple[dict[str, LegEvents
     return events, ignored
 
 
+def _plate_events(
+    path: Path, c3d: dict, markers: np.ndarray, rate_hz: float, rotation: np.ndarray,
+    notes: list[str],
+) -> dict[str, LegEvents]:
+    """The events of the force plates (``options.events == "force_plates"``), each contact
+    described in ``notes``; ``ValueError`` naming the file if it has no force plate."""
+    from systems.mocap.force_plates import contact_events, plate_contacts, read_plate_forces
+
+    plates = read_plate_forces(c3d, rotation)
+    if not plates:
+        raise ValueError(
+            f"{path.name}: events from force plates asked for, but the file has no force "
+            "plate (FORCE_PLATFORM:USED is 0); read its annotated events instead"
+        )
+    contacts = plate_contacts(plates, markers, rate_hz)
+    used = sum(c.used for c in contacts)
+    notes.append(f"events from {len(plates)} force plate(s): {used} of {len(contacts)} "
+                 "contact(s) used (one foot alone on the plate)")
+    notes.extend(c.note for c in contacts)
+    return {leg: LegEvents(*times) for leg, times in contact_events(contacts).items()}
+
+
 def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> MarkerRecording:
     """Read a C3D file into a :class:`MarkerRecording` at its own rate (see the module doc).
 
@@ -294,7 +325,7 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
 
     path = Path(path)
     try:
-        c3d = ezc3d.c3d(str(path))
+        c3d = ezc3d.c3d(str(path), extract_forceplat_data=options.events == "force_plates")
     except (OSError, RuntimeError, ValueError) as exc:  # ezc3d: "The format is not standard"
         raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
     params = c3d["parameters"]
@@ -365,9 +396,12 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
             raise ValueError(message)
         notes.append("WARNING: " + message)
 
-    events, ignored = parse_events(params, start_time_s)
-    if ignored:
-        notes.append(f"{ignored} event(s) that are not foot strike/off were ignored")
+    if options.events == "force_plates":
+        events = _plate_events(path, c3d, rotated, rate, progression.rotation, notes)
+    else:
+        events, ignored = parse_events(params, start_time_s)
+        if ignored:
+            notes.append(f"{ignored} event(s) that are not foot strike/off were ignored")
 
     recording = MarkerRecording(
         t=np.arange(n) / rate,

@@ -382,3 +382,48 @@ def test_replay_detections_are_the_estimators_offline_detections(
         n = min(len(log.t), len(rows)) - 1
         for col, kind in ((2, "toe_off"), (3, "heel_strike"), (4, "mid_stance"), (0, "phase")):
             np.testing.assert_array_equal(log[f"{leg}/{kind}"][1 : n + 1], rows[:n, col], kind)
+
+
+def test_replay_takes_its_reference_events_from_the_force_plates(
+    real_data: Path, tmp_path: Path
+) -> None:
+    # Walking_Hybrid (c3d.org sample 26) has no annotated events: with --events-from
+    # force-plates its two plates give one strike and one foot off per leg, the report says
+    # where they came from and why each plate's events were used, and the log keeps them as the
+    # recording's events and the scenario's station as the replay ran it
+    c3d = real_data / "c3d-c3dorg-gait" / "Walking_Hybrid_1_1.c3d"
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        code = main(["replay", str(c3d), "--out", str(tmp_path), "--events-from",
+                     "force-plates"])
+    out = buffer.getvalue()
+    assert code == 0, out
+    assert "reference events: events from 2 force plate(s): 2 of 2 contact(s) used" in out
+    assert "force plate 1: 0.652-1.270 s" in out and "strike: right" in out, out
+    log = load(tmp_path / "default_Walking_Hybrid_1_1.npz")
+    t = log["t"]
+    for leg, strike, off in (("right", 0.652, 1.270), ("left", 1.169, 1.788)):
+        # one flag per plate event, on the sample nearest it (10 ms samples)
+        assert np.allclose(t[log[f"recording/{leg}/heel_strike"] > 0], [strike], atol=0.006)
+        assert np.allclose(t[log[f"recording/{leg}/toe_off"] > 0], [off], atol=0.006)
+    station = load_scenario_text(str(log["scenario_yaml"])).station
+    assert isinstance(station, C3dReplay) and station.events == "force_plates"
+    # detections at strides no plate saw are not "extra": only near a plate event they would be
+    # (the right leg's second strike, 1.68 s, is off the plates)
+    assert "extra" not in out.split("gait events")[1].split("max pulse")[0], out
+    # every event within 10 ms of its plate (measured: +0/-10/+10/+0 ms)
+    errors = np.concatenate([log[f"events/{leg}/{k}/error_s"] for leg in ("left", "right")
+                             for k in ("heel_strike", "toe_off")])
+    assert np.isfinite(errors).sum() == 4 and np.nanmax(np.abs(errors)) <= 0.010 + 1e-6
+
+
+def test_replay_from_force_plates_of_a_file_without_plates_names_it(
+    real_data: Path, tmp_path: Path, capsys
+) -> None:
+    from tests.systems.mocap.c3d_helpers import raw_points, write_c3d
+
+    labels, points, rate = raw_points(real_data / "c3d-gaitalytics-pig" / "test_small.c3d")
+    path = write_c3d(tmp_path / "no_plates.c3d", labels, points, rate)
+    code = main(["replay", str(path), "--out", str(tmp_path), "--events-from", "force-plates"])
+    err = capsys.readouterr().err
+    assert code != 0 and "no_plates.c3d" in err and "no force plate" in err, err

@@ -253,6 +253,10 @@ def test_replay_station_names_a_missing_recording(tmp_path: Path) -> None:
         ("trapezoid: {ta_peak_us: 900}\n", ["peak_us", "900", "[u_thr_us, u_max_us]"]),
         ("gait_phase: {method: zeni}\n", ["'gait_phase.method'", "'zeni'", "pp2_velocity"]),
         ("gait_phase: {toe_off_lead_s: 0.5}\n", ["'gait_phase.toe_off_lead_s'", "[0, 0.3]"]),
+        (
+            "station: !C3dReplay {path: w.c3d, events: plates}\n",
+            ["'station.events'", "'plates'", "annotations", "force_plates"],
+        ),
     ],
 )
 def test_bad_field_names_file_field_value_and_range(

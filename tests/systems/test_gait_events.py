@@ -47,30 +47,16 @@ LOCK_ON_S = 0.3  # recorded events in the first 0.3 s are lock-on (benchmarks/ev
 
 # -- real recordings ------------------------------------------------------------------------------
 #
-# Every recording in tests/data with annotated events (fesdiagram/studies/event_validation.py lists
-# them; each one's events and their source in its PROVENANCE.md; force-plate times read from the
-# C3D's analog channels with ezc3d, Fz > 20 N):
-# - Qualisys.c3d (200 Hz): QTM label-coded LHS/RHS/LTO/RTO; strikes agree with the two force
-#   plates within 8 ms; LTO 4.160 s is 23 ms after plate 1 unloads, RTO 4.650 s 12 ms after
-#   plate 2.
-# - test_small.c3d (gaitalytics, 100 Hz): Vicon Nexus "Foot Strike"/"Foot Off"; the six on force
-#   plates 1, 2, 4 agree with them within 5 ms, the others are Nexus' kinematic fill-in.
-# - walk.c3d (Kinetics Toolkit, 100 Hz): Vicon Nexus events; the five on force plates agree
-#   within 7 ms.
-# - PlugInC3D.c3d (c3d.org sample 09, 60 Hz): Vicon events; force plates 1 and 2 load/unload 4-22
-#   ms before the marked strike/off.
-# - gait-pig.c3d (c3d.org sample 03, 50 Hz, no heel markers): the four on the plates agree
-#   within 1 ms.
-# - Vicon_analysis.c3d (c3d.org 23, 120 Hz, toe and ankle markers, "foot strike" in lower case):
-#   the six on force plates 1-3 agree within 4 ms.
-# - 2198928.c3d (c3d.org 11, 60 Hz, toe and ankle, a child: ASIS 0.53 m): the five on plates 1-3
-#   agree within 5 ms.
-# - gait-pig-nz.c3d (c3d.org 03, 120 Hz, toe and ankle, walking -X): the two on plate 2 agree
-#   within 11 ms.
-# - sub_labels.c3d (c3d.org 04, 60 Hz, "Matt:" prefixes, heel trajectories labelled but empty):
-#   its plates lead its markers: at every plate loading the loading foot still swings forward
-#   (+0.7 to +1.4 v relative to the pelvis), and its marked events sit 40-62 ms after the plate
-#   events, except the left strike at 1.041 s, which sits on plate 2's loading (left out, below).
+# Every recording in tests/data with reference events (fesdiagram/studies/event_validation.py lists
+# them; each one's events and their source in its PROVENANCE.md): nine with annotated events, and
+# three without any (c3d.org's Walking_Hybrid at 240 Hz, OpenSim's walking2 and walking5 at 250 Hz,
+# one subject), whose force plates give them (systems/mocap/force_plates.py). How each file's
+# annotations sit against its plates is asserted in tests/systems/mocap/test_force_plates.py: most
+# are the plates' own crossings (within 8 ms); PlugInC3D's come 5-22 ms after them, Qualisys'
+# toe-offs 12 and 23 ms, gait-pig-nz's 6 and 16 ms, and sub_labels' plates lead its markers (its
+# marks sit 42-62 ms after the plate events, at every plate loading the loading foot still swings
+# forward at +0.7 to +1.4 v relative to the pelvis), except the left strike at 1.041 s, which sits
+# on plate 2's loading (left out, below).
 # Events inside a marker gap (gait-pig: LFS 2.48 s and RFO 2.60 s, the toe and pelvis markers are
 # NaN there, the subject leaves the volume) cannot be observed and are left out. Three annotations
 # are left out as wrong, each with its evidence (AnnotatedRecording.why, asserted below).
@@ -86,8 +72,9 @@ def cross_validation(real_data: Path):
 
 
 def test_shipped_defaults_are_the_all_in_fit(cross_validation) -> None:
-    # the detector ships what the fit chooses on all nine recordings; every fitted value is
-    # also cross-validated (next test)
+    # the detector ships what the fit chooses on all twelve recordings (the three with plate
+    # events change no choice of the nine annotated ones); every fitted value is also
+    # cross-validated (next test)
     all_in, _ = cross_validation
     defaults = GaitPhaseParams()
     assert all_in == {p.name: getattr(defaults, p.name) for p in FITTED}
@@ -97,10 +84,12 @@ def test_shipped_defaults_are_the_all_in_fit(cross_validation) -> None:
 # --cross-validate; docs/blocks/gait_phase.md, "Cross-validated accuracy", gives the evidence):
 # share within the window at least, |bias| at most, worst error at most [s].
 KNOWN_MISSES: dict[tuple[str, str], tuple[float, float, float]] = {
-    # on the other eight recordings a toe-off threshold of -0.25 v with push-off gain 1.0 ties
+    # on the other eleven recordings a toe-off threshold of -0.25 v with push-off gain 1.0 ties
     # with -0.2 v and 1.5 (the two coincide for a push-off excess of 0.1 v), and the tie goes to
     # the grids' middles: its left toe, with an excess of 0.25 v, then shows 30-33 ms late
-    ("PlugInC3D.c3d", "toe_off"): (0.33, 0.018, 0.034),
+    # (and the lift test at 0.3 v: 0.0005 less loss than 0.25 v over the other eleven, a near
+    # tie the RMS term decides)
+    ("PlugInC3D.c3d", "toe_off"): (0.33, 0.022, 0.034),
     # PP2 (a toe marker, no heel) slows down early: strikes shown 8-38 ms before the marks, on
     # both legs, the plate-checked ones too (fitted without it the toe-only threshold is +0.1 v)
     ("Vicon_analysis.c3d", "heel_strike"): (0.33, 0.022, 0.039),
@@ -118,6 +107,13 @@ KNOWN_MISSES: dict[tuple[str, str], tuple[float, float, float]] = {
 }
 
 
+NO_REFERENCE: set[tuple[str, str]] = {
+    # both plate strikes land off the plates (heel 165 and 35 mm behind them): no strike to
+    # score (tests/systems/mocap/test_force_plates.py)
+    ("walking2.c3d", "heel_strike"),
+}
+
+
 @pytest.mark.parametrize("name", list(RECORDINGS))
 @pytest.mark.parametrize("kind", ["heel_strike", "toe_off"])
 def test_recording_events_at_the_target_cross_validated(
@@ -126,11 +122,15 @@ def test_recording_events_at_the_target_cross_validated(
     # the issue's item 2 with the fitted parameters chosen WITHOUT this recording: >= 95 % of
     # events within the window (20 ms; 1.5 frames below 75 Hz) where there are heel markers,
     # >= 90 % with toe (and ankle) markers only, bias within +-10 ms, no missed or extra event
-    # after lock-on. Measured: 7 of the 8 (recording, kind) cases with heel markers meet it,
-    # and 4 of the 10 of the toe-only recordings (KNOWN_MISSES: the rest, and why).
+    # after lock-on. Measured: 7 of the 8 (recording, kind) cases of the annotated recordings
+    # with heel markers meet it, 4 of the 10 of the toe-only ones (KNOWN_MISSES: the rest, and
+    # why), and the 5 of the force-plate recordings with references (2-4 events each).
     v = cross_validation[1][name]
     a = v.held_out_accuracy[kind]
-    assert a.count >= 2, (name, kind, a)
+    if (name, kind) in NO_REFERENCE:
+        assert not v.referenced()[kind] and a.extra == 0, (name, kind, a)
+        return
+    assert a.count >= 1, (name, kind, a)
     if (name, kind) not in KNOWN_MISSES:
         assert v.meets_target()[kind], (name, kind, a, v.held_out)
         return

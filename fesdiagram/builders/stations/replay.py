@@ -47,8 +47,9 @@ def recording_path(config: Any) -> Path:
     return path
 
 
-def load_recording(path: str | Path) -> Any:
-    """The :class:`systems.mocap.MarkerRecording` of a C3D file at its own rate.
+def load_recording(path: str | Path, events: str = "annotations") -> Any:
+    """The :class:`systems.mocap.MarkerRecording` of a C3D file at its own rate, its reference
+    events from ``events`` (``annotations`` or ``force_plates``, :class:`C3dReplay`).
 
     Read once per file version (cached by resolved path, size and modification time), so the
     station and the runner that reports on it share one read. A file the reader cannot map
@@ -59,15 +60,15 @@ def load_recording(path: str | Path) -> Any:
         stat = p.stat()
     except OSError as exc:
         raise UserInputError(f"{path}: cannot read the recording: {exc}") from None
-    return _load(str(p), stat.st_size, stat.st_mtime_ns)
+    return _load(str(p), stat.st_size, stat.st_mtime_ns, events)
 
 
 @lru_cache(maxsize=4)
-def _load(path: str, size: int, mtime_ns: int) -> Any:
-    from systems.mocap import read_c3d
+def _load(path: str, size: int, mtime_ns: int, events: str) -> Any:
+    from systems.mocap import C3dReadOptions, read_c3d
 
     try:
-        return read_c3d(path)
+        return read_c3d(path, C3dReadOptions(events=events))
     except ValueError as exc:
         raise UserInputError(f"{path}: {exc}") from None
     except (OSError, RuntimeError) as exc:  # ezc3d raises RuntimeError for non-C3D files
@@ -92,7 +93,7 @@ def make_replay_station(
             "only records its commands (!RecordingStimulator). To stimulate from a recording "
             "in real time use 'fesdiagram run --markers c3d:FILE'"
         )
-    recording = load_recording(path)
+    recording = load_recording(path, config.events)
     source = RecordingMarkerSource(recording, name="marker_source")
     imu = None
     if scenario.imu is not None:  # the feet's IMU, synthesised from the shoe markers
