@@ -17,8 +17,8 @@ What differs between real recordings, and what the reader does about it:
 - **events**: Vicon ``EVENT:CONTEXTS`` Left/Right with ``LABELS`` "Foot Strike"/"Foot Off"
   (any case) and Qualisys label-coded ``LHS/RHS/LTO/RTO``; times are converted from the capture
   clock (``EVENT:TIMES`` minutes and seconds) to seconds from the first frame; or, with
-  ``events="force_plates"``, the force plates' loading and unloading where one foot alone stands
-  on a plate (:mod:`systems.mocap.force_plates`).
+  ``events="force_plates"``, the force plates' loading (a strike: one foot's heel end on the
+  plate) and unloading (a foot off: its toe end on it), :mod:`systems.mocap.force_plates`.
 """
 
 from __future__ import annotations
@@ -83,8 +83,9 @@ class C3dReadOptions:
     require_left_of_right: raise if, after rotation, LASI is not to the left of RASI (swapped
         labels or a mirrored lab frame would stimulate the wrong leg). Default True.
     events: where the recording's gait events come from: ``"annotations"`` (the EVENT group,
-        default) or ``"force_plates"`` (the plates' threshold crossings, one foot alone on a
-        plate: :mod:`systems.mocap.force_plates`; every contact is described in ``notes``).
+        default) or ``"force_plates"`` (the plates' threshold crossings, each given to the one
+        foot on the plate: :mod:`systems.mocap.force_plates`; every contact is described in
+        ``notes``).
     """
 
     progression: str | None = None
@@ -305,7 +306,7 @@ def _plate_events(
     contacts = plate_contacts(plates, markers, rate_hz)
     used = sum(c.used for c in contacts)
     notes.append(f"events from {len(plates)} force plate(s): {used} of {len(contacts)} "
-                 "contact(s) used (one foot alone on the plate)")
+                 "contact(s) give events")
     notes.extend(c.note for c in contacts)
     return {leg: LegEvents(*times) for leg, times in contact_events(contacts).items()}
 
@@ -325,9 +326,15 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
 
     path = Path(path)
     try:
-        c3d = ezc3d.c3d(str(path), extract_forceplat_data=options.events == "force_plates")
+        c3d = ezc3d.c3d(str(path))
     except (OSError, RuntimeError, ValueError) as exc:  # ezc3d: "The format is not standard"
         raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
+    if options.events == "force_plates":
+        try:
+            c3d = ezc3d.c3d(str(path), extract_forceplat_data=True)
+        except (RuntimeError, ValueError) as exc:  # e.g. a plate type ezc3d does not know
+            raise ValueError(f"{path.name}: events from force plates asked for, but its force "
+                             f"plates cannot be read: {exc}") from None
     params = c3d["parameters"]
     labels = point_labels(params)
     points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, P, N)

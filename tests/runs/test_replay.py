@@ -398,7 +398,7 @@ def test_replay_takes_its_reference_events_from_the_force_plates(
                      "force-plates"])
     out = buffer.getvalue()
     assert code == 0, out
-    assert "reference events: events from 2 force plate(s): 2 of 2 contact(s) used" in out
+    assert "reference events: events from 2 force plate(s): 2 of 2 contact(s) give events" in out
     assert "force plate 1: 0.652-1.270 s" in out and "strike: right" in out, out
     log = load(tmp_path / "default_Walking_Hybrid_1_1.npz")
     t = log["t"]

@@ -115,7 +115,7 @@ def test_walking_hybrid_gets_its_events_from_its_two_plates(real_data: Path) -> 
     assert rec.events["right"].toe_off == pytest.approx((1.270,), abs=1e-3)
     assert rec.events["left"].heel_strike == pytest.approx((1.169,), abs=1e-3)
     assert rec.events["left"].toe_off == pytest.approx((1.788,), abs=1e-3)
-    assert any("2 of 2 contact(s) used" in n for n in rec.notes), rec.notes
+    assert any("2 of 2 contact(s) give events" in n for n in rec.notes), rec.notes
 
 
 def test_opensim_walking2_strikes_land_off_its_plates(real_data: Path) -> None:
