@@ -166,8 +166,9 @@ def _crossing_s(fz: np.ndarray, i: int, j: int, rate_hz: float) -> float:
     """Time [s] where the force between samples ``i`` and ``j`` (= i + 1) crosses the
     threshold, linearly interpolated."""
     a, b = fz[i], fz[j]
-    frac = (PLATE_THRESHOLD_N - a) / (b - a) if b != a else 0.5
-    return (i + frac) / rate_hz
+    if not (np.isfinite(a) and np.isfinite(b)) or b == a:  # a gap in the analog data
+        return (i + 0.5) / rate_hz
+    return (i + (PLATE_THRESHOLD_N - a) / (b - a)) / rate_hz
 
 
 def _contact(

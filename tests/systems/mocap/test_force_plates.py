@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from systems.markers import MARKER_PORT_SIZE, NUM_MARKERS, marker_index
 from systems.mocap import C3dReadOptions, read_c3d
@@ -180,3 +182,27 @@ def test_the_plates_check_the_annotations(real_data: Path) -> None:
         lo, hi = AGREEMENT_MS[spec.file]
         assert len(diffs) >= 2, (spec.file, diffs)
         assert lo <= min(diffs) and max(diffs) <= hi, (spec.file, diffs)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    loadings=st.lists(st.tuples(st.floats(-0.2, 1.9), st.floats(0.0, 0.9)), max_size=4),
+    gaps=st.lists(st.integers(0, 1999), max_size=20),
+    offset=st.floats(-30.0, 30.0),
+    left=st.floats(-1.0, 1.0),
+)
+def test_any_trace_gives_ordered_events_inside_its_loadings(loadings, gaps, offset, left):
+    # whatever the plate reads (overlapping loadings, an offset, NaN samples) and wherever the
+    # foot is: every contact's strike comes before its foot off, each event lies inside the
+    # trace, belongs to at most one leg, and is a time (never NaN)
+    fz = _force([(on, on + length) for on, length in loadings]) + offset
+    fz[np.asarray(gaps, dtype=int)] = np.nan
+    frames = _frames(left=(left, left + 0.25), right=(left - 0.7, left - 0.45))
+    for c in plate_contacts([_plate(fz)], frames, MARKER_RATE):
+        times = [t for t in (c.on_s, c.off_s) if t is not None]
+        assert all(np.isfinite(t) and 0.0 <= t <= 2.0 for t in times), c
+        if c.on_s is not None and c.off_s is not None:
+            assert c.on_s < c.off_s, c
+        assert c.strike_leg in (None, "left", "right") and c.off_leg in (None, "left", "right")
+    events = contact_events(plate_contacts([_plate(fz)], frames, MARKER_RATE))
+    assert set(events) == {"left", "right"}
