@@ -93,6 +93,11 @@ SUPPORT_STEPS = 2048
 """Direction samples of the hull support-vertex tables (see ``WalkerCore._build_fast_tables``)."""
 TOE_HINGE_STEP_M = 0.00025
 """Hinge-height cell [m] of the toe hinge's binding-point table (see :func:`stance_clearance`)."""
+ON_BELT_M = 1e-9
+"""How far below the belt [m] a bent toe that the hinge put on it may read and still count as
+on it: the bend is solved for a height of exactly 0, which rounds to +-1e-17 m. Without it a
+toe read -7e-18 m below counted as passing through, and the belt turned the whole foot up by
+the rigid sole's depth (5-12 deg) in one tick (:func:`_contact`)."""
 
 # Internal state, after the outputs.
 _I = OUTPUT_SIZE
@@ -1175,13 +1180,13 @@ def _contact(
                 x[I_LIFT + leg] = 1.0
                 x[I_TOE_X + 2 * leg + 1] = LEAVING
                 lift_now = True
-            if x[O_CLEAR + leg] >= 0.0:
+            if x[O_CLEAR + leg] >= -ON_BELT_M:
                 return lift_now  # the toe part, bent, is still on (or just off) the belt
     elif c_rigid >= 0.0:
         if leaving:
             x[I_TOE_X + 2 * leg + 1] = 0.0  # clear of the belt: from now on a touch is a scuff
         return False
-    elif leaving and x[O_CLEAR + leg] >= 0.0:
+    elif leaving and x[O_CLEAR + leg] >= -ON_BELT_M:
         return False  # leaving: the bent toe part is on the belt
     # A rigid part of the shoe is below the belt: the belt turns the foot up.
     ie = I_E + 2 * leg

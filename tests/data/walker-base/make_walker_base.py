@@ -1,7 +1,10 @@
 """Write ``walker_base.npz``: the walker's outputs before issue 23 (commit 9b87adb), the
 reference of ``tests/systems/plant/test_response_ablation.py``.
 
-Run it with the code of that commit (its own environment), from any folder::
+Run it with the code of that commit (its own environment) with the one fix applied since: in
+``systems/plant/walker_kernel.py`` ``_contact``, ``elif x[O_CLEAR + leg] >= 0.0:`` reads
+``>= -1e-9`` (``ON_BELT_M``: a bent toe that rounds to -7e-18 m is on the belt), from any
+folder::
 
     python tests/data/walker-base/make_walker_base.py OUT.npz
 

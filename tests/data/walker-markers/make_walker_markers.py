@@ -2,7 +2,9 @@
 code before the ankle markers (commit ce55308, the ten-marker layout) wrote them, the reference
 of ``tests/systems/plant/test_walker_markers.py``.
 
-Run it with the code of that commit (its own checkout and environment), from any folder::
+Run it with the code of that commit (its own checkout and environment) with the one fix
+applied since: in ``systems/plant/walker_kernel.py`` ``_contact``, both ``x[O_CLEAR + leg] >=
+0.0`` tests read ``>= -1e-9`` (``ON_BELT_M``), from any folder::
 
     PYTHONPATH=<checkout of ce55308> python tests/data/walker-markers/make_walker_markers.py OUT.npz
 

@@ -1,13 +1,14 @@
 """Issue 23's mechanisms switched off give the walker before them, sample for sample.
 
 ``tests/data/walker-base/walker_base.npz`` holds the outputs of three walks stepped by the code
-of commit 9b87adb (before issue 23; ``make_walker_base.py`` in the same folder wrote it with
-that commit's environment): FES OFF, TA and GS stimulated, GS on an incline. With every new
-amount at 0 (``ResponseParams.none()`` and ``stance.belt_contact = 0``) the walker must write
-the same outputs: bit for bit on the tested stack (Drake 1.51.1 / numpy 2.4, Python 3.11),
-within 1e-9 on other stacks, whose last bits differ (``docs/logs.md``). The markers the layout
-gained since (the ankle markers, issue 25) are left out of the comparison: every output the
-walker had then must stay as it was.
+of commit 9b87adb (before issue 23) with one fix since applied to it, the toe's on-belt test
+taking a rounding of the bent toe's height as on the belt (``walker_kernel.ON_BELT_M``, issue
+25; ``make_walker_base.py`` in the same folder wrote it with that code): FES OFF, TA and GS
+stimulated, GS on an incline. With every new amount at 0 (``ResponseParams.none()`` and
+``stance.belt_contact = 0``) the walker must write the same outputs: bit for bit on the tested
+stack (Drake 1.51.1 / numpy 2.4, Python 3.11), within 1e-9 on other stacks, whose last bits
+differ (``docs/logs.md``). The markers the layout gained since (the ankle markers, issue 25)
+are left out of the comparison: every output the walker had then must stay as it was.
 """
 
 from __future__ import annotations

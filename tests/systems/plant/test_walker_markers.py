@@ -1,8 +1,9 @@
 """The walker's ankle markers (issue 25): added without changing any marker it had.
 
 ``tests/data/walker-markers/walker_markers.npz`` holds the first layout's ten markers of two
-noisy, occluded, stimulated walks as the code before the ankle markers (commit ce55308) wrote
-them (``make_walker_markers.py`` beside it). The same walks today must give those values bit
+noisy, occluded, stimulated walks as the code before the ankle markers (commit ce55308, with
+the toe's on-belt rounding fix since applied to it, ``walker_kernel.ON_BELT_M``) wrote them
+(``make_walker_markers.py`` beside it). The same walks today must give those values bit
 for bit on the tested stack (within 1e-9 elsewhere), NaN included: the ankle markers' noise
 and occlusions come from a stream of their own.
 """
