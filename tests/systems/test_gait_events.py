@@ -969,8 +969,14 @@ def test_no_toe_off_early_in_a_stance() -> None:
         assert not any(window[0] <= t <= window[1] for t in true)  # no true toe-off in there
         assert bool(early) == expect_extra, (fraction, early)
         if not expect_extra:
-            # the true toe-off after it is then found, within two frames (three on Drake 1.58
-            # / numpy 2.5, whose walk differs in its last bits: measured 30 ms early there)
+            # the toe-off after it is then found once, where the shoe leaves: the walker of then
+            # (no stance hold, so no toe sliding off the belt) declares its true toe-off here
+            # only after the shoe has swung forward, a dragged toe-off (left out of every
+            # figure, `walker_dragged`: its PP2 moves forward relative to the pelvis on the 3
+            # samples before it), and the detection comes 50 ms before it. (Before the toe-hold
+            # rounding fix of issue 25 the belt turned this toe up at 14.23 s, the true toe-off
+            # came there, and the detection was within 20 ms of it.)
             m = match_times(got["toe_off"], true[(true > 14.0) & (true < 14.5)])
-            bound = 0.020 if _tested_stack() else 0.030
-            assert len(m.errors_s) == 1 and abs(m.errors_s[0]) <= bound + 1e-9, m
+            assert len(m.errors_s) == 1, m
+            assert m.matched_s[0] in walker_dragged(markers, events, "left"), m
+            assert -0.070 <= m.errors_s[0] <= -0.030, m

@@ -112,3 +112,29 @@ def test_stance_clearance_stays_on_the_belt_and_swing_is_rigid(speed):
     # Mid-swing clearance is in the healthy range (Winter 1992: 12.9 mm): unchanged by the
     # hinge, which is 0 in swing.
     assert 10.0 <= mtc_both(w).mean() * 1000.0 <= 20.0
+
+
+@pytest.mark.parametrize(("speed", "slope"), [(0.7, 0.0), (1.2, 0.0), (1.2, 5.0)])
+def test_the_belt_never_jerks_a_toe_it_holds_up(speed: float, slope: float) -> None:
+    # After foot off the toe stays on the belt bent about its hinge, the bend solved for a toe
+    # height of exactly 0 (it reads +-1e-17 m). Until issue 25's closing round a toe read
+    # -7e-18 m counted as passing through the belt, and the belt turned the whole foot up by its
+    # rigid sole's depth in one tick: more than 0.02 rad at 14-25 % of the toe-offs (measured,
+    # 120 s per condition; up to 0.20 rad, 12 deg), a 10-20 mm jump of the shoe's markers. A toe
+    # the hinge keeps on the belt is now on it, and the foot is never turned up while it is
+    # (unstimulated walks of 20 s: 26-34 toe-offs of both legs per condition; the old code
+    # turned 4, 6 and 6 of them)
+    core = make_walker_core(load_participant("P01"), Treadmill(speed, slope), seed=3)
+    x = core.initial_state()
+    stim = np.array([0.0, 0.0, 0.0, 0.0, 25.0, 25.0, 25.0, 25.0])
+    toe_offs, turns = 0, []
+    for tick in range(round(20.0 / core.h)):
+        before = [x[walker_kernel.I_E + 2 * leg] for leg in (LEFT, RIGHT)]
+        core.step(x, stim)
+        for leg in (LEFT, RIGHT):
+            toe_offs += int(x[walker_kernel.O_EVENTS + 3 * leg + 1] > 0.5)
+            held = x[walker_kernel.O_CONTACT + leg] == 0.0  # not a scuff in swing
+            if held and x[walker_kernel.I_E + 2 * leg] - before[leg] > 0.02:
+                turns.append((tick, leg))
+    assert toe_offs >= 25, toe_offs
+    assert turns == [], turns
