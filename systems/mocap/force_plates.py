@@ -9,15 +9,18 @@ trials) still have their plates, and a lab checking a new marker set needs no ha
 events: ``fesdiagram replay FILE --events-from force-plates`` (``docs/blocks/gait_phase.md``,
 "Cross-validated accuracy").
 
-An event is given to the foot that alone has a marker (heel, PP2, ankle, first/fifth metatarsal)
-over the plate's area around the crossing (:data:`EVENT_WINDOW_S`): at a strike the other foot
+An event is given to the foot whose contact end is over the plate around the crossing
+(:data:`EVENT_WINDOW_S`): its rearmost marker (heel, or ankle without one) at a strike, where
+the sole touches down first, its foremost (toe, PP2, metatarsal) at a foot off, where it leaves
+last, while no marker of the other foot is clearly on the plate. At a strike the other foot
 stands behind, at a foot off it stands ahead, each on the floor or another plate, and a swing
-foot passes over the plate only in mid-stance. So a plate that a second foot steps onto before
-the first leaves still gives the first foot's strike and the second's foot off. Where both feet
-or neither are over the plate at the crossing, the event is left out; a contact already loaded
-at the first sample has no strike, one still loaded at the last no foot off. Every contact is
-described in :attr:`PlateContact.note` (the reader puts them in the recording's notes, so a
-replay prints why a plate's event was left out).
+foot passes over the plate only in mid-stance. So a heel landing behind a plate, which loads it
+with the forefoot tens of ms after the real strike, gives no strike but its foot off; and a
+plate that a second foot steps onto before the first leaves still gives the first foot's
+strike and the second's foot off. Where no foot or both qualify, the event is left out; a
+contact already loaded at the first sample has no strike, one still loaded at the last no foot
+off. Every contact is described in :attr:`PlateContact.note` (the reader puts them in the
+recording's notes, so a replay prints why a plate's event was left out).
 """
 
 from __future__ import annotations
@@ -33,9 +36,9 @@ PLATE_THRESHOLD_N = 20.0
 """Vertical force [N] above the plate's unloaded reading (:func:`unloaded_level`) at which it
 counts as loaded: 6 times the largest noise SD of the quiet unloaded plates of the shipped
 files (0.2-3.4 N), 2-10 % of their stance peaks (206 N, a child, to 1029 N). At loading the
-force rises through it at a median 11.5 kN/s (0.4-58 kN/s over the 31 loadings of the shipped
+force rises through it at a median 11.5 kN/s (0.4-58 kN/s over the 29 loadings of the shipped
 files), so the crossing comes a median 1.7 ms after the first touch (0.3 ms to, at the slowest
-loading, 50 ms)."""
+loading, 53 ms)."""
 MIN_CONTACT_S = 0.1
 """Shortest loading [s] that is a foot contact (a stance lasts 0.4-0.9 s; shorter loadings are
 noise or a foot grazing the plate's edge)."""
