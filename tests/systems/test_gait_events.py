@@ -29,6 +29,7 @@ from fesdiagram.studies.event_validation import (
     detected_times,
     event_fit,
     load_walk,
+    plate_checks,
     walk_accuracy,
 )
 from systems.channels import CONTROL_PERIOD_S
@@ -138,6 +139,25 @@ def test_recording_events_at_the_target_cross_validated(
     assert (a.missed, a.extra) == (0, 0), (name, kind, a)
     assert a.within[1] >= share - 1e-9 and abs(a.bias_s) <= bias + 1e-6, (name, kind, a)
     assert a.worst_s <= worst + 1e-6, (name, kind, a)
+
+
+def test_against_the_force_plates(cross_validation, real_data: Path) -> None:
+    # the held-out fits scored on each file's force-plate events (benchmarks/events.py
+    # --cross-validate, second table): every file has plates; where its marks are the plates'
+    # own crossings the detector holds against the plates too (gait-pig, Walking_Hybrid: every
+    # event within the window, bias within 10 ms), and where a file's marks were set after
+    # its plates (PlugInC3D, 5-22 ms) the detector, fitted to marks, is late against the
+    # plates by about as much (measured +20.6 and +20.1 ms)
+    checks = {c.walk.spec.file: c for c in plate_checks(real_data, cross_validation[1].values())}
+    assert len(checks) == 12
+    for name in ("gait-pig.c3d", "Walking_Hybrid_1_1.c3d"):
+        for kind, a in checks[name].accuracy.items():
+            assert a.count >= 2 and a.within[1] == 1.0 and abs(a.bias_s) <= 0.010, (name, kind, a)
+    for kind, a in checks["PlugInC3D.c3d"].accuracy.items():
+        assert 0.015 <= a.bias_s <= 0.025, (kind, a)
+    marks = [(leg, kind, plate, near) for leg, kind, plate, near in
+             checks["PlugInC3D.c3d"].agreement if near is not None]
+    assert len(marks) == 4 and all(0.004 <= near - plate <= 0.023 for *_, plate, near in marks)
 
 
 def test_the_fit_of_a_fold_never_sees_its_recording(real_data: Path) -> None:
