@@ -164,8 +164,8 @@ def run_replay(
         raise UserInputError(f"--shoe: got {shoe!r}, allowed values are {SHOE_CHOICES}")
     setup = setup if setup is not None else RunSetup()
     station = setup.station_of(scenario)
-    assert isinstance(station, C3dReplay)
-    recording = load_recording(recording_path(station), station.events)
+    path = recording_path(station)  # a clear error for a station that is not !C3dReplay
+    recording = load_recording(path, station.events)
     resampled = recording.resampled(CONTROL_PERIOD_S)
     if shoe == "session":
         geometry, calibration = session_geometry(resampled, calibration_params)
