@@ -223,7 +223,7 @@ def print_plate_checks(validations) -> None:
             if a.count + a.missed == 0:
                 print(f"  {label:<38} {kind:<11} (no plate event)")
                 continue
-            if w.spec.events_from == "force_plates":
+            if not check.annotated:
                 diffs = "(no annotations: the plates are its reference)"
             print(f"  {label:<38} {kind:<11} {_cv_cell(a):<26} annotated - plate: {diffs or '-'}")
 

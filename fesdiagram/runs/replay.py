@@ -53,7 +53,6 @@ from fesdiagram.scenario.run_setup import RunSetup
 from fesdiagram.scenario.schema import C3dReplay, Scenario
 from systems.channels import CHANNELS, CONTROL_PERIOD_S
 from systems.markers import FOOT_MARKERS, LEGS
-from systems.mocap.c3d_recording import EVENT_SOURCES
 
 SHOE_CHOICES: tuple[str, ...] = ("session", "participant")
 
@@ -87,9 +86,7 @@ def replay_setup(scenario: Scenario, c3d: str | Path, events: str | None = None)
         raise UserInputError(f"{c3d}: no such C3D file")
     station = scenario.station
     replayed = C3dReplay() if not isinstance(station, C3dReplay) else station
-    if events is not None:
-        if events not in EVENT_SOURCES:
-            raise UserInputError(f"events: got {events!r}, allowed {EVENT_SOURCES}")
+    if events is not None:  # checked by the reader (C3dReadOptions), its error names the file
         replayed = dataclasses.replace(replayed, events=events)
     recording = load_recording(path, replayed.events)
     steps = math.floor(recording.duration_s / CONTROL_PERIOD_S + 1e-9)

@@ -414,11 +414,13 @@ class PlateCheck:
     """One recording against its force plates: the detector's accuracy per event kind with the
     recording's held-out fit, scored on the plates' events instead of its annotations, and per
     plate event the annotation nearest to it (``(leg, kind, plate time, annotated time or
-    None)`` [s]; None: no annotation within :data:`EVENT_MATCH_S`)."""
+    None)`` [s]; None: no annotation within :data:`EVENT_MATCH_S`). ``annotated``: whether
+    the recording has annotations at all (else its plates are its only reference)."""
 
     walk: Walk
     accuracy: dict[str, Accuracy]
     agreement: tuple[tuple[str, str, float, float | None], ...]
+    annotated: bool
 
 
 def plate_checks(
@@ -434,17 +436,27 @@ def plate_checks(
             continue
         if not any(len(walk.reference(leg, kind)[0]) for leg in LEGS for kind, _ in KINDS):
             continue
-        agreement = []
-        annotations = _read(str(spec.path(data_dir)), "annotations").events
-        for leg in LEGS:
-            for kind, _ in KINDS:
-                annotated = np.asarray(getattr(annotations[leg], kind), dtype=float)
-                for t in walk.reference(leg, kind)[0]:
-                    near = (float(annotated[np.argmin(np.abs(annotated - t))])
-                            if len(annotated) else None)
-                    if near is not None and abs(near - t) > EVENT_MATCH_S:
-                        near = None
-                    agreement.append((leg, kind, float(t), near))
         params = with_fitted(GaitPhaseParams(), v.held_out)
-        out.append(PlateCheck(walk, walk_accuracy(walk, params), tuple(agreement)))
+        out.append(PlateCheck(walk, walk_accuracy(walk, params), plate_agreement(walk, data_dir),
+                              v.walk.spec.events_from == "annotations"))
     return out
+
+
+def plate_agreement(
+    plate_walk: Walk, data_dir: Path
+) -> tuple[tuple[str, str, float, float | None], ...]:
+    """Per plate event of ``plate_walk`` (a walk loaded with ``events_from="force_plates"``)
+    the recording's annotation of that leg and kind nearest to it: ``(leg, kind, plate time,
+    annotated time or None)`` [s], None where none lies within :data:`EVENT_MATCH_S`."""
+    annotations = _read(str(plate_walk.spec.path(data_dir)), "annotations").events
+    out = []
+    for leg in LEGS:
+        for kind, _ in KINDS:
+            annotated = np.asarray(getattr(annotations[leg], kind), dtype=float)
+            for t in plate_walk.reference(leg, kind)[0]:
+                near = (float(annotated[np.argmin(np.abs(annotated - t))])
+                        if len(annotated) else None)
+                if near is not None and abs(near - t) > EVENT_MATCH_S:
+                    near = None
+                out.append((leg, kind, float(t), near))
+    return tuple(out)

@@ -289,15 +289,26 @@ def parse_events(params: dict, start_time_s: float) -> tuple[dict[str, LegEvents
     return events, ignored
 
 
+def _readable_without_plates(path: Path) -> bool:
+    """Whether ezc3d reads ``path`` when its force plates are not extracted."""
+    import ezc3d
+
+    try:
+        ezc3d.c3d(str(path))
+    except (OSError, RuntimeError, ValueError):
+        return False
+    return True
+
+
 def _plate_events(
     path: Path, c3d: dict, markers: np.ndarray, rate_hz: float, rotation: np.ndarray,
-    notes: list[str],
+    metres_per_unit: float, notes: list[str],
 ) -> dict[str, LegEvents]:
     """The events of the force plates (``options.events == "force_plates"``), each contact
     described in ``notes``; ``ValueError`` naming the file if it has no force plate."""
     from systems.mocap.force_plates import contact_events, plate_contacts, read_plate_forces
 
-    plates = read_plate_forces(c3d, rotation)
+    plates = read_plate_forces(c3d, rotation, metres_per_unit)
     if not plates:
         raise ValueError(
             f"{path.name}: events from force plates asked for, but the file has no force "
@@ -325,16 +336,14 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
     import ezc3d  # heavy import kept local
 
     path = Path(path)
+    plates = options.events == "force_plates"
     try:
-        c3d = ezc3d.c3d(str(path))
+        c3d = ezc3d.c3d(str(path), extract_forceplat_data=plates)
     except (OSError, RuntimeError, ValueError) as exc:  # ezc3d: "The format is not standard"
-        raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
-    if options.events == "force_plates":
-        try:
-            c3d = ezc3d.c3d(str(path), extract_forceplat_data=True)
-        except (RuntimeError, ValueError) as exc:  # e.g. a plate type ezc3d does not know
+        if plates and _readable_without_plates(path):  # e.g. a plate type ezc3d does not know
             raise ValueError(f"{path.name}: events from force plates asked for, but its force "
                              f"plates cannot be read: {exc}") from None
+        raise ValueError(f"{path.name}: not a readable C3D file: {exc}") from None
     params = c3d["parameters"]
     labels = point_labels(params)
     points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, P, N)
@@ -404,7 +413,7 @@ def read_c3d(path: str | Path, options: C3dReadOptions = C3dReadOptions()) -> Ma
         notes.append("WARNING: " + message)
 
     if options.events == "force_plates":
-        events = _plate_events(path, c3d, rotated, rate, progression.rotation, notes)
+        events = _plate_events(path, c3d, rotated, rate, progression.rotation, scale, notes)
     else:
         events, ignored = parse_events(params, start_time_s)
         if ignored:

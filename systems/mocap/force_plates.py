@@ -85,9 +85,12 @@ class PlateContact:
         return self.strike_leg is not None or self.off_leg is not None
 
 
-def read_plate_forces(c3d: dict, rotation: np.ndarray) -> list[PlateForce]:
+def read_plate_forces(
+    c3d: dict, rotation: np.ndarray, metres_per_unit: float
+) -> list[PlateForce]:
     """The plates of an ``ezc3d.c3d(..., extract_forceplat_data=True)`` object, with their
-    corners rotated by ``rotation`` (3, 3; the reader's lab-to-layout rotation) into metres."""
+    corners rotated by ``rotation`` (3, 3; the reader's lab-to-layout rotation) and scaled by
+    ``metres_per_unit`` (the file's POINT:UNITS, which the plates' corners are given in)."""
     plates = c3d["data"].get("platform", [])
     rate = float(c3d["header"]["analogs"]["frame_rate"])
     out = []
@@ -96,8 +99,7 @@ def read_plate_forces(c3d: dict, rotation: np.ndarray) -> list[PlateForce]:
         if len(fz) and abs(np.nanmin(fz)) > abs(np.nanmax(fz)):  # plates reporting load < 0
             fz = -fz
         fz = fz - unloaded_level(fz, rate)
-        scale = _metres(str(plate.get("unit_position", "mm")))
-        corners = (rotation @ (np.asarray(plate["corners"], dtype=float) * scale)).T
+        corners = (rotation @ (np.asarray(plate["corners"], dtype=float) * metres_per_unit)).T
         out.append(PlateForce(i + 1, fz, rate, corners))
     return out
 
@@ -124,10 +126,6 @@ def unloaded_level(fz: np.ndarray, rate_hz: float) -> float:
     if max(np.std(head), np.std(tail), abs(a - b)) > QUIET_N:
         return 0.0
     return 0.5 * (a + b)
-
-
-def _metres(unit: str) -> float:
-    return {"mm": 1e-3, "cm": 1e-2, "m": 1.0}.get(unit.strip().lower(), 1e-3)
 
 
 def plate_contacts(

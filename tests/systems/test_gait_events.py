@@ -150,6 +150,9 @@ def test_against_the_force_plates(cross_validation, real_data: Path) -> None:
     # plates by about as much (measured +20.6 and +20.1 ms)
     checks = {c.walk.spec.file: c for c in plate_checks(real_data, cross_validation[1].values())}
     assert len(checks) == 12
+    # the three force-plate recordings have no annotations to set against their plates
+    assert [n for n, c in checks.items() if not c.annotated] == [
+        "Walking_Hybrid_1_1.c3d", "walking2.c3d", "walking5.c3d"]
     for name in ("gait-pig.c3d", "Walking_Hybrid_1_1.c3d"):
         for kind, a in checks[name].accuracy.items():
             assert a.count >= 2 and a.within[1] == 1.0 and abs(a.bias_s) <= 0.010, (name, kind, a)

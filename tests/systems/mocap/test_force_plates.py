@@ -163,22 +163,20 @@ AGREEMENT_MS: dict[str, tuple[float, float]] = {
 
 
 def test_the_plates_check_the_annotations(real_data: Path) -> None:
-    from fesdiagram.studies.event_validation import ANNOTATED_RECORDINGS
+    from dataclasses import replace
+
+    from fesdiagram.studies.event_validation import (
+        ANNOTATED_RECORDINGS,
+        load_walk,
+        plate_agreement,
+    )
 
     for spec in ANNOTATED_RECORDINGS:
         if spec.events_from != "annotations":
             continue
-        path = spec.path(real_data)
-        plates = read_c3d(path, C3dReadOptions(events="force_plates")).events
-        marks = read_c3d(path).events
-        diffs = []
-        for leg in ("left", "right"):
-            for kind in ("heel_strike", "toe_off"):
-                marked = np.asarray(getattr(marks[leg], kind))
-                for t in getattr(plates[leg], kind):
-                    near = marked[np.argmin(np.abs(marked - t))]
-                    if abs(near - t) < 0.15:
-                        diffs.append((near - t) * 1e3)
+        walk = load_walk(replace(spec, events_from="force_plates", wrong={}), real_data)
+        diffs = [(near - plate) * 1e3 for *_, plate, near in plate_agreement(walk, real_data)
+                 if near is not None]
         lo, hi = AGREEMENT_MS[spec.file]
         assert len(diffs) >= 2, (spec.file, diffs)
         assert lo <= min(diffs) and max(diffs) <= hi, (spec.file, diffs)
